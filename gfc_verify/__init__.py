@@ -1,0 +1,25 @@
+"""gfc_verify: numerical checks of the stability claims of a synchronous-DMPC UAV-swarm paper.
+
+The data flow is one way: scenario -> problems -> dmpc (simulate) -> trace ->
+claims and metrics -> report and plots.
+"""
+
+__version__ = "0.1.0"
+
+from gfc_verify.claims import CLAIMS, ClaimResult, check_theorem1
+from gfc_verify.dmpc import simulate
+from gfc_verify.scenario import ScenarioError, load_preset, load_scenario, resolve_scenario
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "__version__",
+    "CLAIMS",
+    "ClaimResult",
+    "ScenarioError",
+    "Trace",
+    "check_theorem1",
+    "load_preset",
+    "load_scenario",
+    "resolve_scenario",
+    "simulate",
+]

@@ -1,0 +1,175 @@
+"""Command-line interface: ``gfc-verify``.
+
+Exit status: 0 when the run completed, whatever the claims say (a failing
+claim is a finding); 1 with ``--strict`` when any claim is violated; 2 on bad
+input (scenario file, ``--set`` override, output path), with a one-paragraph
+message and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+DEMO_PRESET = "paper-4.1-leader"
+DEFAULT_OUT = Path("gfc-verify-out")
+
+
+class _UsageError(Exception):
+    """Bad input that is not a scenario file (e.g. an unwritable output path)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gfc-verify",
+        description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
+        "stability claims numerically.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def run_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--steps", type=int, help="number of sampling periods to simulate")
+        p.add_argument("--out", type=Path, help="directory for report.json, trace.npz, figures "
+                       "(default: gfc-verify-out/<scenario name>)")
+        p.add_argument("--json", type=Path, help="also write the JSON report to this file")
+        p.add_argument("--strict", action="store_true",
+                       help="exit 1 if any claim is violated")
+        p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+        p.add_argument("--no-plots", action="store_true", help="skip the figures")
+        p.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="KEY=VALUE",
+                       help="override a scenario field, e.g. --set controller.vo_steps=25 "
+                       "(validated like the file; recorded in the report)")
+
+    demo = sub.add_parser("demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})")
+    run_options(demo)
+    run = sub.add_parser("run", help="run a scenario file or a built-in preset")
+    run.add_argument("scenario", help="path to a scenario .toml file, or a preset name")
+    run_options(run)
+
+    sc = sub.add_parser("scenarios", help="list, show or export built-in presets")
+    sc_sub = sc.add_subparsers(dest="action", required=True)
+    sc_sub.add_parser("list", help="list preset names")
+    show = sc_sub.add_parser("show", help="print a preset's TOML")
+    show.add_argument("name")
+    export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
+    export.add_argument("name")
+    return parser
+
+
+def _progress(total: int, quiet: bool):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="simulating", unit="step", file=sys.stderr,
+               disable=quiet, leave=False, dynamic_ncols=True)
+    return bar
+
+
+def _out_dir(args, name: str) -> Path:
+    out = args.out if args.out is not None else DEFAULT_OUT / name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        msg = f"output directory '{out}': cannot be created ({err.strerror})."
+        raise _UsageError(msg) from None
+    return out
+
+
+def _run(args, target: str) -> int:
+    from gfc_verify.claims import check_theorem1
+    from gfc_verify.dmpc import build_model, simulate
+    from gfc_verify.metrics import leader_metrics
+    from gfc_verify.plots import save_figures
+    from gfc_verify.report import build_report, format_table, write_report
+    from gfc_verify.scenario import resolve_scenario
+    from gfc_verify.terminal import analyse_terminal
+
+    scenario = resolve_scenario(target, overrides=tuple(args.overrides))
+    if args.steps is not None and args.steps < 1:
+        raise _UsageError(f"option '--steps': must be an integer >= 1, got {args.steps}.")
+    out = _out_dir(args, scenario.name)
+    steps = args.steps or scenario.simulation.steps
+
+    timings: dict[str, float] = {}
+    bar = _progress(steps, args.quiet)
+    start = time.perf_counter()
+    trace = simulate(scenario, steps=steps, progress=lambda k: bar.update(1))
+    bar.close()
+    timings["simulate_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    claims = check_theorem1(trace, scenario)
+    metrics = leader_metrics(trace, scenario).to_dict()
+    model = build_model(scenario)
+    c = scenario.controller
+    terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
+    timings["check_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    figures = []
+    if not args.no_plots:
+        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides))
+    timings["plot_s"] = time.perf_counter() - start
+
+    report = build_report(scenario, trace, claims, metrics, terminal, timings)
+    report["files"] = {
+        "trace": str(trace.save(out / "trace.npz")),
+        "figures": [str(f) for f in figures],
+    }
+    write_report(report, out / "report.json")
+    if args.json is not None:
+        try:
+            write_report(report, args.json)
+        except OSError as err:
+            msg = f"option '--json {args.json}': cannot write ({err.strerror})."
+            raise _UsageError(msg) from None
+    if not args.quiet:
+        print(format_table(report))
+        print(f"report, trace and figures in {out}/")
+    violated = any(not cl.holds for cl in claims)
+    return 1 if (args.strict and violated) else 0
+
+
+def _scenarios(args) -> int:
+    from gfc_verify.scenario import list_presets, preset_text
+
+    if args.action == "list":
+        from gfc_verify.scenario import load_preset
+
+        for name in list_presets():
+            print(f"{name:24s} {load_preset(name).description}")
+        return 0
+    if args.action == "show":
+        # The preset exactly as shipped, with its comments citing the paper.
+        sys.stdout.write(preset_text(args.name))
+        return 0
+    from gfc_verify.scenario import export_toml, load_preset
+
+    sys.stdout.write(export_toml(load_preset(args.name)))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``gfc-verify`` console script."""
+    from gfc_verify.scenario import ScenarioError
+
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "scenarios":
+            return _scenarios(args)
+        return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
+    except (ScenarioError, _UsageError) as err:
+        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gfc-verify: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

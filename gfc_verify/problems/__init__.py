@@ -1,0 +1,1 @@
+"""CVXPY models of the paper's optimisation problems (one module per problem)."""

@@ -1,0 +1,387 @@
+"""Problem 2: the leader's synchronous DMPC problem, eq. (22) with (14)-(15).
+
+For leader ``i`` at step ``k``, with assumed trajectories (5)-(6) of itself
+(hat z_i) and of its neighbours (hat z_j)::
+
+    min_u   sum_{l<N} alpha ||dz(l)||^2 + rho ||du(l)||^2 + ||dz(N)||_P^2   (7)-(8)
+    s.t.    z(0) = z_i(k)                                                   (22.a)
+            z(l+1) = G z(l) + H u(l)                                        (22.b)
+            |v(l)| <= v_max,  |u(l)| <= u_max,            l < N             (22.c), (22.d)
+            ||p(l) - hat p_i(l)|| <= mu_i(l)                                (22.e)
+            ||p(l) - hat p_j(l)|| >= 2R + mu_ij(l)                          (22.f)
+            ||p(l) - p_s(k+l)||   >= R + r_s                                (22.g) = (13)
+            the same three at l = N                                         (14.a)-(14.c)
+            the same three along the velocity-hold ray p(N) + t v(N),
+            t = Ts, ..., vo_steps*Ts                                        (15.a)-(15.c)
+
+The paper prints (22.g) as a copy of (22.f); the obstacle constraint (13) is
+meant (erratum E1 in ``proofs/errata.md``).  ``mu_ij = (||hat p_i - hat p_j||
+- 2R)/2`` and ``mu_i = min_j mu_ij`` (eq. (11)); ``mu'`` is the same along
+the ray (eq. (15)).
+
+Convexification.  (22.f), (22.g), (14.b), (14.c), (15.b) and (15.c) are
+reverse-convex.  Each is replaced by the half-plane through the boundary
+point nearest to the *assumed* point (see :mod:`.convexify`), which admits
+only points that satisfy the original.  The shifted candidate (24)-(25) at
+``k+1`` is the assumed trajectory at ``k+1``, so it meets each half-plane
+with the margin it has in the original constraint: for (22.f)
+``||hat p_i - hat p_j|| - 2R - mu_ij = mu_ij``, which is >= 0 exactly when
+the assumed plans are 2R apart.  It need not hold where the candidate's
+own margin is negative: the last VO row at ``k+1`` (``t = vo_steps*Ts``)
+corresponds to an unconstrained row ``t = (vo_steps+1)Ts`` at ``k``, and a
+moving obstacle whose velocity changes over a step leaves the ray of (15.c).
+The recursive-feasibility claim measures both.
+
+The problem is built once per agent with :class:`cvxpy.Parameter`; it is
+DPP (``problem.is_dcp(dpp=True)``) and re-solved with Clarabel each step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from gfc_verify.problems.convexify import (
+    ball_exclusion_rows,
+    cylinder_exclusion_rows,
+)
+from gfc_verify.problems.solver import SOLVED, solve_status
+
+__all__ = [
+    "LeaderData",
+    "LeaderSolution",
+    "LeaderProblem",
+    "LABELS",
+    "LABEL_UNITS",
+    "pairwise_mu",
+    "ray_points",
+]
+
+#: Every constraint family of Problem 2, with its meaning.
+LABELS: dict[str, str] = {
+    "(22.a)": "initial state z(k|k) = z(k)",
+    "(22.b)": "dynamics (3)",
+    "(22.c)": "velocity box Z_i, l < N",
+    "(22.d)": "input box U_i, l < N",
+    "(22.e)": "position compatibility (11), l < N",
+    "(22.f)": "collision avoidance (10), l < N",
+    "(22.g)": "obstacle avoidance (13), l < N (printed as (22.f) in the paper)",
+    "(14.a)": "position compatibility at l = N",
+    "(14.b)": "collision avoidance at l = N",
+    "(14.c)": "obstacle avoidance at l = N",
+    "(15.a)": "position compatibility along the velocity-hold ray",
+    "(15.b)": "collision avoidance along the velocity-hold ray (VO)",
+    "(15.c)": "obstacle avoidance along the velocity-hold ray (VO)",
+}
+
+#: Unit in which each family's margin or slack is measured.
+LABEL_UNITS: dict[str, str] = {
+    label: ("m/s" if label in ("(22.c)", "(22.d)") else "m") for label in LABELS
+}
+
+
+def pairwise_mu(p_hat_i: np.ndarray, p_hat_j: np.ndarray, R: float) -> np.ndarray:
+    """``mu_ij = (||hat p_i - hat p_j|| - 2R) / 2`` along the last axis, eq. (11)."""
+    return (np.linalg.norm(p_hat_i - p_hat_j, axis=-1) - 2.0 * R) / 2.0
+
+
+def ray_points(z_N: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Points ``p(N) + t v(N)`` of the velocity-hold ray, eq. (15); shape ``t.shape + (3,)``."""
+    return z_N[..., None, 0:3] + t[:, None] * z_N[..., None, 3:6]
+
+
+@dataclass(frozen=True)
+class LeaderData:
+    """What changes from step to step in one leader's Problem 2.
+
+    Attributes
+    ----------
+    z0 : (6,)            measured state z_i(k), (22.a)
+    z_ref : (N+1, 6)     z_ir(k+l) = z_r(k+l) + d_ir^z, eq. (8)
+    u_ref : (N, 3)       u_r(k+l)
+    z_hat : (N+1, 6)     own assumed state, eq. (6)
+    z_hat_nb : (n_nb, N+1, 6)  neighbours' assumed states (exchanged)
+    obs_centre : (n_obs, N+1, 2)  obstacle axes at k+l
+    obs_velocity : (n_obs, 2)     obstacle axis velocity at k+N, for (15.c)
+    """
+
+    z0: np.ndarray
+    z_ref: np.ndarray
+    u_ref: np.ndarray
+    z_hat: np.ndarray
+    z_hat_nb: np.ndarray
+    obs_centre: np.ndarray
+    obs_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class LeaderSolution:
+    """Outcome of one solve; ``u``/``z`` are None unless a solution was returned."""
+
+    status: str
+    u: np.ndarray | None
+    z: np.ndarray | None
+    cost: float
+    solve_time: float
+
+    @property
+    def usable(self) -> bool:
+        return self.status in SOLVED and self.u is not None
+
+
+class LeaderProblem:
+    """Problem 2 for one leader, built once and re-solved (eq. (22)).
+
+    Parameters
+    ----------
+    G, H : ndarray
+        Discrete model, eq. (3).
+    N : int
+        Prediction horizon.
+    alpha, rho : float
+        Stage weights, eq. (8).
+    P : ndarray (6, 6)
+        Terminal weight, eq. (8); fixed offline as in Section 3.2.4.
+    R : float
+        Safety radius.
+    v_max, u_max : array_like (3,)
+        Box bounds of Z_i and U_i.
+    vo_steps : int
+        Number of rows t = Ts, ..., vo_steps*Ts of (15).
+    Ts : float
+        Sampling period.
+    n_neighbours : int
+        Number of leaders j != i whose assumed positions enter (10)-(11).
+    obstacle_radii : array_like (n_obs,)
+        Threat radii r_s of the obstacles.
+    """
+
+    def __init__(
+        self,
+        G: np.ndarray,
+        H: np.ndarray,
+        N: int,
+        alpha: float,
+        rho: float,
+        P: np.ndarray,
+        R: float,
+        v_max,
+        u_max,
+        vo_steps: int,
+        Ts: float,
+        n_neighbours: int,
+        obstacle_radii,
+    ) -> None:
+        self.G, self.H, self.N = np.asarray(G), np.asarray(H), int(N)
+        self.alpha, self.rho, self.P = float(alpha), float(rho), np.asarray(P, dtype=float)
+        self.R, self.Ts, self.vo_steps = float(R), float(Ts), int(vo_steps)
+        self.n_nb = int(n_neighbours)
+        self.obstacle_radii = np.asarray(obstacle_radii, dtype=float).reshape(-1)
+        self.n_obs = self.obstacle_radii.size
+        self.ray_t = self.Ts * np.arange(1, self.vo_steps + 1)
+        self.v_max = np.asarray(v_max, dtype=float)
+        self.u_max = np.asarray(u_max, dtype=float)
+        self._build()
+        self._elastic: cp.Problem | None = None
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        N, W, n_nb, n_obs = self.N, self.vo_steps, self.n_nb, self.n_obs
+
+        # Data that changes each step.
+        self.z0 = cp.Parameter(6, name="z0")
+        self.z_ref = cp.Parameter((N + 1, 6), name="z_ref")
+        self.u_ref = cp.Parameter((N, 3), name="u_ref")
+        par: dict[str, cp.Parameter] = {}
+        if n_nb:
+            par["p_hat"] = cp.Parameter((N + 1, 3), name="p_hat")
+            par["mu"] = cp.Parameter(N + 1, name="mu")
+            par["A_f"] = cp.Parameter((n_nb * N, 6), name="A_22f")
+            par["b_f"] = cp.Parameter(n_nb * N, name="b_22f")
+            par["A_14b"] = cp.Parameter((n_nb, 6), name="A_14b")
+            par["b_14b"] = cp.Parameter(n_nb, name="b_14b")
+            if W:
+                par["ray_hat"] = cp.Parameter(3 * W, name="ray_hat")
+                par["mu_ray"] = cp.Parameter(W, name="mu_ray")
+                par["A_15b"] = cp.Parameter((n_nb * W, 6), name="A_15b")
+                par["b_15b"] = cp.Parameter(n_nb * W, name="b_15b")
+        if n_obs:
+            par["A_g"] = cp.Parameter((n_obs * N, 6), name="A_22g")
+            par["b_g"] = cp.Parameter(n_obs * N, name="b_22g")
+            par["A_14c"] = cp.Parameter((n_obs, 6), name="A_14c")
+            par["b_14c"] = cp.Parameter(n_obs, name="b_14c")
+            if W:
+                par["A_15c"] = cp.Parameter((n_obs * W, 6), name="A_15c")
+                par["b_15c"] = cp.Parameter(n_obs * W, name="b_15c")
+        self.par = par
+
+        # Variables.
+        self.u = cp.Variable((N, 3), name="u")
+        self.z = cp.Variable((N + 1, 6), name="z")
+
+        # Objective, eq. (7)-(8); ||x||_P^2 = ||L^T x||^2 with P = L L^T (a quad_form of
+        # a parameter-affine argument is not DPP for Clarabel's QP path in cvxpy 1.9).
+        self._P_half = np.linalg.cholesky(self.P).T
+        dz, du = self.z - self.z_ref, self.u - self.u_ref
+        self.cost = (
+            self.alpha * cp.sum_squares(dz[:N])
+            + self.rho * cp.sum_squares(du)
+            + cp.sum_squares(self._P_half @ dz[N])
+        )
+
+        self.constraints = self._constraints(slack=None)
+        self.problem = cp.Problem(
+            cp.Minimize(self.cost), [c for cs in self.constraints.values() for c in cs]
+        )
+
+    def _constraints(self, slack: dict[str, cp.Variable] | None) -> dict[str, list]:
+        """The labelled constraint families; with ``slack`` each inequality is relaxed."""
+        N, W, par, z, u = self.N, self.vo_steps, self.par, self.z, self.u
+        p = z[:, 0:3]
+
+        def s(label):
+            return 0.0 if slack is None else slack[label]
+
+        def rows(A, Z, b, label):
+            # a_r @ Z_r >= b_r for every row r (the half-planes of .convexify)
+            return [cp.sum(cp.multiply(A, Z), axis=1) + s(label) >= b]
+
+        # Point-stacking maps: the half-plane rows act on z(l) or on z(N).
+        tile_l = lambda n: np.tile(np.eye(N), (n, 1))  # noqa: E731
+        cons: dict[str, list] = {
+            "(22.a)": [z[0] == self.z0],
+            "(22.b)": [z[1:].T == self.G @ z[:N].T + self.H @ u.T],
+            "(22.c)": [cp.abs(z[:N, 3:6]) <= np.tile(self.v_max, (N, 1)) + s("(22.c)")],
+            "(22.d)": [cp.abs(u) <= np.tile(self.u_max, (N, 1)) + s("(22.d)")],
+        }
+        if self.n_nb:
+            cons["(22.e)"] = [
+                cp.norm(p[:N] - par["p_hat"][:N], 2, axis=1) <= par["mu"][:N] + s("(22.e)")
+            ]
+            cons["(22.f)"] = rows(par["A_f"], tile_l(self.n_nb) @ z[:N], par["b_f"], "(22.f)")
+        if self.n_obs:
+            cons["(22.g)"] = rows(par["A_g"], tile_l(self.n_obs) @ z[:N], par["b_g"], "(22.g)")
+        if self.n_nb:
+            cons["(14.a)"] = [cp.norm(p[N] - par["p_hat"][N], 2) <= par["mu"][N] + s("(14.a)")]
+            cons["(14.b)"] = [par["A_14b"] @ z[N] + s("(14.b)") >= par["b_14b"]]
+        if self.n_obs:
+            cons["(14.c)"] = [par["A_14c"] @ z[N] + s("(14.c)") >= par["b_14c"]]
+        if W and self.n_nb:
+            S = self._ray_map()
+            ray_dev = cp.reshape(S @ z[N] - par["ray_hat"], (W, 3), order="C")
+            cons["(15.a)"] = [cp.norm(ray_dev, 2, axis=1) <= par["mu_ray"] + s("(15.a)")]
+            cons["(15.b)"] = [par["A_15b"] @ z[N] + s("(15.b)") >= par["b_15b"]]
+        if W and self.n_obs:
+            cons["(15.c)"] = [par["A_15c"] @ z[N] + s("(15.c)") >= par["b_15c"]]
+        return cons
+
+    def _ray_map(self) -> np.ndarray:
+        """Stacked ``S_t = [I, t I]`` mapping z(N) to ray points p(N) + t v(N), (3W, 6)."""
+        eye = np.eye(3)
+        return np.vstack([np.hstack([eye, t * eye]) for t in self.ray_t])
+
+    # ------------------------------------------------------------- step data
+    def set_data(self, data: LeaderData) -> None:
+        """Write one step's data into the Parameters (derived quantities in numpy)."""
+        N, W, R, par = self.N, self.vo_steps, self.R, self.par
+        self.z0.value = data.z0
+        self.z_ref.value = data.z_ref
+        self.u_ref.value = data.u_ref
+        p_hat = data.z_hat[:, 0:3]
+        if self.n_nb:
+            p_hat_nb = data.z_hat_nb[:, :, 0:3]  # (n_nb, N+1, 3)
+            mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
+            par["p_hat"].value = p_hat
+            par["mu"].value = mu_ij.min(axis=0)
+            S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
+            a, b = ball_exclusion_rows(
+                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l
+            )
+            par["A_f"].value = a[:, :N].reshape(-1, 6)
+            par["b_f"].value = b[:, :N].reshape(-1)
+            par["A_14b"].value = a[:, N]
+            par["b_14b"].value = b[:, N]
+            if W:
+                ray_i = ray_points(data.z_hat[N], self.ray_t)  # (W, 3)
+                ray_j = ray_points(data.z_hat_nb[:, N], self.ray_t)  # (n_nb, W, 3)
+                mu_ray_ij = pairwise_mu(ray_i[None], ray_j, R)  # (n_nb, W)
+                par["ray_hat"].value = ray_i.reshape(-1)
+                par["mu_ray"].value = mu_ray_ij.min(axis=0)
+                S_t = self._ray_map().reshape(W, 3, 6)
+                a, b = ball_exclusion_rows(
+                    np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
+                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)),
+                )
+                par["A_15b"].value = a.reshape(-1, 6)
+                par["b_15b"].value = b.reshape(-1)
+        if self.n_obs:
+            r = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
+            S_xy = np.broadcast_to(np.eye(2, 6), (self.n_obs, N + 1, 2, 6))
+            a, b = cylinder_exclusion_rows(
+                np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy
+            )
+            par["A_g"].value = a[:, :N].reshape(-1, 6)
+            par["b_g"].value = b[:, :N].reshape(-1)
+            par["A_14c"].value = a[:, N]
+            par["b_14c"].value = b[:, N]
+            if W:
+                ray_i = ray_points(data.z_hat[N], self.ray_t)[:, 0:2]  # (W, 2)
+                ray_o = (
+                    data.obs_centre[:, N, None, :]
+                    + self.ray_t[None, :, None] * data.obs_velocity[:, None, :]
+                )  # (n_obs, W, 2)
+                S_t = self._ray_map().reshape(W, 3, 6)[:, 0:2]
+                a, b = cylinder_exclusion_rows(
+                    np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
+                    np.broadcast_to(S_t, (self.n_obs, W, 2, 6)),
+                )
+                par["A_15c"].value = a.reshape(-1, 6)
+                par["b_15c"].value = b.reshape(-1)
+
+    # ----------------------------------------------------------------- solve
+    def solve(self) -> LeaderSolution:
+        """Solve with the current data; solver status is returned, never raised."""
+        status, elapsed = solve_status(self.problem)
+        if status in SOLVED and self.u.value is not None:
+            return LeaderSolution(
+                status, self.u.value.copy(), self.z.value.copy(), float(self.cost.value), elapsed
+            )
+        return LeaderSolution(status, None, None, float("nan"), elapsed)
+
+    def evaluate(self, u: np.ndarray, z: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
+        """Cost and signed per-row margins of a given plan under the current data.
+
+        The margins are computed from the very constraint objects that are
+        solved (positive: satisfied with that much room; for equalities, minus
+        the absolute residual), so a check never re-states the formulation.
+        """
+        self.u.value, self.z.value = u, z
+        margins = {}
+        for label, cons in self.constraints.items():
+            vals = []
+            for c in cons:
+                expr = np.asarray(c.expr.value, dtype=float).reshape(-1)
+                vals.append(-np.abs(expr) if isinstance(c, cp.constraints.Equality) else -expr)
+            margins[label] = np.concatenate(vals)
+        return float(self.cost.value), margins
+
+    def diagnose(self) -> dict[str, float]:
+        """Elastic re-solve: one slack >= 0 per labelled family, total slack minimised.
+
+        Returns the slack each family needs (in :data:`LABEL_UNITS`) for the
+        current data; an empty dict if the elastic problem itself fails.
+        """
+        if self._elastic is None:
+            relaxable = [k for k in self.constraints if k not in ("(22.a)", "(22.b)")]
+            self._slack = {k: cp.Variable(nonneg=True, name=f"s{k}") for k in relaxable}
+            cons = self._constraints(slack=self._slack)
+            self._elastic = cp.Problem(
+                cp.Minimize(cp.sum(cp.hstack(list(self._slack.values())))),
+                [c for cs in cons.values() for c in cs],
+            )
+        status, _ = solve_status(self._elastic)
+        if status not in SOLVED:
+            return {}
+        return {k: float(v.value) for k, v in self._slack.items()}

@@ -1,0 +1,209 @@
+"""The JSON report and the on-screen verdict table.
+
+Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
+
+``schema_version``  int
+``scenario``        {name, description, modified, overrides, toml}
+``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
+                    violations, tolerance, n_checked, within_precision, note, extra}
+``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
+``terminal``        Lambda eigenvalues, DARE alternative, SDP certificate
+``solver``          status counts, Problem 1 status counts, solve-time statistics,
+                    fallbacks and their elastic diagnoses
+``tolerances``      every tolerance used (``gfc_verify.tolerances.TOLERANCES``)
+``timings``         wall-clock split: simulate_s, check_s, plot_s
+``wall_s``          total wall-clock seconds
+``versions``        python, numpy, cvxpy, clarabel, gfc_verify
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.problems.p2_leader import LABEL_UNITS
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import TOLERANCES
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "REPORT_SCHEMA_VERSION",
+    "REQUIRED_KEYS",
+    "solver_summary",
+    "build_report",
+    "write_report",
+    "format_table",
+]
+
+REPORT_SCHEMA_VERSION = 1
+REQUIRED_KEYS = (
+    "schema_version", "scenario", "claims", "metrics", "terminal", "solver",
+    "tolerances", "timings", "wall_s", "versions",
+)
+
+
+def _counts(values: np.ndarray) -> dict[str, int]:
+    keys, counts = np.unique(values, return_counts=True)
+    return {str(k): int(c) for k, c in zip(keys, counts, strict=True)}
+
+
+def solver_summary(trace: Trace) -> dict:
+    """Status counts, solve-time statistics and the diagnoses of failed steps."""
+    solved = trace.status != "initial_plan"
+    times_ms = 1e3 * trace.solve_time[solved]
+    diagnoses = []
+    for d in trace.diagnoses:
+        needs = [
+            {"label": lbl, "slack": s, "unit": LABEL_UNITS.get(lbl, ""),
+             "text": f"{lbl} needs {s:.3g} {LABEL_UNITS.get(lbl, '')}".rstrip()}
+            for lbl, s in d.worst()
+        ]
+        diagnoses.append({"k": d.k, "agent": d.agent, "status": d.status, "needs": needs})
+    return {
+        "status_counts": _counts(trace.status),
+        "p1_status_counts": _counts(trace.p1_status),
+        "n_solves": int(solved.sum()),
+        "median_solve_ms": float(np.median(times_ms)) if times_ms.size else None,
+        "p90_solve_ms": float(np.percentile(times_ms, 90)) if times_ms.size else None,
+        "total_solve_s": float(trace.solve_time.sum()),
+        "fallbacks": int(trace.fallback.sum()),
+        "diagnoses": diagnoses,
+    }
+
+
+def _versions() -> dict[str, str]:
+    import clarabel
+    import cvxpy
+
+    import gfc_verify
+
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "cvxpy": cvxpy.__version__,
+        "clarabel": getattr(clarabel, "__version__", "unknown"),
+        "gfc_verify": gfc_verify.__version__,
+        "machine": f"{platform.machine()} {platform.system()}",
+    }
+
+
+def build_report(
+    scenario: Scenario,
+    trace: Trace,
+    claims: Sequence[ClaimResult],
+    metrics: dict,
+    terminal: dict,
+    timings: dict[str, float],
+) -> dict:
+    """Assemble the JSON-serialisable report of one run."""
+    from gfc_verify.scenario import export_toml
+
+    return {
+        "schema_version": REPORT_SCHEMA_VERSION,
+        "scenario": {
+            "name": scenario.name,
+            "description": scenario.description,
+            "modified": bool(scenario.overrides),
+            "overrides": [f"{k}={v}" for k, v in scenario.overrides],
+            "toml": export_toml(scenario),
+        },
+        "claims": [c.to_dict() for c in claims],
+        "metrics": metrics,
+        "terminal": terminal,
+        "solver": solver_summary(trace),
+        "tolerances": dict(TOLERANCES),
+        "timings": dict(timings),
+        "wall_s": float(sum(timings.values())),
+        "versions": _versions(),
+    }
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_report(report: dict, path: str | Path) -> Path:
+    """Write the report as JSON (NaN and inf written as null)."""
+    path = Path(path)
+    text = json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False)
+    path.write_text(text + "\n", encoding="utf-8")
+    return path
+
+
+def _finite(obj):
+    """Replace non-finite floats by None so the file is strict JSON."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    return obj
+
+
+def _fmt_where(where: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in where.items()) if where else "-"
+
+
+def _fmt(x, unit: str = "", digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def format_table(report: dict) -> str:
+    """The verdict table and the metrics, as printed by ``gfc-verify run``."""
+    sc = report["scenario"]
+    head = f"scenario: {sc['name']}"
+    if sc["modified"]:
+        head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
+    rows = [("claim", "verdict", "worst margin", "tolerance", "viol.", "where")]
+    for c in report["claims"]:
+        rows.append((
+            c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
+            f"{c['violations']}/{c['n_checked']}", _fmt_where(c["where"]),
+        ))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [head, ""]
+    for j, r in enumerate(rows):
+        lines.append("  ".join(s.ljust(w) for s, w in zip(r, widths, strict=True)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    m, s = report["metrics"], report["solver"]
+
+    def at(key: str) -> str:
+        item = m.get(key)
+        if not item:
+            return "-"
+        return f"{_fmt(item['value'], 'm')}  at {_fmt_where(item['where'])}"
+
+    lines += [
+        "",
+        f"d_ij_min (45)   {at('d_ij_min')}",
+        f"d_obs_min (46)  {at('d_obs_min')}",
+        f"t_formation     {_fmt(m['t_formation'], 's')}  (e_f (47) settles into "
+        f"{_fmt(m['band_f'], 'm')} = 1 m per pair)",
+        f"t_tracking      {_fmt(m['t_tracking'], 's')}  (e_t (48) settles into "
+        f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
+        "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
+        + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
+        "problem 1       " + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
+    ]
+    for d in s["diagnoses"][:5]:
+        needs = "; ".join(n["text"] for n in d["needs"]) or "elastic re-solve found no slack"
+        lines.append(f"  k={d['k']} agent {d['agent']} {d['status']}: {needs}")
+    if len(s["diagnoses"]) > 5:
+        lines.append(f"  ... {len(s['diagnoses']) - 5} more failed steps in the report")
+    lines.append(f"wall time       {_fmt(report['wall_s'], 's', 3)}")
+    return "\n".join(lines)

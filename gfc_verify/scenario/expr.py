@@ -1,0 +1,536 @@
+"""Safe arithmetic expressions in the time ``t``.
+
+Scenario files describe moving obstacles and reference inputs with short
+formulas such as ``"-15 - t - sin(0.5*t)"`` (Section 4.1 of the paper).  The
+text comes from users, so it is never handed to ``eval``: it is parsed with
+:func:`ast.parse` and the tree is walked against a whitelist of node types,
+then translated into a small private tree that is evaluated with numpy and
+differentiated symbolically.
+
+Grammar::
+
+    expr   := number | "t" | "pi" | "(" expr ")"
+            | expr ("+" | "-" | "*" | "/" | "**") expr
+            | ("+" | "-") expr
+            | ("sin" | "cos" | "exp" | "sqrt") "(" expr ")"
+
+Evaluation follows numpy semantics with floating-point errors suppressed, so
+``sqrt(-1)`` gives ``nan`` and ``exp(1000)`` gives ``inf``; the scenario
+loader checks finiteness on the simulated time grid.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Expr", "ExprError", "MAX_SOURCE_LENGTH", "MAX_DEPTH", "FUNCTIONS"]
+
+#: Longest accepted expression text; real formulas are far shorter, and the
+#: cap bounds parser work on hostile input.
+MAX_SOURCE_LENGTH = 500
+
+#: Deepest accepted nesting of operators and calls, so that the recursive
+#: evaluator and differentiator stay far from Python's recursion limit.
+MAX_DEPTH = 60
+
+#: The only callable names, each taking exactly one positional argument.
+FUNCTIONS = ("sin", "cos", "exp", "sqrt")
+
+_NP_FUNCTIONS = {"sin": np.sin, "cos": np.cos, "exp": np.exp, "sqrt": np.sqrt}
+_NP_BINARY = {
+    "+": np.add,
+    "-": np.subtract,
+    "*": np.multiply,
+    "/": np.divide,
+    "**": np.power,
+}
+_AST_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+
+# Readable names for the node types people are most likely to try, so that
+# the rejection message says what was rejected rather than an ast class name.
+_REJECTED_NODES = {
+    ast.Subscript: "subscript",
+    ast.Compare: "comparison",
+    ast.BoolOp: "boolean operator",
+    ast.Lambda: "lambda",
+    ast.IfExp: "conditional expression",
+    ast.List: "list",
+    ast.Tuple: "tuple",
+    ast.Set: "set",
+    ast.Dict: "dict",
+    ast.ListComp: "comprehension",
+    ast.SetComp: "comprehension",
+    ast.DictComp: "comprehension",
+    ast.GeneratorExp: "generator expression",
+    ast.JoinedStr: "f-string",
+    ast.NamedExpr: "assignment expression",
+    ast.Await: "await",
+    ast.Yield: "yield",
+    ast.YieldFrom: "yield",
+}
+
+
+class ExprError(ValueError):
+    """An expression text that is not in the whitelisted grammar."""
+
+
+# --- private expression tree -------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Num:
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
+class _T:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class _Pi:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class _Neg:
+    arg: _Node
+
+
+@dataclass(frozen=True, slots=True)
+class _Bin:
+    op: str
+    left: _Node
+    right: _Node
+
+
+@dataclass(frozen=True, slots=True)
+class _Call:
+    fn: str
+    arg: _Node
+
+
+_Node = _Num | _T | _Pi | _Neg | _Bin | _Call
+
+_ZERO = _Num(0.0)
+_ONE = _Num(1.0)
+
+
+def _has_t(node: _Node) -> bool:
+    if isinstance(node, _T):
+        return True
+    if isinstance(node, _Neg | _Call):
+        return _has_t(node.arg)
+    if isinstance(node, _Bin):
+        return _has_t(node.left) or _has_t(node.right)
+    return False
+
+
+def _evaluate(node: _Node, t: np.ndarray) -> np.ndarray | float:
+    if isinstance(node, _Num):
+        return node.value
+    if isinstance(node, _T):
+        return t
+    if isinstance(node, _Pi):
+        return np.pi
+    if isinstance(node, _Neg):
+        return np.negative(_evaluate(node.arg, t))
+    if isinstance(node, _Bin):
+        return _NP_BINARY[node.op](_evaluate(node.left, t), _evaluate(node.right, t))
+    return _NP_FUNCTIONS[node.fn](_evaluate(node.arg, t))
+
+
+# --- translation from the Python ast, with the whitelist ----------------------
+
+
+def _constant(value: object) -> _Num:
+    # bool is a subclass of int, so it must be refused before the int test.
+    if isinstance(value, bool):
+        raise ExprError(f"boolean constant {value!r} is not allowed")
+    if isinstance(value, complex):
+        raise ExprError(f"complex number {value!r} is not allowed")
+    if isinstance(value, str | bytes):
+        raise ExprError(f"string constant {value!r} is not allowed")
+    if not isinstance(value, int | float):
+        raise ExprError(f"constant {value!r} is not allowed")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise ExprError(f"non-finite constant {value!r} is not allowed")
+    return _Num(number)
+
+
+def _translate(node: ast.AST, depth: int) -> _Node:
+    if depth > MAX_DEPTH:
+        raise ExprError(f"expression is nested more than {MAX_DEPTH} levels deep")
+    if isinstance(node, ast.Constant):
+        return _constant(node.value)
+    if isinstance(node, ast.Name):
+        if node.id == "t":
+            return _T()
+        if node.id == "pi":
+            return _Pi()
+        if node.id in FUNCTIONS:
+            raise ExprError(f"function {node.id!r} must be called with one argument")
+        raise ExprError(f"unknown name {node.id!r} (allowed names: t, pi)")
+    if isinstance(node, ast.UnaryOp):
+        operand = _translate(node.operand, depth + 1)
+        if isinstance(node.op, ast.USub):
+            return _Neg(operand)
+        if isinstance(node.op, ast.UAdd):
+            # unary plus is the identity on floats, so it leaves no node
+            return operand
+        raise ExprError(f"unary operator {type(node.op).__name__!r} is not allowed")
+    if isinstance(node, ast.BinOp):
+        op = _AST_BINARY.get(type(node.op))
+        if op is None:
+            raise ExprError(
+                f"binary operator {type(node.op).__name__!r} is not allowed "
+                "(allowed: + - * / **)"
+            )
+        return _Bin(op, _translate(node.left, depth + 1), _translate(node.right, depth + 1))
+    if isinstance(node, ast.Call):
+        return _translate_call(node, depth)
+    if isinstance(node, ast.Attribute):
+        raise ExprError(f"attribute access '.{node.attr}' is not allowed")
+    description = _REJECTED_NODES.get(type(node), f"{type(node).__name__} syntax")
+    raise ExprError(f"{description} is not allowed")
+
+
+def _translate_call(node: ast.Call, depth: int) -> _Call:
+    if isinstance(node.func, ast.Attribute):
+        raise ExprError(
+            f"attribute access '.{node.func.attr}' is not allowed "
+            f"(callable functions: {', '.join(FUNCTIONS)})"
+        )
+    if not isinstance(node.func, ast.Name):
+        raise ExprError(f"only calls of {', '.join(FUNCTIONS)} are allowed")
+    name = node.func.id
+    if name not in FUNCTIONS:
+        raise ExprError(
+            f"call of unknown function {name!r} (allowed: {', '.join(FUNCTIONS)})"
+        )
+    if node.keywords:
+        raise ExprError(f"{name}() takes no keyword arguments")
+    if len(node.args) != 1 or isinstance(node.args[0], ast.Starred):
+        raise ExprError(f"{name}() takes exactly one argument, got {len(node.args)}")
+    return _Call(name, _translate(node.args[0], depth + 1))
+
+
+def _parse_tree(source: str) -> _Node:
+    if not source.strip():
+        raise ExprError("empty expression")
+    if len(source) > MAX_SOURCE_LENGTH:
+        raise ExprError(
+            f"expression is {len(source)} characters long, more than {MAX_SOURCE_LENGTH}"
+        )
+    try:
+        # strip: ast rejects leading blanks as an indentation error
+        tree = ast.parse(source.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExprError(
+            f"invalid syntax in {source!r}: {exc.msg} (column {exc.offset})"
+        ) from None
+    except ValueError as exc:  # e.g. NUL characters
+        raise ExprError(f"invalid expression text {source!r}: {exc}") from None
+    return _translate(tree.body, 0)
+
+
+# --- printing (used for derivatives, whose text is generated) -----------------
+
+_PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2, "**": 4}
+_UNARY_PRECEDENCE = 3
+_ATOM_PRECEDENCE = 5
+
+
+def _precedence(node: _Node) -> int:
+    if isinstance(node, _Bin):
+        return _PRECEDENCE[node.op]
+    if isinstance(node, _Neg):
+        return _UNARY_PRECEDENCE
+    if isinstance(node, _Num) and math.copysign(1.0, node.value) < 0:
+        return _UNARY_PRECEDENCE  # "-2.0" reads back as a unary minus
+    return _ATOM_PRECEDENCE
+
+
+def _wrap(node: _Node, needs_parens: bool) -> str:
+    text = _print(node)
+    return f"({text})" if needs_parens else text
+
+
+def _print(node: _Node) -> str:
+    if isinstance(node, _Num):
+        return repr(node.value)
+    if isinstance(node, _T):
+        return "t"
+    if isinstance(node, _Pi):
+        return "pi"
+    if isinstance(node, _Neg):
+        return "-" + _wrap(node.arg, _precedence(node.arg) < _UNARY_PRECEDENCE)
+    if isinstance(node, _Call):
+        return f"{node.fn}({_print(node.arg)})"
+    prec = _PRECEDENCE[node.op]
+    if node.op == "**":
+        # right-associative; its left operand binds tighter than unary minus,
+        # its right operand may be a bare unary expression (2**-t)
+        left = _wrap(node.left, _precedence(node.left) <= prec)
+        right = _wrap(node.right, _precedence(node.right) < _UNARY_PRECEDENCE)
+    else:
+        # left-associative: keep the original grouping on the right so that
+        # the printed text re-parses to the same tree, rounding included
+        left = _wrap(node.left, _precedence(node.left) < prec)
+        right = _wrap(node.right, _precedence(node.right) <= prec)
+    return f"{left} {node.op} {right}"
+
+
+# --- symbolic differentiation --------------------------------------------------
+
+
+def _fold(op: str, a: float, b: float) -> _Num | None:
+    with np.errstate(all="ignore"):
+        value = float(_NP_BINARY[op](a, b))
+    return _Num(value) if math.isfinite(value) else None
+
+
+def _add(a: _Node, b: _Node) -> _Node:
+    if a == _ZERO:
+        return b
+    if b == _ZERO:
+        return a
+    if isinstance(a, _Num) and isinstance(b, _Num):
+        return _fold("+", a.value, b.value) or _Bin("+", a, b)
+    return _Bin("+", a, b)
+
+
+def _neg(a: _Node) -> _Node:
+    if isinstance(a, _Num):
+        return _Num(-a.value)
+    if isinstance(a, _Neg):
+        return a.arg
+    return _Neg(a)
+
+
+def _sub(a: _Node, b: _Node) -> _Node:
+    if b == _ZERO:
+        return a
+    if a == _ZERO:
+        return _neg(b)
+    if isinstance(a, _Num) and isinstance(b, _Num):
+        return _fold("-", a.value, b.value) or _Bin("-", a, b)
+    return _Bin("-", a, b)
+
+
+def _mul(a: _Node, b: _Node) -> _Node:
+    if a == _ZERO or b == _ZERO:
+        return _ZERO
+    if a == _ONE:
+        return b
+    if b == _ONE:
+        return a
+    if isinstance(a, _Num) and isinstance(b, _Num):
+        return _fold("*", a.value, b.value) or _Bin("*", a, b)
+    return _Bin("*", a, b)
+
+
+def _div(a: _Node, b: _Node) -> _Node:
+    if a == _ZERO:
+        return _ZERO
+    if b == _ONE:
+        return a
+    return _Bin("/", a, b)
+
+
+def _pow(a: _Node, b: _Node) -> _Node:
+    if b == _ONE:
+        return a
+    return _Bin("**", a, b)
+
+
+def _derive(node: _Node) -> _Node:
+    if isinstance(node, _Num | _Pi):
+        return _ZERO
+    if isinstance(node, _T):
+        return _ONE
+    if isinstance(node, _Neg):
+        return _neg(_derive(node.arg))
+    if isinstance(node, _Call):
+        return _mul(_derive_call(node), _derive(node.arg))
+    a, b = node.left, node.right
+    da, db = _derive(a), _derive(b)
+    if node.op == "+":
+        return _add(da, db)
+    if node.op == "-":
+        return _sub(da, db)
+    if node.op == "*":
+        return _add(_mul(da, b), _mul(a, db))
+    if node.op == "/":
+        if db == _ZERO:
+            return _div(da, b)
+        return _div(_sub(_mul(da, b), _mul(a, db)), _pow(b, _Num(2.0)))
+    return _derive_pow(a, b, da, db)
+
+
+def _derive_call(node: _Call) -> _Node:
+    """Derivative of the outer function, evaluated at the argument."""
+    if node.fn == "sin":
+        return _Call("cos", node.arg)
+    if node.fn == "cos":
+        return _neg(_Call("sin", node.arg))
+    if node.fn == "exp":
+        return node
+    return _div(_Num(0.5), node)  # d sqrt(u)/du = 1 / (2 sqrt(u))
+
+
+def _derive_pow(a: _Node, b: _Node, da: _Node, db: _Node) -> _Node:
+    if db == _ZERO:
+        # power rule; b has no t, so b - 1 is also constant
+        exponent = _sub(b, _ONE)
+        return _mul(_mul(b, _pow(a, exponent)), da)
+    if da == _ZERO:
+        # d c**u / dt = c**u * log(c) * u'; log is outside the grammar, but c
+        # is a constant, so log(c) is a plain number
+        with np.errstate(all="ignore"):
+            base = float(_evaluate(a, np.zeros(())))
+        if base > 0 and math.isfinite(base):
+            return _mul(_mul(_Bin("**", a, b), _Num(math.log(base))), db)
+        raise ExprError(
+            f"cannot differentiate {_print(_Bin('**', a, b))!r}: a power with t in the "
+            "exponent needs a positive constant base"
+        )
+    raise ExprError(
+        f"cannot differentiate {_print(_Bin('**', a, b))!r}: t in both base and "
+        "exponent needs log(), which is outside the grammar; rewrite it"
+    )
+
+
+# --- the public class ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Expr:
+    """A validated expression in ``t``, evaluated with numpy.
+
+    Parameters
+    ----------
+    source : str
+        The expression text.  Two expressions are equal iff their texts are.
+        Prefer :meth:`parse`, which also accepts numbers.
+
+    Raises
+    ------
+    ExprError
+        If ``source`` is not in the whitelisted grammar.
+
+    Examples
+    --------
+    >>> e = Expr.parse("-15 - t - sin(0.5*t)")
+    >>> float(e(0.0))
+    -15.0
+    >>> e.derivative().source
+    '-1.0 - cos(0.5 * t) * 0.5'
+    """
+
+    source: str
+    _tree: _Node = field(init=False, compare=False, hash=False, repr=False)
+    _constant: bool = field(init=False, compare=False, hash=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.source, str):
+            raise ExprError(f"expression source must be a string, got {self.source!r}")
+        # frozen dataclass: the compiled form is filled in once, here
+        self._set_tree(_parse_tree(self.source))
+
+    def _set_tree(self, tree: _Node) -> None:
+        object.__setattr__(self, "_tree", tree)
+        object.__setattr__(self, "_constant", not _has_t(tree))
+
+    @classmethod
+    def _from_tree(cls, tree: _Node) -> Expr:
+        # generated trees skip re-parsing, and with it the length limit meant
+        # for user text: a derivative may legitimately be longer
+        expr = cls.__new__(cls)
+        object.__setattr__(expr, "source", _print(tree))
+        expr._set_tree(tree)
+        return expr
+
+    @classmethod
+    def parse(cls, text: str | int | float) -> Expr:
+        """Build an expression from text or a number.
+
+        Parameters
+        ----------
+        text : str, int or float
+            Expression text, or a number, which becomes a constant expression
+            whose ``source`` is its ``repr``.
+
+        Returns
+        -------
+        Expr
+
+        Raises
+        ------
+        ExprError
+            For text outside the grammar, booleans, non-finite numbers and
+            any other type.
+        """
+        if isinstance(text, str):
+            return cls(text)
+        if isinstance(text, bool):
+            raise ExprError(f"boolean {text!r} is not a number or an expression")
+        if isinstance(text, int):
+            return cls(repr(int(text)))
+        if isinstance(text, float):
+            if not math.isfinite(text):
+                raise ExprError(f"non-finite constant {text!r} is not allowed")
+            # float(): numpy scalars repr as "np.float64(...)", not as a number
+            return cls(repr(float(text)))
+        raise ExprError(
+            f"expected a number or an expression string, got {type(text).__name__}"
+        )
+
+    @property
+    def is_constant(self) -> bool:
+        """True when ``t`` does not occur in the expression."""
+        return self._constant
+
+    def __call__(self, t: float | np.ndarray) -> np.ndarray:
+        """Evaluate at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time in seconds.
+
+        Returns
+        -------
+        numpy.ndarray
+            Float array of ``t``'s shape (0-d for a scalar ``t``); ``nan`` or
+            ``inf`` where the value is undefined or overflows.
+        """
+        t = np.asarray(t, dtype=float)
+        with np.errstate(all="ignore"):
+            value = _evaluate(self._tree, t)
+        return np.broadcast_to(np.asarray(value, dtype=float), t.shape).copy()
+
+    def derivative(self) -> Expr:
+        """Exact symbolic derivative with respect to ``t``.
+
+        Returns
+        -------
+        Expr
+            The derivative, lightly simplified; its ``source`` parses back to
+            an equal-valued expression (when within :data:`MAX_SOURCE_LENGTH`).
+
+        Raises
+        ------
+        ExprError
+            For a power whose exponent contains ``t`` and whose base is not a
+            positive constant: its derivative needs ``log``.
+        """
+        return Expr._from_tree(_derive(self._tree))

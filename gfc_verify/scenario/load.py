@@ -1,0 +1,788 @@
+"""Read, override and validate scenario TOML files.
+
+This module is the boundary between user input and the numerical core: every
+check a scenario needs happens here, once, and failures become a single
+:class:`ScenarioError` whose message names the file, the dotted field and
+the reason.  The layout is documented in ``SCHEMA.md`` next to this file.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import os
+import re
+import tomllib
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from gfc_verify.scenario.expr import Expr, ExprError
+from gfc_verify.scenario.schema import (
+    INITIAL_PLAN_RULES,
+    SCHEMA_VERSION,
+    AgentSpec,
+    ControllerSpec,
+    ModelSpec,
+    ObstacleSpec,
+    ReferenceSegment,
+    ReferenceSpec,
+    Scenario,
+    SimulationSpec,
+    TopologySpec,
+)
+
+__all__ = ["ScenarioError", "load_scenario", "loads_scenario", "apply_overrides", "time_grid"]
+
+#: Required and optional keys of every table, by path pattern ("[]" stands for
+#: any array index).  Both validation and ``--set`` use it, so an override may
+#: add an optional key the file omits but never an unknown one.
+_TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "": (
+        ("version", "name", "model", "controller", "simulation", "topology",
+         "reference", "agents"),
+        ("description", "obstacles"),
+    ),
+    "model": (("tau_v", "Ts", "v_max", "u_max"), ()),
+    "controller": (("N", "alpha", "rho", "P", "R", "vo_steps"), ("initial_plan",)),
+    "simulation": (("steps",), ()),
+    "topology": (("communication",), ()),
+    "reference": (("kind", "z"), ("segments",)),
+    "reference.segments[]": (("u",), ("until",)),
+    "agents[]": (("id", "role", "z0", "offset"), ("group",)),
+    "obstacles[]": (("x", "y", "radius", "h_min", "h_max"), ("name",)),
+}
+
+_REFERENCE_KINDS = ("fixed", "input")
+_ROLES = ("leader",)
+_AXES = ("x", "y", "z")
+
+
+class ScenarioError(Exception):
+    """A scenario that cannot be read or is invalid.
+
+    Parameters
+    ----------
+    file : str
+        File name (or another label of the text's origin).
+    field : str or None
+        Dotted path of the offending field, e.g. ``agents[3].z0``, or
+        ``--set KEY`` for a bad override; None for file-level problems.
+    reason : str
+        What is wrong, as a sentence fragment.
+
+    Notes
+    -----
+    ``str(err)`` is one self-contained paragraph, suitable for a CLI that
+    prints it and exits with status 2.
+    """
+
+    def __init__(self, file: str, field: str | None, reason: str) -> None:
+        # all three go to Exception so that pickling (multiprocessing) works
+        super().__init__(file, field, reason)
+        self.file = file
+        self.field = field
+        self.reason = reason
+
+    def __str__(self) -> str:
+        reason = " ".join(self.reason.split())  # one paragraph, whatever the source
+        if not reason.endswith((".", "?")):
+            reason += "."
+        if self.field is None:
+            return f"scenario file '{self.file}': {reason}"
+        if self.field.startswith("--set"):
+            return f"scenario file '{self.file}', option '{self.field}': {reason}"
+        return f"scenario file '{self.file}', field '{self.field}': {reason}"
+
+
+class _FieldError(Exception):
+    """Raised deep inside validation; turned into ScenarioError with the file."""
+
+    def __init__(self, field: str | None, reason: str) -> None:
+        super().__init__(field, reason)
+        self.field = field
+        self.reason = reason
+
+
+# --- small helpers -------------------------------------------------------------
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _describe(value: object) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, int):
+        return f"integer {value}"
+    if isinstance(value, float):
+        return f"float {value!r}"
+    if isinstance(value, str):
+        text = repr(value)
+        return f"string {text if len(text) <= 60 else text[:57] + '...'}"
+    if isinstance(value, list):
+        return f"an array of length {len(value)}"
+    if isinstance(value, dict):
+        return "a table"
+    return f"a {type(value).__name__}"  # TOML dates and times
+
+
+def _suggest(key: str, valid: Sequence[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=1)
+    if close:
+        return f"did you mean '{close[0]}'?"
+    return f"valid keys are {', '.join(valid)}."
+
+
+def _table(value: object, path: str, kind: str) -> dict:
+    if not isinstance(value, dict):
+        raise _FieldError(path, f"must be a table, got {_describe(value)}")
+    required, optional = _TABLES[kind]
+    valid = required + optional
+    for key in value:
+        if key not in valid:
+            where = f"table '{path}'" if path else "the top level"
+            raise _FieldError(
+                _join(path, key), f"unknown key '{key}' in {where}; {_suggest(key, valid)}"
+            )
+    for key in required:
+        if key not in value:
+            raise _FieldError(_join(path, key), "missing required key")
+    return value
+
+
+def _number(value: object, path: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _FieldError(path, f"must be a number, got {_describe(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise _FieldError(path, f"must be a finite number, got {value!r}")
+    return number
+
+
+def _positive(value: object, path: str) -> float:
+    number = _number(value, path)
+    if number <= 0:
+        raise _FieldError(path, f"must be > 0, got {number!r}")
+    return number
+
+
+def _nonnegative(value: object, path: str) -> float:
+    number = _number(value, path)
+    if number < 0:
+        raise _FieldError(path, f"must be >= 0, got {number!r}")
+    return number
+
+
+def _integer(value: object, path: str, minimum: int | None = None) -> int:
+    bound = "" if minimum is None else f" >= {minimum}"
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _FieldError(path, f"must be an integer{bound}, got {_describe(value)}")
+    if minimum is not None and value < minimum:
+        raise _FieldError(path, f"must be an integer{bound}, got {value}")
+    return value
+
+
+def _string(value: object, path: str, choices: Sequence[str] | None = None) -> str:
+    if not isinstance(value, str):
+        raise _FieldError(path, f"must be a string, got {_describe(value)}")
+    if choices is not None and value not in choices:
+        allowed = ", ".join(f"'{c}'" for c in choices)
+        raise _FieldError(path, f"must be one of {allowed}, got '{value}'")
+    return value
+
+
+def _array(value: object, path: str, length: int | None = None, what: str = "values") -> list:
+    if not isinstance(value, list):
+        raise _FieldError(path, f"must be an array of {what}, got {_describe(value)}")
+    if length is not None and len(value) != length:
+        raise _FieldError(
+            path, f"must be an array of {length} {what}, got an array of length {len(value)}"
+        )
+    return value
+
+
+def _vector(value: object, path: str, length: int) -> tuple[float, ...]:
+    items = _array(value, path, length, "numbers")
+    return tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(items))
+
+
+def _expression(value: object, path: str) -> Expr:
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise _FieldError(
+            path, f"must be a number or an expression string in t, got {_describe(value)}"
+        )
+    if not isinstance(value, str):
+        _number(value, path)  # refuses nan and inf with the usual wording
+    try:
+        return Expr.parse(value)
+    except ExprError as exc:
+        raise _FieldError(path, f"invalid expression {value!r}: {exc}") from None
+
+
+def time_grid(model: ModelSpec, controller: ControllerSpec, steps: int) -> np.ndarray:
+    """Sample times on which expressions must be finite.
+
+    Parameters
+    ----------
+    model : ModelSpec
+        Supplies ``Ts``.
+    controller : ControllerSpec
+        Supplies the horizon ``N`` and the velocity-obstacle rows ``vo_steps``.
+    steps : int
+        Number of simulated sampling periods.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``t = k*Ts`` for ``k = 0..steps+N+vo_steps+2``: the run plus the
+        furthest prediction (horizon, then the VO rows of eq. (15)) and a
+        margin for finite differences.
+    """
+    return np.arange(steps + controller.N + controller.vo_steps + 3) * model.Ts
+
+
+def _check_finite(expr: Expr, path: str, grid: np.ndarray, what: str) -> None:
+    bad = ~np.isfinite(expr(grid))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise _FieldError(
+            path,
+            f"{what} {expr.source!r} is not finite at t = {grid[k]:.6g} s (k = {k}); it "
+            f"must be finite on the whole grid t = k*Ts, k = 0..{len(grid) - 1}",
+        )
+
+
+# --- sections --------------------------------------------------------------------
+
+
+def _version(raw: dict) -> int:
+    # checked before anything else: a file of another version may legitimately
+    # have keys this version does not know
+    if "version" not in raw:
+        raise _FieldError(
+            "version", f"missing required key; add 'version = {SCHEMA_VERSION}' at the top"
+        )
+    version = _integer(raw["version"], "version")
+    if version != SCHEMA_VERSION:
+        raise _FieldError(
+            "version",
+            f"unsupported schema version {version}; this gfc_verify reads version "
+            f"{SCHEMA_VERSION}",
+        )
+    return version
+
+
+def _model(value: object) -> ModelSpec:
+    table = _table(value, "model", "model")
+    bounds = {}
+    for key in ("v_max", "u_max"):
+        vec = _vector(table[key], f"model.{key}", 3)
+        for i, component in enumerate(vec):
+            if component <= 0:
+                raise _FieldError(f"model.{key}[{i}]", f"must be > 0, got {component!r}")
+        bounds[key] = vec
+    return ModelSpec(
+        tau_v=_positive(table["tau_v"], "model.tau_v"),
+        Ts=_positive(table["Ts"], "model.Ts"),
+        v_max=bounds["v_max"],
+        u_max=bounds["u_max"],
+    )
+
+
+def _weight_matrix(value: object) -> tuple[tuple[float, ...], ...]:
+    path = "controller.P"
+    items = _array(value, path, what="numbers (diagonal) or 6 rows of 6 numbers")
+    if not any(isinstance(item, list) for item in items):
+        if len(items) != 6:
+            raise _FieldError(
+                path,
+                f"must be 6 numbers (the diagonal) or a 6x6 nested array, got an array of "
+                f"length {len(items)}",
+            )
+        diagonal = _vector(items, path, 6)
+        for i, d in enumerate(diagonal):
+            if d <= 0:
+                raise _FieldError(
+                    f"{path}[{i}]",
+                    f"diagonal entries of P must be > 0 (P positive definite), got {d!r}",
+                )
+        return tuple(
+            tuple(diagonal[i] if i == j else 0.0 for j in range(6)) for i in range(6)
+        )
+    if len(items) != 6:
+        raise _FieldError(path, f"must have 6 rows of 6 numbers, got {len(items)} rows")
+    rows = tuple(_vector(row, f"{path}[{i}]", 6) for i, row in enumerate(items))
+    for i in range(6):
+        for j in range(i + 1, 6):
+            if rows[i][j] != rows[j][i]:
+                raise _FieldError(
+                    f"{path}[{i}][{j}]",
+                    f"P must be symmetric, but P[{i}][{j}] = {rows[i][j]!r} and "
+                    f"P[{j}][{i}] = {rows[j][i]!r}",
+                )
+    smallest = float(np.linalg.eigvalsh(np.array(rows)).min())
+    if smallest <= 0:
+        raise _FieldError(
+            path, f"P must be positive definite, but its smallest eigenvalue is {smallest:.6g}"
+        )
+    return rows
+
+
+def _controller(value: object) -> ControllerSpec:
+    table = _table(value, "controller", "controller")
+    return ControllerSpec(
+        N=_integer(table["N"], "controller.N", 1),
+        alpha=_positive(table["alpha"], "controller.alpha"),
+        rho=_nonnegative(table["rho"], "controller.rho"),
+        P=_weight_matrix(table["P"]),
+        R=_positive(table["R"], "controller.R"),
+        vo_steps=_integer(table["vo_steps"], "controller.vo_steps", 0),
+        initial_plan=_string(
+            table.get("initial_plan", "hold"), "controller.initial_plan", INITIAL_PLAN_RULES
+        ),
+    )
+
+
+def _simulation(value: object) -> SimulationSpec:
+    table = _table(value, "simulation", "simulation")
+    return SimulationSpec(steps=_integer(table["steps"], "simulation.steps", 1))
+
+
+def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
+    table = _table(value, path, "agents[]")
+    agent_id = _integer(table["id"], f"{path}.id", 0)
+    role = _string(table["role"], f"{path}.role")
+    if role not in _ROLES:
+        raise _FieldError(
+            f"{path}.role",
+            f"role '{role}' is not supported: only 'leader' is implemented (the follower "
+            "layer, Algorithms 2-3, is not implemented yet)",
+        )
+    z0 = _vector(table["z0"], f"{path}.z0", 6)
+    for axis in range(3):
+        speed = abs(z0[3 + axis])
+        # z_i(0) must lie in Z_i, and the k = 0 hold plan u = v_i(0) in U_i
+        for key, bound in (("v_max", model.v_max), ("u_max", model.u_max)):
+            if speed > bound[axis]:
+                raise _FieldError(
+                    f"{path}.z0[{3 + axis}]",
+                    f"initial velocity v{_AXES[axis]} = {z0[3 + axis]!r} exceeds "
+                    f"model.{key}[{axis}] = {bound[axis]!r}",
+                )
+    group = table.get("group", agent_id)
+    return AgentSpec(
+        id=agent_id,
+        role=role,
+        group=_integer(group, f"{path}.group", 0),
+        z0=z0,
+        offset=_vector(table["offset"], f"{path}.offset", 3),
+    )
+
+
+def _agents(value: object, model: ModelSpec, controller: ControllerSpec) -> tuple[AgentSpec, ...]:
+    items = _array(value, "agents", what="[[agents]] tables")
+    if not items:
+        raise _FieldError("agents", "must contain at least one [[agents]] table")
+    agents = tuple(_agent(item, f"agents[{i}]", model) for i, item in enumerate(items))
+    first_index: dict[int, int] = {}
+    for i, agent in enumerate(agents):
+        if agent.id in first_index:
+            raise _FieldError(
+                f"agents[{i}].id",
+                f"duplicate agent id {agent.id} (already used by agents[{first_index[agent.id]}])",
+            )
+        first_index[agent.id] = i
+    for i, a in enumerate(agents):
+        for j in range(i + 1, len(agents)):
+            b = agents[j]
+            distance = math.dist(a.z0[:3], b.z0[:3])
+            if distance < 2 * controller.R:
+                raise _FieldError(
+                    f"agents[{j}].z0",
+                    f"initial positions of agents {a.id} and {b.id} are {distance:.6g} m "
+                    f"apart, closer than 2R = {2 * controller.R:.6g} m (eq. (9))",
+                )
+    return agents
+
+
+def _topology(value: object, ids: Sequence[int]) -> TopologySpec:
+    table = _table(value, "topology", "topology")
+    path = "topology.communication"
+    spec = table["communication"]
+    if isinstance(spec, str):
+        if spec != "complete":
+            raise _FieldError(
+                path, f"must be \"complete\" or an array of [id, id] edges, got '{spec}'"
+            )
+        ordered = sorted(ids)
+        return TopologySpec(
+            tuple((a, b) for i, a in enumerate(ordered) for b in ordered[i + 1:])
+        )
+    items = _array(spec, path, what='[id, id] edges (or the string "complete")')
+    known = set(ids)
+    edges = set()
+    for i, item in enumerate(items):
+        edge_path = f"{path}[{i}]"
+        pair = _array(item, edge_path, 2, "agent ids")
+        a = _integer(pair[0], f"{edge_path}[0]")
+        b = _integer(pair[1], f"{edge_path}[1]")
+        for end in (a, b):
+            if end not in known:
+                raise _FieldError(
+                    edge_path,
+                    f"edge [{a}, {b}] names unknown agent id {end} (agent ids: "
+                    f"{', '.join(map(str, ids))})",
+                )
+        if a == b:
+            raise _FieldError(edge_path, f"edge [{a}, {b}] is a self-loop")
+        # undirected: [1, 2] and [2, 1] are the same edge
+        edges.add((min(a, b), max(a, b)))
+    return TopologySpec(tuple(sorted(edges)))
+
+
+def _segments(value: object, grid: np.ndarray) -> tuple[ReferenceSegment, ...]:
+    path = "reference.segments"
+    items = _array(value, path, what="[[reference.segments]] tables")
+    if not items:
+        raise _FieldError(path, "kind = 'input' needs at least one [[reference.segments]] table")
+    segments = []
+    previous = None
+    for i, item in enumerate(items):
+        seg_path = f"{path}[{i}]"
+        table = _table(item, seg_path, "reference.segments[]")
+        components = _array(table["u"], f"{seg_path}.u", 3, "numbers or expressions")
+        u = tuple(_expression(c, f"{seg_path}.u[{j}]") for j, c in enumerate(components))
+        last = i == len(items) - 1
+        if "until" not in table:
+            if not last:
+                raise _FieldError(
+                    f"{seg_path}.until", "missing; only the last segment may be open-ended"
+                )
+            until = None
+        else:
+            until = _number(table["until"], f"{seg_path}.until")
+            if last:
+                raise _FieldError(
+                    f"{seg_path}.until",
+                    "the last segment must be open-ended (no 'until'), so that u_r(t) is "
+                    "defined for every t",
+                )
+            if until < 0 or (previous is not None and until <= previous):
+                bound = "0" if previous is None else f"the previous until = {previous!r}"
+                raise _FieldError(
+                    f"{seg_path}.until",
+                    f"must be strictly increasing and >= 0; {until!r} does not exceed {bound}",
+                )
+        segments.append(ReferenceSegment(u=u, until=until))
+        previous = until
+    # each segment only has to be finite where it is in force, as in input_at
+    start = -math.inf
+    for i, seg in enumerate(segments):
+        stop = math.inf if seg.until is None else seg.until
+        window = grid[(grid > start) & (grid <= stop)]
+        for j, expr in enumerate(seg.u):
+            _check_finite(expr, f"{path}[{i}].u[{j}]", window, "expression")
+        start = stop
+    return tuple(segments)
+
+
+def _reference(value: object, grid: np.ndarray) -> ReferenceSpec:
+    table = _table(value, "reference", "reference")
+    kind = _string(table["kind"], "reference.kind", _REFERENCE_KINDS)
+    z = _vector(table["z"], "reference.z", 6)
+    if kind == "fixed":
+        if "segments" in table:
+            raise _FieldError(
+                "reference.segments", "only allowed with kind = 'input', not kind = 'fixed'"
+            )
+        if any(z[3:]):
+            # a fixed point of eq. (3) has zero velocity; anything else drifts
+            raise _FieldError(
+                "reference.z",
+                f"kind = 'fixed' needs zero velocity z[3:6], got {list(z[3:])}; use "
+                "kind = 'input' for a moving reference",
+            )
+        return ReferenceSpec(kind=kind, z=z)
+    if "segments" not in table:
+        raise _FieldError("reference.segments", "missing; kind = 'input' needs segments")
+    return ReferenceSpec(kind=kind, z=z, segments=_segments(table["segments"], grid))
+
+
+def _obstacle(value: object, index: int, grid: np.ndarray) -> ObstacleSpec:
+    path = f"obstacles[{index}]"
+    table = _table(value, path, "obstacles[]")
+    name = _string(table.get("name", f"o{index + 1}"), f"{path}.name")
+    axes = {}
+    for key in ("x", "y"):
+        expr = _expression(table[key], f"{path}.{key}")
+        _check_finite(expr, f"{path}.{key}", grid, "expression")
+        try:
+            rate = expr.derivative()
+        except ExprError as exc:
+            raise _FieldError(f"{path}.{key}", f"the obstacle velocity is needed: {exc}") from None
+        _check_finite(rate, f"{path}.{key}", grid, "the derivative (obstacle velocity)")
+        axes[key] = expr
+    h_min = _number(table["h_min"], f"{path}.h_min")
+    h_max = _number(table["h_max"], f"{path}.h_max")
+    if h_min >= h_max:
+        raise _FieldError(
+            f"{path}.h_max", f"must be > h_min = {h_min!r}, got {h_max!r}"
+        )
+    return ObstacleSpec(
+        name=name,
+        x=axes["x"],
+        y=axes["y"],
+        radius=_positive(table["radius"], f"{path}.radius"),
+        h_min=h_min,
+        h_max=h_max,
+    )
+
+
+def _obstacles(value: object, grid: np.ndarray) -> tuple[ObstacleSpec, ...]:
+    items = _array(value, "obstacles", what="[[obstacles]] tables")
+    obstacles = tuple(_obstacle(item, i, grid) for i, item in enumerate(items))
+    seen: dict[str, int] = {}
+    for i, obstacle in enumerate(obstacles):
+        if obstacle.name in seen:
+            raise _FieldError(
+                f"obstacles[{i}].name",
+                f"duplicate obstacle name '{obstacle.name}' (already used by "
+                f"obstacles[{seen[obstacle.name]}])",
+            )
+        seen[obstacle.name] = i
+    return obstacles
+
+
+def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
+    version = _version(raw)
+    top = _table(raw, "", "")
+    name = _string(top["name"], "name")
+    if not name.strip():
+        raise _FieldError("name", "must not be empty")
+    model = _model(top["model"])
+    controller = _controller(top["controller"])
+    simulation = _simulation(top["simulation"])
+    grid = time_grid(model, controller, simulation.steps)
+    agents = _agents(top["agents"], model, controller)
+    return Scenario(
+        name=name,
+        description=_string(top.get("description", ""), "description"),
+        model=model,
+        controller=controller,
+        agents=agents,
+        topology=_topology(top["topology"], [a.id for a in agents]),
+        reference=_reference(top["reference"], grid),
+        obstacles=_obstacles(top.get("obstacles", []), grid),
+        simulation=simulation,
+        version=version,
+        overrides=overrides,
+    )
+
+
+# --- overrides -------------------------------------------------------------------
+
+_SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+def _override_path(key: str, option: str) -> list[str | int]:
+    tokens: list[str | int] = []
+    for part in key.split("."):
+        match = _SEGMENT.fullmatch(part)
+        if match is None:
+            raise _FieldError(
+                option,
+                f"malformed key '{key}'; use dotted keys with 0-based indices, e.g. "
+                "controller.N or agents[2].z0",
+            )
+        tokens.append(match.group(1))
+        tokens.extend(int(i) for i in _INDEX.findall(match.group(2)))
+    return tokens
+
+
+def _override_value(text: str) -> object:
+    # a TOML value if it is one ("[1, 2]", "3", "\"s\""), else a bare string,
+    # so that --set obstacles[0].x=30+t needs no shell-quoted TOML quotes
+    try:
+        doc = tomllib.loads(f"v = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    return doc["v"] if list(doc) == ["v"] else text
+
+
+def _apply_one(root: dict, text: str) -> tuple[str, str]:
+    key, sep, value_text = text.partition("=")
+    key, value_text = key.strip(), value_text.strip()
+    option = f"--set {key}" if key else "--set"
+    if not sep or not key:
+        raise _FieldError(option, f"expected KEY=VALUE, e.g. controller.N=5, got {text!r}")
+    tokens = _override_path(key, option)
+    node: object = root
+    kind = ""
+    where = ""
+    for depth, token in enumerate(tokens):
+        last = depth == len(tokens) - 1
+        if isinstance(token, int):
+            if not isinstance(node, list):
+                raise _FieldError(option, f"'{where}' is not an array, so [{token}] is invalid")
+            if token >= len(node):
+                raise _FieldError(
+                    option, f"index {token} is out of range: '{where}' has {len(node)} entries"
+                )
+            kind += "[]"
+            where += f"[{token}]"
+        else:
+            if not isinstance(node, dict):
+                raise _FieldError(option, f"'{where}' is not a table, so '.{token}' is invalid")
+            if token not in node:
+                required, optional = _TABLES.get(kind, ((), ()))
+                known = required + optional
+                if not (last and token in known):
+                    table = f"table '{where}'" if where else "the top level"
+                    hint = _suggest(token, known) if known else "it is not in the file."
+                    raise _FieldError(option, f"no key '{token}' in {table}; {hint}")
+            kind = _join(kind, token)
+            where = _join(where, token)
+        if last:
+            node[token] = _override_value(value_text)
+        else:
+            node = node[token]
+    return key, value_text
+
+
+def _apply_overrides(
+    raw: dict, overrides: Iterable[str], source_name: str
+) -> tuple[dict, tuple[tuple[str, str], ...]]:
+    doc = copy.deepcopy(raw)
+    applied = []
+    for text in overrides:
+        try:
+            applied.append(_apply_one(doc, text))
+        except _FieldError as exc:
+            raise ScenarioError(source_name, exc.field, exc.reason) from None
+    return doc, tuple(applied)
+
+
+def apply_overrides(
+    raw: dict, overrides: Iterable[str], *, source_name: str = "<string>"
+) -> dict:
+    """Apply ``--set KEY=VALUE`` overrides to a parsed TOML document.
+
+    Parameters
+    ----------
+    raw : dict
+        The document as returned by :func:`tomllib.loads`; not modified.
+    overrides : iterable of str
+        ``"dotted.key=VALUE"`` strings, e.g. ``"controller.vo_steps=25"``,
+        ``"agents[2].z0=[0,0,0,0,0,0]"`` or ``"obstacles[0].x=30 + t"``.
+        Indices are 0-based positions in the file's arrays.  VALUE is read as
+        a TOML value, or taken as a bare string if it is not one.
+    source_name : str, optional
+        Name of the document for error messages.
+
+    Returns
+    -------
+    dict
+        A new document with the overrides applied in order, not yet validated.
+
+    Raises
+    ------
+    ScenarioError
+        If an override is malformed or names a path that does not exist
+        (a key the schema allows for that table may be added).
+    """
+    return _apply_overrides(raw, overrides, source_name)[0]
+
+
+# --- entry points ----------------------------------------------------------------
+
+
+def loads_scenario(
+    text: str, source_name: str = "<string>", overrides: Iterable[str] = ()
+) -> Scenario:
+    """Parse and validate a scenario from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    source_name : str, optional
+        Name used in error messages.
+    overrides : iterable of str, optional
+        ``--set`` overrides, see :func:`apply_overrides`; they are applied
+        before validation and recorded in :attr:`Scenario.overrides`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        For any syntax or validation problem.
+    """
+    if not text.strip():
+        raise ScenarioError(source_name, None, "the file is empty (see SCHEMA.md for the layout)")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        # the message carries "(at line L, column C)"
+        raise ScenarioError(source_name, None, f"TOML syntax error: {exc}") from None
+    if not raw:
+        raise ScenarioError(
+            source_name, None, "the file holds no keys, only comments (see SCHEMA.md)"
+        )
+    doc, applied = _apply_overrides(raw, overrides, source_name)
+    try:
+        return _build(doc, applied)
+    except _FieldError as exc:
+        reason = exc.reason
+        for key, value in applied:
+            if exc.field is not None and (
+                exc.field == key or exc.field.startswith((key + ".", key + "["))
+            ):
+                reason = f"{reason.rstrip('.')}; the value comes from --set {key}={value}"
+        raise ScenarioError(source_name, exc.field, reason) from None
+
+
+def load_scenario(path: str | os.PathLike, overrides: Iterable[str] = ()) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; it must be UTF-8 encoded.
+    overrides : iterable of str, optional
+        ``--set`` overrides, see :func:`apply_overrides`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is not UTF-8, or is invalid.
+    """
+    name = os.fspath(path)
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read()
+    except OSError as exc:
+        raise ScenarioError(name, None, f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            name,
+            None,
+            f"is not valid UTF-8: byte 0x{data[exc.start]:02x} at byte offset {exc.start} "
+            f"cannot be decoded ({exc.reason})",
+        ) from None
+    return loads_scenario(text, name, overrides)

@@ -1,0 +1,54 @@
+"""Every numerical tolerance of gfc_verify, named and set in one place.
+
+Verdicts are three-level (see :mod:`gfc_verify.claims.verdict`): a margin
+``m`` of a claim counts as
+
+* ``"holds"`` when ``m >= tol``,
+* ``"within_precision"`` when ``-tol <= m < tol`` (the solver cannot tell),
+* ``"violated"`` when ``m < -tol``,
+
+where ``tol = atol + rtol * scale`` and ``scale`` is the magnitude of the
+quantities compared (e.g. ``|J*(k)|`` for cost claims).  The solver
+tolerances below are what Clarabel is asked for; the verdict tolerances are
+looser by a documented factor because CVXPY's reformulation and the
+interior-point stopping rule leave residuals of that order.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SOLVER_SETTINGS",
+    "GEOMETRY_ATOL",
+    "COST_ATOL",
+    "COST_RTOL",
+    "IDENTITY_RTOL",
+    "TOLERANCES",
+]
+
+#: Clarabel settings used for every solve (feasibility and gap tolerances).
+SOLVER_SETTINGS: dict[str, float | int] = {
+    "tol_gap_abs": 1e-8,
+    "tol_gap_rel": 1e-8,
+    "tol_feas": 1e-8,
+    "max_iter": 200,
+}
+
+#: Distances and constraint rows (metres, m/s): about 1e3 x solver feasibility.
+GEOMETRY_ATOL = 1e-5
+
+#: Cost claims (J*, eta): absolute floor and relative part of the scale.
+COST_ATOL = 1e-6
+COST_RTOL = 1e-6
+
+#: Algebraic identities that hold exactly in floating point up to rounding.
+IDENTITY_RTOL = 1e-9
+
+#: The table reported in every JSON report.
+TOLERANCES: dict[str, float] = {
+    "geometry_atol": GEOMETRY_ATOL,
+    "cost_atol": COST_ATOL,
+    "cost_rtol": COST_RTOL,
+    "identity_rtol": IDENTITY_RTOL,
+    "solver_tol_feas": float(SOLVER_SETTINGS["tol_feas"]),
+    "solver_tol_gap_rel": float(SOLVER_SETTINGS["tol_gap_rel"]),
+}

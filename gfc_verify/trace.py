@@ -1,0 +1,155 @@
+"""The record of one closed-loop run (Algorithm 1), with save and load.
+
+A :class:`Trace` holds every step: realised states, the optimal (or
+fallback) plans, the assumed trajectories exchanged (5)-(6), J_i(k),
+eta_i(k), mu_i, the solver status and time, and the per-agent problem data,
+so that every checker can rebuild the problem of any step without
+re-simulating.  Saved as a single ``.npz`` (no pickles: loading never runs
+code).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from gfc_verify.problems.p2_leader import LeaderData
+
+__all__ = ["Diagnosis", "Trace", "TRACE_FORMAT_VERSION"]
+
+TRACE_FORMAT_VERSION = 1
+
+_DATA_FIELDS = tuple(f.name for f in fields(LeaderData))
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Elastic re-solve of a failed step: slack each constraint family needs."""
+
+    k: int
+    agent: int
+    status: str
+    slacks: dict[str, float]
+
+    def worst(self) -> list[tuple[str, float]]:
+        """Families with non-negligible slack, largest first."""
+        return sorted(
+            ((lbl, s) for lbl, s in self.slacks.items() if s > 1e-6), key=lambda x: -x[1]
+        )
+
+
+@dataclass(frozen=True)
+class Trace:
+    """One run.  Shapes: K steps, n agents, horizon N.
+
+    Attributes
+    ----------
+    scenario_toml : str       the scenario as run (export format)
+    overrides : tuple[str]    ``--set`` overrides that produced it
+    agent_ids : (n,)
+    neighbours : dict[int, tuple[int, ...]]  communication neighbours per agent
+    t : (K+1,)                sampling instants
+    z : (K+1, n, 6)           realised states
+    u : (K, n, 3)             applied inputs u_i(k) = u_i(k|k)
+    u_plan, z_plan : (K, n, N, 3), (K, n, N+1, 6)  optimal plans (fallback: assumed)
+    u_assumed, z_assumed : same shapes, eq. (5)-(6)
+    cost : (K, n)             J_i(k) of the plan in force
+    eta : (K, n)              eta_i(k), eq. (21), of the plan in force
+    mu : (K, n, N+1)          mu_i(k+l|k), eq. (11)
+    status : (K, n) str       solver status; "initial_plan" for k=0 under rule "hold"
+    p1_status : (K, n) str    status of Problem 1 solved alongside, Algorithm 1 step 2
+    fallback : (K, n) bool    the assumed input was applied because the solve failed
+    solve_time : (K, n)       seconds
+    z_r : (K+1, 6)            common reference
+    obstacle_centres : (K+1, n_obs, 2)
+    data : dict[str, ndarray] per-agent Problem 2 data, key ``f"{field}@{agent_id}"``
+    diagnoses : tuple[Diagnosis]
+    """
+
+    scenario_toml: str
+    overrides: tuple[str, ...]
+    agent_ids: np.ndarray
+    neighbours: dict[int, tuple[int, ...]]
+    t: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    u_plan: np.ndarray
+    z_plan: np.ndarray
+    u_assumed: np.ndarray
+    z_assumed: np.ndarray
+    cost: np.ndarray
+    eta: np.ndarray
+    mu: np.ndarray
+    status: np.ndarray
+    p1_status: np.ndarray
+    fallback: np.ndarray
+    solve_time: np.ndarray
+    z_r: np.ndarray
+    obstacle_centres: np.ndarray
+    data: dict[str, np.ndarray] = field(repr=False)
+    diagnoses: tuple[Diagnosis, ...] = ()
+
+    @property
+    def n_steps(self) -> int:
+        return self.u.shape[0]
+
+    @property
+    def scenario(self):
+        """The :class:`~gfc_verify.scenario.Scenario` this trace was run on."""
+        from gfc_verify.scenario import loads_scenario
+
+        return loads_scenario(self.scenario_toml, source_name="<trace>")
+
+    def index(self, agent_id: int) -> int:
+        return int(np.flatnonzero(self.agent_ids == agent_id)[0])
+
+    def leader_data(self, k: int, agent_id: int) -> LeaderData:
+        """Problem 2 data of ``agent_id`` at step ``k``, as it was solved."""
+        return LeaderData(**{f: self.data[f"{f}@{agent_id}"][k] for f in _DATA_FIELDS})
+
+    # ------------------------------------------------------------- save/load
+    def save(self, path: str | Path) -> Path:
+        """Write a compressed ``.npz``; returns the path written."""
+        path = Path(path)
+        arrays = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray)
+        }
+        arrays.update({f"data/{k}": v for k, v in self.data.items()})
+        meta = {
+            "format": TRACE_FORMAT_VERSION,
+            "scenario_toml": self.scenario_toml,
+            "overrides": list(self.overrides),
+            "neighbours": {str(k): list(v) for k, v in self.neighbours.items()},
+            "diagnoses": [
+                {"k": d.k, "agent": d.agent, "status": d.status, "slacks": d.slacks}
+                for d in self.diagnoses
+            ],
+        }
+        arrays["meta"] = np.array(json.dumps(meta))
+        with path.open("wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trace:
+        """Read a trace written by :meth:`save` (``allow_pickle=False``)."""
+        with np.load(Path(path), allow_pickle=False) as npz:
+            meta = json.loads(str(npz["meta"]))
+            if meta.get("format") != TRACE_FORMAT_VERSION:
+                raise ValueError(f"{path}: trace format {meta.get('format')} is not supported")
+            arrays = {k: npz[k] for k in npz.files if k != "meta"}
+        data = {k[5:]: v for k, v in arrays.items() if k.startswith("data/")}
+        plain = {k: v for k, v in arrays.items() if not k.startswith("data/")}
+        return cls(
+            scenario_toml=meta["scenario_toml"],
+            overrides=tuple(meta["overrides"]),
+            neighbours={int(k): tuple(v) for k, v in meta["neighbours"].items()},
+            data=data,
+            diagnoses=tuple(Diagnosis(**d) for d in meta["diagnoses"]),
+            **plain,
+        )
