@@ -1,0 +1,36 @@
+"""The proofs/ walkthroughs name only claims that exist, and every claim is walked through."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from gfc_verify.claims import CLAIMS
+
+PROOFS = Path(__file__).resolve().parents[1] / "proofs"
+
+
+def _summary_claims(text: str) -> set[str]:
+    names = set()
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) > 4 and re.fullmatch(r"[A-Z]\d+", cells[1]):
+            names |= set(re.findall(r"`([a-z_0-9]+)`", cells[3]))
+    return names
+
+
+def test_theorem1_names_only_existing_claims():
+    text = (PROOFS / "theorem1.md").read_text(encoding="utf-8")
+    named = _summary_claims(text)
+    assert named, "the summary table lists no claim"
+    assert named <= set(CLAIMS), named - set(CLAIMS)
+
+
+def test_every_theorem1_claim_is_walked_through():
+    text = (PROOFS / "theorem1.md").read_text(encoding="utf-8")
+    assert set(CLAIMS) <= _summary_claims(text)
+
+
+def test_errata_record_the_22g_erratum():
+    text = (PROOFS / "errata.md").read_text(encoding="utf-8")
+    assert "(22.g)" in text and "(13)" in text

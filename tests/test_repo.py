@@ -1,0 +1,31 @@
+"""The README's two commands stay true: CI runs exactly the README's test command."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _readme_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Two commands for a fresh machine", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```sh\n(.+?)\n```", section)
+
+
+def test_readme_gives_a_main_command_and_a_test_command():
+    main, tests = _readme_commands()
+    assert main.endswith("gfc-verify demo")
+    assert "pytest" in tests
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    _, tests = _readme_commands()
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert tests in ci
+
+
+def test_ci_treats_no_tests_collected_as_failure():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert '"$status" -eq 5' in ci
