@@ -86,12 +86,23 @@ def _run(args, target: str) -> int:
     from gfc_verify.metrics import leader_metrics
     from gfc_verify.plots import save_figures
     from gfc_verify.report import build_report, format_table, write_report
-    from gfc_verify.scenario import resolve_scenario
+    from gfc_verify.scenario import ScenarioError, resolve_scenario
     from gfc_verify.terminal import analyse_terminal
 
     scenario = resolve_scenario(target, overrides=tuple(args.overrides))
     if args.steps is not None and args.steps < 1:
         raise _UsageError(f"option '--steps': must be an integer >= 1, got {args.steps}.")
+    if args.steps is not None and args.steps > scenario.simulation.steps:
+        # The file's expressions were checked on its own run length only: validate
+        # the longer run too (the result is discarded, so it is not marked modified).
+        try:
+            resolve_scenario(
+                target, overrides=(*args.overrides, f"simulation.steps={args.steps}")
+            )
+        except ScenarioError as err:
+            raise ScenarioError(
+                err.file, err.field, f"{err.reason.rstrip('.')} (with --steps {args.steps})"
+            ) from None
     out = _out_dir(args, scenario.name)
     steps = args.steps or scenario.simulation.steps
 

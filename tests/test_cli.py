@@ -258,6 +258,33 @@ def test_bad_input_exits_2_with_one_paragraph_and_no_traceback(tmp_path, capsys,
     assert (tmp_path / "a_file").is_file()
 
 
+@pytest.mark.parametrize("argv", [["run", str(TWO), "--steps", "ten"], ["run"], []])
+def test_malformed_command_lines_exit_2_through_argparse(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert "error" in err and "Traceback" not in err
+
+
+def test_steps_beyond_the_file_are_validated_like_the_file(tmp_path, capsys):
+    # the obstacle's expression is finite on the file's own grid (steps = 10) but not
+    # for t >= 5 s, which a 26-step run reaches through its horizon
+    text = TWO.read_text(encoding="utf-8").replace("steps = 30", "steps = 10")
+    text = text.replace("x = 5\n", 'x = "5 + sqrt(5 - t)"\n')
+    path = tmp_path / "short_lived.toml"
+    path.write_text(text, encoding="utf-8")
+    out = ["--out", str(tmp_path / "out"), "--quiet", "--no-plots"]
+    assert main(["run", str(path), "--steps", "10", *out]) == 0
+    capsys.readouterr()
+    code = main(["run", str(path), "--steps", "26", *out])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert "Traceback" not in err and "\n" not in err
+    for needle in ("short_lived.toml", "obstacles[0].x", "not finite", "--steps 26"):
+        assert needle in err, (needle, err)
+
+
 # --- presets -----------------------------------------------------------------------
 
 
