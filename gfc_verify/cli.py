@@ -81,7 +81,7 @@ def _out_dir(args, name: str) -> Path:
 
 
 def _run(args, target: str) -> int:
-    from gfc_verify.claims import check_theorem1
+    from gfc_verify.claims import check_all
     from gfc_verify.dmpc import build_model, simulate
     from gfc_verify.metrics import leader_metrics
     from gfc_verify.plots import save_figures
@@ -114,7 +114,7 @@ def _run(args, target: str) -> int:
     timings["simulate_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    claims = check_theorem1(trace, scenario)
+    claims = check_all(trace, scenario)
     metrics = leader_metrics(trace, scenario).to_dict()
     model = build_model(scenario)
     c = scenario.controller

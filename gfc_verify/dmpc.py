@@ -1,9 +1,13 @@
-"""The synchronous closed loop of Algorithm 1 (leader law), producing a Trace.
+"""The synchronous closed loop of Algorithms 1-3, producing a Trace.
 
-Each step k, every agent i (synchronously, one exchange per step):
+Each step k, every agent (synchronously, one exchange per step):
 
-1. samples z_i(k) and receives its neighbours' assumed states, eq. (5)-(6);
-2. solves Problem 2 (and Problem 1 alongside, Algorithm 1 step 2);
+1. samples z_i(k) and receives the assumed states (5)-(6) of the agents it
+   communicates with: positions for collision avoidance, full states of its
+   formation neighbours N_i (Algorithm 2, step 1);
+2. solves its problem: Problem 2 for leaders (Algorithm 1), Problem 4 for
+   member-level followers (Algorithm 2) or Problem 5 for group-level
+   followers (Algorithm 3), with Problem 1 or 3 alongside (step 2);
 3. applies u_i(k) = u_i*(k|k) and forms the next assumed plan by shifting
    its optimal plan and appending the velocity-hold input u^K = v_i*(k+N|k).
 
@@ -11,6 +15,10 @@ A failed solve (any status other than optimal / optimal_inaccurate) is
 recorded with its status; the agent then applies its assumed input (the
 shifted candidate) and an elastic re-solve records which constraint
 families conflict and by how much.  The run always continues.
+
+Agents may have different horizons (N for leaders, N_f for followers).  A
+receiver needing more steps of a sender's assumed trajectory than the sender
+plans extends it by velocity hold, the extension (15) and (32) already use.
 
 The simulator never plots and never checks claims: it records.
 """
@@ -25,12 +33,29 @@ import numpy as np
 from gfc_verify.model import LinearModel
 from gfc_verify.problems.p1_terminal_leader import TerminalProblem
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, pairwise_mu
+from gfc_verify.problems.p3_terminal_follower import (
+    FollowerTerminalProblem,
+    follower_stage_cost,
+)
+from gfc_verify.problems.p4_follower_member import FollowerData, FollowerProblem
+from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.trace import Diagnosis, Trace
 
-__all__ = ["build_model", "hold_plan", "shift_plan", "LeaderLaw", "simulate"]
+__all__ = [
+    "build_model",
+    "hold_plan",
+    "shift_plan",
+    "assumed_view",
+    "collision_set",
+    "group_safety_radius",
+    "LeaderLaw",
+    "FollowerLaw",
+    "make_law",
+    "simulate",
+]
 
 
 def build_model(scenario: Scenario) -> LinearModel:
@@ -60,6 +85,69 @@ def shift_plan(
     return u_next, z_next
 
 
+def assumed_view(model: LinearModel, z_hat: np.ndarray, n: int) -> np.ndarray:
+    """The first n+1 assumed states, extended by velocity hold if the sender plans fewer."""
+    if z_hat.shape[0] >= n + 1:
+        return z_hat[: n + 1]
+    rows = [z_hat]
+    z = z_hat[-1]
+    for _ in range(n + 1 - z_hat.shape[0]):
+        z = model.step(z, z[3:6])
+        rows.append(z[None])
+    return np.vstack(rows)
+
+
+def collision_set(scenario: Scenario, agent_id: int) -> tuple[int, ...]:
+    """Agents whose assumed positions enter (10)-(11) for ``agent_id``.
+
+    ``controller.collision_set == "paper"``: a leader avoids the leaders it
+    communicates with (Problem 2); a follower of group m avoids the followers
+    of group m and of the adjacent groups n in N_m (eq. (29)), N_m being the
+    groups whose leaders are formation neighbours of leader m.
+    ``"communication"``: every communication neighbour.
+    """
+    comm = scenario.topology.neighbours(agent_id)
+    if scenario.controller.collision_set == "communication":
+        return comm
+    me = scenario.agent(agent_id)
+    if me.role == "leader":
+        return tuple(j for j in comm if scenario.agent(j).role == "leader")
+    leader = scenario.leader_of(me.group)
+    groups = {me.group} | {
+        scenario.agent(j).group for j in scenario.topology.formation_neighbours(leader)
+        if scenario.agent(j).role == "leader"
+    }
+    return tuple(
+        j for j in comm
+        if scenario.agent(j).role == "follower" and scenario.agent(j).group in groups
+    )
+
+
+def group_safety_radius(scenario: Scenario, group: int) -> float:
+    """R + max_{i in G_m} ||d_im||: the leader's obstacle radius under the group-level strategy.
+
+    A disc of this radius around the leader contains every follower that
+    holds its formation slot, so obstacles kept R + r_s from the disc's
+    boundary are kept clear of the whole group (Section 3.1; the paper does
+    not fix the rule).
+    """
+    offsets = [np.linalg.norm(scenario.agent(i).offset) for i in scenario.followers_of(group)]
+    return scenario.controller.R + (max(offsets) if offsets else 0.0)
+
+
+@dataclass(frozen=True)
+class StepContext:
+    """What every agent may read at step k (exchanged or measured)."""
+
+    k: int
+    assumed: dict[int, np.ndarray]  # id -> assumed states, own horizon
+    z_r: np.ndarray
+    u_r: np.ndarray
+    z_hist: np.ndarray  # (K+1, n, 6), rows 0..k valid
+    u_hist: np.ndarray  # (K, n, 3), rows 0..k-1 valid
+    index: dict[int, int]
+
+
 @dataclass
 class _StepResult:
     u_plan: np.ndarray
@@ -76,45 +164,82 @@ class _StepResult:
 class LeaderLaw:
     """Algorithm 1 for one leader: its Problem 2 and Problem 1, built once."""
 
+    kind = "leader"
+
     def __init__(self, scenario: Scenario, model: LinearModel, agent_id: int) -> None:
         c = scenario.controller
         self.agent = scenario.agent(agent_id)
-        self.neighbours = scenario.topology.neighbours(agent_id)
-        self.N, self.model, self.c = c.N, model, c
-        self.offset_z = np.concatenate([self.agent.offset, np.zeros(3)])
-        self.obstacles = scenario.obstacles
-        self.problem = LeaderProblem(
-            model.G, model.H, c.N, c.alpha, c.rho, c.P_matrix, c.R,
-            scenario.model.v_max, scenario.model.u_max, c.vo_steps, model.Ts,
-            len(self.neighbours), [o.radius for o in scenario.obstacles],
-        )
-        self.terminal = TerminalProblem(model.G, model.H, c.P_matrix, c.alpha, c.rho)
+        self.model, self.c = model, c
+        self.horizon = self._horizon(c)
+        self.neighbours = collision_set(scenario, agent_id)
+        self.offset_z = np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
+        self.obstacles = () if self._obstacle_free(scenario) else scenario.obstacles
+        self.extra_radius = self._extra_radius(scenario)
+        self.problem = self._build_problem(scenario)
+        self.terminal = self._build_terminal(scenario)
 
-    def data(
-        self, k: int, z_k: np.ndarray, assumed: dict[int, np.ndarray],
-        z_r: np.ndarray, u_r: np.ndarray,
-    ) -> LeaderData:
-        """Problem 2 data at step k: measured state, reference, exchanged plans."""
-        N, Ts = self.N, self.model.Ts
+    # -- hooks the follower law overrides
+    def _horizon(self, c) -> int:
+        return c.N
+
+    def _obstacle_free(self, scenario: Scenario) -> bool:
+        return False
+
+    def _extra_radius(self, scenario: Scenario) -> float:
+        """Group-level strategy: the leader covers its group (:func:`group_safety_radius`)."""
+        if scenario.controller.strategy == "group" and scenario.followers_of(self.agent.group):
+            return group_safety_radius(scenario, self.agent.group) - scenario.controller.R
+        return 0.0
+
+    def _problem_args(self, scenario: Scenario) -> tuple:
+        c, m = self.c, self.model
+        return (m.G, m.H, self.horizon, c.alpha, c.rho, c.P_matrix, c.R,
+                scenario.model.v_max, scenario.model.u_max, c.vo_steps, m.Ts,
+                len(self.neighbours))
+
+    def _build_problem(self, scenario: Scenario) -> LeaderProblem:
+        return LeaderProblem(
+            *self._problem_args(scenario),
+            [o.radius + self.extra_radius for o in self.obstacles], drop=self.c.drop,
+        )
+
+    def _build_terminal(self, scenario: Scenario) -> TerminalProblem:
+        c = self.c
+        return TerminalProblem(self.model.G, self.model.H, c.P_matrix, c.alpha, c.rho)
+
+    def reference(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
+        """z_ir(k+l), l = 0..N, and u_r(k+l), l = 0..N (the last for (17))."""
+        k, N = ctx.k, self.horizon
+        return ctx.z_r[k : k + N + 1] + self.offset_z, ctx.u_r[k : k + N + 1]
+
+    def data(self, z_k: np.ndarray, ctx: StepContext) -> LeaderData:
+        """Problem data at step k: measured state, reference, exchanged plans."""
+        N, Ts, k = self.horizon, self.model.Ts, ctx.k
         t = Ts * np.arange(k, k + N + 1)
         n_obs = len(self.obstacles)
+        z_ref, u_ref = self.reference(ctx)
         return LeaderData(
             z0=z_k.copy(),
-            z_ref=z_r[k : k + N + 1] + self.offset_z,
-            u_ref=u_r[k : k + N].copy(),
-            z_hat=assumed[self.agent.id].copy(),
-            z_hat_nb=np.array([assumed[j] for j in self.neighbours]).reshape(-1, N + 1, 6),
+            z_ref=z_ref,
+            u_ref=u_ref[:N].copy(),
+            z_hat=assumed_view(self.model, ctx.assumed[self.agent.id], N),
+            z_hat_nb=np.array(
+                [assumed_view(self.model, ctx.assumed[j], N) for j in self.neighbours]
+            ).reshape(-1, N + 1, 6),
             obs_centre=np.array([o.centre(t) for o in self.obstacles]).reshape(n_obs, N + 1, 2),
             obs_velocity=np.array([o.velocity(t[-1]) for o in self.obstacles]).reshape(n_obs, 2),
         )
 
+    def stage_cost_0(self, data: LeaderData, du0: np.ndarray, dz0: np.ndarray) -> float:
+        """L_i(k|k) as it enters eta, eq. (21)."""
+        return float(self.c.alpha * dz0 @ dz0 + self.c.rho * du0 @ du0)
+
     def eta(
         self, data: LeaderData, u_plan: np.ndarray, z_plan: np.ndarray, u_r_N: np.ndarray
     ) -> tuple[float, str]:
-        """eta_i(k) of eq. (21) and the status of Problem 1 solved for this plan."""
+        """eta_i(k) (eq. (21) or (35)) and the status of Problem 1 or 3 solved for this plan."""
         dz = z_plan - data.z_ref
-        du0 = u_plan[0] - data.u_ref[0]
-        stage0 = self.c.alpha * dz[0] @ dz[0] + self.c.rho * du0 @ du0
+        stage0 = self.stage_cost_0(data, u_plan[0] - data.u_ref[0], dz[0])
         sol = self.terminal.solve(dz[-1], z_plan[-1, 3:6] - u_r_N, stage0)
         return sol.eta_closed_form, sol.status
 
@@ -122,7 +247,7 @@ class LeaderLaw:
         self, data: LeaderData, candidate: tuple[np.ndarray, np.ndarray],
         u_r_N: np.ndarray, solve: bool,
     ) -> _StepResult:
-        """Solve Problem 2 (or keep the candidate when ``solve`` is False)."""
+        """Solve (or keep the candidate when ``solve`` is False)."""
         self.problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
@@ -142,12 +267,100 @@ class LeaderLaw:
         )
 
 
+class FollowerLaw(LeaderLaw):
+    """Algorithm 2 (member-level, Problem 4) or 3 (group-level, Problem 5) for one follower."""
+
+    def __init__(self, scenario: Scenario, model: LinearModel, agent_id: int) -> None:
+        c = scenario.controller
+        self.kind = c.strategy
+        self.formation = scenario.topology.formation_neighbours(agent_id)
+        self.d_form = np.array([
+            scenario.absolute_offset(agent_id) - scenario.absolute_offset(j)
+            for j in self.formation
+        ]).reshape(-1, 3)
+        me = scenario.agent(agent_id)
+        self.leader = scenario.leader_of(me.group)
+        self.own_offset_z = np.concatenate([me.offset, np.zeros(3)])
+        super().__init__(scenario, model, agent_id)
+
+    def _horizon(self, c) -> int:
+        return c.follower_horizon
+
+    def _obstacle_free(self, scenario: Scenario) -> bool:
+        return scenario.controller.strategy == "group"
+
+    def _extra_radius(self, scenario: Scenario) -> float:
+        return 0.0
+
+    def _build_problem(self, scenario: Scenario) -> FollowerProblem:
+        cls = GroupFollowerProblem if self.kind == "group" else FollowerProblem
+        kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
+                  "drop": self.c.drop}
+        if cls is FollowerProblem:
+            kwargs["obstacle_radii"] = [o.radius for o in self.obstacles]
+        return cls(*self._problem_args(scenario), **kwargs)
+
+    def _build_terminal(self, scenario: Scenario) -> FollowerTerminalProblem:
+        c = self.c
+        return FollowerTerminalProblem(
+            self.model.G, self.model.H, c.P_matrix, c.alpha, c.rho, c.beta, len(self.formation)
+        )
+
+    def reference(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
+        """Member-level: the group's reference (28).  Group-level: the leader's record (42).
+
+        Group-level: z_m(k+l-N_f) + d_im^z and u_m(k+l-N_f); before the leader
+        has flown N_f steps, its initial state held at rest (velocity hold).
+        """
+        if self.kind == "member":
+            return super().reference(ctx)
+        k, N = ctx.k, self.horizon
+        a = ctx.index[self.leader]
+        times = np.arange(k, k + N + 1) - N
+        z_m = ctx.z_hist[np.maximum(times, 0), a]
+        u_m = np.where(
+            (times >= 0)[:, None],
+            ctx.u_hist[np.clip(times, 0, max(ctx.u_hist.shape[0] - 1, 0)), a],
+            ctx.z_hist[0, a, 3:6],
+        )
+        return z_m + self.own_offset_z, u_m
+
+    def data(self, z_k: np.ndarray, ctx: StepContext) -> FollowerData:
+        base = super().data(z_k, ctx)
+        N = self.horizon
+        return FollowerData(
+            **vars(base),
+            z_hat_form=np.array(
+                [assumed_view(self.model, ctx.assumed[j], N) for j in self.formation]
+            ).reshape(-1, N + 1, 6),
+            d_form=self.d_form,
+        )
+
+    def stage_cost_0(self, data: FollowerData, du0: np.ndarray, dz0: np.ndarray) -> float:
+        """The stage part of eta_{i-f}, eq. (35)."""
+        d_z = np.concatenate([data.d_form, np.zeros((len(self.formation), 3))], axis=1)
+        z_ij0 = data.z0[None] - data.z_hat_form[:, 0] - d_z
+        c = self.c
+        return follower_stage_cost(c.alpha, c.beta, c.rho, c.gamma, dz0, z_ij0, du0)
+
+
+def make_law(scenario: Scenario, model: LinearModel, agent_id: int) -> LeaderLaw:
+    """The law an agent runs: Algorithm 1 for leaders, 2 or 3 for followers."""
+    if scenario.agent(agent_id).role == "leader":
+        return LeaderLaw(scenario, model, agent_id)
+    return FollowerLaw(scenario, model, agent_id)
+
+
+def _padded(shape: tuple, fill=np.nan) -> np.ndarray:
+    return np.full(shape, fill)
+
+
 def simulate(
     scenario: Scenario,
     steps: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> Trace:
-    """Run Algorithm 1 for every agent of ``scenario`` and return the Trace.
+    """Run Algorithms 1-3 for every agent of ``scenario`` and return the Trace.
 
     Parameters
     ----------
@@ -160,54 +373,74 @@ def simulate(
     K = int(steps if steps is not None else scenario.simulation.steps)
     model = build_model(scenario)
     c = scenario.controller
-    N = c.N
     ids = scenario.agent_ids
     n = len(ids)
-    z_r, u_r = reference_trajectory(scenario.reference, model, K + N + 1)
-    laws = {i: LeaderLaw(scenario, model, i) for i in ids}
+    index = {i: a for a, i in enumerate(ids)}
+    laws = {i: make_law(scenario, model, i) for i in ids}
+    horizon = np.array([laws[i].horizon for i in ids])
+    Nmax = int(horizon.max())
+    W = c.vo_steps
+    z_r, u_r = reference_trajectory(scenario.reference, model, K + Nmax + 1)
+    # Leaders first: a group-level follower's eta needs u_m(k) (its leader's
+    # input at k); the problems themselves only use what was exchanged.
+    order = sorted(ids, key=lambda i: laws[i].kind != "leader")
 
     z = np.empty((K + 1, n, 6))
     z[0] = [a.z0 for a in scenario.agents]
+    u = np.zeros((K, n, 3))
     shape = (K, n)
     rec = {
-        "u_plan": np.empty(shape + (N, 3)), "z_plan": np.empty(shape + (N + 1, 6)),
-        "u_assumed": np.empty(shape + (N, 3)), "z_assumed": np.empty(shape + (N + 1, 6)),
-        "cost": np.empty(shape), "eta": np.empty(shape), "mu": np.empty(shape + (N + 1,)),
+        "u_plan": _padded(shape + (Nmax, 3)), "z_plan": _padded(shape + (Nmax + 1, 6)),
+        "u_assumed": _padded(shape + (Nmax, 3)), "z_assumed": _padded(shape + (Nmax + 1, 6)),
+        "cost": _padded(shape), "eta": _padded(shape), "mu": _padded(shape + (Nmax + 1,)),
         "solve_time": np.zeros(shape), "fallback": np.zeros(shape, dtype=bool),
     }
+    compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
+              "b_ray": _padded(shape + (W,)), "nu_ray": _padded(shape + (W,)),
+              "S": _padded(shape)}
     status = np.empty(shape, dtype="<U24")
     p1_status = np.empty(shape, dtype="<U24")
     data_rec: dict[str, list] = {}
     diagnoses = []
 
     # k = 0: the hold plan is the assumed trajectory everyone exchanges.
-    assumed = {i: hold_plan(model, z[0, a], N) for a, i in enumerate(ids)}
+    assumed = {i: hold_plan(model, z[0, index[i]], laws[i].horizon) for i in ids}
     for k in range(K):
-        z_hat = {i: assumed[i][1] for i in ids}
+        ctx = StepContext(k, {i: assumed[i][1] for i in ids}, z_r, u_r, z, u, index)
         solve = k > 0 or c.initial_plan == "solve"
-        for a, i in enumerate(ids):
-            law = laws[i]
-            data = law.data(k, z[k, a], z_hat, z_r, u_r)
-            res = law.step(data, assumed[i], u_r[k + N], solve)
+        for i in order:
+            a, law, N = index[i], laws[i], laws[i].horizon
+            data = law.data(z[k, a], ctx)
+            u_r_N = law.reference(ctx)[1][N]
+            if law.kind == "group":  # u_m(k), decided this step by the leader
+                u_r_N = u[k, index[law.leader]]
+            res = law.step(data, assumed[i], u_r_N, solve)
+            u[k, a] = res.u_plan[0]
             for f, v in vars(data).items():
                 data_rec.setdefault(f"{f}@{i}", []).append(v)
-            rec["u_plan"][k, a], rec["z_plan"][k, a] = res.u_plan, res.z_plan
-            rec["u_assumed"][k, a], rec["z_assumed"][k, a] = assumed[i]
+            rec["u_plan"][k, a, :N], rec["z_plan"][k, a, : N + 1] = res.u_plan, res.z_plan
+            rec["u_assumed"][k, a, :N], rec["z_assumed"][k, a, : N + 1] = assumed[i]
             rec["cost"][k, a], rec["eta"][k, a] = res.cost, res.eta
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
             status[k, a], p1_status[k, a] = res.status, res.p1_status
-            nb = law.neighbours
-            rec["mu"][k, a] = (
-                pairwise_mu(z_hat[i][None, :, 0:3], np.array([z_hat[j][:, 0:3] for j in nb]),
-                            c.R).min(axis=0)
-                if nb else np.inf
-            )
+            if law.neighbours:
+                rec["mu"][k, a, : N + 1] = pairwise_mu(
+                    data.z_hat[None, :, 0:3], data.z_hat_nb[:, :, 0:3], c.R
+                ).min(axis=0)
+            else:
+                rec["mu"][k, a, : N + 1] = np.inf
+            if isinstance(data, FollowerData) and law.formation:
+                bnd = law.problem.bounds(data)
+                compat["a"][k, a], compat["b"][k, a], compat["nu"][k, a] = bnd.a, bnd.b, bnd.nu
+                compat["b_ray"][k, a], compat["nu_ray"][k, a] = bnd.b_ray, bnd.nu_ray
+                compat["S"][k, a] = bnd.S
             if res.diagnosis is not None:
                 diagnoses.append(Diagnosis(k, i, res.status, res.diagnosis))
         # Apply u(k) = u*(k|k) and exchange the shifted plans (one exchange per step).
-        for a, i in enumerate(ids):
-            z[k + 1, a] = model.step(z[k, a], rec["u_plan"][k, a, 0])
-            assumed[i] = shift_plan(model, rec["u_plan"][k, a], rec["z_plan"][k, a])
+        for i in ids:
+            a, N = index[i], laws[i].horizon
+            z[k + 1, a] = model.step(z[k, a], u[k, a])
+            assumed[i] = shift_plan(model, rec["u_plan"][k, a, :N], rec["z_plan"][k, a, : N + 1])
         if progress is not None:
             progress(k)
 
@@ -222,12 +455,16 @@ def simulate(
         neighbours={i: laws[i].neighbours for i in ids},
         t=t,
         z=z,
-        u=rec["u_plan"][:, :, 0].copy(),
+        u=u,
         status=status,
         p1_status=p1_status,
         z_r=z_r[: K + 1],
         obstacle_centres=centres,
         data={k: np.array(v) for k, v in data_rec.items()},
         diagnoses=tuple(diagnoses),
+        law=np.array([laws[i].kind for i in ids]),
+        horizon=horizon,
+        group=np.array([scenario.agent(i).group for i in ids]),
+        compat=compat,
         **rec,
     )

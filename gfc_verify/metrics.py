@@ -469,7 +469,7 @@ def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
     """
     ids = np.asarray(trace.agent_ids)
     p = np.asarray(trace.z, dtype=float)[..., 0:3]
-    offsets = np.array([scenario.agent(int(i)).offset for i in ids], dtype=float).reshape(-1, 3)
+    offsets = np.array([scenario.absolute_offset(int(i)) for i in ids], dtype=float).reshape(-1, 3)
     n = ids.size
     obstacles = scenario.obstacles
     if obstacles:

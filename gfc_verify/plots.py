@@ -134,7 +134,7 @@ def _positions(trace: Trace) -> np.ndarray:
 
 def _targets(trace: Trace, scenario: Scenario) -> np.ndarray:
     """p_r(k) + d_ir, shape (K+1, n, 3): where each UAV should be."""
-    offsets = np.array([scenario.agent(int(i)).offset for i in trace.agent_ids], dtype=float)
+    offsets = np.array([scenario.absolute_offset(int(i)) for i in trace.agent_ids], dtype=float)
     return np.asarray(trace.z_r, dtype=float)[:, None, 0:3] + offsets[None]
 
 

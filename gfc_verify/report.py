@@ -168,10 +168,10 @@ def format_table(report: dict) -> str:
     head = f"scenario: {sc['name']}"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
-    rows = [("claim", "verdict", "worst margin", "tolerance", "viol.", "where")]
+    rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "viol.", "where")]
     for c in report["claims"]:
         rows.append((
-            c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
+            c["scope"], c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
             f"{c['violations']}/{c['n_checked']}", _fmt_where(c["where"]),
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from gfc_verify.problems.p2_leader import LeaderData
+from gfc_verify.problems.p4_follower_member import FollowerData
 
 __all__ = ["Diagnosis", "Trace", "TRACE_FORMAT_VERSION"]
 
 TRACE_FORMAT_VERSION = 1
 
 _DATA_FIELDS = tuple(f.name for f in fields(LeaderData))
+_FOLLOWER_FIELDS = tuple(f.name for f in fields(FollowerData))
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,10 @@ class Diagnosis:
 
 @dataclass(frozen=True)
 class Trace:
-    """One run.  Shapes: K steps, n agents, horizon N.
+    """One run.  Shapes: K steps, n agents, N the longest horizon.
+
+    Agents with a shorter horizon (followers' N_f) have their plan arrays
+    padded with NaN beyond it; :meth:`plan` returns the unpadded plan.
 
     Attributes
     ----------
@@ -65,8 +70,14 @@ class Trace:
     solve_time : (K, n)       seconds
     z_r : (K+1, 6)            common reference
     obstacle_centres : (K+1, n_obs, 2)
-    data : dict[str, ndarray] per-agent Problem 2 data, key ``f"{field}@{agent_id}"``
+    data : dict[str, ndarray] per-agent problem data, key ``f"{field}@{agent_id}"``
     diagnoses : tuple[Diagnosis]
+    law : (n,) str            "leader", "member" or "group" (Algorithm 1, 2 or 3)
+    horizon : (n,)            each agent's horizon
+    group : (n,)              each agent's group
+    compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
+                              leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray
+                              (K,n,W), S (K,n) = gamma alpha ||dz(k|k)||^2
     """
 
     scenario_toml: str
@@ -91,6 +102,10 @@ class Trace:
     obstacle_centres: np.ndarray
     data: dict[str, np.ndarray] = field(repr=False)
     diagnoses: tuple[Diagnosis, ...] = ()
+    law: np.ndarray = field(default_factory=lambda: np.array([], dtype="<U6"))
+    horizon: np.ndarray = field(default_factory=lambda: np.array([], dtype=int))
+    group: np.ndarray = field(default_factory=lambda: np.array([], dtype=int))
+    compat: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def n_steps(self) -> int:
@@ -106,9 +121,32 @@ class Trace:
     def index(self, agent_id: int) -> int:
         return int(np.flatnonzero(self.agent_ids == agent_id)[0])
 
+    def problem_data(self, k: int, agent_id: int) -> LeaderData:
+        """The data of ``agent_id``'s problem at step ``k``, as it was solved."""
+        if self.law[self.index(agent_id)] == "leader":
+            return LeaderData(**{f: self.data[f"{f}@{agent_id}"][k] for f in _DATA_FIELDS})
+        return FollowerData(**{f: self.data[f"{f}@{agent_id}"][k] for f in _FOLLOWER_FIELDS})
+
     def leader_data(self, k: int, agent_id: int) -> LeaderData:
-        """Problem 2 data of ``agent_id`` at step ``k``, as it was solved."""
-        return LeaderData(**{f: self.data[f"{f}@{agent_id}"][k] for f in _DATA_FIELDS})
+        """Problem 2 data of leader ``agent_id`` at step ``k`` (see :meth:`problem_data`)."""
+        if self.law[self.index(agent_id)] != "leader":
+            raise ValueError(f"agent {agent_id} is a follower; use problem_data")
+        return self.problem_data(k, agent_id)
+
+    def plan(self, k: int, agent_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """The plan in force at step k, without padding: (u (N_i, 3), z (N_i+1, 6))."""
+        a = self.index(agent_id)
+        N = int(self.horizon[a])
+        return self.u_plan[k, a, :N], self.z_plan[k, a, : N + 1]
+
+    def agents_of(self, law: str | None = None, group: int | None = None) -> np.ndarray:
+        """Ids of the agents running ``law`` and/or in ``group``."""
+        mask = np.ones(len(self.agent_ids), dtype=bool)
+        if law is not None:
+            mask &= self.law == law
+        if group is not None:
+            mask &= self.group == group
+        return self.agent_ids[mask]
 
     # ------------------------------------------------------------- save/load
     def save(self, path: str | Path) -> Path:
@@ -120,6 +158,7 @@ class Trace:
             if isinstance(getattr(self, f.name), np.ndarray)
         }
         arrays.update({f"data/{k}": v for k, v in self.data.items()})
+        arrays.update({f"compat/{k}": v for k, v in self.compat.items()})
         meta = {
             "format": TRACE_FORMAT_VERSION,
             "scenario_toml": self.scenario_toml,
@@ -144,12 +183,14 @@ class Trace:
                 raise ValueError(f"{path}: trace format {meta.get('format')} is not supported")
             arrays = {k: npz[k] for k in npz.files if k != "meta"}
         data = {k[5:]: v for k, v in arrays.items() if k.startswith("data/")}
-        plain = {k: v for k, v in arrays.items() if not k.startswith("data/")}
+        compat = {k[7:]: v for k, v in arrays.items() if k.startswith("compat/")}
+        plain = {k: v for k, v in arrays.items() if "/" not in k}
         return cls(
             scenario_toml=meta["scenario_toml"],
             overrides=tuple(meta["overrides"]),
             neighbours={int(k): tuple(v) for k, v in meta["neighbours"].items()},
             data=data,
+            compat=compat,
             diagnoses=tuple(Diagnosis(**d) for d in meta["diagnoses"]),
             **plain,
         )

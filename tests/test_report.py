@@ -80,16 +80,16 @@ def test_format_table_on_a_minimal_report():
     lines = table.splitlines()
     assert lines[0] == "scenario: hand-made"
     header = lines[2].split()
-    assert header[:2] == ["claim", "verdict"]
+    assert header[:3] == ["scope", "claim", "verdict"]
     assert set(lines[3].replace(" ", "")) == {"-"}  # the rule under the header
-    obstacle = next(line for line in lines if line.startswith("obstacle_safety"))
+    obstacle = next(line for line in lines if " obstacle_safety " in line)
     assert "violated" in obstacle
     assert "-1.5" in obstacle
     assert "1.0e-05" in obstacle
     assert "1/12" in obstacle
     assert "k=10, agent=1, obstacle=ram" in obstacle
-    collision = next(line for line in lines if line.startswith("collision_safety"))
-    assert collision.split()[:3] == ["collision_safety", "not_checked", "-"]
+    collision = next(line for line in lines if " collision_safety " in line)
+    assert collision.split()[:4] == ["leaders", "collision_safety", "not_checked", "-"]
     metric = {line.split()[0]: line for line in lines[6:] if line.strip()}
     assert metric["d_ij_min"].split()[-1] == "-"
     assert "0.25 m" in metric["d_obs_min"] and "k=3" in metric["d_obs_min"]

@@ -59,7 +59,7 @@ offset = [0, 2, 0]
 [[agents]]
 id = 2
 role = "leader"
-group = 1
+group = 7
 z0 = [0, -2, 0, 1, 0, 0]
 offset = [0, -2, 0]
 
@@ -84,6 +84,37 @@ u = [3, 0, 0]
 [[reference.segments]]
 u = ["3", "2*sin(t)", "0"]
 """
+
+
+# BASE plus two followers of group 1 (leader 1); leader 2 heads group 7 alone.
+FOLLOWERS = BASE.replace(
+    "[[obstacles]]",
+    """[[agents]]
+id = 3
+role = "follower"
+group = 1
+z0 = [-2, 3, 0, 0, 0, 0]
+offset = [-2, 1, 0]
+
+[[agents]]
+id = 4
+role = "follower"
+group = 1
+z0 = [-2, 1, 0, 0, 0, 0]
+offset = [-2, -1, 0]
+
+[[obstacles]]""",
+    1,
+)
+
+# every key the follower layer added, each set away from its default
+ALL_NEW_KEYS = """vo_steps = 10
+beta = 2.5
+gamma = 0.5
+N_f = 3
+strategy = "group"
+collision_set = "communication"
+drop = ["(30)", "(15.b)"]"""
 
 
 def edit(old, new, text=BASE):
@@ -114,7 +145,7 @@ def test_base_loads_with_defaults_and_expansions():
     assert s.controller.initial_plan == "hold"
     assert s.controller.P_matrix.tolist() == np.diag([100, 100, 100, 20, 20, 20.0]).tolist()
     assert s.topology.communication == ((1, 2),)
-    assert s.agent(1).group == 1 and s.agent(2).group == 1
+    assert s.agent(1).group == 1 and s.agent(2).group == 7
     assert s.agents[1].z0 == (0.0, -2.0, 0.0, 1.0, 0.0, 0.0)
     assert s.obstacles[0].x == Expr.parse("30 + t")
     assert s.obstacles[0].y == Expr.parse(-15)
@@ -123,7 +154,7 @@ def test_base_loads_with_defaults_and_expansions():
 
 
 def test_group_defaults_to_id_and_optional_tables():
-    text = edit("group = 1\n", "")
+    text = edit("group = 7\n", "")
     text = text[: text.index("[[obstacles]]")]
     s = loads_scenario(text)
     assert s.agent(2).group == 2
@@ -167,6 +198,16 @@ def test_schema_md_example_loads():
     example = re.search(r"## Example\s+```toml\n(.*?)```", doc.read_text(), re.S).group(1)
     s = loads_scenario(example, "SCHEMA.md")
     assert s.reference.kind == "input" and len(s.agents) == 2
+
+
+def test_schema_md_follower_example_loads():
+    doc = Path(__file__).parents[1] / "gfc_verify" / "scenario" / "SCHEMA.md"
+    example = re.search(r"## Follower example.*?```toml\n(.*?)```", doc.read_text(), re.S)
+    s = loads_scenario(example.group(1), "SCHEMA.md")
+    assert s.follower_ids == (3, 4) and s.followers_of(1) == (3, 4)
+    # the example's comments state these
+    assert s.topology.neighbours_edges == ((1, 2), (1, 3), (1, 4), (3, 4))
+    np.testing.assert_array_equal(s.absolute_offset(3), [-2, 3, 0])
 
 
 def test_scenario_error_pickles():
@@ -416,16 +457,204 @@ def test_obstacle_names_default_and_must_be_unique():
     assert err.field == "obstacles[1].name" and "duplicate" in err.reason
 
 
-def test_follower_role_is_not_implemented_yet():
-    err = error_of(edit('role = "leader"', 'role = "follower"'))
-    assert err.field == "agents[0].role"
-    assert "not implemented" in err.reason and "follower" in err.reason
-
-
 def test_no_agents():
     text = BASE[: BASE.index("[[agents]]")] + "agents = []\n"
     err = error_of(text)
     assert err.field == "agents"
+
+
+# --- followers, groups and the follower-layer controller keys -----------------------
+
+
+def test_followers_groups_and_controller_defaults():
+    s = loads_scenario(FOLLOWERS)
+    c = s.controller
+    assert (c.beta, c.gamma, c.N_f, c.strategy, c.collision_set, c.drop) == (
+        1.0, 0.9, None, "member", "paper", ())
+    assert c.follower_horizon == 5
+    assert s.leader_ids == (1, 2) and s.follower_ids == (3, 4)
+    assert s.leader_of(1) == 1 and s.leader_of(7) == 2
+    assert s.followers_of(1) == (3, 4) and s.followers_of(7) == ()
+    # a follower's offset is relative to its group's reference, eq. (58)
+    np.testing.assert_array_equal(s.absolute_offset(3), [-2, 3, 0])
+    np.testing.assert_array_equal(s.absolute_offset(3) - s.absolute_offset(4), [0, 2, 0])
+    assert s.topology.neighbours_edges == ()
+
+
+def test_every_new_controller_key_is_read():
+    s = loads_scenario(edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS))
+    c = s.controller
+    assert (c.beta, c.gamma, c.N_f, c.strategy, c.collision_set) == (
+        2.5, 0.5, 3, "group", "communication")
+    assert c.drop == ("(30)", "(15.b)") and c.follower_horizon == 3
+    assert isinstance(c.beta, float)
+    assert loads_scenario(edit("vo_steps = 10", "vo_steps = 10\nbeta = 0", FOLLOWERS)
+                          ).controller.beta == 0.0
+
+
+def _neighbours(spec, text=FOLLOWERS):
+    return edit('communication = "complete"',
+                f'communication = "complete"\nneighbours = {spec}', text)
+
+
+def test_neighbours_complete_groups_and_edge_lists():
+    top = loads_scenario(_neighbours('"complete"')).topology
+    assert top.neighbours_edges == top.communication == (
+        (1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4))
+    # eps^4 rule of eq. (50): leaders pairwise, then every pair within a
+    # group, its leader included; leader 2's group 7 adds nothing
+    top = loads_scenario(_neighbours('"groups"')).topology
+    assert top.neighbours_edges == ((1, 2), (1, 3), (1, 4), (3, 4))
+    assert top.formation_neighbours(3) == (1, 4) and top.formation_neighbours(2) == (1,)
+    top = loads_scenario(_neighbours("[[4, 3], [3, 4], [2, 1]]")).topology
+    assert top.neighbours_edges == ((1, 2), (3, 4))
+    assert loads_scenario(_neighbours("[]")).topology.neighbours_edges == ()
+
+
+def test_time_grid_covers_a_follower_horizon_longer_than_n():
+    s = loads_scenario(edit("vo_steps = 10", "vo_steps = 10\nN_f = 8", FOLLOWERS))
+    assert len(time_grid(s.model, s.controller, s.simulation.steps)) == 20 + 8 + 10 + 3
+    s = loads_scenario(edit("vo_steps = 10", "vo_steps = 10\nN_f = 2", FOLLOWERS))
+    assert len(time_grid(s.model, s.controller, s.simulation.steps)) == 20 + 5 + 10 + 3
+
+
+@pytest.mark.parametrize(
+    ("new", "field", "fragment"),
+    [
+        ("beta = -1", "controller.beta", "must be >= 0, got -1.0"),
+        ('beta = "1"', "controller.beta", "must be a number"),
+        ("gamma = 0", "controller.gamma", "0 < gamma < 1"),
+        ("gamma = 1", "controller.gamma", "0 < gamma < 1 (gamma_i of eq. (30)), got 1.0"),
+        ("gamma = 1.5", "controller.gamma", "0 < gamma < 1"),
+        ("gamma = -0.1", "controller.gamma", "0 < gamma < 1"),
+        ("gamma = nan", "controller.gamma", "finite"),
+        ("N_f = 1", "controller.N_f", "must be an integer >= 2, got 1"),
+        ("N_f = 3.0", "controller.N_f", "float 3.0"),
+        ("N_f = true", "controller.N_f", "boolean"),
+        ('strategy = "leader"', "controller.strategy", "'member', 'group', got 'leader'"),
+        ('collision_set = "all"', "controller.collision_set", "'paper', 'communication'"),
+        ('drop = "(30)"', "controller.drop", "must be an array of constraint-family strings"),
+        ('drop = ["(22.a)"]', "controller.drop[0]", "must be one of '(22.c)'"),
+        ("drop = [30]", "controller.drop[0]", "must be a string, got integer 30"),
+        ('drop = ["(30)", "(31)", "(30)"]', "controller.drop[2]",
+         "duplicate family '(30)' (already controller.drop[0])"),
+        ("betta = 1", "controller.betta", "did you mean 'beta'"),
+    ],
+)
+def test_bad_follower_controller_keys(new, field, fragment):
+    err = error_of(edit("vo_steps = 10", f"vo_steps = 10\n{new}", FOLLOWERS))
+    assert err.field == field
+    assert fragment in err.reason, err.reason
+    assert f"field '{field}'" in str(err)
+
+
+@pytest.mark.parametrize(
+    ("spec", "field", "fragment"),
+    [
+        ('"all"', "topology.neighbours",
+         'must be "complete" or "groups" or an array of [id, id] edges, got \'all\''),
+        ("3", "topology.neighbours", 'array of [id, id] edges (or the string "complete" or'),
+        ("[[1, 9]]", "topology.neighbours[0]", "unknown agent id 9 (agent ids: 1, 2, 3, 4)"),
+        ("[[1, 2], [3, 3]]", "topology.neighbours[1]", "edge [3, 3] is a self-loop"),
+        ("[1, 2]", "topology.neighbours[0]", "must be an array of agent ids, got integer 1"),
+        ("[[1, 2, 3]]", "topology.neighbours[0]", "array of 2 agent ids"),
+        ('[[1, "2"]]', "topology.neighbours[0][1]", "must be an integer"),
+    ],
+)
+def test_bad_neighbours(spec, field, fragment):
+    err = error_of(_neighbours(spec))
+    assert err.field == field
+    assert fragment in err.reason, err.reason
+
+
+def test_communication_does_not_accept_groups():
+    err = error_of(edit('communication = "complete"', 'communication = "groups"', FOLLOWERS))
+    assert err.field == "topology.communication"
+    assert 'must be "complete" or an array' in err.reason
+
+
+def test_unknown_role():
+    err = error_of(edit('role = "leader"', 'role = "pilot"'))
+    assert err.field == "agents[0].role"
+    assert "must be one of 'leader', 'follower', got 'pilot'" in err.reason
+
+
+def test_follower_must_give_its_group():
+    err = error_of(edit('role = "follower"\ngroup = 1\n', 'role = "follower"\n', FOLLOWERS))
+    assert err.field == "agents[2].group"
+    assert "missing" in err.reason and "follower 3 must name its group" in err.reason
+
+
+def test_follower_whose_group_has_no_leader_is_named():
+    text = edit('id = 4\nrole = "follower"\ngroup = 1', 'id = 4\nrole = "follower"\ngroup = 5',
+                FOLLOWERS)
+    err = error_of(text)
+    assert err.field == "agents[3].group"
+    assert "follower 4 is in group 5, which has no leader" in err.reason
+
+
+def test_a_follower_cannot_lead_a_group_by_its_id():
+    # a follower is never the leader of anything, even of the group with its id
+    text = edit('id = 4\nrole = "follower"\ngroup = 1', 'id = 4\nrole = "follower"\ngroup = 4',
+                FOLLOWERS)
+    assert "follower 4 is in group 4, which has no leader" in error_of(text).reason
+
+
+def test_two_leaders_in_one_group_are_both_named():
+    err = error_of(edit("group = 7", "group = 1"))
+    assert err.field == "agents[1].group"
+    assert "agents 1 and 2 are both leaders of group 1" in err.reason
+    assert "exactly one leader" in err.reason
+    # the default group (the id) counts: leader 2 in group 1 clashes with leader 1
+    text = edit("id = 1\nrole = \"leader\"\n", "id = 1\nrole = \"leader\"\ngroup = 7\n")
+    assert "agents 1 and 2 are both leaders of group 7" in error_of(text).reason
+
+
+def test_followers_need_a_horizon_of_at_least_two():
+    err = error_of(edit("N = 5", "N = 1", FOLLOWERS))
+    assert err.field == "controller.N"
+    assert "must be >= 2 when there are followers (agents 3, 4)" in err.reason
+    assert "N_f" in err.reason and "(30)" in err.reason
+    s = loads_scenario(edit("vo_steps = 10", "vo_steps = 10\nN_f = 2",
+                            edit("N = 5", "N = 1", FOLLOWERS)))
+    assert (s.controller.N, s.controller.follower_horizon) == (1, 2)
+    assert loads_scenario(edit("N = 5", "N = 1")).controller.N == 1  # no followers
+
+
+def test_follower_keys_by_override():
+    s = loads_scenario(
+        FOLLOWERS,
+        overrides=[
+            'controller.strategy="group"',
+            "controller.collision_set=communication",
+            "controller.N_f=3",
+            "controller.beta=0.5",
+            "controller.gamma=0.25",
+            'controller.drop=["(30)", "(32)"]',
+            "topology.neighbours=groups",
+            "agents[3].group=7",
+            "agents[3].offset=[0, -1, 0]",
+        ],
+    )
+    c = s.controller
+    assert (c.strategy, c.collision_set, c.N_f, c.beta, c.gamma, c.drop) == (
+        "group", "communication", 3, 0.5, 0.25, ("(30)", "(32)"))
+    assert s.topology.neighbours_edges == ((1, 2), (1, 3), (2, 4))
+    assert s.followers_of(7) == (4,) and s.followers_of(1) == (3,)
+    assert s.overrides[0] == ("controller.strategy", '"group"')
+
+
+def test_follower_key_overrides_are_validated():
+    err = error_of(FOLLOWERS, ["controller.strategy=swarm"])
+    assert err.field == "controller.strategy" and "--set controller.strategy=swarm" in str(err)
+    err = error_of(FOLLOWERS, ["controller.gamma=1"])
+    assert err.field == "controller.gamma" and "--set controller.gamma=1" in str(err)
+    err = error_of(FOLLOWERS, ['controller.drop=["(30)", "(30)"]'])
+    assert err.field == "controller.drop[1]"
+    err = error_of(FOLLOWERS, ["agents[2].role=leader"])
+    assert err.field == "agents[2].group" and "both leaders of group 1" in err.reason
+    err = error_of(FOLLOWERS, ["topology.neighbour=groups"])
+    assert err.field == "--set topology.neighbour" and "did you mean 'neighbours'" in err.reason
 
 
 # --- input references --------------------------------------------------------------
@@ -581,3 +810,33 @@ def test_export_with_overrides_lists_them_and_drops_them():
     assert again.overrides == ()
     assert again.controller.vo_steps == 25
     assert again == dataclasses.replace(s, overrides=())
+
+
+def test_export_round_trip_with_every_follower_field_set():
+    texts = [
+        FOLLOWERS,
+        edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS),
+        _neighbours('"groups"'),
+        _neighbours('"complete"'),
+        _neighbours("[[1, 3], [3, 4]]"),
+        _neighbours('"groups"', edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS)),
+        edit('collision_set = "communication"\ndrop = ["(30)", "(15.b)"]',
+             'drop = ["(22.c)", "(22.d)", "(22.e)", "(22.f)", "(22.g)", "(14.a)", "(14.b)",'
+             ' "(14.c)", "(15.a)", "(15.b)", "(15.c)", "(30)", "(31)", "(32)"]',
+             edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS)),
+    ]
+    for text in texts:
+        s = loads_scenario(text)
+        exported = export_toml(s)
+        assert loads_scenario(exported) == s, exported
+
+
+def test_export_writes_neighbour_keywords_and_omits_absent_keys():
+    exported = export_toml(loads_scenario(_neighbours('"groups"')))
+    assert 'neighbours = "groups"' in exported and "N_f" not in exported
+    assert 'strategy = "member"' in exported and "drop = []" in exported
+    exported = export_toml(loads_scenario(_neighbours("[[3, 1], [4, 3]]")))
+    assert "neighbours = [[1, 3], [3, 4]]" in exported
+    exported = export_toml(loads_scenario(edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS)))
+    assert "N_f = 3\n" in exported and 'drop = ["(30)", "(15.b)"]' in exported
+    assert "neighbours" not in export_toml(loads_scenario(FOLLOWERS))

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfc_verify.claims.verdict import ClaimResult, summarise
-from gfc_verify.dmpc import LeaderLaw, build_model, shift_plan
+from gfc_verify.dmpc import build_model, make_law, shift_plan
 from gfc_verify.metrics import obstacle_distances
 from gfc_verify.problems.p2_leader import LABELS
+from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL
 from gfc_verify.trace import Trace
@@ -61,34 +62,47 @@ class CandidateCheck:
     cost: np.ndarray
 
 
-def shifted_candidates(trace: Trace, scenario: Scenario | None = None) -> CandidateCheck:
-    """Build (24)-(25) from each plan at k and evaluate it on the k+1 Problem 2."""
+def _columns(trace: Trace, ids) -> np.ndarray:
+    return np.array([trace.index(int(i)) for i in ids], dtype=int)
+
+
+def shifted_candidates(
+    trace: Trace, scenario: Scenario | None = None, agent_ids=None
+) -> CandidateCheck:
+    """Build (24)-(25) from each plan at k and evaluate it on the k+1 problem.
+
+    ``agent_ids`` defaults to the leaders; columns of the result follow it.
+    """
     scenario = scenario or trace.scenario
     model = build_model(scenario)
-    K, n = trace.n_steps, len(trace.agent_ids)
-    margins = {label: np.full((max(K - 1, 0), n), np.nan) for label in LABELS}
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    K, n = trace.n_steps, len(ids)
+    margins = {label: np.full((max(K - 1, 0), n), np.nan)
+               for label in (*LABELS, *FOLLOWER_LABELS)}
     cost = np.full((max(K - 1, 0), n), np.nan)
-    for a, i in enumerate(trace.agent_ids.tolist()):
-        problem = LeaderLaw(scenario, model, i).problem
+    for a, i in enumerate(ids.tolist()):
+        problem = make_law(scenario, model, i).problem
         for k in range(K - 1):
-            candidate = shift_plan(model, trace.u_plan[k, a], trace.z_plan[k, a])
-            problem.set_data(trace.leader_data(k + 1, i))
+            candidate = shift_plan(model, *trace.plan(k, i))
+            problem.set_data(trace.problem_data(k + 1, i))
             cost[k, a], rows = problem.evaluate(*candidate)
             for label, m in rows.items():
                 margins[label][k, a] = m.min()
     return CandidateCheck(margins, cost)
 
 
-def _status_counts(trace: Trace) -> dict[str, int]:
-    values, counts = np.unique(trace.status, return_counts=True)
+def _status_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
+    values, counts = np.unique(trace.status[:, cols], return_counts=True)
     return {str(v): int(c) for v, c in zip(values, counts, strict=True)}
 
 
 def recursive_feasibility(
-    trace: Trace, scenario: Scenario | None = None, candidates: CandidateCheck | None = None
+    trace: Trace, scenario: Scenario | None = None, candidates: CandidateCheck | None = None,
+    agent_ids=None, scope: str = SCOPE,
 ) -> ClaimResult:
-    """Proof part (i) of Theorem 1, checked on the shifted candidate at every k+1."""
-    cand = candidates or shifted_candidates(trace, scenario)
+    """Proof part (i) of Theorems 1-3, checked on the shifted candidate at every k+1."""
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    cand = candidates or shifted_candidates(trace, scenario, ids)
     labels = [lbl for lbl, m in cand.margins.items() if np.isfinite(m).any()]
     stack = np.stack([cand.margins[lbl] for lbl in labels], axis=-1)  # (K-1, n, L)
     valid = np.isfinite(stack)
@@ -98,7 +112,6 @@ def recursive_feasibility(
         if lbl in EQUALITY_LABELS:
             valid[..., j] &= stack[..., j] < -GEOMETRY_ATOL
     idx = np.argwhere(valid)
-    ids = trace.agent_ids
 
     def where(r: int) -> dict:
         k, a, j = idx[r]
@@ -106,11 +119,12 @@ def recursive_feasibility(
 
     per_label = {lbl: float(np.nanmin(cand.margins[lbl])) for lbl in labels}
     return summarise(
-        "recursive_feasibility", SCOPE, stack[valid], GEOMETRY_ATOL, where,
+        "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,
         note="shifted candidate (24)-(25) from the plan at k, every constraint row of the "
         "k+1 problem (convexified as solved) with the k+1 data; margins in m (m/s for boxes); "
         "equality rows (22.a)-(22.b) count only if their residual exceeds the tolerance",
-        extra={"worst_margin_per_label": per_label, "solver_status": _status_counts(trace)},
+        extra={"worst_margin_per_label": per_label,
+               "solver_status": _status_counts(trace, _columns(trace, ids))},
     )
 
 
@@ -118,27 +132,30 @@ def _cost_tol(*scales: np.ndarray) -> np.ndarray:
     return COST_ATOL + COST_RTOL * np.max(np.abs(np.stack(scales)), axis=0)
 
 
-def eta_nonpositive(trace: Trace) -> ClaimResult:
-    """eta_i*(k) <= 0 for every leader and k, the premise of (26) taken from (21)."""
-    ids = trace.agent_ids
+def eta_nonpositive(trace: Trace, agent_ids=None, scope: str = SCOPE) -> ClaimResult:
+    """eta_i*(k) <= 0 for every agent and k: (21) for leaders, (35) for followers."""
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    cols = _columns(trace, ids)
     n = len(ids)
+    eta = trace.eta[:, cols]
     return summarise(
-        "eta_nonpositive", SCOPE, -trace.eta, _cost_tol(trace.cost),
+        "eta_nonpositive", scope, -eta, _cost_tol(trace.cost[:, cols]),
         lambda r: {"k": r // n, "agent": int(ids[r % n])},
-        note="margin = -eta_i(k); eta from (21) with the terminal law (17), which fixes "
-        "Lambda's value for every feasible K (Problem 1 is degenerate)",
-        extra={"eta_max": float(np.max(trace.eta)), "p1_status": _p1_counts(trace)},
+        note="margin = -eta_i(k); eta from (21)/(35) with the terminal law (17), which fixes "
+        "Lambda's value for every feasible K (Problems 1 and 3 are degenerate)",
+        extra={"eta_max": float(np.max(eta)) if eta.size else None,
+               "p1_status": _p1_counts(trace, cols)},
     )
 
 
-def _p1_counts(trace: Trace) -> dict[str, int]:
-    values, counts = np.unique(trace.p1_status, return_counts=True)
+def _p1_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
+    values, counts = np.unique(trace.p1_status[:, cols], return_counts=True)
     return {str(v): int(c) for v, c in zip(values, counts, strict=True)}
 
 
-def _transitions(trace: Trace) -> tuple[np.ndarray, str]:
+def _transitions(trace: Trace, cols: np.ndarray) -> tuple[np.ndarray, str]:
     """Steps k whose k -> k+1 transition has J* defined at k+1 (no failed solve there)."""
-    failed = trace.fallback.any(axis=1)
+    failed = trace.fallback[:, cols].any(axis=1)
     keep = np.flatnonzero(~failed[1:])
     note = ""
     if failed[1:].any():
@@ -146,74 +163,91 @@ def _transitions(trace: Trace) -> tuple[np.ndarray, str]:
     return keep, note
 
 
-def lyapunov_bound(trace: Trace) -> ClaimResult:
-    """J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k), eq. (26)."""
-    J, eta = trace.cost.sum(axis=1), trace.eta.sum(axis=1)
-    keep, note = _transitions(trace)
+def lyapunov_bound(
+    trace: Trace, agent_ids=None, scope: str = SCOPE, equation: str = "(26)"
+) -> ClaimResult:
+    """J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k): eq. (26), or (41) for a group."""
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    cols = _columns(trace, ids)
+    J, eta = trace.cost[:, cols].sum(axis=1), trace.eta[:, cols].sum(axis=1)
+    keep, note = _transitions(trace, cols)
     margin = eta[keep] - (J[keep + 1] - J[keep])
     return summarise(
-        "lyapunov_bound", SCOPE, margin, _cost_tol(J[keep], J[keep + 1]),
+        "lyapunov_bound", scope, margin, _cost_tol(J[keep], J[keep + 1]),
         lambda r: {"k": int(keep[r]), "agent": "all"},
-        note="margin = sum eta(k) - (J_Sigma(k+1) - J_Sigma(k))" + note,
+        note=f"{equation}: margin = sum eta(k) - (J_Sigma(k+1) - J_Sigma(k))" + note,
     )
 
 
-def lyapunov_decrease(trace: Trace) -> ClaimResult:
-    """J_Sigma*(k+1) <= J_Sigma*(k), the conclusion of Theorem 1."""
-    J = trace.cost.sum(axis=1)
-    keep, note = _transitions(trace)
+def lyapunov_decrease(trace: Trace, agent_ids=None, scope: str = SCOPE) -> ClaimResult:
+    """J_Sigma*(k+1) <= J_Sigma*(k), the conclusion of Theorems 1-3."""
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    cols = _columns(trace, ids)
+    J = trace.cost[:, cols].sum(axis=1)
+    keep, note = _transitions(trace, cols)
     margin = J[keep] - J[keep + 1]
     return summarise(
-        "lyapunov_decrease", SCOPE, margin, _cost_tol(J[keep], J[keep + 1]),
+        "lyapunov_decrease", scope, margin, _cost_tol(J[keep], J[keep + 1]),
         lambda r: {"k": int(keep[r]), "agent": "all"},
         note="margin = J_Sigma(k) - J_Sigma(k+1)" + note,
     )
 
 
-def _pair_index(n: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.triu_indices(n, k=1)
+def _pairs(ids, against) -> list[tuple[int, int]]:
+    """Unordered pairs (i, j), i in ids, j in against, i != j, each once."""
+    out = set()
+    for i in ids:
+        for j in against:
+            if int(i) != int(j):
+                out.add((min(int(i), int(j)), max(int(i), int(j))))
+    return sorted(out)
 
 
-def position_compatibility(trace: Trace, R: float) -> ClaimResult:
+def position_compatibility(
+    trace: Trace, R: float, agent_ids=None, scope: str = SCOPE
+) -> ClaimResult:
     """(11) on the optimal plans and the chain (12) on planned positions.
 
     (11): ||p*_i(k+l|k) - hat p_i(k+l|k)|| <= mu_i(k+l|k), l = 0..N, for
     every agent with neighbours.  (12): ||p*_i(k+l|k) - p*_j(k+l|k)|| >= 2R
-    for every communicating pair, which (10)-(11) are meant to imply.
+    for every pair an agent avoids (its collision set), which (10)-(11) are
+    meant to imply.
     """
-    ids = trace.agent_ids
-    dev = np.linalg.norm(trace.z_plan[..., 0:3] - trace.z_assumed[..., 0:3], axis=-1)
-    m11 = trace.mu - dev  # (K, n, N+1); inf where an agent has no neighbours
-    has_nb = np.array([len(trace.neighbours[int(i)]) > 0 for i in ids])
-    m11 = m11[:, has_nb]
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    ids = np.array([i for i in ids if trace.neighbours[int(i)]], dtype=int)
+    cols = _columns(trace, ids)
+    h = int(trace.horizon[cols].min()) if len(cols) else 0
+    dev = np.linalg.norm(
+        trace.z_plan[:, cols, : h + 1, 0:3] - trace.z_assumed[:, cols, : h + 1, 0:3], axis=-1
+    )
+    m11 = trace.mu[:, cols, : h + 1] - dev  # (K, n, h+1)
     idx11 = np.argwhere(np.ones(m11.shape, dtype=bool))
-    ids11 = ids[has_nb]
-    pairs = [
-        (a, b) for a, b in zip(*_pair_index(len(ids)), strict=True)
-        if int(ids[b]) in trace.neighbours[int(ids[a])]
-    ]
-    p = trace.z_plan[..., 0:3]
-    if pairs:
-        ia, ib = np.array(pairs).T
-        m12 = np.linalg.norm(p[:, ia] - p[:, ib], axis=-1) - 2 * R  # (K, P, N+1)
-    else:
-        m12 = np.empty((trace.n_steps, 0, p.shape[2]))
-    idx12 = np.argwhere(np.ones(m12.shape, dtype=bool))
+    pairs = sorted({(min(int(i), j), max(int(i), j)) for i in ids
+                    for j in trace.neighbours[int(i)]})
+    blocks, rows12 = [], []
+    for q, (i, j) in enumerate(pairs):
+        hq = int(min(trace.horizon[trace.index(i)], trace.horizon[trace.index(j)]))
+        d = np.linalg.norm(
+            trace.z_plan[:, trace.index(i), : hq + 1, 0:3]
+            - trace.z_plan[:, trace.index(j), : hq + 1, 0:3], axis=-1,
+        ) - 2 * R  # (K, hq+1)
+        blocks.append(d.reshape(-1))
+        rows12 += [(k, q, l) for k in range(d.shape[0]) for l in range(d.shape[1])]
+    m12 = np.concatenate(blocks) if blocks else np.empty(0)
 
     def where(r: int) -> dict:
         if r < len(idx11):
             k, a, l = idx11[r]
-            return {"k": int(k), "agent": int(ids11[a]), "l": int(l), "label": "(11)"}
-        k, q, l = idx12[r - len(idx11)]
-        a, b = pairs[q]
-        return {"k": int(k), "agent": int(ids[a]), "other": int(ids[b]), "l": int(l),
-                "label": "(12)"}
+            return {"k": int(k), "agent": int(ids[a]), "l": int(l), "label": "(11)"}
+        k, q, l = rows12[r - len(idx11)]
+        i, j = pairs[q]
+        return {"k": int(k), "agent": i, "other": j, "l": int(l), "label": "(12)"}
 
-    margins = np.concatenate([m11.reshape(-1), m12.reshape(-1)])
+    margins = np.concatenate([m11.reshape(-1), m12])
     return summarise(
-        "position_compatibility", SCOPE, margins, GEOMETRY_ATOL, where,
+        "position_compatibility", scope, margins, GEOMETRY_ATOL, where,
         note="(11): mu_i - ||p* - hat p|| on the optimal plans; (12): planned pair "
-        "distance - 2R, l = 0..N",
+        "distance - 2R over each collision set, l = 0..N",
         extra={
             "worst_11": float(m11.min()) if m11.size else None,
             "worst_12": float(m12.min()) if m12.size else None,
@@ -221,41 +255,53 @@ def position_compatibility(trace: Trace, R: float) -> ClaimResult:
     )
 
 
-def collision_safety(trace: Trace, R: float) -> ClaimResult:
-    """Realised ||p_i(k) - p_j(k)|| >= 2R for every pair and sampling instant."""
-    ids = trace.agent_ids
-    ia, ib = _pair_index(len(ids))
+def collision_safety(
+    trace: Trace, R: float, agent_ids=None, scope: str = SCOPE, against=None
+) -> ClaimResult:
+    """Realised ||p_i(k) - p_j(k)|| >= 2R for every pair i in ``agent_ids``, j in ``against``.
+
+    Defaults: pairs of leaders (what Theorem 1 covers).
+    """
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    pairs = _pairs(ids, ids if against is None else against)
+    if not pairs:
+        return summarise("collision_safety", scope, np.empty(0), GEOMETRY_ATOL, note="no pairs")
+    ia = np.array([trace.index(i) for i, _ in pairs])
+    ib = np.array([trace.index(j) for _, j in pairs])
     p = trace.z[..., 0:3]
     margin = np.linalg.norm(p[:, ia] - p[:, ib], axis=-1) - 2 * R  # (K+1, P)
-    n_pairs = len(ia)
+    n_pairs = len(pairs)
     return summarise(
-        "collision_safety", SCOPE, margin, GEOMETRY_ATOL,
-        lambda r: {"k": r // n_pairs, "agent": int(ids[ia[r % n_pairs]]),
-                   "other": int(ids[ib[r % n_pairs]])},
+        "collision_safety", scope, margin, GEOMETRY_ATOL,
+        lambda r: {"k": r // n_pairs, "agent": pairs[r % n_pairs][0],
+                   "other": pairs[r % n_pairs][1]},
         note="true Euclidean distance at sampling instants, margin = d_ij - 2R",
     )
 
 
-def obstacle_safety(trace: Trace, scenario: Scenario) -> ClaimResult:
+def obstacle_safety(
+    trace: Trace, scenario: Scenario, agent_ids=None, scope: str = SCOPE, note: str = ""
+) -> ClaimResult:
     """Realised distance to each obstacle's axis segment >= R + r_s, eq. (4)/(13)."""
-    ids = trace.agent_ids
+    ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
+    cols = _columns(trace, ids)
     obs = scenario.obstacles
-    if not obs:
-        return summarise("obstacle_safety", SCOPE, np.empty(0), GEOMETRY_ATOL,
-                         note="no obstacles")
+    if not obs or not len(cols):
+        return summarise("obstacle_safety", scope, np.empty(0), GEOMETRY_ATOL,
+                         note="no obstacles" if not obs else "no agents")
     d = obstacle_distances(
-        trace.z[..., 0:3], trace.obstacle_centres,
+        trace.z[:, cols, 0:3], trace.obstacle_centres,
         np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]),
     )  # (K+1, n, n_obs)
     need = scenario.controller.R + np.array([o.radius for o in obs])
     margin = d - need
-    n, n_obs = len(ids), len(obs)
+    n, n_obs = len(cols), len(obs)
     return summarise(
-        "obstacle_safety", SCOPE, margin, GEOMETRY_ATOL,
+        "obstacle_safety", scope, margin, GEOMETRY_ATOL,
         lambda r: {"k": r // (n * n_obs), "agent": int(ids[(r // n_obs) % n]),
                    "obstacle": obs[r % n_obs].name},
         note="true distance to the finite vertical axis segment at sampling instants, "
-        "margin = d - (R + r_s)",
+        "margin = d - (R + r_s)" + note,
     )
 
 

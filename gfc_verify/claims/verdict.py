@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["VERDICTS", "ClaimResult", "classify", "summarise"]
+__all__ = ["VERDICTS", "ClaimResult", "classify", "summarise", "summarise_identity"]
 
 VERDICTS = ("holds", "within_precision", "violated", "not_checked")
 
@@ -101,3 +101,30 @@ def summarise(
         claim, scope, verdict != "violated", verdict, float(m[worst]), loc, violations,
         float(tol_arr[worst]), int(m.size), within, note, extra or {},
     )
+
+
+def summarise_identity(
+    claim: str,
+    scope: str,
+    residuals: np.ndarray,
+    tol: np.ndarray | float,
+    where=None,
+    note: str = "",
+    extra: dict | None = None,
+) -> ClaimResult:
+    """Fold the residuals of an identity: it holds where ``|r| <= tol``, else it is violated.
+
+    An identity cannot hold "with margin"; ``worst_margin`` is ``-max |r|``.
+    """
+    r = np.abs(np.asarray(residuals, dtype=float)).reshape(-1)
+    tol_arr = np.broadcast_to(np.asarray(tol, dtype=float), np.shape(residuals)).reshape(-1)
+    if r.size == 0:
+        return ClaimResult(claim, scope, True, "not_checked", float("nan"), {}, 0,
+                           float(np.max(tol_arr, initial=0.0)), 0, 0, note, extra or {})
+    r_eff = np.where(np.isnan(r), np.inf, r)
+    worst = int(np.argmax(r_eff - tol_arr))
+    violations = int(np.sum(r_eff > tol_arr))
+    verdict = "violated" if violations else "holds"
+    loc = where(worst) if callable(where) else (where[worst] if where else {})
+    return ClaimResult(claim, scope, not violations, verdict, -float(r[worst]), loc, violations,
+                       float(tol_arr[worst]), int(r.size), 0, note, extra or {})

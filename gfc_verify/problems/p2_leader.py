@@ -155,7 +155,9 @@ class LeaderProblem:
     n_neighbours : int
         Number of leaders j != i whose assumed positions enter (10)-(11).
     obstacle_radii : array_like (n_obs,)
-        Threat radii r_s of the obstacles.
+        Threat radii r_s of the obstacles (plus any extra safety radius).
+    drop : tuple of str
+        Constraint families left out (diagnosis runs, ``controller.drop``).
     """
 
     def __init__(
@@ -173,6 +175,7 @@ class LeaderProblem:
         Ts: float,
         n_neighbours: int,
         obstacle_radii,
+        drop: tuple[str, ...] = (),
     ) -> None:
         self.G, self.H, self.N = np.asarray(G), np.asarray(H), int(N)
         self.alpha, self.rho, self.P = float(alpha), float(rho), np.asarray(P, dtype=float)
@@ -183,18 +186,29 @@ class LeaderProblem:
         self.ray_t = self.Ts * np.arange(1, self.vo_steps + 1)
         self.v_max = np.asarray(v_max, dtype=float)
         self.u_max = np.asarray(u_max, dtype=float)
+        self.drop = tuple(drop)
         self._build()
         self._elastic: cp.Problem | None = None
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
-        N, W, n_nb, n_obs = self.N, self.vo_steps, self.n_nb, self.n_obs
+        self.par: dict[str, cp.Parameter] = {}
+        self._parameters()
+        # Variables.
+        self.u = cp.Variable((self.N, 3), name="u")
+        self.z = cp.Variable((self.N + 1, 6), name="z")
+        self.cost = self._objective()
+        self.constraints = self._constraints(slack=None)
+        self.problem = cp.Problem(
+            cp.Minimize(self.cost), [c for cs in self.constraints.values() for c in cs]
+        )
 
-        # Data that changes each step.
+    def _parameters(self) -> None:
+        """Data that changes each step."""
+        N, W, n_nb, n_obs, par = self.N, self.vo_steps, self.n_nb, self.n_obs, self.par
         self.z0 = cp.Parameter(6, name="z0")
         self.z_ref = cp.Parameter((N + 1, 6), name="z_ref")
         self.u_ref = cp.Parameter((N, 3), name="u_ref")
-        par: dict[str, cp.Parameter] = {}
         if n_nb:
             par["p_hat"] = cp.Parameter((N + 1, 3), name="p_hat")
             par["mu"] = cp.Parameter(N + 1, name="mu")
@@ -215,25 +229,19 @@ class LeaderProblem:
             if W:
                 par["A_15c"] = cp.Parameter((n_obs * W, 6), name="A_15c")
                 par["b_15c"] = cp.Parameter(n_obs * W, name="b_15c")
-        self.par = par
 
-        # Variables.
-        self.u = cp.Variable((N, 3), name="u")
-        self.z = cp.Variable((N + 1, 6), name="z")
+    def _objective(self) -> cp.Expression:
+        """J_i of eq. (7)-(8).
 
-        # Objective, eq. (7)-(8); ||x||_P^2 = ||L^T x||^2 with P = L L^T (a quad_form of
-        # a parameter-affine argument is not DPP for Clarabel's QP path in cvxpy 1.9).
+        ||x||_P^2 is written ||L^T x||^2 with P = L L^T: a quad_form of a
+        parameter-affine argument is not DPP for Clarabel's QP path in cvxpy 1.9.
+        """
         self._P_half = np.linalg.cholesky(self.P).T
         dz, du = self.z - self.z_ref, self.u - self.u_ref
-        self.cost = (
-            self.alpha * cp.sum_squares(dz[:N])
+        return (
+            self.alpha * cp.sum_squares(dz[: self.N])
             + self.rho * cp.sum_squares(du)
-            + cp.sum_squares(self._P_half @ dz[N])
-        )
-
-        self.constraints = self._constraints(slack=None)
-        self.problem = cp.Problem(
-            cp.Minimize(self.cost), [c for cs in self.constraints.values() for c in cs]
+            + cp.sum_squares(self._P_half @ dz[self.N])
         )
 
     def _constraints(self, slack: dict[str, cp.Variable] | None) -> dict[str, list]:
@@ -242,7 +250,8 @@ class LeaderProblem:
         p = z[:, 0:3]
 
         def s(label):
-            return 0.0 if slack is None else slack[label]
+            # dropped families have no slack (and are removed below)
+            return 0.0 if slack is None else slack.get(label, 0.0)
 
         def rows(A, Z, b, label):
             # a_r @ Z_r >= b_r for every row r (the half-planes of .convexify)
@@ -275,7 +284,7 @@ class LeaderProblem:
             cons["(15.b)"] = [par["A_15b"] @ z[N] + s("(15.b)") >= par["b_15b"]]
         if W and self.n_obs:
             cons["(15.c)"] = [par["A_15c"] @ z[N] + s("(15.c)") >= par["b_15c"]]
-        return cons
+        return {label: c for label, c in cons.items() if label not in self.drop}
 
     def _ray_map(self) -> np.ndarray:
         """Stacked ``S_t = [I, t I]`` mapping z(N) to ray points p(N) + t v(N), (3W, 6)."""

@@ -17,8 +17,12 @@ from gfc_verify.scenario.load import (
 )
 from gfc_verify.scenario.presets import list_presets, load_preset, preset_text, resolve_scenario
 from gfc_verify.scenario.schema import (
+    COLLISION_SETS,
+    DROPPABLE_FAMILIES,
     INITIAL_PLAN_RULES,
+    ROLES,
     SCHEMA_VERSION,
+    STRATEGIES,
     AgentSpec,
     ControllerSpec,
     ModelSpec,
@@ -33,6 +37,10 @@ from gfc_verify.scenario.schema import (
 __all__ = [
     "SCHEMA_VERSION",
     "INITIAL_PLAN_RULES",
+    "ROLES",
+    "STRATEGIES",
+    "COLLISION_SETS",
+    "DROPPABLE_FAMILIES",
     "AgentSpec",
     "ControllerSpec",
     "ModelSpec",

@@ -13,6 +13,10 @@ from __future__ import annotations
 import math
 
 from gfc_verify.scenario.expr import Expr
+
+# the loader's own expansions, so that a keyword is written only when it reads
+# back as exactly the stored edges
+from gfc_verify.scenario.load import _group_edges, _pairs
 from gfc_verify.scenario.schema import Scenario
 
 __all__ = ["export_toml"]
@@ -66,6 +70,13 @@ def _expr(expr: Expr) -> str:
     return _string(source)
 
 
+def _edges(edges: tuple[tuple[int, int], ...], keywords: dict[str, set[tuple[int, int]]]) -> str:
+    for keyword, expansion in keywords.items():
+        if set(edges) == expansion:
+            return _string(keyword)
+    return "[" + ", ".join(f"[{a}, {b}]" for a, b in edges) + "]"
+
+
 def _is_diagonal(matrix: tuple[tuple[float, ...], ...]) -> bool:
     return all(matrix[i][j] == 0.0 for i in range(6) for j in range(6) if i != j)
 
@@ -115,18 +126,23 @@ def export_toml(scenario: Scenario) -> str:
         lines.extend(f"    {_floats(row)}," for row in c.P)
         lines.append("]")
     lines += [f"R = {_float(c.R)}", f"vo_steps = {c.vo_steps}",
-              f"initial_plan = {_string(c.initial_plan)}"]
+              f"initial_plan = {_string(c.initial_plan)}",
+              f"beta = {_float(c.beta)}", f"gamma = {_float(c.gamma)}"]
+    if c.N_f is not None:  # TOML has no null; absent means "use N"
+        lines.append(f"N_f = {c.N_f}")
+    lines += [f"strategy = {_string(c.strategy)}",
+              f"collision_set = {_string(c.collision_set)}",
+              "drop = [" + ", ".join(_string(family) for family in c.drop) + "]"]
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 
-    ids = sorted(scenario.agent_ids)
-    complete = tuple((a, b) for i, a in enumerate(ids) for b in ids[i + 1:])
-    edges = scenario.topology.communication
-    if edges == complete:
-        communication = '"complete"'
-    else:
-        communication = "[" + ", ".join(f"[{a}, {b}]" for a, b in edges) + "]"
-    lines += ["", "[topology]", f"communication = {communication}"]
+    topology = scenario.topology
+    complete = _pairs(scenario.agent_ids)
+    lines += ["", "[topology]",
+              f"communication = {_edges(topology.communication, {'complete': complete})}"]
+    if topology.neighbours_edges:  # absent reads back as no neighbours
+        keywords = {"complete": complete, "groups": _group_edges(scenario.agents)}
+        lines.append(f"neighbours = {_edges(topology.neighbours_edges, keywords)}")
 
     ref = scenario.reference
     lines += ["", "[reference]", f"kind = {_string(ref.kind)}", f"z = {_floats(ref.z)}"]

@@ -20,8 +20,12 @@ import numpy as np
 
 from gfc_verify.scenario.expr import Expr, ExprError
 from gfc_verify.scenario.schema import (
+    COLLISION_SETS,
+    DROPPABLE_FAMILIES,
     INITIAL_PLAN_RULES,
+    ROLES,
     SCHEMA_VERSION,
+    STRATEGIES,
     AgentSpec,
     ControllerSpec,
     ModelSpec,
@@ -45,9 +49,12 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("description", "obstacles"),
     ),
     "model": (("tau_v", "Ts", "v_max", "u_max"), ()),
-    "controller": (("N", "alpha", "rho", "P", "R", "vo_steps"), ("initial_plan",)),
+    "controller": (
+        ("N", "alpha", "rho", "P", "R", "vo_steps"),
+        ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop"),
+    ),
     "simulation": (("steps",), ()),
-    "topology": (("communication",), ()),
+    "topology": (("communication",), ("neighbours",)),
     "reference": (("kind", "z"), ("segments",)),
     "reference.segments[]": (("u",), ("until",)),
     "agents[]": (("id", "role", "z0", "offset"), ("group",)),
@@ -55,7 +62,6 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 
 _REFERENCE_KINDS = ("fixed", "input")
-_ROLES = ("leader",)
 _AXES = ("x", "y", "z")
 
 
@@ -233,18 +239,21 @@ def time_grid(model: ModelSpec, controller: ControllerSpec, steps: int) -> np.nd
     model : ModelSpec
         Supplies ``Ts``.
     controller : ControllerSpec
-        Supplies the horizon ``N`` and the velocity-obstacle rows ``vo_steps``.
+        Supplies the horizons ``N`` and ``N_f`` and the velocity-obstacle rows
+        ``vo_steps``.
     steps : int
         Number of simulated sampling periods.
 
     Returns
     -------
     numpy.ndarray
-        ``t = k*Ts`` for ``k = 0..steps+N+vo_steps+2``: the run plus the
-        furthest prediction (horizon, then the VO rows of eq. (15)) and a
+        ``t = k*Ts`` for ``k = 0..steps+H+vo_steps+2`` with ``H`` the longer
+        of the leader horizon ``N`` and the follower horizon: the run plus
+        the furthest prediction (horizon, then the VO rows of eq. (15)) and a
         margin for finite differences.
     """
-    return np.arange(steps + controller.N + controller.vo_steps + 3) * model.Ts
+    horizon = max(controller.N, controller.follower_horizon)
+    return np.arange(steps + horizon + controller.vo_steps + 3) * model.Ts
 
 
 def _check_finite(expr: Expr, path: str, grid: np.ndarray, what: str) -> None:
@@ -334,6 +343,43 @@ def _weight_matrix(value: object) -> tuple[tuple[float, ...], ...]:
     return rows
 
 
+def _gamma(value: object) -> float:
+    path = "controller.gamma"
+    gamma = _number(value, path)
+    # gamma_i = 0 makes nu_i = 0 in (30), freezing the follower on its assumed
+    # plan; gamma_i >= 1 removes the -(1 - gamma_i) alpha_i ||dz_i(k|k)||^2
+    # term of eta_{i-f} in (35) on which Theorem 2's decrease rests
+    if not 0 < gamma < 1:
+        raise _FieldError(path, f"must satisfy 0 < gamma < 1 (gamma_i of eq. (30)), got {gamma!r}")
+    return gamma
+
+
+def _follower_horizon(value: object) -> int:
+    path = "controller.N_f"
+    horizon = _integer(value, path)
+    if horizon < 2:
+        raise _FieldError(
+            path,
+            f"must be an integer >= 2, got {horizon}: c_i of eq. (30) divides by the "
+            "horizon minus one",
+        )
+    return horizon
+
+
+def _drop(value: object) -> tuple[str, ...]:
+    path = "controller.drop"
+    items = _array(value, path, what='constraint-family strings such as "(30)"')
+    seen: dict[str, int] = {}
+    for i, item in enumerate(items):
+        family = _string(item, f"{path}[{i}]", DROPPABLE_FAMILIES)
+        if family in seen:
+            raise _FieldError(
+                f"{path}[{i}]", f"duplicate family '{family}' (already {path}[{seen[family]}])"
+            )
+        seen[family] = i
+    return tuple(items)
+
+
 def _controller(value: object) -> ControllerSpec:
     table = _table(value, "controller", "controller")
     return ControllerSpec(
@@ -346,6 +392,15 @@ def _controller(value: object) -> ControllerSpec:
         initial_plan=_string(
             table.get("initial_plan", "hold"), "controller.initial_plan", INITIAL_PLAN_RULES
         ),
+        beta=_nonnegative(table.get("beta", 1.0), "controller.beta"),
+        gamma=_gamma(table.get("gamma", 0.9)),
+        # TOML has no null: an absent N_f means "the leaders' N"
+        N_f=_follower_horizon(table["N_f"]) if "N_f" in table else None,
+        strategy=_string(table.get("strategy", "member"), "controller.strategy", STRATEGIES),
+        collision_set=_string(
+            table.get("collision_set", "paper"), "controller.collision_set", COLLISION_SETS
+        ),
+        drop=_drop(table.get("drop", [])),
     )
 
 
@@ -357,12 +412,13 @@ def _simulation(value: object) -> SimulationSpec:
 def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
     table = _table(value, path, "agents[]")
     agent_id = _integer(table["id"], f"{path}.id", 0)
-    role = _string(table["role"], f"{path}.role")
-    if role not in _ROLES:
+    role = _string(table["role"], f"{path}.role", ROLES)
+    if role == "follower" and "group" not in table:
+        # a leader is the natural head of its own group; a follower has no
+        # such default, and guessing one would silently regroup the swarm
         raise _FieldError(
-            f"{path}.role",
-            f"role '{role}' is not supported: only 'leader' is implemented (the follower "
-            "layer, Algorithms 2-3, is not implemented yet)",
+            f"{path}.group",
+            f"missing; follower {agent_id} must name its group (the group of its leader)",
         )
     z0 = _vector(table["z0"], f"{path}.z0", 6)
     for axis in range(3):
@@ -385,6 +441,32 @@ def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
     )
 
 
+def _check_groups(agents: Sequence[AgentSpec]) -> None:
+    # Section 3.1, "in each group, the leader tracks the global reference": one
+    # leader per group, whose reference is the group's (eq. (28)) and whose
+    # trajectory its followers track (eq. (42))
+    leader_index: dict[int, int] = {}
+    for i, agent in enumerate(agents):
+        if agent.role != "leader":
+            continue
+        if agent.group in leader_index:
+            other = agents[leader_index[agent.group]]
+            raise _FieldError(
+                f"agents[{i}].group",
+                f"agents {other.id} and {agent.id} are both leaders of group {agent.group}; "
+                "every group has exactly one leader",
+            )
+        leader_index[agent.group] = i
+    for i, agent in enumerate(agents):
+        if agent.role == "follower" and agent.group not in leader_index:
+            raise _FieldError(
+                f"agents[{i}].group",
+                f"follower {agent.id} is in group {agent.group}, which has no leader; "
+                f'exactly one agent with role = "leader" must have group = {agent.group} '
+                "(a leader's group defaults to its id)",
+            )
+
+
 def _agents(value: object, model: ModelSpec, controller: ControllerSpec) -> tuple[AgentSpec, ...]:
     items = _array(value, "agents", what="[[agents]] tables")
     if not items:
@@ -398,6 +480,7 @@ def _agents(value: object, model: ModelSpec, controller: ControllerSpec) -> tupl
                 f"duplicate agent id {agent.id} (already used by agents[{first_index[agent.id]}])",
             )
         first_index[agent.id] = i
+    _check_groups(agents)
     for i, a in enumerate(agents):
         for j in range(i + 1, len(agents)):
             b = agents[j]
@@ -411,20 +494,30 @@ def _agents(value: object, model: ModelSpec, controller: ControllerSpec) -> tupl
     return agents
 
 
-def _topology(value: object, ids: Sequence[int]) -> TopologySpec:
-    table = _table(value, "topology", "topology")
-    path = "topology.communication"
-    spec = table["communication"]
+def _pairs(ids: Iterable[int]) -> set[tuple[int, int]]:
+    ordered = sorted(ids)
+    return {(a, b) for i, a in enumerate(ordered) for b in ordered[i + 1:]}
+
+
+def _group_edges(agents: Sequence[AgentSpec]) -> set[tuple[int, int]]:
+    # epsilon^4 of eq. (50): "Leaders were neighbors to each other, and members
+    # within the group were neighbors to each other (including group leader)"
+    edges = _pairs(a.id for a in agents if a.role == "leader")
+    for group in {a.group for a in agents}:
+        edges |= _pairs(a.id for a in agents if a.group == group)
+    return edges
+
+
+def _edges(
+    spec: object, path: str, agents: Sequence[AgentSpec], keywords: Sequence[str]
+) -> tuple[tuple[int, int], ...]:
+    ids = [a.id for a in agents]
+    names = " or ".join(f'"{k}"' for k in keywords)
     if isinstance(spec, str):
-        if spec != "complete":
-            raise _FieldError(
-                path, f"must be \"complete\" or an array of [id, id] edges, got '{spec}'"
-            )
-        ordered = sorted(ids)
-        return TopologySpec(
-            tuple((a, b) for i, a in enumerate(ordered) for b in ordered[i + 1:])
-        )
-    items = _array(spec, path, what='[id, id] edges (or the string "complete")')
+        if spec not in keywords:
+            raise _FieldError(path, f"must be {names} or an array of [id, id] edges, got '{spec}'")
+        return tuple(sorted(_pairs(ids) if spec == "complete" else _group_edges(agents)))
+    items = _array(spec, path, what=f"[id, id] edges (or the string {names})")
     known = set(ids)
     edges = set()
     for i, item in enumerate(items):
@@ -443,7 +536,18 @@ def _topology(value: object, ids: Sequence[int]) -> TopologySpec:
             raise _FieldError(edge_path, f"edge [{a}, {b}] is a self-loop")
         # undirected: [1, 2] and [2, 1] are the same edge
         edges.add((min(a, b), max(a, b)))
-    return TopologySpec(tuple(sorted(edges)))
+    return tuple(sorted(edges))
+
+
+def _topology(value: object, agents: Sequence[AgentSpec]) -> TopologySpec:
+    table = _table(value, "topology", "topology")
+    communication = _edges(
+        table["communication"], "topology.communication", agents, ("complete",)
+    )
+    neighbours = _edges(
+        table.get("neighbours", []), "topology.neighbours", agents, ("complete", "groups")
+    )
+    return TopologySpec(communication, neighbours)
 
 
 def _segments(value: object, grid: np.ndarray) -> tuple[ReferenceSegment, ...]:
@@ -570,13 +674,21 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
     simulation = _simulation(top["simulation"])
     grid = time_grid(model, controller, simulation.steps)
     agents = _agents(top["agents"], model, controller)
+    followers = [a.id for a in agents if a.role == "follower"]
+    if followers and controller.N_f is None and controller.N < 2:
+        raise _FieldError(
+            "controller.N",
+            f"must be >= 2 when there are followers (agents {', '.join(map(str, followers))}) "
+            f"and controller.N_f is not given, got {controller.N}: the followers then use N, "
+            "and c_i of eq. (30) divides by N - 1",
+        )
     return Scenario(
         name=name,
         description=_string(top.get("description", ""), "description"),
         model=model,
         controller=controller,
         agents=agents,
-        topology=_topology(top["topology"], [a.id for a in agents]),
+        topology=_topology(top["topology"], agents),
         reference=_reference(top["reference"], grid),
         obstacles=_obstacles(top.get("obstacles", []), grid),
         simulation=simulation,

@@ -32,7 +32,7 @@ def list_presets() -> tuple[str, ...]:
     Returns
     -------
     tuple of str
-        File stems of ``presets/*.toml``, e.g. ``("paper-4.1-leader",)``.
+        File stems of ``presets/*.toml``, e.g. ``("paper-4.1", "paper-4.1-leader", ...)``.
     """
     return tuple(
         sorted(

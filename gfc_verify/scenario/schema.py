@@ -18,6 +18,10 @@ from gfc_verify.scenario.expr import Expr
 __all__ = [
     "SCHEMA_VERSION",
     "INITIAL_PLAN_RULES",
+    "ROLES",
+    "STRATEGIES",
+    "COLLISION_SETS",
+    "DROPPABLE_FAMILIES",
     "ModelSpec",
     "ControllerSpec",
     "AgentSpec",
@@ -37,6 +41,30 @@ SCHEMA_VERSION = 1
 #: ``"solve"``: the hold plan is only the assumed trajectory exchanged at
 #: k = 0; every agent then solves Problem 2 at k = 0 against it.
 INITIAL_PLAN_RULES = ("hold", "solve")
+
+#: Agent roles: leaders run Algorithm 1 (Problem 2); followers run Algorithm 2
+#: (Problem 4) or Algorithm 3 (Problem 5), chosen by ``controller.strategy``.
+ROLES = ("leader", "follower")
+
+#: Follower-layer strategies of Section 3.1: "member" = member-level obstacle
+#: avoidance (Problems 3+4, Theorem 2); "group" = group-level (Problems 3+5,
+#: Theorem 3: followers track the leader's recorded trajectory, no obstacle rows).
+STRATEGIES = ("member", "group")
+
+#: Whom an agent keeps 2R away from in (10)/(14.b)/(15.b).  "paper": leaders
+#: avoid the other leaders (Problem 2, j in N_leader), followers avoid the
+#: followers of their own and adjacent groups (eq. (29)); "communication":
+#: every communication neighbour, whatever its role.  Either way only agents
+#: that communicate (topology.communication) can be avoided.
+COLLISION_SETS = ("paper", "communication")
+
+#: Constraint families a diagnosis run may drop (``controller.drop``); the
+#: definitional (22.a)-(22.b) cannot be dropped.
+DROPPABLE_FAMILIES = (
+    "(22.c)", "(22.d)", "(22.e)", "(22.f)", "(22.g)",
+    "(14.a)", "(14.b)", "(14.c)", "(15.a)", "(15.b)", "(15.c)",
+    "(30)", "(31)", "(32)",
+)
 
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
@@ -63,6 +91,16 @@ class ControllerSpec:
     R: float
     vo_steps: int  # rows t = Ts, 2Ts, ..., vo_steps*Ts of (15)
     initial_plan: str = "hold"
+    beta: float = 1.0  # formation weight beta_i, eq. (28)
+    gamma: float = 0.9  # convergence-speed parameter gamma_i in (0, 1), eq. (30)
+    N_f: int | None = None  # follower horizon (Section 4.2's N_f); None: N
+    strategy: str = "member"  # follower law, see STRATEGIES
+    collision_set: str = "paper"  # see COLLISION_SETS
+    drop: tuple[str, ...] = ()  # constraint families removed (diagnosis runs only)
+
+    @property
+    def follower_horizon(self) -> int:
+        return self.N if self.N_f is None else self.N_f
 
     @property
     def P_matrix(self) -> np.ndarray:
@@ -71,10 +109,16 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """One UAV: id, role, group, initial state z_i(0), offset d_ir (eq. (8))."""
+    """One UAV: id, role, group, initial state z_i(0), offset.
+
+    For a leader ``offset`` is d_ir, relative to the common reference (eq. (8)).
+    For a follower it is d_irm = d_im, relative to its group's reference,
+    i.e. to the leader's reference (member-level, eq. (28)) or to the leader's
+    realised trajectory (group-level, eq. (42)); eq. (58).
+    """
 
     id: int
-    role: str  # "leader"
+    role: str  # one of ROLES
     group: int
     z0: Vec6
     offset: Vec3
@@ -82,14 +126,28 @@ class AgentSpec:
 
 @dataclass(frozen=True)
 class TopologySpec:
-    """Undirected communication edges (the matrix epsilon^1 of eq. (44))."""
+    """Undirected edges: communication (epsilon^1, epsilon^3) and neighbours (epsilon^2, epsilon^4).
+
+    ``communication`` decides who exchanges assumed trajectories, hence whom
+    an agent can avoid; ``neighbours`` is the set N_i of the formation term of
+    eq. (28).
+    """
 
     communication: tuple[tuple[int, int], ...]
+    neighbours_edges: tuple[tuple[int, int], ...] = ()
+
+    @staticmethod
+    def _adjacent(edges: tuple[tuple[int, int], ...], agent_id: int) -> tuple[int, ...]:
+        out = {b for a, b in edges if a == agent_id} | {a for a, b in edges if b == agent_id}
+        return tuple(sorted(out))
 
     def neighbours(self, agent_id: int) -> tuple[int, ...]:
-        out = {b for a, b in self.communication if a == agent_id}
-        out |= {a for a, b in self.communication if b == agent_id}
-        return tuple(sorted(out))
+        """Communication neighbours of ``agent_id``."""
+        return self._adjacent(self.communication, agent_id)
+
+    def formation_neighbours(self, agent_id: int) -> tuple[int, ...]:
+        """The neighbour set N_i of the formation term, eq. (28)."""
+        return self._adjacent(self.neighbours_edges, agent_id)
 
 
 @dataclass(frozen=True)
@@ -184,3 +242,32 @@ class Scenario:
             if a.id == agent_id:
                 return a
         raise KeyError(agent_id)
+
+    @property
+    def leader_ids(self) -> tuple[int, ...]:
+        return tuple(a.id for a in self.agents if a.role == "leader")
+
+    @property
+    def follower_ids(self) -> tuple[int, ...]:
+        return tuple(a.id for a in self.agents if a.role == "follower")
+
+    def leader_of(self, group: int) -> int:
+        """Id of the leader of ``group`` (validation guarantees exactly one)."""
+        return next(a.id for a in self.agents if a.role == "leader" and a.group == group)
+
+    def followers_of(self, group: int) -> tuple[int, ...]:
+        """The set G_m of followers of ``group``."""
+        return tuple(a.id for a in self.agents if a.role == "follower" and a.group == group)
+
+    def absolute_offset(self, agent_id: int) -> np.ndarray:
+        """Desired position relative to the common reference p_r.
+
+        A leader's is d_ir; a follower's is d_mr + d_irm (its leader's plus its
+        own), so d_ij = absolute_offset(i) - absolute_offset(j) for any pair,
+        eq. (58).
+        """
+        a = self.agent(agent_id)
+        own = np.array(a.offset, dtype=float)
+        if a.role == "leader":
+            return own
+        return own + np.array(self.agent(self.leader_of(a.group)).offset, dtype=float)

@@ -1,0 +1,204 @@
+"""Checkers for Theorem 2 (member-level followers, Problems 3+4) per group m.
+
+Every claim takes a Trace and returns a ClaimResult with ``scope = "group m"``:
+
+* ``recursive_feasibility`` -- the shifted candidate on every row of the k+1
+  follower problem (proof part (i): "the same as Theorem 1").
+* ``eta_nonpositive`` -- eta_{i-f}*(k) <= 0, eq. (35).
+* ``lyapunov_bound`` -- (41): J_Sigma-f*(k+1) - J_Sigma-f*(k) <= sum_{i in G_m} eta_{i-f}*(k).
+* ``lyapunov_decrease`` -- J_Sigma-f*(k+1) <= J_Sigma-f*(k).
+* ``state_compatibility`` -- (30)-(32) on the optimal plans.
+* ``formation_bound`` -- the chain (40) summed over the group, which (41) needs;
+  ``formation_bound_per_agent`` -- the same inequality agent by agent, as (40)
+  is written term by term.  They can differ.
+* ``nu_root_identity`` -- (N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2 for
+  (30), N(...) for (31), and (N + t/Ts)(a nu'^2 + b' nu') for (32).
+* ``position_compatibility`` -- (11)/(12) for the follower collision sets.
+* ``collision_safety`` -- every pair with a follower of group m, against all UAVs.
+* ``obstacle_safety`` -- the followers of group m against every obstacle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gfc_verify.claims.theorem1 import (
+    collision_safety,
+    eta_nonpositive,
+    lyapunov_bound,
+    lyapunov_decrease,
+    obstacle_safety,
+    position_compatibility,
+    recursive_feasibility,
+)
+from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
+from gfc_verify.dmpc import build_model
+from gfc_verify.problems.p4_follower_member import hold_extension
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL, IDENTITY_RTOL
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "FOLLOWER_CLAIMS",
+    "state_compatibility",
+    "formation_bound",
+    "nu_root_identity",
+    "check_group",
+    "check_followers",
+]
+
+#: Claim names of a follower group, in report order.
+FOLLOWER_CLAIMS = (
+    "recursive_feasibility",
+    "eta_nonpositive",
+    "lyapunov_bound",
+    "lyapunov_decrease",
+    "state_compatibility",
+    "formation_bound",
+    "formation_bound_per_agent",
+    "nu_root_identity",
+    "position_compatibility",
+    "collision_safety",
+    "obstacle_safety",
+)
+
+
+def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+    """(30)-(32) on the optimal plans: ||z* - hat z|| <= nu, (horizon and VO extension)."""
+    model = build_model(scenario)
+    W = scenario.controller.vo_steps
+    rows, where = [], []
+    for i in ids:
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        if not trace.data[f"z_hat_form@{i}"].shape[1]:
+            continue
+        dev = trace.z_plan[:, a, : N + 1] - trace.z_assumed[:, a, : N + 1]  # (K, N+1, 6)
+        nu = trace.compat["nu"][:, a]  # (K, 2)
+        m30 = nu[:, [0]] - np.linalg.norm(dev[:, :N], axis=-1)
+        m31 = nu[:, 1] - np.linalg.norm(dev[:, N], axis=-1)
+        ext = hold_extension(model.G, model.H, dev[:, N], W)  # linear: M_t (z* - hat z)
+        m32 = trace.compat["nu_ray"][:, a] - np.linalg.norm(ext, axis=-1)
+        for label, m in (("(30)", m30), ("(31)", m31[:, None]), ("(32)", m32)):
+            for k, col in np.argwhere(np.ones(m.shape, dtype=bool)):
+                rows.append(m[k, col])
+                where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
+    return summarise(
+        "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
+        note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
+    )
+
+
+def formation_bound(
+    trace: Trace, scenario: Scenario, ids, scope: str
+) -> tuple[ClaimResult, ClaimResult]:
+    """The chain (40): formation-cost change <= gamma alpha ||dz(k|k)||^2, per group and per agent.
+
+    Left side for agent i at k: beta sum_{l=1}^{N-1} sum_{j in N_i} (||z*_ij||^2 - ||hat z*_ij||^2)
+    with z*_ij = z*_i - z*_j - d_ij (the neighbours' optimal plans, eq. (38)) and
+    hat z*_ij = z*_i - hat z_j - d_ij (their assumed plans).
+    """
+    beta = scenario.controller.beta
+    lhs, rhs = {}, {}
+    for i in ids:
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        form = scenario.topology.formation_neighbours(int(i))
+        if not form:
+            continue
+        d = trace.data[f"d_form@{i}"][0]  # (n_form, 3)
+        z_i = trace.z_plan[:, a, 1:N, :]  # l = 1..N-1
+        total = np.zeros(trace.n_steps)
+        for q, j in enumerate(form):
+            b = trace.index(j)
+            d_z = np.concatenate([d[q], np.zeros(3)])
+            z_j = trace.z_plan[:, b, 1:N, :]
+            z_hat_j = trace.data[f"z_hat_form@{i}"][:, q, 1:N, :]
+            total += np.sum((z_i - z_j - d_z) ** 2 - (z_i - z_hat_j - d_z) ** 2, axis=(1, 2))
+        lhs[int(i)] = beta * total
+        rhs[int(i)] = trace.compat["S"][:, a]
+    if not lhs:
+        empty = summarise("formation_bound", scope, np.empty(0), COST_ATOL)
+        return empty, summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL)
+    agents = list(lhs)
+    L = np.stack([lhs[i] for i in agents], axis=1)  # (K, n)
+    Rr = np.stack([rhs[i] for i in agents], axis=1)
+    tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
+    n = len(agents)
+    per_agent = summarise(
+        "formation_bound_per_agent", scope, Rr - L, tol,
+        lambda r: {"k": r // n, "agent": agents[r % n]},
+        note="(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
+        "(||z*_ij||^2 - ||hat z*_ij||^2)",
+    )
+    summed = summarise(
+        "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
+        lambda r: {"k": int(r), "agent": "all"},
+        note="(40) summed over the group, the form (41) uses",
+        extra={"per_agent_verdict": per_agent.verdict,
+               "per_agent_worst_margin": per_agent.worst_margin},
+    )
+    return summed, per_agent
+
+
+def nu_root_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+    """(N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2, and the (31), (32) analogues."""
+    res, where = [], []
+    for i in ids:
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        A, S = trace.compat["a"][:, a], trace.compat["S"][:, a]
+        if not np.isfinite(A).any():
+            continue
+        b, nu = trace.compat["b"][:, a], trace.compat["nu"][:, a]
+        b_r, nu_r = trace.compat["b_ray"][:, a], trace.compat["nu_ray"][:, a]
+        M = np.array([N - 1, N])
+        r_main = M * (A[:, None] * nu**2 + b * nu) - S[:, None]  # (K, 2)
+        t = np.arange(1, b_r.shape[1] + 1)
+        r_ray = (N + t) * (A[:, None] * nu_r**2 + b_r * nu_r) - S[:, None]  # (K, W)
+        scale = np.maximum(S, 1.0)[:, None]
+        for label, r in (("(30)", r_main[:, :1]), ("(31)", r_main[:, 1:]), ("(32)", r_ray)):
+            for k, col in np.argwhere(np.ones(r.shape, dtype=bool)):
+                res.append((r[k, col], IDENTITY_RTOL * scale[k, 0]))
+                where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
+    residuals = np.array([r for r, _ in res])
+    tols = np.array([t for _, t in res])
+    return summarise_identity(
+        "nu_root_identity", scope, residuals, tols if res else IDENTITY_RTOL, where,
+        note="residual of M (a nu^2 + b nu) - gamma alpha ||dz(k|k)||^2, M = N-1, N, N + t/Ts",
+    )
+
+
+def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResult, ...]:
+    """Every follower claim for group ``group``, in :data:`FOLLOWER_CLAIMS` order."""
+    ids = trace.agents_of(group=group)
+    ids = np.array([i for i in ids if trace.law[trace.index(int(i))] != "leader"], dtype=int)
+    scope = f"group {group}"
+    R = scenario.controller.R
+    strategy = scenario.controller.strategy
+    summed, per_agent = formation_bound(trace, scenario, ids, scope)
+    obstacle_note = (
+        "; group-level strategy: followers have no obstacle constraints, so this is a "
+        "measurement, not a guarantee of the strategy" if strategy == "group" else ""
+    )
+    return (
+        recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope),
+        eta_nonpositive(trace, agent_ids=ids, scope=scope),
+        lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)"),
+        lyapunov_decrease(trace, agent_ids=ids, scope=scope),
+        state_compatibility(trace, scenario, ids, scope),
+        summed,
+        per_agent,
+        nu_root_identity(trace, scenario, ids, scope),
+        position_compatibility(trace, R, agent_ids=ids, scope=scope),
+        collision_safety(trace, R, agent_ids=ids, scope=scope, against=trace.agent_ids),
+        obstacle_safety(trace, scenario, agent_ids=ids, scope=scope, note=obstacle_note),
+    )
+
+
+def check_followers(trace: Trace, scenario: Scenario | None = None) -> tuple[ClaimResult, ...]:
+    """Theorem 2 (member-level) or 3 (group-level) claims for every group with followers."""
+    scenario = scenario or trace.scenario
+    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
+                     if law != "leader"})
+    return tuple(r for g in groups for r in check_group(trace, scenario, g))

@@ -1,0 +1,555 @@
+"""Counterexample hunting: search a scenario space for a violation of one claim.
+
+:func:`hunt` drives Hypothesis from Python.  Its inner test simulates a
+scenario drawn by :func:`gfc_verify.strategies.scenarios`, checks the claims
+of Theorem 1 and fails when the hunted claim is *violated* (some margin below
+``-tolerance``, see :mod:`gfc_verify.claims.verdict`).  Every example reports
+``target(-worst_margin)``, so the search is steered towards smaller margins;
+once a violation is found, Hypothesis shrinks it towards fewer agents, fewer
+obstacles, fewer steps, a shorter horizon and the paper's round parameter
+values.
+
+:func:`write_hunt` saves the result: the minimal counterexample as a
+scenario file, re-read and re-run from that file (so the JSON report,
+the trace and the figures are those of ``gfc-verify run`` on it), and a
+``hunt.json`` stating the budget spent.  When nothing is found the summary
+says so and the scenario with the smallest margin seen is kept as
+``closest.toml``.
+
+The paper's claims are hunted, never asserted: finding a counterexample is
+a result about the paper (or about the toolkit's reading of it), not an
+error of the hunt.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
+from hypothesis import seed as hypothesis_seed
+
+from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
+from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.dmpc import build_model, simulate
+from gfc_verify.metrics import leader_metrics
+from gfc_verify.plots import save_figures
+from gfc_verify.report import build_report, write_report
+from gfc_verify.scenario.export import export_toml
+from gfc_verify.scenario.load import loads_scenario
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.strategies import (
+    DEFAULT_SPACE,
+    SUPPORTED_LAWS,
+    ScenarioSpace,
+    load_space,
+    scenarios,
+    space_toml,
+)
+from gfc_verify.terminal import analyse_terminal
+
+__all__ = [
+    "COUNTEREXAMPLE_FILE",
+    "CLOSEST_FILE",
+    "SUMMARY_FILE",
+    "Probe",
+    "HuntResult",
+    "HuntOutput",
+    "evaluate",
+    "hunt",
+    "write_hunt",
+    "add_hunt_parser",
+    "run_hunt",
+]
+
+COUNTEREXAMPLE_FILE = "counterexample.toml"
+CLOSEST_FILE = "closest.toml"
+SUMMARY_FILE = "hunt.json"
+
+#: Default seconds of shrinking after the first violation; Hypothesis's own
+#: cap is 300 s, and a 200-example hunt should fit in 10 minutes.
+DEFAULT_SHRINK_SECONDS = 240.0
+
+
+@dataclass(frozen=True)
+class Probe:
+    """One evaluated scenario: the scenario and the hunted claim's result on it."""
+
+    scenario: Scenario
+    result: ClaimResult
+
+    @property
+    def size(self) -> dict[str, int]:
+        """Agents, obstacles (and how many move), steps and horizon."""
+        s = self.scenario
+        return {
+            "agents": len(s.agents), "obstacles": len(s.obstacles),
+            "moving_obstacles": sum(o.moving for o in s.obstacles),
+            "steps": s.simulation.steps, "N": s.controller.N,
+        }
+
+
+@dataclass(frozen=True)
+class HuntResult:
+    """What a hunt found and what it spent.
+
+    Attributes
+    ----------
+    claim : str
+        The hunted claim, one of :data:`gfc_verify.claims.CLAIMS`.
+    space : ScenarioSpace
+        The space searched.
+    seed : int
+        Hypothesis seed; the same seed and space repeat the same hunt.
+    max_examples : int
+        The search budget (Hypothesis ``max_examples``).
+    examples : int
+        Scenarios simulated in total, searching and shrinking.
+    search_examples : int
+        Scenarios simulated up to and including the first violation (all of
+        them when none was found).
+    wall_s : float
+        Wall-clock seconds.
+    counterexample : Probe or None
+        The smallest violation reached (the fully shrunk one unless
+        ``shrink_complete`` is False).
+    closest : Probe or None
+        The scenario with the smallest finite margin seen.
+    shrink_complete : bool
+        False when shrinking was cut short by the time budget or Ctrl-C.
+    interrupted : bool
+        True when Ctrl-C stopped the hunt.
+    """
+
+    claim: str
+    space: ScenarioSpace
+    seed: int
+    max_examples: int
+    examples: int
+    search_examples: int
+    wall_s: float
+    counterexample: Probe | None
+    closest: Probe | None
+    shrink_complete: bool
+    interrupted: bool
+
+    @property
+    def found(self) -> bool:
+        return self.counterexample is not None
+
+
+class _Violation(AssertionError):
+    """The inner test's failure: the hunted claim is violated on this scenario."""
+
+
+class _ShrinkBudgetSpent(BaseException):
+    """Raised inside the inner test to stop shrinking at the time budget.
+
+    A BaseException that is not an Exception: Hypothesis re-raises it
+    without treating it as a failure, as it does KeyboardInterrupt.
+    """
+
+
+def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
+    """Simulate ``scenario`` and return the result of ``claim`` on the trace.
+
+    Solver warnings are silenced: a solver status is data in the trace.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario)
+        results = check_theorem1(trace, scenario)
+    return next(r for r in results if r.claim == claim)
+
+
+class _Bookkeeper:
+    """Mutable record of a running hunt, updated from inside the inner test."""
+
+    def __init__(self, claim: str, max_examples: int, shrink_seconds: float, show: bool) -> None:
+        from tqdm import tqdm
+
+        self.claim, self.shrink_seconds = claim, shrink_seconds
+        self.examples = 0
+        self.search_examples = 0
+        self.found_at: float | None = None
+        self.counterexample: Probe | None = None
+        self.closest: Probe | None = None
+        self._tqdm = tqdm
+        self._show = show
+        self.bar = tqdm(total=max_examples, desc=f"hunting {claim}", unit="scenario",
+                        file=sys.stderr, disable=not show, leave=False, dynamic_ncols=True)
+
+    def before(self) -> None:
+        if self.found_at is not None and time.perf_counter() - self.found_at > self.shrink_seconds:
+            raise _ShrinkBudgetSpent
+
+    def record(self, scenario: Scenario, result: ClaimResult) -> None:
+        self.examples += 1
+        probe = Probe(scenario, result)
+        margin = result.worst_margin
+        if math.isfinite(margin) and (
+            self.closest is None or margin < self.closest.result.worst_margin
+        ):
+            self.closest = probe
+        if result.verdict == "violated":
+            # the shrinker only runs candidates smaller than its current best, so the
+            # latest violation is the smallest reached so far
+            self.counterexample = probe
+            if self.found_at is None:
+                self.found_at = time.perf_counter()
+                self.search_examples = self.examples
+                self.bar.close()
+                self.bar = self._tqdm(desc=f"shrinking {self.claim}", unit="scenario",
+                                      file=sys.stderr, disable=not self._show, leave=False,
+                                      dynamic_ncols=True)
+        best = self.closest.result.worst_margin if self.closest else float("nan")
+        self.bar.set_postfix_str(f"smallest margin {best:.3g}", refresh=False)
+        self.bar.update(1)
+
+
+def hunt(
+    claim: str,
+    space: ScenarioSpace = DEFAULT_SPACE,
+    *,
+    max_examples: int = 200,
+    seed: int = 0,
+    shrink_seconds: float = DEFAULT_SHRINK_SECONDS,
+    progress: bool = True,
+) -> HuntResult:
+    """Search ``space`` for a scenario on which ``claim`` is violated, and shrink it.
+
+    Parameters
+    ----------
+    claim : str
+        One of :data:`gfc_verify.claims.CLAIMS`, e.g. ``"eta_nonpositive"``
+        (eq. (21)) or ``"lyapunov_decrease"`` (Theorem 1).
+    space : ScenarioSpace, optional
+        Where to search.
+    max_examples : int, optional
+        Hypothesis's search budget; shrinking comes on top of it.
+    seed : int, optional
+        Hypothesis seed: the same seed, space and budget repeat the hunt.
+    shrink_seconds : float, optional
+        Stop shrinking this long after the first violation and keep the
+        smallest violation reached.
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    HuntResult
+        ``interrupted`` is True if Ctrl-C stopped the hunt; what was found
+        until then is kept.
+
+    Raises
+    ------
+    ValueError
+        For an unknown claim or a budget below 1.
+    """
+    if claim not in CLAIMS:
+        raise ValueError(f"unknown claim {claim!r}; claims are {', '.join(CLAIMS)}")
+    if max_examples < 1:
+        raise ValueError(f"max_examples must be >= 1, got {max_examples}")
+    book = _Bookkeeper(claim, max_examples, shrink_seconds, progress)
+
+    @hypothesis_seed(seed)
+    @settings(
+        max_examples=max_examples, deadline=None, database=None, derandomize=False,
+        # explain re-runs examples to describe them: simulations are too dear for that
+        phases=(Phase.explicit, Phase.generate, Phase.target, Phase.shrink),
+        report_multiple_bugs=False, print_blob=False, verbosity=Verbosity.quiet,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    @given(scenarios(space))
+    def probe(scenario: Scenario) -> None:
+        book.before()
+        result = evaluate(scenario, claim)
+        book.record(scenario, result)
+        if math.isfinite(result.worst_margin):
+            target(-result.worst_margin, label=claim)
+        if result.verdict == "violated":
+            raise _Violation(f"{claim} violated, margin {result.worst_margin!r}")
+
+    start = time.perf_counter()
+    shrink_complete, interrupted = True, False
+    try:
+        probe()
+    except _Violation:
+        pass  # the shrunk counterexample was the last violation recorded
+    except _ShrinkBudgetSpent:
+        shrink_complete = False
+    except KeyboardInterrupt:
+        shrink_complete, interrupted = False, True
+    finally:
+        book.bar.close()
+    return HuntResult(
+        claim=claim, space=space, seed=seed, max_examples=max_examples,
+        examples=book.examples,
+        search_examples=book.search_examples if book.found_at is not None else book.examples,
+        wall_s=time.perf_counter() - start, counterexample=book.counterexample,
+        closest=book.closest, shrink_complete=shrink_complete and book.found_at is not None,
+        interrupted=interrupted,
+    )
+
+
+def _claim_summary(result: ClaimResult) -> dict:
+    return {
+        "verdict": result.verdict, "worst_margin": result.worst_margin,
+        "tolerance": result.tolerance, "where": result.where,
+        "violations": result.violations, "n_checked": result.n_checked,
+    }
+
+
+def _header(result: HuntResult, probe: Probe, what: str, command: str) -> str:
+    r = probe.result
+    where = ", ".join(f"{k}={v}" for k, v in r.where.items()) or "-"
+    return (
+        f"# {what} for claim {result.claim}, found by:\n#   {command}\n"
+        f"# verdict {r.verdict}, worst margin {r.worst_margin!r} (tolerance "
+        f"{r.tolerance:.1e}) at {where}\n"
+        f"# replay: gfc-verify run <this file>\n"
+    )
+
+
+def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt_info: dict
+                 ) -> tuple[ClaimResult, list[Path]]:
+    """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures."""
+    scenario = loads_scenario(text, source_name=str(path))
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario)
+        timings["simulate_s"] = time.perf_counter() - start
+        start = time.perf_counter()
+        claims = check_theorem1(trace, scenario)
+        metrics = leader_metrics(trace, scenario).to_dict()
+        model = build_model(scenario)
+        c = scenario.controller
+        terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
+    timings["check_s"] = time.perf_counter() - start
+    start = time.perf_counter()
+    figures = save_figures(trace, scenario, out) if plots else []
+    timings["plot_s"] = time.perf_counter() - start
+    report = build_report(scenario, trace, claims, metrics, terminal, timings)
+    written = [trace.save(out / "trace.npz"), *figures]
+    report["files"] = {"trace": str(written[0]), "figures": [str(f) for f in figures]}
+    report["hunt"] = hunt_info
+    written.insert(0, write_report(report, out / "report.json"))
+    return next(r for r in claims if r.claim == claim), written
+
+
+@dataclass(frozen=True)
+class HuntOutput:
+    """What :func:`write_hunt` wrote: the ``hunt.json`` content and the file paths."""
+
+    summary: dict
+    files: tuple[Path, ...]
+
+
+def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-verify hunt",
+               plots: bool = True) -> HuntOutput:
+    """Write a hunt's files into ``out_dir``.
+
+    Written files:
+
+    * ``hunt.json``: claim, budget spent (examples, wall time, seed), the
+      space, and for the counterexample (or, if none was found, the closest
+      scenario) its size, verdict and margin; for a counterexample also the
+      verdict and margin of re-running the written file (``replay``);
+    * ``counterexample.toml`` (if found): the shrunk scenario, with a
+      header comment saying how it was found and how to replay it, and
+      ``report.json``, ``trace.npz`` and the figures of running that file
+      exactly as ``gfc-verify run`` does;
+    * ``closest.toml`` (if nothing was found): the scenario with the smallest
+      margin seen.
+
+    Parameters
+    ----------
+    result : HuntResult
+    out_dir : str or Path
+        Created if missing.
+    command : str, optional
+        The command line recorded in the files.
+    plots : bool, optional
+        Write the figures of the counterexample.
+
+    Returns
+    -------
+    HuntOutput
+        ``files[0]`` is ``hunt.json``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "claim": result.claim, "found": result.found, "interrupted": result.interrupted,
+        "shrink_complete": result.shrink_complete, "examples": result.examples,
+        "search_examples": result.search_examples,
+        "shrink_examples": result.examples - result.search_examples,
+        "max_examples": result.max_examples, "seed": result.seed, "wall_s": result.wall_s,
+        "command": command, "space": space_toml(result.space),
+    }
+    written: list[Path] = []
+    probe = result.counterexample or result.closest
+    if probe is not None:
+        key = "counterexample" if result.found else "closest"
+        if result.found:
+            name, what = f"hunt-{result.claim}", "Minimal counterexample"
+            description = (f"counterexample to {result.claim} found by gfc-verify hunt "
+                           f"(seed {result.seed}, {result.examples} scenarios tried)")
+        else:
+            name, what = f"hunt-{result.claim}-closest", "Closest scenario (no counterexample)"
+            description = (f"smallest {result.claim} margin seen by gfc-verify hunt "
+                           f"(seed {result.seed}); not a counterexample")
+        scenario = dataclasses.replace(probe.scenario, name=name, description=description)
+        text = _header(result, probe, what, command) + export_toml(scenario)
+        path = out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE)
+        path.write_text(text, encoding="utf-8")
+        written.append(path)
+        summary[key] = {"file": str(path), "size": probe.size, **_claim_summary(probe.result)}
+        if result.found:
+            replayed, files = _run_outputs(text, path, out, result.claim, plots, summary)
+            summary[key]["replay"] = _claim_summary(replayed)
+            written += files
+    summary = _json_safe(summary)
+    summary_path = out / SUMMARY_FILE
+    summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return HuntOutput(summary, (summary_path, *written))
+
+
+def _json_safe(obj):
+    """Non-finite floats become None, tuples lists: the summary is strict JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+# --- command line --------------------------------------------------------------
+
+
+def _at_least(minimum: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
+        return value
+
+    return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not value >= 0 or not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``gfc-verify hunt`` to the subcommands of the main parser."""
+    p = sub.add_parser(
+        "hunt", help="search a scenario space for a counterexample to one claim and shrink it",
+        description="Search a scenario space with Hypothesis for a scenario on which CLAIM is "
+        "violated, shrink it, and write it as a scenario file with its report and figures.",
+    )
+    p.add_argument("--claim", required=True, choices=CLAIMS, help="the claim to hunt")
+    p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
+                   help="control law the agents may run; repeat for several (default: the "
+                   "space's laws)")
+    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: the "
+                   "built-in space of gfc_verify.strategies)")
+    p.add_argument("--max-examples", type=_at_least(1), default=200,
+                   help="search budget in scenarios (default 200); shrinking comes on top")
+    p.add_argument("--seed", type=_at_least(0), default=0, help="Hypothesis seed (default 0)")
+    p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
+                   help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
+    p.add_argument("--out", type=Path, help="output directory (default "
+                   "gfc-verify-out/hunt-<claim>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    return p
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    parts = ["gfc-verify hunt", f"--claim {args.claim}"]
+    parts += [f"--law {law}" for law in args.laws or ()]
+    if args.space is not None:
+        parts.append(f"--space {args.space}")
+    parts += [f"--max-examples {args.max_examples}", f"--seed {args.seed}"]
+    return " ".join(parts)
+
+
+def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
+    budget = (f"{result.examples} scenarios in {result.wall_s:.1f} s "
+              f"(budget {result.max_examples}, seed {result.seed})")
+    if result.counterexample is None:
+        print(f"hunt {result.claim}: no counterexample found; spent {budget}")
+        if result.closest is not None:
+            r = result.closest.result
+            print(f"  smallest margin seen {r.worst_margin:.4g} ({r.verdict}, tolerance "
+                  f"{r.tolerance:.1e}), kept in {out / CLOSEST_FILE}")
+    else:
+        r, s = result.counterexample.result, result.counterexample.size
+        shrink = "shrunk" if result.shrink_complete else "partly shrunk (time budget or Ctrl-C)"
+        print(f"hunt {result.claim}: counterexample after {result.search_examples} scenarios, "
+              f"{shrink} in {result.examples - result.search_examples} more; spent {budget}")
+        print(f"  minimal: {s['agents']} agents, {s['obstacles']} obstacles "
+              f"({s['moving_obstacles']} moving), {s['steps']} steps, N = {s['N']}")
+        where = ", ".join(f"{k}={v}" for k, v in r.where.items()) or "-"
+        print(f"  verdict {r.verdict}, worst margin {r.worst_margin:.6g} (tolerance "
+              f"{r.tolerance:.1e}) at {where}")
+        replay = output.summary["counterexample"]["replay"]
+        print(f"  replayed from the file: {replay['verdict']}, worst margin "
+              f"{replay['worst_margin']:.6g}")
+        print(f"  files in {out}/; replay with: gfc-verify run {out / COUNTEREXAMPLE_FILE}")
+    if result.interrupted:
+        print("  (interrupted by Ctrl-C; what was found so far is kept)")
+
+
+def run_hunt(args: argparse.Namespace) -> int:
+    """Execute ``gfc-verify hunt``.
+
+    Returns
+    -------
+    int
+        0 when the hunt completed (found or not), 130 after Ctrl-C (the files
+        are written first), 2 when the output directory cannot be created.
+
+    Raises
+    ------
+    gfc_verify.strategies.SpaceError
+        For a bad ``--space`` file; the CLI turns it into exit status 2.
+    """
+    space = load_space(args.space) if args.space is not None else DEFAULT_SPACE
+    if args.laws:
+        space = dataclasses.replace(space, laws=tuple(dict.fromkeys(args.laws)))
+    out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        print(f"gfc-verify: error: output directory '{out}': cannot be created "
+              f"({err.strerror}).", file=sys.stderr)
+        return 2
+    result = hunt(args.claim, space, max_examples=args.max_examples, seed=args.seed,
+                  shrink_seconds=args.shrink_time, progress=not args.quiet)
+    output = write_hunt(result, out, command=_command_line(args), plots=not args.no_plots)
+    if not args.quiet:
+        _print_summary(result, output, out)
+    return 130 if result.interrupted else 0

@@ -1,0 +1,207 @@
+"""Problem 4: the member-level follower problem, eq. (36) with (27)-(32).
+
+For follower ``i`` of group ``m``, with assumed states hat z_j of its
+formation neighbours N_i and assumed positions of its collision set::
+
+    min_u  sum_{l<N} alpha ||dz(l)||^2 + beta sum_{j in N_i} ||z(l) - hat z_j(l) - d_ij^z||^2
+           + rho ||du(l)||^2 + ||dz(N)||_P^2                                   (27)-(28)
+    s.t.   (22.a)-(22.d)                       dynamics, boxes
+           (22.e)-(22.g) = (29)                compatibility, collision, obstacles, l < N
+           ||z(l) - hat z_i(l)|| <= nu_i(k, N-1),           l < N              (30)
+           (14.a)-(14.c), (15.a)-(15.c)        terminal rows, as for leaders
+           ||z(N) - hat z_i(N)|| <= nu_i(k, N)                                 (31)
+           ||G^t (z(N) - hat z_i(N)) + p(t, G) H (v(N) - hat v_i(N))|| <= nu'_i(k, N, t)   (32)
+
+with ``nu`` the positive root of ``a nu^2 + b nu + c = 0``, ``a = sum_j (beta_i
++ 2 beta_j)``, ``b = sum_j 2 beta_j phi_ij``, ``c = -(gamma alpha / M)
+||dz(k|k)||^2`` (M = N-1 for (30), N for (31), N + t/Ts for (32)), and
+``phi_ij = max_l ||hat z_i(l) - hat z_j(l) - d_ij^z||``.
+
+Readings (``proofs/errata.md``).  The printed phi'_ij of (32) contains the
+decision variable z_i(k+N|k), which would make nu' depend on the solution;
+it is read with the assumed states extended by velocity hold (E11).  The
+root is computed in the cancellation-free form ``nu = 2|c| / (b + sqrt(b^2
+- 4ac))``, identical to the paper's ``(-b + sqrt(b^2 - 4ac)) / 2a``.
+
+The matrix ``G^t + p(t, G) H [0 I]`` maps z(N) to the state t/Ts steps later
+under velocity hold, so (32) is (30) along the extension the VO rows use.
+Convexification and the DPP structure are those of Problem 2 (see
+:mod:`.p2_leader`); (30)-(32) are second-order cones, convex as stated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
+
+__all__ = [
+    "FOLLOWER_LABELS",
+    "FollowerData",
+    "CompatibilityBounds",
+    "nu_root",
+    "hold_extension",
+    "compatibility_bounds",
+    "FollowerProblem",
+]
+
+#: Families a follower's problem adds to Problem 2's.
+FOLLOWER_LABELS: dict[str, str] = {
+    "(30)": "state compatibility, l < N",
+    "(31)": "state compatibility at l = N",
+    "(32)": "state compatibility along the velocity-hold extension (VO)",
+}
+
+
+@dataclass(frozen=True)
+class FollowerData(LeaderData):
+    """Problem 2's data plus the formation neighbours'.
+
+    Attributes
+    ----------
+    z_hat_form : (n_form, N+1, 6)  assumed states of the neighbours N_i
+    d_form : (n_form, 3)           desired offsets d_ij = d_i - d_j, eq. (58)
+    """
+
+    z_hat_form: np.ndarray
+    d_form: np.ndarray
+
+
+@dataclass(frozen=True)
+class CompatibilityBounds:
+    """The quantities of (30)-(32) for one step (all numpy).
+
+    ``a`` (scalar), ``b``: (b(N-1), b(N)), ``nu``: (nu(k,N-1), nu(k,N)),
+    ``b_ray``, ``nu_ray``: (W,), ``S`` = gamma alpha ||dz(k|k)||^2.
+    """
+
+    a: float
+    b: np.ndarray
+    nu: np.ndarray
+    b_ray: np.ndarray
+    nu_ray: np.ndarray
+    S: float
+
+
+def nu_root(a: float, b: np.ndarray, S: float, M: np.ndarray) -> np.ndarray:
+    """Positive root of ``a nu^2 + b nu - S/M = 0`` (eq. (30)), cancellation-free."""
+    c_abs = S / np.asarray(M, dtype=float)
+    return 2.0 * c_abs / (b + np.sqrt(b**2 + 4.0 * a * c_abs) + 1e-300)
+
+
+def hold_extension(G: np.ndarray, H: np.ndarray, z_N: np.ndarray, W: int) -> np.ndarray:
+    """States z(N+1..N+W) under velocity hold u = v(N): rows of shape (W, 6)."""
+    out = np.empty(z_N.shape[:-1] + (W, 6))
+    z = z_N
+    for t in range(W):
+        z = z @ G.T + z[..., 3:6] @ H.T
+        out[..., t, :] = z
+    return out
+
+
+def compatibility_bounds(
+    G: np.ndarray, H: np.ndarray, alpha: float, beta: float, gamma: float, W: int,
+    data: FollowerData,
+) -> CompatibilityBounds:
+    """nu_i(k, N-1), nu_i(k, N) and nu'_i(k, N, t) of eq. (30)-(32)."""
+    N = data.z_hat.shape[0] - 1
+    n_form = data.z_hat_form.shape[0]
+    d_z = np.concatenate([data.d_form, np.zeros((n_form, 3))], axis=1)[:, None, :]
+    dz0 = data.z0 - data.z_ref[0]
+    S = gamma * alpha * float(dz0 @ dz0)
+    a = float(n_form * 3.0 * beta)  # sum_j (beta_i + 2 beta_j), uniform beta
+    rel = np.linalg.norm(data.z_hat[None] - data.z_hat_form - d_z, axis=-1)  # (n_form, N+1)
+    phi_N1 = rel[:, 1:N].max(axis=1) if N > 1 else np.zeros(n_form)
+    phi_N = rel[:, 1 : N + 1].max(axis=1)
+    b = 2.0 * beta * np.array([phi_N1.sum(), phi_N.sum()])
+    nu = nu_root(a, b, S, np.array([N - 1, N]))
+    ext_i = hold_extension(G, H, data.z_hat[N], W)
+    ext_j = hold_extension(G, H, data.z_hat_form[:, N], W)
+    rel_ext = np.linalg.norm(ext_i[None] - ext_j - d_z, axis=-1)  # (n_form, W)
+    phi_ray = np.maximum(phi_N[:, None], np.maximum.accumulate(rel_ext, axis=1))
+    b_ray = 2.0 * beta * phi_ray.sum(axis=0)
+    nu_ray = nu_root(a, b_ray, S, N + np.arange(1, W + 1))
+    return CompatibilityBounds(a, b, nu, b_ray, nu_ray, S)
+
+
+class FollowerProblem(LeaderProblem):
+    """Problem 4 (eq. (36)) for one member-level follower, built once and re-solved.
+
+    Parameters are those of :class:`LeaderProblem` (with ``N`` the follower
+    horizon) plus ``beta``, ``gamma`` and ``n_formation`` = |N_i|.
+    """
+
+    def __init__(self, *args, beta: float, gamma: float, n_formation: int, **kwargs) -> None:
+        self.beta, self.gamma, self.n_form = float(beta), float(gamma), int(n_formation)
+        super().__init__(*args, **kwargs)
+
+    def _parameters(self) -> None:
+        super()._parameters()
+        N, W = self.N, self.vo_steps
+        if self.n_form:
+            self.par["form_target"] = cp.Parameter((self.n_form * N, 6), name="form_target")
+            self.par["z_hat"] = cp.Parameter((N + 1, 6), name="z_hat")
+            self.par["nu"] = cp.Parameter(2, nonneg=True, name="nu")
+            if W:
+                self.par["ray_state_hat"] = cp.Parameter(6 * W, name="ray_state_hat")
+                self.par["nu_ray"] = cp.Parameter(W, nonneg=True, name="nu_ray")
+
+    def _objective(self) -> cp.Expression:
+        cost = super()._objective()
+        if not self.n_form:
+            return cost
+        # beta sum_j ||z(l) - hat z_j(l) - d_ij^z||^2, l < N, eq. (28)
+        tile = np.tile(np.eye(self.N), (self.n_form, 1))
+        return cost + self.beta * cp.sum_squares(tile @ self.z[: self.N] - self.par["form_target"])
+
+    def _hold_maps(self) -> np.ndarray:
+        """Stacked ``G^t + p(t, G) H [0 I]`` (6W x 6), eq. (32)."""
+        M = np.eye(6)
+        maps = []
+        hold = np.hstack([np.zeros((3, 3)), np.eye(3)])
+        for _ in range(self.vo_steps):
+            M = self.G @ M + self.H @ hold @ M
+            maps.append(M)
+        return np.vstack(maps)
+
+    def _constraints(self, slack):
+        cons = super()._constraints(slack)
+        if not self.n_form:
+            return cons
+
+        def s(label):
+            return 0.0 if slack is None else slack.get(label, 0.0)
+
+        N, W, z, par = self.N, self.vo_steps, self.z, self.par
+        extra = {
+            "(30)": [cp.norm(z[:N] - par["z_hat"][:N], 2, axis=1) <= par["nu"][0] + s("(30)")],
+            "(31)": [cp.norm(z[N] - par["z_hat"][N], 2) <= par["nu"][1] + s("(31)")],
+        }
+        if W:
+            dev = cp.reshape(self._hold_maps() @ z[N] - par["ray_state_hat"], (W, 6), order="C")
+            extra["(32)"] = [cp.norm(dev, 2, axis=1) <= par["nu_ray"] + s("(32)")]
+        cons.update({k: v for k, v in extra.items() if k not in self.drop})
+        return cons
+
+    def bounds(self, data: FollowerData) -> CompatibilityBounds:
+        """nu and friends of (30)-(32) for ``data``."""
+        return compatibility_bounds(
+            self.G, self.H, self.alpha, self.beta, self.gamma, self.vo_steps, data
+        )
+
+    def set_data(self, data: FollowerData) -> None:
+        super().set_data(data)
+        if not self.n_form:
+            return
+        N, par = self.N, self.par
+        d_z = np.concatenate([data.d_form, np.zeros((self.n_form, 3))], axis=1)
+        par["form_target"].value = (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6)
+        par["z_hat"].value = data.z_hat
+        bnd = self.bounds(data)
+        par["nu"].value = bnd.nu
+        if self.vo_steps:
+            par["ray_state_hat"].value = (self._hold_maps() @ data.z_hat[N]).reshape(-1)
+            par["nu_ray"].value = bnd.nu_ray
