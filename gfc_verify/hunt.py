@@ -66,6 +66,7 @@ __all__ = [
     "evaluate",
     "hunt",
     "write_hunt",
+    "int_at_least",
     "add_hunt_parser",
     "run_hunt",
 ]
@@ -439,7 +440,9 @@ def _json_safe(obj):
 # --- command line --------------------------------------------------------------
 
 
-def _at_least(minimum: int) -> Callable[[str], int]:
+def int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argparse ``type`` accepting integers >= ``minimum`` (else exit 2 with usage)."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -475,9 +478,9 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    "space's laws)")
     p.add_argument("--space", type=Path, help="scenario-space TOML file (default: the "
                    "built-in space of gfc_verify.strategies)")
-    p.add_argument("--max-examples", type=_at_least(1), default=200,
+    p.add_argument("--max-examples", type=int_at_least(1), default=200,
                    help="search budget in scenarios (default 200); shrinking comes on top")
-    p.add_argument("--seed", type=_at_least(0), default=0, help="Hypothesis seed (default 0)")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
     p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
                    help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
     p.add_argument("--out", type=Path, help="output directory (default "

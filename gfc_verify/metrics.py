@@ -10,6 +10,13 @@ The paper judges a run by four quantities, eq. (45)-(48):
   eq. (48), whose entry times into the bands of Table 2 (1 m per pair and
   1 m per UAV) are reported as t_f and t_t.
 
+Section 4.2 splits the swarm into a leader layer and groups of followers
+and judges it by the layered errors (51)-(57); :func:`swarm_metrics`
+computes them, their settling times and convergence (see
+:class:`Convergence`), the minimum distances per role pair and the cost
+J* per layer and group (Figs. 6-11).  :func:`metrics_for` is the report's
+``metrics`` entry for any scenario.
+
 Everything here is pure numpy on arrays taken from a
 :class:`~gfc_verify.trace.Trace`; nothing solves or simulates.  Positions
 ``p`` are the first three state components, ``p = z[..., 0:3]`` = (x, y, h).
@@ -44,6 +51,14 @@ __all__ = [
     "tracking_band",
     "settling_time",
     "leader_metrics",
+    "CONVERGENCE_TAIL",
+    "TREND_TOLERANCE",
+    "ROLE_PAIRS",
+    "Convergence",
+    "SwarmMetrics",
+    "convergence",
+    "swarm_metrics",
+    "metrics_for",
 ]
 
 #: Formation error band per UAV pair, metres (Table 2: 1 m x 21 pairs = 21 m).

@@ -148,8 +148,8 @@ def nu_root_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Claim
         a = trace.index(int(i))
         N = int(trace.horizon[a])
         A, S = trace.compat["a"][:, a], trace.compat["S"][:, a]
-        if not np.isfinite(A).any():
-            continue
+        if not np.isfinite(A).any() or not (A > 0).all():
+            continue  # no formation weight: (30) has no root to check (NU_UNBOUNDED)
         b, nu = trace.compat["b"][:, a], trace.compat["nu"][:, a]
         b_r, nu_r = trace.compat["b_ray"][:, a], trace.compat["nu_ray"][:, a]
         M = np.array([N - 1, N])

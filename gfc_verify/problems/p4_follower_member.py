@@ -42,6 +42,7 @@ __all__ = [
     "FOLLOWER_LABELS",
     "FollowerData",
     "CompatibilityBounds",
+    "NU_UNBOUNDED",
     "nu_root",
     "hold_extension",
     "compatibility_bounds",
@@ -86,10 +87,21 @@ class CompatibilityBounds:
     S: float
 
 
+#: nu when (30) bounds nothing (a = b = 0: beta = 0), in m; a solver needs a finite value.
+NU_UNBOUNDED = 1e6
+
+
 def nu_root(a: float, b: np.ndarray, S: float, M: np.ndarray) -> np.ndarray:
-    """Positive root of ``a nu^2 + b nu - S/M = 0`` (eq. (30)), cancellation-free."""
+    """Positive root of ``a nu^2 + b nu - S/M = 0`` (eq. (30)), cancellation-free.
+
+    With ``a = b = 0`` (no formation weight) the equation has no root and (30)
+    constrains nothing: :data:`NU_UNBOUNDED` is returned.
+    """
     c_abs = S / np.asarray(M, dtype=float)
-    return 2.0 * c_abs / (b + np.sqrt(b**2 + 4.0 * a * c_abs) + 1e-300)
+    den = b + np.sqrt(b**2 + 4.0 * a * c_abs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu = np.where(den > 0, 2.0 * c_abs / np.where(den > 0, den, 1.0), NU_UNBOUNDED)
+    return np.minimum(nu, NU_UNBOUNDED)
 
 
 def hold_extension(G: np.ndarray, H: np.ndarray, z_N: np.ndarray, W: int) -> np.ndarray:

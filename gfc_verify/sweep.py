@@ -1,0 +1,642 @@
+"""Scenario sweeps: estimate how often each claim fails on a random sample of a space.
+
+Scenario ``i`` of the sweep with seed ``S`` is
+:func:`gfc_verify.strategies.sample_scenario` ``(space, S, i)``: it depends on
+``(S, i)`` alone, so any worker can run any scenario, in any order, and a
+sweep can stop and resume.  Each scenario is simulated, every claim of
+Theorem 1 is checked, and the outcome becomes one row of an SQLite table.
+
+Storage.  The database is in WAL mode and each finished scenario is
+committed in its own transaction by the coordinating process, so a SIGKILL
+at any moment loses only the scenarios still being computed; re-running the
+same command skips the rows already there.  ``synchronous = NORMAL`` is
+durable against a crash of the process (not of the operating system), which
+is the failure a sweep meets.
+
+Execution.  By default a local :class:`concurrent.futures.ProcessPoolExecutor`
+(``--workers``, default: the number of CPUs); with ``--scheduler ADDRESS``,
+the scenarios run as tasks of a Dask distributed cluster (``pip install
+'gfc_verify[dask]'``; gfc_verify must be importable on the workers).
+
+Reporting.  :func:`sweep_report` gives each claim's failure rate (rows whose
+verdict is ``violated`` among rows where the claim was checked) with a
+Wilson score interval, and :func:`write_histograms` plots the distribution
+of worst margins per claim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import sqlite3
+import statistics
+import sys
+import time
+import traceback
+import warnings
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
+from gfc_verify.claims.verdict import VERDICTS
+from gfc_verify.dmpc import simulate
+from gfc_verify.hunt import int_at_least
+from gfc_verify.scenario.export import export_toml
+from gfc_verify.strategies import (
+    DEFAULT_SPACE,
+    ScenarioSpace,
+    load_space,
+    sample_scenario,
+    space_toml,
+)
+
+__all__ = [
+    "DB_FORMAT_VERSION",
+    "SweepError",
+    "SweepRun",
+    "ClaimRate",
+    "SweepReport",
+    "run_scenario",
+    "open_db",
+    "finished",
+    "sweep",
+    "wilson_interval",
+    "sweep_report",
+    "format_sweep_report",
+    "write_histograms",
+    "add_sweep_parser",
+    "run_sweep",
+]
+
+#: Version of the table layout, stored in the database's ``sweep_meta`` table.
+DB_FORMAT_VERSION = 1
+
+_PER_CLAIM = ("verdict", "margin", "tolerance")
+_VERDICT_COLOURS = {"holds": "#4c72b0", "within_precision": "#dd8452", "violated": "#c44e52"}
+
+
+class SweepError(Exception):
+    """Bad input to a sweep (database, scheduler, options): one paragraph, CLI exit 2."""
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """What one call of :func:`sweep` did.
+
+    Attributes
+    ----------
+    db : Path
+    seed, n : int
+        The sample: scenarios ``0 .. n-1`` of ``seed``.
+    skipped : int
+        Scenarios already in the database, not run again.
+    ran : int
+        Scenarios run and committed by this call.
+    errors : int
+        Of those, scenarios whose simulation raised (stored with the error text).
+    lost : int
+        Scenarios whose worker failed (not stored; a re-run retries them).
+    wall_s : float
+    executor : str
+        ``"local, W workers"`` or ``"dask at ADDRESS"``.
+    interrupted : bool
+        True when Ctrl-C stopped the sweep; committed rows are kept.
+    """
+
+    db: Path
+    seed: int
+    n: int
+    skipped: int
+    ran: int
+    errors: int
+    lost: int
+    wall_s: float
+    executor: str
+    interrupted: bool
+
+    @property
+    def per_minute(self) -> float:
+        """Scenarios completed per minute of wall time by this call."""
+        return 60.0 * self.ran / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
+    """Draw, simulate and check scenario ``index`` of ``seed``: one database row.
+
+    Runs in the worker.  A simulation that raises is a finding about the
+    toolkit, not a reason to stop the sweep: the row then holds the error
+    text and no claim results.
+
+    Returns
+    -------
+    dict
+        Column name to value, ready for :func:`_insert`.
+    """
+    start = time.perf_counter()
+    scenario = sample_scenario(space, seed, index)
+    row: dict = {
+        "seed": seed, "idx": index, "scenario_toml": export_toml(scenario),
+        "agents": len(scenario.agents), "obstacles": len(scenario.obstacles),
+        "moving_obstacles": sum(o.moving for o in scenario.obstacles),
+        "steps": scenario.simulation.steps, "horizon": scenario.controller.N,
+        "worker": f"{socket.gethostname()}:{os.getpid()}", "error": None,
+    }
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            trace = simulate(scenario)
+            row["simulate_s"] = time.perf_counter() - start
+            t_check = time.perf_counter()
+            results = check_theorem1(trace, scenario)
+        row["check_s"] = time.perf_counter() - t_check
+    except Exception:  # recorded in the row, see the docstring
+        row["error"] = traceback.format_exc(limit=4)
+        row["wall_s"] = time.perf_counter() - start
+        return row
+    values, counts = np.unique(trace.status, return_counts=True)
+    row["status_counts"] = json.dumps(
+        {str(v): int(c) for v, c in zip(values, counts, strict=True)}, sort_keys=True
+    )
+    row["fallbacks"] = int(trace.fallback.sum())
+    for r in results:
+        row[f"{r.claim}_verdict"] = r.verdict
+        row[f"{r.claim}_margin"] = _finite(r.worst_margin)
+        row[f"{r.claim}_tolerance"] = r.tolerance
+    row["claims_json"] = json.dumps([_json_ready(r.to_dict()) for r in results])
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def _json_ready(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, np.generic):
+        return _json_ready(obj.item())
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_ready(v) for v in obj]
+    return obj
+
+
+# --- the database --------------------------------------------------------------
+
+
+def _columns() -> list[tuple[str, str]]:
+    cols = [
+        ("seed", "INTEGER NOT NULL"), ("idx", "INTEGER NOT NULL"),
+        ("scenario_toml", "TEXT NOT NULL"), ("agents", "INTEGER"), ("obstacles", "INTEGER"),
+        ("moving_obstacles", "INTEGER"), ("steps", "INTEGER"), ("horizon", "INTEGER"),
+    ]
+    kinds = {"verdict": "TEXT", "margin": "REAL", "tolerance": "REAL"}
+    cols += [(f"{c}_{p}", kinds[p]) for c in CLAIMS for p in _PER_CLAIM]
+    cols += [
+        ("claims_json", "TEXT"), ("status_counts", "TEXT"), ("fallbacks", "INTEGER"),
+        ("simulate_s", "REAL"), ("check_s", "REAL"), ("wall_s", "REAL"),
+        ("worker", "TEXT"), ("error", "TEXT"), ("finished_at", "TEXT NOT NULL"),
+    ]
+    return cols
+
+
+def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Connection:
+    """Open (or create) a sweep database in WAL mode.
+
+    Parameters
+    ----------
+    path : str or Path
+    space : ScenarioSpace, optional
+        The space of the sweep about to run.  A new database records it; an
+        existing one must have been made with the same space and claims.
+        None opens an existing database read-only in spirit (for reports).
+
+    Raises
+    ------
+    SweepError
+        If the file cannot be opened, is not a sweep database, or belongs to
+        another space or claim set.
+    """
+    path = Path(path)
+    if space is None and not path.is_file():
+        raise SweepError(f"sweep database '{path}': no such file.")
+    try:
+        conn = sqlite3.connect(path, timeout=30.0)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    except sqlite3.Error as err:
+        raise SweepError(f"sweep database '{path}': cannot be opened as SQLite ({err}).") from None
+    claims = ",".join(CLAIMS)
+    if "sweep_meta" not in tables:
+        if space is None or tables:
+            conn.close()
+            raise SweepError(f"sweep database '{path}': not a gfc_verify sweep database (no "
+                             "sweep_meta table).")
+        with conn:
+            conn.execute("CREATE TABLE sweep_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            conn.executemany("INSERT INTO sweep_meta VALUES (?, ?)", [
+                ("format", str(DB_FORMAT_VERSION)), ("space", space_toml(space)),
+                ("claims", claims),
+            ])
+            cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
+            conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
+        return conn
+    meta = dict(conn.execute("SELECT key, value FROM sweep_meta"))
+    problem = None
+    if meta.get("format") != str(DB_FORMAT_VERSION):
+        problem = f"has format {meta.get('format')}, this gfc_verify writes {DB_FORMAT_VERSION}"
+    elif meta.get("claims") != claims:
+        problem = (f"records the claims {meta.get('claims')}, this gfc_verify checks {claims}; "
+                   "use a new --db")
+    elif space is not None and meta.get("space") != space_toml(space):
+        problem = ("was made with another scenario space; use the same --space to resume, or "
+                   "a new --db")
+    if problem is not None:
+        conn.close()
+        raise SweepError(f"sweep database '{path}': {problem}.")
+    return conn
+
+
+def finished(conn: sqlite3.Connection, seed: int) -> set[int]:
+    """Indices of the scenarios of ``seed`` already in the database."""
+    return {r[0] for r in conn.execute("SELECT idx FROM scenarios WHERE seed = ?", (seed,))}
+
+
+def _insert(conn: sqlite3.Connection, row: dict) -> None:
+    row = {**row, "finished_at": datetime.now(UTC).isoformat(timespec="seconds")}
+    names = [name for name, _ in _columns() if name in row]
+    quoted = ", ".join(f'"{n}"' for n in names)
+    sql = f"INSERT OR IGNORE INTO scenarios ({quoted}) VALUES ({', '.join('?' * len(names))})"
+    with conn:  # one transaction per scenario: a kill loses only what is in flight
+        conn.execute(sql, [row[n] for n in names])
+
+
+# --- running -------------------------------------------------------------------
+
+
+def _local(space: ScenarioSpace, seed: int, pending: Sequence[int], workers: int
+           ) -> Iterator[dict | None]:
+    # spawn, not fork: the parent may hold threads (progress bar, BLAS)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    try:
+        futures = [pool.submit(run_scenario, space, seed, i) for i in pending]
+        for future in as_completed(futures):
+            # a worker that died (BrokenProcessPool) loses its scenario: a re-run retries it
+            yield None if future.exception() is not None else future.result()
+    finally:
+        # on Ctrl-C, drop the queue instead of waiting for it
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str
+          ) -> Iterator[dict | None]:
+    try:
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+    except ImportError:
+        raise SweepError("option '--scheduler' needs Dask: pip install 'gfc_verify[dask]'.") \
+            from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as err:
+        raise SweepError(f"option '--scheduler {address}': cannot connect to a Dask scheduler "
+                         f"there ({err}).") from None
+    try:
+        futures = [client.submit(run_scenario, space, seed, i, pure=False,
+                                 key=f"gfc-sweep-{seed}-{i}-{os.getpid()}-{time.time_ns()}")
+                   for i in pending]
+        for future in dask_completed(futures):
+            # a task whose worker died is lost, not stored: a re-run retries it
+            yield future.result() if future.status == "finished" else None
+    finally:
+        client.close()
+
+
+def sweep(
+    n: int,
+    seed: int,
+    db: str | Path,
+    space: ScenarioSpace = DEFAULT_SPACE,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> SweepRun:
+    """Run scenarios ``0 .. n-1`` of ``seed`` that ``db`` does not hold yet.
+
+    Parameters
+    ----------
+    n : int
+        Sample size.
+    seed : int
+        Sample seed (>= 0).
+    db : str or Path
+        SQLite file, created if missing.
+    space : ScenarioSpace, optional
+        Must be the space the database was created with.
+    workers : int, optional
+        Local worker processes (default: the number of CPUs).
+    scheduler : str, optional
+        Address of a Dask scheduler, e.g. ``"tcp://127.0.0.1:8786"``; replaces
+        the local pool.
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    SweepRun
+
+    Raises
+    ------
+    SweepError
+        For a bad database, an unreachable scheduler or bad arguments.
+    """
+    from tqdm import tqdm
+
+    if n < 1 or seed < 0:
+        raise SweepError(f"a sweep needs n >= 1 and seed >= 0, got n = {n}, seed = {seed}.")
+    if workers is not None and scheduler is not None:
+        raise SweepError("options '--workers' and '--scheduler' exclude each other.")
+    conn = open_db(db, space)
+    start = time.perf_counter()
+    done = finished(conn, seed)
+    pending = [i for i in range(n) if i not in done]
+    if scheduler is not None:
+        executor = f"dask at {scheduler}"
+    else:
+        workers = workers or os.cpu_count() or 1
+        if workers < 1:
+            raise SweepError(f"option '--workers': must be >= 1, got {workers}.")
+        executor = f"local, {workers} worker{'s' * (workers != 1)}"
+    ran = errors = lost = 0
+    interrupted = False
+    bar = tqdm(total=len(pending), desc="sweeping", unit="scenario", file=sys.stderr,
+               disable=not progress, leave=False, dynamic_ncols=True)
+    try:
+        if pending:
+            rows = (_dask(space, seed, pending, scheduler) if scheduler is not None
+                    else _local(space, seed, pending, workers))
+            for row in rows:
+                if row is None:
+                    lost += 1
+                else:
+                    _insert(conn, row)
+                    ran += 1
+                    errors += row["error"] is not None
+                bar.update(1)
+                bar.set_postfix_str(f"errors {errors}, lost {lost}", refresh=False)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+        conn.close()
+    return SweepRun(Path(db), seed, n, len(done), ran, errors, lost,
+                    time.perf_counter() - start, executor, interrupted)
+
+
+# --- reporting -------------------------------------------------------------------
+
+
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion ``k / n``.
+
+    ``(p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)`` with
+    ``p = k/n`` and ``z`` the two-sided normal quantile; unlike the normal
+    approximation it stays inside [0, 1] and is sensible at k = 0 or k = n.
+
+    Returns
+    -------
+    (float, float)
+        ``(nan, nan)`` when n = 0.
+    """
+    if n == 0:
+        return (float("nan"), float("nan"))
+    z = statistics.NormalDist().inv_cdf(0.5 + confidence / 2)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass(frozen=True)
+class ClaimRate:
+    """Failure rate of one claim over a sweep.
+
+    ``checked`` counts rows where the claim had something to check (verdict
+    other than ``not_checked``); ``rate = violated / checked`` with its
+    Wilson interval ``(low, high)``.
+    """
+
+    claim: str
+    checked: int
+    counts: dict[str, int]
+    rate: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """Summary of a sweep database: rows, errors, and one :class:`ClaimRate` per claim."""
+
+    db: Path
+    rows: int
+    errors: int
+    seeds: dict[int, int]
+    claims: tuple[ClaimRate, ...]
+    confidence: float
+
+
+def sweep_report(db: str | Path, confidence: float = 0.95) -> SweepReport:
+    """Failure rate of every claim in a sweep database, with Wilson intervals."""
+    conn = open_db(db)
+    try:
+        rows = conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
+        errors = conn.execute("SELECT COUNT(*) FROM scenarios WHERE error IS NOT NULL"
+                              ).fetchone()[0]
+        seeds = dict(conn.execute("SELECT seed, COUNT(*) FROM scenarios GROUP BY seed"))
+        rates = []
+        for claim in CLAIMS:
+            counts = dict.fromkeys(VERDICTS, 0)
+            counts.update(conn.execute(
+                f'SELECT "{claim}_verdict", COUNT(*) FROM scenarios '
+                f'WHERE "{claim}_verdict" IS NOT NULL GROUP BY "{claim}_verdict"'))
+            checked = sum(counts.values()) - counts["not_checked"]
+            k = counts["violated"]
+            low, high = wilson_interval(k, checked, confidence)
+            rates.append(ClaimRate(claim, checked, counts,
+                                   k / checked if checked else float("nan"), low, high))
+    finally:
+        conn.close()
+    return SweepReport(Path(db), rows, errors, seeds, tuple(rates), confidence)
+
+
+def format_sweep_report(report: SweepReport) -> str:
+    """The failure-rate table printed by ``gfc-verify sweep report``."""
+    seeds = ", ".join(f"seed {s}: {c}" for s, c in sorted(report.seeds.items())) or "none"
+    level = f"{100 * report.confidence:g}%"
+    lines = [f"sweep {report.db}: {report.rows} scenarios ({seeds}), {report.errors} errors", ""]
+    table = [("claim", "checked", "violated", "rate", f"{level} CI (Wilson)", "within_prec.",
+              "holds")]
+    for r in report.claims:
+        ci = f"[{r.low:.3f}, {r.high:.3f}]" if r.checked else "-"
+        rate = f"{r.rate:.3f}" if r.checked else "-"
+        table.append((r.claim, str(r.checked), str(r.counts["violated"]), rate, ci,
+                      str(r.counts["within_precision"]), str(r.counts["holds"])))
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    for j, row in enumerate(table):
+        lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    lines += ["", "rate = violated / checked; rows where a claim had nothing to check "
+              "(not_checked) are left out of its rate."]
+    return "\n".join(lines)
+
+
+def _symlog_edges(values: np.ndarray, scale: float, bins: int = 40) -> np.ndarray:
+    """Bin edges uniform in asinh(m / scale): linear within the tolerance, log beyond."""
+    lo, hi = np.arcsinh(values.min() / scale), np.arcsinh(values.max() / scale)
+    if hi - lo < 1e-9:
+        lo, hi = lo - 0.5, hi + 0.5
+    return scale * np.sinh(np.linspace(lo, hi, bins + 1))
+
+
+def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
+    """One PNG per claim: histogram of each scenario's worst margin, stacked by verdict.
+
+    The x axis is symmetric-log with its linear part the claim's median
+    tolerance, shaded: margins inside the band are ``within_precision``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    conn = open_db(db)
+    written = []
+    try:
+        for claim in CLAIMS:
+            data = conn.execute(
+                f'SELECT "{claim}_margin", "{claim}_tolerance", "{claim}_verdict" FROM scenarios '
+                f'WHERE "{claim}_margin" IS NOT NULL').fetchall()
+            if not data:
+                continue
+            margins = np.array([d[0] for d in data])
+            scale = float(np.median([d[1] for d in data])) or 1e-12
+            verdicts = [d[2] for d in data]
+            edges = _symlog_edges(margins, scale)
+            fig = Figure(figsize=(7.0, 3.6), layout="constrained")
+            ax = fig.add_subplot()
+            shown = [v for v in _VERDICT_COLOURS if v in verdicts]
+            ax.hist([margins[[v == s for v in verdicts]] for s in shown], bins=edges,
+                    stacked=True, color=[_VERDICT_COLOURS[s] for s in shown],
+                    label=[f"{s} ({verdicts.count(s)})" for s in shown])
+            ax.axvspan(-scale, scale, color="0.85", zorder=0, label=f"|margin| < tol ({scale:.1g})")
+            ax.axvline(0.0, color="k", lw=0.8)
+            ax.set_xscale("symlog", linthresh=scale)
+            ax.set_xlabel("worst margin per scenario (symlog)")
+            ax.set_ylabel("scenarios")
+            ax.set_title(f"{claim}: {len(margins)} scenarios", loc="left")
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+            path = out / f"margins_{claim}.png"
+            fig.savefig(path, dpi=120)
+            written.append(path)
+    finally:
+        conn.close()
+    return written
+
+
+# --- command line --------------------------------------------------------------
+
+
+def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``gfc-verify sweep`` (and ``gfc-verify sweep report DB``) to the main parser."""
+    p = sub.add_parser(
+        "sweep", help="run a random sample of a scenario space into SQLite, or report on one",
+        description="Run scenarios 0..N-1 of a seeded random sample of a scenario space, check "
+        "every claim, and store one row per scenario in an SQLite file (resumable). "
+        "'gfc-verify sweep report DB' prints each claim's failure rate with Wilson confidence "
+        "intervals and writes margin histograms.",
+    )
+    p.add_argument("action", nargs="?", choices=("report",), help="'report': summarise DB")
+    p.add_argument("report_db", nargs="?", type=Path, metavar="DB",
+                   help="the database to report on (with 'report')")
+    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="sample seed (default 0)")
+    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: built-in)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int_at_least(1),
+                       help="local worker processes (default: the number of CPUs)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
+    p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")
+    p.add_argument("--out", type=Path, help="with 'report': directory for the histograms "
+                   "(default: <DB stem>-report next to DB)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    return p
+
+
+def _report(args: argparse.Namespace) -> int:
+    db = args.report_db or args.db
+    if db is None:
+        raise SweepError("'gfc-verify sweep report' needs the database: sweep report DB.")
+    misplaced = [f"--{k}" for k in ("n", "space", "workers", "scheduler")
+                 if getattr(args, k) is not None]
+    if misplaced:
+        raise SweepError(f"option {', '.join(misplaced)} does not apply to 'sweep report'.")
+    report = sweep_report(db)
+    out = args.out if args.out is not None else db.with_name(f"{db.stem}-report")
+    figures = write_histograms(db, out)
+    print(format_sweep_report(report))
+    print(f"margin histograms ({len(figures)}) in {out}/")
+    return 0
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """Execute ``gfc-verify sweep``.
+
+    Returns
+    -------
+    int
+        0 when the sweep (or report) completed, 130 after Ctrl-C (committed
+        rows are kept; re-run to resume), 2 for bad input, with a
+        one-paragraph message on stderr.
+    """
+    try:
+        if args.action == "report":
+            return _report(args)
+        if args.report_db is not None:
+            raise SweepError(f"unexpected argument '{args.report_db}'; did you mean "
+                             f"'gfc-verify sweep report {args.report_db}'?")
+        if args.n is None or args.db is None:
+            raise SweepError("a sweep needs --n N and --db FILE, e.g. gfc-verify sweep --n 40 "
+                             "--seed 1 --db results.sqlite.")
+        if args.out is not None:
+            raise SweepError("option --out applies to 'sweep report' only.")
+        space = load_space(args.space) if args.space is not None else DEFAULT_SPACE
+        run = sweep(args.n, args.seed, args.db, space, workers=args.workers,
+                    scheduler=args.scheduler, progress=not args.quiet)
+    except SweepError as err:
+        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        rate = f"{run.per_minute:.1f} scenarios/min" if run.ran else "nothing to run"
+        print(f"sweep seed {run.seed}: {run.n} scenarios; {run.skipped} already in {run.db}, "
+              f"{run.ran} run in {run.wall_s:.1f} s on {run.executor} ({rate}); "
+              f"{run.errors} errors, {run.lost} lost")
+        if run.interrupted:
+            print("interrupted: finished scenarios are committed; re-run the same command to "
+                  "resume")
+        print(f"report: gfc-verify sweep report {run.db}")
+    return 130 if run.interrupted else 0
