@@ -59,6 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("name")
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
     export.add_argument("name")
+
+    from gfc_verify.hunt import add_hunt_parser
+    from gfc_verify.sweep import add_sweep_parser
+
+    add_hunt_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 
@@ -173,6 +179,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "scenarios":
             return _scenarios(args)
+        if args.command in ("hunt", "sweep"):
+            from gfc_verify.hunt import run_hunt
+            from gfc_verify.sweep import run_sweep
+
+            return (run_hunt if args.command == "hunt" else run_sweep)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)

@@ -2,7 +2,7 @@
 
 :func:`hunt` drives Hypothesis from Python.  Its inner test simulates a
 scenario drawn by :func:`gfc_verify.strategies.scenarios`, checks the claims
-of Theorem 1 and fails when the hunted claim is *violated* (some margin below
+(those of ``gfc-verify run``) and fails when the hunted claim is *violated* (some margin below
 ``-tolerance``, see :mod:`gfc_verify.claims.verdict`).  Every example reports
 ``target(-worst_margin)``, so the search is steered towards smaller margins;
 once a violation is found, Hypothesis shrinks it towards fewer agents, fewer
@@ -30,14 +30,14 @@ import math
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
 from hypothesis import seed as hypothesis_seed
 
-from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
+from gfc_verify.claims import CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import build_model, simulate
 from gfc_verify.metrics import leader_metrics
@@ -63,6 +63,7 @@ __all__ = [
     "Probe",
     "HuntResult",
     "HuntOutput",
+    "worst_of",
     "evaluate",
     "hunt",
     "write_hunt",
@@ -159,16 +160,36 @@ class _ShrinkBudgetSpent(BaseException):
     """
 
 
-def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
-    """Simulate ``scenario`` and return the result of ``claim`` on the trace.
+def worst_of(results: Sequence[ClaimResult], claim: str) -> ClaimResult:
+    """The result of ``claim`` with the smallest margin over every scope that checked it.
 
-    Solver warnings are silenced: a solver status is data in the trace.
+    A claim name can occur once per scope (the leaders, and each follower
+    group once followers exist); a scenario violates the claim if any scope
+    does.  All-``not_checked`` gives the first such result.
+    """
+    named = [r for r in results if r.claim == claim]
+    if not named:
+        raise ValueError(f"no result for claim {claim!r}")
+    checked = [r for r in named if r.verdict != "not_checked"]
+    if not checked:
+        return named[0]
+    return min(checked, key=lambda r: (r.verdict != "violated",
+                                       r.worst_margin if math.isfinite(r.worst_margin)
+                                       else -math.inf))
+
+
+def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
+    """Simulate ``scenario``, check every claim, and return :func:`worst_of` for ``claim``.
+
+    The checks are those of ``gfc-verify run``
+    (:func:`gfc_verify.claims.check_all`).  Solver warnings are silenced: a
+    solver status is data in the trace.
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         trace = simulate(scenario)
-        results = check_theorem1(trace, scenario)
-    return next(r for r in results if r.claim == claim)
+        results = check_all(trace, scenario)
+    return worst_of(results, claim)
 
 
 class _Bookkeeper:
@@ -331,7 +352,7 @@ def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt
         trace = simulate(scenario)
         timings["simulate_s"] = time.perf_counter() - start
         start = time.perf_counter()
-        claims = check_theorem1(trace, scenario)
+        claims = check_all(trace, scenario)
         metrics = leader_metrics(trace, scenario).to_dict()
         model = build_model(scenario)
         c = scenario.controller
@@ -345,7 +366,7 @@ def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt
     report["files"] = {"trace": str(written[0]), "figures": [str(f) for f in figures]}
     report["hunt"] = hunt_info
     written.insert(0, write_report(report, out / "report.json"))
-    return next(r for r in claims if r.claim == claim), written
+    return worst_of(claims, claim), written
 
 
 @dataclass(frozen=True)

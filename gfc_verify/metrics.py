@@ -515,3 +515,458 @@ def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
         t_formation=settling_time(trace.t, e_f, band_f),
         t_tracking=settling_time(trace.t, e_t, band_t),
     )
+
+
+# ===================================================================== Section 4.2
+
+#: Share of a run's samples, at its end, that :func:`convergence` examines.
+CONVERGENCE_TAIL = 0.1
+
+#: Largest rise of the tail's least-squares line, as a share of the band,
+#: that still counts as "non-increasing on average" in :func:`convergence`.
+TREND_TOLERANCE = 0.01
+
+#: The role pairs minimum distances are reported for, eq. (45) split by layer.
+ROLE_PAIRS = ("leader-leader", "leader-follower", "follower-follower")
+
+
+def _json_floats(values: np.ndarray) -> list[float | None]:
+    # NaN (a step whose cost is unknown) becomes None so that the dict is
+    # strict JSON without a post-processing pass.
+    return [float(x) if np.isfinite(x) else None for x in np.asarray(values, dtype=float)]
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """Outcome of the convergence test of :func:`convergence` on one series.
+
+    The paper reads convergence off Figs. 9-10 ("e_f' and e_t' converged
+    to zero"); a finite run can only show that the error has come into its
+    band and is not growing there.  Precisely, with m = max(2, ceil(tail x
+    number of samples)) final samples (all of them if fewer):
+
+    * ``in_band``: every tail sample is finite and ``<= band``;
+    * ``non_increasing``: the least-squares line through the tail rises by
+      at most ``trend_tol x band`` over the tail's duration (a tolerance,
+      because an error sitting at round-off level or oscillating inside the
+      band with the weaving reference of eq. (59) has a slope of either sign);
+    * ``converges = in_band and non_increasing``.
+
+    Attributes
+    ----------
+    converges : bool
+    in_band, non_increasing : bool
+        The two parts of the test.
+    final : float
+        Last sample of the series.
+    band : float
+        The band tested against, metres.
+    tail_samples : int
+        m, the number of samples tested.
+    tail_start : float
+        Time of the first tested sample, seconds.
+    tail_max : float
+        Largest tested sample (NaN if any is NaN).
+    rise : float
+        Slope of the least-squares line x tail duration, metres (0 for a
+        single-sample tail, NaN if a tested sample is NaN).
+    """
+
+    converges: bool
+    in_band: bool
+    non_increasing: bool
+    final: float
+    band: float
+    tail_samples: int
+    tail_start: float
+    tail_max: float
+    rise: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form; non-finite floats become None."""
+        return {
+            "converges": self.converges,
+            "in_band": self.in_band,
+            "non_increasing": self.non_increasing,
+            "final": _json_float(self.final),
+            "band": float(self.band),
+            "tail_samples": self.tail_samples,
+            "tail_start": float(self.tail_start),
+            "tail_max": _json_float(self.tail_max),
+            "rise": _json_float(self.rise),
+        }
+
+
+def convergence(
+    t: np.ndarray,
+    e: np.ndarray,
+    band: float,
+    tail: float = CONVERGENCE_TAIL,
+    trend_tol: float = TREND_TOLERANCE,
+) -> Convergence:
+    """Does the error series ``e`` converge within the run?  See :class:`Convergence`.
+
+    Parameters
+    ----------
+    t : ndarray, shape (K+1,)
+        Sample times.
+    e : ndarray, shape (K+1,)
+        Error series, e.g. e_t' of eq. (56) or e_f' of eq. (57).
+    band : float
+        Inclusive band, metres.
+    tail : float
+        Share of the samples tested, default :data:`CONVERGENCE_TAIL`.
+    trend_tol : float
+        Allowed rise as a share of ``band``, default :data:`TREND_TOLERANCE`.
+
+    Returns
+    -------
+    Convergence
+
+    Raises
+    ------
+    ValueError
+        For an empty series.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if e.size == 0:
+        raise ValueError("convergence needs at least one sample")
+    m = min(e.size, max(2, int(np.ceil(tail * e.size))))
+    te, tt = e[-m:], t[-m:]
+    finite = bool(np.all(np.isfinite(te)))
+    in_band = finite and bool(np.all(te <= band))
+    if not finite:
+        rise = float("nan")
+    elif m < 2 or tt[-1] == tt[0]:
+        rise = 0.0
+    else:
+        slope = np.polyfit(tt - tt[0], te, 1)[0]
+        rise = float(slope * (tt[-1] - tt[0]))
+    non_increasing = bool(np.isfinite(rise) and rise <= trend_tol * band)
+    return Convergence(
+        converges=in_band and non_increasing,
+        in_band=in_band,
+        non_increasing=non_increasing,
+        final=float(e[-1]),
+        band=float(band),
+        tail_samples=int(m),
+        tail_start=float(tt[0]),
+        tail_max=float(np.max(te)) if finite else float("nan"),
+        rise=rise,
+    )
+
+
+def _min_pair(dist: np.ndarray, iu: np.ndarray, ju: np.ndarray, ids: np.ndarray
+              ) -> MinDistance | None:
+    """Eq. (45) restricted to the pairs (iu, ju); None without pairs."""
+    if iu.size == 0:
+        return None
+    pairs = dist[:, iu, ju]
+    k, q = np.unravel_index(int(np.argmin(pairs)), pairs.shape)
+    return MinDistance(float(pairs[k, q]), int(k), int(ids[iu[q]]), int(ids[ju[q]]))
+
+
+def _optional(obj) -> dict[str, Any] | None:
+    return None if obj is None else obj.to_dict()
+
+
+# eq=False for the same reason as LeaderMetrics: array fields.
+@dataclass(frozen=True, eq=False)
+class SwarmMetrics:
+    """Section 4.2 metrics of a run with leaders and followers, eq. (51)-(57).
+
+    Offsets: d_ir is a leader's ``AgentSpec.offset``; d_irm that of a
+    follower i of group m, relative to the group reference p_rm = p_r + d_mr
+    (the leader's reference), eq. (58).  Groups m range over the groups that
+    have a leader (the paper's m in N_leader), G_m over their followers.
+
+    Attributes
+    ----------
+    strategy : str
+        ``controller.strategy``, "member" or "group".
+    followers_avoid_obstacles : bool
+        False under the group-level strategy, where followers carry no
+        obstacle constraint (Section 3.4), so their obstacle distances are
+        a finding, not a requirement.
+    groups : tuple of int
+        The groups m, sorted.
+    t : ndarray, shape (K+1,)
+        Sample times.
+    e_t_leader : ndarray, shape (K+1,)
+        Eq. (51), sum over leaders of ||p_i - p_r - d_ir||.
+    e_f_leader : ndarray, shape (K+1,)
+        Eq. (52), sum over leader pairs i<j of ||p_i - p_j - d_ij||, d_ij = d_ir - d_jr.
+    e_t1_follower : ndarray, shape (K+1,)
+        Eq. (53), sum over m and i in G_m of ||p_i - p_rm - d_irm||.
+    e_t2_follower : ndarray, shape (K+1,)
+        Eq. (54), the same with the leader's realised position p_m(k) for p_rm(k).
+    e_f_follower : ndarray, shape (K+1,)
+        Eq. (55), sum over m and follower pairs i<j in G_m of
+        ||p_i - p_j - d_ij||, d_ij = d_irm - d_jrm.
+    e_t_swarm, e_f_swarm : ndarray, shape (K+1,)
+        Eq. (56) e_t' = (51) + (53) and eq. (57) e_f' = (52) + (55).
+    n_tracking_terms, n_formation_terms : int
+        Number of norms summed in e_t' (every UAV) and e_f' (leader pairs
+        plus within-group follower pairs).
+    band_t, band_f : float
+        Bands of e_t' and e_f': 1 m per term (:data:`BAND_PER_UAV`,
+        :data:`BAND_PER_PAIR`), extending Table 2's convention.
+    t_tracking, t_formation : float or None
+        :func:`settling_time` of e_t' and e_f' into their bands.
+    tracking_convergence, formation_convergence : Convergence
+        :func:`convergence` of e_t' and e_f'.
+    d_ij_min : MinDistance or None
+        Eq. (45) over the whole swarm.
+    d_ij_min_by_role : dict[str, MinDistance or None]
+        Eq. (45) restricted to each of :data:`ROLE_PAIRS`.
+    d_min_series : dict[str, ndarray (K+1,)]
+        min over pairs of d_ij(k): key "all" and each of :data:`ROLE_PAIRS`
+        that has a pair.
+    d_obs_min, d_obs_min_leaders, d_obs_min_followers : MinObstacleDistance or None
+        Eq. (46) over all UAVs, the leaders, the followers; None without
+        obstacles (or without UAVs of that role).
+    obs_clearance_min_leaders, obs_clearance_min_followers : MinObstacleDistance or None
+        Worst distance - (R + r_s) per role.
+    d_obs_series, clearance_series : dict[str, ndarray (K+1,)]
+        Per role ("leaders", "followers"), the minimum over the role's UAVs
+        and the obstacles of the distance, resp. the clearance; empty without
+        obstacles.
+    J_leaders : ndarray, shape (K,)
+        J_Sigma*(k), the sum of J_i*(k) over the leaders (Fig. 11).
+    J_followers : dict[int, ndarray (K,)]
+        J_Sigma-f*(k) per group m, the sum of J_i*(k) over G_m (Fig. 11).
+    """
+
+    strategy: str
+    followers_avoid_obstacles: bool
+    groups: tuple[int, ...]
+    t: np.ndarray
+    e_t_leader: np.ndarray
+    e_f_leader: np.ndarray
+    e_t1_follower: np.ndarray
+    e_t2_follower: np.ndarray
+    e_f_follower: np.ndarray
+    e_t_swarm: np.ndarray
+    e_f_swarm: np.ndarray
+    n_tracking_terms: int
+    n_formation_terms: int
+    band_t: float
+    band_f: float
+    t_tracking: float | None
+    t_formation: float | None
+    tracking_convergence: Convergence
+    formation_convergence: Convergence
+    d_ij_min: MinDistance | None
+    d_ij_min_by_role: dict[str, MinDistance | None]
+    d_min_series: dict[str, np.ndarray]
+    d_obs_min: MinObstacleDistance | None
+    d_obs_min_leaders: MinObstacleDistance | None
+    d_obs_min_followers: MinObstacleDistance | None
+    obs_clearance_min_leaders: MinObstacleDistance | None
+    obs_clearance_min_followers: MinObstacleDistance | None
+    d_obs_series: dict[str, np.ndarray]
+    clearance_series: dict[str, np.ndarray]
+    J_leaders: np.ndarray
+    J_followers: dict[int, np.ndarray]
+
+    #: The error series, attribute name -> equation, in the order of (51)-(57).
+    SERIES = (
+        ("e_t_leader", "(51)"), ("e_f_leader", "(52)"), ("e_t1_follower", "(53)"),
+        ("e_t2_follower", "(54)"), ("e_f_follower", "(55)"), ("e_t_swarm", "(56)"),
+        ("e_f_swarm", "(57)"),
+    )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form using builtins only.
+
+        Time series become lists, non-finite floats None, and the per-group
+        costs a dict keyed by the group number as a string (JSON keys are
+        strings).  ``final`` holds the last sample of every error series.
+        """
+        d: dict[str, Any] = {
+            "strategy": self.strategy,
+            "followers_avoid_obstacles": self.followers_avoid_obstacles,
+            "groups": list(self.groups),
+            "n_tracking_terms": self.n_tracking_terms,
+            "n_formation_terms": self.n_formation_terms,
+            "band_per_term": {"tracking": BAND_PER_UAV, "formation": BAND_PER_PAIR},
+            "band_t": float(self.band_t),
+            "band_f": float(self.band_f),
+            "t_tracking": self.t_tracking,
+            "t_formation": self.t_formation,
+            "convergence": {
+                "e_t_swarm": self.tracking_convergence.to_dict(),
+                "e_f_swarm": self.formation_convergence.to_dict(),
+            },
+            "final": {name: _json_float(getattr(self, name)[-1]) for name, _ in self.SERIES},
+            "d_ij_min": _optional(self.d_ij_min),
+            "d_ij_min_by_role": {k: _optional(v) for k, v in self.d_ij_min_by_role.items()},
+            "d_obs_min": _optional(self.d_obs_min),
+            "d_obs_min_leaders": _optional(self.d_obs_min_leaders),
+            "d_obs_min_followers": _optional(self.d_obs_min_followers),
+            "obs_clearance_min_leaders": _optional(self.obs_clearance_min_leaders),
+            "obs_clearance_min_followers": _optional(self.obs_clearance_min_followers),
+        }
+        d.update({name: _json_floats(getattr(self, name)) for name, _ in self.SERIES})
+        d["d_min_series"] = {k: _json_floats(v) for k, v in self.d_min_series.items()}
+        d["d_obs_series"] = {k: _json_floats(v) for k, v in self.d_obs_series.items()}
+        d["clearance_series"] = {k: _json_floats(v) for k, v in self.clearance_series.items()}
+        d["J_leaders"] = _json_floats(self.J_leaders)
+        d["J_followers"] = {str(m): _json_floats(v) for m, v in self.J_followers.items()}
+        return d
+
+
+def swarm_metrics(trace: Trace, scenario: Scenario) -> SwarmMetrics:
+    """All Section 4.2 metrics of a run, eq. (45)-(46) by role and (51)-(57).
+
+    Parameters
+    ----------
+    trace : Trace
+        Uses ``t``, ``z``, ``z_r``, ``agent_ids``, ``obstacle_centres`` and
+        ``cost``.  Roles and groups are taken from the scenario by agent id,
+        so a trace without ``law``/``group`` works too.
+    scenario : Scenario
+        The scenario the trace was run on: roles, groups, offsets d_ir and
+        d_irm, R, the obstacles and ``controller.strategy``.
+
+    Returns
+    -------
+    SwarmMetrics
+        Works without followers too: the follower terms are then zero and
+        e_t', e_f' reduce to (51), (52).
+    """
+    ids = np.asarray(trace.agent_ids)
+    idx = {int(i): a for a, i in enumerate(ids)}
+    role = np.array([scenario.agent(int(i)).role for i in ids])
+    L = np.flatnonzero(role == "leader")
+    F = np.flatnonzero(role == "follower")
+    group_of = {int(i): scenario.agent(int(i)).group for i in ids}
+    p = np.asarray(trace.z, dtype=float)[..., 0:3]
+    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
+    t = np.asarray(trace.t, dtype=float)
+    absolute = np.array([scenario.absolute_offset(int(i)) for i in ids], dtype=float).reshape(-1, 3)
+    own = np.array([scenario.agent(int(i)).offset for i in ids], dtype=float).reshape(-1, 3)
+    zero = np.zeros(p.shape[0])
+
+    # Leader layer, (51)-(52): leaders' own offsets are already d_ir.
+    e_t_leader = tracking_error(p[:, L], p_r, absolute[L]) if L.size else zero
+    e_f_leader = formation_error(p[:, L], absolute[L]) if L.size else zero
+
+    groups = tuple(sorted({group_of[int(ids[a])] for a in L}))
+    members = {m: np.array([a for a in F if group_of[int(ids[a])] == m], dtype=int)
+               for m in groups}
+    e_t1, e_t2, e_ff = zero.copy(), zero.copy(), zero.copy()
+    n_form = L.size * (L.size - 1) // 2
+    for m, G in members.items():
+        if G.size == 0:
+            continue
+        # (53): p_rm + d_irm = p_r + d_mr + d_irm, the follower's absolute offset.
+        e_t1 += tracking_error(p[:, G], p_r, absolute[G])
+        # (54): the leader's realised position p_m(k) replaces p_rm(k).
+        p_m = p[:, idx[scenario.leader_of(m)]]
+        e_t2 += np.linalg.norm(p[:, G] - p_m[:, None, :] - own[G][None], axis=-1).sum(axis=1)
+        # (55): d_ij = d_irm - d_jrm; followers only, the leader is not a member of G_m.
+        e_ff += formation_error(p[:, G], own[G])
+        n_form += G.size * (G.size - 1) // 2
+    e_t_swarm = e_t_leader + e_t1  # (56)
+    e_f_swarm = e_f_leader + e_ff  # (57)
+    n_track = L.size + sum(G.size for G in members.values())
+    band_t, band_f = tracking_band(n_track), n_form * BAND_PER_PAIR
+
+    # Eq. (45) by role pair.
+    n = ids.size
+    dist = pairwise_distances(p)
+    iu, ju = np.triu_indices(n, k=1)
+    pair_role = np.array(
+        ["-".join(sorted((role[i], role[j]), key=("leader", "follower").index))
+         for i, j in zip(iu, ju, strict=True)], dtype="<U17")
+    by_role = {}
+    series = {}
+    if iu.size:
+        series["all"] = dist[:, iu, ju].min(axis=1)
+    for name in ROLE_PAIRS:
+        sel = pair_role == name
+        by_role[name] = _min_pair(dist, iu[sel], ju[sel], ids)
+        if sel.any():
+            series[name] = dist[:, iu[sel], ju[sel]].min(axis=1)
+
+    # Eq. (46) by role.
+    obstacles = scenario.obstacles
+    d_obs = {"all": None, "leaders": None, "followers": None}
+    clear = {"leaders": None, "followers": None}
+    d_series: dict[str, np.ndarray] = {}
+    c_series: dict[str, np.ndarray] = {}
+    if obstacles:
+        h_lo = np.array([o.h_min for o in obstacles])
+        h_hi = np.array([o.h_max for o in obstacles])
+        radii = np.array([o.radius for o in obstacles])
+        names = tuple(o.name for o in obstacles)
+        D = obstacle_distances(p, trace.obstacle_centres, h_lo, h_hi)
+        C = D - (scenario.controller.R + radii)[None, None, :]
+        d_obs["all"] = _argmin_obstacle(D, ids, names)
+        for key, sel in (("leaders", L), ("followers", F)):
+            if sel.size:
+                d_obs[key] = _argmin_obstacle(D[:, sel], ids[sel], names)
+                clear[key] = _argmin_obstacle(C[:, sel], ids[sel], names)
+                d_series[key] = D[:, sel].min(axis=(1, 2))
+                c_series[key] = C[:, sel].min(axis=(1, 2))
+
+    cost = np.asarray(trace.cost, dtype=float)
+    J_leaders = cost[:, L].sum(axis=1)
+    J_followers = {m: cost[:, G].sum(axis=1) for m, G in members.items()}
+
+    return SwarmMetrics(
+        strategy=scenario.controller.strategy,
+        followers_avoid_obstacles=scenario.controller.strategy == "member",
+        groups=groups,
+        t=t,
+        e_t_leader=e_t_leader,
+        e_f_leader=e_f_leader,
+        e_t1_follower=e_t1,
+        e_t2_follower=e_t2,
+        e_f_follower=e_ff,
+        e_t_swarm=e_t_swarm,
+        e_f_swarm=e_f_swarm,
+        n_tracking_terms=int(n_track),
+        n_formation_terms=int(n_form),
+        band_t=float(band_t),
+        band_f=float(band_f),
+        t_tracking=settling_time(t, e_t_swarm, band_t),
+        t_formation=settling_time(t, e_f_swarm, band_f),
+        tracking_convergence=convergence(t, e_t_swarm, band_t),
+        formation_convergence=convergence(t, e_f_swarm, band_f),
+        d_ij_min=_min_pair(dist, iu, ju, ids),
+        d_ij_min_by_role=by_role,
+        d_min_series=series,
+        d_obs_min=d_obs["all"],
+        d_obs_min_leaders=d_obs["leaders"],
+        d_obs_min_followers=d_obs["followers"],
+        obs_clearance_min_leaders=clear["leaders"],
+        obs_clearance_min_followers=clear["followers"],
+        d_obs_series=d_series,
+        clearance_series=c_series,
+        J_leaders=J_leaders,
+        J_followers=J_followers,
+    )
+
+
+def metrics_for(trace: Trace, scenario: Scenario) -> dict[str, Any]:
+    """The report's ``metrics`` entry for any scenario.
+
+    Returns
+    -------
+    dict
+        ``leader_metrics(trace, scenario).to_dict()`` (eq. (45)-(48) over the
+        whole swarm, top-level keys unchanged), plus ``"swarm"``:
+        ``swarm_metrics(trace, scenario).to_dict()`` when the scenario has
+        followers.
+    """
+    out = leader_metrics(trace, scenario).to_dict()
+    if scenario.follower_ids:
+        out["swarm"] = swarm_metrics(trace, scenario).to_dict()
+    return out

@@ -1,4 +1,9 @@
-"""Figures 2-5 of the paper, drawn from a recorded run.
+"""Figures 2-11 of the paper, drawn from recorded runs.
+
+Figures 2-5 (Section 4.1) are drawn for every run; Figures 6-11 (Section
+4.2, leaders and followers) additionally for a run with followers, and
+their two-strategy overlays (Figs. 7-10 draw one strategy solid and the
+other dashed) for a comparison of runs (:func:`save_compare_figures`).
 
 Plotting never solves or simulates: every function takes a
 :class:`~gfc_verify.trace.Trace` and the
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,9 +38,11 @@ from matplotlib.ticker import FuncFormatter, LogFormatter
 
 from gfc_verify.metrics import (
     LeaderMetrics,
+    SwarmMetrics,
     leader_metrics,
     obstacle_distances,
     pairwise_distances,
+    swarm_metrics,
 )
 
 if TYPE_CHECKING:
@@ -45,12 +53,23 @@ __all__ = [
     "FIGSIZE",
     "DPI",
     "FIGURE_FILES",
+    "SWARM_FIGURE_FILES",
+    "COMPARE_FIGURE_FILES",
+    "RUN_LINESTYLES",
+    "OverlayRun",
     "plot_trajectories_top",
     "plot_trajectories_3d",
     "plot_distances",
     "plot_errors",
     "plot_eta_cost",
+    "plot_groups_top",
+    "plot_swarm_distances",
+    "plot_swarm_errors",
+    "plot_cost_groups",
+    "plot_compare_errors",
+    "plot_compare_distances",
     "save_figures",
+    "save_compare_figures",
 ]
 
 #: Figure size in inches and resolution of the saved PNGs.
@@ -65,6 +84,21 @@ FIGURE_FILES = (
     "errors.png",
     "eta_cost.png",
 )
+
+#: The files :func:`save_figures` adds, in order, when the scenario has followers.
+SWARM_FIGURE_FILES = (
+    "groups_top.png",
+    "distances_swarm.png",
+    "errors_swarm.png",
+    "cost_groups.png",
+)
+
+#: The files :func:`save_compare_figures` writes, in order.
+COMPARE_FIGURE_FILES = ("compare_errors.png", "compare_distances.png")
+
+#: Line style of each run in a comparison, in order: the paper's Figs. 7-10
+#: draw the member-level run solid and the group-level run dashed.
+RUN_LINESTYLES = ("-", "--", ":", "-.")
 
 # Print-legible text: nothing below 9 pt.
 _RC = {
@@ -102,12 +136,12 @@ def _marker(a: int) -> str:
 
 
 @contextmanager
-def _figure(nrows: int = 1, *, projection: str | None = None
-            ) -> Iterator[tuple[Figure, list[Axes]]]:
+def _figure(nrows: int = 1, *, projection: str | None = None,
+            figsize: tuple[float, float] = FIGSIZE) -> Iterator[tuple[Figure, list[Axes]]]:
     # Fonts and grid are read when artists are created, so the whole drawing
     # happens inside the rc context; the global rcParams are left untouched.
     with rc_context(_RC):
-        fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+        fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
         if projection is None:
             axes = list(np.atleast_1d(fig.subplots(nrows, 1, sharex=True)))
         else:
@@ -156,6 +190,42 @@ def _limits_legend(R: float, radii: np.ndarray) -> list[Patch]:
     ]
 
 
+def _draw_obstacles_top(ax: Axes, trace: Trace, scenario: Scenario) -> None:
+    """Obstacle discs r_s, rings r_s + R, moving axes and names, in the (x, y) plane."""
+    R = scenario.controller.R
+    for s, o in enumerate(scenario.obstacles):
+        centres = np.asarray(trace.obstacle_centres, dtype=float)[:, s]
+        moving = _is_moving(centres)
+        shots = _snapshots(len(centres)) if moving else [0]
+        for rank, k in enumerate(shots):
+            # Later snapshots fade so the direction of motion reads at a glance.
+            alpha = 0.85 - 0.5 * rank / max(len(shots) - 1, 1)
+            ax.add_patch(Circle(centres[k], o.radius + R, fc=_OBSTACLE_RING, ec="0.5",
+                                ls="--", lw=0.8, alpha=alpha, zorder=1))
+            ax.add_patch(Circle(centres[k], o.radius, fc=_OBSTACLE_FILL, ec="k", lw=0.8,
+                                alpha=alpha, zorder=1.5))
+            if moving:
+                ax.text(centres[k, 0] + o.radius + R, centres[k, 1],
+                        f" t = {trace.t[k]:.1f} s", ha="left", va="center", fontsize=9)
+        if moving:
+            ax.plot(centres[:, 0], centres[:, 1], color="k", ls=":", lw=1.2)
+        # Names go above the disc: at print scale they are wider than it.
+        ax.text(centres[0, 0], centres[0, 1] + o.radius + R, o.name, ha="center",
+                va="bottom", fontsize=9, fontweight="bold")
+
+
+def _obstacle_handles(trace: Trace, scenario: Scenario) -> list[Line2D | Patch]:
+    """Legend entries for what :func:`_draw_obstacles_top` drew."""
+    handles: list[Line2D | Patch] = []
+    if scenario.obstacles:
+        handles += _limits_legend(scenario.controller.R,
+                                  np.array([o.radius for o in scenario.obstacles]))
+    if any(_is_moving(np.asarray(trace.obstacle_centres)[:, s])
+           for s in range(len(scenario.obstacles))):
+        handles.append(Line2D([], [], color="k", ls=":", label="moving obstacle axis"))
+    return handles
+
+
 def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
                           title_suffix: str = "") -> Figure:
     """Top view (x, y) of the realised paths, as Fig. 2(b).
@@ -182,7 +252,6 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
     Figure
     """
     p, target = _positions(trace), _targets(trace, scenario)
-    R = scenario.controller.R
     with _figure() as (fig, (ax,)):
         handles: list[Line2D | Patch] = []
         for a, i in enumerate(trace.agent_ids):
@@ -194,35 +263,13 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
             ax.plot(target[-1, a, 0], target[-1, a, 1], marker="x", color=c, ms=8, mew=2,
                     ls="none")
             handles.append(line)
-        for s, o in enumerate(scenario.obstacles):
-            centres = np.asarray(trace.obstacle_centres, dtype=float)[:, s]
-            moving = _is_moving(centres)
-            shots = _snapshots(len(centres)) if moving else [0]
-            for rank, k in enumerate(shots):
-                # Later snapshots fade so the direction of motion reads at a glance.
-                alpha = 0.85 - 0.5 * rank / max(len(shots) - 1, 1)
-                ax.add_patch(Circle(centres[k], o.radius + R, fc=_OBSTACLE_RING, ec="0.5",
-                                    ls="--", lw=0.8, alpha=alpha, zorder=1))
-                ax.add_patch(Circle(centres[k], o.radius, fc=_OBSTACLE_FILL, ec="k", lw=0.8,
-                                    alpha=alpha, zorder=1.5))
-                if moving:
-                    ax.text(centres[k, 0] + o.radius + R, centres[k, 1],
-                            f" t = {trace.t[k]:.1f} s", ha="left", va="center", fontsize=9)
-            if moving:
-                ax.plot(centres[:, 0], centres[:, 1], color="k", ls=":", lw=1.2)
-            # Names go above the disc: at print scale they are wider than it.
-            ax.text(centres[0, 0], centres[0, 1] + o.radius + R, o.name, ha="center",
-                    va="bottom", fontsize=9, fontweight="bold")
+        _draw_obstacles_top(ax, trace, scenario)
         handles += [
             Line2D([], [], color="k", marker="o", mfc="white", ls="none", label="start (open)"),
             Line2D([], [], color="k", marker="s", ls="none", label="end (filled)"),
             Line2D([], [], color="k", ls="--", marker="x", label=r"target $p_r + d_{ir}$"),
         ]
-        if scenario.obstacles:
-            handles += _limits_legend(R, np.array([o.radius for o in scenario.obstacles]))
-        if any(_is_moving(np.asarray(trace.obstacle_centres)[:, s])
-               for s in range(len(scenario.obstacles))):
-            handles.append(Line2D([], [], color="k", ls=":", label="moving obstacle axis"))
+        handles += _obstacle_handles(trace, scenario)
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
                   borderaxespad=0.0)
         ax.set_xlabel("x (m)")
@@ -513,9 +560,577 @@ def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
     return fig
 
 
+# =================================================================== Section 4.2
+
+_LEADER_LW = 2.6
+_FOLLOWER_LW = 1.0
+_ROLE_PAIR_LABELS = {
+    "leader-leader": "leader-leader",
+    "leader-follower": "leader-follower",
+    "follower-follower": "follower-follower",
+}
+
+
+def _groups(scenario: Scenario, ids: np.ndarray) -> list[int]:
+    return sorted({scenario.agent(int(i)).group for i in ids})
+
+
+def _strategy_text(scenario: Scenario) -> str:
+    return f"{scenario.controller.strategy}-level strategy"
+
+
+def _positive_axis(ax: Axes, values: Sequence[np.ndarray], floor: float | None = None) -> None:
+    # The layered errors span decades (hundreds of metres during the approach,
+    # centimetres once in formation) and some are exactly zero (a group that
+    # starts in its slots has e_f^follower(0) = 0): log when every value is
+    # positive, symlog (linear below a small threshold, so zeros stay on the
+    # axis) when some are zero, linear otherwise.
+    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])
+    flat = flat[np.isfinite(flat)]
+    pos = flat[flat > 0]
+    if flat.size == 0 or pos.size == 0 or flat.min() < 0:
+        return
+    if flat.min() > 0:
+        _plain_log_axis(ax)
+        if floor is not None:
+            ax.set_ylim(bottom=max(ax.get_ylim()[0], floor))
+        return
+    low = max(pos.min(), floor if floor is not None else 0.0, pos.max() * 1e-6)
+    linthresh = 10.0 ** np.floor(np.log10(low))
+    ax.set_yscale("symlog", linthresh=linthresh, linscale=0.3)
+    ax.set_ylim(bottom=0.0, top=2.0 * pos.max())
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+
+def _side_legend(ax: Axes, handles=None, **kwargs) -> None:
+    opts = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+    opts.update(kwargs)
+    if handles is None:
+        ax.legend(**opts)
+    else:
+        ax.legend(handles=handles, **opts)
+
+
+def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
+                    title_suffix: str = "") -> Figure:
+    """Top view (x, y) of the swarm coloured by group, as Fig. 6.
+
+    Each group has one colour; its leader's path is bold, its followers'
+    thin.  Paths run from an open circle (start) to a filled marker labelled
+    with the UAV id (end); a cross marks the final slot p_r + d_ir (leaders)
+    or p_r + d_mr + d_irm (followers).  The common reference p_r (the
+    escorted UAV of eq. (59)) is dash-dotted.  Obstacles are drawn as in
+    :func:`plot_trajectories_top`.
+
+    Parameters
+    ----------
+    trace, scenario, modified, title_suffix
+        As for :func:`plot_trajectories_top`.
+
+    Returns
+    -------
+    Figure
+    """
+    p, target = _positions(trace), _targets(trace, scenario)
+    ids = np.asarray(trace.agent_ids)
+    groups = _groups(scenario, ids)
+    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
+    with _figure() as (fig, (ax,)):
+        ax.plot(p_r[:, 0], p_r[:, 1], color="k", ls="-.", lw=1.2, zorder=2.5)
+        for a, i in enumerate(ids):
+            spec = scenario.agent(int(i))
+            leader = spec.role == "leader"
+            c = _colour(groups.index(spec.group))
+            # Leaders on top: their bold line must not hide under the followers'.
+            z = 4 if leader else 3
+            ax.plot(p[:, a, 0], p[:, a, 1], color=c, lw=_LEADER_LW if leader else _FOLLOWER_LW,
+                    zorder=z)
+            ax.plot(p[0, a, 0], p[0, a, 1], marker="o", mfc="white", mec=c,
+                    ms=6 if leader else 4, ls="none", zorder=z)
+            ax.plot(p[-1, a, 0], p[-1, a, 1], marker="s" if leader else "o", color=c,
+                    ms=7 if leader else 5, ls="none", zorder=z)
+            ax.plot(target[-1, a, 0], target[-1, a, 1], marker="x", color=c, ms=6, mew=1.5,
+                    ls="none", zorder=z)
+            ax.annotate(str(int(i)), (p[-1, a, 0], p[-1, a, 1]), xytext=(3, 3),
+                        textcoords="offset points", fontsize=9, color=c,
+                        fontweight="bold" if leader else "normal", zorder=5)
+        _draw_obstacles_top(ax, trace, scenario)
+        handles: list[Line2D | Patch] = []
+        for rank, m in enumerate(groups):
+            c = _colour(rank)
+            lead = [int(i) for i in ids if scenario.agent(int(i)).group == m
+                    and scenario.agent(int(i)).role == "leader"]
+            foll = [int(i) for i in ids if scenario.agent(int(i)).group == m
+                    and scenario.agent(int(i)).role == "follower"]
+            if lead:
+                handles.append(Line2D([], [], color=c, lw=_LEADER_LW,
+                                      label=f"G{m}: leader {', '.join(map(str, lead))}"))
+            if foll:
+                handles.append(Line2D([], [], color=c, lw=_FOLLOWER_LW,
+                                      label=f"G{m}: followers {', '.join(map(str, foll))}"))
+        handles += [
+            Line2D([], [], color="k", ls="-.", lw=1.2, label="reference $p_r$"),
+            Line2D([], [], color="k", marker="o", mfc="white", ls="none", label="start (open)"),
+            Line2D([], [], color="k", marker="o", ls="none", label="end (filled, id)"),
+            Line2D([], [], color="k", marker="x", ls="none", label="final slot"),
+        ]
+        handles += _obstacle_handles(trace, scenario)
+        _side_legend(ax, handles)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        _title(fig, f"Top view by group, {_strategy_text(scenario)} (Fig. 6)", scenario,
+               modified, title_suffix, trace.overrides)
+    return fig
+
+
+def _obstacle_panel_mode(scenarios: Sequence[Scenario]) -> float | None:
+    """R + r_s when every scenario shares one (R, r_s), else None (plot clearances)."""
+    limits = {s.controller.R + o.radius for s in scenarios for o in s.obstacles}
+    return limits.pop() if len(limits) == 1 else None
+
+
+def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
+                         *, modified: bool = False, title_suffix: str = "") -> Figure:
+    """Minimum distances by role over time, as Figs. 7-8.
+
+    (a) min over pairs of d_ij(k) for the whole swarm and for each role pair
+    (leader-leader, leader-follower, follower-follower) against 2R, with eq.
+    (45) marked; (b) min over UAVs and obstacles of the UAV-obstacle
+    distance, separately for leaders and followers, against R + r_s, with
+    eq. (46) marked.  Under the group-level strategy the followers carry no
+    obstacle constraint (Section 3.4), which the legend says.  With unequal
+    threat radii panel (b) shows the clearance distance - (R + r_s) against
+    0 instead.
+
+    Parameters
+    ----------
+    trace, scenario, modified, title_suffix
+        As for :func:`plot_trajectories_top`.
+    swarm : SwarmMetrics, optional
+        Computed by :func:`~gfc_verify.metrics.swarm_metrics` if omitted.
+
+    Returns
+    -------
+    Figure
+    """
+    swarm = swarm_metrics(trace, scenario) if swarm is None else swarm
+    t, R = np.asarray(trace.t, dtype=float), scenario.controller.R
+    with _figure(2) as (fig, (ax_u, ax_o)):
+        drawn = []
+        if "all" in swarm.d_min_series:
+            ax_u.plot(t, swarm.d_min_series["all"], color="k", lw=2.2,
+                      label=r"$\min_{i<j} d_{ij}(k)$, all")
+            drawn.append(swarm.d_min_series["all"])
+        for q, name in enumerate(n for n in swarm.d_min_series if n != "all"):
+            ax_u.plot(t, swarm.d_min_series[name], color=_colour(q), ls=_LINESTYLES[q + 1],
+                      lw=1.4, label=_ROLE_PAIR_LABELS[name])
+            drawn.append(swarm.d_min_series[name])
+        ax_u.axhline(2 * R, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=f"2R = {2 * R:g} m")
+        m = swarm.d_ij_min
+        if m is not None:
+            ax_u.plot(t[m.k], m.value, marker="o", color="k", ls="none",
+                      label=f"$d_{{ij,min}}$ = {m.value:.3g} m\n(UAV {m.i}-{m.j}, "
+                            f"t = {t[m.k]:.1f} s)")
+        _positive_axis(ax_u, [*drawn, np.array([2 * R])])
+        ax_u.set_ylabel("distance (m)")
+        ax_u.set_title("(a) between UAVs, min over pairs, eq. (45) (Fig. 7)", loc="left")
+        _side_legend(ax_u)
+
+        if scenario.obstacles:
+            limit = _obstacle_panel_mode([scenario])
+            series = swarm.d_obs_series if limit is not None else swarm.clearance_series
+            where = {"leaders": swarm.d_obs_min_leaders, "followers": swarm.d_obs_min_followers}
+            for q, key in enumerate(("leaders", "followers")):
+                if key not in series:
+                    continue
+                label = key
+                if key == "followers" and not swarm.followers_avoid_obstacles:
+                    label += "\n(no obstacle constraint,\ngroup-level)"
+                ax_o.plot(t, series[key], color=_colour(q), ls=_LINESTYLES[q], lw=1.6,
+                          label=label)
+                mo = where[key]
+                if limit is not None and mo is not None:
+                    ax_o.plot(t[mo.k], mo.value, marker="o", color=_colour(q), mec="k",
+                              ls="none", label=f"min {mo.value:.3g} m (UAV {mo.agent}, "
+                                               f"{mo.name})")
+            if limit is not None:
+                ax_o.axhline(limit, color=_LIMIT_COLOUR, ls="--", lw=1.2,
+                             label=f"$R + r_s$ = {limit:g} m")
+                _positive_axis(ax_o, [*series.values(), np.array([limit])])
+                ax_o.set_ylabel("distance (m)")
+            else:
+                ax_o.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.2, label="0")
+                ax_o.set_ylabel("clearance (m)")
+            _side_legend(ax_o)
+        else:
+            ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
+        what = "distance" if scenario.obstacles and _obstacle_panel_mode([scenario]) else \
+            "clearance $d - (R + r_s)$"
+        ax_o.set_title(f"(b) UAVs to obstacles, min {what}, eq. (46) (Fig. 8)", loc="left")
+        ax_o.set_xlabel("t (s)")
+        _title(fig, f"Distances by role, {_strategy_text(scenario)} (Figs. 7-8)", scenario,
+               modified, title_suffix, trace.overrides)
+    return fig
+
+
+#: (attribute, mathtext label, colour rank or None for the black total) per panel.
+_FORMATION_SERIES = (
+    ("e_f_leader", r"$e_f^{leader}$ (52)", 0),
+    ("e_f_follower", r"$e_f^{follower}$ (55)", 1),
+    ("e_f_swarm", r"$e_f'$ (57)", None),
+)
+_TRACKING_SERIES = (
+    ("e_t_leader", r"$e_t^{leader}$ (51)", 0),
+    ("e_t1_follower", r"$e_{t-1}^{follower}$ (53)", 1),
+    ("e_t2_follower", r"$e_{t-2}^{follower}$ (54)", 2),
+    ("e_t_swarm", r"$e_t'$ (56)", None),
+)
+
+
+def _series_style(rank: int | None) -> dict:
+    if rank is None:  # the whole-swarm total, the curve the verdict is about
+        return {"color": "k", "lw": 2.2}
+    return {"color": _colour(rank), "lw": 1.4}
+
+
+def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
+                      *, modified: bool = False, title_suffix: str = "") -> Figure:
+    """Layered formation and tracking errors, as Figs. 9-10.
+
+    (a) e_f^leader (52), e_f^follower (55) and e_f' (57); (b) e_t^leader
+    (51), e_{t-1}^follower (53), e_{t-2}^follower (54) and e_t' (56); each
+    with the band of the swarm total (1 m per term) and its settling time.
+
+    Parameters
+    ----------
+    trace, scenario, modified, title_suffix
+        As for :func:`plot_trajectories_top`.
+    swarm : SwarmMetrics, optional
+        Computed by :func:`~gfc_verify.metrics.swarm_metrics` if omitted.
+
+    Returns
+    -------
+    Figure
+    """
+    swarm = swarm_metrics(trace, scenario) if swarm is None else swarm
+    t = np.asarray(trace.t, dtype=float)
+    panels = (
+        ("(a) formation errors (Fig. 9)", _FORMATION_SERIES, swarm.band_f, swarm.t_formation,
+         "t_f'", swarm.n_formation_terms, "pairs", "e_f (m)"),
+        ("(b) tracking errors (Fig. 10)", _TRACKING_SERIES, swarm.band_t, swarm.t_tracking,
+         "t_t'", swarm.n_tracking_terms, "UAVs", "e_t (m)"),
+    )
+    with _figure(2) as (fig, axes):
+        for ax, (title, series, band, settle, name, count, unit, ylabel) in zip(
+                axes, panels, strict=True):
+            values = []
+            for attr, label, rank in series:
+                e = getattr(swarm, attr)
+                ax.plot(t, e, label=label, **_series_style(rank))
+                values.append(e)
+            ax.axhline(band, color=_LIMIT_COLOUR, ls="--", lw=1.2,
+                       label=f"band {band:g} m\n(1 m \u00d7 {count} {unit})")
+            if settle is None:
+                ax.plot([], [], ls="none", label=f"${name}$: not settled")
+            else:
+                ax.axvline(settle, color="k", ls=":", lw=1.2, label=f"${name}$ = {settle:.2f} s")
+            _positive_axis(ax, [*values, np.array([band])], floor=max(band, 1.0) * 1e-3)
+            ax.set_ylabel(ylabel)
+            ax.set_title(title, loc="left")
+            _side_legend(ax)
+        axes[-1].set_xlabel("t (s)")
+        _title(fig, f"Layered errors, {_strategy_text(scenario)} (Figs. 9-10)", scenario,
+               modified, title_suffix, trace.overrides)
+    return fig
+
+
+def plot_cost_groups(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
+                     *, modified: bool = False, title_suffix: str = "") -> Figure:
+    """J_Sigma*(k) of the leaders and J_Sigma-f*(k) of each group, as Fig. 11.
+
+    Log y.  Non-positive values (a group-level follower's cost is exactly 0
+    while it holds its slot on a leader at rest) cannot be drawn on a log
+    axis; they are left as gaps and the legend says how many.
+
+    Parameters
+    ----------
+    trace, scenario, modified, title_suffix
+        As for :func:`plot_trajectories_top`.
+    swarm : SwarmMetrics, optional
+        Computed by :func:`~gfc_verify.metrics.swarm_metrics` if omitted.
+
+    Returns
+    -------
+    Figure
+    """
+    swarm = swarm_metrics(trace, scenario) if swarm is None else swarm
+    t = np.asarray(trace.t, dtype=float)[: swarm.J_leaders.shape[0]]
+    groups = _groups(scenario, np.asarray(trace.agent_ids))
+    curves = [(r"$J_\Sigma^*$, leaders", swarm.J_leaders, {"color": "k", "lw": 2.2})]
+    for m, J in swarm.J_followers.items():
+        q = groups.index(m)
+        curves.append((rf"$J_{{\Sigma-f{m}}}^*$, followers of G{m}", J,
+                       {"color": _colour(q), "ls": _LINESTYLES[(q + 1) % len(_LINESTYLES)],
+                        "lw": 1.5}))
+    with _figure() as (fig, (ax,)):
+        hidden = 0
+        any_positive = False
+        for label, J, style in curves:
+            J = np.asarray(J, dtype=float)
+            bad = np.isfinite(J) & (J <= 0)
+            hidden += int(bad.sum())
+            any_positive |= bool(np.any(J > 0))
+            ax.plot(t, np.where(bad, np.nan, J), label=label, **style)
+        if any_positive:
+            _plain_log_axis(ax)
+        if hidden:
+            ax.plot([], [], ls="none", label=f"{hidden} samples $\\leq$ 0 not drawn")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(r"$J^*(k)$")
+        ax.set_title(r"sums of $J_i^*(k)$ over the leaders and over each group's followers",
+                     loc="left")
+        _side_legend(ax)
+        _title(fig, f"Cost functions, {_strategy_text(scenario)} (Fig. 11)", scenario,
+               modified, title_suffix, trace.overrides)
+    return fig
+
+
+# ==================================================================== comparisons
+
+
+@dataclass(frozen=True, eq=False)
+class OverlayRun:
+    """One run drawn in a comparison figure.
+
+    Attributes
+    ----------
+    label : str
+        Legend text (the scenario name, disambiguated).
+    trace : Trace
+    scenario : Scenario
+    swarm : SwarmMetrics
+        :func:`~gfc_verify.metrics.swarm_metrics` of the run.
+    """
+
+    label: str
+    trace: Trace
+    scenario: Scenario
+    swarm: SwarmMetrics
+
+
+def _run_style(r: int) -> str:
+    return RUN_LINESTYLES[r % len(RUN_LINESTYLES)]
+
+
+def _compare_title(fig: Figure, text: str, runs: Sequence[OverlayRun], title_suffix: str
+                   ) -> None:
+    styles = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
+    key = ", ".join(f"{r.label} {styles[_run_style(q)]}" for q, r in enumerate(runs))
+    line = f"{text}{title_suffix}\n{key}"
+    marks = [f"{r.label} (--set {', '.join(r.trace.overrides)})"
+             for r in runs if r.trace.overrides]
+    if not marks:
+        fig.suptitle(line)
+        return
+    detail = "; ".join(marks)
+    if len(detail) > 90:
+        detail = detail[:87] + "..."
+    fig.suptitle(f"{line}\nMODIFIED SCENARIO: {detail}", color=_MODIFIED_COLOUR,
+                 fontweight="bold")
+
+
+def _run_handles(runs: Sequence[OverlayRun]) -> list[Line2D]:
+    return [Line2D([], [], color="k", ls=_run_style(q), lw=1.6, label=r.label)
+            for q, r in enumerate(runs)]
+
+
+def _has_followers(run: OverlayRun) -> bool:
+    return bool(run.scenario.follower_ids)
+
+
+def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -> Figure:
+    """Layered errors of several runs overlaid, as Figs. 9-10.
+
+    Colour says which error (as in :func:`plot_swarm_errors`), line style
+    which run: solid for the first, dashed for the second, then dotted and
+    dash-dotted (:data:`RUN_LINESTYLES`).  Follower errors are omitted for
+    runs without followers, where they are identically zero.
+
+    Parameters
+    ----------
+    runs : sequence of OverlayRun
+        At least one.
+    title_suffix : str
+        Appended to the title.
+
+    Returns
+    -------
+    Figure
+    """
+    panels = (
+        ("(a) formation errors (Fig. 9)", _FORMATION_SERIES, "band_f", "e_f (m)"),
+        ("(b) tracking errors (Fig. 10)", _TRACKING_SERIES, "band_t", "e_t (m)"),
+    )
+    with _figure(2, figsize=(FIGSIZE[0], 6.0)) as (fig, axes):
+        for ax, (title, series, band_attr, ylabel) in zip(axes, panels, strict=True):
+            values = []
+            for q, run in enumerate(runs):
+                t = np.asarray(run.trace.t, dtype=float)
+                for attr, _, rank in series:
+                    if "follower" in attr and not _has_followers(run):
+                        continue
+                    e = getattr(run.swarm, attr)
+                    ax.plot(t, e, ls=_run_style(q), **_series_style(rank))
+                    values.append(e)
+            bands = sorted({getattr(r.swarm, band_attr) for r in runs})
+            for q, run in enumerate(runs):
+                band = getattr(run.swarm, band_attr)
+                if len(bands) > 1 or q == 0:  # one line when every run has the same band
+                    ax.axhline(band, color=_LIMIT_COLOUR, lw=1.0,
+                               ls="--" if len(bands) == 1 else _run_style(q))
+            values.append(np.array(bands))
+            handles = [Line2D([], [], label=label, **_series_style(rank))
+                       for _, label, rank in series]
+            handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
+                                  label="band of the total\n(1 m per term)"))
+            handles += _run_handles(runs)
+            _positive_axis(ax, values, floor=max(min(bands), 1.0) * 1e-3)
+            ax.set_ylabel(ylabel)
+            ax.set_title(title, loc="left")
+            _side_legend(ax, handles)
+        axes[-1].set_xlabel("t (s)")
+        _compare_title(fig, "Layered errors compared (Figs. 9-10)", runs, title_suffix)
+    return fig
+
+
+def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = "") -> Figure:
+    """Minimum distances of several runs overlaid, as Figs. 7-8.
+
+    (a) min over all pairs of d_ij(k), and per role pair when the run has
+    followers, against 2R; (b) min UAV-obstacle distance of the leaders and
+    of the followers against R + r_s (or the clearance against 0 when the
+    runs' R + r_s differ).  Colour says which series, line style which run.
+
+    Parameters
+    ----------
+    runs : sequence of OverlayRun
+        At least one.
+    title_suffix : str
+        Appended to the title.
+
+    Returns
+    -------
+    Figure
+    """
+    pair_colour = {"all": "k", **{n: _colour(q) for q, n in enumerate(_ROLE_PAIR_LABELS)}}
+    with _figure(2, figsize=(FIGSIZE[0], 6.0)) as (fig, (ax_u, ax_o)):
+        values = []
+        shown: dict[str, None] = {}
+        for q, run in enumerate(runs):
+            t = np.asarray(run.trace.t, dtype=float)
+            for name, d in run.swarm.d_min_series.items():
+                if name != "all" and not _has_followers(run):
+                    continue  # leader-leader is then the same curve as "all"
+                ax_u.plot(t, d, color=pair_colour[name], ls=_run_style(q),
+                          lw=2.0 if name == "all" else 1.3)
+                values.append(d)
+                shown[name] = None
+        limits = sorted({2 * r.scenario.controller.R for r in runs})
+        for q, run in enumerate(runs):
+            if len(limits) > 1 or q == 0:
+                ax_u.axhline(2 * run.scenario.controller.R, color=_LIMIT_COLOUR, lw=1.0,
+                             ls="--" if len(limits) == 1 else _run_style(q))
+        handles = [Line2D([], [], color=pair_colour[n], lw=2.0 if n == "all" else 1.3,
+                          label="all pairs" if n == "all" else _ROLE_PAIR_LABELS[n])
+                   for n in shown]
+        handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
+                              label="2R" + (f" = {limits[0]:g} m" if len(limits) == 1 else "")))
+        handles += _run_handles(runs)
+        _positive_axis(ax_u, [*values, np.array(limits)])
+        ax_u.set_ylabel("distance (m)")
+        ax_u.set_title(r"(a) $\min_{i<j} d_{ij}(k)$, eq. (45) (Fig. 7)", loc="left")
+        _side_legend(ax_u, handles)
+
+        with_obstacles = [r for r in runs if r.scenario.obstacles]
+        if with_obstacles:
+            limit = _obstacle_panel_mode([r.scenario for r in with_obstacles])
+            values = []
+            roles: dict[str, None] = {}
+            for q, run in enumerate(runs):
+                if not run.scenario.obstacles:
+                    continue
+                t = np.asarray(run.trace.t, dtype=float)
+                series = run.swarm.d_obs_series if limit is not None \
+                    else run.swarm.clearance_series
+                for rank, key in enumerate(("leaders", "followers")):
+                    if key in series:
+                        ax_o.plot(t, series[key], color=_colour(rank), ls=_run_style(q), lw=1.5)
+                        values.append(series[key])
+                        roles[key] = None
+            handles = [Line2D([], [], color=_colour(("leaders", "followers").index(k)), lw=1.5,
+                              label=k) for k in roles]
+            if limit is not None:
+                ax_o.axhline(limit, color=_LIMIT_COLOUR, ls="--", lw=1.0)
+                handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
+                                      label=f"$R + r_s$ = {limit:g} m"))
+                _positive_axis(ax_o, [*values, np.array([limit])])
+                ax_o.set_ylabel("distance (m)")
+                what = "distance"
+            else:
+                ax_o.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.0)
+                handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0, label="0"))
+                ax_o.set_ylabel("clearance (m)")
+                what = "clearance $d - (R + r_s)$"
+            if any(_has_followers(r) and not r.swarm.followers_avoid_obstacles for r in runs):
+                handles.append(Line2D([], [], ls="none",
+                                      label="group-level followers:\nno obstacle constraint"))
+            handles += _run_handles(runs)
+            _side_legend(ax_o, handles)
+        else:
+            ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
+            what = "distance"
+        ax_o.set_title(f"(b) UAVs to obstacles, min {what}, eq. (46) (Fig. 8)", loc="left")
+        ax_o.set_xlabel("t (s)")
+        _compare_title(fig, "Distances compared (Figs. 7-8)", runs, title_suffix)
+    return fig
+
+
+def save_compare_figures(runs: Sequence[OverlayRun], out_dir: str | Path,
+                         title_suffix: str = "") -> list[Path]:
+    """Write :func:`plot_compare_errors` and :func:`plot_compare_distances` as PNGs.
+
+    Parameters
+    ----------
+    runs : sequence of OverlayRun
+    out_dir : str or Path
+        Created if missing.
+    title_suffix : str
+        Appended to both titles.
+
+    Returns
+    -------
+    list of Path
+        The files written, named as in :data:`COMPARE_FIGURE_FILES`.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    makers = (plot_compare_errors, plot_compare_distances)
+    for name, make in zip(COMPARE_FIGURE_FILES, makers, strict=True):
+        path = out / name
+        make(runs, title_suffix=title_suffix).savefig(path, dpi=DPI)
+        written.append(path)
+    return written
+
+
 def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified: bool = False,
-                 title_suffix: str = "", metrics: LeaderMetrics | None = None) -> list[Path]:
-    """Write the five figures as PNGs named as in :data:`FIGURE_FILES`.
+                 title_suffix: str = "", metrics: LeaderMetrics | None = None,
+                 swarm: SwarmMetrics | None = None) -> list[Path]:
+    """Write the figures of a run as PNGs.
+
+    Always the five of :data:`FIGURE_FILES` (Figs. 2-5); when the scenario
+    has followers, also the four of :data:`SWARM_FIGURE_FILES` (Figs. 6-11).
 
     Parameters
     ----------
@@ -525,11 +1140,14 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
         Created if missing.
     metrics : LeaderMetrics, optional
         Computed once here if omitted and shared by the figures that use it.
+    swarm : SwarmMetrics, optional
+        Likewise, for the follower figures.
 
     Returns
     -------
     list of Path
-        The files written, in the order of :data:`FIGURE_FILES`.
+        The files written, in the order of :data:`FIGURE_FILES` then
+        :data:`SWARM_FIGURE_FILES`.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -542,8 +1160,18 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
         lambda: plot_errors(trace, scenario, metrics, modified=m, title_suffix=suffix),
         lambda: plot_eta_cost(trace, scenario, modified=m, title_suffix=suffix),
     )
+    names = FIGURE_FILES
+    if scenario.follower_ids:
+        sw = swarm_metrics(trace, scenario) if swarm is None else swarm
+        makers += (
+            lambda: plot_groups_top(trace, scenario, modified=m, title_suffix=suffix),
+            lambda: plot_swarm_distances(trace, scenario, sw, modified=m, title_suffix=suffix),
+            lambda: plot_swarm_errors(trace, scenario, sw, modified=m, title_suffix=suffix),
+            lambda: plot_cost_groups(trace, scenario, sw, modified=m, title_suffix=suffix),
+        )
+        names = FIGURE_FILES + SWARM_FIGURE_FILES
     written = []
-    for name, make in zip(FIGURE_FILES, makers, strict=True):
+    for name, make in zip(names, makers, strict=True):
         path = out / name
         make().savefig(path, dpi=DPI)
         written.append(path)

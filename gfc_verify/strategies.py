@@ -44,9 +44,10 @@ the paper's setting only where it has to.
 
 The law dimension
 -----------------
-Each agent's role is drawn from ``space.laws``.  Only ``"leader"`` (Algorithm 1,
-Problem 2) exists; :data:`SUPPORTED_LAWS` is the one place to extend when
-follower laws land, together with the group structure they need.
+Each agent's role is drawn from ``space.laws``.  The strategies build
+leader-only scenarios (Algorithm 1, Problem 2); :data:`SUPPORTED_LAWS` is the
+place to extend for the follower laws (Algorithms 2-3), together with the group
+structure and the ``controller.strategy`` they need.
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ __all__ = [
 #: Version of the scenario-space file format read by :func:`loads_space`.
 SPACE_VERSION = 1
 
-#: Control laws an agent may run.  Only the leader law exists today.
+#: Control laws an agent may be drawn with: the leader law (Algorithm 1) for now.
 SUPPORTED_LAWS = ("leader",)
 
 #: Obstacle motions: a fixed axis, ``x0 + vx*t, y0 + vy*t``, or
@@ -107,7 +108,10 @@ SUPPORTED_LAWS = ("leader",)
 MOTIONS = ("static", "linear", "sinusoidal")
 
 #: ``"complete"``: every pair communicates (eps^1 of eq. (44)); ``"random"``:
-#: each pair's edge is kept or dropped independently.
+#: each pair's edge is kept or dropped independently.  Agents that do not
+#: communicate cannot avoid each other (Problem 2 only knows its neighbours'
+#: plans), so ``"random"`` leaves the hypotheses of Theorem 1's collision
+#: avoidance; it is not in the default space.
 TOPOLOGIES = ("complete", "random")
 
 #: ``"fixed"``: a fixed point ``distance`` ahead; ``"straight"``: an input
@@ -239,8 +243,8 @@ def _check_field(name: str, value: object) -> object:
             if item not in spec.limits:
                 if name == "laws" and isinstance(item, str):
                     raise fail(
-                        f"law '{item}' is not supported: only 'leader' is implemented (the "
-                        "follower layer, Algorithms 2-3, is not implemented yet)"
+                        f"law '{item}' cannot be drawn yet: the strategies build leader-only "
+                        "scenarios (Algorithm 1); follower groups are still to come"
                     )
                 raise fail(f"each entry must be one of {allowed}, got {_describe(item)}")
         if len(set(value)) != len(value):
@@ -304,7 +308,7 @@ class ScenarioSpace:
     motions : tuple of str
         Obstacle motions, from :data:`MOTIONS`.
     topologies : tuple of str
-        Communication graphs, from :data:`TOPOLOGIES`.
+        Communication graphs, from :data:`TOPOLOGIES` (default: complete only).
     references : tuple of str
         Reference kinds, from :data:`REFERENCES`.
     initial_plans : tuple of str
@@ -355,7 +359,7 @@ class ScenarioSpace:
     vo_steps: tuple[int, int] = (0, 8)
     laws: tuple[str, ...] = ("leader",)
     motions: tuple[str, ...] = MOTIONS
-    topologies: tuple[str, ...] = TOPOLOGIES
+    topologies: tuple[str, ...] = ("complete",)
     references: tuple[str, ...] = REFERENCES
     initial_plans: tuple[str, ...] = INITIAL_PLANS
     tau_v: tuple[float, float] = (1.0, 5.0)

@@ -47,10 +47,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
+from gfc_verify.claims import CLAIMS, check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
-from gfc_verify.hunt import int_at_least
+from gfc_verify.hunt import int_at_least, worst_of
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.strategies import (
     DEFAULT_SPACE,
@@ -161,7 +161,7 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
             trace = simulate(scenario)
             row["simulate_s"] = time.perf_counter() - start
             t_check = time.perf_counter()
-            results = check_theorem1(trace, scenario)
+            results = check_all(trace, scenario)
         row["check_s"] = time.perf_counter() - t_check
     except Exception:  # recorded in the row, see the docstring
         row["error"] = traceback.format_exc(limit=4)
@@ -172,10 +172,11 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
         {str(v): int(c) for v, c in zip(values, counts, strict=True)}, sort_keys=True
     )
     row["fallbacks"] = int(trace.fallback.sum())
-    for r in results:
-        row[f"{r.claim}_verdict"] = r.verdict
-        row[f"{r.claim}_margin"] = _finite(r.worst_margin)
-        row[f"{r.claim}_tolerance"] = r.tolerance
+    for claim in CLAIMS:
+        r = worst_of(results, claim)
+        row[f"{claim}_verdict"] = r.verdict
+        row[f"{claim}_margin"] = _finite(r.worst_margin)
+        row[f"{claim}_tolerance"] = r.tolerance
     row["claims_json"] = json.dumps([_json_ready(r.to_dict()) for r in results])
     row["wall_s"] = time.perf_counter() - start
     return row

@@ -101,6 +101,7 @@ def nu_root(a: float, b: np.ndarray, S: float, M: np.ndarray) -> np.ndarray:
     den = b + np.sqrt(b**2 + 4.0 * a * c_abs)
     with np.errstate(divide="ignore", invalid="ignore"):
         nu = np.where(den > 0, 2.0 * c_abs / np.where(den > 0, den, 1.0), NU_UNBOUNDED)
+    nu = np.where(c_abs == 0, 0.0, nu)  # a nu^2 + b nu = 0: the root nu = 0
     return np.minimum(nu, NU_UNBOUNDED)
 
 

@@ -1,0 +1,182 @@
+"""Theorem 2/3 checkers (per follower group): each holds on one run and fails on a crafted one."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from gfc_verify.claims import FOLLOWER_CLAIMS, check_all, check_followers, check_theorem3
+from gfc_verify.claims.theorem1 import (
+    collision_safety,
+    eta_nonpositive,
+    lyapunov_bound,
+    lyapunov_decrease,
+    obstacle_safety,
+    recursive_feasibility,
+)
+from gfc_verify.claims.theorem2 import (
+    formation_bound,
+    nu_root_identity,
+    state_compatibility,
+)
+from tests.helpers import run, scenario
+
+GROUP = 'controller.strategy="group"'
+FOLLOWERS = np.array([2, 3])
+# Obstacle out of the way: the member-level run keeps every candidate feasible.
+CLEAR = ("obstacles[0].y=20",)
+# No formation weight, small gamma, far reference: eta_{i-f} < 0 throughout.
+ETA_HOLDS = ("controller.beta=0", "controller.gamma=0.01", 'controller.initial_plan="solve"',
+             "reference.z=[30,0,0,0,0,0]", "simulation.steps=8")
+# Follower 2 starts on its slot of the leader's record (gamma alpha ||dz||^2 = 0),
+# follower 3 far off it: (40) fails for follower 2 alone at k = 1 while the
+# group's sum keeps room from follower 3's right-hand side.
+SPLIT = ("agents[2].z0=[10,-2,0,0,0,0]", GROUP)
+
+
+def _case(*overrides):
+    return run("small_group", *overrides), scenario("small_group", *overrides)
+
+
+def _with(trace, **arrays):
+    return dataclasses.replace(trace, **arrays)
+
+
+def test_every_group_gets_every_claim_in_order():
+    trace, s = _case()
+    results = check_followers(trace, s)
+    assert tuple(r.claim for r in results) == FOLLOWER_CLAIMS
+    assert {r.scope for r in results} == {"group 1"}
+    assert len(check_all(trace, s)) == 7 + len(FOLLOWER_CLAIMS)
+    with pytest.raises(ValueError):
+        check_theorem3(trace, s)  # member-level run
+    assert len(check_theorem3(*_case(GROUP))) == len(FOLLOWER_CLAIMS)
+
+
+# ------------------------------------------------- recursive feasibility
+def test_follower_recursive_feasibility_holds_with_the_obstacle_clear():
+    trace, s = _case(*CLEAR)
+    r = recursive_feasibility(trace, s, agent_ids=FOLLOWERS, scope="group 1")
+    assert r.holds and r.worst_margin > -1e-5
+
+
+def test_follower_recursive_feasibility_fails_at_the_vo_rows_near_the_pillar():
+    trace, s = _case()
+    r = recursive_feasibility(trace, s, agent_ids=FOLLOWERS, scope="group 1")
+    assert r.verdict == "violated" and r.where["label"] == "(15.c)"
+
+
+# ------------------------------------------------------------------ eta
+def test_follower_eta_holds_without_formation_weight():
+    trace, _ = _case(*ETA_HOLDS)
+    assert eta_nonpositive(trace, agent_ids=FOLLOWERS, scope="group 1").verdict == "holds"
+
+
+def test_follower_eta_is_violated_on_the_fixture():
+    trace, _ = _case()
+    r = eta_nonpositive(trace, agent_ids=FOLLOWERS, scope="group 1")
+    assert r.verdict == "violated" and r.where["agent"] in (2, 3)
+
+
+# ------------------------------------------------------------ (41), J
+def test_bound_41_and_decrease_hold_member_level():
+    trace, _ = _case()
+    assert lyapunov_bound(trace, agent_ids=FOLLOWERS, scope="g").verdict == "holds"
+    assert lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g").verdict == "holds"
+
+
+def test_bound_41_and_decrease_fail_group_level():
+    """Under Problem 5 the formation change exceeds (40)'s bound at k = 1, so (41) fails."""
+    trace, _ = _case(GROUP)
+    bound = lyapunov_bound(trace, agent_ids=FOLLOWERS, scope="g", equation="(41)")
+    assert bound.verdict == "violated" and bound.where["k"] == 1 and "(41)" in bound.note
+    assert lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g").verdict == "violated"
+
+
+# ----------------------------------------------------- (30)-(32) on plans
+def test_state_compatibility_holds_where_nu_is_unbounded():
+    trace, s = _case(*ETA_HOLDS)
+    assert state_compatibility(trace, s, FOLLOWERS, "g").verdict == "holds"
+
+
+def test_state_compatibility_is_violated_by_a_plan_leaving_its_tube():
+    trace, s = _case()
+    z_plan = trace.z_plan.copy()
+    a = trace.index(2)
+    z_plan[5, a, 2] = trace.z_assumed[5, a, 2] + trace.compat["nu"][5, a, 0] + 1.0
+    r = state_compatibility(_with(trace, z_plan=z_plan), s, FOLLOWERS, "g")
+    assert r.verdict == "violated" and (r.where["k"], r.where["agent"], r.where["label"]) == (
+        5, 2, "(30)")
+
+
+# --------------------------------------------------------------- (40)
+def test_formation_bound_holds_member_level():
+    summed, per_agent = formation_bound(*_case(), FOLLOWERS, "g")
+    assert summed.verdict == per_agent.verdict == "holds"
+
+
+def test_formation_bound_fails_group_level_both_ways():
+    summed, per_agent = formation_bound(*_case(GROUP), FOLLOWERS, "g")
+    assert summed.verdict == per_agent.verdict == "violated"
+
+
+def test_formation_bound_can_fail_per_agent_while_the_group_sum_holds():
+    """(40) is written agent by agent, but (41) only needs its sum over the group."""
+    trace, s = _case(*SPLIT)
+    summed, per_agent = formation_bound(_slice_steps(trace, 1), s, FOLLOWERS, "g")
+    assert per_agent.verdict == "violated" and per_agent.where["agent"] == 2
+    assert summed.verdict == "holds"
+
+
+def _slice_steps(trace, k):
+    """The trace restricted to step k (for a single-step verdict)."""
+    keep = slice(k, k + 1)
+    arrays = {f: getattr(trace, f)[keep] for f in (
+        "u", "u_plan", "z_plan", "u_assumed", "z_assumed", "cost", "eta", "mu", "status",
+        "p1_status", "fallback", "solve_time")}
+    data = {key: v[keep] for key, v in trace.data.items()}
+    compat = {key: v[keep] for key, v in trace.compat.items()}
+    return _with(trace, data=data, compat=compat, **arrays)
+
+
+# --------------------------------------------------------- nu identity
+def test_nu_root_identity_holds_on_every_recorded_row():
+    r = nu_root_identity(*_case(), FOLLOWERS, "g")
+    assert r.verdict == "holds" and r.n_checked > 0
+
+
+def test_nu_root_identity_catches_a_wrong_root():
+    trace, s = _case()
+    compat = {key: v.copy() for key, v in trace.compat.items()}
+    compat["nu"][4, trace.index(3), 0] *= 1.01
+    r = nu_root_identity(_with(trace, compat=compat), s, FOLLOWERS, "g")
+    assert r.verdict == "violated" and (r.where["k"], r.where["agent"]) == (4, 3)
+
+
+# -------------------------------------------------------------- safety
+def test_follower_collision_safety_holds():
+    trace, s = _case()
+    assert collision_safety(trace, 0.5, agent_ids=FOLLOWERS, scope="g",
+                            against=trace.agent_ids).verdict == "holds"
+
+
+def test_follower_collides_with_its_leader_which_no_paper_constraint_separates():
+    """collision_set "paper": followers avoid followers only, so nothing keeps 2R to the leader."""
+    trace, _ = _case("controller.beta=0", "agents[1].offset=[0,0,0]")
+    r = collision_safety(trace, 0.5, agent_ids=FOLLOWERS, scope="g", against=trace.agent_ids)
+    assert r.verdict == "violated" and {r.where["agent"], r.where["other"]} == {1, 2}
+
+
+def test_group_level_followers_have_no_obstacle_guarantee():
+    trace, s = _case(GROUP, 'obstacles[0].x="-12 + 10*t"', "obstacles[0].y=-2.5")
+    r = obstacle_safety(trace, s, agent_ids=FOLLOWERS, scope="g")
+    assert r.verdict == "violated" and r.where["agent"] == 3
+    note = next(c for c in check_followers(trace, s) if c.claim == "obstacle_safety").note
+    assert "not a guarantee" in note
+
+
+def test_member_level_followers_avoid_the_obstacle():
+    trace, s = _case()
+    assert obstacle_safety(trace, s, agent_ids=FOLLOWERS, scope="g").verdict == "holds"

@@ -1,0 +1,189 @@
+"""gfc_verify.strategies: valid scenarios by construction, shrinking, the scenario-space file.
+
+No test here simulates: they check what the strategies draw, so they are fast
+and may use the profile's full example budget.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+
+import pytest
+from hypothesis import HealthCheck, find, given, settings
+
+from gfc_verify.cli import main
+from gfc_verify.scenario import ScenarioError, export_toml, loads_scenario
+from gfc_verify.strategies import (
+    DEFAULT_SPACE,
+    NOMINAL,
+    ScenarioSpace,
+    SpaceError,
+    load_space,
+    loads_space,
+    sample_scenario,
+    scenarios,
+    space_toml,
+)
+
+MOVING = ScenarioSpace(agents=(3, 3), obstacles=(2, 2), motions=("linear", "sinusoidal"),
+                       references=("weave",), topologies=("random",))
+FIND = settings(database=None, max_examples=200, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _multiple(value: float, quantum: float) -> bool:
+    return abs(value / quantum - round(value / quantum)) < 1e-6
+
+
+def assert_inside(s, space: ScenarioSpace) -> None:
+    """Every property the construction promises, checked on one scenario."""
+    assert loads_scenario(export_toml(s)) == s
+    c, m = s.controller, s.model
+    for count, (lo, hi) in ((len(s.agents), space.agents), (len(s.obstacles), space.obstacles),
+                            (s.simulation.steps, space.steps), (c.N, space.horizon),
+                            (c.vo_steps, space.vo_steps)):
+        assert lo <= count <= hi
+    for value, name, quantum in ((c.R, "R", 0.1), (m.Ts, "Ts", 0.05), (m.tau_v, "tau_v", 0.5),
+                                 (m.v_max[0], "v_max", 1.0), (m.u_max[0], "u_max", 1.0),
+                                 (c.alpha, "alpha", 0.1), (c.rho, "rho", 0.05),
+                                 (c.P[0][0], "p_position", 1.0), (c.P[5][5], "p_velocity", 1.0)):
+        lo, hi = getattr(space, name)
+        assert lo - 1e-9 <= value <= hi + 1e-9, name
+        assert _multiple(value, quantum), (name, value)
+    assert {a.role for a in s.agents} <= set(space.laws)
+    assert c.initial_plan in space.initial_plans
+    # eq. (9) with the promised room: at least 2R + spacing apart at k = 0
+    for i, a in enumerate(s.agents):
+        for b in s.agents[i + 1:]:
+            assert math.dist(a.z0[:3], b.z0[:3]) >= 2 * c.R + space.spacing[0] - 1e-9
+            assert math.dist(a.offset, b.offset) >= 2 * c.R + space.spacing[0] - 1e-9
+    cap = min(m.v_max[0], m.u_max[0], space.initial_speed)
+    for a in s.agents:
+        assert all(abs(v) <= cap + 1e-9 for v in a.z0[3:])
+    # no UAV starts inside a threat zone, with 0.5 m to spare
+    for o in s.obstacles:
+        assert o.h_min == 0.0 and o.h_max > o.h_min
+        centre = o.centre(0.0)
+        for a in s.agents:
+            assert math.dist(a.z0[:2], centre) >= c.R + o.radius + 0.5 - 1e-9
+        speed = abs(o.velocity(s.model.Ts * s.simulation.steps * 0.37))
+        assert (speed <= space.obstacle_speed + 1e-9).all()
+
+
+@given(scenarios())
+def test_default_space_scenarios_are_valid_and_inside_the_space(s):
+    assert_inside(s, DEFAULT_SPACE)
+    assert s.topology.communication == tuple(
+        (a, b) for i, a in enumerate(s.agent_ids) for b in s.agent_ids[i + 1:])
+
+
+@given(scenarios(MOVING))
+def test_a_restricted_space_is_respected(s):
+    assert_inside(s, MOVING)
+    assert len(s.agents) == 3 and all(o.moving for o in s.obstacles)
+    assert s.reference.kind == "input" and "sin" in s.reference.segments[0].u[1].source
+
+
+@pytest.mark.parametrize("index", range(12))
+def test_sampled_scenarios_are_valid_and_reproducible(index):
+    s = sample_scenario(DEFAULT_SPACE, 7, index)
+    assert_inside(s, DEFAULT_SPACE)
+    assert sample_scenario(DEFAULT_SPACE, 7, index) == s
+    assert sample_scenario(DEFAULT_SPACE, 8, index) != s
+
+
+def test_shrinking_reaches_the_simplest_scenario_with_an_obstacle():
+    """Fewest agents and steps, static obstacle, paper parameters, no jitter or speed."""
+    s = find(scenarios(), lambda s: len(s.obstacles) >= 1, settings=FIND)
+    c, m = s.controller, s.model
+    assert (len(s.agents), len(s.obstacles), s.simulation.steps, c.N, c.vo_steps) == (
+        2, 1, 10, 3, 0)
+    assert (m.tau_v, m.Ts, m.v_max[0], m.u_max[0]) == (NOMINAL["tau_v"], NOMINAL["Ts"], 15.0, 15.0)
+    assert (c.alpha, c.rho, c.R, c.P[0][0], c.P[3][3]) == (1.0, 0.1, 0.5, 100.0, 20.0)
+    assert (c.initial_plan, s.reference.kind, s.reference.z) == (
+        "hold", "fixed", (10.0, 0.0, 3.0, 0.0, 0.0, 0.0))
+    assert [a.z0 for a in s.agents] == [(0.0, -1.6, 0.0, 0.0, 0.0, 0.0),
+                                        (0.0, 1.6, 0.0, 0.0, 0.0, 0.0)]
+    (o,) = s.obstacles
+    assert not o.moving and (o.x.source, o.y.source, o.radius, o.h_max) == ("2.5", "0.0", 1.0, 8.0)
+
+
+def test_shrinking_moves_towards_fewer_agents():
+    s = find(scenarios(), lambda s: len(s.agents) >= 3, settings=FIND)
+    assert len(s.agents) == 3 and not s.obstacles
+
+
+def test_shrinking_keeps_a_moving_obstacle_simple():
+    s = find(scenarios(), lambda s: any(o.moving for o in s.obstacles), settings=FIND)
+    (o,) = s.obstacles
+    assert (o.x.source, o.y.source) == ("2.5 + 0.0*t", "0.0 - 0.1*t")
+
+
+def test_space_file_round_trip(tmp_path):
+    for space in (DEFAULT_SPACE, MOVING):
+        path = tmp_path / "space.toml"
+        path.write_text(space_toml(space), encoding="utf-8")
+        assert load_space(path) == space
+    assert loads_space("version = 1\nagents = [3, 4]\n") == ScenarioSpace(agents=(3, 4))
+
+
+BAD_SPACES = [
+    ("agent = [2, 3]", "agent", "did you mean 'agents'?"),
+    ("agents = [4, 2]", "agents", "low end 4 exceeds high end 2"),
+    ("agents = [2.0, 3]", "agents", "two integers"),
+    ("agents = [0, 3]", "agents", "within [1, 9]"),
+    ("agents = 3", "agents", "array [low, high]"),
+    ("Ts = [0.11, 0.12]", "Ts", "no multiple of its quantum 0.05"),
+    ("R = [0.5, nan]", "R", "finite"),
+    ('laws = ["member"]', "laws", "leader-only"),
+    ("motions = []", "motions", "at least one"),
+    ('motions = ["static", "static"]', "motions", "twice"),
+    ('topologies = ["ring"]', "topologies", "'complete', 'random'"),
+    ('jitter = "big"', "jitter", "finite number"),
+    ("obstacle_speed = 0.0", "obstacle_speed", "[0.1, 10]"),
+]
+
+
+@pytest.mark.parametrize(("line", "field", "reason"), BAD_SPACES)
+def test_bad_space_file_is_one_paragraph_naming_file_and_field(tmp_path, line, field, reason):
+    path = tmp_path / "bad.toml"
+    path.write_text(f"version = 1\n{line}\n", encoding="utf-8")
+    with pytest.raises(SpaceError) as err:
+        load_space(path)
+    text = str(err.value)
+    assert text.startswith(f"scenario space file '{path}', field '{field}': ")
+    assert reason in text and "\n" not in text
+    assert isinstance(err.value, ScenarioError)  # the CLI's exit-2 path
+
+
+@pytest.mark.parametrize(("text", "reason"), [
+    ("agents = [2, 3]", "missing required key; add 'version = 1'"),
+    ("version = 2", "unsupported version 2"),
+    ("version = = 1", "TOML syntax error"),
+])
+def test_bad_space_file_level_errors(text, reason):
+    with pytest.raises(SpaceError, match=reason):
+        loads_space(text, "s.toml")
+
+
+def test_space_from_python_is_validated_like_the_file():
+    with pytest.raises(SpaceError, match=r"^scenario space file '<python>', field 'horizon'"):
+        ScenarioSpace(horizon=(5, 3))
+
+
+@pytest.mark.parametrize("command", ["hunt", "sweep"])
+def test_cli_refuses_a_bad_space_with_exit_2_and_no_traceback(tmp_path, command):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("version = 1\nagents = [5, 1]\n", encoding="utf-8")
+    db = tmp_path / "unused.sqlite"
+    argv = {"hunt": ["hunt", "--claim", "eta_nonpositive", "--out", str(tmp_path / "o")],
+            "sweep": ["sweep", "--n", "2", "--db", str(db)]}[command]
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        code = main([*argv, "--space", str(bad), "--quiet"])
+    assert code == 2
+    message = stderr.getvalue().strip()
+    assert message.startswith("gfc-verify: error: scenario space file") and "agents" in message
+    assert "Traceback" not in message and "\n" not in message
+    assert not db.exists()
