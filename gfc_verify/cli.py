@@ -9,6 +9,7 @@ message and no traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -16,7 +17,7 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
-DEMO_PRESET = "paper-4.1-leader"
+DEMO_PRESET = "paper-4.1"
 DEFAULT_OUT = Path("gfc-verify-out")
 
 
@@ -45,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="KEY=VALUE",
                        help="override a scenario field, e.g. --set controller.vo_steps=25 "
                        "(validated like the file; recorded in the report)")
+        p.add_argument("--drop", dest="drop", action="append", default=[], metavar="FAMILY",
+                       help='diagnosis: leave a constraint family out, e.g. --drop "(30)"; '
+                       "the run is marked as a modified scenario")
 
     demo = sub.add_parser("demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})")
     run_options(demo)
@@ -66,6 +70,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_hunt_parser(sub)
     add_sweep_parser(sub)
     return parser
+
+
+def run_overrides(args) -> tuple[str, ...]:
+    """``--set`` overrides plus ``--drop`` as the override ``controller.drop=[...]``."""
+    drop = getattr(args, "drop", [])
+    extra = (f"controller.drop={json.dumps(list(drop))}",) if drop else ()
+    return tuple(args.overrides) + extra
 
 
 def _progress(total: int, quiet: bool):
@@ -91,11 +102,10 @@ def _run(args, target: str) -> int:
     from gfc_verify.dmpc import build_model, simulate
     from gfc_verify.metrics import leader_metrics
     from gfc_verify.plots import save_figures
-    from gfc_verify.report import build_report, format_table, write_report
+    from gfc_verify.report import build_report, format_table, terminal_report, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
-    from gfc_verify.terminal import analyse_terminal
 
-    scenario = resolve_scenario(target, overrides=tuple(args.overrides))
+    scenario = resolve_scenario(target, overrides=run_overrides(args))
     if args.steps is not None and args.steps < 1:
         raise _UsageError(f"option '--steps': must be an integer >= 1, got {args.steps}.")
     if args.steps is not None and args.steps > scenario.simulation.steps:
@@ -103,7 +113,7 @@ def _run(args, target: str) -> int:
         # the longer run too (the result is discarded, so it is not marked modified).
         try:
             resolve_scenario(
-                target, overrides=(*args.overrides, f"simulation.steps={args.steps}")
+                target, overrides=(*run_overrides(args), f"simulation.steps={args.steps}")
             )
         except ScenarioError as err:
             raise ScenarioError(
@@ -122,9 +132,7 @@ def _run(args, target: str) -> int:
     start = time.perf_counter()
     claims = check_all(trace, scenario)
     metrics = leader_metrics(trace, scenario).to_dict()
-    model = build_model(scenario)
-    c = scenario.controller
-    terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
+    terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
 
     start = time.perf_counter()

@@ -520,8 +520,12 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def _scenarios(n: int) -> str:
+    return f"{n} scenario{'s' * (n != 1)}"
+
+
 def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
-    budget = (f"{result.examples} scenarios in {result.wall_s:.1f} s "
+    budget = (f"{_scenarios(result.examples)} in {result.wall_s:.1f} s "
               f"(budget {result.max_examples}, seed {result.seed})")
     if result.counterexample is None:
         print(f"hunt {result.claim}: no counterexample found; spent {budget}")
@@ -532,7 +536,7 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
     else:
         r, s = result.counterexample.result, result.counterexample.size
         shrink = "shrunk" if result.shrink_complete else "partly shrunk (time budget or Ctrl-C)"
-        print(f"hunt {result.claim}: counterexample after {result.search_examples} scenarios, "
+        print(f"hunt {result.claim}: counterexample after {_scenarios(result.search_examples)}, "
               f"{shrink} in {result.examples - result.search_examples} more; spent {budget}")
         print(f"  minimal: {s['agents']} agents, {s['obstacles']} obstacles "
               f"({s['moving_obstacles']} moving), {s['steps']} steps, N = {s['N']}")

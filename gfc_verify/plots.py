@@ -569,6 +569,11 @@ _ROLE_PAIR_LABELS = {
     "leader-follower": "leader-follower",
     "follower-follower": "follower-follower",
 }
+# Role series avoid "--", which marks limits (2R, R + r_s, bands) in every figure.
+_ROLE_STYLES = ("-", "-.", ":")
+# The minimum over all pairs always coincides with one role's curve, so it is
+# drawn as a wide light band underneath rather than a line that hides it.
+_ALL_PAIRS_STYLE = {"color": "0.72", "lw": 5.0, "solid_capstyle": "butt", "zorder": 1.5}
 
 
 def _groups(scenario: Scenario, ids: np.ndarray) -> list[int]:
@@ -675,7 +680,9 @@ def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
             Line2D([], [], color="k", marker="x", ls="none", label="final slot"),
         ]
         handles += _obstacle_handles(trace, scenario)
-        _side_legend(ax, handles)
+        # Below the axes: the swarm's paths are wide and flat, so the full
+        # figure width goes to the map.
+        fig.legend(handles=handles, loc="outside lower center", ncols=3)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
@@ -719,12 +726,14 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
     with _figure(2) as (fig, (ax_u, ax_o)):
         drawn = []
         if "all" in swarm.d_min_series:
-            ax_u.plot(t, swarm.d_min_series["all"], color="k", lw=2.2,
-                      label=r"$\min_{i<j} d_{ij}(k)$, all")
+            ax_u.plot(t, swarm.d_min_series["all"], label="all pairs", **_ALL_PAIRS_STYLE)
             drawn.append(swarm.d_min_series["all"])
-        for q, name in enumerate(n for n in swarm.d_min_series if n != "all"):
-            ax_u.plot(t, swarm.d_min_series[name], color=_colour(q), ls=_LINESTYLES[q + 1],
-                      lw=1.4, label=_ROLE_PAIR_LABELS[name])
+        for name in swarm.d_min_series:
+            if name == "all":
+                continue
+            q = list(_ROLE_PAIR_LABELS).index(name)
+            ax_u.plot(t, swarm.d_min_series[name], color=_colour(q), ls=_ROLE_STYLES[q],
+                      lw=1.6, label=_ROLE_PAIR_LABELS[name])
             drawn.append(swarm.d_min_series[name])
         ax_u.axhline(2 * R, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=f"2R = {2 * R:g} m")
         m = swarm.d_ij_min
@@ -734,7 +743,8 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
                             f"t = {t[m.k]:.1f} s)")
         _positive_axis(ax_u, [*drawn, np.array([2 * R])])
         ax_u.set_ylabel("distance (m)")
-        ax_u.set_title("(a) between UAVs, min over pairs, eq. (45) (Fig. 7)", loc="left")
+        ax_u.set_title("(a) minimum inter-UAV distance by role pair, eq. (45) (Fig. 7)",
+                       loc="left")
         _side_legend(ax_u)
 
         if scenario.obstacles:
@@ -747,7 +757,7 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
                 label = key
                 if key == "followers" and not swarm.followers_avoid_obstacles:
                     label += "\n(no obstacle constraint,\ngroup-level)"
-                ax_o.plot(t, series[key], color=_colour(q), ls=_LINESTYLES[q], lw=1.6,
+                ax_o.plot(t, series[key], color=_colour(q), ls=_ROLE_STYLES[q], lw=1.6,
                           label=label)
                 mo = where[key]
                 if limit is not None and mo is not None:
@@ -817,9 +827,9 @@ def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | No
     t = np.asarray(trace.t, dtype=float)
     panels = (
         ("(a) formation errors (Fig. 9)", _FORMATION_SERIES, swarm.band_f, swarm.t_formation,
-         "t_f'", swarm.n_formation_terms, "pairs", "e_f (m)"),
+         "t_f'", swarm.n_formation_terms, "pairs", "$e_f$ (m)"),
         ("(b) tracking errors (Fig. 10)", _TRACKING_SERIES, swarm.band_t, swarm.t_tracking,
-         "t_t'", swarm.n_tracking_terms, "UAVs", "e_t (m)"),
+         "t_t'", swarm.n_tracking_terms, "UAVs", "$e_t$ (m)"),
     )
     with _figure(2) as (fig, axes):
         for ax, (title, series, band, settle, name, count, unit, ylabel) in zip(
@@ -845,6 +855,9 @@ def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | No
     return fig
 
 
+_COST_DECADES = 1e-12
+
+
 def plot_cost_groups(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
                      *, modified: bool = False, title_suffix: str = "") -> Figure:
     """J_Sigma*(k) of the leaders and J_Sigma-f*(k) of each group, as Fig. 11.
@@ -867,25 +880,35 @@ def plot_cost_groups(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | Non
     swarm = swarm_metrics(trace, scenario) if swarm is None else swarm
     t = np.asarray(trace.t, dtype=float)[: swarm.J_leaders.shape[0]]
     groups = _groups(scenario, np.asarray(trace.agent_ids))
-    curves = [(r"$J_\Sigma^*$, leaders", swarm.J_leaders, {"color": "k", "lw": 2.2})]
+    curves = [(r"$J_\Sigma^*$ (leaders)", swarm.J_leaders, {"color": "k", "lw": 2.2})]
     for m, J in swarm.J_followers.items():
         q = groups.index(m)
-        curves.append((rf"$J_{{\Sigma-f{m}}}^*$, followers of G{m}", J,
+        curves.append((rf"$J_{{\Sigma-f{m}}}^*$ (G{m})", J,
                        {"color": _colour(q), "ls": _LINESTYLES[(q + 1) % len(_LINESTYLES)],
                         "lw": 1.5}))
     with _figure() as (fig, (ax,)):
         hidden = 0
-        any_positive = False
+        top = 0.0
         for label, J, style in curves:
             J = np.asarray(J, dtype=float)
             bad = np.isfinite(J) & (J <= 0)
             hidden += int(bad.sum())
-            any_positive |= bool(np.any(J > 0))
+            top = max(top, float(np.nanmax(J, initial=0.0)))
             ax.plot(t, np.where(bad, np.nan, J), label=label, **style)
-        if any_positive:
+        if top > 0:
             _plain_log_axis(ax)
+            # Twelve decades below the peak: a group-level follower starts at
+            # round-off (1e-23) and would otherwise squash every other curve.
+            floor = top * _COST_DECADES
+            clipped = sum(int(np.sum((np.asarray(J) > 0) & (np.asarray(J) < floor)))
+                          for _, J, _ in curves)
+            if ax.get_ylim()[0] < floor:
+                ax.set_ylim(bottom=floor)
+            if clipped:
+                ax.plot([], [], ls="none",
+                        label=f"{clipped} samples < {floor:.0e}\nbelow the axis")
         if hidden:
-            ax.plot([], [], ls="none", label=f"{hidden} samples $\\leq$ 0 not drawn")
+            ax.plot([], [], ls="none", label=f"{hidden} samples $\\leq$ 0\nnot drawn")
         ax.set_xlabel("t (s)")
         ax.set_ylabel(r"$J^*(k)$")
         ax.set_title(r"sums of $J_i^*(k)$ over the leaders and over each group's followers",
@@ -940,9 +963,13 @@ def _compare_title(fig: Figure, text: str, runs: Sequence[OverlayRun], title_suf
                  fontweight="bold")
 
 
-def _run_handles(runs: Sequence[OverlayRun]) -> list[Line2D]:
-    return [Line2D([], [], color="k", ls=_run_style(q), lw=1.6, label=r.label)
-            for q, r in enumerate(runs)]
+def _runs_legend(fig: Figure, runs: Sequence[OverlayRun]) -> None:
+    # One legend for the line styles, for the whole figure: the per-panel
+    # legends then say only what the colours mean.
+    handles = [Line2D([], [], color="k", ls=_run_style(q), lw=1.6, label=r.label)
+               for q, r in enumerate(runs)]
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(runs), 4),
+               title="line style = run")
 
 
 def _has_followers(run: OverlayRun) -> bool:
@@ -969,8 +996,8 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
     Figure
     """
     panels = (
-        ("(a) formation errors (Fig. 9)", _FORMATION_SERIES, "band_f", "e_f (m)"),
-        ("(b) tracking errors (Fig. 10)", _TRACKING_SERIES, "band_t", "e_t (m)"),
+        ("(a) formation errors (Fig. 9)", _FORMATION_SERIES, "band_f", "$e_f$ (m)"),
+        ("(b) tracking errors (Fig. 10)", _TRACKING_SERIES, "band_t", "$e_t$ (m)"),
     )
     with _figure(2, figsize=(FIGSIZE[0], 6.0)) as (fig, axes):
         for ax, (title, series, band_attr, ylabel) in zip(axes, panels, strict=True):
@@ -994,12 +1021,12 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
                        for _, label, rank in series]
             handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
                                   label="band of the total\n(1 m per term)"))
-            handles += _run_handles(runs)
             _positive_axis(ax, values, floor=max(min(bands), 1.0) * 1e-3)
             ax.set_ylabel(ylabel)
             ax.set_title(title, loc="left")
             _side_legend(ax, handles)
         axes[-1].set_xlabel("t (s)")
+        _runs_legend(fig, runs)
         _compare_title(fig, "Layered errors compared (Figs. 9-10)", runs, title_suffix)
     return fig
 
@@ -1032,8 +1059,9 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
             for name, d in run.swarm.d_min_series.items():
                 if name != "all" and not _has_followers(run):
                     continue  # leader-leader is then the same curve as "all"
-                ax_u.plot(t, d, color=pair_colour[name], ls=_run_style(q),
-                          lw=2.0 if name == "all" else 1.3)
+                style = dict(_ALL_PAIRS_STYLE) if name == "all" else \
+                    {"color": pair_colour[name], "lw": 1.4}
+                ax_u.plot(t, d, ls=_run_style(q), **style)
                 values.append(d)
                 shown[name] = None
         limits = sorted({2 * r.scenario.controller.R for r in runs})
@@ -1041,15 +1069,14 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
             if len(limits) > 1 or q == 0:
                 ax_u.axhline(2 * run.scenario.controller.R, color=_LIMIT_COLOUR, lw=1.0,
                              ls="--" if len(limits) == 1 else _run_style(q))
-        handles = [Line2D([], [], color=pair_colour[n], lw=2.0 if n == "all" else 1.3,
-                          label="all pairs" if n == "all" else _ROLE_PAIR_LABELS[n])
+        handles = [Line2D([], [], label="all pairs", **_ALL_PAIRS_STYLE) if n == "all" else
+                   Line2D([], [], color=pair_colour[n], lw=1.4, label=_ROLE_PAIR_LABELS[n])
                    for n in shown]
         handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
                               label="2R" + (f" = {limits[0]:g} m" if len(limits) == 1 else "")))
-        handles += _run_handles(runs)
         _positive_axis(ax_u, [*values, np.array(limits)])
         ax_u.set_ylabel("distance (m)")
-        ax_u.set_title(r"(a) $\min_{i<j} d_{ij}(k)$, eq. (45) (Fig. 7)", loc="left")
+        ax_u.set_title("(a) minimum inter-UAV distance, eq. (45) (Fig. 7)", loc="left")
         _side_legend(ax_u, handles)
 
         with_obstacles = [r for r in runs if r.scenario.obstacles]
@@ -1085,13 +1112,13 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
             if any(_has_followers(r) and not r.swarm.followers_avoid_obstacles for r in runs):
                 handles.append(Line2D([], [], ls="none",
                                       label="group-level followers:\nno obstacle constraint"))
-            handles += _run_handles(runs)
             _side_legend(ax_o, handles)
         else:
             ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
             what = "distance"
         ax_o.set_title(f"(b) UAVs to obstacles, min {what}, eq. (46) (Fig. 8)", loc="left")
         ax_o.set_xlabel("t (s)")
+        _runs_legend(fig, runs)
         _compare_title(fig, "Distances compared (Figs. 7-8)", runs, title_suffix)
     return fig
 

@@ -4,6 +4,8 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 
 ``schema_version``  int
 ``scenario``        {name, description, modified, overrides, toml}
+``groups``          per group: leader, followers, strategy, and the leader's
+                    obstacle safety radius (R + max ||d_im|| under "group")
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
                     violations, tolerance, n_checked, within_precision, note, extra}
 ``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
@@ -35,6 +37,8 @@ __all__ = [
     "REPORT_SCHEMA_VERSION",
     "REQUIRED_KEYS",
     "solver_summary",
+    "groups_summary",
+    "terminal_report",
     "build_report",
     "write_report",
     "format_table",
@@ -42,7 +46,7 @@ __all__ = [
 
 REPORT_SCHEMA_VERSION = 1
 REQUIRED_KEYS = (
-    "schema_version", "scenario", "claims", "metrics", "terminal", "solver",
+    "schema_version", "scenario", "groups", "claims", "metrics", "terminal", "solver",
     "tolerances", "timings", "wall_s", "versions",
 )
 
@@ -74,6 +78,51 @@ def solver_summary(trace: Trace) -> dict:
         "fallbacks": int(trace.fallback.sum()),
         "diagnoses": diagnoses,
     }
+
+
+def terminal_report(scenario: Scenario, model) -> dict:
+    """The terminal-ingredient analysis: Lambda_i (eq. (20)), and Lambda_{i-f} (eq. (33)).
+
+    The leader's analysis is at the top level; with followers, ``followers``
+    lists one analysis per neighbour-set size |N_i|, with the identity term
+    kappa = 2 sum_j (beta_i + beta_j) of eq. (33).
+    """
+    from gfc_verify.problems.p3_terminal_follower import kappa
+    from gfc_verify.terminal import analyse_terminal
+
+    c = scenario.controller
+    out = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
+    sizes = sorted({len(scenario.topology.formation_neighbours(i)) for i in scenario.follower_ids})
+    out["followers"] = []
+    for n in sizes:
+        kap = kappa(c.beta, np.full(n, c.beta))
+        entry = analyse_terminal(
+            model.G, model.H, c.P_matrix, c.alpha, c.rho, extra_diagonal=kap
+        ).to_dict()
+        entry.update({"n_neighbours": n, "kappa": kap})
+        out["followers"].append(entry)
+    return out
+
+
+def groups_summary(scenario: Scenario) -> list[dict]:
+    """Each group's leader, followers and the leader's obstacle safety radius (Section 3.1)."""
+    from gfc_verify.dmpc import group_safety_radius
+
+    out = []
+    for leader in scenario.leader_ids:
+        g = scenario.agent(leader).group
+        followers = scenario.followers_of(g)
+        grouped = scenario.controller.strategy == "group" and bool(followers)
+        out.append({
+            "group": g,
+            "leader": leader,
+            "followers": list(followers),
+            "strategy": scenario.controller.strategy if followers else None,
+            "leader_safety_radius": (
+                group_safety_radius(scenario, g) if grouped else scenario.controller.R
+            ),
+        })
+    return out
 
 
 def _versions() -> dict[str, str]:
@@ -112,6 +161,7 @@ def build_report(
             "overrides": [f"{k}={v}" for k, v in scenario.overrides],
             "toml": export_toml(scenario),
         },
+        "groups": groups_summary(scenario),
         "claims": [c.to_dict() for c in claims],
         "metrics": metrics,
         "terminal": terminal,

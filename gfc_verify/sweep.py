@@ -311,7 +311,8 @@ def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str
         raise SweepError("option '--scheduler' needs Dask: pip install 'gfc_verify[dask]'.") \
             from None
     try:
-        client = Client(address, timeout="20s")
+        # the connect timeout is Dask's own setting, distributed.comm.timeouts.connect
+        client = Client(address)
     except (OSError, TimeoutError, ValueError) as err:
         raise SweepError(f"option '--scheduler {address}': cannot connect to a Dask scheduler "
                          f"there ({err}).") from None

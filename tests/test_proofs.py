@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from gfc_verify.claims import CLAIMS
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS
 
 PROOFS = Path(__file__).resolve().parents[1] / "proofs"
 
@@ -34,3 +34,14 @@ def test_every_theorem1_claim_is_walked_through():
 def test_errata_record_the_22g_erratum():
     text = (PROOFS / "errata.md").read_text(encoding="utf-8")
     assert "(22.g)" in text and "(13)" in text
+
+
+def test_follower_walkthroughs_name_only_existing_claims():
+    for name in ("theorem2.md", "theorem3.md"):
+        named = _summary_claims((PROOFS / name).read_text(encoding="utf-8"))
+        assert named and named <= set(FOLLOWER_CLAIMS), (name, named - set(FOLLOWER_CLAIMS))
+
+
+def test_every_follower_claim_is_walked_through_in_theorem2():
+    named = _summary_claims((PROOFS / "theorem2.md").read_text(encoding="utf-8"))
+    assert set(FOLLOWER_CLAIMS) <= named, set(FOLLOWER_CLAIMS) - named

@@ -1,0 +1,240 @@
+"""gfc_verify.hunt: the search, its files, the replay, honesty about budgets, Ctrl-C.
+
+Hunts here run in tiny spaces (two agents, ten steps, no obstacles) with
+budgets of a few scenarios, so each takes seconds.  The committed
+counterexamples of real hunts (``tests/counterexamples/``) are replayed at
+the end: each must keep its verdict and margin.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import gfc_verify.hunt as hunt_module
+from gfc_verify.claims import check_all
+from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.cli import main
+from gfc_verify.dmpc import simulate
+from gfc_verify.hunt import (
+    CLOSEST_FILE,
+    COUNTEREXAMPLE_FILE,
+    SUMMARY_FILE,
+    evaluate,
+    hunt,
+    worst_of,
+    write_hunt,
+)
+from gfc_verify.plots import FIGURE_FILES
+from gfc_verify.report import REQUIRED_KEYS
+from gfc_verify.scenario import load_scenario, loads_scenario
+from gfc_verify.strategies import ScenarioSpace, space_toml
+
+COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
+
+# Two agents, ten steps, no obstacles, paper parameters: a straight input
+# reference makes eta(0) > 0 on the very first (simplest) scenario.
+TINY = ScenarioSpace(
+    agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0), vo_steps=(0, 0),
+    references=("straight",), tau_v=(3.0, 3.0), Ts=(0.2, 0.2), v_max=(15.0, 15.0),
+    u_max=(15.0, 15.0), alpha=(1.0, 1.0), rho=(0.1, 0.1), p_position=(100.0, 100.0),
+    p_velocity=(20.0, 20.0),
+)
+
+
+def _no_constant(name: str):
+    raise ValueError(f"non-strict JSON constant {name}")
+
+
+def strict_json(path: Path) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
+
+
+def cli(*argv: str) -> tuple[int, str, str]:
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(list(argv))
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
+@pytest.fixture(scope="module")
+def tiny_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("space") / "tiny.toml"
+    path.write_text(space_toml(TINY), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def eta_hunt(tmp_path_factory, tiny_file):
+    """One CLI hunt of eta_nonpositive with figures: (exit code, out dir, stdout)."""
+    out = tmp_path_factory.mktemp("hunt")
+    code, stdout, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
+                          "--max-examples", "5", "--seed", "1", "--out", str(out), "--quiet")
+    return code, out, stdout
+
+
+def test_hunt_writes_the_counterexample_report_trace_and_figures(eta_hunt):
+    code, out, stdout = eta_hunt
+    assert code == 0 and stdout == ""
+    for name in (SUMMARY_FILE, COUNTEREXAMPLE_FILE, "report.json", "trace.npz", *FIGURE_FILES):
+        assert (out / name).is_file(), name
+    text = (out / COUNTEREXAMPLE_FILE).read_text(encoding="utf-8")
+    assert text.startswith("# Minimal counterexample for claim eta_nonpositive, found by:\n"
+                           "#   gfc-verify hunt --claim eta_nonpositive ")
+    scenario = loads_scenario(text)
+    assert scenario.name == "hunt-eta_nonpositive" and len(scenario.agents) == 2
+    report = strict_json(out / "report.json")
+    assert set(REQUIRED_KEYS) <= report.keys() and report["hunt"]["claim"] == "eta_nonpositive"
+
+
+def test_hunt_summary_states_size_margin_and_budget(eta_hunt):
+    _, out, _ = eta_hunt
+    summary = strict_json(out / SUMMARY_FILE)
+    assert summary["found"] and not summary["interrupted"]
+    assert summary["examples"] == summary["search_examples"] + summary["shrink_examples"]
+    assert summary["max_examples"] == 5 and summary["seed"] == 1 and summary["wall_s"] > 0
+    cx = summary["counterexample"]
+    assert cx["size"] == {"agents": 2, "obstacles": 0, "moving_obstacles": 0, "steps": 10,
+                          "N": 3}
+    assert cx["verdict"] == "violated" and cx["worst_margin"] < -cx["tolerance"]
+    assert cx["replay"]["worst_margin"] == cx["worst_margin"]
+
+
+def test_gfc_verify_run_on_the_file_reproduces_verdict_and_margin(eta_hunt, tmp_path):
+    _, out, _ = eta_hunt
+    cx = strict_json(out / SUMMARY_FILE)["counterexample"]
+    code, _, _ = cli("run", str(out / COUNTEREXAMPLE_FILE), "--out", str(tmp_path), "--quiet",
+                     "--no-plots")
+    assert code == 0
+    claims = strict_json(tmp_path / "report.json")["claims"]
+    replay = next(c for c in claims if c["claim"] == "eta_nonpositive")
+    assert replay["verdict"] == "violated"
+    assert abs(replay["worst_margin"] - cx["worst_margin"]) <= cx["tolerance"]
+
+
+def test_cli_summary_is_printed_without_quiet(tiny_file, tmp_path):
+    code, stdout, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
+                          "--max-examples", "2", "--shrink-time", "0", "--out", str(tmp_path),
+                          "--no-plots")
+    assert code == 0
+    lines = stdout.splitlines()
+    assert lines[0].startswith("hunt eta_nonpositive: counterexample after 1 scenario, partly "
+                               "shrunk (time budget or Ctrl-C) in 0 more; spent 1 scenario in ")
+    assert lines[1] == "  minimal: 2 agents, 0 obstacles (0 moving), 10 steps, N = 3"
+    assert "replayed from the file: violated" in stdout
+    assert f"gfc-verify run {tmp_path / COUNTEREXAMPLE_FILE}" in stdout
+
+
+def test_nothing_found_is_reported_with_the_budget_spent(tiny_file, tmp_path):
+    """No obstacles: obstacle_safety is never checked, so it cannot be violated."""
+    code, stdout, _ = cli("hunt", "--claim", "obstacle_safety", "--space", str(tiny_file),
+                          "--max-examples", "3", "--out", str(tmp_path), "--no-plots")
+    assert code == 0
+    summary = strict_json(tmp_path / SUMMARY_FILE)
+    assert not summary["found"] and summary["examples"] == summary["search_examples"] == 3
+    assert "counterexample" not in summary and "closest" not in summary
+    assert stdout.startswith(f"hunt obstacle_safety: no counterexample found; spent 3 scenarios "
+                             f"in {summary['wall_s']:.1f} s (budget 3, seed 0)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [SUMMARY_FILE]
+
+
+def test_the_closest_scenario_is_kept_when_nothing_is_found(tmp_path):
+    result = hunt("collision_safety", TINY, max_examples=3, progress=False)
+    assert not result.found and result.examples == 3
+    output = write_hunt(result, tmp_path, plots=False)
+    closest = output.summary["closest"]
+    assert closest["verdict"] == "holds" and closest["worst_margin"] > 0
+    kept = load_scenario(tmp_path / CLOSEST_FILE)
+    assert kept.name == "hunt-collision_safety-closest"
+    assert evaluate(kept, "collision_safety").worst_margin == closest["worst_margin"]
+
+
+def test_same_seed_repeats_the_hunt():
+    space = ScenarioSpace(agents=(2, 2), steps=(10, 10), horizon=(3, 3), obstacles=(0, 0))
+    first, again = (hunt("eta_nonpositive", space, max_examples=10, seed=4, shrink_seconds=0,
+                         progress=False) for _ in range(2))
+    assert first.found and not first.shrink_complete
+    assert first.examples == first.search_examples == again.search_examples
+    assert first.counterexample == again.counterexample
+
+
+def _interrupt_after(monkeypatch, calls: int) -> None:
+    """Make the ``calls + 1``-th simulation of the hunt raise KeyboardInterrupt (Ctrl-C)."""
+    seen = []
+    real = hunt_module.evaluate
+
+    def evaluate_then_interrupt(scenario, claim):
+        if len(seen) == calls:
+            raise KeyboardInterrupt
+        seen.append(scenario)
+        return real(scenario, claim)
+
+    monkeypatch.setattr(hunt_module, "evaluate", evaluate_then_interrupt)
+
+
+def test_ctrl_c_while_shrinking_keeps_the_counterexample(monkeypatch, tiny_file, tmp_path):
+    _interrupt_after(monkeypatch, 1)
+    code, stdout, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
+                          "--out", str(tmp_path), "--no-plots")
+    assert code == 130
+    assert "interrupted by Ctrl-C; what was found so far is kept" in stdout
+    summary = strict_json(tmp_path / SUMMARY_FILE)
+    assert summary["found"] and summary["interrupted"] and not summary["shrink_complete"]
+    assert summary["examples"] == 1
+    assert load_scenario(tmp_path / COUNTEREXAMPLE_FILE).agents
+
+
+def test_ctrl_c_before_anything_is_found_still_writes_the_summary(monkeypatch, tmp_path):
+    _interrupt_after(monkeypatch, 0)
+    result = hunt("eta_nonpositive", TINY, progress=False)
+    assert result.interrupted and not result.found and result.examples == 0
+    assert write_hunt(result, tmp_path).summary["examples"] == 0
+
+
+def test_bad_hunt_options_exit_2_through_argparse(capsys):
+    for argv in (["hunt", "--claim", "nope"], ["hunt", "--claim", "eta_nonpositive",
+                                               "--max-examples", "0"],
+                 ["hunt", "--claim", "eta_nonpositive", "--law", "member"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+    assert "Traceback" not in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown claim"):
+        hunt("nope")
+
+
+def _result(scope: str, verdict: str, margin: float) -> ClaimResult:
+    return ClaimResult("eta_nonpositive", scope, verdict != "violated", verdict, margin, {}, 0,
+                       1e-6, 1)
+
+
+def test_worst_of_takes_the_violating_scope_and_skips_unchecked_ones():
+    results = [_result("leaders", "holds", 3.0), _result("group 1", "not_checked", math.nan),
+               _result("group 2", "violated", -0.5), _result("group 3", "within_precision", 0.0)]
+    assert worst_of(results, "eta_nonpositive").scope == "group 2"
+    assert worst_of(results[:2], "eta_nonpositive").scope == "leaders"
+    assert worst_of(results[1:2], "eta_nonpositive").verdict == "not_checked"
+    with pytest.raises(ValueError):
+        worst_of(results, "collision_safety")
+
+
+# --- committed counterexamples of real hunts ------------------------------------------
+
+INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
+def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
+    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
+    results = check_all(simulate(scenario), scenario)
+    result = worst_of(results, entry["claim"])
+    assert result.verdict == entry["verdict"]
+    # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
+    assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
+                        abs_tol=result.tolerance)
