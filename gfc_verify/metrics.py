@@ -739,7 +739,8 @@ class SwarmMetrics:
     J_leaders : ndarray, shape (K,)
         J_Sigma*(k), the sum of J_i*(k) over the leaders (Fig. 11).
     J_followers : dict[int, ndarray (K,)]
-        J_Sigma-f*(k) per group m, the sum of J_i*(k) over G_m (Fig. 11).
+        J_Sigma-f*(k) per group m that has followers, the sum of J_i*(k)
+        over G_m (Fig. 11).  NaN where a member's cost is unknown.
     """
 
     strategy: str
@@ -918,7 +919,7 @@ def swarm_metrics(trace: Trace, scenario: Scenario) -> SwarmMetrics:
 
     cost = np.asarray(trace.cost, dtype=float)
     J_leaders = cost[:, L].sum(axis=1)
-    J_followers = {m: cost[:, G].sum(axis=1) for m, G in members.items()}
+    J_followers = {m: cost[:, G].sum(axis=1) for m, G in members.items() if G.size}
 
     return SwarmMetrics(
         strategy=scenario.controller.strategy,

@@ -1002,6 +1002,7 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
     with _figure(2, figsize=(FIGSIZE[0], 6.0)) as (fig, axes):
         for ax, (title, series, band_attr, ylabel) in zip(axes, panels, strict=True):
             values = []
+            drawn: set[str] = set()
             for q, run in enumerate(runs):
                 t = np.asarray(run.trace.t, dtype=float)
                 for attr, _, rank in series:
@@ -1010,6 +1011,7 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
                     e = getattr(run.swarm, attr)
                     ax.plot(t, e, ls=_run_style(q), **_series_style(rank))
                     values.append(e)
+                    drawn.add(attr)
             bands = sorted({getattr(r.swarm, band_attr) for r in runs})
             for q, run in enumerate(runs):
                 band = getattr(run.swarm, band_attr)
@@ -1018,7 +1020,7 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
                                ls="--" if len(bands) == 1 else _run_style(q))
             values.append(np.array(bands))
             handles = [Line2D([], [], label=label, **_series_style(rank))
-                       for _, label, rank in series]
+                       for attr, label, rank in series if attr in drawn]
             handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
                                   label="band of the total\n(1 m per term)"))
             _positive_axis(ax, values, floor=max(min(bands), 1.0) * 1e-3)
@@ -1051,6 +1053,9 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
     Figure
     """
     pair_colour = {"all": "k", **{n: _colour(q) for q, n in enumerate(_ROLE_PAIR_LABELS)}}
+    # Without followers "all pairs" is the only curve: a plain line then, not a band.
+    all_style = _ALL_PAIRS_STYLE if any(_has_followers(r) for r in runs) else \
+        {"color": "k", "lw": 1.8}
     with _figure(2, figsize=(FIGSIZE[0], 6.0)) as (fig, (ax_u, ax_o)):
         values = []
         shown: dict[str, None] = {}
@@ -1059,7 +1064,7 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
             for name, d in run.swarm.d_min_series.items():
                 if name != "all" and not _has_followers(run):
                     continue  # leader-leader is then the same curve as "all"
-                style = dict(_ALL_PAIRS_STYLE) if name == "all" else \
+                style = dict(all_style) if name == "all" else \
                     {"color": pair_colour[name], "lw": 1.4}
                 ax_u.plot(t, d, ls=_run_style(q), **style)
                 values.append(d)
@@ -1069,11 +1074,12 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
             if len(limits) > 1 or q == 0:
                 ax_u.axhline(2 * run.scenario.controller.R, color=_LIMIT_COLOUR, lw=1.0,
                              ls="--" if len(limits) == 1 else _run_style(q))
-        handles = [Line2D([], [], label="all pairs", **_ALL_PAIRS_STYLE) if n == "all" else
+        handles = [Line2D([], [], label="all pairs", **all_style) if n == "all" else
                    Line2D([], [], color=pair_colour[n], lw=1.4, label=_ROLE_PAIR_LABELS[n])
                    for n in shown]
         handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
-                              label="2R" + (f" = {limits[0]:g} m" if len(limits) == 1 else "")))
+                              label=f"2R = {limits[0]:g} m" if len(limits) == 1
+                              else "2R (style = run)"))
         _positive_axis(ax_u, [*values, np.array(limits)])
         ax_u.set_ylabel("distance (m)")
         ax_u.set_title("(a) minimum inter-UAV distance, eq. (45) (Fig. 7)", loc="left")

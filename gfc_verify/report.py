@@ -248,7 +248,7 @@ def format_table(report: dict) -> str:
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
-        "problem 1       " + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
+        "problems 1, 3   " + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
     for d in s["diagnoses"][:5]:
         needs = "; ".join(n["text"] for n in d["needs"]) or "elastic re-solve found no slack"

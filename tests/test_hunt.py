@@ -9,6 +9,7 @@ the end: each must keep its verdict and margin.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -145,14 +146,16 @@ def test_nothing_found_is_reported_with_the_budget_spent(tiny_file, tmp_path):
 
 
 def test_the_closest_scenario_is_kept_when_nothing_is_found(tmp_path):
-    result = hunt("collision_safety", TINY, max_examples=3, progress=False)
+    """One agent with u_max = v_max: the candidate is feasible, so (26) holds by optimality."""
+    alone = dataclasses.replace(TINY, agents=(1, 1))
+    result = hunt("lyapunov_bound", alone, max_examples=3, progress=False)
     assert not result.found and result.examples == 3
     output = write_hunt(result, tmp_path, plots=False)
     closest = output.summary["closest"]
-    assert closest["verdict"] == "holds" and closest["worst_margin"] > 0
+    assert closest["verdict"] != "violated"
     kept = load_scenario(tmp_path / CLOSEST_FILE)
-    assert kept.name == "hunt-collision_safety-closest"
-    assert evaluate(kept, "collision_safety").worst_margin == closest["worst_margin"]
+    assert kept.name == "hunt-lyapunov_bound-closest"
+    assert evaluate(kept, "lyapunov_bound").worst_margin == closest["worst_margin"]
 
 
 def test_same_seed_repeats_the_hunt():

@@ -1,4 +1,4 @@
-"""Closed-form checks of the Section 4.1 metrics, eq. (45)-(48) and Table 2."""
+"""Closed-form checks of the metrics: eq. (45)-(48), Table 2 and Section 4.2's (51)-(57)."""
 
 from __future__ import annotations
 
@@ -12,19 +12,26 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from gfc_verify.metrics import (
+    CONVERGENCE_TAIL,
+    ROLE_PAIRS,
+    Convergence,
     LeaderMetrics,
     MinDistance,
     MinObstacleDistance,
+    SwarmMetrics,
+    convergence,
     d_ij_min,
     d_obs_min,
     formation_band,
     formation_error,
     leader_metrics,
+    metrics_for,
     min_obstacle_clearance,
     obstacle_clearance,
     obstacle_distances,
     pairwise_distances,
     settling_time,
+    swarm_metrics,
     tracking_band,
     tracking_error,
 )
@@ -302,3 +309,243 @@ def test_leader_metrics_without_obstacles_or_partners():
     m = leader_metrics(trace, _scenario(ids, [(0.0, 0.0, 0.0)]))
     assert m.d_ij_min is None and m.d_obs_min is None and m.obs_clearance_min is None
     assert m.to_dict()["d_obs_min"] is None
+
+
+# ================================================= Section 4.2, eq. (51)-(57)
+
+# Two groups: leader 1 with followers 3, 4, 5; leader 2 with follower 6.
+# Offsets: d_ir for leaders, d_irm (relative to the group's reference) for
+# followers, as AgentSpec.offset holds them.
+_LEADERS = {1: (1, (0.0, 10.0, 0.0)), 2: (2, (0.0, -10.0, 0.0))}
+_FOLLOWERS = {3: (1, (0.0, 2.0, 0.0)), 4: (1, (-2.0, 0.0, 0.0)), 5: (1, (0.0, -2.0, 0.0)),
+              6: (2, (-2.0, 0.0, 0.0))}
+_SWARM_IDS = np.array([1, 2, 3, 4, 5, 6])
+
+
+def _swarm_scenario(strategy="member", obstacles=(), R=0.5) -> Scenario:
+    base = _scenario([1], [(0.0, 0.0, 0.0)], obstacles, R)
+    agents = tuple(AgentSpec(i, "leader", g, (0.0,) * 6, d) for i, (g, d) in _LEADERS.items())
+    agents += tuple(AgentSpec(i, "follower", g, (0.0,) * 6, d)
+                    for i, (g, d) in _FOLLOWERS.items())
+    controller = ControllerSpec(**{**vars(base.controller), "strategy": strategy})
+    return Scenario(**{**vars(base), "agents": agents, "controller": controller})
+
+
+def _slots(scenario: Scenario, p_r: np.ndarray) -> np.ndarray:
+    """Every UAV exactly at p_r + d_ir (leaders) or p_r + d_mr + d_irm (followers)."""
+    d = np.array([scenario.absolute_offset(int(i)) for i in _SWARM_IDS])
+    return p_r[:, None, :] + d[None]
+
+
+def _swarm_run(p, p_r, scenario, centres=None):
+    K1 = p.shape[0]
+    centres = np.zeros((K1, 0, 2)) if centres is None else centres
+    return _trace(_SWARM_IDS, 0.2 * np.arange(K1), p, p_r, centres)
+
+
+_P_R = np.array([[5.0, 1.0, 3.0], [6.0, 1.5, 3.0], [7.0, 2.0, 3.0]])
+
+
+def test_exact_swarm_formation_has_zero_layered_errors():
+    sc = _swarm_scenario()
+    m = swarm_metrics(_swarm_run(_slots(sc, _P_R), _P_R, sc), sc)
+    assert isinstance(m, SwarmMetrics)
+    for name, _ in SwarmMetrics.SERIES:
+        np.testing.assert_allclose(getattr(m, name), 0.0, atol=1e-12, err_msg=name)
+    assert m.groups == (1, 2)
+    # Terms: 6 UAVs tracked; 1 leader pair + 3 pairs in G1 + none in G2 (one follower).
+    assert (m.n_tracking_terms, m.n_formation_terms) == (6, 4)
+    assert (m.band_t, m.band_f) == (6.0, 4.0)
+    assert m.t_tracking == 0.0 and m.t_formation == 0.0
+
+
+def test_group_kept_in_formation_but_displaced_from_its_leader():
+    # G1's three followers all shifted by v: their own formation is exact
+    # (55) = 0, each is |v| from its slot by both (53) and (54).
+    sc = _swarm_scenario()
+    p = _slots(sc, _P_R)
+    v = np.array([3.0, 0.0, 4.0])  # |v| = 5
+    p[:, 2:5] += v
+    m = swarm_metrics(_swarm_run(p, _P_R, sc), sc)
+    np.testing.assert_allclose(m.e_f_follower, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m.e_t1_follower, 3 * 5.0)
+    np.testing.assert_allclose(m.e_t2_follower, 3 * 5.0)
+    np.testing.assert_allclose(m.e_t_leader, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m.e_f_leader, 0.0, atol=1e-12)
+
+
+def test_one_follower_displaced_by_a_known_vector():
+    sc = _swarm_scenario()
+    p = _slots(sc, _P_R)
+    u = np.array([0.0, 1.2, 0.5])  # |u| = 1.3
+    p[:, 3] += u  # follower 4 of G1
+    m = swarm_metrics(_swarm_run(p, _P_R, sc), sc)
+    np.testing.assert_allclose(m.e_t1_follower, 1.3)
+    np.testing.assert_allclose(m.e_t2_follower, 1.3)
+    # (55): follower 4 is in pairs (3,4) and (4,5), each 1.3 m off.
+    np.testing.assert_allclose(m.e_f_follower, 2 * 1.3)
+    np.testing.assert_allclose(m.e_t_swarm, 1.3)
+    np.testing.assert_allclose(m.e_f_swarm, 2 * 1.3)
+
+
+def test_displaced_leader_separates_53_from_54():
+    # Leader 1 off its reference by w, its followers on theirs: (53) sees
+    # nothing, (54) (relative to the leader's realised position) sees |w|
+    # for each of the three followers.
+    sc = _swarm_scenario()
+    p = _slots(sc, _P_R)
+    w = np.array([0.0, 0.0, 2.0])
+    p[:, 0] += w
+    m = swarm_metrics(_swarm_run(p, _P_R, sc), sc)
+    np.testing.assert_allclose(m.e_t_leader, 2.0)
+    np.testing.assert_allclose(m.e_f_leader, 2.0)  # the one leader pair
+    np.testing.assert_allclose(m.e_t1_follower, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m.e_t2_follower, 3 * 2.0)
+    np.testing.assert_allclose(m.e_f_follower, 0.0, atol=1e-12)
+
+
+@settings(deadline=None, max_examples=25)
+@given(p=arrays(np.float64, (2, 6, 3), elements=st.floats(-50, 50)),
+       p_r=arrays(np.float64, (2, 3), elements=st.floats(-50, 50)))
+def test_layered_errors_match_the_sums_and_56_57_are_identities(p, p_r):
+    sc = _swarm_scenario()
+    m = swarm_metrics(_swarm_run(p, p_r, sc), sc)
+    at = {int(i): a for a, i in enumerate(_SWARM_IDS)}
+    own = {i: np.array(sc.agent(i).offset) for i in at}
+    nrm = np.linalg.norm
+    e51 = sum(nrm(p[:, at[i]] - p_r - own[i], axis=1) for i in (1, 2))
+    e52 = nrm(p[:, at[1]] - p[:, at[2]] - (own[1] - own[2]), axis=1)
+    e53 = sum(nrm(p[:, at[i]] - (p_r + own[sc.leader_of(g)]) - own[i], axis=1)
+              for i, (g, _) in _FOLLOWERS.items())
+    e54 = sum(nrm(p[:, at[i]] - p[:, at[sc.leader_of(g)]] - own[i], axis=1)
+              for i, (g, _) in _FOLLOWERS.items())
+    e55 = sum(nrm(p[:, at[i]] - p[:, at[j]] - (own[i] - own[j]), axis=1)
+              for i, j in ((3, 4), (3, 5), (4, 5)))
+    for got, want in ((m.e_t_leader, e51), (m.e_f_leader, e52), (m.e_t1_follower, e53),
+                      (m.e_t2_follower, e54), (m.e_f_follower, e55)):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(m.e_t_swarm, m.e_t_leader + m.e_t1_follower, rtol=1e-15)
+    np.testing.assert_allclose(m.e_f_swarm, m.e_f_leader + m.e_f_follower, rtol=1e-15)
+
+
+def test_minimum_distances_by_role_pair():
+    sc = _swarm_scenario()
+    p = _slots(sc, _P_R)
+    p[1, 5] = p[1, 0] + [0.0, 0.0, 0.7]  # follower 6 passes 0.7 m above leader 1 at k = 1
+    p[2, 4] = p[2, 3] + [0.9, 0.0, 0.0]  # followers 4, 5 0.9 m apart at k = 2
+    m = swarm_metrics(_swarm_run(p, _P_R, sc), sc)
+    assert set(m.d_ij_min_by_role) == set(ROLE_PAIRS)
+    assert m.d_ij_min_by_role["leader-follower"] == MinDistance(pytest.approx(0.7), 1, 1, 6)
+    assert m.d_ij_min_by_role["follower-follower"] == MinDistance(pytest.approx(0.9), 2, 4, 5)
+    assert m.d_ij_min_by_role["leader-leader"].value == pytest.approx(20.0)
+    assert m.d_ij_min == m.d_ij_min_by_role["leader-follower"]
+    np.testing.assert_allclose(m.d_min_series["all"][1], 0.7)
+    np.testing.assert_allclose(
+        m.d_min_series["all"], np.minimum.reduce([m.d_min_series[r] for r in ROLE_PAIRS]))
+
+
+def test_obstacle_distances_are_reported_per_role():
+    pillar = ObstacleSpec("pillar", Expr.parse("0"), Expr.parse("0"), 1.0, 0.0, 10.0)
+    sc = _swarm_scenario("group", [pillar])
+    p_r = np.zeros((2, 3))
+    p = _slots(sc, p_r)
+    # Leaders at y = +-10, followers of G1 at y = 8-12 and of G2 at y = -10:
+    # the follower at (-2, 10) is farther than leader 1 at (0, 10).
+    p[1, 3] = [0.0, 3.0, 1.0]  # follower 4 comes within 3 m of the axis at k = 1
+    trace = _swarm_run(p, p_r, sc, centres=np.zeros((2, 1, 2)))
+    m = swarm_metrics(trace, sc)
+    assert not m.followers_avoid_obstacles and m.strategy == "group"
+    assert m.d_obs_min_leaders.value == pytest.approx(10.0)
+    assert m.d_obs_min_followers == MinObstacleDistance(pytest.approx(3.0), 1, 4, 0, "pillar")
+    assert m.obs_clearance_min_followers.value == pytest.approx(3.0 - 1.5)
+    assert m.d_obs_min == m.d_obs_min_followers
+    np.testing.assert_allclose(m.d_obs_series["followers"], [8.0, 3.0])
+    np.testing.assert_allclose(m.clearance_series["leaders"], [10.0 - 1.5] * 2)
+    assert swarm_metrics(trace, _swarm_scenario("member", [pillar])).followers_avoid_obstacles
+
+
+def test_cost_is_summed_per_layer_and_group():
+    sc = _swarm_scenario()
+    trace = _swarm_run(_slots(sc, _P_R), _P_R, sc)
+    trace.cost[:] = np.array([1.0, 2.0, 10.0, 20.0, 40.0, 100.0]) * np.array([[1.0], [0.5]])
+    m = swarm_metrics(trace, sc)
+    np.testing.assert_allclose(m.J_leaders, [3.0, 1.5])
+    np.testing.assert_allclose(m.J_followers[1], [70.0, 35.0])
+    np.testing.assert_allclose(m.J_followers[2], [100.0, 50.0])
+    trace.cost[1, 4] = np.nan  # an unknown cost stays unknown in its group's sum
+    d = swarm_metrics(trace, sc).to_dict()
+    assert d["J_followers"] == {"1": [70.0, None], "2": [100.0, 50.0]}
+
+
+def test_swarm_to_dict_is_strict_json_and_metrics_for_merges_it():
+    sc = _swarm_scenario()
+    p = _slots(sc, _P_R)
+    p[:, 3] += [0.0, 1.2, 0.5]
+    trace = _swarm_run(p, _P_R, sc)
+    d = swarm_metrics(trace, sc).to_dict()
+    assert json.loads(json.dumps(d, allow_nan=False)) == d
+    assert d["final"]["e_t_swarm"] == pytest.approx(1.3)
+    assert d["convergence"]["e_t_swarm"]["converges"] is True
+    assert set(d["d_ij_min_by_role"]) == set(ROLE_PAIRS)
+    merged = metrics_for(trace, sc)
+    plain = leader_metrics(trace, sc).to_dict()
+    assert {k: v for k, v in merged.items() if k != "swarm"} == plain
+    assert merged["swarm"] == d
+    for key in ("d_ij_min", "d_obs_min", "t_formation", "t_tracking", "band_f", "band_t",
+                "e_f", "e_t"):
+        assert key in merged
+
+
+def test_leader_only_scenario_reduces_to_the_leader_layer():
+    trace, scenario = _converging_run()
+    assert "swarm" not in metrics_for(trace, scenario)
+    m = swarm_metrics(trace, scenario)
+    np.testing.assert_allclose(m.e_t_swarm, leader_metrics(trace, scenario).e_t)
+    np.testing.assert_allclose(m.e_f_swarm, leader_metrics(trace, scenario).e_f)
+    np.testing.assert_allclose(m.e_t1_follower, 0.0)
+    assert m.d_ij_min_by_role["leader-follower"] is None
+    assert "followers" not in m.d_obs_series and m.d_obs_min_followers is None
+    assert m.J_followers == {}
+
+
+# ---------------------------------------------------------- convergence
+
+_T20 = 0.2 * np.arange(20)
+
+
+def test_decaying_error_converges():
+    c = convergence(_T20, 5.0 * np.exp(-_T20), band=1.0)
+    assert isinstance(c, Convergence)
+    assert c.converges and c.in_band and c.non_increasing
+    assert c.tail_samples == max(2, int(np.ceil(CONVERGENCE_TAIL * 20))) == 2
+    assert c.final == pytest.approx(5.0 * np.exp(-_T20[-1]))
+
+
+def test_error_rising_inside_the_band_does_not_converge():
+    e = np.r_[np.full(10, 5.0), np.linspace(0.1, 0.9, 10)]
+    c = convergence(_T20, e, band=1.0, tail=0.5)
+    assert c.in_band and not c.non_increasing and not c.converges
+    assert c.rise == pytest.approx(0.8)
+
+
+def test_flat_noise_inside_the_band_converges_within_the_trend_tolerance():
+    e = 0.3 + 1e-4 * (-1.0) ** np.arange(20)
+    assert convergence(_T20, e, band=1.0, tail=0.5).converges
+
+
+def test_a_tail_sample_outside_the_band_or_nan_fails():
+    e = np.full(20, 0.5)
+    e[-2] = 1.5
+    c = convergence(_T20, e, band=1.0)
+    assert not c.in_band and not c.converges
+    e[-2] = np.nan
+    c = convergence(_T20, e, band=1.0)
+    assert not c.converges and math.isnan(c.rise)
+    assert c.to_dict()["rise"] is None
+
+
+def test_convergence_needs_a_sample():
+    with pytest.raises(ValueError):
+        convergence(np.array([]), np.array([]), 1.0)
+    single = convergence(np.array([0.0]), np.array([0.5]), 1.0)
+    assert single.converges and single.tail_samples == 1

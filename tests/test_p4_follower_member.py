@@ -133,3 +133,11 @@ def test_problem_3_labels_and_reports_infeasible_when_eta_f_is_positive():
     assert set(prob.constraints) == {"(34.a)", "(34.b)"}
     sol = prob.solve(np.array([1.0, 0, 0, 0, 0, 0]), np.zeros(3), 0.0)
     assert sol.status == "infeasible" and sol.eta_closed_form > 0
+
+
+def test_constraint_32_map_is_the_hold_extension(member):
+    s, model, _ = member
+    prob = make_law(s, model, 2).problem
+    z = np.random.default_rng(5).normal(size=6)
+    maps = prob._hold_maps().reshape(-1, 6, 6)
+    np.testing.assert_allclose(maps @ z, hold_extension(model.G, model.H, z, len(maps)))

@@ -93,19 +93,24 @@ def check_12_given_11(trace: Trace, s: Scenario) -> None:
             assert (gap >= bound - 1e-9).all(), f"(12) below (11)'s bound for pair {i}, {j}"
 
 
+def assert_same(theirs, mine, name: str) -> None:
+    """Equal field by field; arrays bit for bit, dicts (of arrays) key by key."""
+    if isinstance(mine, np.ndarray):
+        np.testing.assert_array_equal(theirs, mine, err_msg=name)
+        assert theirs.dtype == mine.dtype, name
+    elif isinstance(mine, dict):
+        assert theirs.keys() == mine.keys(), name
+        for key, value in mine.items():
+            assert_same(theirs[key], value, f"{name}[{key!r}]")
+    else:
+        assert theirs == mine, name
+
+
 def check_round_trip(trace: Trace) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         loaded = Trace.load(trace.save(Path(tmp) / "t.npz"))
     for f in fields(Trace):
-        mine, theirs = getattr(trace, f.name), getattr(loaded, f.name)
-        if isinstance(mine, np.ndarray):
-            np.testing.assert_array_equal(theirs, mine, err_msg=f.name)
-        elif f.name == "data":
-            assert theirs.keys() == mine.keys()
-            for key, value in mine.items():
-                np.testing.assert_array_equal(theirs[key], value, err_msg=key)
-        else:
-            assert theirs == mine, f.name
+        assert_same(getattr(loaded, f.name), getattr(trace, f.name), f.name)
     assert loaded.scenario == trace.scenario
 
 

@@ -1,0 +1,536 @@
+"""``gfc-verify compare``: several scenarios run and judged side by side.
+
+Section 4.2 of the paper compares the member-level and the group-level
+obstacle avoidance strategies on one scenario (Figs. 6-11, the first drawn
+solid and the second dashed).  This module runs any number of scenarios
+the same way ``gfc-verify run`` does (simulate, check every claim, compute
+the metrics), prints one table with a column per scenario, and writes the
+overlaid figures and every run's report:
+
+``compare_errors.png``     e_f', e_t' and the per-layer errors (51)-(57), Figs. 9-10
+``compare_distances.png``  minimum inter-UAV and UAV-obstacle distances, Figs. 7-8
+``compare.json``           ``{"schema_version", "labels", "steps", "runs": [report, ...],
+                           "files"}``, each report as
+                           :func:`gfc_verify.report.build_report` builds it
+
+Command line (wired into :mod:`gfc_verify.cli` through
+:func:`add_compare_parser` and :func:`run_compare`)::
+
+    gfc-verify compare A B [C ...] [--steps K] [--out DIR] [--set KEY=VALUE]
+                       [--no-plots] [--quiet]
+
+Each of A, B, ... is a preset name or a scenario TOML path
+(:func:`gfc_verify.scenario.resolve_scenario`).  ``--set KEY=VALUE`` applies
+to every scenario; ``--set N:KEY=VALUE`` only to the N-th (1-based), so a
+scenario can be compared with a modification of itself.  Exit status: 0
+when every run completed (whatever the claims say), 2 on bad input with a
+one-paragraph message and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.metrics import LeaderMetrics, SwarmMetrics
+from gfc_verify.scenario import ScenarioError
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "COMPARE_SCHEMA_VERSION",
+    "COMPARE_JSON",
+    "DEFAULT_OUT",
+    "RunResult",
+    "CompareResult",
+    "split_overrides",
+    "compare",
+    "format_compare",
+    "write_compare",
+    "add_compare_parser",
+    "run_compare",
+]
+
+COMPARE_SCHEMA_VERSION = 1
+
+#: Name of the JSON file :func:`write_compare` writes.
+COMPARE_JSON = "compare.json"
+
+#: Parent of the default output directory, as for ``gfc-verify run``.
+DEFAULT_OUT = Path("gfc-verify-out")
+
+_INDEXED = re.compile(r"^(\d+):(.*)$", re.DOTALL)
+
+
+# eq=False: the records hold arrays and traces; identity is what they need.
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """One scenario of a comparison, run and judged.
+
+    Attributes
+    ----------
+    label : str
+        Column heading: the scenario name, with ``#N`` appended when two
+        columns would otherwise share it.
+    scenario : Scenario
+        As run (overrides applied).
+    trace : Trace
+    claims : tuple of ClaimResult
+        :func:`gfc_verify.claims.check_all`.
+    leader : LeaderMetrics
+        Eq. (45)-(48) over the whole swarm.
+    swarm : SwarmMetrics
+        Eq. (51)-(57); for a scenario without followers the follower terms
+        are zero and e_t', e_f' reduce to (51), (52).
+    report : dict
+        :func:`gfc_verify.report.build_report` of the run, its ``metrics``
+        from :func:`gfc_verify.metrics.metrics_for`.
+    """
+
+    label: str
+    scenario: Scenario
+    trace: Trace
+    claims: tuple[ClaimResult, ...]
+    leader: LeaderMetrics
+    swarm: SwarmMetrics
+    report: dict
+
+    @property
+    def has_followers(self) -> bool:
+        return bool(self.scenario.follower_ids)
+
+
+@dataclass(frozen=True, eq=False)
+class CompareResult:
+    """The runs of a comparison, in the order given.
+
+    Attributes
+    ----------
+    runs : tuple of RunResult
+    steps : int or None
+        The ``steps`` asked for; None: each scenario's own
+        ``simulation.steps``.
+    """
+
+    runs: tuple[RunResult, ...]
+    steps: int | None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(r.label for r in self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of ``compare.json`` without its ``files`` entry."""
+        return {
+            "schema_version": COMPARE_SCHEMA_VERSION,
+            "labels": list(self.labels),
+            "steps": self.steps,
+            "runs": [r.report for r in self.runs],
+        }
+
+
+def split_overrides(overrides: Iterable[str], n: int) -> list[tuple[str, ...]]:
+    """Distribute ``--set`` overrides over ``n`` scenarios.
+
+    Parameters
+    ----------
+    overrides : iterable of str
+        ``KEY=VALUE`` (every scenario) or ``N:KEY=VALUE`` (the N-th only,
+        1-based); order is kept within each scenario.
+    n : int
+        Number of scenarios.
+
+    Returns
+    -------
+    list of tuple of str
+        The overrides of each scenario.
+
+    Raises
+    ------
+    ScenarioError
+        If N is not between 1 and n.
+    """
+    out: list[list[str]] = [[] for _ in range(n)]
+    for text in overrides:
+        m = _INDEXED.match(text)
+        if m is None:
+            for lst in out:
+                lst.append(text)
+            continue
+        q = int(m.group(1))
+        if not 1 <= q <= n:
+            raise ScenarioError(
+                "compare", f"--set {text}",
+                f"scenario number {q} is out of range: there are {n} scenarios (1 to {n})",
+            )
+        out[q - 1].append(m.group(2))
+    return [tuple(lst) for lst in out]
+
+
+def _resolve(target: str | os.PathLike | Scenario, overrides: Sequence[str],
+             steps: int | None) -> Scenario:
+    from gfc_verify.scenario import resolve_scenario
+
+    if isinstance(target, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to scenario names or paths, not Scenario objects")
+        return target
+    scenario = resolve_scenario(target, overrides=tuple(overrides))
+    if steps is not None and steps > scenario.simulation.steps:
+        # As in ``gfc-verify run``: the file's expressions were checked on its
+        # own run length only, so validate the longer run too (and discard it).
+        try:
+            resolve_scenario(target, overrides=(*overrides, f"simulation.steps={steps}"))
+        except ScenarioError as err:
+            raise ScenarioError(
+                err.file, err.field, f"{err.reason.rstrip('.')} (with --steps {steps})"
+            ) from None
+    return scenario
+
+
+def _labels(scenarios: Sequence[Scenario]) -> list[str]:
+    names = [s.name for s in scenarios]
+    return [f"{n} #{q + 1}" if names.count(n) > 1 else n for q, n in enumerate(names)]
+
+
+def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool) -> RunResult:
+    import warnings
+
+    from tqdm import tqdm
+
+    from gfc_verify.claims import check_all
+    from gfc_verify.dmpc import build_model, simulate
+    from gfc_verify.metrics import leader_metrics, metrics_for, swarm_metrics
+    from gfc_verify.report import build_report
+    from gfc_verify.terminal import analyse_terminal
+
+    K = steps if steps is not None else scenario.simulation.steps
+    timings: dict[str, float] = {}
+    bar = tqdm(total=K, desc=label, unit="step", file=sys.stderr, disable=not progress,
+               leave=False, dynamic_ncols=True)
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        # Solver chatter is recorded in the trace's statuses; it would only
+        # interleave with the progress bars here.
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario, steps=K, progress=lambda k: bar.update(1))
+    bar.close()
+    timings["simulate_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    claims = tuple(check_all(trace, scenario))
+    leader = leader_metrics(trace, scenario)
+    swarm = swarm_metrics(trace, scenario)
+    metrics = metrics_for(trace, scenario)
+    model = build_model(scenario)
+    c = scenario.controller
+    terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
+    timings["check_s"] = time.perf_counter() - start
+    report = build_report(scenario, trace, claims, metrics, terminal, timings)
+    return RunResult(label, scenario, trace, claims, leader, swarm, report)
+
+
+def compare(
+    scenarios: Sequence[str | os.PathLike | Scenario],
+    steps: int | None = None,
+    *,
+    overrides: Iterable[str] = (),
+    progress: bool = False,
+) -> CompareResult:
+    """Run and judge every scenario: simulate, check_all, metrics.
+
+    Parameters
+    ----------
+    scenarios : sequence of str, path or Scenario
+        Preset names or scenario files (resolved with
+        :func:`gfc_verify.scenario.resolve_scenario`), or scenarios already
+        loaded.  At least one; a comparison usually has two or more.
+    steps : int, optional
+        Sampling periods per run; default each scenario's ``simulation.steps``.
+    overrides : iterable of str, optional
+        ``--set`` overrides as for :func:`split_overrides` (names and paths
+        only).
+    progress : bool
+        Show a tqdm progress bar per run on stderr.
+
+    Returns
+    -------
+    CompareResult
+
+    Raises
+    ------
+    ScenarioError
+        If a scenario cannot be resolved, an override is invalid, or
+        ``steps`` is not a positive integer.
+    """
+    return _execute(_prepare(scenarios, steps, overrides), steps, progress)
+
+
+def _prepare(scenarios: Sequence[str | os.PathLike | Scenario], steps: int | None,
+             overrides: Iterable[str]) -> list[Scenario]:
+    # Resolve everything before simulating anything: a typo in the last
+    # argument should not cost the first run's minutes.
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise ScenarioError("compare", None, "no scenario to compare")
+    if steps is not None and (not isinstance(steps, int) or steps < 1):
+        raise ScenarioError("compare", "--steps", f"must be an integer >= 1, got {steps}")
+    per_run = split_overrides(overrides, len(scenarios))
+    return [_resolve(s, o, steps) for s, o in zip(scenarios, per_run, strict=True)]
+
+
+def _execute(resolved: list[Scenario], steps: int | None, progress: bool) -> CompareResult:
+    runs = tuple(_run_one(sc, label, steps, progress)
+                 for sc, label in zip(resolved, _labels(resolved), strict=True))
+    return CompareResult(runs, steps)
+
+
+# ------------------------------------------------------------------ the table
+
+def _fmt(x, unit: str = "", digits: int = 4) -> str:
+    # As the run table formats numbers (gfc_verify.report), so the two read alike.
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def _verdict_cell(c: ClaimResult | None) -> str:
+    if c is None:
+        return "-"
+    if c.verdict == "not_checked":
+        return "not_checked"
+    return f"{c.verdict} {_fmt(c.worst_margin, digits=3)}"
+
+
+def _where(m) -> str:
+    if m is None:
+        return "-"
+    if hasattr(m, "agent"):
+        return f"{_fmt(m.value, 'm')} (UAV {m.agent}, {m.name}, k={m.k})"
+    return f"{_fmt(m.value, 'm')} (UAV {m.i}-{m.j}, k={m.k})"
+
+
+def _seconds(t: float | None) -> str:
+    return "not settled" if t is None else _fmt(t, "s")
+
+
+def _yes_no(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def format_compare(result: CompareResult) -> str:
+    """The side-by-side table: a column per scenario.
+
+    Rows: the run settings; every (scope, claim) verdict with its worst
+    margin (``-`` where a run has no such claim); eq. (45)-(48) metrics;
+    for runs with followers, the final e_t' (56) and e_f' (57) against
+    their bands, their settling times and convergence flags
+    (:func:`gfc_verify.metrics.convergence`), and the per-role minimum
+    distances.
+
+    Parameters
+    ----------
+    result : CompareResult
+
+    Returns
+    -------
+    str
+    """
+    runs = result.runs
+    rows: list[tuple[str, ...]] = [("", *(r.label for r in runs))]
+    sections: list[int] = []  # row indices before which a rule is drawn
+
+    def section() -> None:
+        sections.append(len(rows))
+
+    rows.append(("strategy", *(r.scenario.controller.strategy if r.has_followers else
+                               "leaders only" for r in runs)))
+    rows.append(("steps", *(str(r.trace.n_steps) for r in runs)))
+    rows.append(("overrides", *("; ".join(r.trace.overrides) or "-" for r in runs)))
+
+    section()
+    keys: dict[tuple[str, str], None] = {}
+    for r in runs:
+        for c in r.claims:
+            keys[(c.scope, c.claim)] = None
+    index = [{(c.scope, c.claim): c for c in r.claims} for r in runs]
+    for scope, claim in keys:
+        rows.append((f"{scope}: {claim}", *(_verdict_cell(ix.get((scope, claim)))
+                                             for ix in index)))
+
+    section()
+    rows.append(("d_ij_min (45)", *(_where(r.leader.d_ij_min) for r in runs)))
+    rows.append(("d_obs_min (46)", *(_where(r.leader.d_obs_min) for r in runs)))
+    rows.append(("t_formation (47)", *(_seconds(r.leader.t_formation) for r in runs)))
+    rows.append(("t_tracking (48)", *(_seconds(r.leader.t_tracking) for r in runs)))
+
+    if any(r.has_followers for r in runs):
+        section()
+
+        def follower_row(name: str, cell) -> None:
+            rows.append((name, *(cell(r.swarm) if r.has_followers else "-" for r in runs)))
+
+        follower_row("e_t' final (56)", lambda s: f"{_fmt(s.tracking_convergence.final, 'm')}"
+                     f" / band {_fmt(s.band_t, 'm')}")
+        follower_row("e_f' final (57)", lambda s: f"{_fmt(s.formation_convergence.final, 'm')}"
+                     f" / band {_fmt(s.band_f, 'm')}")
+        follower_row("t_t' (e_t' settles)", lambda s: _seconds(s.t_tracking))
+        follower_row("t_f' (e_f' settles)", lambda s: _seconds(s.t_formation))
+        follower_row("e_t' converges", lambda s: _yes_no(s.tracking_convergence.converges))
+        follower_row("e_f' converges", lambda s: _yes_no(s.formation_convergence.converges))
+        follower_row("final e_t-2^follower (54)", lambda s: _fmt(s.e_t2_follower[-1], "m"))
+        for pair in ("leader-leader", "leader-follower", "follower-follower"):
+            follower_row(f"d_ij_min {pair}", lambda s, p=pair: _where(s.d_ij_min_by_role[p]))
+        follower_row("d_obs_min leaders", lambda s: _where(s.d_obs_min_leaders))
+        follower_row("d_obs_min followers",
+                     lambda s: _where(s.d_obs_min_followers)
+                     + ("" if s.followers_avoid_obstacles else " [unconstrained]"))
+
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    rule = "  ".join("-" * w for w in widths)
+    lines = [f"compare: {len(runs)} scenarios"
+             + (f", {result.steps} steps each" if result.steps is not None else ""), ""]
+    for j, row in enumerate(rows):
+        if j in sections or j == 1:
+            lines.append(rule)
+        lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
+    lines += ["", "verdict cells: the verdict and the worst margin over the run."]
+    if any(r.has_followers for r in runs):
+        lines += ["e_t', e_f' bands: 1 m per term; 'converges': the last 10% of the samples "
+                  "inside the band and", "not rising (gfc_verify.metrics.convergence)."]
+    if any(r.has_followers and not r.swarm.followers_avoid_obstacles for r in runs):
+        lines.append("[unconstrained]: group-level followers carry no obstacle constraint "
+                     "(Section 3.4).")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------- outputs
+
+def write_compare(result: CompareResult, out_dir: str | Path, plots: bool = True
+                  ) -> dict[str, Any]:
+    """Write ``compare.json`` and, unless ``plots`` is False, the overlaid figures.
+
+    Parameters
+    ----------
+    result : CompareResult
+    out_dir : str or Path
+        Created if missing.
+    plots : bool
+        Write :data:`gfc_verify.plots.COMPARE_FIGURE_FILES`.
+
+    Returns
+    -------
+    dict
+        ``{"json": path, "figures": [paths]}`` as strings.
+
+    Raises
+    ------
+    OSError
+        If the directory or a file cannot be written.
+    """
+    from gfc_verify.plots import OverlayRun, save_compare_figures
+    from gfc_verify.report import write_report
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    if plots:
+        overlay = [OverlayRun(r.label, r.trace, r.scenario, r.swarm) for r in result.runs]
+        figures = save_compare_figures(overlay, out)
+    files = {"json": str(out / COMPARE_JSON), "figures": [str(f) for f in figures]}
+    write_report({**result.to_dict(), "files": files}, out / COMPARE_JSON)
+    return files
+
+
+# ---------------------------------------------------------------- the command
+
+def add_compare_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``compare`` subcommand to ``gfc-verify``'s subparsers.
+
+    Parameters
+    ----------
+    subparsers
+        The object returned by ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The new subparser; ``run_compare`` is set as its ``func`` default.
+    """
+    p = subparsers.add_parser(
+        "compare", help="run several scenarios and compare them side by side (Figs. 7-10)",
+        description="Run each scenario (simulate, check every claim, compute the metrics), "
+        "print one table with a column per scenario and write overlaid error and distance "
+        "figures and compare.json.",
+    )
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
+                   help="two or more presets or scenario .toml files")
+    p.add_argument("--steps", type=int, help="number of sampling periods per run "
+                   "(default: each scenario's own)")
+    p.add_argument("--out", type=Path, help="directory for compare.json and the figures "
+                   "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="[N:]KEY=VALUE",
+                   help="override a scenario field in every scenario, or with an 'N:' prefix "
+                   "only in the N-th (1-based), e.g. --set 2:controller.strategy=group")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bars, no table")
+    p.set_defaults(func=run_compare)
+    return p
+
+
+def _default_out(scenarios: Sequence[Scenario]) -> Path:
+    stem = "-vs-".join(s.name for s in scenarios)
+    return DEFAULT_OUT / ("compare-" + re.sub(r"[^A-Za-z0-9._-]+", "_", stem))
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """Execute ``gfc-verify compare``.
+
+    Returns
+    -------
+    int
+        0 when every run completed, 2 on bad input (message on stderr, no
+        traceback).
+    """
+    try:
+        if len(args.scenarios) < 2:
+            raise ScenarioError(args.scenarios[0] if args.scenarios else "compare", None,
+                                "compare needs at least two scenarios")
+        resolved = _prepare(args.scenarios, args.steps, args.overrides)
+        out = args.out if args.out is not None else _default_out(resolved)
+        _make_dir(out)  # fail before minutes of simulation, not after
+        result = _execute(resolved, args.steps, progress=not args.quiet)
+        try:
+            write_compare(result, out, plots=not getattr(args, "no_plots", False))
+        except OSError as err:
+            raise _OutputError(f"output directory '{out}': cannot write ({err.strerror}).") \
+                from None
+    except (ScenarioError, _OutputError) as err:
+        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(format_compare(result))
+        print(f"compare.json and figures in {out}/")
+    return 0
+
+
+class _OutputError(Exception):
+    """An output path that cannot be written (bad input, exit 2)."""
+
+
+def _make_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise _OutputError(f"output directory '{out}': cannot be created ({err.strerror}).") \
+            from None

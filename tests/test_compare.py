@@ -1,0 +1,148 @@
+"""``gfc-verify compare``: runs side by side, overlaid figures, compare.json, exit codes.
+
+Runs are tiny (``steps`` 3-4).  The subcommand is exercised through its own
+parser (:func:`add_compare_parser` on a bare ``argparse`` parser), since
+wiring it into :mod:`gfc_verify.cli` is done there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from gfc_verify.compare import (
+    COMPARE_JSON,
+    CompareResult,
+    add_compare_parser,
+    compare,
+    format_compare,
+    run_compare,
+    split_overrides,
+)
+from gfc_verify.plots import COMPARE_FIGURE_FILES
+from gfc_verify.report import REQUIRED_KEYS
+from gfc_verify.scenario import ScenarioError
+
+DATA = Path(__file__).parent / "data"
+TWO = DATA / "two_leaders.toml"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _main(argv: list[str]) -> tuple[int, str, str]:
+    parser = argparse.ArgumentParser(prog="gfc-verify")
+    add_compare_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    assert args.func is run_compare
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = args.func(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def _strict(path: Path) -> dict:
+    def refuse(name):
+        raise ValueError(f"non-strict JSON constant {name}")
+
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
+
+
+@pytest.fixture(scope="module")
+def strategies() -> CompareResult:
+    """The paper's two strategies, 4 steps each."""
+    return compare(["paper-4.2-member", "paper-4.2-group"], steps=4)
+
+
+def test_compare_runs_each_scenario_and_judges_it(strategies):
+    assert strategies.labels == ("paper-4.2-member", "paper-4.2-group")
+    member, group = strategies.runs
+    assert member.scenario.controller.strategy == "member"
+    assert group.scenario.controller.strategy == "group"
+    for run in strategies.runs:
+        assert run.trace.n_steps == 4
+        assert {c.scope for c in run.claims} >= {"leaders", "group 1", "group 2", "group 3"}
+        assert set(REQUIRED_KEYS) <= set(run.report)
+        assert "swarm" in run.report["metrics"]
+    assert group.swarm.followers_avoid_obstacles is False
+
+
+def test_table_has_a_column_per_scenario_and_every_claim_row(strategies):
+    text = format_compare(strategies)
+    header = next(line for line in text.splitlines() if "paper-4.2-member" in line)
+    assert header.index("paper-4.2-member") < header.index("paper-4.2-group")
+    for run in strategies.runs:
+        for c in run.claims:
+            assert f"{c.scope}: {c.claim}" in text
+    for row in ("d_ij_min (45)", "d_obs_min (46)", "t_formation (47)", "t_tracking (48)",
+                "e_t' final (56)", "e_f' final (57)", "t_t'", "t_f'", "e_t' converges",
+                "e_f' converges", "[unconstrained]"):
+        assert row in text, row
+    # A claim row carries each run's verdict and worst margin, in column order.
+    first = [run.claims[0] for run in strategies.runs]
+    line = next(ln for ln in text.splitlines()
+                if ln.startswith(f"{first[0].scope}: {first[0].claim} "))
+    cells = [f"{c.verdict} {c.worst_margin:.3g}" for c in first]
+    assert cells[0] in line and cells[1] in line
+    assert line.index(cells[0]) < line.rindex(cells[1])
+
+
+def test_cli_prints_both_columns_and_writes_figures_and_json(tmp_path):
+    code, out, err = _main(["compare", str(TWO), str(TWO), "--steps", "3", "--out",
+                            str(tmp_path), "--set", "2:controller.R=0.6"])
+    assert code == 0, err
+    assert "Traceback" not in err
+    assert "two-leaders #1" in out and "two-leaders #2" in out
+    assert "controller.R=0.6" in out
+    for name in COMPARE_FIGURE_FILES:
+        assert (tmp_path / name).read_bytes().startswith(PNG), name
+    report = _strict(tmp_path / COMPARE_JSON)
+    assert report["labels"] == ["two-leaders #1", "two-leaders #2"]
+    assert [r["scenario"]["modified"] for r in report["runs"]] == [False, True]
+    assert report["runs"][1]["scenario"]["overrides"] == ["controller.R=0.6"]
+    assert [Path(f).name for f in report["files"]["figures"]] == list(COMPARE_FIGURE_FILES)
+
+
+def test_quiet_prints_nothing_and_no_plots_skips_figures(tmp_path):
+    code, out, err = _main(["compare", str(TWO), str(TWO), "--steps", "2", "--out",
+                            str(tmp_path), "--quiet", "--no-plots"])
+    assert (code, out, err) == (0, "", "")
+    assert (tmp_path / COMPARE_JSON).exists()
+    assert not any((tmp_path / name).exists() for name in COMPARE_FIGURE_FILES)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["no-such-preset", str(TWO)], "no-such-preset"),
+        ([str(TWO), str(TWO), "--set", "controller.R=-1"], "controller.R"),
+        ([str(TWO), str(TWO), "--set", "3:controller.R=0.6"], "out of range"),
+        ([str(TWO)], "at least two"),
+        ([str(TWO), str(TWO), "--steps", "0"], "--steps"),
+    ],
+    ids=["unknown-scenario", "bad-override", "override-index", "one-scenario", "steps"],
+)
+def test_bad_input_exits_2_without_traceback(argv, needle, tmp_path):
+    code, out, err = _main(["compare", *argv, "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 2
+    assert err.startswith("gfc-verify: error: ")
+    assert needle in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()  # rejected before anything was written
+
+
+def test_unwritable_output_exits_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    code, _, err = _main(["compare", str(TWO), str(TWO), "--steps", "1", "--out",
+                          str(blocker / "sub"), "--quiet"])
+    assert code == 2 and "output directory" in err and "Traceback" not in err
+
+
+def test_split_overrides_routes_indexed_sets():
+    assert split_overrides(["a=1", "2:b=2", "1:c=3"], 2) == [("a=1", "c=3"), ("a=1", "b=2")]
+    with pytest.raises(ScenarioError, match="out of range"):
+        split_overrides(["0:a=1"], 2)
