@@ -64,9 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
     export.add_argument("name")
 
+    from gfc_verify.compare import add_compare_parser
     from gfc_verify.hunt import add_hunt_parser
     from gfc_verify.sweep import add_sweep_parser
 
+    add_compare_parser(sub)
     add_hunt_parser(sub)
     add_sweep_parser(sub)
     return parser
@@ -100,7 +102,7 @@ def _out_dir(args, name: str) -> Path:
 def _run(args, target: str) -> int:
     from gfc_verify.claims import check_all
     from gfc_verify.dmpc import build_model, simulate
-    from gfc_verify.metrics import leader_metrics
+    from gfc_verify.metrics import metrics_for
     from gfc_verify.plots import save_figures
     from gfc_verify.report import build_report, format_table, terminal_report, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
@@ -131,7 +133,7 @@ def _run(args, target: str) -> int:
 
     start = time.perf_counter()
     claims = check_all(trace, scenario)
-    metrics = leader_metrics(trace, scenario).to_dict()
+    metrics = metrics_for(trace, scenario)
     terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
 
@@ -187,6 +189,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "scenarios":
             return _scenarios(args)
+        if args.command == "compare":
+            from gfc_verify.compare import run_compare
+
+            return run_compare(args)
         if args.command in ("hunt", "sweep"):
             from gfc_verify.hunt import run_hunt
             from gfc_verify.sweep import run_sweep

@@ -855,7 +855,10 @@ def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | No
     return fig
 
 
-_COST_DECADES = 1e-12
+# Lowest value drawn in Fig. 11, relative to the peak: fifteen decades show a
+# leader layer converging to round-off, while a group-level follower's first
+# costs (1e-23 against 1e6 later) would otherwise squash every other curve.
+_COST_DECADES = 1e-15
 
 
 def plot_cost_groups(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
@@ -897,8 +900,6 @@ def plot_cost_groups(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | Non
             ax.plot(t, np.where(bad, np.nan, J), label=label, **style)
         if top > 0:
             _plain_log_axis(ax)
-            # Twelve decades below the peak: a group-level follower starts at
-            # round-off (1e-23) and would otherwise squash every other curve.
             floor = top * _COST_DECADES
             clipped = sum(int(np.sum((np.asarray(J) > 0) & (np.asarray(J) < floor)))
                           for _, J, _ in curves)

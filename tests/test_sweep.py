@@ -152,6 +152,8 @@ def _cli(*argv: str) -> tuple[int, str, str]:
      "cannot connect to a Dask scheduler"),
 ])
 def test_bad_sweep_input_exits_2_with_one_paragraph(tmp_path, argv, reason):
+    # import distributed first: its defaults must be in Dask's config before it is set
+    pytest.importorskip("dask.distributed")
     dask = pytest.importorskip("dask")
     argv = [str(tmp_path / "r.sqlite") if a == "DB" else a.replace("DIR", str(tmp_path))
             for a in argv]
