@@ -6,7 +6,7 @@ claims and metrics -> report and plots.
 
 __version__ = "0.1.0"
 
-from gfc_verify.claims import CLAIMS, ClaimResult, check_theorem1
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, ClaimResult, check_all, check_theorem1
 from gfc_verify.dmpc import simulate
 from gfc_verify.scenario import ScenarioError, load_preset, load_scenario, resolve_scenario
 from gfc_verify.trace import Trace
@@ -14,9 +14,11 @@ from gfc_verify.trace import Trace
 __all__ = [
     "__version__",
     "CLAIMS",
+    "FOLLOWER_CLAIMS",
     "ClaimResult",
     "ScenarioError",
     "Trace",
+    "check_all",
     "check_theorem1",
     "load_preset",
     "load_scenario",
