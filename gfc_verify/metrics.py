@@ -144,6 +144,21 @@ def pairwise_distances(p: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)
 
 
+def _min_pair(dist: np.ndarray, iu: np.ndarray, ju: np.ndarray, ids: np.ndarray
+              ) -> MinDistance | None:
+    """Eq. (45) restricted to the pairs (iu, ju); None without pairs.
+
+    Ties go to the earliest k, then the first pair in (iu, ju) order
+    (numpy's first-occurrence argmin); ``ids`` maps agent positions to the
+    reported i, j.
+    """
+    if iu.size == 0:
+        return None
+    pairs = dist[:, iu, ju]
+    k, q = np.unravel_index(int(np.argmin(pairs)), pairs.shape)
+    return MinDistance(float(pairs[k, q]), int(k), int(ids[iu[q]]), int(ids[ju[q]]))
+
+
 def d_ij_min(p: np.ndarray, agent_ids: np.ndarray | None = None) -> MinDistance:
     """Minimum inter-UAV distance over the run, eq. (45), and where.
 
@@ -169,13 +184,8 @@ def d_ij_min(p: np.ndarray, agent_ids: np.ndarray | None = None) -> MinDistance:
     n = dist.shape[1]
     if n < 2:
         raise ValueError(f"eq. (45) needs at least two UAVs, got {n}")
-    iu, ju = np.triu_indices(n, k=1)
-    pairs = dist[:, iu, ju]  # (K+1, n_pairs), pairs in lexicographic order
-    k, q = np.unravel_index(int(np.argmin(pairs)), pairs.shape)
-    i, j = int(iu[q]), int(ju[q])
-    if agent_ids is not None:
-        i, j = int(agent_ids[i]), int(agent_ids[j])
-    return MinDistance(value=float(pairs[k, q]), k=int(k), i=i, j=j)
+    iu, ju = np.triu_indices(n, k=1)  # pairs in lexicographic order
+    return _min_pair(dist, iu, ju, np.arange(n) if agent_ids is None else agent_ids)
 
 
 def obstacle_distances(
@@ -213,6 +223,12 @@ def obstacle_distances(
     return np.hypot(d_xy, d_h)
 
 
+def _clearance(distances: np.ndarray, R: float, radii: np.ndarray) -> np.ndarray:
+    """distance - (R + r_s), with r_s along the last (obstacle) axis."""
+    r_s = np.asarray(radii, dtype=float).reshape(1, 1, -1)
+    return distances - (R + r_s)
+
+
 def obstacle_clearance(
     p: np.ndarray,
     centres: np.ndarray,
@@ -241,8 +257,7 @@ def obstacle_clearance(
     -------
     ndarray, shape (K+1, n, n_obs)
     """
-    r_s = np.asarray(radii, dtype=float).reshape(1, 1, -1)
-    return obstacle_distances(p, centres, h_min, h_max) - (R + r_s)
+    return _clearance(obstacle_distances(p, centres, h_min, h_max), R, radii)
 
 
 def _argmin_obstacle(
@@ -417,6 +432,10 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> float | None:
     return float(t[first])
 
 
+def _optional(obj) -> dict[str, Any] | None:
+    return None if obj is None else obj.to_dict()
+
+
 # eq=False: the generated __eq__ would compare the arrays elementwise and
 # fail on truth-testing; identity comparison is what a result record needs.
 @dataclass(frozen=True, eq=False)
@@ -452,11 +471,9 @@ class LeaderMetrics:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form using builtins only; the time series become lists."""
         return {
-            "d_ij_min": None if self.d_ij_min is None else self.d_ij_min.to_dict(),
-            "d_obs_min": None if self.d_obs_min is None else self.d_obs_min.to_dict(),
-            "obs_clearance_min": (
-                None if self.obs_clearance_min is None else self.obs_clearance_min.to_dict()
-            ),
+            "d_ij_min": _optional(self.d_ij_min),
+            "d_obs_min": _optional(self.d_obs_min),
+            "obs_clearance_min": _optional(self.obs_clearance_min),
             "band_f": float(self.band_f),
             "band_t": float(self.band_t),
             "t_formation": self.t_formation,
@@ -464,6 +481,32 @@ class LeaderMetrics:
             "e_f": [float(x) for x in self.e_f],
             "e_t": [float(x) for x in self.e_t],
         }
+
+
+def _run_arrays(trace: Trace, scenario: Scenario
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Agent ids, positions p (K+1, n, 3), reference p_r (K+1, 3) and offsets d_ir (n, 3).
+
+    The offsets are absolute (:meth:`Scenario.absolute_offset`), matched
+    to the trace by agent id.
+    """
+    ids = np.asarray(trace.agent_ids)
+    p = np.asarray(trace.z, dtype=float)[..., 0:3]
+    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
+    offsets = np.array([scenario.absolute_offset(int(i)) for i in ids], dtype=float).reshape(-1, 3)
+    return ids, p, p_r, offsets
+
+
+def _obstacle_arrays(scenario: Scenario
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]:
+    """h_min, h_max, radii r_s and names of the scenario's obstacles, in their order."""
+    obstacles = scenario.obstacles
+    return (
+        np.array([o.h_min for o in obstacles]),
+        np.array([o.h_max for o in obstacles]),
+        np.array([o.radius for o in obstacles]),
+        tuple(o.name for o in obstacles),
+    )
 
 
 def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
@@ -482,19 +525,11 @@ def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
     -------
     LeaderMetrics
     """
-    ids = np.asarray(trace.agent_ids)
-    p = np.asarray(trace.z, dtype=float)[..., 0:3]
-    offsets = np.array([scenario.absolute_offset(int(i)) for i in ids], dtype=float).reshape(-1, 3)
+    ids, p, p_r, offsets = _run_arrays(trace, scenario)
     n = ids.size
-    obstacles = scenario.obstacles
-    if obstacles:
-        geometry = (
-            trace.obstacle_centres,
-            np.array([o.h_min for o in obstacles]),
-            np.array([o.h_max for o in obstacles]),
-        )
-        names = tuple(o.name for o in obstacles)
-        radii = np.array([o.radius for o in obstacles])
+    if scenario.obstacles:
+        h_min, h_max, radii, names = _obstacle_arrays(scenario)
+        geometry = (trace.obstacle_centres, h_min, h_max)
         d_obs = d_obs_min(p, *geometry, agent_ids=ids, names=names)
         clearance = min_obstacle_clearance(
             p, *geometry, scenario.controller.R, radii, agent_ids=ids, names=names
@@ -502,7 +537,7 @@ def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
     else:
         d_obs = clearance = None
     e_f = formation_error(p, offsets)
-    e_t = tracking_error(p, np.asarray(trace.z_r, dtype=float)[:, 0:3], offsets)
+    e_t = tracking_error(p, p_r, offsets)
     band_f, band_t = formation_band(n), tracking_band(n)
     return LeaderMetrics(
         d_ij_min=d_ij_min(p, ids) if n >= 2 else None,
@@ -659,20 +694,6 @@ def convergence(
         tail_max=float(np.max(te)) if finite else float("nan"),
         rise=rise,
     )
-
-
-def _min_pair(dist: np.ndarray, iu: np.ndarray, ju: np.ndarray, ids: np.ndarray
-              ) -> MinDistance | None:
-    """Eq. (45) restricted to the pairs (iu, ju); None without pairs."""
-    if iu.size == 0:
-        return None
-    pairs = dist[:, iu, ju]
-    k, q = np.unravel_index(int(np.argmin(pairs)), pairs.shape)
-    return MinDistance(float(pairs[k, q]), int(k), int(ids[iu[q]]), int(ids[ju[q]]))
-
-
-def _optional(obj) -> dict[str, Any] | None:
-    return None if obj is None else obj.to_dict()
 
 
 # eq=False for the same reason as LeaderMetrics: array fields.
@@ -841,16 +862,13 @@ def swarm_metrics(trace: Trace, scenario: Scenario) -> SwarmMetrics:
         Works without followers too: the follower terms are then zero and
         e_t', e_f' reduce to (51), (52).
     """
-    ids = np.asarray(trace.agent_ids)
+    ids, p, p_r, absolute = _run_arrays(trace, scenario)
     idx = {int(i): a for a, i in enumerate(ids)}
     role = np.array([scenario.agent(int(i)).role for i in ids])
     L = np.flatnonzero(role == "leader")
     F = np.flatnonzero(role == "follower")
     group_of = {int(i): scenario.agent(int(i)).group for i in ids}
-    p = np.asarray(trace.z, dtype=float)[..., 0:3]
-    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
     t = np.asarray(trace.t, dtype=float)
-    absolute = np.array([scenario.absolute_offset(int(i)) for i in ids], dtype=float).reshape(-1, 3)
     own = np.array([scenario.agent(int(i)).offset for i in ids], dtype=float).reshape(-1, 3)
     zero = np.zeros(p.shape[0])
 
@@ -886,29 +904,21 @@ def swarm_metrics(trace: Trace, scenario: Scenario) -> SwarmMetrics:
     pair_role = np.array(
         ["-".join(sorted((role[i], role[j]), key=("leader", "follower").index))
          for i, j in zip(iu, ju, strict=True)], dtype="<U17")
-    by_role = {}
-    series = {}
-    if iu.size:
-        series["all"] = dist[:, iu, ju].min(axis=1)
-    for name in ROLE_PAIRS:
-        sel = pair_role == name
-        by_role[name] = _min_pair(dist, iu[sel], ju[sel], ids)
-        if sel.any():
-            series[name] = dist[:, iu[sel], ju[sel]].min(axis=1)
+    selections = {"all": np.ones(iu.size, dtype=bool),
+                  **{name: pair_role == name for name in ROLE_PAIRS}}
+    nearest = {name: _min_pair(dist, iu[sel], ju[sel], ids) for name, sel in selections.items()}
+    series = {name: dist[:, iu[sel], ju[sel]].min(axis=1)
+              for name, sel in selections.items() if sel.any()}
 
     # Eq. (46) by role.
-    obstacles = scenario.obstacles
     d_obs = {"all": None, "leaders": None, "followers": None}
     clear = {"leaders": None, "followers": None}
     d_series: dict[str, np.ndarray] = {}
     c_series: dict[str, np.ndarray] = {}
-    if obstacles:
-        h_lo = np.array([o.h_min for o in obstacles])
-        h_hi = np.array([o.h_max for o in obstacles])
-        radii = np.array([o.radius for o in obstacles])
-        names = tuple(o.name for o in obstacles)
+    if scenario.obstacles:
+        h_lo, h_hi, radii, names = _obstacle_arrays(scenario)
         D = obstacle_distances(p, trace.obstacle_centres, h_lo, h_hi)
-        C = D - (scenario.controller.R + radii)[None, None, :]
+        C = _clearance(D, scenario.controller.R, radii)
         d_obs["all"] = _argmin_obstacle(D, ids, names)
         for key, sel in (("leaders", L), ("followers", F)):
             if sel.size:
@@ -941,8 +951,8 @@ def swarm_metrics(trace: Trace, scenario: Scenario) -> SwarmMetrics:
         t_formation=settling_time(t, e_f_swarm, band_f),
         tracking_convergence=convergence(t, e_t_swarm, band_t),
         formation_convergence=convergence(t, e_f_swarm, band_f),
-        d_ij_min=_min_pair(dist, iu, ju, ids),
-        d_ij_min_by_role=by_role,
+        d_ij_min=nearest["all"],
+        d_ij_min_by_role={name: nearest[name] for name in ROLE_PAIRS},
         d_min_series=series,
         d_obs_min=d_obs["all"],
         d_obs_min_leaders=d_obs["leaders"],

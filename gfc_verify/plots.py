@@ -22,7 +22,7 @@ marked "MODIFIED SCENARIO" in every title.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +38,7 @@ from matplotlib.ticker import FuncFormatter, LogFormatter
 
 from gfc_verify.metrics import (
     LeaderMetrics,
+    MinDistance,
     SwarmMetrics,
     leader_metrics,
     obstacle_distances,
@@ -149,17 +150,24 @@ def _figure(nrows: int = 1, *, projection: str | None = None,
         yield fig, axes
 
 
+def _clip(text: str, width: int) -> str:
+    # Keep the title on the page.
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _suptitle(fig: Figure, line: str, mark: str | None) -> None:
+    """``line`` as the figure title, with ``mark`` (a modified run) below it in red bold."""
+    if mark is None:
+        fig.suptitle(line)
+    else:
+        fig.suptitle(f"{line}\n{mark}", color=_MODIFIED_COLOUR, fontweight="bold")
+
+
 def _title(fig: Figure, text: str, scenario: Scenario, modified: bool, title_suffix: str,
            overrides: Sequence[str]) -> None:
-    line = f"{text}: {scenario.name}{title_suffix}"
-    if not modified:
-        fig.suptitle(line)
-        return
-    detail = ", ".join(overrides)
-    if len(detail) > 70:  # keep the title on the page
-        detail = detail[:67] + "..."
+    detail = _clip(", ".join(overrides), 70)
     mark = "MODIFIED SCENARIO" + (f" (--set {detail})" if detail else "")
-    fig.suptitle(f"{line}\n{mark}", color=_MODIFIED_COLOUR, fontweight="bold")
+    _suptitle(fig, f"{text}: {scenario.name}{title_suffix}", mark if modified else None)
 
 
 def _positions(trace: Trace) -> np.ndarray:
@@ -181,6 +189,17 @@ def _snapshots(n_samples: int) -> list[int]:
     return sorted({0, (n_samples - 1) // 2, n_samples - 1})
 
 
+def _obstacle_track(trace: Trace, s: int) -> tuple[np.ndarray, bool, list[int]]:
+    """Obstacle s's axis (x, y) per sample, whether it moves, and the samples to draw it at.
+
+    A moving obstacle is drawn at the start, middle and end of the run, a
+    static one once.
+    """
+    centres = np.asarray(trace.obstacle_centres, dtype=float)[:, s]
+    moving = _is_moving(centres)
+    return centres, moving, _snapshots(len(centres)) if moving else [0]
+
+
 def _limits_legend(R: float, radii: np.ndarray) -> list[Patch]:
     r = ", ".join(f"{v:g}" for v in np.unique(radii))
     return [
@@ -194,9 +213,7 @@ def _draw_obstacles_top(ax: Axes, trace: Trace, scenario: Scenario) -> None:
     """Obstacle discs r_s, rings r_s + R, moving axes and names, in the (x, y) plane."""
     R = scenario.controller.R
     for s, o in enumerate(scenario.obstacles):
-        centres = np.asarray(trace.obstacle_centres, dtype=float)[:, s]
-        moving = _is_moving(centres)
-        shots = _snapshots(len(centres)) if moving else [0]
+        centres, moving, shots = _obstacle_track(trace, s)
         for rank, k in enumerate(shots):
             # Later snapshots fade so the direction of motion reads at a glance.
             alpha = 0.85 - 0.5 * rank / max(len(shots) - 1, 1)
@@ -220,8 +237,7 @@ def _obstacle_handles(trace: Trace, scenario: Scenario) -> list[Line2D | Patch]:
     if scenario.obstacles:
         handles += _limits_legend(scenario.controller.R,
                                   np.array([o.radius for o in scenario.obstacles]))
-    if any(_is_moving(np.asarray(trace.obstacle_centres)[:, s])
-           for s in range(len(scenario.obstacles))):
+    if any(_obstacle_track(trace, s)[1] for s in range(len(scenario.obstacles))):
         handles.append(Line2D([], [], color="k", ls=":", label="moving obstacle axis"))
     return handles
 
@@ -324,8 +340,7 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
             ax.plot([target[-1, a, 0]], [target[-1, a, 1]], [target[-1, a, 2]], marker="x",
                     color=c, mew=2, ls="none")
         for s, o in enumerate(scenario.obstacles):
-            centres = np.asarray(trace.obstacle_centres, dtype=float)[:, s]
-            shots = _snapshots(len(centres)) if _is_moving(centres) else [0]
+            centres, _, shots = _obstacle_track(trace, s)
             for rank, k in enumerate(shots):
                 _cylinder(ax, centres[k], o.radius, o.h_min, o.h_max,
                           alpha=0.35 if rank == 0 else 0.12)
@@ -368,6 +383,28 @@ def _plain_log_axis(ax: Axes) -> None:
     ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
 
 
+def _side_legend(ax: Axes, handles=None, **kwargs) -> None:
+    opts = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+    opts.update(kwargs)
+    if handles is None:
+        ax.legend(**opts)
+    else:
+        ax.legend(handles=handles, **opts)
+
+
+def _no_obstacles(ax: Axes) -> None:
+    ax.text(0.5, 0.5, "no obstacles", transform=ax.transAxes, ha="center")
+
+
+def _mark_d_ij_min(ax: Axes, t: np.ndarray, R: float, m: MinDistance | None) -> None:
+    """The requirement 2R and, when known, where eq. (45) is attained."""
+    ax.axhline(2 * R, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=f"2R = {2 * R:g} m")
+    if m is not None:
+        ax.plot(t[m.k], m.value, marker="o", color="k", ls="none",
+                label=f"$d_{{ij,min}}$ = {m.value:.3g} m\n(UAV {m.i}-{m.j}, "
+                      f"t = {t[m.k]:.1f} s)")
+
+
 def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | None = None, *,
                    modified: bool = False, title_suffix: str = "") -> Figure:
     """Inter-UAV and UAV-obstacle distances over time, as Fig. 3.
@@ -391,7 +428,6 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
     metrics = leader_metrics(trace, scenario) if metrics is None else metrics
     p, t, R = _positions(trace), np.asarray(trace.t, dtype=float), scenario.controller.R
     n = p.shape[1]
-    legend = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
     with _figure(2) as (fig, (ax_u, ax_o)):
         if n >= 2:
             iu, ju = np.triu_indices(n, k=1)
@@ -401,15 +437,10 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
             ax_u.plot(t, pairs.min(axis=1), color=_colour(0), lw=2.0,
                       label=r"$\min_{i<j}\ d_{ij}(k)$")
             _log_if_positive(ax_u, pairs, 2 * R)
-        ax_u.axhline(2 * R, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=f"2R = {2 * R:g} m")
-        m = metrics.d_ij_min
-        if m is not None:
-            ax_u.plot(t[m.k], m.value, marker="o", color="k", ls="none",
-                      label=f"$d_{{ij,min}}$ = {m.value:.3g} m\n(UAV {m.i}-{m.j}, "
-                            f"t = {t[m.k]:.1f} s)")
+        _mark_d_ij_min(ax_u, t, R, metrics.d_ij_min)
         ax_u.set_ylabel("distance (m)")
         ax_u.set_title("(a) between UAVs, eq. (45)", loc="left")
-        ax_u.legend(**legend)
+        _side_legend(ax_u)
 
         obstacles = scenario.obstacles
         if obstacles:
@@ -433,15 +464,25 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
                           label=f"$d_{{obs,min}}$ = {mo.value:.3g} m\n(UAV {mo.agent}, "
                                 f"{mo.name}, t = {t[mo.k]:.1f} s)")
             _log_if_positive(ax_o, d, R + radii)
-            ax_o.legend(**legend)
+            _side_legend(ax_o)
         else:
-            ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
+            _no_obstacles(ax_o)
         ax_o.set_xlabel("t (s)")
         ax_o.set_ylabel("distance (m)")
         ax_o.set_title("(b) UAVs to obstacle axis segments (min over UAVs), eq. (46)",
                        loc="left")
         _title(fig, "Distances (Fig. 3)", scenario, modified, title_suffix, trace.overrides)
     return fig
+
+
+def _band_and_settling(ax: Axes, band: float, band_label: str, settle: float | None,
+                       name: str) -> None:
+    """The error band and the settling time ``name`` into it (or that it never settled)."""
+    ax.axhline(band, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=band_label)
+    if settle is None:
+        ax.plot([], [], ls="none", label=f"${name}$: not settled")
+    else:
+        ax.axvline(settle, color="k", ls=":", lw=1.2, label=f"${name}$ = {settle:.2f} s")
 
 
 def plot_errors(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | None = None, *,
@@ -473,13 +514,7 @@ def plot_errors(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | None 
             title, sym, e, band, settle, name, count, unit = panel
             ax.plot(t, e, color=_colour(a), lw=1.8, label=f"${sym}(k)$")
             per = f"{band / count:g} m \u00d7 {count} {unit}" if count else unit
-            ax.axhline(band, color=_LIMIT_COLOUR, ls="--", lw=1.2,
-                       label=f"band {band:g} m ({per})")
-            if settle is None:
-                ax.plot([], [], ls="none", label=f"${name}$: not settled")
-            else:
-                ax.axvline(settle, color="k", ls=":", lw=1.2,
-                           label=f"${name}$ = {settle:.2f} s")
+            _band_and_settling(ax, band, f"band {band:g} m ({per})", settle, name)
             _log_if_positive(ax, e, band)
             if ax.get_yscale() == "log":
                 # Three decades below the band are enough to see the approach;
@@ -488,7 +523,7 @@ def plot_errors(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | None 
                 ax.set_ylim(bottom=max(ax.get_ylim()[0], band * 1e-3))
             ax.set_ylabel(f"${sym}$ (m)")
             ax.set_title(title, loc="left")
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+            _side_legend(ax)
         axes[-1].set_xlabel("t (s)")
         _title(fig, "Formation and tracking errors (Fig. 4)", scenario, modified, title_suffix,
                trace.overrides)
@@ -544,8 +579,7 @@ def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
         ax_e.set_ylabel(r"$\eta^*(k)$")
         ax_e.set_title(r"(a) $\eta_i^*(k)$, eq. (21), and $\eta_\Sigma^*(k)$", loc="left")
         # At most six rows, so the legend stays beside its own panel.
-        ax_e.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                    ncols=-(-(eta.shape[1] + 2) // 6))
+        _side_legend(ax_e, ncols=-(-(eta.shape[1] + 2) // 6))
 
         ax_j.plot(t, cost_sum, color=_colour(0), lw=1.8, label=r"$J_\Sigma^*(k)$")
         finite = cost_sum[np.isfinite(cost_sum)]
@@ -554,7 +588,7 @@ def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
         ax_j.set_xlabel("t (s)")
         ax_j.set_ylabel(r"$J_\Sigma^*(k)$")
         ax_j.set_title(r"(b) $J_\Sigma^*(k)$, the sum of $J_i^*(k)$ over the agents", loc="left")
-        ax_j.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        _side_legend(ax_j)
         _title(fig, r"$\eta^*$ and cost function (Fig. 5)", scenario, modified, title_suffix,
                trace.overrides)
     return fig
@@ -605,15 +639,6 @@ def _positive_axis(ax: Axes, values: Sequence[np.ndarray], floor: float | None =
     ax.set_yscale("symlog", linthresh=linthresh, linscale=0.3)
     ax.set_ylim(bottom=0.0, top=2.0 * pos.max())
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-
-
-def _side_legend(ax: Axes, handles=None, **kwargs) -> None:
-    opts = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
-    opts.update(kwargs)
-    if handles is None:
-        ax.legend(**opts)
-    else:
-        ax.legend(handles=handles, **opts)
 
 
 def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
@@ -697,6 +722,31 @@ def _obstacle_panel_mode(scenarios: Sequence[Scenario]) -> float | None:
     return limits.pop() if len(limits) == 1 else None
 
 
+def _obstacle_limit(ax: Axes, limit: float | None, values: Iterable[np.ndarray], lw: float
+                    ) -> tuple[Line2D, str]:
+    """Requirement line of an obstacle panel; scales and labels its y axis.
+
+    ``limit`` is the shared R + r_s, or None when the panel shows
+    clearances, whose requirement is 0.
+
+    Returns
+    -------
+    Line2D
+        The requirement line, labelled for a legend.
+    str
+        What the panel shows, for its title.
+    """
+    if limit is None:
+        line = ax.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=lw, label="0")
+        ax.set_ylabel("clearance (m)")
+        return line, "clearance $d - (R + r_s)$"
+    line = ax.axhline(limit, color=_LIMIT_COLOUR, ls="--", lw=lw,
+                      label=f"$R + r_s$ = {limit:g} m")
+    _positive_axis(ax, [*values, np.array([limit])])
+    ax.set_ylabel("distance (m)")
+    return line, "distance"
+
+
 def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
                          *, modified: bool = False, title_suffix: str = "") -> Figure:
     """Minimum distances by role over time, as Figs. 7-8.
@@ -735,12 +785,7 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
             ax_u.plot(t, swarm.d_min_series[name], color=_colour(q), ls=_ROLE_STYLES[q],
                       lw=1.6, label=_ROLE_PAIR_LABELS[name])
             drawn.append(swarm.d_min_series[name])
-        ax_u.axhline(2 * R, color=_LIMIT_COLOUR, ls="--", lw=1.2, label=f"2R = {2 * R:g} m")
-        m = swarm.d_ij_min
-        if m is not None:
-            ax_u.plot(t[m.k], m.value, marker="o", color="k", ls="none",
-                      label=f"$d_{{ij,min}}$ = {m.value:.3g} m\n(UAV {m.i}-{m.j}, "
-                            f"t = {t[m.k]:.1f} s)")
+        _mark_d_ij_min(ax_u, t, R, swarm.d_ij_min)
         _positive_axis(ax_u, [*drawn, np.array([2 * R])])
         ax_u.set_ylabel("distance (m)")
         ax_u.set_title("(a) minimum inter-UAV distance by role pair, eq. (45) (Fig. 7)",
@@ -764,19 +809,12 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
                     ax_o.plot(t[mo.k], mo.value, marker="o", color=_colour(q), mec="k",
                               ls="none", label=f"min {mo.value:.3g} m (UAV {mo.agent}, "
                                                f"{mo.name})")
-            if limit is not None:
-                ax_o.axhline(limit, color=_LIMIT_COLOUR, ls="--", lw=1.2,
-                             label=f"$R + r_s$ = {limit:g} m")
-                _positive_axis(ax_o, [*series.values(), np.array([limit])])
-                ax_o.set_ylabel("distance (m)")
-            else:
-                ax_o.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.2, label="0")
-                ax_o.set_ylabel("clearance (m)")
+            _, what = _obstacle_limit(ax_o, limit, series.values(), lw=1.2)
             _side_legend(ax_o)
         else:
-            ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
-        what = "distance" if scenario.obstacles and _obstacle_panel_mode([scenario]) else \
-            "clearance $d - (R + r_s)$"
+            _no_obstacles(ax_o)
+            # Unlike plot_compare_distances, which says "distance" here.
+            what = "clearance $d - (R + r_s)$"
         ax_o.set_title(f"(b) UAVs to obstacles, min {what}, eq. (46) (Fig. 8)", loc="left")
         ax_o.set_xlabel("t (s)")
         _title(fig, f"Distances by role, {_strategy_text(scenario)} (Figs. 7-8)", scenario,
@@ -839,12 +877,8 @@ def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | No
                 e = getattr(swarm, attr)
                 ax.plot(t, e, label=label, **_series_style(rank))
                 values.append(e)
-            ax.axhline(band, color=_LIMIT_COLOUR, ls="--", lw=1.2,
-                       label=f"band {band:g} m\n(1 m \u00d7 {count} {unit})")
-            if settle is None:
-                ax.plot([], [], ls="none", label=f"${name}$: not settled")
-            else:
-                ax.axvline(settle, color="k", ls=":", lw=1.2, label=f"${name}$ = {settle:.2f} s")
+            _band_and_settling(ax, band, f"band {band:g} m\n(1 m \u00d7 {count} {unit})",
+                               settle, name)
             _positive_axis(ax, [*values, np.array([band])], floor=max(band, 1.0) * 1e-3)
             ax.set_ylabel(ylabel)
             ax.set_title(title, loc="left")
@@ -951,17 +985,10 @@ def _compare_title(fig: Figure, text: str, runs: Sequence[OverlayRun], title_suf
                    ) -> None:
     styles = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
     key = ", ".join(f"{r.label} {styles[_run_style(q)]}" for q, r in enumerate(runs))
-    line = f"{text}{title_suffix}\n{key}"
     marks = [f"{r.label} (--set {', '.join(r.trace.overrides)})"
              for r in runs if r.trace.overrides]
-    if not marks:
-        fig.suptitle(line)
-        return
-    detail = "; ".join(marks)
-    if len(detail) > 90:
-        detail = detail[:87] + "..."
-    fig.suptitle(f"{line}\nMODIFIED SCENARIO: {detail}", color=_MODIFIED_COLOUR,
-                 fontweight="bold")
+    _suptitle(fig, f"{text}{title_suffix}\n{key}",
+              f"MODIFIED SCENARIO: {_clip('; '.join(marks), 90)}" if marks else None)
 
 
 def _runs_legend(fig: Figure, runs: Sequence[OverlayRun]) -> None:
@@ -971,6 +998,19 @@ def _runs_legend(fig: Figure, runs: Sequence[OverlayRun]) -> None:
                for q, r in enumerate(runs)]
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(runs), 4),
                title="line style = run")
+
+
+def _run_limits(ax: Axes, per_run: Sequence[float]) -> list[float]:
+    """Draw each run's limit (a band, 2R) in its line style, or one dashed line if all agree.
+
+    Returns the distinct limits, ascending.
+    """
+    limits = sorted(set(per_run))
+    for q, value in enumerate(per_run):
+        if len(limits) > 1 or q == 0:
+            ax.axhline(value, color=_LIMIT_COLOUR, lw=1.0,
+                       ls="--" if len(limits) == 1 else _run_style(q))
+    return limits
 
 
 def _has_followers(run: OverlayRun) -> bool:
@@ -1013,12 +1053,7 @@ def plot_compare_errors(runs: Sequence[OverlayRun], *, title_suffix: str = "") -
                     ax.plot(t, e, ls=_run_style(q), **_series_style(rank))
                     values.append(e)
                     drawn.add(attr)
-            bands = sorted({getattr(r.swarm, band_attr) for r in runs})
-            for q, run in enumerate(runs):
-                band = getattr(run.swarm, band_attr)
-                if len(bands) > 1 or q == 0:  # one line when every run has the same band
-                    ax.axhline(band, color=_LIMIT_COLOUR, lw=1.0,
-                               ls="--" if len(bands) == 1 else _run_style(q))
+            bands = _run_limits(ax, [getattr(r.swarm, band_attr) for r in runs])
             values.append(np.array(bands))
             handles = [Line2D([], [], label=label, **_series_style(rank))
                        for attr, label, rank in series if attr in drawn]
@@ -1070,11 +1105,7 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
                 ax_u.plot(t, d, ls=_run_style(q), **style)
                 values.append(d)
                 shown[name] = None
-        limits = sorted({2 * r.scenario.controller.R for r in runs})
-        for q, run in enumerate(runs):
-            if len(limits) > 1 or q == 0:
-                ax_u.axhline(2 * run.scenario.controller.R, color=_LIMIT_COLOUR, lw=1.0,
-                             ls="--" if len(limits) == 1 else _run_style(q))
+        limits = _run_limits(ax_u, [2 * r.scenario.controller.R for r in runs])
         handles = [Line2D([], [], label="all pairs", **all_style) if n == "all" else
                    Line2D([], [], color=pair_colour[n], lw=1.4, label=_ROLE_PAIR_LABELS[n])
                    for n in shown]
@@ -1104,30 +1135,31 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
                         roles[key] = None
             handles = [Line2D([], [], color=_colour(("leaders", "followers").index(k)), lw=1.5,
                               label=k) for k in roles]
-            if limit is not None:
-                ax_o.axhline(limit, color=_LIMIT_COLOUR, ls="--", lw=1.0)
-                handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0,
-                                      label=f"$R + r_s$ = {limit:g} m"))
-                _positive_axis(ax_o, [*values, np.array([limit])])
-                ax_o.set_ylabel("distance (m)")
-                what = "distance"
-            else:
-                ax_o.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.0)
-                handles.append(Line2D([], [], color=_LIMIT_COLOUR, ls="--", lw=1.0, label="0"))
-                ax_o.set_ylabel("clearance (m)")
-                what = "clearance $d - (R + r_s)$"
+            line, what = _obstacle_limit(ax_o, limit, values, lw=1.0)
+            handles.append(line)
             if any(_has_followers(r) and not r.swarm.followers_avoid_obstacles for r in runs):
                 handles.append(Line2D([], [], ls="none",
                                       label="group-level followers:\nno obstacle constraint"))
             _side_legend(ax_o, handles)
         else:
-            ax_o.text(0.5, 0.5, "no obstacles", transform=ax_o.transAxes, ha="center")
+            _no_obstacles(ax_o)
             what = "distance"
         ax_o.set_title(f"(b) UAVs to obstacles, min {what}, eq. (46) (Fig. 8)", loc="left")
         ax_o.set_xlabel("t (s)")
         _runs_legend(fig, runs)
         _compare_title(fig, "Distances compared (Figs. 7-8)", runs, title_suffix)
     return fig
+
+
+def _save_pngs(out: Path, names: Sequence[str], makers: Sequence[Callable[[], Figure]]
+               ) -> list[Path]:
+    """Render ``makers`` into ``out / names``, pairwise; returns the paths written."""
+    written = []
+    for name, make in zip(names, makers, strict=True):
+        path = out / name
+        make().savefig(path, dpi=DPI)
+        written.append(path)
+    return written
 
 
 def save_compare_figures(runs: Sequence[OverlayRun], out_dir: str | Path,
@@ -1149,13 +1181,10 @@ def save_compare_figures(runs: Sequence[OverlayRun], out_dir: str | Path,
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = []
-    makers = (plot_compare_errors, plot_compare_distances)
-    for name, make in zip(COMPARE_FIGURE_FILES, makers, strict=True):
-        path = out / name
-        make(runs, title_suffix=title_suffix).savefig(path, dpi=DPI)
-        written.append(path)
-    return written
+    return _save_pngs(out, COMPARE_FIGURE_FILES, [
+        lambda: plot_compare_errors(runs, title_suffix=title_suffix),
+        lambda: plot_compare_distances(runs, title_suffix=title_suffix),
+    ])
 
 
 def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified: bool = False,
@@ -1204,9 +1233,4 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
             lambda: plot_cost_groups(trace, scenario, sw, modified=m, title_suffix=suffix),
         )
         names = FIGURE_FILES + SWARM_FIGURE_FILES
-    written = []
-    for name, make in zip(names, makers, strict=True):
-        path = out / name
-        make().savefig(path, dpi=DPI)
-        written.append(path)
-    return written
+    return _save_pngs(out, names, makers)
