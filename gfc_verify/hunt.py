@@ -36,6 +36,7 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
 from hypothesis import seed as hypothesis_seed
+from tqdm import tqdm
 
 from gfc_verify.claims import CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
@@ -126,7 +127,8 @@ class HuntResult:
     closest : Probe or None
         The scenario with the smallest finite margin seen.
     shrink_complete : bool
-        False when shrinking was cut short by the time budget or Ctrl-C.
+        False when shrinking was cut short by the time budget or Ctrl-C
+        (Hypothesis's own caps, 500 shrinks and 300 s, end it silently).
     interrupted : bool
         True when Ctrl-C stopped the hunt.
     """
@@ -196,15 +198,12 @@ class _Bookkeeper:
     """Mutable record of a running hunt, updated from inside the inner test."""
 
     def __init__(self, claim: str, max_examples: int, shrink_seconds: float, show: bool) -> None:
-        from tqdm import tqdm
-
         self.claim, self.shrink_seconds = claim, shrink_seconds
         self.examples = 0
         self.search_examples = 0
         self.found_at: float | None = None
         self.counterexample: Probe | None = None
         self.closest: Probe | None = None
-        self._tqdm = tqdm
         self._show = show
         self.bar = tqdm(total=max_examples, desc=f"hunting {claim}", unit="scenario",
                         file=sys.stderr, disable=not show, leave=False, dynamic_ncols=True)
@@ -229,7 +228,7 @@ class _Bookkeeper:
                 self.found_at = time.perf_counter()
                 self.search_examples = self.examples
                 self.bar.close()
-                self.bar = self._tqdm(desc=f"shrinking {self.claim}", unit="scenario",
+                self.bar = tqdm(desc=f"shrinking {self.claim}", unit="scenario",
                                       file=sys.stderr, disable=not self._show, leave=False,
                                       dynamic_ncols=True)
         best = self.closest.result.worst_margin if self.closest else float("nan")

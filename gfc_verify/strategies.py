@@ -482,7 +482,7 @@ def space_toml(space: ScenarioSpace) -> str:
 
 # --- drawing: one construction, two sources of randomness -------------------------
 
-T = TypeVar("T")
+_T = TypeVar("_T")
 
 
 class _Source(Protocol):
@@ -490,7 +490,7 @@ class _Source(Protocol):
 
     def integer(self, lo: int, hi: int, towards: int) -> int: ...
 
-    def choice(self, options: Sequence[T]) -> T: ...
+    def choice(self, options: Sequence[_T]) -> _T: ...
 
     def permutation(self, n: int) -> list[int]: ...
 
@@ -507,7 +507,7 @@ class _HypothesisSource:
         # Hypothesis shrinks integers towards 0, so draw the offset from the target
         return towards + self._draw(st.integers(lo - towards, hi - towards))
 
-    def choice(self, options: Sequence[T]) -> T:
+    def choice(self, options: Sequence[_T]) -> _T:
         return self._draw(st.sampled_from(tuple(options)))
 
     def permutation(self, n: int) -> list[int]:
@@ -526,7 +526,7 @@ class _RandomSource:
     def integer(self, lo: int, hi: int, towards: int) -> int:
         return int(self._rng.integers(lo, hi + 1))
 
-    def choice(self, options: Sequence[T]) -> T:
+    def choice(self, options: Sequence[_T]) -> _T:
         return options[int(self._rng.integers(len(options)))]
 
     def permutation(self, n: int) -> list[int]:

@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from tqdm import tqdm
 
 from gfc_verify.claims import CLAIMS, check_all
 from gfc_verify.claims.verdict import VERDICTS
@@ -108,7 +110,7 @@ class SweepRun:
         Scenarios whose worker failed (not stored; a re-run retries them).
     wall_s : float
     executor : str
-        ``"local, W workers"`` or ``"dask at ADDRESS"``.
+        ``"W local workers"`` or ``"the Dask cluster at ADDRESS"``.
     interrupted : bool
         True when Ctrl-C stopped the sweep; committed rows are kept.
     """
@@ -366,23 +368,21 @@ def sweep(
     SweepError
         For a bad database, an unreachable scheduler or bad arguments.
     """
-    from tqdm import tqdm
-
     if n < 1 or seed < 0:
         raise SweepError(f"a sweep needs n >= 1 and seed >= 0, got n = {n}, seed = {seed}.")
     if workers is not None and scheduler is not None:
         raise SweepError("options '--workers' and '--scheduler' exclude each other.")
+    if scheduler is not None:
+        executor = f"the Dask cluster at {scheduler}"
+    else:
+        workers = (os.cpu_count() or 1) if workers is None else workers
+        if workers < 1:
+            raise SweepError(f"option '--workers': must be >= 1, got {workers}.")
+        executor = f"{workers} local worker{'s' * (workers != 1)}"
     conn = open_db(db, space)
     start = time.perf_counter()
     done = finished(conn, seed)
     pending = [i for i in range(n) if i not in done]
-    if scheduler is not None:
-        executor = f"dask at {scheduler}"
-    else:
-        workers = workers or os.cpu_count() or 1
-        if workers < 1:
-            raise SweepError(f"option '--workers': must be >= 1, got {workers}.")
-        executor = f"local, {workers} worker{'s' * (workers != 1)}"
     ran = errors = lost = 0
     interrupted = False
     bar = tqdm(total=len(pending), desc="sweeping", unit="scenario", file=sys.stderr,
@@ -517,6 +517,19 @@ def _symlog_edges(values: np.ndarray, scale: float, bins: int = 40) -> np.ndarra
     return scale * np.sinh(np.linspace(lo, hi, bins + 1))
 
 
+def _symlog_ticks(values: np.ndarray, scale: float, per_side: int = 4) -> list[float]:
+    """0 and a few powers of ten on each side, at most ``per_side`` of them, for a readable axis."""
+    ticks = [0.0]
+    lowest = math.ceil(math.log10(scale))
+    for sign, extreme in ((-1.0, -values.min()), (1.0, values.max())):
+        if extreme <= scale:
+            continue
+        highest = math.ceil(math.log10(extreme))
+        step = max(1, math.ceil((highest - lowest + 1) / per_side))
+        ticks += [sign * 10.0**e for e in range(highest, lowest - 1, -step)]
+    return sorted(ticks)
+
+
 def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
     """One PNG per claim: histogram of each scenario's worst margin, stacked by verdict.
 
@@ -544,9 +557,12 @@ def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
             ax.hist([margins[[v == s for v in verdicts]] for s in shown], bins=edges,
                     stacked=True, color=[_VERDICT_COLOURS[s] for s in shown],
                     label=[f"{s} ({verdicts.count(s)})" for s in shown])
-            ax.axvspan(-scale, scale, color="0.85", zorder=0, label=f"|margin| < tol ({scale:.1g})")
+            ax.axvspan(-scale, scale, color="0.85", zorder=0,
+                       label=f"|margin| < median tol ({scale:.1g})")
             ax.axvline(0.0, color="k", lw=0.8)
             ax.set_xscale("symlog", linthresh=scale)
+            ax.set_xticks(_symlog_ticks(margins, scale))
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_xlabel("worst margin per scenario (symlog)")
             ax.set_ylabel("scenarios")
             ax.set_title(f"{claim}: {len(margins)} scenarios", loc="left")

@@ -30,7 +30,7 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 
 from gfc_verify.claims import CLAIMS, VERDICTS, check_all
 from gfc_verify.claims.theorem1 import shifted_candidates
@@ -38,7 +38,7 @@ from gfc_verify.dmpc import build_model, make_law, simulate
 from gfc_verify.metrics import leader_metrics
 from gfc_verify.model import zoh_closed_form
 from gfc_verify.report import REPORT_SCHEMA_VERSION, REQUIRED_KEYS, build_report, write_report
-from gfc_verify.scenario import Scenario, loads_scenario
+from gfc_verify.scenario import Scenario, load_scenario, loads_scenario
 from gfc_verify.strategies import MOTIONS, TOPOLOGIES, ScenarioSpace, scenarios
 from gfc_verify.terminal import analyse_terminal
 from gfc_verify.tolerances import IDENTITY_RTOL
@@ -134,7 +134,15 @@ def check_report(trace: Trace, s: Scenario) -> None:
     assert loads_scenario(parsed["scenario"]["toml"]) == s
 
 
+# Counterexamples of hunts (tests/counterexamples/): infeasible steps, fallback
+# plans and an obstacle, paths the identities must survive too.
+COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
+
+
 @given(scenarios(SPACE))
+@example(load_scenario(COUNTEREXAMPLES / "collision_safety.toml"))
+@example(load_scenario(COUNTEREXAMPLES / "obstacle_safety.toml"))
+@example(load_scenario(COUNTEREXAMPLES / "recursive_feasibility.toml"))
 def test_algebraic_identities_hold_on_the_simulated_scenario(s):
     trace = run(s)
     check_candidate_cost(trace, s)

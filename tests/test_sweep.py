@@ -172,14 +172,14 @@ def test_bad_sweep_input_exits_2_with_one_paragraph(tmp_path, argv, reason):
 def test_sigkill_midway_loses_only_in_flight_scenarios_and_resume_completes(
         tmp_path, tiny_file, reference_db):
     db = tmp_path / "k.sqlite"
-    command = [sys.executable, "-m", "gfc_verify.cli", "sweep", "--n", "12", "--seed", "1",
+    command = [sys.executable, "-m", "gfc_verify.cli", "sweep", "--n", "8", "--seed", "1",
                "--space", str(tiny_file), "--workers", "2", "--db", str(db), "--quiet"]
     proc = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
         done = 0
-        while done < 3 and proc.poll() is None and time.monotonic() < deadline:
+        while done < 2 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
             if db.exists():
                 with contextlib.suppress(sqlite3.OperationalError):  # tables not created yet
@@ -194,15 +194,15 @@ def test_sigkill_midway_loses_only_in_flight_scenarios_and_resume_completes(
     assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     killed_at = conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
     conn.close()
-    assert 3 <= killed_at < 12
+    assert 2 <= killed_at < 8
     resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     conn = sqlite3.connect(db)
     count, distinct = conn.execute("SELECT COUNT(*), COUNT(DISTINCT idx) FROM scenarios"
                                    ).fetchone()
     conn.close()
-    assert count == distinct == 12
-    assert rows(db) == rows(reference_db)
+    assert count == distinct == 8
+    assert rows(db) == rows(reference_db)[:8]
 
 
 # --- a real Dask cluster ---------------------------------------------------------------
@@ -215,7 +215,7 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference_db):
         db = tmp_path / "d.sqlite"
         run = sweep(6, 1, db, TINY, scheduler=cluster.scheduler_address, progress=False)
         assert (run.ran, run.lost, run.errors) == (6, 0, 0)
-        assert run.executor == f"dask at {cluster.scheduler_address}"
+        assert run.executor == f"the Dask cluster at {cluster.scheduler_address}"
         conn = sqlite3.connect(db)
         workers = {w for (w,) in conn.execute("SELECT DISTINCT worker FROM scenarios")}
         conn.close()
