@@ -61,6 +61,7 @@ __all__ = [
     "COUNTEREXAMPLE_FILE",
     "CLOSEST_FILE",
     "SUMMARY_FILE",
+    "DEFAULT_SHRINK_SECONDS",
     "Probe",
     "HuntResult",
     "HuntOutput",

@@ -224,7 +224,7 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
     space : ScenarioSpace, optional
         The space of the sweep about to run.  A new database records it; an
         existing one must have been made with the same space and claims.
-        None opens an existing database read-only in spirit (for reports).
+        None: open an existing database for a report; it is never created.
 
     Raises
     ------
