@@ -64,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
     export.add_argument("name")
 
+    from gfc_verify.bench import add_bench_parser
     from gfc_verify.compare import add_compare_parser
     from gfc_verify.hunt import add_hunt_parser
     from gfc_verify.sweep import add_sweep_parser
@@ -71,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_compare_parser(sub)
     add_hunt_parser(sub)
     add_sweep_parser(sub)
+    add_bench_parser(sub)
     return parser
 
 
@@ -189,6 +191,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "scenarios":
             return _scenarios(args)
+        if args.command == "bench":
+            from gfc_verify.bench import run_bench_command
+
+            return run_bench_command(args)
         if args.command == "compare":
             from gfc_verify.compare import run_compare
 

@@ -1,4 +1,18 @@
-"""One way to call Clarabel for every problem module: status is data, never an exception."""
+"""One way to call Clarabel for every problem module: status is data, never an exception.
+
+Two methods solve the same CVXPY model with the same
+:data:`~gfc_verify.tolerances.SOLVER_SETTINGS`:
+
+``"dpp"``
+    ``problem.solve(solver=CLARABEL)``: CVXPY maps the Parameter values
+    through its cached DPP compilation on every call.
+``"compiled"``
+    :mod:`gfc_verify.problems.compiled`: CVXPY's compiled affine map applied
+    in numpy, Clarabel called directly.  ``tests/test_compiled.py`` shows it
+    equal to ``"dpp"``.  It is not yet the default: a SolverError forced by
+    replacing ``problem.solve`` (tests/test_p1_terminal_leader.py) does not
+    reach it, so that test must first be made method-agnostic.
+"""
 
 from __future__ import annotations
 
@@ -7,22 +21,54 @@ import warnings
 
 import cvxpy as cp
 
+from gfc_verify.problems.compiled import compiled
 from gfc_verify.tolerances import SOLVER_SETTINGS
 
-__all__ = ["SOLVED", "solve_status"]
+__all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
 
 #: Statuses whose primal point is used.
 SOLVED = ("optimal", "optimal_inaccurate")
 
+#: The solve methods of :func:`solve_status`.
+METHODS = ("dpp", "compiled")
 
-def solve_status(problem: cp.Problem, warm_start: bool = True) -> tuple[str, float]:
+#: Method used when none is given.
+DEFAULT_METHOD = "dpp"
+
+
+def solve_status(
+    problem: cp.Problem, warm_start: bool = True, method: str | None = None
+) -> tuple[str, float]:
     """Solve with Clarabel and :data:`SOLVER_SETTINGS`; return (status, seconds).
 
-    Solver errors become the status ``"solver_error"``.  CVXPY's "may be
-    inaccurate" warning is silenced because the status
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+    warm_start : bool, optional
+        Reuse the Clarabel solver of the previous solve through its data
+        update; False builds a fresh solver.
+    method : {"dpp", "compiled"}, optional
+        See the module docstring; :data:`DEFAULT_METHOD` when None.
+
+    Returns
+    -------
+    status : str
+        CVXPY's status string; solver errors become ``"solver_error"``.
+    seconds : float
+        Wall time of the solve.
+
+    Notes
+    -----
+    CVXPY's "may be inaccurate" warning is silenced because the status
     ``"optimal_inaccurate"`` already records it and is reported.
     """
+    method = DEFAULT_METHOD if method is None else method
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     start = time.perf_counter()
+    if method == "compiled":
+        status = compiled(problem).solve(warm_start=warm_start)
+        return status, time.perf_counter() - start
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
