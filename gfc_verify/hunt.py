@@ -16,6 +16,12 @@ the trace and the figures are those of ``gfc-verify run`` on it), and a
 says so and the scenario with the smallest margin seen is kept as
 ``closest.toml``.
 
+Claim names.  :data:`HUNTABLE_CLAIMS` are Theorem 1's (checked for the
+leaders and, under the same names, for each follower group) and the follower
+groups' own (:data:`FOLLOWER_ONLY_CLAIMS`, e.g. ``formation_bound``).  A
+shared name is judged by its worst scope; a follower-only claim is hunted on
+follower scenarios only (:func:`space_for_claim`).
+
 The paper's claims are hunted, never asserted: finding a counterexample is
 a result about the paper (or about the toolkit's reading of it), not an
 error of the hunt.
@@ -38,7 +44,7 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
 from hypothesis import seed as hypothesis_seed
 from tqdm import tqdm
 
-from gfc_verify.claims import CLAIMS, check_all
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import build_model, simulate
 from gfc_verify.metrics import leader_metrics
@@ -49,6 +55,8 @@ from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.strategies import (
     DEFAULT_SPACE,
+    FOLLOWER_LAWS,
+    FOLLOWER_SPACE,
     SUPPORTED_LAWS,
     ScenarioSpace,
     load_space,
@@ -62,6 +70,10 @@ __all__ = [
     "CLOSEST_FILE",
     "SUMMARY_FILE",
     "DEFAULT_SHRINK_SECONDS",
+    "FOLLOWER_ONLY_CLAIMS",
+    "HUNTABLE_CLAIMS",
+    "scenario_law",
+    "space_for_claim",
     "Probe",
     "HuntResult",
     "HuntOutput",
@@ -82,6 +94,27 @@ SUMMARY_FILE = "hunt.json"
 #: cap is 300 s, and a 200-example hunt should fit in 10 minutes.
 DEFAULT_SHRINK_SECONDS = 240.0
 
+#: Claims that only follower groups have (Theorems 2-3: (30)-(32), (40)).
+FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
+
+#: Every claim name a hunt or a sweep knows: Theorem 1's, then the follower-only ones.
+HUNTABLE_CLAIMS = CLAIMS + FOLLOWER_ONLY_CLAIMS
+
+
+def scenario_law(scenario: Scenario) -> str:
+    """``"leader"`` without followers, else the followers' ``controller.strategy``."""
+    return scenario.controller.strategy if scenario.follower_ids else "leader"
+
+
+def space_for_claim(claim: str, space: ScenarioSpace) -> ScenarioSpace:
+    """The space a hunt of ``claim`` searches: ``space``, without the leader law for a
+    follower-only claim (both follower laws if ``space`` has neither), since a
+    leader-only scenario has nothing to check for it."""
+    if claim not in FOLLOWER_ONLY_CLAIMS:
+        return space
+    laws = tuple(law for law in space.laws if law != "leader") or FOLLOWER_LAWS
+    return dataclasses.replace(space, laws=laws)
+
 
 @dataclass(frozen=True)
 class Probe:
@@ -92,11 +125,11 @@ class Probe:
 
     @property
     def size(self) -> dict[str, int]:
-        """Agents, obstacles (and how many move), steps and horizon."""
+        """Agents (and how many are followers), obstacles (and how many move), steps, horizon."""
         s = self.scenario
         return {
-            "agents": len(s.agents), "obstacles": len(s.obstacles),
-            "moving_obstacles": sum(o.moving for o in s.obstacles),
+            "agents": len(s.agents), "followers": len(s.follower_ids),
+            "obstacles": len(s.obstacles), "moving_obstacles": sum(o.moving for o in s.obstacles),
             "steps": s.simulation.steps, "N": s.controller.N,
         }
 
@@ -108,9 +141,9 @@ class HuntResult:
     Attributes
     ----------
     claim : str
-        The hunted claim, one of :data:`gfc_verify.claims.CLAIMS`.
+        The hunted claim, one of :data:`HUNTABLE_CLAIMS`.
     space : ScenarioSpace
-        The space searched.
+        The space searched (:func:`space_for_claim` of the one asked for).
     seed : int
         Hypothesis seed; the same seed and space repeat the same hunt.
     max_examples : int
@@ -251,10 +284,12 @@ def hunt(
     Parameters
     ----------
     claim : str
-        One of :data:`gfc_verify.claims.CLAIMS`, e.g. ``"eta_nonpositive"``
-        (eq. (21)) or ``"lyapunov_decrease"`` (Theorem 1).
+        One of :data:`HUNTABLE_CLAIMS`, e.g. ``"eta_nonpositive"``
+        (eq. (21), (35)), ``"lyapunov_decrease"`` (Theorems 1-2) or
+        ``"formation_bound"`` ((40), followers only).
     space : ScenarioSpace, optional
-        Where to search.
+        Where to search; for a follower-only claim, its follower laws only
+        (:func:`space_for_claim`).
     max_examples : int, optional
         Hypothesis's search budget; shrinking comes on top of it.
     seed : int, optional
@@ -276,10 +311,11 @@ def hunt(
     ValueError
         For an unknown claim or a budget below 1.
     """
-    if claim not in CLAIMS:
-        raise ValueError(f"unknown claim {claim!r}; claims are {', '.join(CLAIMS)}")
+    if claim not in HUNTABLE_CLAIMS:
+        raise ValueError(f"unknown claim {claim!r}; claims are {', '.join(HUNTABLE_CLAIMS)}")
     if max_examples < 1:
         raise ValueError(f"max_examples must be >= 1, got {max_examples}")
+    space = space_for_claim(claim, space)
     book = _Bookkeeper(claim, max_examples, shrink_seconds, progress)
 
     @hypothesis_seed(seed)
@@ -436,7 +472,8 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         path = out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE)
         path.write_text(text, encoding="utf-8")
         written.append(path)
-        summary[key] = {"file": str(path), "size": probe.size, **_claim_summary(probe.result)}
+        summary[key] = {"file": str(path), "size": probe.size,
+                        "law": scenario_law(probe.scenario), **_claim_summary(probe.result)}
         if result.found:
             replayed, files = _run_outputs(text, path, out, result.claim, plots, summary)
             summary[key]["replay"] = _claim_summary(replayed)
@@ -493,12 +530,14 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Search a scenario space with Hypothesis for a scenario on which CLAIM is "
         "violated, shrink it, and write it as a scenario file with its report and figures.",
     )
-    p.add_argument("--claim", required=True, choices=CLAIMS, help="the claim to hunt")
+    p.add_argument("--claim", required=True, choices=HUNTABLE_CLAIMS, help="the claim to hunt")
     p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
-                   help="control law the agents may run; repeat for several (default: the "
-                   "space's laws)")
-    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: the "
-                   "built-in space of gfc_verify.strategies)")
+                   help="control law of the scenarios: leader, or follower groups under "
+                   "member or group; repeat for several (default: the space's laws; a "
+                   "follower-only claim drops leader)")
+    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: "
+                   "gfc_verify.strategies.DEFAULT_SPACE, or FOLLOWER_SPACE when a follower "
+                   "law or a follower-only claim is asked for)")
     p.add_argument("--max-examples", type=int_at_least(1), default=200,
                    help="search budget in scenarios (default 200); shrinking comes on top")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
@@ -538,7 +577,9 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
         shrink = "shrunk" if result.shrink_complete else "partly shrunk (time budget or Ctrl-C)"
         print(f"hunt {result.claim}: counterexample after {_scenarios(result.search_examples)}, "
               f"{shrink} in {result.examples - result.search_examples} more; spent {budget}")
-        print(f"  minimal: {s['agents']} agents, {s['obstacles']} obstacles "
+        law = scenario_law(result.counterexample.scenario)
+        followers = (f" ({s['followers']} {law}-level followers)" if s["followers"] else "")
+        print(f"  minimal: {s['agents']} agents{followers}, {s['obstacles']} obstacles "
               f"({s['moving_obstacles']} moving), {s['steps']} steps, N = {s['N']}")
         where = ", ".join(f"{k}={v}" for k, v in r.where.items()) or "-"
         print(f"  verdict {r.verdict}, worst margin {r.worst_margin:.6g} (tolerance "
@@ -554,20 +595,35 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
 def run_hunt(args: argparse.Namespace) -> int:
     """Execute ``gfc-verify hunt``.
 
+    Without ``--space``, the space is ``DEFAULT_SPACE``, or ``FOLLOWER_SPACE``
+    (8-20 steps, at most 6 UAVs) when ``--law`` names a follower law or the
+    claim is follower-only; ``--law`` then replaces the space's laws.
+
     Returns
     -------
     int
         0 when the hunt completed (found or not), 130 after Ctrl-C (the files
-        are written first), 2 when the output directory cannot be created.
+        are written first), 2 when the output directory cannot be created or
+        ``--law leader`` alone is asked for with a follower-only claim.
 
     Raises
     ------
     gfc_verify.strategies.SpaceError
         For a bad ``--space`` file; the CLI turns it into exit status 2.
     """
-    space = load_space(args.space) if args.space is not None else DEFAULT_SPACE
-    if args.laws:
-        space = dataclasses.replace(space, laws=tuple(dict.fromkeys(args.laws)))
+    laws = tuple(dict.fromkeys(args.laws or ()))
+    if laws == ("leader",) and args.claim in FOLLOWER_ONLY_CLAIMS:
+        print(f"gfc-verify: error: claim '{args.claim}' is checked for follower groups only; "
+              "use '--law member' or '--law group'.", file=sys.stderr)
+        return 2
+    if args.space is not None:
+        space = load_space(args.space)
+    elif set(laws) & set(FOLLOWER_LAWS) or args.claim in FOLLOWER_ONLY_CLAIMS:
+        space = FOLLOWER_SPACE
+    else:
+        space = DEFAULT_SPACE
+    if laws:
+        space = dataclasses.replace(space, laws=laws)
     out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
     try:
         out.mkdir(parents=True, exist_ok=True)

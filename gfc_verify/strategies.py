@@ -44,10 +44,32 @@ the paper's setting only where it has to.
 
 The law dimension
 -----------------
-Each agent's role is drawn from ``space.laws``.  The strategies build
-leader-only scenarios (Algorithm 1, Problem 2); :data:`SUPPORTED_LAWS` is the
-place to extend for the follower laws (Algorithms 2-3), together with the group
-structure and the ``controller.strategy`` they need.
+Each scenario's law is drawn from ``space.laws`` (first entry = shrink
+target).  ``"leader"``: every UAV runs Algorithm 1 (Problem 2) and the
+``agents`` range applies.  ``"member"`` or ``"group"``: follower groups run
+Algorithm 2 (Problems 3-4) or 3 (Problems 3 and 5), i.e.
+``controller.strategy``; ``groups`` groups, each of one leader and
+``followers`` followers, at most :data:`MAX_FOLLOWER_AGENTS` UAVs in all.
+Follower scenarios are valid by construction too:
+
+* group m is led by UAV m; the leaders' offsets d_mr lie on a line across
+  the flight direction ``5*(2R + spacing)`` apart, and the followers'
+  offsets d_irm are the first slots of a pattern of :data:`SLOT_PATTERNS`,
+  in multiples of ``2R + spacing``, all behind or abreast of the leader
+  (x <= 0, so the obstacle clearance above still holds) and within
+  ``2*(2R + spacing)`` of it laterally: every two desired positions are at
+  least ``2R + spacing`` apart;
+* each UAV starts on its desired position (relative to the origin), each
+  coordinate jittered by at most ``min(jitter, spacing/4)``; two jitters
+  differ by at most ``2*sqrt(3)*spacing/4 < spacing`` in norm, so the start
+  positions keep more than 2R apart, eq. (9);
+* ``topology.neighbours`` is ``"groups"`` (epsilon^4 of eq. (50)), and
+  beta, gamma and N_f are drawn in their ranges: gamma within [0.05, 0.95],
+  strictly inside (0, 1) as (30) needs, and N_f >= 2.
+
+Shrinking goes to the leader law, one group, the fewest followers, the first
+slot pattern and the paper's beta = 1, gamma = 0.9 (Section 4.1) and
+N_f = 3 (Section 4.2).
 """
 
 from __future__ import annotations
@@ -57,7 +79,7 @@ import math
 import os
 import tomllib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Protocol, TypeVar
 
 import numpy as np
@@ -81,6 +103,9 @@ from gfc_verify.scenario.schema import (
 __all__ = [
     "SPACE_VERSION",
     "SUPPORTED_LAWS",
+    "FOLLOWER_LAWS",
+    "SLOT_PATTERNS",
+    "MAX_FOLLOWER_AGENTS",
     "MOTIONS",
     "TOPOLOGIES",
     "REFERENCES",
@@ -89,6 +114,7 @@ __all__ = [
     "SpaceError",
     "ScenarioSpace",
     "DEFAULT_SPACE",
+    "FOLLOWER_SPACE",
     "loads_space",
     "load_space",
     "space_toml",
@@ -100,8 +126,29 @@ __all__ = [
 #: Version of the scenario-space file format read by :func:`loads_space`.
 SPACE_VERSION = 1
 
-#: Control laws an agent may be drawn with: the leader law (Algorithm 1) for now.
-SUPPORTED_LAWS = ("leader",)
+#: Control laws a scenario may be drawn with: ``"leader"`` (every UAV runs
+#: Algorithm 1), or follower groups under ``controller.strategy`` ``"member"``
+#: (Algorithm 2, Theorem 2) or ``"group"`` (Algorithm 3, Theorem 3).
+SUPPORTED_LAWS = ("leader", "member", "group")
+
+#: The laws that put followers in the scenario.
+FOLLOWER_LAWS = ("member", "group")
+
+#: Formation slots d_irm of a group's followers, in multiples of 2R + spacing as
+#: (x, y): a V behind the leader, a column behind it, a row abreast of it.  A group
+#: of f followers takes the first f slots.
+SLOT_PATTERNS: dict[str, tuple[tuple[int, int], ...]] = {
+    "wedge": ((-1, -1), (-1, 1), (-2, -2), (-2, 2)),
+    "line": ((-1, 0), (-2, 0), (-3, 0), (-4, 0)),
+    "abreast": ((0, -1), (0, 1), (0, -2), (0, 2)),
+}
+
+#: Most UAVs in a follower scenario (leaders and followers), to keep it fast.
+MAX_FOLLOWER_AGENTS = 6
+
+# Lateral distance between two groups' leaders, in multiples of 2R + spacing:
+# every slot pattern spans at most 2 either side of its leader.
+_GROUP_PITCH = 5
 
 #: Obstacle motions: a fixed axis, ``x0 + vx*t, y0 + vy*t``, or
 #: ``y0 + A*sin(w*t)`` across the flight direction.
@@ -128,7 +175,12 @@ NOMINAL: dict[str, float] = {
     "tau_v": 3.0, "Ts": 0.2, "v_max": 15.0, "u_max": 15.0, "alpha": 1.0, "rho": 0.1,
     "p_position": 100.0, "p_velocity": 20.0, "R": 0.5, "spacing": 1.0, "distance": 10.0,
     "altitude": 3.0, "reference_speed": 1.0, "obstacle_radius": 1.0, "obstacle_height": 8.0,
+    "beta": 1.0, "gamma": 0.9,
 }
+
+#: Shrink target of the follower horizon: Section 4.2's N_f = 3 (clipped into
+#: the range); the other counts shrink to their low end.
+NOMINAL_N_F = 3
 
 # Frequencies (rad/s) of sinusoidal obstacles and weaving references, and the
 # quanta of the derived quantities; fixed so that a space stays a short file.
@@ -155,7 +207,11 @@ _SPECS: dict[str, _Spec] = {
     "steps": _Spec("count", (1, 200)),
     "obstacles": _Spec("count", (0, 6)),
     "vo_steps": _Spec("count", (0, 30)),
+    "groups": _Spec("count", (1, 3)),
+    "followers": _Spec("count", (1, len(SLOT_PATTERNS["wedge"]))),
+    "N_f": _Spec("count", (2, 20)),
     "laws": _Spec("choices", SUPPORTED_LAWS),
+    "slots": _Spec("choices", tuple(SLOT_PATTERNS)),
     "motions": _Spec("choices", MOTIONS),
     "topologies": _Spec("choices", TOPOLOGIES),
     "references": _Spec("choices", REFERENCES),
@@ -175,6 +231,8 @@ _SPECS: dict[str, _Spec] = {
     "reference_speed": _Spec("range", (0.1, 20.0), 0.1, "m/s"),
     "obstacle_radius": _Spec("range", (0.1, 20.0), 0.1, "m"),
     "obstacle_height": _Spec("range", (0.5, 100.0), 0.5, "m"),
+    "beta": _Spec("range", (0.0, 10.0), 0.1),
+    "gamma": _Spec("range", (0.05, 0.95), 0.05),
     "jitter": _Spec("bound", (0.0, 2.0), 0.05, "m"),
     "initial_speed": _Spec("bound", (0.0, 20.0), 0.1, "m/s"),
     "obstacle_speed": _Spec("bound", (0.1, 10.0), 0.1, "m/s"),
@@ -241,11 +299,6 @@ def _check_field(name: str, value: object) -> object:
             raise fail(f"must name at least one of {allowed}")
         for item in value:
             if item not in spec.limits:
-                if name == "laws" and isinstance(item, str):
-                    raise fail(
-                        f"law '{item}' cannot be drawn yet: the strategies build leader-only "
-                        "scenarios (Algorithm 1); follower groups are still to come"
-                    )
                 raise fail(f"each entry must be one of {allowed}, got {_describe(item)}")
         if len(set(value)) != len(value):
             raise fail(f"lists an option twice: {list(value)}")
@@ -294,7 +347,7 @@ class ScenarioSpace:
     Attributes
     ----------
     agents : (int, int)
-        Number of UAVs (2-4).
+        Number of UAVs (2-4) of a ``"leader"``-law scenario.
     horizon : (int, int)
         Prediction horizon N of Problem 2 (3-5).
     steps : (int, int)
@@ -304,7 +357,18 @@ class ScenarioSpace:
     vo_steps : (int, int)
         Rows of the velocity-obstacle constraint (15) (0-8).
     laws : tuple of str
-        Control law of each agent, from :data:`SUPPORTED_LAWS`.
+        Control law of each scenario, from :data:`SUPPORTED_LAWS` (default:
+        ``"leader"`` only).
+    groups : (int, int)
+        Follower scenarios: number of groups, each with one leader (1-2).
+    followers : (int, int)
+        Follower scenarios: followers per group (1-3), drawn so that the
+        scenario has at most :data:`MAX_FOLLOWER_AGENTS` UAVs.
+    slots : tuple of str
+        Follower scenarios: formation patterns of :data:`SLOT_PATTERNS`.
+    N_f : (int, int)
+        Follower scenarios: follower horizon N_f (2-4), also the tracking
+        delay under ``"group"``.
     motions : tuple of str
         Obstacle motions, from :data:`MOTIONS`.
     topologies : tuple of str
@@ -339,6 +403,10 @@ class ScenarioSpace:
     obstacle_radius, obstacle_height : (float, float)
         Threat radius r_s (0.5-2 m [0.1]) and top h_max (2-8 m [0.5]) of each
         cylinder, whose bottom is z = 0.
+    beta, gamma : (float, float)
+        Follower scenarios: formation weight beta of eq. (28) (0.5-2 [0.1])
+        and gamma of (30) (0.5-0.95 [0.05]; at most [0.05, 0.95], strictly
+        inside (0, 1)).
     jitter : float
         Bound on each start-position coordinate's offset from its grid cell
         (0.3 m [0.05]).
@@ -358,6 +426,10 @@ class ScenarioSpace:
     obstacles: tuple[int, int] = (0, 2)
     vo_steps: tuple[int, int] = (0, 8)
     laws: tuple[str, ...] = ("leader",)
+    groups: tuple[int, int] = (1, 2)
+    followers: tuple[int, int] = (1, 3)
+    slots: tuple[str, ...] = tuple(SLOT_PATTERNS)
+    N_f: tuple[int, int] = (2, 4)
     motions: tuple[str, ...] = MOTIONS
     topologies: tuple[str, ...] = ("complete",)
     references: tuple[str, ...] = REFERENCES
@@ -377,6 +449,8 @@ class ScenarioSpace:
     reference_speed: tuple[float, float] = (0.5, 3.0)
     obstacle_radius: tuple[float, float] = (0.5, 2.0)
     obstacle_height: tuple[float, float] = (2.0, 8.0)
+    beta: tuple[float, float] = (0.5, 2.0)
+    gamma: tuple[float, float] = (0.5, 0.95)
     jitter: float = 0.3
     initial_speed: float = 2.0
     obstacle_speed: float = 1.0
@@ -386,11 +460,21 @@ class ScenarioSpace:
         for f in fields(self):
             # frozen: normalised values (lists to tuples, ints to floats) are set once here
             object.__setattr__(self, f.name, _check_field(f.name, getattr(self, f.name)))
+        if self.groups[1] * (1 + self.followers[0]) > MAX_FOLLOWER_AGENTS:
+            raise SpaceError(
+                "<python>", "followers",
+                f"{self.groups[1]} groups of one leader and at least {self.followers[0]} "
+                f"followers exceed the {MAX_FOLLOWER_AGENTS} UAVs of a follower scenario",
+            )
 
 
 #: The default space: small, fast scenarios (2-4 agents, N 3-5, 10-25 steps,
 #: 0-2 obstacles, static or moving).
 DEFAULT_SPACE = ScenarioSpace()
+
+#: The default space of follower hunts: both follower laws, 1-2 groups of one
+#: leader and 1-3 followers (at most 6 UAVs), 8-20 steps, otherwise the default.
+FOLLOWER_SPACE = ScenarioSpace(laws=FOLLOWER_LAWS, steps=(8, 20))
 
 
 # --- the scenario-space file ------------------------------------------------------
@@ -527,6 +611,9 @@ class _RandomSource:
         return int(self._rng.integers(lo, hi + 1))
 
     def choice(self, options: Sequence[_T]) -> _T:
+        # a single option draws nothing, as with Hypothesis's sampled_from
+        if len(options) == 1:
+            return options[0]
         return options[int(self._rng.integers(len(options)))]
 
     def permutation(self, n: int) -> list[int]:
@@ -580,33 +667,101 @@ def _centred(index: int, count: int, pitch: float) -> float:
     return round((index - (count - 1) / 2) * pitch, 10)
 
 
+def _velocity(src: _Source, space: ScenarioSpace, v_cap: float) -> tuple[float, ...]:
+    speed_q = _SPECS["initial_speed"].quantum
+    speed_bound = min(space.initial_speed, v_cap)
+    return tuple(_symmetric(src, speed_bound, speed_q) for _ in range(3))
+
+
+def _jitter_bound(bound: float) -> float:
+    jitter_q = _SPECS["jitter"].quantum
+    return math.floor(bound / jitter_q + 1e-9) * jitter_q
+
+
 def _agents(src: _Source, space: ScenarioSpace, n: int, R: float, v_cap: float
             ) -> tuple[AgentSpec, ...]:
+    """``n`` leaders on a jittered start grid, with a permutation of a grid of offsets."""
     spacing = _parameter(src, space, "spacing")
     jitter_q = _SPECS["jitter"].quantum
-    jitter_bound = math.floor(space.jitter / jitter_q + 1e-9) * jitter_q
+    jitter_bound = _jitter_bound(space.jitter)
     start_pitch = round(2 * R + spacing + 4 * jitter_bound, 10)
     formation_pitch = round(2 * R + spacing, 10)
     cells = _cells(n)
     rows = cells[-1][0] + 1
     cols = max(c for _, c in cells) + 1
     slots = src.permutation(n)
-    speed_q = _SPECS["initial_speed"].quantum
-    speed_bound = min(space.initial_speed, v_cap)
     agents = []
     for a, (row, col) in enumerate(cells):
         jx, jy, jz = (_symmetric(src, jitter_bound, jitter_q) for _ in range(3))
-        velocity = tuple(_symmetric(src, speed_bound, speed_q) for _ in range(3))
+        velocity = _velocity(src, space, v_cap)
         position = (jx, round(_centred(col, cols, start_pitch) + jy, 10),
                     round(row * start_pitch + jz, 10))
         f_row, f_col = cells[slots[a]]
         offset = (_centred(f_row, rows, formation_pitch), _centred(f_col, cols, formation_pitch),
                   0.0)
         agents.append(AgentSpec(
-            id=a + 1, role=src.choice(space.laws), group=a + 1,
-            z0=position + velocity, offset=offset,
+            id=a + 1, role="leader", group=a + 1, z0=position + velocity, offset=offset,
         ))
     return tuple(agents)
+
+
+def _group_sizes(src: _Source, space: ScenarioSpace) -> tuple[int, ...]:
+    """Followers of each group: ``space.followers`` each, at most MAX_FOLLOWER_AGENTS in all.
+
+    Each group's upper end leaves room for the later groups' lower ends;
+    :class:`ScenarioSpace` checks that the lower ends fit.
+    """
+    g = _count(src, space, "groups")
+    lo, hi = space.followers
+    room = MAX_FOLLOWER_AGENTS - g
+    sizes = []
+    for m in range(g):
+        f = src.integer(lo, min(hi, room - lo * (g - m - 1)), lo)
+        sizes.append(f)
+        room -= f
+    return tuple(sizes)
+
+
+def _group_agents(src: _Source, space: ScenarioSpace, sizes: Sequence[int], R: float,
+                  v_cap: float) -> tuple[AgentSpec, ...]:
+    """Leaders 1..g, then each group's followers on the slots of a drawn pattern.
+
+    Every UAV starts on its desired position (the module docstring gives the
+    separations), so a follower scenario starts in formation up to the jitter.
+    """
+    spacing = _parameter(src, space, "spacing")
+    pitch = round(2 * R + spacing, 10)
+    jitter_q = _SPECS["jitter"].quantum
+    jitter_bound = _jitter_bound(min(space.jitter, spacing / 4))
+    g = len(sizes)
+    leaders = [(m + 1, (0.0, _centred(m, g, _GROUP_PITCH * pitch), 0.0)) for m in range(g)]
+    followers = []
+    for m, f in enumerate(sizes):
+        pattern = SLOT_PATTERNS[src.choice(space.slots)]
+        followers += [(m + 1, (round(x * pitch, 10), round(y * pitch, 10), 0.0))
+                      for x, y in pattern[:f]]
+    agents = []
+    for k, (group, offset) in enumerate(leaders + followers):
+        leader = k < g
+        # where the UAV should be relative to p_r: a follower's d_mr + d_irm
+        desired = offset if leader else tuple(
+            round(a + b, 10) for a, b in zip(leaders[group - 1][1], offset, strict=True))
+        jitter = tuple(_symmetric(src, jitter_bound, jitter_q) for _ in range(3))
+        position = tuple(round(p + j, 10) for p, j in zip(desired, jitter, strict=True))
+        agents.append(AgentSpec(
+            id=k + 1, role="leader" if leader else "follower", group=group,
+            z0=position + _velocity(src, space, v_cap), offset=offset,
+        ))
+    return tuple(agents)
+
+
+def _groups_edges(agents: Sequence[AgentSpec]) -> tuple[tuple[int, int], ...]:
+    """epsilon^4 of eq. (50) (``neighbours = "groups"``): leader pairs and pairs within a group."""
+    leaders = [a for a in agents if a.role == "leader"]
+    edges = {(a.id, b.id) for i, a in enumerate(leaders) for b in leaders[i + 1:]}
+    edges |= {(a.id, b.id) for i, a in enumerate(agents) for b in agents[i + 1:]
+              if a.group == b.group}
+    return tuple(sorted(edges))
 
 
 def _frequency(src: _Source, peak_speed: float) -> tuple[float, float]:
@@ -696,7 +851,9 @@ def build_scenario(space: ScenarioSpace, src: _Source) -> Scenario:
     ScenarioError
         Only if the construction itself is wrong (a bug, never bad luck).
     """
-    n = _count(src, space, "agents")
+    law = src.choice(space.laws)
+    # followers per group; a leader-law scenario is n groups of a leader alone
+    sizes = (0,) * _count(src, space, "agents") if law == "leader" else _group_sizes(src, space)
     n_obs = _count(src, space, "obstacles")
     steps = _count(src, space, "steps")
     N = _count(src, space, "horizon")
@@ -714,18 +871,30 @@ def build_scenario(space: ScenarioSpace, src: _Source) -> Scenario:
         P=tuple(tuple(diagonal[i] if i == j else 0.0 for j in range(6)) for i in range(6)),
         R=R, vo_steps=vo_steps, initial_plan=src.choice(space.initial_plans),
     )
-    agents = _agents(src, space, n, R, v_cap)
+    if law != "leader":
+        controller = replace(
+            controller, beta=_parameter(src, space, "beta"),
+            gamma=_parameter(src, space, "gamma"), strategy=law,
+            N_f=src.integer(*space.N_f, min(max(NOMINAL_N_F, space.N_f[0]), space.N_f[1])),
+        )
+        agents = _group_agents(src, space, sizes, R, v_cap)
+    else:
+        agents = _agents(src, space, len(sizes), R, v_cap)
     depth = space.distance[1]
     obstacles = tuple(_obstacle(src, space, i, R, depth) for i in range(n_obs))
     reference = _reference(src, space, v_cap)
     topology = _topology(src, space, [a.id for a in agents])
+    if law != "leader":
+        topology = replace(topology, neighbours_edges=_groups_edges(agents))
     motions = ", ".join(
         "moving" if o.moving else "static" for o in obstacles
     ) or "none"
+    groups = (f" in {len(sizes)} group{'s' * (len(sizes) > 1)} ({sum(sizes)} {law}-level "
+              "followers)" if law != "leader" else "")
     scenario = Scenario(
         name="generated",
-        description=f"{n} agents, N = {N}, {steps} steps, obstacles: {motions}; drawn by "
-        "gfc_verify.strategies",
+        description=f"{len(agents)} agents{groups}, N = {N}, {steps} steps, obstacles: "
+        f"{motions}; drawn by gfc_verify.strategies",
         model=model, controller=controller, agents=agents, topology=topology,
         reference=reference, obstacles=obstacles, simulation=SimulationSpec(steps=steps),
     )

@@ -3,8 +3,18 @@
 Scenario ``i`` of the sweep with seed ``S`` is
 :func:`gfc_verify.strategies.sample_scenario` ``(space, S, i)``: it depends on
 ``(S, i)`` alone, so any worker can run any scenario, in any order, and a
-sweep can stop and resume.  Each scenario is simulated, every claim of
-Theorem 1 is checked, and the outcome becomes one row of an SQLite table.
+sweep can stop and resume.  Each scenario is simulated, every claim is
+checked (Theorem 1 for the leaders, Theorems 2-3 for each follower group), and
+the outcome becomes one row of an SQLite table.
+
+Claims and scopes.  A claim name can be checked by several scopes (the
+leaders, ``group 1``, ...), and a scenario has as many scopes as it has
+groups with followers.  The table has fixed columns per claim name of
+:data:`~gfc_verify.hunt.HUNTABLE_CLAIMS`: the verdict, margin and tolerance of
+the worst scope (:func:`~gfc_verify.hunt.worst_of`) and the name of that
+scope; they are NULL when no scope checked the name (a follower-only claim on
+a leader-only scenario).  Every scope's full result is kept in
+``claims_json``.
 
 Storage.  The database is in WAL mode and each finished scenario is
 committed in its own transaction by the coordinating process, so a SIGKILL
@@ -49,10 +59,10 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
-from gfc_verify.claims import CLAIMS, check_all
+from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
-from gfc_verify.hunt import int_at_least, worst_of
+from gfc_verify.hunt import HUNTABLE_CLAIMS, int_at_least, scenario_law, worst_of
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.strategies import (
     DEFAULT_SPACE,
@@ -80,10 +90,11 @@ __all__ = [
     "run_sweep",
 ]
 
-#: Version of the table layout, stored in the database's ``sweep_meta`` table.
-DB_FORMAT_VERSION = 1
+#: Version of the table layout, stored in the database's ``sweep_meta`` table
+#: (2: follower claims, the worst scope's name, the law and follower count).
+DB_FORMAT_VERSION = 2
 
-_PER_CLAIM = ("verdict", "margin", "tolerance")
+_PER_CLAIM = ("verdict", "margin", "tolerance", "scope")
 _VERDICT_COLOURS = {"holds": "#4c72b0", "within_precision": "#dd8452", "violated": "#c44e52"}
 
 
@@ -155,6 +166,7 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
         "agents": len(scenario.agents), "obstacles": len(scenario.obstacles),
         "moving_obstacles": sum(o.moving for o in scenario.obstacles),
         "steps": scenario.simulation.steps, "horizon": scenario.controller.N,
+        "law": scenario_law(scenario), "followers": len(scenario.follower_ids),
         "worker": f"{socket.gethostname()}:{os.getpid()}", "error": None,
     }
     try:
@@ -174,11 +186,15 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
         {str(v): int(c) for v, c in zip(values, counts, strict=True)}, sort_keys=True
     )
     row["fallbacks"] = int(trace.fallback.sum())
-    for claim in CLAIMS:
+    checked = {r.claim for r in results}
+    for claim in HUNTABLE_CLAIMS:
+        if claim not in checked:
+            continue  # no scope has this claim: its columns stay NULL
         r = worst_of(results, claim)
         row[f"{claim}_verdict"] = r.verdict
         row[f"{claim}_margin"] = _finite(r.worst_margin)
         row[f"{claim}_tolerance"] = r.tolerance
+        row[f"{claim}_scope"] = r.scope
     row["claims_json"] = json.dumps([_json_ready(r.to_dict()) for r in results])
     row["wall_s"] = time.perf_counter() - start
     return row
@@ -204,9 +220,10 @@ def _columns() -> list[tuple[str, str]]:
         ("seed", "INTEGER NOT NULL"), ("idx", "INTEGER NOT NULL"),
         ("scenario_toml", "TEXT NOT NULL"), ("agents", "INTEGER"), ("obstacles", "INTEGER"),
         ("moving_obstacles", "INTEGER"), ("steps", "INTEGER"), ("horizon", "INTEGER"),
+        ("law", "TEXT"), ("followers", "INTEGER"),
     ]
-    kinds = {"verdict": "TEXT", "margin": "REAL", "tolerance": "REAL"}
-    cols += [(f"{c}_{p}", kinds[p]) for c in CLAIMS for p in _PER_CLAIM]
+    kinds = {"verdict": "TEXT", "margin": "REAL", "tolerance": "REAL", "scope": "TEXT"}
+    cols += [(f"{c}_{p}", kinds[p]) for c in HUNTABLE_CLAIMS for p in _PER_CLAIM]
     cols += [
         ("claims_json", "TEXT"), ("status_counts", "TEXT"), ("fallbacks", "INTEGER"),
         ("simulate_s", "REAL"), ("check_s", "REAL"), ("wall_s", "REAL"),
@@ -242,7 +259,7 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
         tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     except sqlite3.Error as err:
         raise SweepError(f"sweep database '{path}': cannot be opened as SQLite ({err}).") from None
-    claims = ",".join(CLAIMS)
+    claims = ",".join(HUNTABLE_CLAIMS)
     if "sweep_meta" not in tables:
         if space is None or tables:
             conn.close()
@@ -472,7 +489,7 @@ def sweep_report(db: str | Path, confidence: float = 0.95) -> SweepReport:
                               ).fetchone()[0]
         seeds = dict(conn.execute("SELECT seed, COUNT(*) FROM scenarios GROUP BY seed"))
         rates = []
-        for claim in CLAIMS:
+        for claim in HUNTABLE_CLAIMS:
             counts = dict.fromkeys(VERDICTS, 0)
             counts.update(conn.execute(
                 f'SELECT "{claim}_verdict", COUNT(*) FROM scenarios '
@@ -541,7 +558,7 @@ def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
     conn = open_db(db)
     written = []
     try:
-        for claim in CLAIMS:
+        for claim in HUNTABLE_CLAIMS:
             data = conn.execute(
                 f'SELECT "{claim}_margin", "{claim}_tolerance", "{claim}_verdict" FROM scenarios '
                 f'WHERE "{claim}_margin" IS NOT NULL').fetchall()

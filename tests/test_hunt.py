@@ -26,16 +26,24 @@ from gfc_verify.dmpc import simulate
 from gfc_verify.hunt import (
     CLOSEST_FILE,
     COUNTEREXAMPLE_FILE,
+    FOLLOWER_ONLY_CLAIMS,
     SUMMARY_FILE,
     evaluate,
     hunt,
+    space_for_claim,
     worst_of,
     write_hunt,
 )
 from gfc_verify.plots import FIGURE_FILES
 from gfc_verify.report import REQUIRED_KEYS
 from gfc_verify.scenario import load_scenario, loads_scenario
-from gfc_verify.strategies import ScenarioSpace, space_toml
+from gfc_verify.strategies import (
+    DEFAULT_SPACE,
+    FOLLOWER_LAWS,
+    FOLLOWER_SPACE,
+    ScenarioSpace,
+    space_toml,
+)
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
 
@@ -101,8 +109,9 @@ def test_hunt_summary_states_size_margin_and_budget(eta_hunt):
     assert summary["examples"] == summary["search_examples"] + summary["shrink_examples"]
     assert summary["max_examples"] == 5 and summary["seed"] == 1 and summary["wall_s"] > 0
     cx = summary["counterexample"]
-    assert cx["size"] == {"agents": 2, "obstacles": 0, "moving_obstacles": 0, "steps": 10,
-                          "N": 3}
+    assert cx["size"] == {"agents": 2, "followers": 0, "obstacles": 0, "moving_obstacles": 0,
+                          "steps": 10, "N": 3}
+    assert cx["law"] == "leader"
     assert cx["verdict"] == "violated" and cx["worst_margin"] < -cx["tolerance"]
     assert cx["replay"]["worst_margin"] == cx["worst_margin"]
 
@@ -203,13 +212,44 @@ def test_ctrl_c_before_anything_is_found_still_writes_the_summary(monkeypatch, t
 def test_bad_hunt_options_exit_2_through_argparse(capsys):
     for argv in (["hunt", "--claim", "nope"], ["hunt", "--claim", "eta_nonpositive",
                                                "--max-examples", "0"],
-                 ["hunt", "--claim", "eta_nonpositive", "--law", "member"]):
+                 ["hunt", "--claim", "eta_nonpositive", "--law", "members"]):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2
     assert "Traceback" not in capsys.readouterr().err
     with pytest.raises(ValueError, match="unknown claim"):
         hunt("nope")
+
+
+def test_a_follower_only_claim_is_hunted_on_follower_scenarios_only():
+    assert set(FOLLOWER_ONLY_CLAIMS) == {"state_compatibility", "formation_bound",
+                                         "formation_bound_per_agent", "nu_root_identity"}
+    assert space_for_claim("formation_bound", DEFAULT_SPACE).laws == FOLLOWER_LAWS
+    mixed = ScenarioSpace(laws=("leader", "group"))
+    assert space_for_claim("nu_root_identity", mixed).laws == ("group",)
+    assert space_for_claim("eta_nonpositive", mixed) is mixed
+
+
+def test_follower_only_claim_with_only_the_leader_law_exits_2(tmp_path, capsys):
+    code = main(["hunt", "--claim", "formation_bound", "--law", "leader", "--out",
+                 str(tmp_path), "--quiet"])
+    assert code == 2
+    assert "follower groups only" in capsys.readouterr().err
+
+
+def test_follower_hunt_finds_shrinks_and_replays_a_formation_bound_violation(tmp_path):
+    """Without --space a follower-only claim searches FOLLOWER_SPACE; (40) fails at once."""
+    code, _, _ = cli("hunt", "--claim", "formation_bound", "--max-examples", "3",
+                     "--shrink-time", "5", "--out", str(tmp_path), "--quiet", "--no-plots")
+    assert code == 0
+    summary = strict_json(tmp_path / SUMMARY_FILE)
+    assert summary["found"] and summary["space"] == space_toml(FOLLOWER_SPACE)
+    cx = summary["counterexample"]
+    assert cx["law"] == "member" and cx["size"]["followers"] == 1
+    assert cx["size"]["agents"] == 2 and cx["verdict"] == "violated"
+    replayed = evaluate(load_scenario(tmp_path / COUNTEREXAMPLE_FILE), "formation_bound")
+    assert replayed.verdict == "violated" and replayed.scope == "group 1"
+    assert replayed.worst_margin == cx["worst_margin"] == cx["replay"]["worst_margin"]
 
 
 def _result(scope: str, verdict: str, margin: float) -> ClaimResult:
@@ -238,6 +278,7 @@ def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
     results = check_all(simulate(scenario), scenario)
     result = worst_of(results, entry["claim"])
     assert result.verdict == entry["verdict"]
+    assert result.scope == entry.get("scope", "leaders")
     # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
     assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
                         abs_tol=result.tolerance)

@@ -16,6 +16,11 @@ the toolkit:
 * each agent's Problem 2 is DPP;
 * the trace's save/load round trip, and the report's schema.
 
+Follower scenarios (both strategies) get the same checks except the
+candidate-cost equality, which is not an identity for a follower: its
+candidate's formation terms use the neighbours' new plans.  Instead, the
+nu root identity of (30)-(32) and DPP of Problems 4-5 are asserted.
+
 The strategy space is the default one with a shorter run and random
 topologies too (the identities do not depend on who communicates).
 """
@@ -35,6 +40,7 @@ from hypothesis import example, given
 from gfc_verify.claims import CLAIMS, VERDICTS, check_all
 from gfc_verify.claims.theorem1 import shifted_candidates
 from gfc_verify.dmpc import build_model, make_law, simulate
+from gfc_verify.hunt import worst_of
 from gfc_verify.metrics import leader_metrics
 from gfc_verify.model import zoh_closed_form
 from gfc_verify.report import REPORT_SCHEMA_VERSION, REQUIRED_KEYS, build_report, write_report
@@ -45,6 +51,9 @@ from gfc_verify.tolerances import IDENTITY_RTOL
 from gfc_verify.trace import Trace
 
 SPACE = ScenarioSpace(steps=(6, 12), topologies=TOPOLOGIES, motions=MOTIONS)
+# at most 4 UAVs and 8 steps: follower scenarios stay about a second each
+FOLLOWERS = ScenarioSpace(laws=("member", "group"), followers=(1, 2), groups=(1, 1),
+                          steps=(6, 8), topologies=TOPOLOGIES, motions=MOTIONS)
 CLAIM_KEYS = {"claim", "scope", "holds", "verdict", "worst_margin", "where", "violations",
               "tolerance", "n_checked", "within_precision", "note", "extra"}
 
@@ -90,7 +99,9 @@ def check_12_given_11(trace: Trace, s: Scenario) -> None:
                 continue
             gap = np.linalg.norm(p[:, a] - p[:, b], axis=-1) - 2 * R
             bound = slack_11[:, a] + slack_11[:, b]
-            assert (gap >= bound - 1e-9).all(), f"(12) below (11)'s bound for pair {i}, {j}"
+            # NaN pads the plans beyond a shorter horizon (a follower's N_f < N)
+            held = (gap >= bound - 1e-9) | np.isnan(gap) | np.isnan(bound)
+            assert held.all(), f"(12) below (11)'s bound for pair {i}, {j}"
 
 
 def assert_same(theirs, mine, name: str) -> None:
@@ -159,3 +170,21 @@ def test_every_agents_problem_is_dpp(s):
         problem = make_law(s, model, agent.id).problem.problem
         assert problem.is_dcp(dpp=True)
         assert problem.is_dpp("dcp", quad_form_dpp="qp")
+
+
+@given(scenarios(FOLLOWERS))
+@example(load_scenario(Path(__file__).parent / "data" / "small_group.toml"))
+def test_follower_identities_hold_on_the_simulated_scenario(s):
+    trace = run(s)
+    results = check_all(trace, s)
+    nu = worst_of(results, "nu_root_identity")
+    assert nu.scope == "group 1" and nu.verdict != "violated", nu
+    check_discretisation(trace, s)
+    check_12_given_11(trace, s)
+    check_round_trip(trace)
+    check_report(trace, s)
+    model = build_model(s)
+    for agent in s.agents:
+        problem = make_law(s, model, agent.id).problem.problem
+        assert problem.is_dcp(dpp=True), agent.id
+        assert problem.is_dpp("dcp", quad_form_dpp="qp"), agent.id

@@ -10,6 +10,7 @@ import contextlib
 import io
 import math
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, find, given, settings
 
@@ -17,7 +18,11 @@ from gfc_verify.cli import main
 from gfc_verify.scenario import ScenarioError, export_toml, loads_scenario
 from gfc_verify.strategies import (
     DEFAULT_SPACE,
+    FOLLOWER_SPACE,
+    MAX_FOLLOWER_AGENTS,
     NOMINAL,
+    SLOT_PATTERNS,
+    SUPPORTED_LAWS,
     ScenarioSpace,
     SpaceError,
     load_space,
@@ -29,6 +34,8 @@ from gfc_verify.strategies import (
 
 MOVING = ScenarioSpace(agents=(3, 3), obstacles=(2, 2), motions=("linear", "sinusoidal"),
                        references=("weave",), topologies=("random",))
+# every law, a shrink target "leader" first: what a user asks for with laws = [...]
+MIXED = ScenarioSpace(laws=SUPPORTED_LAWS)
 FIND = settings(database=None, max_examples=200, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -40,7 +47,12 @@ def assert_inside(s, space: ScenarioSpace) -> None:
     """Every property the construction promises, checked on one scenario."""
     assert loads_scenario(export_toml(s)) == s
     c, m = s.controller, s.model
-    for count, (lo, hi) in ((len(s.agents), space.agents), (len(s.obstacles), space.obstacles),
+    if s.follower_ids:
+        assert_followers_inside(s, space)
+    else:
+        assert space.agents[0] <= len(s.agents) <= space.agents[1]
+        assert "leader" in space.laws
+    for count, (lo, hi) in ((len(s.obstacles), space.obstacles),
                             (s.simulation.steps, space.steps), (c.N, space.horizon),
                             (c.vo_steps, space.vo_steps)):
         assert lo <= count <= hi
@@ -51,13 +63,15 @@ def assert_inside(s, space: ScenarioSpace) -> None:
         lo, hi = getattr(space, name)
         assert lo - 1e-9 <= value <= hi + 1e-9, name
         assert _multiple(value, quantum), (name, value)
-    assert {a.role for a in s.agents} <= set(space.laws)
     assert c.initial_plan in space.initial_plans
-    # eq. (9) with the promised room: at least 2R + spacing apart at k = 0
+    # eq. (9) with the promised room: leaders at least 2R + spacing apart at k = 0,
+    # followers (started near their slots) at least 2R; desired positions 2R + spacing
+    room = 0.0 if s.follower_ids else space.spacing[0]
     for i, a in enumerate(s.agents):
         for b in s.agents[i + 1:]:
-            assert math.dist(a.z0[:3], b.z0[:3]) >= 2 * c.R + space.spacing[0] - 1e-9
-            assert math.dist(a.offset, b.offset) >= 2 * c.R + space.spacing[0] - 1e-9
+            assert math.dist(a.z0[:3], b.z0[:3]) >= 2 * c.R + room - 1e-9
+            gap = np.linalg.norm(s.absolute_offset(a.id) - s.absolute_offset(b.id))
+            assert gap >= 2 * c.R + space.spacing[0] - 1e-9
     cap = min(m.v_max[0], m.u_max[0], space.initial_speed)
     for a in s.agents:
         assert all(abs(v) <= cap + 1e-9 for v in a.z0[3:])
@@ -69,6 +83,39 @@ def assert_inside(s, space: ScenarioSpace) -> None:
             assert math.dist(a.z0[:2], centre) >= c.R + o.radius + 0.5 - 1e-9
         speed = abs(o.velocity(s.model.Ts * s.simulation.steps * 0.37))
         assert (speed <= space.obstacle_speed + 1e-9).all()
+
+
+def assert_followers_inside(s, space: ScenarioSpace) -> None:
+    """The group structure of a follower scenario: sizes, slots, parameters, neighbours."""
+    c = s.controller
+    assert c.strategy in space.laws and c.strategy != "leader"
+    assert len(s.agents) <= MAX_FOLLOWER_AGENTS
+    groups = sorted({a.group for a in s.agents})
+    assert space.groups[0] <= len(groups) <= space.groups[1]
+    assert list(s.leader_ids) == groups == list(range(1, len(groups) + 1))
+    for m in groups:
+        followers = s.followers_of(m)
+        assert space.followers[0] <= len(followers) <= space.followers[1]
+        # the offsets d_irm are the first slots of a pattern, in units of 2R + spacing
+        offsets = np.array([s.agent(i).offset for i in followers])
+        pitch = np.abs(offsets[0][offsets[0] != 0]).min()
+        assert 2 * c.R + space.spacing[0] - 1e-9 <= pitch <= 2 * c.R + space.spacing[1] + 1e-9
+        cells = [tuple(v) for v in np.round(offsets[:, :2] / pitch).astype(int).tolist()]
+        np.testing.assert_allclose(offsets[:, :2], np.array(cells) * pitch, atol=1e-9)
+        assert (offsets[:, 2] == 0).all()
+        assert any(tuple(map(tuple, SLOT_PATTERNS[name][:len(cells)])) == tuple(cells)
+                   for name in space.slots)
+    for value, name in ((c.beta, "beta"), (c.gamma, "gamma")):
+        lo, hi = getattr(space, name)
+        assert lo - 1e-9 <= value <= hi + 1e-9, name
+    assert 0.0 < c.gamma < 1.0
+    assert 2 <= space.N_f[0] <= c.N_f <= space.N_f[1]
+    # neighbours epsilon^4: every leader pair and every pair within a group
+    ids = s.agent_ids
+    expected = {(a, b) for i, a in enumerate(ids) for b in ids[i + 1:]
+                if s.agent(a).group == s.agent(b).group
+                or (s.agent(a).role == s.agent(b).role == "leader")}
+    assert set(s.topology.neighbours_edges) == expected
 
 
 @given(scenarios())
@@ -83,6 +130,38 @@ def test_a_restricted_space_is_respected(s):
     assert_inside(s, MOVING)
     assert len(s.agents) == 3 and all(o.moving for o in s.obstacles)
     assert s.reference.kind == "input" and "sin" in s.reference.segments[0].u[1].source
+
+
+@given(scenarios(MIXED))
+def test_follower_scenarios_are_valid_and_inside_the_space(s):
+    assert_inside(s, MIXED)
+
+
+@pytest.mark.parametrize("index", range(12))
+def test_sampled_follower_scenarios_are_valid(index):
+    s = sample_scenario(FOLLOWER_SPACE, 3, index)
+    assert s.follower_ids and loads_scenario(export_toml(s)) == s
+    assert_inside(s, FOLLOWER_SPACE)
+
+
+def test_shrinking_a_follower_scenario_reaches_one_follower_and_paper_values():
+    """Member law, one group, one follower on the first wedge slot, beta 1, gamma 0.9, N_f 3."""
+    s = find(scenarios(MIXED), lambda s: bool(s.follower_ids), settings=FIND)
+    c = s.controller
+    assert (len(s.agents), s.follower_ids, c.strategy) == (2, (2,), "member")
+    assert (c.beta, c.gamma, c.N_f, c.R, c.N, s.simulation.steps) == (1.0, 0.9, 3, 0.5, 3, 10)
+    leader, follower = s.agents
+    assert leader.offset == (0.0, 0.0, 0.0) and follower.offset == (-2.0, -2.0, 0.0)
+    assert [a.z0 for a in s.agents] == [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                                        (-2.0, -2.0, 0.0, 0.0, 0.0, 0.0)]
+    assert s.topology.neighbours_edges == ((1, 2),)
+
+
+def test_shrinking_two_groups_gives_one_follower_each():
+    s = find(scenarios(MIXED), lambda s: len(s.leader_ids) == 2 and s.follower_ids,
+             settings=FIND)
+    assert (s.leader_ids, s.followers_of(1), s.followers_of(2)) == ((1, 2), (3,), (4,))
+    assert s.controller.strategy == "member"
 
 
 @pytest.mark.parametrize("index", range(12))
@@ -121,7 +200,7 @@ def test_shrinking_keeps_a_moving_obstacle_simple():
 
 
 def test_space_file_round_trip(tmp_path):
-    for space in (DEFAULT_SPACE, MOVING):
+    for space in (DEFAULT_SPACE, MOVING, MIXED, FOLLOWER_SPACE):
         path = tmp_path / "space.toml"
         path.write_text(space_toml(space), encoding="utf-8")
         assert load_space(path) == space
@@ -136,7 +215,10 @@ BAD_SPACES = [
     ("agents = 3", "agents", "array [low, high]"),
     ("Ts = [0.11, 0.12]", "Ts", "no multiple of its quantum 0.05"),
     ("R = [0.5, nan]", "R", "finite"),
-    ('laws = ["member"]', "laws", "leader-only"),
+    ('laws = ["members"]', "laws", "'leader', 'member', 'group'"),
+    ("groups = [1, 3]\nfollowers = [2, 3]", "followers", "exceed the 6 UAVs"),
+    ("gamma = [0.5, 1.0]", "gamma", "within [0.05, 0.95]"),
+    ("N_f = [1, 3]", "N_f", "within [2, 20]"),
     ("motions = []", "motions", "at least one"),
     ('motions = ["static", "static"]', "motions", "twice"),
     ('topologies = ["ring"]', "topologies", "'complete', 'random'"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 import os
 import signal
@@ -23,6 +24,7 @@ import pytest
 
 from gfc_verify.claims import CLAIMS
 from gfc_verify.cli import main
+from gfc_verify.hunt import FOLLOWER_ONLY_CLAIMS, HUNTABLE_CLAIMS
 from gfc_verify.scenario import loads_scenario
 from gfc_verify.strategies import ScenarioSpace, sample_scenario, space_toml
 from gfc_verify.sweep import (
@@ -38,8 +40,12 @@ from gfc_verify.sweep import (
 
 TINY = ScenarioSpace(agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 1),
                      vo_steps=(0, 2))
-RESULT_COLUMNS = ["idx", "scenario_toml", "claims_json", "status_counts", "fallbacks"] + [
-    f"{c}_{p}" for c in CLAIMS for p in ("verdict", "margin", "tolerance")]
+RESULT_COLUMNS = ["idx", "scenario_toml", "claims_json", "status_counts", "fallbacks", "law",
+                  "followers"] + [f"{c}_{p}" for c in HUNTABLE_CLAIMS
+                                  for p in ("verdict", "margin", "tolerance", "scope")]
+# one group of a leader and one or two followers, 8 steps: a follower row in about a second
+FOLLOWERS = ScenarioSpace(laws=("member", "group"), groups=(1, 1), followers=(1, 2),
+                          horizon=(3, 3), steps=(8, 8), obstacles=(0, 0), vo_steps=(0, 2))
 
 
 def rows(db: Path, seed: int = 1) -> list[tuple]:
@@ -97,6 +103,10 @@ def test_each_scenario_is_one_row_with_every_claim_and_the_drawn_scenario(refere
         record = dict(zip(RESULT_COLUMNS, r, strict=True))
         assert loads_scenario(record["scenario_toml"]) == sample_scenario(TINY, 1, record["idx"])
         assert all(record[f"{c}_verdict"] is not None for c in CLAIMS)
+        assert all(record[f"{c}_scope"] == "leaders" for c in CLAIMS)
+        # a leader-only scenario has no follower group to check these for
+        assert all(record[f"{c}_verdict"] is None for c in FOLLOWER_ONLY_CLAIMS)
+        assert (record["law"], record["followers"]) == ("leader", 0)
         assert "optimal" in record["status_counts"]
     conn = sqlite3.connect(reference_db)
     mode = conn.execute("PRAGMA journal_mode").fetchone()[0]
@@ -106,10 +116,27 @@ def test_each_scenario_is_one_row_with_every_claim_and_the_drawn_scenario(refere
     assert mode == "wal" and all(t > 0 for t in timings)
 
 
+@pytest.mark.parametrize("index", [0, 1])
+def test_a_follower_row_stores_every_claim_with_the_scope_of_its_worst(index):
+    row = run_scenario(FOLLOWERS, 2, index)
+    scenario = loads_scenario(row["scenario_toml"])
+    assert row["error"] is None and row["law"] == scenario.controller.strategy
+    assert row["followers"] == len(scenario.follower_ids) >= 1
+    scopes = {}
+    for result in json.loads(row["claims_json"]):
+        scopes.setdefault(result["claim"], set()).add(result["scope"])
+    assert set(scopes) == set(HUNTABLE_CLAIMS)
+    for claim in HUNTABLE_CLAIMS:
+        assert row[f"{claim}_verdict"] is not None
+        assert row[f"{claim}_scope"] in scopes[claim]
+    assert {row[f"{c}_scope"] for c in FOLLOWER_ONLY_CLAIMS} == {"group 1"}
+
+
 def test_a_worker_row_equals_the_stored_row(reference_db):
     row = run_scenario(TINY, 1, 5)
     stored = dict(zip(RESULT_COLUMNS, rows(reference_db)[5], strict=True))
-    assert all(row[c] == stored[c] for c in RESULT_COLUMNS)
+    # a leader-only row leaves the follower-only columns out (NULL when stored)
+    assert all(row.get(c) == stored[c] for c in RESULT_COLUMNS)
 
 
 def test_resume_skips_finished_seeds_and_extends_the_sample(tmp_path, reference_db):
@@ -229,10 +256,11 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference_db):
 def test_report_rates_intervals_and_histograms(reference_db, tmp_path):
     report = sweep_report(reference_db)
     assert report.rows == 12 and report.errors == 0 and report.seeds == {1: 12}
-    assert [r.claim for r in report.claims] == list(CLAIMS)
+    assert [r.claim for r in report.claims] == list(HUNTABLE_CLAIMS)
     for r in report.claims:
-        assert sum(r.counts.values()) == 12
-        assert r.checked == 12 - r.counts["not_checked"]
+        # leader-only rows: the follower-only claims have no scope, hence no verdict
+        assert sum(r.counts.values()) == (12 if r.claim in CLAIMS else 0)
+        assert r.checked == sum(r.counts.values()) - r.counts["not_checked"]
         if r.checked:
             assert r.rate == r.counts["violated"] / r.checked
             assert (r.low, r.high) == wilson_interval(r.counts["violated"], r.checked)
