@@ -251,16 +251,17 @@ class LeaderLaw:
         self.problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
-        fallback = False
+        fallback, cost = False, None
         if solve:
             sol = self.problem.solve()
             status, elapsed = sol.status, sol.solve_time
             if sol.usable:
-                u_plan, z_plan = sol.u, sol.z
+                u_plan, z_plan, cost = sol.u, sol.z, sol.cost
             else:
                 fallback = True
                 diagnosis = self.problem.diagnose()
-        cost, _ = self.problem.evaluate(u_plan, z_plan)
+        if cost is None:  # the plan in force was not solved for: price it
+            cost, _ = self.problem.evaluate(u_plan, z_plan)
         eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
             u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis
