@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import functools
+from types import SimpleNamespace
 
+import clarabel
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -12,10 +14,12 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from gfc_verify.model import discretise
+from gfc_verify.problems import solver as solver_module
 from gfc_verify.problems.p1_terminal_leader import (
     TerminalProblem,
     terminal_value_closed_form,
 )
+from gfc_verify.problems.solver import METHODS
 from gfc_verify.terminal import lambda_matrix
 
 TAU_V, TS, ALPHA, RHO = 3.0, 0.2, 1.0, 0.1
@@ -97,13 +101,38 @@ def test_terminal_law_infeasible_at_zero_error():
     assert problem().solve(np.zeros(6), np.ones(3), 10.0).status == "infeasible"
 
 
-def test_solver_error_is_reported_not_raised(monkeypatch):
+class _FailingClarabel:
+    """Stand-in for ``clarabel.DefaultSolver``, the one call both solve methods make.
+
+    ``mode="raise"``: the constructor raises CVXPY's SolverError; ``mode="status"``:
+    ``solve()`` returns Clarabel's NumericalError status and no point.
+    """
+
+    mode = "raise"
+
+    def __init__(self, *args, **kwargs):
+        if self.mode == "raise":
+            raise cp.error.SolverError("forced")
+
+    def is_data_update_allowed(self):
+        return False
+
+    def solve(self):
+        return SimpleNamespace(
+            status="NumericalError", x=None, z=None, s=None,
+            obj_val=float("nan"), solve_time=0.0, iterations=0,
+        )
+
+
+@pytest.mark.parametrize("mode", ["raise", "status"])
+@pytest.mark.parametrize("method", METHODS)
+def test_solver_error_is_reported_not_raised(monkeypatch, method, mode):
     tp = TerminalProblem(G, H, P_LEADER, ALPHA, RHO)
-
-    def fail(*args, **kwargs):
-        raise cp.error.SolverError("forced")
-
-    monkeypatch.setattr(tp.problem, "solve", fail)
+    monkeypatch.setattr(solver_module, "DEFAULT_METHOD", method)
+    monkeypatch.setattr(_FailingClarabel, "mode", mode)
+    # Both methods look up clarabel.DefaultSolver at call time (CVXPY's
+    # Clarabel interface and gfc_verify.problems.compiled alike).
+    monkeypatch.setattr(clarabel, "DefaultSolver", _FailingClarabel)
     sol = tp.solve(np.eye(6)[0], np.zeros(3), 2.0)
     assert sol.status == "solver_error"
     assert sol.K is None and np.isnan(sol.objective)

@@ -66,14 +66,14 @@ def solve_status(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     start = time.perf_counter()
-    if method == "compiled":
-        status = compiled(problem).solve(warm_start=warm_start)
-        return status, time.perf_counter() - start
     try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=cp.CLARABEL, warm_start=warm_start, **SOLVER_SETTINGS)
-        status = str(problem.status)
+        if method == "compiled":
+            status = compiled(problem).solve(warm_start=warm_start)
+        else:
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                problem.solve(solver=cp.CLARABEL, warm_start=warm_start, **SOLVER_SETTINGS)
+            status = str(problem.status)
     except cp.error.SolverError:
         status = "solver_error"
     return status, time.perf_counter() - start

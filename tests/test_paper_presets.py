@@ -1,0 +1,55 @@
+"""The paper's scenarios end to end: the findings the proofs/ walkthroughs cite.
+
+Slow (a minute or more): deselected by default, run with ``pytest -m slow``.
+They pin verdicts and the paper-comparable metrics, not exact counts, which
+may move with the BLAS build.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import pytest
+
+from gfc_verify import check_all, load_preset, simulate
+from gfc_verify.metrics import metrics_for
+
+pytestmark = pytest.mark.slow
+
+
+@functools.cache
+def _run(name: str):
+    scenario = load_preset(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario)
+    verdicts = {(c.scope, c.claim): c for c in check_all(trace, scenario)}
+    return verdicts, metrics_for(trace, scenario)
+
+
+def test_leader_law_on_section_41_keeps_the_papers_distances_but_not_eta():
+    verdicts, metrics = _run("paper-4.1-leader")
+    assert verdicts["leaders", "eta_nonpositive"].verdict == "violated"
+    assert verdicts["leaders", "lyapunov_decrease"].holds
+    assert verdicts["leaders", "collision_safety"].verdict == "holds"
+    assert metrics["d_ij_min"]["value"] == pytest.approx(2 * 2**0.5, rel=1e-6)
+    assert metrics["d_obs_min"]["value"] == pytest.approx(3.5, abs=1e-4)
+
+
+def test_member_level_law_on_section_41_fails_feasibility_and_safety():
+    verdicts, metrics = _run("paper-4.1")
+    assert verdicts["group 4", "recursive_feasibility"].verdict == "violated"
+    assert verdicts["group 4", "eta_nonpositive"].verdict == "violated"
+    assert verdicts["group 4", "nu_root_identity"].verdict == "holds"
+    assert verdicts["group 4", "collision_safety"].verdict == "violated"
+    assert metrics["t_formation"] is None and metrics["t_tracking"] is None
+
+
+def test_group_level_law_on_section_42_breaks_41_at_the_start():
+    verdicts, metrics = _run("paper-4.2-group")
+    for group in (1, 2, 3):
+        bound = verdicts[f"group {group}", "lyapunov_bound"]
+        assert bound.verdict == "violated" and bound.where["k"] == 1
+        assert verdicts[f"group {group}", "formation_bound"].verdict == "violated"
+    assert metrics["d_obs_min"]["value"] >= 2.5 - 1e-4
