@@ -142,6 +142,7 @@ class CompiledProblem:
         self.cones = dims_to_solver_cones(data[CLARABEL.DIMS])
         self._variables = self._variable_map(problem, chain, inverse_data, prog)
         self._solver: clarabel.DefaultSolver | None = None
+        self._settings = clarabel_settings()  # parsed once; Clarabel copies it
 
     @staticmethod
     def _variable_map(problem, chain, inverse_data, prog) -> list:
@@ -220,7 +221,7 @@ class CompiledProblem:
             solver.update(P=P_data, q=q, A=A_data, b=b)
         else:
             P, A = self.matrices(P_data, A_data)
-            solver = clarabel.DefaultSolver(P, q, A, b, self.cones, clarabel_settings())
+            solver = clarabel.DefaultSolver(P, q, A, b, self.cones, self._settings)
             self._solver = solver
         result = solver.solve()
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.params import assign
 from gfc_verify.problems.solver import SOLVED, solve_status
 
 __all__ = [
@@ -198,10 +199,10 @@ class TerminalProblem:
         """
         dz_N = np.asarray(dz_N, dtype=float)
         w = np.asarray(w, dtype=float)
-        self.dz_N.value = dz_N
-        self.w.value = w
-        self.constant.value = float(self.alpha * dz_N @ dz_N - dz_N @ self.P @ dz_N)
-        self.stage_cost_0.value = float(stage_cost_0)
+        assign(self.dz_N, dz_N)
+        assign(self.w, w)
+        assign(self.constant, float(self.alpha * dz_N @ dz_N - dz_N @ self.P @ dz_N))
+        assign(self.stage_cost_0, float(stage_cost_0))
         eta_closed_form = terminal_value_closed_form(
             self.G, self.H, self.P, self.alpha, self.rho, dz_N, w
         ) - float(stage_cost_0)

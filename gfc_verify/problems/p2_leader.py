@@ -47,6 +47,7 @@ from gfc_verify.problems.convexify import (
     ball_exclusion_rows,
     cylinder_exclusion_rows,
 )
+from gfc_verify.problems.params import assign
 from gfc_verify.problems.solver import SOLVED, solve_status
 
 __all__ = [
@@ -288,53 +289,58 @@ class LeaderProblem:
 
     def _ray_map(self) -> np.ndarray:
         """Stacked ``S_t = [I, t I]`` mapping z(N) to ray points p(N) + t v(N), (3W, 6)."""
-        eye = np.eye(3)
-        return np.vstack([np.hstack([eye, t * eye]) for t in self.ray_t])
+        cached = getattr(self, "_ray_map_cache", None)
+        if cached is None:  # built once: the same array every step
+            eye = np.eye(3)
+            cached = np.vstack([np.hstack([eye, t * eye]) for t in self.ray_t])
+            cached.flags.writeable = False
+            self._ray_map_cache = cached
+        return cached
 
     # ------------------------------------------------------------- step data
     def set_data(self, data: LeaderData) -> None:
         """Write one step's data into the Parameters (derived quantities in numpy)."""
         N, W, R, par = self.N, self.vo_steps, self.R, self.par
-        self.z0.value = data.z0
-        self.z_ref.value = data.z_ref
-        self.u_ref.value = data.u_ref
+        assign(self.z0, data.z0)
+        assign(self.z_ref, data.z_ref)
+        assign(self.u_ref, data.u_ref)
         p_hat = data.z_hat[:, 0:3]
         if self.n_nb:
             p_hat_nb = data.z_hat_nb[:, :, 0:3]  # (n_nb, N+1, 3)
             mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
-            par["p_hat"].value = p_hat
-            par["mu"].value = mu_ij.min(axis=0)
+            assign(par["p_hat"], p_hat)
+            assign(par["mu"], mu_ij.min(axis=0))
             S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
             a, b = ball_exclusion_rows(
                 np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l
             )
-            par["A_f"].value = a[:, :N].reshape(-1, 6)
-            par["b_f"].value = b[:, :N].reshape(-1)
-            par["A_14b"].value = a[:, N]
-            par["b_14b"].value = b[:, N]
+            assign(par["A_f"], a[:, :N].reshape(-1, 6))
+            assign(par["b_f"], b[:, :N].reshape(-1))
+            assign(par["A_14b"], a[:, N])
+            assign(par["b_14b"], b[:, N])
             if W:
                 ray_i = ray_points(data.z_hat[N], self.ray_t)  # (W, 3)
                 ray_j = ray_points(data.z_hat_nb[:, N], self.ray_t)  # (n_nb, W, 3)
                 mu_ray_ij = pairwise_mu(ray_i[None], ray_j, R)  # (n_nb, W)
-                par["ray_hat"].value = ray_i.reshape(-1)
-                par["mu_ray"].value = mu_ray_ij.min(axis=0)
+                assign(par["ray_hat"], ray_i.reshape(-1))
+                assign(par["mu_ray"], mu_ray_ij.min(axis=0))
                 S_t = self._ray_map().reshape(W, 3, 6)
                 a, b = ball_exclusion_rows(
                     np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
                     np.broadcast_to(S_t, (self.n_nb, W, 3, 6)),
                 )
-                par["A_15b"].value = a.reshape(-1, 6)
-                par["b_15b"].value = b.reshape(-1)
+                assign(par["A_15b"], a.reshape(-1, 6))
+                assign(par["b_15b"], b.reshape(-1))
         if self.n_obs:
             r = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
             S_xy = np.broadcast_to(np.eye(2, 6), (self.n_obs, N + 1, 2, 6))
             a, b = cylinder_exclusion_rows(
                 np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy
             )
-            par["A_g"].value = a[:, :N].reshape(-1, 6)
-            par["b_g"].value = b[:, :N].reshape(-1)
-            par["A_14c"].value = a[:, N]
-            par["b_14c"].value = b[:, N]
+            assign(par["A_g"], a[:, :N].reshape(-1, 6))
+            assign(par["b_g"], b[:, :N].reshape(-1))
+            assign(par["A_14c"], a[:, N])
+            assign(par["b_14c"], b[:, N])
             if W:
                 ray_i = ray_points(data.z_hat[N], self.ray_t)[:, 0:2]  # (W, 2)
                 ray_o = (
@@ -346,8 +352,8 @@ class LeaderProblem:
                     np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
                     np.broadcast_to(S_t, (self.n_obs, W, 2, 6)),
                 )
-                par["A_15c"].value = a.reshape(-1, 6)
-                par["b_15c"].value = b.reshape(-1)
+                assign(par["A_15c"], a.reshape(-1, 6))
+                assign(par["b_15c"], b.reshape(-1))
 
     # ----------------------------------------------------------------- solve
     def solve(self) -> LeaderSolution:
@@ -366,7 +372,8 @@ class LeaderProblem:
         solved (positive: satisfied with that much room; for equalities, minus
         the absolute residual), so a check never re-states the formulation.
         """
-        self.u.value, self.z.value = u, z
+        assign(self.u, u)
+        assign(self.z, z)
         margins = {}
         for label, cons in self.constraints.items():
             vals = []

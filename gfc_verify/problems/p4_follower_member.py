@@ -37,6 +37,7 @@ import cvxpy as cp
 import numpy as np
 
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
+from gfc_verify.problems.params import assign
 
 __all__ = [
     "FOLLOWER_LABELS",
@@ -172,13 +173,19 @@ class FollowerProblem(LeaderProblem):
 
     def _hold_maps(self) -> np.ndarray:
         """Stacked ``G^t + p(t, G) H [0 I]`` (6W x 6), eq. (32)."""
+        cached = getattr(self, "_hold_maps_cache", None)
+        if cached is not None:  # built once: the same array every step
+            return cached
         M = np.eye(6)
         maps = []
         hold = np.hstack([np.zeros((3, 3)), np.eye(3)])
         for _ in range(self.vo_steps):
             M = self.G @ M + self.H @ hold @ M
             maps.append(M)
-        return np.vstack(maps)
+        cached = np.vstack(maps)
+        cached.flags.writeable = False
+        self._hold_maps_cache = cached
+        return cached
 
     def _constraints(self, slack):
         cons = super()._constraints(slack)
@@ -200,10 +207,15 @@ class FollowerProblem(LeaderProblem):
         return cons
 
     def bounds(self, data: FollowerData) -> CompatibilityBounds:
-        """nu and friends of (30)-(32) for ``data``."""
-        return compatibility_bounds(
+        """nu and friends of (30)-(32) for ``data`` (reused for the data last set)."""
+        last = getattr(self, "_last_bounds", None)
+        if last is not None and last[0] is data:
+            return last[1]
+        bnd = compatibility_bounds(
             self.G, self.H, self.alpha, self.beta, self.gamma, self.vo_steps, data
         )
+        self._last_bounds = (data, bnd)
+        return bnd
 
     def set_data(self, data: FollowerData) -> None:
         super().set_data(data)
@@ -211,10 +223,10 @@ class FollowerProblem(LeaderProblem):
             return
         N, par = self.N, self.par
         d_z = np.concatenate([data.d_form, np.zeros((self.n_form, 3))], axis=1)
-        par["form_target"].value = (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6)
-        par["z_hat"].value = data.z_hat
+        assign(par["form_target"], (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6))
+        assign(par["z_hat"], data.z_hat)
         bnd = self.bounds(data)
-        par["nu"].value = bnd.nu
+        assign(par["nu"], bnd.nu)
         if self.vo_steps:
-            par["ray_state_hat"].value = (self._hold_maps() @ data.z_hat[N]).reshape(-1)
-            par["nu_ray"].value = bnd.nu_ray
+            assign(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
+            assign(par["nu_ray"], bnd.nu_ray)

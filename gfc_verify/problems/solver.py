@@ -9,9 +9,11 @@ Two methods solve the same CVXPY model with the same
 ``"compiled"``
     :mod:`gfc_verify.problems.compiled`: CVXPY's compiled affine map applied
     in numpy, Clarabel called directly.  ``tests/test_compiled.py`` shows it
-    equal to ``"dpp"``.  It is not yet the default: a SolverError forced by
-    replacing ``problem.solve`` (tests/test_p1_terminal_leader.py) does not
-    reach it, so that test must first be made method-agnostic.
+    equal to ``"dpp"``; it is the default.
+
+Both methods report a ``cvxpy.error.SolverError`` and Clarabel's failure
+statuses as ``"solver_error"`` (tests/test_p1_terminal_leader.py forces both
+through ``clarabel.DefaultSolver``, the call the two methods share).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ SOLVED = ("optimal", "optimal_inaccurate")
 METHODS = ("dpp", "compiled")
 
 #: Method used when none is given.
-DEFAULT_METHOD = "dpp"
+DEFAULT_METHOD = "compiled"
 
 
 def solve_status(

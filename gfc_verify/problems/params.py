@@ -1,0 +1,46 @@
+"""Writing step data into CVXPY leaves without the per-assignment validation overhead.
+
+``Parameter.value = x`` converts ``x`` (``cvxpy.interface.convert``), checks
+its shape, then projects it onto the leaf's attribute set and compares (about
+30 us per assignment, most of ``set_data``).  For a leaf with no attributes
+the projection is the identity, so the check reduces to "real and not NaN";
+:func:`assign` performs exactly those checks and stores the very array
+``Parameter.value`` would store.  Leaves with attributes (``nonneg=True``, ...)
+go through CVXPY's setter unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from cvxpy import interface as intf
+from cvxpy.expressions.leaf import Leaf
+
+__all__ = ["assign"]
+
+
+def assign(leaf: Leaf, value) -> None:
+    """``leaf.value = value``, with the same result and errors, minus the projection check.
+
+    Parameters
+    ----------
+    leaf : cvxpy Parameter or Variable
+    value : array_like or scalar
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, or a complex or NaN value for a real attribute-free
+        leaf (what CVXPY's setter raises).
+    """
+    if leaf.num_attributes or leaf.sparse_idx is not None or leaf.is_complex():
+        leaf.value = value
+        return
+    val = intf.convert(value)
+    if intf.shape(val) != leaf.shape:
+        raise ValueError(f"Invalid dimensions {intf.shape(val)} for {type(leaf).__name__} value.")
+    arr = np.asarray(val)
+    if np.iscomplexobj(arr) or np.isnan(arr).any():
+        # CVXPY's projection check rejects these; let it raise its own message.
+        leaf.value = value
+        return
+    leaf.save_value(val)
