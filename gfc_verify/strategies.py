@@ -87,7 +87,7 @@ from hypothesis import strategies as st
 
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.expr import Expr
-from gfc_verify.scenario.load import ScenarioError, loads_scenario
+from gfc_verify.scenario.load import ScenarioError, loads_scenario, read_utf8
 from gfc_verify.scenario.schema import (
     AgentSpec,
     ControllerSpec,
@@ -537,15 +537,7 @@ def load_space(path: str | os.PathLike) -> ScenarioSpace:
         If the file cannot be read, is not UTF-8, or is invalid.
     """
     name = os.fspath(path)
-    try:
-        with open(path, "rb") as handle:
-            data = handle.read()
-    except OSError as exc:
-        raise SpaceError(name, None, f"cannot be read: {exc.strerror or exc}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpaceError(name, None, f"is not valid UTF-8 (byte offset {exc.start})") from None
+    text = read_utf8(path, SpaceError)
     return loads_space(text, name)
 
 

@@ -37,7 +37,14 @@ from gfc_verify.scenario.schema import (
     TopologySpec,
 )
 
-__all__ = ["ScenarioError", "load_scenario", "loads_scenario", "apply_overrides", "time_grid"]
+__all__ = [
+    "ScenarioError",
+    "load_scenario",
+    "loads_scenario",
+    "apply_overrides",
+    "read_utf8",
+    "time_grid",
+]
 
 #: Required and optional keys of every table, by path pattern ("[]" stands for
 #: any array index).  Both validation and ``--set`` use it, so an override may
@@ -863,6 +870,29 @@ def loads_scenario(
         raise ScenarioError(source_name, exc.field, reason) from None
 
 
+def read_utf8(path: str | os.PathLike, error: type[ScenarioError] = ScenarioError) -> str:
+    """The text of a UTF-8 file; a read or decoding failure raises ``error`` naming the file.
+
+    Shared by every loader of user files (scenarios, scenario spaces), so they
+    report unreadable and non-UTF-8 files alike.
+    """
+    name = os.fspath(path)
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read()
+    except OSError as exc:
+        raise error(name, None, f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(
+            name,
+            None,
+            f"is not valid UTF-8: byte 0x{data[exc.start]:02x} at byte offset {exc.start} "
+            f"cannot be decoded ({exc.reason})",
+        ) from None
+
+
 def load_scenario(path: str | os.PathLike, overrides: Iterable[str] = ()) -> Scenario:
     """Read and validate a scenario TOML file.
 
@@ -883,18 +913,5 @@ def load_scenario(path: str | os.PathLike, overrides: Iterable[str] = ()) -> Sce
         If the file cannot be read, is not UTF-8, or is invalid.
     """
     name = os.fspath(path)
-    try:
-        with open(path, "rb") as handle:
-            data = handle.read()
-    except OSError as exc:
-        raise ScenarioError(name, None, f"cannot be read: {exc.strerror or exc}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            name,
-            None,
-            f"is not valid UTF-8: byte 0x{data[exc.start]:02x} at byte offset {exc.start} "
-            f"cannot be decoded ({exc.reason})",
-        ) from None
+    text = read_utf8(path, ScenarioError)
     return loads_scenario(text, name, overrides)
