@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -102,11 +101,8 @@ def _out_dir(args, name: str) -> Path:
 
 
 def _run(args, target: str) -> int:
-    from gfc_verify.claims import check_all
-    from gfc_verify.dmpc import build_model, simulate
-    from gfc_verify.metrics import metrics_for
-    from gfc_verify.plots import save_figures
-    from gfc_verify.report import build_report, format_table, terminal_report, write_report
+    from gfc_verify.pipeline import run_scenario
+    from gfc_verify.report import format_table, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
     scenario = resolve_scenario(target, overrides=run_overrides(args))
@@ -126,30 +122,11 @@ def _run(args, target: str) -> int:
     out = _out_dir(args, scenario.name)
     steps = args.steps or scenario.simulation.steps
 
-    timings: dict[str, float] = {}
     bar = _progress(steps, args.quiet)
-    start = time.perf_counter()
-    trace = simulate(scenario, steps=steps, progress=lambda k: bar.update(1))
+    run = run_scenario(scenario, steps=steps, progress=lambda k: bar.update(1), out=out,
+                       plots=not args.no_plots)
     bar.close()
-    timings["simulate_s"] = time.perf_counter() - start
-
-    start = time.perf_counter()
-    claims = check_all(trace, scenario)
-    metrics = metrics_for(trace, scenario)
-    terminal = terminal_report(scenario, build_model(scenario))
-    timings["check_s"] = time.perf_counter() - start
-
-    start = time.perf_counter()
-    figures = []
-    if not args.no_plots:
-        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides))
-    timings["plot_s"] = time.perf_counter() - start
-
-    report = build_report(scenario, trace, claims, metrics, terminal, timings)
-    report["files"] = {
-        "trace": str(trace.save(out / "trace.npz")),
-        "figures": [str(f) for f in figures],
-    }
+    report, claims = run.report, run.claims
     write_report(report, out / "report.json")
     if args.json is not None:
         try:

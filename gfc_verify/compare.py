@@ -34,7 +34,6 @@ import math
 import os
 import re
 import sys
-import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -203,39 +202,20 @@ def _labels(scenarios: Sequence[Scenario]) -> list[str]:
 
 
 def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool) -> RunResult:
-    import warnings
-
     from tqdm import tqdm
 
-    from gfc_verify.claims import check_all
-    from gfc_verify.dmpc import build_model, simulate
-    from gfc_verify.metrics import leader_metrics, metrics_for, swarm_metrics
-    from gfc_verify.report import build_report
-    from gfc_verify.terminal import analyse_terminal
+    from gfc_verify.metrics import leader_metrics, swarm_metrics
+    from gfc_verify.pipeline import run_scenario
 
     K = steps if steps is not None else scenario.simulation.steps
-    timings: dict[str, float] = {}
     bar = tqdm(total=K, desc=label, unit="step", file=sys.stderr, disable=not progress,
                leave=False, dynamic_ncols=True)
-    start = time.perf_counter()
-    with warnings.catch_warnings():
-        # Solver chatter is recorded in the trace's statuses; it would only
-        # interleave with the progress bars here.
-        warnings.simplefilter("ignore")
-        trace = simulate(scenario, steps=K, progress=lambda k: bar.update(1))
+    run = run_scenario(scenario, steps=K, progress=lambda k: bar.update(1))
     bar.close()
-    timings["simulate_s"] = time.perf_counter() - start
-
-    start = time.perf_counter()
-    claims = tuple(check_all(trace, scenario))
+    trace, claims, report = run.trace, run.claims, run.report
+    # The metric objects (not only their dicts) feed the overlay figures.
     leader = leader_metrics(trace, scenario)
     swarm = swarm_metrics(trace, scenario)
-    metrics = metrics_for(trace, scenario)
-    model = build_model(scenario)
-    c = scenario.controller
-    terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
-    timings["check_s"] = time.perf_counter() - start
-    report = build_report(scenario, trace, claims, metrics, terminal, timings)
     return RunResult(label, scenario, trace, claims, leader, swarm, report)
 
 

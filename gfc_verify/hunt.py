@@ -46,10 +46,9 @@ from tqdm import tqdm
 
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
-from gfc_verify.dmpc import build_model, simulate
-from gfc_verify.metrics import leader_metrics
-from gfc_verify.plots import save_figures
-from gfc_verify.report import build_report, write_report
+from gfc_verify.dmpc import simulate
+from gfc_verify.pipeline import run_scenario
+from gfc_verify.report import write_report
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -63,7 +62,6 @@ from gfc_verify.strategies import (
     scenarios,
     space_toml,
 )
-from gfc_verify.terminal import analyse_terminal
 
 __all__ = [
     "COUNTEREXAMPLE_FILE",
@@ -381,28 +379,12 @@ def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt
                  ) -> tuple[ClaimResult, list[Path]]:
     """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures."""
     scenario = loads_scenario(text, source_name=str(path))
-    timings: dict[str, float] = {}
-    start = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        trace = simulate(scenario)
-        timings["simulate_s"] = time.perf_counter() - start
-        start = time.perf_counter()
-        claims = check_all(trace, scenario)
-        metrics = leader_metrics(trace, scenario).to_dict()
-        model = build_model(scenario)
-        c = scenario.controller
-        terminal = analyse_terminal(model.G, model.H, c.P_matrix, c.alpha, c.rho).to_dict()
-    timings["check_s"] = time.perf_counter() - start
-    start = time.perf_counter()
-    figures = save_figures(trace, scenario, out) if plots else []
-    timings["plot_s"] = time.perf_counter() - start
-    report = build_report(scenario, trace, claims, metrics, terminal, timings)
-    written = [trace.save(out / "trace.npz"), *figures]
-    report["files"] = {"trace": str(written[0]), "figures": [str(f) for f in figures]}
+    run = run_scenario(scenario, out=out, plots=plots)
+    report = run.report
+    written = [Path(report["files"]["trace"]), *run.figures]
     report["hunt"] = hunt_info
     written.insert(0, write_report(report, out / "report.json"))
-    return worst_of(claims, claim), written
+    return worst_of(run.claims, claim), written
 
 
 @dataclass(frozen=True)
