@@ -361,6 +361,7 @@ def _claim_summary(result: ClaimResult) -> dict:
         "verdict": result.verdict, "worst_margin": result.worst_margin,
         "tolerance": result.tolerance, "where": result.where,
         "violations": result.violations, "n_checked": result.n_checked,
+        "n_premise_unmet": result.n_premise_unmet,
     }
 
 

@@ -7,7 +7,11 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 ``groups``          per group: leader, followers, strategy, and the leader's
                     obstacle safety radius (R + max ||d_im|| under "group")
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
-                    violations, tolerance, n_checked, within_precision, note, extra}
+                    violations, tolerance, n_checked, within_precision, note, extra,
+                    premise, n_premise_unmet, reason}: ``n_checked`` rows were
+                    evaluated, ``n_premise_unmet`` rows fell outside the claim's
+                    premise (never counted as violations), ``reason`` says why a
+                    claim is ``not_checked``
 ``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
 ``terminal``        Lambda eigenvalues, DARE alternative, SDP certificate
 ``solver``          status counts, Problem 1 status counts, solve-time statistics,
@@ -218,11 +222,14 @@ def format_table(report: dict) -> str:
     head = f"scenario: {sc['name']}"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
-    rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "viol.", "where")]
+    rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "viol.", "unmet",
+             "where")]
     for c in report["claims"]:
+        where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
+            c["where"])
         rows.append((
             c["scope"], c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
-            f"{c['violations']}/{c['n_checked']}", _fmt_where(c["where"]),
+            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head, ""]

@@ -22,6 +22,8 @@ __all__ = [
     "COST_ATOL",
     "COST_RTOL",
     "IDENTITY_RTOL",
+    "STALL_DISTANCE",
+    "STALL_STEPS",
     "TOLERANCES",
 ]
 
@@ -52,3 +54,16 @@ TOLERANCES: dict[str, float] = {
     "solver_tol_feas": float(SOLVER_SETTINGS["tol_feas"]),
     "solver_tol_gap_rel": float(SOLVER_SETTINGS["tol_gap_rel"]),
 }
+
+#: Convergence claim: an agent that moved less than this over the examined
+#: tail of a run (metres) is standing still; with its error above the band
+#: that is a deadlock (see :mod:`gfc_verify.claims.convergence`).
+STALL_DISTANCE = 1e-2
+
+#: ... and it must stand still for at least this many sampling periods (and
+#: the whole examined tail) before a deadlock is declared; a shorter run is
+#: not checked for convergence.
+STALL_STEPS = 10
+
+TOLERANCES["stall_distance"] = STALL_DISTANCE
+TOLERANCES["stall_steps"] = STALL_STEPS

@@ -149,11 +149,16 @@ def test_lyapunov_decrease_is_violated_when_J_rises(two):
     assert r.verdict == "violated" and r.where["k"] == 11 and r.violations == 1
 
 
-def test_failed_solves_are_excluded_from_the_lyapunov_rows():
+def test_failed_solves_are_outside_the_lyapunov_premise():
+    """A transition into or out of a failed solve (or the unsolved k = 0) is not evaluated."""
     trace = run("rammed_leader")
-    r = lyapunov_decrease(trace)
-    assert "excluded" in r.note
-    assert r.n_checked == trace.n_steps - 1 - int(trace.fallback[1:].any(axis=1).sum())
+    failed = trace.fallback | (trace.status == "initial_plan")
+    outside = failed[:-1].any(axis=1) | failed[1:].any(axis=1)
+    for check in (lyapunov_decrease, lyapunov_bound):
+        r = check(trace)
+        assert "outside the premise" in r.note and r.premise
+        assert r.n_premise_unmet == int(outside.sum()) > 0
+        assert r.n_checked == trace.n_steps - 1 - r.n_premise_unmet
 
 
 # ------------------------------------------------ position compatibility

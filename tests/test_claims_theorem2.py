@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gfc_verify.claims import FOLLOWER_CLAIMS, check_all, check_followers, check_theorem3
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all, check_followers, check_theorem3
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -49,7 +49,7 @@ def test_every_group_gets_every_claim_in_order():
     results = check_followers(trace, s)
     assert tuple(r.claim for r in results) == FOLLOWER_CLAIMS
     assert {r.scope for r in results} == {"group 1"}
-    assert len(check_all(trace, s)) == 7 + len(FOLLOWER_CLAIMS)
+    assert len(check_all(trace, s)) == len(CLAIMS) + len(FOLLOWER_CLAIMS)
     with pytest.raises(ValueError):
         check_theorem3(trace, s)  # member-level run
     assert len(check_theorem3(*_case(GROUP))) == len(FOLLOWER_CLAIMS)
@@ -180,3 +180,16 @@ def test_group_level_followers_have_no_obstacle_guarantee():
 def test_member_level_followers_avoid_the_obstacle():
     trace, s = _case()
     assert obstacle_safety(trace, s, agent_ids=FOLLOWERS, scope="g").verdict == "holds"
+
+
+def test_state_compatibility_skips_a_dropped_family():
+    """--drop "(32)" removes the rows from the problem; checking them would be a false alarm."""
+    s = scenario("small_group", 'controller.drop=["(32)"]')
+    trace = run("small_group", 'controller.drop=["(32)"]')
+    ids = np.array(s.follower_ids)
+    r = state_compatibility(trace, s, ids, "group 1")
+    assert r.n_checked > 0 and r.verdict != "violated"
+    nu_ray = trace.compat["nu_ray"].copy()
+    nu_ray[:] = -1.0  # every (32) row would fail if it were checked
+    assert state_compatibility(dataclasses.replace(trace, compat={**trace.compat,
+                               "nu_ray": nu_ray}), s, ids, "group 1").verdict != "violated"

@@ -151,7 +151,7 @@ def test_figures_are_written_as_png(tmp_path):
 
 @pytest.mark.parametrize(("strict", "expected"), [(True, 1), (False, 0)])
 def test_strict_exits_1_only_when_a_claim_is_violated(tmp_path, strict, expected):
-    args = ["run", str(RAMMED), "--steps", "12", "--out", str(tmp_path), "--quiet",
+    args = ["run", str(RAMMED), "--steps", "20", "--out", str(tmp_path), "--quiet",
             "--no-plots"]
     assert main(args + (["--strict"] if strict else [])) == expected
     claims = {c["claim"]: c for c in strict_json(tmp_path / "report.json")["claims"]}

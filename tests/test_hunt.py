@@ -20,6 +20,7 @@ import pytest
 
 import gfc_verify.hunt as hunt_module
 from gfc_verify.claims import check_all
+from gfc_verify.claims.premises import solved
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli import main
 from gfc_verify.dmpc import simulate
@@ -47,11 +48,13 @@ from gfc_verify.strategies import (
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
 
-# Two agents, ten steps, no obstacles, paper parameters: a straight input
-# reference makes eta(0) > 0 on the very first (simplest) scenario.
+# Two agents, ten steps, no obstacles, paper parameters, a fixed reference 20 m
+# ahead: eta* > 0 on solved rows (not only on the unsolved k = 0 hold plan) within
+# the first three scenarios of seed 0.
 TINY = ScenarioSpace(
     agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0), vo_steps=(0, 0),
-    references=("straight",), tau_v=(3.0, 3.0), Ts=(0.2, 0.2), v_max=(15.0, 15.0),
+    references=("fixed",), distance=(20.0, 20.0), tau_v=(3.0, 3.0), Ts=(0.2, 0.2),
+    v_max=(15.0, 15.0),
     u_max=(15.0, 15.0), alpha=(1.0, 1.0), rho=(0.1, 0.1), p_position=(100.0, 100.0),
     p_velocity=(20.0, 20.0),
 )
@@ -130,12 +133,14 @@ def test_gfc_verify_run_on_the_file_reproduces_verdict_and_margin(eta_hunt, tmp_
 
 def test_cli_summary_is_printed_without_quiet(tiny_file, tmp_path):
     code, stdout, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
-                          "--max-examples", "2", "--shrink-time", "0", "--out", str(tmp_path),
+                          "--max-examples", "5", "--shrink-time", "0", "--out", str(tmp_path),
                           "--no-plots")
     assert code == 0
     lines = stdout.splitlines()
-    assert lines[0].startswith("hunt eta_nonpositive: counterexample after 1 scenario, partly "
-                               "shrunk (time budget or Ctrl-C) in 0 more; spent 1 scenario in ")
+    found = strict_json(tmp_path / SUMMARY_FILE)["search_examples"]
+    assert lines[0].startswith(f"hunt eta_nonpositive: counterexample after {found} scenarios, "
+                               f"partly shrunk (time budget or Ctrl-C) in 0 more; spent {found} "
+                               "scenarios in ")
     assert lines[1] == "  minimal: 2 agents, 0 obstacles (0 moving), 10 steps, N = 3"
     assert "replayed from the file: violated" in stdout
     assert f"gfc-verify run {tmp_path / COUNTEREXAMPLE_FILE}" in stdout
@@ -191,14 +196,16 @@ def _interrupt_after(monkeypatch, calls: int) -> None:
 
 
 def test_ctrl_c_while_shrinking_keeps_the_counterexample(monkeypatch, tiny_file, tmp_path):
-    _interrupt_after(monkeypatch, 1)
+    found = hunt("eta_nonpositive", TINY, max_examples=5, shrink_seconds=0, progress=False)
+    assert found.found
+    _interrupt_after(monkeypatch, found.search_examples)
     code, stdout, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
-                          "--out", str(tmp_path), "--no-plots")
+                          "--max-examples", "5", "--out", str(tmp_path), "--no-plots")
     assert code == 130
     assert "interrupted by Ctrl-C; what was found so far is kept" in stdout
     summary = strict_json(tmp_path / SUMMARY_FILE)
     assert summary["found"] and summary["interrupted"] and not summary["shrink_complete"]
-    assert summary["examples"] == 1
+    assert summary["examples"] == found.search_examples
     assert load_scenario(tmp_path / COUNTEREXAMPLE_FILE).agents
 
 
@@ -274,11 +281,25 @@ INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8
 
 @pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
 def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
+    """Each pinned file violates its claim on rows where the claim's premise holds."""
     scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
-    results = check_all(simulate(scenario), scenario)
+    trace = simulate(scenario)
+    results = check_all(trace, scenario)
     result = worst_of(results, entry["claim"])
     assert result.verdict == entry["verdict"]
     assert result.scope == entry.get("scope", "leaders")
     # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
     assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
                         abs_tol=result.tolerance)
+    # violations are counted on premise rows only; the deciding row is one of them
+    assert result.violations >= 1 and result.n_checked >= result.violations
+    if entry["claim"] == "eta_nonpositive":
+        k, a = result.where["k"], trace.index(result.where["agent"])
+        assert solved(trace)[k, a], "the deciding eta row must be a solved plan"
+
+
+@pytest.mark.parametrize("entry", INDEX["closest"], ids=lambda e: e["file"])
+def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
+    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
+    result = worst_of(check_all(simulate(scenario), scenario), entry["claim"])
+    assert result.verdict == entry["verdict"] != "violated"

@@ -14,6 +14,12 @@ The claims and the proof steps they test (see ``proofs/theorem1.md``):
 * ``collision_safety`` / ``obstacle_safety`` -- the realised trajectory against
   the true, non-convex geometry: ||p_i - p_j|| >= 2R, and distance to each
   obstacle's axis segment >= R + r_s.
+* ``convergence`` -- the conclusion, "asymptotically stable", as far as a
+  finite run shows it (:mod:`gfc_verify.claims.convergence`).
+
+Each claim is evaluated only where its premise holds
+(:mod:`gfc_verify.claims.premises`); rows outside it are counted in
+``n_premise_unmet``, never as violations.
 """
 
 from __future__ import annotations
@@ -22,6 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gfc_verify.claims.convergence import convergence
+from gfc_verify.claims.premises import (
+    PREMISES,
+    after_fallback,
+    candidate_premise,
+    solved,
+    transition_premise,
+)
 from gfc_verify.claims.verdict import ClaimResult, summarise
 from gfc_verify.dmpc import build_model, make_law, shift_plan
 from gfc_verify.metrics import obstacle_distances
@@ -100,11 +114,19 @@ def recursive_feasibility(
     trace: Trace, scenario: Scenario | None = None, candidates: CandidateCheck | None = None,
     agent_ids=None, scope: str = SCOPE,
 ) -> ClaimResult:
-    """Proof part (i) of Theorems 1-3, checked on the shifted candidate at every k+1."""
+    """Proof part (i) of Theorems 1-3, checked on the shifted candidate at every k+1.
+
+    Premise (:func:`~gfc_verify.claims.premises.candidate_premise`): the
+    agent and every agent whose plan enters its k+1 problem solved at k, so
+    the candidate is built from optimal plans as the proof assumes.
+    """
+    scenario = scenario or trace.scenario
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cand = candidates or shifted_candidates(trace, scenario, ids)
     labels = [lbl for lbl, m in cand.margins.items() if np.isfinite(m).any()]
-    stack = np.stack([cand.margins[lbl] for lbl in labels], axis=-1)  # (K-1, n, L)
+    K1 = max(trace.n_steps - 1, 0)
+    stack = (np.stack([cand.margins[lbl] for lbl in labels], axis=-1) if labels
+             else np.empty((K1, len(ids), 0)))  # (K-1, n, L)
     valid = np.isfinite(stack)
     # An equality cannot hold "with margin": its rows count only when the
     # residual exceeds the tolerance, i.e. when they are violated.
@@ -112,19 +134,26 @@ def recursive_feasibility(
         if lbl in EQUALITY_LABELS:
             valid[..., j] &= stack[..., j] < -GEOMETRY_ATOL
     idx = np.argwhere(valid)
+    premise = np.broadcast_to(candidate_premise(trace, scenario, ids)[..., None], stack.shape)
 
     def where(r: int) -> dict:
         k, a, j = idx[r]
         return {"k": int(k) + 1, "agent": int(ids[a]), "label": labels[j]}
 
-    per_label = {lbl: float(np.nanmin(cand.margins[lbl])) for lbl in labels}
+    met = premise & np.isfinite(stack)
+    per_label = {lbl: (float(np.min(stack[..., j][met[..., j]])) if met[..., j].any() else None)
+                 for j, lbl in enumerate(labels)}
+    unmet = ~premise & np.isfinite(stack)
     return summarise(
         "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,
         note="shifted candidate (24)-(25) from the plan at k, every constraint row of the "
         "k+1 problem (convexified as solved) with the k+1 data; margins in m (m/s for boxes); "
         "equality rows (22.a)-(22.b) count only if their residual exceeds the tolerance",
         extra={"worst_margin_per_label": per_label,
+               "worst_margin_premise_unmet": (float(np.min(stack[unmet])) if unmet.any()
+                                              else None),
                "solver_status": _status_counts(trace, _columns(trace, ids))},
+        premise=premise[valid], premise_text=PREMISES["recursive_feasibility"],
     )
 
 
@@ -133,18 +162,26 @@ def _cost_tol(*scales: np.ndarray) -> np.ndarray:
 
 
 def eta_nonpositive(trace: Trace, agent_ids=None, scope: str = SCOPE) -> ClaimResult:
-    """eta_i*(k) <= 0 for every agent and k: (21) for leaders, (35) for followers."""
+    """eta_i*(k) <= 0 for every agent and k: (21) for leaders, (35) for followers.
+
+    Premise: the agent solved at k.  eta of the k = 0 hold plan or of a
+    fallback plan is the value at a plan nobody optimised; it is counted in
+    ``n_premise_unmet`` and its largest value reported in ``extra``.
+    """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cols = _columns(trace, ids)
     n = len(ids)
     eta = trace.eta[:, cols]
+    ok = solved(trace)[:, cols]
     return summarise(
         "eta_nonpositive", scope, -eta, _cost_tol(trace.cost[:, cols]),
         lambda r: {"k": r // n, "agent": int(ids[r % n])},
         note="margin = -eta_i(k); eta from (21)/(35) with the terminal law (17), which fixes "
         "Lambda's value for every feasible K (Problems 1 and 3 are degenerate)",
-        extra={"eta_max": float(np.max(eta)) if eta.size else None,
+        extra={"eta_max": float(np.max(eta[ok])) if ok.any() else None,
+               "eta_max_premise_unmet": float(np.max(eta[~ok])) if (~ok).any() else None,
                "p1_status": _p1_counts(trace, cols)},
+        premise=ok, premise_text=PREMISES["eta_nonpositive"],
     )
 
 
@@ -153,43 +190,55 @@ def _p1_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
     return {str(v): int(c) for v, c in zip(values, counts, strict=True)}
 
 
-def _transitions(trace: Trace, cols: np.ndarray) -> tuple[np.ndarray, str]:
-    """Steps k whose k -> k+1 transition has J* defined at k+1 (no failed solve there)."""
-    failed = trace.fallback[:, cols].any(axis=1)
-    keep = np.flatnonzero(~failed[1:])
+def _transitions(trace: Trace, scenario: Scenario | None, ids) -> tuple[np.ndarray, str]:
+    """Premise of the Lyapunov claims per transition k -> k+1, and a note on what it excluded."""
+    premise = transition_premise(trace, scenario or trace.scenario, ids)
     note = ""
-    if failed[1:].any():
-        note = f"; excluded {int(failed[1:].sum())} transitions into a failed solve (J* undefined)"
-    return keep, note
+    if (~premise).any():
+        note = (f"; {int((~premise).sum())} transitions outside the premise (a solve failed, "
+                "or k = 0 was not solved)")
+    return premise, note
 
 
 def lyapunov_bound(
-    trace: Trace, agent_ids=None, scope: str = SCOPE, equation: str = "(26)"
+    trace: Trace, agent_ids=None, scope: str = SCOPE, equation: str = "(26)",
+    scenario: Scenario | None = None,
 ) -> ClaimResult:
-    """J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k): eq. (26), or (41) for a group."""
+    """J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k): eq. (26), or (41) for a group.
+
+    Premise (:func:`~gfc_verify.claims.premises.transition_premise`): the
+    scope solved at k and k+1, and every plan entering its problems was
+    solved at k; J(k) of a plan nobody solved for is not J*(k).
+    """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cols = _columns(trace, ids)
     J, eta = trace.cost[:, cols].sum(axis=1), trace.eta[:, cols].sum(axis=1)
-    keep, note = _transitions(trace, cols)
-    margin = eta[keep] - (J[keep + 1] - J[keep])
+    premise, note = _transitions(trace, scenario, ids)
+    margin = eta[:-1] - (J[1:] - J[:-1])
+    with np.errstate(invalid="ignore"):
+        tol = _cost_tol(J[:-1], J[1:])
     return summarise(
-        "lyapunov_bound", scope, margin, _cost_tol(J[keep], J[keep + 1]),
-        lambda r: {"k": int(keep[r]), "agent": "all"},
+        "lyapunov_bound", scope, margin, tol,
+        lambda r: {"k": int(r), "agent": "all"},
         note=f"{equation}: margin = sum eta(k) - (J_Sigma(k+1) - J_Sigma(k))" + note,
+        premise=premise, premise_text=PREMISES["lyapunov_bound"],
     )
 
 
-def lyapunov_decrease(trace: Trace, agent_ids=None, scope: str = SCOPE) -> ClaimResult:
-    """J_Sigma*(k+1) <= J_Sigma*(k), the conclusion of Theorems 1-3."""
+def lyapunov_decrease(
+    trace: Trace, agent_ids=None, scope: str = SCOPE, scenario: Scenario | None = None,
+) -> ClaimResult:
+    """J_Sigma*(k+1) <= J_Sigma*(k), the conclusion of Theorems 1-3 (premise as for (26))."""
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cols = _columns(trace, ids)
     J = trace.cost[:, cols].sum(axis=1)
-    keep, note = _transitions(trace, cols)
-    margin = J[keep] - J[keep + 1]
+    premise, note = _transitions(trace, scenario, ids)
+    margin = J[:-1] - J[1:]
     return summarise(
-        "lyapunov_decrease", scope, margin, _cost_tol(J[keep], J[keep + 1]),
-        lambda r: {"k": int(keep[r]), "agent": "all"},
+        "lyapunov_decrease", scope, margin, _cost_tol(J[:-1], J[1:]),
+        lambda r: {"k": int(r), "agent": "all"},
         note="margin = J_Sigma(k) - J_Sigma(k+1)" + note,
+        premise=premise, premise_text=PREMISES["lyapunov_decrease"],
     )
 
 
@@ -211,29 +260,34 @@ def position_compatibility(
     (11): ||p*_i(k+l|k) - hat p_i(k+l|k)|| <= mu_i(k+l|k), l = 0..N, for
     every agent with neighbours.  (12): ||p*_i(k+l|k) - p*_j(k+l|k)|| >= 2R
     for every pair an agent avoids (its collision set), which (10)-(11) are
-    meant to imply.
+    meant to imply.  Premise: the plans compared are optimal, i.e. the agent
+    (for (11)) or both agents (for (12)) solved at k.
     """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     ids = np.array([i for i in ids if trace.neighbours[int(i)]], dtype=int)
     cols = _columns(trace, ids)
+    ok = solved(trace)
     h = int(trace.horizon[cols].min()) if len(cols) else 0
     dev = np.linalg.norm(
         trace.z_plan[:, cols, : h + 1, 0:3] - trace.z_assumed[:, cols, : h + 1, 0:3], axis=-1
     )
     m11 = trace.mu[:, cols, : h + 1] - dev  # (K, n, h+1)
+    p11 = np.broadcast_to(ok[:, cols, None], m11.shape)
     idx11 = np.argwhere(np.ones(m11.shape, dtype=bool))
     pairs = sorted({(min(int(i), j), max(int(i), j)) for i in ids
                     for j in trace.neighbours[int(i)]})
-    blocks, rows12 = [], []
+    blocks, prem12, rows12 = [], [], []
     for q, (i, j) in enumerate(pairs):
-        hq = int(min(trace.horizon[trace.index(i)], trace.horizon[trace.index(j)]))
+        a, b = trace.index(i), trace.index(j)
+        hq = int(min(trace.horizon[a], trace.horizon[b]))
         d = np.linalg.norm(
-            trace.z_plan[:, trace.index(i), : hq + 1, 0:3]
-            - trace.z_plan[:, trace.index(j), : hq + 1, 0:3], axis=-1,
+            trace.z_plan[:, a, : hq + 1, 0:3] - trace.z_plan[:, b, : hq + 1, 0:3], axis=-1,
         ) - 2 * R  # (K, hq+1)
         blocks.append(d.reshape(-1))
+        prem12.append(np.repeat(ok[:, a] & ok[:, b], hq + 1))
         rows12 += [(k, q, l) for k in range(d.shape[0]) for l in range(d.shape[1])]
     m12 = np.concatenate(blocks) if blocks else np.empty(0)
+    p12 = np.concatenate(prem12) if prem12 else np.empty(0, dtype=bool)
 
     def where(r: int) -> dict:
         if r < len(idx11):
@@ -244,15 +298,27 @@ def position_compatibility(
         return {"k": int(k), "agent": i, "other": j, "l": int(l), "label": "(12)"}
 
     margins = np.concatenate([m11.reshape(-1), m12])
+    premise = np.concatenate([p11.reshape(-1), p12])
+
+    def worst(m, p):
+        return float(m[p].min()) if p.any() else None
+
     return summarise(
         "position_compatibility", scope, margins, GEOMETRY_ATOL, where,
         note="(11): mu_i - ||p* - hat p|| on the optimal plans; (12): planned pair "
         "distance - 2R over each collision set, l = 0..N",
-        extra={
-            "worst_11": float(m11.min()) if m11.size else None,
-            "worst_12": float(m12.min()) if m12.size else None,
-        },
+        extra={"worst_11": worst(m11.reshape(-1), p11.reshape(-1)), "worst_12": worst(m12, p12)},
+        premise=premise, premise_text=PREMISES["position_compatibility"],
+        empty_reason="no agent has a collision set",
     )
+
+
+def _fallback_note(violated: np.ndarray, after: np.ndarray) -> tuple[dict, str]:
+    """How many realised violations came after a fallback of an agent involved."""
+    n_after = int(np.sum(violated & after))
+    extra = {"violations_after_fallback": n_after}
+    return extra, (f"; {n_after} of {int(violated.sum())} violations after a fallback"
+                   if violated.any() else "")
 
 
 def collision_safety(
@@ -260,48 +326,63 @@ def collision_safety(
 ) -> ClaimResult:
     """Realised ||p_i(k) - p_j(k)|| >= 2R for every pair i in ``agent_ids``, j in ``against``.
 
-    Defaults: pairs of leaders (what Theorem 1 covers).
+    Defaults: pairs of leaders (what Theorem 1 covers).  Every row counts;
+    ``extra["violations_after_fallback"]`` says how many violations came
+    after either agent had applied a fallback input.
     """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     pairs = _pairs(ids, ids if against is None else against)
     if not pairs:
-        return summarise("collision_safety", scope, np.empty(0), GEOMETRY_ATOL, note="no pairs")
+        return summarise("collision_safety", scope, np.empty(0), GEOMETRY_ATOL, note="no pairs",
+                         premise_text=PREMISES["collision_safety"], empty_reason="no pairs")
     ia = np.array([trace.index(i) for i, _ in pairs])
     ib = np.array([trace.index(j) for _, j in pairs])
     p = trace.z[..., 0:3]
     margin = np.linalg.norm(p[:, ia] - p[:, ib], axis=-1) - 2 * R  # (K+1, P)
+    after = after_fallback(trace)
+    extra, note = _fallback_note(margin < -GEOMETRY_ATOL, after[:, ia] | after[:, ib])
     n_pairs = len(pairs)
     return summarise(
         "collision_safety", scope, margin, GEOMETRY_ATOL,
         lambda r: {"k": r // n_pairs, "agent": pairs[r % n_pairs][0],
                    "other": pairs[r % n_pairs][1]},
-        note="true Euclidean distance at sampling instants, margin = d_ij - 2R",
+        note="true Euclidean distance at sampling instants, margin = d_ij - 2R" + note,
+        extra=extra, premise_text=PREMISES["collision_safety"],
     )
 
 
 def obstacle_safety(
     trace: Trace, scenario: Scenario, agent_ids=None, scope: str = SCOPE, note: str = ""
 ) -> ClaimResult:
-    """Realised distance to each obstacle's axis segment >= R + r_s, eq. (4)/(13)."""
+    """Realised distance to each obstacle's axis segment >= R + r_s, eq. (4)/(13).
+
+    Every row counts; ``extra["violations_after_fallback"]`` as in
+    :func:`collision_safety`.
+    """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cols = _columns(trace, ids)
     obs = scenario.obstacles
     if not obs or not len(cols):
         return summarise("obstacle_safety", scope, np.empty(0), GEOMETRY_ATOL,
-                         note="no obstacles" if not obs else "no agents")
+                         note="no obstacles" if not obs else "no agents",
+                         premise_text=PREMISES["obstacle_safety"],
+                         empty_reason="no obstacles" if not obs else "no agents")
     d = obstacle_distances(
         trace.z[:, cols, 0:3], trace.obstacle_centres,
         np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]),
     )  # (K+1, n, n_obs)
     need = scenario.controller.R + np.array([o.radius for o in obs])
     margin = d - need
+    after = np.broadcast_to(after_fallback(trace)[:, cols, None], margin.shape)
+    extra, fb_note = _fallback_note(margin < -GEOMETRY_ATOL, after)
     n, n_obs = len(cols), len(obs)
     return summarise(
         "obstacle_safety", scope, margin, GEOMETRY_ATOL,
         lambda r: {"k": r // (n * n_obs), "agent": int(ids[(r // n_obs) % n]),
                    "obstacle": obs[r % n_obs].name},
         note="true distance to the finite vertical axis segment at sampling instants, "
-        "margin = d - (R + r_s)" + note,
+        "margin = d - (R + r_s)" + note + fb_note,
+        extra=extra, premise_text=PREMISES["obstacle_safety"],
     )
 
 
@@ -314,6 +395,7 @@ CLAIMS = (
     "position_compatibility",
     "collision_safety",
     "obstacle_safety",
+    "convergence",
 )
 
 
@@ -324,9 +406,10 @@ def check_theorem1(trace: Trace, scenario: Scenario | None = None) -> tuple[Clai
     return (
         recursive_feasibility(trace, scenario),
         eta_nonpositive(trace),
-        lyapunov_bound(trace),
-        lyapunov_decrease(trace),
+        lyapunov_bound(trace, scenario=scenario),
+        lyapunov_decrease(trace, scenario=scenario),
         position_compatibility(trace, R),
         collision_safety(trace, R),
         obstacle_safety(trace, scenario),
+        convergence(trace, scenario),
     )

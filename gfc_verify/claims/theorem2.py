@@ -16,12 +16,17 @@ Every claim takes a Trace and returns a ClaimResult with ``scope = "group m"``:
 * ``position_compatibility`` -- (11)/(12) for the follower collision sets.
 * ``collision_safety`` -- every pair with a follower of group m, against all UAVs.
 * ``obstacle_safety`` -- the followers of group m against every obstacle.
+* ``convergence`` -- the group settles within the run (:mod:`.convergence`).
+
+Premises as in :mod:`gfc_verify.claims.premises`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from gfc_verify.claims.convergence import convergence
+from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -32,7 +37,7 @@ from gfc_verify.claims.theorem1 import (
     recursive_feasibility,
 )
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
-from gfc_verify.dmpc import build_model
+from gfc_verify.dmpc import assumed_view, build_model
 from gfc_verify.problems.p4_follower_member import hold_extension
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL, IDENTITY_RTOL
@@ -43,6 +48,7 @@ __all__ = [
     "state_compatibility",
     "formation_bound",
     "nu_root_identity",
+    "recompute_bounds",
     "check_group",
     "check_followers",
 ]
@@ -60,14 +66,19 @@ FOLLOWER_CLAIMS = (
     "position_compatibility",
     "collision_safety",
     "obstacle_safety",
+    "convergence",
 )
 
 
 def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
-    """(30)-(32) on the optimal plans: ||z* - hat z|| <= nu, (horizon and VO extension)."""
+    """(30)-(32) on the optimal plans: ||z* - hat z|| <= nu, (horizon and VO extension).
+
+    Families left out with ``controller.drop`` are not checked.
+    """
     model = build_model(scenario)
     W = scenario.controller.vo_steps
-    rows, where = [], []
+    ok = solved(trace)
+    rows, where, premise = [], [], []
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -80,12 +91,16 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
         ext = hold_extension(model.G, model.H, dev[:, N], W)  # linear: M_t (z* - hat z)
         m32 = trace.compat["nu_ray"][:, a] - np.linalg.norm(ext, axis=-1)
         for label, m in (("(30)", m30), ("(31)", m31[:, None]), ("(32)", m32)):
+            if label in scenario.controller.drop:
+                continue  # left out of the problem (--drop): nothing to check
             for k, col in np.argwhere(np.ones(m.shape, dtype=bool)):
                 rows.append(m[k, col])
+                premise.append(ok[k, a])
                 where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
     return summarise(
         "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
         note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
+        premise=np.array(premise, dtype=bool), premise_text=PREMISES["state_compatibility"],
     )
 
 
@@ -96,10 +111,16 @@ def formation_bound(
 
     Left side for agent i at k: beta sum_{l=1}^{N-1} sum_{j in N_i} (||z*_ij||^2 - ||hat z*_ij||^2)
     with z*_ij = z*_i - z*_j - d_ij (the neighbours' optimal plans, eq. (38)) and
-    hat z*_ij = z*_i - hat z_j - d_ij (their assumed plans).
+    hat z*_ij = z*_i - hat z_j - d_ij (their assumed plans).  Premise: the
+    agent and its formation neighbours solved at k (the summed form: every
+    follower of the group and their neighbours).  ``extra["lhs_by_role"]``
+    splits the left side at the worst row by the neighbours' role: the
+    group leader is a formation neighbour of every follower but carries no
+    constraint (30).
     """
     beta = scenario.controller.beta
-    lhs, rhs = {}, {}
+    ok = solved(trace)
+    lhs, rhs, prem, by_role = {}, {}, {}, {}
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -108,21 +129,32 @@ def formation_bound(
             continue
         d = trace.data[f"d_form@{i}"][0]  # (n_form, 3)
         z_i = trace.z_plan[:, a, 1:N, :]  # l = 1..N-1
-        total = np.zeros(trace.n_steps)
+        parts = {"leader": np.zeros(trace.n_steps), "follower": np.zeros(trace.n_steps)}
+        premise = ok[:, a].copy()
         for q, j in enumerate(form):
             b = trace.index(j)
+            premise &= ok[:, b]
             d_z = np.concatenate([d[q], np.zeros(3)])
             z_j = trace.z_plan[:, b, 1:N, :]
             z_hat_j = trace.data[f"z_hat_form@{i}"][:, q, 1:N, :]
-            total += np.sum((z_i - z_j - d_z) ** 2 - (z_i - z_hat_j - d_z) ** 2, axis=(1, 2))
-        lhs[int(i)] = beta * total
+            term = np.sum((z_i - z_j - d_z) ** 2 - (z_i - z_hat_j - d_z) ** 2, axis=(1, 2))
+            parts[scenario.agent(j).role] += beta * term
+        lhs[int(i)] = parts["leader"] + parts["follower"]
+        by_role[int(i)] = parts
         rhs[int(i)] = trace.compat["S"][:, a]
+        prem[int(i)] = premise
     if not lhs:
-        empty = summarise("formation_bound", scope, np.empty(0), COST_ATOL)
-        return empty, summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL)
+        texts = (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"])
+        empty = summarise("formation_bound", scope, np.empty(0), COST_ATOL,
+                          premise_text=texts[0])
+        return empty, summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL,
+                                premise_text=texts[1])
     agents = list(lhs)
     L = np.stack([lhs[i] for i in agents], axis=1)  # (K, n)
     Rr = np.stack([rhs[i] for i in agents], axis=1)
+    P = np.stack([prem[i] for i in agents], axis=1)
+    roles = {role: np.stack([by_role[i][role] for i in agents], axis=1)
+             for role in ("leader", "follower")}
     tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
     n = len(agents)
     per_agent = summarise(
@@ -130,28 +162,100 @@ def formation_bound(
         lambda r: {"k": r // n, "agent": agents[r % n]},
         note="(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
         "(||z*_ij||^2 - ||hat z*_ij||^2)",
+        premise=P, premise_text=PREMISES["formation_bound_per_agent"],
     )
+    if per_agent.where:
+        k, i = per_agent.where["k"], agents.index(per_agent.where["agent"])
+        per_agent.extra["lhs_by_role"] = {r: float(v[k, i]) for r, v in roles.items()}
     summed = summarise(
         "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
         lambda r: {"k": int(r), "agent": "all"},
         note="(40) summed over the group, the form (41) uses",
         extra={"per_agent_verdict": per_agent.verdict,
                "per_agent_worst_margin": per_agent.worst_margin},
+        premise=P.all(axis=1), premise_text=PREMISES["formation_bound"],
     )
+    if summed.where:
+        k = summed.where["k"]
+        summed.extra["lhs_by_role"] = {r: float(v[k].sum()) for r, v in roles.items()}
     return summed, per_agent
 
 
+def _reference_states(trace: Trace, scenario: Scenario, i: int) -> np.ndarray:
+    """z_ref(k|k) of follower i for every k, rebuilt from the scenario and the realised states.
+
+    Member-level (28): the common reference plus the absolute offset.
+    Group-level (42): the leader's realised state N_f steps back (its
+    initial state before that) plus the follower's own offset.
+    """
+    K = trace.n_steps
+    spec = scenario.agent(i)
+    if scenario.controller.strategy == "group":
+        leader = trace.index(scenario.leader_of(spec.group))
+        back = np.maximum(np.arange(K) - scenario.controller.follower_horizon, 0)
+        return trace.z[back, leader] + np.concatenate([spec.offset, np.zeros(3)])
+    return trace.z_r[:K] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
+
+
+def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.ndarray]:
+    """a, b, b_ray and S of (30)-(32) for follower i at every k, from raw trace data.
+
+    Written independently of :func:`gfc_verify.problems.p4_follower_member.compatibility_bounds`
+    (explicit loops over l and j, the velocity-hold extension by
+    :meth:`LinearModel.step`), from the realised states ``trace.z``, the
+    assumed plans every agent exchanged (``trace.z_assumed``, extended by
+    velocity hold where a sender plans fewer steps) and the scenario's
+    offsets: nothing the law recorded about (30)-(32) enters.
+    """
+    c = scenario.controller
+    model = build_model(scenario)
+    a_col = trace.index(i)
+    N = int(trace.horizon[a_col])
+    W = c.vo_steps
+    form = scenario.topology.formation_neighbours(i)
+    K = trace.n_steps
+    z_ref = _reference_states(trace, scenario, i)
+    dz0 = trace.z[:K, a_col] - z_ref
+    S = c.gamma * c.alpha * np.einsum("ki,ki->k", dz0, dz0)
+    a = sum(c.beta + 2 * c.beta for _ in form)
+    b = np.zeros((K, 2))
+    b_ray = np.zeros((K, W))
+    for k in range(K):
+        hat_i = trace.z_assumed[k, a_col, : N + 1]
+        for j in form:
+            col = trace.index(j)
+            hat_j = assumed_view(model, trace.z_assumed[k, col, : int(trace.horizon[col]) + 1], N)
+            d_z = np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j),
+                                  np.zeros(3)])
+            rel = [float(np.linalg.norm(hat_i[l] - hat_j[l] - d_z)) for l in range(N + 1)]
+            phi_n1 = max(rel[1:N], default=0.0)
+            phi_n = max(rel[1 : N + 1])
+            b[k] += 2 * c.beta * np.array([phi_n1, phi_n])
+            ext_i, ext_j, running = hat_i[N], hat_j[N], phi_n
+            for t in range(W):
+                ext_i = model.step(ext_i, ext_i[3:6])
+                ext_j = model.step(ext_j, ext_j[3:6])
+                running = max(running, float(np.linalg.norm(ext_i - ext_j - d_z)))
+                b_ray[k, t] += 2 * c.beta * running
+    return {"a": np.full(K, float(a)), "b": b, "b_ray": b_ray, "S": S}
+
+
 def nu_root_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
-    """(N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2, and the (31), (32) analogues."""
+    """(N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2, and the (31), (32) analogues.
+
+    a, b and S are recomputed from raw trace data (:func:`recompute_bounds`);
+    only nu, the root the law put into (30)-(32), is read from the record.
+    A wrong phi, index range, offset or S in the law therefore fails here.
+    """
     res, where = [], []
     for i in ids:
-        a = trace.index(int(i))
-        N = int(trace.horizon[a])
-        A, S = trace.compat["a"][:, a], trace.compat["S"][:, a]
-        if not np.isfinite(A).any() or not (A > 0).all():
+        a_col = trace.index(int(i))
+        N = int(trace.horizon[a_col])
+        if not scenario.topology.formation_neighbours(int(i)) or scenario.controller.beta <= 0:
             continue  # no formation weight: (30) has no root to check (NU_UNBOUNDED)
-        b, nu = trace.compat["b"][:, a], trace.compat["nu"][:, a]
-        b_r, nu_r = trace.compat["b_ray"][:, a], trace.compat["nu_ray"][:, a]
+        raw = recompute_bounds(trace, scenario, int(i))
+        A, S, b, b_r = raw["a"], raw["S"], raw["b"], raw["b_ray"]
+        nu, nu_r = trace.compat["nu"][:, a_col], trace.compat["nu_ray"][:, a_col]
         M = np.array([N - 1, N])
         r_main = M * (A[:, None] * nu**2 + b * nu) - S[:, None]  # (K, 2)
         t = np.arange(1, b_r.shape[1] + 1)
@@ -165,7 +269,9 @@ def nu_root_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Claim
     tols = np.array([t for _, t in res])
     return summarise_identity(
         "nu_root_identity", scope, residuals, tols if res else IDENTITY_RTOL, where,
-        note="residual of M (a nu^2 + b nu) - gamma alpha ||dz(k|k)||^2, M = N-1, N, N + t/Ts",
+        note="residual of M (a nu^2 + b nu) - gamma alpha ||dz(k|k)||^2, M = N-1, N, N + t/Ts, "
+        "with a, b, S recomputed from the realised states and exchanged plans",
+        premise_text=PREMISES["nu_root_identity"],
     )
 
 
@@ -184,8 +290,8 @@ def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResu
     return (
         recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope),
         eta_nonpositive(trace, agent_ids=ids, scope=scope),
-        lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)"),
-        lyapunov_decrease(trace, agent_ids=ids, scope=scope),
+        lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", scenario=scenario),
+        lyapunov_decrease(trace, agent_ids=ids, scope=scope, scenario=scenario),
         state_compatibility(trace, scenario, ids, scope),
         summed,
         per_agent,
@@ -193,6 +299,7 @@ def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResu
         position_compatibility(trace, R, agent_ids=ids, scope=scope),
         collision_safety(trace, R, agent_ids=ids, scope=scope, against=trace.agent_ids),
         obstacle_safety(trace, scenario, agent_ids=ids, scope=scope, note=obstacle_note),
+        convergence(trace, scenario, agent_ids=ids, scope=scope),
     )
 
 

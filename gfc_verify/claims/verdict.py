@@ -2,14 +2,18 @@
 
 A claim is checked on many rows (steps, agents, constraint rows).  Each row
 has a signed margin ``m`` (positive: the claim holds with that much room) and
-a tolerance ``tol`` from :mod:`gfc_verify.tolerances`.  The verdict is
+a tolerance ``tol`` from :mod:`gfc_verify.tolerances`.  A row is *evaluated*
+only where the claim's premise holds (:mod:`gfc_verify.claims.premises`):
+rows where it does not are counted in ``n_premise_unmet`` and never decide
+the verdict.  Over the evaluated rows the verdict is
 
 * ``"holds"`` if every row has ``m >= tol``;
 * ``"within_precision"`` if some row has ``|m| < tol`` and none ``m < -tol``:
   the numbers cannot tell, so this is never reported as a clean pass;
 * ``"violated"`` if some row has ``m < -tol``;
-* ``"not_checked"`` if there was no row to check (e.g. a single leader has no
-  collision pairs).
+* ``"not_checked"`` if no row could be evaluated: there was none (a single
+  leader has no collision pairs), the premise held on none, or no row had a
+  finite tolerance.  ``reason`` says which; such a claim is never "holds".
 """
 
 from __future__ import annotations
@@ -30,16 +34,20 @@ class ClaimResult:
     Attributes
     ----------
     claim : str          claim name, e.g. ``"eta_nonpositive"``
-    scope : str          ``"leaders"``, later ``"group m"``
+    scope : str          ``"leaders"`` or ``"group m"``
     holds : bool         False only when the verdict is ``"violated"``
     verdict : str        one of :data:`VERDICTS`
-    worst_margin : float smallest margin over all rows (nan if none)
+    worst_margin : float smallest margin over the evaluated rows (nan if none)
     where : dict         where the worst margin occurs: k, agent, label, ...
-    violations : int     rows with margin < -tol
+    violations : int     evaluated rows with margin < -tol
     tolerance : float    tolerance at the worst row
-    n_checked : int      rows checked
-    within_precision : int  rows with |margin| < tol
+    n_checked : int      rows evaluated (premise held, finite tolerance)
+    within_precision : int  evaluated rows with |margin| < tol
     note : str           what was checked and what was excluded
+    extra : dict         claim-specific details
+    premise : str        the hypothesis a row needs to be evaluated
+    n_premise_unmet : int  rows where the premise failed (never violations)
+    reason : str         why the verdict is ``"not_checked"`` (empty otherwise)
     """
 
     claim: str
@@ -54,6 +62,9 @@ class ClaimResult:
     within_precision: int = 0
     note: str = ""
     extra: dict = field(default_factory=dict)
+    premise: str = ""
+    n_premise_unmet: int = 0
+    reason: str = ""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -70,6 +81,34 @@ def classify(margin: float, tol: float) -> str:
     return "violated"
 
 
+def _selection(shape, tol, premise, empty_reason="no rows to check"):
+    """Flat indices of the rows to evaluate, the unmet-premise count and the reason if none."""
+    size = int(np.prod(shape, dtype=int))
+    tol_arr = np.broadcast_to(np.asarray(tol, dtype=float), shape).reshape(-1)
+    ok = (np.ones(size, dtype=bool) if premise is None
+          else np.broadcast_to(np.asarray(premise, dtype=bool), shape).reshape(-1).copy())
+    unmet = int(size - ok.sum())
+    finite_tol = np.isfinite(tol_arr)
+    nonfinite = int(np.sum(ok & ~finite_tol))
+    ok &= finite_tol
+    reason = ""
+    if not ok.any():
+        if size == 0:
+            reason = empty_reason
+        elif unmet == size:
+            reason = f"the premise holds on none of the {size} rows"
+        else:
+            reason = f"no row has a finite tolerance ({nonfinite} rows with a non-finite one)"
+    return np.flatnonzero(ok), tol_arr, unmet, nonfinite, reason
+
+
+def _not_checked(claim, scope, tol_arr, note, extra, premise, unmet, reason) -> ClaimResult:
+    finite = tol_arr[np.isfinite(tol_arr)]
+    return ClaimResult(claim, scope, True, "not_checked", float("nan"), {}, 0,
+                       float(np.max(finite, initial=0.0)), 0, 0, note, extra or {},
+                       premise, unmet, reason)
+
+
 def summarise(
     claim: str,
     scope: str,
@@ -78,28 +117,51 @@ def summarise(
     where: list[dict] | None = None,
     note: str = "",
     extra: dict | None = None,
+    premise: np.ndarray | None = None,
+    premise_text: str = "",
+    empty_reason: str = "no rows to check",
 ) -> ClaimResult:
     """Fold per-row margins into a :class:`ClaimResult`.
 
-    ``where[r]`` describes row ``r``; it may also be a callable taking the
-    flat row index (cheap for large grids).
+    Parameters
+    ----------
+    margins : ndarray
+        One margin per row (any shape); NaN means the quantity is undefined
+        on a row whose premise holds, and counts as a violation.
+    tol : float or ndarray broadcastable to ``margins``
+        Rows with a non-finite tolerance cannot be judged and are left out
+        (counted in ``extra["n_nonfinite_tolerance"]``).
+    where : list of dict or callable, optional
+        ``where[r]`` describes flat row ``r`` of ``margins``; a callable
+        taking the flat row index is cheap for large grids.
+    premise : bool ndarray broadcastable to ``margins``, optional
+        Rows where the claim's hypothesis holds; the others are counted in
+        ``n_premise_unmet`` and never evaluated.  Default: every row.
+    premise_text : str
+        The hypothesis, in words.
+    empty_reason : str
+        The ``reason`` of a claim with no rows at all (e.g. "no pairs").
     """
     m_full = np.asarray(margins, dtype=float)
-    tol_arr = np.broadcast_to(np.asarray(tol, dtype=float), m_full.shape).reshape(-1)
-    m = m_full.reshape(-1)
-    if m.size == 0:
-        return ClaimResult(claim, scope, True, "not_checked", float("nan"), {}, 0,
-                           float(np.max(tol_arr, initial=0.0)), 0, 0, note, extra or {})
-    # NaN margins mean the quantity is undefined there: they count as violations.
+    rows, tol_arr, unmet, nonfinite, reason = _selection(m_full.shape, tol, premise,
+                                                         empty_reason)
+    extra = dict(extra or {})
+    if nonfinite:
+        extra["n_nonfinite_tolerance"] = nonfinite
+    if not rows.size:
+        return _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason)
+    m = m_full.reshape(-1)[rows]
+    t = tol_arr[rows]
     m_eff = np.where(np.isnan(m), -np.inf, m)
     worst = int(np.argmin(m_eff))
-    violations = int(np.sum(m_eff < -tol_arr))
-    within = int(np.sum(np.abs(m_eff) < tol_arr))
+    violations = int(np.sum(m_eff < -t))
+    within = int(np.sum(np.abs(m_eff) < t))
     verdict = "violated" if violations else ("within_precision" if within else "holds")
-    loc = where(worst) if callable(where) else (where[worst] if where else {})
+    r = int(rows[worst])
+    loc = where(r) if callable(where) else (where[r] if where else {})
     return ClaimResult(
         claim, scope, verdict != "violated", verdict, float(m[worst]), loc, violations,
-        float(tol_arr[worst]), int(m.size), within, note, extra or {},
+        float(t[worst]), int(m.size), within, note, extra, premise_text, unmet,
     )
 
 
@@ -111,20 +173,28 @@ def summarise_identity(
     where=None,
     note: str = "",
     extra: dict | None = None,
+    premise: np.ndarray | None = None,
+    premise_text: str = "",
 ) -> ClaimResult:
     """Fold the residuals of an identity: it holds where ``|r| <= tol``, else it is violated.
 
     An identity cannot hold "with margin"; ``worst_margin`` is ``-max |r|``.
+    ``premise`` and ``premise_text`` as in :func:`summarise`.
     """
-    r = np.abs(np.asarray(residuals, dtype=float)).reshape(-1)
-    tol_arr = np.broadcast_to(np.asarray(tol, dtype=float), np.shape(residuals)).reshape(-1)
-    if r.size == 0:
-        return ClaimResult(claim, scope, True, "not_checked", float("nan"), {}, 0,
-                           float(np.max(tol_arr, initial=0.0)), 0, 0, note, extra or {})
+    r_full = np.abs(np.asarray(residuals, dtype=float))
+    rows, tol_arr, unmet, nonfinite, reason = _selection(r_full.shape, tol, premise)
+    extra = dict(extra or {})
+    if nonfinite:
+        extra["n_nonfinite_tolerance"] = nonfinite
+    if not rows.size:
+        return _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason)
+    r = r_full.reshape(-1)[rows]
+    t = tol_arr[rows]
     r_eff = np.where(np.isnan(r), np.inf, r)
-    worst = int(np.argmax(r_eff - tol_arr))
-    violations = int(np.sum(r_eff > tol_arr))
+    worst = int(np.argmax(r_eff - t))
+    violations = int(np.sum(r_eff > t))
     verdict = "violated" if violations else "holds"
-    loc = where(worst) if callable(where) else (where[worst] if where else {})
+    row = int(rows[worst])
+    loc = where(row) if callable(where) else (where[row] if where else {})
     return ClaimResult(claim, scope, not violations, verdict, -float(r[worst]), loc, violations,
-                       float(tol_arr[worst]), int(r.size), 0, note, extra or {})
+                       float(t[worst]), int(r.size), 0, note, extra, premise_text, unmet)

@@ -1,0 +1,116 @@
+"""The hypotheses under which each claim of Theorems 1-3 is stated, as data.
+
+A theorem's conclusion is a statement *about solved problems*: eta_i*(k) is
+the value at the optimal plan of Problem 2/4/5, the candidate of the
+feasibility proof is built from an optimal plan at k, and the Lyapunov step
+compares two optimal costs.  A row whose hypothesis fails (the k = 0 hold
+plan under ``initial_plan = "hold"``, which nobody solved for, or a
+fallback after an infeasible solve) is outside the theorem: the checkers
+count it in ``n_premise_unmet`` and never as a violation
+(:func:`gfc_verify.claims.verdict.summarise`).
+
+"Solved" means the solver returned a usable primal point
+(:data:`gfc_verify.problems.solver.SOLVED`) and the agent applied it.
+
+Outcome claims on the realised trajectory (``collision_safety``,
+``obstacle_safety``) have no premise: a collision is a collision whatever
+plan caused it.  Their results say how many violations came after a
+fallback (:func:`after_fallback`).
+
+:data:`PREMISES` states each claim's hypothesis in words; the same text is
+in every :class:`~gfc_verify.claims.verdict.ClaimResult` (``premise``) and in
+``proofs/premises.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gfc_verify.problems.solver import SOLVED
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "PREMISES",
+    "solved",
+    "plan_sources",
+    "candidate_premise",
+    "transition_premise",
+    "after_fallback",
+]
+
+#: Claim name -> the hypothesis a row needs, in words.
+PREMISES: dict[str, str] = {
+    "recursive_feasibility": (
+        "the agent and every agent whose plan enters its k+1 problem (collision set and "
+        "formation neighbours) solved their problems at k"
+    ),
+    "eta_nonpositive": "the agent solved its problem at k (eta*(k) is defined at the optimum)",
+    "lyapunov_bound": (
+        "every agent of the scope solved at k and at k+1, and every agent whose plan "
+        "enters their problems solved at k"
+    ),
+    "lyapunov_decrease": (
+        "every agent of the scope solved at k and at k+1, and every agent whose plan "
+        "enters their problems solved at k"
+    ),
+    "position_compatibility": (
+        "(11): the agent solved at k; (12): both agents of the pair solved at k"
+    ),
+    "state_compatibility": "the agent solved its problem at k",
+    "formation_bound": "every follower of the group and its formation neighbours solved at k",
+    "formation_bound_per_agent": "the agent and its formation neighbours solved at k",
+    "nu_root_identity": "none: an identity of the data exchanged at k, solved or not",
+    "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
+    "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
+    "convergence": (
+        "none: the realised trajectory over the run (a finite run shows settling, "
+        "a deadlock or growth; it cannot show the limit)"
+    ),
+}
+
+
+def solved(trace: Trace) -> np.ndarray:
+    """(K, n) bool: agent a solved its problem at step k and applied the solution."""
+    return np.isin(trace.status, SOLVED) & ~trace.fallback
+
+
+def plan_sources(trace: Trace, scenario: Scenario, agent_id: int) -> tuple[int, ...]:
+    """Agents whose exchanged plans enter ``agent_id``'s problem (collision set, formation)."""
+    form = (scenario.topology.formation_neighbours(agent_id)
+            if scenario.agent(agent_id).role == "follower" else ())
+    return tuple(sorted(set(trace.neighbours[int(agent_id)]) | set(form)))
+
+
+def _sources_solved(trace: Trace, scenario: Scenario, ids, ok: np.ndarray) -> np.ndarray:
+    """(K, len(ids)) bool: every plan source of agent ids[c] solved at k."""
+    out = np.ones((trace.n_steps, len(ids)), dtype=bool)
+    for c, i in enumerate(np.asarray(ids).tolist()):
+        for j in plan_sources(trace, scenario, int(i)):
+            out[:, c] &= ok[:, trace.index(j)]
+    return out
+
+
+def candidate_premise(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
+    """(K-1, len(ids)) bool: the premise of ``recursive_feasibility`` at k+1, row k."""
+    ok = solved(trace)
+    cols = [trace.index(int(i)) for i in np.asarray(ids).tolist()]
+    both = ok[:, cols] & _sources_solved(trace, scenario, ids, ok)
+    return both[:-1]
+
+
+def transition_premise(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
+    """(K-1,) bool: the premise of the Lyapunov claims for the transition k -> k+1."""
+    ok = solved(trace)
+    cols = [trace.index(int(i)) for i in np.asarray(ids).tolist()]
+    scope = ok[:, cols].all(axis=1)
+    sources = _sources_solved(trace, scenario, ids, ok).all(axis=1)
+    return (scope & sources)[:-1] & scope[1:]
+
+
+def after_fallback(trace: Trace) -> np.ndarray:
+    """(K+1, n) bool: agent a applied a fallback input at some step before k."""
+    fb = np.asarray(trace.fallback, dtype=bool)
+    out = np.zeros((fb.shape[0] + 1, fb.shape[1]), dtype=bool)
+    out[1:] = np.logical_or.accumulate(fb, axis=0)
+    return out

@@ -1,0 +1,187 @@
+"""Premises as data: a claim is evaluated only on rows where its hypothesis holds.
+
+Each test crafts a row outside the premise (the unsolved k = 0 hold plan, a
+fallback after a failed solve) and shows that it is counted in
+``n_premise_unmet`` and never decides the verdict, while the same defect on a
+row inside the premise is still reported violated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
+from gfc_verify.claims.premises import (
+    PREMISES,
+    after_fallback,
+    candidate_premise,
+    solved,
+    transition_premise,
+)
+from gfc_verify.claims.theorem1 import (
+    eta_nonpositive,
+    lyapunov_decrease,
+    obstacle_safety,
+    position_compatibility,
+    recursive_feasibility,
+)
+from gfc_verify.claims.verdict import summarise, summarise_identity
+from gfc_verify.dmpc import simulate
+from tests.helpers import run, scenario
+
+
+def _with(trace, **arrays):
+    return dataclasses.replace(trace, **arrays)
+
+
+# ------------------------------------------------------------- verdict folding
+def test_rows_outside_the_premise_are_counted_apart_and_never_violate():
+    margins = np.array([-5.0, 2.0, -3.0, 1.0])
+    premise = np.array([False, True, False, True])
+    r = summarise("c", "leaders", margins, 0.5, [{"k": i} for i in range(4)],
+                  premise=premise, premise_text="solved at k")
+    assert (r.verdict, r.n_checked, r.n_premise_unmet, r.violations) == ("holds", 2, 2, 0)
+    assert r.worst_margin == 1.0 and r.where == {"k": 3} and r.premise == "solved at k"
+    # the same rows inside the premise are violations
+    assert summarise("c", "leaders", margins, 0.5).violations == 2
+
+
+def test_a_claim_whose_premise_never_holds_is_not_checked_with_the_reason():
+    r = summarise("c", "leaders", np.array([-1.0, -2.0]), 0.1, premise=np.zeros(2, bool))
+    assert r.verdict == "not_checked" and r.holds and r.n_premise_unmet == 2
+    assert "premise holds on none of the 2 rows" in r.reason
+    ri = summarise_identity("c", "leaders", np.array([9.0]), 0.1, premise=np.zeros(1, bool))
+    assert ri.verdict == "not_checked" and ri.n_premise_unmet == 1
+
+
+def test_a_non_finite_tolerance_is_not_a_vacuous_pass():
+    """P = diag(1e308) made every tolerance inf and eta 'hold'; now it is not checked."""
+    r = summarise("eta_nonpositive", "leaders", np.array([-1e300, 5.0]), np.inf)
+    assert r.verdict == "not_checked" and "finite tolerance" in r.reason
+    assert r.extra["n_nonfinite_tolerance"] == 2
+    mixed = summarise("c", "leaders", np.array([-1.0, 5.0]), np.array([np.inf, 0.1]))
+    assert (mixed.verdict, mixed.n_checked) == ("holds", 1)
+
+
+# ------------------------------------------------------------- the premises
+def test_solved_excludes_the_hold_plan_and_fallbacks():
+    trace = run("rammed_leader")
+    ok = solved(trace)
+    assert not ok[0].any()  # k = 0 under "hold"
+    assert not ok[trace.fallback].any() and ok[trace.status == "optimal"].all()
+
+
+def test_after_fallback_marks_every_instant_after_the_first_fallback():
+    trace = run("rammed_leader")
+    after = after_fallback(trace)
+    first = int(np.flatnonzero(trace.fallback[:, 0])[0])
+    assert not after[: first + 1, 0].any() and after[first + 1 :, 0].all()
+
+
+def test_candidate_premise_needs_the_neighbours_solved_too():
+    trace = run("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[5, 1] = True  # agent 2 failed at k = 5
+    p = candidate_premise(_with(trace, fallback=fallback), scenario("two_leaders"), [1, 2])
+    assert not p[5].any() and p[6].all() and not p[0].any()
+
+
+def test_transition_premise_needs_both_ends_solved():
+    trace = run("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[5, 0] = True
+    p = transition_premise(_with(trace, fallback=fallback), scenario("two_leaders"), [1, 2])
+    assert not p[0] and not p[4] and not p[5] and p[6]
+
+
+def test_every_claim_states_its_premise():
+    assert set(CLAIMS) | set(FOLLOWER_CLAIMS) <= set(PREMISES)
+    trace, s = run("small_group"), scenario("small_group")
+    for r in check_all(trace, s):
+        assert r.premise == PREMISES[r.claim], r.claim
+
+
+# ------------------------------------------------ each claim respects it
+def test_eta_on_the_unsolved_hold_plan_is_not_a_violation():
+    # a lone leader closing in: eta < 0 on every solved row
+    trace = run("one_leader", "agents[0].z0=[0,0,0,0,0,0]", "simulation.steps=15")
+    assert eta_nonpositive(trace).verdict == "holds"
+    eta = trace.eta.copy()
+    eta[0] = 1e3  # the hold plan at k = 0: nobody solved for it
+    r = eta_nonpositive(_with(trace, eta=eta))
+    assert r.verdict == "holds" and r.n_premise_unmet == 1
+    assert r.extra["eta_max_premise_unmet"] == 1e3
+    eta[3, 0] = 1e3  # a solved row
+    r = eta_nonpositive(_with(trace, eta=eta))
+    assert r.verdict == "violated" and r.where["k"] == 3
+
+
+def test_recursive_feasibility_ignores_candidates_of_fallback_plans():
+    trace, s = run("two_leaders"), scenario("two_leaders")
+    z_plan = trace.z_plan.copy()
+    z_plan[6, 0, 3, 0:3] += [0.0, 3.0, 0.0]  # corrupt agent 1's plan at k = 6
+    corrupted = _with(trace, z_plan=z_plan)
+    assert recursive_feasibility(corrupted, s).verdict == "violated"
+    fallback = trace.fallback.copy()
+    fallback[6, 0] = True  # ... but if that plan was a fallback, the proof says nothing
+    r = recursive_feasibility(_with(corrupted, fallback=fallback), s)
+    assert r.verdict != "violated"
+    assert r.extra["worst_margin_premise_unmet"] < -1.0
+
+
+def test_position_compatibility_judges_only_solved_plans():
+    trace, s = run("two_leaders"), scenario("two_leaders")
+    z_plan = trace.z_plan.copy()
+    z_plan[10, 1, 2, 0:3] = trace.z_assumed[10, 1, 2, 0:3] + trace.mu[10, 1, 2] + 0.5
+    assert position_compatibility(_with(trace, z_plan=z_plan), s.controller.R).verdict == \
+        "violated"
+    fallback = trace.fallback.copy()
+    fallback[10, 1] = True
+    r = position_compatibility(_with(trace, z_plan=z_plan, fallback=fallback), s.controller.R)
+    assert r.verdict != "violated" and r.n_premise_unmet > 0
+
+
+def test_lyapunov_decrease_skips_transitions_from_a_failed_solve():
+    trace = run("two_leaders")
+    cost = trace.cost.copy()
+    cost[8] = 1e-9  # J(8) of a plan ... that was a fallback: not J*(8)
+    fallback = trace.fallback.copy()
+    fallback[8, 0] = True
+    assert lyapunov_decrease(_with(trace, cost=cost)).verdict == "violated"
+    r = lyapunov_decrease(_with(trace, cost=cost, fallback=fallback))
+    assert r.verdict != "violated"
+
+
+def test_outcome_claims_keep_every_row_and_count_violations_after_a_fallback():
+    trace, s = run("rammed_leader"), scenario("rammed_leader")
+    r = obstacle_safety(trace, s)
+    assert r.verdict == "violated" and r.n_premise_unmet == 0
+    assert r.extra["violations_after_fallback"] == r.violations
+    assert "after a fallback" in r.note
+
+
+def test_every_solve_failing_leaves_nothing_vacuously_holding():
+    """An all-fallback run (e.g. P = diag(1e308)) checks nothing step-wise."""
+    trace, s = run("two_leaders"), scenario("two_leaders")
+    failed = _with(trace, fallback=np.ones_like(trace.fallback),
+                   status=np.full(trace.status.shape, "infeasible"))
+    results = {r.claim: r for r in check_all(failed, s)}
+    for claim in ("recursive_feasibility", "eta_nonpositive", "lyapunov_bound",
+                  "lyapunov_decrease", "position_compatibility"):
+        assert results[claim].verdict == "not_checked", claim
+        assert "premise" in results[claim].reason
+
+
+# --------------------------------------------------------- any run length
+@settings(max_examples=10, deadline=None)
+@given(steps=st.integers(1, 5), name=st.sampled_from(["two_leaders", "small_group"]))
+def test_every_claim_runs_on_runs_of_one_to_five_steps(steps, name):
+    s = scenario(name)
+    results = check_all(simulate(s, steps=steps), s)
+    assert len(results) == len(CLAIMS) + len(FOLLOWER_CLAIMS) * bool(s.follower_ids)
+    assert all(r.verdict in ("holds", "within_precision", "violated", "not_checked")
+               for r in results)
