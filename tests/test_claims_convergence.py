@@ -91,3 +91,13 @@ def test_cost_band_of_a_leader_is_alpha_N_plus_lambda_max_P():
 
 def test_every_outcome_maps_to_a_verdict():
     assert set(OUTCOMES.values()) <= {"holds", "violated", "within_precision"}
+
+
+def test_a_run_with_a_fallback_is_not_checked_but_keeps_its_outcome():
+    """After a fallback the closed loop is the toolkit's rule, not the paper's law."""
+    trace, s = run("rammed_leader"), scenario("rammed_leader")
+    assert trace.fallback.any()
+    r = convergence(trace, s)
+    assert r.verdict == "not_checked" and r.n_premise_unmet == 1
+    assert "fallback" in r.reason and r.extra["first_fallback"]["k"] == 5
+    assert r.extra["outcome"] in OUTCOMES

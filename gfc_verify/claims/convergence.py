@@ -37,7 +37,12 @@ rising.  Outcomes (``extra["outcome"]``):
 ``not_settled``      an error rising (but not past its start), or J above its
                      band: **within_precision**.
 
-A run shorter than ``STALL_STEPS`` periods is ``not_checked``.
+A run shorter than ``STALL_STEPS`` periods is ``not_checked``, and so is a
+run in which an agent of the scope, or one whose plan enters its problems,
+applied a fallback input: from then on the closed loop follows the
+toolkit's fallback rule, not the paper's law, and the failure to report is
+the infeasibility (``recursive_feasibility``, the diagnoses).  The outcome
+the errors would give is still in ``extra``.
 
 What a finite run cannot show: that the errors stay in band after the run,
 or converge to zero rather than to a small band.  ``holds`` means "settled
@@ -48,7 +53,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gfc_verify.claims.premises import PREMISES, solved
+from gfc_verify.claims.premises import PREMISES, plan_sources, solved
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.metrics import (
     BAND_PER_PAIR,
@@ -170,25 +175,39 @@ def convergence(
     else:
         outcome = "not_settled"
     margins = {name: r.band - r.tail_max for name, r in tests.items()}
+    involved = sorted({trace.index(j) for i in ids.tolist()
+                       for j in (int(i), *plan_sources(trace, scenario, int(i)))})
+    fell_back = np.argwhere(np.asarray(trace.fallback)[:, involved])
     worst = min(margins, key=lambda k: margins[k] if np.isfinite(margins[k]) else -np.inf)
     verdict = OUTCOMES[outcome]
     if verdict == "holds" and margins[worst] < GEOMETRY_ATOL:
         verdict = "within_precision"
     k_where = stall if outcome == "deadlock" else int(p.shape[0] - m)
     where = {"k": int(k_where), "agent": "all", "series": worst, "outcome": outcome}
+    extra = {
+        "outcome": outcome,
+        "series": {name: r.to_dict() for name, r in tests.items()},
+        "J_band": J_band,
+        "J_tail_max": float(tail_J.max()) if tail_J.size else None,
+        "J_in_band": J_in_band,
+        "stalled_from_k": int(stall) if stalled else None,
+    }
+    if fell_back.size:
+        k0, a0 = fell_back[0]
+        agent = int(trace.agent_ids[involved[a0]])
+        extra["first_fallback"] = {"k": int(k0), "agent": agent}
+        return ClaimResult(
+            "convergence", scope, True, "not_checked", float("nan"), {}, 0, GEOMETRY_ATOL, 0,
+            note=f"the errors alone would say {outcome}", extra=extra,
+            premise=PREMISES["convergence"], n_premise_unmet=1,
+            reason=f"agent {agent} fell back at k = {int(k0)}; the loop after it is not the "
+            "paper's law")
     return ClaimResult(
         "convergence", scope, verdict != "violated", verdict, float(margins[worst]), where,
         int(verdict == "violated"), GEOMETRY_ATOL, len(tests),
         int(verdict == "within_precision"),
         note=f"outcome {outcome}: errors against 1 m per UAV / per pair over the last "
         f"{m} samples; a finite run shows settling within the run, not the limit",
-        extra={
-            "outcome": outcome,
-            "series": {name: r.to_dict() for name, r in tests.items()},
-            "J_band": J_band,
-            "J_tail_max": float(tail_J.max()) if tail_J.size else None,
-            "J_in_band": J_in_band,
-            "stalled_from_k": int(stall) if stalled else None,
-        },
+        extra=extra,
         premise=PREMISES["convergence"],
     )

@@ -64,8 +64,9 @@ PREMISES: dict[str, str] = {
     "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "convergence": (
-        "none: the realised trajectory over the run (a finite run shows settling, "
-        "a deadlock or growth; it cannot show the limit)"
+        "no agent of the scope, nor any whose plan enters its problems, applied a fallback "
+        "during the run (after one, the closed loop is the toolkit's fallback rule, not the "
+        "paper's law); a finite run shows settling, a deadlock or growth, not the limit"
     ),
 }
 
