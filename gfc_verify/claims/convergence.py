@@ -28,14 +28,17 @@ rising.  Outcomes (``extra["outcome"]``):
 ``deadlock``         an error above its band while every UAV of the scope
                      moved less than ``STALL_DISTANCE`` over the tail, and at
                      least ``STALL_STEPS`` periods: **violated**;
-``diverging``        an error above its band, rising over the tail, and larger
-                     than at k = 0 by more than its band: **violated** (a
-                     transient rise during a manoeuvre, still below the
-                     starting error, is not divergence);
-``still_converging`` errors above their band, none rising: **within_precision**,
-                     since only a longer run can tell;
-``not_settled``      an error rising (but not past its start), or J above its
-                     band: **within_precision**.
+``diverging``        the tracking error above its band, rising over the tail,
+                     and larger than at k = 0 by more than its band:
+                     **violated**.  The formation error alone never decides
+                     divergence: it rises in transit whenever the UAVs close
+                     in at different speeds, and it is bounded by (n - 1)
+                     times the tracking error;
+``still_converging`` an error above its band, the tracking error not rising:
+                     **within_precision**, since only a longer run can tell;
+``not_settled``      the tracking error rising (but not past its start), an
+                     error rising inside its band, or J above its band:
+                     **within_precision**.
 
 A run shorter than ``STALL_STEPS`` periods is ``not_checked``, and so is a
 run in which an agent of the scope, or one whose plan enters its problems,
@@ -168,9 +171,9 @@ def convergence(
         outcome = "settled"
     elif above and stalled:
         outcome = "deadlock"
-    elif set(above) & set(rising) & grown:
+    elif {"tracking"} & set(above) & set(rising) & grown:
         outcome = "diverging"
-    elif above and not set(above) & set(rising):
+    elif above and "tracking" not in rising:
         outcome = "still_converging"
     else:
         outcome = "not_settled"
