@@ -99,5 +99,5 @@ def test_a_run_with_a_fallback_is_not_checked_but_keeps_its_outcome():
     assert trace.fallback.any()
     r = convergence(trace, s)
     assert r.verdict == "not_checked" and r.n_premise_unmet == 1
-    assert "fallback" in r.reason and r.extra["first_fallback"]["k"] == 5
+    assert "fell back" in r.reason and r.extra["first_fallback"]["k"] == 5
     assert r.extra["outcome"] in OUTCOMES
