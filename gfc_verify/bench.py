@@ -312,7 +312,13 @@ def run_bench_command(args) -> int:
 
 def add_bench_parser(sub) -> None:
     """Register the ``bench`` subcommand on ``sub`` (argparse subparsers)."""
-    p = sub.add_parser("bench", help="time the solve paths per solve and in closed loop")
+    p = sub.add_parser(
+        "bench", help="time the solve paths per solve and in closed loop",
+        description="Time Problem 2 solved four ways (naive rebuild, CVXPY DPP re-solve, the "
+        "compiled conic map, raw Clarabel) per solve and over a closed-loop run, and print "
+        "the ratios measured in this one run, and append them as a dated section to the "
+        "results file (speed is measured, never asserted).",
+    )
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--repeats", type=int, default=5, help="rounds over the instances (5)")
     p.add_argument("--quick", action="store_true", help="tiny run (for tests)")

@@ -30,6 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
         "stability claims numerically.",
     )
+    from gfc_verify import __version__
+
+    parser.add_argument("--version", action="version", version=f"gfc-verify {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_options(p: argparse.ArgumentParser) -> None:
@@ -37,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=Path, help="directory for report.json, trace.npz, figures "
                        "(default: gfc-verify-out/<scenario name>)")
         p.add_argument("--json", type=Path, help="also write the JSON report to this file")
+        p.add_argument("--html", type=Path, metavar="FILE",
+                       help="also write the self-contained HTML report to this file "
+                       "(report.html is always written to the output directory)")
         p.add_argument("--strict", action="store_true",
                        help="exit 1 if any claim is violated")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
@@ -49,7 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help='diagnosis: leave a constraint family out, e.g. --drop "(30)"; '
                        "the run is marked as a modified scenario")
 
-    demo = sub.add_parser("demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})")
+    demo = sub.add_parser(
+        "demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})",
+        description=f"Run preset {DEMO_PRESET}: the paper's Section 4.1 swarm (UAV 4 the "
+        "leader, six member-level followers, five obstacles, two of them moving), check "
+        "every claim of Theorems 1 and 2, and write report.json, report.html, trace.npz and "
+        "the figures. The same as 'gfc-verify run paper-4.1'.",
+    )
     run_options(demo)
     run = sub.add_parser("run", help="run a scenario file or a built-in preset")
     run.add_argument("scenario", help="path to a scenario .toml file, or a preset name")
@@ -82,14 +94,6 @@ def run_overrides(args) -> tuple[str, ...]:
     return tuple(args.overrides) + extra
 
 
-def _progress(total: int, quiet: bool):
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc="simulating", unit="step", file=sys.stderr,
-               disable=quiet, leave=False, dynamic_ncols=True)
-    return bar
-
-
 def _out_dir(args, name: str) -> Path:
     out = args.out if args.out is not None else DEFAULT_OUT / name
     try:
@@ -101,7 +105,7 @@ def _out_dir(args, name: str) -> Path:
 
 
 def _run(args, target: str) -> int:
-    from gfc_verify.pipeline import run_scenario
+    from gfc_verify.pipeline import RunProgress, reproduce_command, run_scenario, write_run
     from gfc_verify.report import format_table, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
@@ -122,12 +126,18 @@ def _run(args, target: str) -> int:
     out = _out_dir(args, scenario.name)
     steps = args.steps or scenario.simulation.steps
 
-    bar = _progress(steps, args.quiet)
-    run = run_scenario(scenario, steps=steps, progress=lambda k: bar.update(1), out=out,
-                       plots=not args.no_plots)
-    bar.close()
+    bar = RunProgress(steps, plots=not args.no_plots, quiet=args.quiet)
+    run = run_scenario(scenario, steps=steps, progress=bar.step, out=out,
+                       plots=not args.no_plots, stage=bar.stage)
     report, claims = run.report, run.claims
-    write_report(report, out / "report.json")
+    command = reproduce_command(target, args.steps, args.overrides, getattr(args, "drop", ()))
+    try:
+        write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
+    except OSError as err:
+        bad = args.html if args.html is not None else out
+        raise _UsageError(f"option '--html {bad}': cannot write ({err.strerror}).") from None
+    finally:
+        bar.close()
     if args.json is not None:
         try:
             write_report(report, args.json)

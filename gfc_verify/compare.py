@@ -12,6 +12,8 @@ overlaid figures and every run's report:
 ``compare.json``           ``{"schema_version", "labels", "steps", "runs": [report, ...],
                            "files"}``, each report as
                            :func:`gfc_verify.report.build_report` builds it
+``report.html``            the same as one self-contained page
+                           (:func:`gfc_verify.html_report.render_compare_html`)
 
 Command line (wired into :mod:`gfc_verify.cli` through
 :func:`add_compare_parser` and :func:`run_compare`)::
@@ -410,7 +412,7 @@ def write_compare(result: CompareResult, out_dir: str | Path, plots: bool = True
     Returns
     -------
     dict
-        ``{"json": path, "figures": [paths]}`` as strings.
+        ``{"json": path, "html": path, "figures": [paths]}`` as strings.
 
     Raises
     ------
@@ -426,8 +428,13 @@ def write_compare(result: CompareResult, out_dir: str | Path, plots: bool = True
     if plots:
         overlay = [OverlayRun(r.label, r.trace, r.scenario, r.swarm) for r in result.runs]
         figures = save_compare_figures(overlay, out)
-    files = {"json": str(out / COMPARE_JSON), "figures": [str(f) for f in figures]}
-    write_report({**result.to_dict(), "files": files}, out / COMPARE_JSON)
+    from gfc_verify.html_report import HTML_NAME, write_compare_html
+
+    files = {"json": str(out / COMPARE_JSON), "html": str(out / HTML_NAME),
+             "figures": [str(f) for f in figures]}
+    content = {**result.to_dict(), "files": files}
+    write_report(content, out / COMPARE_JSON)
+    write_compare_html(content, out / HTML_NAME, figures)
     return files
 
 

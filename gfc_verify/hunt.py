@@ -47,8 +47,7 @@ from tqdm import tqdm
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import simulate
-from gfc_verify.pipeline import run_scenario
-from gfc_verify.report import write_report
+from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -380,10 +379,9 @@ def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt
     """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures."""
     scenario = loads_scenario(text, source_name=str(path))
     run = run_scenario(scenario, out=out, plots=plots)
-    report = run.report
-    written = [Path(report["files"]["trace"]), *run.figures]
-    report["hunt"] = hunt_info
-    written.insert(0, write_report(report, out / "report.json"))
+    written = [Path(run.report["files"]["trace"]), *run.figures]
+    written[:0] = write_run(run, out, command=reproduce_command(path),
+                            extra={"hunt": hunt_info})
     return worst_of(run.claims, claim), written
 
 

@@ -89,8 +89,9 @@ class MinDistance:
     j: int
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON form: ``{"value": ..., "where": {"k", "i", "j"}}``."""
-        return {"value": self.value, "where": {"k": self.k, "i": self.i, "j": self.j}}
+        """JSON form: ``{"value", "unit", "where": {"k", "i", "j"}}`` (i, j: agent ids)."""
+        return {"value": self.value, "unit": "m",
+                "where": {"k": self.k, "i": self.i, "j": self.j}}
 
 
 @dataclass(frozen=True)
@@ -119,11 +120,21 @@ class MinObstacleDistance:
     name: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON form: ``{"value": ..., "where": {"k", "agent", "obstacle", "name"}}``."""
+        """JSON form: ``{"value", "unit", "where": {"k", "agent", "obstacle", "obstacle_number"}}``.
+
+        The report's convention for obstacles (as for agents, which are named
+        by their 1-based ids): ``obstacle`` is the obstacle's name, as the
+        claims' ``where`` gives it, and ``obstacle_number`` its 1-based
+        position in the scenario's ``[[obstacles]]`` (the ``n`` of the default
+        name ``o<n>``).  The attribute :attr:`obstacle` stays a 0-based array index.
+        """
+        number = self.obstacle + 1
         return {
             "value": self.value,
-            "where": {"k": self.k, "agent": self.agent, "obstacle": self.obstacle,
-                      "name": self.name},
+            "unit": "m",
+            "where": {"k": self.k, "agent": self.agent,
+                      "obstacle": self.name if self.name is not None else f"o{number}",
+                      "obstacle_number": number},
         }
 
 

@@ -16,6 +16,19 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 ``timings``         wall-clock split: simulate_s, check_s, plot_s
 ``wall_s``          total wall-clock seconds
 ``versions``        python, numpy, cvxpy, clarabel, gfc_verify
+``summary``         claim counts by verdict, the most important finding
+                    (``headline``) and further ``findings`` (:func:`report_summary`)
+``units``           the unit of every scalar metric (``metrics``) and of the
+                    margins, per claim (each claim also carries ``margin_unit``)
+
+Optional keys: ``files`` (what was written), ``command`` (the command line
+that reproduces the run), ``hunt`` (a hunt's record).  Each claim dict also
+carries ``at_step`` ({k, t_s, agent, status, fallback}: the solver status of
+the agent at the deciding row) when its ``where`` names one step and agent.
+
+Conventions: agents are named by their 1-based ids; obstacles by their name
+(``o<n>`` by default, ``n`` the 1-based position in ``[[obstacles]]``), with
+``obstacle_number`` = that 1-based position where a metric locates one.
 """
 
 from __future__ import annotations
@@ -42,6 +55,10 @@ __all__ = [
     "build_report",
     "write_report",
     "format_table",
+    "MARGIN_UNITS",
+    "METRIC_UNITS",
+    "margin_unit",
+    "report_summary",
 ]
 
 REPORT_SCHEMA_VERSION = 1
@@ -49,6 +66,113 @@ REQUIRED_KEYS = (
     "schema_version", "scenario", "groups", "claims", "metrics", "terminal", "solver",
     "tolerances", "timings", "wall_s", "versions",
 )
+
+
+#: Unit of each claim's margins; ``"label"``: the unit of the deciding row's
+#: constraint family (metres, or m/s for the boxes (22.c)-(22.d)).  Costs J are
+#: weighted sums of squared metres and m/s: the unit "cost" says that.
+MARGIN_UNITS = {
+    "recursive_feasibility": "label",
+    "state_compatibility": "label",
+    "position_compatibility": "m",
+    "collision_safety": "m",
+    "obstacle_safety": "m",
+    "eta_nonpositive": "cost",
+    "lyapunov_bound": "cost",
+    "lyapunov_decrease": "cost",
+    "formation_bound": "cost",
+    "formation_bound_per_agent": "cost",
+    "nu_root_identity": "cost",
+}
+
+#: Unit of each scalar metric in the report's ``metrics`` (series in the same unit).
+METRIC_UNITS = {
+    "d_ij_min": "m", "d_obs_min": "m", "obs_clearance_min": "m", "band_f": "m", "band_t": "m",
+    "t_formation": "s", "t_tracking": "s", "e_f": "m", "e_t": "m",
+}
+
+# Which finding a reader needs first: realised safety, then the theorem's
+# conclusion, then its premises and intermediate steps.
+_IMPORTANCE = (
+    "collision_safety", "obstacle_safety", "lyapunov_decrease", "recursive_feasibility",
+    "lyapunov_bound", "eta_nonpositive", "formation_bound", "formation_bound_per_agent",
+    "position_compatibility", "state_compatibility", "nu_root_identity",
+)
+
+
+def margin_unit(claim: dict) -> str:
+    """The unit of ``claim``'s worst margin (:data:`MARGIN_UNITS`)."""
+    unit = MARGIN_UNITS.get(claim.get("claim"), "")
+    if unit == "label":
+        label = (claim.get("where") or {}).get("label")
+        unit = LABEL_UNITS.get(label, "m") if label else "m"
+    return unit
+
+
+def _where_text(where: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in where.items()) if where else "-"
+
+
+def report_summary(report: dict) -> dict:
+    """How many claims hold, are within precision or violated, and the main finding.
+
+    The most important finding is the violated claim ranked first by
+    realised safety, then the theorem's conclusion, then its premises
+    (``_IMPORTANCE``), ties broken by the most violated rows; with no
+    violation, the count of claims the numbers cannot decide.
+    """
+    claims = report.get("claims", [])
+    counts = {v: 0 for v in ("holds", "within_precision", "violated", "not_checked")}
+    for c in claims:
+        counts[c.get("verdict", "not_checked")] = counts.get(c.get("verdict"), 0) + 1
+    rank = {name: i for i, name in enumerate(_IMPORTANCE)}
+    violated = sorted(
+        (c for c in claims if c.get("verdict") == "violated"),
+        key=lambda c: (rank.get(c.get("claim"), len(rank)), -(c.get("violations") or 0)),
+    )
+    findings = []
+    for c in violated:
+        unit = c.get("margin_unit") or margin_unit(c)
+        wm = c.get("worst_margin")
+        findings.append(
+            f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
+            f"{c.get('n_checked')} rows, worst margin "
+            f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
+        )
+    solver = report.get("solver") or {}
+    failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
+                 if k not in ("optimal", "initial_plan"))
+    if failed:
+        findings.append(f"{failed} solves did not return optimal; the agents applied their "
+                        f"fallback (assumed input) at {solver.get('fallbacks', 0)} agent-steps.")
+    if violated:
+        headline = findings[0]
+    elif counts["within_precision"]:
+        headline = (f"No claim is violated; {counts['within_precision']} cannot be decided "
+                    "within the solver's precision.")
+    else:
+        headline = "No claim is violated."
+    if report.get("scenario", {}).get("modified"):
+        headline = "Modified run. " + headline
+    return {"counts": counts, "headline": headline, "findings": findings}
+
+
+def _at_step(claim: dict, trace: Trace) -> dict | None:
+    """Status and fallback of the agent at the claim's deciding row, from the trace."""
+    where = claim.get("where") or {}
+    k, agent = where.get("k"), where.get("agent")
+    if not isinstance(k, int) or not isinstance(agent, int):
+        return None
+    ids = [int(a) for a in trace.agent_ids]
+    if agent not in ids:
+        return None
+    col = ids.index(agent)
+    out = {"k": k, "t_s": float(trace.t[k]) if 0 <= k < len(trace.t) else None,
+           "agent": agent, "status": None, "fallback": None}
+    if 0 <= k < trace.status.shape[0]:
+        out["status"] = str(trace.status[k, col])
+        out["fallback"] = bool(trace.fallback[k, col])
+    return out
 
 
 def _counts(values: np.ndarray) -> dict[str, int]:
@@ -152,7 +276,16 @@ def build_report(
     """Assemble the JSON-serialisable report of one run."""
     from gfc_verify.scenario import export_toml
 
-    return {
+    claim_dicts = []
+    for c in claims:
+        d = c.to_dict()
+        d["margin_unit"] = margin_unit(d)
+        at = _at_step(d, trace)
+        if at is not None:
+            d["at_step"] = at
+        claim_dicts.append(d)
+    metrics = dict(metrics)
+    report = {
         "schema_version": REPORT_SCHEMA_VERSION,
         "scenario": {
             "name": scenario.name,
@@ -162,7 +295,7 @@ def build_report(
             "toml": export_toml(scenario),
         },
         "groups": groups_summary(scenario),
-        "claims": [c.to_dict() for c in claims],
+        "claims": claim_dicts,
         "metrics": metrics,
         "terminal": terminal,
         "solver": solver_summary(trace),
@@ -170,7 +303,15 @@ def build_report(
         "timings": dict(timings),
         "wall_s": float(sum(timings.values())),
         "versions": _versions(),
+        "units": {
+            "metrics": {k: u for k, u in METRIC_UNITS.items() if k in metrics},
+            "margins": {d["scope"] + ": " + d["claim"]: d["margin_unit"] for d in claim_dicts},
+            "timings": "s", "wall_s": "s", "median_solve_ms": "ms", "p90_solve_ms": "ms",
+            "total_solve_s": "s",
+        },
     }
+    report["summary"] = report_summary(report)
+    return report
 
 
 def _json_default(obj):

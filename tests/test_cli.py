@@ -103,7 +103,7 @@ def test_metrics_hold_the_paper_quantities(two_leaders):
     # two leaders and one obstacle: both minima exist and are located
     assert metrics["d_ij_min"]["value"] > 0
     assert set(metrics["d_ij_min"]["where"]) == {"k", "i", "j"}
-    assert metrics["d_obs_min"]["where"]["name"] == "pillar"
+    assert metrics["d_obs_min"]["where"]["obstacle"] == "pillar"
 
 
 def test_trace_is_saved_and_loads(two_leaders):

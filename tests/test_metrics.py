@@ -296,8 +296,9 @@ def test_leader_metrics_to_dict_is_plain_json():
     d = leader_metrics(trace, scenario).to_dict()
     text = json.dumps(d, allow_nan=False)
     assert json.loads(text) == d
-    assert d["d_ij_min"] == {"value": 10.0, "where": {"k": 0, "i": 4, "j": 9}}
-    assert d["d_obs_min"]["where"] == {"k": 1, "agent": 4, "obstacle": 0, "name": "pillar"}
+    assert d["d_ij_min"] == {"value": 10.0, "unit": "m", "where": {"k": 0, "i": 4, "j": 9}}
+    assert d["d_obs_min"]["where"] == {"k": 1, "agent": 4, "obstacle": "pillar",
+                                      "obstacle_number": 1}
     assert d["t_tracking"] == pytest.approx(1.0)
     assert isinstance(d["e_f"], list) and len(d["e_t"]) == 5
 

@@ -1,0 +1,588 @@
+"""``report.html``: one self-contained file a reader can send to a co-author.
+
+Built from the JSON report dict alone (:func:`gfc_verify.report.build_report`)
+and the figure files it lists; nothing is recomputed.  The page embeds every
+figure as a base64 PNG and its CSS inline; it loads nothing from the network
+and runs no script, so it opens the same offline, in a mail client's preview
+and on a phone, and prints through ``@media print``.
+
+Sections, in reading order (each an ``id`` the navigation links to):
+
+``modified``   a banner, only when the run was modified by ``--set``/``--drop``
+``summary``    claim counts by verdict and the single most important finding
+``verdicts``   the verdict table; every claim links to its proof step (an
+               excerpt of ``proofs/`` embedded under ``proofs``) and to the row
+               where it was decided (``locations``)
+``metrics``    eq. (45)-(48) against the paper's values (Table 2, Figs. 3, 7-8)
+``solver``     status counts and solve times; ``diagnoses`` of failed steps
+``figures``    every figure
+``scenario``   the command that reproduces the run and the scenario as TOML
+``environment`` versions, timings, tolerances
+
+The verdict table renders every field a claim dict carries: the base fields
+of :class:`gfc_verify.claims.verdict.ClaimResult` and, when present, any
+further scalar field (e.g. ``n_premise_unmet``, ``premise``, ``error_bound``,
+``certified``) as a column of its own; a field absent from every claim is
+simply not a column.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from gfc_verify.paper_values import paper_values_for
+
+__all__ = [
+    "HTML_NAME",
+    "PROOF_STEPS",
+    "FIGURE_CAPTIONS",
+    "proof_step",
+    "render_html",
+    "write_html",
+    "render_compare_html",
+    "write_compare_html",
+]
+
+#: File name written next to ``report.json``.
+HTML_NAME = "report.html"
+
+#: Proof step (in the summary table of ``proofs/theorem{1,2,3}.md``) that each claim checks.
+PROOF_STEPS = {
+    "theorem1": {
+        "recursive_feasibility": "F1", "lyapunov_bound": "S1", "eta_nonpositive": "S3",
+        "lyapunov_decrease": "S5", "position_compatibility": "C1", "collision_safety": "C1",
+        "obstacle_safety": "C2",
+    },
+    "theorem2": {
+        "recursive_feasibility": "F1", "state_compatibility": "F3", "eta_nonpositive": "S1",
+        "formation_bound_per_agent": "S2", "formation_bound": "S3", "nu_root_identity": "S4",
+        "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "position_compatibility": "C1",
+        "collision_safety": "C1", "obstacle_safety": "C2",
+    },
+    "theorem3": {
+        "recursive_feasibility": "F1", "eta_nonpositive": "S1", "formation_bound_per_agent": "S2",
+        "formation_bound": "S3", "nu_root_identity": "S4", "lyapunov_bound": "S5",
+        "lyapunov_decrease": "S6", "collision_safety": "C1", "obstacle_safety": "C2",
+    },
+}
+
+#: What each figure shows, by file name (the paper's figure it corresponds to).
+FIGURE_CAPTIONS = {
+    "trajectories_top.png": "Trajectories, top view (Fig. 2(a)); dotted segments: fallback "
+                            "(the agent applied its assumed input after a failed solve)",
+    "trajectories_3d.png": "Trajectories in 3-D (Fig. 2(b))",
+    "distances.png": "Distances between UAVs and to the obstacles (Fig. 3)",
+    "errors.png": "Formation and tracking errors e_f (47), e_t (48) (Fig. 4)",
+    "eta_cost.png": "eta_i and the Lyapunov function J_Sigma* (Fig. 5)",
+    "groups_top.png": "Groups, top view (Fig. 6)",
+    "distances_swarm.png": "Swarm distances by role (Figs. 7-8)",
+    "errors_swarm.png": "Swarm errors (51)-(57) (Figs. 9-10)",
+    "cost_groups.png": "Follower cost per group (Fig. 11)",
+    "compare_errors.png": "Errors of the compared runs overlaid (Figs. 9-10)",
+    "compare_distances.png": "Distances of the compared runs overlaid (Figs. 7-8)",
+    "table2_trajectories.png": "Top views under each law (Figs. 2(a), 2(c), 2(d))",
+    "table2_errors.png": "Formation and tracking errors under each law (Fig. 4)",
+}
+
+_REPO = Path(__file__).resolve().parents[1]
+
+# Claim-dict fields shown in the base columns or elsewhere on the page.
+_BASE_FIELDS = {
+    "claim", "scope", "holds", "verdict", "worst_margin", "where", "violations", "tolerance",
+    "n_checked", "note", "extra", "margin_unit", "at_step",
+}
+# Known optional fields, in the order they are shown; any other scalar field follows.
+_OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified")
+
+_CSS = """
+:root{--ok:#1a7f37;--warn:#9a6700;--bad:#cf222e;--mute:#57606a;--line:#d0d7de;--bg:#f6f8fa}
+*{box-sizing:border-box}
+body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1f2328}
+header,main,footer{max-width:1100px;margin:0 auto;padding:0 14px}
+header{padding-top:14px}
+h1{font-size:1.45em;margin:.3em 0}h2{font-size:1.2em;margin-top:1.6em;
+border-bottom:1px solid var(--line);padding-bottom:.2em}h3{font-size:1.05em}
+nav{display:flex;flex-wrap:wrap;gap:4px 12px;font-size:.9em;margin:.6em 0}
+a{color:#0969da}
+.banner{background:#ffebe9;border:2px solid var(--bad);padding:10px 12px;margin:10px 0;
+border-radius:6px;font-weight:600}
+.summary{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px}
+.counts span{display:inline-block;margin-right:14px}
+.v-holds{color:var(--ok)}.v-within_precision{color:var(--warn)}.v-violated{color:var(--bad);
+font-weight:600}.v-not_checked{color:var(--mute)}
+.scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;max-width:100%}
+table{border-collapse:collapse;font-size:.88em;margin:.4em 0}
+th,td{border:1px solid var(--line);padding:3px 6px;text-align:left;vertical-align:top}
+th{background:var(--bg)}td.num{text-align:right;font-variant-numeric:tabular-nums;
+white-space:nowrap}
+pre{background:var(--bg);border:1px solid var(--line);padding:8px;overflow-x:auto;
+font-size:.82em;white-space:pre}
+code{font-size:.9em}
+figure{margin:1em 0;break-inside:avoid}
+figure img{max-width:100%;height:auto;border:1px solid var(--line)}
+figcaption{font-size:.88em;color:var(--mute)}
+.note{color:var(--mute);font-size:.88em}
+blockquote{margin:.4em 0;padding:.2em .8em;border-left:4px solid var(--line);
+color:#333}
+@media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}}
+@media print{nav{display:none}body{font-size:10pt}a{color:inherit;text-decoration:none}
+.scroll{overflow:visible}pre{white-space:pre-wrap}h2{break-after:avoid}
+table,figure{break-inside:avoid}header,main,footer{max-width:none}}
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _slug(*parts) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", "-".join(str(p) for p in parts)).strip("-").lower()
+
+
+def _num(x, digits: int = 4) -> str:
+    if x is None or isinstance(x, bool) or not isinstance(x, int | float):
+        return "-" if x is None else _e(x)
+    if isinstance(x, float) and not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _where(where) -> str:
+    if not where:
+        return "-"
+    if isinstance(where, Mapping):
+        return ", ".join(f"{k}={v}" for k, v in where.items())
+    return str(where)
+
+
+def _cell(value) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int | float) or value is None:
+        return _num(value)
+    if isinstance(value, Mapping):
+        return _e(_where(value))
+    if isinstance(value, list | tuple):
+        return _e(", ".join(str(v) for v in value))
+    return _e(value)
+
+
+def _theorem(scope: str, groups: Sequence[Mapping]) -> str:
+    """Which theorem a claim's scope belongs to: leaders -> 1, groups -> 2 or 3 by strategy."""
+    m = re.fullmatch(r"group (\d+)", str(scope))
+    if m is None:
+        return "theorem1"
+    g = int(m.group(1))
+    for grp in groups:
+        if grp.get("group") == g and grp.get("strategy") == "group":
+            return "theorem3"
+    return "theorem2"
+
+
+def proof_step(theorem: str, step: str, root: Path | None = None) -> dict:
+    """The summary-table row of step ``step`` in ``proofs/<theorem>.md``.
+
+    Returns ``{"theorem", "step", "file", "needs", "numbers"}``; ``needs`` and
+    ``numbers`` are None where the proofs are not on disk (an installed,
+    non-editable copy ships without them).
+    """
+    file = f"proofs/{theorem}.md"
+    path = (root or _REPO) / file
+    out = {"theorem": theorem, "step": step, "file": file, "needs": None, "numbers": None}
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 4 and cells[0] == step:
+            out["needs"], out["numbers"] = cells[1], " | ".join(cells[3:])
+            break
+    return out
+
+
+def _md_inline(text: str) -> str:
+    """The inline Markdown the proofs' tables use (code, bold) as HTML."""
+    s = _e(text)
+    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", s)
+
+
+# ------------------------------------------------------------------ pieces
+
+def _summary_block(report: Mapping) -> str:
+    from gfc_verify.report import report_summary
+
+    summ = report.get("summary") or report_summary(report)
+    counts = summ["counts"]
+    spans = "".join(
+        f'<span class="v-{_e(k)}">{_e(k.replace("_", " "))}: <b>{v}</b></span>'
+        for k, v in counts.items()
+    )
+    extra = "".join(f"<li>{_e(s)}</li>" for s in summ.get("findings", [])[1:])
+    return (
+        '<section id="summary" class="summary"><h2>Summary</h2>'
+        f'<p class="counts">{len(report.get("claims", []))} claims: {spans}</p>'
+        f'<p><b>Most important finding.</b> {_e(summ["headline"])}</p>'
+        + (f"<ul>{extra}</ul>" if extra else "")
+        + "</section>"
+    )
+
+
+def _optional_columns(claims: Sequence[Mapping]) -> list[str]:
+    present: dict[str, None] = {}
+    for key in _OPTIONAL_ORDER:
+        if any(key in c for c in claims):
+            present[key] = None
+    for c in claims:
+        for key, value in c.items():
+            if key in _BASE_FIELDS or key in present:
+                continue
+            if value is None or isinstance(value, str | int | float | bool | Mapping | list):
+                present[key] = None
+    return list(present)
+
+
+def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
+    claims = report.get("claims", [])
+    groups = report.get("groups", [])
+    extra_cols = _optional_columns(claims)
+    head = ["scope", "claim", "verdict", "worst margin", "unit", "tolerance", "viol./checked",
+            "where", *[c.replace("_", " ") for c in extra_cols], "proof"]
+    rows = []
+    for i, c in enumerate(claims):
+        scope, claim, verdict = c.get("scope", "-"), c.get("claim", "-"), c.get("verdict", "-")
+        theorem = _theorem(scope, groups)
+        step = PROOF_STEPS.get(theorem, {}).get(claim)
+        if step is not None:
+            pid = _slug("proof", theorem, step)
+            proofs.setdefault(pid, proof_step(theorem, step))
+            proof = f'<a href="#{pid}">{_e(theorem.replace("theorem", "Thm "))} {_e(step)}</a>'
+        else:
+            proof = "-"
+        where = c.get("where") or {}
+        loc = (f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>' if where else "-")
+        cells = [
+            _e(scope), f"<code>{_e(claim)}</code>",
+            f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>',
+            f'<td class="num">{_num(c.get("worst_margin"))}</td>',
+            _e(c.get("margin_unit", "")) or "-",
+            f'<td class="num">{_num(c.get("tolerance"), 2)}</td>',
+            f'<td class="num">{_e(c.get("violations", "-"))}/{_e(c.get("n_checked", "-"))}</td>',
+            loc,
+            *[_cell(c.get(k)) if k in c else "-" for k in extra_cols],
+            proof,
+        ]
+        tds = "".join(x if x.startswith("<td") else f"<td>{x}</td>" for x in cells)
+        rows.append(
+            f'<tr id="{_slug("claim", i)}" class="claim-row" data-scope="{_e(scope)}" '
+            f'data-claim="{_e(claim)}" data-verdict="{_e(verdict)}">{tds}</tr>'
+        )
+    ths = "".join(f"<th>{_e(h)}</th>" for h in head)
+    return (
+        '<section id="verdicts"><h2>Claims and verdicts</h2>'
+        '<p class="note">A margin is positive when the claim holds with room. holds: every '
+        "margin &ge; tolerance; within_precision: some |margin| &lt; tolerance (the numbers "
+        "cannot tell); violated: some margin &lt; &minus;tolerance. <i>where</i> is the row "
+        "that decided the verdict (worst margin); it links to that step below.</p>"
+        f'<div class="scroll"><table id="verdict-table"><thead><tr>{ths}</tr></thead>'
+        f"<tbody>{''.join(rows)}</tbody></table></div></section>"
+    )
+
+
+def _locations(report: Mapping) -> str:
+    claims = report.get("claims", [])
+    diag_index = {(d.get("k"), d.get("agent")): j
+                  for j, d in enumerate(report.get("solver", {}).get("diagnoses", []))}
+    items = []
+    for i, c in enumerate(claims):
+        where = c.get("where") or {}
+        if not where:
+            continue
+        at = c.get("at_step") or {}
+        bits = [f"<b>{_e(c.get('scope'))} <code>{_e(c.get('claim'))}</code></b> "
+                f'(<span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}</span>, '
+                f"margin {_num(c.get('worst_margin'))} {_e(c.get('margin_unit', ''))}) at "
+                f"{_e(_where(where))}"]
+        if at.get("t_s") is not None:
+            bits.append(f"t = {_num(at['t_s'])} s")
+        if at.get("status"):
+            bits.append(f"solver status of UAV {_e(at.get('agent'))} at k = {_e(at.get('k'))}: "
+                        f"{_e(at['status'])}")
+        if at.get("fallback"):
+            bits.append("the agent applied its fallback (assumed input) at this step")
+        j = diag_index.get((where.get("k"), where.get("agent")))
+        if j is not None:
+            bits.append(f'<a href="#{_slug("diag", j)}">elastic diagnosis</a>')
+        if c.get("note"):
+            bits.append(f'<span class="note">{_e(c["note"])}</span>')
+        items.append(f'<li id="{_slug("at", i)}">' + "; ".join(bits) + "</li>")
+    return ('<section id="locations"><h2>Where each claim was decided</h2>'
+            f"<ul>{''.join(items) or '<li>No claim had a row to check.</li>'}</ul></section>")
+
+
+def _proofs_section(proofs: Mapping[str, dict]) -> str:
+    items = []
+    for pid, p in proofs.items():
+        body = (f"<p><b>The proof needs:</b> {_md_inline(p['needs'])}</p>"
+                f"<p><b>The numbers (as the walkthrough records them):</b> "
+                f"{_md_inline(p['numbers'])}</p>" if p.get("needs") else
+                '<p class="note">The walkthrough is not installed with this copy; read it in '
+                "the repository.</p>")
+        items.append(f'<div id="{pid}"><h3>{_e(p["file"])}, step {_e(p["step"])}</h3>'
+                     f"<blockquote>{body}</blockquote></div>")
+    return ('<section id="proofs"><h2>Proof steps the claims check</h2>'
+            '<p class="note">Excerpts of the summary tables of the step-by-step walkthroughs in '
+            "<code>proofs/</code>; the walkthroughs' numbers come from the preset runs they "
+            "name, not necessarily from this run.</p>" + "".join(items) + "</section>")
+
+
+_METRICS = (
+    ("d_ij_min", "d_ij_min (45)", "m", "closest pair of UAVs"),
+    ("d_obs_min", "d_obs_min (46)", "m", "closest UAV to an obstacle axis"),
+    ("t_formation", "t_formation (47)", "s", "e_f settles into its band"),
+    ("t_tracking", "t_tracking (48)", "s", "e_t settles into its band"),
+)
+
+
+def _metrics_section(report: Mapping) -> str:
+    m = report.get("metrics", {}) or {}
+    sc = report.get("scenario", {})
+    paper = paper_values_for(sc.get("name", "")) or {}
+    rows = []
+    for key, label, unit, what in _METRICS:
+        item = m.get(key)
+        if isinstance(item, Mapping):
+            value, where = item.get("value"), _where(item.get("where"))
+        else:
+            value = item
+            where = "not settled" if (item is None and key.startswith("t_")) else "-"
+        pv = paper.get(key)
+        rows.append(f"<tr><td>{_e(label)}</td><td class='num'>{_num(value)}</td>"
+                    f"<td class='num'>{_num(pv)}</td><td>{unit}</td><td>{_e(where)}</td>"
+                    f"<td>{_e(what)}</td></tr>")
+    bands = (f"Bands: e_f {_num(m.get('band_f'))} m, e_t {_num(m.get('band_t'))} m "
+             "(1 m per pair and per UAV, as Section 4.1 sets them).")
+    if not paper:
+        src = "The paper prints no values for this scenario."
+    elif sc.get("modified"):
+        src = (f"Paper values: {paper['source']}. This run is modified, so it is not the "
+               "paper's scenario.")
+    else:
+        src = f"Paper values: {paper['source']}."
+    return ('<section id="metrics"><h2>Metrics against the paper</h2>'
+            '<div class="scroll"><table id="metrics-table"><thead><tr><th>metric</th>'
+            "<th>measured</th><th>paper</th><th>unit</th><th>where</th><th>meaning</th></tr>"
+            f"</thead><tbody>{''.join(rows)}</tbody></table></div>"
+            f'<p class="note">{_e(bands)} {_e(src)}</p></section>')
+
+
+def _solver_section(report: Mapping, max_diagnoses: int = 300) -> str:
+    s = report.get("solver", {}) or {}
+
+    def counts(d) -> str:
+        return ", ".join(f"{_e(k)}: {_e(v)}" for k, v in (d or {}).items()) or "-"
+
+    rows = [
+        ("status counts (Problems 2, 4, 5)", counts(s.get("status_counts"))),
+        ("status counts (Problems 1, 3)", counts(s.get("p1_status_counts"))),
+        ("solves", _num(s.get("n_solves"))),
+        ("median solve", f"{_num(s.get('median_solve_ms'), 3)} ms"),
+        ("90th percentile solve", f"{_num(s.get('p90_solve_ms'), 3)} ms"),
+        ("total solve time", f"{_num(s.get('total_solve_s'), 3)} s"),
+        ("fallback steps (assumed input applied)", _num(s.get("fallbacks"))),
+    ]
+    body = "".join(f"<tr><th>{_e(a)}</th><td>{b}</td></tr>" for a, b in rows)
+    diags = s.get("diagnoses", []) or []
+    drows = []
+    for j, d in enumerate(diags[:max_diagnoses]):
+        needs = "; ".join(n.get("text", "") for n in d.get("needs", [])) or \
+            "elastic re-solve found no slack"
+        drows.append(f'<tr id="{_slug("diag", j)}"><td class="num">{_e(d.get("k"))}</td>'
+                     f'<td class="num">{_e(d.get("agent"))}</td><td>{_e(d.get("status"))}</td>'
+                     f"<td>{_e(needs)}</td></tr>")
+    more = (f'<p class="note">... and {len(diags) - max_diagnoses} more in report.json.</p>'
+            if len(diags) > max_diagnoses else "")
+    dtable = (
+        '<div class="scroll"><table id="diagnoses-table"><thead><tr><th>k</th><th>UAV</th>'
+        f"<th>status</th><th>what the elastic re-solve needs</th></tr></thead><tbody>"
+        f"{''.join(drows)}</tbody></table></div>{more}"
+        if drows else "<p>Every solve succeeded: nothing to diagnose.</p>"
+    )
+    return ('<section id="solver"><h2>Solver statistics</h2>'
+            f'<div class="scroll"><table>{body}</table></div></section>'
+            '<section id="diagnoses"><h2>Diagnoses of failed steps</h2>'
+            '<p class="note">Each failed solve is re-solved with one slack per constraint '
+            "family; the families that need slack are the ones in conflict. The agent then "
+            "applies its assumed input (the fallback).</p>"
+            f"{dtable}</section>")
+
+
+def _figure_html(path: Path, idx: int) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    caption = FIGURE_CAPTIONS.get(path.name, path.name)
+    return (f'<figure id="{_slug("fig", path.stem)}"><img src="data:image/png;base64,{data}" '
+            f'alt="{_e(caption)}"><figcaption>Figure {idx}: {_e(caption)} '
+            f"(<code>{_e(path.name)}</code>)</figcaption></figure>")
+
+
+def _figures_section(figures: Sequence[Path]) -> str:
+    figs = [Path(f) for f in figures if Path(f).suffix.lower() == ".png" and Path(f).is_file()]
+    if not figs:
+        return ('<section id="figures"><h2>Figures</h2><p>No figures (run without '
+                "<code>--no-plots</code> to draw them).</p></section>")
+    return ('<section id="figures"><h2>Figures</h2>'
+            + "".join(_figure_html(f, i + 1) for i, f in enumerate(figs)) + "</section>")
+
+
+def _scenario_section(report: Mapping) -> str:
+    sc = report.get("scenario", {})
+    cmd = report.get("command") or f"gfc-verify run {sc.get('name', 'SCENARIO')}"
+    return ('<section id="scenario"><h2>Scenario and how to reproduce</h2>'
+            f'<p>Command:</p><pre id="command">{_e(cmd)}</pre>'
+            '<p>The scenario as run (save as <code>scenario.toml</code> and '
+            "<code>gfc-verify run scenario.toml</code> gives the same run):</p>"
+            f'<pre id="toml">{_e(sc.get("toml", ""))}</pre></section>')
+
+
+def _environment_section(report: Mapping) -> str:
+    v = report.get("versions", {}) or {}
+    t = report.get("timings", {}) or {}
+    tol = report.get("tolerances", {}) or {}
+    vs = ", ".join(f"{_e(k)} {_e(x)}" for k, x in v.items())
+    ts = ", ".join(f"{_e(k)} {_num(x, 3)}" for k, x in t.items())
+    tols = "".join(f"<tr><td><code>{_e(k)}</code></td><td class='num'>{_num(x, 3)}</td></tr>"
+                   for k, x in tol.items())
+    return ('<section id="environment"><h2>Environment</h2>'
+            f"<p>Versions: {vs or '-'}.</p><p>Timings (s): {ts or '-'}; "
+            f"wall {_num(report.get('wall_s'), 3)} s.</p>"
+            "<details><summary>Tolerances (gfc_verify/tolerances.py)</summary>"
+            f'<div class="scroll"><table>{tols}</table></div></details></section>')
+
+
+def _banner(report: Mapping) -> str:
+    sc = report.get("scenario", {})
+    if not sc.get("modified"):
+        return ""
+    ov = "; ".join(sc.get("overrides", [])) or "(unlisted)"
+    return (f'<div id="modified" class="banner">MODIFIED RUN: this is not the scenario as '
+            f"written; overrides: <code>{_e(ov)}</code>. Its numbers are not the preset's "
+            "and not the paper's.</div>")
+
+
+_NAV = (("summary", "Summary"), ("verdicts", "Verdicts"), ("metrics", "Metrics"),
+        ("solver", "Solver"), ("diagnoses", "Diagnoses"), ("figures", "Figures"),
+        ("scenario", "Reproduce"), ("proofs", "Proof steps"), ("environment", "Environment"))
+
+
+def _page(title: str, body: str, nav=_NAV) -> str:
+    links = "".join(f'<a href="#{a}">{_e(b)}</a>' for a, b in nav)
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>"
+        f"<header><h1>{_e(title)}</h1><nav>{links}</nav></header>"
+        f"<main>{body}</main><footer><p class=\"note\">Written by gfc_verify; every number "
+        "is what the run measured, not what the paper claims.</p></footer></body></html>\n"
+    )
+
+
+def _report_body(report: Mapping, figures: Sequence[Path]) -> str:
+    sc = report.get("scenario", {})
+    proofs: dict[str, dict] = {}
+    table = _verdict_table(report, proofs)
+    desc = f"<p>{_e(sc.get('description', ''))}</p>" if sc.get("description") else ""
+    return (desc + _banner(report) + _summary_block(report) + table + _locations(report)
+            + _metrics_section(report) + _solver_section(report) + _figures_section(figures)
+            + _scenario_section(report) + _proofs_section(proofs)
+            + _environment_section(report))
+
+
+def _figures_of(report: Mapping) -> list[Path]:
+    return [Path(f) for f in (report.get("files", {}) or {}).get("figures", [])]
+
+
+def render_html(report: Mapping, figures: Sequence[str | Path] | None = None) -> str:
+    """The report page as a string.
+
+    Parameters
+    ----------
+    report : dict
+        As :func:`gfc_verify.report.build_report` returns it (``files`` and
+        ``command`` optional).
+    figures : sequence of path, optional
+        PNG files to embed; default the report's ``files["figures"]``.
+    """
+    figs = _figures_of(report) if figures is None else [Path(f) for f in figures]
+    name = report.get("scenario", {}).get("name", "run")
+    return _page(f"gfc-verify report: {name}", _report_body(report, figs))
+
+
+def write_html(report: Mapping, path: str | Path,
+               figures: Sequence[str | Path] | None = None) -> Path:
+    """Write :func:`render_html` to ``path`` (UTF-8) and return the path."""
+    path = Path(path)
+    path.write_text(render_html(report, figures), encoding="utf-8")
+    return path
+
+
+def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) -> str:
+    """A comparison as one page: a verdict matrix, the overlaid figures, then each run.
+
+    ``compare`` is the content of ``compare.json``; each run's section is the
+    run report's page body, its ids prefixed so links stay inside the page.
+    """
+    runs = compare.get("runs", [])
+    labels = compare.get("labels", [r.get("scenario", {}).get("name", "?") for r in runs])
+    keys: dict[tuple[str, str], None] = {}
+    for r in runs:
+        for c in r.get("claims", []):
+            keys[(c.get("scope"), c.get("claim"))] = None
+    head = "".join(f'<th><a href="#{_slug("run", q)}">{_e(lab)}</a></th>'
+                   for q, lab in enumerate(labels))
+    rows = []
+    for scope, claim in keys:
+        cells = []
+        for r in runs:
+            c = next((c for c in r.get("claims", [])
+                      if c.get("scope") == scope and c.get("claim") == claim), None)
+            cells.append("<td>-</td>" if c is None else
+                         f'<td><span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}'
+                         f"</span> {_num(c.get('worst_margin'), 3)}</td>")
+        rows.append(f'<tr class="claim-row" data-scope="{_e(scope)}" data-claim="{_e(claim)}">'
+                    f"<td>{_e(scope)}: <code>{_e(claim)}</code></td>{''.join(cells)}</tr>")
+    modified = [lab for lab, r in zip(labels, runs, strict=False)
+                if r.get("scenario", {}).get("modified")]
+    banner = (f'<div id="modified" class="banner">MODIFIED RUNS: {_e(", ".join(modified))} '
+              "carry --set/--drop overrides.</div>" if modified else "")
+    body = [banner,
+            '<section id="summary" class="summary"><h2>Summary</h2>'
+            f"<p>{len(runs)} runs compared: " + ", ".join(_e(x) for x in labels) + ".</p>"
+            "</section>",
+            '<section id="verdicts"><h2>Verdicts side by side</h2><div class="scroll">'
+            f'<table id="verdict-table"><thead><tr><th>claim</th>{head}</tr></thead>'
+            f"<tbody>{''.join(rows)}</tbody></table></div></section>",
+            _figures_section([Path(f) for f in figures])]
+    for q, r in enumerate(runs):
+        inner = _report_body(r, [])
+        prefix = _slug("run", q)
+        inner = re.sub(r'id="([^"]+)"', lambda m, p=prefix: f'id="{p}-{m.group(1)}"', inner)
+        inner = re.sub(r'href="#([^"]+)"', lambda m, p=prefix: f'href="#{p}-{m.group(1)}"', inner)
+        body.append(f'<section id="{prefix}"><h2>Run {q + 1}: {_e(labels[q])}</h2>{inner}'
+                    "</section>")
+    nav = (("summary", "Summary"), ("verdicts", "Verdicts"), ("figures", "Figures"),
+           *((_slug("run", q), f"Run {q + 1}") for q in range(len(runs))))
+    return _page("gfc-verify compare: " + " vs ".join(labels), "".join(body), nav)
+
+
+def write_compare_html(compare: Mapping, path: str | Path,
+                       figures: Sequence[str | Path] = ()) -> Path:
+    """Write :func:`render_compare_html` to ``path`` and return the path."""
+    path = Path(path)
+    path.write_text(render_compare_html(compare, figures), encoding="utf-8")
+    return path

@@ -1,0 +1,193 @@
+"""gfc_verify.html_report: the self-contained page, rendered and then loaded in a real browser."""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gfc_verify.html_report import proof_step, render_compare_html, render_html
+from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
+from gfc_verify.scenario import load_scenario
+from tests.browser import Chromium, find_chromium
+from tests.test_report import minimal_report
+
+CASE = Path(__file__).parent / "counterexamples" / "obstacle_safety.toml"
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory) -> tuple[dict, Path]:
+    """A real run (3 UAVs, one pillar, fallback steps) written as gfc-verify run does."""
+    out = tmp_path_factory.mktemp("html")
+    run = run_scenario(load_scenario(CASE), out=out)
+    write_run(run, out, command=reproduce_command(str(CASE)))
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    return report, out / "report.html"
+
+
+def _ids(page: str) -> set[str]:
+    return set(re.findall(r'\bid="([^"]+)"', page))
+
+
+def _internal_links_resolve(page: str) -> None:
+    ids = _ids(page)
+    hrefs = re.findall(r'\bhref="([^"]*)"', page)
+    assert hrefs, "the page has no links"
+    for h in hrefs:
+        assert h.startswith("#"), f"link leaves the page: {h}"
+        assert h[1:] in ids, f"dangling link {h}"
+
+
+# --- the page as text ------------------------------------------------------------------
+
+
+def test_page_is_self_contained(written):
+    _, path = written
+    page = path.read_text(encoding="utf-8")
+    assert "<script" not in page.lower()
+    srcs = re.findall(r'\bsrc="([^"]*)"', page)
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "url(" not in page.split("</style>")[0]  # no fonts or images fetched by the CSS
+    assert "@media print" in page and 'name="viewport"' in page
+    _internal_links_resolve(page)
+
+
+def test_page_carries_what_the_issue_lists(written):
+    report, path = written
+    page = path.read_text(encoding="utf-8")
+    assert page.index('id="summary"') < page.index('id="verdicts"')
+    assert report["summary"]["headline"].split(":")[0] in page
+    assert "gfc-verify run " in page and CASE.name in page  # the reproducing command
+    assert "[[obstacles]]" in page  # the scenario TOML
+    assert 'id="metrics-table"' in page and 'id="diagnoses-table"' in page
+    assert len(re.findall(r"<img ", page)) == len(report["files"]["figures"])
+    # every claim links to a proof step and to where it was decided
+    for i, c in enumerate(report["claims"]):
+        row = re.search(rf'<tr id="claim-{i}"[^>]*>(.*?)</tr>', page, re.S).group(1)
+        assert "#proof-theorem1-" in row
+        if c["where"]:
+            assert f'href="#at-{i}"' in row
+
+
+def test_optional_claim_fields_become_columns_and_absent_ones_do_not():
+    rep = minimal_report()
+    plain = render_html(rep, figures=[])
+    assert "n premise unmet" not in plain and "error bound" not in plain
+    rich = copy.deepcopy(rep)
+    rich["claims"][0].update({"n_premise_unmet": 3, "premise": "eta <= 0", "error_bound": 2e-7,
+                              "certified": True, "first_violation": {"k": 4, "agent": 1}})
+    page = render_html(rich, figures=[])
+    for head in ("n premise unmet", "premise", "error bound", "certified", "first violation"):
+        assert f"<th>{head}</th>" in page
+    row1 = re.search(r'<tr id="claim-1"[^>]*>(.*?)</tr>', page, re.S).group(1)
+    assert row1.count("<td>-</td>") >= 5  # the claim without the fields shows dashes
+    assert "k=4, agent=1" in page and "yes" in page
+
+
+def test_modified_runs_are_flagged_before_anything_else():
+    page = render_html(minimal_report(modified=True), figures=[])
+    assert page.index('id="modified"') < page.index('id="summary"')
+    assert "controller.vo_steps=2; controller.N=7" in page
+    assert 'id="modified"' not in render_html(minimal_report(), figures=[])
+
+
+def test_proof_steps_are_read_from_the_walkthroughs(tmp_path):
+    step = proof_step("theorem1", "S3")
+    assert step["needs"] and "eta" in step["needs"]
+    missing = proof_step("theorem1", "S3", root=tmp_path)
+    assert missing["needs"] is None and missing["file"] == "proofs/theorem1.md"
+
+
+def test_compare_page_prefixes_each_run_and_links_stay_inside(written):
+    report, _ = written
+    page = render_compare_html({"labels": ["a", "b"], "runs": [report, report]}, figures=[])
+    ids = _ids(page)
+    assert "run-0-verdicts" in ids and "run-1-verdicts" in ids
+    _internal_links_resolve(page)
+
+
+# --- the page in a browser ---------------------------------------------------------------
+
+
+def _pixel_std(png: bytes) -> float:
+    from matplotlib import image
+
+    img = image.imread(io.BytesIO(png), format="png")[..., :3]
+    return float(np.std(img))
+
+
+@pytest.fixture(scope="module")
+def browser():
+    binary = find_chromium()
+    if binary is None:
+        pytest.skip("no Chromium found: install Debian's chromium (apt-get install -y "
+                    "chromium), as .ci/run does, to test report.html in a browser")
+    b = Chromium(binary)
+    yield b
+    b.close()
+
+
+def test_report_in_a_real_browser(written, browser, tmp_path):
+    report, path = written
+    start = time.perf_counter()
+    browser.set_width(1280, 900)
+    browser.load(path)
+    assert browser.evaluate("document.readyState") == "complete"
+    images = browser.evaluate(
+        "Promise.all(Array.from(document.images).map(i => i.decode().then("
+        "() => i.naturalWidth, () => 0)))"
+    )
+    assert len(images) == len(report["files"]["figures"]) and all(w > 0 for w in images)
+
+    rows = browser.evaluate(
+        "Array.from(document.querySelectorAll('#verdict-table tbody tr')).map(r => "
+        "[r.dataset.scope, r.dataset.claim, r.dataset.verdict, r.cells[6].innerText.trim()])"
+    )
+    expected = [[c["scope"], c["claim"], c["verdict"], f"{c['violations']}/{c['n_checked']}"]
+                for c in report["claims"]]
+    assert rows == expected
+
+    dangling = browser.evaluate(
+        "Array.from(document.querySelectorAll('a')).map(a => a.getAttribute('href'))"
+        ".filter(h => !h.startsWith('#') || !document.getElementById(h.slice(1)))"
+    )
+    assert dangling == []
+
+    desktop = browser.screenshot()
+    browser.set_width(390, 844, mobile=True)
+    browser.load(path)
+    overflow = browser.evaluate("document.documentElement.scrollWidth - window.innerWidth")
+    assert overflow <= 1, "the page scrolls sideways at phone width"
+    phone = browser.screenshot()
+    for name, png in (("desktop", desktop), ("phone", phone)):
+        (tmp_path / f"{name}.png").write_bytes(png)
+        assert _pixel_std(png) > 0.05, f"the {name} screenshot is blank"
+
+    browser.call("Emulation.setEmulatedMedia", media="print")
+    assert browser.evaluate("getComputedStyle(document.querySelector('nav')).display") == "none"
+    browser.call("Emulation.setEmulatedMedia", media="")
+    assert browser.errors() == []
+    assert time.perf_counter() - start < 30
+
+
+def test_the_browser_checks_can_fail(browser, tmp_path):
+    """A blank page, a broken image and a console error are each caught."""
+    bad = tmp_path / "bad.html"
+    bad.write_text('<!DOCTYPE html><html><body><img src="data:image/png;base64,AAAA">'
+                   '<a href="#nowhere">x</a><script>console.error("boom")</script>'
+                   "</body></html>", encoding="utf-8")
+    browser.set_width(800, 600)
+    browser.load(bad)
+    widths = browser.evaluate("Array.from(document.images).map(i => i.naturalWidth)")
+    assert widths == [0]
+    assert any("boom" in json.dumps(e) for e in browser.errors())
+    blank = tmp_path / "blank.html"
+    blank.write_text("<!DOCTYPE html><html><body></body></html>", encoding="utf-8")
+    browser.load(blank)
+    assert _pixel_std(browser.screenshot()) < 0.05
