@@ -34,7 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from matplotlib.ticker import FuncFormatter, LogFormatter
+from matplotlib.ticker import FixedLocator, FuncFormatter, LogFormatter, NullLocator
 
 from gfc_verify.metrics import (
     LeaderMetrics,
@@ -117,7 +117,17 @@ _RC = {
 # tab10 without its grey, which is reserved for obstacles and "all pairs".
 _COLOURS = tuple(c for idx, c in enumerate(colormaps["tab10"].colors) if idx != 7)
 _LINESTYLES = ("-", "--", "-.", ":")
-_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h")
+# End markers, one per UAV.  None looks like a cross: crosses mark targets.
+_MARKERS = ("o", "s", "^", "D", "v", "p", "h", "*", "<", ">")
+#: Markers reserved for targets and final slots.
+TARGET_MARKERS = ("x", "X", "+", "P")
+# Fallback segments (the agent applied its assumed input after a failed solve):
+# dotted, over a translucent band of the same colour, so they read at a glance.
+_FALLBACK_STYLE = {"ls": (0, (1.0, 1.2)), "lw": 2.0}
+_FALLBACK_BAND = {"lw": 6.0, "alpha": 0.25, "solid_capstyle": "round"}
+FALLBACK_LABEL = "fallback (assumed input)"
+#: ``gid`` of every drawn fallback piece (for tests and SVG readers).
+FALLBACK_GID = "fallback"
 _OBSTACLE_FILL = "0.45"
 _OBSTACLE_RING = "0.8"
 _LIMIT_COLOUR = "#d62728"  # constraint lines (2R, R + r_s, bands)
@@ -134,6 +144,65 @@ def _linestyle(a: int) -> str:
 
 def _marker(a: int) -> str:
     return _MARKERS[a % len(_MARKERS)]
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int, bool]]:
+    """Maximal runs ``(k0, k1, flag)`` of equal ``flags[k0:k1]``."""
+    out: list[tuple[int, int, bool]] = []
+    k0 = 0
+    for k in range(1, len(flags) + 1):
+        if k == len(flags) or flags[k] != flags[k0]:
+            out.append((k0, k, bool(flags[k0])))
+            k0 = k
+    return out
+
+
+def _fallback_flags(trace: Trace, a: int) -> np.ndarray:
+    """Per step k (segment k -> k+1 of agent column ``a``): was the fallback applied?"""
+    fb = getattr(trace, "fallback", None)
+    if fb is None:
+        return np.zeros(len(trace.t) - 1, dtype=bool)
+    return np.asarray(fb, dtype=bool)[:, a]
+
+
+def _plot_path(ax: Axes, coords: Sequence[np.ndarray], flags: np.ndarray, colour, lw: float,
+               zorder: float = 2.0, label: str | None = None) -> Line2D:
+    """A path drawn solid, with its fallback segments in :data:`_FALLBACK_STYLE`.
+
+    ``coords`` are the K+1 samples per axis (2 or 3 arrays); segment k joins
+    samples k and k+1 and is a fallback segment when ``flags[k]``.  Returns the
+    first solid line (the legend's handle; a path entirely under fallback
+    returns its first dotted piece).
+    """
+    first: Line2D | None = None
+    runs = _runs(flags) if len(flags) else [(0, 0, False)]
+    for k0, k1, fallback in runs:
+        seg = [c[k0:k1 + 1] for c in coords]
+        if fallback:
+            ax.plot(*seg, color=colour, zorder=zorder - 0.1, **_FALLBACK_BAND)
+            (line,) = ax.plot(*seg, color=colour, zorder=zorder, gid=FALLBACK_GID,
+                              **_FALLBACK_STYLE)
+        else:
+            (line,) = ax.plot(*seg, color=colour, lw=lw, zorder=zorder)
+        if first is None or (not fallback and first.get_linestyle() != "-"):
+            first = line
+    assert first is not None
+    if label is not None:
+        first.set_label(label)
+    return first
+
+
+def _fallback_handle(trace: Trace) -> list[Line2D]:
+    """The legend entry for fallback segments, if the run has any."""
+    fb = getattr(trace, "fallback", None)
+    if fb is None or not np.asarray(fb, dtype=bool).any():
+        return []
+    return [Line2D([], [], color="0.3", label=FALLBACK_LABEL, **_FALLBACK_STYLE)]
+
+
+def _end_handle(a: int, colour, lw: float, label: str) -> Line2D:
+    """A UAV's legend entry: its line with its own end marker, as drawn."""
+    return Line2D([], [], color=colour, lw=lw, marker=_marker(a), ms=6, label=label)
 
 
 @contextmanager
@@ -246,8 +315,11 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
                           title_suffix: str = "") -> Figure:
     """Top view (x, y) of the realised paths, as Fig. 2(b).
 
-    Each UAV's path runs from an open circle (start) to a filled marker
-    (end); its target p_r(k) + d_ir is dashed, ending in a cross.  Obstacles
+    Each UAV's path runs from an open circle (start) to its own filled
+    marker (end, shown with the UAV in the legend; never a cross); its target
+    p_r(k) + d_ir is dashed, ending in a cross.  Steps where the agent applied
+    its fallback (``trace.fallback``: the solve failed and it flew its assumed
+    input) are dotted over a translucent band, with a legend entry.  Obstacles
     are filled discs of radius r_s with a lighter ring out to r_s + R (the
     UAV centre must stay outside the ring); a moving obstacle's axis path
     is dotted, with its disc drawn at the start, middle and end of the run.
@@ -272,19 +344,20 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
         handles: list[Line2D | Patch] = []
         for a, i in enumerate(trace.agent_ids):
             c = _colour(a)
-            (line,) = ax.plot(p[:, a, 0], p[:, a, 1], color=c, lw=1.6, label=f"UAV {int(i)}")
+            _plot_path(ax, (p[:, a, 0], p[:, a, 1]), _fallback_flags(trace, a), c, 1.6)
             ax.plot(p[0, a, 0], p[0, a, 1], marker="o", mfc="white", mec=c, ms=6, ls="none")
             ax.plot(p[-1, a, 0], p[-1, a, 1], marker=_marker(a), color=c, ms=7, ls="none")
             ax.plot(target[:, a, 0], target[:, a, 1], color=c, lw=1.0, ls="--")
             ax.plot(target[-1, a, 0], target[-1, a, 1], marker="x", color=c, ms=8, mew=2,
                     ls="none")
-            handles.append(line)
+            handles.append(_end_handle(a, c, 1.6, f"UAV {int(i)}"))
         _draw_obstacles_top(ax, trace, scenario)
         handles += [
             Line2D([], [], color="k", marker="o", mfc="white", ls="none", label="start (open)"),
-            Line2D([], [], color="k", marker="s", ls="none", label="end (filled)"),
+            Line2D([], [], color="none", label="end (filled, as above)"),
             Line2D([], [], color="k", ls="--", marker="x", label=r"target $p_r + d_{ir}$"),
         ]
+        handles += _fallback_handle(trace)
         handles += _obstacle_handles(trace, scenario)
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
                   borderaxespad=0.0)
@@ -328,9 +401,10 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
     """
     p, target = _positions(trace), _targets(trace, scenario)
     with _figure(projection="3d") as (fig, (ax,)):
-        for a, i in enumerate(trace.agent_ids):
+        for a, _i in enumerate(trace.agent_ids):
             c = _colour(a)
-            ax.plot(p[:, a, 0], p[:, a, 1], p[:, a, 2], color=c, lw=1.6, label=f"UAV {int(i)}")
+            _plot_path(ax, (p[:, a, 0], p[:, a, 1], p[:, a, 2]), _fallback_flags(trace, a), c,
+                       1.6)
             ax.plot([p[0, a, 0]], [p[0, a, 1]], [p[0, a, 2]], marker="o", mfc="white", mec=c,
                     ls="none")
             ax.plot([p[-1, a, 0]], [p[-1, a, 1]], [p[-1, a, 2]], marker=_marker(a), color=c,
@@ -354,8 +428,10 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_zlabel("h (m)")
-        handles, _ = ax.get_legend_handles_labels()
+        handles: list[Line2D | Patch] = [_end_handle(a, _colour(a), 1.6, f"UAV {int(i)}")
+                                         for a, i in enumerate(trace.agent_ids)]
         handles.append(Line2D([], [], color="k", ls="--", marker="x", label="target"))
+        handles += _fallback_handle(trace)
         if scenario.obstacles:
             handles.append(Patch(facecolor=_OBSTACLE_FILL, alpha=0.5, label="obstacle $r_s$"))
         fig.legend(handles=handles, loc="outside lower center", ncols=5)
@@ -545,7 +621,28 @@ def _symlog_if_spread(ax: Axes, values: np.ndarray) -> None:
     # Half a decade of headroom at the ends, and at least the linear zone
     # on either side of zero so the zero line never sits on the frame.
     ax.set_ylim(min(2.0 * finite.min(), -linthresh), max(2.0 * finite.max(), linthresh))
+    ax.yaxis.set_major_locator(FixedLocator(_symlog_ticks(linthresh, *ax.get_ylim())))
+    ax.yaxis.set_minor_locator(NullLocator())
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+
+def _symlog_ticks(linthresh: float, lo: float, hi: float, max_per_side: int = 4) -> list[float]:
+    """Decade ticks of a symlog axis without +-linthresh, whose labels would crowd 0.
+
+    The linear zone around 0 is one decade tall on screen: the labels of 0,
+    +linthresh and -linthresh would overlap there, so only 0 is labelled
+    inside it; outside, every decade (or every other one, at most
+    ``max_per_side`` per sign).
+    """
+    e0 = int(round(np.log10(linthresh)))
+    ticks = [0.0]
+    for sign, end in ((1.0, hi), (-1.0, lo)):
+        if abs(end) <= linthresh:
+            continue
+        decades = list(range(e0 + 1, int(np.floor(np.log10(abs(end)))) + 1))
+        step = max(1, -(-len(decades) // max_per_side))
+        ticks += [sign * 10.0 ** e for e in decades[::-1][::step]]
+    return sorted(ticks)
 
 
 def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
@@ -666,24 +763,30 @@ def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
     groups = _groups(scenario, ids)
     p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
     with _figure() as (fig, (ax,)):
-        ax.plot(p_r[:, 0], p_r[:, 1], color="k", ls="-.", lw=1.2, zorder=2.5)
+        fixed_reference = not _is_moving(p_r[:, 0:2])
+        if fixed_reference:  # a line of length zero would draw nothing
+            ax.plot(p_r[0, 0], p_r[0, 1], marker="*", color="k", ms=11, ls="none", zorder=2.5)
+        else:
+            ax.plot(p_r[:, 0], p_r[:, 1], color="k", ls="-.", lw=1.2, zorder=2.5)
+        labels = []
         for a, i in enumerate(ids):
             spec = scenario.agent(int(i))
             leader = spec.role == "leader"
             c = _colour(groups.index(spec.group))
             # Leaders on top: their bold line must not hide under the followers'.
             z = 4 if leader else 3
-            ax.plot(p[:, a, 0], p[:, a, 1], color=c, lw=_LEADER_LW if leader else _FOLLOWER_LW,
-                    zorder=z)
+            _plot_path(ax, (p[:, a, 0], p[:, a, 1]), _fallback_flags(trace, a), c,
+                       _LEADER_LW if leader else _FOLLOWER_LW, zorder=z)
             ax.plot(p[0, a, 0], p[0, a, 1], marker="o", mfc="white", mec=c,
                     ms=6 if leader else 4, ls="none", zorder=z)
             ax.plot(p[-1, a, 0], p[-1, a, 1], marker="s" if leader else "o", color=c,
                     ms=7 if leader else 5, ls="none", zorder=z)
             ax.plot(target[-1, a, 0], target[-1, a, 1], marker="x", color=c, ms=6, mew=1.5,
                     ls="none", zorder=z)
-            ax.annotate(str(int(i)), (p[-1, a, 0], p[-1, a, 1]), xytext=(3, 3),
-                        textcoords="offset points", fontsize=9, color=c,
-                        fontweight="bold" if leader else "normal", zorder=5)
+            labels.append(ax.annotate(
+                str(int(i)), (p[-1, a, 0], p[-1, a, 1]), xytext=(3, 3),
+                textcoords="offset points", fontsize=9, color=c,
+                fontweight="bold" if leader else "normal", zorder=5))
         _draw_obstacles_top(ax, trace, scenario)
         handles: list[Line2D | Patch] = []
         for rank, m in enumerate(groups):
@@ -699,11 +802,15 @@ def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
                 handles.append(Line2D([], [], color=c, lw=_FOLLOWER_LW,
                                       label=f"G{m}: followers {', '.join(map(str, foll))}"))
         handles += [
-            Line2D([], [], color="k", ls="-.", lw=1.2, label="reference $p_r$"),
+            (Line2D([], [], color="k", marker="*", ms=9, ls="none",
+                    label="reference $p_r$ (fixed point)") if fixed_reference else
+             Line2D([], [], color="k", ls="-.", lw=1.2, label="reference $p_r$")),
             Line2D([], [], color="k", marker="o", mfc="white", ls="none", label="start (open)"),
-            Line2D([], [], color="k", marker="o", ls="none", label="end (filled, id)"),
+            Line2D([], [], color="k", marker="o", ls="none",
+                   label="end (filled, id)"),
             Line2D([], [], color="k", marker="x", ls="none", label="final slot"),
         ]
+        handles += _fallback_handle(trace)
         handles += _obstacle_handles(trace, scenario)
         # Below the axes: the swarm's paths are wide and flat, so the full
         # figure width goes to the map.
@@ -713,7 +820,33 @@ def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
         ax.set_aspect("equal", adjustable="datalim")
         _title(fig, f"Top view by group, {_strategy_text(scenario)} (Fig. 6)", scenario,
                modified, title_suffix, trace.overrides)
+        _spread_labels(fig, labels)
     return fig
+
+
+# Offsets (points) tried in turn for an end label, nearest first.
+_LABEL_OFFSETS = tuple((dx, dy) for r in (3, 9, 15, 21)
+                       for dx, dy in ((r, r), (r, -r - 6), (-r - 6, r), (-r - 6, -r - 6),
+                                      (r + 3, -3), (-r - 9, -3)))
+
+
+def _spread_labels(fig: Figure, labels: Sequence) -> None:
+    """Move end labels apart until no two overlap (greedy, nearest free offset)."""
+    if len(labels) < 2:
+        return
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if hasattr(fig.canvas, "get_renderer") else FigureCanvasAgg(fig)
+    canvas.draw()  # fixes the layout and the data limits (aspect, datalim)
+    renderer = canvas.get_renderer()
+    placed = []
+    for text in labels:
+        for off in _LABEL_OFFSETS:
+            text.xyann = off
+            box = text.get_window_extent(renderer).expanded(1.05, 1.1)
+            if not any(box.overlaps(other) for other in placed):
+                break
+        placed.append(text.get_window_extent(renderer))
 
 
 def _obstacle_panel_mode(scenarios: Sequence[Scenario]) -> float | None:
@@ -842,6 +975,41 @@ def _series_style(rank: int | None) -> dict:
     return {"color": _colour(rank), "lw": 1.4}
 
 
+def _tail_start(t: np.ndarray, mask: np.ndarray) -> float | None:
+    """First time from which ``mask`` holds to the end (None if it fails at the end)."""
+    if not mask.size or not mask[-1]:
+        return None
+    bad = np.flatnonzero(~mask)
+    return float(t[bad[-1] + 1] if bad.size else t[0])
+
+
+def _hidden_note(t: np.ndarray, e: np.ndarray, total: np.ndarray | None, total_label: str,
+                 bottom: float | None = None) -> str:
+    """Legend note for a curve the reader cannot (fully) see.
+
+    Zero throughout (a log axis cannot show it, a linear one hides it on
+    the frame); equal to the swarm total throughout, or within 0.5 % of it
+    from some time on (drawn under the bold total); below the axis from some
+    time on (``bottom``, a log axis's floor).
+    """
+    finite = e[np.isfinite(e)]
+    if finite.size and np.all(finite == 0.0):
+        return "\n= 0 throughout (not visible)"
+    if total is not None and e.shape == total.shape:
+        scale = max(float(np.nanmax(np.abs(total))), 1e-12)
+        if np.nanmax(np.abs(e - total)) <= 1e-9 * scale:
+            return f"\n= {total_label} throughout (under it)"
+        near = np.abs(e - total) <= 5e-3 * np.maximum(np.abs(total), 1e-12)
+        t0 = _tail_start(t[: e.size], near)
+        if t0 is not None and t0 > t[0]:
+            return f"\n\u2248 {total_label} from t = {t0:.3g} s (under it)"
+    if bottom is not None:
+        t0 = _tail_start(t[: e.size], np.nan_to_num(e, nan=np.inf) < bottom)
+        if t0 is not None:
+            return f"\nbelow the axis from t = {t0:.3g} s"
+    return ""
+
+
 def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | None = None,
                       *, modified: bool = False, title_suffix: str = "") -> Figure:
     """Layered formation and tracking errors, as Figs. 9-10.
@@ -872,14 +1040,21 @@ def plot_swarm_errors(trace: Trace, scenario: Scenario, swarm: SwarmMetrics | No
     with _figure(2) as (fig, axes):
         for ax, (title, series, band, settle, name, count, unit, ylabel) in zip(
                 axes, panels, strict=True):
-            values = []
+            values, lines = [], []
+            total = np.asarray(getattr(swarm, series[-1][0]), dtype=float)
+            total_label = series[-1][1].split(" (")[0]
             for attr, label, rank in series:
-                e = getattr(swarm, attr)
-                ax.plot(t, e, label=label, **_series_style(rank))
+                e = np.asarray(getattr(swarm, attr), dtype=float)
+                (line,) = ax.plot(t, e, label=label, **_series_style(rank))
                 values.append(e)
+                lines.append((line, e, rank))
             _band_and_settling(ax, band, f"band {band:g} m\n(1 m \u00d7 {count} {unit})",
                                settle, name)
             _positive_axis(ax, [*values, np.array([band])], floor=max(band, 1.0) * 1e-3)
+            bottom = ax.get_ylim()[0] if ax.get_yscale() == "log" else None
+            for line, e, rank in lines:
+                line.set_label(line.get_label() + _hidden_note(
+                    t, e, total if rank is not None else None, total_label, bottom))
             ax.set_ylabel(ylabel)
             ax.set_title(title, loc="left")
             _side_legend(ax)
