@@ -165,8 +165,10 @@ def _scenarios(args) -> int:
         sys.stdout.write(preset_text(args.name))
         return 0
     from gfc_verify.scenario import export_toml, load_preset
+    from gfc_verify.scenario.comments import merge_comments
 
-    sys.stdout.write(export_toml(load_preset(args.name)))
+    # Every field, in the canonical layout, with the preset's comments citing the paper.
+    sys.stdout.write(merge_comments(preset_text(args.name), export_toml(load_preset(args.name))))
     return 0
 
 

@@ -397,4 +397,7 @@ def format_table(report: dict) -> str:
     if len(s["diagnoses"]) > 5:
         lines.append(f"  ... {len(s['diagnoses']) - 5} more failed steps in the report")
     lines.append(f"wall time       {_fmt(report['wall_s'], 's', 3)}")
+    summ = report.get("summary") or report_summary(report)
+    counts = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in summ["counts"].items())
+    lines += [f"summary         {counts}", f"  {summ['headline']}"]
     return "\n".join(lines)
