@@ -79,8 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     from gfc_verify.compare import add_compare_parser
     from gfc_verify.hunt import add_hunt_parser
     from gfc_verify.sweep import add_sweep_parser
+    from gfc_verify.table2 import add_table2_parser
 
     add_compare_parser(sub)
+    add_table2_parser(sub)
     add_hunt_parser(sub)
     add_sweep_parser(sub)
     add_bench_parser(sub)
@@ -188,6 +190,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gfc_verify.compare import run_compare
 
             return run_compare(args)
+        if args.command == "table2":
+            from gfc_verify.table2 import run_table2_command
+
+            return run_table2_command(args)
         if args.command in ("hunt", "sweep"):
             from gfc_verify.hunt import run_hunt
             from gfc_verify.sweep import run_sweep

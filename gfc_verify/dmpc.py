@@ -54,6 +54,8 @@ __all__ = [
     "LeaderLaw",
     "FollowerLaw",
     "make_law",
+    "LAWS",
+    "register_law",
     "simulate",
 ]
 
@@ -345,8 +347,31 @@ class FollowerLaw(LeaderLaw):
         return follower_stage_cost(c.alpha, c.beta, c.rho, c.gamma, dz0, z_ij0, du0)
 
 
-def make_law(scenario: Scenario, model: LinearModel, agent_id: int) -> LeaderLaw:
-    """The law an agent runs: Algorithm 1 for leaders, 2 or 3 for followers."""
+#: Other control laws by name, for comparison runs (``simulate(..., law=name)``).
+#: A factory ``(scenario, model, agent_id) -> law`` returns an object with the
+#: interface of :class:`LeaderLaw` that the loop uses: ``kind``, ``horizon``,
+#: ``neighbours``, ``reference(ctx)``, ``data(z_k, ctx)`` (a
+#: :class:`~gfc_verify.problems.p2_leader.LeaderData`) and
+#: ``step(data, candidate, u_r_N, solve)``.  :mod:`gfc_verify.baselines`
+#: registers its laws here with :func:`register_law`.
+LAWS: dict[str, Callable[[Scenario, LinearModel, int], LeaderLaw]] = {}
+
+
+def register_law(name: str, factory: Callable[[Scenario, LinearModel, int], LeaderLaw]) -> None:
+    """Make ``simulate(..., law=name)`` run ``factory`` for every agent."""
+    LAWS[name] = factory
+
+
+def make_law(scenario: Scenario, model: LinearModel, agent_id: int,
+             law: str | None = None) -> LeaderLaw:
+    """The law an agent runs: Algorithm 1 for leaders, 2 or 3 for followers.
+
+    ``law`` names a registered law (:data:`LAWS`) that replaces them for every agent.
+    """
+    if law is not None:
+        if law not in LAWS:
+            raise KeyError(f"unknown law {law!r}; registered: {sorted(LAWS)}")
+        return LAWS[law](scenario, model, agent_id)
     if scenario.agent(agent_id).role == "leader":
         return LeaderLaw(scenario, model, agent_id)
     return FollowerLaw(scenario, model, agent_id)
@@ -360,8 +385,12 @@ def simulate(
     scenario: Scenario,
     steps: int | None = None,
     progress: Callable[[int], None] | None = None,
+    law: str | None = None,
 ) -> Trace:
     """Run Algorithms 1-3 for every agent of ``scenario`` and return the Trace.
+
+    With ``law``, every agent runs that registered law instead (:data:`LAWS`),
+    recorded in the trace's ``law`` field like the paper's laws.
 
     Parameters
     ----------
@@ -377,7 +406,7 @@ def simulate(
     ids = scenario.agent_ids
     n = len(ids)
     index = {i: a for a, i in enumerate(ids)}
-    laws = {i: make_law(scenario, model, i) for i in ids}
+    laws = {i: make_law(scenario, model, i, law) for i in ids}
     horizon = np.array([laws[i].horizon for i in ids])
     Nmax = int(horizon.max())
     W = c.vo_steps
