@@ -11,7 +11,6 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from gfc_verify.plots import (
-    _LIMIT_COLOUR,
     RUN_LINESTYLES,
     _colour,
     _draw_obstacles_top,
@@ -84,11 +83,13 @@ def plot_table2_errors(runs: Sequence[LawRun]):
                 t = np.asarray(r.trace.t, dtype=float)[: e.size]
                 ts = getattr(r.metrics, settle)
                 lab = f"{r.label}: " + ("not settled" if ts is None else f"{ts:.3g} s")
-                ax.plot(t, np.maximum(e, 1e-3), color=_colour(q),
+                ax.plot(t, e, color=_colour(q),
                         ls=RUN_LINESTYLES[q % len(RUN_LINESTYLES)], lw=1.5, label=lab)
             b = getattr(runs[0].metrics, band)
-            ax.axhline(b, color=_LIMIT_COLOUR, ls="--", lw=1.0, label=f"band {b:g} m")
+            ax.axhline(b, color="k", ls="--", lw=1.0, label=f"band {b:g} m")
             _plain_log_axis(ax)
+            # Errors decay to round-off; three decades below 1 m is enough to read them.
+            ax.set_ylim(bottom=1e-3)
             ax.set_ylabel("m")
             ax.set_title(name, loc="left")
             _side_legend(ax, fontsize=8)
