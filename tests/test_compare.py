@@ -104,6 +104,9 @@ def test_cli_prints_both_columns_and_writes_figures_and_json(tmp_path):
     assert [r["scenario"]["modified"] for r in report["runs"]] == [False, True]
     assert report["runs"][1]["scenario"]["overrides"] == ["controller.R=0.6"]
     assert [Path(f).name for f in report["files"]["figures"]] == list(COMPARE_FIGURE_FILES)
+    page = (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert page.count("<img ") == len(COMPARE_FIGURE_FILES)
+    assert 'id="run-1-verdicts"' in page and 'id="modified"' in page
 
 
 def test_quiet_prints_nothing_and_no_plots_skips_figures(tmp_path):

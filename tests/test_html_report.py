@@ -191,3 +191,15 @@ def test_the_browser_checks_can_fail(browser, tmp_path):
     blank.write_text("<!DOCTYPE html><html><body></body></html>", encoding="utf-8")
     browser.load(blank)
     assert _pixel_std(browser.screenshot()) < 0.05
+
+
+def test_any_report_dict_renders_even_with_fields_missing():
+    assert "<table" in render_html({})
+    odd = {"claims": [{"claim": "x"}, {"scope": "group 3", "claim": "eta_nonpositive",
+                                        "where": None, "worst_margin": None, "certified": None,
+                                        "premise": ["a", "b"]}],
+           "groups": [{"group": 3, "strategy": "group"}]}
+    page = render_html(odd)
+    assert "#proof-theorem3-s1" in page and "<th>certified</th>" in page
+    _internal_links_resolve(page)
+    assert "<table" in render_compare_html({})

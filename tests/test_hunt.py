@@ -100,6 +100,9 @@ def test_hunt_writes_the_counterexample_report_trace_and_figures(eta_hunt):
     assert scenario.name == "hunt-eta_nonpositive" and len(scenario.agents) == 2
     report = strict_json(out / "report.json")
     assert set(REQUIRED_KEYS) <= report.keys() and report["hunt"]["claim"] == "eta_nonpositive"
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert report["command"] == f"gfc-verify run {out / COUNTEREXAMPLE_FILE}"
+    assert report["command"] in page and page.count("<img ") == len(FIGURE_FILES)
 
 
 def test_hunt_summary_states_size_margin_and_budget(eta_hunt):
