@@ -94,7 +94,7 @@ _REPO = Path(__file__).resolve().parents[1]
 # Claim-dict fields shown in the base columns or elsewhere on the page.
 _BASE_FIELDS = {
     "claim", "scope", "holds", "verdict", "worst_margin", "where", "violations", "tolerance",
-    "n_checked", "note", "extra", "margin_unit", "at_step",
+    "n_checked", "note", "extra", "margin_unit", "at_step", "first_violation",
 }
 # Known optional fields, in the order they are shown; any other scalar field follows.
 _OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified")
@@ -112,6 +112,7 @@ a{color:#0969da}
 .banner{background:#ffebe9;border:2px solid var(--bad);padding:10px 12px;margin:10px 0;
 border-radius:6px;font-weight:600}
 .summary{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px}
+.summary h2{margin-top:.2em}
 .counts span{display:inline-block;margin-right:14px}
 .v-holds{color:var(--ok)}.v-within_precision{color:var(--warn)}.v-violated{color:var(--bad);
 font-weight:600}.v-not_checked{color:var(--mute)}
@@ -289,7 +290,8 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         '<p class="note">A margin is positive when the claim holds with room. holds: every '
         "margin &ge; tolerance; within_precision: some |margin| &lt; tolerance (the numbers "
         "cannot tell); violated: some margin &lt; &minus;tolerance. <i>where</i> is the row "
-        "that decided the verdict (worst margin); it links to that step below.</p>"
+        "that decided the verdict (worst margin); it links to that step below, with the "
+        "first violating row when the claim records one.</p>"
         f'<div class="scroll"><table id="verdict-table"><thead><tr>{ths}</tr></thead>'
         f"<tbody>{''.join(rows)}</tbody></table></div></section>"
     )
@@ -309,6 +311,9 @@ def _locations(report: Mapping) -> str:
                 f'(<span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}</span>, '
                 f"margin {_num(c.get('worst_margin'))} {_e(c.get('margin_unit', ''))}) at "
                 f"{_e(_where(where))}"]
+        first = c.get("first_violation")
+        if isinstance(first, Mapping) and first:
+            bits.append(f"first violation at {_e(_where(first))}")
         if at.get("t_s") is not None:
             bits.append(f"t = {_num(at['t_s'])} s")
         if at.get("status"):

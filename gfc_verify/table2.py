@@ -335,8 +335,11 @@ def _html(result: Table2Result, figures: Sequence[Path]) -> str:
             "d_ij_min (m)", "d_obs_min (m)", "safe", "gains")
     rows = []
     for r in d["rows"]:
-        cells = (r["label"], H._num(r["paper"]["t_formation"]), H._num(r["t_formation"]),
-                 H._num(r["paper"]["t_tracking"]), H._num(r["t_tracking"]),
+        def settle(x):
+            return "not settled" if x is None else H._num(x)
+
+        cells = (r["label"], H._num(r["paper"]["t_formation"]), settle(r["t_formation"]),
+                 H._num(r["paper"]["t_tracking"]), settle(r["t_tracking"]),
                  H._num(r["d_ij_min"]), H._num(r["d_obs_min"]), "yes" if r["safe"] else "NO",
                  _gains_text(r["gains"]) if r["gains"] else "-")
         rows.append("<tr>" + "".join(f"<td>{H._e(x)}</td>" for x in cells) + "</tr>")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import copy
 import io
 import json
@@ -83,11 +84,12 @@ def test_optional_claim_fields_become_columns_and_absent_ones_do_not():
     rich["claims"][0].update({"n_premise_unmet": 3, "premise": "eta <= 0", "error_bound": 2e-7,
                               "certified": True, "first_violation": {"k": 4, "agent": 1}})
     page = render_html(rich, figures=[])
-    for head in ("n premise unmet", "premise", "error bound", "certified", "first violation"):
+    for head in ("n premise unmet", "premise", "error bound", "certified"):
         assert f"<th>{head}</th>" in page
+    assert "first violation at k=4, agent=1" in page  # in the located rows
     row1 = re.search(r'<tr id="claim-1"[^>]*>(.*?)</tr>', page, re.S).group(1)
     assert row1.count("<td>-</td>") >= 5  # the claim without the fields shows dashes
-    assert "k=4, agent=1" in page and "yes" in page
+    assert "yes" in page
 
 
 def test_modified_runs_are_flagged_before_anything_else():
@@ -172,6 +174,18 @@ def test_report_in_a_real_browser(written, browser, tmp_path):
     browser.call("Emulation.setEmulatedMedia", media="print")
     assert browser.evaluate("getComputedStyle(document.querySelector('nav')).display") == "none"
     browser.call("Emulation.setEmulatedMedia", media="")
+    pdf = base64.b64decode(browser.call("Page.printToPDF", printBackground=True)["data"])
+    assert pdf.startswith(b"%PDF") and len(pdf) > 10_000  # printable, figures included
+    assert browser.errors() == []
+
+    # the compare page: two runs in one page, every link still inside it
+    page = tmp_path / "compare.html"
+    page.write_text(render_compare_html({"labels": ["a", "b"], "runs": [report, report]}),
+                    encoding="utf-8")
+    browser.load(page)
+    assert browser.evaluate(
+        "Array.from(document.querySelectorAll('a')).filter(a => "
+        "!document.getElementById(a.getAttribute('href').slice(1))).length") == 0
     assert browser.errors() == []
     assert time.perf_counter() - start < 30
 
