@@ -204,16 +204,16 @@ def _labels(scenarios: Sequence[Scenario]) -> list[str]:
 
 
 def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool) -> RunResult:
-    from tqdm import tqdm
-
     from gfc_verify.metrics import leader_metrics, swarm_metrics
-    from gfc_verify.pipeline import run_scenario
+    from gfc_verify.pipeline import RunProgress, run_scenario
 
     K = steps if steps is not None else scenario.simulation.steps
-    bar = tqdm(total=K, desc=label, unit="step", file=sys.stderr, disable=not progress,
-               leave=False, dynamic_ncols=True)
-    run = run_scenario(scenario, steps=K, progress=lambda k: bar.update(1))
-    bar.close()
+    # One bar per run, over simulating and checking (the figures are drawn once, overlaid).
+    bar = RunProgress(K, plots=False, quiet=not progress, desc=label)
+    try:
+        run = run_scenario(scenario, steps=K, progress=bar.step, stage=bar.stage)
+    finally:
+        bar.close()
     trace, claims, report = run.trace, run.claims, run.report
     # The metric objects (not only their dicts) feed the overlay figures.
     leader = leader_metrics(trace, scenario)

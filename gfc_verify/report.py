@@ -308,6 +308,10 @@ def build_report(
             "margins": {d["scope"] + ": " + d["claim"]: d["margin_unit"] for d in claim_dicts},
             "timings": "s", "wall_s": "s", "median_solve_ms": "ms", "p90_solve_ms": "ms",
             "total_solve_s": "s",
+            # metrics["swarm"], by key pattern: every error, distance, band and its
+            # convergence statistics in metres, times in seconds, costs J in cost units
+            "swarm": {"e_*, d_*, obs_clearance_*, band*, final, tail_max, rise": "m",
+                      "t_*, tail_start": "s", "J_*": "cost"},
         },
     }
     report["summary"] = report_summary(report)
