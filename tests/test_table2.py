@@ -175,3 +175,21 @@ def test_table2_end_to_end_on_a_short_run(tmp_path):
     names = {Path(p).name for p in written}
     assert {"table2.json", "report.html", "table2_trajectories.png",
             "table2_errors.png"} <= names
+
+
+@pytest.mark.slow
+def test_table2_as_the_readme_reports_it():
+    """The full table (about 60 s): the numbers and verdicts the README quotes."""
+    from gfc_verify.table2 import run_table2
+
+    result = run_table2()
+    rows = {r.label: r.metrics for r in result.runs}
+    assert (rows["APF [10]"].t_formation, rows["APF [10]"].t_tracking) == pytest.approx((7.2, 7.2))
+    assert (rows["Consensus [15]"].t_formation,
+            rows["Consensus [15]"].t_tracking) == pytest.approx((6.6, 6.8))
+    follower = rows["DMPC, follower law (paper-4.1)"]
+    assert follower.t_formation is None and follower.t_tracking is None
+    leader = rows["DMPC, leader law (paper-4.1-leader)"]
+    assert (leader.t_formation, leader.t_tracking) == pytest.approx((9.8, 9.6))
+    assert [c.verdict for c in result.claims] == ["violated", "violated"]
+    assert all(r.safe for r in result.runs if r.law in ("apf", "consensus", "leader"))
