@@ -55,19 +55,20 @@ HTML_NAME = "report.html"
 PROOF_STEPS = {
     "theorem1": {
         "recursive_feasibility": "F1", "lyapunov_bound": "S1", "eta_nonpositive": "S3",
-        "lyapunov_decrease": "S5", "position_compatibility": "C1", "collision_safety": "C1",
-        "obstacle_safety": "C2",
+        "lyapunov_decrease": "S5", "convergence": "S6", "position_compatibility": "C1",
+        "collision_safety": "C1", "obstacle_safety": "C2",
     },
     "theorem2": {
         "recursive_feasibility": "F1", "state_compatibility": "F3", "eta_nonpositive": "S1",
         "formation_bound_per_agent": "S2", "formation_bound": "S3", "nu_root_identity": "S4",
-        "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "position_compatibility": "C1",
-        "collision_safety": "C1", "obstacle_safety": "C2",
+        "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "convergence": "S7",
+        "position_compatibility": "C1", "collision_safety": "C1", "obstacle_safety": "C2",
     },
     "theorem3": {
         "recursive_feasibility": "F1", "eta_nonpositive": "S1", "formation_bound_per_agent": "S2",
         "formation_bound": "S3", "nu_root_identity": "S4", "lyapunov_bound": "S5",
-        "lyapunov_decrease": "S6", "collision_safety": "C1", "obstacle_safety": "C2",
+        "lyapunov_decrease": "S6", "convergence": "S7", "collision_safety": "C1",
+        "obstacle_safety": "C2",
     },
 }
 

@@ -83,6 +83,7 @@ MARGIN_UNITS = {
     "formation_bound": "cost",
     "formation_bound_per_agent": "cost",
     "nu_root_identity": "cost",
+    "convergence": "m",  # band - tail maximum of the tracking or formation error
 }
 
 #: Unit of each scalar metric in the report's ``metrics`` (series in the same unit).
@@ -94,7 +95,8 @@ METRIC_UNITS = {
 # Which finding a reader needs first: realised safety, then the theorem's
 # conclusion, then its premises and intermediate steps.
 _IMPORTANCE = (
-    "collision_safety", "obstacle_safety", "lyapunov_decrease", "recursive_feasibility",
+    "collision_safety", "obstacle_safety", "convergence", "lyapunov_decrease",
+    "recursive_feasibility",
     "lyapunov_bound", "eta_nonpositive", "formation_bound", "formation_bound_per_agent",
     "position_compatibility", "state_compatibility", "nu_root_identity",
 )
