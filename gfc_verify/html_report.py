@@ -236,7 +236,17 @@ def _summary_block(report: Mapping) -> str:
     )
 
 
-def _optional_columns(claims: Sequence[Mapping]) -> list[str]:
+# A text field longer than this (e.g. a premise in words) would make its column a
+# narrow tower on every screen: it is shown in the claim's details instead.
+_LONG_TEXT = 40
+
+
+def _is_long(value) -> bool:
+    return isinstance(value, str) and len(value) > _LONG_TEXT
+
+
+def _extra_fields(claims: Sequence[Mapping]) -> tuple[list[str], list[str]]:
+    """Optional claim fields: (short ones, shown as columns; long text, shown in details)."""
     present: dict[str, None] = {}
     for key in _OPTIONAL_ORDER:
         if any(key in c for c in claims):
@@ -247,13 +257,14 @@ def _optional_columns(claims: Sequence[Mapping]) -> list[str]:
                 continue
             if value is None or isinstance(value, str | int | float | bool | Mapping | list):
                 present[key] = None
-    return list(present)
+    long = [k for k in present if any(_is_long(c.get(k)) for c in claims)]
+    return [k for k in present if k not in long], long
 
 
 def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
     claims = report.get("claims", [])
     groups = report.get("groups", [])
-    extra_cols = _optional_columns(claims)
+    extra_cols, _ = _extra_fields(claims)
     head = ["scope", "claim", "verdict", "worst margin", "unit", "tolerance", "viol./checked",
             "where", *[c.replace("_", " ") for c in extra_cols], "proof"]
     rows = []
@@ -270,7 +281,7 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         where = c.get("where") or {}
         loc = (f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>' if where else "-")
         cells = [
-            _e(scope), f"<code>{_e(claim)}</code>",
+            _e(scope), f'<a href="#{_slug("at", i)}"><code>{_e(claim)}</code></a>',
             f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>',
             f'<td class="num">{_num(c.get("worst_margin"))}</td>',
             _e(c.get("margin_unit", "")) or "-",
@@ -302,11 +313,10 @@ def _locations(report: Mapping) -> str:
     claims = report.get("claims", [])
     diag_index = {(d.get("k"), d.get("agent")): j
                   for j, d in enumerate(report.get("solver", {}).get("diagnoses", []))}
+    _, long_fields = _extra_fields(claims)
     items = []
     for i, c in enumerate(claims):
         where = c.get("where") or {}
-        if not where:
-            continue
         at = c.get("at_step") or {}
         bits = [f"<b>{_e(c.get('scope'))} <code>{_e(c.get('claim'))}</code></b> "
                 f'(<span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}</span>, '
@@ -325,11 +335,14 @@ def _locations(report: Mapping) -> str:
         j = diag_index.get((where.get("k"), where.get("agent")))
         if j is not None:
             bits.append(f'<a href="#{_slug("diag", j)}">elastic diagnosis</a>')
+        for key in long_fields:
+            if c.get(key):
+                bits.append(f"{_e(key.replace('_', ' '))}: {_e(c[key])}")
         if c.get("note"):
             bits.append(f'<span class="note">{_e(c["note"])}</span>')
         items.append(f'<li id="{_slug("at", i)}">' + "; ".join(bits) + "</li>")
     return ('<section id="locations"><h2>Where each claim was decided</h2>'
-            f"<ul>{''.join(items) or '<li>No claim had a row to check.</li>'}</ul></section>")
+            f"<ul>{''.join(items) or '<li>No claims.</li>'}</ul></section>")
 
 
 def _proofs_section(proofs: Mapping[str, dict]) -> str:

@@ -86,6 +86,11 @@ def test_optional_claim_fields_become_columns_and_absent_ones_do_not():
     page = render_html(rich, figures=[])
     for head in ("n premise unmet", "premise", "error bound", "certified"):
         assert f"<th>{head}</th>" in page
+    # a long text field (a premise in words) goes to the claim's details, not a column
+    wordy = copy.deepcopy(rich)
+    wordy["claims"][0]["premise"] = "every agent of the scope solved at k and at k+1, " * 2
+    page2 = render_html(wordy, figures=[])
+    assert "<th>premise</th>" not in page2 and "premise: every agent of the scope" in page2
     assert "first violation at k=4, agent=1" in page  # in the located rows
     row1 = re.search(r'<tr id="claim-1"[^>]*>(.*?)</tr>', page, re.S).group(1)
     assert row1.count("<td>-</td>") >= 5  # the claim without the fields shows dashes
