@@ -66,12 +66,14 @@ def build_parser() -> argparse.ArgumentParser:
     from gfc_verify.bench import add_bench_parser
     from gfc_verify.compare import add_compare_parser
     from gfc_verify.hunt import add_hunt_parser
+    from gfc_verify.lectures import add_lectures_parser
     from gfc_verify.sweep import add_sweep_parser
 
     add_compare_parser(sub)
     add_hunt_parser(sub)
     add_sweep_parser(sub)
     add_bench_parser(sub)
+    add_lectures_parser(sub)
     return parser
 
 
@@ -172,6 +174,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gfc_verify.bench import run_bench_command
 
             return run_bench_command(args)
+        if args.command == "lectures":
+            from gfc_verify.lectures import run_lectures_command
+
+            return run_lectures_command(args)
         if args.command == "compare":
             from gfc_verify.compare import run_compare
 

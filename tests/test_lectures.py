@@ -1,68 +1,137 @@
-"""The classroom notebooks under lectures/ run top to bottom and carry no outputs.
+"""The lecture series builds, executes under a Jupyter kernel, and renders its figures.
 
-Jupyter is not a dependency: each notebook is parsed as JSON (nbformat 4)
-and its code cells are executed in order in one namespace, as a kernel
-would, with the Agg backend and a temporary working directory.  A cell that
-raises (including a failing ``assert`` in the notebook) fails the test.
+One module-scoped build (``gfc_verify.lectures.build``, what ``gfc-verify
+lectures build`` runs) executes every solution notebook once with nbclient;
+the tests then read the executed notebooks, the student notebooks and the
+HTML site.  A failing ``assert`` in a notebook fails the build, hence
+``test_every_solution_notebook_executes``.
 """
 
 from __future__ import annotations
 
-import json
+import re
 import warnings
-from pathlib import Path
 
-import matplotlib
+import pytest
 
-matplotlib.use("Agg")
+pytest.importorskip("jupytext")
+pytest.importorskip("nbclient")
+pytest.importorskip("nbconvert")
 
-import pytest  # noqa: E402
+from gfc_verify import lectures, teach  # noqa: E402
+from gfc_verify.lectures import exercise_id, tags  # noqa: E402
 
-LECTURES = Path(__file__).resolve().parent.parent / "lectures"
-NOTEBOOKS = sorted(LECTURES.glob("*.ipynb"))
-
-
-def _load(nb: Path) -> dict:
-    return json.loads(nb.read_text(encoding="utf-8"))
-
-
-def _source(cell: dict) -> str:
-    src = cell["source"]
-    return "".join(src) if isinstance(src, list) else src
+SOURCES = lectures.sources()
+NAMES = [p.stem for p in SOURCES]
+FIGURE_CALL = re.compile(r"plt\.(subplots|figure|show)\(|\bplot_[a-z_]+\(|\bFigure\(")
 
 
-def test_there_are_notebooks():
-    assert NOTEBOOKS, f"no notebooks found in {LECTURES}"
-
-
-@pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_layout_and_no_outputs(nb: Path):
-    doc = _load(nb)
-    assert doc["nbformat"] == 4
-    assert doc["metadata"]["kernelspec"]["name"] == "python3"
-    kinds = {cell["cell_type"] for cell in doc["cells"]}
-    assert {"markdown", "code"} <= kinds
-    for i, cell in enumerate(doc["cells"]):
-        assert cell["cell_type"] in ("markdown", "code", "raw"), f"cell {i}"
-        if cell["cell_type"] == "code":
-            assert cell.get("outputs") == [], f"{nb.name} cell {i} has stored outputs"
-            assert cell.get("execution_count") is None, f"{nb.name} cell {i} has a count"
-        assert "attachments" not in cell, f"{nb.name} cell {i} has attachments"
-
-
-@pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_executes(nb: Path, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    ns: dict = {"__name__": "__main__"}
-    cells = list(enumerate(_load(nb)["cells"]))  # i: position among all cells
-    code = [(i, c) for i, c in cells if c["cell_type"] == "code"]
-    assert code, f"{nb.name} has no code cells"
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lectures")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for i, cell in code:
-            src = _source(cell)
-            assert not any(
-                line.lstrip().startswith(("%", "!")) for line in src.splitlines()
-            ), f"{nb.name} cell {i} uses IPython magics or shell escapes"
-            exec(compile(src, f"{nb.name}:cell{i}", "exec"), ns)
+        return lectures.build(out)
+
+
+def _code(nb):
+    return [c for c in nb.cells if c.cell_type == "code"]
+
+
+def test_there_are_lectures():
+    assert SOURCES, f"no L<nn>_*.py sources in {lectures.LECTURES}"
+
+
+@pytest.mark.parametrize("src", SOURCES, ids=NAMES)
+def test_source_layout(src):
+    nb = lectures.read_source(src)
+    first = nb.cells[0].source
+    assert nb.cells[0].cell_type == "markdown" and first.startswith("# L")
+    for heading in ("**Learning goals.**", "**Prerequisites.**", "**Time budget.**"):
+        assert heading in first, f"{src.name}: opening cell lacks {heading}"
+    last = nb.cells[-1].source
+    assert "What the paper claims / what the numbers show" in last, src.name
+    assert "proofs/" in last and "errata.md" in last, f"{src.name}: closing cell links"
+    for i, cell in enumerate(_code(nb)):
+        assert not any(line.lstrip().startswith(("%", "!")) for line in cell.source.splitlines()), \
+            f"{src.name} code cell {i}: IPython magics or shell escapes"
+        if FIGURE_CALL.search(cell.source):
+            assert "figure" in tags(cell), f"{src.name} code cell {i} draws but is not tagged figure"
+        if "solution" in tags(cell):
+            assert exercise_id(cell) in teach.CHECKS, f"{src.name}: unknown {exercise_id(cell)}"
+
+
+def test_every_solution_notebook_executes(built):
+    assert sorted(built.executed) == NAMES
+    for name, s in built.seconds.items():
+        assert s < 120, f"{name} took {s:.0f} s, over the 2-minute budget"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_figure_cell_renders_a_png(built, name):
+    figures = [c for c in _code(built.executed[name]) if "figure" in tags(c)]
+    for i, cell in enumerate(figures):
+        kinds = {k for out in cell.outputs for k in out.get("data", {})}
+        assert "image/png" in kinds, f"{name}: figure cell {i} has no image/png ({kinds})"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_solution_passes_its_self_check(built, name):
+    for cell in _code(built.executed[name]):
+        if "solution" in tags(cell):
+            text = "".join(o.get("text", "") for o in cell.outputs)
+            assert f"{exercise_id(cell)}: correct." in text, (name, exercise_id(cell), text)
+
+
+def test_student_notebooks_hold_no_solutions_and_no_hints(built):
+    import nbformat
+
+    for path in built.student:
+        nb = nbformat.read(path, as_version=4)
+        src = lectures.read_source(lectures.LECTURES / f"{path.stem}.py")
+        solutions = [c for c in src.cells if "solution" in tags(c)]
+        stubs = [c for c in nb.cells if "exercise" in tags(c)]
+        assert len(stubs) == len(solutions) > 0, path.name
+        assert not [c for c in nb.cells if {"solution", "instructor"} & set(tags(c))]
+        for sol, stub in zip(solutions, stubs, strict=True):
+            assert "answer = ...\n" in stub.source
+            assert stub.source.rstrip().splitlines()[-1] == sol.source.rstrip().splitlines()[-1]
+            body = [ln for ln in sol.source.splitlines()[:-1] if ln.strip()]
+            assert not any(ln in stub.source for ln in body if not ln.startswith("#")), path.name
+        assert all(c.get("outputs", []) == [] for c in _code(nb))
+
+
+def test_a_student_notebook_runs_and_rejects_a_wrong_answer(built, tmp_path):
+    """The student version of L1 runs top to bottom; its self-check rejects a wrong answer."""
+    import nbformat
+
+    path = next(p for p in built.student if p.stem.startswith("L01"))
+    nb = nbformat.read(path, as_version=4)
+    stub = next(c for c in nb.cells if exercise_id(c) == "L1.1")
+    stub.source = stub.source.replace("answer = ...", "answer = 3")
+    done = lectures.execute(nb, tmp_path)
+    text = "".join(o.get("text", "") for c in _code(done) for o in c.outputs)
+    assert "L1.1: not yet. the number of steps is too small." in text
+    assert "L1.2: not answered yet" in text
+
+
+def test_html_site_embeds_every_figure(built):
+    pages = {p.stem: p for p in built.html}
+    assert "index" in pages
+    index = pages["index"].read_text(encoding="utf-8")
+    for name in NAMES:
+        assert f'href="{name}.html"' in index
+        html = pages[name].read_text(encoding="utf-8")
+        n_fig = sum("figure" in tags(c) for c in _code(built.executed[name]))
+        assert html.count("data:image/png;base64,") >= n_fig, name
+
+
+def test_build_command_writes_student_and_solution_notebooks(tmp_path, capsys):
+    from gfc_verify.cli import main
+
+    assert main(["lectures", "build", str(tmp_path), "--no-execute", "--only", "L01"]) == 0
+    assert (tmp_path / "student" / "L01_model.ipynb").is_file()
+    assert (tmp_path / "solutions" / "L01_model.ipynb").is_file()
+    assert not (tmp_path / "html").exists()
+    assert main(["lectures", "build", str(tmp_path), "--source", str(tmp_path)]) == 2
+    assert "no lecture sources" in capsys.readouterr().err

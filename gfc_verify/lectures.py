@@ -1,0 +1,240 @@
+"""Build the lecture series: student notebooks, solution notebooks and an HTML site.
+
+The sources are jupytext ``py:percent`` files in ``lectures/`` (``L00_tour.py``,
+...).  Cell metadata carries the teaching structure:
+
+* ``tags=["solution"]`` with ``exercise="L5.2"``: a worked solution.  Its last
+  line is the self-check ``teach.check("L5.2", answer, ...)``; the student
+  version keeps that line and replaces everything above it by a stub.
+* ``tags=["instructor"]``: instructor hints (markdown); solution versions only.
+* ``tags=["figure"]``: the cell must display a figure (``image/png``) when run
+  by a Jupyter kernel; ``tests/test_lectures.py`` asserts it per cell.
+
+``gfc-verify lectures build DIR`` writes ``DIR/student/*.ipynb`` (no outputs),
+``DIR/solutions/*.ipynb`` (executed) and ``DIR/html/`` (the executed solution
+notebooks rendered by nbconvert, figures embedded, plus ``index.html``).
+jupytext, nbclient and nbconvert are the optional ``lectures`` extra.
+"""
+
+from __future__ import annotations
+
+import copy
+import html
+import re
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = [
+    "LECTURES",
+    "BuildResult",
+    "LectureError",
+    "add_lectures_parser",
+    "build",
+    "execute",
+    "exercise_id",
+    "read_source",
+    "run_lectures_command",
+    "solution_notebook",
+    "sources",
+    "student_notebook",
+    "tags",
+]
+
+LECTURES = Path(__file__).resolve().parent.parent / "lectures"
+CELL_TIMEOUT_S = 120  # the issue's per-notebook budget; no single cell may take longer
+STUB = (
+    "# Exercise {ex}: your solution here.  Compute `answer` (see the exercise above),\n"
+    "# then run this cell: the self-check says whether it is right, and if not, why.\n"
+    "answer = ...\n"
+)
+_CHECK_LINE = re.compile(r"^teach\.check\(\s*\"(L\d+\.\d+)\"")
+
+
+class LectureError(Exception):
+    """A missing lecture dependency or a malformed lecture source (exit 2 in the CLI)."""
+
+
+def _need(module: str):
+    try:
+        return __import__(module)
+    except ImportError:
+        msg = (f"the lecture build needs '{module}': pip install -e '.[lectures]' "
+               "(jupytext, nbclient, nbconvert, ipykernel)")
+        raise LectureError(msg) from None
+
+
+def sources(source: Path = LECTURES) -> list[Path]:
+    """The lecture sources, in syllabus order (file names start with ``L<nn>_``)."""
+    return sorted(source.glob("L[0-9][0-9]_*.py"))
+
+
+def read_source(path: Path):
+    """A py:percent source as an nbformat notebook, with the python3 kernelspec."""
+    jupytext = _need("jupytext")
+    nb = jupytext.read(path, fmt="py:percent")
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                 "language": "python"}
+    nb.metadata.pop("jupytext", None)
+    return nb
+
+
+def tags(cell) -> list[str]:
+    return list(cell.get("metadata", {}).get("tags", []))
+
+
+def exercise_id(cell) -> str | None:
+    return cell.get("metadata", {}).get("exercise")
+
+
+def solution_notebook(nb):
+    """Everything, hints and solutions included (a copy)."""
+    return copy.deepcopy(nb)
+
+
+def _stub(cell) -> str:
+    ex = exercise_id(cell)
+    lines = cell.source.rstrip().splitlines()
+    if not ex or not lines or not _CHECK_LINE.match(lines[-1]) \
+            or _CHECK_LINE.match(lines[-1]).group(1) != ex:
+        raise LectureError(f"solution cell of exercise {ex!r} must end with "
+                         f"teach.check({ex!r}, answer, ...); it ends with {lines[-1:]!r}")
+    return STUB.format(ex=ex) + lines[-1]
+
+
+def student_notebook(nb):
+    """Instructor cells dropped; each solution replaced by a stub plus its self-check."""
+    out = copy.deepcopy(nb)
+    cells = []
+    for cell in out.cells:
+        if "instructor" in tags(cell):
+            continue
+        if "solution" in tags(cell):
+            cell.source = _stub(cell)
+            cell.metadata["tags"] = [t for t in tags(cell) if t != "solution"] + ["exercise"]
+        cells.append(cell)
+    out.cells = cells
+    return out
+
+
+def execute(nb, cwd: Path, timeout: int = CELL_TIMEOUT_S):
+    """Run ``nb`` in a fresh python3 kernel in ``cwd``; raises on the first failing cell."""
+    nbclient = _need("nbclient")
+    out = copy.deepcopy(nb)
+    client = nbclient.NotebookClient(out, timeout=timeout, kernel_name="python3",
+                                     resources={"metadata": {"path": str(cwd)}})
+    client.execute()
+    return out
+
+
+def _html(nb) -> str:
+    _need("nbconvert")
+    from nbconvert import HTMLExporter
+
+    body, _ = HTMLExporter().from_notebook_node(nb)
+    return body
+
+
+def _title(nb) -> str:
+    for cell in nb.cells:
+        if cell.cell_type == "markdown":
+            for line in cell.source.splitlines():
+                if line.startswith("# "):
+                    return line[2:].strip()
+    return "untitled"
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """Where the build wrote what, and how long each notebook took to execute."""
+
+    out: Path
+    student: tuple[Path, ...]
+    solutions: tuple[Path, ...]
+    html: tuple[Path, ...]
+    seconds: dict[str, float] = field(default_factory=dict)
+    executed: dict = field(default_factory=dict)  # name -> executed solution notebook
+
+
+def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool = True,
+          only: tuple[str, ...] = (), progress=None) -> BuildResult:
+    """Write student and solution notebooks (and, executed, the HTML site) under ``out``."""
+    nbformat = _need("nbformat")
+    paths = [p for p in sources(source) if not only or any(p.stem.startswith(o) for o in only)]
+    if not paths:
+        raise LectureError(f"'{source}': no lecture sources L<nn>_*.py")
+    dirs = {d: out / d for d in ("student", "solutions", "html")}
+    for name, d in dirs.items():
+        if name != "html" or (run and make_html):
+            d.mkdir(parents=True, exist_ok=True)
+    student, solutions, pages, seconds, executed, titles = [], [], [], {}, {}, {}
+    for path in paths:
+        nb = read_source(path)
+        titles[path.stem] = _title(nb)
+        s = dirs["student"] / f"{path.stem}.ipynb"
+        nbformat.write(student_notebook(nb), s)
+        student.append(s)
+        sol = solution_notebook(nb)
+        if run:
+            start = time.perf_counter()
+            with tempfile.TemporaryDirectory(prefix=f"gfc-{path.stem}-") as tmp:
+                sol = execute(sol, Path(tmp))
+            seconds[path.stem] = time.perf_counter() - start
+            executed[path.stem] = sol
+            if progress:
+                progress(path.stem, seconds[path.stem])
+        p = dirs["solutions"] / f"{path.stem}.ipynb"
+        nbformat.write(sol, p)
+        solutions.append(p)
+        if run and make_html:
+            page = dirs["html"] / f"{path.stem}.html"
+            page.write_text(_html(sol), encoding="utf-8")
+            pages.append(page)
+    if pages:
+        items = "\n".join(
+            f'<li><a href="{p.name}">{html.escape(titles[p.stem])}</a>'
+            f" <small>(executed in {seconds[p.stem]:.0f} s)</small></li>"
+            for p in pages
+        )
+        index = dirs["html"] / "index.html"
+        index.write_text(
+            "<!doctype html><html><head><meta charset='utf-8'>"
+            "<title>gfc_verify lectures</title></head><body>"
+            "<h1>gfc_verify: the paper taught as a proof audit</h1>"
+            "<p>Executed solution notebooks, every figure embedded.</p>"
+            f"<ol>{items}</ol></body></html>\n", encoding="utf-8")
+        pages.append(index)
+    return BuildResult(out, tuple(student), tuple(solutions), tuple(pages), seconds, executed)
+
+
+def add_lectures_parser(sub) -> None:
+    """``gfc-verify lectures build DIR``."""
+    lec = sub.add_parser("lectures", help="build the lecture notebooks and their HTML site")
+    lec_sub = lec.add_subparsers(dest="action", required=True)
+    b = lec_sub.add_parser("build", help="write student/, solutions/ and html/ under DIR")
+    b.add_argument("dir", type=Path)
+    b.add_argument("--source", type=Path, default=LECTURES,
+                   help=f"directory of the py:percent sources (default: {LECTURES})")
+    b.add_argument("--no-execute", action="store_true",
+                   help="write the notebooks without running them (no HTML)")
+    b.add_argument("--only", action="append", default=[], metavar="PREFIX",
+                   help="only the lectures whose file name starts with PREFIX, e.g. L03")
+
+
+def run_lectures_command(args) -> int:
+    def progress(name: str, s: float) -> None:
+        print(f"  executed {name} in {s:.1f} s", file=sys.stderr)
+
+    try:
+        res = build(args.dir, source=args.source, run=not args.no_execute,
+                    only=tuple(args.only), progress=progress)
+    except LectureError as err:
+        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        return 2
+    print(f"{len(res.student)} student notebooks in {args.dir / 'student'}/")
+    print(f"{len(res.solutions)} solution notebooks in {args.dir / 'solutions'}/")
+    if res.html:
+        print(f"HTML site: {args.dir / 'html' / 'index.html'}")
+    return 0

@@ -1,0 +1,152 @@
+"""Self-checks for the lecture exercises: ``teach.check("L5.2", answer, ...)``.
+
+Each exercise has a checker that *recomputes* the expected value from the
+toolkit (or from the run passed as context) and compares the student's answer
+by value and tolerance; no answer is stored here as a literal, so the student
+notebooks carry none.  A wrong answer is rejected with a message saying what
+was expected in form (type, shape, units) and, where it helps, in which
+direction the answer is off, never the answer itself.
+
+``check`` prints its verdict and returns ``True``/``False``; it never raises,
+so a student notebook runs top to bottom with exercises left open.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["CHECKS", "check", "exercise"]
+
+#: exercise id -> checker(answer, **context) returning None (right) or a message (wrong)
+CHECKS: dict[str, Callable[..., str | None]] = {}
+
+
+def exercise(ex_id: str):
+    """Register the checker of exercise ``ex_id``."""
+
+    def register(fn):
+        if ex_id in CHECKS:
+            raise ValueError(f"exercise {ex_id} registered twice")
+        CHECKS[ex_id] = fn
+        return fn
+
+    return register
+
+
+def check(ex_id: str, answer, **context) -> bool:
+    """Check ``answer`` to exercise ``ex_id``; print the verdict, return whether it is right."""
+    if ex_id not in CHECKS:
+        print(f"{ex_id}: no such exercise (known: {', '.join(sorted(CHECKS))})")
+        return False
+    if answer is ... or answer is None:
+        print(f"{ex_id}: not answered yet (set `answer` and run the cell again).")
+        return False
+    try:
+        msg = CHECKS[ex_id](answer, **context)
+    except Exception as err:  # a malformed answer is feedback, not a crash
+        msg = f"could not check this answer ({type(err).__name__}: {err})."
+    if msg is None:
+        print(f"{ex_id}: correct.")
+        return True
+    print(f"{ex_id}: not yet. {msg}")
+    return False
+
+
+# ----------------------------------------------------------------- helpers
+def _number(answer, expected: float, rtol: float = 1e-3, atol: float = 0.0,
+            what: str = "the value") -> str | None:
+    if isinstance(answer, bool) or not np.isscalar(answer) or not np.isreal(answer):
+        return f"expected a single real number for {what}, got {type(answer).__name__}."
+    a = float(answer)
+    if np.isclose(a, expected, rtol=rtol, atol=atol):
+        return None
+    side = "too large" if a > expected else "too small"
+    return f"{what} is {side} (tolerance: relative {rtol:g})."
+
+
+def _integer(answer, expected: int, what: str) -> str | None:
+    if isinstance(answer, bool) or not isinstance(answer, int | np.integer):
+        return f"expected an integer for {what}, got {type(answer).__name__}."
+    if int(answer) == expected:
+        return None
+    return f"{what} is {'too large' if answer > expected else 'too small'}."
+
+
+def _array(answer, expected: np.ndarray, atol: float, what: str) -> str | None:
+    a = np.asarray(answer, dtype=float)
+    if a.shape != expected.shape:
+        return f"{what} should have shape {expected.shape}, got {a.shape}."
+    err = float(np.abs(a - expected).max())
+    if err <= atol:
+        return None
+    return f"{what} is off by up to {err:.3g} in some entry (tolerance {atol:g})."
+
+
+def _name_set(answer, expected: set[str], what: str) -> str | None:
+    if isinstance(answer, str) or not hasattr(answer, "__iter__"):
+        return f"expected a set of names for {what}, got {type(answer).__name__}."
+    a = {str(x) for x in answer}
+    if a == expected:
+        return None
+    missing, extra = len(expected - a), len(a - expected)
+    return f"{what}: {missing} name(s) missing, {extra} name(s) that do not belong."
+
+
+def _verdicts(claims, scope: str, verdict: str) -> set[str]:
+    return {c.claim for c in claims if c.scope == scope and c.verdict == verdict}
+
+
+# --------------------------------------------------------------------- L0
+@exercise("L0.1")
+def _l0_1(answer):
+    from gfc_verify.claims import VERDICTS, summarise
+
+    if answer not in VERDICTS:
+        return f"a verdict is one of {VERDICTS}."
+    expected = summarise("ex", "demo", np.array([0.5, -3e-6, 1e-7, 2.0]), 1e-6).verdict
+    return None if answer == expected else "look for the row that decides: the most negative."
+
+
+@exercise("L0.2")
+def _l0_2(answer, claims):
+    return _name_set(answer, _verdicts(claims, "leaders", "violated"), "the violated claims")
+
+
+# --------------------------------------------------------------------- L1
+_TAU_V, _TS = 3.0, 0.2  # the paper's Section 4.1 values, as in lecture L1
+
+
+@exercise("L1.1")
+def _l1_1(answer):
+    e = np.exp(-_TAU_V * _TS)
+    k = 0
+    while e**k >= 0.01:
+        k += 1
+    return _integer(answer, k, "the number of steps")
+
+
+@exercise("L1.2")
+def _l1_2(answer):
+    from gfc_verify.model import discretise
+
+    if not isinstance(answer, tuple | list) or len(answer) != 2:
+        return "expected a pair (G_lim, H_lim): a 2x2 matrix and a 2-vector for one axis."
+    G, H = discretise(1e7, _TS)  # tau_v -> infinity, numerically
+    axis = [0, 3]
+    return (_array(answer[0], G[np.ix_(axis, axis)], 1e-5, "G_lim")
+            or _array(np.ravel(answer[1]), H[axis, 0], 1e-5, "H_lim"))
+
+
+@exercise("L1.3")
+def _l1_3(answer):
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import velocity_hold_gain
+
+    G, H = discretise(_TAU_V, _TS)
+    A = G + H @ velocity_hold_gain()
+    z, n = np.array([0, 0, 0, 0.5, 0, 0]), 0
+    while abs(z[0]) < 10.0 - 1e-9:
+        z, n = A @ z, n + 1
+    return _integer(answer, n, "the number of steps")
