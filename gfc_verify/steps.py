@@ -76,11 +76,13 @@ STEPS: dict[str, Step] = {
                    _T1 + "test_collision_safety_fails_without_communication"),
                   "(10)+(11) imply collision avoidance (12)"),
     "T1.C2": Step("theorem1.md", ("obstacle_safety",),
-                  (_T1 + "test_obstacle_safety_holds", _T1 + "test_obstacle_safety_fails_when_rammed"),
+                  (_T1 + "test_obstacle_safety_holds",
+                   _T1 + "test_obstacle_safety_fails_when_rammed"),
                   "(13) implies obstacle avoidance"),
     # Theorem 2 (member-level followers), proofs/theorem2.md
     "T2.F1": Step("theorem2.md", ("recursive_feasibility",),
-                  (_T2 + "test_follower_recursive_feasibility_fails_at_the_vo_rows_near_the_pillar",),
+                  (_T2 + "test_follower_recursive_feasibility_fails"
+                         "_at_the_vo_rows_near_the_pillar",),
                   "part (i) of Theorem 1 carries over"),
     "T2.F2": Step("theorem2.md", ("recursive_feasibility",), (),
                   "(30)-(32) at k+1 hold on the candidate"),
@@ -94,7 +96,8 @@ STEPS: dict[str, Step] = {
     "T2.S2": Step("theorem2.md", ("formation_bound_per_agent",),
                   (_T2 + "test_formation_bound_can_fail_per_agent_while_the_group_sum_holds",),
                   "the chain (40) per agent, as written"),
-    "T2.S3": Step("theorem2.md", ("formation_bound",), (_T2 + "test_formation_bound_holds_member_level",),
+    "T2.S3": Step("theorem2.md", ("formation_bound",),
+                  (_T2 + "test_formation_bound_holds_member_level",),
                   "the chain (40) summed over the group"),
     "T2.S4": Step("theorem2.md", ("nu_root_identity",),
                   (_T2 + "test_nu_root_identity_holds_on_every_recorded_row",
@@ -107,7 +110,8 @@ STEPS: dict[str, Step] = {
                   "J_Sigma-f*(k+1) <= J_Sigma-f*(k)"),
     "T2.C1": Step("theorem2.md", ("position_compatibility", "collision_safety"),
                   (_T2 + "test_follower_collision_safety_holds",
-                   _T2 + "test_follower_collides_with_its_leader_which_no_paper_constraint_separates"),
+                   _T2 + "test_follower_collides_with_its_leader"
+                         "_which_no_paper_constraint_separates"),
                   "(29) keeps the swarm 2R apart"),
     "T2.C2": Step("theorem2.md", ("obstacle_safety",),
                   (_T2 + "test_member_level_followers_avoid_the_obstacle",),
@@ -131,4 +135,5 @@ STEPS: dict[str, Step] = {
 }
 
 #: Steps no lecture teaches yet, and why (the lectures that would are not written).
-NOT_TAUGHT: dict[str, str] = {}
+_L10 = "L10 (group-level strategy, Section 4.2) is not written yet; see proofs/theorem3.md"
+NOT_TAUGHT: dict[str, str] = {i: _L10 for i in STEPS if i.startswith("T3.")}

@@ -150,3 +150,97 @@ def _l1_3(answer):
     while abs(z[0]) < 10.0 - 1e-9:
         z, n = A @ z, n + 1
     return _integer(answer, n, "the number of steps")
+
+
+# --------------------------------------------------------------------- L3
+def _lambda_max(P: np.ndarray, alpha: float = 1.0, rho: float = 0.1) -> float:
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import lambda_matrix, velocity_hold_gain
+
+    G, H = discretise(_TAU_V, _TS)
+    lam = lambda_matrix(G, H, velocity_hold_gain(), P, alpha, rho)
+    return float(np.linalg.eigvalsh(lam)[-1])
+
+
+@exercise("L3.1")
+def _l3_1(answer, G, H, P, alpha, rho, dz_N, w, stage_0):
+    from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
+
+    expected = terminal_value_closed_form(G, H, 10 * P, alpha, rho, dz_N, w) - stage_0
+    return _number(answer, expected, rtol=1e-6, atol=1e-9, what="eta with 10 P")
+
+
+@exercise("L3.2")
+def _l3_2(answer):
+    expected = _lambda_max(np.diag([120.0, 120, 120, 20, 20, 20]))
+    return _number(answer, expected, rtol=1e-4, what="lambda_max")
+
+
+@exercise("L3.3")
+def _l3_3(answer):
+    P = np.asarray(answer, dtype=float)
+    if P.shape != (6, 6):
+        return f"P should be 6x6, got shape {P.shape}."
+    if not np.allclose(P, P.T, atol=1e-9 * max(1.0, np.abs(P).max())):
+        return "P should be symmetric."
+    if np.linalg.eigvalsh(P - np.eye(6))[0] < -1e-9 * max(1.0, np.abs(P).max()):
+        return "P should satisfy P >= I (the smallest eigenvalue of P - I is negative)."
+    lam = _lambda_max(P)
+    return None if lam < 1.01 else f"lambda_max(Lambda(P)) = {lam:.4g}, not yet below 1.01."
+
+
+# --------------------------------------------------------------------- L7
+@exercise("L7.1")
+def _l7_1(answer, trace, scenario):
+    solved = np.isin(trace.status, ("optimal", "optimal_inaccurate"))
+    both = solved[:-1].all(axis=1) & solved[1:].all(axis=1)
+    expected = float(trace.eta[:-1].sum(axis=1)[both].max())
+    return _number(answer, expected, rtol=1e-6, what="the largest sum of eta")
+
+
+@exercise("L7.2")
+def _l7_2(answer, ratio):
+    if not isinstance(answer, bool | np.bool_):
+        return "expected True or False."
+    return None if bool(answer) == bool(np.min(ratio) > 0) else "look at the sign of the minimum."
+
+
+# --------------------------------------------------------------------- L6
+@exercise("L6.1")
+def _l6_1(answer, trace, scenario):
+    from gfc_verify.claims.theorem1 import shifted_candidates
+
+    m = shifted_candidates(trace, scenario).margins["(22.c)"]
+    solved = np.isin(trace.status[:-1], ("optimal", "optimal_inaccurate"))
+    expected = -float(np.nanmin(np.where(solved, m, np.nan)))
+    if np.isscalar(answer) and float(answer) < 0:
+        return "give the excess as a positive number (minus the margin)."
+    return _number(answer, expected, rtol=1e-3, what="the excess over v_max")
+
+
+@exercise("L6.2")
+def _l6_2(answer, trace):
+    if not isinstance(answer, str) or not answer.startswith("("):
+        return 'expected a family label such as "(22.c)".'
+    expected = trace.diagnoses[0].worst()[0][0]
+    return None if answer == expected else "read the first diagnosis: the largest slack first."
+
+
+# --------------------------------------------------------------------- L8
+@exercise("L8.1")
+def _l8_1(answer):
+    from gfc_verify.problems.p4_follower_member import nu_root
+
+    expected = float(nu_root(4.0, np.array([3.0]), 0.02, np.array([5 - 1]))[0])
+    return _number(answer, expected, rtol=1e-9, what="nu")
+
+
+@exercise("L8.2")
+def _l8_2(answer, alpha, beta):
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import sdp_certificate, velocity_hold_gain
+
+    G, H = discretise(_TAU_V, _TS)
+    kappa = 2 * 2 * (beta + beta)  # two neighbours
+    bound = sdp_certificate(G, H, alpha, 0.1, velocity_hold_gain(), extra_diagonal=kappa)
+    return _number(answer, bound.lower_bound, rtol=1e-4, what="the lower bound")

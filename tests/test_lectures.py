@@ -56,7 +56,7 @@ def test_source_layout(src):
         assert not any(line.lstrip().startswith(("%", "!")) for line in cell.source.splitlines()), \
             f"{src.name} code cell {i}: IPython magics or shell escapes"
         if FIGURE_CALL.search(cell.source):
-            assert "figure" in tags(cell), f"{src.name} code cell {i} draws but is not tagged figure"
+            assert "figure" in tags(cell), f"{src.name} code cell {i} draws, not tagged figure"
         if "solution" in tags(cell):
             assert exercise_id(cell) in teach.CHECKS, f"{src.name}: unknown {exercise_id(cell)}"
 

@@ -70,6 +70,7 @@ def test_every_cited_id_exists():
 def test_every_step_is_taught_or_listed_as_not_taught():
     taught = set().union(*_cited().values())
     assert set(NOT_TAUGHT) <= set(STEPS)
-    assert not taught & set(NOT_TAUGHT), f"taught but listed as not taught: {taught & set(NOT_TAUGHT)}"
+    both = taught & set(NOT_TAUGHT)
+    assert not both, f"taught but listed as not taught: {sorted(both)}"
     missing = set(STEPS) - taught - set(NOT_TAUGHT)
     assert not missing, f"neither taught nor listed in steps.NOT_TAUGHT: {sorted(missing)}"

@@ -1,0 +1,263 @@
+# %% [markdown]
+# # L6 — Recursive feasibility, step by step, and how each step breaks
+#
+# **Learning goals.**  (1) Check proof part (i) of Theorem 1 row by row on the
+# shifted candidate (steps `T1.F1`-`T1.F5`); (2) for each step, run the
+# scenario that breaks it and read the label of the broken constraint family;
+# (3) tell a counterexample to the *theorem* (premise met: the plan at $k$ was
+# solved) from a failure of a plan nobody solved, and use the elastic
+# re-solve to diagnose an infeasible step.
+#
+# **Prerequisites.**  L1, L3; the constraint families of Problem 2 (22),
+# (14)-(15).
+#
+# **Time budget.**  90 minutes.  Every run here is at most 30 steps.
+
+# %%
+import matplotlib.pyplot as plt  # under a Jupyter kernel: the inline backend, figures render
+import numpy as np
+
+from gfc_verify import teach
+from gfc_verify.claims.theorem1 import shifted_candidates
+from gfc_verify.dmpc import simulate
+from gfc_verify.scenario import load_preset, loads_scenario
+from gfc_verify.tolerances import GEOMETRY_ATOL
+
+np.set_printoptions(precision=4, suppress=True, linewidth=100)
+SOLVED = ("optimal", "optimal_inaccurate")
+
+
+def candidate_margins(trace, scenario):
+    """Worst margin per family of the k+1 problem on the shifted candidate.
+
+    Only candidates built from a *solved* plan at k count (the theorem's
+    premise); the others are reported apart.
+    """
+    cand = shifted_candidates(trace, scenario)
+    solved = np.isin(trace.status[:-1], SOLVED)
+    rows = {}
+    for label, m in cand.margins.items():
+        if not np.isfinite(m).any():
+            continue
+        on = np.where(solved, m, np.nan)
+        off = np.where(~solved, m, np.nan)
+        rows[label] = (np.nanmin(on) if np.isfinite(on).any() else np.nan,
+                       np.nanmin(off) if np.isfinite(off).any() else np.nan)
+    return rows, cand, solved
+
+
+def show(rows):
+    print(f"{'family':7s} {'from solved plans':>18s} {'from other plans':>17s}")
+    for label, (on, off) in rows.items():
+        flag = "  <- broken" if on < -GEOMETRY_ATOL else ""
+        print(f"{label:7s} {on:18.4g} {off:17.4g}{flag}")
+
+
+# %% [markdown]
+# ## 1. The candidate on the paper's scenario (step `T1.F1`)
+#
+# At $k+1$ the candidate is the plan at $k$ shifted by one step plus the
+# velocity-hold input (24)-(25).  We evaluate **every row of the $k+1$ problem**
+# (as solved, convexified) with the $k+1$ data.  A margin within the tolerance
+# of zero is an active constraint, not a failure.
+
+# %%
+paper = load_preset("paper-4.1-leader")
+trace = simulate(paper, steps=20)
+rows, cand, solved = candidate_margins(trace, paper)
+show(rows)
+worst = min(on for on, _ in rows.values())
+print(f"\nworst margin from solved plans: {worst:.3g} (tolerance {GEOMETRY_ATOL:g})")
+assert worst >= -GEOMETRY_ATOL  # T1.F1 is supported here, within precision
+
+# %% [markdown]
+# ## 2. The last planned state is not boxed (step `T1.F2`)
+#
+# Problem 2 imposes (22.c)-(22.d) only for $l < N$, so nothing bounds
+# $v(k+N|k)$, which becomes row $N-1$ of the candidate.  $v(k+N|k)$ is a convex
+# combination of $v(k+N-1)$ and $u(k+N-1)$: inside the velocity box if
+# $u_{max} = v_{max}$ (the paper's 15 m/s), not otherwise.  A lone leader with
+# $v_{max} = 5$, $u_{max} = 15$ on a long leg:
+
+# %%
+FAST = """
+version = 1
+name = "fast-commands"
+description = "u_max > v_max on a long leg"
+[model]
+tau_v = 3.0
+Ts = 0.2
+v_max = [5.0, 5.0, 5.0]
+u_max = [15.0, 15.0, 15.0]
+[controller]
+N = 5
+alpha = 1.0
+rho = 0.1
+P = [100, 100, 100, 20, 20, 20]
+R = 0.5
+vo_steps = 5
+[simulation]
+steps = 30
+[topology]
+communication = "complete"
+[reference]
+kind = "fixed"
+z = [100, 0, 0, 0, 0, 0]
+[[agents]]
+id = 1
+role = "leader"
+z0 = [8, 0, 0, 0, 0, 0]
+offset = [0, 0, 0]
+"""
+fast = loads_scenario(FAST, source_name="fast-commands")
+fast_trace = simulate(fast)
+fast_rows, fast_cand, fast_solved = candidate_margins(fast_trace, fast)
+show(fast_rows)
+print("solver statuses:", sorted(set(fast_trace.status.ravel().tolist())))
+assert fast_rows["(22.c)"][0] < -GEOMETRY_ATOL  # broken from solved plans
+assert "infeasible" not in set(fast_trace.status.ravel().tolist())  # yet every solve succeeds
+
+# %% tags=["figure"]
+v_N = fast_trace.z_plan[:, 0, -1, 3]  # v_x(k+N|k): the candidate's last row at k+1
+fig, ax = plt.subplots(figsize=(6.5, 3.2), layout="constrained")
+ax.plot(fast_trace.t[:-1], v_N, marker="o", ms=3, label=r"$v_x(k+N|k)$")
+ax.axhline(fast.model.v_max[0], color="r", ls="--", label=r"$v_{max}$ (22.c)")
+ax.set(xlabel="t (s)", ylabel="m/s", title="the unboxed terminal velocity")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# **Exercise L6.1.**  By how much (m/s) does the worst candidate row exceed
+# the velocity box on this run?  Set `answer` to that positive number.
+
+# %% tags=["solution"] exercise="L6.1"
+answer = -float(fast_rows["(22.c)"][0])
+teach.check("L6.1", answer, trace=fast_trace, scenario=fast)
+
+# %% [markdown] tags=["instructor"]
+# *Instructor.*  The repair is a one-line change to Problem 2: impose (22.c)
+# at $l = N$ too, or require $u_{max} \le v_{max}$ componentwise.  Let students
+# argue why the convex-combination argument then closes the step.
+
+# %% [markdown]
+# ## 3. The appended step against (14) needs (15) (step `T1.F3`)
+#
+# The new terminal point lies on the velocity-hold ray of (15), so (14) at
+# $k+1$ follows from (15) at $k$ for uniformly moving obstacles.  Drop (15)
+# (`vo_steps = 0`) and a moving obstacle catches the appended point:
+
+# %%
+novo = load_preset("paper-4.1-leader", ["controller.vo_steps=0"])
+novo_trace = simulate(novo, steps=20)
+novo_rows, _, _ = candidate_margins(novo_trace, novo)
+show(novo_rows)
+assert novo_rows["(14.c)"][0] < -GEOMETRY_ATOL  # broken from solved plans
+
+# %% [markdown]
+# ## 4. The finite VO window (step `T1.F4`), and a counterexample that is not one
+#
+# Row $t$ of (15) at $k+1$ is row $t + T_s$ at $k$: the last row of a finite
+# window has no antecedent (erratum E8), and an obstacle whose velocity changes
+# leaves the ray.  A fast obstacle rams a slow leader holding a point:
+
+# %%
+RAM = FAST.replace('name = "fast-commands"', 'name = "rammed-leader"').replace(
+    "v_max = [5.0, 5.0, 5.0]", "v_max = [1.0, 1.0, 1.0]").replace(
+    "u_max = [15.0, 15.0, 15.0]", "u_max = [1.0, 1.0, 1.0]").replace(
+    "z = [100, 0, 0, 0, 0, 0]", "z = [10, 0, 0, 0, 0, 0]").replace(
+    "z0 = [8, 0, 0, 0, 0, 0]", "z0 = [10, 0, 0, 0, 0, 0]") + """
+[[obstacles]]
+name = "ram"
+x = "30 - 10*t"
+y = 0
+radius = 1.0
+h_min = -1.0
+h_max = 3.0
+"""
+ram = loads_scenario(RAM, source_name="rammed-leader")
+ram_trace = simulate(ram)
+ram_rows, _, ram_solved = candidate_margins(ram_trace, ram)
+show(ram_rows)
+print("statuses:", ram_trace.status[:12, 0].tolist())
+for d in ram_trace.diagnoses[:3]:
+    print(f"elastic re-solve at k = {d.k}: needs", [(lbl, round(s, 4)) for lbl, s in d.worst()])
+assert ram_rows["(15.c)"][1] < -GEOMETRY_ATOL  # broken, but only from plans not solved
+assert ram_trace.diagnoses and ram_trace.diagnoses[0].worst()[0][0] == "(15.c)"
+
+# %% [markdown]
+# Read the table carefully.  The candidate breaks (15.c), but **only** where
+# the plan at $k$ was not solved: the $k = 0$ hold plan (erratum E10) and the
+# fallback steps after an infeasible solve.  Theorem 1 assumes Problem 2
+# feasible at $k = 0$.  Solve it there (`controller.initial_plan = "solve"`)
+# and the premise itself fails:
+
+# %%
+ram_solve = loads_scenario(RAM, source_name="rammed-leader",
+                           overrides=['controller.initial_plan="solve"'])
+ram_solve_trace = simulate(ram_solve, steps=3)
+print("status at k = 0 with the rule 'solve':", ram_solve_trace.status[0, 0])
+assert ram_solve_trace.status[0, 0] not in SOLVED
+
+# %% [markdown]
+# So this scenario shows that (15) cannot protect against an obstacle that
+# outruns the leader, but it is **not** a counterexample to Theorem 1: the
+# theorem's premise fails.  Step `T1.F4` is a gap in the argument (the finite
+# window); a counterexample to the theorem needs a feasible start and a solved
+# plan whose candidate breaks (15).  Hunting for one is an exercise of L11.
+#
+# **Exercise L6.2.**  Which constraint family does the elastic re-solve say
+# needs the most slack at the first infeasible step of the rammed run?  Set
+# `answer` to its label, e.g. `"(22.c)"`.
+
+# %% tags=["solution"] exercise="L6.2"
+answer = ram_trace.diagnoses[0].worst()[0][0]
+teach.check("L6.2", answer, trace=ram_trace)
+
+# %% [markdown]
+# ## 5. Convexification keeps the candidate feasible (step `T1.F5`)
+#
+# "Stay outside the ball" $\|q - c\| \ge r$ is replaced by the half-plane through
+# the boundary point nearest the **assumed** point $\hat q$:
+# $n^\top(q - c) \ge r$, $n = (\hat q - c)/\|\hat q - c\|$.  It admits only points
+# that satisfy the original ($\|x\| \ge n^\top x$), and at $\hat q$ it has exactly the
+# original margin.  The candidate **is** the assumed trajectory, so it keeps its
+# margins: convexification adds no gap to F1-F4.
+
+# %% tags=["figure"]
+from matplotlib.patches import Circle
+
+from gfc_verify.problems.convexify import cylinder_exclusion_rows
+
+c_obs, r_need, q_hat = np.array([5.0, 0.3]), 1.5, np.array([2.6, 2.6])
+a_row, b_row = cylinder_exclusion_rows(q_hat, c_obs, r_need, np.eye(2, 6))
+rng = np.random.default_rng(0)
+pts = rng.uniform([1.0, -3.0], [9.0, 4.0], size=(20000, 2))
+admitted = np.hstack([pts, np.zeros((len(pts), 4))]) @ a_row >= b_row
+truly_ok = np.linalg.norm(pts - c_obs, axis=1) >= r_need
+margin_hp = float(a_row @ np.concatenate([q_hat, np.zeros(4)]) - b_row)
+assert not np.any(admitted & ~truly_ok)  # inner approximation
+assert np.isclose(margin_hp, np.linalg.norm(q_hat - c_obs) - r_need)  # same margin at q_hat
+fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
+ax.scatter(*pts[truly_ok & ~admitted].T, s=1, color="0.75", label="feasible, cut away")
+ax.scatter(*pts[admitted].T, s=1, color="tab:green", alpha=0.3, label="admitted")
+ax.add_patch(Circle(c_obs, r_need, color="tab:red", alpha=0.35, label="excluded ball"))
+ax.plot(*q_hat, marker="*", ms=14, ls="none", label=r"assumed point $\hat q$")
+ax.set(xlim=(1, 9), ylim=(-3, 4), aspect="equal", xlabel="x (m)", ylabel="y (m)",
+       title="half-plane replacing (22.g)")
+ax.legend(loc="lower left", fontsize=8, markerscale=4)
+plt.show()
+
+# %% [markdown]
+# ## What the paper claims / what the numbers show
+#
+# * **Paper**: "if Problem 2 is feasible at $k = 0$, it is feasible for all
+#   $k \ge 1$", by the shifted candidate.
+# * **Numbers** (printed above): supported within precision on the paper's
+#   scenario (`T1.F1`); broken from solved plans when $u_{max} > v_{max}$ at
+#   (22.c) (`T1.F2`) and without (15) at (14.c) (`T1.F3`); the finite window
+#   (`T1.F4`) is a gap of the argument, but the rammed-leader run breaks (15.c)
+#   only from plans nobody solved, and its premise fails at $k = 0$, so it is
+#   no counterexample to the theorem; convexification adds no gap (`T1.F5`).
+#
+# Steps F1-F5 of [`proofs/theorem1.md`](../proofs/theorem1.md); E8, E10 of
+# [`proofs/errata.md`](../proofs/errata.md).
