@@ -201,9 +201,46 @@ assert ram_solve_trace.status[0, 0] not in SOLVED
 # %% [markdown]
 # So this scenario shows that (15) cannot protect against an obstacle that
 # outruns the leader, but it is **not** a counterexample to Theorem 1: the
-# theorem's premise fails.  Step `T1.F4` is a gap in the argument (the finite
-# window); a counterexample to the theorem needs a feasible start and a solved
-# plan whose candidate breaks (15).  Hunting for one is an exercise of L11.
+# theorem's premise fails.  A counterexample needs a feasible start and a
+# solved plan whose candidate breaks (15).  Two communicating leaders flying
+# head-on along one line give one: Problem 2 is solved at $k = 0$ (rule
+# `"solve"`), the candidate breaks the compatibility rows (15.a)/(15.b) at
+# $k = 1$, and the solver reports $k = 1$ infeasible.
+
+# %%
+HEAD_ON = FAST.replace('name = "fast-commands"', 'name = "head-on"').replace(
+    "u_max = [15.0, 15.0, 15.0]", "u_max = [5.0, 5.0, 5.0]").replace(
+    "z = [100, 0, 0, 0, 0, 0]", "z = [10, 0, 0, 0, 0, 0]").replace(
+    "z0 = [8, 0, 0, 0, 0, 0]", "z0 = [0, 0, 0, 0, 0, 0]").replace(
+    "[simulation]\nsteps = 30", "[simulation]\nsteps = 6").replace(
+    'kind = "fixed"', 'kind = "fixed"\n# agent 2 flies the other way: offset -10 m').replace(
+    "vo_steps = 5", 'vo_steps = 5\ninitial_plan = "solve"') + """
+[[agents]]
+id = 2
+role = "leader"
+z0 = [10, 0, 0, 0, 0, 0]
+offset = [-10, 0, 0]
+"""
+head_on = loads_scenario(HEAD_ON, source_name="head-on")
+head_trace = simulate(head_on)
+head_rows, _, head_solved = candidate_margins(head_trace, head_on)
+show(head_rows)
+print("statuses of agent 1:", head_trace.status[:, 0].tolist())
+d0 = head_trace.diagnoses[0]
+print(f"elastic re-solve at k = {d0.k}, agent {d0.agent}:",
+      [(lbl, round(v, 3)) for lbl, v in d0.worst()])
+assert head_trace.status[0, 0] in SOLVED and head_trace.status[1, 0] not in SOLVED
+assert min(head_rows["(15.a)"][0], head_rows["(15.b)"][0]) < -GEOMETRY_ATOL
+
+# %% [markdown]
+# The broken rows are the VO compatibility rows: on the candidate the
+# left-hand side of (15.a) is 0, and $\mu'_i$ turns negative because the
+# assumed velocity-hold rays of the two leaders come within $2R$ inside the
+# window.  Widening the window (`vo_steps`) shrinks the violation but, in the
+# runs we tried (1 to 60 rows), does not remove it (exercise: measure it).
+# Step `T1.F4` fails **with its premise met**.  Before blaming the paper we
+# checked our own share: (15.a) is a second-order cone (no convexification),
+# and no fallback was used before $k = 1$.
 #
 # **Exercise L6.2.**  Which constraint family does the elastic re-solve say
 # needs the most slack at the first infeasible step of the rammed run?  Set
@@ -255,9 +292,11 @@ plt.show()
 # * **Numbers** (printed above): supported within precision on the paper's
 #   scenario (`T1.F1`); broken from solved plans when $u_{max} > v_{max}$ at
 #   (22.c) (`T1.F2`) and without (15) at (14.c) (`T1.F3`); the finite window
-#   (`T1.F4`) is a gap of the argument, but the rammed-leader run breaks (15.c)
-#   only from plans nobody solved, and its premise fails at $k = 0$, so it is
-#   no counterexample to the theorem; convexification adds no gap (`T1.F5`).
+#   (`T1.F4`) is a gap of the argument: the rammed-leader run breaks (15.c)
+#   only from plans nobody solved (its premise fails at $k = 0$, so it is no
+#   counterexample), but two head-on leaders break (15.a)/(15.b) from a plan
+#   solved at $k = 0$ and are infeasible at $k = 1$; convexification adds no
+#   gap (`T1.F5`).
 #
 # Steps F1-F5 of [`proofs/theorem1.md`](../proofs/theorem1.md); E8, E10 of
 # [`proofs/errata.md`](../proofs/errata.md).
