@@ -244,3 +244,35 @@ def _l8_2(answer, alpha, beta):
     kappa = 2 * 2 * (beta + beta)  # two neighbours
     bound = sdp_certificate(G, H, alpha, 0.1, velocity_hold_gain(), extra_diagonal=kappa)
     return _number(answer, bound.lower_bound, rtol=1e-4, what="the lower bound")
+
+
+# --------------------------------------------------------------------- L5
+@exercise("L5.1")
+def _l5_1(answer):
+    p_i, p_j, R = np.zeros(3), np.array([3.0, 4.0, 0.0]), 0.5
+    return _number(answer, (np.linalg.norm(p_i - p_j) - 2 * R) / 2, rtol=1e-9, what="mu_ij")
+
+
+@exercise("L5.2")
+def _l5_2(answer, trace):
+    d = np.linalg.norm(trace.z[:, 0, :3] - trace.z[:, 1, :3], axis=1)
+    return _number(answer, float(d.min()), rtol=1e-6, what="the closest approach")
+
+
+# --------------------------------------------------------------------- L4
+@exercise("L4.1")
+def _l4_1(answer):
+    from gfc_verify.dmpc import hold_plan
+    from gfc_verify.model import LinearModel
+
+    model = LinearModel.from_parameters(_TAU_V, _TS, v_max=(15.0,) * 3, u_max=(15.0,) * 3)
+    _, z = hold_plan(model, np.array([0.0, 0, 0, 2, 0, 0]), 5)
+    return _number(answer, float(z[-1, 0]), rtol=1e-9, what="the final x position")
+
+
+@exercise("L4.2")
+def _l4_2(answer):
+    if answer not in ("hold", "solve"):
+        return 'expected "hold" or "solve".'
+    # Only a solved plan at k = 0 says anything about feasibility of Problem 2 there.
+    return None if answer == "solve" else "under that rule, is Problem 2 solved at k = 0?"
