@@ -276,3 +276,34 @@ def _l4_2(answer):
         return 'expected "hold" or "solve".'
     # Only a solved plan at k = 0 says anything about feasibility of Problem 2 there.
     return None if answer == "solve" else "under that rule, is Problem 2 solved at k = 0?"
+
+
+# --------------------------------------------------------------------- L2
+def _dare_axis(alpha: float = 1.0, rho: float = 0.1):
+    import control
+
+    from gfc_verify.model import discretise
+
+    G6, H6 = discretise(_TAU_V, _TS)
+    G, H = G6[np.ix_([0, 3], [0, 3])], H6[[0, 3], :1]
+    P, _, _ = control.dare(G, H, alpha * np.eye(2), rho * np.eye(1))
+    K = -np.linalg.solve(rho * np.eye(1) + H.T @ P @ H, H.T @ P @ G)
+    return G, H, P, K
+
+
+@exercise("L2.1")
+def _l2_1(answer):
+    _, _, P, K = _dare_axis()
+    P_inv = np.linalg.inv(P)
+    rows = [(np.array([0.0, 1.0]), 5.0), (K.ravel(), 2.0)]
+    expected = min(b * b / (a @ P_inv @ a) for a, b in rows)
+    return _number(answer, expected, rtol=1e-6, what="the terminal level c")
+
+
+@exercise("L2.2")
+def _l2_2(answer):
+    from gfc_verify.terminal import lambda_matrix
+
+    G, H, P, _ = _dare_axis()
+    lam = lambda_matrix(G, H, np.array([[0.0, 1.0]]), P, 1.0, 0.1)
+    return _number(answer, float(np.linalg.eigvalsh(lam).max()), rtol=1e-6, what="lambda_max")
