@@ -307,3 +307,24 @@ def _l2_2(answer):
     G, H, P, _ = _dare_axis()
     lam = lambda_matrix(G, H, np.array([[0.0, 1.0]]), P, 1.0, 0.1)
     return _number(answer, float(np.linalg.eigvalsh(lam).max()), rtol=1e-6, what="lambda_max")
+
+
+# --------------------------------------------------------------------- L9
+@exercise("L9.1")
+def _l9_1(answer, trace):
+    if not isinstance(answer, tuple | list) or len(answer) != 2:
+        return "expected a pair (k, uav)."
+    ids = trace.agents_of("member")
+    st = trace.status[:, [trace.index(int(i)) for i in ids]]
+    bad = ~np.isin(st, ("optimal", "optimal_inaccurate")) & (st != "initial_plan")
+    k, j = np.argwhere(bad)[0]
+    if int(answer[0]) != int(k):
+        return f"the step is {'too late' if int(answer[0]) > k else 'too early'}."
+    return None if int(answer[1]) == int(ids[j]) else "right step, other UAV."
+
+
+@exercise("L9.2")
+def _l9_2(answer, d_min, R):
+    if not isinstance(answer, bool | np.bool_):
+        return "expected True or False."
+    return None if bool(answer) == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."

@@ -1,0 +1,160 @@
+# %% [markdown]
+# # L9 — Followers II: Section 4.1 as the paper ran it, the ratchet, the diagnosis switches
+#
+# **Learning goals.**  (1) Watch the member-level followers of Section 4.1
+# lose feasibility and find the induction step that fails (step `T2.F1`);
+# (2) read the elastic diagnosis and follow the fallback to a near collision
+# (step `T2.C1`); (3) use the diagnosis switches (`vo_steps = 0`, `--drop`) to
+# locate the cause, and compare with the paper's Table 2; (4) see the
+# decrease fail where (41) still holds (steps `T2.S5`, `T2.S6`).
+#
+# **Prerequisites.**  L6 (candidate, elastic re-solve), L8.
+#
+# **Time budget.**  75 minutes.  The runs here take about 20 s in all (70 and
+# 100 steps); `gfc-verify run paper-4.1` is the full run from a shell.
+
+# %%
+import matplotlib.pyplot as plt  # under a Jupyter kernel: the inline backend, figures render
+import numpy as np
+
+from gfc_verify import teach
+from gfc_verify.claims import check_all
+from gfc_verify.dmpc import simulate
+from gfc_verify.metrics import metrics_for
+from gfc_verify.scenario import load_preset
+
+np.set_printoptions(precision=4, suppress=True, linewidth=100)
+SOLVED = ("optimal", "optimal_inaccurate")
+
+
+def min_pair_distance(trace):
+    z = trace.z[:, :, :3]
+    d = np.linalg.norm(z[:, :, None] - z[:, None], axis=-1)
+    n = d.shape[1]
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    return d.min(axis=(1, 2))
+
+
+# %% [markdown]
+# ## 1. The run, and the first infeasible follower problem (step `T2.F1`)
+
+# %%
+scenario = load_preset("paper-4.1")
+trace = simulate(scenario, steps=70)
+followers = trace.agents_of("member")
+cols = [trace.index(int(i)) for i in followers]
+st = trace.status[:, cols]
+bad = ~np.isin(st, SOLVED) & (st != "initial_plan")
+k1, j1 = np.argwhere(bad)[0]
+agent1 = int(followers[j1])
+print(f"infeasible follower solves: {bad.sum()} of {bad.size}")
+print(f"first at k = {k1}, UAV {agent1}; its status at k - 1: {st[k1 - 1, j1]!r}")
+diag = next(d for d in trace.diagnoses if d.k == k1 and d.agent == agent1)
+print("elastic re-solve needs:", [(lbl, f"{s:.3g}") for lbl, s in diag.worst()])
+assert bad.any() and st[k1 - 1, j1] in SOLVED  # solved at k-1, infeasible at k
+
+# %% [markdown]
+# The induction step "feasible at $k$ $\Rightarrow$ feasible at $k+1$" fails with
+# its premise met: the follower's plan was solved at $k-1$, its problem at $k$
+# is infeasible, and the slack it needs sits on the VO rows (15.a)/(15.b), the
+# finite-window gap of L6 (`T1.F4`) carried over to the followers.
+#
+# ## 2. The fallback and the ratchet (step `T2.C1`)
+#
+# After a failed solve the toolkit applies the assumed input (the paper gives
+# no rule).  A follower that keeps failing coasts on its velocity-hold
+# extension, and (15.a) then limits how fast its terminal velocity may change,
+# roughly $\mu'_i / (W T_s)$ per step: small for followers flying 2 m apart.
+# Once coasting, the follower can barely brake.
+
+# %% tags=["figure"]
+d_min = min_pair_distance(trace)
+fig, ax = plt.subplots(1, 2, figsize=(10, 3.5), layout="constrained")
+ax[0].step(trace.t[:-1], bad.sum(axis=1), where="post")
+ax[0].set(xlabel="t (s)", ylabel="followers", title="infeasible follower problems")
+ax[1].plot(trace.t, d_min)
+ax[1].axhline(2 * scenario.controller.R, color="r", ls="--", label="2R")
+ax[1].set(xlabel="t (s)", ylabel="m", title="closest pair of UAVs")
+ax[1].legend()
+plt.show()
+print(f"closest approach: {d_min.min():.3f} m at t = {trace.t[np.argmin(d_min)]:.1f} s "
+      f"(paper: 2 sqrt 2 = {2 * np.sqrt(2):.3f} m)")
+assert d_min.min() < 2 * scenario.controller.R
+
+# %% [markdown]
+# ## 3. Stability claims of the followers (steps `T2.S5`, `T2.S6`)
+
+# %%
+claims = [c for c in check_all(trace, scenario) if c.scope != "leaders"]
+for c in claims:
+    print(f"{c.claim:26s} {c.verdict:17s} {c.violations}/{c.n_checked}")
+verdict = {c.claim: c.verdict for c in claims}
+assert verdict["collision_safety"] == "violated"
+
+# %% [markdown]
+# **Exercise L9.1.**  At which step $k$ does the first follower problem become
+# infeasible, and for which UAV?  Set `answer = (k, uav)`.
+
+# %% tags=["solution"] exercise="L9.1"
+answer = (int(k1), agent1)
+teach.check("L9.1", answer, trace=trace)
+
+# %% [markdown]
+# ## 4. The diagnosis switches
+#
+# Switch the suspects off one at a time: the VO rows (`vo_steps = 0`), then
+# also the state compatibility rows (30)-(32) (`--drop`).  Runs with a switch
+# are marked as modified scenarios: they diagnose, they do not test the paper.
+
+# %%
+switches = {
+    "paper-4.1": ((), 70),
+    "vo_steps=0": (("controller.vo_steps=0",), 70),
+    "vo_steps=0, drop (30)-(32)": (("controller.vo_steps=0",
+                                    'controller.drop=["(30)","(31)","(32)"]'), 100),
+}
+table = {}
+for name, (overrides, steps) in switches.items():
+    sc = load_preset("paper-4.1", list(overrides))
+    tr = trace if name == "paper-4.1" else simulate(sc, steps=steps)
+    m = metrics_for(tr, sc)
+    fcols = [tr.index(int(i)) for i in tr.agents_of("member")]
+    fst = tr.status[:, fcols]
+    n_bad = int((~np.isin(fst, SOLVED) & (fst != "initial_plan")).sum())
+    table[name] = (steps, n_bad, min_pair_distance(tr).min(), m["t_formation"], m["t_tracking"])
+def secs(t):
+    return "-" if t is None else f"{t:.1f} s"
+
+
+print(f"{'run':28s} {'steps':>5s} {'infeasible':>10s} {'d_ij_min':>9s} "
+      f"{'t_formation':>11s} {'t_tracking':>10s}")
+for name, (steps, n_bad, dmin, tf, tt) in table.items():
+    print(f"{name:28s} {steps:5d} {n_bad:10d} {dmin:9.3f} {secs(tf):>11s} {secs(tt):>10s}")
+assert table["vo_steps=0"][1] == 0 < table["paper-4.1"][1]  # the VO rows break feasibility
+
+# %% [markdown]
+# **Exercise L9.2.**  With the VO rows off, is the closest approach at least
+# $2R$?  Set `answer` to `True` or `False`.
+
+# %% tags=["solution"] exercise="L9.2"
+answer = bool(table["vo_steps=0"][2] >= 2 * scenario.controller.R)
+teach.check("L9.2", answer, d_min=table["vo_steps=0"][2], R=scenario.controller.R)
+
+# %% [markdown] tags=["instructor"]
+# *Instructor.*  `vo_steps = 0` restores feasibility but the leader's
+# candidate then breaks (14.c) (L6, `T1.F3`): there is no free lunch.  The
+# paper's Table 2 settling times (6.4 s, 6.7 s) are reproduced by none of the
+# variants; ask what else differs (their solver, their reading of (30)).
+
+# %% [markdown]
+# ## What the paper claims / what the numbers show
+#
+# * **Paper** (Section 4.1, Theorem 2): the followers stay feasible, keep
+#   $d_{ij} \ge 2R$ ($d_{ij-min} = 2\sqrt 2$ m), and settle in about 6.5 s.
+# * **Numbers** (printed above): a follower problem becomes infeasible right
+#   after a solved step (`T2.F1`), the VO rows need the slack, the fallback
+#   brings two UAVs closer than $2R$ (`T2.C1`); switching the VO rows off
+#   removes the infeasibility; the settling times are in the table.
+#
+# [`proofs/theorem2.md`](../proofs/theorem2.md) (part (i), "Convergence,
+# and what (30) costs"); E11-E18 in [`proofs/errata.md`](../proofs/errata.md).
