@@ -135,5 +135,4 @@ STEPS: dict[str, Step] = {
 }
 
 #: Steps no lecture teaches yet, and why (the lectures that would are not written).
-_L10 = "L10 (group-level strategy, Section 4.2) is not written yet; see proofs/theorem3.md"
-NOT_TAUGHT: dict[str, str] = {i: _L10 for i in STEPS if i.startswith("T3.")}
+NOT_TAUGHT: dict[str, str] = {}

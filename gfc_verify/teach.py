@@ -328,3 +328,20 @@ def _l9_2(answer, d_min, R):
     if not isinstance(answer, bool | np.bool_):
         return "expected True or False."
     return None if bool(answer) == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
+
+
+# -------------------------------------------------------------------- L10
+@exercise("L10.1")
+def _l10_1(answer, scenario):
+    from gfc_verify.dmpc import group_safety_radius
+
+    return _number(answer, group_safety_radius(scenario, 2), rtol=1e-9, what="R_m")
+
+
+@exercise("L10.2")
+def _l10_2(answer, trace):
+    gc = [trace.index(int(i)) for i in trace.agents_of("group", group=1)]
+    ok = np.isin(trace.status[:, gc], ("optimal", "optimal_inaccurate"))
+    both = ok[:-1].all(axis=1) & ok[1:].all(axis=1)
+    expected = int((np.diff(trace.cost[:, gc].sum(axis=1))[both] > 0).sum())
+    return _integer(answer, expected, "the number of rising transitions")
