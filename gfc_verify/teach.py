@@ -13,6 +13,7 @@ so a student notebook runs top to bottom with exercises left open.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -345,3 +346,22 @@ def _l10_2(answer, trace):
     both = ok[:-1].all(axis=1) & ok[1:].all(axis=1)
     expected = int((np.diff(trace.cost[:, gc].sum(axis=1))[both] > 0).sum())
     return _integer(answer, expected, "the number of rising transitions")
+
+
+# -------------------------------------------------------------------- L11
+@exercise("L11.1")
+def _l11_1(answer):
+    n, z = 50, 1.96
+    expected = (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
+    return _number(answer, expected, rtol=1e-6, what="the upper end")
+
+
+@exercise("L11.2")
+def _l11_2(answer):
+    from gfc_verify.hunt import HUNTABLE_CLAIMS
+
+    if answer not in HUNTABLE_CLAIMS:
+        return f"not a huntable claim; they are {', '.join(HUNTABLE_CLAIMS)}."
+    from gfc_verify.steps import STEPS
+
+    return None if answer in STEPS["T1.S3"].claims else "that claim checks another step."
