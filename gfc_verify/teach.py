@@ -365,3 +365,13 @@ def _l11_2(answer):
     from gfc_verify.steps import STEPS
 
     return None if answer in STEPS["T1.S3"].claims else "that claim checks another step."
+
+
+# -------------------------------------------------------------------- L12
+@exercise("L12.1")
+def _l12_1(answer):
+    from gfc_verify.steps import STEPS
+
+    expected = {i for i, s in STEPS.items()
+                if i.startswith("T1.") and "recursive_feasibility" in s.claims}
+    return _name_set(answer, expected, "the step ids")
