@@ -158,9 +158,22 @@ class BuildResult:
     executed: dict = field(default_factory=dict)  # name -> executed solution notebook
 
 
+def _execute_timed(name: str, nb) -> tuple[str, object, float]:
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"gfc-{name}-") as tmp:
+        done = execute(nb, Path(tmp))
+    return name, done, time.perf_counter() - start
+
+
 def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool = True,
-          only: tuple[str, ...] = (), progress=None) -> BuildResult:
-    """Write student and solution notebooks (and, executed, the HTML site) under ``out``."""
+          only: tuple[str, ...] = (), progress=None, jobs: int = 1) -> BuildResult:
+    """Write student and solution notebooks (and, executed, the HTML site) under ``out``.
+
+    ``jobs`` kernels run side by side (each notebook in its own kernel and
+    temporary working directory, so they cannot interfere).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
     nbformat = _need("nbformat")
     paths = [p for p in sources(source) if not only or any(p.stem.startswith(o) for o in only)]
     if not paths:
@@ -169,27 +182,28 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
     for name, d in dirs.items():
         if name != "html" or (run and make_html):
             d.mkdir(parents=True, exist_ok=True)
-    student, solutions, pages, seconds, executed, titles = [], [], [], {}, {}, {}
-    for path in paths:
-        nb = read_source(path)
-        titles[path.stem] = _title(nb)
-        s = dirs["student"] / f"{path.stem}.ipynb"
+    notebooks = {p.stem: read_source(p) for p in paths}
+    titles = {name: _title(nb) for name, nb in notebooks.items()}
+    student = []
+    for name, nb in notebooks.items():
+        s = dirs["student"] / f"{name}.ipynb"
         nbformat.write(student_notebook(nb), s)
         student.append(s)
-        sol = solution_notebook(nb)
-        if run:
-            start = time.perf_counter()
-            with tempfile.TemporaryDirectory(prefix=f"gfc-{path.stem}-") as tmp:
-                sol = execute(sol, Path(tmp))
-            seconds[path.stem] = time.perf_counter() - start
-            executed[path.stem] = sol
-            if progress:
-                progress(path.stem, seconds[path.stem])
-        p = dirs["solutions"] / f"{path.stem}.ipynb"
+    solved = {name: solution_notebook(nb) for name, nb in notebooks.items()}
+    seconds: dict[str, float] = {}
+    if run:
+        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+            for name, done, s in pool.map(lambda item: _execute_timed(*item), solved.items()):
+                solved[name], seconds[name] = done, s
+                if progress:
+                    progress(name, s)
+    solutions, pages = [], []
+    for name, sol in solved.items():
+        p = dirs["solutions"] / f"{name}.ipynb"
         nbformat.write(sol, p)
         solutions.append(p)
         if run and make_html:
-            page = dirs["html"] / f"{path.stem}.html"
+            page = dirs["html"] / f"{name}.html"
             page.write_text(_html(sol), encoding="utf-8")
             pages.append(page)
     if pages:
@@ -206,6 +220,7 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
             "<p>Executed solution notebooks, every figure embedded.</p>"
             f"<ol>{items}</ol></body></html>\n", encoding="utf-8")
         pages.append(index)
+    executed = solved if run else {}
     return BuildResult(out, tuple(student), tuple(solutions), tuple(pages), seconds, executed)
 
 
@@ -221,6 +236,8 @@ def add_lectures_parser(sub) -> None:
                    help="write the notebooks without running them (no HTML)")
     b.add_argument("--only", action="append", default=[], metavar="PREFIX",
                    help="only the lectures whose file name starts with PREFIX, e.g. L03")
+    b.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="execute N notebooks at a time (default 1)")
 
 
 def run_lectures_command(args) -> int:
@@ -229,7 +246,7 @@ def run_lectures_command(args) -> int:
 
     try:
         res = build(args.dir, source=args.source, run=not args.no_execute,
-                    only=tuple(args.only), progress=progress)
+                    only=tuple(args.only), progress=progress, jobs=args.jobs)
     except LectureError as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2

@@ -40,9 +40,8 @@ def audit(scenario, steps=None):
     trace = simulate(scenario, steps=steps)
     rows = []
     for c in check_all(trace, scenario):
-        law = "member" if c.scope == "leaders" else str(trace.law[trace.group == int(
-            c.scope.split()[-1])][-1])
-        prefix = "T1." if c.scope == "leaders" else ("T2." if law == "member" else "T3.")
+        follower_theorem = "T2." if scenario.controller.strategy == "member" else "T3."
+        prefix = "T1." if c.scope == "leaders" else follower_theorem
         ids = [i for i, s in STEPS.items() if i.startswith(prefix) and c.claim in s.claims]
         rows.append((c.scope, c.claim, c.verdict, c.worst_margin, ", ".join(ids)))
     return trace, rows

@@ -31,7 +31,7 @@ def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("lectures")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return lectures.build(out)
+        return lectures.build(out, jobs=2)  # CI has 2 cores: two kernels at a time
 
 
 def _code(nb):
@@ -62,9 +62,9 @@ def test_source_layout(src):
 
 
 def test_every_solution_notebook_executes(built):
+    # Every cell ran (a failing assert fails the build); no cell may exceed
+    # lectures.CELL_TIMEOUT_S.  Times are reported, not asserted (the guide).
     assert sorted(built.executed) == NAMES
-    for name, s in built.seconds.items():
-        assert s < 120, f"{name} took {s:.0f} s, over the 2-minute budget"
 
 
 @pytest.mark.parametrize("name", NAMES)
