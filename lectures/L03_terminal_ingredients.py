@@ -1,5 +1,5 @@
 # %% [markdown]
-# # L3 — The paper's terminal ingredients: $J_{cand} = J^* + \eta$, Problem 1, and $\Lambda$
+# # L3 — The paper's terminal ingredients: J_cand = J* + eta, Problem 1, and Lambda
 #
 # **Learning goals.**  (1) Derive and check the identity
 # $J_{cand}(k+1) = J^*(k) + \eta(k)$ behind (26) (step `T1.S2`); (2) see that

@@ -1,5 +1,5 @@
 # %% [markdown]
-# # L8 — Followers I: (28)-(32), nu as a root, $\Lambda_{i-f}$, and (40)
+# # L8 — Followers I: (28)-(32), nu as a root, Lambda_{i-f}, and (40)
 #
 # **Learning goals.**  (1) Compute the compatibility radius $\nu_i$ of (30) as
 # the positive root of a quadratic and check the identity the proof uses

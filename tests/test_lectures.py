@@ -61,6 +61,29 @@ def test_source_layout(src):
             assert exercise_id(cell) in teach.CHECKS, f"{src.name}: unknown {exercise_id(cell)}"
 
 
+def _names(src: str, ctx) -> set[str]:
+    import ast
+
+    return {n.id for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Name)
+            and isinstance(n.ctx, ctx)}
+
+
+@pytest.mark.parametrize("src", SOURCES, ids=NAMES)
+def test_no_later_cell_needs_a_solution(src):
+    """Student notebooks run top to bottom with exercises open: nothing after a
+    solution may use a name that only the solution defines."""
+    import ast
+
+    only_in_solutions: set[str] = set()
+    for cell in _code(lectures.read_source(src)):
+        if "solution" in tags(cell):
+            only_in_solutions |= _names(cell.source, ast.Store) - {"answer"}
+        else:
+            used = _names(cell.source, ast.Load) - _names(cell.source, ast.Store)
+            assert not used & only_in_solutions, (src.name, used & only_in_solutions)
+            only_in_solutions -= _names(cell.source, ast.Store)
+
+
 def test_every_solution_notebook_executes(built):
     # Every cell ran (a failing assert fails the build); no cell may exceed
     # lectures.CELL_TIMEOUT_S.  Times are reported, not asserted (the guide).
