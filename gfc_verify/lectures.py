@@ -11,8 +11,9 @@ The sources are jupytext ``py:percent`` files in ``lectures/`` (``L00_tour.py``,
   by a Jupyter kernel; ``tests/test_lectures.py`` asserts it per cell.
 
 ``gfc-verify lectures build DIR`` writes ``DIR/student/*.ipynb`` (no outputs),
-``DIR/solutions/*.ipynb`` (executed) and ``DIR/html/`` (the executed solution
-notebooks rendered by nbconvert, figures embedded, plus ``index.html``).
+``DIR/solutions/*.ipynb`` (executed), ``DIR/html/`` (the executed solution
+notebooks rendered by nbconvert, figures embedded, plus ``index.html``) and
+``DIR/proofs/`` (a copy of the walkthroughs the lectures link to).
 jupytext, nbclient and nbconvert are the optional ``lectures`` extra.
 """
 
@@ -21,6 +22,7 @@ from __future__ import annotations
 import copy
 import html
 import re
+import shutil
 import sys
 import tempfile
 import time
@@ -220,6 +222,13 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
             "<p>Executed solution notebooks, every figure embedded.</p>"
             f"<ol>{items}</ol></body></html>\n", encoding="utf-8")
         pages.append(index)
+    # The lectures link ../proofs/*.md: copy the walkthroughs next to student/,
+    # solutions/ and html/ so those links resolve inside DIR.
+    proofs = source.resolve().parent / "proofs"
+    if proofs.is_dir():
+        (out / "proofs").mkdir(parents=True, exist_ok=True)
+        for md in proofs.glob("*.md"):
+            shutil.copyfile(md, out / "proofs" / md.name)
     executed = solved if run else {}
     return BuildResult(out, tuple(student), tuple(solutions), tuple(pages), seconds, executed)
 

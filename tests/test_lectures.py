@@ -149,6 +149,12 @@ def test_html_site_embeds_every_figure(built):
         assert html.count("data:image/png;base64,") >= n_fig, name
 
 
+def test_links_to_proofs_resolve_inside_the_build(built):
+    for page in built.html:
+        for target in re.findall(r'href="(\.\./proofs/[^"#]+)', page.read_text(encoding="utf-8")):
+            assert (page.parent / target).resolve().is_file(), (page.name, target)
+
+
 def test_build_command_writes_student_and_solution_notebooks(tmp_path, capsys):
     from gfc_verify.cli import main
 
