@@ -7,7 +7,8 @@
 # shifted plan with one velocity-hold step appended (E7, E9), which is also
 # the candidate of the feasibility proof (step `T1.F1`); (3) compare the two
 # readings of Algorithm 1's start (E10): apply the hold plan at $k = 0$, or
-# solve Problem 2 against it.
+# solve Problem 2 against it; (4) read Problem 2's constraint families by
+# their equation labels.
 #
 # **Prerequisites.**  L1 (velocity hold), L0.
 #
@@ -76,6 +77,32 @@ ax.legend(fontsize=7, ncol=4)
 plt.show()
 
 # %% [markdown]
+# ## 3. What each agent solves: the anatomy of Problem 2
+#
+# Every leader's Problem 2 is built once with CVXPY Parameters (DPP) and
+# re-solved each step with the new data: its state, the exchanged assumed
+# plans, the obstacle positions.  Its constraint families, labelled by the
+# paper's equation numbers (the paper prints (22.g) as a copy of (22.f); the
+# obstacle constraint (13) is meant, erratum E1):
+
+# %%
+from gfc_verify.dmpc import LeaderLaw
+from gfc_verify.problems.p2_leader import LABELS
+
+law = LeaderLaw(paper, model, agent_id=4)  # UAV 4: neighbours and obstacles, every family
+p2 = law.problem
+print(f"{'label':7s} {'rows':>4s}  meaning")
+for label, meaning in LABELS.items():
+    print(f"{label:7s} {sum(c.size for c in p2.constraints.get(label, [])):4d}  {meaning}")
+print("DPP:", p2.problem.is_dcp(dpp=True), "| parameters:", len(p2.problem.parameters()))
+assert p2.problem.is_dcp(dpp=True) and set(p2.constraints) == set(LABELS)
+
+# %% [markdown]
+# (22.a)-(22.b) are equalities, (22.c)-(22.d) boxes, (22.e), (14.a), (15.a)
+# second-order cones ("stay within $\mu_i$ of your own assumed plan", (11)); the
+# collision and obstacle families are reverse-convex, replaced by half-planes
+# through the assumed points (L6, step `T1.F5`).
+#
 # **Exercise L4.1.**  The hold plan of a UAV at rest is trivial.  For a UAV
 # at $z_0 = (0, 0, 0, 2, 0, 0)$ (2 m/s along $x$), $N = 5$, what is the $x$
 # position of the last state of its hold plan (`hold_plan`)?  Set `answer`.
@@ -86,7 +113,7 @@ answer = float(z_h[-1, 0])  # velocity held: 5 steps of 0.2 s at 2 m/s
 teach.check("L4.1", answer)
 
 # %% [markdown]
-# ## 3. The k = 0 rule (E10)
+# ## 4. The k = 0 rule (E10)
 #
 # Algorithm 1 says "provide initial optimal control input" without saying
 # how.  The toolkit offers two rules: `"hold"` (apply $u = v_i(0)$ without

@@ -65,7 +65,10 @@ assert bad.any() and st[k1 - 1, j1] in SOLVED  # solved at k-1, infeasible at k
 # no rule).  A follower that keeps failing coasts on its velocity-hold
 # extension, and (15.a) then limits how fast its terminal velocity may change,
 # roughly $\mu'_i / (W T_s)$ per step: small for followers flying 2 m apart.
-# Once coasting, the follower can barely brake.
+# Once coasting, the follower can barely brake.  The collision below happens
+# under the toolkit's fallback, after feasibility was lost: it shows what the
+# lost induction step costs, but it is not by itself a counterexample to the
+# collision argument (29)-(12), whose premise (a solved plan) no longer holds.
 
 # %% tags=["figure"]
 d_min = min_pair_distance(trace)
@@ -89,7 +92,7 @@ claims = [c for c in check_all(trace, scenario) if c.scope != "leaders"]
 for c in claims:
     print(f"{c.claim:26s} {c.verdict:17s} {c.violations}/{c.n_checked}")
 verdict = {c.claim: c.verdict for c in claims}
-assert verdict["collision_safety"] == "violated"
+assert verdict["nu_root_identity"] == "holds"  # T2.S4: the radius is still the right root
 
 # %% [markdown]
 # **Exercise L9.1.**  At which step $k$ does the first follower problem become
@@ -152,8 +155,9 @@ teach.check("L9.2", answer, d_min=table["vo_steps=0"][2], R=scenario.controller.
 # * **Paper** (Section 4.1, Theorem 2): the followers stay feasible, keep
 #   $d_{ij} \ge 2R$ ($d_{ij-min} = 2\sqrt 2$ m), and settle in about 6.5 s.
 # * **Numbers** (printed above): a follower problem becomes infeasible right
-#   after a solved step (`T2.F1`), the VO rows need the slack, the fallback
-#   brings two UAVs closer than $2R$ (`T2.C1`); switching the VO rows off
+#   after a solved step (`T2.F1`), the VO rows need the slack, and under the
+#   fallback two UAVs come closer than $2R$ (`T2.C1` loses its premise);
+#   switching the VO rows off
 #   removes the infeasibility; the settling times are in the table.
 #
 # [`proofs/theorem2.md`](../proofs/theorem2.md) (part (i), "Convergence,
