@@ -129,19 +129,23 @@ head = loads_scenario(HEAD_ON, source_name="head-on")
 head_trace = simulate(head)
 head_claims = {c.claim: c for c in check_theorem1(head_trace, head)}
 d = np.linalg.norm(head_trace.z[:, 0, :3] - head_trace.z[:, 1, :3], axis=1)
-print("statuses, agent 1:", head_trace.status[:, 0].tolist())
+st1 = head_trace.status[:, 0]
+failed = ~np.isin(st1, SOLVED) & (st1 != "initial_plan")
+k_fail = int(np.argmax(failed))
+k_mu0 = int(np.argmax(head_trace.mu[:, 0, 0] <= 0))
+print(f"first failed solve at k = {k_fail} (mu_1 = {head_trace.mu[k_fail, 0, 0]:.3f} m); "
+      f"mu_1(k|k) <= 0 first at k = {k_mu0}")
 print(f"closest approach: {d.min():.3f} m (2R = {2 * head.controller.R} m)")
 print("collision_safety:", head_claims["collision_safety"].verdict)
 assert d.min() < 2 * head.controller.R  # they collide although they communicate
-assert "infeasible" in set(head_trace.status[:, 0].tolist())
+assert failed.any() and k_fail < k_mu0  # the VO rows fail first, then (11) itself
 
 # %% tags=["figure"]
 fig, ax = plt.subplots(1, 2, figsize=(10, 3.5), layout="constrained")
 ax[0].plot(head_trace.t[:-1], head_trace.mu[:, 0, 0], marker="o", ms=3, label=r"$\mu_1(k|k)$")
 ax[0].axhline(0, color="k", lw=1)
 ax[0].set(xlabel="t (s)", ylabel="m", title=r"$\mu$ reaches 0, then turns negative")
-bad = ~np.isin(head_trace.status[:, 0], SOLVED)
-ax[0].plot(head_trace.t[:-1][bad], head_trace.mu[bad, 0, 0], "rx", label="solve failed")
+ax[0].plot(head_trace.t[:-1][failed], head_trace.mu[failed, 0, 0], "rx", label="solve failed")
 ax[0].legend()
 ax[1].plot(head_trace.t, d, marker="o", ms=3)
 ax[1].axhline(2 * head.controller.R, color="r", ls="--", label="2R")
@@ -150,7 +154,11 @@ ax[1].legend()
 plt.show()
 
 # %% [markdown]
-# The chain (12) is sound, but only for plans that were solved: once the
+# The solves fail long before $\mu$ reaches 0 (the step numbers are printed
+# above): the VO rows (15.a)/(15.b) compare the velocity-hold *rays*, whose
+# $\mu'$ turns negative first (L6); later $\mu$ itself is negative and (11)
+# alone has no solution.  The chain (12) is sound, but only for plans that
+# were solved: once the
 # problems are infeasible the toolkit applies the assumed input (its fallback,
 # which the paper does not specify), and nothing keeps the agents apart.
 # L6 shows that the first infeasible step here follows a solved plan
