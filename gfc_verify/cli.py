@@ -78,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gfc_verify.bench import add_bench_parser
     from gfc_verify.compare import add_compare_parser
     from gfc_verify.hunt import add_hunt_parser
+    from gfc_verify.lectures import add_lectures_parser
     from gfc_verify.sweep import add_sweep_parser
     from gfc_verify.table2 import add_table2_parser
 
@@ -86,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_hunt_parser(sub)
     add_sweep_parser(sub)
     add_bench_parser(sub)
+    add_lectures_parser(sub)
     return parser
 
 
@@ -186,6 +188,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gfc_verify.bench import run_bench_command
 
             return run_bench_command(args)
+        if args.command == "lectures":
+            from gfc_verify.lectures import run_lectures_command
+
+            return run_lectures_command(args)
         if args.command == "compare":
             from gfc_verify.compare import run_compare
 
