@@ -24,6 +24,7 @@ ID_PATTERN = re.compile(r"\bT[1-3]\.[FSC]\d+\b")
 _T1 = "tests/test_claims_theorem1.py::"
 _T2 = "tests/test_claims_theorem2.py::"
 _TT = "tests/test_terminal.py::"
+_TC = "tests/test_claims_convergence.py::"
 
 
 @dataclass(frozen=True)
@@ -69,8 +70,10 @@ STEPS: dict[str, Step] = {
     "T1.S5": Step("theorem1.md", ("lyapunov_decrease",),
                   (_T1 + "test_lyapunov_decrease_is_violated_when_J_rises",),
                   "J_Sigma*(k+1) <= J_Sigma*(k)"),
-    "T1.S6": Step("theorem1.md", (), (), "asymptotic stability from S5 (claim `convergence`, "
-                  "issue 8)"),
+    "T1.S6": Step("theorem1.md", ("convergence",),
+                  (_TC + "test_two_leaders_2R_apart_with_swapped_slots_deadlock",
+                   _TC + "test_the_paper_leader_scenario_settles"),
+                  "asymptotic stability from S5"),
     "T1.C1": Step("theorem1.md", ("position_compatibility", "collision_safety"),
                   (_T1 + "test_position_compatibility_checks_the_chain_12",
                    _T1 + "test_collision_safety_fails_without_communication"),
@@ -108,6 +111,9 @@ STEPS: dict[str, Step] = {
     "T2.S6": Step("theorem2.md", ("lyapunov_decrease",),
                   (_T2 + "test_bound_41_and_decrease_fail_group_level",),
                   "J_Sigma-f*(k+1) <= J_Sigma-f*(k)"),
+    "T2.S7": Step("theorem2.md", ("convergence",),
+                  (_TC + "test_an_error_that_grows_past_its_start_is_diverging",),
+                  "the followers of group m are asymptotically stable"),
     "T2.C1": Step("theorem2.md", ("position_compatibility", "collision_safety"),
                   (_T2 + "test_follower_collision_safety_holds",
                    _T2 + "test_follower_collides_with_its_leader"
@@ -128,6 +134,8 @@ STEPS: dict[str, Step] = {
                   (_T2 + "test_bound_41_and_decrease_fail_group_level",), "(41)"),
     "T3.S6": Step("theorem3.md", ("lyapunov_decrease",),
                   (_T2 + "test_bound_41_and_decrease_fail_group_level",), "J_Sigma-f* decreases"),
+    "T3.S7": Step("theorem3.md", ("convergence",), (),
+                  "the followers are asymptotically stable"),
     "T3.C1": Step("theorem3.md", ("collision_safety",), (), "collision avoidance"),
     "T3.C2": Step("theorem3.md", ("obstacle_safety",),
                   (_T2 + "test_group_level_followers_have_no_obstacle_guarantee",),
@@ -135,4 +143,8 @@ STEPS: dict[str, Step] = {
 }
 
 #: Steps no lecture teaches yet, and why (the lectures that would are not written).
-NOT_TAUGHT: dict[str, str] = {}
+NOT_TAUGHT: dict[str, str] = {
+    "T2.S7": "the convergence claim came after the series; L9 computes the followers' "
+             "errors directly",
+    "T3.S7": "the convergence claim came after the series; L10 computes the errors directly",
+}

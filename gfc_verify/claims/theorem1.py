@@ -1,20 +1,21 @@
 """Checkers for Theorem 1 (leader layer): each takes a Trace and returns a ClaimResult.
 
-The claims and the proof steps they test (see ``proofs/theorem1.md``):
+The claims and the proof steps they test, by step id (see ``proofs/theorem1.md``
+and :mod:`gfc_verify.steps`):
 
-* ``recursive_feasibility`` -- proof part (i): the shifted candidate (24)-(25)
+* ``recursive_feasibility`` (steps T1.F1-T1.F5) -- proof part (i): the shifted candidate (24)-(25)
   built from the plan at k satisfies every constraint of the k+1 problem,
   evaluated with the k+1 data.  Whether the solver found a solution is
   reported separately (``extra["solver_status"]``); it is not the check.
-* ``eta_nonpositive`` -- eta_i*(k) <= 0, the premise taken from (21).
-* ``lyapunov_bound`` -- J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k), eq. (26).
-* ``lyapunov_decrease`` -- J_Sigma*(k+1) <= J_Sigma*(k), the conclusion.
-* ``position_compatibility`` -- (11) on the optimal plans, and the chain (12)
+* ``eta_nonpositive`` (T1.S3) -- eta_i*(k) <= 0, the premise taken from (21).
+* ``lyapunov_bound`` (T1.S1) -- J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k), eq. (26).
+* ``lyapunov_decrease`` (T1.S5) -- J_Sigma*(k+1) <= J_Sigma*(k), the conclusion.
+* ``position_compatibility`` (T1.C1) -- (11) on the optimal plans, and the chain (12)
   (planned positions of every pair at least 2R apart).
-* ``collision_safety`` / ``obstacle_safety`` -- the realised trajectory against
+* ``collision_safety`` / ``obstacle_safety`` (T1.C1, T1.C2) -- the realised trajectory against
   the true, non-convex geometry: ||p_i - p_j|| >= 2R, and distance to each
   obstacle's axis segment >= R + r_s.
-* ``convergence`` -- the conclusion, "asymptotically stable", as far as a
+* ``convergence`` (T1.S6) -- the conclusion, "asymptotically stable", as far as a
   finite run shows it (:mod:`gfc_verify.claims.convergence`).
 
 Each claim is evaluated only where its premise holds

@@ -2,23 +2,25 @@
 
 Every claim takes a Trace and returns a ClaimResult with ``scope = "group m"``:
 
-* ``recursive_feasibility`` -- the shifted candidate on every row of the k+1
+* ``recursive_feasibility`` (T2.F1-T2.F2) -- the shifted candidate on every row of the k+1
   follower problem (proof part (i): "the same as Theorem 1").
-* ``eta_nonpositive`` -- eta_{i-f}*(k) <= 0, eq. (35).
-* ``lyapunov_bound`` -- (41): J_Sigma-f*(k+1) - J_Sigma-f*(k) <= sum_{i in G_m} eta_{i-f}*(k).
-* ``lyapunov_decrease`` -- J_Sigma-f*(k+1) <= J_Sigma-f*(k).
-* ``state_compatibility`` -- (30)-(32) on the optimal plans.
-* ``formation_bound`` -- the chain (40) summed over the group, which (41) needs;
-  ``formation_bound_per_agent`` -- the same inequality agent by agent, as (40)
+* ``eta_nonpositive`` (T2.S1) -- eta_{i-f}*(k) <= 0, eq. (35).
+* ``lyapunov_bound`` (T2.S5) -- (41):
+  J_Sigma-f*(k+1) - J_Sigma-f*(k) <= sum_{i in G_m} eta_{i-f}*(k).
+* ``lyapunov_decrease`` (T2.S6) -- J_Sigma-f*(k+1) <= J_Sigma-f*(k).
+* ``state_compatibility`` (T2.F3) -- (30)-(32) on the optimal plans.
+* ``formation_bound`` (T2.S3) -- the chain (40) summed over the group, which (41) needs;
+  ``formation_bound_per_agent`` (T2.S2) -- the same inequality agent by agent, as (40)
   is written term by term.  They can differ.
-* ``nu_root_identity`` -- (N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2 for
+* ``nu_root_identity`` (T2.S4) -- (N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2 for
   (30), N(...) for (31), and (N + t/Ts)(a nu'^2 + b' nu') for (32).
-* ``position_compatibility`` -- (11)/(12) for the follower collision sets.
-* ``collision_safety`` -- every pair with a follower of group m, against all UAVs.
-* ``obstacle_safety`` -- the followers of group m against every obstacle.
-* ``convergence`` -- the group settles within the run (:mod:`.convergence`).
+* ``position_compatibility`` (T2.C1) -- (11)/(12) for the follower collision sets.
+* ``collision_safety`` (T2.C1) -- every pair with a follower of group m, against all UAVs.
+* ``obstacle_safety`` (T2.C2) -- the followers of group m against every obstacle.
+* ``convergence`` (T2.S7) -- the group settles within the run (:mod:`.convergence`).
 
-Premises as in :mod:`gfc_verify.claims.premises`.
+Premises as in :mod:`gfc_verify.claims.premises`.  Under the group-level strategy
+(Theorem 3) the same checkers carry the steps T3.*.
 """
 
 from __future__ import annotations
