@@ -23,6 +23,7 @@ from gfc_verify.scenario.schema import (
     COLLISION_SETS,
     DROPPABLE_FAMILIES,
     INITIAL_PLAN_RULES,
+    LIMITS,
     ROLES,
     SCHEMA_VERSION,
     STRATEGIES,
@@ -71,14 +72,24 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 _REFERENCE_KINDS = ("fixed", "input")
 _AXES = ("x", "y", "z")
 
+#: A scenario name becomes the default output directory gfc-verify-out/<name>,
+#: so it must be one safe path component: ASCII letters, digits, '.', '_', '-',
+#: starting with a letter or digit (no separators, '..', control or bidi characters).
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+
+#: Expressions are evaluated on the time grid this many samples at a time, so
+#: validation memory does not grow with the number of steps.
+_GRID_CHUNK = 4096
+
 
 class ScenarioError(Exception):
     """A scenario that cannot be read or is invalid.
 
     Parameters
     ----------
-    file : str
-        File name (or another label of the text's origin).
+    file : str or None
+        File name (or another label of the text's origin); None when a
+        command-line option that belongs to no file is at fault.
     field : str or None
         Dotted path of the offending field, e.g. ``agents[3].z0``, or
         ``--set KEY`` for a bad override; None for file-level problems.
@@ -91,7 +102,7 @@ class ScenarioError(Exception):
     prints it and exits with status 2.
     """
 
-    def __init__(self, file: str, field: str | None, reason: str) -> None:
+    def __init__(self, file: str | None, field: str | None, reason: str) -> None:
         # all three go to Exception so that pickling (multiprocessing) works
         super().__init__(file, field, reason)
         self.file = file
@@ -102,6 +113,9 @@ class ScenarioError(Exception):
         reason = " ".join(self.reason.split())  # one paragraph, whatever the source
         if not reason.endswith((".", "?")):
             reason += "."
+        if self.file is None:
+            # a command-line option, not a file, is at fault
+            return f"option '{self.field}': {reason}" if self.field else reason
         if self.field is None:
             return f"scenario file '{self.file}': {reason}"
         if self.field.startswith("--set"):
@@ -129,6 +143,9 @@ def _describe(value: object) -> str:
     if isinstance(value, bool):
         return f"boolean {str(value).lower()}"
     if isinstance(value, int):
+        if abs(value) >= 10**30:
+            # never str() a huge int: Python refuses above 4300 digits
+            return f"an integer of about {int(abs(value).bit_length() * 0.30103) + 1} digits"
         return f"integer {value}"
     if isinstance(value, float):
         return f"float {value!r}"
@@ -140,6 +157,13 @@ def _describe(value: object) -> str:
     if isinstance(value, dict):
         return "a table"
     return f"a {type(value).__name__}"  # TOML dates and times
+
+
+def excerpt(text: str, limit: int = 60) -> str:
+    """``repr(text)``, cut to about ``limit`` characters with an ellipsis, for messages."""
+    if len(text) <= limit:
+        return repr(text)
+    return repr(text[:limit]) + f"... ({len(text)} characters)"
 
 
 def _suggest(key: str, valid: Sequence[str]) -> str:
@@ -162,19 +186,43 @@ def _table(value: object, path: str, kind: str) -> dict:
             )
     for key in required:
         if key not in value:
+            if kind == "" and key == "agents":
+                raise _FieldError("agents", "missing: a scenario needs at least one "
+                                  "[[agents]] table (see SCHEMA.md)")
             raise _FieldError(_join(path, key), "missing required key")
     return value
 
 
-def _number(value: object, path: str) -> float:
+def _number(value: object, path: str, limit: float | None = None, unit: str = "") -> float:
+    """A finite number; with ``limit``, also ``|value| <= limit``."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _FieldError(path, f"must be a number, got {_describe(value)}")
     try:
         number = float(value)
     except OverflowError:
-        number = math.inf
+        raise _FieldError(
+            path, f"must be a number of magnitude at most {limit or 1.8e308:g}{unit}, got "
+            f"{_describe(value)}, too large for a float"
+        ) from None
     if not math.isfinite(number):
         raise _FieldError(path, f"must be a finite number, got {value!r}")
+    if limit is not None and abs(number) > limit:
+        raise _FieldError(
+            path, f"must have magnitude at most {limit:g}{unit} (SCHEMA.md, Limits), "
+            f"got {number!r}"
+        )
+    return number
+
+
+def _in_range(value: object, path: str, low: float, high: float, unit: str = "",
+              why: str = "") -> float:
+    """A finite number with ``low <= value <= high``."""
+    number = _number(value, path)
+    if not low <= number <= high:
+        raise _FieldError(
+            path, f"must be between {low:g} and {high:g}{unit}{why} (SCHEMA.md, Limits), "
+            f"got {number!r}"
+        )
     return number
 
 
@@ -192,12 +240,18 @@ def _nonnegative(value: object, path: str) -> float:
     return number
 
 
-def _integer(value: object, path: str, minimum: int | None = None) -> int:
+def _integer(value: object, path: str, minimum: int | None = None,
+             maximum: int | None = None) -> int:
     bound = "" if minimum is None else f" >= {minimum}"
     if isinstance(value, bool) or not isinstance(value, int):
         raise _FieldError(path, f"must be an integer{bound}, got {_describe(value)}")
     if minimum is not None and value < minimum:
-        raise _FieldError(path, f"must be an integer{bound}, got {value}")
+        got = value if abs(value) < 10**30 else _describe(value)
+        raise _FieldError(path, f"must be an integer{bound}, got {got}")
+    if maximum is not None and value > maximum:
+        got = value if value < 10**30 else _describe(value)
+        raise _FieldError(path, f"must be an integer <= {maximum} (SCHEMA.md, Limits), "
+                          f"got {got}")
     return value
 
 
@@ -220,9 +274,18 @@ def _array(value: object, path: str, length: int | None = None, what: str = "val
     return value
 
 
-def _vector(value: object, path: str, length: int) -> tuple[float, ...]:
+def _vector(value: object, path: str, length: int,
+            limits: Sequence[float] | None = None, unit: str = "") -> tuple[float, ...]:
+    """``length`` finite numbers; with ``limits``, component i within +-limits[i]."""
     items = _array(value, path, length, "numbers")
-    return tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(items))
+    return tuple(
+        _number(v, f"{path}[{i}]", None if limits is None else limits[i], unit)
+        for i, v in enumerate(items)
+    )
+
+
+_POSITIONS = (LIMITS.position,) * 3
+_STATE = (LIMITS.position,) * 3 + (LIMITS.speed,) * 3
 
 
 def _expression(value: object, path: str) -> Expr:
@@ -235,7 +298,8 @@ def _expression(value: object, path: str) -> Expr:
     try:
         return Expr.parse(value)
     except ExprError as exc:
-        raise _FieldError(path, f"invalid expression {value!r}: {exc}") from None
+        text = value if isinstance(value, str) else repr(value)
+        raise _FieldError(path, f"invalid expression {excerpt(text)}: {exc}") from None
 
 
 def time_grid(model: ModelSpec, controller: ControllerSpec, steps: int) -> np.ndarray:
@@ -259,19 +323,59 @@ def time_grid(model: ModelSpec, controller: ControllerSpec, steps: int) -> np.nd
         the furthest prediction (horizon, then the VO rows of eq. (15)) and a
         margin for finite differences.
     """
+    return np.arange(_grid_length(controller, steps)) * model.Ts
+
+
+def _grid_length(controller: ControllerSpec, steps: int) -> int:
     horizon = max(controller.N, controller.follower_horizon)
-    return np.arange(steps + horizon + controller.vo_steps + 3) * model.Ts
+    return steps + horizon + controller.vo_steps + 3
 
 
-def _check_finite(expr: Expr, path: str, grid: np.ndarray, what: str) -> None:
-    bad = ~np.isfinite(expr(grid))
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise _FieldError(
-            path,
-            f"{what} {expr.source!r} is not finite at t = {grid[k]:.6g} s (k = {k}); it "
-            f"must be finite on the whole grid t = k*Ts, k = 0..{len(grid) - 1}",
-        )
+class _Grid:
+    """The time grid of :func:`time_grid`, handed out in chunks.
+
+    Validation evaluates expressions chunk by chunk, so its memory is bounded
+    by ``_GRID_CHUNK`` samples however many steps the run has.
+    """
+
+    def __init__(self, Ts: float, n: int, start: float = -math.inf,
+                 stop: float = math.inf) -> None:
+        self.Ts, self.n, self.start, self.stop = Ts, n, start, stop
+
+    def window(self, start: float, stop: float) -> _Grid:
+        """The samples with ``start < t <= stop``."""
+        return _Grid(self.Ts, self.n, max(start, self.start), min(stop, self.stop))
+
+    def chunks(self):
+        for first in range(0, self.n, _GRID_CHUNK):
+            k = np.arange(first, min(first + _GRID_CHUNK, self.n))
+            t = k * self.Ts
+            keep = (t > self.start) & (t <= self.stop)
+            if keep.any():
+                yield k[keep], t[keep]
+
+
+def _check_finite(expr: Expr, path: str, grid: _Grid, what: str, limit: float,
+                  unit: str) -> None:
+    for k, t in grid.chunks():
+        values = expr(t)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise _FieldError(
+                path,
+                f"{what} {excerpt(expr.source)} is not finite at t = {t[i]:.6g} s "
+                f"(k = {k[i]}); it must be finite on the whole grid t = k*Ts, "
+                f"k = 0..{grid.n - 1}",
+            )
+        big = np.abs(values) > limit
+        if big.any():
+            i = int(np.argmax(big))
+            raise _FieldError(
+                path,
+                f"{what} {excerpt(expr.source)} is {values[i]:.6g}{unit} at t = {t[i]:.6g} s "
+                f"(k = {k[i]}), beyond the limit of {limit:g}{unit} (SCHEMA.md, Limits)",
+            )
 
 
 # --- sections --------------------------------------------------------------------
@@ -302,13 +406,37 @@ def _model(value: object) -> ModelSpec:
         for i, component in enumerate(vec):
             if component <= 0:
                 raise _FieldError(f"model.{key}[{i}]", f"must be > 0, got {component!r}")
+            _in_range(component, f"model.{key}[{i}]", LIMITS.speed_min, LIMITS.speed, " m/s")
         bounds[key] = vec
-    return ModelSpec(
-        tau_v=_positive(table["tau_v"], "model.tau_v"),
-        Ts=_positive(table["Ts"], "model.Ts"),
-        v_max=bounds["v_max"],
-        u_max=bounds["u_max"],
-    )
+    tau_v = _positive(table["tau_v"], "model.tau_v")
+    _in_range(tau_v, "model.tau_v", *LIMITS.tau_v, " 1/s")
+    Ts = _positive(table["Ts"], "model.Ts")
+    _in_range(Ts, "model.Ts", *LIMITS.Ts, " s")
+    _check_discretisation(tau_v, Ts)
+    return ModelSpec(tau_v=tau_v, Ts=Ts, v_max=bounds["v_max"], u_max=bounds["u_max"])
+
+
+def _check_discretisation(tau_v: float, Ts: float) -> None:
+    """G and H of eq. (3) must be finite, and H must move the velocity measurably.
+
+    The closed form per axis (``gfc_verify.model.zoh_closed_form``): with
+    ``e = exp(-tau_v Ts)``, the velocity row of H is ``1 - e``; when
+    ``tau_v Ts`` is tiny it vanishes in floating point, the input no longer
+    acts, and the solver's data is singular.
+    """
+    product = tau_v * Ts
+    if product < LIMITS.tau_v_Ts_min:
+        raise _FieldError(
+            "model.Ts",
+            f"tau_v * Ts = {product:.3g} is below {LIMITS.tau_v_Ts_min:g} (SCHEMA.md, Limits): "
+            f"the velocity gain 1 - exp(-tau_v Ts) of H in eq. (3) is then too close to 0 "
+            "for a well-conditioned model",
+        )
+    e = math.exp(-product)
+    entries = (1.0 - e, (1.0 - e) / tau_v, Ts - (1.0 - e) / tau_v, e)
+    if not all(math.isfinite(x) for x in entries):
+        raise _FieldError("model.tau_v", "G and H of eq. (3) are not finite for these "
+                          f"tau_v = {tau_v!r} and Ts = {Ts!r}")
 
 
 def _weight_matrix(value: object) -> tuple[tuple[float, ...], ...]:
@@ -328,12 +456,14 @@ def _weight_matrix(value: object) -> tuple[tuple[float, ...], ...]:
                     f"{path}[{i}]",
                     f"diagonal entries of P must be > 0 (P positive definite), got {d!r}",
                 )
+            _in_range(d, f"{path}[{i}]", LIMITS.weight_min, LIMITS.weight)
         return tuple(
             tuple(diagonal[i] if i == j else 0.0 for j in range(6)) for i in range(6)
         )
     if len(items) != 6:
         raise _FieldError(path, f"must have 6 rows of 6 numbers, got {len(items)} rows")
-    rows = tuple(_vector(row, f"{path}[{i}]", 6) for i, row in enumerate(items))
+    rows = tuple(_vector(row, f"{path}[{i}]", 6, (LIMITS.weight,) * 6)
+                 for i, row in enumerate(items))
     for i in range(6):
         for j in range(i + 1, 6):
             if rows[i][j] != rows[j][i]:
@@ -342,10 +472,16 @@ def _weight_matrix(value: object) -> tuple[tuple[float, ...], ...]:
                     f"P must be symmetric, but P[{i}][{j}] = {rows[i][j]!r} and "
                     f"P[{j}][{i}] = {rows[j][i]!r}",
                 )
-    smallest = float(np.linalg.eigvalsh(np.array(rows)).min())
+    eigenvalues = np.linalg.eigvalsh(np.array(rows))
+    smallest, largest = float(eigenvalues.min()), float(eigenvalues.max())
     if smallest <= 0:
         raise _FieldError(
             path, f"P must be positive definite, but its smallest eigenvalue is {smallest:.6g}"
+        )
+    if smallest < LIMITS.weight_min or largest > LIMITS.weight:
+        raise _FieldError(
+            path, f"the eigenvalues of P must lie between {LIMITS.weight_min:g} and "
+            f"{LIMITS.weight:g} (SCHEMA.md, Limits), got {smallest:.6g} to {largest:.6g}"
         )
     return rows
 
@@ -364,6 +500,7 @@ def _gamma(value: object) -> float:
 def _follower_horizon(value: object) -> int:
     path = "controller.N_f"
     horizon = _integer(value, path)
+    _integer(horizon, path, None, LIMITS.horizon)
     if horizon < 2:
         raise _FieldError(
             path,
@@ -378,6 +515,11 @@ def _drop(value: object) -> tuple[str, ...]:
     items = _array(value, path, what='constraint-family strings such as "(30)"')
     seen: dict[str, int] = {}
     for i, item in enumerate(items):
+        meant = _family_hint(item) if isinstance(item, str) else None
+        if meant is not None and item != meant:
+            allowed = ", ".join(f"'{c}'" for c in DROPPABLE_FAMILIES)
+            raise _FieldError(f"{path}[{i}]", f"must be one of {allowed}, got {excerpt(item)}; "
+                              f'did you mean "{meant}"? (families are written with parentheses)')
         family = _string(item, f"{path}[{i}]", DROPPABLE_FAMILIES)
         if family in seen:
             raise _FieldError(
@@ -387,19 +529,35 @@ def _drop(value: object) -> tuple[str, ...]:
     return tuple(items)
 
 
+def _family_hint(text: str) -> str | None:
+    """The family meant by 15.c, (15c), 15.C ...: written without its parentheses."""
+    key = re.sub(r"[\s()]", "", text).lower()
+    for family in DROPPABLE_FAMILIES:
+        bare = family.strip("()")
+        if key in (bare, bare.replace(".", "")):
+            return family
+    return None
+
+
+def _weight(value: object, path: str, low: float) -> float:
+    number = _nonnegative(value, path) if low == 0 else _positive(value, path)
+    return _in_range(number, path, low, LIMITS.weight)
+
+
 def _controller(value: object) -> ControllerSpec:
     table = _table(value, "controller", "controller")
     return ControllerSpec(
-        N=_integer(table["N"], "controller.N", 1),
-        alpha=_positive(table["alpha"], "controller.alpha"),
-        rho=_nonnegative(table["rho"], "controller.rho"),
+        N=_integer(table["N"], "controller.N", 1, LIMITS.horizon),
+        alpha=_weight(table["alpha"], "controller.alpha", LIMITS.weight_min),
+        rho=_weight(table["rho"], "controller.rho", 0.0),
         P=_weight_matrix(table["P"]),
-        R=_positive(table["R"], "controller.R"),
-        vo_steps=_integer(table["vo_steps"], "controller.vo_steps", 0),
+        R=_in_range(_positive(table["R"], "controller.R"), "controller.R", *LIMITS.length,
+                    " m"),
+        vo_steps=_integer(table["vo_steps"], "controller.vo_steps", 0, LIMITS.vo_steps),
         initial_plan=_string(
             table.get("initial_plan", "hold"), "controller.initial_plan", INITIAL_PLAN_RULES
         ),
-        beta=_nonnegative(table.get("beta", 1.0), "controller.beta"),
+        beta=_weight(table.get("beta", 1.0), "controller.beta", 0.0),
         gamma=_gamma(table.get("gamma", 0.9)),
         # TOML has no null: an absent N_f means "the leaders' N"
         N_f=_follower_horizon(table["N_f"]) if "N_f" in table else None,
@@ -413,7 +571,7 @@ def _controller(value: object) -> ControllerSpec:
 
 def _simulation(value: object) -> SimulationSpec:
     table = _table(value, "simulation", "simulation")
-    return SimulationSpec(steps=_integer(table["steps"], "simulation.steps", 1))
+    return SimulationSpec(steps=_integer(table["steps"], "simulation.steps", 1, LIMITS.steps))
 
 
 def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
@@ -427,7 +585,7 @@ def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
             f"{path}.group",
             f"missing; follower {agent_id} must name its group (the group of its leader)",
         )
-    z0 = _vector(table["z0"], f"{path}.z0", 6)
+    z0 = _vector(table["z0"], f"{path}.z0", 6, _STATE)
     for axis in range(3):
         speed = abs(z0[3 + axis])
         # z_i(0) must lie in Z_i, and the k = 0 hold plan u = v_i(0) in U_i
@@ -444,7 +602,7 @@ def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:
         role=role,
         group=_integer(group, f"{path}.group", 0),
         z0=z0,
-        offset=_vector(table["offset"], f"{path}.offset", 3),
+        offset=_vector(table["offset"], f"{path}.offset", 3, _POSITIONS, " m"),
     )
 
 
@@ -478,6 +636,9 @@ def _agents(value: object, model: ModelSpec, controller: ControllerSpec) -> tupl
     items = _array(value, "agents", what="[[agents]] tables")
     if not items:
         raise _FieldError("agents", "must contain at least one [[agents]] table")
+    if len(items) > LIMITS.agents:
+        raise _FieldError("agents", f"at most {LIMITS.agents} [[agents]] tables (SCHEMA.md, "
+                          f"Limits), got {len(items)}")
     agents = tuple(_agent(item, f"agents[{i}]", model) for i, item in enumerate(items))
     first_index: dict[int, int] = {}
     for i, agent in enumerate(agents):
@@ -557,11 +718,14 @@ def _topology(value: object, agents: Sequence[AgentSpec]) -> TopologySpec:
     return TopologySpec(communication, neighbours)
 
 
-def _segments(value: object, grid: np.ndarray) -> tuple[ReferenceSegment, ...]:
+def _segments(value: object, grid: _Grid) -> tuple[ReferenceSegment, ...]:
     path = "reference.segments"
     items = _array(value, path, what="[[reference.segments]] tables")
     if not items:
         raise _FieldError(path, "kind = 'input' needs at least one [[reference.segments]] table")
+    if len(items) > LIMITS.segments:
+        raise _FieldError(path, f"at most {LIMITS.segments} [[reference.segments]] tables "
+                          f"(SCHEMA.md, Limits), got {len(items)}")
     segments = []
     previous = None
     for i, item in enumerate(items):
@@ -577,7 +741,7 @@ def _segments(value: object, grid: np.ndarray) -> tuple[ReferenceSegment, ...]:
                 )
             until = None
         else:
-            until = _number(table["until"], f"{seg_path}.until")
+            until = _number(table["until"], f"{seg_path}.until", LIMITS.time, " s")
             if last:
                 raise _FieldError(
                     f"{seg_path}.until",
@@ -596,17 +760,18 @@ def _segments(value: object, grid: np.ndarray) -> tuple[ReferenceSegment, ...]:
     start = -math.inf
     for i, seg in enumerate(segments):
         stop = math.inf if seg.until is None else seg.until
-        window = grid[(grid > start) & (grid <= stop)]
+        window = grid.window(start, stop)
         for j, expr in enumerate(seg.u):
-            _check_finite(expr, f"{path}[{i}].u[{j}]", window, "expression")
+            _check_finite(expr, f"{path}[{i}].u[{j}]", window, "expression", LIMITS.speed,
+                          " m/s")
         start = stop
     return tuple(segments)
 
 
-def _reference(value: object, grid: np.ndarray) -> ReferenceSpec:
+def _reference(value: object, grid: _Grid) -> ReferenceSpec:
     table = _table(value, "reference", "reference")
     kind = _string(table["kind"], "reference.kind", _REFERENCE_KINDS)
-    z = _vector(table["z"], "reference.z", 6)
+    z = _vector(table["z"], "reference.z", 6, _STATE)
     if kind == "fixed":
         if "segments" in table:
             raise _FieldError(
@@ -625,22 +790,23 @@ def _reference(value: object, grid: np.ndarray) -> ReferenceSpec:
     return ReferenceSpec(kind=kind, z=z, segments=_segments(table["segments"], grid))
 
 
-def _obstacle(value: object, index: int, grid: np.ndarray) -> ObstacleSpec:
+def _obstacle(value: object, index: int, grid: _Grid) -> ObstacleSpec:
     path = f"obstacles[{index}]"
     table = _table(value, path, "obstacles[]")
     name = _string(table.get("name", f"o{index + 1}"), f"{path}.name")
     axes = {}
     for key in ("x", "y"):
         expr = _expression(table[key], f"{path}.{key}")
-        _check_finite(expr, f"{path}.{key}", grid, "expression")
         try:
             rate = expr.derivative()
         except ExprError as exc:
             raise _FieldError(f"{path}.{key}", f"the obstacle velocity is needed: {exc}") from None
-        _check_finite(rate, f"{path}.{key}", grid, "the derivative (obstacle velocity)")
+        _check_finite(expr, f"{path}.{key}", grid, "expression", LIMITS.position, " m")
+        _check_finite(rate, f"{path}.{key}", grid, "the derivative (obstacle velocity)",
+                      LIMITS.speed, " m/s")
         axes[key] = expr
-    h_min = _number(table["h_min"], f"{path}.h_min")
-    h_max = _number(table["h_max"], f"{path}.h_max")
+    h_min = _number(table["h_min"], f"{path}.h_min", LIMITS.position, " m")
+    h_max = _number(table["h_max"], f"{path}.h_max", LIMITS.position, " m")
     if h_min >= h_max:
         raise _FieldError(
             f"{path}.h_max", f"must be > h_min = {h_min!r}, got {h_max!r}"
@@ -649,14 +815,18 @@ def _obstacle(value: object, index: int, grid: np.ndarray) -> ObstacleSpec:
         name=name,
         x=axes["x"],
         y=axes["y"],
-        radius=_positive(table["radius"], f"{path}.radius"),
+        radius=_in_range(_positive(table["radius"], f"{path}.radius"), f"{path}.radius",
+                         *LIMITS.length, " m"),
         h_min=h_min,
         h_max=h_max,
     )
 
 
-def _obstacles(value: object, grid: np.ndarray) -> tuple[ObstacleSpec, ...]:
+def _obstacles(value: object, grid: _Grid) -> tuple[ObstacleSpec, ...]:
     items = _array(value, "obstacles", what="[[obstacles]] tables")
+    if len(items) > LIMITS.obstacles:
+        raise _FieldError("obstacles", f"at most {LIMITS.obstacles} [[obstacles]] tables "
+                          f"(SCHEMA.md, Limits), got {len(items)}")
     obstacles = tuple(_obstacle(item, i, grid) for i, item in enumerate(items))
     seen: dict[str, int] = {}
     for i, obstacle in enumerate(obstacles):
@@ -670,16 +840,52 @@ def _obstacles(value: object, grid: np.ndarray) -> tuple[ObstacleSpec, ...]:
     return obstacles
 
 
+def _name(value: object) -> str:
+    name = _string(value, "name")
+    if not name.strip():
+        raise _FieldError("name", "must not be empty")
+    if _NAME.fullmatch(name) is None or ".." in name:
+        raise _FieldError(
+            "name",
+            f"must be a safe name of at most 100 characters: ASCII letters, digits, '.', '_' "
+            f"and '-', starting with a letter or digit, without '..' (it names the output "
+            f"directory gfc-verify-out/<name>), got {excerpt(name, 40)}",
+        )
+    return name
+
+
+def _check_keep_out(agents: Sequence[AgentSpec], obstacles: Sequence[ObstacleSpec],
+                    controller: ControllerSpec) -> None:
+    """No UAV may start inside an obstacle's keep-out region (R + r_s, eq. (14.c)).
+
+    Distance from p_i(0) to the axis segment of the cylinder at t = 0, as
+    ``obstacle_safety`` measures it; like the 2R spacing check, a start that
+    already violates it is a bad scenario, not a finding about the theory.
+    """
+    for i, agent in enumerate(agents):
+        x, y, z = agent.z0[:3]
+        for j, obstacle in enumerate(obstacles):
+            cx, cy = float(obstacle.x(0.0)), float(obstacle.y(0.0))
+            dz = max(obstacle.h_min - z, 0.0, z - obstacle.h_max)
+            distance = math.hypot(x - cx, y - cy, dz)
+            keep_out = controller.R + obstacle.radius
+            if distance < keep_out:
+                raise _FieldError(
+                    f"agents[{i}].z0",
+                    f"agent {agent.id} starts {distance:.6g} m from the axis of obstacle "
+                    f"'{obstacle.name}' (obstacles[{j}]), inside its keep-out region "
+                    f"R + r_s = {keep_out:.6g} m (eq. (14.c))",
+                )
+
+
 def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
     version = _version(raw)
     top = _table(raw, "", "")
-    name = _string(top["name"], "name")
-    if not name.strip():
-        raise _FieldError("name", "must not be empty")
+    name = _name(top["name"])
     model = _model(top["model"])
     controller = _controller(top["controller"])
     simulation = _simulation(top["simulation"])
-    grid = time_grid(model, controller, simulation.steps)
+    grid = _Grid(model.Ts, _grid_length(controller, simulation.steps))
     agents = _agents(top["agents"], model, controller)
     followers = [a.id for a in agents if a.role == "follower"]
     if followers and controller.N_f is None and controller.N < 2:
@@ -689,15 +895,19 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
             f"and controller.N_f is not given, got {controller.N}: the followers then use N, "
             "and c_i of eq. (30) divides by N - 1",
         )
+    topology = _topology(top["topology"], agents)
+    reference = _reference(top["reference"], grid)
+    obstacles = _obstacles(top.get("obstacles", []), grid)
+    _check_keep_out(agents, obstacles, controller)
     return Scenario(
         name=name,
         description=_string(top.get("description", ""), "description"),
         model=model,
         controller=controller,
         agents=agents,
-        topology=_topology(top["topology"], agents),
-        reference=_reference(top["reference"], grid),
-        obstacles=_obstacles(top.get("obstacles", []), grid),
+        topology=topology,
+        reference=reference,
+        obstacles=obstacles,
         simulation=simulation,
         version=version,
         overrides=overrides,
@@ -730,7 +940,8 @@ def _override_value(text: str) -> object:
     # so that --set obstacles[0].x=30+t needs no shell-quoted TOML quotes
     try:
         doc = tomllib.loads(f"v = {text}")
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, ValueError):
+        # ValueError: an integer of more than 4300 digits; kept as text, then refused
         return text
     return doc["v"] if list(doc) == ["v"] else text
 
@@ -846,13 +1057,21 @@ def loads_scenario(
     ScenarioError
         For any syntax or validation problem.
     """
+    # a UTF-8 byte-order mark (some Windows editors write one) is not TOML: drop it
+    text = text.removeprefix("\ufeff")
     if not text.strip():
         raise ScenarioError(source_name, None, "the file is empty (see SCHEMA.md for the layout)")
+    if len(text) > LIMITS.file_bytes:
+        raise ScenarioError(source_name, None, f"is {len(text)} characters long, more than the "
+                            f"{LIMITS.file_bytes} a scenario may have (SCHEMA.md, Limits)")
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         # the message carries "(at line L, column C)"
         raise ScenarioError(source_name, None, f"TOML syntax error: {exc}") from None
+    except ValueError as exc:
+        # tomllib passes on int()'s refusal of integers above 4300 digits
+        raise ScenarioError(source_name, None, f"TOML value error: {str(exc)[:120]}") from None
     if not raw:
         raise ScenarioError(
             source_name, None, "the file holds no keys, only comments (see SCHEMA.md)"
@@ -879,11 +1098,16 @@ def read_utf8(path: str | os.PathLike, error: type[ScenarioError] = ScenarioErro
     name = os.fspath(path)
     try:
         with open(path, "rb") as handle:
-            data = handle.read()
+            # one byte more than the limit tells "too long" without reading a huge file
+            data = handle.read(LIMITS.file_bytes + 1)
     except OSError as exc:
         raise error(name, None, f"cannot be read: {exc.strerror or exc}") from None
+    if len(data) > LIMITS.file_bytes:
+        raise error(name, None, f"is larger than {LIMITS.file_bytes} bytes, the most a "
+                    "scenario or space file may have (SCHEMA.md, Limits)")
     try:
-        return data.decode("utf-8")
+        # utf-8-sig: a byte-order mark some editors write is dropped, not a syntax error
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise error(
             name,

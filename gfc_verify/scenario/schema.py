@@ -22,6 +22,8 @@ __all__ = [
     "STRATEGIES",
     "COLLISION_SETS",
     "DROPPABLE_FAMILIES",
+    "LIMITS",
+    "Limits",
     "ModelSpec",
     "ControllerSpec",
     "AgentSpec",
@@ -65,6 +67,41 @@ DROPPABLE_FAMILIES = (
     "(14.a)", "(14.b)", "(14.c)", "(15.a)", "(15.b)", "(15.c)",
     "(30)", "(31)", "(32)",
 )
+
+@dataclass(frozen=True)
+class Limits:
+    """Upper (and a few lower) bounds every scenario must respect (``SCHEMA.md``, "Limits").
+
+    They keep a hostile or mistyped file from exhausting the machine or the
+    solver's floating point: each is far beyond the paper's presets (100
+    steps, N = 5, vo_steps = 10, 11 UAVs, 5 obstacles, P <= 100) and the
+    largest scenario space a hunt or sweep accepts
+    (:data:`gfc_verify.strategies` ``_SPECS``: 200 steps, N <= 20, vo_steps
+    <= 30, 9 UAVs, 6 obstacles, P <= 1e4).
+    """
+
+    file_bytes: int = 1_000_000  # a scenario file; the presets are ~5 KB
+    steps: int = 10_000  # simulation.steps, and --steps
+    horizon: int = 50  # controller.N and controller.N_f
+    vo_steps: int = 100  # controller.vo_steps
+    agents: int = 50  # [[agents]] tables
+    obstacles: int = 50  # [[obstacles]] tables
+    segments: int = 100  # [[reference.segments]] tables
+    position: float = 1e5  # m: |coordinates| of z0, offsets, z_r, obstacle axes and heights
+    speed: float = 1e3  # m/s: v_max, u_max, |reference velocity and input|
+    speed_min: float = 1e-3  # m/s: v_max, u_max
+    tau_v: tuple[float, float] = (1e-2, 1e3)  # 1/s
+    Ts: tuple[float, float] = (1e-3, 10.0)  # s
+    tau_v_Ts_min: float = 1e-4  # exp(-tau_v Ts) away from 1, so that H of (3) is not ~0
+    weight: float = 1e6  # alpha, rho, beta and the eigenvalues of P
+    weight_min: float = 1e-6  # alpha and the smallest eigenvalue of P
+    length: tuple[float, float] = (1e-3, 1e4)  # m: R and obstacle radii
+    time: float = 1e7  # s: |until| of a reference segment
+
+
+#: The limits in force; documented in SCHEMA.md, checked by the loader.
+LIMITS = Limits()
+
 
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]

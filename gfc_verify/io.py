@@ -1,0 +1,119 @@
+"""Crash-safe output files and output-directory checks.
+
+Every file a run, a hunt or a sweep report leaves behind is written through
+:func:`atomic_write`: the bytes go to a temporary file in the same
+directory, are flushed to disk, and the temporary file is renamed over the
+target.  A rename within one file system is atomic on POSIX, so a run killed
+at any moment leaves either the previous file or the complete new one, never
+a truncated ``report.json`` that a later tool would read as valid.
+
+:func:`writable_dir` is the up-front check: it creates the directory and
+proves it writable by creating and removing a file there, so that bad output
+paths fail before minutes of simulation rather than after.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import BinaryIO
+
+__all__ = ["OutputError", "atomic_write", "atomic_write_text", "writable_dir", "safe_slug"]
+
+
+class OutputError(Exception):
+    """An output path that cannot be written: bad input, CLI exit status 2."""
+
+
+@contextlib.contextmanager
+def _temporary_beside(path: Path) -> Iterator[tuple[BinaryIO, Path]]:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp_path = Path(tmp)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            yield handle, tmp_path
+            handle.flush()
+            os.fsync(handle.fileno())
+        # mkstemp creates 0600; give the file the permissions a plain open() would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp_path.unlink()
+        raise
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -> Path:
+    """Write ``path`` atomically: ``write(handle)`` fills a temporary file that is then renamed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target; its directory must exist.
+    write : callable
+        Called with a binary file handle open on the temporary file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OSError
+        If the directory cannot be written; the target is then untouched and
+        no temporary file is left.
+    """
+    path = Path(path)
+    with _temporary_beside(path) as (handle, _):
+        write(handle)
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """:func:`atomic_write` of UTF-8 text."""
+    data = text.encode("utf-8")
+    return atomic_write(path, lambda handle: handle.write(data))
+
+
+def writable_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+    """Create ``path`` if needed and prove it writable; else raise :class:`OutputError`.
+
+    The proof is a temporary file created and removed in the directory, which
+    also catches read-only file systems and directories whose permissions
+    only root would ignore.
+    """
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{what} '{path}': cannot be created "
+                          f"({err.strerror or err}).") from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".gfc-verify-probe-", dir=path)
+    except OSError as err:
+        raise OutputError(f"{what} '{path}': cannot be written ({err.strerror or err}).") \
+            from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
+def safe_slug(text: str, fallback: str = "scenario") -> str:
+    """``text`` reduced to ``[A-Za-z0-9._-]`` (runs of anything else become ``_``), never
+    ``.``/``..``: safe as one path component."""
+    out, previous = [], ""
+    for ch in text:
+        keep = ch.isascii() and (ch.isalnum() or ch in "._-")
+        piece = ch if keep else "_"
+        if piece == "_" and previous == "_" and not keep:
+            continue
+        out.append(piece)
+        previous = piece
+    slug = "".join(out).strip("_")[:100]
+    return fallback if slug.strip(".") == "" else slug
