@@ -21,7 +21,7 @@ DEFAULT_OUT = Path("gfc-verify-out")
 
 
 class _UsageError(Exception):
-    """Bad input that is not a scenario file (e.g. an unwritable output path)."""
+    """Bad input that is not a scenario file (e.g. an option out of range)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,13 +91,49 @@ def _progress(total: int, quiet: bool):
 
 
 def _out_dir(args, name: str) -> Path:
-    out = args.out if args.out is not None else DEFAULT_OUT / name
+    from gfc_verify.io import safe_slug, writable_dir
+
+    # the loader admits only safe names; a Scenario built in Python is slugged too,
+    # so the default output never leaves gfc-verify-out/
+    out = args.out if args.out is not None else DEFAULT_OUT / safe_slug(name)
+    return writable_dir(out)
+
+
+def _json_target(path: Path | None) -> None:
+    """``--json FILE`` must be writable: checked before the run, not after it."""
+    if path is None:
+        return
+    from gfc_verify.io import writable_dir
+
+    if path.is_dir():
+        raise _UsageError(f"option '--json {path}': is a directory; give a file name.")
+    writable_dir(path.parent, f"option '--json {path}': directory")
+
+
+def _check_model(scenario, target: str) -> None:
+    """Last resort: the model of eq. (3) must build from values the loader accepted."""
+    import numpy as np
+
+    from gfc_verify.dmpc import build_model
+    from gfc_verify.scenario import ScenarioError
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        msg = f"output directory '{out}': cannot be created ({err.strerror})."
-        raise _UsageError(msg) from None
-    return out
+        model = build_model(scenario)
+        ok = bool(np.isfinite(model.G).all() and np.isfinite(model.H).all())
+    except Exception as err:  # noqa: BLE001 - turned into a one-paragraph exit 2
+        raise ScenarioError(target, "model", "the discrete model G, H of eq. (3) cannot be "
+                            f"built from tau_v and Ts ({type(err).__name__}: {err})") from None
+    if not ok:
+        raise ScenarioError(target, "model", "the discrete model G, H of eq. (3) is not "
+                            "finite for these tau_v and Ts")
+
+
+def _steps(args) -> None:
+    from gfc_verify.scenario.schema import LIMITS
+
+    if args.steps is not None and not 1 <= args.steps <= LIMITS.steps:
+        raise _UsageError(f"option '--steps': must be an integer between 1 and {LIMITS.steps} "
+                          f"(SCHEMA.md, Limits), got {args.steps}.")
 
 
 def _run(args, target: str) -> int:
@@ -105,9 +141,8 @@ def _run(args, target: str) -> int:
     from gfc_verify.report import format_table, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
+    _steps(args)
     scenario = resolve_scenario(target, overrides=run_overrides(args))
-    if args.steps is not None and args.steps < 1:
-        raise _UsageError(f"option '--steps': must be an integer >= 1, got {args.steps}.")
     if args.steps is not None and args.steps > scenario.simulation.steps:
         # The file's expressions were checked on its own run length only: validate
         # the longer run too (the result is discarded, so it is not marked modified).
@@ -119,15 +154,22 @@ def _run(args, target: str) -> int:
             raise ScenarioError(
                 err.file, err.field, f"{err.reason.rstrip('.')} (with --steps {args.steps})"
             ) from None
-    out = _out_dir(args, scenario.name)
+    _check_model(scenario, target)
+    out = _out_dir(args, scenario.name)  # fail before the run, not after
+    _json_target(args.json)
     steps = args.steps or scenario.simulation.steps
 
     bar = _progress(steps, args.quiet)
-    run = run_scenario(scenario, steps=steps, progress=lambda k: bar.update(1), out=out,
-                       plots=not args.no_plots)
-    bar.close()
-    report, claims = run.report, run.claims
-    write_report(report, out / "report.json")
+    try:
+        run = run_scenario(scenario, steps=steps, progress=lambda k: bar.update(1), out=out,
+                           plots=not args.no_plots)
+        bar.close()
+        report, claims = run.report, run.claims
+        write_report(report, out / "report.json")
+    except OSError as err:  # e.g. the disk filled up during the run
+        filename = f" '{err.filename}'" if err.filename else ""
+        raise _UsageError(f"output directory '{out}': cannot write{filename} "
+                          f"({err.strerror or err}).") from None
     if args.json is not None:
         try:
             write_report(report, args.json)
@@ -162,6 +204,7 @@ def _scenarios(args) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
+    from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
@@ -182,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return (run_hunt if args.command == "hunt" else run_sweep)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
-    except (ScenarioError, _UsageError) as err:
+    except (ScenarioError, _UsageError, OutputError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

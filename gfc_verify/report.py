@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.io import atomic_write_text
 from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import TOLERANCES
@@ -182,11 +183,9 @@ def _json_default(obj):
 
 
 def write_report(report: dict, path: str | Path) -> Path:
-    """Write the report as JSON (NaN and inf written as null)."""
-    path = Path(path)
+    """Write the report as JSON (NaN and inf written as null), atomically (gfc_verify.io)."""
     text = json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False)
-    path.write_text(text + "\n", encoding="utf-8")
-    return path
+    return atomic_write_text(path, text + "\n")
 
 
 def _finite(obj):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gfc_verify.io import atomic_write
 from gfc_verify.problems.p2_leader import LeaderData
 from gfc_verify.problems.p4_follower_member import FollowerData
 
@@ -170,9 +171,8 @@ class Trace:
             ],
         }
         arrays["meta"] = np.array(json.dumps(meta))
-        with path.open("wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        return path
+        # atomic: a run killed while saving leaves no truncated trace.npz
+        return atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
 
     @classmethod
     def load(cls, path: str | Path) -> Trace:

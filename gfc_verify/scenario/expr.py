@@ -49,6 +49,8 @@ _NP_BINARY = {
     "**": np.power,
 }
 _AST_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+# left-associative operators of one precedence level, which chain without nesting
+_CHAINS = {"+": ("+", "-"), "-": ("+", "-"), "*": ("*", "/"), "/": ("*", "/")}
 
 # Readable names for the node types people are most likely to try, so that
 # the rejection message says what was rejected rather than an ast class name.
@@ -194,7 +196,14 @@ def _translate(node: ast.AST, depth: int) -> _Node:
                 f"binary operator {type(node.op).__name__!r} is not allowed "
                 "(allowed: + - * / **)"
             )
-        return _Bin(op, _translate(node.left, depth + 1), _translate(node.right, depth + 1))
+        # a flat chain a*b*c*... is a left-leaning tree as deep as it is long; its
+        # links do not count as nesting (evaluation stays far from the recursion
+        # limit: MAX_SOURCE_LENGTH bounds the chain to ~250 links)
+        chained = isinstance(node.left, ast.BinOp) and (
+            _AST_BINARY.get(type(node.left.op)) in _CHAINS.get(op, ())
+        )
+        left = _translate(node.left, depth if chained else depth + 1)
+        return _Bin(op, left, _translate(node.right, depth + 1))
     if isinstance(node, ast.Call):
         return _translate_call(node, depth)
     if isinstance(node, ast.Attribute):
@@ -223,6 +232,14 @@ def _translate_call(node: ast.Call, depth: int) -> _Call:
     return _Call(name, _translate(node.args[0], depth + 1))
 
 
+def _near(source: str, column: int | None) -> str:
+    """`` near '...x...'``: a few characters around a 1-based column, for long texts."""
+    if not column or len(source) <= 60:
+        return ""
+    lo = max(0, column - 20)
+    return f" near {source[lo:column + 20]!r}"
+
+
 def _parse_tree(source: str) -> _Node:
     if not source.strip():
         raise ExprError("empty expression")
@@ -234,11 +251,10 @@ def _parse_tree(source: str) -> _Node:
         # strip: ast rejects leading blanks as an indentation error
         tree = ast.parse(source.strip(), mode="eval")
     except SyntaxError as exc:
-        raise ExprError(
-            f"invalid syntax in {source!r}: {exc.msg} (column {exc.offset})"
-        ) from None
+        raise ExprError(f"invalid syntax: {exc.msg} at column {exc.offset}"
+                        f"{_near(source.strip(), exc.offset)}") from None
     except ValueError as exc:  # e.g. NUL characters
-        raise ExprError(f"invalid expression text {source!r}: {exc}") from None
+        raise ExprError(f"invalid expression text: {exc}") from None
     return _translate(tree.body, 0)
 
 
