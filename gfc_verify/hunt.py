@@ -33,7 +33,9 @@ import argparse
 import dataclasses
 import json
 import math
+import shlex
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -47,6 +49,7 @@ from tqdm import tqdm
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import simulate
+from gfc_verify.io import OutputError, atomic_write_text, writable_dir
 from gfc_verify.pipeline import run_scenario
 from gfc_verify.report import write_report
 from gfc_verify.scenario.export import export_toml
@@ -451,8 +454,8 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
                            f"(seed {result.seed}); not a counterexample")
         scenario = dataclasses.replace(probe.scenario, name=name, description=description)
         text = _header(result, probe, what, command) + export_toml(scenario)
-        path = out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE)
-        path.write_text(text, encoding="utf-8")
+        path = atomic_write_text(out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE),
+                                 text)
         written.append(path)
         summary[key] = {"file": str(path), "size": probe.size,
                         "law": scenario_law(probe.scenario), **_claim_summary(probe.result)}
@@ -461,8 +464,7 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
             summary[key]["replay"] = _claim_summary(replayed)
             written += files
     summary = _json_safe(summary)
-    summary_path = out / SUMMARY_FILE
-    summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    summary_path = atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return HuntOutput(summary, (summary_path, *written))
 
 
@@ -532,13 +534,16 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-def _command_line(args: argparse.Namespace) -> str:
+def _command_line(args: argparse.Namespace, out: Path) -> str:
+    """The command that repeats this hunt: every option that changes its result, and --out."""
     parts = ["gfc-verify hunt", f"--claim {args.claim}"]
     parts += [f"--law {law}" for law in args.laws or ()]
     if args.space is not None:
-        parts.append(f"--space {args.space}")
-    parts += [f"--max-examples {args.max_examples}", f"--seed {args.seed}"]
-    return " ".join(parts)
+        parts.append(f"--space {shlex.quote(str(args.space))}")
+    parts += [f"--max-examples {args.max_examples}", f"--seed {args.seed}",
+              f"--shrink-time {args.shrink_time:g}", f"--out {shlex.quote(str(out))}"]
+    # one line: a path with a newline must not break the header comment of the file
+    return " ".join(parts).replace("\n", "\\n").replace("\r", "\\r")
 
 
 def _scenarios(n: int) -> str:
@@ -608,14 +613,26 @@ def run_hunt(args: argparse.Namespace) -> int:
         space = dataclasses.replace(space, laws=laws)
     out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        print(f"gfc-verify: error: output directory '{out}': cannot be created "
-              f"({err.strerror}).", file=sys.stderr)
+        writable_dir(out)  # before the search, not after it
+    except OutputError as err:
+        print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     result = hunt(args.claim, space, max_examples=args.max_examples, seed=args.seed,
                   shrink_seconds=args.shrink_time, progress=not args.quiet)
-    output = write_hunt(result, out, command=_command_line(args), plots=not args.no_plots)
+    command = _command_line(args, out)
+    try:
+        output = write_hunt(result, out, command=command, plots=not args.no_plots)
+    except OSError as err:
+        # the directory passed the probe but failed since (disk full, remounted...):
+        # the hunt's result is too dear to lose, so it goes to a fresh directory
+        fallback = Path(tempfile.mkdtemp(prefix=f"gfc-verify-hunt-{args.claim}-"))
+        output = write_hunt(result, fallback, command=command, plots=not args.no_plots)
+        print(f"gfc-verify: error: output directory '{out}': cannot write "
+              f"({err.strerror or err}); the hunt's files are in {fallback}/ instead.",
+              file=sys.stderr)
+        if not args.quiet:
+            _print_summary(result, output, fallback)
+        return 2
     if not args.quiet:
         _print_summary(result, output, out)
     return 130 if result.interrupted else 0

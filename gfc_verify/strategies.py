@@ -508,6 +508,8 @@ def loads_space(text: str, source_name: str = "<string>") -> ScenarioSpace:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpaceError(source_name, None, f"TOML syntax error: {exc}") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise SpaceError(source_name, None, f"TOML value error: {str(exc)[:120]}") from None
     if "version" not in raw:
         raise SpaceError(source_name, "version",
                          f"missing required key; add 'version = {SPACE_VERSION}' at the top")

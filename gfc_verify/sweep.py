@@ -37,18 +37,22 @@ of worst margins per claim.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import math
 import os
+import signal
 import socket
 import sqlite3
 import statistics
 import sys
+import threading
 import time
 import traceback
 import warnings
-from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from multiprocessing import get_context
@@ -63,6 +67,7 @@ from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
 from gfc_verify.hunt import HUNTABLE_CLAIMS, int_at_least, scenario_law, worst_of
+from gfc_verify.io import OutputError, atomic_write, writable_dir
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.strategies import (
     DEFAULT_SPACE,
@@ -74,6 +79,7 @@ from gfc_verify.strategies import (
 
 __all__ = [
     "DB_FORMAT_VERSION",
+    "MAX_SCENARIOS",
     "SweepError",
     "SweepRun",
     "ClaimRate",
@@ -93,6 +99,10 @@ __all__ = [
 #: Version of the table layout, stored in the database's ``sweep_meta`` table
 #: (2: follower claims, the worst scope's name, the law and follower count).
 DB_FORMAT_VERSION = 2
+
+#: Largest sample a sweep accepts (--n): far beyond what 2 CPUs run in a week,
+#: and small enough that the bookkeeping of finished indices stays in memory.
+MAX_SCENARIOS = 1_000_000
 
 _PER_CLAIM = ("verdict", "margin", "tolerance", "scope")
 _VERDICT_COLOURS = {"holds": "#4c72b0", "within_precision": "#dd8452", "violated": "#c44e52"}
@@ -274,7 +284,11 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
             cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
             conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
         return conn
-    meta = dict(conn.execute("SELECT key, value FROM sweep_meta"))
+    try:
+        meta = dict(conn.execute("SELECT key, value FROM sweep_meta"))
+    except (sqlite3.Error, ValueError) as err:  # ValueError: rows that are not pairs
+        conn.close()
+        raise _database_error(path, err) from None
     problem = None
     if meta.get("format") != str(DB_FORMAT_VERSION):
         problem = f"has format {meta.get('format')}, this gfc_verify writes {DB_FORMAT_VERSION}"
@@ -304,21 +318,86 @@ def _insert(conn: sqlite3.Connection, row: dict) -> None:
         conn.execute(sql, [row[n] for n in names])
 
 
+def _database_error(db: str | Path, err: sqlite3.Error) -> SweepError:
+    return SweepError(f"sweep database '{db}': cannot be read or written ({err}); if it is "
+                      "damaged, start a new --db (finished rows can be recovered with "
+                      "sqlite3's .recover).")
+
+
 # --- running -------------------------------------------------------------------
 
 
-def _local(space: ScenarioSpace, seed: int, pending: Sequence[int], workers: int
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(1.0)
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a pool worker: it dies with the coordinating process and leaves Ctrl-C to it.
+
+    A SIGKILLed coordinator cannot clean up, so each worker asks the kernel
+    for SIGKILL when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``) and,
+    elsewhere or if that fails, polls its parent id once a second.  With the
+    workers gone, the resource tracker sees its pipe close and exits too.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    # no public API before Python 3.14 (kill_workers); the mapping is stable since 3.2
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.kill()
+
+
+def _local(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
            ) -> Iterator[dict | None]:
     # spawn, not fork: the parent may hold threads (progress bar, BLAS)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    todo = iter(pending)
+    running: set = set()
+    complete = False
     try:
-        futures = [pool.submit(run_scenario, space, seed, i) for i in pending]
-        for future in as_completed(futures):
-            # a worker that died (BrokenProcessPool) loses its scenario: a re-run retries it
-            yield None if future.exception() is not None else future.result()
+        while True:
+            # a bounded window of submissions: memory does not grow with --n
+            while len(running) < 2 * workers:
+                index = next(todo, None)
+                if index is None:
+                    break
+                try:
+                    running.add(pool.submit(run_scenario, space, seed, index))
+                except BrokenProcessPool:
+                    yield None  # a worker died: the pool takes nothing more, a re-run retries
+            if not running:
+                break
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                # a worker that died (BrokenProcessPool) loses its scenario: a re-run retries it
+                yield None if future.exception() is not None else future.result()
+        complete = True
     finally:
-        # on Ctrl-C, drop the queue instead of waiting for it
-        pool.shutdown(wait=False, cancel_futures=True)
+        if complete:
+            pool.shutdown(wait=True)
+        else:
+            # Ctrl-C (or the caller stopped): stop the workers now instead of letting
+            # them finish their scenarios, so the command returns at once
+            _kill_workers(pool)
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str
@@ -387,6 +466,8 @@ def sweep(
     """
     if n < 1 or seed < 0:
         raise SweepError(f"a sweep needs n >= 1 and seed >= 0, got n = {n}, seed = {seed}.")
+    if n > MAX_SCENARIOS:
+        raise SweepError(f"option '--n': at most {MAX_SCENARIOS} scenarios per sweep, got {n}.")
     if workers is not None and scheduler is not None:
         raise SweepError("options '--workers' and '--scheduler' exclude each other.")
     if scheduler is not None:
@@ -398,21 +479,29 @@ def sweep(
         executor = f"{workers} local worker{'s' * (workers != 1)}"
     conn = open_db(db, space)
     start = time.perf_counter()
-    done = finished(conn, seed)
-    pending = [i for i in range(n) if i not in done]
+    try:
+        done = finished(conn, seed)
+    except sqlite3.Error as err:
+        conn.close()
+        raise _database_error(db, err) from None
+    n_pending = n - len({i for i in done if i < n})
+    pending = (i for i in range(n) if i not in done)
     ran = errors = lost = 0
     interrupted = False
-    bar = tqdm(total=len(pending), desc="sweeping", unit="scenario", file=sys.stderr,
+    bar = tqdm(total=n_pending, desc="sweeping", unit="scenario", file=sys.stderr,
                disable=not progress, leave=False, dynamic_ncols=True)
     try:
-        if pending:
+        if n_pending:
             rows = (_dask(space, seed, pending, scheduler) if scheduler is not None
                     else _local(space, seed, pending, workers))
             for row in rows:
                 if row is None:
                     lost += 1
                 else:
-                    _insert(conn, row)
+                    try:
+                        _insert(conn, row)
+                    except sqlite3.Error as err:
+                        raise _database_error(db, err) from None
                     ran += 1
                     errors += row["error"] is not None
                 bar.update(1)
@@ -484,23 +573,33 @@ def sweep_report(db: str | Path, confidence: float = 0.95) -> SweepReport:
     """Failure rate of every claim in a sweep database, with Wilson intervals."""
     conn = open_db(db)
     try:
-        rows = conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
-        errors = conn.execute("SELECT COUNT(*) FROM scenarios WHERE error IS NOT NULL"
-                              ).fetchone()[0]
-        seeds = dict(conn.execute("SELECT seed, COUNT(*) FROM scenarios GROUP BY seed"))
-        rates = []
-        for claim in HUNTABLE_CLAIMS:
-            counts = dict.fromkeys(VERDICTS, 0)
-            counts.update(conn.execute(
-                f'SELECT "{claim}_verdict", COUNT(*) FROM scenarios '
-                f'WHERE "{claim}_verdict" IS NOT NULL GROUP BY "{claim}_verdict"'))
-            checked = sum(counts.values()) - counts["not_checked"]
-            k = counts["violated"]
-            low, high = wilson_interval(k, checked, confidence)
-            rates.append(ClaimRate(claim, checked, counts,
-                                   k / checked if checked else float("nan"), low, high))
+        return _sweep_report(conn, db, confidence)
+    except sqlite3.Error as err:
+        raise _database_error(db, err) from None
     finally:
         conn.close()
+
+
+def _sweep_report(conn: sqlite3.Connection, db: str | Path, confidence: float) -> SweepReport:
+    rows = conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
+    errors = conn.execute("SELECT COUNT(*) FROM scenarios WHERE error IS NOT NULL").fetchone()[0]
+    seeds = dict(conn.execute("SELECT seed, COUNT(*) FROM scenarios GROUP BY seed"))
+    rates = []
+    for claim in HUNTABLE_CLAIMS:
+        counts = dict.fromkeys(VERDICTS, 0)
+        for verdict, count in conn.execute(
+                f'SELECT "{claim}_verdict", COUNT(*) FROM scenarios '
+                f'WHERE "{claim}_verdict" IS NOT NULL GROUP BY "{claim}_verdict"'):
+            if verdict not in counts:
+                raise SweepError(f"sweep database '{db}': column '{claim}_verdict' holds "
+                                 f"{str(verdict)[:40]!r}, not a verdict ({', '.join(VERDICTS)}); "
+                                 "the file was not written by gfc-verify sweep.")
+            counts[verdict] = count
+        checked = sum(counts.values()) - counts["not_checked"]
+        k = counts["violated"]
+        low, high = wilson_interval(k, checked, confidence)
+        rates.append(ClaimRate(claim, checked, counts,
+                               k / checked if checked else float("nan"), low, high))
     return SweepReport(Path(db), rows, errors, seeds, tuple(rates), confidence)
 
 
@@ -531,7 +630,12 @@ def _symlog_edges(values: np.ndarray, scale: float, bins: int = 40) -> np.ndarra
     lo, hi = np.arcsinh(values.min() / scale), np.arcsinh(values.max() / scale)
     if hi - lo < 1e-9:
         lo, hi = lo - 0.5, hi + 0.5
-    return scale * np.sinh(np.linspace(lo, hi, bins + 1))
+        return scale * np.sinh(np.linspace(lo, hi, bins + 1))
+    edges = scale * np.sinh(np.linspace(lo, hi, bins + 1))
+    # sinh(arcsinh(x)) can land an ulp inside the data, and np.histogram drops what
+    # lies outside the outer edges: pin them to the exact extremes
+    edges[0], edges[-1] = values.min(), values.max()
+    return edges
 
 
 def _symlog_ticks(values: np.ndarray, scale: float, per_side: int = 4) -> list[float]:
@@ -547,25 +651,41 @@ def _symlog_ticks(values: np.ndarray, scale: float, per_side: int = 4) -> list[f
     return sorted(ticks)
 
 
+def _numeric(db: str | Path, claim: str, what: str, data: list[tuple], column: int
+             ) -> np.ndarray:
+    """One column of ``data`` as finite floats, or a SweepError naming the cell."""
+    for row in data:
+        value = row[column]
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not math.isfinite(value):
+            raise SweepError(f"sweep database '{db}': column '{claim}_{what}' of scenario "
+                             f"seed {row[3]}, index {row[4]} holds {str(value)[:40]!r}, not a "
+                             "finite number; the file was not written by gfc-verify sweep.")
+    return np.array([row[column] for row in data], dtype=float)
+
+
 def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
     """One PNG per claim: histogram of each scenario's worst margin, stacked by verdict.
 
     The x axis is symmetric-log with its linear part the claim's median
     tolerance, shaded: margins inside the band are ``within_precision``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = writable_dir(out_dir, "histogram directory")
     conn = open_db(db)
     written = []
     try:
         for claim in HUNTABLE_CLAIMS:
-            data = conn.execute(
-                f'SELECT "{claim}_margin", "{claim}_tolerance", "{claim}_verdict" FROM scenarios '
-                f'WHERE "{claim}_margin" IS NOT NULL').fetchall()
+            try:
+                data = conn.execute(
+                    f'SELECT "{claim}_margin", "{claim}_tolerance", "{claim}_verdict", seed, idx '
+                    f'FROM scenarios WHERE "{claim}_margin" IS NOT NULL').fetchall()
+            except sqlite3.Error as err:
+                raise _database_error(db, err) from None
             if not data:
                 continue
-            margins = np.array([d[0] for d in data])
-            scale = float(np.median([d[1] for d in data])) or 1e-12
+            margins = _numeric(db, claim, "margin", data, 0)
+            tolerances = _numeric(db, claim, "tolerance", data, 1)
+            scale = float(np.median(tolerances)) or 1e-12
             verdicts = [d[2] for d in data]
             edges = _symlog_edges(margins, scale)
             fig = Figure(figsize=(7.0, 3.6), layout="constrained")
@@ -584,8 +704,8 @@ def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
             ax.set_ylabel("scenarios")
             ax.set_title(f"{claim}: {len(margins)} scenarios", loc="left")
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
-            path = out / f"margins_{claim}.png"
-            fig.savefig(path, dpi=120)
+            path = atomic_write(out / f"margins_{claim}.png",
+                                lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=120))
             written.append(path)
     finally:
         conn.close()
@@ -630,8 +750,9 @@ def _report(args: argparse.Namespace) -> int:
                  if getattr(args, k) is not None]
     if misplaced:
         raise SweepError(f"option {', '.join(misplaced)} does not apply to 'sweep report'.")
-    report = sweep_report(db)
     out = args.out if args.out is not None else db.with_name(f"{db.stem}-report")
+    report = sweep_report(db)
+    writable_dir(out, "histogram directory")  # before the figures, which take a while
     figures = write_histograms(db, out)
     print(format_sweep_report(report))
     print(f"margin histograms ({len(figures)}) in {out}/")
@@ -662,7 +783,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         space = load_space(args.space) if args.space is not None else DEFAULT_SPACE
         run = sweep(args.n, args.seed, args.db, space, workers=args.workers,
                     scheduler=args.scheduler, progress=not args.quiet)
-    except SweepError as err:
+    except (SweepError, OutputError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     if not args.quiet:
