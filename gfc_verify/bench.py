@@ -21,6 +21,7 @@ from __future__ import annotations
 import datetime
 import gc
 import json
+import os
 import tempfile
 import time
 import warnings
@@ -60,8 +61,9 @@ PER_SOLVE_CASES = (
 #: Scenarios of the closed-loop benchmark.
 CLOSED_LOOP_PRESETS = ("paper-4.1-leader", "paper-4.2-member")
 
-#: Default results file, appended to by every run.
-RESULTS_MD = Path(__file__).resolve().parents[1] / "benchmarks" / "RESULTS.md"
+#: The repository's results file, where measurements worth keeping are appended
+#: (with ``--results benchmarks/RESULTS.md``); nothing is written unless asked.
+RESULTS_MD = Path("benchmarks") / "RESULTS.md"
 
 
 def _stats(seconds: list[float]) -> tuple[float, float]:
@@ -203,7 +205,6 @@ def closed_loop(steps: int | None = None) -> list[dict]:
 
 def environment() -> dict:
     """Machine, platform and package versions the numbers were measured with."""
-    import os
     import platform
 
     import cvxpy
@@ -291,21 +292,42 @@ def format_table(result: dict) -> str:
 
 
 def append_results(result: dict, path: Path = RESULTS_MD) -> Path:
-    """Append a dated section with :func:`format_table` to ``path`` (Markdown)."""
+    """Append a dated section with :func:`format_table` to ``path`` (Markdown), atomically."""
+    from gfc_verify.io import atomic_write_text
+
     mode = " (quick mode: noise)" if result["quick"] else ""
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(f"\n## {result['date']}{mode}\n\n{format_table(result)}\n")
-    return path
+    path = Path(path)
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    return atomic_write_text(path, old + f"\n## {result['date']}{mode}\n\n"
+                             f"{format_table(result)}\n")
+
+
+def _check_target(option: str, path: Path | None) -> None:
+    """An output file option must name a writable file: checked before minutes of timing."""
+    from gfc_verify.io import OutputError, writable_dir
+
+    if path is None:
+        return
+    if path.is_dir():
+        raise OutputError(f"option '{option} {path}': is a directory; give a file name.")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"option '{option} {path}': the file is not writable.")
+    writable_dir(path.parent, f"option '{option} {path}': directory")
 
 
 def run_bench_command(args) -> int:
-    """``gfc-verify bench``: run, print, append to RESULTS.md, optionally write JSON."""
+    """``gfc-verify bench``: run and print; append to ``--results``, write ``--json`` if given."""
+    from gfc_verify.io import atomic_write_text
+
+    _check_target("--results", args.results)
+    _check_target("--json", args.json)
     result = run_bench(args.repeats, args.quick)
     print(format_table(result))
-    path = append_results(result, args.results)
-    print(f"\nappended to {path}")
+    if args.results is not None:
+        path = append_results(result, args.results)
+        print(f"\nappended to {path}")
     if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(args.json, json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
 
@@ -314,7 +336,11 @@ def add_bench_parser(sub) -> None:
     """Register the ``bench`` subcommand on ``sub`` (argparse subparsers)."""
     p = sub.add_parser("bench", help="time the solve paths per solve and in closed loop")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
-    p.add_argument("--repeats", type=int, default=5, help="rounds over the instances (5)")
+    from gfc_verify.hunt import int_at_least
+
+    p.add_argument("--repeats", type=int_at_least(1), default=5,
+                   help="rounds over the instances (5)")
     p.add_argument("--quick", action="store_true", help="tiny run (for tests)")
-    p.add_argument("--results", type=Path, default=RESULTS_MD,
-                   help="Markdown file the dated section is appended to")
+    p.add_argument("--results", type=Path, metavar="FILE",
+                   help=f"Markdown file to append a dated section to, e.g. {RESULTS_MD} in a "
+                   "clone (default: print only)")
