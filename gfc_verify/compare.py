@@ -167,8 +167,9 @@ def split_overrides(overrides: Iterable[str], n: int) -> list[tuple[str, ...]]:
             continue
         q = int(m.group(1))
         if not 1 <= q <= n:
+            # the option is at fault, not a file: no file name in the message
             raise ScenarioError(
-                "compare", f"--set {text}",
+                None, f"--set {text}",
                 f"scenario number {q} is out of range: there are {n} scenarios (1 to {n})",
             )
         out[q - 1].append(m.group(2))
@@ -509,8 +510,9 @@ class _OutputError(Exception):
 
 
 def _make_dir(out: Path) -> None:
+    from gfc_verify.io import OutputError, writable_dir
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise _OutputError(f"output directory '{out}': cannot be created ({err.strerror}).") \
-            from None
+        writable_dir(out)
+    except OutputError as err:
+        raise _OutputError(str(err)) from None

@@ -1085,7 +1085,8 @@ def loads_scenario(
             if exc.field is not None and (
                 exc.field == key or exc.field.startswith((key + ".", key + "["))
             ):
-                reason = f"{reason.rstrip('.')}; the value comes from --set {key}={value}"
+                shown = value if len(value) <= 60 else f"{value[:57]}... ({len(value)} characters)"
+                reason = f"{reason.rstrip('.')}; the value comes from --set {key}={shown}"
         raise ScenarioError(source_name, exc.field, reason) from None
 
 
