@@ -51,8 +51,8 @@ def refused(*overrides: str, text: str = TWO) -> ScenarioError:
      "model.v_max[0]"),
     ("model.u_max", f"[5, {LIMITS.speed_min}, 5]", f"[5, {LIMITS.speed_min * 0.99}, 5]",
      "model.u_max[1]"),
-    ("controller.P", f"[{LIMITS.weight}, 1, 1, 1, 1, 1]", f"[{LIMITS.weight * 1.01}, 1, 1, 1, 1, 1]",
-     "controller.P[0]"),
+    ("controller.P", f"[{LIMITS.weight}, 1, 1, 1, 1, 1]",
+     f"[{LIMITS.weight * 1.01}, 1, 1, 1, 1, 1]", "controller.P[0]"),
     ("controller.P", f"[{LIMITS.weight_min}, 1, 1, 1, 1, 1]",
      f"[{LIMITS.weight_min * 0.99}, 1, 1, 1, 1, 1]", "controller.P[0]"),
     ("reference.z", f"[{LIMITS.position}, 0, 0, 0, 0, 0]",
@@ -73,12 +73,14 @@ def test_the_follower_horizon_and_the_counts_are_capped():
     group = (DATA / "small_group.toml").read_text(encoding="utf-8")
     load(group, f"controller.N_f={LIMITS.horizon}")
     assert refused(f"controller.N_f={LIMITS.horizon + 1}", text=group).field == "controller.N_f"
-    agent = '\n[[agents]]\nid = {i}\nrole = "leader"\nz0 = [{i}.0, 60, 0, 0, 0, 0]\noffset = [0, 0, 0]\n'
+    agent = ('\n[[agents]]\nid = {i}\nrole = "leader"\nz0 = [{i}.0, 60, 0, 0, 0, 0]\n'
+             'offset = [0, 0, 0]\n')
     many = TWO + "".join(agent.format(i=i) for i in range(3, LIMITS.agents + 1))
     assert len(load(many).agents) == LIMITS.agents
     err = refused(text=many + agent.format(i=999))
     assert err.field == "agents" and str(LIMITS.agents) in err.reason
-    obstacle = '\n[[obstacles]]\nname = "o{i}"\nx = {i}0.5\ny = 40\nradius = 1.0\nh_min = 0.0\nh_max = 3.0\n'
+    obstacle = ('\n[[obstacles]]\nname = "o{i}"\nx = {i}0.5\ny = 40\nradius = 1.0\n'
+                'h_min = 0.0\nh_max = 3.0\n')
     many = TWO + "".join(obstacle.format(i=i) for i in range(1, LIMITS.obstacles))
     assert len(load(many).obstacles) == LIMITS.obstacles
     assert refused(text=many + obstacle.format(i=999)).field == "obstacles"
@@ -105,7 +107,8 @@ def test_the_presets_and_the_widest_scenario_space_are_well_inside_the_limits():
     assert _SPECS["obstacles"].limits[1] * 5 <= LIMITS.obstacles
     for key in ("p_position", "p_velocity", "alpha", "rho", "beta"):
         assert _SPECS[key].limits[1] * 100 <= LIMITS.weight
-    assert LIMITS.tau_v[0] <= _SPECS["tau_v"].limits[0] and _SPECS["tau_v"].limits[1] <= LIMITS.tau_v[1]
+    tau_v = _SPECS["tau_v"].limits
+    assert LIMITS.tau_v[0] <= tau_v[0] and tau_v[1] <= LIMITS.tau_v[1]
     assert LIMITS.Ts[0] <= _SPECS["Ts"].limits[0] and _SPECS["Ts"].limits[1] <= LIMITS.Ts[1]
     assert _SPECS["tau_v"].limits[0] * _SPECS["Ts"].limits[0] >= 100 * LIMITS.tau_v_Ts_min
 
