@@ -309,7 +309,8 @@ def _check_target(option: str, path: Path | None) -> None:
     if path is None:
         return
     if path.is_dir():
-        raise OutputError(f"option '{option} {path}': is a directory; give a file name.")
+        raise OutputError(f"option '{option} {path}': cannot write (is a directory); give "
+                          "a file name.")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputError(f"option '{option} {path}': the file is not writable.")
     writable_dir(path.parent, f"option '{option} {path}': directory")

@@ -106,7 +106,8 @@ def _json_target(path: Path | None) -> None:
     from gfc_verify.io import writable_dir
 
     if path.is_dir():
-        raise _UsageError(f"option '--json {path}': is a directory; give a file name.")
+        raise _UsageError(f"option '--json {path}': cannot write (is a directory); give a "
+                          "file name.")
     writable_dir(path.parent, f"option '--json {path}': directory")
 
 
