@@ -200,9 +200,9 @@ def _number(value: object, path: str, limit: float | None = None, unit: str = ""
     try:
         number = float(value)
     except OverflowError:
+        most = f" of magnitude at most {limit:g}{unit}" if limit else ""
         raise _FieldError(
-            path, f"must be a number of magnitude at most {limit or 1.8e308:g}{unit}, got "
-            f"{_describe(value)}, too large for a float"
+            path, f"must be a number{most}, got {_describe(value)}: too large for a float"
         ) from None
     if not math.isfinite(number):
         raise _FieldError(path, f"must be a finite number, got {value!r}")
