@@ -101,7 +101,9 @@ def test_sweep_report_into_a_read_only_directory_exits_2_before_the_figures(
     import gfc_verify.sweep as sweep_module
 
     db = tmp_path / "r.sqlite"
-    sweep_module.sweep(1, 0, db, TINY, workers=1, progress=False)
+    conn = sweep_module.open_db(db, TINY)
+    sweep_module._insert(conn, sweep_module.run_scenario(TINY, 0, 0))  # no worker start-up
+    conn.close()
     monkeypatch.setattr(sweep_module, "write_histograms", _never)
     code, out, err = cli("sweep", "report", str(db), "--out", str(readonly_dir))
     assert code == 2 and out == "" and "cannot be written" in err

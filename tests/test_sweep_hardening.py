@@ -23,7 +23,7 @@ import pytest
 
 from gfc_verify.cli import main
 from gfc_verify.strategies import ScenarioSpace, space_toml
-from gfc_verify.sweep import _symlog_edges, sweep
+from gfc_verify.sweep import _insert, _symlog_edges, open_db, run_scenario
 
 TINY = ScenarioSpace(agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0),
                      vo_steps=(0, 1))
@@ -36,12 +36,20 @@ def tiny_file(tmp_path_factory) -> Path:
     return path
 
 
+def db_in_process(db: Path, n: int, seed: int = 2) -> Path:
+    """The rows a sweep of ``n`` scenarios would store, computed here (no worker start-up)."""
+    conn = open_db(db, TINY)
+    try:
+        for i in range(n):
+            _insert(conn, run_scenario(TINY, seed, i))
+    finally:
+        conn.close()
+    return db
+
+
 @pytest.fixture(scope="module")
 def small_db(tmp_path_factory) -> Path:
-    db = tmp_path_factory.mktemp("db") / "small.sqlite"
-    run = sweep(3, 2, db, TINY, workers=1, progress=False)
-    assert run.ran == 3
-    return db
+    return db_in_process(tmp_path_factory.mktemp("db") / "small.sqlite", 3)
 
 
 def _cli(*argv: str) -> tuple[int, str, str]:
