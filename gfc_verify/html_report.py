@@ -35,6 +35,7 @@ import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from gfc_verify.io import atomic_write_text
 from gfc_verify.paper_values import paper_values_for
 
 __all__ = [
@@ -545,9 +546,8 @@ def render_html(report: Mapping, figures: Sequence[str | Path] | None = None) ->
 def write_html(report: Mapping, path: str | Path,
                figures: Sequence[str | Path] | None = None) -> Path:
     """Write :func:`render_html` to ``path`` (UTF-8) and return the path."""
-    path = Path(path)
-    path.write_text(render_html(report, figures), encoding="utf-8")
-    return path
+    # atomic: a killed run never leaves a truncated page behind
+    return atomic_write_text(Path(path), render_html(report, figures))
 
 
 def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) -> str:
@@ -602,6 +602,4 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
 def write_compare_html(compare: Mapping, path: str | Path,
                        figures: Sequence[str | Path] = ()) -> Path:
     """Write :func:`render_compare_html` to ``path`` and return the path."""
-    path = Path(path)
-    path.write_text(render_compare_html(compare, figures), encoding="utf-8")
-    return path
+    return atomic_write_text(Path(path), render_compare_html(compare, figures))
