@@ -374,7 +374,8 @@ def format_table(report: dict) -> str:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
             c["where"])
         rows.append((
-            c["scope"], c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
+            c["scope"], c["claim"], c["verdict"], _fmt(c["worst_margin"]),
+            "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

@@ -70,7 +70,7 @@ def test_an_error_still_falling_at_the_end_is_undecided():
 def test_runs_shorter_than_the_stall_window_are_not_checked():
     s = scenario("two_leaders")
     r = convergence(simulate(s, steps=STALL_STEPS - 1), s)
-    assert r.verdict == "not_checked" and "shorter" in r.reason
+    assert r.verdict == "not_checked" and "needs 10 fallback-free steps" in r.reason
 
 
 def test_stall_step_is_the_first_step_of_the_final_stillness():
@@ -93,11 +93,42 @@ def test_every_outcome_maps_to_a_verdict():
     assert set(OUTCOMES.values()) <= {"holds", "violated", "within_precision"}
 
 
-def test_a_run_with_a_fallback_is_not_checked_but_keeps_its_outcome():
-    """After a fallback the closed loop is the toolkit's rule, not the paper's law."""
+def test_the_window_starts_after_the_last_fallback():
+    """The loop is time-invariant: after the last fallback the theorem applies afresh."""
     trace, s = run("rammed_leader"), scenario("rammed_leader")
-    assert trace.fallback.any()
+    last = int(np.flatnonzero(trace.fallback[:, 0])[-1])
     r = convergence(trace, s)
-    assert r.verdict == "not_checked" and r.n_premise_unmet == 1
-    assert "fell back" in r.reason and r.extra["first_fallback"]["k"] == 5
-    assert r.extra["outcome"] in OUTCOMES
+    assert r.extra["evaluated_from_k"] == last + 1 and r.extra["first_fallback"]["k"] == 5
+    assert r.verdict != "not_checked" and r.n_premise_unmet == 1
+    assert f"from k = {last + 1}" in r.note
+
+
+def test_a_fallback_near_the_end_leaves_too_short_a_window():
+    trace, s = run("two_leaders"), scenario("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[trace.n_steps - 3, 1] = True
+    r = convergence(_with(trace, fallback=fallback), s)
+    assert r.verdict == "not_checked" and "after the last fallback" in r.reason
+
+
+def test_a_deadlock_inside_the_band_is_still_a_deadlock():
+    """Bands are absolute (1 m per UAV): standing 0.4 m off the slots for ever is not settled."""
+    small = ("controller.R=0.2", "agents[0].z0=[-0.2,0,0,0,0,0]", "agents[1].z0=[0.2,0,0,0,0,0]",
+             "agents[0].offset=[0.2,0,0]", "agents[1].offset=[-0.2,0,0]")
+    r = convergence(run("deadlock_leaders", *small), scenario("deadlock_leaders", *small))
+    assert r.verdict == "violated" and r.extra["outcome"] == "deadlock"
+    assert r.worst_margin == pytest.approx(-0.4, abs=0.05)
+
+
+def test_a_deadlock_that_moves_with_the_reference_is_a_deadlock():
+    r = convergence(run("moving_deadlock"), scenario("moving_deadlock"))
+    assert r.verdict == "violated" and r.extra["outcome"] == "deadlock"
+
+
+def test_initial_momentum_is_not_divergence():
+    """A UAV starting on its slot at 5 m/s with a slow velocity loop drifts, then returns."""
+    s = ("model.tau_v=0.2", "agents[0].z0=[10,0,0,-5,0,0]", "simulation.steps=12",
+         "controller.vo_steps=0")
+    r = convergence(run("one_leader", *s), scenario("one_leader", *s))
+    assert r.verdict != "violated", r.extra
+    assert r.extra["growth_allowance"] > 20

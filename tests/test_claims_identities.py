@@ -70,3 +70,28 @@ def test_a_slip_in_the_law_fails_the_identity(monkeypatch, slip):
     r = _check(trace, s)
     assert r.verdict == "violated", slip
     assert r.violations > 0 and r.where["label"] in ("(30)", "(31)", "(32)")
+
+
+def test_a_slip_in_extending_a_shorter_plan_fails_the_identity(monkeypatch):
+    """Followers planning further than their leader (N_f > N) extend its plan by velocity hold.
+
+    The checker rebuilds and extends the plans itself, so a law that extended
+    them by holding the *position* instead is caught.
+    """
+    from gfc_verify import dmpc
+
+    def position_hold(model, z_hat, n):
+        if z_hat.shape[0] >= n + 1:
+            return z_hat[: n + 1]
+        last = np.concatenate([z_hat[-1, :3], np.zeros(3)])
+        return np.vstack([z_hat, np.tile(last, (n + 1 - z_hat.shape[0], 1))])
+
+    longer = ("controller.N_f=6",)
+    s = scenario("small_group", *longer)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        honest = simulate(s)
+        assert _check(honest, s).verdict == "holds"
+        monkeypatch.setattr(dmpc, "assumed_view", position_hold)
+        slipped = simulate(s)
+    assert _check(slipped, s).verdict == "violated"

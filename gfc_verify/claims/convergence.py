@@ -63,7 +63,6 @@ from gfc_verify.metrics import (
     BAND_PER_UAV,
     CONVERGENCE_TAIL,
     formation_error,
-    tracking_error,
 )
 from gfc_verify.metrics import convergence as tail_test
 from gfc_verify.scenario.schema import Scenario
@@ -82,26 +81,34 @@ OUTCOMES = {
 }
 
 
-def scope_errors(trace: Trace, scenario: Scenario, ids) -> dict[str, np.ndarray]:
-    """Tracking and formation error series (K+1,) of the agents ``ids`` (see module doc)."""
+def error_vectors(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
+    """(K+1, n, 3): each UAV's position minus the target its law tracks (see module doc)."""
     ids = [int(i) for i in np.asarray(ids).tolist()]
     cols = [trace.index(i) for i in ids]
     p = np.asarray(trace.z, dtype=float)[:, cols, 0:3]
-    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
-    absolute = np.array([scenario.absolute_offset(i) for i in ids], dtype=float).reshape(-1, 3)
     roles = {scenario.agent(i).role for i in ids}
-    out: dict[str, np.ndarray] = {}
     if roles == {"follower"} and scenario.controller.strategy == "group":
         # (42): follower i tracks its leader's record delayed by N_f, plus d_im.
         leader = trace.index(scenario.leader_of(scenario.agent(ids[0]).group))
         delay = scenario.controller.follower_horizon
         k = np.maximum(np.arange(p.shape[0]) - delay, 0)
         own = np.array([scenario.agent(i).offset for i in ids], dtype=float).reshape(-1, 3)
-        target = trace.z[k, leader, 0:3][:, None, :] + own[None]
-        out["tracking"] = np.linalg.norm(p - target, axis=-1).sum(axis=1)
-    else:
-        out["tracking"] = tracking_error(p, p_r, absolute)
+        return p - (np.asarray(trace.z, dtype=float)[k, leader, 0:3][:, None, :] + own[None])
+    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
+    absolute = np.array([scenario.absolute_offset(i) for i in ids], dtype=float).reshape(-1, 3)
+    return p - (p_r[:, None, :] + absolute[None])
+
+
+def scope_errors(trace: Trace, scenario: Scenario, ids) -> dict[str, np.ndarray]:
+    """Tracking and formation error series (K+1,) of the agents ``ids`` (see module doc)."""
+    ids = [int(i) for i in np.asarray(ids).tolist()]
+    ev = error_vectors(trace, scenario, ids)
+    out = {"tracking": np.linalg.norm(ev, axis=-1).sum(axis=1)}
     if len(ids) > 1:
+        cols = [trace.index(i) for i in ids]
+        p = np.asarray(trace.z, dtype=float)[:, cols, 0:3]
+        absolute = np.array([scenario.absolute_offset(i) for i in ids],
+                            dtype=float).reshape(-1, 3)
         out["formation"] = formation_error(p, absolute)
     return out
 
@@ -122,7 +129,10 @@ def cost_band(scenario: Scenario, ids) -> float:
 
 
 def stall_step(p: np.ndarray, distance: float = STALL_DISTANCE) -> int:
-    """First k from which every UAV stays within ``distance`` of its final position.
+    """First k from which every row of ``p`` stays within ``distance`` of its last value.
+
+    Applied to the error vectors (position minus target), so a UAV that
+    moves with a moving reference but never closes in counts as still.
 
     ``p`` has shape (K+1, n, 3); returns K (only the last sample is "still")
     if the UAVs move up to the end, 0 if they never move.
@@ -132,6 +142,13 @@ def stall_step(p: np.ndarray, distance: float = STALL_DISTANCE) -> int:
     return int(moving[-1] + 1) if moving.size else 0
 
 
+def _not_checked(scope: str, reason: str, extra: dict | None = None,
+                 unmet: int = 0) -> ClaimResult:
+    return ClaimResult("convergence", scope, True, "not_checked", float("nan"), {}, 0,
+                       GEOMETRY_ATOL, 0, extra=extra or {}, premise=PREMISES["convergence"],
+                       n_premise_unmet=unmet, reason=reason)
+
+
 def convergence(
     trace: Trace, scenario: Scenario, agent_ids=None, scope: str = "leaders",
     tail: float = CONVERGENCE_TAIL,
@@ -139,78 +156,91 @@ def convergence(
     """Did the scope settle within the run, deadlock, or diverge?  See the module docstring."""
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     if not len(ids):
-        return ClaimResult("convergence", scope, True, "not_checked", float("nan"), {}, 0,
-                           GEOMETRY_ATOL, 0, reason="no agents", premise=PREMISES["convergence"])
-    if trace.n_steps < STALL_STEPS:
-        return ClaimResult(
-            "convergence", scope, True, "not_checked", float("nan"), {}, 0, GEOMETRY_ATOL, 0,
-            reason=f"a run of {trace.n_steps} steps is shorter than the {STALL_STEPS} the test "
-            "needs", premise=PREMISES["convergence"])
+        return _not_checked(scope, "no agents")
     cols = [trace.index(int(i)) for i in ids.tolist()]
-    t = np.asarray(trace.t, dtype=float)
     n = len(ids)
+
+    # The window: from the first step after the last fallback of any agent involved
+    # (the closed loop is time-invariant, so the theorem applies again from there).
+    involved = sorted({trace.index(j) for i in ids.tolist()
+                       for j in (int(i), *plan_sources(trace, scenario, int(i)))})
+    fb = np.asarray(trace.fallback)[:, involved]
+    k0 = int(np.flatnonzero(fb.any(axis=1))[-1]) + 1 if fb.any() else 0
+    extra: dict = {"evaluated_from_k": k0}
+    if fb.any():
+        k_first, a_first = np.argwhere(fb)[0]
+        extra["first_fallback"] = {"k": int(k_first),
+                                   "agent": int(trace.agent_ids[involved[a_first]])}
+        extra["last_fallback_k"] = k0 - 1
+    clean = trace.n_steps - k0
+    if clean < STALL_STEPS:
+        why = (f"a run of {trace.n_steps} step{'s' if trace.n_steps != 1 else ''}"
+               if not fb.any() else
+               f"only {clean} steps after the last fallback (k = {k0 - 1})")
+        return _not_checked(scope, f"{why}: the test needs {STALL_STEPS} fallback-free steps",
+                            extra, unmet=int(fb.any()))
+
+    t = np.asarray(trace.t, dtype=float)[k0:]
     bands = {"tracking": BAND_PER_UAV * n, "formation": BAND_PER_PAIR * n * (n - 1) / 2}
-    errors = scope_errors(trace, scenario, ids)
-    tests = {name: tail_test(t, e, bands[name], tail=tail) for name, e in errors.items()}
-    grown = {name for name, e in errors.items() if e[-1] > e[0] + bands[name]}
+    errors = {name: e[k0:] for name, e in scope_errors(trace, scenario, ids).items()}
+    tail_eff = max(tail, STALL_STEPS / t.size)  # examine at least STALL_STEPS samples
+    tests = {name: tail_test(t, e, bands[name], tail=tail_eff) for name, e in errors.items()}
+    m = tests["tracking"].tail_samples
+    ev = error_vectors(trace, scenario, ids)[k0:]
+    # Growth allowance: the distance the initial relative velocity carries a UAV
+    # before the velocity loop (3) brakes it, sum_i |v_rel,i| / tau_v.
+    v_rel = np.linalg.norm(ev[1] - ev[0], axis=-1) / scenario.model.Ts
+    allowance = float(v_rel.sum() / scenario.model.tau_v)
+    e_t = errors["tracking"]
+    grown = bool(e_t[-1] > e_t[0] + bands["tracking"] + allowance)
 
     # J_Sigma* on the tail's steps where the whole scope solved (J* defined).
-    ok = solved(trace)[:, cols].all(axis=1)
-    J = np.asarray(trace.cost, dtype=float)[:, cols].sum(axis=1)
+    ok = solved(trace)[k0:, cols].all(axis=1)
+    J = np.asarray(trace.cost, dtype=float)[k0:, cols].sum(axis=1)
     J_band = cost_band(scenario, ids)
-    m = tests["tracking"].tail_samples
-    tail_J = J[-m:][ok[-m:]] if trace.n_steps else np.empty(0)
+    mJ = min(m, J.size)
+    tail_J = J[-mJ:][ok[-mJ:]]
     J_in_band = bool(tail_J.size) and bool(np.all(tail_J <= J_band))
 
-    p = np.asarray(trace.z, dtype=float)[:, cols, 0:3]
-    stall = stall_step(p)
-    stalled = stall <= p.shape[0] - max(m, STALL_STEPS)  # motionless over tail and more
+    stall = stall_step(ev)
+    stalled = stall <= ev.shape[0] - m  # no progress over the whole examined tail
+    off_slot = float(np.linalg.norm(ev[-1], axis=-1).max())
     above = [name for name, r in tests.items() if not r.in_band]
     rising = [name for name, r in tests.items() if not r.non_increasing]
-    if not above and not rising and J_in_band:
-        outcome = "settled"
-    elif above and stalled:
+    if stalled and off_slot > STALL_DISTANCE:
         outcome = "deadlock"
-    elif {"tracking"} & set(above) & set(rising) & grown:
+    elif not above and not rising and J_in_band:
+        outcome = "settled"
+    elif "tracking" in above and "tracking" in rising and grown:
         outcome = "diverging"
     elif above and "tracking" not in rising:
         outcome = "still_converging"
     else:
         outcome = "not_settled"
     margins = {name: r.band - r.tail_max for name, r in tests.items()}
-    involved = sorted({trace.index(j) for i in ids.tolist()
-                       for j in (int(i), *plan_sources(trace, scenario, int(i)))})
-    fell_back = np.argwhere(np.asarray(trace.fallback)[:, involved])
     worst = min(margins, key=lambda k: margins[k] if np.isfinite(margins[k]) else -np.inf)
+    margin = -off_slot if outcome == "deadlock" else float(margins[worst])
     verdict = OUTCOMES[outcome]
-    if verdict == "holds" and margins[worst] < GEOMETRY_ATOL:
+    if verdict == "holds" and margin < GEOMETRY_ATOL:
         verdict = "within_precision"
-    k_where = stall if outcome == "deadlock" else int(p.shape[0] - m)
-    where = {"k": int(k_where), "agent": "all", "series": worst, "outcome": outcome}
-    extra = {
+    k_where = k0 + (stall if outcome == "deadlock" else ev.shape[0] - m)
+    where = {"k": int(k_where), "agent": "all",
+             "series": "tracking" if outcome == "deadlock" else worst, "outcome": outcome}
+    extra.update({
         "outcome": outcome,
         "series": {name: r.to_dict() for name, r in tests.items()},
         "J_band": J_band,
         "J_tail_max": float(tail_J.max()) if tail_J.size else None,
         "J_in_band": J_in_band,
-        "stalled_from_k": int(stall) if stalled else None,
-    }
-    if fell_back.size:
-        k0, a0 = fell_back[0]
-        agent = int(trace.agent_ids[involved[a0]])
-        extra["first_fallback"] = {"k": int(k0), "agent": agent}
-        return ClaimResult(
-            "convergence", scope, True, "not_checked", float("nan"), {}, 0, GEOMETRY_ATOL, 0,
-            note=f"the errors alone would say {outcome}", extra=extra,
-            premise=PREMISES["convergence"], n_premise_unmet=1,
-            reason=f"agent {agent} fell back at k = {int(k0)}; the loop after it is not the "
-            "paper's law")
+        "stalled_from_k": int(k0 + stall) if stalled else None,
+        "largest_distance_from_slot": off_slot,
+        "growth_allowance": allowance,
+    })
+    window = f" from k = {k0} (after the last fallback)" if k0 else ""
     return ClaimResult(
-        "convergence", scope, verdict != "violated", verdict, float(margins[worst]), where,
-        int(verdict == "violated"), GEOMETRY_ATOL, len(tests),
-        int(verdict == "within_precision"),
-        note=f"outcome {outcome}: errors against 1 m per UAV / per pair over the last "
+        "convergence", scope, verdict != "violated", verdict, margin, where,
+        int(verdict == "violated"), GEOMETRY_ATOL, 1, int(verdict == "within_precision"),
+        note=f"outcome {outcome}{window}: errors against 1 m per UAV / per pair over the last "
         f"{m} samples; a finite run shows settling within the run, not the limit",
-        extra=extra,
-        premise=PREMISES["convergence"],
+        extra=extra, premise=PREMISES["convergence"], n_premise_unmet=int(fb.any()),
     )

@@ -39,7 +39,7 @@ from gfc_verify.claims.theorem1 import (
     recursive_feasibility,
 )
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
-from gfc_verify.dmpc import assumed_view, build_model
+from gfc_verify.dmpc import build_model
 from gfc_verify.problems.p4_follower_member import hold_extension
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL, IDENTITY_RTOL
@@ -199,18 +199,58 @@ def _reference_states(trace: Trace, scenario: Scenario, i: int) -> np.ndarray:
     return trace.z_r[:K] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
 
 
+def _hold_steps(G: np.ndarray, H: np.ndarray, z: np.ndarray, steps: int) -> list[np.ndarray]:
+    """``steps`` states after ``z`` under velocity hold, z+ = G z + H v (eq. (3), u = v)."""
+    out = []
+    for _ in range(steps):
+        z = G @ z + H @ z[3:6]
+        out.append(z)
+    return out
+
+
+def _assumed_plans(trace: Trace, G: np.ndarray, H: np.ndarray, col: int, N: int) -> np.ndarray:
+    """(K, N+1, 6): agent ``col``'s assumed states at every k, rebuilt from its plans.
+
+    k = 0: the hold plan from z(0) (constant input v(0), Algorithm 1(i)); k >= 1:
+    the plan in force at k-1 shifted by one step with the velocity-hold input
+    appended, eq. (5)-(6); extended by velocity hold to N+1 states when the
+    agent plans fewer.  ``trace.z_assumed`` is not read.
+    """
+    own = int(trace.horizon[col])
+    K = trace.n_steps
+    out = np.empty((K, N + 1, 6))
+    z0 = trace.z[0, col]
+    rows, z = [z0], z0
+    for _ in range(own):
+        z = G @ z + H @ z0[3:6]  # the hold plan's input is v(0) throughout
+        rows.append(z)
+    plan0 = np.array(rows)
+    for k in range(K):
+        if k == 0:
+            plan = plan0
+        else:
+            prev = trace.z_plan[k - 1, col, : own + 1]
+            plan = np.vstack([prev[1:], _hold_steps(G, H, prev[-1], 1)])
+        if own < N:
+            plan = np.vstack([plan, _hold_steps(G, H, plan[-1], N - own)])
+        out[k] = plan[: N + 1]
+    return out
+
+
 def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.ndarray]:
     """a, b, b_ray and S of (30)-(32) for follower i at every k, from raw trace data.
 
-    Written independently of :func:`gfc_verify.problems.p4_follower_member.compatibility_bounds`
-    (explicit loops over l and j, the velocity-hold extension by
-    :meth:`LinearModel.step`), from the realised states ``trace.z``, the
-    assumed plans every agent exchanged (``trace.z_assumed``, extended by
-    velocity hold where a sender plans fewer steps) and the scenario's
-    offsets: nothing the law recorded about (30)-(32) enters.
+    Written independently of the law (:func:`~gfc_verify.problems.p4_follower_member.
+    compatibility_bounds`, :func:`~gfc_verify.dmpc.assumed_view`, ``shift_plan``):
+    explicit loops over l and j, velocity-hold extensions written out from
+    G and H, the assumed plans rebuilt from the realised initial states and
+    the plans in force (:func:`_assumed_plans`), the reference from the
+    scenario and the scenario's offsets.  Nothing the law recorded about
+    (30)-(32), nor the exchanged plans it recorded, enters.
     """
     c = scenario.controller
     model = build_model(scenario)
+    G, H = model.G, model.H
     a_col = trace.index(i)
     N = int(trace.horizon[a_col])
     W = c.vo_steps
@@ -222,22 +262,22 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
     a = sum(c.beta + 2 * c.beta for _ in form)
     b = np.zeros((K, 2))
     b_ray = np.zeros((K, W))
+    hat_i_all = _assumed_plans(trace, G, H, a_col, N)
+    hat_form = {j: _assumed_plans(trace, G, H, trace.index(j), N) for j in form}
     for k in range(K):
-        hat_i = trace.z_assumed[k, a_col, : N + 1]
+        hat_i = hat_i_all[k]
         for j in form:
-            col = trace.index(j)
-            hat_j = assumed_view(model, trace.z_assumed[k, col, : int(trace.horizon[col]) + 1], N)
+            hat_j = hat_form[j][k]
             d_z = np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j),
                                   np.zeros(3)])
             rel = [float(np.linalg.norm(hat_i[l] - hat_j[l] - d_z)) for l in range(N + 1)]
             phi_n1 = max(rel[1:N], default=0.0)
             phi_n = max(rel[1 : N + 1])
             b[k] += 2 * c.beta * np.array([phi_n1, phi_n])
-            ext_i, ext_j, running = hat_i[N], hat_j[N], phi_n
+            running = phi_n
+            ext_i, ext_j = _hold_steps(G, H, hat_i[N], W), _hold_steps(G, H, hat_j[N], W)
             for t in range(W):
-                ext_i = model.step(ext_i, ext_i[3:6])
-                ext_j = model.step(ext_j, ext_j[3:6])
-                running = max(running, float(np.linalg.norm(ext_i - ext_j - d_z)))
+                running = max(running, float(np.linalg.norm(ext_i[t] - ext_j[t] - d_z)))
                 b_ray[k, t] += 2 * c.beta * running
     return {"a": np.full(K, float(a)), "b": b, "b_ray": b_ray, "S": S}
 

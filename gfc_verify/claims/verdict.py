@@ -191,7 +191,8 @@ def summarise_identity(
     r = r_full.reshape(-1)[rows]
     t = tol_arr[rows]
     r_eff = np.where(np.isnan(r), np.inf, r)
-    worst = int(np.argmax(r_eff - t))
+    # the worst row is the one furthest past its own tolerance, relatively
+    worst = int(np.argmax(r_eff / np.where(t > 0, t, np.finfo(float).tiny)))
     violations = int(np.sum(r_eff > t))
     verdict = "violated" if violations else "holds"
     row = int(rows[worst])
