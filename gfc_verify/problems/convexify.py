@@ -2,16 +2,44 @@
 
 Every "stay outside a ball" constraint of the paper has the form
 ``||q - c|| >= r`` with ``q`` affine in the decision variables.  It is
-replaced by the half-plane through the point of the ball boundary nearest
-to the *assumed* point ``q_hat`` (the shifted plan that was exchanged):
+replaced by a half-plane tangent to the ball,
 
-    n^T (q - c) >= r,   n = (q_hat - c) / ||q_hat - c||.
+    n^T (q - c) >= r,   ||n|| = 1,
 
-Because ``||x|| >= n^T x`` for every unit ``n``, the half-plane is an inner
-approximation: any ``q`` it admits satisfies the original constraint.  At
-``q = q_hat`` it holds with the same margin as the original, so the shifted
-candidate, which *is* the assumed trajectory, keeps whatever margin it had
-(see ``proofs/theorem1.md``, "Convexification").
+and, because ``||x|| >= n^T x`` for every unit ``n``, *any* unit normal gives
+an inner approximation: every ``q`` the half-plane admits satisfies the
+original constraint.  What the choice of ``n`` decides is which side of the
+ball the plan is asked to stay on.
+
+Choice of the normal (``proofs/convexification.md``).  Two points are known
+when a row is built: the *assumed* point ``q_hat`` (the shifted plan that was
+exchanged, where the shifted candidate (24)-(25) sits) and a *reference*
+point ``p_ref``, the agent's measured position ``p_i(k)`` (``z(k|k)``, fixed
+by (22.a)), which a safe agent has outside every keep-out region.
+
+* ``||q_hat - c|| >= r`` (the assumed point satisfies the true constraint):
+  ``n = (q_hat - c) / ||q_hat - c||``, the half-plane through the boundary
+  point nearest ``q_hat``.  The candidate meets the row with exactly the
+  margin ``||q_hat - c|| - r >= 0`` it has in the original constraint, which
+  is what the recursive-feasibility argument needs
+  (``proofs/theorem1.md``, "Convexification").
+* ``||q_hat - c|| < r`` (the assumed point is inside: a fast agent whose VO
+  ray point lies past an obstacle, or assumed plans closer than 2R): the
+  normal through ``q_hat`` is meaningless there and flips to the far side as
+  ``q_hat`` crosses the centre, demanding that the plan pass the obstacle on
+  the side the agent has not reached.  Instead the half-plane is tangent at
+  the point where the segment from ``p_ref`` to ``q_hat`` enters the ball
+  (safe-corridor style: the separating plane seen from where the agent is).
+  It contains ``p_ref`` (the segment enters the ball there, so ``p_ref`` is
+  on its outer side) and moves continuously with ``q_hat``: it cannot flip.
+  The candidate violates the true constraint here, so it cannot satisfy any
+  inner approximation; no recursive-feasibility property is lost.
+* ``p_ref`` itself inside the ball (the agent is already in the keep-out
+  region) with ``q_hat`` inside too: ``n = (p_ref - c) / ||p_ref - c||``,
+  the direction the agent would leave by; again no flip through the centre.
+
+Either way the row stays an inner approximation; only the first case is
+the one the paper's proof uses.
 
 For obstacles the distance is horizontal (the cylinder's axis is vertical)
 and the half-plane lives in (x, y); admitting only points outside the
@@ -25,11 +53,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["unit_normals", "ball_exclusion_rows", "cylinder_exclusion_rows"]
+__all__ = [
+    "unit_normals",
+    "tangent_normals",
+    "ball_exclusion_rows",
+    "cylinder_exclusion_rows",
+]
 
-# Direction used when the assumed point sits exactly on the centre, where
-# the nearest boundary point is undefined; any unit vector is valid.
+# Direction used when a point sits exactly on the centre, where the nearest
+# boundary point is undefined; any unit vector is valid.
 _FALLBACK = np.array([1.0, 0.0, 0.0])
+_TINY = 1e-12
 
 
 def unit_normals(q_hat: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -37,11 +71,67 @@ def unit_normals(q_hat: np.ndarray, c: np.ndarray) -> np.ndarray:
     d = q_hat - c
     norm = np.linalg.norm(d, axis=-1, keepdims=True)
     fallback = np.broadcast_to(_FALLBACK[: d.shape[-1]], d.shape)
-    return np.where(norm > 1e-12, d / np.where(norm > 1e-12, norm, 1.0), fallback)
+    return np.where(norm > _TINY, d / np.where(norm > _TINY, norm, 1.0), fallback)
+
+
+def _entry_points(p_ref: np.ndarray, q_hat: np.ndarray, c: np.ndarray, r: np.ndarray):
+    """First point where the segment ``p_ref -> q_hat`` meets the sphere ``||q - c|| = r``.
+
+    Only meaningful where ``p_ref`` is outside and ``q_hat`` inside (then the
+    root ``s`` of ``||p_ref + s (q_hat - p_ref) - c||^2 = r^2`` lies in [0, 1]).
+    """
+    d = q_hat - p_ref
+    w = p_ref - c
+    A = np.sum(d * d, axis=-1)
+    B = np.sum(w * d, axis=-1)
+    C = np.sum(w * w, axis=-1) - r**2  # > 0: p_ref outside
+    disc = np.maximum(B * B - A * C, 0.0)
+    # Smaller root, cancellation-free: s = C / (-B + sqrt(disc)).
+    den = -B + np.sqrt(disc)
+    s = np.where(den > _TINY, C / np.where(den > _TINY, den, 1.0), 0.0)
+    return p_ref + np.clip(s, 0.0, 1.0)[..., None] * d
+
+
+def tangent_normals(
+    q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, p_ref: np.ndarray | None = None
+) -> np.ndarray:
+    """The normals of the module docstring's rule, along the last axis.
+
+    Parameters
+    ----------
+    q_hat, c : ndarray, shape (..., d)
+        Assumed point and centre.
+    r : ndarray, shape (...)
+        Radius of the keep-out ball.
+    p_ref : ndarray, shape (..., d), optional
+        Reference point (the agent's current position).  Without it the
+        normal is always ``(q_hat - c)/||q_hat - c||`` (the rule before issue 9).
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+        Unit normals.
+    """
+    n_hat = unit_normals(q_hat, c)
+    if p_ref is None:
+        return n_hat
+    q_hat, c, p_ref = np.broadcast_arrays(q_hat, c, p_ref)
+    r = np.broadcast_to(np.asarray(r, dtype=float), q_hat.shape[:-1])
+    d_hat = np.linalg.norm(q_hat - c, axis=-1)
+    d_ref = np.linalg.norm(p_ref - c, axis=-1)
+    inside = d_hat < r
+    if not inside.any():
+        return n_hat
+    entry = _entry_points(p_ref, q_hat, c, r)
+    n_entry = unit_normals(entry, c)
+    n_ref = unit_normals(p_ref, c)
+    n = np.where((inside & (d_ref > r))[..., None], n_entry, n_hat)
+    return np.where((inside & (d_ref <= r))[..., None], n_ref, n)
 
 
 def ball_exclusion_rows(
-    q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, S: np.ndarray
+    q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, S: np.ndarray,
+    p_ref: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for ``||S z - c|| >= r`` linearised at ``q_hat``, eq. (10)/(15.b).
 
@@ -53,6 +143,8 @@ def ball_exclusion_rows(
         Required distance (``2R + mu_ij``).
     S : ndarray, shape (..., 3, 6)
         Map from ``z`` to the point ``q``.
+    p_ref : ndarray, shape (..., 3), optional
+        The agent's current position (see :func:`tangent_normals`).
 
     Returns
     -------
@@ -60,17 +152,20 @@ def ball_exclusion_rows(
     b : ndarray, shape (...)
         The rows ``a @ z >= b``.
     """
-    n = unit_normals(q_hat, c)
+    n = tangent_normals(q_hat, c, r, p_ref)
     a = np.einsum("...i,...ij->...j", n, S)
     b = np.einsum("...i,...i->...", n, c) + r
     return a, b
 
 
 def cylinder_exclusion_rows(
-    q_hat_xy: np.ndarray, c_xy: np.ndarray, r: float, S_xy: np.ndarray
+    q_hat_xy: np.ndarray, c_xy: np.ndarray, r: float, S_xy: np.ndarray,
+    p_ref_xy: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for the horizontal distance ``||S_xy z - c_xy|| >= r``, eq. (13)/(15.c)."""
-    n = unit_normals(q_hat_xy, c_xy)
+    r_b = np.broadcast_to(np.asarray(r, dtype=float), np.broadcast_shapes(
+        q_hat_xy.shape[:-1], c_xy.shape[:-1]))
+    n = tangent_normals(q_hat_xy, c_xy, r_b, p_ref_xy)
     a = np.einsum("...i,...ij->...j", n, S_xy)
     b = np.einsum("...i,...i->...", n, c_xy) + r
     return a, b

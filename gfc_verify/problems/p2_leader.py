@@ -21,8 +21,11 @@ the ray (eq. (15)).
 
 Convexification.  (22.f), (22.g), (14.b), (14.c), (15.b) and (15.c) are
 reverse-convex.  Each is replaced by the half-plane through the boundary
-point nearest to the *assumed* point (see :mod:`.convexify`), which admits
-only points that satisfy the original.  The shifted candidate (24)-(25) at
+point nearest to the *assumed* point, or, where the assumed point lies
+inside the keep-out region, by the tangent where the segment from the
+current position z(k) to it enters the region (see :mod:`.convexify` and
+``proofs/convexification.md``); every such half-plane admits only points
+that satisfy the original.  The shifted candidate (24)-(25) at
 ``k+1`` is the assumed trajectory at ``k+1``, so it meets each half-plane
 with the margin it has in the original constraint: for (22.f)
 ``||hat p_i - hat p_j|| - 2R - mu_ij = mu_ij``, which is >= 0 exactly when
@@ -58,7 +61,16 @@ __all__ = [
     "LABEL_UNITS",
     "pairwise_mu",
     "ray_points",
+    "NORMAL_RULES",
+    "DEFAULT_NORMAL_RULE",
 ]
+
+#: Half-plane normal rules of :class:`LeaderProblem` (see :mod:`.convexify`).
+NORMAL_RULES = ("reference", "assumed")
+
+#: Rule used when a problem is built without one (read at construction, so a
+#: test can reproduce the pre-issue-9 artifacts by setting it to "assumed").
+DEFAULT_NORMAL_RULE = "reference"
 
 #: Every constraint family of Problem 2, with its meaning.
 LABELS: dict[str, str] = {
@@ -159,6 +171,13 @@ class LeaderProblem:
         Threat radii r_s of the obstacles (plus any extra safety radius).
     drop : tuple of str
         Constraint families left out (diagnosis runs, ``controller.drop``).
+    normal_rule : {"reference", "assumed"}, optional
+        Half-plane normals (:mod:`.convexify`), default
+        :data:`DEFAULT_NORMAL_RULE`: ``"reference"``
+        switches to the tangent seen from the current position ``z(k)``
+        where the assumed point is inside the keep-out region;
+        ``"assumed"`` is the rule before issue 9 (always through the assumed
+        point), kept to reproduce its artifacts.
     """
 
     def __init__(
@@ -177,7 +196,12 @@ class LeaderProblem:
         n_neighbours: int,
         obstacle_radii,
         drop: tuple[str, ...] = (),
+        normal_rule: str | None = None,
     ) -> None:
+        normal_rule = DEFAULT_NORMAL_RULE if normal_rule is None else normal_rule
+        if normal_rule not in NORMAL_RULES:
+            raise ValueError(f"normal_rule must be one of {NORMAL_RULES}, got {normal_rule!r}")
+        self.normal_rule = normal_rule
         self.G, self.H, self.N = np.asarray(G), np.asarray(H), int(N)
         self.alpha, self.rho, self.P = float(alpha), float(rho), np.asarray(P, dtype=float)
         self.R, self.Ts, self.vo_steps = float(R), float(Ts), int(vo_steps)
@@ -305,6 +329,8 @@ class LeaderProblem:
         assign(self.z_ref, data.z_ref)
         assign(self.u_ref, data.u_ref)
         p_hat = data.z_hat[:, 0:3]
+        # Reference point of the half-plane rule: the measured position z(k).
+        p_ref = data.z0[0:3] if self.normal_rule == "reference" else None
         if self.n_nb:
             p_hat_nb = data.z_hat_nb[:, :, 0:3]  # (n_nb, N+1, 3)
             mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
@@ -312,7 +338,7 @@ class LeaderProblem:
             assign(par["mu"], mu_ij.min(axis=0))
             S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
             a, b = ball_exclusion_rows(
-                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l
+                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref
             )
             assign(par["A_f"], a[:, :N].reshape(-1, 6))
             assign(par["b_f"], b[:, :N].reshape(-1))
@@ -327,7 +353,7 @@ class LeaderProblem:
                 S_t = self._ray_map().reshape(W, 3, 6)
                 a, b = ball_exclusion_rows(
                     np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
-                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)),
+                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)), p_ref,
                 )
                 assign(par["A_15b"], a.reshape(-1, 6))
                 assign(par["b_15b"], b.reshape(-1))
@@ -335,7 +361,8 @@ class LeaderProblem:
             r = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
             S_xy = np.broadcast_to(np.eye(2, 6), (self.n_obs, N + 1, 2, 6))
             a, b = cylinder_exclusion_rows(
-                np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy
+                np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy,
+                None if p_ref is None else p_ref[0:2],
             )
             assign(par["A_g"], a[:, :N].reshape(-1, 6))
             assign(par["b_g"], b[:, :N].reshape(-1))
@@ -351,6 +378,7 @@ class LeaderProblem:
                 a, b = cylinder_exclusion_rows(
                     np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
                     np.broadcast_to(S_t, (self.n_obs, W, 2, 6)),
+                    None if p_ref is None else p_ref[0:2],
                 )
                 assign(par["A_15c"], a.reshape(-1, 6))
                 assign(par["b_15c"], b.reshape(-1))
