@@ -12,9 +12,12 @@ Each step k, every agent (synchronously, one exchange per step):
    its optimal plan and appending the velocity-hold input u^K = v_i*(k+N|k).
 
 A failed solve (any status other than optimal / optimal_inaccurate) is
-recorded with its status; the agent then applies its assumed input (the
-shifted candidate) and an elastic re-solve records which constraint
-families conflict and by how much.  The run always continues.
+recorded with its status; an elastic re-solve records which constraint
+families conflict and by how much, and for an infeasible status
+:func:`gfc_verify.exact.search_exact` classifies the failure as an artifact
+of the convexification or not.  The agent then applies its fallback
+(``controller.fallback``): the assumed plan (the shifted candidate,
+default) or the elastic re-solve's plan.  The run always continues.
 
 Agents may have different horizons (N for leaders, N_f for followers).  A
 receiver needing more steps of a sender's assumed trajectory than the sender
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gfc_verify.exact import ExactSearch, search_exact
 from gfc_verify.model import LinearModel
 from gfc_verify.problems.p1_terminal_leader import TerminalProblem
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, pairwise_mu
@@ -159,6 +163,7 @@ class _StepResult:
     fallback: bool
     solve_time: float
     diagnosis: dict[str, float] | None
+    exact: ExactSearch | None = None
 
 
 class LeaderLaw:
@@ -251,7 +256,7 @@ class LeaderLaw:
         self.problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
-        fallback, cost = False, None
+        fallback, cost, exact = False, None, None
         if solve:
             sol = self.problem.solve()
             status, elapsed = sol.status, sol.solve_time
@@ -260,11 +265,19 @@ class LeaderLaw:
             else:
                 fallback = True
                 diagnosis = self.problem.diagnose()
+                elastic = self.problem.elastic_plan()
+                if status.startswith("infeasible"):
+                    exact = search_exact(
+                        self.problem, data, candidate[0],
+                        (("elastic", None if elastic is None else elastic[0]),),
+                    )
+                if self.c.fallback == "elastic" and elastic is not None:
+                    u_plan, z_plan = elastic
         if cost is None:  # the plan in force was not solved for: price it
             cost, _ = self.problem.evaluate(u_plan, z_plan)
         eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
-            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis
+            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact
         )
 
 
@@ -436,7 +449,14 @@ def simulate(
                 compat["b_ray"][k, a], compat["nu_ray"][k, a] = bnd.b_ray, bnd.nu_ray
                 compat["S"][k, a] = bnd.S
             if res.diagnosis is not None:
-                diagnoses.append(Diagnosis(k, i, res.status, res.diagnosis))
+                ex = res.exact
+                diagnoses.append(Diagnosis(
+                    k, i, res.status, res.diagnosis,
+                    exact_class="" if ex is None else ex.klass,
+                    exact_text="" if ex is None else ex.text,
+                    exact_margins={} if ex is None else dict(ex.margins),
+                    exact_starts=0 if ex is None else ex.n_starts,
+                ))
         # Apply u(k) = u*(k|k) and exchange the shifted plans (one exchange per step).
         for i in ids:
             a, N = index[i], laws[i].horizon

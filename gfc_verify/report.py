@@ -11,7 +11,10 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 ``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
 ``terminal``        Lambda eigenvalues, DARE alternative, SDP certificate
 ``solver``          status counts, Problem 1 status counts, solve-time statistics,
-                    fallbacks and their elastic diagnoses
+                    fallbacks and their elastic diagnoses with the exact-problem
+                    class of each infeasible step, and ``outcomes``: infeasible
+                    steps by class, and the agents that diverged after a
+                    fallback (:func:`fallback_outcomes`)
 ``tolerances``      every tolerance used (``gfc_verify.tolerances.TOLERANCES``)
 ``timings``         wall-clock split: simulate_s, check_s, plot_s
 ``wall_s``          total wall-clock seconds
@@ -30,13 +33,14 @@ import numpy as np
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
-from gfc_verify.tolerances import TOLERANCES
+from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
 from gfc_verify.trace import Trace
 
 __all__ = [
     "REPORT_SCHEMA_VERSION",
     "REQUIRED_KEYS",
     "solver_summary",
+    "fallback_outcomes",
     "groups_summary",
     "terminal_report",
     "build_report",
@@ -67,7 +71,12 @@ def solver_summary(trace: Trace) -> dict:
              "text": f"{lbl} needs {s:.3g} {LABEL_UNITS.get(lbl, '')}".rstrip()}
             for lbl, s in d.worst()
         ]
-        diagnoses.append({"k": d.k, "agent": d.agent, "status": d.status, "needs": needs})
+        entry = {"k": d.k, "agent": d.agent, "status": d.status, "needs": needs}
+        if d.exact_class:
+            entry.update({"exact_class": d.exact_class, "exact_text": d.exact_text,
+                          "exact_margins": dict(d.exact_margins),
+                          "exact_starts": d.exact_starts})
+        diagnoses.append(entry)
     return {
         "status_counts": _counts(trace.status),
         "p1_status_counts": _counts(trace.p1_status),
@@ -77,6 +86,48 @@ def solver_summary(trace: Trace) -> dict:
         "total_solve_s": float(trace.solve_time.sum()),
         "fallbacks": int(trace.fallback.sum()),
         "diagnoses": diagnoses,
+        "outcomes": fallback_outcomes(trace),
+    }
+
+
+def fallback_outcomes(trace: Trace) -> dict:
+    """Infeasible steps by exact-problem class, and divergence after a fallback, apart.
+
+    "Infeasible" counts failed solves whose status is infeasible, split by
+    :mod:`gfc_verify.exact`'s class.  "Diverged" is about what happened
+    next: an agent diverged when, after its first fallback at ``k_f``, its
+    tracking error ``e(k) = ||p_i(k) - p_ir(k)||`` (to its own reference
+    z_ir(k), as its problem saw it) rose above ``DIVERGENCE_RATIO *
+    max(e(k_f), DIVERGENCE_FLOOR)`` and was still at its running maximum at
+    the last step.  A finite run cannot show growth "without bound"; this is
+    the finite-horizon criterion, named in ``gfc_verify.tolerances``.
+    """
+    classes: dict[str, int] = {}
+    infeasible = 0
+    for d in trace.diagnoses:
+        if d.status.startswith("infeasible"):
+            infeasible += 1
+            key = d.exact_class or "not_searched"
+            classes[key] = classes.get(key, 0) + 1
+    diverged = []
+    for a, i in enumerate(trace.agent_ids):
+        fell = np.flatnonzero(trace.fallback[:, a])
+        key = f"z_ref@{int(i)}"
+        if not fell.size or key not in trace.data:
+            continue
+        k_f = int(fell[0])
+        e = np.linalg.norm(trace.z[: trace.n_steps, a, 0:3] - trace.data[key][:, 0, 0:3], axis=1)
+        after = e[k_f:]
+        threshold = DIVERGENCE_RATIO * max(float(e[k_f]), DIVERGENCE_FLOOR)
+        if after.max() > threshold and after[-1] >= after.max():
+            diverged.append({"agent": int(i), "k_first_fallback": k_f,
+                             "error_at_fallback": float(e[k_f]), "error_final": float(e[-1])})
+    return {
+        "infeasible": infeasible,
+        "infeasible_by_class": classes,
+        "fallback_steps": int(trace.fallback.sum()),
+        "diverged": diverged,
+        "divergence_ratio": DIVERGENCE_RATIO,
     }
 
 
@@ -250,9 +301,20 @@ def format_table(report: dict) -> str:
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
         "problems 1, 3   " + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
+    out = s.get("outcomes")
+    if out:
+        by_class = ", ".join(f"{k}: {v}" for k, v in out["infeasible_by_class"].items())
+        div = out["diverged"]
+        lines.append(
+            f"fallbacks       infeasible: {out['infeasible']}"
+            + (f" ({by_class})" if by_class else "")
+            + f"; diverged after a fallback: {len(div)}"
+            + (" (agents " + ", ".join(str(d["agent"]) for d in div) + ")" if div else "")
+        )
     for d in s["diagnoses"][:5]:
         needs = "; ".join(n["text"] for n in d["needs"]) or "elastic re-solve found no slack"
-        lines.append(f"  k={d['k']} agent {d['agent']} {d['status']}: {needs}")
+        exact = f" [{d['exact_text']}]" if d.get("exact_text") else ""
+        lines.append(f"  k={d['k']} agent {d['agent']} {d['status']}{exact}: {needs}")
     if len(s["diagnoses"]) > 5:
         lines.append(f"  ... {len(s['diagnoses']) - 5} more failed steps in the report")
     lines.append(f"wall time       {_fmt(report['wall_s'], 's', 3)}")

@@ -18,6 +18,10 @@ from __future__ import annotations
 
 __all__ = [
     "SOLVER_SETTINGS",
+    "TIGHT_SOLVER_SETTINGS",
+    "EXACT_SEARCH_TARGET",
+    "DIVERGENCE_RATIO",
+    "DIVERGENCE_FLOOR",
     "GEOMETRY_ATOL",
     "COST_ATOL",
     "COST_RTOL",
@@ -32,6 +36,28 @@ SOLVER_SETTINGS: dict[str, float | int] = {
     "tol_feas": 1e-8,
     "max_iter": 200,
 }
+
+#: Clarabel settings of the refinement re-solve (``gfc_verify.certify.tight_resolve``):
+#: gap and feasibility 1e-10, more iterations, and Clarabel's own accuracy
+#: checks on the "reduced" fallback tightened the same way.
+TIGHT_SOLVER_SETTINGS: dict[str, float | int] = {
+    "tol_gap_abs": 1e-10,
+    "tol_gap_rel": 1e-10,
+    "tol_feas": 1e-10,
+    "tol_ktratio": 1e-8,
+    "max_iter": 1000,
+}
+
+#: Margin the exact-problem search (``gfc_verify.exact``) asks of every row
+#: (m or m/s), so that a point it returns is feasible with room rather than
+#: up to SLSQP's own tolerance; acceptance then requires every margin >= 0.
+EXACT_SEARCH_TARGET = 1e-7
+
+#: "Diverged after a fallback" (``gfc_verify.report.fallback_outcomes``): the
+#: tracking error rose above this multiple of its value at the first fallback
+#: (floored at DIVERGENCE_FLOOR metres) and was still rising at the last step.
+DIVERGENCE_RATIO = 10.0
+DIVERGENCE_FLOOR = 1.0
 
 #: Distances and constraint rows (metres, m/s): about 1e3 x solver feasibility.
 GEOMETRY_ATOL = 1e-5

@@ -29,12 +29,24 @@ _FOLLOWER_FIELDS = tuple(f.name for f in fields(FollowerData))
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """Elastic re-solve of a failed step: slack each constraint family needs."""
+    """A failed step: the slack each constraint family needs (elastic re-solve).
+
+    For an infeasible status also the search for a point of the exact
+    non-convex problem (:mod:`gfc_verify.exact`): ``exact_class`` is one of
+    ``gfc_verify.exact.CLASSES`` ("" when no search ran, e.g. for a solver
+    error or a trace written before issue 9), ``exact_text`` its report
+    text, ``exact_margins`` the smallest exact margin per family at the best
+    point found, ``exact_starts`` the starts tried.
+    """
 
     k: int
     agent: int
     status: str
     slacks: dict[str, float]
+    exact_class: str = ""
+    exact_text: str = ""
+    exact_margins: dict[str, float] = field(default_factory=dict)
+    exact_starts: int = 0
 
     def worst(self) -> list[tuple[str, float]]:
         """Families with non-negligible slack, largest first."""
@@ -165,7 +177,9 @@ class Trace:
             "overrides": list(self.overrides),
             "neighbours": {str(k): list(v) for k, v in self.neighbours.items()},
             "diagnoses": [
-                {"k": d.k, "agent": d.agent, "status": d.status, "slacks": d.slacks}
+                {"k": d.k, "agent": d.agent, "status": d.status, "slacks": d.slacks,
+                 "exact_class": d.exact_class, "exact_text": d.exact_text,
+                 "exact_margins": d.exact_margins, "exact_starts": d.exact_starts}
                 for d in self.diagnoses
             ],
         }

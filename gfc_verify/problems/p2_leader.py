@@ -426,6 +426,16 @@ class LeaderProblem:
                 [c for cs in cons.values() for c in cs],
             )
         status, _ = solve_status(self._elastic)
-        if status not in SOLVED:
+        self._elastic_plan = None
+        if status not in SOLVED or self.u.value is None:
             return {}
+        self._elastic_plan = (self.u.value.copy(), self.z.value.copy())
         return {k: float(v.value) for k, v in self._slack.items()}
+
+    def elastic_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(u, z) of the last successful :meth:`diagnose`, None if it failed or never ran.
+
+        The plan minimises the total slack; it meets the dynamics (22.a)-(22.b)
+        and violates each relaxed family by at most its slack.
+        """
+        return getattr(self, "_elastic_plan", None)

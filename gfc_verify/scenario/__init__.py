@@ -18,6 +18,7 @@ from gfc_verify.scenario.load import (
 from gfc_verify.scenario.presets import list_presets, load_preset, preset_text, resolve_scenario
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
+    FALLBACKS,
     DROPPABLE_FAMILIES,
     INITIAL_PLAN_RULES,
     ROLES,
@@ -40,6 +41,7 @@ __all__ = [
     "ROLES",
     "STRATEGIES",
     "COLLISION_SETS",
+    "FALLBACKS",
     "DROPPABLE_FAMILIES",
     "AgentSpec",
     "ControllerSpec",

@@ -132,7 +132,8 @@ def export_toml(scenario: Scenario) -> str:
         lines.append(f"N_f = {c.N_f}")
     lines += [f"strategy = {_string(c.strategy)}",
               f"collision_set = {_string(c.collision_set)}",
-              "drop = [" + ", ".join(_string(family) for family in c.drop) + "]"]
+              "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
+              f"fallback = {_string(c.fallback)}"]
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 

@@ -21,6 +21,7 @@ import numpy as np
 from gfc_verify.scenario.expr import Expr, ExprError
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
+    FALLBACKS,
     DROPPABLE_FAMILIES,
     INITIAL_PLAN_RULES,
     ROLES,
@@ -58,7 +59,8 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "model": (("tau_v", "Ts", "v_max", "u_max"), ()),
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
-        ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop"),
+        ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
+         "fallback"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -408,6 +410,7 @@ def _controller(value: object) -> ControllerSpec:
             table.get("collision_set", "paper"), "controller.collision_set", COLLISION_SETS
         ),
         drop=_drop(table.get("drop", [])),
+        fallback=_string(table.get("fallback", "shifted"), "controller.fallback", FALLBACKS),
     )
 
 

@@ -21,6 +21,7 @@ __all__ = [
     "ROLES",
     "STRATEGIES",
     "COLLISION_SETS",
+    "FALLBACKS",
     "DROPPABLE_FAMILIES",
     "ModelSpec",
     "ControllerSpec",
@@ -57,6 +58,12 @@ STRATEGIES = ("member", "group")
 #: every communication neighbour, whatever its role.  Either way only agents
 #: that communicate (topology.communication) can be avoided.
 COLLISION_SETS = ("paper", "communication")
+
+#: What an agent applies after a failed solve (not in the paper, a modelling
+#: choice): "shifted" = its assumed plan, the shifted candidate (24)-(25);
+#: "elastic" = the plan of the elastic re-solve, which minimises the total
+#: constraint violation (slack per family) with the dynamics kept exact.
+FALLBACKS = ("shifted", "elastic")
 
 #: Constraint families a diagnosis run may drop (``controller.drop``); the
 #: definitional (22.a)-(22.b) cannot be dropped.
@@ -97,6 +104,7 @@ class ControllerSpec:
     strategy: str = "member"  # follower law, see STRATEGIES
     collision_set: str = "paper"  # see COLLISION_SETS
     drop: tuple[str, ...] = ()  # constraint families removed (diagnosis runs only)
+    fallback: str = "shifted"  # see FALLBACKS
 
     @property
     def follower_horizon(self) -> int:
