@@ -9,14 +9,15 @@ held against the paper, :func:`search_exact` looks for a point of the
 not half-planes), with the same data, the dynamics eliminated (z is the
 rollout of u from z(k), so (22.a)-(22.b) hold by construction).
 
-Method: SLSQP (``scipy.optimize.minimize``) on ``min ||u - u_start||^2``
-subject to ``margin_r(u) >= target`` for every row (``target`` =
-:data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET`, a little inside, so
-that a point found is feasible with room rather than up to SLSQP's own
-tolerance), from several starts: the shifted candidate (24)-(25) first, the
-elastic re-solve's plan, braking (u = 0), holding the current velocity, and
-seeded random inputs in the box U.  A point is accepted only if every exact
-margin, re-evaluated afterwards, is >= 0.
+Method (:func:`search_exact`): from several starts -- the shifted candidate
+(24)-(25) first, the elastic re-solve's plan, braking (u = 0), holding the
+current velocity, and seeded random inputs in the box U -- L-BFGS-B inside
+the box minimises the squared shortfalls of every exact margin below
+``target`` = :data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET` (a little
+inside, so a point found is feasible with room, not up to the optimiser's
+tolerance); if no start succeeds, SLSQP (``min ||u - u_best||^2`` subject
+to the margins) polishes the best point once.  A point is accepted only if
+every exact margin, re-evaluated afterwards, is >= 0.
 
 Classes (:data:`CLASSES`):
 
@@ -78,39 +79,53 @@ class ExactRows:
     The states are the rollout ``z = Phi z(k) + Gamma u`` of eq. (3), so the
     equalities (22.a)-(22.b) hold by construction and only inequalities
     remain; each family's rows are ``sign ||C u + e|| + const`` (a box row
-    is the one-dimensional case).
+    is the one-dimensional case).  Rows are evaluated in one block per
+    dimension; :attr:`labels` names every row.
     """
 
     blocks: tuple[_Block, ...]
     N: int
     u_max: np.ndarray
+    labels: tuple[str, ...] = ()
+    _merged: tuple = field(default=(), repr=False)
+
+    @classmethod
+    def build(cls, blocks: list[_Block], N: int, u_max: np.ndarray) -> ExactRows:
+        merged, labels = [], []
+        for d in sorted({b.C.shape[1] for b in blocks}):
+            bs = [b for b in blocks if b.C.shape[1] == d]
+            merged.append((np.concatenate([b.C for b in bs]), np.concatenate([b.e for b in bs]),
+                           np.concatenate([b.sign for b in bs]),
+                           np.concatenate([b.const for b in bs])))
+            labels += [b.label for b in bs for _ in range(b.C.shape[0])]
+        return cls(tuple(blocks), N, u_max, tuple(labels), tuple(merged))
+
+    def _eval(self, u: np.ndarray, jac: bool):
+        x = np.ravel(u)
+        ms, js = [], []
+        for C, e, sign, const in self._merged:
+            w = np.einsum("rdk,k->rd", C, x) + e
+            n = np.sqrt(np.einsum("rd,rd->r", w, w))
+            ms.append(sign * n + const)
+            if jac:
+                unit = w / np.where(n > 0, n, 1.0)[:, None]
+                js.append(sign[:, None] * np.einsum("rd,rdk->rk", unit, C))
+        return np.concatenate(ms), (np.vstack(js) if jac else None)
 
     def margins(self, u: np.ndarray) -> np.ndarray:
-        """All row margins at ``u`` (shape (N, 3) or flat), concatenated in block order."""
-        x = np.ravel(u)
-        return np.concatenate([self._block(b, x)[0] for b in self.blocks])
+        """All row margins at ``u`` (shape (N, 3) or flat), named by :attr:`labels`."""
+        return self._eval(u, False)[0]
 
     def jacobian(self, u: np.ndarray) -> np.ndarray:
-        x = np.ravel(u)
-        return np.vstack([self._block(b, x)[1] for b in self.blocks])
+        return self._eval(u, True)[1]
 
     def by_label(self, u: np.ndarray) -> dict[str, float]:
         """Smallest margin of each family at ``u``."""
-        x = np.ravel(u)
+        m = self.margins(u)
         out: dict[str, float] = {}
-        for b in self.blocks:
-            m = self._block(b, x)[0]
-            if m.size:
-                out[b.label] = min(out.get(b.label, np.inf), float(m.min()))
+        for label, v in zip(self.labels, m, strict=True):
+            out[label] = min(out.get(label, np.inf), float(v))
         return out
-
-    @staticmethod
-    def _block(b: _Block, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        w = np.einsum("rdk,k->rd", b.C, x) + b.e
-        n = np.linalg.norm(w, axis=1)
-        unit = w / np.where(n > 0, n, 1.0)[:, None]
-        jac = b.sign[:, None] * np.einsum("rd,rdk->rk", unit, b.C)
-        return b.sign * n + b.const, jac
 
 
 def _condensed(G: np.ndarray, H: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -206,7 +221,7 @@ def exact_rows(problem: LeaderProblem, data: LeaderData) -> ExactRows:
             M = problem._hold_maps().reshape(W, 6, 6)
             add("(32)", np.einsum("tij,jk->tik", M, Gam[N]),
                 np.einsum("tij,j->ti", M, z_free[N]) - M @ data.z_hat[N], -1.0, bnd.nu_ray)
-    return ExactRows(tuple(blocks), N, np.asarray(problem.u_max, dtype=float))
+    return ExactRows.build(blocks, N, np.asarray(problem.u_max, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -256,6 +271,13 @@ def _starts(rows: ExactRows, data: LeaderData, candidate, extra, n_random, seed)
     return out
 
 
+def _penalty(x: np.ndarray, rows: ExactRows) -> tuple[float, np.ndarray]:
+    """Sum of squared shortfalls below the target margin, and its gradient."""
+    m, J = rows._eval(x, True)
+    short = np.maximum(EXACT_SEARCH_TARGET - m, 0.0)
+    return float(short @ short), -2.0 * (short @ J)
+
+
 def search_exact(
     problem: LeaderProblem,
     data: LeaderData,
@@ -263,9 +285,15 @@ def search_exact(
     extra_starts: tuple[tuple[str, np.ndarray | None], ...] = (),
     n_random: int = 2,
     seed: int = 0,
-    maxiter: int = 100,
+    maxiter: int = 200,
 ) -> ExactSearch:
     """Look for a feasible point of the exact problem behind ``problem`` with ``data``.
+
+    From each start, L-BFGS-B (inside the input box) minimises the sum of
+    squared shortfalls of the exact margins below
+    :data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET`; a start whose result
+    has every exact margin >= 0 ends the search.  If none does, SLSQP polishes
+    the best point (``min ||u - u_best||^2`` subject to the margins) once.
 
     Parameters
     ----------
@@ -281,7 +309,7 @@ def search_exact(
         Seeded uniform random starts in the input box.
     seed : int
     maxiter : int
-        SLSQP iterations per start.
+        Iterations per start.
 
     Returns
     -------
@@ -289,34 +317,40 @@ def search_exact(
     """
     rows = exact_rows(problem, data)
     starts = _starts(rows, data, candidate, extra_starts, n_random, seed)
-    bounds = [(-b, b) for b in np.tile(rows.u_max, rows.N)]
+    box = np.tile(rows.u_max, rows.N)
+    bounds = list(zip(-box, box, strict=True))
     best = (-np.inf, "", None)
+
+    def found(q, name, x, m):
+        return ExactSearch("convexification_only", CLASS_TEXT["convexification_only"],
+                           q, name, x.reshape(rows.N, 3), m, rows.by_label(x))
+
     for q, (name, u0) in enumerate(starts, start=1):
-        x0 = np.clip(np.ravel(u0), -np.tile(rows.u_max, rows.N), np.tile(rows.u_max, rows.N))
-        m0 = rows.margins(x0)
-        if m0.min() >= 0.0:  # the start itself is exactly feasible
-            x = x0
-        else:
-            res = minimize(
-                lambda x, x0=x0: 0.5 * float((x - x0) @ (x - x0)),
-                x0,
-                jac=lambda x, x0=x0: x - x0,
-                method="SLSQP",
-                bounds=bounds,
-                constraints=[{"type": "ineq",
-                              "fun": lambda x: rows.margins(x) - EXACT_SEARCH_TARGET,
-                              "jac": rows.jacobian}],
-                options={"maxiter": maxiter, "ftol": 1e-10},
-            )
-            x = np.clip(res.x, -np.tile(rows.u_max, rows.N), np.tile(rows.u_max, rows.N))
+        x = np.clip(np.ravel(u0), -box, box)
+        if rows.margins(x).min() < 0.0:
+            res = minimize(_penalty, x, args=(rows,), jac=True, method="L-BFGS-B",
+                           bounds=bounds, options={"maxiter": maxiter})
+            x = np.clip(res.x, -box, box)
         m = float(rows.margins(x).min())
+        if m >= 0.0:
+            return found(q, name, x, m)
         if m > best[0]:
             best = (m, name, x)
-        if m >= 0.0:
-            return ExactSearch("convexification_only", CLASS_TEXT["convexification_only"],
-                               q, name, x.reshape(rows.N, 3), m, rows.by_label(x))
-    m, name, x = best
+    m, name, x0 = best
+    res = minimize(
+        lambda x: 0.5 * float((x - x0) @ (x - x0)), x0, jac=lambda x: x - x0,
+        method="SLSQP", bounds=bounds,
+        constraints=[{"type": "ineq", "fun": lambda x: rows.margins(x) - EXACT_SEARCH_TARGET,
+                      "jac": rows.jacobian}],
+        options={"maxiter": 50},
+    )
+    x = np.clip(res.x, -box, box)
+    m_pol = float(rows.margins(x).min())
+    if m_pol >= 0.0:
+        return found(len(starts), f"{name}+slsqp", x, m_pol)
+    if m_pol > m:
+        m, x0 = m_pol, x
     return ExactSearch(
         "exact_not_found", CLASS_TEXT["exact_not_found"].format(n=len(starts)), len(starts),
-        "", x.reshape(rows.N, 3), m, rows.by_label(x),
+        "", x0.reshape(rows.N, 3), m, rows.by_label(x0),
     )

@@ -1,0 +1,869 @@
+"""Certified numbers from an approximate solve: brackets on J*, row margins, exact re-checks.
+
+A verdict near zero is only as good as the solve behind it.  This module
+turns one Clarabel solve of Problem 2, 4 or 5 into statements that no
+rounding and no solver tolerance can overturn (derivations in
+``proofs/certification.md``):
+
+* :func:`bracket` -- a rigorous interval ``[lower, upper]`` containing the
+  optimal value J* of the convex problem as it was posed (the CVXPY model
+  with its parameter values), after Jansson's method for conic programs
+  (VSDP): the lower bound is the Lagrangian at the solver's point with the
+  solver's multipliers, corrected for their dual infeasibility with the
+  a-priori box |u| <= u_max (the equality multipliers are chosen exactly so
+  that no a-priori bound on the states is needed); the upper bound is the
+  cost of a point whose feasibility is checked in exact arithmetic (the
+  solver's inputs clipped to the box, the states rolled out exactly, or the
+  same for a re-solve with every row tightened).  All sums are evaluated in
+  :class:`fractions.Fraction` from the float data, so the bracket is exact
+  for that data; the final float is rounded outward.
+* :func:`tight_resolve` -- the refinement re-solve at
+  :data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`.
+* :func:`eta_interval`, :func:`lyapunov_interval` -- eta (21)/(35) at the
+  exact optimum and the margin of (26)/(41), propagated from brackets.
+* :func:`row_check` -- every constraint row of a candidate decided exactly
+  (linear rows exactly, second-order cones by comparing squares), with the
+  float margin and its error bound; :func:`compatibility_signs` (11),
+  :func:`pair_distance_signs` (12) and :func:`formation_sides` (40) decide
+  the paper's polynomial and square-root inequalities exactly from
+  recorded data.
+
+Nothing here is wired into the claim checkers; each function takes a
+problem with its data set (``problem.set_data(data)``) or plain arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import cvxpy as cp
+import numpy as np
+
+from gfc_verify.problems.p2_leader import LeaderProblem
+from gfc_verify.problems.p4_follower_member import FollowerProblem
+from gfc_verify.problems.solver import SOLVED
+from gfc_verify.tolerances import SOLVER_SETTINGS, TIGHT_SOLVER_SETTINGS
+
+__all__ = [
+    "Interval",
+    "RowModel",
+    "row_model",
+    "Bracket",
+    "bracket",
+    "TightSolve",
+    "tight_resolve",
+    "eta_interval",
+    "lyapunov_interval",
+    "verdict_of",
+    "RowCheck",
+    "row_check",
+    "sign_sqrt_sum",
+    "compatibility_signs",
+    "pair_distance_signs",
+    "formation_sides",
+]
+
+F0 = Fraction(0)
+
+
+# ------------------------------------------------------------------ rounding
+def _down(q: Fraction) -> float:
+    """The largest float <= q."""
+    f = float(q)
+    return f if Fraction(f) <= q else math.nextafter(f, -math.inf)
+
+
+def _up(q: Fraction) -> float:
+    """The smallest float >= q."""
+    f = float(q)
+    return f if Fraction(f) >= q else math.nextafter(f, math.inf)
+
+
+def _fr(a) -> list:
+    """Exact Fractions of a float array (nested lists, same shape)."""
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim == 0:
+        return Fraction(float(arr))
+    return [_fr(x) for x in arr]
+
+
+def _dot(a, b) -> Fraction:
+    return sum((x * y for x, y in zip(a, b, strict=True)), F0)
+
+
+def _matvec(M, x) -> list:
+    return [_dot(row, x) for row in M]
+
+
+def _sign(q) -> int:
+    return (q > 0) - (q < 0)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A closed interval ``[lo, hi]`` of the real line (``lo <= hi``)."""
+
+    lo: float
+    hi: float
+
+    def __add__(self, other: Interval) -> Interval:
+        return Interval(math.nextafter(self.lo + other.lo, -math.inf),
+                        math.nextafter(self.hi + other.hi, math.inf))
+
+    def __neg__(self) -> Interval:
+        return Interval(-self.hi, -self.lo)
+
+    def __sub__(self, other: Interval) -> Interval:
+        return self + (-other)
+
+    @property
+    def width(self) -> float:
+        return self.hi - self.lo
+
+    def __contains__(self, x: float) -> bool:
+        return self.lo <= x <= self.hi
+
+
+def verdict_of(margin: Interval) -> str:
+    """``"holds"`` if the whole interval is > 0, ``"violated"`` if < 0, else ``"within_precision"``."""
+    if margin.lo > 0:
+        return "holds"
+    if margin.hi < 0:
+        return "violated"
+    return "within_precision"
+
+
+# ------------------------------------------------------------------ the model
+@dataclass(frozen=True)
+class _Cone:
+    """``||F (x[idx] - g) - h|| <= r`` (a box row is the case d = 1)."""
+
+    label: str
+    idx: np.ndarray
+    F: np.ndarray
+    g: np.ndarray
+    h: np.ndarray
+    r: float
+
+
+@dataclass(frozen=True)
+class _Linear:
+    """``a @ x[idx] >= b`` (a convexified half-plane)."""
+
+    label: str
+    idx: np.ndarray
+    a: np.ndarray
+    b: float
+
+
+@dataclass(frozen=True)
+class RowModel:
+    """The solved convex problem, as data: what :func:`bracket` and :func:`row_check` evaluate.
+
+    The variable is ``x = [u.ravel(), z.ravel()]`` (row-major ``u`` (N, 3),
+    ``z`` (N+1, 6)).  Objective ``sum_t w_t ||F_t (x[idx_t] - g_t)||^2``;
+    equalities ``z(0) = z0`` and ``z(l+1) = G z(l) + H u(l)`` (22.a)-(22.b);
+    rows in :attr:`cones` and :attr:`linear`, in the order of the CVXPY
+    constraint's own entries (so duals map one to one).  Built from the
+    problem's Parameter values and constants, i.e. exactly the problem the
+    solver received before CVXPY's reformulation.
+    """
+
+    N: int
+    G: np.ndarray
+    H: np.ndarray
+    z0: np.ndarray
+    objective: tuple[tuple[float, np.ndarray, np.ndarray, np.ndarray], ...]
+    cones: tuple[_Cone, ...]
+    linear: tuple[_Linear, ...]
+    u_max: np.ndarray | None  # the a-priori box, None when (22.d) is dropped
+
+    @property
+    def n(self) -> int:
+        return 3 * self.N + 6 * (self.N + 1)
+
+    def u_cols(self, l: int) -> np.ndarray:
+        return np.arange(3 * l, 3 * l + 3)
+
+    def z_cols(self, l: int, sl: slice = slice(0, 6)) -> np.ndarray:
+        return 3 * self.N + 6 * l + np.arange(6)[sl]
+
+    def stack(self, u: np.ndarray, z: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.ravel(u), np.ravel(z)])
+
+    def labels(self) -> list[str]:
+        """Family label of every row, cones first then linear rows."""
+        return [c.label for c in self.cones] + [r.label for r in self.linear]
+
+
+def _value(p) -> np.ndarray:
+    return np.asarray(p.value, dtype=float)
+
+
+def row_model(problem: LeaderProblem) -> RowModel:
+    """The :class:`RowModel` of ``problem`` with its current data (after ``set_data``)."""
+    N, W = problem.N, problem.vo_steps
+    par, cons = problem.par, problem.constraints
+    probe = RowModel(N, problem.G, problem.H, _value(problem.z0), (), (), (), None)
+    u_cols, z_cols = probe.u_cols, probe.z_cols
+    z_ref, u_ref = _value(problem.z_ref), _value(problem.u_ref)
+    eye6, eye3 = np.eye(6), np.eye(3)
+    obj = [(problem.alpha, eye6, z_cols(l), z_ref[l]) for l in range(N)]
+    obj += [(problem.rho, eye3, u_cols(l), u_ref[l]) for l in range(N)]
+    obj.append((1.0, problem._P_half, z_cols(N), z_ref[N]))
+    if isinstance(problem, FollowerProblem) and problem.n_form:
+        target = _value(par["form_target"]).reshape(problem.n_form, N, 6)
+        obj += [(problem.beta, eye6, z_cols(l), target[j, l])
+                for j in range(problem.n_form) for l in range(N)]
+
+    cones: list[_Cone] = []
+    linear: list[_Linear] = []
+    one = np.ones((1, 1))
+
+    def cone(label, idx, F, g, h, r):
+        cones.append(_Cone(label, np.asarray(idx), np.atleast_2d(F), np.asarray(g, float),
+                           np.asarray(h, float), float(r)))
+
+    if "(22.c)" in cons:
+        for l in range(N):
+            for a in range(3):
+                cone("(22.c)", z_cols(l)[3 + a : 4 + a], one, [0.0], [0.0], problem.v_max[a])
+    if "(22.d)" in cons:
+        for l in range(N):
+            for a in range(3):
+                cone("(22.d)", u_cols(l)[a : a + 1], one, [0.0], [0.0], problem.u_max[a])
+    ray_map = problem._ray_map().reshape(W, 3, 6) if W else None
+    if "(22.e)" in cons:
+        p_hat, mu = _value(par["p_hat"]), _value(par["mu"])
+        for l in range(N):
+            cone("(22.e)", z_cols(l, slice(0, 3)), eye3, p_hat[l], np.zeros(3), mu[l])
+
+    def half_planes(label, A, b, cols_of_row):
+        A, b = _value(A), _value(b).reshape(-1)
+        for r in range(b.size):
+            linear.append(_Linear(label, cols_of_row(r), A.reshape(b.size, 6)[r], float(b[r])))
+
+    if "(22.f)" in cons:
+        half_planes("(22.f)", par["A_f"], par["b_f"], lambda r: z_cols(r % N))
+    if "(22.g)" in cons:
+        half_planes("(22.g)", par["A_g"], par["b_g"], lambda r: z_cols(r % N))
+    if "(14.a)" in cons:
+        cone("(14.a)", z_cols(N, slice(0, 3)), eye3, _value(par["p_hat"])[N], np.zeros(3),
+             _value(par["mu"])[N])
+    if "(14.b)" in cons:
+        half_planes("(14.b)", par["A_14b"], par["b_14b"], lambda r: z_cols(N))
+    if "(14.c)" in cons:
+        half_planes("(14.c)", par["A_14c"], par["b_14c"], lambda r: z_cols(N))
+    if "(15.a)" in cons:
+        ray_hat, mu_ray = _value(par["ray_hat"]).reshape(W, 3), _value(par["mu_ray"])
+        for t in range(W):
+            cone("(15.a)", z_cols(N), ray_map[t], np.zeros(6), ray_hat[t], mu_ray[t])
+    if "(15.b)" in cons:
+        half_planes("(15.b)", par["A_15b"], par["b_15b"], lambda r: z_cols(N))
+    if "(15.c)" in cons:
+        half_planes("(15.c)", par["A_15c"], par["b_15c"], lambda r: z_cols(N))
+    if "(30)" in cons:
+        z_hat, nu = _value(par["z_hat"]), _value(par["nu"])
+        for l in range(N):
+            cone("(30)", z_cols(l), eye6, z_hat[l], np.zeros(6), nu[0])
+    if "(31)" in cons:
+        cone("(31)", z_cols(N), eye6, _value(par["z_hat"])[N], np.zeros(6),
+             _value(par["nu"])[1])
+    if "(32)" in cons:
+        maps = problem._hold_maps().reshape(W, 6, 6)
+        hat = _value(par["ray_state_hat"]).reshape(W, 6)
+        nu_ray = _value(par["nu_ray"])
+        for t in range(W):
+            cone("(32)", z_cols(N), maps[t], np.zeros(6), hat[t], nu_ray[t])
+    u_max = np.asarray(problem.u_max, float) if "(22.d)" in cons else None
+    return RowModel(N, problem.G, problem.H, _value(problem.z0), tuple(obj), tuple(cones),
+                    tuple(linear), u_max)
+
+
+# ------------------------------------------------------- exact evaluations
+def _objective(model: RowModel, x: list) -> tuple[Fraction, list]:
+    """J(x) and its gradient, exactly."""
+    J, grad = F0, [F0] * model.n
+    for w, F, idx, g in model.objective:
+        wq = Fraction(float(w))
+        d = [x[i] - gi for i, gi in zip(idx, _fr(g), strict=True)]
+        Fq = _fr(F)
+        arg = _matvec(Fq, d)
+        J += wq * _dot(arg, arg)
+        for col, i in enumerate(idx):
+            grad[i] += 2 * wq * sum((Fq[r][col] * arg[r] for r in range(len(arg))), F0)
+    return J, grad
+
+
+def _cone_arg(c: _Cone, x: list) -> list:
+    d = [x[i] - gi for i, gi in zip(c.idx, _fr(c.g), strict=True)]
+    return [a - hi for a, hi in zip(_matvec(_fr(c.F), d), _fr(c.h), strict=True)]
+
+
+def _rollout(model: RowModel, u: list) -> list:
+    """States z(0..N) of exact rational inputs, flattened."""
+    Gq, Hq = _fr(model.G), _fr(model.H)
+    z = _fr(model.z0)
+    out = list(z)
+    for l in range(model.N):
+        ul = u[3 * l : 3 * l + 3]
+        z = [a + b for a, b in zip(_matvec(Gq, z), _matvec(Hq, ul), strict=True)]
+        out += z
+    return out
+
+
+def _violations(model: RowModel, x: list) -> tuple[Fraction, Fraction]:
+    """(largest linear-row violation, largest cone violation in squared form) at x, exactly."""
+    worst_lin, worst_cone = F0, F0
+    for row in model.linear:
+        m = _dot(_fr(row.a), [x[i] for i in row.idx]) - Fraction(row.b)
+        worst_lin = max(worst_lin, -m)
+    for c in model.cones:
+        w = _cone_arg(c, x)
+        r = Fraction(c.r)
+        excess = _dot(w, w) - r * r if r >= 0 else _dot(w, w) + r * r + 1
+        worst_cone = max(worst_cone, excess)
+    return worst_lin, worst_cone
+
+
+def _equality_residual(model: RowModel, x: list) -> tuple[list, list]:
+    """(z0 - z(0), [G z(l) + H u(l) - z(l+1) for l < N]) exactly."""
+    Gq, Hq = _fr(model.G), _fr(model.H)
+    N = model.N
+    z = [x[3 * N + 6 * l : 3 * N + 6 * l + 6] for l in range(N + 1)]
+    r0 = [a - b for a, b in zip(_fr(model.z0), z[0], strict=True)]
+    dyn = []
+    for l in range(N):
+        nxt = [a + b for a, b in zip(_matvec(Gq, z[l]), _matvec(Hq, x[3 * l : 3 * l + 3]),
+                                     strict=True)]
+        dyn.append([a - b for a, b in zip(nxt, z[l + 1], strict=True)])
+    return r0, dyn
+
+
+# ------------------------------------------------------------ the bracket
+@dataclass(frozen=True)
+class Bracket:
+    """A rigorous bracket ``lower <= J* <= upper`` of one solve (:func:`bracket`).
+
+    Attributes
+    ----------
+    status : str
+        Status of the solve the bracket is built from.
+    value : float
+        The solver's optimal value (nan unless solved).
+    lower : float
+        Lower bound on J* (-inf when none could be derived).
+    upper : float
+        Upper bound on J* (+inf when no point was certified feasible).
+    upper_source : str
+        ``"solution"`` (the solver's inputs, clipped and rolled out, are
+        exactly feasible), ``"tightened"`` (same for a re-solve with every
+        row tightened by ``delta``) or ``"none"``.
+    dual_residual : float
+        Largest |d L / d u| at the solver's point (what the box corrects).
+    box_correction : float
+        The correction subtracted for it (sum_i |g_i| * max distance to the box).
+    primal_violation : float
+        Largest violation (m, m/s) of any row by the solver's own (u, z).
+    u_upper : ndarray or None
+        The certified feasible inputs whose cost is ``upper``.
+    delta : float
+        Tightening used for ``"tightened"`` (0 otherwise).
+    """
+
+    status: str
+    value: float
+    lower: float
+    upper: float
+    upper_source: str
+    dual_residual: float = math.nan
+    box_correction: float = math.nan
+    primal_violation: float = math.nan
+    u_upper: np.ndarray | None = field(default=None, repr=False)
+    delta: float = 0.0
+
+    @property
+    def width(self) -> float:
+        return self.upper - self.lower
+
+    @property
+    def interval(self) -> Interval:
+        return Interval(self.lower, self.upper)
+
+    def __contains__(self, x: float) -> bool:
+        return self.lower <= x <= self.upper
+
+
+def _solve_with_duals(problem: LeaderProblem, settings: dict):
+    """Solve through CVXPY (the DPP path: the compiled path writes no duals)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            problem.problem.solve(solver=cp.CLARABEL, warm_start=False, **settings)
+            status = str(problem.problem.status)
+        except cp.error.SolverError:
+            return "solver_error", None, None, None
+    if status not in SOLVED or problem.u.value is None:
+        return status, None, None, None
+    duals = {label: np.concatenate([np.ravel(np.asarray(c.dual_value, dtype=float))
+                                    for c in cs])
+             for label, cs in problem.constraints.items()
+             if label not in ("(22.a)", "(22.b)")}
+    return status, problem.u.value.copy(), problem.z.value.copy(), duals
+
+
+def _lower_bound(model: RowModel, u: np.ndarray, z: np.ndarray, duals: dict):
+    """Jansson's bound: L(x_hat) + min over the box of grad_u L (u - u_hat), exactly."""
+    N = model.N
+    x = _fr(model.stack(u, z))
+    J, grad = _objective(model, x)
+    L = J
+    per_label: dict[str, int] = {}
+
+    def multiplier(label):
+        q = per_label.get(label, 0)
+        per_label[label] = q + 1
+        d = duals.get(label)
+        return Fraction(max(0.0, float(d[q]))) if d is not None and q < d.size else F0
+
+    for c in model.cones:
+        lam = multiplier(c.label)
+        if lam == 0:
+            continue
+        w = _cone_arg(c, x)
+        wf = np.array([float(v) for v in w])
+        nrm = float(np.linalg.norm(wf))
+        y = _fr(float(lam) * wf / nrm) if nrm > 0 else [F0] * len(w)
+        ss = _dot(y, y)
+        if ss > lam * lam:  # rounding left ||y|| > lam: scale down exactly
+            r = Fraction(math.sqrt(float(ss)))
+            while r * r < ss:
+                r *= 1 + Fraction(1, 2**50)
+            y = [v * lam / r for v in y]
+        L += _dot(y, w) - lam * Fraction(c.r)
+        Fq = _fr(c.F)
+        for col, i in enumerate(c.idx):
+            grad[i] += sum((Fq[r][col] * y[r] for r in range(len(y))), F0)
+    for row in model.linear:
+        lam = multiplier(row.label)
+        if lam == 0:
+            continue
+        aq = _fr(row.a)
+        L += lam * (Fraction(row.b) - _dot(aq, [x[i] for i in row.idx]))
+        for col, i in enumerate(row.idx):
+            grad[i] -= lam * aq[col]
+    # Equality multipliers: chosen so that dL/dz = 0 exactly (the adjoint
+    # recursion), so the states need no a-priori bound.
+    Gq, Hq = _fr(model.G), _fr(model.H)
+    GT = [list(col) for col in zip(*Gq, strict=True)]
+    HT = [list(col) for col in zip(*Hq, strict=True)]
+    zc = [grad[3 * N + 6 * l : 3 * N + 6 * l + 6] for l in range(N + 1)]
+    nu = [None] * (N + 1)
+    nu[N] = zc[N]
+    for l in range(N - 1, -1, -1):
+        nu[l] = [a + b for a, b in zip(zc[l], _matvec(GT, nu[l + 1]), strict=True)]
+    r0, dyn = _equality_residual(model, x)
+    L += _dot(nu[0], r0) + sum((_dot(nu[l + 1], dyn[l]) for l in range(N)), F0)
+    g_u = []
+    for l in range(N):
+        g_u += [a + b for a, b in zip(grad[3 * l : 3 * l + 3], _matvec(HT, nu[l + 1]),
+                                      strict=True)]
+    residual = max((abs(float(g)) for g in g_u), default=0.0)
+    if model.u_max is None:
+        return (-math.inf if residual > 0 else _down(L)), residual, math.inf
+    box = _fr(np.tile(model.u_max, N))
+    correction = F0
+    for g, ui, b in zip(g_u, x[: 3 * N], box, strict=True):
+        correction += max(g * (-b - ui), g * (b - ui)) if g else F0
+    return _down(L - correction), residual, _up(correction)
+
+
+def _certify_point(model: RowModel, u: np.ndarray):
+    """(exact cost, inputs) of ``u`` clipped to the box and rolled out, if exactly feasible."""
+    if model.u_max is not None:
+        u = np.clip(u, -model.u_max, model.u_max)
+    uq = _fr(np.ravel(u))
+    x = uq + _rollout(model, uq)
+    lin, cone = _violations(model, x)
+    if lin > 0 or cone > 0:
+        return None
+    return _objective(model, x)[0], np.asarray(u, dtype=float).reshape(model.N, 3)
+
+
+def _tightened_solve(model: RowModel, delta: float):
+    """Re-solve the row model with every inequality tightened by ``delta``; inputs or None.
+
+    Vectorised (one cone block per dimension, one linear block) so that CVXPY
+    compiles it quickly; its objective is J up to rounding, which does not
+    matter: the point it returns is certified and priced exactly afterwards.
+    """
+    N, n = model.N, model.n
+    if any(c.r - delta < 0 for c in model.cones):
+        return None
+    u = cp.Variable((N, 3))
+    z = cp.Variable((N + 1, 6))
+    x = cp.hstack([cp.vec(u, order="C"), cp.vec(z, order="C")])
+
+    def selector(idx):
+        S = np.zeros((len(idx), n))
+        S[np.arange(len(idx)), idx] = 1.0
+        return S
+
+    rows_obj = [np.sqrt(w) * F @ selector(idx) for w, F, idx, g in model.objective]
+    offs_obj = [np.sqrt(w) * F @ g for w, F, idx, g in model.objective]
+    cost = cp.sum_squares(np.vstack(rows_obj) @ x - np.concatenate(offs_obj))
+    cons = [z[0] == model.z0, z[1:].T == model.G @ z[:N].T + model.H @ u.T]
+    by_dim: dict[int, list[_Cone]] = {}
+    for c in model.cones:
+        by_dim.setdefault(c.F.shape[0], []).append(c)
+    for d, cs in by_dim.items():
+        M = np.vstack([c.F @ selector(c.idx) for c in cs])
+        off = np.concatenate([c.F @ c.g + c.h for c in cs])
+        r = np.array([c.r - delta for c in cs])
+        cons.append(cp.norm(cp.reshape(M @ x - off, (len(cs), d), order="C"), 2, axis=1) <= r)
+    if model.linear:
+        A = np.vstack([row.a @ selector(row.idx) for row in model.linear])
+        b = np.array([row.b for row in model.linear])
+        cons.append(A @ x >= b + delta)
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            prob.solve(solver=cp.CLARABEL, **SOLVER_SETTINGS)
+        except cp.error.SolverError:
+            return None
+    return u.value if prob.status in SOLVED and u.value is not None else None
+
+
+def bracket(
+    problem: LeaderProblem,
+    settings: dict | None = None,
+    deltas: tuple[float, ...] = (1e-7, 1e-5),
+) -> Bracket:
+    """Solve ``problem`` (data already set) and bracket its optimal value rigorously.
+
+    Parameters
+    ----------
+    problem : LeaderProblem or FollowerProblem (or GroupFollowerProblem)
+        With ``set_data`` called for the step.
+    settings : dict, optional
+        Clarabel settings (default :data:`~gfc_verify.tolerances.SOLVER_SETTINGS`,
+        i.e. the default solve's bracket).
+    deltas : tuple of float
+        Tightenings tried, in order, for the upper bound when the solver's
+        own point is not exactly feasible.
+
+    Returns
+    -------
+    Bracket
+        For a failed solve: ``lower = -inf``, ``upper = inf``, ``upper_source = "none"``.
+
+    Notes
+    -----
+    The solve goes through CVXPY's DPP path (to read the duals); the
+    compiled path is the same problem and Clarabel call
+    (``tests/test_compiled.py``).  See ``proofs/certification.md``.
+    """
+    settings = SOLVER_SETTINGS if settings is None else settings
+    status, u, z, duals = _solve_with_duals(problem, settings)
+    if u is None:
+        return Bracket(status, math.nan, -math.inf, math.inf, "none")
+    value = float(problem.problem.value)
+    model = row_model(problem)
+    lower, residual, correction = _lower_bound(model, u, z, duals)
+    lin, cone = _violations(model, _fr(model.stack(u, z)))
+    violation = max(float(lin), math.sqrt(float(cone)))
+    found, source, used = _certify_point(model, u), "solution", 0.0
+    for delta in deltas:
+        if found is not None:
+            break
+        u_t = _tightened_solve(model, delta)
+        if u_t is not None:
+            found, source, used = _certify_point(model, u_t), "tightened", delta
+    if found is None:
+        return Bracket(status, value, lower, math.inf, "none", residual, correction, violation)
+    J_up, u_up = found
+    return Bracket(status, value, lower, _up(J_up), source, residual, correction, violation,
+                   u_up, used)
+
+
+@dataclass(frozen=True)
+class TightSolve:
+    """The refinement re-solve (:func:`tight_resolve`)."""
+
+    status: str
+    value: float
+    u: np.ndarray | None
+    z: np.ndarray | None
+
+
+def tight_resolve(problem: LeaderProblem, settings: dict | None = None) -> TightSolve:
+    """Re-solve ``problem`` (data set) at :data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`.
+
+    A fresh Clarabel solver (no warm start), through CVXPY; the problem's
+    variables hold the tight solution afterwards.
+    """
+    settings = TIGHT_SOLVER_SETTINGS if settings is None else settings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            problem.problem.solve(solver=cp.CLARABEL, warm_start=False, **settings)
+        except cp.error.SolverError:
+            return TightSolve("solver_error", math.nan, None, None)
+    status = str(problem.problem.status)
+    if status in SOLVED and problem.u.value is not None:
+        return TightSolve(status, float(problem.problem.value), problem.u.value.copy(),
+                          problem.z.value.copy())
+    return TightSolve(status, math.nan, None, None)
+
+
+# -------------------------------------------------------------- propagation
+def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Interval:
+    """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve.
+
+    Parameters
+    ----------
+    eta_of_u : callable
+        ``u (N, 3) -> eta`` for the plan rolled out from z(k); eta is a
+        quadratic function of u (eq. (21) with (17), or (35)).
+    br : Bracket
+        The solve's bracket; needs a certified point (``u_upper``).
+    rho : float
+        The input weight: J is 2 rho-strongly convex in u, so
+        ``rho ||u_upper - u*||^2 <= upper - lower``.
+    safety : float
+        Relative inflation of the gradient and Hessian norms, which are
+        computed in floating point (central differences, exact for a
+        quadratic up to rounding).
+
+    Returns
+    -------
+    Interval
+        Contains eta(u*); the whole line if ``rho <= 0`` or no point is certified.
+    """
+    if br.u_upper is None or rho <= 0 or not math.isfinite(br.width):
+        return Interval(-math.inf, math.inf)
+    u0 = np.ravel(br.u_upper)
+    n = u0.size
+    radius = math.sqrt(max(br.width, 0.0) / rho) * (1 + safety)
+
+    def f(x):
+        return float(eta_of_u(x.reshape(br.u_upper.shape)))
+
+    f0, eye = f(u0), np.eye(n)
+    grad = np.array([(f(u0 + eye[i]) - f(u0 - eye[i])) / 2 for i in range(n)])
+    hess = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            hess[i, j] = hess[j, i] = (
+                f(u0 + eye[i] + eye[j]) - f(u0 + eye[i] - eye[j])
+                - f(u0 - eye[i] + eye[j]) + f(u0 - eye[i] - eye[j])
+            ) / 8  # = d^2 eta / du_i du_j / 2, the matrix of the quadratic form
+    scale = abs(f0) + float(np.abs(grad).sum()) + float(np.abs(hess).sum())
+    g_norm = float(np.linalg.norm(grad)) * (1 + safety) + safety * scale
+    q_norm = float(np.linalg.norm(hess, 2)) * (1 + safety) + safety * scale
+    # eta(u*) - eta(u_up) = g.d + d'Q d with ||d|| <= radius.
+    err = g_norm * radius + q_norm * radius**2 + safety * abs(f0)
+    return Interval(f0 - err, f0 + err)
+
+
+def lyapunov_interval(
+    J_next: list[Interval], J_now: list[Interval], eta: list[Interval]
+) -> Interval:
+    """Margin of (26)/(41), ``sum eta_i(k) - (J_Sigma*(k+1) - J_Sigma*(k))``, as an interval."""
+    total = Interval(0.0, 0.0)
+    for e in eta:
+        total = total + e
+    for j in J_next:
+        total = total - j
+    for j in J_now:
+        total = total + j
+    return total
+
+
+# ----------------------------------------------------------- exact checks
+@dataclass(frozen=True)
+class RowCheck:
+    """Every row of one candidate, decided exactly (:func:`row_check`).
+
+    ``sign[label]`` holds +1 (satisfied strictly), 0 (exactly on the
+    boundary) or -1 (violated) per row, decided in rational arithmetic;
+    ``margin[label]`` the float margin (positive: satisfied); ``error[label]``
+    a bound on |float margin - exact margin|.  Equalities (22.a)-(22.b) are
+    rows whose margin is minus the absolute residual.
+    """
+
+    sign: dict[str, np.ndarray]
+    margin: dict[str, np.ndarray]
+    error: dict[str, np.ndarray]
+
+    def violated(self) -> dict[str, int]:
+        return {k: int((v < 0).sum()) for k, v in self.sign.items() if (v < 0).any()}
+
+
+def _sqrt_bounds(q: Fraction) -> tuple[Fraction, Fraction]:
+    """Rationals lo <= sqrt(q) <= hi, q >= 0."""
+    s = Fraction(math.sqrt(float(q)))
+    lo, hi = s, s
+    while lo * lo > q:
+        lo *= 1 - Fraction(1, 2**50)
+    while hi * hi < q:
+        hi *= 1 + Fraction(1, 2**50)
+    return lo, hi
+
+
+def row_check(problem: LeaderProblem, u: np.ndarray, z: np.ndarray) -> RowCheck:
+    """Decide every constraint row of ``(u, z)`` for ``problem``'s current data, exactly.
+
+    Linear rows are compared exactly; a second-order cone ``||w|| <= r`` by
+    comparing ``||w||^2`` with ``r^2`` (and the sign of r); the equalities by
+    their exact residual.  The data are the problem's parameter values as
+    floats, converted exactly.
+    """
+    model = row_model(problem)
+    x = _fr(model.stack(u, z))
+    sign: dict[str, list] = {}
+    margin: dict[str, list] = {}
+    error: dict[str, list] = {}
+
+    def put(label, s, m, e):
+        sign.setdefault(label, []).append(s)
+        margin.setdefault(label, []).append(m)
+        error.setdefault(label, []).append(e)
+
+    for c in model.cones:
+        w = _cone_arg(c, x)
+        ww, r = _dot(w, w), Fraction(c.r)
+        s = -1 if r < 0 else _sign(r * r - ww)
+        lo, hi = _sqrt_bounds(ww)
+        m_float = c.r - float(np.linalg.norm(c.F @ (np.asarray([float(v) for v in x])[c.idx]
+                                                    - c.g) - c.h))
+        exact_lo, exact_hi = r - hi, r - lo
+        err = max(abs(Fraction(m_float) - exact_lo), abs(Fraction(m_float) - exact_hi))
+        put(c.label, s, m_float, _up(err))
+    xf = np.asarray([float(v) for v in x])
+    for row in model.linear:
+        exact = _dot(_fr(row.a), [x[i] for i in row.idx]) - Fraction(row.b)
+        m_float = float(row.a @ xf[row.idx] - row.b)
+        put(row.label, _sign(exact), m_float, _up(abs(Fraction(m_float) - exact)))
+    r0, dyn = _equality_residual(model, x)
+    for label, res in (("(22.a)", [r0]), ("(22.b)", dyn)):
+        for vec in res:
+            for v in vec:
+                put(label, -1 if v != 0 else 0, -abs(float(v)), _up(abs(Fraction(float(v)) - v)))
+    return RowCheck(
+        {k: np.array(v, dtype=np.int8) for k, v in sign.items()},
+        {k: np.array(v) for k, v in margin.items()},
+        {k: np.array(v) for k, v in error.items()},
+    )
+
+
+def sign_sqrt_sum(a, b=0, B=0, c=0, C=0) -> int:
+    """Exact sign of ``a + b sqrt(B) + c sqrt(C)`` for rationals (floats are read exactly).
+
+    Squares away one root at a time; every comparison is between rationals.
+    """
+    a, b, B, c, C = (Fraction(v) if not isinstance(v, Fraction) else v for v in (a, b, B, c, C))
+    if B < 0 or C < 0:
+        raise ValueError("square roots of negative numbers")
+
+    def one(a, b, B):  # sign(a + b sqrt(B))
+        sb = _sign(b) if B > 0 else 0
+        sa = _sign(a)
+        if sb == 0 or sa == sb:
+            return sa if sa else sb
+        if sa == 0:
+            return sb
+        d = a * a - b * b * B
+        return sa if d > 0 else (sb if d < 0 else 0)
+
+    sx = one(a, b, B)
+    sc = _sign(c) if C > 0 else 0
+    if sc == 0 or sx == sc:
+        return sx if sx else sc
+    if sx == 0:
+        return sc
+    # X = a + b sqrt(B) and c sqrt(C) have opposite signs: compare X^2 with c^2 C.
+    d = one(a * a + b * b * B - c * c * C, 2 * a * b, B)
+    return sx if d > 0 else (sc if d < 0 else 0)
+
+
+def compatibility_signs(
+    p: np.ndarray, p_hat: np.ndarray, p_hat_nb: np.ndarray, R: float
+) -> np.ndarray:
+    """Exact sign of the margin of (11), ``mu_i(l) - ||p(l) - hat p_i(l)||``, per l.
+
+    Parameters
+    ----------
+    p, p_hat : ndarray (L, 3)
+        Planned and assumed positions of agent i.
+    p_hat_nb : ndarray (n_nb, L, 3)
+        Neighbours' assumed positions.
+    R : float
+
+    Returns
+    -------
+    ndarray of int8, shape (L,)
+        With ``mu_i = min_j (||hat p_i - hat p_j|| - 2R)/2``:
+        sign of ``min_j (||hat p_i - hat p_j|| - 2R - 2||p - hat p_i||)``.
+    """
+    out = []
+    for l in range(p.shape[0]):
+        signs = [sign_sqrt_sum(-2 * Fraction(float(R)), 1, _sq_diff(p_hat[l], q[l]), -2,
+                               _sq_diff(p[l], p_hat[l])) for q in p_hat_nb]
+        out.append(min(signs) if signs else 1)
+    return np.array(out, dtype=np.int8)
+
+
+def _sq_diff(x, y) -> Fraction:
+    """||x - y||^2 exactly (the difference of the floats, not of their rounded difference)."""
+    d = [a - b for a, b in zip(_fr(x), _fr(y), strict=True)]
+    return _dot(d, d)
+
+
+def pair_distance_signs(p_i: np.ndarray, p_j: np.ndarray, R: float) -> np.ndarray:
+    """Exact sign of ``||p_i - p_j|| - 2R`` along the last axis but one ((12), (45))."""
+    two_r = 2 * Fraction(float(R))
+    pi, pj = np.atleast_2d(p_i), np.atleast_2d(p_j)
+    return np.array([_sign(_sq_diff(a, b) - two_r * two_r) for a, b in zip(pi, pj, strict=True)],
+                    dtype=np.int8)
+
+
+def formation_sides(
+    beta: float, z_i: np.ndarray, z_j: np.ndarray, z_hat_j: np.ndarray, d_z: np.ndarray,
+    S: float,
+) -> tuple[Fraction, Fraction, int]:
+    """The two sides of (40) for one agent, exactly, and the sign of ``rhs - lhs``.
+
+    Parameters
+    ----------
+    beta : float
+    z_i : ndarray (L, 6)
+        Agent i's optimal states, l = 1..N-1.
+    z_j, z_hat_j : ndarray (n_form, L, 6)
+        Neighbours' optimal and assumed states.
+    d_z : ndarray (n_form, 6)
+        Desired offsets [d_ij, 0].
+    S : float
+        The recorded right-hand side gamma alpha ||dz_i(k|k)||^2.
+
+    Returns
+    -------
+    lhs, rhs : Fraction
+        ``beta sum_l sum_j (||z_i - z_j - d||^2 - ||z_i - hat z_j - d||^2)`` and ``S``.
+    sign : int
+        Exact sign of ``rhs - lhs`` (the margin of (40)).
+    """
+    total = F0
+    for q in range(z_j.shape[0]):
+        dq = _fr(d_z[q])
+        for l in range(z_i.shape[0]):
+            zi = _fr(z_i[l])
+            a = [x - y - d for x, y, d in zip(zi, _fr(z_j[q, l]), dq, strict=True)]
+            b = [x - y - d for x, y, d in zip(zi, _fr(z_hat_j[q, l]), dq, strict=True)]
+            total += _dot(a, a) - _dot(b, b)
+    lhs, rhs = Fraction(float(beta)) * total, Fraction(float(S))
+    return lhs, rhs, _sign(rhs - lhs)
