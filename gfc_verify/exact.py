@@ -11,13 +11,15 @@ rollout of u from z(k), so (22.a)-(22.b) hold by construction).
 
 Method (:func:`search_exact`): from several starts -- the shifted candidate
 (24)-(25) first, the elastic re-solve's plan, braking (u = 0), holding the
-current velocity, and seeded random inputs in the box U -- L-BFGS-B inside
-the box minimises the squared shortfalls of every exact margin below
-``target`` = :data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET` (a little
-inside, so a point found is feasible with room, not up to the optimiser's
-tolerance); if no start succeeds, SLSQP (``min ||u - u_best||^2`` subject
-to the margins) polishes the best point once.  A point is accepted only if
-every exact margin, re-evaluated afterwards, is >= 0.
+current velocity, and seeded random inputs in the box U -- a projected
+Gauss-Newton method inside the box minimises the squared shortfalls of
+every exact margin below ``target`` =
+:data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET` (a little inside, so a
+point found is feasible with room, not up to the optimiser's tolerance).
+A point is accepted only if every exact margin, re-evaluated afterwards,
+is >= 0.  (scipy's L-BFGS-B and SLSQP found the same classes on the
+``paper-4.1`` failures but were 10-100 times slower here, the former
+through OpenBLAS threading on this tiny problem.)
 
 Classes (:data:`CLASSES`):
 
@@ -38,7 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
 
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, pairwise_mu, ray_points
 from gfc_verify.problems.p4_follower_member import FollowerProblem
@@ -271,11 +272,38 @@ def _starts(rows: ExactRows, data: LeaderData, candidate, extra, n_random, seed)
     return out
 
 
-def _penalty(x: np.ndarray, rows: ExactRows) -> tuple[float, np.ndarray]:
-    """Sum of squared shortfalls below the target margin, and its gradient."""
-    m, J = rows._eval(x, True)
-    short = np.maximum(EXACT_SEARCH_TARGET - m, 0.0)
-    return float(short @ short), -2.0 * (short @ J)
+def _penalty(rows: ExactRows, x: np.ndarray) -> float:
+    """Sum of squared shortfalls of the margins below the target."""
+    short = np.maximum(EXACT_SEARCH_TARGET - rows.margins(x), 0.0)
+    return float(short @ short)
+
+
+def _gauss_newton(rows: ExactRows, x: np.ndarray, box: np.ndarray, maxiter: int) -> np.ndarray:
+    """Projected Gauss-Newton on the shortfall penalty, inside the input box.
+
+    Each step solves the linearised short rows in the least-squares sense
+    (minimum-norm step), then backtracks until the penalty decreases.
+    Small dense algebra in numpy only: no optimiser state, no threads.
+    """
+    pen = _penalty(rows, x)
+    for _ in range(maxiter):
+        m, J = rows._eval(x, True)
+        short = EXACT_SEARCH_TARGET - m
+        act = short > 0
+        if not act.any():
+            break
+        step = np.linalg.lstsq(J[act], short[act], rcond=None)[0]
+        t = 1.0
+        while t > 1e-4:
+            x_new = np.clip(x + t * step, -box, box)
+            pen_new = _penalty(rows, x_new)
+            if pen_new < pen:
+                break
+            t *= 0.5
+        else:
+            break  # no decrease along the Gauss-Newton direction: a local minimum
+        x, pen = x_new, pen_new
+    return x
 
 
 def search_exact(
@@ -285,15 +313,14 @@ def search_exact(
     extra_starts: tuple[tuple[str, np.ndarray | None], ...] = (),
     n_random: int = 2,
     seed: int = 0,
-    maxiter: int = 200,
+    maxiter: int = 50,
 ) -> ExactSearch:
     """Look for a feasible point of the exact problem behind ``problem`` with ``data``.
 
-    From each start, L-BFGS-B (inside the input box) minimises the sum of
-    squared shortfalls of the exact margins below
+    From each start, projected Gauss-Newton (inside the input box) minimises
+    the sum of squared shortfalls of the exact margins below
     :data:`~gfc_verify.tolerances.EXACT_SEARCH_TARGET`; a start whose result
-    has every exact margin >= 0 ends the search.  If none does, SLSQP polishes
-    the best point (``min ||u - u_best||^2`` subject to the margins) once.
+    has every exact margin >= 0 ends the search.
 
     Parameters
     ----------
@@ -318,39 +345,19 @@ def search_exact(
     rows = exact_rows(problem, data)
     starts = _starts(rows, data, candidate, extra_starts, n_random, seed)
     box = np.tile(rows.u_max, rows.N)
-    bounds = list(zip(-box, box, strict=True))
     best = (-np.inf, "", None)
-
-    def found(q, name, x, m):
-        return ExactSearch("convexification_only", CLASS_TEXT["convexification_only"],
-                           q, name, x.reshape(rows.N, 3), m, rows.by_label(x))
-
     for q, (name, u0) in enumerate(starts, start=1):
         x = np.clip(np.ravel(u0), -box, box)
         if rows.margins(x).min() < 0.0:
-            res = minimize(_penalty, x, args=(rows,), jac=True, method="L-BFGS-B",
-                           bounds=bounds, options={"maxiter": maxiter})
-            x = np.clip(res.x, -box, box)
+            x = _gauss_newton(rows, x, box, maxiter)
         m = float(rows.margins(x).min())
         if m >= 0.0:
-            return found(q, name, x, m)
+            return ExactSearch("convexification_only", CLASS_TEXT["convexification_only"],
+                               q, name, x.reshape(rows.N, 3), m, rows.by_label(x))
         if m > best[0]:
             best = (m, name, x)
-    m, name, x0 = best
-    res = minimize(
-        lambda x: 0.5 * float((x - x0) @ (x - x0)), x0, jac=lambda x: x - x0,
-        method="SLSQP", bounds=bounds,
-        constraints=[{"type": "ineq", "fun": lambda x: rows.margins(x) - EXACT_SEARCH_TARGET,
-                      "jac": rows.jacobian}],
-        options={"maxiter": 50},
-    )
-    x = np.clip(res.x, -box, box)
-    m_pol = float(rows.margins(x).min())
-    if m_pol >= 0.0:
-        return found(len(starts), f"{name}+slsqp", x, m_pol)
-    if m_pol > m:
-        m, x0 = m_pol, x
+    m, name, x = best
     return ExactSearch(
         "exact_not_found", CLASS_TEXT["exact_not_found"].format(n=len(starts)), len(starts),
-        "", x0.reshape(rows.N, 3), m, rows.by_label(x0),
+        "", x.reshape(rows.N, 3), m, rows.by_label(x),
     )

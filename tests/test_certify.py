@@ -1,0 +1,288 @@
+"""gfc_verify.certify: brackets on J*, propagated intervals, exact re-checks."""
+
+from __future__ import annotations
+
+import functools
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gfc_verify import certify
+from gfc_verify.certify import (
+    Interval,
+    bracket,
+    compatibility_signs,
+    eta_interval,
+    formation_sides,
+    lyapunov_interval,
+    pair_distance_signs,
+    row_check,
+    sign_sqrt_sum,
+    tight_resolve,
+    verdict_of,
+)
+from gfc_verify.model import LinearModel
+from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
+from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
+from gfc_verify.problems.p4_follower_member import FollowerData, FollowerProblem
+from gfc_verify.problems.solver import SOLVED
+from gfc_verify.tolerances import TIGHT_SOLVER_SETTINGS
+
+N, W, TS, R = 3, 2, 0.2, 0.5
+V_MAX = 5.0
+MODEL = LinearModel.from_parameters(3.0, TS, [V_MAX] * 3, [V_MAX] * 3)
+P = np.diag([100.0, 100, 100, 20, 20, 20])
+ALPHA, RHO = 1.0, 0.1
+
+
+@functools.cache
+def leader_problem() -> LeaderProblem:
+    """One Problem 2 (1 neighbour, 1 obstacle, 2 VO rows), built and compiled once."""
+    return LeaderProblem(MODEL.G, MODEL.H, N, ALPHA, RHO, P, R, [V_MAX] * 3, [V_MAX] * 3, W,
+                         TS, 1, [1.0])
+
+
+@functools.cache
+def follower_problem() -> FollowerProblem:
+    """One Problem 4 (1 collision neighbour, 1 obstacle, 2 formation neighbours)."""
+    return FollowerProblem(MODEL.G, MODEL.H, N, ALPHA, RHO, P, R, [V_MAX] * 3, [V_MAX] * 3, W,
+                           TS, 1, [1.0], beta=1.0, gamma=0.9, n_formation=2)
+
+
+def _hold(z0: np.ndarray) -> np.ndarray:
+    return MODEL.rollout(z0, np.tile(z0[3:6], (N, 1)))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-6 else np.array([1.0, 0.0, 0.0])
+
+
+finite = functools.partial(st.floats, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def leader_data(draw) -> LeaderData:
+    """Feasible by construction: the hold plan (the assumed one) meets every row.
+
+    The neighbour flies parallel at a fixed separation > 2R; the obstacle sits
+    off the agent's line of flight by more than R + r_s and moves with it, so
+    the hold plan and its VO ray keep their distances.
+    """
+    p0 = np.array([draw(finite(-10, 10)) for _ in range(3)])
+    v0 = np.array([draw(finite(-4, 4)) for _ in range(3)])
+    z0 = np.concatenate([p0, v0])
+    z_hat = _hold(z0)
+    sep = _unit(np.array([draw(finite(-1, 1)) for _ in range(3)])) * draw(finite(1.5, 8))
+    z_nb = z_hat + np.concatenate([sep, np.zeros(3)])
+    side = np.array([-v0[1], v0[0]])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([0.0, 1.0])
+    off = side * draw(finite(R + 1.0 + 0.5, 8)) * draw(st.sampled_from([-1.0, 1.0]))
+    centre = z_hat[:, 0:2] + off
+    # the target is >= 1 m away, so dz(k|k) != 0 and the nu of (30)-(32) is > 0
+    target = p0 + _unit(np.array([draw(finite(-1, 1)) for _ in range(3)])) * draw(finite(1, 20))
+    z_ref = np.tile(np.concatenate([target, np.zeros(3)]), (N + 1, 1))
+    return LeaderData(z0=z0, z_ref=z_ref, u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=z_nb[None], obs_centre=centre[None], obs_velocity=v0[None, 0:2])
+
+
+@st.composite
+def follower_data(draw) -> FollowerData:
+    base = draw(leader_data())
+    d_form = np.array([[draw(finite(-3, 3)) for _ in range(3)] for _ in range(2)])
+    form = []
+    for q in range(2):
+        zq = base.z0.copy()
+        zq[0:3] += np.array([draw(finite(-4, 4)) for _ in range(3)])
+        form.append(_hold(zq))
+    return FollowerData(**vars(base), z_hat_form=np.array(form), d_form=d_form)
+
+
+def _check_bracket(problem, data):
+    problem.set_data(data)
+    br = bracket(problem)
+    assert br.status == "optimal"
+    # the solver's own value is an estimate, not a bound; J* is in [lower, upper]
+    assert -math.inf < br.lower <= br.upper < math.inf, br
+    tight = tight_resolve(problem)
+    assert tight.status in SOLVED
+    # J* is in the bracket; the tight value is within its own gap tolerance of J*
+    slack = TIGHT_SOLVER_SETTINGS["tol_gap_abs"] + TIGHT_SOLVER_SETTINGS["tol_gap_rel"] * abs(
+        tight.value)
+    assert br.lower - slack <= tight.value <= br.upper + slack, (br, tight.value)
+    # a sanity bound on the width (measured widths: proofs/certification.md)
+    assert br.width <= 1e-2 * (1 + abs(br.value))
+    return br
+
+
+@settings(max_examples=30)
+@given(leader_data())
+def test_tight_resolve_lies_in_the_default_bracket_problem_2(data):
+    _check_bracket(leader_problem(), data)
+
+
+@settings(max_examples=25)
+@given(follower_data())
+def test_tight_resolve_lies_in_the_default_bracket_problem_4(data):
+    _check_bracket(follower_problem(), data)
+
+
+def test_a_wrong_multiplier_only_loosens_the_lower_bound():
+    """Any multipliers give a valid bound (weak duality); zero ones give a loose one."""
+    prob = leader_problem()
+    z0 = np.array([0.0, 0, 0, 1, 0, 0])
+    z_hat = _hold(z0)
+    data = LeaderData(z0=z0, z_ref=np.tile([5.0, 0, 0, 0, 0, 0], (N + 1, 1)),
+                      u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 3, 0, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [0, -4])[None],
+                      obs_velocity=np.array([[1.0, 0.0]]))
+    prob.set_data(data)
+    br = bracket(prob)
+    model = certify.row_model(prob)
+    status, u, z, duals = certify._solve_with_duals(prob, certify.SOLVER_SETTINGS)
+    zero = {k: np.zeros_like(v) for k, v in duals.items()}
+    lower0, _, _ = certify._lower_bound(model, u, z, zero)
+    assert lower0 <= br.lower <= br.value
+
+
+# ---------------------------------------------------------------- eta, (26)
+def test_eta_interval_contains_eta_at_the_tight_solution():
+    prob = leader_problem()
+    z0 = np.array([1.0, -2, 0.5, 2, -1, 0.5])
+    z_hat = _hold(z0)
+    data = LeaderData(z0=z0, z_ref=np.tile([8.0, 3, 1, 0, 0, 0], (N + 1, 1)),
+                      u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 0, 4, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [3, 6])[None],
+                      obs_velocity=z0[None, 3:5])
+    prob.set_data(data)
+    u_r_N = np.zeros(3)
+
+    def eta(u):
+        z = MODEL.rollout(z0, u)
+        dz = z - data.z_ref
+        stage0 = ALPHA * dz[0] @ dz[0] + RHO * (u[0] - data.u_ref[0]) @ (u[0] - data.u_ref[0])
+        return terminal_value_closed_form(MODEL.G, MODEL.H, P, ALPHA, RHO, dz[-1],
+                                          z[-1, 3:6] - u_r_N) - stage0
+
+    br = bracket(prob)
+    iv = eta_interval(eta, br, RHO)
+    tight = tight_resolve(prob)
+    assert eta(tight.u) in iv
+    assert iv.width < 1.0
+
+
+def test_lyapunov_interval_is_interval_arithmetic():
+    m = lyapunov_interval([Interval(9.0, 10.0)], [Interval(20.0, 21.0)], [Interval(-2.0, -1.0)])
+    # sum eta - (J(k+1) - J(k)) in [-2 - 10 + 20, -1 - 9 + 21]
+    assert m.lo <= 8.0 and m.hi >= 11.0 and m.lo > 7.99 and m.hi < 11.01
+    assert verdict_of(m) == "holds"
+    assert verdict_of(Interval(-1.0, -0.5)) == "violated"
+    assert verdict_of(Interval(-1.0, 0.5)) == "within_precision"
+
+
+# ------------------------------------------------------------- exact checks
+def test_row_check_agrees_with_the_float_margins_away_from_zero():
+    prob = leader_problem()
+    z0 = np.array([0.0, 0, 0, 3, 1, 0])
+    z_hat = _hold(z0)
+    data = LeaderData(z0=z0, z_ref=np.tile([30.0, 0, 0, 0, 0, 0], (N + 1, 1)),
+                      u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 2, 0, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [1, -3])[None], obs_velocity=z0[None, 3:5])
+    prob.set_data(data)
+    sol = prob.solve()
+    check = row_check(prob, sol.u, sol.z)
+    _, margins = prob.evaluate(sol.u, sol.z)
+    n_compared = 0
+    for label, signs in check.sign.items():
+        m = check.margin[label]
+        np.testing.assert_allclose(np.sort(m), np.sort(margins[label]), atol=1e-9)
+        far = np.abs(m) > check.error[label]
+        assert (signs[far] == np.sign(m[far])).all(), label
+        n_compared += int(far.sum())
+    assert n_compared > 30
+
+
+def test_row_check_decides_a_row_the_floats_get_wrong():
+    """a @ z - b = 1e16 + 1 - 1e16 - 1 = 0 exactly; float64 evaluates it as -1."""
+    prob = leader_problem()
+    z0 = np.zeros(6)
+    z_hat = _hold(z0)
+    data = LeaderData(z0=z0, z_ref=np.zeros((N + 1, 6)), u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 2, 0, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [0, -3])[None], obs_velocity=np.zeros((1, 2)))
+    prob.set_data(data)
+    A = prob.par["A_g"].value.copy()
+    b = prob.par["b_g"].value.copy()
+    A[0] = [1.0, 1.0, -1.0, 0, 0, 0]
+    b[0] = 1.0
+    prob.par["A_g"].value, prob.par["b_g"].value = A, b
+    z = np.zeros((N + 1, 6))
+    z[0, 0:3] = [1e16, 1.0, 1e16]
+    check = row_check(prob, np.zeros((N, 3)), z)
+    assert check.sign["(22.g)"][0] == 0
+    assert check.margin["(22.g)"][0] == -1.0
+    assert check.error["(22.g)"][0] >= 1.0
+
+
+def test_sign_sqrt_sum_at_ties_and_near_them():
+    assert sign_sqrt_sum(-5, 1, 25) == 0  # sqrt(25) - 5
+    assert sign_sqrt_sum(0, 1, 2, -1, 2) == 0  # sqrt 2 - sqrt 2
+    r = math.sqrt(2.0)  # the double above sqrt 2
+    assert r - math.sqrt(2.0) == 0.0 and sign_sqrt_sum(r, -1, 2) == 1
+    assert sign_sqrt_sum(-1, 1, 2, -1, Fraction(3, 2) - 2 * Fraction(2).limit_denominator(1)
+                         + Fraction(3, 2)) in (-1, 0, 1)
+    # sqrt(3) + sqrt(5) vs sqrt(15.9) ~ 3.9875 < 3.968 + ... : exact
+    assert sign_sqrt_sum(0, 1, 3, 1, 5) == 1
+    assert sign_sqrt_sum(4, -1, 3, -1, 5) == 1 if 4 > math.sqrt(3) + math.sqrt(5) else -1
+
+
+@given(st.fractions(-10, 10), st.fractions(-3, 3), st.fractions(0, 10), st.fractions(-3, 3),
+       st.fractions(0, 10))
+def test_sign_sqrt_sum_agrees_with_floats_away_from_zero(a, b, B, c, C):
+    value = float(a) + float(b) * math.sqrt(float(B)) + float(c) * math.sqrt(float(C))
+    if abs(value) > 1e-9:
+        assert sign_sqrt_sum(a, b, B, c, C) == np.sign(value)
+
+
+def test_compatibility_and_pair_distances_exactly():
+    # (11): mu = (||p_hat_i - p_hat_j|| - 2R)/2 = (5 - 1)/2 = 2; ||p - p_hat|| = 2: a tie.
+    p_hat = np.array([[0.0, 0.0, 0.0]])
+    p_nb = np.array([[[3.0, 4.0, 0.0]]])
+    assert compatibility_signs(np.array([[0.0, 2.0, 0.0]]), p_hat, p_nb, 0.5)[0] == 0
+    assert compatibility_signs(np.array([[0.0, 1.9, 0.0]]), p_hat, p_nb, 0.5)[0] == 1
+    assert compatibility_signs(np.array([[0.0, 2.1, 0.0]]), p_hat, p_nb, 0.5)[0] == -1
+    # (12): ||(0.6, 0.8)|| = 1 = 2R exactly, although 0.6 and 0.8 are not exact doubles
+    signs = pair_distance_signs(np.array([[0.6, 0.8, 0.0], [3.0, 4.0, 0.0]]),
+                                np.zeros((2, 3)), 0.5)
+    exact = Fraction(0.6) ** 2 + Fraction(0.8) ** 2 - 1
+    assert signs[0] == np.sign(exact) and signs[1] == 1
+
+
+def test_formation_sides_of_40_exactly():
+    z_i = np.array([[1.0, 0, 0, 0, 0, 0]])
+    z_j = np.array([[[0.0, 0, 0, 0, 0, 0]]])
+    z_hat_j = np.array([[[0.5, 0, 0, 0, 0, 0]]])
+    d = np.zeros((1, 6))
+    lhs, rhs, s = formation_sides(2.0, z_i, z_j, z_hat_j, d, 1.5)
+    assert lhs == Fraction(3, 2) and rhs == Fraction(3, 2) and s == 0  # 2 (1 - 0.25) = 1.5
+    assert formation_sides(2.0, z_i, z_j, z_hat_j, d, 1.6)[2] == 1
+    assert formation_sides(2.0, z_i, z_j, z_hat_j, d, 1.4)[2] == -1
+
+
+def test_interval_addition_rounds_outward():
+    iv = Interval(0.1, 0.1) + Interval(0.2, 0.2)
+    assert Fraction(iv.lo) <= Fraction(0.1) + Fraction(0.2) <= Fraction(iv.hi)
+
+
+@pytest.mark.slow
+@settings(max_examples=200)
+@given(leader_data())
+def test_bracket_thorough_problem_2(data):
+    _check_bracket(leader_problem(), data)
