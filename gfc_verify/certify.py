@@ -128,7 +128,11 @@ class Interval:
 
 
 def verdict_of(margin: Interval) -> str:
-    """``"holds"`` if the whole interval is > 0, ``"violated"`` if < 0, else ``"within_precision"``."""
+    """The three-level verdict of a certified margin.
+
+    ``"holds"`` if the whole interval is > 0, ``"violated"`` if it is < 0,
+    else ``"within_precision"``.
+    """
     if margin.lo > 0:
         return "holds"
     if margin.hi < 0:

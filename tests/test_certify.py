@@ -95,7 +95,7 @@ def follower_data(draw) -> FollowerData:
     base = draw(leader_data())
     d_form = np.array([[draw(finite(-3, 3)) for _ in range(3)] for _ in range(2)])
     form = []
-    for q in range(2):
+    for _ in range(2):
         zq = base.z0.copy()
         zq[0:3] += np.array([draw(finite(-4, 4)) for _ in range(3)])
         form.append(_hold(zq))

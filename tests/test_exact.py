@@ -83,7 +83,8 @@ def test_a_genuinely_infeasible_exact_problem_is_not_blamed_on_the_convexificati
     assert result.klass == "exact_not_found" and not result.found
     assert result.min_margin < -1.0  # p(1) is metres inside whatever u does
     assert result.margins["(22.g)"] < -1.0
-    assert result.text == f"infeasible (no exact feasible point found from {result.n_starts} starts)"
+    n = result.n_starts
+    assert result.text == f"infeasible (no exact feasible point found from {n} starts)"
     assert result.klass in CLASSES
 
 

@@ -18,8 +18,8 @@ from gfc_verify.scenario.load import (
 from gfc_verify.scenario.presets import list_presets, load_preset, preset_text, resolve_scenario
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
-    FALLBACKS,
     DROPPABLE_FAMILIES,
+    FALLBACKS,
     INITIAL_PLAN_RULES,
     ROLES,
     SCHEMA_VERSION,

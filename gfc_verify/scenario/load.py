@@ -21,8 +21,8 @@ import numpy as np
 from gfc_verify.scenario.expr import Expr, ExprError
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
-    FALLBACKS,
     DROPPABLE_FAMILIES,
+    FALLBACKS,
     INITIAL_PLAN_RULES,
     ROLES,
     SCHEMA_VERSION,
