@@ -42,6 +42,7 @@ from fractions import Fraction
 import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
 from gfc_verify.problems.solver import SOLVED
@@ -55,6 +56,7 @@ __all__ = [
     "bracket",
     "TightSolve",
     "tight_resolve",
+    "eta_function",
     "eta_interval",
     "lyapunov_interval",
     "verdict_of",
@@ -625,6 +627,39 @@ def tight_resolve(problem: LeaderProblem, settings: dict | None = None) -> Tight
 
 
 # -------------------------------------------------------------- propagation
+def eta_function(law, data, u_r_N: np.ndarray):
+    """``u -> eta`` of the plan ``u`` rolled out from z(k), for :func:`eta_interval`.
+
+    Parameters
+    ----------
+    law : gfc_verify.dmpc.LeaderLaw or FollowerLaw
+        The agent's law (its model, terminal problem and stage cost).
+    data : LeaderData or FollowerData
+        The step's data (``trace.problem_data(k, i)``).
+    u_r_N : ndarray (3,)
+        u_r(k+N) as the simulator passed it (the leader's u_m(k) under the
+        group-level law).
+
+    Returns
+    -------
+    callable
+        eta (21) for leaders, eta_{i-f} (35) for followers, through the
+        closed form of Problem 1/3's objective (``terminal_value_closed_form``,
+        with alpha + kappa for followers), exactly what ``law.eta`` records.
+    """
+    t = law.terminal
+
+    def eta(u: np.ndarray) -> float:
+        z = law.model.rollout(data.z0, u)
+        dz = z - data.z_ref
+        stage0 = law.stage_cost_0(data, u[0] - data.u_ref[0], dz[0])
+        return terminal_value_closed_form(
+            t.G, t.H, t.P, t.alpha, t.rho, dz[-1], z[-1, 3:6] - u_r_N
+        ) - stage0
+
+    return eta
+
+
 def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Interval:
     """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve.
 

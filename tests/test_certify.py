@@ -174,7 +174,26 @@ def test_eta_interval_contains_eta_at_the_tight_solution():
     iv = eta_interval(eta, br, RHO)
     tight = tight_resolve(prob)
     assert eta(tight.u) in iv
-    assert iv.width < 1.0
+    # the bound scales with sqrt(bracket width / rho): a tighter solve narrows it
+    iv_tight = eta_interval(eta, bracket(prob, TIGHT_SOLVER_SETTINGS), RHO)
+    assert eta(tight.u) in iv_tight
+    assert iv_tight.width < iv.width
+
+
+def test_eta_function_reproduces_the_recorded_eta():
+    from gfc_verify.dmpc import build_model, make_law
+    from gfc_verify.reference import reference_trajectory
+    from tests.helpers import run, scenario
+
+    tr = run("two_leaders")
+    sc = scenario("two_leaders")
+    model = build_model(sc)
+    law = make_law(sc, model, 1)
+    _, u_r = reference_trajectory(sc.reference, model, tr.n_steps + law.horizon + 1)
+    for k in (1, 4):
+        u, _ = tr.plan(k, 1)
+        eta = certify.eta_function(law, tr.problem_data(k, 1), u_r[k + law.horizon])
+        assert eta(u) == pytest.approx(tr.eta[k, tr.index(1)], rel=1e-9, abs=1e-9)
 
 
 def test_lyapunov_interval_is_interval_arithmetic():
@@ -236,11 +255,12 @@ def test_sign_sqrt_sum_at_ties_and_near_them():
     assert sign_sqrt_sum(0, 1, 2, -1, 2) == 0  # sqrt 2 - sqrt 2
     r = math.sqrt(2.0)  # the double above sqrt 2
     assert r - math.sqrt(2.0) == 0.0 and sign_sqrt_sum(r, -1, 2) == 1
-    assert sign_sqrt_sum(-1, 1, 2, -1, Fraction(3, 2) - 2 * Fraction(2).limit_denominator(1)
-                         + Fraction(3, 2)) in (-1, 0, 1)
-    # sqrt(3) + sqrt(5) vs sqrt(15.9) ~ 3.9875 < 3.968 + ... : exact
     assert sign_sqrt_sum(0, 1, 3, 1, 5) == 1
-    assert sign_sqrt_sum(4, -1, 3, -1, 5) == 1 if 4 > math.sqrt(3) + math.sqrt(5) else -1
+    # sqrt 3 + sqrt 5 = 3.968 < 4, and = sqrt(8 + 2 sqrt 15): 2 sqrt 15 vs 8 decides
+    assert sign_sqrt_sum(4, -1, 3, -1, 5) == 1
+    assert sign_sqrt_sum(Fraction(3968, 1000), -1, 3, -1, 5) == -1
+    with pytest.raises(ValueError):
+        sign_sqrt_sum(0, 1, -1)
 
 
 @given(st.fractions(-10, 10), st.fractions(-3, 3), st.fractions(0, 10), st.fractions(-3, 3),
