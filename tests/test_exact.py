@@ -152,3 +152,37 @@ def test_fallback_rule_decides_the_applied_plan(fallback):
         assert all(same)
     else:
         assert not any(same)  # the elastic plan, not the assumed one
+
+
+def test_divergence_after_a_fallback_is_reported_apart_from_infeasibility():
+    """An error still growing at the end, 10x its value at the first fallback: diverged."""
+    import dataclasses
+
+    from gfc_verify.report import fallback_outcomes
+
+    tr = run("rammed_leader")
+    k_f = int(np.flatnonzero(tr.fallback[:, 0])[0])
+    ref = tr.data["z_ref@1"][:, 0, 0:3]
+    e_f = max(float(np.linalg.norm(tr.z[k_f, 0, 0:3] - ref[k_f])), 1.0)
+    z = tr.z.copy()
+    K = tr.n_steps
+    for k in range(k_f, K):  # drift away linearly, reaching 20 e_f at the end
+        z[k, 0, 0:3] = ref[k] + [20.0 * e_f * (k - k_f + 1) / (K - k_f), 0.0, 0.0]
+    out = fallback_outcomes(dataclasses.replace(tr, z=z))
+    assert out["infeasible"] == int((tr.status[:, 0] == "infeasible").sum())
+    assert [d["agent"] for d in out["diverged"]] == [1]
+    assert out["diverged"][0]["k_first_fallback"] == k_f
+    # the same run without the drift: infeasible steps, but no divergence
+    z[k_f:K, 0, 0:3] = ref[k_f:K]
+    assert fallback_outcomes(dataclasses.replace(tr, z=z))["diverged"] == []
+
+
+def test_fallback_is_validated_and_exported():
+    from gfc_verify.scenario import ScenarioError, export_toml, loads_scenario
+
+    with pytest.raises(ScenarioError, match="controller.fallback"):
+        scenario("one_leader", 'controller.fallback="coast"')
+    sc = scenario("one_leader", 'controller.fallback="elastic"')
+    assert sc.controller.fallback == "elastic"
+    assert loads_scenario(export_toml(sc)).controller.fallback == "elastic"
+    assert scenario("one_leader").controller.fallback == "shifted"
