@@ -95,7 +95,8 @@ class ExactRows:
         merged, labels = [], []
         for d in sorted({b.C.shape[1] for b in blocks}):
             bs = [b for b in blocks if b.C.shape[1] == d]
-            merged.append((np.concatenate([b.C for b in bs]), np.concatenate([b.e for b in bs]),
+            C = np.concatenate([b.C for b in bs])
+            merged.append((C, C.reshape(-1, C.shape[2]), np.concatenate([b.e for b in bs]),
                            np.concatenate([b.sign for b in bs]),
                            np.concatenate([b.const for b in bs])))
             labels += [b.label for b in bs for _ in range(b.C.shape[0])]
@@ -104,13 +105,13 @@ class ExactRows:
     def _eval(self, u: np.ndarray, jac: bool):
         x = np.ravel(u)
         ms, js = [], []
-        for C, e, sign, const in self._merged:
-            w = np.einsum("rdk,k->rd", C, x) + e
-            n = np.sqrt(np.einsum("rd,rd->r", w, w))
+        for C, C2, e, sign, const in self._merged:
+            w = (C2 @ x).reshape(e.shape) + e
+            n = np.sqrt((w * w).sum(axis=1))
             ms.append(sign * n + const)
             if jac:
                 unit = w / np.where(n > 0, n, 1.0)[:, None]
-                js.append(sign[:, None] * np.einsum("rd,rdk->rk", unit, C))
+                js.append(sign[:, None] * np.matmul(unit[:, None, :], C)[:, 0, :])
         return np.concatenate(ms), (np.vstack(js) if jac else None)
 
     def margins(self, u: np.ndarray) -> np.ndarray:
@@ -284,8 +285,11 @@ def _gauss_newton(rows: ExactRows, x: np.ndarray, box: np.ndarray, maxiter: int)
     Each step solves the linearised short rows in the least-squares sense
     (minimum-norm step), then backtracks until the penalty decreases.
     Small dense algebra in numpy only: no optimiser state, no threads.
+    Stops at a feasible point, when no step decreases the penalty, or after
+    three steps in a row that decrease it by less than 0.1 %.
     """
     pen = _penalty(rows, x)
+    stalled = 0
     for _ in range(maxiter):
         m, J = rows._eval(x, True)
         short = EXACT_SEARCH_TARGET - m
@@ -302,7 +306,10 @@ def _gauss_newton(rows: ExactRows, x: np.ndarray, box: np.ndarray, maxiter: int)
             t *= 0.5
         else:
             break  # no decrease along the Gauss-Newton direction: a local minimum
+        stalled = stalled + 1 if pen_new > 0.999 * pen else 0
         x, pen = x_new, pen_new
+        if stalled >= 3:
+            break
     return x
 
 
