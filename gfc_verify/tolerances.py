@@ -77,4 +77,9 @@ TOLERANCES: dict[str, float] = {
     "identity_rtol": IDENTITY_RTOL,
     "solver_tol_feas": float(SOLVER_SETTINGS["tol_feas"]),
     "solver_tol_gap_rel": float(SOLVER_SETTINGS["tol_gap_rel"]),
+    "tight_solver_tol_feas": float(TIGHT_SOLVER_SETTINGS["tol_feas"]),
+    "tight_solver_tol_gap_rel": float(TIGHT_SOLVER_SETTINGS["tol_gap_rel"]),
+    "exact_search_target": EXACT_SEARCH_TARGET,
+    "divergence_ratio": DIVERGENCE_RATIO,
+    "divergence_floor": DIVERGENCE_FLOOR,
 }
