@@ -56,6 +56,8 @@ __all__ = [
     "bracket",
     "TightSolve",
     "tight_resolve",
+    "cost_interval",
+    "strong_convexity",
     "eta_function",
     "eta_interval",
     "lyapunov_interval",
@@ -627,6 +629,47 @@ def tight_resolve(problem: LeaderProblem, settings: dict | None = None) -> Tight
 
 
 # -------------------------------------------------------------- propagation
+def cost_interval(problem: LeaderProblem, u: np.ndarray, z: np.ndarray) -> Interval:
+    """J of the given plan under ``problem``'s current data, exactly, as a float interval.
+
+    For (26)/(41) on the plans actually flown: with the candidate (24)-(25)
+    built from the plan at k and priced under the k+1 data, the identity
+    J(candidate) = J*(k) + eta(k) (``proofs/theorem1.md``, S2) turns the margin
+    into ``sum_i J_i(candidate) - sum_i J_i*(k+1)``:
+    ``lyapunov_interval(J_next=[brackets at k+1], J_now=[], eta=[cost intervals])``.
+    """
+    model = row_model(problem)
+    J, _ = _objective(model, _fr(model.stack(u, z)))
+    return Interval(_down(J), _up(J))
+
+
+def strong_convexity(model: RowModel, safety: float = 1e-9) -> float:
+    """mu with ``J(u) - J(u') - grad J(u')^T (u - u') >= mu ||u - u'||^2`` in the inputs.
+
+    J is a convex quadratic of u once the states are rolled out
+    (z = Phi z0 + Gamma u), with Hessian 2 sum_t w_t T_t^T F_t^T F_t T_t; mu is
+    half its smallest eigenvalue, computed in floating point and lowered by
+    ``safety`` times the largest (a float computation with a safety margin,
+    not interval arithmetic).  It is never below the rho of rho ||u - u_ref||^2,
+    found the same way.
+    """
+    N = model.N
+    n_u = 3 * N
+    T = np.zeros((model.n, n_u))
+    T[:n_u] = np.eye(n_u)
+    Gam = np.zeros((6, n_u))
+    for l in range(N):
+        Gam = model.G @ Gam
+        Gam[:, 3 * l : 3 * l + 3] += model.H
+        T[3 * N + 6 * (l + 1) : 3 * N + 6 * (l + 2)] = Gam
+    hess = np.zeros((n_u, n_u))
+    for w, F, idx, _g in model.objective:
+        FT = F @ T[idx]
+        hess += 2.0 * w * FT.T @ FT
+    eig = np.linalg.eigvalsh(hess)
+    return max(0.0, float(eig[0] - safety * abs(eig[-1])) / 2.0)
+
+
 def eta_function(law, data, u_r_N: np.ndarray):
     """``u -> eta`` of the plan ``u`` rolled out from z(k), for :func:`eta_interval`.
 
@@ -661,6 +704,8 @@ def eta_function(law, data, u_r_N: np.ndarray):
 
 
 def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Interval:
+    # rho: a strong-convexity modulus of J in u (``rho`` itself, or the larger
+    # strong_convexity(row_model(problem)))
     """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve.
 
     Parameters
@@ -671,8 +716,10 @@ def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Int
     br : Bracket
         The solve's bracket; needs a certified point (``u_upper``).
     rho : float
-        The input weight: J is 2 rho-strongly convex in u, so
-        ``rho ||u_upper - u*||^2 <= upper - lower``.
+        A modulus with ``J(u) - J* >= rho ||u - u*||^2`` on the feasible set:
+        the input weight rho always qualifies (J contains rho ||u - u_ref||^2),
+        :func:`strong_convexity` gives a larger one.  Then
+        ``||u_upper - u*||^2 <= (upper - lower) / rho``.
     safety : float
         Relative inflation of the gradient and Hessian norms, which are
         computed in floating point (central differences, exact for a

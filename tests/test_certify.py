@@ -196,6 +196,23 @@ def test_eta_function_reproduces_the_recorded_eta():
         assert eta(u) == pytest.approx(tr.eta[k, tr.index(1)], rel=1e-9, abs=1e-9)
 
 
+def test_cost_interval_is_the_exact_cost():
+    prob = leader_problem()
+    z0 = np.array([0.5, 0, 0, 1, 0, 0])
+    z_hat = _hold(z0)
+    data = LeaderData(z0=z0, z_ref=np.tile([5.0, 1, 0, 0, 0, 0], (N + 1, 1)),
+                      u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 3, 0, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [0, -4])[None], obs_velocity=z0[None, 3:5])
+    prob.set_data(data)
+    u = np.tile(z0[3:6], (N, 1))
+    iv = certify.cost_interval(prob, u, z_hat)
+    cost, _ = prob.evaluate(u, z_hat)
+    assert iv.lo <= iv.hi and iv.hi - iv.lo <= 4 * np.spacing(cost)
+    assert cost == pytest.approx(iv.lo, rel=1e-12)
+    assert certify.strong_convexity(certify.row_model(prob)) >= RHO * (1 - 1e-6)
+
+
 def test_lyapunov_interval_is_interval_arithmetic():
     m = lyapunov_interval([Interval(9.0, 10.0)], [Interval(20.0, 21.0)], [Interval(-2.0, -1.0)])
     # sum eta - (J(k+1) - J(k)) in [-2 - 10 + 20, -1 - 9 + 21]
