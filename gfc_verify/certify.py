@@ -696,8 +696,6 @@ def eta_function(law, data, u_r_N: np.ndarray):
 
 
 def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Interval:
-    # rho: a strong-convexity modulus of J in u (``rho`` itself, or the larger
-    # strong_convexity(row_model(problem)))
     """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve.
 
     Parameters
