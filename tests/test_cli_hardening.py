@@ -25,9 +25,11 @@ from gfc_verify.strategies import ScenarioSpace, space_toml
 
 DATA = Path(__file__).parent / "data"
 TWO = DATA / "two_leaders.toml"
+# eta* > 0 on a solved row within the first few scenarios (see tests/test_hunt.py)
 TINY = ScenarioSpace(
     agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0), vo_steps=(0, 0),
-    references=("straight",), tau_v=(3.0, 3.0), Ts=(0.2, 0.2), v_max=(15.0, 15.0),
+    references=("fixed",), distance=(20.0, 20.0), tau_v=(3.0, 3.0), Ts=(0.2, 0.2),
+    v_max=(15.0, 15.0),
     u_max=(15.0, 15.0), alpha=(1.0, 1.0), rho=(0.1, 0.1), p_position=(100.0, 100.0),
     p_velocity=(20.0, 20.0),
 )
@@ -132,13 +134,13 @@ def test_the_default_output_directory_never_leaves_gfc_verify_out(name, tmp_path
 def test_the_recorded_hunt_command_repeats_the_hunt(tmp_path, tiny_file):
     out = tmp_path / "my out"
     code, _, _ = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
-                     "--max-examples", "2", "--seed", "1", "--shrink-time", "7.5",
+                     "--max-examples", "5", "--seed", "1", "--shrink-time", "7.5",
                      "--out", str(out), "--quiet", "--no-plots")
     assert code == 0
     summary = json.loads((out / "hunt.json").read_text())
     command = summary["command"]
     assert "--shrink-time 7.5" in command and f"--out '{out}'" in command
-    assert "--seed 1" in command and "--max-examples 2" in command
+    assert "--seed 1" in command and "--max-examples 5" in command
     assert command in (out / "counterexample.toml").read_text()
 
 
@@ -156,7 +158,7 @@ def test_a_hunt_that_cannot_write_keeps_its_files_elsewhere_and_says_where(
     monkeypatch.setattr(hunt_module, "write_hunt", fails_once)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     code, _, err = cli("hunt", "--claim", "eta_nonpositive", "--space", str(tiny_file),
-                       "--max-examples", "2", "--out", str(tmp_path / "out"), "--quiet",
+                       "--max-examples", "5", "--out", str(tmp_path / "out"), "--quiet",
                        "--no-plots")
     assert code == 2 and len(calls) == 2
     fallback = calls[1]

@@ -271,7 +271,7 @@ def mutated_files(draw) -> tuple[bytes, list[str]]:
     return text.encode("utf-8"), sets
 
 
-def _two_steps(scenario, steps=None, progress=None, out=None, plots=True):
+def _two_steps(scenario, steps=None, progress=None, out=None, plots=True, **_):
     """Stand-in for the full run of an accepted mutation: two steps reach every solver call."""
     from gfc_verify.dmpc import simulate
 
