@@ -145,8 +145,10 @@ plot_distances(trace, paper)
 # A non-increasing $J_\Sigma^*$ that is positive definite in the tracking errors
 # gives Lyapunov stability; asymptotic stability needs a strict decrease bounded
 # by a positive-definite function, e.g. $J_\Sigma^*(k+1) - J_\Sigma^*(k) \le -c\,\|\Delta
-# z(k|k)\|^2$.  Even with $\eta \le 0$ the proof obtains only "$\le 0$".  The claim
-# `convergence` (issue 8) will check it; here we compute the ratio directly.
+# z(k|k)\|^2$.  Even with $\eta \le 0$ the proof obtains only "$\le 0$".  We compute
+# the ratio directly, then ask the `convergence` claim, which checks what a
+# finite run can show: settled within the run, a deadlock, or growth
+# ([`proofs/premises.md`](../proofs/premises.md)).
 
 # %%
 dz_now = trace.z[:-1] - trace.z_r[:-1, None, :]
@@ -155,6 +157,14 @@ ratio = -dJ[both] / err2[both]
 print(f"min over checked transitions of -(J(k+1) - J(k)) / sum ||dz(k|k)||^2 = {ratio.min():.3g}")
 print(f"J_Sigma* from {J[0]:.3g} to {J[-1]:.3g} in {STEPS} steps")
 assert J[-1] < J[0]
+
+# %%
+from gfc_verify.claims.convergence import convergence
+
+conv = convergence(trace, paper)
+print(f"convergence: {conv.verdict} (outcome {conv.extra.get('outcome')}, "
+      f"margin {conv.worst_margin:.3g} m)")
+assert conv.verdict != "violated"
 
 # %% [markdown]
 # **Exercise L7.2.**  Is the decrease on this run *strict in the sense above*,

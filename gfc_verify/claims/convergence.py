@@ -20,32 +20,41 @@ Bands are those of Table 2, 1 m per UAV (tracking) and 1 m per pair
 rest over the horizon, ``alpha N + lambda_max(P)`` per UAV, plus ``4 beta
 N |N_i|`` per follower (two UAVs 1 m off in opposite directions).
 
-The test, on the last ``CONVERGENCE_TAIL`` share of the run
-(:func:`gfc_verify.metrics.convergence`): each error is in its band and not
-rising.  Outcomes (``extra["outcome"]``):
+**The window.**  The closed loop is time-invariant, so after a fallback
+the theorem applies afresh from the first step k0 at which every agent of
+the scope, and every agent whose plan enters its problems, solves again
+(the state and the exchanged plans at k0 play the role of k = 0).  The test
+runs on [k0, K] (``extra["evaluated_from_k"]``); before k0 the loop follows
+the toolkit's fallback rule, not the paper's law, and what fails there is
+recursive feasibility.  A window shorter than ``STALL_STEPS`` periods is
+``not_checked``.
 
+**The test**, on the last ``CONVERGENCE_TAIL`` share of the window and at
+least ``STALL_STEPS`` samples (:func:`gfc_verify.metrics.convergence`): each
+error in its band and not rising.  Outcomes (``extra["outcome"]``):
+
+``deadlock``         the error vectors (each UAV's position minus its target)
+                     move less than ``STALL_DISTANCE`` over the examined tail
+                     while some UAV is more than ``STALL_DISTANCE`` from its
+                     slot: **violated**, inside the band or not (bands are
+                     absolute, a small-scale deadlock is still one; measured
+                     relative to the slots, a deadlock that flies along with
+                     a moving reference is one too);  the margin is minus the
+                     largest distance from a slot;
 ``settled``          errors and J in their bands, not rising: **holds**;
-``deadlock``         an error above its band while every UAV of the scope
-                     moved less than ``STALL_DISTANCE`` over the tail, and at
-                     least ``STALL_STEPS`` periods: **violated**;
 ``diverging``        the tracking error above its band, rising over the tail,
-                     and larger than at k = 0 by more than its band:
-                     **violated**.  The formation error alone never decides
-                     divergence: it rises in transit whenever the UAVs close
-                     in at different speeds, and it is bounded by (n - 1)
-                     times the tracking error;
+                     and larger than at k0 by more than its band plus the
+                     distance the initial relative velocities carry the UAVs
+                     before the velocity loop brakes them (sum |v_rel| /
+                     tau_v): **violated**.  The formation error alone never
+                     decides divergence: it rises in transit whenever the
+                     UAVs close in at different speeds, and it is at most
+                     (n - 1) times the tracking error;
 ``still_converging`` an error above its band, the tracking error not rising:
                      **within_precision**, since only a longer run can tell;
-``not_settled``      the tracking error rising (but not past its start), an
-                     error rising inside its band, or J above its band:
-                     **within_precision**.
-
-A run shorter than ``STALL_STEPS`` periods is ``not_checked``, and so is a
-run in which an agent of the scope, or one whose plan enters its problems,
-applied a fallback input: from then on the closed loop follows the
-toolkit's fallback rule, not the paper's law, and the failure to report is
-the infeasibility (``recursive_feasibility``, the diagnoses).  The outcome
-the errors would give is still in ``extra``.
+``not_settled``      the tracking error rising (but not past its start and
+                     momentum), an error rising inside its band, or J above
+                     its band: **within_precision**.
 
 What a finite run cannot show: that the errors stay in band after the run,
 or converge to zero rather than to a small band.  ``holds`` means "settled

@@ -64,9 +64,10 @@ PREMISES: dict[str, str] = {
     "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "convergence": (
-        "no agent of the scope, nor any whose plan enters its problems, applied a fallback "
-        "during the run (after one, the closed loop is the toolkit's fallback rule, not the "
-        "paper's law); a finite run shows settling, a deadlock or growth, not the limit"
+        "evaluated from the first step after the last fallback of the scope or of an agent "
+        "whose plan enters its problems (the loop is time-invariant; before that it follows "
+        "the toolkit's fallback rule, not the paper's law); a finite run shows settling, a "
+        "deadlock or growth, not the limit"
     ),
 }
 
