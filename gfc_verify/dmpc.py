@@ -164,6 +164,7 @@ class _StepResult:
     solve_time: float
     diagnosis: dict[str, float] | None
     exact: ExactSearch | None = None
+    gap: float = float("nan")
 
 
 class LeaderLaw:
@@ -256,12 +257,12 @@ class LeaderLaw:
         self.problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
-        fallback, cost, exact = False, None, None
+        fallback, cost, exact, gap = False, None, None, float("nan")
         if solve:
             sol = self.problem.solve()
             status, elapsed = sol.status, sol.solve_time
             if sol.usable:
-                u_plan, z_plan, cost = sol.u, sol.z, sol.cost
+                u_plan, z_plan, cost, gap = sol.u, sol.z, sol.cost, sol.gap
             else:
                 fallback = True
                 diagnosis = self.problem.diagnose()
@@ -277,7 +278,7 @@ class LeaderLaw:
             cost, _ = self.problem.evaluate(u_plan, z_plan)
         eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
-            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact
+            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap
         )
 
 
@@ -408,6 +409,7 @@ def simulate(
         "u_assumed": _padded(shape + (Nmax, 3)), "z_assumed": _padded(shape + (Nmax + 1, 6)),
         "cost": _padded(shape), "eta": _padded(shape), "mu": _padded(shape + (Nmax + 1,)),
         "solve_time": np.zeros(shape), "fallback": np.zeros(shape, dtype=bool),
+        "solve_gap": _padded(shape),
     }
     compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
               "b_ray": _padded(shape + (W,)), "nu_ray": _padded(shape + (W,)),
@@ -436,6 +438,7 @@ def simulate(
             rec["u_assumed"][k, a, :N], rec["z_assumed"][k, a, : N + 1] = assumed[i]
             rec["cost"][k, a], rec["eta"][k, a] = res.cost, res.eta
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
+            rec["solve_gap"][k, a] = res.gap
             status[k, a], p1_status[k, a] = res.status, res.p1_status
             if law.neighbours:
                 rec["mu"][k, a, : N + 1] = pairwise_mu(

@@ -16,6 +16,9 @@ interior-point stopping rule leave residuals of that order.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 __all__ = [
     "SOLVER_SETTINGS",
     "TIGHT_SOLVER_SETTINGS",
@@ -29,6 +32,10 @@ __all__ = [
     "STALL_DISTANCE",
     "STALL_STEPS",
     "TOLERANCES",
+    "FLOAT_ROUNDING",
+    "REFINE_MAX_ROWS",
+    "active_settings",
+    "tight_solves",
 ]
 
 #: Clarabel settings used for every solve (feasibility and gap tolerances).
@@ -71,6 +78,20 @@ COST_RTOL = 1e-6
 #: Algebraic identities that hold exactly in floating point up to rounding.
 IDENTITY_RTOL = 1e-9
 
+#: Error bounds (``ClaimResult.error_bound``, :mod:`gfc_verify.claims.accuracy`)
+#: are derived per row from the solves a margin depends on; the tolerances
+#: above are their floors.  Under them, as a floor of the floor, the float
+#: rounding of the data: this multiple of machine epsilon times the
+#: magnitude of the quantities compared (a margin computed in floating point
+#: from O(100) terms).
+FLOAT_ROUNDING = 1e3 * 2.220446049250313e-16
+
+#: Refinement (:mod:`gfc_verify.claims.refine`): at most this many rows per
+#: claim are re-solved at TIGHT_SOLVER_SETTINGS, the deciding row first, then
+#: the within-precision rows closest to zero.  Each refined row costs one
+#: tight solve per problem it depends on (eta: one; (26)/(41): 2 per agent).
+REFINE_MAX_ROWS = 8
+
 #: The table reported in every JSON report.
 TOLERANCES: dict[str, float] = {
     "geometry_atol": GEOMETRY_ATOL,
@@ -84,6 +105,8 @@ TOLERANCES: dict[str, float] = {
     "exact_search_target": EXACT_SEARCH_TARGET,
     "divergence_ratio": DIVERGENCE_RATIO,
     "divergence_floor": DIVERGENCE_FLOOR,
+    "float_rounding": FLOAT_ROUNDING,
+    "refine_max_rows": REFINE_MAX_ROWS,
 }
 
 #: Convergence claim: an agent that moved less than this over the examined
@@ -98,3 +121,26 @@ STALL_STEPS = 10
 
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS
+
+
+_ACTIVE: list[dict[str, float | int]] = [SOLVER_SETTINGS]
+
+
+def active_settings() -> dict[str, float | int]:
+    """The Clarabel settings every solve uses now: SOLVER_SETTINGS unless inside :func:`tight_solves`."""
+    return _ACTIVE[-1]
+
+
+@contextmanager
+def tight_solves(on: bool = True) -> Iterator[None]:
+    """Run every solve built inside this block at TIGHT_SOLVER_SETTINGS (a "fully tight" run).
+
+    Problems compiled inside the block keep the tight settings (the
+    compiled path parses them once, at compilation); ``gfc-verify run
+    --tight`` simulates inside it.
+    """
+    _ACTIVE.append(TIGHT_SOLVER_SETTINGS if on else SOLVER_SETTINGS)
+    try:
+        yield
+    finally:
+        _ACTIVE.pop()

@@ -1,5 +1,8 @@
 """Claim checkers: verdict types and one module per theorem."""
 
+from gfc_verify.claims.accuracy import Laws
+from gfc_verify.claims.refine import Refiner
+
 from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
 from gfc_verify.claims.theorem2 import FOLLOWER_CLAIMS, check_followers
 from gfc_verify.claims.theorem3 import check_theorem3
@@ -26,7 +29,23 @@ __all__ = [
 ]
 
 
-def check_all(trace, scenario=None) -> tuple[ClaimResult, ...]:
-    """Theorem 1 for the leaders, then Theorem 2 or 3 for every follower group."""
+def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResult, ...]:
+    """Theorem 1 for the leaders, then Theorem 2 or 3 for every follower group.
+
+    Every margin carries an error bound (:mod:`gfc_verify.claims.accuracy`).
+    With ``refine`` (``gfc-verify run``'s default), the deciding and
+    within-precision rows of the cost claims are re-solved at tight
+    tolerances and every violated claim's deciding row is certified
+    (:mod:`gfc_verify.claims.refine`); every result then has
+    ``extra["refined"]`` and ``extra["changed_class"]``.
+    """
     scenario = scenario or trace.scenario
-    return check_theorem1(trace, scenario) + check_followers(trace, scenario)
+    laws = Laws(trace, scenario)
+    refiner = Refiner(trace, scenario, laws) if refine else None
+    results = (check_theorem1(trace, scenario, laws=laws, refiner=refiner)
+               + check_followers(trace, scenario, laws=laws, refiner=refiner))
+    if refine:
+        for r in results:  # claims without a solve quantity refine nothing
+            r.extra.setdefault("refined", 0)
+            r.extra.setdefault("changed_class", 0)
+    return results

@@ -213,4 +213,5 @@ def convergence(
         f"{m} samples; a finite run shows settling within the run, not the limit",
         extra=extra,
         premise=PREMISES["convergence"],
+        error_bound=GEOMETRY_ATOL,  # errors of realised states: rounding only, the floor
     )

@@ -28,6 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gfc_verify.claims.accuracy import (
+    Laws,
+    cost_bounds,
+    eta_bounds,
+    plan_residuals,
+    rounding,
+)
 from gfc_verify.claims.convergence import convergence
 from gfc_verify.claims.premises import (
     PREMISES,
@@ -36,6 +43,7 @@ from gfc_verify.claims.premises import (
     solved,
     transition_premise,
 )
+from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
 from gfc_verify.claims.verdict import ClaimResult, summarise
 from gfc_verify.dmpc import build_model, make_law, shift_plan
 from gfc_verify.metrics import obstacle_distances
@@ -144,6 +152,9 @@ def recursive_feasibility(
     per_label = {lbl: (float(np.min(stack[..., j][met[..., j]])) if met[..., j].any() else None)
                  for j, lbl in enumerate(labels)}
     unmet = ~premise & np.isfinite(stack)
+    # The candidate is the plan at k shifted: it inherits that plan's primal residual.
+    residual = np.broadcast_to(plan_residuals(trace, ids)[:-1, :, None], stack.shape)
+    bound = np.nan_to_num(residual, nan=0.0) + rounding(stack)
     return summarise(
         "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,
         note="shifted candidate (24)-(25) from the plan at k, every constraint row of the "
@@ -154,6 +165,7 @@ def recursive_feasibility(
                                               else None),
                "solver_status": _status_counts(trace, _columns(trace, ids))},
         premise=premise[valid], premise_text=PREMISES["recursive_feasibility"],
+        error_bound=bound[valid],
     )
 
 
@@ -161,27 +173,52 @@ def _cost_tol(*scales: np.ndarray) -> np.ndarray:
     return COST_ATOL + COST_RTOL * np.max(np.abs(np.stack(scales)), axis=0)
 
 
-def eta_nonpositive(trace: Trace, agent_ids=None, scope: str = SCOPE) -> ClaimResult:
+def _refined_extra(info: dict, where) -> dict:
+    rows = [{**where(r.pop("row")), **r} for r in info["rows"]]
+    return {"refined": info["refined"], "changed_class": info["changed_class"],
+            "refine_failed": info["refine_failed"], "refined_rows": rows}
+
+
+def eta_nonpositive(
+    trace: Trace, agent_ids=None, scope: str = SCOPE, scenario: Scenario | None = None,
+    laws: Laws | None = None, refiner: Refiner | None = None,
+) -> ClaimResult:
     """eta_i*(k) <= 0 for every agent and k: (21) for leaders, (35) for followers.
 
     Premise: the agent solved at k.  eta of the k = 0 hold plan or of a
     fallback plan is the value at a plan nobody optimised; it is counted in
-    ``n_premise_unmet`` and its largest value reported in ``extra``.
+    ``n_premise_unmet`` and its largest value reported in ``extra``.  Each
+    row's error bound comes from its solve's gap
+    (:func:`~gfc_verify.claims.accuracy.eta_bounds`); with ``refiner``, the
+    deciding and within-precision rows are re-solved tightly.
     """
+    scenario = scenario or trace.scenario
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     cols = _columns(trace, ids)
     n = len(ids)
     eta = trace.eta[:, cols]
     ok = solved(trace)[:, cols]
+    margins, tol = -eta, _cost_tol(trace.cost[:, cols])
+    bound = eta_bounds(trace, scenario, ids, laws or (refiner.laws if refiner else None))
+
+    def where(r: int) -> dict:
+        return {"k": int(r) // n, "agent": int(ids[int(r) % n])}
+
+    extra = {"eta_max": float(np.max(eta[ok])) if ok.any() else None,
+             "eta_max_premise_unmet": float(np.max(eta[~ok])) if (~ok).any() else None,
+             "p1_status": _p1_counts(trace, cols)}
+    if refiner is not None:
+        def resolve(r: int):
+            t = refiner.tight(int(r) // n, int(ids[int(r) % n]))
+            return None if t is None else (-t.eta, t.eta_bound)
+
+        margins, bound, info = refine_rows(margins, tol, bound, ok, resolve, refiner.limit)
+        extra.update(_refined_extra(info, where))
     return summarise(
-        "eta_nonpositive", scope, -eta, _cost_tol(trace.cost[:, cols]),
-        lambda r: {"k": r // n, "agent": int(ids[r % n])},
+        "eta_nonpositive", scope, margins, tol, where,
         note="margin = -eta_i(k); eta from (21)/(35) with the terminal law (17), which fixes "
         "Lambda's value for every feasible K (Problems 1 and 3 are degenerate)",
-        extra={"eta_max": float(np.max(eta[ok])) if ok.any() else None,
-               "eta_max_premise_unmet": float(np.max(eta[~ok])) if (~ok).any() else None,
-               "p1_status": _p1_counts(trace, cols)},
-        premise=ok, premise_text=PREMISES["eta_nonpositive"],
+        extra=extra, premise=ok, premise_text=PREMISES["eta_nonpositive"], error_bound=bound,
     )
 
 
@@ -200,46 +237,75 @@ def _transitions(trace: Trace, scenario: Scenario | None, ids) -> tuple[np.ndarr
     return premise, note
 
 
+def _transition_rows(trace: Trace, ids, refiner: Refiner, k: int, with_eta: bool):
+    """Tight (margin, bound) of transition k -> k+1, or None if a re-solve failed."""
+    now = [refiner.tight(k, int(i)) for i in ids]
+    nxt = [refiner.tight(k + 1, int(i)) for i in ids]
+    if any(t is None for t in now + nxt):
+        return None
+    J_now, J_next = sum(t.cost for t in now), sum(t.cost for t in nxt)
+    bound = sum(t.cost_bound for t in now + nxt)
+    if not with_eta:
+        return J_now - J_next, bound
+    return (sum(t.eta for t in now) - (J_next - J_now),
+            bound + sum(t.eta_bound for t in now))
+
+
+def _lyapunov(
+    claim: str, trace: Trace, ids, scope: str, scenario: Scenario | None, laws: Laws | None,
+    refiner: Refiner | None, with_eta: bool, note: str,
+) -> ClaimResult:
+    scenario = scenario or trace.scenario
+    cols = _columns(trace, ids)
+    J, eta = trace.cost[:, cols].sum(axis=1), trace.eta[:, cols].sum(axis=1)
+    premise, pnote = _transitions(trace, scenario, ids)
+    margin = (eta[:-1] - (J[1:] - J[:-1])) if with_eta else (J[:-1] - J[1:])
+    with np.errstate(invalid="ignore"):
+        tol = _cost_tol(J[:-1], J[1:])
+    # every J*(k), J*(k+1) (and eta(k)) in the margin contributes its own bound
+    cb = cost_bounds(trace)[:, cols]
+    bound = cb[:-1].sum(axis=1) + cb[1:].sum(axis=1)
+    if with_eta:
+        eb = eta_bounds(trace, scenario, ids, laws or (refiner.laws if refiner else None))
+        bound = bound + eb[:-1].sum(axis=1)
+    extra: dict = {}
+
+    def where(r: int) -> dict:
+        return {"k": int(r), "agent": "all"}
+
+    if refiner is not None:
+        margin, bound, info = refine_rows(
+            margin, tol, bound, premise,
+            lambda r: _transition_rows(trace, ids, refiner, int(r), with_eta), refiner.limit)
+        extra.update(_refined_extra(info, where))
+    return summarise(claim, scope, margin, tol, where, note=note + pnote, extra=extra,
+                     premise=premise, premise_text=PREMISES[claim], error_bound=bound)
+
+
 def lyapunov_bound(
     trace: Trace, agent_ids=None, scope: str = SCOPE, equation: str = "(26)",
-    scenario: Scenario | None = None,
+    scenario: Scenario | None = None, laws: Laws | None = None, refiner: Refiner | None = None,
 ) -> ClaimResult:
     """J_Sigma*(k+1) - J_Sigma*(k) <= sum_i eta_i*(k): eq. (26), or (41) for a group.
 
     Premise (:func:`~gfc_verify.claims.premises.transition_premise`): the
     scope solved at k and k+1, and every plan entering its problems was
-    solved at k; J(k) of a plan nobody solved for is not J*(k).
+    solved at k; J(k) of a plan nobody solved for is not J*(k).  The error
+    bound of a row sums the bounds of its J*(k), J*(k+1) and eta(k).
     """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
-    cols = _columns(trace, ids)
-    J, eta = trace.cost[:, cols].sum(axis=1), trace.eta[:, cols].sum(axis=1)
-    premise, note = _transitions(trace, scenario, ids)
-    margin = eta[:-1] - (J[1:] - J[:-1])
-    with np.errstate(invalid="ignore"):
-        tol = _cost_tol(J[:-1], J[1:])
-    return summarise(
-        "lyapunov_bound", scope, margin, tol,
-        lambda r: {"k": int(r), "agent": "all"},
-        note=f"{equation}: margin = sum eta(k) - (J_Sigma(k+1) - J_Sigma(k))" + note,
-        premise=premise, premise_text=PREMISES["lyapunov_bound"],
-    )
+    return _lyapunov("lyapunov_bound", trace, ids, scope, scenario, laws, refiner, True,
+                     f"{equation}: margin = sum eta(k) - (J_Sigma(k+1) - J_Sigma(k))")
 
 
 def lyapunov_decrease(
     trace: Trace, agent_ids=None, scope: str = SCOPE, scenario: Scenario | None = None,
+    laws: Laws | None = None, refiner: Refiner | None = None,
 ) -> ClaimResult:
     """J_Sigma*(k+1) <= J_Sigma*(k), the conclusion of Theorems 1-3 (premise as for (26))."""
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
-    cols = _columns(trace, ids)
-    J = trace.cost[:, cols].sum(axis=1)
-    premise, note = _transitions(trace, scenario, ids)
-    margin = J[:-1] - J[1:]
-    return summarise(
-        "lyapunov_decrease", scope, margin, _cost_tol(J[:-1], J[1:]),
-        lambda r: {"k": int(r), "agent": "all"},
-        note="margin = J_Sigma(k) - J_Sigma(k+1)" + note,
-        premise=premise, premise_text=PREMISES["lyapunov_decrease"],
-    )
+    return _lyapunov("lyapunov_decrease", trace, ids, scope, scenario, laws, refiner, False,
+                     "margin = J_Sigma(k) - J_Sigma(k+1)")
 
 
 def _pairs(ids, against) -> list[tuple[int, int]]:
@@ -299,6 +365,13 @@ def position_compatibility(
 
     margins = np.concatenate([m11.reshape(-1), m12])
     premise = np.concatenate([p11.reshape(-1), p12])
+    # (11) and (12) are rows of the solved problems: each inherits its plans' primal residual
+    res = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)  # (K, all agents)
+    b11 = np.broadcast_to(res[:, cols, None], m11.shape).reshape(-1)
+    b12 = [np.repeat(res[:, trace.index(i)] + res[:, trace.index(j)],
+                     int(min(trace.horizon[trace.index(i)], trace.horizon[trace.index(j)])) + 1)
+           for i, j in pairs]
+    bound = np.concatenate([b11, *b12]) + rounding(margins, 2 * R)
 
     def worst(m, p):
         return float(m[p].min()) if p.any() else None
@@ -309,7 +382,7 @@ def position_compatibility(
         "distance - 2R over each collision set, l = 0..N",
         extra={"worst_11": worst(m11.reshape(-1), p11.reshape(-1)), "worst_12": worst(m12, p12)},
         premise=premise, premise_text=PREMISES["position_compatibility"],
-        empty_reason="no agent has a collision set",
+        empty_reason="no agent has a collision set", error_bound=bound,
     )
 
 
@@ -399,17 +472,29 @@ CLAIMS = (
 )
 
 
-def check_theorem1(trace: Trace, scenario: Scenario | None = None) -> tuple[ClaimResult, ...]:
-    """Every Theorem 1 claim on one trace, in :data:`CLAIMS` order."""
+def check_theorem1(
+    trace: Trace, scenario: Scenario | None = None, *, laws: Laws | None = None,
+    refiner: Refiner | None = None,
+) -> tuple[ClaimResult, ...]:
+    """Every Theorem 1 claim on one trace, in :data:`CLAIMS` order.
+
+    With ``refiner`` (:class:`~gfc_verify.claims.refine.Refiner`), cost
+    claims refine their deciding and within-precision rows, and every
+    violated claim's deciding row is certified.
+    """
     scenario = scenario or trace.scenario
     R = scenario.controller.R
-    return (
+    laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
+    results = (
         recursive_feasibility(trace, scenario),
-        eta_nonpositive(trace),
-        lyapunov_bound(trace, scenario=scenario),
-        lyapunov_decrease(trace, scenario=scenario),
+        eta_nonpositive(trace, scenario=scenario, laws=laws, refiner=refiner),
+        lyapunov_bound(trace, scenario=scenario, laws=laws, refiner=refiner),
+        lyapunov_decrease(trace, scenario=scenario, laws=laws, refiner=refiner),
         position_compatibility(trace, R),
         collision_safety(trace, R),
         obstacle_safety(trace, scenario),
         convergence(trace, scenario),
     )
+    if refiner is None:
+        return results
+    return tuple(certify_result(r, trace, scenario, refiner) for r in results)

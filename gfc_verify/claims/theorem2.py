@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.convergence import convergence
 from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.theorem1 import (
@@ -36,6 +37,7 @@ from gfc_verify.claims.theorem1 import (
     position_compatibility,
     recursive_feasibility,
 )
+from gfc_verify.claims.refine import Refiner, certify_result
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
 from gfc_verify.dmpc import assumed_view, build_model
 from gfc_verify.problems.p4_follower_member import hold_extension
@@ -78,7 +80,8 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
     model = build_model(scenario)
     W = scenario.controller.vo_steps
     ok = solved(trace)
-    rows, where, premise = [], [], []
+    residual = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)
+    rows, where, premise, bound = [], [], [], []
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -95,12 +98,14 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
                 continue  # left out of the problem (--drop): nothing to check
             for k, col in np.argwhere(np.ones(m.shape, dtype=bool)):
                 rows.append(m[k, col])
+                bound.append(residual[k, a])
                 premise.append(ok[k, a])
                 where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
     return summarise(
         "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
         note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
         premise=np.array(premise, dtype=bool), premise_text=PREMISES["state_compatibility"],
+        error_bound=np.array(bound) + rounding(np.array(rows)) if rows else None,
     )
 
 
@@ -156,13 +161,16 @@ def formation_bound(
     roles = {role: np.stack([by_role[i][role] for i in agents], axis=1)
              for role in ("leader", "follower")}
     tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
+    # (40) is evaluated on recorded plans (what was exchanged): rounding only;
+    # its certification is exact (gfc_verify.certify.formation_sides)
+    rnd = rounding(L, Rr)
     n = len(agents)
     per_agent = summarise(
         "formation_bound_per_agent", scope, Rr - L, tol,
         lambda r: {"k": r // n, "agent": agents[r % n]},
         note="(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
         "(||z*_ij||^2 - ||hat z*_ij||^2)",
-        premise=P, premise_text=PREMISES["formation_bound_per_agent"],
+        premise=P, premise_text=PREMISES["formation_bound_per_agent"], error_bound=rnd,
     )
     if per_agent.where:
         k, i = per_agent.where["k"], agents.index(per_agent.where["agent"])
@@ -174,6 +182,7 @@ def formation_bound(
         extra={"per_agent_verdict": per_agent.verdict,
                "per_agent_worst_margin": per_agent.worst_margin},
         premise=P.all(axis=1), premise_text=PREMISES["formation_bound"],
+        error_bound=rnd.sum(axis=1),
     )
     if summed.where:
         k = summed.where["k"]
@@ -275,8 +284,14 @@ def nu_root_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Claim
     )
 
 
-def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResult, ...]:
-    """Every follower claim for group ``group``, in :data:`FOLLOWER_CLAIMS` order."""
+def check_group(
+    trace: Trace, scenario: Scenario, group: int, *, laws: Laws | None = None,
+    refiner: Refiner | None = None,
+) -> tuple[ClaimResult, ...]:
+    """Every follower claim for group ``group``, in :data:`FOLLOWER_CLAIMS` order.
+
+    ``laws`` and ``refiner`` as in :func:`~gfc_verify.claims.theorem1.check_theorem1`.
+    """
     ids = trace.agents_of(group=group)
     ids = np.array([i for i in ids if trace.law[trace.index(int(i))] != "leader"], dtype=int)
     scope = f"group {group}"
@@ -287,11 +302,13 @@ def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResu
         "; group-level strategy: followers have no obstacle constraints, so this is a "
         "measurement, not a guarantee of the strategy" if strategy == "group" else ""
     )
-    return (
+    laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
+    cost = {"scenario": scenario, "laws": laws, "refiner": refiner}
+    results = (
         recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope),
-        eta_nonpositive(trace, agent_ids=ids, scope=scope),
-        lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", scenario=scenario),
-        lyapunov_decrease(trace, agent_ids=ids, scope=scope, scenario=scenario),
+        eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
+        lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", **cost),
+        lyapunov_decrease(trace, agent_ids=ids, scope=scope, **cost),
         state_compatibility(trace, scenario, ids, scope),
         summed,
         per_agent,
@@ -301,11 +318,18 @@ def check_group(trace: Trace, scenario: Scenario, group: int) -> tuple[ClaimResu
         obstacle_safety(trace, scenario, agent_ids=ids, scope=scope, note=obstacle_note),
         convergence(trace, scenario, agent_ids=ids, scope=scope),
     )
+    if refiner is None:
+        return results
+    return tuple(certify_result(r, trace, scenario, refiner) for r in results)
 
 
-def check_followers(trace: Trace, scenario: Scenario | None = None) -> tuple[ClaimResult, ...]:
+def check_followers(
+    trace: Trace, scenario: Scenario | None = None, *, laws: Laws | None = None,
+    refiner: Refiner | None = None,
+) -> tuple[ClaimResult, ...]:
     """Theorem 2 (member-level) or 3 (group-level) claims for every group with followers."""
     scenario = scenario or trace.scenario
     groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
                      if law != "leader"})
-    return tuple(r for g in groups for r in check_group(trace, scenario, g))
+    return tuple(r for g in groups
+                 for r in check_group(trace, scenario, g, laws=laws, refiner=refiner))

@@ -1,8 +1,11 @@
 """Verdict types shared by every theorem's checkers.
 
 A claim is checked on many rows (steps, agents, constraint rows).  Each row
-has a signed margin ``m`` (positive: the claim holds with that much room) and
-a tolerance ``tol`` from :mod:`gfc_verify.tolerances`.  A row is *evaluated*
+has a signed margin ``m`` (positive: the claim holds with that much room), a
+tolerance ``tol`` from :mod:`gfc_verify.tolerances` and an error bound ``e``
+derived from the solves the margin depends on
+(:mod:`gfc_verify.claims.accuracy`); the tolerance is the bound's floor, and
+below ``tol`` reads ``max(tol, e)``.  A row is *evaluated*
 only where the claim's premise holds (:mod:`gfc_verify.claims.premises`):
 rows where it does not are counted in ``n_premise_unmet`` and never decide
 the verdict.  Over the evaluated rows the verdict is
@@ -22,7 +25,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["VERDICTS", "ClaimResult", "classify", "summarise", "summarise_identity"]
+__all__ = [
+    "VERDICTS", "ClaimResult", "classify", "effective_bound", "summarise", "summarise_identity",
+]
 
 VERDICTS = ("holds", "within_precision", "violated", "not_checked")
 
@@ -48,6 +53,12 @@ class ClaimResult:
     premise : str        the hypothesis a row needs to be evaluated
     n_premise_unmet : int  rows where the premise failed (never violations)
     reason : str         why the verdict is ``"not_checked"`` (empty otherwise)
+    error_bound : float  bound on |margin - exact margin| at the worst row, the
+                         tolerance as its floor (nan when not checked)
+    certified : bool or None  for a violated claim: whether the deciding row's
+                         violation was certified (exact arithmetic or a rigorous
+                         bracket); None when not attempted or not possible
+    certified_by : str   what certified it, or why it could not be
     """
 
     claim: str
@@ -65,10 +76,14 @@ class ClaimResult:
     premise: str = ""
     n_premise_unmet: int = 0
     reason: str = ""
+    error_bound: float = float("nan")
+    certified: bool | None = None
+    certified_by: str = ""
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["worst_margin"] = None if not np.isfinite(self.worst_margin) else self.worst_margin
+        d["error_bound"] = None if not np.isfinite(self.error_bound) else self.error_bound
         return d
 
 
@@ -79,6 +94,15 @@ def classify(margin: float, tol: float) -> str:
     if margin >= -tol:
         return "within_precision"
     return "violated"
+
+
+def effective_bound(tol, error_bound, shape) -> np.ndarray:
+    """Per-row ``max(tol, error_bound)`` (flat); a NaN bound falls back to ``tol``."""
+    tol_arr = np.broadcast_to(np.asarray(tol, dtype=float), shape).reshape(-1)
+    if error_bound is None:
+        return tol_arr
+    e = np.broadcast_to(np.asarray(error_bound, dtype=float), shape).reshape(-1)
+    return np.where(np.isfinite(tol_arr), np.fmax(tol_arr, e), tol_arr)
 
 
 def _selection(shape, tol, premise, empty_reason="no rows to check"):
@@ -120,6 +144,7 @@ def summarise(
     premise: np.ndarray | None = None,
     premise_text: str = "",
     empty_reason: str = "no rows to check",
+    error_bound: np.ndarray | float | None = None,
 ) -> ClaimResult:
     """Fold per-row margins into a :class:`ClaimResult`.
 
@@ -141,6 +166,11 @@ def summarise(
         The hypothesis, in words.
     empty_reason : str
         The ``reason`` of a claim with no rows at all (e.g. "no pairs").
+    error_bound : float or ndarray broadcastable to ``margins``, optional
+        Per-row bound on the margin's error, derived from the solves it
+        depends on (:mod:`gfc_verify.claims.accuracy`).  A row is violated
+        only when ``m < -max(tol, e)``, holds only when ``m >= max(tol, e)``;
+        default: the tolerance alone (``e = tol``).
     """
     m_full = np.asarray(margins, dtype=float)
     rows, tol_arr, unmet, nonfinite, reason = _selection(m_full.shape, tol, premise,
@@ -152,16 +182,18 @@ def summarise(
         return _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason)
     m = m_full.reshape(-1)[rows]
     t = tol_arr[rows]
+    b = effective_bound(tol, error_bound, m_full.shape)[rows]
     m_eff = np.where(np.isnan(m), -np.inf, m)
     worst = int(np.argmin(m_eff))
-    violations = int(np.sum(m_eff < -t))
-    within = int(np.sum(np.abs(m_eff) < t))
+    violations = int(np.sum(m_eff < -b))
+    within = int(np.sum(np.abs(m_eff) < b))
     verdict = "violated" if violations else ("within_precision" if within else "holds")
     r = int(rows[worst])
     loc = where(r) if callable(where) else (where[r] if where else {})
     return ClaimResult(
         claim, scope, verdict != "violated", verdict, float(m[worst]), loc, violations,
         float(t[worst]), int(m.size), within, note, extra, premise_text, unmet,
+        error_bound=float(b[worst]),
     )
 
 
@@ -197,4 +229,5 @@ def summarise_identity(
     row = int(rows[worst])
     loc = where(row) if callable(where) else (where[row] if where else {})
     return ClaimResult(claim, scope, not violations, verdict, -float(r[worst]), loc, violations,
-                       float(t[worst]), int(r.size), 0, note, extra, premise_text, unmet)
+                       float(t[worst]), int(r.size), 0, note, extra, premise_text, unmet,
+                       error_bound=float(t[worst]))

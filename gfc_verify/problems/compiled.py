@@ -31,7 +31,7 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
     dims_to_solver_cones,
 )
 
-from gfc_verify.tolerances import SOLVER_SETTINGS
+from gfc_verify.tolerances import SOLVER_SETTINGS, active_settings
 
 __all__ = ["CompiledProblem", "compiled", "raw_data", "clarabel_settings"]
 
@@ -48,7 +48,7 @@ def clarabel_settings() -> clarabel.DefaultSettings:
         Quiet, with :data:`~gfc_verify.tolerances.SOLVER_SETTINGS` applied
         by CVXPY's own option parser, so both paths ask for the same thing.
     """
-    return CLARABEL.parse_solver_opts(False, dict(SOLVER_SETTINGS))
+    return CLARABEL.parse_solver_opts(False, dict(active_settings()))
 
 
 def _fixed_pattern(reduced, n_cols: int, upper: bool = False):
@@ -142,6 +142,7 @@ class CompiledProblem:
         self.cones = dims_to_solver_cones(data[CLARABEL.DIMS])
         self._variables = self._variable_map(problem, chain, inverse_data, prog)
         self._solver: clarabel.DefaultSolver | None = None
+        self.last_gap = float("nan")
         self._settings = clarabel_settings()  # parsed once; Clarabel copies it
 
     @staticmethod
@@ -224,6 +225,9 @@ class CompiledProblem:
             solver = clarabel.DefaultSolver(P, q, A, b, self.cones, self._settings)
             self._solver = solver
         result = solver.solve()
+        # The solver's own accuracy, kept for the verdicts' error bounds
+        # (gfc_verify.claims.accuracy): |primal - dual objective| at termination.
+        self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status

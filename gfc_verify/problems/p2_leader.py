@@ -138,6 +138,7 @@ class LeaderSolution:
     z: np.ndarray | None
     cost: float
     solve_time: float
+    gap: float = float("nan")  # |primal - dual objective| Clarabel reported (compiled path)
 
     @property
     def usable(self) -> bool:
@@ -388,8 +389,11 @@ class LeaderProblem:
         """Solve with the current data; solver status is returned, never raised."""
         status, elapsed = solve_status(self.problem)
         if status in SOLVED and self.u.value is not None:
+            comp = getattr(self.problem, "_gfc_compiled", None)
+            gap = comp.last_gap if comp is not None else float("nan")
             return LeaderSolution(
-                status, self.u.value.copy(), self.z.value.copy(), float(self.cost.value), elapsed
+                status, self.u.value.copy(), self.z.value.copy(), float(self.cost.value), elapsed,
+                gap,
             )
         return LeaderSolution(status, None, None, float("nan"), elapsed)
 

@@ -24,7 +24,7 @@ import warnings
 import cvxpy as cp
 
 from gfc_verify.problems.compiled import compiled
-from gfc_verify.tolerances import SOLVER_SETTINGS
+from gfc_verify.tolerances import active_settings
 
 __all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
 
@@ -74,7 +74,7 @@ def solve_status(
         else:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                problem.solve(solver=cp.CLARABEL, warm_start=warm_start, **SOLVER_SETTINGS)
+                problem.solve(solver=cp.CLARABEL, warm_start=warm_start, **active_settings())
             status = str(problem.status)
     except cp.error.SolverError:
         status = "solver_error"

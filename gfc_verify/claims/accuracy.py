@@ -1,0 +1,232 @@
+"""Error bounds of the verdicts' margins, derived from the solves each margin depends on.
+
+Every margin a checker computes is a function of recorded numbers, some of
+them outputs of a Clarabel solve.  A margin ``m`` with error bound ``e``
+reads "the exact quantity lies in ``[m - e, m + e]``" to the accuracy the
+solver itself reports; :func:`gfc_verify.claims.verdict.summarise` decides
+``violated`` only when ``m < -e``, ``holds`` only when ``m > e``.  The named
+tolerances of :mod:`gfc_verify.tolerances` are floors of ``e``
+(derivations in ``proofs/certification.md``, "Error bounds per row"):
+
+* **J_i*(k)** (:func:`cost_bounds`): Clarabel's duality gap at termination,
+  |primal - dual objective|, recorded per solve in ``trace.solve_gap``
+  (for a trace without it, the gap its stopping rule guaranteed,
+  ``tol_gap_abs + tol_gap_rel |J|``), plus float rounding.
+* **eta_i*(k)** (:func:`eta_bounds`): J is quadratic in u with form M
+  (:func:`input_form`), so by first-order optimality a feasible plan u^ with
+  J(u^) - J* <= gap has d = u^ - u* in the ellipsoid d'Md <= gap; eta is
+  quadratic in u with gradient g and form Q (:func:`eta_form`), so
+  ``|eta(u*) - eta(u^)| <= sqrt(gap g'M^-1 g) + gap lambda_max(M^-1/2 Q M^-1/2)``.
+* **(26)/(41)** margins: the sum of the bounds of every J and eta in them.
+* **constraint rows** (:func:`plan_residuals`): the primal residual of the
+  recorded plan against its own recorded data (dynamics (22.a)-(22.b), the
+  boxes (22.c)-(22.d)), computed from the trace at check time.
+* **realised distances**: float rounding of the recorded positions only.
+
+These bounds take the solver's report at its word; the rigorous brackets of
+:mod:`gfc_verify.certify` are what refinement and certification use.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gfc_verify.certify import eta_function
+from gfc_verify.dmpc import build_model, make_law
+from gfc_verify.problems.solver import SOLVED
+from gfc_verify.reference import reference_trajectory
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import FLOAT_ROUNDING, SOLVER_SETTINGS
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "solve_gaps",
+    "cost_bounds",
+    "input_form",
+    "eta_form",
+    "eta_gradient",
+    "eta_bounds",
+    "plan_residuals",
+    "rounding",
+    "Laws",
+]
+
+
+def rounding(*scales) -> np.ndarray:
+    """Float rounding of a margin computed from quantities of these magnitudes."""
+    return FLOAT_ROUNDING * sum(np.abs(np.asarray(s, dtype=float)) for s in scales)
+
+
+def solve_gaps(trace: Trace) -> np.ndarray:
+    """(K, n) duality gap of each solve: recorded, or what the stopping rule guaranteed.
+
+    NaN where the agent did not solve (its rows are outside every premise).
+    """
+    ok = np.isin(trace.status, SOLVED)
+    floor = (float(SOLVER_SETTINGS["tol_gap_abs"])
+             + float(SOLVER_SETTINGS["tol_gap_rel"]) * np.abs(trace.cost))
+    gap = np.asarray(trace.solve_gap, dtype=float)
+    if gap.shape != trace.cost.shape:  # a trace written before the gap was recorded
+        gap = np.full(trace.cost.shape, np.nan)
+    gap = np.where(np.isfinite(gap), gap, floor)
+    return np.where(ok, gap, np.nan)
+
+
+def cost_bounds(trace: Trace) -> np.ndarray:
+    """(K, n) bound on |J_i(k) recorded - J_i*(k)|: the gap plus float rounding."""
+    return solve_gaps(trace) + rounding(trace.cost)
+
+
+class Laws:
+    """Each agent's law (its model, terminal problem, stage cost), built once per trace."""
+
+    def __init__(self, trace: Trace, scenario: Scenario) -> None:
+        self.trace, self.scenario = trace, scenario
+        self.model = build_model(scenario)
+        self._laws: dict[int, object] = {}
+        self._q: dict[int, tuple] = {}
+        self.eta_bound_cache: dict[int, np.ndarray] = {}
+        K = trace.n_steps
+        self.u_r = reference_trajectory(scenario.reference, self.model,
+                                        K + int(trace.horizon.max()) + 1)[1]
+
+    def law(self, i: int):
+        if i not in self._laws:
+            self._laws[i] = make_law(self.scenario, self.model, int(i))
+        return self._laws[i]
+
+    def u_r_N(self, k: int, i: int) -> np.ndarray:
+        """u_r(k+N) as the simulator passed it to eta (the leader's u_m(k) under "group")."""
+        law = self.law(i)
+        if law.kind == "group":
+            return self.trace.u[k, self.trace.index(law.leader)]
+        return self.u_r[k + law.horizon]
+
+    def eta_of_u(self, k: int, i: int):
+        return eta_function(self.law(i), self.trace.problem_data(k, i), self.u_r_N(k, i))
+
+    def strong_convexity(self, i: int) -> float:
+        """lambda_min of J's quadratic form in u (J(u) - J* >= lambda ||u - u*||^2)."""
+        return float(np.linalg.eigvalsh(self.metric(i)[0]).min())
+
+    def metric(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """(M, M^-1, lambda_max(M^-1/2 Q M^-1/2) in magnitude) of agent i's law.
+
+        M is J's quadratic form in u (:func:`input_form`), Q eta's; both
+        depend on the law alone, not on the step's data.
+        """
+        if i not in self._q:
+            M = input_form(self.law(i))
+            Q = eta_form(self.eta_of_u(0, i), self.law(i).horizon)
+            L = np.linalg.cholesky(M)
+            Li = np.linalg.inv(L)
+            q = float(np.abs(np.linalg.eigvalsh(Li @ Q @ Li.T)).max())
+            self._q[i] = (M, np.linalg.inv(M), q)
+        return self._q[i]
+
+    def eta_error(self, k: int, i: int, u: np.ndarray, gap: float) -> float:
+        """Bound on |eta(u*) - eta(u)| for a plan u with J(u) - J* <= gap (see the module doc)."""
+        _, Minv, q = self.metric(i)
+        g = eta_gradient(self.eta_of_u(k, i), u)
+        gap = max(float(gap), 0.0)
+        err = math.sqrt(gap * max(float(g @ Minv @ g), 0.0)) + q * gap
+        return err * (1 + 1e-6) + float(rounding(self.eta_of_u(k, i)(u), np.abs(g).sum()))
+
+
+def input_form(law) -> np.ndarray:
+    """J's quadratic form M in the inputs u of ``law``'s problem (J(u) = u'Mu + affine).
+
+    J = sum_{l<N} (alpha + beta |N_i|) ||z(l) - .||^2 + rho ||du||^2 + ||dz(N)||_P^2
+    with z affine in u: M = rho I + Phi' W Phi, Phi the input-to-state map of
+    (22.b).  By first-order optimality over the convex feasible set,
+    J(u) - J* >= (u - u*)' M (u - u*) for every feasible u.
+    """
+    p = law.problem
+    N = p.N
+    Phi = np.empty((6 * (N + 1), 3 * N))
+    for j in range(3 * N):
+        e = np.zeros(3 * N)
+        e[j] = 1.0
+        Phi[:, j] = law.model.rollout(np.zeros(6), e.reshape(N, 3)).reshape(-1)
+    w_stage = p.alpha + getattr(p, "beta", 0.0) * getattr(p, "n_form", 0)
+    W = np.zeros((6 * (N + 1), 6 * (N + 1)))
+    W[: 6 * N, : 6 * N] = w_stage * np.eye(6 * N)
+    W[6 * N :, 6 * N :] = p.P
+    return p.rho * np.eye(3 * N) + Phi.T @ W @ Phi
+
+
+def eta_form(eta_of_u, N: int) -> np.ndarray:
+    """The matrix Q of eta's quadratic form in u (eta(u + d) = eta(u) + g.d + d'Qd)."""
+    n = 3 * N
+    eye = np.eye(n)
+
+    def e(x):
+        return float(eta_of_u(x.reshape(N, 3)))
+
+    Q = np.empty((n, n))
+    for a in range(n):
+        for b in range(a, n):
+            Q[a, b] = Q[b, a] = (e(eye[a] + eye[b]) - e(eye[a] - eye[b])
+                                 - e(-eye[a] + eye[b]) + e(-eye[a] - eye[b])) / 8
+    return Q
+
+
+def eta_gradient(eta_of_u, u: np.ndarray) -> np.ndarray:
+    """grad eta at ``u`` (flat) by central differences of unit step (exact for a quadratic)."""
+    flat = np.ravel(u)
+    eye = np.eye(flat.size)
+    return np.array([(eta_of_u((flat + eye[a]).reshape(u.shape))
+                      - eta_of_u((flat - eye[a]).reshape(u.shape))) / 2
+                     for a in range(flat.size)])
+
+
+def eta_bounds(trace: Trace, scenario: Scenario, ids, laws: Laws | None = None) -> np.ndarray:
+    """(K, len(ids)) bound on |eta_i(k) recorded - eta_i(k) at the optimal plan|.
+
+    ``||g|| delta + ||Q|| delta^2 + rounding``, delta = sqrt(gap / lambda);
+    NaN where the agent did not solve.
+    """
+    laws = laws or Laws(trace, scenario)
+    gaps = solve_gaps(trace)
+    out = np.full((trace.n_steps, len(ids)), np.nan)
+    for c, i in enumerate(np.asarray(ids).tolist()):
+        if int(i) in laws.eta_bound_cache:
+            out[:, c] = laws.eta_bound_cache[int(i)]
+            continue
+        a = trace.index(int(i))
+        for k in np.flatnonzero(np.isfinite(gaps[:, a])).tolist():
+            out[k, c] = laws.eta_error(k, int(i), trace.plan(k, int(i))[0], gaps[k, a])
+        laws.eta_bound_cache[int(i)] = out[:, c].copy()
+    return out
+
+
+def plan_residuals(trace: Trace, ids) -> np.ndarray:
+    """(K, len(ids)) primal residual of each recorded plan against its recorded data.
+
+    The largest of |z(0) - z(k)| (22.a), |z(l+1) - G z(l) - H u(l)| (22.b) and
+    the box excesses (22.c)-(22.d), in m and m/s; NaN where the agent did not
+    solve.  Computed from the trace alone.
+    """
+    scenario = trace.scenario
+    model = build_model(scenario)
+    v_max = np.asarray(scenario.model.v_max, dtype=float)
+    u_max = np.asarray(scenario.model.u_max, dtype=float)
+    ok = np.isin(trace.status, SOLVED)
+    out = np.full((trace.n_steps, len(ids)), np.nan)
+    for c, i in enumerate(np.asarray(ids).tolist()):
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        u = trace.u_plan[:, a, :N]
+        z = trace.z_plan[:, a, : N + 1]
+        dyn = z[:, 1:] - (z[:, :N] @ model.G.T + u @ model.H.T)
+        init = z[:, 0] - trace.z[: trace.n_steps, a]
+        box_v = np.abs(z[:, :N, 3:6]) - v_max
+        box_u = np.abs(u) - u_max
+        res = np.maximum.reduce([
+            np.abs(dyn).max(axis=(1, 2)), np.abs(init).max(axis=1),
+            np.maximum(box_v, 0).max(axis=(1, 2)), np.maximum(box_u, 0).max(axis=(1, 2)),
+        ])
+        out[:, c] = np.where(ok[:, a], res, np.nan)
+    return out

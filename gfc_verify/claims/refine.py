@@ -1,0 +1,346 @@
+"""Refinement and certification of verdicts (issue 9, items 2-3).
+
+**Refinement** (:func:`refine_rows`, :class:`Refiner`).  A row whose margin
+lies within its error bound (``within_precision``) and the row that decides
+a claim's verdict are re-solved at
+:data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`
+(:func:`gfc_verify.certify.tight_resolve`) where the quantity depends on a
+solve (J*, eta, (26)/(41)), and re-classified with the tight solve's value
+and bound.  At most :data:`~gfc_verify.tolerances.REFINE_MAX_ROWS` rows per
+claim, the deciding row first.  Claims report ``extra["refined"]`` and
+``extra["changed_class"]``.
+
+**Certification** (:func:`certify_result`).  When a claim is violated, its
+deciding row is re-checked so that no rounding and no solver tolerance can
+explain the violation: exactly in rational arithmetic where the quantity is
+a polynomial (or square-root expression) in recorded data (constraint rows
+of a candidate, (11)/(12) distances, realised distances, (30)-(32), (40)'s
+two sides), and by the rigorous brackets of :mod:`gfc_verify.certify` for
+eta and (26)/(41).  The result's ``certified`` is True/False (None where
+no certificate applies) and ``certified_by`` says what certified it or why
+it could not be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from gfc_verify import certify
+from gfc_verify.claims.accuracy import Laws, rounding
+from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
+from gfc_verify.dmpc import shift_plan
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import GEOMETRY_ATOL, REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
+from gfc_verify.trace import Trace
+
+__all__ = ["TightRow", "Refiner", "refine_rows", "scope_ids", "certify_result"]
+
+
+@dataclass(frozen=True)
+class TightRow:
+    """One agent-step re-solved at tight tolerances: J*, eta at the tight plan, and their bounds."""
+
+    cost: float
+    cost_bound: float
+    eta: float
+    eta_bound: float
+
+
+class Refiner:
+    """Tight re-solves and rigorous brackets of single agent-steps, cached, for one trace.
+
+    Parameters
+    ----------
+    trace, scenario
+    laws : Laws, optional
+        Shared with :func:`gfc_verify.claims.accuracy.eta_bounds`.
+    limit : int
+        Rows refined per claim (:data:`~gfc_verify.tolerances.REFINE_MAX_ROWS`).
+    """
+
+    def __init__(self, trace: Trace, scenario: Scenario, laws: Laws | None = None,
+                 limit: int = REFINE_MAX_ROWS) -> None:
+        self.trace, self.scenario = trace, scenario
+        self.laws = laws or Laws(trace, scenario)
+        self.limit = int(limit)
+        self._tight: dict[tuple[int, int], TightRow | None] = {}
+        self._brackets: dict[tuple[int, int], tuple] = {}
+
+    def _problem(self, k: int, i: int):
+        problem = self.laws.law(i).problem
+        problem.set_data(self.trace.problem_data(k, i))
+        return problem
+
+    def tight(self, k: int, i: int) -> TightRow | None:
+        """Agent i's problem at k re-solved tightly; None if that solve fails."""
+        key = (int(k), int(i))
+        if key not in self._tight:
+            ts = certify.tight_resolve(self._problem(k, i))
+            row = None
+            if ts.status == "optimal":
+                # "optimal" at these settings: Clarabel's stopping rule bounds the gap
+                gap = (float(TIGHT_SOLVER_SETTINGS["tol_gap_abs"])
+                       + float(TIGHT_SOLVER_SETTINGS["tol_gap_rel"]) * abs(ts.value))
+                eta = float(self.laws.eta_of_u(k, i)(ts.u))
+                row = TightRow(ts.value, gap + float(rounding(ts.value)), eta,
+                               self.laws.eta_error(k, i, ts.u, gap))
+            self._tight[key] = row
+        return self._tight[key]
+
+    def bracket(self, k: int, i: int) -> tuple[certify.Interval, certify.Interval]:
+        """Rigorous intervals of J_i*(k) and of eta_i(k) at the exact optimum."""
+        key = (int(k), int(i))
+        if key not in self._brackets:
+            # the bracket of a tight solve: rigorous whatever produced its point
+            br = certify.bracket(self._problem(k, i), TIGHT_SOLVER_SETTINGS)
+            if br.u_upper is None or not math.isfinite(br.width):
+                eta = certify.Interval(-math.inf, math.inf)
+            else:
+                # |eta(u*) - eta(u_up)| over the ellipsoid d'Md <= upper - lower
+                # (accuracy.Laws.eta_error), with its float safety factor
+                c = float(self.laws.eta_of_u(k, i)(br.u_upper))
+                e = self.laws.eta_error(k, i, br.u_upper, br.width) * (1 + 1e-6)
+                eta = certify.Interval(math.nextafter(c - e, -math.inf),
+                                       math.nextafter(c + e, math.inf))
+            self._brackets[key] = (br.interval, eta)
+        return self._brackets[key]
+
+
+def refine_rows(
+    margins: np.ndarray, tol, bound, premise, resolve, limit: int = REFINE_MAX_ROWS,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Re-solve the deciding row and the within-precision rows, and re-classify them.
+
+    Parameters
+    ----------
+    margins, tol, bound, premise : arrays broadcastable to ``margins``
+        As passed to :func:`~gfc_verify.claims.verdict.summarise`.
+    resolve : callable
+        ``flat row -> (margin, bound)`` from tight re-solves, or None if a
+        re-solve failed (the row keeps its default values).
+    limit : int
+        At most this many rows, the deciding one first, then the
+        within-precision rows whose bound the solve sets (above the
+        tolerance floor), largest |margin| / bound first, then the rest.
+
+    Returns
+    -------
+    margins, bound : ndarray
+        Copies with the refined rows replaced.
+    info : dict
+        ``refined`` (rows re-solved), ``changed_class`` (rows whose class
+        changed), ``refine_failed`` (re-solves that failed), ``rows`` (what changed).
+    """
+    m = np.array(margins, dtype=float)
+    shape = m.shape
+    flat = m.reshape(-1)
+    b_in = np.array(np.broadcast_to(np.asarray(bound, dtype=float), shape), dtype=float)
+    b_flat = b_in.reshape(-1)
+    tol_flat = np.broadcast_to(np.asarray(tol, dtype=float), shape).reshape(-1)
+    eff = effective_bound(tol, bound, shape)
+    ok = (np.ones(flat.size, bool) if premise is None
+          else np.broadcast_to(np.asarray(premise, bool), shape).reshape(-1))
+    ok = ok & np.isfinite(tol_flat)
+    info = {"refined": 0, "changed_class": 0, "refine_failed": 0, "rows": []}
+    if not ok.any() or limit <= 0:
+        return m, b_in, info
+    m_eff = np.where(np.isnan(flat), -np.inf, flat)
+    rows = np.flatnonzero(ok)
+    deciding = int(rows[np.argmin(m_eff[rows])])
+    within = rows[np.abs(m_eff[rows]) < eff[rows]]
+    # rows whose bound comes from the solve (above the floor) first, those a tight
+    # solve can decide; among them the closest to being decided (largest |m| / bound)
+    floor_only = eff[within] <= tol_flat[within]
+    within = within[np.lexsort((-np.abs(m_eff[within]) / eff[within], floor_only))]
+    order = [deciding] + [int(r) for r in within if int(r) != deciding]
+    for r in order[:limit]:
+        new = resolve(r)
+        if new is None:
+            info["refine_failed"] += 1
+            continue
+        m_new, e_new = new
+        before = classify(m_eff[r], eff[r])
+        e_eff = max(tol_flat[r], e_new) if math.isfinite(e_new) else tol_flat[r]
+        after = classify(m_new, e_eff)
+        info["refined"] += 1
+        if before != after:
+            info["changed_class"] += 1
+        info["rows"].append({"row": r, "margin": float(flat[r]), "bound": float(eff[r]),
+                             "tight_margin": float(m_new), "tight_bound": float(e_eff),
+                             "before": before, "after": after})
+        flat[r], b_flat[r] = m_new, e_new
+    return m, b_in, info
+
+
+def scope_ids(trace: Trace, scope: str) -> np.ndarray:
+    """Agent ids a scope's cost claims sum over: the leaders, or group m's followers."""
+    if scope == "leaders":
+        return trace.agents_of("leader")
+    g = int(scope.split()[-1])
+    return np.array([i for i in trace.agents_of(group=g)
+                     if trace.law[trace.index(int(i))] != "leader"], dtype=int)
+
+
+# ------------------------------------------------------------ certification
+def _sum(intervals) -> certify.Interval:
+    total = certify.Interval(0.0, 0.0)
+    for iv in intervals:
+        total = total + iv
+    return total
+
+
+def _fmt(iv: certify.Interval) -> str:
+    return f"[{iv.lo:.6g}, {iv.hi:.6g}]"
+
+
+def _cert_eta(res, trace, scenario, ref):
+    k, i = res.where["k"], res.where["agent"]
+    _, eta = ref.bracket(k, i)
+    if not math.isfinite(eta.width):
+        return False, "no bracket: no certified feasible point of the solve"
+    return eta.lo > 0, f"Jansson bracket on J* and the eta interval: eta in {_fmt(eta)}"
+
+
+def _cert_lyapunov(res, trace, scenario, ref):
+    k = res.where["k"]
+    ids = scope_ids(trace, res.scope).tolist()
+    now = [ref.bracket(k, i)[0] for i in ids]
+    nxt = [ref.bracket(k + 1, i)[0] for i in ids]
+    if res.claim == "lyapunov_bound":
+        margin = certify.lyapunov_interval(nxt, now, [ref.bracket(k, i)[1] for i in ids])
+        what = "sum eta - (J(k+1) - J(k))"
+    else:
+        margin = _sum(now) - _sum(nxt)
+        what = "J(k) - J(k+1)"
+    if not math.isfinite(margin.width):
+        return False, "no bracket: a solve has no certified feasible point"
+    return margin.hi < 0, f"Jansson brackets on every J* (and eta): {what} in {_fmt(margin)}"
+
+
+def _cert_candidate(res, trace, scenario, ref):
+    k, i, label = res.where["k"], res.where["agent"], res.where["label"]
+    model = ref.laws.model
+    cand = shift_plan(model, *trace.plan(k - 1, i))
+    rc = certify.row_check(ref._problem(k, i), *cand)
+    sign = rc.sign.get(label)
+    if sign is None:
+        return None, f"no exact row model for {label}"
+    if label in ("(22.a)", "(22.b)"):
+        worst = float(np.min(rc.margin[label]))
+        ok = bool((sign < 0).any()) and worst + float(np.max(rc.error[label])) < -GEOMETRY_ATOL
+        return ok, f"exact rational residual of {label}: {-worst:.3g} > tolerance"
+    n = int((sign < 0).sum())
+    return n > 0, f"exact rational row check of the shifted candidate: {n} row(s) of {label} < 0"
+
+
+def _cert_position(res, trace, scenario, ref):
+    w, R = res.where, scenario.controller.R
+    k, l = w["k"], w["l"]
+    if w["label"] == "(12)":
+        a, b = trace.index(w["agent"]), trace.index(w["other"])
+        s = certify.pair_distance_signs(trace.z_plan[k, a, l, 0:3], trace.z_plan[k, b, l, 0:3], R)
+        return bool(s[0] < 0), "exact: ||p*_i - p*_j||^2 < (2R)^2 in rationals"
+    i = w["agent"]
+    a = trace.index(i)
+    data = trace.problem_data(k, i)
+    s = certify.compatibility_signs(trace.z_plan[k, a, l : l + 1, 0:3],
+                                    data.z_hat[l : l + 1, 0:3], data.z_hat_nb[:, l : l + 1, 0:3],
+                                    R)
+    return bool(s[0] < 0), "exact sign of mu_i - ||p* - hat p|| (square roots squared away)"
+
+
+def _cert_collision(res, trace, scenario, ref):
+    w = res.where
+    a, b = trace.index(w["agent"]), trace.index(w["other"])
+    s = certify.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], b, 0:3],
+                                    scenario.controller.R)
+    return bool(s[0] < 0), "exact: realised ||p_i - p_j||^2 < (2R)^2 in rationals"
+
+
+def _cert_obstacle(res, trace, scenario, ref):
+    w = res.where
+    names = [o.name for o in scenario.obstacles]
+    o = names.index(w["obstacle"])
+    obs = scenario.obstacles[o]
+    p = [Fraction(float(v)) for v in trace.z[w["k"], trace.index(w["agent"]), 0:3]]
+    c = [Fraction(float(v)) for v in trace.obstacle_centres[w["k"], o]]
+    lo, hi = Fraction(float(obs.h_min)), Fraction(float(obs.h_max))
+    dz = max(lo - p[2], Fraction(0), p[2] - hi)
+    d2 = (p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2 + dz**2
+    need = Fraction(float(scenario.controller.R)) + Fraction(float(obs.radius))
+    return d2 < need * need, "exact: squared distance to the axis segment < (R + r_s)^2"
+
+
+def _cert_state(res, trace, scenario, ref):
+    w = res.where
+    k, i = w["k"], w["agent"]
+    rc = certify.row_check(ref._problem(k, i), *trace.plan(k, i))
+    sign = rc.sign.get(w["label"])
+    if sign is None or w["row"] >= sign.size:
+        return None, f"no exact row model for {w['label']}"
+    return bool(sign[w["row"]] < 0), f"exact rational cone check of {w['label']} (squares)"
+
+
+def _formation_sides(trace, scenario, k, i):
+    a = trace.index(int(i))
+    N = int(trace.horizon[a])
+    form = scenario.topology.formation_neighbours(int(i))
+    d = trace.data[f"d_form@{i}"][0]
+    z_j = np.stack([trace.z_plan[k, trace.index(j), 1:N] for j in form])
+    z_hat = trace.data[f"z_hat_form@{i}"][k, :, 1:N]
+    d_z = np.concatenate([d, np.zeros((len(form), 3))], axis=1)
+    return certify.formation_sides(scenario.controller.beta, trace.z_plan[k, a, 1:N], z_j, z_hat,
+                                   d_z, trace.compat["S"][k, a])
+
+
+def _cert_formation(res, trace, scenario, ref):
+    k = res.where["k"]
+    if res.claim == "formation_bound_per_agent":
+        lhs, rhs, s = _formation_sides(trace, scenario, k, res.where["agent"])
+        return s < 0, "exact rational evaluation of both sides of (40)"
+    ids = [i for i in scope_ids(trace, res.scope).tolist()
+           if scenario.topology.formation_neighbours(int(i))]
+    sides = [_formation_sides(trace, scenario, k, i) for i in ids]
+    diff = sum((r - lo for lo, r, _ in sides), Fraction(0))
+    return diff < 0, "exact rational evaluation of both sides of (40), summed"
+
+
+_CERTIFIERS = {
+    "eta_nonpositive": _cert_eta,
+    "lyapunov_bound": _cert_lyapunov,
+    "lyapunov_decrease": _cert_lyapunov,
+    "recursive_feasibility": _cert_candidate,
+    "position_compatibility": _cert_position,
+    "collision_safety": _cert_collision,
+    "obstacle_safety": _cert_obstacle,
+    "state_compatibility": _cert_state,
+    "formation_bound": _cert_formation,
+    "formation_bound_per_agent": _cert_formation,
+}
+
+_UNCERTIFIABLE = {
+    "nu_root_identity": "an identity with recomputed roots: its residual is a float measurement",
+    "convergence": "a finite-run outcome (errors against bands), not an inequality to re-check",
+}
+
+
+def certify_result(result: ClaimResult, trace: Trace, scenario: Scenario,
+                   refiner: Refiner) -> ClaimResult:
+    """``result`` with ``certified``/``certified_by`` set for its deciding row (if violated)."""
+    if result.verdict != "violated":
+        return result
+    if result.claim in _UNCERTIFIABLE:
+        return dataclasses.replace(result, certified=None,
+                                   certified_by="not certifiable: "
+                                   + _UNCERTIFIABLE[result.claim])
+    fn = _CERTIFIERS.get(result.claim)
+    if fn is None:
+        return dataclasses.replace(result, certified=None, certified_by="no certificate")
+    ok, by = fn(result, trace, scenario, refiner)
+    return dataclasses.replace(result, certified=None if ok is None else bool(ok),
+                               certified_by=by)
