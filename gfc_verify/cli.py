@@ -48,6 +48,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--drop", dest="drop", action="append", default=[], metavar="FAMILY",
                        help='diagnosis: leave a constraint family out, e.g. --drop "(30)"; '
                        "the run is marked as a modified scenario")
+        p.add_argument("--no-refine", action="store_true",
+                       help="skip the tight re-solves of deciding and within-precision rows "
+                       "and the certification of violations (faster; bounds are kept)")
+        p.add_argument("--tight", action="store_true",
+                       help="solve every problem of the simulation at the tight settings "
+                       "(TIGHT_SOLVER_SETTINGS in gfc_verify/tolerances.py)")
 
     demo = sub.add_parser("demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})")
     run_options(demo)
@@ -124,7 +130,7 @@ def _run(args, target: str) -> int:
 
     bar = _progress(steps, args.quiet)
     run = run_scenario(scenario, steps=steps, progress=lambda k: bar.update(1), out=out,
-                       plots=not args.no_plots)
+                       plots=not args.no_plots, refine=not args.no_refine, tight=args.tight)
     bar.close()
     report, claims = run.report, run.claims
     write_report(report, out / "report.json")

@@ -359,9 +359,10 @@ def hunt(
 def _claim_summary(result: ClaimResult) -> dict:
     return {
         "verdict": result.verdict, "worst_margin": result.worst_margin,
-        "tolerance": result.tolerance, "where": result.where,
-        "violations": result.violations, "n_checked": result.n_checked,
+        "tolerance": result.tolerance, "error_bound": result.error_bound,
+        "where": result.where, "violations": result.violations, "n_checked": result.n_checked,
         "n_premise_unmet": result.n_premise_unmet,
+        "certified": result.certified, "certified_by": result.certified_by,
     }
 
 
@@ -460,6 +461,9 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         if result.found:
             replayed, files = _run_outputs(text, path, out, result.claim, plots, summary)
             summary[key]["replay"] = _claim_summary(replayed)
+            # the hunt's search skips refinement; the replay (gfc-verify run) certifies
+            summary[key]["certified"] = replayed.certified
+            summary[key]["certified_by"] = replayed.certified_by
             written += files
     summary = _json_safe(summary)
     summary_path = out / SUMMARY_FILE
@@ -570,6 +574,9 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
         replay = output.summary["counterexample"]["replay"]
         print(f"  replayed from the file: {replay['verdict']}, worst margin "
               f"{replay['worst_margin']:.6g}")
+        if replay.get("certified") is not None:
+            word = "certified" if replay["certified"] else "NOT certified"
+            print(f"  {word}: {replay['certified_by']}")
         print(f"  files in {out}/; replay with: gfc-verify run {out / COUNTEREXAMPLE_FILE}")
     if result.interrupted:
         print("  (interrupted by Ctrl-C; what was found so far is kept)")

@@ -19,6 +19,7 @@ from gfc_verify.metrics import metrics_for
 from gfc_verify.plots import save_figures
 from gfc_verify.report import build_report, terminal_report
 from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import tight_solves
 from gfc_verify.trace import Trace
 
 __all__ = ["RunOutput", "run_scenario"]
@@ -40,22 +41,28 @@ def run_scenario(
     progress: Callable[[int], None] | None = None,
     out: Path | None = None,
     plots: bool = True,
+    refine: bool = True,
+    tight: bool = False,
 ) -> RunOutput:
     """Simulate ``scenario``, check every claim, and build its report.
 
     With ``out``, the trace (``trace.npz``) and, if ``plots``, the figures are
     written there and listed under the report's ``files``; the report itself
-    is left to the caller to extend and write.
+    is left to the caller to extend and write.  ``refine`` (default) re-solves
+    deciding and within-precision rows tightly and certifies violations
+    (:func:`gfc_verify.claims.check_all`); ``tight`` runs every solve of the
+    simulation at ``TIGHT_SOLVER_SETTINGS`` (a fully tight run).
     """
     timings: dict[str, float] = {}
     start = time.perf_counter()
     with warnings.catch_warnings():
         # Solver chatter is recorded in the trace's statuses.
         warnings.simplefilter("ignore")
-        trace = simulate(scenario, steps=steps, progress=progress)
+        with tight_solves(tight):
+            trace = simulate(scenario, steps=steps, progress=progress)
         timings["simulate_s"] = time.perf_counter() - start
         start = time.perf_counter()
-        claims = tuple(check_all(trace, scenario))
+        claims = tuple(check_all(trace, scenario, refine=refine))
         metrics = metrics_for(trace, scenario)
         terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
@@ -67,6 +74,8 @@ def run_scenario(
     timings["plot_s"] = time.perf_counter() - start
 
     report = build_report(scenario, trace, claims, metrics, terminal, timings)
+    report["solver"]["settings"] = "tight" if tight else "default"
+    report["solver"]["refine"] = bool(refine)
     if out is not None:
         report["files"] = {
             "trace": str(trace.save(out / "trace.npz")),

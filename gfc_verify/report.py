@@ -8,7 +8,12 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     obstacle safety radius (R + max ||d_im|| under "group")
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
                     violations, tolerance, n_checked, within_precision, note, extra,
-                    premise, n_premise_unmet, reason}: ``n_checked`` rows were
+                    premise, n_premise_unmet, reason, error_bound, certified,
+                    certified_by}: ``error_bound`` is the bound on the worst row's
+                    margin derived from its solves (``tolerance`` its floor);
+                    ``certified`` says whether a violation's deciding row was
+                    certified, ``certified_by`` how; with refinement,
+                    ``extra["refined"]`` and ``extra["changed_class"]``; ``n_checked`` rows were
                     evaluated, ``n_premise_unmet`` rows fell outside the claim's
                     premise (never counted as violations), ``reason`` says why a
                     claim is ``not_checked``
@@ -273,13 +278,19 @@ def format_table(report: dict) -> str:
     head = f"scenario: {sc['name']}"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
-    rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "viol.", "unmet",
-             "where")]
+    rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
+             "unmet", "where")]
+    certified = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
             c["where"])
+        verdict = c["verdict"]
+        if verdict == "violated" and c.get("certified"):
+            verdict, certified = "violated*", True
+        bound = c.get("error_bound")
         rows.append((
-            c["scope"], c["claim"], c["verdict"], _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
+            c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]), f"{c['tolerance']:.1e}",
+            "-" if bound is None else f"{bound:.1e}",
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
@@ -288,6 +299,9 @@ def format_table(report: dict) -> str:
         lines.append("  ".join(s.ljust(w) for s, w in zip(r, widths, strict=True)).rstrip())
         if j == 0:
             lines.append("  ".join("-" * w for w in widths))
+    if certified:
+        lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
+                  "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

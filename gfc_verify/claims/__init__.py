@@ -2,7 +2,6 @@
 
 from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.refine import Refiner
-
 from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
 from gfc_verify.claims.theorem2 import FOLLOWER_CLAIMS, check_followers
 from gfc_verify.claims.theorem3 import check_theorem3

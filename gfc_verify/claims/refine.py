@@ -30,7 +30,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from gfc_verify import certify
+from gfc_verify import certify, exact_checks
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
 from gfc_verify.dmpc import shift_plan
@@ -226,7 +226,7 @@ def _cert_candidate(res, trace, scenario, ref):
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
     model = ref.laws.model
     cand = shift_plan(model, *trace.plan(k - 1, i))
-    rc = certify.row_check(ref._problem(k, i), *cand)
+    rc = exact_checks.row_check(ref._problem(k, i), *cand)
     sign = rc.sign.get(label)
     if sign is None:
         return None, f"no exact row model for {label}"
@@ -243,22 +243,23 @@ def _cert_position(res, trace, scenario, ref):
     k, l = w["k"], w["l"]
     if w["label"] == "(12)":
         a, b = trace.index(w["agent"]), trace.index(w["other"])
-        s = certify.pair_distance_signs(trace.z_plan[k, a, l, 0:3], trace.z_plan[k, b, l, 0:3], R)
+        s = exact_checks.pair_distance_signs(trace.z_plan[k, a, l, 0:3],
+                                             trace.z_plan[k, b, l, 0:3], R)
         return bool(s[0] < 0), "exact: ||p*_i - p*_j||^2 < (2R)^2 in rationals"
     i = w["agent"]
     a = trace.index(i)
     data = trace.problem_data(k, i)
-    s = certify.compatibility_signs(trace.z_plan[k, a, l : l + 1, 0:3],
-                                    data.z_hat[l : l + 1, 0:3], data.z_hat_nb[:, l : l + 1, 0:3],
-                                    R)
+    s = exact_checks.compatibility_signs(trace.z_plan[k, a, l : l + 1, 0:3],
+                                         data.z_hat[l : l + 1, 0:3],
+                                         data.z_hat_nb[:, l : l + 1, 0:3], R)
     return bool(s[0] < 0), "exact sign of mu_i - ||p* - hat p|| (square roots squared away)"
 
 
 def _cert_collision(res, trace, scenario, ref):
     w = res.where
     a, b = trace.index(w["agent"]), trace.index(w["other"])
-    s = certify.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], b, 0:3],
-                                    scenario.controller.R)
+    s = exact_checks.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], b, 0:3],
+                                         scenario.controller.R)
     return bool(s[0] < 0), "exact: realised ||p_i - p_j||^2 < (2R)^2 in rationals"
 
 
@@ -279,7 +280,7 @@ def _cert_obstacle(res, trace, scenario, ref):
 def _cert_state(res, trace, scenario, ref):
     w = res.where
     k, i = w["k"], w["agent"]
-    rc = certify.row_check(ref._problem(k, i), *trace.plan(k, i))
+    rc = exact_checks.row_check(ref._problem(k, i), *trace.plan(k, i))
     sign = rc.sign.get(w["label"])
     if sign is None or w["row"] >= sign.size:
         return None, f"no exact row model for {w['label']}"
@@ -294,8 +295,8 @@ def _formation_sides(trace, scenario, k, i):
     z_j = np.stack([trace.z_plan[k, trace.index(j), 1:N] for j in form])
     z_hat = trace.data[f"z_hat_form@{i}"][k, :, 1:N]
     d_z = np.concatenate([d, np.zeros((len(form), 3))], axis=1)
-    return certify.formation_sides(scenario.controller.beta, trace.z_plan[k, a, 1:N], z_j, z_hat,
-                                   d_z, trace.compat["S"][k, a])
+    return exact_checks.formation_sides(scenario.controller.beta, trace.z_plan[k, a, 1:N], z_j,
+                                        z_hat, d_z, trace.compat["S"][k, a])
 
 
 def _cert_formation(res, trace, scenario, ref):

@@ -28,6 +28,7 @@ import numpy as np
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.convergence import convergence
 from gfc_verify.claims.premises import PREMISES, solved
+from gfc_verify.claims.refine import Refiner, certify_result
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -37,7 +38,6 @@ from gfc_verify.claims.theorem1 import (
     position_compatibility,
     recursive_feasibility,
 )
-from gfc_verify.claims.refine import Refiner, certify_result
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
 from gfc_verify.dmpc import assumed_view, build_model
 from gfc_verify.problems.p4_follower_member import hold_extension

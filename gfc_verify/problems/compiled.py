@@ -31,7 +31,7 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
     dims_to_solver_cones,
 )
 
-from gfc_verify.tolerances import SOLVER_SETTINGS, active_settings
+from gfc_verify.tolerances import active_settings
 
 __all__ = ["CompiledProblem", "compiled", "raw_data", "clarabel_settings"]
 
