@@ -165,6 +165,7 @@ class _StepResult:
     diagnosis: dict[str, float] | None
     exact: ExactSearch | None = None
     gap: float = float("nan")
+    residual: float = float("nan")
 
 
 class LeaderLaw:
@@ -257,12 +258,14 @@ class LeaderLaw:
         self.problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
-        fallback, cost, exact, gap = False, None, None, float("nan")
+        fallback, cost, exact = False, None, None
+        gap = residual = float("nan")
         if solve:
             sol = self.problem.solve()
             status, elapsed = sol.status, sol.solve_time
             if sol.usable:
-                u_plan, z_plan, cost, gap = sol.u, sol.z, sol.cost, sol.gap
+                u_plan, z_plan, cost = sol.u, sol.z, sol.cost
+                gap, residual = sol.gap, sol.residual
             else:
                 fallback = True
                 diagnosis = self.problem.diagnose()
@@ -278,7 +281,8 @@ class LeaderLaw:
             cost, _ = self.problem.evaluate(u_plan, z_plan)
         eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
-            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap
+            u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap,
+            residual,
         )
 
 
@@ -409,7 +413,7 @@ def simulate(
         "u_assumed": _padded(shape + (Nmax, 3)), "z_assumed": _padded(shape + (Nmax + 1, 6)),
         "cost": _padded(shape), "eta": _padded(shape), "mu": _padded(shape + (Nmax + 1,)),
         "solve_time": np.zeros(shape), "fallback": np.zeros(shape, dtype=bool),
-        "solve_gap": _padded(shape),
+        "solve_gap": _padded(shape), "solve_residual": _padded(shape),
     }
     compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
               "b_ray": _padded(shape + (W,)), "nu_ray": _padded(shape + (W,)),
@@ -438,7 +442,7 @@ def simulate(
             rec["u_assumed"][k, a, :N], rec["z_assumed"][k, a, : N + 1] = assumed[i]
             rec["cost"][k, a], rec["eta"][k, a] = res.cost, res.eta
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
-            rec["solve_gap"][k, a] = res.gap
+            rec["solve_gap"][k, a], rec["solve_residual"][k, a] = res.gap, res.residual
             status[k, a], p1_status[k, a] = res.status, res.p1_status
             if law.neighbours:
                 rec["mu"][k, a, : N + 1] = pairwise_mu(

@@ -127,7 +127,7 @@ _ACTIVE: list[dict[str, float | int]] = [SOLVER_SETTINGS]
 
 
 def active_settings() -> dict[str, float | int]:
-    """The Clarabel settings solves use now: SOLVER_SETTINGS, or the tight ones in :func:`tight_solves`."""
+    """The Clarabel settings in force: SOLVER_SETTINGS, or the tight ones (:func:`tight_solves`)."""
     return _ACTIVE[-1]
 
 

@@ -89,6 +89,8 @@ class Trace:
     group : (n,)              each agent's group
     solve_gap : (K, n)        |primal - dual objective| Clarabel reported at termination
                               (NaN where no solve or no report; empty in older traces)
+    solve_residual : (K, n)   Clarabel's primal residual at termination, in the rows' units
+                              (same conventions)
     compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
                               leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray
                               (K,n,W), S (K,n) = gamma alpha ||dz(k|k)||^2
@@ -121,6 +123,7 @@ class Trace:
     group: np.ndarray = field(default_factory=lambda: np.array([], dtype=int))
     compat: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     solve_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    solve_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def n_steps(self) -> int:

@@ -18,9 +18,9 @@ tolerances of :mod:`gfc_verify.tolerances` are floors of ``e``
   quadratic in u with gradient g and form Q (:func:`eta_form`), so
   ``|eta(u*) - eta(u^)| <= sqrt(gap g'M^-1 g) + gap lambda_max(M^-1/2 Q M^-1/2)``.
 * **(26)/(41)** margins: the sum of the bounds of every J and eta in them.
-* **constraint rows** (:func:`plan_residuals`): the primal residual of the
-  recorded plan against its own recorded data (dynamics (22.a)-(22.b), the
-  boxes (22.c)-(22.d)), computed from the trace at check time.
+* **constraint rows** (:func:`plan_residuals`): the primal residual
+  Clarabel reported for the solve of the plan the row is evaluated on (the
+  candidate inherits its plan's), in the rows' units, plus float rounding.
 * **realised distances**: float rounding of the recorded positions only.
 
 These bounds take the solver's report at its word; the rigorous brackets of
@@ -203,30 +203,18 @@ def eta_bounds(trace: Trace, scenario: Scenario, ids, laws: Laws | None = None) 
 
 
 def plan_residuals(trace: Trace, ids) -> np.ndarray:
-    """(K, len(ids)) primal residual of each recorded plan against its recorded data.
+    """(K, len(ids)) primal residual of each solve, in the rows' units (m, m/s).
 
-    The largest of |z(0) - z(k)| (22.a), |z(l+1) - G z(l) - H u(l)| (22.b) and
-    the box excesses (22.c)-(22.d), in m and m/s; NaN where the agent did not
-    solve.  Computed from the trace alone.
+    Clarabel's own report at termination (``trace.solve_residual``); for a
+    trace without it, the feasibility tolerance its stopping rule
+    guaranteed.  NaN where the agent did not solve.  A constraint row of a
+    plan (or of the candidate shifted from it) is as exact as this: a
+    solver point may violate an active row by that much.
     """
-    scenario = trace.scenario
-    model = build_model(scenario)
-    v_max = np.asarray(scenario.model.v_max, dtype=float)
-    u_max = np.asarray(scenario.model.u_max, dtype=float)
     ok = np.isin(trace.status, SOLVED)
-    out = np.full((trace.n_steps, len(ids)), np.nan)
-    for c, i in enumerate(np.asarray(ids).tolist()):
-        a = trace.index(int(i))
-        N = int(trace.horizon[a])
-        u = trace.u_plan[:, a, :N]
-        z = trace.z_plan[:, a, : N + 1]
-        dyn = z[:, 1:] - (z[:, :N] @ model.G.T + u @ model.H.T)
-        init = z[:, 0] - trace.z[: trace.n_steps, a]
-        box_v = np.abs(z[:, :N, 3:6]) - v_max
-        box_u = np.abs(u) - u_max
-        res = np.maximum.reduce([
-            np.abs(dyn).max(axis=(1, 2)), np.abs(init).max(axis=1),
-            np.maximum(box_v, 0).max(axis=(1, 2)), np.maximum(box_u, 0).max(axis=(1, 2)),
-        ])
-        out[:, c] = np.where(ok[:, a], res, np.nan)
-    return out
+    res = np.asarray(trace.solve_residual, dtype=float)
+    if res.shape != trace.cost.shape:
+        res = np.full(trace.cost.shape, np.nan)
+    res = np.where(np.isfinite(res), res, float(SOLVER_SETTINGS["tol_feas"]))
+    cols = [trace.index(int(i)) for i in np.asarray(ids).tolist()]
+    return np.where(ok, res, np.nan)[:, cols]

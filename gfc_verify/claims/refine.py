@@ -198,11 +198,24 @@ def _fmt(iv: certify.Interval) -> str:
     return f"[{iv.lo:.6g}, {iv.hi:.6g}]"
 
 
+def _no_bracket(ref, steps) -> str:
+    """Why no bracket: a zero-radius cone (e.g. (30) with nu = 0) or no exactly feasible point."""
+    for k, i in steps:
+        if ref.bracket(k, i)[0].hi < math.inf:
+            continue
+        zero = sorted({c.label for c in certify.row_model(ref._problem(k, i)).cones if c.r == 0})
+        if zero:
+            return (f"no bracket at k={k}, agent={i}: {', '.join(zero)} has radius 0 (nu = 0), "
+                    "so the feasible set is one point that no float point meets exactly")
+        return f"no bracket at k={k}, agent={i}: no exactly feasible point found"
+    return "no bracket: an eta interval is unbounded"
+
+
 def _cert_eta(res, trace, scenario, ref):
     k, i = res.where["k"], res.where["agent"]
     _, eta = ref.bracket(k, i)
     if not math.isfinite(eta.width):
-        return False, "no bracket: no certified feasible point of the solve"
+        return False, _no_bracket(ref, [(k, i)])
     return eta.lo > 0, f"Jansson bracket on J* and the eta interval: eta in {_fmt(eta)}"
 
 
@@ -218,7 +231,7 @@ def _cert_lyapunov(res, trace, scenario, ref):
         margin = _sum(now) - _sum(nxt)
         what = "J(k) - J(k+1)"
     if not math.isfinite(margin.width):
-        return False, "no bracket: a solve has no certified feasible point"
+        return False, _no_bracket(ref, [(kk, i) for kk in (k, k + 1) for i in ids])
     return margin.hi < 0, f"Jansson brackets on every J* (and eta): {what} in {_fmt(margin)}"
 
 

@@ -143,6 +143,7 @@ class CompiledProblem:
         self._variables = self._variable_map(problem, chain, inverse_data, prog)
         self._solver: clarabel.DefaultSolver | None = None
         self.last_gap = float("nan")
+        self.last_residual = float("nan")
         self._settings = clarabel_settings()  # parsed once; Clarabel copies it
 
     @staticmethod
@@ -228,6 +229,12 @@ class CompiledProblem:
         # The solver's own accuracy, kept for the verdicts' error bounds
         # (gfc_verify.claims.accuracy): |primal - dual objective| at termination.
         self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
+        # Clarabel's primal residual is relative to max(1, |b| + |x| + |s|) (inf-norms):
+        # undone here, so that it reads in the rows' own units (m, m/s)
+        scale = 1.0 + float(np.abs(b).max(initial=0.0))
+        for vec in (result.x, result.s):
+            scale += float(np.abs(np.asarray(vec)).max(initial=0.0))
+        self.last_residual = float(result.r_prim) * scale
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status

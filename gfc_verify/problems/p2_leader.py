@@ -139,6 +139,7 @@ class LeaderSolution:
     cost: float
     solve_time: float
     gap: float = float("nan")  # |primal - dual objective| Clarabel reported (compiled path)
+    residual: float = float("nan")  # Clarabel's primal residual, absolute (compiled path)
 
     @property
     def usable(self) -> bool:
@@ -390,10 +391,11 @@ class LeaderProblem:
         status, elapsed = solve_status(self.problem)
         if status in SOLVED and self.u.value is not None:
             comp = getattr(self.problem, "_gfc_compiled", None)
-            gap = comp.last_gap if comp is not None else float("nan")
+            gap, res = ((comp.last_gap, comp.last_residual) if comp is not None
+                        else (float("nan"), float("nan")))
             return LeaderSolution(
                 status, self.u.value.copy(), self.z.value.copy(), float(self.cost.value), elapsed,
-                gap,
+                gap, res,
             )
         return LeaderSolution(status, None, None, float("nan"), elapsed)
 
