@@ -281,12 +281,19 @@ INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8
 
 @pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
 def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
-    """Each pinned file violates its claim on rows where the claim's premise holds."""
+    """Each pinned file violates its claim on rows where the claim's premise holds.
+
+    As ``gfc-verify run`` checks it (refined and certified): the deciding row
+    is certified exactly as the index says, or the index says why it cannot be.
+    """
     scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
     trace = simulate(scenario)
-    results = check_all(trace, scenario)
+    results = check_all(trace, scenario, refine=True)
     result = worst_of(results, entry["claim"])
     assert result.verdict == entry["verdict"]
+    assert bool(result.certified) is entry["certified"], result.certified_by
+    # what certified it (or why not), up to the numbers of its interval
+    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
     assert result.scope == entry.get("scope", "leaders")
     # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
     assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,

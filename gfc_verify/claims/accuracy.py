@@ -87,6 +87,7 @@ class Laws:
         self.model = build_model(scenario)
         self._laws: dict[int, object] = {}
         self._q: dict[int, tuple] = {}
+        self._Q: dict[int, np.ndarray] = {}
         self.eta_bound_cache: dict[int, np.ndarray] = {}
         K = trace.n_steps
         self.u_r = reference_trajectory(scenario.reference, self.model,
@@ -119,17 +120,23 @@ class Laws:
         """
         if i not in self._q:
             M = input_form(self.law(i))
-            Q = eta_form(self.eta_of_u(0, i), self.law(i).horizon)
+            Q = self.eta_form_matrix(i)
             L = np.linalg.cholesky(M)
             Li = np.linalg.inv(L)
             q = float(np.abs(np.linalg.eigvalsh(Li @ Q @ Li.T)).max())
             self._q[i] = (M, np.linalg.inv(M), q)
         return self._q[i]
 
+    def eta_form_matrix(self, i: int) -> np.ndarray:
+        """Q of eta's quadratic form for agent i (:func:`eta_form`), computed once."""
+        if i not in self._Q:
+            self._Q[i] = eta_form(self.eta_of_u(0, i), self.law(i).horizon)
+        return self._Q[i]
+
     def eta_error(self, k: int, i: int, u: np.ndarray, gap: float) -> float:
         """Bound on |eta(u*) - eta(u)| for a plan u with J(u) - J* <= gap (see the module doc)."""
         _, Minv, q = self.metric(i)
-        g = eta_gradient(self.eta_of_u(k, i), u)
+        g = eta_gradient(self.eta_of_u(k, i), u, self.eta_form_matrix(i))
         gap = max(float(gap), 0.0)
         err = math.sqrt(gap * max(float(g @ Minv @ g), 0.0)) + q * gap
         return err * (1 + 1e-6) + float(rounding(self.eta_of_u(k, i)(u), np.abs(g).sum()))
@@ -173,10 +180,19 @@ def eta_form(eta_of_u, N: int) -> np.ndarray:
     return Q
 
 
-def eta_gradient(eta_of_u, u: np.ndarray) -> np.ndarray:
-    """grad eta at ``u`` (flat) by central differences of unit step (exact for a quadratic)."""
+def eta_gradient(eta_of_u, u: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
+    """grad eta at ``u`` (flat), exact for a quadratic up to rounding.
+
+    Central differences of unit step; with eta's form Q known, one-sided
+    ones corrected by it (eta(u + e_a) - eta(u) = g_a + Q_aa), half the
+    evaluations.
+    """
     flat = np.ravel(u)
     eye = np.eye(flat.size)
+    if Q is not None:
+        f0 = eta_of_u(u)
+        return np.array([eta_of_u((flat + eye[a]).reshape(u.shape)) - f0 - Q[a, a]
+                         for a in range(flat.size)])
     return np.array([(eta_of_u((flat + eye[a]).reshape(u.shape))
                       - eta_of_u((flat - eye[a]).reshape(u.shape))) / 2
                      for a in range(flat.size)])

@@ -126,7 +126,9 @@ def refine_rows(
     limit : int
         At most this many rows, the deciding one first, then the
         within-precision rows whose bound the solve sets (above the
-        tolerance floor), largest |margin| / bound first, then the rest.
+        tolerance floor), largest |margin| / bound first, then the rest;
+        a row with ``|margin| + 2 bound < tol`` cannot change class and is
+        skipped.
 
     Returns
     -------
@@ -153,6 +155,11 @@ def refine_rows(
     rows = np.flatnonzero(ok)
     deciding = int(rows[np.argmin(m_eff[rows])])
     within = rows[np.abs(m_eff[rows]) < eff[rows]]
+    # A row whose margin plus twice its derived bound stays inside the tolerance
+    # floor cannot leave within_precision (the exact value is within the bound of
+    # both solves): not worth a re-solve.
+    derived = np.nan_to_num(b_flat[within], nan=0.0)
+    within = within[np.abs(m_eff[within]) + 2 * derived >= tol_flat[within]]
     # rows whose bound comes from the solve (above the floor) first, those a tight
     # solve can decide; among them the closest to being decided (largest |m| / bound)
     floor_only = eff[within] <= tol_flat[within]

@@ -1,0 +1,131 @@
+"""gfc_verify.claims.refine: refinement order and counts, certification that can fail.
+
+Each certificate is shown to fail on a crafted row that is not violated
+(a "violated" result pointing at a row where the claim holds), so that a
+``certified = True`` means the re-check looked at the row and found it
+violated, not that it could not fail.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from gfc_verify.claims import check_all
+from gfc_verify.claims.premises import solved
+from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
+from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.cli import main
+from gfc_verify.dmpc import simulate
+from gfc_verify.hunt import worst_of
+from gfc_verify.scenario import load_scenario
+
+COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
+
+
+@functools.cache
+def run(name: str):
+    scenario = load_scenario(COUNTEREXAMPLES / name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate(scenario), scenario
+
+
+def test_refinement_takes_the_deciding_row_first_and_respects_the_limit():
+    margins = np.array([-5.0, 0.5, -0.2, 3.0, -8e-4, 1e-6])
+    # rows 1, 2: the solve's bound dominates; row 4: floor-only but near its edge;
+    # row 5: |m| + 2 bound inside the floor, so no re-solve can move it
+    bound = np.array([0.1, 1.0, 1.0, 0.1, 2e-4, 1e-9])
+    seen = []
+
+    def resolve(r):
+        seen.append(r)
+        return {0: (-5.0, 0.01), 1: (0.6, 0.01), 2: (-0.2, 1.0)}.get(r)
+
+    m, b, info = refine_rows(margins, 1e-3, bound, None, resolve, limit=3)
+    assert seen == [0, 1, 2]  # deciding, then derived-bound rows by |m| / bound
+    assert info["refined"] == 3 and info["changed_class"] == 1  # row 1 -> holds
+    assert m[1] == 0.6 and b[1] == 0.01 and margins[1] == 0.5  # copies
+    seen.clear()
+    m, b, info = refine_rows(margins, 1e-3, bound, None, resolve, limit=5)
+    assert seen == [0, 1, 2, 4]  # row 3 holds; row 4 floor-only: last; row 5 skipped
+    assert info["refine_failed"] == 1 and info["refined"] == 3  # row 4's re-solve failed
+
+
+def test_premise_rows_only_are_refined():
+    seen = []
+    refine_rows(np.array([-1.0, -2.0]), 1e-3, 0.0, np.array([True, False]),
+                lambda r: seen.append(r), limit=5)
+    assert seen == [0]
+
+
+def test_a_loose_solve_leaves_its_row_undecided_until_refined():
+    """A solve that reported a gap of 1e3 cannot decide eta's sign; the tight re-solve can."""
+    trace, scenario = run("eta_nonpositive.toml")
+    base = worst_of(check_all(trace, scenario), "eta_nonpositive")
+    k, a = base.where["k"], trace.index(base.where["agent"])
+    gap = trace.solve_gap.copy()
+    gap[k, a] = 1e3
+    loose = dataclasses.replace(trace, solve_gap=gap)
+    plain = worst_of(check_all(loose, scenario), "eta_nonpositive")
+    assert plain.violations == base.violations - 1
+    refined = worst_of(check_all(loose, scenario, refine=True), "eta_nonpositive")
+    assert refined.extra["refined"] >= 1 and refined.extra["changed_class"] >= 1
+    assert refined.violations == base.violations
+    row = refined.extra["refined_rows"][0]
+    assert (row["k"], row["agent"], row["before"], row["after"]) == (
+        k, base.where["agent"], "within_precision", "violated")
+    assert refined.certified is True
+
+
+def _crafted(trace, claim, where, scope="leaders"):
+    return ClaimResult(claim, scope, False, "violated", -1.0, where, 1, 1e-5, 1)
+
+
+def test_certificates_fail_where_the_row_is_not_violated():
+    trace, scenario = run("eta_nonpositive.toml")
+    ref = Refiner(trace, scenario)
+    ok = solved(trace)
+    k, a = np.argwhere(ok & (trace.eta < 0))[0]
+    i = int(trace.agent_ids[a])
+    cases = [
+        ("eta_nonpositive", {"k": int(k), "agent": i}),
+        ("collision_safety", {"k": 0, "agent": 1, "other": 2}),
+        ("recursive_feasibility", {"k": 3, "agent": 1, "label": "(22.d)"}),
+        ("position_compatibility", {"k": 3, "agent": 1, "l": 1, "label": "(12)", "other": 2}),
+    ]
+    for claim, where in cases:
+        r = certify_result(_crafted(trace, claim, where), trace, scenario, ref)
+        assert r.certified is False, (claim, r.certified_by)
+        assert r.certified_by
+
+
+def test_a_violated_claim_of_the_pinned_files_is_certified_and_holds_is_left_alone():
+    trace, scenario = run("collision_safety.toml")
+    results = check_all(trace, scenario, refine=True)
+    col = worst_of(results, "collision_safety")
+    assert col.verdict == "violated" and col.certified is True
+    assert all(r.certified is None for r in results if r.verdict != "violated")
+    assert all("refined" in r.extra and "changed_class" in r.extra for r in results)
+
+
+def test_run_table_marks_certified_violations_and_no_refine_skips_them(tmp_path, capsys):
+    path = str(COUNTEREXAMPLES / "collision_safety.toml")
+    assert main(["run", path, "--no-plots", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "err. bound" in out and "violated*" in out and "* certified" in out
+    report = json.loads((tmp_path / "a" / "report.json").read_text())
+    claims = {c["claim"]: c for c in report["claims"]}
+    assert claims["collision_safety"]["certified"] is True
+    assert all("error_bound" in c for c in report["claims"])
+    assert main(["run", path, "--no-plots", "--no-refine", "--quiet",
+                 "--out", str(tmp_path / "b")]) == 0
+    plain = json.loads((tmp_path / "b" / "report.json").read_text())
+    cb = {c["claim"]: c for c in plain["claims"]}["collision_safety"]
+    assert cb["certified"] is None and "refined" not in cb["extra"]
+    assert plain["solver"]["refine"] is False and report["solver"]["settings"] == "default"
