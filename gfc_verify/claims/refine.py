@@ -210,10 +210,15 @@ def _no_bracket(ref, steps) -> str:
     for k, i in steps:
         if ref.bracket(k, i)[0].hi < math.inf:
             continue
-        zero = sorted({c.label for c in certify.row_model(ref._problem(k, i)).cones if c.r == 0})
-        if zero:
-            return (f"no bracket at k={k}, agent={i}: {', '.join(zero)} has radius 0 (nu = 0), "
-                    "so the feasible set is one point that no float point meets exactly")
+        cones = certify.row_model(ref._problem(k, i)).cones
+        # below the smallest tightening bracket() tries (1e-7), a cone cannot be met
+        # with room, and a rounded point rarely meets it exactly
+        thin = {c.label: c.r for c in cones if c.r < 1e-7}
+        if thin:
+            r = min(thin.values())
+            return (f"no bracket at k={k}, agent={i}: {', '.join(sorted(thin))} "
+                    f"{'has' if len(thin) == 1 else 'have'} radius {r:.2g} (nu ~ 0: "
+                    "dz(k|k) = 0 up to rounding), so no point is certified feasible")
         return f"no bracket at k={k}, agent={i}: no exactly feasible point found"
     return "no bracket: an eta interval is unbounded"
 
