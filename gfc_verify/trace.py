@@ -89,7 +89,8 @@ class Trace:
     group : (n,)              each agent's group
     solve_gap : (K, n)        |primal - dual objective| Clarabel reported at termination
                               (NaN where no solve or no report; empty in older traces)
-    solve_residual : (K, n)   Clarabel's primal residual at termination, in the rows' units
+    solve_residual : (K, n)   primal residual ||A x + s - b||_inf of the returned point, in
+                              the rows' units
                               (same conventions)
     compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
                               leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray

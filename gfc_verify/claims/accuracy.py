@@ -19,7 +19,7 @@ tolerances of :mod:`gfc_verify.tolerances` are floors of ``e``
   ``|eta(u*) - eta(u^)| <= sqrt(gap g'M^-1 g) + gap lambda_max(M^-1/2 Q M^-1/2)``.
 * **(26)/(41)** margins: the sum of the bounds of every J and eta in them.
 * **constraint rows** (:func:`plan_residuals`): the primal residual
-  Clarabel reported for the solve of the plan the row is evaluated on (the
+  ||A x + s - b||_inf of the solve of the plan the row is evaluated on (the
   candidate inherits its plan's), in the rows' units, plus float rounding.
 * **realised distances**: float rounding of the recorded positions only.
 
@@ -221,7 +221,8 @@ def eta_bounds(trace: Trace, scenario: Scenario, ids, laws: Laws | None = None) 
 def plan_residuals(trace: Trace, ids) -> np.ndarray:
     """(K, len(ids)) primal residual of each solve, in the rows' units (m, m/s).
 
-    Clarabel's own report at termination (``trace.solve_residual``); for a
+    ||A x + s - b||_inf of the returned point in Clarabel's conic form
+    (``trace.solve_residual``); for a
     trace without it, the feasibility tolerance its stopping rule
     guaranteed.  NaN where the agent did not solve.  A constraint row of a
     plan (or of the candidate shifted from it) is as exact as this: a

@@ -226,20 +226,29 @@ class CompiledProblem:
             solver = clarabel.DefaultSolver(P, q, A, b, self.cones, self._settings)
             self._solver = solver
         result = solver.solve()
-        # The solver's own accuracy, kept for the verdicts' error bounds
-        # (gfc_verify.claims.accuracy): |primal - dual objective| at termination.
-        self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
-        # Clarabel's primal residual is relative to max(1, |b| + |x| + |s|) (inf-norms):
-        # undone here, so that it reads in the rows' own units (m, m/s)
-        scale = 1.0 + float(np.abs(b).max(initial=0.0))
-        for vec in (result.x, result.s):
-            scale += float(np.abs(np.asarray(vec)).max(initial=0.0))
-        self.last_residual = float(result.r_prim) * scale
+        self.last_gap = self.last_residual = float("nan")
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status
+        if status in cps.SOLUTION_PRESENT:
+            self._record_accuracy(result, A_data, b)
         self._unpack(status, result, d)
         return status
+
+    def _record_accuracy(self, result, A_data: np.ndarray, b: np.ndarray) -> None:
+        """The solver's own accuracy at termination, kept for the verdicts' error bounds.
+
+        ``last_gap`` = |primal - dual objective|; ``last_residual`` =
+        ||A x + s - b||_inf, the primal residual of the returned point in the
+        rows' own units (m, m/s): with the slack s in its cone, no row is
+        violated by more.  Read by :mod:`gfc_verify.claims.accuracy` through
+        the trace.
+        """
+        self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
+        A = self._A_pattern.copy()
+        A.data = A_data
+        r = A @ np.asarray(result.x) + np.asarray(result.s) - b
+        self.last_residual = float(np.abs(r).max(initial=0.0))
 
     def _unpack(self, status: str, result, d: float) -> None:
         """Write values and status as ``Problem.unpack`` does after the chain's inversion."""

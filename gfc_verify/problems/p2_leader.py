@@ -139,7 +139,7 @@ class LeaderSolution:
     cost: float
     solve_time: float
     gap: float = float("nan")  # |primal - dual objective| Clarabel reported (compiled path)
-    residual: float = float("nan")  # Clarabel's primal residual, absolute (compiled path)
+    residual: float = float("nan")  # ||A x + s - b||_inf at termination (compiled path)
 
     @property
     def usable(self) -> bool:
