@@ -4,7 +4,8 @@
 lies within its error bound (``within_precision``) and the row that decides
 a claim's verdict are re-solved at
 :data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`
-(:func:`gfc_verify.certify.tight_resolve`) where the quantity depends on a
+(the settings of :func:`gfc_verify.certify.tight_resolve`, through the
+compiled path, which reports the solve's duality gap) where the quantity depends on a
 solve (J*, eta, (26)/(41)), and re-classified with the tight solve's value
 and bound.  At most :data:`~gfc_verify.tolerances.REFINE_MAX_ROWS` rows per
 claim, the deciding row first.  Claims report ``extra["refined"]`` and
@@ -34,6 +35,8 @@ from gfc_verify import certify, exact_checks
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
 from gfc_verify.dmpc import shift_plan
+from gfc_verify.problems.compiled import compiled
+from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL, REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
 from gfc_verify.trace import Trace
@@ -80,15 +83,18 @@ class Refiner:
         """Agent i's problem at k re-solved tightly; None if that solve fails."""
         key = (int(k), int(i))
         if key not in self._tight:
-            ts = certify.tight_resolve(self._problem(k, i))
+            problem = self._problem(k, i)
+            # certify.tight_resolve's settings, through the compiled path (the same
+            # model and Clarabel call, tests/test_compiled.py), which reports the gap
+            comp = compiled(problem.problem)
+            status = comp.solve(warm_start=False, settings=TIGHT_SOLVER_SETTINGS)
             row = None
-            if ts.status == "optimal":
-                # "optimal" at these settings: Clarabel's stopping rule bounds the gap
-                gap = (float(TIGHT_SOLVER_SETTINGS["tol_gap_abs"])
-                       + float(TIGHT_SOLVER_SETTINGS["tol_gap_rel"]) * abs(ts.value))
-                eta = float(self.laws.eta_of_u(k, i)(ts.u))
-                row = TightRow(ts.value, gap + float(rounding(ts.value)), eta,
-                               self.laws.eta_error(k, i, ts.u, gap))
+            if status in SOLVED and problem.u.value is not None and math.isfinite(comp.last_gap):
+                u, gap = problem.u.value.copy(), comp.last_gap
+                value = float(problem.cost.value)
+                eta = float(self.laws.eta_of_u(k, i)(u))
+                row = TightRow(value, gap + float(rounding(value)), eta,
+                               self.laws.eta_error(k, i, u, gap))
             self._tight[key] = row
         return self._tight[key]
 

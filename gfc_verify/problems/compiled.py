@@ -200,7 +200,7 @@ class CompiledProblem:
         return P, A
 
     # ----------------------------------------------------------------- solve
-    def solve(self, warm_start: bool = True) -> str:
+    def solve(self, warm_start: bool = True, settings: dict | None = None) -> str:
         """Solve for the current parameter values and write the result into the problem.
 
         Parameters
@@ -209,6 +209,9 @@ class CompiledProblem:
             As for ``problem.solve``: reuse the Clarabel solver through
             ``update()`` (same sparsity pattern, so no new symbolic
             factorisation); False builds a fresh solver.
+        settings : dict, optional
+            Clarabel settings for this solve only (e.g. the refinement's
+            ``TIGHT_SOLVER_SETTINGS``): a fresh solver, not kept for warm starts.
 
         Returns
         -------
@@ -219,7 +222,11 @@ class CompiledProblem:
         """
         P_data, q, d, A_data, b = self.conic_data()
         solver = self._solver
-        if warm_start and solver is not None and solver.is_data_update_allowed():
+        if settings is not None:
+            P, A = self.matrices(P_data, A_data)
+            solver = clarabel.DefaultSolver(P, q, A, b, self.cones,
+                                            CLARABEL.parse_solver_opts(False, dict(settings)))
+        elif warm_start and solver is not None and solver.is_data_update_allowed():
             solver.update(P=P_data, q=q, A=A_data, b=b)
         else:
             P, A = self.matrices(P_data, A_data)
