@@ -89,11 +89,12 @@ def _columns(trace: Trace, ids) -> np.ndarray:
 
 
 def shifted_candidates(
-    trace: Trace, scenario: Scenario | None = None, agent_ids=None
+    trace: Trace, scenario: Scenario | None = None, agent_ids=None, laws: Laws | None = None,
 ) -> CandidateCheck:
     """Build (24)-(25) from each plan at k and evaluate it on the k+1 problem.
 
     ``agent_ids`` defaults to the leaders; columns of the result follow it.
+    ``laws`` (shared with the error bounds) saves building each problem again.
     """
     scenario = scenario or trace.scenario
     model = build_model(scenario)
@@ -103,7 +104,7 @@ def shifted_candidates(
                for label in (*LABELS, *FOLLOWER_LABELS)}
     cost = np.full((max(K - 1, 0), n), np.nan)
     for a, i in enumerate(ids.tolist()):
-        problem = make_law(scenario, model, i).problem
+        problem = (laws.law(i) if laws is not None else make_law(scenario, model, i)).problem
         for k in range(K - 1):
             candidate = shift_plan(model, *trace.plan(k, i))
             problem.set_data(trace.problem_data(k + 1, i))
@@ -120,7 +121,7 @@ def _status_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
 
 def recursive_feasibility(
     trace: Trace, scenario: Scenario | None = None, candidates: CandidateCheck | None = None,
-    agent_ids=None, scope: str = SCOPE,
+    agent_ids=None, scope: str = SCOPE, laws: Laws | None = None,
 ) -> ClaimResult:
     """Proof part (i) of Theorems 1-3, checked on the shifted candidate at every k+1.
 
@@ -130,7 +131,7 @@ def recursive_feasibility(
     """
     scenario = scenario or trace.scenario
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
-    cand = candidates or shifted_candidates(trace, scenario, ids)
+    cand = candidates or shifted_candidates(trace, scenario, ids, laws)
     labels = [lbl for lbl, m in cand.margins.items() if np.isfinite(m).any()]
     K1 = max(trace.n_steps - 1, 0)
     stack = (np.stack([cand.margins[lbl] for lbl in labels], axis=-1) if labels
@@ -486,7 +487,7 @@ def check_theorem1(
     R = scenario.controller.R
     laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
     results = (
-        recursive_feasibility(trace, scenario),
+        recursive_feasibility(trace, scenario, laws=laws),
         eta_nonpositive(trace, scenario=scenario, laws=laws, refiner=refiner),
         lyapunov_bound(trace, scenario=scenario, laws=laws, refiner=refiner),
         lyapunov_decrease(trace, scenario=scenario, laws=laws, refiner=refiner),

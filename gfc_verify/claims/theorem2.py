@@ -305,7 +305,7 @@ def check_group(
     laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
     cost = {"scenario": scenario, "laws": laws, "refiner": refiner}
     results = (
-        recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope),
+        recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope, laws=laws),
         eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
         lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", **cost),
         lyapunov_decrease(trace, agent_ids=ids, scope=scope, **cost),
