@@ -116,7 +116,13 @@ def test_hunt_summary_states_size_margin_and_budget(eta_hunt):
                           "steps": 10, "N": 3}
     assert cx["law"] == "leader"
     assert cx["verdict"] == "violated" and cx["worst_margin"] < -cx["tolerance"]
-    assert cx["replay"]["worst_margin"] == cx["worst_margin"]
+    # the replay is gfc-verify run: its deciding row is refined (re-solved tightly,
+    # within its error bound of the search's value) and a certificate attempted.
+    # Here it fails: eta = 2.73 +- 0.16 by the reported gap, but the rigorous
+    # interval, from a J* bracket wider than that gap, straddles 0.
+    assert abs(cx["replay"]["worst_margin"] - cx["worst_margin"]) <= cx["replay"]["error_bound"]
+    assert cx["certified"] is cx["replay"]["certified"] is False
+    assert cx["certified_by"].startswith("Jansson bracket on J* and the eta interval: eta in [-")
 
 
 def test_gfc_verify_run_on_the_file_reproduces_verdict_and_margin(eta_hunt, tmp_path):
