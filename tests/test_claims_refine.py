@@ -129,3 +129,10 @@ def test_run_table_marks_certified_violations_and_no_refine_skips_them(tmp_path,
     cb = {c["claim"]: c for c in plain["claims"]}["collision_safety"]
     assert cb["certified"] is None and "refined" not in cb["extra"]
     assert plain["solver"]["refine"] is False and report["solver"]["settings"] == "default"
+
+
+def test_a_certificate_that_cannot_be_computed_is_reported_not_raised():
+    trace, scenario = run("obstacle_safety.toml")
+    bad = _crafted(trace, "obstacle_safety", {"k": 1, "agent": 1, "obstacle": "no-such"})
+    r = certify_result(bad, trace, scenario, Refiner(trace, scenario))
+    assert r.certified is None and r.certified_by.startswith("certification failed: ValueError")

@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+import cvxpy as cp
 import numpy as np
 
 from gfc_verify import certify, exact_checks
@@ -87,7 +88,10 @@ class Refiner:
             # certify.tight_resolve's settings, through the compiled path (the same
             # model and Clarabel call, tests/test_compiled.py), which reports the gap
             comp = compiled(problem.problem)
-            status = comp.solve(warm_start=False, settings=TIGHT_SOLVER_SETTINGS)
+            try:
+                status = comp.solve(warm_start=False, settings=TIGHT_SOLVER_SETTINGS)
+            except cp.error.SolverError:  # status is data: a failed re-solve refines nothing
+                status = "solver_error"
             row = None
             if status in SOLVED and problem.u.value is not None and math.isfinite(comp.last_gap):
                 u, gap = problem.u.value.copy(), comp.last_gap
@@ -373,6 +377,11 @@ def certify_result(result: ClaimResult, trace: Trace, scenario: Scenario,
     fn = _CERTIFIERS.get(result.claim)
     if fn is None:
         return dataclasses.replace(result, certified=None, certified_by="no certificate")
-    ok, by = fn(result, trace, scenario, refiner)
+    try:
+        ok, by = fn(result, trace, scenario, refiner)
+    except (ArithmeticError, LookupError, ValueError, np.linalg.LinAlgError,
+            cp.error.SolverError) as err:
+        # a certificate that cannot be computed is reported, never a crash of the run
+        ok, by = None, f"certification failed: {type(err).__name__}: {err}"
     return dataclasses.replace(result, certified=None if ok is None else bool(ok),
                                certified_by=by)
