@@ -8,7 +8,10 @@ Verdicts are three-level (see :mod:`gfc_verify.claims.verdict`): a margin
 * ``"violated"`` when ``m < -tol``,
 
 where ``tol = atol + rtol * scale`` and ``scale`` is the magnitude of the
-quantities compared (e.g. ``|J*(k)|`` for cost claims).  The solver
+quantities compared (e.g. ``|J*(k)|`` for cost claims), raised to each row's
+error bound where the solves it depends on report less accuracy
+(:mod:`gfc_verify.claims.accuracy`): ``tol`` reads ``max(tol, e)``, the
+tolerance being the bound's floor.  The solver
 tolerances below are what Clarabel is asked for; the verdict tolerances are
 looser by a documented factor because CVXPY's reformulation and the
 interior-point stopping rule leave residuals of that order.
