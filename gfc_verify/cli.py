@@ -54,6 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--drop", dest="drop", action="append", default=[], metavar="FAMILY",
                        help='diagnosis: leave a constraint family out, e.g. --drop "(30)"; '
                        "the run is marked as a modified scenario")
+        p.add_argument("--no-refine", action="store_true",
+                       help="skip the tight re-solves of deciding and within-precision rows "
+                       "and the certification of violations (faster; bounds are kept)")
+        p.add_argument("--tight", action="store_true",
+                       help="solve every problem of the simulation at the tight settings "
+                       "(TIGHT_SOLVER_SETTINGS in gfc_verify/tolerances.py)")
 
     demo = sub.add_parser(
         "demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})",
@@ -173,7 +179,8 @@ def _run(args, target: str) -> int:
     command = reproduce_command(target, args.steps, args.overrides, getattr(args, "drop", ()))
     try:
         run = run_scenario(scenario, steps=steps, progress=bar.step, out=out,
-                           plots=not args.no_plots, stage=bar.stage)
+                           plots=not args.no_plots, stage=bar.stage,
+                           refine=not args.no_refine, tight=args.tight)
         report, claims = run.report, run.claims
         write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
     except OSError as err:  # e.g. the disk filled up during the run

@@ -24,6 +24,7 @@ from gfc_verify.metrics import metrics_for
 from gfc_verify.plots import save_figures
 from gfc_verify.report import build_report, terminal_report
 from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import tight_solves
 from gfc_verify.trace import Trace
 
 __all__ = ["RunOutput", "RunProgress", "STAGE_WEIGHTS", "run_scenario", "write_run",
@@ -52,6 +53,8 @@ def run_scenario(
     out: Path | None = None,
     plots: bool = True,
     stage: Callable[[str], None] | None = None,
+    refine: bool = True,
+    tight: bool = False,
 ) -> RunOutput:
     """Simulate ``scenario``, check every claim, and build its report.
 
@@ -59,7 +62,11 @@ def run_scenario(
     written there and listed under the report's ``files``; the report itself
     is left to the caller to extend and write (:func:`write_run`).
     ``progress`` is called after each simulated step, ``stage`` with
-    ``"checking"`` and ``"plotting"`` as those stages begin.
+    ``"checking"`` and ``"plotting"`` as those stages begin.  ``refine``
+    (default) re-solves deciding and within-precision rows tightly and
+    certifies violations (:func:`gfc_verify.claims.check_all`); ``tight``
+    runs every solve of the simulation at ``TIGHT_SOLVER_SETTINGS`` (a fully
+    tight run).
     """
     def begin(name: str) -> None:
         if stage is not None:
@@ -70,11 +77,12 @@ def run_scenario(
     with warnings.catch_warnings():
         # Solver chatter is recorded in the trace's statuses.
         warnings.simplefilter("ignore")
-        trace = simulate(scenario, steps=steps, progress=progress)
+        with tight_solves(tight):
+            trace = simulate(scenario, steps=steps, progress=progress)
         timings["simulate_s"] = time.perf_counter() - start
         begin("checking")
         start = time.perf_counter()
-        claims = tuple(check_all(trace, scenario))
+        claims = tuple(check_all(trace, scenario, refine=refine))
         metrics = metrics_for(trace, scenario)
         terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
@@ -87,6 +95,8 @@ def run_scenario(
     timings["plot_s"] = time.perf_counter() - start
 
     report = build_report(scenario, trace, claims, metrics, terminal, timings)
+    report["solver"]["settings"] = "tight" if tight else "default"
+    report["solver"]["refine"] = bool(refine)
     if out is not None:
         report["files"] = {
             "trace": str(trace.save(out / "trace.npz")),

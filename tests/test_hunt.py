@@ -119,7 +119,13 @@ def test_hunt_summary_states_size_margin_and_budget(eta_hunt):
                           "steps": 10, "N": 3}
     assert cx["law"] == "leader"
     assert cx["verdict"] == "violated" and cx["worst_margin"] < -cx["tolerance"]
-    assert cx["replay"]["worst_margin"] == cx["worst_margin"]
+    # the replay is gfc-verify run: its deciding row is refined (re-solved tightly,
+    # within its error bound of the search's value) and a certificate attempted.
+    # Here it fails: eta = 2.73 +- 0.16 by the reported gap, but the rigorous
+    # interval, from a J* bracket wider than that gap, straddles 0.
+    assert abs(cx["replay"]["worst_margin"] - cx["worst_margin"]) <= cx["replay"]["error_bound"]
+    assert cx["certified"] is cx["replay"]["certified"] is False
+    assert cx["certified_by"].startswith("Jansson bracket on J* and the eta interval: eta in [-")
 
 
 def test_gfc_verify_run_on_the_file_reproduces_verdict_and_margin(eta_hunt, tmp_path):
@@ -285,12 +291,19 @@ INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8
 
 @pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
 def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
-    """Each pinned file violates its claim on rows where the claim's premise holds."""
+    """Each pinned file violates its claim on rows where the claim's premise holds.
+
+    As ``gfc-verify run`` checks it (refined and certified): the deciding row
+    is certified exactly as the index says, or the index says why it cannot be.
+    """
     scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
     trace = simulate(scenario)
-    results = check_all(trace, scenario)
+    results = check_all(trace, scenario, refine=True)
     result = worst_of(results, entry["claim"])
     assert result.verdict == entry["verdict"]
+    assert bool(result.certified) is entry["certified"], result.certified_by
+    # what certified it (or why not), up to the numbers of its interval
+    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
     assert result.scope == entry.get("scope", "leaders")
     # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
     assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,

@@ -252,4 +252,5 @@ def convergence(
         note=f"outcome {outcome}{window}: errors against 1 m per UAV / per pair over the last "
         f"{m} samples; a finite run shows settling within the run, not the limit",
         extra=extra, premise=PREMISES["convergence"], n_premise_unmet=int(fb.any()),
+        error_bound=GEOMETRY_ATOL,  # errors of realised states: rounding only, the floor
     )

@@ -31,7 +31,7 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
     dims_to_solver_cones,
 )
 
-from gfc_verify.tolerances import SOLVER_SETTINGS
+from gfc_verify.tolerances import active_settings
 
 __all__ = ["CompiledProblem", "compiled", "raw_data", "clarabel_settings"]
 
@@ -48,7 +48,7 @@ def clarabel_settings() -> clarabel.DefaultSettings:
         Quiet, with :data:`~gfc_verify.tolerances.SOLVER_SETTINGS` applied
         by CVXPY's own option parser, so both paths ask for the same thing.
     """
-    return CLARABEL.parse_solver_opts(False, dict(SOLVER_SETTINGS))
+    return CLARABEL.parse_solver_opts(False, dict(active_settings()))
 
 
 def _fixed_pattern(reduced, n_cols: int, upper: bool = False):
@@ -142,6 +142,8 @@ class CompiledProblem:
         self.cones = dims_to_solver_cones(data[CLARABEL.DIMS])
         self._variables = self._variable_map(problem, chain, inverse_data, prog)
         self._solver: clarabel.DefaultSolver | None = None
+        self.last_gap = float("nan")
+        self.last_residual = float("nan")
         self._settings = clarabel_settings()  # parsed once; Clarabel copies it
 
     @staticmethod
@@ -198,7 +200,7 @@ class CompiledProblem:
         return P, A
 
     # ----------------------------------------------------------------- solve
-    def solve(self, warm_start: bool = True) -> str:
+    def solve(self, warm_start: bool = True, settings: dict | None = None) -> str:
         """Solve for the current parameter values and write the result into the problem.
 
         Parameters
@@ -207,6 +209,9 @@ class CompiledProblem:
             As for ``problem.solve``: reuse the Clarabel solver through
             ``update()`` (same sparsity pattern, so no new symbolic
             factorisation); False builds a fresh solver.
+        settings : dict, optional
+            Clarabel settings for this solve only (e.g. the refinement's
+            ``TIGHT_SOLVER_SETTINGS``): a fresh solver, not kept for warm starts.
 
         Returns
         -------
@@ -217,18 +222,40 @@ class CompiledProblem:
         """
         P_data, q, d, A_data, b = self.conic_data()
         solver = self._solver
-        if warm_start and solver is not None and solver.is_data_update_allowed():
+        if settings is not None:
+            P, A = self.matrices(P_data, A_data)
+            solver = clarabel.DefaultSolver(P, q, A, b, self.cones,
+                                            CLARABEL.parse_solver_opts(False, dict(settings)))
+        elif warm_start and solver is not None and solver.is_data_update_allowed():
             solver.update(P=P_data, q=q, A=A_data, b=b)
         else:
             P, A = self.matrices(P_data, A_data)
             solver = clarabel.DefaultSolver(P, q, A, b, self.cones, self._settings)
             self._solver = solver
         result = solver.solve()
+        self.last_gap = self.last_residual = float("nan")
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status
+        if status in cps.SOLUTION_PRESENT:
+            self._record_accuracy(result, A_data, b)
         self._unpack(status, result, d)
         return status
+
+    def _record_accuracy(self, result, A_data: np.ndarray, b: np.ndarray) -> None:
+        """The solver's own accuracy at termination, kept for the verdicts' error bounds.
+
+        ``last_gap`` = |primal - dual objective|; ``last_residual`` =
+        ||A x + s - b||_inf, the primal residual of the returned point in the
+        rows' own units (m, m/s): with the slack s in its cone, no row is
+        violated by more.  Read by :mod:`gfc_verify.claims.accuracy` through
+        the trace.
+        """
+        self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
+        A = self._A_pattern.copy()
+        A.data = A_data
+        r = A @ np.asarray(result.x) + np.asarray(result.s) - b
+        self.last_residual = float(np.abs(r).max(initial=0.0))
 
     def _unpack(self, status: str, result, d: float) -> None:
         """Write values and status as ``Problem.unpack`` does after the chain's inversion."""
