@@ -196,7 +196,7 @@ def _run(args, target: str) -> int:
             raise _UsageError(msg) from None
     if not args.quiet:
         print(format_table(report))
-        print(f"report, trace and figures in {out}/")
+        print(f"report, trace{'' if args.no_plots else ' and figures'} in {out}/")
     violated = any(not cl.holds for cl in claims)
     return 1 if (args.strict and violated) else 0
 

@@ -150,9 +150,13 @@ def report_summary(report: dict) -> dict:
     for c in violated:
         unit = c.get("margin_unit") or margin_unit(c)
         wm = c.get("worst_margin")
+        after = (c.get("extra") or {}).get("violations_after_fallback")
+        # a realised collision after a fallback is the toolkit's fallback rule at work,
+        # not by itself a counterexample to the paper's law: say so in the headline
+        fb = f" ({after} of them after a fallback)" if after else ""
         findings.append(
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
-            f"{c.get('n_checked')} rows, worst margin "
+            f"{c.get('n_checked')} rows{fb}, worst margin "
             f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
         )
     solver = report.get("solver") or {}
@@ -467,7 +471,9 @@ def format_table(report: dict) -> str:
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
-        "problems 1, 3   " + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
+        # Problems 1 and 3 are degenerate: solving them only tests eta <= 0 (proofs/theorem1.md, S3)
+        "eta <= 0 test   (Problems 1, 3) "
+        + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
     out = s.get("outcomes")
     if out:
@@ -476,7 +482,8 @@ def format_table(report: dict) -> str:
         lines.append(
             f"fallbacks       infeasible: {out['infeasible']}"
             + (f" ({by_class})" if by_class else "")
-            + f"; diverged after a fallback: {len(div)}"
+            + f"; error x{out.get('divergence_ratio', 10):g} its value at the first fallback: "
+            f"{len(div)}"
             + (" (agents " + ", ".join(str(d["agent"]) for d in div) + ")" if div else "")
         )
     for d in s["diagnoses"][:5]:

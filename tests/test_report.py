@@ -97,7 +97,7 @@ def test_format_table_on_a_minimal_report():
     assert "1.2 s" in metric["t_tracking"]
     assert "infeasible: 2, optimal: 9" in metric["solver"]
     assert "1.23 ms" in metric["solver"]
-    assert "optimal: 11" in metric["problems"]
+    assert "optimal: 11" in metric["eta"] and "(Problems 1, 3)" in metric["eta"]
     assert "0.5 s" in metric["wall"]
     assert "MODIFIED" not in table
 
