@@ -428,10 +428,15 @@ def _solver_section(report: Mapping, max_diagnoses: int = 300) -> str:
                      f"<td>{_e(needs)}</td></tr>")
     more = (f'<p class="note">... and {len(diags) - max_diagnoses} more in report.json.</p>'
             if len(diags) > max_diagnoses else "")
+    head = ("<thead><tr><th>k</th><th>UAV</th><th>status</th>"
+            "<th>what the elastic re-solve needs</th></tr></thead>")
+    shown = 10  # the rest folds away: a long list must not bury the figures
+    folded = (f"<details><summary>{len(drows) - shown} more failed steps</summary>"
+              f'<div class="scroll"><table>{head}<tbody>{"".join(drows[shown:])}</tbody>'
+              "</table></div></details>" if len(drows) > shown else "")
     dtable = (
-        '<div class="scroll"><table id="diagnoses-table"><thead><tr><th>k</th><th>UAV</th>'
-        f"<th>status</th><th>what the elastic re-solve needs</th></tr></thead><tbody>"
-        f"{''.join(drows)}</tbody></table></div>{more}"
+        f'<div class="scroll"><table id="diagnoses-table">{head}<tbody>'
+        f"{''.join(drows[:shown])}</tbody></table></div>{folded}{more}"
         if drows else "<p>Every solve succeeded: nothing to diagnose.</p>"
     )
     return ('<section id="solver"><h2>Solver statistics</h2>'
