@@ -203,6 +203,11 @@ def test_source_round_trip_evaluates_equally(source):
     assert again == e
     np.testing.assert_array_equal(again(T), e(T))
     d = e.derivative()
+    if len(d.source) > MAX_SOURCE_LENGTH:
+        # a derivative can outgrow the length cap of user input: refused, never misread
+        with pytest.raises(ExprError, match="characters long"):
+            Expr.parse(d.source)
+        return
     np.testing.assert_array_equal(Expr.parse(d.source)(T), d(T))
 
 
