@@ -8,9 +8,20 @@ from pathlib import Path
 
 from gfc_verify.dmpc import simulate
 from gfc_verify.scenario import load_scenario
+from gfc_verify.strategies import ScenarioSpace
 from gfc_verify.trace import Trace
 
 DATA = Path(__file__).parent / "data"
+
+# The hunts' smallest space: two agents, ten steps, no obstacles, paper parameters,
+# a fixed reference 20 m ahead, so that eta* > 0 on solved rows (not only on the
+# unsolved k = 0 hold plan) within the first three scenarios of seed 0.
+TINY = ScenarioSpace(
+    agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0), vo_steps=(0, 0),
+    references=("fixed",), distance=(20.0, 20.0), tau_v=(3.0, 3.0), Ts=(0.2, 0.2),
+    v_max=(15.0, 15.0), u_max=(15.0, 15.0), alpha=(1.0, 1.0), rho=(0.1, 0.1),
+    p_position=(100.0, 100.0), p_velocity=(20.0, 20.0),
+)
 
 
 def scenario(name: str, *overrides: str):

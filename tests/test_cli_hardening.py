@@ -21,18 +21,11 @@ import pytest
 
 import gfc_verify.hunt as hunt_module
 from gfc_verify.cli import _out_dir, main
-from gfc_verify.strategies import ScenarioSpace, space_toml
+from gfc_verify.strategies import space_toml
+from tests.helpers import TINY
 
 DATA = Path(__file__).parent / "data"
 TWO = DATA / "two_leaders.toml"
-# eta* > 0 on a solved row within the first few scenarios (see tests/test_hunt.py)
-TINY = ScenarioSpace(
-    agents=(2, 2), horizon=(3, 3), steps=(10, 10), obstacles=(0, 0), vo_steps=(0, 0),
-    references=("fixed",), distance=(20.0, 20.0), tau_v=(3.0, 3.0), Ts=(0.2, 0.2),
-    v_max=(15.0, 15.0),
-    u_max=(15.0, 15.0), alpha=(1.0, 1.0), rho=(0.1, 0.1), p_position=(100.0, 100.0),
-    p_velocity=(20.0, 20.0),
-)
 
 
 def cli(*argv: str) -> tuple[int, str, str]:

@@ -78,7 +78,15 @@ from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL, STALL_DISTANCE, STALL_STEPS
 from gfc_verify.trace import Trace
 
-__all__ = ["OUTCOMES", "scope_errors", "cost_band", "stall_step", "convergence"]
+__all__ = [
+    "OUTCOMES",
+    "target_states",
+    "error_vectors",
+    "scope_errors",
+    "cost_band",
+    "stall_step",
+    "convergence",
+]
 
 #: Outcome -> verdict.
 OUTCOMES = {
@@ -90,22 +98,29 @@ OUTCOMES = {
 }
 
 
+def target_states(trace: Trace, scenario: Scenario, agent_id: int) -> np.ndarray:
+    """(K+1, 6): the state agent ``agent_id``'s law tracks at each sampling instant.
+
+    Leaders and member-level followers (28): the common reference plus the
+    absolute offset.  Group-level followers (42): the leader's realised
+    state N_f steps back (its initial state before that) plus the
+    follower's own offset.  Rebuilt from the scenario and the realised
+    states, not from anything the law recorded.
+    """
+    spec = scenario.agent(agent_id)
+    if spec.role == "follower" and scenario.controller.strategy == "group":
+        leader = trace.index(scenario.leader_of(spec.group))
+        back = np.maximum(np.arange(trace.z.shape[0]) - scenario.controller.follower_horizon, 0)
+        return trace.z[back, leader] + np.concatenate([spec.offset, np.zeros(3)])
+    return trace.z_r + np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
+
+
 def error_vectors(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
     """(K+1, n, 3): each UAV's position minus the target its law tracks (see module doc)."""
     ids = [int(i) for i in np.asarray(ids).tolist()]
-    cols = [trace.index(i) for i in ids]
-    p = np.asarray(trace.z, dtype=float)[:, cols, 0:3]
-    roles = {scenario.agent(i).role for i in ids}
-    if roles == {"follower"} and scenario.controller.strategy == "group":
-        # (42): follower i tracks its leader's record delayed by N_f, plus d_im.
-        leader = trace.index(scenario.leader_of(scenario.agent(ids[0]).group))
-        delay = scenario.controller.follower_horizon
-        k = np.maximum(np.arange(p.shape[0]) - delay, 0)
-        own = np.array([scenario.agent(i).offset for i in ids], dtype=float).reshape(-1, 3)
-        return p - (np.asarray(trace.z, dtype=float)[k, leader, 0:3][:, None, :] + own[None])
-    p_r = np.asarray(trace.z_r, dtype=float)[:, 0:3]
-    absolute = np.array([scenario.absolute_offset(i) for i in ids], dtype=float).reshape(-1, 3)
-    return p - (p_r[:, None, :] + absolute[None])
+    p = np.asarray(trace.z, dtype=float)[:, [trace.index(i) for i in ids], 0:3]
+    targets = np.stack([target_states(trace, scenario, i)[:, 0:3] for i in ids], axis=1)
+    return p - targets
 
 
 def scope_errors(trace: Trace, scenario: Scenario, ids) -> dict[str, np.ndarray]:

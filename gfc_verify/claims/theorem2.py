@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
-from gfc_verify.claims.convergence import convergence
+from gfc_verify.claims.convergence import convergence, target_states
 from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.refine import Refiner, certify_result
 from gfc_verify.claims.theorem1 import (
@@ -192,22 +192,6 @@ def formation_bound(
     return summed, per_agent
 
 
-def _reference_states(trace: Trace, scenario: Scenario, i: int) -> np.ndarray:
-    """z_ref(k|k) of follower i for every k, rebuilt from the scenario and the realised states.
-
-    Member-level (28): the common reference plus the absolute offset.
-    Group-level (42): the leader's realised state N_f steps back (its
-    initial state before that) plus the follower's own offset.
-    """
-    K = trace.n_steps
-    spec = scenario.agent(i)
-    if scenario.controller.strategy == "group":
-        leader = trace.index(scenario.leader_of(spec.group))
-        back = np.maximum(np.arange(K) - scenario.controller.follower_horizon, 0)
-        return trace.z[back, leader] + np.concatenate([spec.offset, np.zeros(3)])
-    return trace.z_r[:K] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
-
-
 def _hold_steps(G: np.ndarray, H: np.ndarray, z: np.ndarray, steps: int) -> list[np.ndarray]:
     """``steps`` states after ``z`` under velocity hold, z+ = G z + H v (eq. (3), u = v)."""
     out = []
@@ -265,7 +249,7 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
     W = c.vo_steps
     form = scenario.topology.formation_neighbours(i)
     K = trace.n_steps
-    z_ref = _reference_states(trace, scenario, i)
+    z_ref = target_states(trace, scenario, i)[:K]
     dz0 = trace.z[:K, a_col] - z_ref
     S = c.gamma * c.alpha * np.einsum("ki,ki->k", dz0, dz0)
     a = sum(c.beta + 2 * c.beta for _ in form)

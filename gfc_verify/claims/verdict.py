@@ -133,6 +133,21 @@ def _not_checked(claim, scope, tol_arr, note, extra, premise, unmet, reason) -> 
                        premise, unmet, reason)
 
 
+def _prepare(claim, scope, shape, tol, premise, empty_reason, note, extra, premise_text):
+    """The rows to evaluate and the extra dict, or the ``not_checked`` result if none."""
+    rows, tol_arr, unmet, nonfinite, reason = _selection(shape, tol, premise, empty_reason)
+    extra = dict(extra or {})
+    if nonfinite:
+        extra["n_nonfinite_tolerance"] = nonfinite
+    empty = (None if rows.size else
+             _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason))
+    return rows, tol_arr, unmet, extra, empty
+
+
+def _locate(where, row: int) -> dict:
+    return where(row) if callable(where) else (where[row] if where else {})
+
+
 def summarise(
     claim: str,
     scope: str,
@@ -173,13 +188,10 @@ def summarise(
         default: the tolerance alone (``e = tol``).
     """
     m_full = np.asarray(margins, dtype=float)
-    rows, tol_arr, unmet, nonfinite, reason = _selection(m_full.shape, tol, premise,
-                                                         empty_reason)
-    extra = dict(extra or {})
-    if nonfinite:
-        extra["n_nonfinite_tolerance"] = nonfinite
-    if not rows.size:
-        return _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason)
+    rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, m_full.shape, tol, premise,
+                                                  empty_reason, note, extra, premise_text)
+    if empty is not None:
+        return empty
     m = m_full.reshape(-1)[rows]
     t = tol_arr[rows]
     b = effective_bound(tol, error_bound, m_full.shape)[rows]
@@ -188,8 +200,7 @@ def summarise(
     violations = int(np.sum(m_eff < -b))
     within = int(np.sum(np.abs(m_eff) < b))
     verdict = "violated" if violations else ("within_precision" if within else "holds")
-    r = int(rows[worst])
-    loc = where(r) if callable(where) else (where[r] if where else {})
+    loc = _locate(where, int(rows[worst]))
     return ClaimResult(
         claim, scope, verdict != "violated", verdict, float(m[worst]), loc, violations,
         float(t[worst]), int(m.size), within, note, extra, premise_text, unmet,
@@ -214,12 +225,10 @@ def summarise_identity(
     ``premise`` and ``premise_text`` as in :func:`summarise`.
     """
     r_full = np.abs(np.asarray(residuals, dtype=float))
-    rows, tol_arr, unmet, nonfinite, reason = _selection(r_full.shape, tol, premise)
-    extra = dict(extra or {})
-    if nonfinite:
-        extra["n_nonfinite_tolerance"] = nonfinite
-    if not rows.size:
-        return _not_checked(claim, scope, tol_arr, note, extra, premise_text, unmet, reason)
+    rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, r_full.shape, tol, premise,
+                                                  "no rows to check", note, extra, premise_text)
+    if empty is not None:
+        return empty
     r = r_full.reshape(-1)[rows]
     t = tol_arr[rows]
     r_eff = np.where(np.isnan(r), np.inf, r)
@@ -227,8 +236,7 @@ def summarise_identity(
     worst = int(np.argmax(r_eff / np.where(t > 0, t, np.finfo(float).tiny)))
     violations = int(np.sum(r_eff > t))
     verdict = "violated" if violations else "holds"
-    row = int(rows[worst])
-    loc = where(row) if callable(where) else (where[row] if where else {})
+    loc = _locate(where, int(rows[worst]))
     return ClaimResult(claim, scope, not violations, verdict, -float(r[worst]), loc, violations,
                        float(t[worst]), int(r.size), 0, note, extra, premise_text, unmet,
                        error_bound=float(t[worst]))
