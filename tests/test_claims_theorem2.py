@@ -122,6 +122,17 @@ def test_formation_bound_fails_group_level_both_ways():
     assert summed.verdict == per_agent.verdict == "violated"
 
 
+def test_formation_bound_splits_its_left_side_by_the_neighbours_role():
+    """The parts add up to the left side, and the leader (no (30)) carries the violation."""
+    trace, s = _case(GROUP)
+    summed, _ = formation_bound(trace, s, FOLLOWERS, "g")
+    parts = summed.extra["lhs_by_role"]
+    k = summed.where["k"]
+    rhs = trace.compat["S"][k, [trace.index(int(i)) for i in FOLLOWERS]].sum()
+    assert parts["leader"] + parts["follower"] == pytest.approx(rhs - summed.worst_margin)
+    assert parts["leader"] > rhs >= 0 and abs(parts["follower"]) < parts["leader"]
+
+
 def test_formation_bound_can_fail_per_agent_while_the_group_sum_holds():
     """(40) is written agent by agent, but (41) only needs its sum over the group."""
     trace, s = _case(*SPLIT)
