@@ -168,6 +168,7 @@ class _StepResult:
     exact: ExactSearch | None = None
     gap: float = float("nan")
     residual: float = float("nan")
+    p1_margin: float = float("nan")
 
 
 class LeaderLaw:
@@ -245,12 +246,21 @@ class LeaderLaw:
 
     def eta(
         self, data: LeaderData, u_plan: np.ndarray, z_plan: np.ndarray, u_r_N: np.ndarray
-    ) -> tuple[float, str]:
-        """eta_i(k) (eq. (21) or (35)) and the status of Problem 1 or 3 solved for this plan."""
+    ) -> tuple[float, str, float]:
+        """eta_i(k) (eq. (21) or (35)), the status of Problem 1 or 3, and the check's margin.
+
+        eta is always the closed form (Problems 1 and 3 are degenerate,
+        proofs/terminal_problems.md).  Under ``controller.terminal_eta =
+        "solve"`` the problem is also solved: the status is the solver's and
+        the margin :func:`~gfc_verify.problems.p1_terminal_leader.check_margin`
+        (negative: the solve disagrees); otherwise ``"closed_form"`` and NaN.
+        """
         dz = z_plan - data.z_ref
         stage0 = self.stage_cost_0(data, u_plan[0] - data.u_ref[0], dz[0])
-        sol = self.terminal.solve(dz[-1], z_plan[-1, 3:6] - u_r_N, stage0)
-        return sol.eta_closed_form, sol.status
+        args = (dz[-1], z_plan[-1, 3:6] - u_r_N, stage0)
+        solve = self.c.terminal_eta == "solve"
+        sol = self.terminal.solve(*args) if solve else self.terminal.closed_form(*args)
+        return sol.eta_closed_form, sol.status, sol.check_margin
 
     def step(
         self, data: LeaderData, candidate: tuple[np.ndarray, np.ndarray],
@@ -281,10 +291,10 @@ class LeaderLaw:
                     u_plan, z_plan = elastic
         if cost is None:  # the plan in force was not solved for: price it
             cost, _ = self.problem.evaluate(u_plan, z_plan)
-        eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
+        eta, p1_status, p1_margin = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
             u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap,
-            residual,
+            residual, p1_margin,
         )
 
 
@@ -443,6 +453,7 @@ def simulate(
         "cost": _padded(shape), "eta": _padded(shape), "mu": _padded(shape + (Nmax + 1,)),
         "solve_time": np.zeros(shape), "fallback": np.zeros(shape, dtype=bool),
         "solve_gap": _padded(shape), "solve_residual": _padded(shape),
+        "p1_margin": _padded(shape),
     }
     compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
               "b_ray": _padded(shape + (W,)), "nu_ray": _padded(shape + (W,)),
@@ -472,6 +483,7 @@ def simulate(
             rec["cost"][k, a], rec["eta"][k, a] = res.cost, res.eta
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
             rec["solve_gap"][k, a], rec["solve_residual"][k, a] = res.gap, res.residual
+            rec["p1_margin"][k, a] = res.p1_margin
             status[k, a], p1_status[k, a] = res.status, res.p1_status
             if law.neighbours:
                 rec["mu"][k, a, : N + 1] = pairwise_mu(

@@ -417,6 +417,11 @@ def _solver_section(report: Mapping, max_diagnoses: int = 300) -> str:
         ("total solve time", f"{_num(s.get('total_solve_s'), 3)} s"),
         ("fallback steps (assumed input applied)", _num(s.get("fallbacks"))),
     ]
+    check = s.get("p1_check")
+    if check:  # controller.terminal_eta = "solve": Problems 1 / 3 solved as a check
+        rows.append(("closed form of Problems 1, 3 against their solves",
+                     f"{_num(check.get('checked'))} checked, {_num(check.get('disagree'))} "
+                     f"disagree, smallest margin {_num(check.get('min_margin'), 3)}"))
     body = "".join(f"<tr><th>{_e(a)}</th><td>{b}</td></tr>" for a, b in rows)
     diags = s.get("diagnoses", []) or []
     drows = []

@@ -200,6 +200,25 @@ def _counts(values: np.ndarray) -> dict[str, int]:
     return {str(k): int(c) for k, c in zip(keys, counts, strict=True)}
 
 
+def terminal_check(trace: Trace) -> dict | None:
+    """Problems 1 / 3 solved as a check of the closed form (``controller.terminal_eta``).
+
+    None when nothing was checked (the default closed form, or a trace older
+    than the field); else the rows checked, those where the solve disagreed
+    (``p1_margin < 0``) and the smallest margin with its row.
+    """
+    margin = getattr(trace, "p1_margin", np.zeros((0, 0)))
+    checked = ~np.isnan(margin)  # +inf: infeasible as (21.a) alone predicts
+    if margin.size == 0 or not checked.any():
+        return None
+    flat = np.where(checked, margin, np.inf)
+    k, a = np.unravel_index(int(np.argmin(flat)), flat.shape)
+    low = float(flat[k, a])
+    return {"checked": int(checked.sum()), "disagree": int((margin[checked] < 0).sum()),
+            "min_margin": low if np.isfinite(low) else None,
+            "where": {"k": int(k), "agent": int(trace.agent_ids[a])}}
+
+
 def solver_summary(trace: Trace) -> dict:
     """Status counts, solve-time statistics and the diagnoses of failed steps."""
     solved = trace.status != "initial_plan"
@@ -220,6 +239,7 @@ def solver_summary(trace: Trace) -> dict:
     return {
         "status_counts": _counts(trace.status),
         "p1_status_counts": _counts(trace.p1_status),
+        "p1_check": terminal_check(trace),
         "n_solves": int(solved.sum()),
         "median_solve_ms": float(np.median(times_ms)) if times_ms.size else None,
         "p90_solve_ms": float(np.percentile(times_ms, 90)) if times_ms.size else None,
@@ -471,10 +491,16 @@ def format_table(report: dict) -> str:
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
-        # Problems 1 and 3 are degenerate: solving them only tests eta <= 0 (proofs/theorem1.md, S3)
+        # Problems 1 and 3 are degenerate: eta is their closed form, and solving them
+        # only tests eta <= 0 (proofs/terminal_problems.md)
         "eta <= 0 test   (Problems 1, 3) "
         + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
+    check = s.get("p1_check")
+    if check:
+        low = _fmt(check["min_margin"], "", 3)
+        lines.append(f"closed form     checked by {check['checked']} solves of Problems 1, 3: "
+                     f"{check['disagree']} disagree (smallest margin {low})")
     out = s.get("outcomes")
     if out:
         by_class = ", ".join(f"{k}: {v}" for k, v in out["infeasible_by_class"].items())

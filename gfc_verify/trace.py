@@ -78,7 +78,9 @@ class Trace:
     eta : (K, n)              eta_i(k), eq. (21), of the plan in force
     mu : (K, n, N+1)          mu_i(k+l|k), eq. (11)
     status : (K, n) str       solver status; "initial_plan" for k=0 under rule "hold"
-    p1_status : (K, n) str    status of Problem 1 solved alongside, Algorithm 1 step 2
+    p1_status : (K, n) str    status of Problem 1 / 3 solved alongside (Algorithm 1 step 2)
+                              under ``controller.terminal_eta = "solve"``; "closed_form"
+                              when eta came from the closed form unsolved (the default)
     fallback : (K, n) bool    the assumed input was applied because the solve failed
     solve_time : (K, n)       seconds
     z_r : (K+1, 6)            common reference
@@ -96,6 +98,9 @@ class Trace:
     compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
                               leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray
                               (K,n,W), S (K,n) = gamma alpha ||dz(k|k)||^2
+    p1_margin : (K, n)        agreement of the Problem 1 / 3 solve with the closed form
+                              (``problems.p1_terminal_leader.check_margin``; < 0: they
+                              disagree); NaN where not solved; empty in older traces
     """
 
     scenario_toml: str
@@ -126,6 +131,7 @@ class Trace:
     compat: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     solve_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     solve_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    p1_margin: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def n_steps(self) -> int:

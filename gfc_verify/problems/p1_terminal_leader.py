@@ -17,7 +17,14 @@ Degeneracy.  ``dz_N^T Lambda(K) dz_N = alpha |dz_N|^2 + rho |K dz_N|^2
 is the constant :func:`terminal_value_closed_form`: Problem 1 does not choose
 anything; it only tests whether that constant is ``<= L_i(k|k)``.
 
-The model is built once with :class:`cvxpy.Parameter` and is DPP
+So the simulator does not solve Problem 1: :meth:`TerminalProblem.closed_form`
+gives eta from the plan (status :data:`CLOSED_FORM`; proof in
+``proofs/terminal_problems.md``).  Under ``controller.terminal_eta = "solve"``
+it calls :meth:`TerminalProblem.solve` instead, which also reports how far the
+solve agrees with the closed form (``TerminalSolution.check_margin``).
+
+The CVXPY model is built on first use (a run that never solves Problem 1
+never builds it), once, with :class:`cvxpy.Parameter`, and is DPP
 (``problem.is_dcp(dpp=True)``); :meth:`TerminalProblem.solve` re-solves it
 with Clarabel.
 """
@@ -31,12 +38,20 @@ import numpy as np
 
 from gfc_verify.problems.params import assign
 from gfc_verify.problems.solver import SOLVED, solve_status
+from gfc_verify.tolerances import COST_ATOL, COST_RTOL
 
 __all__ = [
+    "CLOSED_FORM",
     "TerminalSolution",
     "TerminalProblem",
     "terminal_value_closed_form",
+    "terminal_value_scale",
+    "check_margin",
 ]
+
+#: ``TerminalSolution.status`` (and the trace's ``p1_status``) when eta was
+#: taken from the closed form and Problem 1 / 3 was not solved.
+CLOSED_FORM = "closed_form"
 
 
 def terminal_value_closed_form(
@@ -75,6 +90,50 @@ def terminal_value_closed_form(
     return float(alpha * dz_N @ dz_N + rho * w @ w + z_next @ P @ z_next - dz_N @ P @ dz_N)
 
 
+def terminal_value_scale(
+    G: np.ndarray, H: np.ndarray, P: np.ndarray, alpha: float, rho: float,
+    dz_N: np.ndarray, w: np.ndarray,
+) -> float:
+    """Sum of the magnitudes of the four terms of :func:`terminal_value_closed_form`.
+
+    The terms cancel (up to ~1e4 each on the presets for a value near 0), so
+    a solver's error is relative to this sum, not to the value.
+    """
+    dz_N = np.asarray(dz_N, dtype=float)
+    w = np.asarray(w, dtype=float)
+    z_next = G @ dz_N + H @ w
+    return float(alpha * dz_N @ dz_N + rho * w @ w + z_next @ P @ z_next + dz_N @ P @ dz_N)
+
+
+def check_margin(status: str, eta_solved: float, eta_closed_form: float, scale: float,
+                 dz_N: np.ndarray, w: np.ndarray) -> float:
+    """How far a solve of Problem 1 / 3 agrees with the closed form (>= 0: agrees).
+
+    With ``tol = COST_ATOL + COST_RTOL * scale`` (``scale`` from
+    :func:`terminal_value_scale`):
+
+    * solved (``SOLVED``): ``tol - |eta_solved - eta_closed_form|``;
+    * ``"infeasible"``: the closed form predicts infeasibility when
+      ``eta_closed_form > 0`` (21.b fails for every K) or when ``dz_N = 0``
+      and ``w != 0`` ((21.a) has no solution): ``inf`` in the latter case,
+      else ``eta_closed_form + tol``;
+    * any other status (a solver failure): NaN, nothing was checked.
+
+    Returns
+    -------
+    float
+        Negative exactly when the solve contradicts the closed form beyond tolerance.
+    """
+    tol = COST_ATOL + COST_RTOL * scale
+    if status in SOLVED:
+        return float(tol - abs(eta_solved - eta_closed_form))
+    if status == "infeasible":
+        if not np.any(dz_N) and np.any(w):
+            return float("inf")
+        return float(eta_closed_form + tol)
+    return float("nan")
+
+
 @dataclass(frozen=True)
 class TerminalSolution:
     """Outcome of one solve of Problem 1.
@@ -93,6 +152,9 @@ class TerminalSolution:
         ``objective - L_i(k|k)``; nan unless solved.
     eta_closed_form : float
         ``terminal_value_closed_form(...) - L_i(k|k)``, always computed.
+    check_margin : float
+        :func:`check_margin` of this solve (>= 0: the solve agrees with the
+        closed form; NaN: nothing checked, e.g. status :data:`CLOSED_FORM`).
     """
 
     status: str
@@ -100,6 +162,7 @@ class TerminalSolution:
     objective: float
     eta: float
     eta_closed_form: float
+    check_margin: float = float("nan")
 
 
 class TerminalProblem:
@@ -117,8 +180,11 @@ class TerminalProblem:
 
     Attributes
     ----------
+    G, H, P, alpha, rho :
+        The data, as given (all :meth:`closed_form` needs).
     K : cvxpy.Variable
-        The terminal gain of eq. (16).
+        The terminal gain of eq. (16).  This and the attributes below form the
+        CVXPY model, built on first access.
     dz_N, w, constant, stage_cost_0 : cvxpy.Parameter
         ``Delta z_i(k+N|k)``; ``v_i(k+N|k) - u_r(k+N)``;
         ``alpha |dz_N|^2 - |dz_N|_P^2``; ``L_i(k|k)``.
@@ -145,12 +211,30 @@ class TerminalProblem:
         self.P = np.asarray(P, dtype=float)
         self.alpha = float(alpha)
         self.rho = float(rho)
-        n, m = self.H.shape
         if not np.allclose(self.P, self.P.T):
             raise ValueError("P must be symmetric")
         # |x|_P^2 = |P_half x|^2 with P = L L^T, P_half = L^T; Cholesky also
         # rejects a P that is not positive definite.
-        P_half = np.linalg.cholesky(self.P).T
+        self._P_half = np.linalg.cholesky(self.P).T
+
+    def __getattr__(self, name: str):
+        # Called only for attributes not yet set: the CVXPY model's, on first use.
+        if name in self._MODEL_ATTRIBUTES and "_P_half" in self.__dict__:
+            self._build_model()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    #: The attributes :meth:`_build_model` sets (built on first access).
+    _MODEL_ATTRIBUTES = frozenset(
+        ("dz_N", "w", "constant", "stage_cost_0", "K", "terminal_value", "eta",
+         "constraints", "problem")
+    )
+    #: Labels of the two constraint families (Problem 3 relabels them (34.a)/(34.b)).
+    _LABELS = ("(21.a)", "(21.b)")
+
+    def _build_model(self) -> None:
+        n, m = self.H.shape
+        P_half = self._P_half
 
         # ------------------------------------------------------ parameters
         self.dz_N = cp.Parameter(n, name="dz_N")
@@ -173,13 +257,27 @@ class TerminalProblem:
         self.eta = self.terminal_value - self.stage_cost_0
 
         # ----------------------------------------------------- constraints
+        label_a, label_b = self._LABELS
         self.constraints = {
-            "(21.a)": du_N == self.w,  # u^K(k+N|k) = v_i(k+N|k), eq. (17)
-            "(21.b)": self.eta <= 0,
+            label_a: du_N == self.w,  # u^K(k+N|k) = v_i(k+N|k), eq. (17)
+            label_b: self.eta <= 0,
         }
 
         # --------------------------------------------------------- problem
         self.problem = cp.Problem(cp.Minimize(self.terminal_value), list(self.constraints.values()))
+
+    def closed_form(self, dz_N: np.ndarray, w: np.ndarray, stage_cost_0: float
+                    ) -> TerminalSolution:
+        """Problem 1's value and eta without solving it (status :data:`CLOSED_FORM`).
+
+        Parameters and returns as for :meth:`solve`; ``objective`` is
+        :func:`terminal_value_closed_form`, ``K`` is None and ``check_margin``
+        NaN (nothing was solved to check).
+        """
+        value = terminal_value_closed_form(self.G, self.H, self.P, self.alpha, self.rho, dz_N, w)
+        eta = value - float(stage_cost_0)
+        return TerminalSolution(status=CLOSED_FORM, K=None, objective=value, eta=eta,
+                                eta_closed_form=eta)
 
     def solve(self, dz_N: np.ndarray, w: np.ndarray, stage_cost_0: float) -> TerminalSolution:
         """Solve Problem 1 for one terminal error; solver failures are reported, not raised.
@@ -211,14 +309,17 @@ class TerminalProblem:
         # returned wrong "optimal" points and solver errors in the
         # Hypothesis test; a fresh solver costs well under a millisecond.
         status, _ = solve_status(self.problem, warm_start=False)
+        scale = terminal_value_scale(self.G, self.H, self.P, self.alpha, self.rho, dz_N, w)
         if status in SOLVED and self.K.value is not None:
-            objective = float(self.problem.value)
+            objective = float(self.problem.value)  # the solver's, not re-evaluated
+            eta = objective - float(stage_cost_0)
             return TerminalSolution(
                 status=status,
                 K=self.K.value.copy(),
                 objective=objective,
-                eta=objective - float(stage_cost_0),
+                eta=eta,
                 eta_closed_form=eta_closed_form,
+                check_margin=check_margin(status, eta, eta_closed_form, scale, dz_N, w),
             )
         return TerminalSolution(
             status=status,
@@ -226,4 +327,5 @@ class TerminalProblem:
             objective=float("nan"),
             eta=float("nan"),
             eta_closed_form=eta_closed_form,
+            check_margin=check_margin(status, float("nan"), eta_closed_form, scale, dz_N, w),
         )

@@ -393,9 +393,11 @@ class LeaderProblem:
             comp = getattr(self.problem, "_gfc_compiled", None)
             gap, res = ((comp.last_gap, comp.last_residual) if comp is not None
                         else (float("nan"), float("nan")))
+            # The solver's optimal value (problem.value), not a re-evaluation of the cost
+            # expression at its point: checkers recompute J from raw data themselves.
             return LeaderSolution(
-                status, self.u.value.copy(), self.z.value.copy(), float(self.cost.value), elapsed,
-                gap, res,
+                status, self.u.value.copy(), self.z.value.copy(), float(self.problem.value),
+                elapsed, gap, res,
             )
         return LeaderSolution(status, None, None, float("nan"), elapsed)
 

@@ -13,7 +13,9 @@ Since the extra term is a multiple of the identity, Lambda_{i-f} is Lambda
 with alpha replaced by ``alpha + kappa``, ``kappa = 2 sum_j (beta_i + beta_j)``;
 the problem is therefore the same CVXPY model as Problem 1 with that weight
 and with the stage part of (35) as its ``L(k|k)``.  It inherits Problem 1's
-degeneracy: on the feasible set K dz_N = w its objective is a constant.
+degeneracy: on the feasible set K dz_N = w its objective is a constant, so
+eta_{i-f} is :meth:`~gfc_verify.problems.p1_terminal_leader.TerminalProblem.closed_form`
+of this model (proofs/terminal_problems.md).
 """
 
 from __future__ import annotations
@@ -58,10 +60,9 @@ class FollowerTerminalProblem(TerminalProblem):
         |N_i|, the size of the formation neighbour set.
     """
 
+    # (34.a)/(34.b) are (21.a)/(21.b) with Lambda_{i-f}; labelled as such for reports.
+    _LABELS = ("(34.a)", "(34.b)")
+
     def __init__(self, G, H, P, alpha: float, rho: float, beta: float, n_neighbours: int):
         self.kappa = kappa(beta, np.full(n_neighbours, beta))
         super().__init__(G, H, P, alpha + self.kappa, rho)
-        # (34.a)/(34.b) are (21.a)/(21.b) with Lambda_{i-f}; relabel for reports.
-        self.constraints = {
-            "(34.a)": self.constraints["(21.a)"], "(34.b)": self.constraints["(21.b)"]
-        }

@@ -28,6 +28,7 @@ from gfc_verify.scenario.schema import (
     ROLES,
     SCHEMA_VERSION,
     STRATEGIES,
+    TERMINAL_ETA_RULES,
     AgentSpec,
     ControllerSpec,
     ModelSpec,
@@ -61,7 +62,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback"),
+         "fallback", "terminal_eta"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -569,6 +570,8 @@ def _controller(value: object) -> ControllerSpec:
         ),
         drop=_drop(table.get("drop", [])),
         fallback=_string(table.get("fallback", "shifted"), "controller.fallback", FALLBACKS),
+        terminal_eta=_string(table.get("terminal_eta", "closed_form"), "controller.terminal_eta",
+                             TERMINAL_ETA_RULES),
     )
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "STRATEGIES",
     "COLLISION_SETS",
     "FALLBACKS",
+    "TERMINAL_ETA_RULES",
     "DROPPABLE_FAMILIES",
     "LIMITS",
     "Limits",
@@ -66,6 +67,12 @@ COLLISION_SETS = ("paper", "communication")
 #: "elastic" = the plan of the elastic re-solve, which minimises the total
 #: constraint violation (slack per family) with the dynamics kept exact.
 FALLBACKS = ("shifted", "elastic")
+
+#: How eta of (21)/(35) is computed.  "closed_form": from the plan, by the
+#: closed form of the degenerate Problems 1 and 3 (proofs/terminal_problems.md);
+#: "solve": also solve Problem 1 or 3 each step and record its status and the
+#: difference from the closed form (a check, not needed for any claim).
+TERMINAL_ETA_RULES = ("closed_form", "solve")
 
 #: Constraint families a diagnosis run may drop (``controller.drop``); the
 #: definitional (22.a)-(22.b) cannot be dropped.
@@ -142,6 +149,7 @@ class ControllerSpec:
     collision_set: str = "paper"  # see COLLISION_SETS
     drop: tuple[str, ...] = ()  # constraint families removed (diagnosis runs only)
     fallback: str = "shifted"  # see FALLBACKS
+    terminal_eta: str = "closed_form"  # see TERMINAL_ETA_RULES
 
     @property
     def follower_horizon(self) -> int:
