@@ -4,27 +4,76 @@ Exit status: 0 when the run completed, whatever the claims say (a failing
 claim is a finding); 1 with ``--strict`` when any claim is violated; 2 on bad
 input (scenario file, ``--set`` override, output path), with a one-paragraph
 message and no traceback.
+
+Start-up is kept short by importing on demand: this module imports only the
+standard library; a subcommand's module (and cvxpy, matplotlib, ...) is
+imported when that subcommand runs, and the subcommands defined in other
+modules (:data:`LAZY_COMMANDS`) register their full parser only when named
+on the command line (``tests/test_cli_lazy.py`` checks what ``--help`` and
+``scenarios list`` import).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "LAZY_COMMANDS"]
 
 DEMO_PRESET = "paper-4.1"
 DEFAULT_OUT = Path("gfc-verify-out")
+
+#: Subcommands whose parser and runner live in their own module:
+#: name -> (module, function adding the parser, function running it, one-line help).
+#: The help is repeated here so that ``gfc-verify --help`` lists every command
+#: without importing its module (a test keeps it equal to the module's own).
+LAZY_COMMANDS: dict[str, tuple[str, str, str, str]] = {
+    "compare": ("gfc_verify.compare", "add_compare_parser", "run_compare",
+                "run several scenarios and compare them side by side (Figs. 7-10)"),
+    "table2": ("gfc_verify.table2", "add_table2_parser", "run_table2_command",
+               "Table 2: APF, consensus and DMPC on the Section 4.1 scenario"),
+    "hunt": ("gfc_verify.hunt", "add_hunt_parser", "run_hunt",
+             "search a scenario space for a counterexample to one claim and shrink it"),
+    "sweep": ("gfc_verify.sweep", "add_sweep_parser", "run_sweep",
+              "run a random sample of a scenario space into SQLite, or report on one"),
+    "bench": ("gfc_verify.bench", "add_bench_parser", "run_bench_command",
+              "time the solve paths per solve and in closed loop"),
+    "lectures": ("gfc_verify.lectures", "add_lectures_parser", "run_lectures_command",
+                 "build the lecture notebooks and their HTML site"),
+}
 
 
 class _UsageError(Exception):
     """Bad input that is not a scenario file (e.g. an option out of range)."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _named_command(argv: Sequence[str] | None) -> str | None:
+    """The subcommand on the command line: the first argument that is not an option.
+
+    The top-level options (``-h``, ``--version``) take no value, so this is
+    what argparse will dispatch on.
+    """
+    args = sys.argv[1:] if argv is None else argv
+    return next((a for a in args if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
+                 ) -> argparse.ArgumentParser:
+    """The ``gfc-verify`` parser.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The command line about to be parsed; with ``full=False`` only the
+        subcommand it names (if any) of :data:`LAZY_COMMANDS` gets its full
+        parser, the others a placeholder that carries their help line.
+    full : bool
+        Register every subcommand's full parser (imports their modules).
+    """
     parser = argparse.ArgumentParser(
         prog="gfc-verify",
         description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
@@ -81,19 +130,12 @@ def build_parser() -> argparse.ArgumentParser:
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
     export.add_argument("name")
 
-    from gfc_verify.bench import add_bench_parser
-    from gfc_verify.compare import add_compare_parser
-    from gfc_verify.hunt import add_hunt_parser
-    from gfc_verify.lectures import add_lectures_parser
-    from gfc_verify.sweep import add_sweep_parser
-    from gfc_verify.table2 import add_table2_parser
-
-    add_compare_parser(sub)
-    add_table2_parser(sub)
-    add_hunt_parser(sub)
-    add_sweep_parser(sub)
-    add_bench_parser(sub)
-    add_lectures_parser(sub)
+    named = _named_command(argv)
+    for name, (module, adder, _, help_line) in LAZY_COMMANDS.items():
+        if full or name == named:
+            getattr(importlib.import_module(module), adder)(sub)
+        else:  # never parsed: a command named on the line gets its real parser
+            sub.add_parser(name, help=help_line)
     return parser
 
 
@@ -153,7 +195,6 @@ def _steps(args) -> None:
 
 def _run(args, target: str) -> int:
     from gfc_verify.pipeline import RunProgress, reproduce_command, run_scenario, write_run
-    from gfc_verify.report import format_table, write_report
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
     _steps(args)
@@ -188,6 +229,8 @@ def _run(args, target: str) -> int:
         raise _UsageError(f"output '{bad}': cannot write ({err.strerror or err}).") from None
     finally:
         bar.close()
+    from gfc_verify.report import format_table, write_report
+
     if args.json is not None:
         try:
             write_report(report, args.json)
@@ -224,34 +267,17 @@ def _scenarios(args) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
+    args = build_parser(argv, full=False).parse_args(argv)
+    # after parsing: --help and --version need neither (nor numpy)
     from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
 
-    args = build_parser().parse_args(argv)
     try:
         if args.command == "scenarios":
             return _scenarios(args)
-        if args.command == "bench":
-            from gfc_verify.bench import run_bench_command
-
-            return run_bench_command(args)
-        if args.command == "lectures":
-            from gfc_verify.lectures import run_lectures_command
-
-            return run_lectures_command(args)
-        if args.command == "compare":
-            from gfc_verify.compare import run_compare
-
-            return run_compare(args)
-        if args.command == "table2":
-            from gfc_verify.table2 import run_table2_command
-
-            return run_table2_command(args)
-        if args.command in ("hunt", "sweep"):
-            from gfc_verify.hunt import run_hunt
-            from gfc_verify.sweep import run_sweep
-
-            return (run_hunt if args.command == "hunt" else run_sweep)(args)
+        if args.command in LAZY_COMMANDS:
+            module, _, runner, _ = LAZY_COMMANDS[args.command]
+            return getattr(importlib.import_module(module), runner)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)

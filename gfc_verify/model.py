@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
+import scipy.linalg
 
 __all__ = [
     "continuous_matrices",
@@ -38,13 +38,17 @@ def continuous_matrices(tau_v: float) -> tuple[np.ndarray, np.ndarray]:
 def discretise(tau_v: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation ``(G, H)`` of eq. (3).
 
-    Uses python-control's ``c2d(method="zoh")`` on the state-space model of
-    eq. (1)-(2).
+    The matrix exponential of the augmented matrix (Van Loan):
+    ``e^{[[A, B], [0, 0]] Ts} = [[G, H], [0, I]]``, which is how
+    python-control's ``c2d(method="zoh")`` computes it too (through
+    ``scipy.signal.cont2discrete``); called directly because importing
+    python-control imports matplotlib and costs every run about a second of CPU.
+    tests/test_model.py checks it against ``control.c2d`` and the closed form.
     """
     A, B = continuous_matrices(tau_v)
-    sys_c = control.ss(A, B, np.eye(6), np.zeros((6, 3)))
-    sys_d = control.c2d(sys_c, Ts, method="zoh")
-    return np.asarray(sys_d.A), np.asarray(sys_d.B)
+    n, m = B.shape
+    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * Ts)
+    return M[:n, :n], M[:n, n:]
 
 
 def zoh_closed_form(tau_v: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:

@@ -16,16 +16,15 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gfc_verify.claims import check_all
-from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import build_model, simulate
-from gfc_verify.metrics import metrics_for
-from gfc_verify.plots import save_figures
-from gfc_verify.report import build_report, terminal_report
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import tight_solves
 from gfc_verify.trace import Trace
+
+if TYPE_CHECKING:
+    from gfc_verify.claims.verdict import ClaimResult
 
 __all__ = ["RunOutput", "RunProgress", "STAGE_WEIGHTS", "run_scenario", "write_run",
            "reproduce_command"]
@@ -81,6 +80,12 @@ def run_scenario(
             trace = simulate(scenario, steps=steps, progress=progress)
         timings["simulate_s"] = time.perf_counter() - start
         begin("checking")
+        # imported here, not at the top, so that the first step comes sooner
+        # (and matplotlib only when plotting)
+        from gfc_verify.claims import check_all
+        from gfc_verify.metrics import metrics_for
+        from gfc_verify.report import build_report, terminal_report
+
         start = time.perf_counter()
         claims = tuple(check_all(trace, scenario, refine=refine))
         metrics = metrics_for(trace, scenario)
@@ -91,6 +96,8 @@ def run_scenario(
     figures: list[Path] = []
     if out is not None and plots:
         begin("plotting")
+        from gfc_verify.plots import save_figures
+
         figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides))
     timings["plot_s"] = time.perf_counter() - start
 

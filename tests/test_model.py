@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
-import scipy.linalg
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -28,13 +28,14 @@ def test_discretisation_equals_closed_form(tau_v, Ts):
 
 
 @given(tau_v=taus, Ts=periods)
-def test_discretisation_equals_augmented_matrix_exponential(tau_v, Ts):
-    # e^{[[A, B], [0, 0]] Ts} = [[G, H], [0, I]] (Van Loan), independent of python-control.
+def test_discretisation_equals_python_control_c2d(tau_v, Ts):
+    # discretise computes the Van Loan exponential itself; python-control's
+    # zoh c2d is the independent reference.
     A, B = continuous_matrices(tau_v)
-    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((3, 9))]]) * Ts)
+    sys_d = control.c2d(control.ss(A, B, np.eye(6), np.zeros((6, 3))), Ts, method="zoh")
     G, H = discretise(tau_v, Ts)
-    np.testing.assert_allclose(G, M[:6, :6], atol=1e-10)
-    np.testing.assert_allclose(H, M[:6, 6:], atol=1e-10)
+    np.testing.assert_allclose(G, np.asarray(sys_d.A), atol=1e-10)
+    np.testing.assert_allclose(H, np.asarray(sys_d.B), atol=1e-10)
 
 
 @given(tau_v=taus, Ts=periods, v=st.floats(-15, 15))

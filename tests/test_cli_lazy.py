@@ -1,0 +1,112 @@
+"""Start-up imports only what a command needs (issue 12, item 3).
+
+The tests assert on the modules imported, in a fresh interpreter, never on
+time (benchmarks/cli_startup.py measures the time).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import gfc_verify
+from gfc_verify.cli import LAZY_COMMANDS, build_parser
+
+#: Heavy packages no start-up path may import before it needs them.
+HEAVY = ("cvxpy", "clarabel", "matplotlib", "control", "scipy", "hypothesis", "dask")
+
+# Run the CLI in a fresh interpreter and print the top-level packages and the
+# gfc_verify modules it imported (at exit, or at the first simulated step).
+_PROBE = r"""
+import json, os, sys
+def report():
+    mods = sorted(sys.modules)
+    print("MODULES " + json.dumps(mods))
+    sys.stdout.flush()
+if sys.argv[1] == "first-step":
+    import gfc_verify.pipeline as pipeline
+    def step(self, k=0):
+        report()
+        os._exit(0)
+    pipeline.RunProgress.step = step
+from gfc_verify.cli import main
+try:
+    code = main(sys.argv[2:])
+except SystemExit as exit:
+    code = exit.code
+report()
+sys.exit(code)
+"""
+
+
+def _imported(mode: str, *argv: str) -> tuple[set[str], set[str]]:
+    done = subprocess.run([sys.executable, "-c", _PROBE, mode, *argv], capture_output=True,
+                          text=True, timeout=300)
+    line = next(ln for ln in done.stdout.splitlines() if ln.startswith("MODULES "))
+    modules = set(json.loads(line[len("MODULES "):]))
+    return {m.split(".")[0] for m in modules}, {m for m in modules if m.startswith("gfc_verify")}
+
+
+@pytest.mark.parametrize("argv", [("--help",), ("--version",), ("scenarios", "list"),
+                                  ("scenarios", "show", "paper-4.1")])
+def test_help_and_scenarios_import_nothing_heavy(argv):
+    packages, ours = _imported("exit", *argv)
+    assert not packages & set(HEAVY), packages & set(HEAVY)
+    # no subcommand module, no problem, no claim
+    assert not {m for m in ours if m.partition(".")[2] in LAZY_COMMANDS
+                or m.startswith(("gfc_verify.problems", "gfc_verify.claims", "gfc_verify.dmpc"))}
+
+
+def test_top_level_help_imports_not_even_numpy():
+    packages, _ = _imported("exit", "--help")
+    assert "numpy" not in packages
+
+
+def test_a_run_reaches_its_first_step_without_plots_or_claims(tmp_path):
+    packages, ours = _imported("first-step", "run", "paper-4.1", "--steps", "2", "--quiet",
+                               "--out", str(tmp_path))
+    assert "cvxpy" in packages  # the problems are built: the probe did reach the loop
+    # plots are on for this run, yet matplotlib waits for the plotting stage
+    assert not packages & {"matplotlib", "control", "hypothesis", "dask"}
+    assert not ours & {"gfc_verify.claims", "gfc_verify.certify", "gfc_verify.plots",
+                       "gfc_verify.report", "gfc_verify.metrics", "gfc_verify.terminal"}
+
+
+@pytest.mark.parametrize("name", sorted(LAZY_COMMANDS))
+def test_a_named_subcommand_gets_its_full_parser_and_only_it(name):
+    packages, ours = _imported("exit", name, "--help")
+    assert f"gfc_verify.{name}" in ours
+    others = {f"gfc_verify.{n}" for n in LAZY_COMMANDS if n != name}
+    # a command module may import another (sweep uses hunt's helpers); never all of them
+    assert others - ours
+
+
+def test_placeholder_help_lines_equal_the_modules_own():
+    def helps(parser):
+        sub = next(a for a in parser._actions if a.dest == "command")
+        return {a.dest: a.help for a in sub._choices_actions}
+
+    full, lazy = helps(build_parser()), helps(build_parser([], full=False))
+    assert full == lazy
+    assert set(LAZY_COMMANDS) <= set(full)
+
+
+def test_import_gfc_verify_does_not_import_cvxpy():
+    code = ("import sys, gfc_verify; assert 'cvxpy' not in sys.modules; "
+            "assert set(gfc_verify.__all__) <= set(dir(gfc_verify)); "
+            "gfc_verify.Trace; assert 'cvxpy' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_public_api_resolves_lazily():
+    for name in gfc_verify.__all__:
+        assert getattr(gfc_verify, name) is not None
+    from gfc_verify.claims import check_all
+    from gfc_verify.dmpc import simulate
+
+    assert gfc_verify.check_all is check_all and gfc_verify.simulate is simulate
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        gfc_verify.nonsense  # noqa: B018
