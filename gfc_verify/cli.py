@@ -277,6 +277,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _scenarios(args)
         if args.command in LAZY_COMMANDS:
             module, _, runner, _ = LAZY_COMMANDS[args.command]
+            if args.command in ("hunt", "sweep"):
+                from gfc_verify.blas import single_threaded_blas
+
+                # before the module's import loads BLAS: one thread in this process
+                # and in the sweep's workers (gfc_verify/blas.py says why)
+                with single_threaded_blas():
+                    return getattr(importlib.import_module(module), runner)(args)
             return getattr(importlib.import_module(module), runner)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError) as err:

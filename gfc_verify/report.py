@@ -493,7 +493,7 @@ def format_table(report: dict) -> str:
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
         # Problems 1 and 3 are degenerate: eta is their closed form, and solving them
         # only tests eta <= 0 (proofs/terminal_problems.md)
-        "eta <= 0 test   (Problems 1, 3) "
+        "eta (21)/(35)   (Problems 1, 3) "
         + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
     check = s.get("p1_check")

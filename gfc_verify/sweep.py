@@ -27,6 +27,10 @@ Execution.  By default a local :class:`concurrent.futures.ProcessPoolExecutor`
 (``--workers``, default: the number of CPUs); with ``--scheduler ADDRESS``,
 the scenarios run as tasks of a Dask distributed cluster (``pip install
 'gfc_verify[dask]'``; gfc_verify must be importable on the workers).
+Either way each worker runs BLAS on one thread: the local workers inherit
+:func:`gfc_verify.blas.single_threaded_blas`'s environment, and Dask's nanny
+sets the same variables to 1 before a worker starts (its default
+``distributed.nanny.pre-spawn-environ``).
 
 Reporting.  :func:`sweep_report` gives each claim's failure rate (rows whose
 verdict is ``violated`` among rows where the claim was checked) with a
@@ -63,6 +67,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
+from gfc_verify.blas import single_threaded_blas
 from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
@@ -366,6 +371,14 @@ def _kill_workers(pool: ProcessPoolExecutor) -> None:
 
 def _local(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
            ) -> Iterator[dict | None]:
+    # Workers start on demand while the pool runs, so BLAS stays pinned to one
+    # thread in the environment they inherit until the pool is shut down.
+    with single_threaded_blas():
+        yield from _pool(space, seed, pending, workers)
+
+
+def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
+          ) -> Iterator[dict | None]:
     # spawn, not fork: the parent may hold threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                initializer=_worker_init, initargs=(os.getpid(),))
