@@ -19,7 +19,9 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     claim is ``not_checked``
 ``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
 ``terminal``        Lambda eigenvalues, DARE alternative, SDP certificate
-``solver``          status counts, Problem 1 status counts, solve-time statistics,
+``solver``          status counts, Problem 1/3 status counts ("closed_form" unless
+                    ``controller.terminal_eta = "solve"``) and ``p1_check``
+                    (:func:`terminal_check`), solve-time statistics,
                     fallbacks and their elastic diagnoses with the exact-problem
                     class of each infeasible step, and ``outcomes``: infeasible
                     steps by class, and the agents that diverged after a
@@ -63,6 +65,7 @@ __all__ = [
     "REPORT_SCHEMA_VERSION",
     "REQUIRED_KEYS",
     "solver_summary",
+    "terminal_check",
     "fallback_outcomes",
     "groups_summary",
     "terminal_report",

@@ -171,3 +171,14 @@ def test_old_trace_without_p1_margin_loads_and_reports(tmp_path):
 def test_switch_is_validated_at_the_boundary():
     with pytest.raises(ScenarioError, match="controller.terminal_eta"):
         scenario("small_group", "controller.terminal_eta=sometimes")
+
+
+def test_reports_show_the_check_only_when_solving():
+    from gfc_verify.html_report import _solver_section
+
+    checked = solver_summary(run("small_group", "controller.terminal_eta=solve"))
+    default = solver_summary(run("small_group"))
+    assert default["p1_check"] is None and default["p1_status_counts"] == {
+        CLOSED_FORM: run("small_group").p1_status.size}
+    assert "against their solves" in _solver_section({"solver": checked})
+    assert "against their solves" not in _solver_section({"solver": default})
