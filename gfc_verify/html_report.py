@@ -52,6 +52,14 @@ __all__ = [
 #: File name written next to ``report.json``.
 HTML_NAME = "report.html"
 
+#: Steps of the chain (33)-(41) and the swarm, the same ids in theorem2.md and theorem3.md.
+CHAIN_STEPS = {
+    "exchange_identity": "S8", "terminal_formation_per_agent": "S9",
+    "terminal_formation": "S10", "candidate_bound": "S11", "formation_term_leader": "S12",
+    "formation_term_follower": "S12", "swarm_lyapunov_bound": "S13",
+    "swarm_lyapunov_decrease": "S13",
+}
+
 #: Proof step (in the summary table of ``proofs/theorem{1,2,3}.md``) that each claim checks.
 PROOF_STEPS = {
     "theorem1": {
@@ -64,12 +72,13 @@ PROOF_STEPS = {
         "formation_bound_per_agent": "S2", "formation_bound": "S3", "nu_root_identity": "S4",
         "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "convergence": "S7",
         "position_compatibility": "C1", "collision_safety": "C1", "obstacle_safety": "C2",
+        **CHAIN_STEPS,
     },
     "theorem3": {
         "recursive_feasibility": "F1", "eta_nonpositive": "S1", "formation_bound_per_agent": "S2",
         "formation_bound": "S3", "nu_root_identity": "S4", "lyapunov_bound": "S5",
         "lyapunov_decrease": "S6", "convergence": "S7", "collision_safety": "C1",
-        "obstacle_safety": "C2",
+        "obstacle_safety": "C2", **CHAIN_STEPS,
     },
 }
 
@@ -177,6 +186,9 @@ def _cell(value) -> str:
 
 def _theorem(scope: str, groups: Sequence[Mapping]) -> str:
     """Which theorem a claim's scope belongs to: leaders -> 1, groups -> 2 or 3 by strategy."""
+    if scope == "swarm":  # the whole-swarm step closes Theorems 2 and 3
+        group_level = any(grp.get("strategy") == "group" for grp in groups)
+        return "theorem3" if group_level else "theorem2"
     m = re.fullmatch(r"group (\d+)", str(scope))
     if m is None:
         return "theorem1"
@@ -517,12 +529,41 @@ def _page(title: str, body: str, nav=_NAV) -> str:
     )
 
 
+def _graph_section(report: Mapping) -> str:
+    """The structural hypotheses of the chain (33)-(41), met or not, before any number."""
+    conds = report.get("graph_conditions") or []
+    if not conds:
+        return ""
+    rows = "".join(
+        f"<tr><td>group {_e(c.get('group'))}</td><td>{_e(c.get('text'))}</td>"
+        f'<td class="v-{"holds" if c.get("met") else "violated"}">'
+        f"{'met' if c.get('met') else 'not met'}</td>"
+        f"<td>{_e(', '.join(c.get('needed_by', [])))}</td>"
+        f"<td>{_e(', '.join(f'{i}->{j}' for i, j in c.get('offending', [])[:12]))}</td></tr>"
+        for c in conds)
+    links = []
+    for c in report.get("claims", []):
+        link = (c.get("extra") or {}).get("first_failing_link")
+        if link:
+            links.append(f"<li>{_e(c.get('scope'))} <code>{_e(c.get('claim'))}</code> fails at "
+                         f"k = {_e(link.get('k'))}: first failing link <code>"
+                         f"{_e(link.get('link'))}</code> {_e(link.get('equation'))}</li>")
+    first = f"<ul id=\"first-failing-links\">{''.join(links)}</ul>" if links else ""
+    return ('<section id="graph"><h2>Graph conditions of the proof</h2>'
+            '<p class="note">Which structural hypothesis each link of the chain (33)-(41) '
+            "needs, and whether this scenario's neighbour graph meets it.</p>"
+            '<div class="scroll"><table><thead><tr><th>group</th><th>condition</th>'
+            "<th>met</th><th>needed by</th><th>offending i-&gt;j</th></tr></thead>"
+            f"<tbody>{rows}</tbody></table></div>{first}</section>")
+
+
 def _report_body(report: Mapping, figures: Sequence[Path]) -> str:
     sc = report.get("scenario", {})
     proofs: dict[str, dict] = {}
     table = _verdict_table(report, proofs)
     desc = f"<p>{_e(sc.get('description', ''))}</p>" if sc.get("description") else ""
-    return (desc + _banner(report) + _summary_block(report) + table + _locations(report)
+    return (desc + _banner(report) + _summary_block(report) + _graph_section(report) + table
+            + _locations(report)
             + _metrics_section(report) + _solver_section(report) + _figures_section(figures)
             + _scenario_section(report) + _proofs_section(proofs)
             + _environment_section(report))

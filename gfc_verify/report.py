@@ -6,6 +6,9 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 ``scenario``        {name, description, modified, overrides, toml}
 ``groups``          per group: leader, followers, strategy, and the leader's
                     obstacle safety radius (R + max ||d_im|| under "group")
+``graph_conditions`` per group and structural hypothesis of the proof's chain
+                    (:mod:`gfc_verify.claims.graph`): {group, name, text, met,
+                    offending, needed_by}
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
                     violations, tolerance, n_checked, within_precision, note, extra,
                     premise, n_premise_unmet, reason, error_bound, certified,
@@ -52,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.io import atomic_write_text
 from gfc_verify.problems.p2_leader import LABEL_UNITS
@@ -69,6 +73,8 @@ __all__ = [
     "build_report",
     "write_report",
     "format_table",
+    "graph_lines",
+    "first_failing_lines",
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
@@ -97,6 +103,14 @@ MARGIN_UNITS = {
     "formation_bound": "cost",
     "formation_bound_per_agent": "cost",
     "nu_root_identity": "cost",
+    "exchange_identity": "m",  # residual of states (m and m/s), position rows dominate
+    "terminal_formation": "cost",
+    "terminal_formation_per_agent": "cost",
+    "candidate_bound": "cost",
+    "formation_term_leader": "cost",
+    "formation_term_follower": "cost",
+    "swarm_lyapunov_bound": "cost",
+    "swarm_lyapunov_decrease": "cost",
     "convergence": "m",  # band - tail maximum of the tracking or formation error
 }
 
@@ -362,6 +376,7 @@ def build_report(
             "toml": export_toml(scenario),
         },
         "groups": groups_summary(scenario),
+        "graph_conditions": [g.to_dict() for g in graph_conditions(scenario)],
         "claims": claim_dicts,
         "metrics": metrics,
         "terminal": terminal,
@@ -422,6 +437,35 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
+def graph_lines(conditions) -> list[str]:
+    """The graph conditions the proof's links need, met or not, one line per group and condition."""
+    out = []
+    for c in conditions:
+        mark = "met" if c["met"] else "NOT met"
+        pairs = ", ".join(f"{i}->{j}" for i, j in c["offending"][:6])
+        more = f" (+{len(c['offending']) - 6})" if len(c["offending"]) > 6 else ""
+        line = (f"graph   group {c['group']}  {c['name']:<12}  {mark:<7}  needed by "
+                + ", ".join(c["needed_by"]))
+        out.append(line + (f"; offending i->j: {pairs}{more}" if pairs else ""))
+    return out
+
+
+def first_failing_lines(claims) -> list[str]:
+    """One line per violated (41)/decrease claim naming the first failing link of its chain."""
+    out = []
+    for c in claims:
+        link = (c.get("extra") or {}).get("first_failing_link")
+        if not link:
+            continue
+        roles = link.get("by_role")
+        split = ("; by neighbour role: " + ", ".join(f"{r} {v:.4g}" for r, v in roles.items())
+                 if roles else "")
+        margin = f" (margin {link['margin']:.4g})" if "margin" in link else ""
+        out.append(f"first failing link  {c['scope']} {c['claim']} at k={link['k']}: "
+                   f"{link['link']} {link['equation']}{margin}{split}")
+    return ["", *out] if out else []
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -445,7 +489,9 @@ def format_table(report: dict) -> str:
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [head, ""]
+    lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
+    if len(lines) == 3:
+        lines = lines[:2]
     for j, r in enumerate(rows):
         lines.append("  ".join(s.ljust(w) for s, w in zip(r, widths, strict=True)).rstrip())
         if j == 0:
@@ -453,6 +499,7 @@ def format_table(report: dict) -> str:
     if certified:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
+    lines += first_failing_lines(report["claims"])
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

@@ -25,6 +25,7 @@ _T1 = "tests/test_claims_theorem1.py::"
 _T2 = "tests/test_claims_theorem2.py::"
 _TT = "tests/test_terminal.py::"
 _TC = "tests/test_claims_convergence.py::"
+_TK = "tests/test_claims_chain.py::"
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,29 @@ STEPS: dict[str, Step] = {
     "T2.C2": Step("theorem2.md", ("obstacle_safety",),
                   (_T2 + "test_member_level_followers_avoid_the_obstacle",),
                   "(29) keeps followers clear of obstacles"),
+    "T2.S8": Step("theorem2.md", ("exchange_identity",),
+                  (_TK + "test_exchange_identity_holds_on_the_recorded_exchange",
+                   _TK + "test_exchange_identity_fails_on_a_stale_plan"),
+                  "(38): the assumed plan at k+1 is the optimal plan of k shifted"),
+    "T2.S9": Step("theorem2.md", ("terminal_formation_per_agent",),
+                  (_TK + "test_terminal_formation_holds_on_a_rigid_formation",
+                   _TK + "test_terminal_formation_fails_for_a_follower_on_its_slot"),
+                  "(33), formation part, agent by agent"),
+    "T2.S10": Step("theorem2.md", ("terminal_formation",),
+                   (_TK + "test_terminal_formation_holds_on_a_rigid_formation",
+                    _TK + "test_terminal_formation_fails_for_a_follower_on_its_slot"),
+                   "(33), formation part, summed over the group (E17)"),
+    "T2.S11": Step("theorem2.md", ("candidate_bound",),
+                   (_TK + "test_candidate_bound_holds_member_level",
+                    _TK + "test_candidate_bound_fails_when_J_rises"),
+                   "(39): optimality, (38) and (33) together"),
+    "T2.S12": Step("theorem2.md", ("formation_term_leader", "formation_term_follower"),
+                   (_TK + "test_formation_terms_add_up_to_the_per_agent_margin",
+                    _TK + "test_the_leader_term_carries_the_violation_of_40"),
+                   "(40) split by neighbour term and role"),
+    "T2.S13": Step("theorem2.md", ("swarm_lyapunov_bound", "swarm_lyapunov_decrease"),
+                   (_TK + "test_swarm_claims_sum_the_leaders_and_every_group",),
+                   "the whole swarm: leaders plus every group"),
     # Theorem 3 (group-level followers), proofs/theorem3.md
     "T3.F1": Step("theorem3.md", ("recursive_feasibility",), (), "part (i) carries over"),
     "T3.S1": Step("theorem3.md", ("eta_nonpositive",), (), "eta_{i-f}*(k) <= 0"),
@@ -136,6 +160,19 @@ STEPS: dict[str, Step] = {
                   (_T2 + "test_bound_41_and_decrease_fail_group_level",), "J_Sigma-f* decreases"),
     "T3.S7": Step("theorem3.md", ("convergence",), (),
                   "the followers are asymptotically stable"),
+    "T3.S8": Step("theorem3.md", ("exchange_identity",), (), "(38)"),
+    "T3.S9": Step("theorem3.md", ("terminal_formation_per_agent",),
+                  (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",), "(33) per agent"),
+    "T3.S10": Step("theorem3.md", ("terminal_formation",),
+                   (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",),
+                   "(33) group sum"),
+    "T3.S11": Step("theorem3.md", ("candidate_bound",),
+                   (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",), "(39)"),
+    "T3.S12": Step("theorem3.md", ("formation_term_leader", "formation_term_follower"),
+                   (_TK + "test_the_leader_term_carries_the_violation_of_40",),
+                   "(40) by neighbour term and role"),
+    "T3.S13": Step("theorem3.md", ("swarm_lyapunov_bound", "swarm_lyapunov_decrease"), (),
+                   "the whole swarm"),
     "T3.C1": Step("theorem3.md", ("collision_safety",), (), "collision avoidance"),
     "T3.C2": Step("theorem3.md", ("obstacle_safety",),
                   (_T2 + "test_group_level_followers_have_no_obstacle_guarantee",),
@@ -147,4 +184,6 @@ NOT_TAUGHT: dict[str, str] = {
     "T2.S7": "the convergence claim came after the series; L9 computes the followers' "
              "errors directly",
     "T3.S7": "the convergence claim came after the series; L10 computes the errors directly",
+    **{f"T{t}.S{n}": "the link-by-link chain (issue 15) came after the lecture series"
+       for t in (2, 3) for n in range(8, 14)},
 }

@@ -7,7 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all, check_followers, check_theorem3
+from gfc_verify.claims import (
+    CLAIMS,
+    FOLLOWER_CLAIMS,
+    SWARM_CLAIMS,
+    check_all,
+    check_followers,
+    check_theorem3,
+)
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -49,7 +56,7 @@ def test_every_group_gets_every_claim_in_order():
     results = check_followers(trace, s)
     assert tuple(r.claim for r in results) == FOLLOWER_CLAIMS
     assert {r.scope for r in results} == {"group 1"}
-    assert len(check_all(trace, s)) == len(CLAIMS) + len(FOLLOWER_CLAIMS)
+    assert len(check_all(trace, s)) == len(CLAIMS) + len(FOLLOWER_CLAIMS) + len(SWARM_CLAIMS)
     with pytest.raises(ValueError):
         check_theorem3(trace, s)  # member-level run
     assert len(check_theorem3(*_case(GROUP))) == len(FOLLOWER_CLAIMS)

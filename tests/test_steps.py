@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS
 from gfc_verify.steps import ID_PATTERN, NOT_TAUGHT, STEPS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +49,7 @@ def test_each_id_names_a_step_of_its_walkthrough_summary():
 
 
 def test_steps_name_only_existing_claims():
-    known = set(CLAIMS) | set(FOLLOWER_CLAIMS)
+    known = set(CLAIMS) | set(FOLLOWER_CLAIMS) | set(SWARM_CLAIMS)
     for i, step in STEPS.items():
         assert set(step.claims) <= known, (i, set(step.claims) - known)
 

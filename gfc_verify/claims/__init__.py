@@ -1,6 +1,7 @@
 """Claim checkers: verdict types and one module per theorem."""
 
 from gfc_verify.claims.accuracy import Laws
+from gfc_verify.claims.chain import SWARM_CLAIMS, check_swarm
 from gfc_verify.claims.refine import Refiner
 from gfc_verify.claims.theorem1 import CLAIMS, check_theorem1
 from gfc_verify.claims.theorem2 import FOLLOWER_CLAIMS, check_followers
@@ -16,10 +17,12 @@ from gfc_verify.claims.verdict import (
 __all__ = [
     "CLAIMS",
     "FOLLOWER_CLAIMS",
+    "SWARM_CLAIMS",
     "VERDICTS",
     "ClaimResult",
     "check_all",
     "check_followers",
+    "check_swarm",
     "check_theorem1",
     "check_theorem3",
     "classify",
@@ -29,7 +32,7 @@ __all__ = [
 
 
 def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResult, ...]:
-    """Theorem 1 for the leaders, then Theorem 2 or 3 for every follower group.
+    """Theorem 1 for the leaders, Theorem 2 or 3 for every follower group, then the swarm.
 
     Every margin carries an error bound (:mod:`gfc_verify.claims.accuracy`).
     With ``refine`` (``gfc-verify run``'s default), the deciding and
@@ -42,7 +45,8 @@ def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResul
     laws = Laws(trace, scenario)
     refiner = Refiner(trace, scenario, laws) if refine else None
     results = (check_theorem1(trace, scenario, laws=laws, refiner=refiner)
-               + check_followers(trace, scenario, laws=laws, refiner=refiner))
+               + check_followers(trace, scenario, laws=laws, refiner=refiner)
+               + check_swarm(trace, scenario, laws=laws, refiner=refiner))
     if refine:
         for r in results:  # claims without a solve quantity refine nothing
             r.extra.setdefault("refined", 0)

@@ -61,6 +61,23 @@ PREMISES: dict[str, str] = {
     "formation_bound": "every follower of the group and its formation neighbours solved at k",
     "formation_bound_per_agent": "the agent and its formation neighbours solved at k",
     "nu_root_identity": "none: an identity of the data exchanged at k, solved or not",
+    "exchange_identity": "the neighbour solved its problem at k-1 (its plan of k-1 is optimal)",
+    "terminal_formation": "every follower of the group and its formation neighbours solved at k",
+    "terminal_formation_per_agent": "the agent and its formation neighbours solved at k",
+    "candidate_bound": (
+        "every agent of the scope solved at k and at k+1, and every agent whose plan "
+        "enters their problems solved at k"
+    ),
+    "formation_term_leader": "the agent and its formation neighbours solved at k",
+    "formation_term_follower": "the agent and its formation neighbours solved at k",
+    "swarm_lyapunov_bound": (
+        "every agent of the swarm solved at k and at k+1 (every plan entering any problem "
+        "is then solved at k)"
+    ),
+    "swarm_lyapunov_decrease": (
+        "every agent of the swarm solved at k and at k+1 (every plan entering any problem "
+        "is then solved at k)"
+    ),
     "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "convergence": (

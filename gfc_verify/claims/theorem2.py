@@ -28,6 +28,13 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
+from gfc_verify.claims.chain import (
+    CHAIN_CLAIMS,
+    assumed_plans,
+    chain_claims,
+    first_failing_links,
+    hold_steps,
+)
 from gfc_verify.claims.convergence import convergence, target_states
 from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.refine import Refiner, certify_result
@@ -66,6 +73,7 @@ FOLLOWER_CLAIMS = (
     "state_compatibility",
     "formation_bound",
     "formation_bound_per_agent",
+    *CHAIN_CLAIMS,
     "nu_root_identity",
     "position_compatibility",
     "collision_safety",
@@ -192,44 +200,6 @@ def formation_bound(
     return summed, per_agent
 
 
-def _hold_steps(G: np.ndarray, H: np.ndarray, z: np.ndarray, steps: int) -> list[np.ndarray]:
-    """``steps`` states after ``z`` under velocity hold, z+ = G z + H v (eq. (3), u = v)."""
-    out = []
-    for _ in range(steps):
-        z = G @ z + H @ z[3:6]
-        out.append(z)
-    return out
-
-
-def _assumed_plans(trace: Trace, G: np.ndarray, H: np.ndarray, col: int, N: int) -> np.ndarray:
-    """(K, N+1, 6): agent ``col``'s assumed states at every k, rebuilt from its plans.
-
-    k = 0: the hold plan from z(0) (constant input v(0), Algorithm 1(i)); k >= 1:
-    the plan in force at k-1 shifted by one step with the velocity-hold input
-    appended, eq. (5)-(6); extended by velocity hold to N+1 states when the
-    agent plans fewer.  ``trace.z_assumed`` is not read.
-    """
-    own = int(trace.horizon[col])
-    K = trace.n_steps
-    out = np.empty((K, N + 1, 6))
-    z0 = trace.z[0, col]
-    rows, z = [z0], z0
-    for _ in range(own):
-        z = G @ z + H @ z0[3:6]  # the hold plan's input is v(0) throughout
-        rows.append(z)
-    plan0 = np.array(rows)
-    for k in range(K):
-        if k == 0:
-            plan = plan0
-        else:
-            prev = trace.z_plan[k - 1, col, : own + 1]
-            plan = np.vstack([prev[1:], _hold_steps(G, H, prev[-1], 1)])
-        if own < N:
-            plan = np.vstack([plan, _hold_steps(G, H, plan[-1], N - own)])
-        out[k] = plan[: N + 1]
-    return out
-
-
 def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.ndarray]:
     """a, b, b_ray and S of (30)-(32) for follower i at every k, from raw trace data.
 
@@ -237,7 +207,7 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
     compatibility_bounds`, :func:`~gfc_verify.dmpc.assumed_view`, ``shift_plan``):
     explicit loops over l and j, velocity-hold extensions written out from
     G and H, the assumed plans rebuilt from the realised initial states and
-    the plans in force (:func:`_assumed_plans`), the reference from the
+    the plans in force (:func:`~gfc_verify.claims.chain.assumed_plans`), the reference from the
     scenario and the scenario's offsets.  Nothing the law recorded about
     (30)-(32), nor the exchanged plans it recorded, enters.
     """
@@ -255,8 +225,8 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
     a = sum(c.beta + 2 * c.beta for _ in form)
     b = np.zeros((K, 2))
     b_ray = np.zeros((K, W))
-    hat_i_all = _assumed_plans(trace, G, H, a_col, N)
-    hat_form = {j: _assumed_plans(trace, G, H, trace.index(j), N) for j in form}
+    hat_i_all = assumed_plans(trace, G, H, a_col, N)
+    hat_form = {j: assumed_plans(trace, G, H, trace.index(j), N) for j in form}
     for k in range(K):
         hat_i = hat_i_all[k]
         for j in form:
@@ -268,7 +238,7 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
             phi_n = max(rel[1 : N + 1])
             b[k] += 2 * c.beta * np.array([phi_n1, phi_n])
             running = phi_n
-            ext_i, ext_j = _hold_steps(G, H, hat_i[N], W), _hold_steps(G, H, hat_j[N], W)
+            ext_i, ext_j = hold_steps(G, H, hat_i[N], W), hold_steps(G, H, hat_j[N], W)
             for t in range(W):
                 running = max(running, float(np.linalg.norm(ext_i[t] - ext_j[t] - d_z)))
                 b_ray[k, t] += 2 * c.beta * running
@@ -330,6 +300,7 @@ def check_group(
     )
     laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
     cost = {"scenario": scenario, "laws": laws, "refiner": refiner}
+    links, chains = chain_claims(trace, scenario, ids, scope, laws)
     results = (
         recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope, laws=laws),
         eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
@@ -338,15 +309,36 @@ def check_group(
         state_compatibility(trace, scenario, ids, scope),
         summed,
         per_agent,
+        *links,
         nu_root_identity(trace, scenario, ids, scope),
         position_compatibility(trace, R, agent_ids=ids, scope=scope),
         collision_safety(trace, R, agent_ids=ids, scope=scope, against=trace.agent_ids),
         obstacle_safety(trace, scenario, agent_ids=ids, scope=scope, note=obstacle_note),
         convergence(trace, scenario, agent_ids=ids, scope=scope),
     )
-    if refiner is None:
-        return results
-    return tuple(certify_result(r, trace, scenario, refiner) for r in results)
+    if refiner is not None:
+        results = tuple(certify_result(r, trace, scenario, refiner) for r in results)
+    for r in results:
+        if r.claim in ("lyapunov_bound", "lyapunov_decrease"):
+            _name_first_failing_link(r, trace, scenario, ids, laws, chains)
+    return results
+
+
+def _name_first_failing_link(result: ClaimResult, trace: Trace, scenario: Scenario, ids,
+                             laws: Laws, chains) -> None:
+    """Record in ``result.extra`` the first link of the chain that failed where it failed.
+
+    ``extra["first_failing_link"]``: the link at the deciding transition
+    (when the claim is violated there); ``extra["failing_links"]``: how many
+    failing transitions each link was the first to fail at
+    (:func:`~gfc_verify.claims.chain.first_failing_links`).
+    """
+    links = first_failing_links(trace, scenario, ids, result.claim, laws, chains)
+    result.extra["failing_links"] = links["counts"]
+    k = result.where.get("k") if result.verdict == "violated" else None
+    entry = links["transitions"].get(k) if k is not None else None
+    if entry is not None:
+        result.extra["first_failing_link"] = {"k": int(k), **entry}
 
 
 def check_followers(

@@ -1,0 +1,559 @@
+"""The chain of the stability proof of Theorems 2-3, link by link, recomputed from raw data.
+
+The proof of (41) strings together (proofs/theorem2.md, S2-S8):
+
+* **(38)**, ``exchange_identity``: the assumed plan a neighbour sends at k+1
+  is its optimal plan of k shifted, hat z_j(k+1+l|k+1) = z*_j(k+1+l|k),
+  l = 0..N-1, so the candidate's formation terms are the optimal ones.
+* **(33)**, formation part, ``terminal_formation`` (group sum) and
+  ``terminal_formation_per_agent``: the candidate's formation term at l = N,
+  beta_i sum_j ||z*_i(k+N|k) - z*_j(k+N|k) - d_ij||^2, is at most
+  2 sum_j (beta_i + beta_j) ||dz*_i(k+N|k)||^2, the formation part of
+  Lambda_{i-f} (erratum E17: only after summing over a group whose
+  neighbours are its own followers, with symmetric sets).
+* **(39)**, ``candidate_bound``: J_Sigma-f*(k+1) - J_Sigma-f*(k) <= sum_i
+  [F_i + ||dz*_i(k+N|k)||^2_{Lambda_{i-f}} - L_{i-f}(k|k)], F_i =
+  beta_i sum_{l=1}^{N-1} sum_j (||z*_ij||^2 - ||hat z*_ij||^2): optimality at
+  k+1, (38) and (33) together.
+* **(40)**, split by term, ``formation_term_leader`` and
+  ``formation_term_follower``: F_i = sum_j F_ij, and the right side
+  gamma alpha ||dz_i(k|k)||^2 = (N-1)(a_i nu_i^2 + b_i nu_i) is a sum of one
+  budget per neighbour, (N-1)[(beta_i + 2 beta_j) nu_i^2 + 2 beta_j phi_ij nu_i]
+  (the agent's own compatibility radius nu_i); each row is one neighbour's
+  budget minus its term, labelled by the neighbour's role.
+* **the swarm**, ``swarm_lyapunov_bound`` and ``swarm_lyapunov_decrease``:
+  the sum of the leaders' and every group's Lyapunov functions, the
+  "entire swarm system is stable" that closes Sections 3.3.3 and 3.4.2.
+
+Every quantity is rebuilt here from the realised states and inputs, the
+recorded plans, the scenario (offsets, weights, reference) and the model:
+the assumed plans by shifting the plans in force
+(:func:`assumed_plans`), the reference from the
+scenario or the leader's realised states, phi and nu from their definitions
+under (30).  Nothing the law recorded about the chain (nu, S, eta, the
+exchanged plans) enters, except in ``exchange_identity``, whose subject is
+the exchanged plan itself.
+
+:func:`first_failing_links` names, for each transition where (41) (or the
+decrease) fails, the first link of the chain that failed there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from gfc_verify import certify
+from gfc_verify.claims.accuracy import Laws, cost_bounds, eta_bounds, rounding
+from gfc_verify.claims.premises import PREMISES, solved, transition_premise
+from gfc_verify.claims.refine import Refiner
+from gfc_verify.claims.theorem1 import lyapunov_bound, lyapunov_decrease
+from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
+from gfc_verify.dmpc import build_model
+from gfc_verify.reference import reference_trajectory
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import COST_ATOL, COST_RTOL, IDENTITY_RTOL
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "CHAIN",
+    "CHAIN_CLAIMS",
+    "SWARM_CLAIMS",
+    "AgentChain",
+    "assumed_plans",
+    "hold_steps",
+    "agent_chain",
+    "reference_window",
+    "exchange_identity",
+    "chain_claims",
+    "first_failing_links",
+    "check_swarm",
+]
+
+#: Claims of the chain per group, in report order.
+CHAIN_CLAIMS = (
+    "exchange_identity",
+    "terminal_formation",
+    "terminal_formation_per_agent",
+    "candidate_bound",
+    "formation_term_leader",
+    "formation_term_follower",
+)
+
+#: Claims of the whole swarm (scope ``"swarm"``).
+SWARM_CLAIMS = ("swarm_lyapunov_bound", "swarm_lyapunov_decrease")
+
+#: The links of the chain to (41) in the order the proof uses them, with their equation.
+CHAIN = (
+    ("exchange_identity", "(38)"),
+    ("terminal_formation", "(33)"),
+    ("candidate_bound", "(39)"),
+    ("formation_bound", "(40)"),
+    ("lyapunov_bound", "(41)"),
+    ("eta_nonpositive", "(35) <= 0"),
+)
+
+
+def hold_steps(G: np.ndarray, H: np.ndarray, z: np.ndarray, steps: int) -> list[np.ndarray]:
+    """``steps`` states after ``z`` under velocity hold, z+ = G z + H v (eq. (3), u = v)."""
+    out = []
+    for _ in range(steps):
+        z = G @ z + H @ z[3:6]
+        out.append(z)
+    return out
+
+
+def assumed_plans(trace: Trace, G: np.ndarray, H: np.ndarray, col: int, N: int) -> np.ndarray:
+    """(K, N+1, 6): agent ``col``'s assumed states at every k, rebuilt from its plans.
+
+    k = 0: the hold plan from z(0) (constant input v(0), Algorithm 1(i)); k >= 1:
+    the plan in force at k-1 shifted by one step with the velocity-hold input
+    appended, eq. (5)-(6); extended by velocity hold to N+1 states when the
+    agent plans fewer.  ``trace.z_assumed`` is not read.
+    """
+    own = int(trace.horizon[col])
+    K = trace.n_steps
+    out = np.empty((K, N + 1, 6))
+    z0 = trace.z[0, col]
+    rows, z = [z0], z0
+    for _ in range(own):
+        z = G @ z + H @ z0[3:6]  # the hold plan's input is v(0) throughout
+        rows.append(z)
+    plan0 = np.array(rows)
+    for k in range(K):
+        if k == 0:
+            plan = plan0
+        else:
+            prev = trace.z_plan[k - 1, col, : own + 1]
+            plan = np.vstack([prev[1:], hold_steps(G, H, prev[-1], 1)])
+        if own < N:
+            plan = np.vstack([plan, hold_steps(G, H, plan[-1], N - own)])
+        out[k] = plan[: N + 1]
+    return out
+
+
+def _plans(trace: Trace, G, H, col: int, N: int) -> np.ndarray:
+    """(K, N+1, 6): agent ``col``'s recorded plans, extended by velocity hold to N+1 states."""
+    own = int(trace.horizon[col])
+    z = np.asarray(trace.z_plan[:, col, : min(own, N) + 1], dtype=float)
+    if own >= N:
+        return z
+    ext = np.empty((z.shape[0], N + 1, 6))
+    for k in range(z.shape[0]):
+        ext[k] = np.vstack([z[k], hold_steps(G, H, z[k, -1], N - own)])
+    return ext
+
+
+def reference_window(trace: Trace, scenario: Scenario, i: int, N: int):
+    """(K, N+1, 6) reference states and (K, N+1, 3) inputs agent i tracks over its horizon.
+
+    Member-level (28): the common reference (eq. (8), (59) driven through
+    the model) plus the absolute offset.  Group-level (42), erratum E15: the
+    leader's realised state and input N_f steps back plus the own offset;
+    before the leader has flown N_f steps, its initial state held at rest.
+    Rebuilt from the scenario and the realised trajectory only.
+    """
+    K = trace.n_steps
+    spec = scenario.agent(i)
+    l = np.arange(N + 1)
+    if spec.role == "follower" and scenario.controller.strategy == "group":
+        m = trace.index(scenario.leader_of(spec.group))
+        times = np.arange(K)[:, None] + l[None] - N  # (K, N+1)
+        off = np.concatenate([spec.offset, np.zeros(3)])
+        zr = trace.z[np.maximum(times, 0), m] + off
+        ur = np.where((times >= 0)[..., None], trace.u[np.clip(times, 0, K - 1), m],
+                      trace.z[0, m, 3:6])
+        return zr, ur
+    z_r, u_r = reference_trajectory(scenario.reference, build_model(scenario), K + N + 1)
+    off = np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
+    idx = np.arange(K)[:, None] + l[None]
+    return z_r[idx] + off, u_r[idx]
+
+
+@dataclass(frozen=True)
+class AgentChain:
+    """Every quantity of the chain for follower ``agent`` at every k (arrays of shape (K,)).
+
+    ``terms[j]`` is F_ij (neighbour j's part of (40)'s left side), ``budget[j]``
+    its share of the right side; ``form_N[j]`` is beta_i ||z*_ij(k+N|k)||^2,
+    (33)'s formation term; ``kappa_dzN`` is 2 sum_j (beta_i + beta_j)
+    ||dz*_i(k+N|k)||^2; ``T`` is ||dz*_i(k+N|k)||^2_{Lambda_{i-f}} under the
+    terminal law (17); ``L`` is L_{i-f}(k|k); ``S`` is gamma alpha
+    ||dz_i(k|k)||^2; ``eta`` is (35).  ``slip[j]`` is the worst over l of
+    ||eps_j|| + phi_ij - ||hat z*_ij||, the second step of (40) as printed;
+    ``premise`` says the agent and its formation neighbours solved at k.
+    """
+
+    agent: int
+    neighbours: tuple[int, ...]
+    roles: tuple[str, ...]
+    terms: dict[int, np.ndarray]
+    budget: dict[int, np.ndarray]
+    form_N: dict[int, np.ndarray]
+    kappa_dzN: np.ndarray
+    T: np.ndarray
+    L: np.ndarray
+    S: np.ndarray
+    eta: np.ndarray
+    slip: dict[int, np.ndarray]
+    premise: np.ndarray
+
+    @property
+    def F(self) -> np.ndarray:
+        return sum(self.terms.values(), np.zeros_like(self.S))
+
+
+def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
+    """The chain's quantities for follower ``i`` (None if it has no formation neighbours)."""
+    form = scenario.topology.formation_neighbours(int(i))
+    if not form:
+        return None
+    c = scenario.controller
+    model = build_model(scenario)
+    G, H, P = model.G, model.H, c.P_matrix
+    a = trace.index(int(i))
+    N = int(trace.horizon[a])
+    K = trace.n_steps
+    ok = solved(trace)
+    zr, ur = reference_window(trace, scenario, int(i), N)
+    zi = np.asarray(trace.z_plan[:, a, : N + 1], dtype=float)
+    hat_i = assumed_plans(trace, G, H, a, N)
+    dz = zi - zr
+    dzN, w = dz[:, N], zi[:, N, 3:6] - ur[:, N]
+    dz0 = np.asarray(trace.z[:K, a], dtype=float) - zr[:, 0]
+    du0 = np.asarray(trace.u_plan[:, a, 0], dtype=float) - ur[:, 0]
+    beta = c.beta
+    kappa = sum(2 * (beta + beta) for _ in form)
+    nrm = np.einsum("ki,ki->k", dzN, dzN)
+    nxt = dzN @ G.T + w @ H.T  # error model (19) under the terminal law (17)
+    T = ((c.alpha + kappa) * nrm + c.rho * np.einsum("ki,ki->k", w, w)
+         + np.einsum("ki,ij,kj->k", nxt, P, nxt) - np.einsum("ki,ij,kj->k", dzN, P, dzN))
+    S = c.gamma * c.alpha * np.einsum("ki,ki->k", dz0, dz0)
+    terms, budget, form_N, slip, phi = {}, {}, {}, {}, {}
+    z0_form = np.zeros(K)
+    premise = ok[:, a].copy()
+    for j in form:
+        b = trace.index(j)
+        premise &= ok[:, b]
+        d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(j),
+                            np.zeros(3)])
+        zj = _plans(trace, G, H, b, N)
+        hat_j = assumed_plans(trace, G, H, b, N)
+        star = zi - zj - d  # z*_ij
+        hat = zi - hat_j - d  # hat z*_ij
+        diff = np.sum(star[:, 1:N] ** 2 - hat[:, 1:N] ** 2, axis=(1, 2))
+        terms[j] = beta * diff
+        form_N[j] = beta * np.sum(star[:, N] ** 2, axis=1)
+        rel = np.linalg.norm(hat_i[:, 1:N] - hat_j[:, 1:N] - d, axis=-1)  # (K, N-1)
+        phi[j] = rel.max(axis=1) if N > 1 else np.zeros(K)
+        eps_j = np.linalg.norm(zj[:, 1:N] - hat_j[:, 1:N], axis=-1)
+        gap = eps_j + phi[j][:, None] - np.linalg.norm(hat[:, 1:N], axis=-1)
+        slip[j] = gap.min(axis=1) if N > 1 else np.zeros(K)
+        z0_form += np.sum((trace.z[:K, a] - hat_j[:, 0] - d) ** 2, axis=1)
+    A = sum(beta + 2 * beta for _ in form)
+    B = sum(2 * beta * phi[j] for j in form)
+    cq = S / max(N - 1, 1)
+    root = np.sqrt(B**2 + 4 * A * cq)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nu = np.where(cq > 0, 2 * cq / (B + root), 0.0)  # cancellation-free root (E13)
+    for j in form:
+        budget[j] = (N - 1) * ((beta + 2 * beta) * nu**2 + 2 * beta * phi[j] * nu)
+    L = c.alpha * np.einsum("ki,ki->k", dz0, dz0) + beta * z0_form + c.rho * np.einsum(
+        "ki,ki->k", du0, du0)
+    eta = T - L + S
+    roles = tuple(scenario.agent(j).role for j in form)
+    return AgentChain(int(i), tuple(form), roles, terms, budget, form_N, kappa * nrm, T, L, S,
+                      eta, slip, premise)
+
+
+def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+    """(38): the assumed plan of each formation neighbour at k equals its optimal plan of k-1.
+
+    Rows (k, i, j), k >= 1: max_l ||hat z_j(k+l|k) - z*_j(k+l|k-1)||, l = 0..N_i-1,
+    with hat z_j the plan agent i's problem received (``z_hat_form``) and
+    z*_j the plan j solved at k-1 (extended by velocity hold beyond its
+    horizon).  Premise: j solved at k-1.  A law that exchanges anything
+    else (a stale plan, a plan of another step) fails here.
+    """
+    model = build_model(scenario)
+    ok = solved(trace)
+    res, tols, prem, where = [], [], [], []
+    for i in np.asarray(ids).tolist():
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        form = scenario.topology.formation_neighbours(int(i))
+        if not form:
+            continue
+        sent = np.asarray(trace.data[f"z_hat_form@{i}"], dtype=float)  # (K, n_form, N+1, 6)
+        for q, j in enumerate(form):
+            b = trace.index(j)
+            zj = _plans(trace, model.G, model.H, b, N + 1)  # rows k-1+1 .. k-1+N
+            gap = np.linalg.norm(sent[1:, q, :N] - zj[:-1, 1 : N + 1], axis=-1).max(axis=1)
+            scale = np.abs(zj[:-1, 1 : N + 1]).max(axis=(1, 2))
+            for k in range(1, trace.n_steps):
+                res.append(gap[k - 1])
+                tols.append(IDENTITY_RTOL * max(1.0, scale[k - 1]))
+                prem.append(ok[k - 1, b])
+                where.append({"k": k, "agent": int(i), "neighbour": int(j),
+                              "role": scenario.agent(j).role})
+    return summarise_identity(
+        "exchange_identity", scope, np.array(res), np.array(tols) if tols else IDENTITY_RTOL,
+        where, note="(38): residual max_l ||hat z_j(k+l|k) - z*_j(k+l|k-1)|| (m, m/s)",
+        premise=np.array(prem, dtype=bool) if prem else None,
+        premise_text=PREMISES["exchange_identity"],
+    )
+
+
+def _tol(*scales) -> np.ndarray:
+    return COST_ATOL + COST_RTOL * np.max(np.abs(np.stack(scales)), axis=0)
+
+
+def _by_role(chains: list[AgentChain], k: int) -> dict[str, float]:
+    """(40)'s margin at step k split by the neighbour's role: sum of budget - term."""
+    out: dict[str, float] = {}
+    for ch in chains:
+        for j, role in zip(ch.neighbours, ch.roles, strict=True):
+            out[role] = out.get(role, 0.0) + float(ch.budget[j][k] - ch.terms[j][k])
+    return out
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Group-level margins of one link per step or transition: margin, tolerance, bound, premise."""
+
+    margin: np.ndarray
+    tol: np.ndarray
+    bound: np.ndarray
+    premise: np.ndarray
+
+    def failed(self, k: int) -> bool:
+        if k >= self.margin.size or not self.premise[k]:
+            return False
+        m = self.margin[k]
+        return bool(np.isnan(m) or m < -max(self.tol[k], self.bound[k]))
+
+
+def _group_rows(trace: Trace, scenario: Scenario, ids, chains: list[AgentChain],
+                laws: Laws | None) -> dict[str, _Rows]:
+    """Per-transition group margins of every link of :data:`CHAIN` (for the first failing one)."""
+    K = trace.n_steps
+    cols = [trace.index(int(i)) for i in ids]
+    P = np.stack([ch.premise for ch in chains], axis=1).all(axis=1)
+    out: dict[str, _Rows] = {}
+    # (38) at k+1 for transition k: every exchanged neighbour plan of the group
+    ex = np.zeros(K - 1)
+    ex_tol = np.full(K - 1, np.inf)
+    model = build_model(scenario)
+    ok = solved(trace)
+    ex_prem = np.ones(K - 1, dtype=bool)
+    for ch in chains:
+        a = trace.index(ch.agent)
+        N = int(trace.horizon[a])
+        sent = np.asarray(trace.data[f"z_hat_form@{ch.agent}"], dtype=float)
+        for q, j in enumerate(ch.neighbours):
+            b = trace.index(j)
+            zj = _plans(trace, model.G, model.H, b, N + 1)
+            gap = np.linalg.norm(sent[1:, q, :N] - zj[:-1, 1 : N + 1], axis=-1).max(axis=1)
+            ex = np.maximum(ex, gap)
+            scale = np.maximum(1.0, np.abs(zj[:-1, 1 : N + 1]).max(axis=(1, 2)))
+            ex_tol = np.minimum(ex_tol, IDENTITY_RTOL * scale)
+            ex_prem &= ok[:-1, b]
+    out["exchange_identity"] = _Rows(-ex, ex_tol, ex_tol, ex_prem)
+    m33 = sum(ch.kappa_dzN - sum(ch.form_N.values()) for ch in chains)
+    s33 = sum(ch.kappa_dzN + sum(ch.form_N.values()) for ch in chains)
+    out["terminal_formation"] = _Rows(m33[:-1], _tol(s33)[:-1], rounding(s33)[:-1], P[:-1])
+    J = trace.cost[:, cols].sum(axis=1)
+    rhs = sum(ch.F + ch.T - ch.L for ch in chains)
+    m39 = rhs[:-1] - (J[1:] - J[:-1])
+    cb = cost_bounds(trace)[:, cols].sum(axis=1)
+    scale39 = np.abs(rhs[:-1]) + np.abs(J[1:]) + np.abs(J[:-1])
+    tp = transition_premise(trace, scenario, ids)
+    with np.errstate(invalid="ignore"):
+        out["candidate_bound"] = _Rows(m39, _tol(J[:-1], J[1:]), cb[:-1] + cb[1:]
+                                       + rounding(scale39), tp)
+    m40 = sum(ch.S - ch.F for ch in chains)
+    s40 = sum(ch.S + np.abs(ch.F) for ch in chains)
+    out["formation_bound"] = _Rows(m40[:-1], _tol(s40)[:-1], rounding(s40)[:-1], P[:-1])
+    eta = trace.eta[:, cols].sum(axis=1)
+    eb = eta_bounds(trace, scenario, ids, laws)[:, : len(cols)].sum(axis=1)
+    with np.errstate(invalid="ignore"):
+        t41 = _tol(J[:-1], J[1:])
+    out["lyapunov_bound"] = _Rows(eta[:-1] - (J[1:] - J[:-1]), t41,
+                                  cb[:-1] + cb[1:] + eb[:-1], tp)
+    out["eta_nonpositive"] = _Rows(-eta[:-1], _tol(J[:-1]), eb[:-1], tp)
+    out["lyapunov_decrease"] = _Rows(J[:-1] - J[1:], t41, cb[:-1] + cb[1:], tp)
+    return out
+
+
+def first_failing_links(
+    trace: Trace, scenario: Scenario, ids, claim: str, laws: Laws | None = None,
+    chains: list[AgentChain] | None = None,
+) -> dict:
+    """For every transition where ``claim`` (41 or the decrease) fails: the first failing link.
+
+    Returns ``{"transitions": {k: link}, "counts": {link: n}}``, ``link``
+    being the first entry of :data:`CHAIN` (up to (41) for ``lyapunov_bound``,
+    and then ``eta_nonpositive`` for ``lyapunov_decrease``) whose group-level
+    margin is below its bound at that transition; ``"none"`` when every
+    link before the claim holds there (the claim's own row then decides).
+    A failing (40) also names the neighbour role whose terms failed.
+    """
+    chains = chains if chains is not None else [
+        ch for i in ids if (ch := agent_chain(trace, scenario, int(i))) is not None]
+    if not chains:
+        return {"transitions": {}, "counts": {}}
+    rows = _group_rows(trace, scenario, ids, chains, laws)
+    links = [name for name, _ in CHAIN]
+    # (41) is reached through (38), (33), (39), (40); the decrease adds (41) and eta <= 0
+    order = links[: links.index("lyapunov_bound")] if claim == "lyapunov_bound" else links
+    target = rows[claim]
+    out, counts = {}, {}
+    for k in range(target.margin.size):
+        if not target.failed(k):
+            continue
+        link = next((n for n in order if rows[n].failed(k)), "none")
+        entry = {"link": link, "equation": dict(CHAIN).get(link, "-")}
+        if link != "none":
+            entry["margin"] = float(rows[link].margin[k])
+        if link == "formation_bound":
+            entry["by_role"] = _by_role(chains, k)
+        out[int(k)] = entry
+        counts[link] = counts.get(link, 0) + 1
+    return {"transitions": out, "counts": counts}
+
+
+def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
+                K: int) -> ClaimResult:
+    margins, tols, bounds, prem, where, slips = [], [], [], [], [], []
+    for ch in chains:
+        for j, r in zip(ch.neighbours, ch.roles, strict=True):
+            if r != role:
+                continue
+            m = ch.budget[j] - ch.terms[j]
+            margins.append(m)
+            scale = np.abs(ch.budget[j]) + np.abs(ch.terms[j])
+            tols.append(_tol(scale))
+            bounds.append(rounding(scale, ch.S))
+            prem.append(ch.premise)
+            slips.append(np.where(ch.premise, ch.slip[j], np.inf))
+            where += [{"k": k, "agent": ch.agent, "neighbour": j, "role": role}
+                      for k in range(K)]
+    if not margins:
+        return summarise(name, scope, np.empty(0), COST_ATOL, premise_text=PREMISES[name],
+                         empty_reason=f"no follower of the scope has a {role} as a "
+                         "formation neighbour")
+    slip = np.concatenate(slips)
+    extra = {"printed_step_violations": int(np.sum(slip < -COST_ATOL)),
+             "printed_step_worst": float(slip.min()) if np.isfinite(slip.min()) else None}
+    return summarise(
+        name, scope, np.concatenate(margins), np.concatenate(tols), where,
+        note=f"(40) split by neighbour: margin = (N-1)[(beta_i + 2 beta_j) nu_i^2 + 2 beta_j "
+        f"phi_ij nu_i] - beta_i sum_l (||z*_ij||^2 - ||hat z*_ij||^2), neighbours j of role "
+        f"{role}; nu_i, phi_ij rebuilt from raw data; printed_step_*: the second step of (40) "
+        "as printed, ||hat z*_ij|| <= ||eps_j|| + phi_ij (the index slip)",
+        extra=extra, premise=np.concatenate(prem), premise_text=PREMISES[name],
+        error_bound=np.concatenate(bounds),
+    )
+
+
+def chain_claims(
+    trace: Trace, scenario: Scenario, ids, scope: str, laws: Laws | None = None,
+) -> tuple[tuple[ClaimResult, ...], list[AgentChain]]:
+    """The claims of :data:`CHAIN_CLAIMS` for the followers ``ids``, and their chains."""
+    K = trace.n_steps
+    chains = [ch for i in np.asarray(ids).tolist()
+              if (ch := agent_chain(trace, scenario, int(i))) is not None]
+    ex = exchange_identity(trace, scenario, ids, scope)
+    if not chains:
+        empty = tuple(summarise(n, scope, np.empty(0), COST_ATOL, premise_text=PREMISES[n],
+                                empty_reason="no follower has formation neighbours")
+                      for n in CHAIN_CLAIMS[1:])
+        return (ex, *empty), chains
+    agents = [ch.agent for ch in chains]
+    n = len(chains)
+    Pm = np.stack([ch.premise for ch in chains], axis=1)
+    lhs33 = np.stack([sum(ch.form_N.values()) for ch in chains], axis=1)
+    rhs33 = np.stack([ch.kappa_dzN for ch in chains], axis=1)
+    tol33 = _tol(lhs33, rhs33)
+    per33 = summarise(
+        "terminal_formation_per_agent", scope, rhs33 - lhs33, tol33,
+        lambda r: {"k": r // n, "agent": agents[r % n]},
+        note="(33), formation part, agent by agent: 2 sum_j (beta_i + beta_j) ||dz*_i(k+N|k)||^2 "
+        "- beta_i sum_j ||z*_i(k+N|k) - z*_j(k+N|k) - d_ij||^2",
+        premise=Pm, premise_text=PREMISES["terminal_formation_per_agent"],
+        error_bound=rounding(lhs33, rhs33),
+    )
+    grp33 = summarise(
+        "terminal_formation", scope, (rhs33 - lhs33).sum(axis=1), tol33.sum(axis=1),
+        lambda r: {"k": int(r), "agent": "all"},
+        note="(33), formation part, summed over the group (E17)",
+        premise=Pm.all(axis=1), premise_text=PREMISES["terminal_formation"],
+        error_bound=rounding(lhs33, rhs33).sum(axis=1),
+    )
+    rows = _group_rows(trace, scenario, ids, chains, laws)
+    r39 = rows["candidate_bound"]
+    cand = summarise(
+        "candidate_bound", scope, r39.margin, r39.tol, lambda r: {"k": int(r), "agent": "all"},
+        note="(39): sum_i [F_i + ||dz*_i(k+N|k)||^2_Lambda - L_i(k|k)] - (J_Sigma-f(k+1) - "
+        "J_Sigma-f(k)), the right side rebuilt from plans, assumed plans and the reference",
+        premise=r39.premise, premise_text=PREMISES["candidate_bound"], error_bound=r39.bound,
+    )
+    terms = tuple(_term_claim(f"formation_term_{role}", role, chains, scope, K)
+                  for role in ("leader", "follower"))
+    return (ex, grp33, per33, cand, *terms), chains
+
+
+def _swarm_certificate(res: ClaimResult, trace: Trace, refiner: Refiner) -> ClaimResult:
+    """Certify the swarm sum's deciding transition as the groups' rows are certified."""
+    if res.verdict != "violated":
+        return res
+    k, ids = res.where["k"], trace.agent_ids.tolist()
+    try:
+        now = [refiner.bracket(k, int(i)) for i in ids]
+        nxt = [refiner.bracket(k + 1, int(i)) for i in ids]
+        total = certify.Interval(0.0, 0.0)
+        if res.claim == "swarm_lyapunov_bound":
+            margin = certify.lyapunov_interval([b[0] for b in nxt], [b[0] for b in now],
+                                               [b[1] for b in now])
+        else:
+            for a, b in zip(now, nxt, strict=True):
+                total = total + a[0] - b[0]
+            margin = total
+    except (ArithmeticError, LookupError, ValueError, TypeError, np.linalg.LinAlgError) as err:
+        return dataclasses.replace(res, certified=None,
+                                   certified_by=f"certification failed: {type(err).__name__}")
+    if not np.isfinite(margin.width):
+        return dataclasses.replace(res, certified=False, certified_by="no finite bracket")
+    return dataclasses.replace(res, certified=bool(margin.hi < 0),
+                               certified_by=f"Jansson brackets on every J* (and eta) of the "
+                               f"swarm: margin in [{margin.lo:.6g}, {margin.hi:.6g}]")
+
+
+def check_swarm(
+    trace: Trace, scenario: Scenario | None = None, *, laws: Laws | None = None,
+    refiner: Refiner | None = None,
+) -> tuple[ClaimResult, ...]:
+    """The whole swarm: leaders plus every group, the sum of their Lyapunov functions.
+
+    ``swarm_lyapunov_bound``: J_swarm*(k+1) - J_swarm*(k) <= sum of every
+    agent's eta*(k) (the sum of (26) and every group's (41));
+    ``swarm_lyapunov_decrease``: J_swarm*(k+1) <= J_swarm*(k).  Empty for a
+    swarm without followers (the leaders' claims already are the swarm's).
+    """
+    scenario = scenario or trace.scenario
+    if not scenario.follower_ids:
+        return ()
+    ids = np.asarray(trace.agent_ids)
+    cost = {"scenario": scenario, "laws": laws, "refiner": refiner}
+    out = []
+    for fn, name in ((lyapunov_bound, "swarm_lyapunov_bound"),
+                     (lyapunov_decrease, "swarm_lyapunov_decrease")):
+        kw = {"equation": "sum of (26) and (41)"} if fn is lyapunov_bound else {}
+        r = fn(trace, agent_ids=ids, scope="swarm", **kw, **cost)
+        r = dataclasses.replace(r, claim=name, premise=PREMISES[name])
+        if refiner is not None:
+            r = _swarm_certificate(r, trace, refiner)
+        out.append(r)
+    return tuple(out)

@@ -1,0 +1,107 @@
+"""The structural hypotheses the proof of Theorems 2-3 needs of the neighbour graph, as data.
+
+The chain (33) -> (39) -> (40) -> (41) sums per-agent inequalities over a
+group and swaps the order of the double sum sum_{i in G_m} sum_{j in N_i}.
+That swap, and the bounds it feeds, hold only for some graphs:
+
+* ``symmetric``: j in N_i implies i in N_j for the followers of the group
+  (the swap pairs each j's term with j's own budget);
+* ``constrained``: every formation neighbour of a follower is bound by (30)
+  (its deviation eps_j from its assumed plan is bounded by nu_j; a leader
+  solves Problem 2, which has no (30));
+* ``within_group``: every formation neighbour of a follower of G_m is a
+  follower of G_m (the swapped sum stays inside the group's Lyapunov
+  function; a neighbour outside it carries terms no follower of G_m pays for).
+
+:func:`graph_conditions` evaluates each on a scenario's graph, group by group;
+:data:`LINK_NEEDS` says which claim needs which.  The report prints both
+before any number (``gfc_verify.report``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from gfc_verify.scenario.schema import Scenario
+
+__all__ = ["CONDITIONS", "LINK_NEEDS", "GraphCondition", "graph_conditions"]
+
+#: Condition name -> what it asserts, in words.
+CONDITIONS: dict[str, str] = {
+    "symmetric": "symmetric neighbour sets among the group's followers (j in N_i => i in N_j)",
+    "constrained": "every formation neighbour of a follower is constrained by (30) "
+                   "(a follower, with (30) not dropped)",
+    "within_group": "every formation neighbour of a follower of G_m is a follower of G_m",
+}
+
+#: Claim -> the conditions its step of the proof needs (empty: no structural
+#: hypothesis suffices or none is needed; the claim's note says which).
+LINK_NEEDS: dict[str, tuple[str, ...]] = {
+    "exchange_identity": (),
+    "terminal_formation": ("symmetric", "within_group"),
+    "terminal_formation_per_agent": (),
+    "candidate_bound": ("symmetric", "within_group"),
+    "formation_bound": ("symmetric", "constrained", "within_group"),
+    "formation_bound_per_agent": (),
+    "formation_term_leader": ("constrained",),
+    "formation_term_follower": (),
+    "lyapunov_bound": ("symmetric", "constrained", "within_group"),
+    "lyapunov_decrease": ("symmetric", "constrained", "within_group"),
+}
+
+
+@dataclass(frozen=True)
+class GraphCondition:
+    """One structural hypothesis on one group's neighbour graph.
+
+    Attributes
+    ----------
+    group : int            the group m
+    name : str             a key of :data:`CONDITIONS`
+    text : str             what it asserts
+    met : bool             whether the scenario's graph meets it
+    offending : tuple      the (i, j) pairs that break it (i a follower of G_m, j in N_i)
+    needed_by : tuple      the claims whose proof step needs it (:data:`LINK_NEEDS`)
+    """
+
+    group: int
+    name: str
+    text: str
+    met: bool
+    offending: tuple[tuple[int, int], ...]
+    needed_by: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["offending"] = [list(p) for p in self.offending]
+        d["needed_by"] = list(self.needed_by)
+        return d
+
+
+def _offending(scenario: Scenario, group: int) -> dict[str, list[tuple[int, int]]]:
+    members = set(scenario.followers_of(group))
+    out: dict[str, list[tuple[int, int]]] = {name: [] for name in CONDITIONS}
+    dropped = "(30)" in scenario.controller.drop
+    topo = scenario.topology
+    for i in sorted(members):
+        for j in topo.formation_neighbours(i):
+            role = scenario.agent(j).role
+            if j in members and i not in topo.formation_neighbours(j):
+                out["symmetric"].append((i, j))
+            if role != "follower" or dropped:
+                out["constrained"].append((i, j))
+            if j not in members:
+                out["within_group"].append((i, j))
+    return out
+
+
+def graph_conditions(scenario: Scenario) -> tuple[GraphCondition, ...]:
+    """Every condition of :data:`CONDITIONS` for every group with followers, in group order."""
+    groups = sorted({a.group for a in scenario.agents if a.role == "follower"})
+    out = []
+    for g in groups:
+        bad = _offending(scenario, g)
+        for name, text in CONDITIONS.items():
+            needed = tuple(c for c, needs in LINK_NEEDS.items() if name in needs)
+            out.append(GraphCondition(g, name, text, not bad[name], tuple(bad[name]), needed))
+    return tuple(out)

@@ -1,0 +1,226 @@
+"""The chain of Theorems 2-3 link by link: each link holds on one run and fails on a crafted one."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS, check_all
+from gfc_verify.claims.chain import (
+    agent_chain,
+    chain_claims,
+    check_swarm,
+    exchange_identity,
+    reference_window,
+)
+from gfc_verify.claims.graph import graph_conditions
+from gfc_verify.claims.theorem2 import check_group, formation_bound
+from gfc_verify.dmpc import simulate
+from gfc_verify.scenario.presets import load_preset
+from gfc_verify.scenario.schema import TopologySpec
+from tests.helpers import run, scenario
+
+GROUP = 'controller.strategy="group"'
+FOLLOWERS = np.array([2, 3])
+# follower 2 starts on its slot of the leader's record: its (33) and (40) budgets are 0
+SPLIT = ("agents[2].z0=[10,-2,0,0,0,0]", GROUP)
+
+
+def _case(*overrides):
+    return run("small_group", *overrides), scenario("small_group", *overrides)
+
+
+def _claims(trace, s, *names):
+    out = {r.claim: r for r in check_group(trace, s, 1)}
+    return [out[n] for n in names]
+
+
+def _preset(name: str, steps: int):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = load_preset(name)
+        return simulate(s, steps=steps), s
+
+
+# ---------------------------------------------------------------- the raw rebuild
+def test_reference_window_is_the_reference_the_law_used():
+    for ov in ((), (GROUP,)):
+        trace, s = _case(*ov)
+        for i in FOLLOWERS.tolist():
+            N = int(trace.horizon[trace.index(i)])
+            zr, ur = reference_window(trace, s, i, N)
+            np.testing.assert_allclose(zr, trace.data[f"z_ref@{i}"], atol=1e-12)
+            np.testing.assert_allclose(ur[:, :N], trace.data[f"u_ref@{i}"], atol=1e-12)
+
+
+def test_rebuilt_eta_and_S_equal_the_recorded_ones():
+    trace, s = _case(GROUP)
+    for i in FOLLOWERS.tolist():
+        ch = agent_chain(trace, s, i)
+        a = trace.index(i)
+        ok = ch.premise
+        np.testing.assert_allclose(ch.eta[ok], trace.eta[ok, a], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(ch.S, trace.compat["S"][:, a], rtol=1e-10, atol=1e-10)
+
+
+# ---------------------------------------------------------------- (38)
+def test_exchange_identity_holds_on_the_recorded_exchange():
+    trace, s = _case()
+    r = exchange_identity(trace, s, FOLLOWERS, "group 1")
+    assert r.verdict == "holds" and r.n_checked > 0
+
+
+def test_exchange_identity_fails_on_a_stale_plan():
+    trace, s = _case()
+    data = dict(trace.data)
+    stale = data["z_hat_form@2"].copy()
+    stale[5] = stale[4]  # follower 2 is sent the plans of k = 4 again at k = 5
+    data["z_hat_form@2"] = stale
+    r = exchange_identity(dataclasses.replace(trace, data=data), s, FOLLOWERS, "group 1")
+    assert r.verdict == "violated"
+    assert r.where["k"] == 5 and r.where["agent"] == 2
+
+
+# ---------------------------------------------------------------- (33)
+def test_terminal_formation_holds_on_a_rigid_formation():
+    per, grp = _claims(*_case(), "terminal_formation_per_agent", "terminal_formation")
+    assert per.verdict == grp.verdict == "holds"
+
+
+def test_terminal_formation_fails_for_a_follower_on_its_slot():
+    # follower 2 on its slot: ||dz_2(N)|| ~ 0, but its leader's term is not (E17)
+    per, grp = _claims(*_case(*SPLIT), "terminal_formation_per_agent", "terminal_formation")
+    assert per.verdict == "violated" and per.where["agent"] == 2
+    assert grp.verdict == "holds"  # follower 3's budget pays for it in the sum
+
+
+# ---------------------------------------------------------------- (39)
+def test_candidate_bound_holds_member_level():
+    (r,) = _claims(*_case(), "candidate_bound")
+    assert r.verdict == "holds" and r.n_checked == 14
+
+
+def test_candidate_bound_fails_when_J_rises():
+    trace, s = _case()
+    cost = trace.cost.copy()
+    cost[6, trace.index(2)] += 1e4  # J_2*(6) far above any candidate
+    (r,) = _claims(dataclasses.replace(trace, cost=cost), s, "candidate_bound")
+    assert r.verdict == "violated" and r.where["k"] == 5
+
+
+# ---------------------------------------------------------------- (40) by term
+def test_formation_terms_add_up_to_the_per_agent_margin():
+    trace, s = _case(GROUP)
+    _, per_agent = formation_bound(trace, s, FOLLOWERS, "group 1")
+    for i in FOLLOWERS.tolist():
+        ch = agent_chain(trace, s, i)
+        total = sum(ch.budget[j] - ch.terms[j] for j in ch.neighbours)
+        # the budgets sum to gamma alpha ||dz(k|k)||^2: nu is the root of (30)
+        np.testing.assert_allclose(sum(ch.budget.values()), ch.S, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(total, ch.S - ch.F, rtol=1e-9, atol=1e-9)
+    assert per_agent.verdict == "violated"
+
+
+def test_the_leader_term_carries_the_violation_of_40():
+    leader, follower = _claims(*_case(GROUP), "formation_term_leader", "formation_term_follower")
+    assert leader.verdict == "violated" and leader.where["role"] == "leader"
+    assert follower.verdict != "violated"
+
+
+def test_the_printed_second_step_of_40_fails_where_the_corrected_one_cannot():
+    trace, s = _case(GROUP)
+    (follower,) = _claims(trace, s, "formation_term_follower")
+    # ||hat z*_ij|| <= ||eps_j|| + phi_ij, as printed, fails on some rows;
+    # ||eps_i|| + phi_ij is the triangle inequality
+    assert follower.extra["printed_step_violations"] > 0
+    for i in FOLLOWERS.tolist():
+        ch = agent_chain(trace, s, i)
+        assert all(np.isfinite(v).all() for v in ch.slip.values())
+
+
+# ---------------------------------------------------------------- first failing link
+def test_first_failing_link_of_41_names_33_in_the_fixture():
+    (r,) = _claims(*_case(GROUP), "lyapunov_bound")
+    assert r.verdict == "violated"
+    link = r.extra["first_failing_link"]
+    assert link["k"] == r.where["k"] == 1 and link["link"] == "terminal_formation"
+
+
+def test_first_failing_link_of_41_in_paper_4_2_group():
+    trace, s = _preset("paper-4.2-group", 4)
+    res = {r.claim: r for r in check_group(trace, s, 1)}
+    r = res["lyapunov_bound"]
+    assert r.verdict == "violated" and r.where["k"] == 1
+    assert r.extra["first_failing_link"]["link"] == "terminal_formation"
+    assert res["formation_bound"].extra["lhs_by_role"]["leader"] == pytest.approx(491.8, abs=0.1)
+    assert abs(res["formation_bound"].extra["lhs_by_role"]["follower"]) < 1e-9
+    assert res["formation_term_leader"].verdict == "violated"
+    assert res["formation_term_follower"].verdict != "violated"
+
+
+# ---------------------------------------------------------------- the swarm
+def test_swarm_claims_sum_the_leaders_and_every_group():
+    trace, s = _case()
+    bound, decrease = check_swarm(trace, s)
+    assert (bound.claim, decrease.claim) == SWARM_CLAIMS and bound.scope == "swarm"
+    J = trace.cost.sum(axis=1)
+    k = decrease.where["k"]
+    assert decrease.worst_margin == pytest.approx(J[k] - J[k + 1], rel=1e-12)
+    assert len(check_all(trace, s)) == len(CLAIMS) + len(FOLLOWER_CLAIMS) + len(SWARM_CLAIMS)
+
+
+def test_swarm_decrease_fails_when_a_group_rises():
+    trace, s = _case(GROUP)
+    (_, decrease) = check_swarm(trace, s)
+    assert decrease.verdict == "violated"
+
+
+# ---------------------------------------------------------------- graph conditions
+def _conditions(s, group):
+    return {c.name: c for c in graph_conditions(s) if c.group == group}
+
+
+def test_graph_conditions_of_the_paper_graphs():
+    c = _conditions(load_preset("paper-4.2-group"), 1)
+    assert c["symmetric"].met
+    assert not c["constrained"].met and (4, 1) in c["constrained"].offending
+    assert not c["within_group"].met
+    assert "formation_bound" in c["constrained"].needed_by
+    c = _conditions(load_preset("paper-4.1-followers"), 8)
+    assert all(x.met for x in c.values())
+
+
+class _Directed(TopologySpec):
+    """A neighbour graph given as directed arcs (the schema's edges are undirected)."""
+
+    def formation_neighbours(self, agent_id: int) -> tuple[int, ...]:
+        return tuple(sorted(b for a, b in self.neighbours_edges if a == agent_id))
+
+
+def test_a_directed_graph_breaks_the_symmetric_condition():
+    s = scenario("small_group")
+    topo = _Directed(s.topology.communication, ((2, 3), (2, 1), (3, 1)))
+    c = _conditions(dataclasses.replace(s, topology=topo), 1)
+    assert not c["symmetric"].met and c["symmetric"].offending == ((2, 3),)
+
+
+# ---------------------------------------------------------------- the second reading
+def test_paper_4_1_followers_is_the_second_reading_of_section_4_1():
+    a, b = load_preset("paper-4.1"), load_preset("paper-4.1-followers")
+    assert set(b.follower_ids) == set(range(1, 8)) and b.leader_ids == (8,)
+    for i in range(1, 8):  # the same references z_r + d_ir
+        np.testing.assert_array_equal(a.absolute_offset(i), b.absolute_offset(i))
+        assert 8 not in b.topology.formation_neighbours(i)
+    assert a.topology.neighbours_edges == b.topology.neighbours_edges
+    assert "what this preset chooses" not in b.description  # the file's header says it
+    assert "chosen here" in b.description
+
+
+def test_chain_claims_cover_every_chain_claim_name():
+    trace, s = _case()
+    res, chains = chain_claims(trace, s, FOLLOWERS, "group 1")
+    assert [r.claim for r in res] == [n for n in FOLLOWER_CLAIMS if n in {r.claim for r in res}]
+    assert len(chains) == 2
