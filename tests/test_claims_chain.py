@@ -10,7 +10,9 @@ import pytest
 
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS, check_all
 from gfc_verify.claims.chain import (
+    _exact_33,
     agent_chain,
+    certify_link,
     chain_claims,
     check_swarm,
     exchange_identity,
@@ -221,6 +223,25 @@ def test_paper_4_1_followers_is_the_second_reading_of_section_4_1():
 
 def test_chain_claims_cover_every_chain_claim_name():
     trace, s = _case()
-    res, chains = chain_claims(trace, s, FOLLOWERS, "group 1")
+    res, group = chain_claims(trace, s, FOLLOWERS, "group 1")
     assert [r.claim for r in res] == [n for n in FOLLOWER_CLAIMS if n in {r.claim for r in res}]
-    assert len(chains) == 2
+    assert len(group.chains) == 2 and "candidate_bound" in group.rows
+
+
+# ---------------------------------------------------------------- certification
+def test_violated_links_are_certified_in_rational_arithmetic():
+    trace, s = _case(GROUP)
+    grp, per, leader = _claims(trace, s, "terminal_formation", "terminal_formation_per_agent",
+                               "formation_term_leader")
+    for r in (grp, per, leader):
+        c = certify_link(r, trace, s)
+        assert c.certified is True, (r.claim, c.certified_by)
+    (held,) = _claims(*_case(), "terminal_formation")
+    assert certify_link(held, *_case()) is held  # nothing to certify
+
+
+def test_exact_33_agrees_with_the_float_margin():
+    trace, s = _case(GROUP)
+    (per,) = _claims(trace, s, "terminal_formation_per_agent")
+    exact = _exact_33(trace, s, per.where["k"], per.where["agent"])
+    assert float(exact) == pytest.approx(per.worst_margin, rel=1e-9)

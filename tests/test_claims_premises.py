@@ -14,7 +14,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS, check_all
 from gfc_verify.claims.premises import (
     PREMISES,
     after_fallback,
@@ -182,6 +182,7 @@ def test_every_solve_failing_leaves_nothing_vacuously_holding():
 def test_every_claim_runs_on_runs_of_one_to_five_steps(steps, name):
     s = scenario(name)
     results = check_all(simulate(s, steps=steps), s)
-    assert len(results) == len(CLAIMS) + len(FOLLOWER_CLAIMS) * bool(s.follower_ids)
+    assert len(results) == len(CLAIMS) + (len(FOLLOWER_CLAIMS) + len(SWARM_CLAIMS)) * bool(
+        s.follower_ids)
     assert all(r.verdict in ("holds", "within_precision", "violated", "not_checked")
                for r in results)

@@ -20,6 +20,7 @@ import pytest
 
 import gfc_verify.hunt as hunt_module
 from gfc_verify.claims import check_all
+from gfc_verify.claims.chain import CHAIN_CLAIMS
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli import main
@@ -229,7 +230,8 @@ def test_bad_hunt_options_exit_2_through_argparse(capsys):
 
 def test_a_follower_only_claim_is_hunted_on_follower_scenarios_only():
     assert set(FOLLOWER_ONLY_CLAIMS) == {"state_compatibility", "formation_bound",
-                                         "formation_bound_per_agent", "nu_root_identity"}
+                                         "formation_bound_per_agent", "nu_root_identity",
+                                         *CHAIN_CLAIMS}
     assert space_for_claim("formation_bound", DEFAULT_SPACE).laws == FOLLOWER_LAWS
     mixed = ScenarioSpace(laws=("leader", "group"))
     assert space_for_claim("nu_root_identity", mixed).laws == ("group",)

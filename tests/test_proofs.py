@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS
+from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS
 
 PROOFS = Path(__file__).resolve().parents[1] / "proofs"
 
@@ -39,9 +39,10 @@ def test_errata_record_the_22g_erratum():
 def test_follower_walkthroughs_name_only_existing_claims():
     for name in ("theorem2.md", "theorem3.md"):
         named = _summary_claims((PROOFS / name).read_text(encoding="utf-8"))
-        assert named and named <= set(FOLLOWER_CLAIMS), (name, named - set(FOLLOWER_CLAIMS))
+        known = set(FOLLOWER_CLAIMS) | set(SWARM_CLAIMS)
+        assert named and named <= known, (name, named - known)
 
 
 def test_every_follower_claim_is_walked_through_in_theorem2():
     named = _summary_claims((PROOFS / "theorem2.md").read_text(encoding="utf-8"))
-    assert set(FOLLOWER_CLAIMS) <= named, set(FOLLOWER_CLAIMS) - named
+    assert set(FOLLOWER_CLAIMS) | set(SWARM_CLAIMS) <= named, set(FOLLOWER_CLAIMS) - named

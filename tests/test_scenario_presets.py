@@ -34,7 +34,8 @@ OFFSETS = [(-20, 30, 0), (-10, 20, 0), (-20, 10, 0), (0, 0, 0), (-20, -10, 0), (
 
 
 def test_paper_presets_are_listed():
-    assert list_presets() == ("paper-4.1", PAPER, "paper-4.2-group", "paper-4.2-member")
+    assert list_presets() == ("paper-4.1", "paper-4.1-followers", PAPER, "paper-4.2-group",
+                              "paper-4.2-member")
 
 
 @pytest.mark.parametrize("name", list_presets())
@@ -130,7 +131,7 @@ def test_resolve_scenario_prefers_presets_then_paths(tmp_path):
     assert resolve_scenario(str(path), ["simulation.steps=5"]).simulation.steps == 5
     with pytest.raises(ScenarioError) as info:
         resolve_scenario(tmp_path / "missing.toml")
-    assert "available presets: paper-4.1, " + PAPER in str(info.value)
+    assert "available presets: paper-4.1, paper-4.1-followers, " + PAPER in str(info.value)
     assert info.value.field is None
 
 

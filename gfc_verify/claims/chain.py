@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -62,12 +63,14 @@ __all__ = [
     "CHAIN_CLAIMS",
     "SWARM_CLAIMS",
     "AgentChain",
+    "GroupChain",
     "assumed_plans",
     "hold_steps",
     "agent_chain",
     "reference_window",
     "exchange_identity",
     "chain_claims",
+    "certify_link",
     "first_failing_links",
     "check_swarm",
 ]
@@ -335,6 +338,14 @@ class _Rows:
         return bool(np.isnan(m) or m < -max(self.tol[k], self.bound[k]))
 
 
+@dataclass(frozen=True)
+class GroupChain:
+    """One group's chain: each follower's :class:`AgentChain` and each link's group rows."""
+
+    chains: tuple[AgentChain, ...]
+    rows: dict[str, _Rows]
+
+
 def _group_rows(trace: Trace, scenario: Scenario, ids, chains: list[AgentChain],
                 laws: Laws | None) -> dict[str, _Rows]:
     """Per-transition group margins of every link of :data:`CHAIN` (for the first failing one)."""
@@ -389,22 +400,26 @@ def _group_rows(trace: Trace, scenario: Scenario, ids, chains: list[AgentChain],
 
 def first_failing_links(
     trace: Trace, scenario: Scenario, ids, claim: str, laws: Laws | None = None,
-    chains: list[AgentChain] | None = None,
+    group: GroupChain | None = None,
 ) -> dict:
     """For every transition where ``claim`` (41 or the decrease) fails: the first failing link.
 
     Returns ``{"transitions": {k: link}, "counts": {link: n}}``, ``link``
-    being the first entry of :data:`CHAIN` (up to (41) for ``lyapunov_bound``,
-    and then ``eta_nonpositive`` for ``lyapunov_decrease``) whose group-level
-    margin is below its bound at that transition; ``"none"`` when every
-    link before the claim holds there (the claim's own row then decides).
-    A failing (40) also names the neighbour role whose terms failed.
+    being the first entry of :data:`CHAIN` (up to (40) for ``lyapunov_bound``,
+    then (41) and ``eta_nonpositive`` for ``lyapunov_decrease``) whose
+    group-level margin is below its bound at that transition; ``"none"``
+    when every link before the claim holds there (the claim's own row then
+    decides).  A failing (40) also names its margin by neighbour role.
+    ``group``: the chain as :func:`chain_claims` computed it (else rebuilt).
     """
-    chains = chains if chains is not None else [
-        ch for i in ids if (ch := agent_chain(trace, scenario, int(i))) is not None]
+    if group is None:
+        chains = [ch for i in np.asarray(ids).tolist()
+                  if (ch := agent_chain(trace, scenario, int(i))) is not None]
+        group = GroupChain(tuple(chains),
+                           _group_rows(trace, scenario, ids, chains, laws) if chains else {})
+    chains, rows = list(group.chains), group.rows
     if not chains:
         return {"transitions": {}, "counts": {}}
-    rows = _group_rows(trace, scenario, ids, chains, laws)
     links = [name for name, _ in CHAIN]
     # (41) is reached through (38), (33), (39), (40); the decrease adds (41) and eta <= 0
     order = links[: links.index("lyapunov_bound")] if claim == "lyapunov_bound" else links
@@ -460,8 +475,8 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
 
 def chain_claims(
     trace: Trace, scenario: Scenario, ids, scope: str, laws: Laws | None = None,
-) -> tuple[tuple[ClaimResult, ...], list[AgentChain]]:
-    """The claims of :data:`CHAIN_CLAIMS` for the followers ``ids``, and their chains."""
+) -> tuple[tuple[ClaimResult, ...], GroupChain]:
+    """The claims of :data:`CHAIN_CLAIMS` for the followers ``ids``, and the group's chain."""
     K = trace.n_steps
     chains = [ch for i in np.asarray(ids).tolist()
               if (ch := agent_chain(trace, scenario, int(i))) is not None]
@@ -470,7 +485,7 @@ def chain_claims(
         empty = tuple(summarise(n, scope, np.empty(0), COST_ATOL, premise_text=PREMISES[n],
                                 empty_reason="no follower has formation neighbours")
                       for n in CHAIN_CLAIMS[1:])
-        return (ex, *empty), chains
+        return (ex, *empty), GroupChain((), {})
     agents = [ch.agent for ch in chains]
     n = len(chains)
     Pm = np.stack([ch.premise for ch in chains], axis=1)
@@ -502,7 +517,7 @@ def chain_claims(
     )
     terms = tuple(_term_claim(f"formation_term_{role}", role, chains, scope, K)
                   for role in ("leader", "follower"))
-    return (ex, grp33, per33, cand, *terms), chains
+    return (ex, grp33, per33, cand, *terms), GroupChain(tuple(chains), rows)
 
 
 def _swarm_certificate(res: ClaimResult, trace: Trace, refiner: Refiner) -> ClaimResult:
@@ -557,3 +572,100 @@ def check_swarm(
             r = _swarm_certificate(r, trace, refiner)
         out.append(r)
     return tuple(out)
+
+
+def _q(x) -> Fraction:
+    return Fraction(float(x))
+
+
+def _sq(v) -> Fraction:
+    return sum((_q(a) * _q(a) for a in np.ravel(v)), Fraction(0))
+
+
+def _exact_33(trace: Trace, scenario: Scenario, k: int, i: int) -> Fraction:
+    """(33)'s formation margin of agent i at step k in rational arithmetic on the recorded data."""
+    c = scenario.controller
+    model = build_model(scenario)
+    a = trace.index(i)
+    N = int(trace.horizon[a])
+    zr, _ = reference_window(trace, scenario, i, N)
+    zi = trace.z_plan[k, a, N]
+    form = scenario.topology.formation_neighbours(i)
+    beta = Fraction(c.beta)
+    kappa = sum((2 * (beta + beta) for _ in form), Fraction(0))
+    dzN = [_q(x) - _q(y) for x, y in zip(zi, zr[k, N], strict=True)]
+    rhs = kappa * sum((x * x for x in dzN), Fraction(0))
+    lhs = Fraction(0)
+    for j in form:
+        zj = _plans(trace, model.G, model.H, trace.index(j), N)[k, N]
+        d = np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j),
+                            np.zeros(3)])
+        lhs += beta * sum(((_q(p) - _q(q) - _q(e)) ** 2 for p, q, e in zip(zi, zj, d,
+                                                                           strict=True)),
+                          Fraction(0))
+    return rhs - lhs
+
+
+def _exact_term(trace: Trace, scenario: Scenario, k: int, i: int, j: int) -> Fraction:
+    """F_ij of (40) at step k, in rational arithmetic on the recorded and rebuilt plans."""
+    model = build_model(scenario)
+    a, b = trace.index(i), trace.index(j)
+    N = int(trace.horizon[a])
+    zi = trace.z_plan[k, a, : N + 1]
+    zj = _plans(trace, model.G, model.H, b, N)[k]
+    hat_j = assumed_plans(trace, model.G, model.H, b, N)[k]
+    d = np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j), np.zeros(3)])
+    total = Fraction(0)
+    for l in range(1, N):
+        for p, q, h, e in zip(zi[l], zj[l], hat_j[l], d, strict=True):
+            total += (_q(p) - _q(q) - _q(e)) ** 2 - (_q(p) - _q(h) - _q(e)) ** 2
+    return Fraction(scenario.controller.beta) * total
+
+
+#: Relative bound on the float error of a (40) budget (a few dozen operations,
+#: square roots included, each within 2^-53): far above the true error.
+_BUDGET_RTOL = 1e-10
+
+
+def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> ClaimResult:
+    """Certify a violated chain claim's deciding row, or say why it is not certifiable.
+
+    (33): both sides in rational arithmetic on the recorded plans and the
+    rebuilt reference.  (40) terms: the neighbour's term in rational
+    arithmetic; the budget (square roots) bounded above by its float value
+    times 1 + 1e-10.  (38): the recorded floats differ exactly.  (39) mixes
+    solver costs with plan quantities and is not certified here; its
+    deficit at the deciding row is (33)'s when (33) fails there.
+    """
+    if result.verdict != "violated":
+        return result
+    w = result.where
+    if result.claim == "exchange_identity":
+        return dataclasses.replace(result, certified=True, certified_by=(
+            "the exchanged plan and the shifted optimal plan are different floats "
+            f"(residual {-result.worst_margin:.3g})"))
+    if result.claim in ("terminal_formation", "terminal_formation_per_agent"):
+        ids = ([w["agent"]] if w["agent"] != "all" else
+               [int(i) for i in _scope_followers(trace, result.scope)
+                if scenario.topology.formation_neighbours(int(i))])
+        margin = sum((_exact_33(trace, scenario, int(w["k"]), i) for i in ids), Fraction(0))
+        return dataclasses.replace(result, certified=bool(margin < 0), certified_by=(
+            f"exact rational evaluation of both sides of (33): margin {float(margin):.6g}"))
+    if result.claim.startswith("formation_term_"):
+        k, i, j = int(w["k"]), int(w["agent"]), int(w["neighbour"])
+        ch = agent_chain(trace, scenario, i)
+        budget = float(ch.budget[j][k]) * (1 + _BUDGET_RTOL) + 1e-300
+        term = _exact_term(trace, scenario, k, i, j)
+        return dataclasses.replace(result, certified=bool(term > Fraction(budget)),
+                                   certified_by="exact rational evaluation of the neighbour's "
+                                   f"term ({float(term):.6g}) against the budget bounded above "
+                                   f"({budget:.6g})")
+    return dataclasses.replace(result, certified=None, certified_by=(
+        "not certified: (39) mixes solver costs J* and plan quantities; where (33) fails at "
+        "the same row, its certificate covers the deficit"))
+
+
+def _scope_followers(trace: Trace, scope: str) -> np.ndarray:
+    g = int(scope.split()[-1])
+    return np.array([i for i in trace.agents_of(group=g)
+                     if trace.law[trace.index(int(i))] != "leader"], dtype=int)

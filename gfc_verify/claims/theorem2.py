@@ -30,7 +30,9 @@ import numpy as np
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.chain import (
     CHAIN_CLAIMS,
+    GroupChain,
     assumed_plans,
+    certify_link,
     chain_claims,
     first_failing_links,
     hold_steps,
@@ -300,7 +302,7 @@ def check_group(
     )
     laws = laws or (refiner.laws if refiner else Laws(trace, scenario))
     cost = {"scenario": scenario, "laws": laws, "refiner": refiner}
-    links, chains = chain_claims(trace, scenario, ids, scope, laws)
+    links, chain = chain_claims(trace, scenario, ids, scope, laws)
     results = (
         recursive_feasibility(trace, scenario, agent_ids=ids, scope=scope, laws=laws),
         eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
@@ -317,15 +319,16 @@ def check_group(
         convergence(trace, scenario, agent_ids=ids, scope=scope),
     )
     if refiner is not None:
-        results = tuple(certify_result(r, trace, scenario, refiner) for r in results)
+        results = tuple(certify_link(r, trace, scenario) if r.claim in CHAIN_CLAIMS
+                        else certify_result(r, trace, scenario, refiner) for r in results)
     for r in results:
         if r.claim in ("lyapunov_bound", "lyapunov_decrease"):
-            _name_first_failing_link(r, trace, scenario, ids, laws, chains)
+            _name_first_failing_link(r, trace, scenario, ids, laws, chain)
     return results
 
 
 def _name_first_failing_link(result: ClaimResult, trace: Trace, scenario: Scenario, ids,
-                             laws: Laws, chains) -> None:
+                             laws: Laws, chain: GroupChain) -> None:
     """Record in ``result.extra`` the first link of the chain that failed where it failed.
 
     ``extra["first_failing_link"]``: the link at the deciding transition
@@ -333,7 +336,7 @@ def _name_first_failing_link(result: ClaimResult, trace: Trace, scenario: Scenar
     failing transitions each link was the first to fail at
     (:func:`~gfc_verify.claims.chain.first_failing_links`).
     """
-    links = first_failing_links(trace, scenario, ids, result.claim, laws, chains)
+    links = first_failing_links(trace, scenario, ids, result.claim, laws, chain)
     result.extra["failing_links"] = links["counts"]
     k = result.where.get("k") if result.verdict == "violated" else None
     entry = links["transitions"].get(k) if k is not None else None
