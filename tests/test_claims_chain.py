@@ -21,6 +21,9 @@ from gfc_verify.claims.chain import (
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.theorem2 import check_group, formation_bound
 from gfc_verify.dmpc import simulate
+from gfc_verify.html_report import proof_step, render_html
+from gfc_verify.pipeline import run_scenario
+from gfc_verify.report import format_table
 from gfc_verify.scenario.presets import load_preset
 from gfc_verify.scenario.schema import TopologySpec
 from tests.helpers import run, scenario
@@ -245,3 +248,37 @@ def test_exact_33_agrees_with_the_float_margin():
     (per,) = _claims(trace, s, "terminal_formation_per_agent")
     exact = _exact_33(trace, s, per.where["k"], per.where["agent"])
     assert float(exact) == pytest.approx(per.worst_margin, rel=1e-9)
+
+
+# ---------------------------------------------------------------- the report
+def test_the_report_states_graph_conditions_first_and_names_the_first_failing_link():
+    s = scenario("small_group", GROUP)
+    out = run_scenario(s, plots=False, refine=False)
+    conds = out.report["graph_conditions"]
+    assert {c["name"] for c in conds} == {"symmetric", "constrained", "within_group"}
+    table = format_table(out.report)
+    lines = table.splitlines()
+    first_graph = next(n for n, l in enumerate(lines) if l.startswith("graph"))
+    header = next(n for n, l in enumerate(lines) if l.startswith("scope"))
+    assert first_graph < header  # before any number
+    assert "constrained   NOT met" in table and "2->1" in table
+    assert "first failing link  group 1 lyapunov_bound at k=1: terminal_formation (33)" in table
+    page = render_html(out.report, figures=[])
+    assert page.index('id="graph"') < page.index('id="verdicts"')
+    assert 'id="first-failing-links"' in page and "terminal_formation" in page
+    swarm = [c for c in out.report["claims"] if c["scope"] == "swarm"]
+    assert [c["claim"] for c in swarm] == list(SWARM_CLAIMS)
+    assert all(c["margin_unit"] == "cost" for c in swarm)
+    assert proof_step("theorem3", "S13")["needs"] == "the whole swarm"
+
+
+def test_a_follower_term_fails_when_the_neighbour_leaves_its_tube():
+    # follower 3's plan at k = 6 moved 5 m off its assumed plan: ||eps_3|| > nu_3,
+    # the premise (30) of follower 2's term, so that term exceeds 2's budget
+    trace, s = _case()
+    z_plan = trace.z_plan.copy()
+    b, N = trace.index(3), int(trace.horizon[trace.index(3)])
+    z_plan[6, b, 1:N, 0:2] += 5.0
+    (r,) = _claims(dataclasses.replace(trace, z_plan=z_plan), s, "formation_term_follower")
+    assert r.verdict == "violated"
+    assert (r.where["k"], r.where["agent"], r.where["neighbour"]) == (6, 2, 3)
