@@ -282,3 +282,22 @@ def test_a_follower_term_fails_when_the_neighbour_leaves_its_tube():
     (r,) = _claims(dataclasses.replace(trace, z_plan=z_plan), s, "formation_term_follower")
     assert r.verdict == "violated"
     assert (r.where["k"], r.where["agent"], r.where["neighbour"]) == (6, 2, 3)
+
+
+@pytest.mark.slow
+def test_both_readings_of_section_4_1_side_by_side():
+    """The table of proofs/theorem2.md, "Two readings of Section 4.1" (100 steps each)."""
+    out = {}
+    for name in ("paper-4.1", "paper-4.1-followers"):
+        trace, s = _preset(name, 100)
+        group = s.agent(1).group
+        out[name] = {r.claim: r for r in check_group(trace, s, group)}
+    first, second = out["paper-4.1"], out["paper-4.1-followers"]
+    for res in (first, second):
+        for claim in ("terminal_formation", "candidate_bound", "formation_bound",
+                      "lyapunov_bound"):
+            assert res[claim].verdict == "holds", claim
+        assert res["eta_nonpositive"].violations == res["eta_nonpositive"].n_checked
+        assert res["lyapunov_decrease"].verdict == "violated"
+    assert first["formation_term_leader"].verdict == "holds"
+    assert second["formation_term_leader"].verdict == "not_checked"

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from gfc_verify.claims import CLAIMS
+from gfc_verify.claims import CLAIMS, SWARM_CLAIMS
 from gfc_verify.cli import main
 from gfc_verify.hunt import FOLLOWER_ONLY_CLAIMS, HUNTABLE_CLAIMS
 from gfc_verify.scenario import loads_scenario
@@ -125,7 +125,8 @@ def test_a_follower_row_stores_every_claim_with_the_scope_of_its_worst(index):
     scopes = {}
     for result in json.loads(row["claims_json"]):
         scopes.setdefault(result["claim"], set()).add(result["scope"])
-    assert set(scopes) == set(HUNTABLE_CLAIMS)
+    # the swarm's claims are stored too, under their own scope; they are not hunted
+    assert set(scopes) == set(HUNTABLE_CLAIMS) | set(SWARM_CLAIMS)
     for claim in HUNTABLE_CLAIMS:
         assert row[f"{claim}_verdict"] is not None
         assert row[f"{claim}_scope"] in scopes[claim]
