@@ -36,13 +36,18 @@ import numpy as np
 from gfc_verify.exact import ExactSearch, search_exact
 from gfc_verify.model import LinearModel
 from gfc_verify.problems.p1_terminal_leader import TerminalProblem
-from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, pairwise_mu
+from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, LeaderSolution, pairwise_mu
 from gfc_verify.problems.p3_terminal_follower import (
     FollowerTerminalProblem,
     follower_stage_cost,
 )
 from gfc_verify.problems.p4_follower_member import FollowerData, FollowerProblem
 from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
+from gfc_verify.pruning import (
+    binding_neighbours,
+    prunable_families,
+    reach_bound,
+)
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.schema import Scenario
@@ -168,10 +173,18 @@ class _StepResult:
     exact: ExactSearch | None = None
     gap: float = float("nan")
     residual: float = float("nan")
+    pruned_rows: int = 0  # collision rows left out of the problem solved (gfc_verify.pruning)
 
 
 class LeaderLaw:
-    """Algorithm 1 for one leader: its Problem 2 and Problem 1, built once."""
+    """Algorithm 1 for one leader: its Problem 2 and Problem 1, built once.
+
+    ``problem`` is the full Problem 2 (built on first use), the one claims,
+    refinement and diagnosis inspect; ``step_problem`` is the one solved each
+    step: the same problem without the collision half-planes that
+    ``controller.prune = "implied"`` leaves out (:mod:`gfc_verify.pruning`),
+    or ``problem`` itself.
+    """
 
     kind = "leader"
 
@@ -184,8 +197,24 @@ class LeaderLaw:
         self.offset_z = np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
         self.obstacles = () if self._obstacle_free(scenario) else scenario.obstacles
         self.extra_radius = self._extra_radius(scenario)
-        self.problem = self._build_problem(scenario)
+        self._scenario, self._problem = scenario, None
+        self.pruned = tuple(f for f in prunable_families(c.prune, c.drop)
+                            if self.neighbours and self._family_rows(f))
+        self.step_problem = (self._build_problem(scenario, self.pruned) if self.pruned
+                             else self.problem)
+        self.pruned_rows = sum(self._family_rows(f) for f in self.pruned)
         self.terminal = self._build_terminal(scenario)
+
+    @property
+    def problem(self) -> LeaderProblem:
+        """The full problem (every row), built on first use."""
+        if self._problem is None:
+            self._problem = self._build_problem(self._scenario)
+        return self._problem
+
+    def _family_rows(self, family: str) -> int:
+        per = {"(22.f)": self.horizon, "(14.b)": 1, "(15.b)": self.c.vo_steps}[family]
+        return len(self.neighbours) * per
 
     # -- hooks the follower law overrides
     def _horizon(self, c) -> int:
@@ -206,10 +235,10 @@ class LeaderLaw:
                 scenario.model.v_max, scenario.model.u_max, c.vo_steps, m.Ts,
                 len(self.neighbours))
 
-    def _build_problem(self, scenario: Scenario) -> LeaderProblem:
+    def _build_problem(self, scenario: Scenario, prune: tuple[str, ...] = ()) -> LeaderProblem:
         return LeaderProblem(
             *self._problem_args(scenario),
-            [o.radius + self.extra_radius for o in self.obstacles], drop=self.c.drop,
+            [o.radius + self.extra_radius for o in self.obstacles], drop=self.c.drop + prune,
         )
 
     def _build_terminal(self, scenario: Scenario) -> TerminalProblem:
@@ -256,35 +285,51 @@ class LeaderLaw:
         self, data: LeaderData, candidate: tuple[np.ndarray, np.ndarray],
         u_r_N: np.ndarray, solve: bool,
     ) -> _StepResult:
-        """Solve (or keep the candidate when ``solve`` is False)."""
-        self.problem.set_data(data)
+        """Solve (or keep the candidate when ``solve`` is False).
+
+        A failed solve of the pruned problem is repeated on the full one, whose
+        status is recorded and which the diagnosis and the exact search use:
+        the pruned rows are implied only where the compatibility cones hold,
+        which an elastic re-solve relaxes.
+        """
+        problem = self.step_problem
+        problem.set_data(data)
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
         fallback, cost, exact = False, None, None
         gap = residual = float("nan")
+        pruned_rows = 0
         if solve:
-            sol = self.problem.solve()
+            sol = problem.solve()
+            pruned_rows = self.pruned_rows
+            if not sol.usable and problem is not self.problem:
+                problem, pruned_rows = self.problem, 0
+                problem.set_data(data)
+                first = sol.solve_time
+                sol = problem.solve()
+                sol = LeaderSolution(sol.status, sol.u, sol.z, sol.cost, first + sol.solve_time,
+                                     sol.gap, sol.residual)
             status, elapsed = sol.status, sol.solve_time
             if sol.usable:
                 u_plan, z_plan, cost = sol.u, sol.z, sol.cost
                 gap, residual = sol.gap, sol.residual
             else:
                 fallback = True
-                diagnosis = self.problem.diagnose()
-                elastic = self.problem.elastic_plan()
+                diagnosis = problem.diagnose()
+                elastic = problem.elastic_plan()
                 if status.startswith("infeasible"):
                     exact = search_exact(
-                        self.problem, data, candidate[0],
+                        problem, data, candidate[0],
                         (("elastic", None if elastic is None else elastic[0]),),
                     )
                 if self.c.fallback == "elastic" and elastic is not None:
                     u_plan, z_plan = elastic
         if cost is None:  # the plan in force was not solved for: price it
-            cost, _ = self.problem.evaluate(u_plan, z_plan)
+            cost, _ = problem.evaluate(u_plan, z_plan)
         eta, p1_status = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
             u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap,
-            residual,
+            residual, pruned_rows,
         )
 
 
@@ -313,10 +358,10 @@ class FollowerLaw(LeaderLaw):
     def _extra_radius(self, scenario: Scenario) -> float:
         return 0.0
 
-    def _build_problem(self, scenario: Scenario) -> FollowerProblem:
+    def _build_problem(self, scenario: Scenario, prune: tuple[str, ...] = ()) -> FollowerProblem:
         cls = GroupFollowerProblem if self.kind == "group" else FollowerProblem
         kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
-                  "drop": self.c.drop}
+                  "drop": self.c.drop + prune}
         if cls is FollowerProblem:
             kwargs["obstacle_radii"] = [o.radius for o in self.obstacles]
         return cls(*self._problem_args(scenario), **kwargs)
@@ -447,6 +492,9 @@ def simulate(
     compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
               "b_ray": _padded(shape + (W,)), "nu_ray": _padded(shape + (W,)),
               "S": _padded(shape)}
+    # Neighbour pruning as data: rows left out of each solve, and how many
+    # neighbours could bind within the horizon at all (Lemma 2, proofs/pruning.md).
+    pruning = {"rows": np.zeros(shape, dtype=int), "binding": np.zeros(shape, dtype=int)}
     status = np.empty(shape, dtype="<U24")
     p1_status = np.empty(shape, dtype="<U24")
     data_rec: dict[str, list] = {}
@@ -473,14 +521,19 @@ def simulate(
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
             rec["solve_gap"][k, a], rec["solve_residual"][k, a] = res.gap, res.residual
             status[k, a], p1_status[k, a] = res.status, res.p1_status
+            pruning["rows"][k, a] = res.pruned_rows
             if law.neighbours:
                 rec["mu"][k, a, : N + 1] = pairwise_mu(
                     data.z_hat[None, :, 0:3], data.z_hat_nb[:, :, 0:3], c.R
                 ).min(axis=0)
+                reach = reach_bound(model.G, model.H, data.z0, data.z_hat[:, 0:3],
+                                    scenario.model.u_max)
+                pruning["binding"][k, a] = int(binding_neighbours(
+                    data.z_hat[:, 0:3], data.z_hat_nb[:, :, 0:3], c.R, reach).sum())
             else:
                 rec["mu"][k, a, : N + 1] = np.inf
             if isinstance(data, FollowerData) and law.formation:
-                bnd = law.problem.bounds(data)
+                bnd = law.step_problem.bounds(data)
                 compat["a"][k, a], compat["b"][k, a], compat["nu"][k, a] = bnd.a, bnd.b, bnd.nu
                 compat["b_ray"][k, a], compat["nu_ray"][k, a] = bnd.b_ray, bnd.nu_ray
                 compat["S"][k, a] = bnd.S
@@ -523,5 +576,6 @@ def simulate(
         horizon=horizon,
         group=np.array([scenario.agent(i).group for i in ids]),
         compat=compat,
+        pruning=pruning,
         **rec,
     )

@@ -96,6 +96,10 @@ class Trace:
     compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
                               leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray
                               (K,n,W), S (K,n) = gamma alpha ||dz(k|k)||^2
+    pruning : dict[str, ndarray]  neighbour pruning (``gfc_verify.pruning``): rows (K,n) =
+                              collision rows left out of the problem solved (0: none),
+                              binding (K,n) = neighbours that could bind within the horizon
+                              (Lemma 2 of proofs/pruning.md); empty in older traces
     """
 
     scenario_toml: str
@@ -126,6 +130,7 @@ class Trace:
     compat: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     solve_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     solve_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    pruning: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def n_steps(self) -> int:
@@ -179,6 +184,7 @@ class Trace:
         }
         arrays.update({f"data/{k}": v for k, v in self.data.items()})
         arrays.update({f"compat/{k}": v for k, v in self.compat.items()})
+        arrays.update({f"pruning/{k}": v for k, v in self.pruning.items()})
         meta = {
             "format": TRACE_FORMAT_VERSION,
             "scenario_toml": self.scenario_toml,
@@ -205,6 +211,7 @@ class Trace:
             arrays = {k: npz[k] for k in npz.files if k != "meta"}
         data = {k[5:]: v for k, v in arrays.items() if k.startswith("data/")}
         compat = {k[7:]: v for k, v in arrays.items() if k.startswith("compat/")}
+        pruning = {k[8:]: v for k, v in arrays.items() if k.startswith("pruning/")}
         plain = {k: v for k, v in arrays.items() if "/" not in k}
         return cls(
             scenario_toml=meta["scenario_toml"],
@@ -212,6 +219,7 @@ class Trace:
             neighbours={int(k): tuple(v) for k, v in meta["neighbours"].items()},
             data=data,
             compat=compat,
+            pruning=pruning,
             diagnoses=tuple(Diagnosis(**d) for d in meta["diagnoses"]),
             **plain,
         )

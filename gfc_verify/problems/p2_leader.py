@@ -239,15 +239,19 @@ class LeaderProblem:
         if n_nb:
             par["p_hat"] = cp.Parameter((N + 1, 3), name="p_hat")
             par["mu"] = cp.Parameter(N + 1, name="mu")
-            par["A_f"] = cp.Parameter((n_nb * N, 6), name="A_22f")
-            par["b_f"] = cp.Parameter(n_nb * N, name="b_22f")
-            par["A_14b"] = cp.Parameter((n_nb, 6), name="A_14b")
-            par["b_14b"] = cp.Parameter(n_nb, name="b_14b")
+            # A dropped (or pruned, gfc_verify.pruning) collision family has no Parameters.
+            if "(22.f)" not in self.drop:
+                par["A_f"] = cp.Parameter((n_nb * N, 6), name="A_22f")
+                par["b_f"] = cp.Parameter(n_nb * N, name="b_22f")
+            if "(14.b)" not in self.drop:
+                par["A_14b"] = cp.Parameter((n_nb, 6), name="A_14b")
+                par["b_14b"] = cp.Parameter(n_nb, name="b_14b")
             if W:
                 par["ray_hat"] = cp.Parameter(3 * W, name="ray_hat")
                 par["mu_ray"] = cp.Parameter(W, name="mu_ray")
-                par["A_15b"] = cp.Parameter((n_nb * W, 6), name="A_15b")
-                par["b_15b"] = cp.Parameter(n_nb * W, name="b_15b")
+                if "(15.b)" not in self.drop:
+                    par["A_15b"] = cp.Parameter((n_nb * W, 6), name="A_15b")
+                    par["b_15b"] = cp.Parameter(n_nb * W, name="b_15b")
         if n_obs:
             par["A_g"] = cp.Parameter((n_obs * N, 6), name="A_22g")
             par["b_g"] = cp.Parameter(n_obs * N, name="b_22g")
@@ -296,19 +300,22 @@ class LeaderProblem:
             cons["(22.e)"] = [
                 cp.norm(p[:N] - par["p_hat"][:N], 2, axis=1) <= par["mu"][:N] + s("(22.e)")
             ]
-            cons["(22.f)"] = rows(par["A_f"], tile_l(self.n_nb) @ z[:N], par["b_f"], "(22.f)")
+            if "A_f" in par:
+                cons["(22.f)"] = rows(par["A_f"], tile_l(self.n_nb) @ z[:N], par["b_f"], "(22.f)")
         if self.n_obs:
             cons["(22.g)"] = rows(par["A_g"], tile_l(self.n_obs) @ z[:N], par["b_g"], "(22.g)")
         if self.n_nb:
             cons["(14.a)"] = [cp.norm(p[N] - par["p_hat"][N], 2) <= par["mu"][N] + s("(14.a)")]
-            cons["(14.b)"] = [par["A_14b"] @ z[N] + s("(14.b)") >= par["b_14b"]]
+            if "A_14b" in par:
+                cons["(14.b)"] = [par["A_14b"] @ z[N] + s("(14.b)") >= par["b_14b"]]
         if self.n_obs:
             cons["(14.c)"] = [par["A_14c"] @ z[N] + s("(14.c)") >= par["b_14c"]]
         if W and self.n_nb:
             S = self._ray_map()
             ray_dev = cp.reshape(S @ z[N] - par["ray_hat"], (W, 3), order="C")
             cons["(15.a)"] = [cp.norm(ray_dev, 2, axis=1) <= par["mu_ray"] + s("(15.a)")]
-            cons["(15.b)"] = [par["A_15b"] @ z[N] + s("(15.b)") >= par["b_15b"]]
+            if "A_15b" in par:
+                cons["(15.b)"] = [par["A_15b"] @ z[N] + s("(15.b)") >= par["b_15b"]]
         if W and self.n_obs:
             cons["(15.c)"] = [par["A_15c"] @ z[N] + s("(15.c)") >= par["b_15c"]]
         return {label: c for label, c in cons.items() if label not in self.drop}
@@ -338,20 +345,24 @@ class LeaderProblem:
             mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
             assign(par["p_hat"], p_hat)
             assign(par["mu"], mu_ij.min(axis=0))
-            S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
-            a, b = ball_exclusion_rows(
-                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref
-            )
-            assign(par["A_f"], a[:, :N].reshape(-1, 6))
-            assign(par["b_f"], b[:, :N].reshape(-1))
-            assign(par["A_14b"], a[:, N])
-            assign(par["b_14b"], b[:, N])
+            if "A_f" in par or "A_14b" in par:
+                S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
+                a, b = ball_exclusion_rows(
+                    np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref
+                )
+                if "A_f" in par:
+                    assign(par["A_f"], a[:, :N].reshape(-1, 6))
+                    assign(par["b_f"], b[:, :N].reshape(-1))
+                if "A_14b" in par:
+                    assign(par["A_14b"], a[:, N])
+                    assign(par["b_14b"], b[:, N])
             if W:
                 ray_i = ray_points(data.z_hat[N], self.ray_t)  # (W, 3)
                 ray_j = ray_points(data.z_hat_nb[:, N], self.ray_t)  # (n_nb, W, 3)
                 mu_ray_ij = pairwise_mu(ray_i[None], ray_j, R)  # (n_nb, W)
                 assign(par["ray_hat"], ray_i.reshape(-1))
                 assign(par["mu_ray"], mu_ray_ij.min(axis=0))
+            if W and "A_15b" in par:
                 S_t = self._ray_map().reshape(W, 3, 6)
                 a, b = ball_exclusion_rows(
                     np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,

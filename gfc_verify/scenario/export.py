@@ -134,6 +134,8 @@ def export_toml(scenario: Scenario) -> str:
               f"collision_set = {_string(c.collision_set)}",
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
               f"fallback = {_string(c.fallback)}"]
+    if c.prune != "off":  # absent reads back as "off"
+        lines.append(f"prune = {_string(c.prune)}")
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 

@@ -25,6 +25,7 @@ from gfc_verify.scenario.schema import (
     FALLBACKS,
     INITIAL_PLAN_RULES,
     LIMITS,
+    PRUNE_RULES,
     ROLES,
     SCHEMA_VERSION,
     STRATEGIES,
@@ -61,7 +62,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback"),
+         "fallback", "prune"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -569,6 +570,7 @@ def _controller(value: object) -> ControllerSpec:
         ),
         drop=_drop(table.get("drop", [])),
         fallback=_string(table.get("fallback", "shifted"), "controller.fallback", FALLBACKS),
+        prune=_string(table.get("prune", "off"), "controller.prune", PRUNE_RULES),
     )
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "STRATEGIES",
     "COLLISION_SETS",
     "FALLBACKS",
+    "PRUNE_RULES",
     "DROPPABLE_FAMILIES",
     "LIMITS",
     "Limits",
@@ -67,6 +68,13 @@ COLLISION_SETS = ("paper", "communication")
 #: constraint violation (slack per family) with the dynamics kept exact.
 FALLBACKS = ("shifted", "elastic")
 
+#: Neighbour pruning of Problems 2/4/5 (``gfc_verify.pruning``, ``proofs/pruning.md``):
+#: "off" (default) solves every collision row; "implied" leaves out the
+#: collision half-planes (22.f)/(14.b)/(15.b), which the compatibility cones
+#: (22.e)/(14.a)/(15.a) imply, so the same plans are found with rows that no
+#: longer grow with the number of neighbours.
+PRUNE_RULES = ("off", "implied")
+
 #: Constraint families a diagnosis run may drop (``controller.drop``); the
 #: definitional (22.a)-(22.b) cannot be dropped.
 DROPPABLE_FAMILIES = (
@@ -91,7 +99,7 @@ class Limits:
     steps: int = 10_000  # simulation.steps, and --steps
     horizon: int = 50  # controller.N and controller.N_f
     vo_steps: int = 100  # controller.vo_steps
-    agents: int = 50  # [[agents]] tables
+    agents: int = 200  # [[agents]] tables (gfc_verify.scenario.generate: up to 100)
     obstacles: int = 50  # [[obstacles]] tables
     segments: int = 100  # [[reference.segments]] tables
     position: float = 1e5  # m: |coordinates| of z0, offsets, z_r, obstacle axes and heights
@@ -142,6 +150,7 @@ class ControllerSpec:
     collision_set: str = "paper"  # see COLLISION_SETS
     drop: tuple[str, ...] = ()  # constraint families removed (diagnosis runs only)
     fallback: str = "shifted"  # see FALLBACKS
+    prune: str = "off"  # see PRUNE_RULES
 
     @property
     def follower_horizon(self) -> int:
