@@ -157,6 +157,9 @@ class StepContext:
     z_hist: np.ndarray  # (K+1, n, 6), rows 0..k valid
     u_hist: np.ndarray  # (K, n, 3), rows 0..k-1 valid
     index: dict[int, int]
+    # Every obstacle's axis and axis velocity at t = Ts * (0, 1, ...), evaluated once
+    # per run (not once per agent and step): (n_obs, T, 2) each, or None.
+    obstacle_track: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass
@@ -256,6 +259,12 @@ class LeaderLaw:
         t = Ts * np.arange(k, k + N + 1)
         n_obs = len(self.obstacles)
         z_ref, u_ref = self.reference(ctx)
+        if n_obs and ctx.obstacle_track is not None:  # self.obstacles is scenario.obstacles
+            centre, velocity = ctx.obstacle_track
+            obs_centre, obs_velocity = centre[:, k : k + N + 1], velocity[:, k + N]
+        else:
+            obs_centre = np.array([o.centre(t) for o in self.obstacles]).reshape(n_obs, N + 1, 2)
+            obs_velocity = np.array([o.velocity(t[-1]) for o in self.obstacles]).reshape(n_obs, 2)
         return LeaderData(
             z0=z_k.copy(),
             z_ref=z_ref,
@@ -264,8 +273,8 @@ class LeaderLaw:
             z_hat_nb=np.array(
                 [assumed_view(self.model, ctx.assumed[j], N) for j in self.neighbours]
             ).reshape(-1, N + 1, 6),
-            obs_centre=np.array([o.centre(t) for o in self.obstacles]).reshape(n_obs, N + 1, 2),
-            obs_velocity=np.array([o.velocity(t[-1]) for o in self.obstacles]).reshape(n_obs, 2),
+            obs_centre=obs_centre.copy(),
+            obs_velocity=obs_velocity.copy(),
         )
 
     def stage_cost_0(self, data: LeaderData, du0: np.ndarray, dz0: np.ndarray) -> float:
@@ -502,8 +511,11 @@ def simulate(
 
     # k = 0: the hold plan is the assumed trajectory everyone exchanges.
     assumed = {i: hold_plan(model, z[0, index[i]], laws[i].horizon) for i in ids}
+    t_all = model.Ts * np.arange(K + Nmax + 1)
+    track = (np.array([o.centre(t_all) for o in scenario.obstacles]).reshape(-1, t_all.size, 2),
+             np.array([o.velocity(t_all) for o in scenario.obstacles]).reshape(-1, t_all.size, 2))
     for k in range(K):
-        ctx = StepContext(k, {i: assumed[i][1] for i in ids}, z_r, u_r, z, u, index)
+        ctx = StepContext(k, {i: assumed[i][1] for i in ids}, z_r, u_r, z, u, index, track)
         solve = k > 0 or c.initial_plan == "solve"
         for i in order:
             a, law, N = index[i], laws[i], laws[i].horizon
