@@ -80,6 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("name")
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
     export.add_argument("name")
+    gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
+                            "as a scenario file on stdout")
+    gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
+    gen.add_argument("--steps", type=int, default=100, help="simulation.steps (default 100)")
+    gen.add_argument("--strategy", choices=("member", "group"), default="member")
+    gen.add_argument("--prune", choices=("implied", "off"), default="implied",
+                     help="controller.prune (proofs/pruning.md; default implied)")
 
     from gfc_verify.bench import add_bench_parser
     from gfc_verify.compare import add_compare_parser
@@ -213,6 +220,16 @@ def _scenarios(args) -> int:
     if args.action == "show":
         # The preset exactly as shipped, with its comments citing the paper.
         sys.stdout.write(preset_text(args.name))
+        return 0
+    if args.action == "generate":
+        from gfc_verify.scenario import ScenarioError
+        from gfc_verify.scenario.generate import swarm_toml
+        from gfc_verify.scenario.schema import LIMITS
+
+        if not 1 <= args.uavs <= LIMITS.agents:
+            raise ScenarioError(None, "--uavs", f"must be 1..{LIMITS.agents}, got {args.uavs}")
+        sys.stdout.write(swarm_toml(args.uavs, steps=args.steps, strategy=args.strategy,
+                                    prune=args.prune))
         return 0
     from gfc_verify.scenario import export_toml, load_preset
     from gfc_verify.scenario.comments import merge_comments

@@ -200,11 +200,9 @@ class LeaderLaw:
         self.offset_z = np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
         self.obstacles = () if self._obstacle_free(scenario) else scenario.obstacles
         self.extra_radius = self._extra_radius(scenario)
-        self._scenario, self._problem = scenario, None
+        self._scenario, self._problem, self._step_problem = scenario, None, None
         self.pruned = tuple(f for f in prunable_families(c.prune, c.drop)
                             if self.neighbours and self._family_rows(f))
-        self.step_problem = (self._build_problem(scenario, self.pruned) if self.pruned
-                             else self.problem)
         self.pruned_rows = sum(self._family_rows(f) for f in self.pruned)
         self.terminal = self._build_terminal(scenario)
 
@@ -214,6 +212,15 @@ class LeaderLaw:
         if self._problem is None:
             self._problem = self._build_problem(self._scenario)
         return self._problem
+
+    @property
+    def step_problem(self) -> LeaderProblem:
+        """The problem solved each step: ``problem`` less the pruned rows, built on first use."""
+        if not self.pruned:
+            return self.problem
+        if self._step_problem is None:
+            self._step_problem = self._build_problem(self._scenario, self.pruned)
+        return self._step_problem
 
     def _family_rows(self, family: str) -> int:
         per = {"(22.f)": self.horizon, "(14.b)": 1, "(15.b)": self.c.vo_steps}[family]

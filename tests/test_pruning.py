@@ -166,3 +166,16 @@ def test_the_pruned_problem_is_dpp_and_has_no_row_per_neighbour():
     assert law.step_problem.problem.is_dcp(dpp=True)
     assert not set(COLLISION_FAMILIES) & set(law.step_problem.constraints)
     assert set(COLLISION_FAMILIES) <= set(law.problem.constraints)
+
+
+def test_collision_safety_still_checks_every_pair_of_a_pruned_run():
+    from gfc_verify.claims.theorem1 import collision_safety
+
+    scenario = load_preset("paper-4.2-member", [PRUNE])
+    trace = simulate(scenario, steps=2)
+    n = len(trace.agent_ids)
+    res = collision_safety(trace, scenario.controller.R, agent_ids=trace.agent_ids,
+                           against=trace.agent_ids)
+    assert res.n_checked == (trace.n_steps + 1) * n * (n - 1) // 2
+    # far more pairs than any agent's collision set (whose rows the solve left out)
+    assert n * (n - 1) // 2 > sum(len(v) for v in trace.neighbours.values()) // 2

@@ -97,7 +97,9 @@ def test_the_presets_and_the_widest_scenario_space_are_well_inside_the_limits():
         s = load_preset(name)
         assert s.simulation.steps * 10 <= LIMITS.steps
         assert s.controller.N * 5 <= LIMITS.horizon and s.controller.vo_steps * 5 <= LIMITS.vo_steps
-        assert len(s.agents) * 4 <= LIMITS.agents and len(s.obstacles) * 4 <= LIMITS.obstacles
+        # the generated swarms (gfc_verify.scenario.generate) go up to 100 UAVs: half the cap
+        room = 2 if name.startswith("swarm-") else 4
+        assert len(s.agents) * room <= LIMITS.agents and len(s.obstacles) * 4 <= LIMITS.obstacles
         assert np.abs(s.controller.P_matrix).max() * 100 <= LIMITS.weight
     assert _SPECS["steps"].limits[1] * 10 <= LIMITS.steps
     assert _SPECS["horizon"].limits[1] * 2 <= LIMITS.horizon

@@ -81,6 +81,7 @@ def grouped_swarm(
     obstacle_gap: float = 20.0,
     behind: float = 10.0,
     speed: float = 3.0,
+    moving: bool = False,
 ) -> Scenario:
     """A validated grouped swarm of ``n_uavs`` UAVs (see the module docstring).
 
@@ -104,6 +105,8 @@ def grouped_swarm(
         Threat radius r_s and spacing along x of the obstacles, m.
     behind, speed : float
         Start distance behind the slots (m) and reference speed (m/s).
+    moving : bool
+        Start the reference and every UAV at ``speed`` along x (default: at rest).
 
     Returns
     -------
@@ -117,13 +120,14 @@ def grouped_swarm(
     columns = max(1, min(columns, n_groups))
     lattice = _lattice(n_groups, columns, pitch)
     z_r0 = np.array([behind, 0.0, 3.0])
+    v0 = (float(speed) if moving else 0.0, 0.0, 0.0)
     agents: list[AgentSpec] = []
     formation: set[tuple[int, int]] = set()
     members: dict[int, list[int]] = {}
     next_id = n_groups + 1
     for m, (_, _, d_mr) in enumerate(lattice, start=1):
         start = d_mr  # the reference starts `behind` ahead of the origin
-        agents.append(AgentSpec(m, "leader", m, tuple(start.tolist()) + (0.0,) * 3,
+        agents.append(AgentSpec(m, "leader", m, tuple(start.tolist()) + v0,
                                 tuple(d_mr.tolist())))
         members[m] = [m]
     remaining = n_uavs - n_groups
@@ -132,7 +136,7 @@ def grouped_swarm(
         for dx, dy in _DIAMOND[: min(group_size - 1, remaining)]:
             offset = np.array([dx * slot, dy * slot, 0.0])
             agents.append(AgentSpec(next_id, "follower", m,
-                                    tuple((d_mr + offset).tolist()) + (0.0,) * 3,
+                                    tuple((d_mr + offset).tolist()) + v0,
                                     tuple(offset.tolist())))
             members[m].append(next_id)
             next_id += 1
@@ -176,7 +180,7 @@ def grouped_swarm(
         ),
         agents=tuple(agents),
         topology=TopologySpec(tuple(sorted(communication)), tuple(sorted(formation))),
-        reference=ReferenceSpec("input", tuple(z_r0.tolist()) + (0.0,) * 3,
+        reference=ReferenceSpec("input", tuple(z_r0.tolist()) + v0,
                                 (ReferenceSegment((Expr(repr(float(speed))), Expr("0"),
                                                    Expr("0"))),)),
         obstacles=tuple(obs),
