@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_swarm.py [--sizes 20 50 100] [--steps 12] [--out benchmarks/swarm]
+                                     [--dense]
 
 For each size n (``gfc_verify.scenario.generate.grouped_swarm``) and each
 ``controller.prune`` rule it simulates ``--steps`` steps and times every step
@@ -13,12 +14,15 @@ solve, which includes CVXPY's compilation.  The per-step figure is the median
 of steps 2.. (solves only).  Writes ``swarm.json``, ``swarm.md`` and
 ``swarm.png`` into ``--out`` and prints the table.  Interleaves the rules per
 size, so a change in machine load hits both alike; the load average is
-recorded.
+recorded.  ``--dense`` replaces the generator's local topology by the complete
+collision graph (complete communication, ``collision_set = "communication"``:
+every UAV avoids every other), where the unpruned problem grows with n.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -29,10 +33,18 @@ import numpy as np
 
 from gfc_verify.dmpc import simulate
 from gfc_verify.scenario.generate import grouped_swarm
+from gfc_verify.scenario.schema import TopologySpec
 
 
-def time_run(n: int, steps: int, prune: str) -> dict:
+def time_run(n: int, steps: int, prune: str, dense: bool = False) -> dict:
     scenario = grouped_swarm(n, steps=steps, prune=prune)
+    if dense:
+        ids = scenario.agent_ids
+        scenario = dataclasses.replace(
+            scenario,
+            topology=TopologySpec(tuple((a, b) for a in ids for b in ids if a < b),
+                                  scenario.topology.neighbours_edges),
+            controller=dataclasses.replace(scenario.controller, collision_set="communication"))
     cpu, wall = [time.process_time()], [time.perf_counter()]
 
     def tick(_k: int) -> None:
@@ -45,7 +57,7 @@ def time_run(n: int, steps: int, prune: str) -> dict:
     dc, dw = np.diff(cpu), np.diff(wall)
     statuses, counts = np.unique(trace.status, return_counts=True)
     return {
-        "n": n, "prune": prune, "steps": steps,
+        "n": n, "prune": prune, "steps": steps, "dense": dense,
         "first_solve_step_cpu_s": float(dc[1]),
         "step_cpu_s": float(np.median(dc[2:])), "step_wall_s": float(np.median(dw[2:])),
         "cpu_per_agent_step_ms": 1e3 * float(np.median(dc[2:])) / n,
@@ -61,13 +73,14 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--steps", type=int, default=12)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/swarm"))
+    ap.add_argument("--dense", action="store_true", help="complete collision graph")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     load = [os.getloadavg()[0]]
     for n in args.sizes:
         for prune in ("off", "implied"):
-            rows.append(time_run(n, args.steps, prune))
+            rows.append(time_run(n, args.steps, prune, args.dense))
             r = rows[-1]
             print(f"n={n:4d} prune={prune:8s} step {r['step_cpu_s'] * 1e3:8.1f} ms CPU "
                   f"({r['cpu_per_agent_step_ms']:.2f} ms/agent), first-solve step "
@@ -99,7 +112,8 @@ def main() -> None:
                 label=f"prune = {prune}")
     ax.set_xlabel("UAVs")
     ax.set_ylabel("CPU per closed-loop step (ms)")
-    ax.set_title("Grouped swarms: cost per step")
+    ax.set_title("Grouped swarms" + (", complete collision graph" if args.dense else "")
+                 + ": cost per step")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -359,8 +359,8 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
         ]
         handles += _fallback_handle(trace)
         handles += _obstacle_handles(trace, scenario)
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
-                  borderaxespad=0.0)
+        ax.legend(handles=_capped(handles, len(handles) - len(trace.agent_ids)),
+                  loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
@@ -434,7 +434,8 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
         handles += _fallback_handle(trace)
         if scenario.obstacles:
             handles.append(Patch(facecolor=_OBSTACLE_FILL, alpha=0.5, label="obstacle $r_s$"))
-        fig.legend(handles=handles, loc="outside lower center", ncols=5)
+        fig.legend(handles=_capped(handles, len(handles) - len(trace.agent_ids)),
+                   loc="outside lower center", ncols=5)
         _title(fig, "Three-dimensional trajectories (Fig. 2a)", scenario, modified,
                title_suffix, trace.overrides)
     return fig
@@ -459,13 +460,28 @@ def _plain_log_axis(ax: Axes) -> None:
     ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
 
 
-def _side_legend(ax: Axes, handles=None, **kwargs) -> None:
+#: Legend entries drawn at most; a swarm's per-UAV entries beyond it become one
+#: "... and n more" line, so the legend stays on the page (swarm-100).
+_MAX_LEGEND_ENTRIES = 24
+
+
+def _capped(handles: list, tail: int = 0) -> list:
+    """At most :data:`_MAX_LEGEND_ENTRIES` entries: the first ones, a count of those left
+    out, and the last ``tail`` (the entries that explain the symbols)."""
+    if len(handles) <= _MAX_LEGEND_ENTRIES:
+        return handles
+    keep = max(_MAX_LEGEND_ENTRIES - 1 - tail, 1)
+    left_out = len(handles) - tail - keep
+    return [*handles[:keep], Line2D([], [], color="none", label=f"... and {left_out} more"),
+            *handles[len(handles) - tail:]]
+
+
+def _side_legend(ax: Axes, handles=None, tail: int = 0, **kwargs) -> None:
     opts = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
     opts.update(kwargs)
     if handles is None:
-        ax.legend(**opts)
-    else:
-        ax.legend(handles=handles, **opts)
+        handles = ax.get_legend_handles_labels()[0]
+    ax.legend(handles=_capped(list(handles), tail), **opts)
 
 
 def _no_obstacles(ax: Axes) -> None:
@@ -676,7 +692,7 @@ def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
         ax_e.set_ylabel(r"$\eta^*(k)$")
         ax_e.set_title(r"(a) $\eta_i^*(k)$, eq. (21), and $\eta_\Sigma^*(k)$", loc="left")
         # At most six rows, so the legend stays beside its own panel.
-        _side_legend(ax_e, ncols=-(-(eta.shape[1] + 2) // 6))
+        _side_legend(ax_e, tail=2, ncols=-(-min(eta.shape[1] + 2, _MAX_LEGEND_ENTRIES) // 6))
 
         ax_j.plot(t, cost_sum, color=_colour(0), lw=1.8, label=r"$J_\Sigma^*(k)$")
         finite = cost_sum[np.isfinite(cost_sum)]
