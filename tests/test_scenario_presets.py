@@ -34,7 +34,8 @@ OFFSETS = [(-20, 30, 0), (-10, 20, 0), (-20, 10, 0), (0, 0, 0), (-20, -10, 0), (
 
 
 def test_paper_presets_are_listed():
-    assert list_presets() == ("paper-4.1", PAPER, "paper-4.2-group", "paper-4.2-member")
+    assert list_presets() == ("paper-4.1", PAPER, "paper-4.2-group", "paper-4.2-member",
+                              "swarm-100", "swarm-20", "swarm-50")  # swarms: scenario.generate
 
 
 @pytest.mark.parametrize("name", list_presets())
