@@ -179,3 +179,18 @@ def test_collision_safety_still_checks_every_pair_of_a_pruned_run():
     assert res.n_checked == (trace.n_steps + 1) * n * (n - 1) // 2
     # far more pairs than any agent's collision set (whose rows the solve left out)
     assert n * (n - 1) // 2 > sum(len(v) for v in trace.neighbours.values()) // 2
+
+
+def test_a_failed_pruned_solve_is_repeated_and_diagnosed_on_the_full_problem():
+    scenario = load_preset("paper-4.2-member", [PRUNE])
+    trace = simulate(scenario, steps=2)
+    law = make_law(scenario, build_model(scenario), 1)
+    data = trace.problem_data(1, 1)
+    # a neighbour's assumed positions on top of the leader's own: mu < 0, (22.e) empty
+    nb = data.z_hat_nb.copy()
+    nb[0, :, 0:3] = data.z_hat[:, 0:3] + 0.1
+    bad = dataclasses.replace(data, z_hat_nb=nb)
+    res = law.step(bad, trace.plan(0, 1), np.zeros(3), True)
+    assert res.status.startswith("infeasible") and res.fallback
+    assert res.pruned_rows == 0  # the recorded status is the full problem's
+    assert set(COLLISION_FAMILIES) <= set(res.diagnosis)  # the elastic re-solve saw every row
