@@ -101,6 +101,10 @@ class Trace:
     p1_margin : (K, n)        agreement of the Problem 1 / 3 solve with the closed form
                               (``problems.p1_terminal_leader.check_margin``; < 0: they
                               disagree); NaN where not solved; empty in older traces
+    pruning : dict[str, ndarray]  neighbour pruning (``gfc_verify.pruning``): rows (K,n) =
+                              collision rows left out of the problem solved (0: none),
+                              binding (K,n) = neighbours that could bind within the horizon
+                              (Lemma 2 of proofs/pruning.md); empty in older traces
     """
 
     scenario_toml: str
@@ -132,6 +136,7 @@ class Trace:
     solve_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     solve_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     p1_margin: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    pruning: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def n_steps(self) -> int:
@@ -185,6 +190,7 @@ class Trace:
         }
         arrays.update({f"data/{k}": v for k, v in self.data.items()})
         arrays.update({f"compat/{k}": v for k, v in self.compat.items()})
+        arrays.update({f"pruning/{k}": v for k, v in self.pruning.items()})
         meta = {
             "format": TRACE_FORMAT_VERSION,
             "scenario_toml": self.scenario_toml,
@@ -211,6 +217,7 @@ class Trace:
             arrays = {k: npz[k] for k in npz.files if k != "meta"}
         data = {k[5:]: v for k, v in arrays.items() if k.startswith("data/")}
         compat = {k[7:]: v for k, v in arrays.items() if k.startswith("compat/")}
+        pruning = {k[8:]: v for k, v in arrays.items() if k.startswith("pruning/")}
         plain = {k: v for k, v in arrays.items() if "/" not in k}
         return cls(
             scenario_toml=meta["scenario_toml"],
@@ -218,6 +225,7 @@ class Trace:
             neighbours={int(k): tuple(v) for k, v in meta["neighbours"].items()},
             data=data,
             compat=compat,
+            pruning=pruning,
             diagnoses=tuple(Diagnosis(**d) for d in meta["diagnoses"]),
             **plain,
         )

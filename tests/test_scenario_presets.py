@@ -35,7 +35,7 @@ OFFSETS = [(-20, 30, 0), (-10, 20, 0), (-20, 10, 0), (0, 0, 0), (-20, -10, 0), (
 
 def test_paper_presets_are_listed():
     assert list_presets() == ("paper-4.1", "paper-4.1-followers", PAPER, "paper-4.2-group",
-                              "paper-4.2-member")
+                              "paper-4.2-member", "swarm-100", "swarm-20", "swarm-50")
 
 
 @pytest.mark.parametrize("name", list_presets())

@@ -135,6 +135,8 @@ def export_toml(scenario: Scenario) -> str:
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
               f"fallback = {_string(c.fallback)}",
               f"terminal_eta = {_string(c.terminal_eta)}"]
+    if c.prune != "off":  # absent reads back as "off"
+        lines.append(f"prune = {_string(c.prune)}")
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 

@@ -25,6 +25,7 @@ from gfc_verify.scenario.schema import (
     FALLBACKS,
     INITIAL_PLAN_RULES,
     LIMITS,
+    PRUNE_RULES,
     ROLES,
     SCHEMA_VERSION,
     STRATEGIES,
@@ -62,7 +63,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback", "terminal_eta"),
+         "fallback", "terminal_eta", "prune"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -572,6 +573,7 @@ def _controller(value: object) -> ControllerSpec:
         fallback=_string(table.get("fallback", "shifted"), "controller.fallback", FALLBACKS),
         terminal_eta=_string(table.get("terminal_eta", "closed_form"), "controller.terminal_eta",
                              TERMINAL_ETA_RULES),
+        prune=_string(table.get("prune", "off"), "controller.prune", PRUNE_RULES),
     )
 
 
