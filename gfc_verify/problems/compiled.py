@@ -1,4 +1,4 @@
-"""The compiled solve path: CVXPY's parametric conic data applied in numpy, solved by Clarabel.
+"""The compiled solve paths: CVXPY's parametric conic data applied in numpy, solved directly.
 
 CVXPY compiles a DPP problem into an affine map from the stacked parameter
 vector ``theta`` (with a trailing 1 for constants) to the conic data
@@ -6,15 +6,33 @@ vector ``theta`` (with a trailing 1 for constants) to the conic data
 ``data["param_prob"]``).  Re-solving through ``Problem.solve`` re-enters the
 reduction chain, validates parameters, rebuilds the scipy matrices, inverts
 the chain and unpacks the duals on every call; for the small problems of this
-package that is most of the time.  :class:`CompiledProblem` keeps only the
-map: each solve is three sparse mat-vecs into arrays of a fixed sparsity
-pattern, one Clarabel call, and a slice of the primal vector per variable.
+package that is most of the time.  :class:`ConicMap` keeps only the map:
+each solve is three sparse mat-vecs into arrays of a fixed sparsity pattern,
+one solver call, and a slice of the primal vector per variable.
+
+Three solvers use the map (:data:`SOLVERS`):
+
+``"compiled"``
+    Clarabel on CVXPY's conic data as it is.
+``"condensed"``
+    Clarabel on the condensed form of :mod:`gfc_verify.problems.condensed`:
+    the equality constraints (dynamics, initial state) and CVXPY's epigraph
+    variables eliminated, a problem in the inputs only; the full primal is
+    recovered and the gap and residual are those of the original problem.
+``"condensed-qoco"``
+    QOCO on the same condensed form (``pip install 'gfc_verify[fast]'``),
+    Clarabel on it where QOCO stops without a solution (QOCO detects no
+    infeasibility, so the status comes from Clarabel).
 
 The CVXPY model stays the single source of truth: the map *is* CVXPY's
 compilation of it, and the results are written back into the model so that
 ``problem.status``, ``problem.value``, ``variable.value`` and
 ``expression.value`` read as after ``problem.solve``.  Constraint duals are
 not written back (no module of gfc_verify reads them).
+
+The map depends only on the problem's structure, so structurally identical
+problems (identical agents, identical scenarios across hunt examples) share
+one: :mod:`gfc_verify.problems.compile_cache` keys it by structure.
 """
 
 from __future__ import annotations
@@ -33,22 +51,39 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
 
 from gfc_verify.tolerances import active_settings
 
-__all__ = ["CompiledProblem", "compiled", "raw_data", "clarabel_settings"]
+__all__ = [
+    "SOLVERS",
+    "ConicMap",
+    "CompiledProblem",
+    "compiled",
+    "raw_data",
+    "clarabel_settings",
+]
+
+#: Solvers of :meth:`CompiledProblem.solve` (see the module docstring).
+SOLVERS = ("compiled", "condensed", "condensed-qoco")
 
 #: Attribute under which the compiled form is cached on the ``cvxpy.Problem``.
 _CACHE_ATTR = "_gfc_compiled"
 
 
-def clarabel_settings() -> clarabel.DefaultSettings:
+def clarabel_settings(settings: dict | None = None) -> clarabel.DefaultSettings:
     """Clarabel settings equal to what CVXPY passes for ``**SOLVER_SETTINGS``.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        Solver options; :func:`~gfc_verify.tolerances.active_settings` when None.
 
     Returns
     -------
     clarabel.DefaultSettings
-        Quiet, with :data:`~gfc_verify.tolerances.SOLVER_SETTINGS` applied
-        by CVXPY's own option parser, so both paths ask for the same thing.
+        Quiet, with the settings applied by CVXPY's own option parser, so
+        every path asks for the same thing.
     """
-    return CLARABEL.parse_solver_opts(False, dict(active_settings()))
+    return CLARABEL.parse_solver_opts(
+        False, dict(active_settings() if settings is None else settings)
+    )
 
 
 def _fixed_pattern(reduced, n_cols: int, upper: bool = False):
@@ -91,8 +126,12 @@ def _fixed_pattern(reduced, n_cols: int, upper: bool = False):
     return reduced.reduced_mat.tocsr(), take, head, last
 
 
-class CompiledProblem:
-    """One ``cvxpy.Problem`` compiled once into CVXPY's affine map and solved with Clarabel.
+class ConicMap:
+    """CVXPY's compilation of one problem structure: parameters -> Clarabel's conic data.
+
+    Parameters and variables are referred to by their position in
+    ``problem.parameters()`` / ``problem.variables()``, so the map applies
+    to every structurally identical problem (:func:`bind` checks shapes).
 
     Parameters
     ----------
@@ -109,46 +148,47 @@ class CompiledProblem:
     """
 
     def __init__(self, problem: cp.Problem) -> None:
-        self.problem = problem
         data, chain, inverse_data = problem.get_problem_data(cp.CLARABEL, solver_opts=None)
         prog = data[cps.PARAM_PROB]
-        own = {p.id: p for p in problem.parameters()}
-        self._params = []
+        position = {p.id: i for i, p in enumerate(problem.parameters())}
+        self.param_layout = []  # (position, column, size)
         for pid, col in prog.param_id_to_col.items():
             if pid == CONSTANT_ID:
                 continue
-            if pid not in own:
+            if pid not in position:
                 raise NotImplementedError(
                     "the compiled path needs CVXPY's parameters to be the problem's own"
                 )
-            self._params.append((own[pid], col, prog.param_id_to_size[pid]))
-        self._theta = np.zeros(prog.total_param_size + 1)
-        # CVXPY's constant column holds the 1 of the affine map.
-        self._theta[prog.param_id_to_col[CONSTANT_ID]] = 1.0
+            self.param_layout.append((position[pid], col, prog.param_id_to_size[pid]))
+        self.param_shapes = tuple(p.shape for p in problem.parameters())
+        self.n_theta = int(prog.total_param_size + 1)
+        self.constant_col = int(prog.param_id_to_col[CONSTANT_ID])
         self.n = int(prog.x.size)
-        self._q = sp.csr_array(prog.q)
+        self.q_tensor = sp.csr_array(prog.q)
 
-        self._A, self._A_take, A_pattern, b_part = _fixed_pattern(prog.reduced_A, self.n)
-        self.m = int(prog.reduced_A.problem_data_index[2][0])
-        self._b_pos, self._b_rows = b_part if b_part is not None else (np.zeros(0, int),) * 2
-        self._A_pattern = A_pattern
-        if prog.P is not None:
-            self._P, self._P_take, P_pattern, _ = _fixed_pattern(prog.reduced_P, self.n, True)
-        else:
-            self._P, self._P_take, P_pattern = None, np.zeros(0, dtype=int), None
-        self._P_pattern = (
-            P_pattern if P_pattern is not None else sp.csc_array((self.n, self.n))
+        self.A_tensor, self.A_take, self.A_pattern, b_part = _fixed_pattern(
+            prog.reduced_A, self.n
         )
-        self.cones = dims_to_solver_cones(data[CLARABEL.DIMS])
-        self._variables = self._variable_map(problem, chain, inverse_data, prog)
-        self._solver: clarabel.DefaultSolver | None = None
-        self.last_gap = float("nan")
-        self.last_residual = float("nan")
-        self._settings = clarabel_settings()  # parsed once; Clarabel copies it
+        self.m = int(prog.reduced_A.problem_data_index[2][0])
+        self.A_index = prog.reduced_A.problem_data_index  # (rows, indptr, shape) of [A b]
+        self.P_index = prog.reduced_P.problem_data_index if prog.P is not None else None
+        self.b_pos, self.b_rows = b_part if b_part is not None else (np.zeros(0, int),) * 2
+        if prog.P is not None:
+            self.P_tensor, self.P_take, P_pattern, _ = _fixed_pattern(prog.reduced_P, self.n, True)
+        else:
+            self.P_tensor, self.P_take, P_pattern = None, np.zeros(0, dtype=int), None
+        self.P_pattern = P_pattern if P_pattern is not None else sp.csc_array((self.n, self.n))
+        self.dims = data[CLARABEL.DIMS]
+        self.cones = dims_to_solver_cones(self.dims)
+        self.variable_layout, self.variable_shapes = self._variable_layout(
+            problem, chain, inverse_data, prog
+        )
+        self._condensation = None  # built on first use (condensed.condense)
+        self._condensed_tried = False
 
     @staticmethod
-    def _variable_map(problem, chain, inverse_data, prog) -> list:
-        """(variable, column, project) for every variable of ``problem``.
+    def _variable_layout(problem, chain, inverse_data, prog) -> tuple[list, tuple]:
+        """(position, column, size, project) for every variable of ``problem``.
 
         CvxAttr2Constr replaces a variable with attributes (``nonneg=True``)
         by a plain one and projects the value back on inversion; the same
@@ -158,18 +198,26 @@ class CompiledProblem:
         for reduction, inv in zip(chain.reductions, inverse_data, strict=True):
             if isinstance(reduction, CvxAttr2Constr) and inv:
                 renamed = {vid: new.id for vid, new in inv[0].items()}
-        out = []
-        for v in problem.variables():
+        out, shapes = [], []
+        for i, v in enumerate(problem.variables()):
             if v.attributes["diag"] or v.attributes["sparsity"] or v.attributes["symmetric"]:
                 raise NotImplementedError(f"variable {v.name()}: structured attributes")
             col = prog.var_id_to_col[renamed.get(v.id, v.id)]
             project = any(bool(val) for key, val in v.attributes.items() if key != "bounds")
-            out.append((v, col, project))
-        return out
+            out.append((i, col, v.size, project))
+            shapes.append(v.shape)
+        return out, tuple(shapes)
 
-    # ------------------------------------------------------------ conic data
-    def conic_data(self) -> tuple:
-        """The Clarabel data for the current parameter values.
+    def theta(self, params: list) -> np.ndarray:
+        """The stacked parameter vector of ``params`` (a problem's, in position order)."""
+        theta = np.zeros(self.n_theta)
+        theta[self.constant_col] = 1.0  # CVXPY's constant column holds the 1 of the map
+        for pos, col, size in self.param_layout:
+            theta[col : col + size] = np.ravel(params[pos].value, order="F")
+        return theta
+
+    def conic_data(self, theta: np.ndarray) -> tuple:
+        """Clarabel's data at ``theta``.
 
         Returns
         -------
@@ -179,39 +227,112 @@ class CompiledProblem:
             sign ``A x + s = b``), the linear cost, the constant cost offset
             and the right-hand side.
         """
-        theta = self._theta
-        for param, col, size in self._params:
-            theta[col : col + size] = np.ravel(param.value, order="F")
-        q_full = self._q @ theta
-        a_vals = self._A @ theta
+        q_full = self.q_tensor @ theta
+        a_vals = self.A_tensor @ theta
         b = np.zeros(self.m)
-        b[self._b_rows] = a_vals[self._b_pos]
+        b[self.b_rows] = a_vals[self.b_pos]
         # CVXPY stores A x + b in K; Clarabel wants b - A x in K, hence -A.
-        A_data = -a_vals[self._A_take]
-        P_data = (self._P @ theta)[self._P_take] if self._P is not None else np.zeros(0)
+        A_data = -a_vals[self.A_take]
+        P_data = (self.P_tensor @ theta)[self.P_take] if self.P_tensor is not None \
+            else np.zeros(0)
         return P_data, q_full[: self.n], float(q_full[self.n]), A_data, b
 
     def matrices(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple:
         """scipy CSC matrices P (upper triangle) and A from :meth:`conic_data` values."""
-        P = self._P_pattern.copy()
+        P = self.P_pattern.copy()
         P.data = P_data.copy() if P.nnz else P.data
-        A = self._A_pattern.copy()
+        A = self.A_pattern.copy()
         A.data = A_data.copy()
         return P, A
 
+    def condensation(self):
+        """The :class:`~gfc_verify.problems.condensed.Condensation` of this map, or None.
+
+        Built on first use and shared by every problem bound to the map;
+        None where the structure does not condense (see
+        :func:`~gfc_verify.problems.condensed.condense`).
+        """
+        if not self._condensed_tried:
+            from gfc_verify.problems.condensed import condense
+
+            self._condensation = condense(self)
+            self._condensed_tried = True
+        return self._condensation
+
+    def matches(self, problem: cp.Problem) -> bool:
+        """Whether ``problem``'s parameters and variables have this map's shapes, in order."""
+        return (tuple(p.shape for p in problem.parameters()) == self.param_shapes
+                and tuple(v.shape for v in problem.variables()) == self.variable_shapes)
+
+
+class CompiledProblem:
+    """One ``cvxpy.Problem`` bound to its :class:`ConicMap` and solved without CVXPY's chain.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        A DPP problem.
+    conic_map : ConicMap, optional
+        A map compiled from a structurally identical problem (the structure
+        cache's); compiled from ``problem`` when None.
+
+    Attributes
+    ----------
+    last_gap, last_residual : float
+        Accuracy of the last solve for the original problem (NaN if it
+        returned no solution): see :meth:`_record_accuracy`.
+    last_solver : str
+        The solver that decided the last status (``"clarabel"``, ``"qoco"``).
+    """
+
+    def __init__(self, problem: cp.Problem, conic_map: ConicMap | None = None) -> None:
+        self.problem = problem
+        self.map = ConicMap(problem) if conic_map is None else conic_map
+        if not self.map.matches(problem):
+            raise ValueError("the conic map was compiled for a problem of another structure")
+        self._params = problem.parameters()
+        self._variables = problem.variables()
+        self._solver: clarabel.DefaultSolver | None = None
+        self._condensed_solvers: dict = {}
+        self.last_gap = float("nan")
+        self.last_residual = float("nan")
+        self.last_solver = ""
+        # Parsed once (Clarabel copies it); the settings in force at binding time.
+        self._settings_dict = dict(active_settings())
+        self._settings = clarabel_settings(self._settings_dict)
+
+    # ------------------------------------------------------------ conic data
+    def conic_data(self) -> tuple:
+        """The Clarabel data for the current parameter values (:meth:`ConicMap.conic_data`)."""
+        return self.map.conic_data(self.map.theta(self._params))
+
+    def matrices(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple:
+        """scipy CSC matrices P (upper triangle) and A from :meth:`conic_data` values."""
+        return self.map.matrices(P_data, A_data)
+
+    @property
+    def cones(self) -> list:
+        """Clarabel's cones of the full conic data."""
+        return self.map.cones
+
     # ----------------------------------------------------------------- solve
-    def solve(self, warm_start: bool = True, settings: dict | None = None) -> str:
+    def solve(self, warm_start: bool = True, settings: dict | None = None,
+              solver: str = "compiled") -> str:
         """Solve for the current parameter values and write the result into the problem.
 
         Parameters
         ----------
         warm_start : bool, optional
-            As for ``problem.solve``: reuse the Clarabel solver through
-            ``update()`` (same sparsity pattern, so no new symbolic
+            As for ``problem.solve``: reuse the solver through its data
+            update (same sparsity pattern, so no new symbolic
             factorisation); False builds a fresh solver.
         settings : dict, optional
             Clarabel settings for this solve only (e.g. the refinement's
-            ``TIGHT_SOLVER_SETTINGS``): a fresh solver, not kept for warm starts.
+            ``TIGHT_SOLVER_SETTINGS``): a fresh Clarabel solver on the full
+            data, not kept for warm starts (``solver`` is then ignored).
+        solver : {"compiled", "condensed", "condensed-qoco"}, optional
+            See the module docstring.  A structure that does not condense
+            is solved by ``"compiled"``.
 
         Returns
         -------
@@ -220,26 +341,43 @@ class CompiledProblem:
             :attr:`CLARABEL.STATUS_MAP`); ``"solver_error"`` leaves the
             problem's previous state untouched, as CVXPY's SolverError does.
         """
-        P_data, q, d, A_data, b = self.conic_data()
-        solver = self._solver
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        self.last_gap = self.last_residual = float("nan")
+        theta = self.map.theta(self._params)
+        if settings is None and solver != "compiled":
+            cond = self.map.condensation()
+            if cond is not None:
+                from gfc_verify.problems.condensed import solve_condensed
+
+                out = solve_condensed(self, cond, theta, warm_start, solver)
+                self.last_solver = out.solver
+                if out.status in cps.ERROR:
+                    return out.status
+                if out.status in cps.SOLUTION_PRESENT:
+                    self.last_gap, self.last_residual = out.gap, out.residual
+                self._unpack(out.status, out.x)
+                return out.status
+        P_data, q, d, A_data, b = self.map.conic_data(theta)
+        clar = self._solver
         if settings is not None:
             P, A = self.matrices(P_data, A_data)
-            solver = clarabel.DefaultSolver(P, q, A, b, self.cones,
-                                            CLARABEL.parse_solver_opts(False, dict(settings)))
-        elif warm_start and solver is not None and solver.is_data_update_allowed():
-            solver.update(P=P_data, q=q, A=A_data, b=b)
+            clar = clarabel.DefaultSolver(P, q, A, b, self.map.cones,
+                                          clarabel_settings(settings))
+        elif warm_start and clar is not None and clar.is_data_update_allowed():
+            clar.update(P=P_data, q=q, A=A_data, b=b)
         else:
             P, A = self.matrices(P_data, A_data)
-            solver = clarabel.DefaultSolver(P, q, A, b, self.cones, self._settings)
-            self._solver = solver
-        result = solver.solve()
-        self.last_gap = self.last_residual = float("nan")
+            clar = clarabel.DefaultSolver(P, q, A, b, self.map.cones, self._settings)
+            self._solver = clar
+        result = clar.solve()
+        self.last_solver = "clarabel"
         status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status
         if status in cps.SOLUTION_PRESENT:
             self._record_accuracy(result, A_data, b)
-        self._unpack(status, result, d)
+        self._unpack(status, np.asarray(result.x))
         return status
 
     def _record_accuracy(self, result, A_data: np.ndarray, b: np.ndarray) -> None:
@@ -252,22 +390,22 @@ class CompiledProblem:
         the trace.
         """
         self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
-        A = self._A_pattern.copy()
+        A = self.map.A_pattern.copy()
         A.data = A_data
         r = A @ np.asarray(result.x) + np.asarray(result.s) - b
         self.last_residual = float(np.abs(r).max(initial=0.0))
 
-    def _unpack(self, status: str, result, d: float) -> None:
+    def _unpack(self, status: str, x: np.ndarray | None) -> None:
         """Write values and status as ``Problem.unpack`` does after the chain's inversion."""
         problem = self.problem
         if status in cps.SOLUTION_PRESENT:
-            x = np.asarray(result.x)
-            for v, col, project in self._variables:
-                value = x[col : col + v.size].reshape(v.shape, order="F")
+            for pos, col, size, project in self.map.variable_layout:
+                v = self._variables[pos]
+                value = x[col : col + size].reshape(v.shape, order="F")
                 v.save_value(v.project(value) if project else value)
             problem._value = problem.objective.value
         else:
-            for v, _, _ in self._variables:
+            for v in self._variables:
                 v.save_value(None)
             # CVXPY's failure_solution: +inf infeasible, -inf unbounded (minimisation).
             problem._value = np.inf if status in (cps.INFEASIBLE, cps.INFEASIBLE_INACCURATE) \
@@ -276,7 +414,11 @@ class CompiledProblem:
 
 
 def compiled(problem: cp.Problem) -> CompiledProblem:
-    """The :class:`CompiledProblem` of ``problem``, compiled on first use and cached on it.
+    """The :class:`CompiledProblem` of ``problem``, bound on first use and cached on it.
+
+    Its :class:`ConicMap` comes from the structure cache
+    (:func:`gfc_verify.problems.compile_cache.conic_map`), so a structurally
+    identical problem compiled before is not compiled again.
 
     Parameters
     ----------
@@ -288,7 +430,9 @@ def compiled(problem: cp.Problem) -> CompiledProblem:
     """
     cached = getattr(problem, _CACHE_ATTR, None)
     if cached is None:
-        cached = CompiledProblem(problem)
+        from gfc_verify.problems.compile_cache import conic_map
+
+        cached = CompiledProblem(problem, conic_map(problem))
         setattr(problem, _CACHE_ATTR, cached)
     return cached
 
@@ -304,7 +448,7 @@ def raw_data(problem: cp.Problem) -> dict:
     -------
     dict
         ``P``, ``q``, ``A``, ``b`` (scipy CSC / numpy), ``cones`` and
-        ``offset``: exactly what the compiled path hands to Clarabel.
+        ``offset``: exactly what the ``"compiled"`` solver hands to Clarabel.
     """
     comp = compiled(problem)
     P_data, q, d, A_data, b = comp.conic_data()

@@ -1,6 +1,6 @@
-"""One way to call Clarabel for every problem module: status is data, never an exception.
+"""One way to call the solver for every problem module: status is data, never an exception.
 
-Two methods solve the same CVXPY model with the same
+Four methods solve the same CVXPY model with the same
 :data:`~gfc_verify.tolerances.SOLVER_SETTINGS`:
 
 ``"dpp"``
@@ -9,9 +9,20 @@ Two methods solve the same CVXPY model with the same
 ``"compiled"``
     :mod:`gfc_verify.problems.compiled`: CVXPY's compiled affine map applied
     in numpy, Clarabel called directly.  ``tests/test_compiled.py`` shows it
-    equal to ``"dpp"``; it is the default.
+    equal to ``"dpp"``.
+``"condensed"``
+    The same map, condensed (:mod:`gfc_verify.problems.condensed`: states and
+    CVXPY's epigraph variables eliminated), solved by Clarabel.
+``"condensed-qoco"``
+    The condensed data solved by QOCO (the ``[fast]`` extra), Clarabel
+    deciding the status where QOCO returns no solution.
 
-Both methods report a ``cvxpy.error.SolverError`` and Clarabel's failure
+``tests/test_condensed.py`` shows the condensed methods equal to ``"dpp"``
+to the solver's tolerance.  :data:`DEFAULT_METHOD` is ``"condensed-qoco"``
+where QOCO is installed and ``"condensed"`` otherwise (measured in
+``gfc-verify bench``; see benchmarks/README.md).
+
+Every method reports a ``cvxpy.error.SolverError`` and Clarabel's failure
 statuses as ``"solver_error"`` (tests/test_p1_terminal_leader.py forces both
 through ``clarabel.DefaultSolver``, the call the two methods share).
 """
@@ -24,6 +35,7 @@ import warnings
 import cvxpy as cp
 
 from gfc_verify.problems.compiled import compiled
+from gfc_verify.problems.condensed import qoco_available
 from gfc_verify.tolerances import active_settings
 
 __all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
@@ -32,10 +44,10 @@ __all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
 SOLVED = ("optimal", "optimal_inaccurate")
 
 #: The solve methods of :func:`solve_status`.
-METHODS = ("dpp", "compiled")
+METHODS = ("dpp", "compiled", "condensed", "condensed-qoco")
 
 #: Method used when none is given.
-DEFAULT_METHOD = "compiled"
+DEFAULT_METHOD = "condensed-qoco" if qoco_available() else "condensed"
 
 
 def solve_status(
@@ -49,7 +61,7 @@ def solve_status(
     warm_start : bool, optional
         Reuse the Clarabel solver of the previous solve through its data
         update; False builds a fresh solver.
-    method : {"dpp", "compiled"}, optional
+    method : {"dpp", "compiled", "condensed", "condensed-qoco"}, optional
         See the module docstring; :data:`DEFAULT_METHOD` when None.
 
     Returns
@@ -67,10 +79,12 @@ def solve_status(
     method = DEFAULT_METHOD if method is None else method
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "condensed-qoco" and not qoco_available():
+        raise ValueError("method 'condensed-qoco' needs QOCO: pip install 'gfc_verify[fast]'")
     start = time.perf_counter()
     try:
-        if method == "compiled":
-            status = compiled(problem).solve(warm_start=warm_start)
+        if method != "dpp":
+            status = compiled(problem).solve(warm_start=warm_start, solver=method)
         else:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")

@@ -1,0 +1,134 @@
+"""One compile per problem structure: a bounded cache of :class:`~.compiled.ConicMap`.
+
+CVXPY's compilation of a DPP problem is a function of its expression tree
+alone: the atoms and their data, the shapes and attributes of its
+parameters and variables, and the values of its constants.  Two problems
+whose trees agree in all of that, parameters and variables matched by
+position, have the same conic map up to the renaming of their leaves, so
+one compile serves both: identical agents of a swarm, and the same
+structure again in the next hunt or sweep example (same dims, horizon,
+neighbour and obstacle counts, drop set and constant weights).
+
+:func:`structure_key` walks the tree and hashes exactly that; constants
+are hashed by value, so two problems that differ in any constant (a weight,
+a bound, the model matrices) never share a map.  The cache keeps the
+:data:`MAX_ENTRIES` most recently used maps.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.constraints.constraint import Constraint
+from cvxpy.expressions.constants.constant import Constant
+from cvxpy.expressions.constants.parameter import Parameter
+from cvxpy.expressions.variable import Variable
+
+from gfc_verify.problems.compiled import ConicMap
+
+__all__ = ["MAX_ENTRIES", "structure_key", "conic_map", "cache_info", "clear"]
+
+#: Maps kept (least recently used dropped first); a map of Problem 2 is ~100 kB.
+MAX_ENTRIES = 64
+
+_CACHE: OrderedDict[bytes, ConicMap] = OrderedDict()
+_STATS = {"hits": 0, "misses": 0}
+
+
+def _leaf_bytes(value) -> bytes:
+    if sp.issparse(value):
+        value = value.tocsc()
+        return b"".join((repr(value.shape).encode(), value.indptr.tobytes(),
+                         value.indices.tobytes(), np.asarray(value.data, float).tobytes()))
+    arr = np.asarray(value, dtype=float)
+    return repr(arr.shape).encode() + np.ascontiguousarray(arr).tobytes()
+
+
+def structure_key(problem: cp.Problem) -> bytes:
+    """A digest of everything CVXPY's compilation of ``problem`` depends on.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+
+    Returns
+    -------
+    bytes
+        Equal for two problems exactly when their expression trees agree
+        node by node (atom type, shape, atom data such as axes and indices,
+        constant values, and the position, shape and attributes of each
+        parameter and variable).
+    """
+    params = {p.id: i for i, p in enumerate(problem.parameters())}
+    variables = {v.id: i for i, v in enumerate(problem.variables())}
+    h = hashlib.blake2b(digest_size=20)
+
+    def walk(expr) -> None:
+        h.update(type(expr).__name__.encode())
+        h.update(repr(getattr(expr, "shape", None)).encode())
+        if isinstance(expr, Parameter):
+            h.update(b"P%d" % params[expr.id])
+            h.update(repr(sorted((k, repr(v)) for k, v in expr.attributes.items())).encode())
+        elif isinstance(expr, Variable):
+            h.update(b"V%d" % variables[expr.id])
+            h.update(repr(sorted((k, repr(v)) for k, v in expr.attributes.items())).encode())
+        elif isinstance(expr, Constant):
+            h.update(_leaf_bytes(expr.value))
+        elif isinstance(expr, Constraint):
+            # a constraint's data ends with its own id, which is no part of its structure
+            h.update(repr([d for d in expr.get_data() if d != expr.id]).encode())
+        else:
+            h.update(repr(expr.get_data()).encode())
+        h.update(b"(")
+        for arg in expr.args:
+            walk(arg)
+        h.update(b")")
+
+    h.update(type(problem.objective).__name__.encode())
+    walk(problem.objective.expr)
+    for c in problem.constraints:
+        walk(c)
+    return h.digest()
+
+
+def conic_map(problem: cp.Problem) -> ConicMap:
+    """The conic map of ``problem``'s structure, compiled only if no identical one was.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        A DPP problem.
+
+    Returns
+    -------
+    ConicMap
+        Shared with every structurally identical problem (see the module
+        docstring); bind it with :class:`~.compiled.CompiledProblem`.
+    """
+    key = structure_key(problem)
+    found = _CACHE.get(key)
+    if found is not None and found.matches(problem):
+        _CACHE.move_to_end(key)
+        _STATS["hits"] += 1
+        return found
+    _STATS["misses"] += 1
+    found = ConicMap(problem)
+    _CACHE[key] = found
+    while len(_CACHE) > MAX_ENTRIES:
+        _CACHE.popitem(last=False)
+    return found
+
+
+def cache_info() -> dict[str, int]:
+    """``hits``, ``misses`` (compiles) and ``size`` of the cache in this process."""
+    return {**_STATS, "size": len(_CACHE)}
+
+
+def clear() -> None:
+    """Empty the cache and reset its counters (tests and benchmarks)."""
+    _CACHE.clear()
+    _STATS.update(hits=0, misses=0)
