@@ -21,8 +21,8 @@ Three solvers use the map (:data:`SOLVERS`):
     recovered and the gap and residual are those of the original problem.
 ``"condensed-qoco"``
     QOCO on the same condensed form (``pip install 'gfc_verify[fast]'``),
-    Clarabel on it where QOCO stops without a solution (QOCO detects no
-    infeasibility, so the status comes from Clarabel).
+    Clarabel on it where QOCO stops without an accurate solution (QOCO
+    detects no infeasibility, so the status then comes from Clarabel).
 
 The CVXPY model stays the single source of truth: the map *is* CVXPY's
 compilation of it, and the results are written back into the model so that

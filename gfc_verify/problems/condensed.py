@@ -63,8 +63,10 @@ __all__ = [
 #: Relative pivot below which a column of E' counts as dependent (E rank deficient).
 _RANK_RTOL = 1e-10
 
-#: QOCO's exit codes with a solution, as CVXPY statuses.
-_QOCO_STATUS = {"QOCO_SOLVED": cps.OPTIMAL, "QOCO_SOLVED_INACCURATE": cps.OPTIMAL_INACCURATE}
+#: QOCO's exit codes whose point is taken, as CVXPY statuses.  QOCO detects no
+#: infeasibility and returns "solved inaccurate" on infeasible data, so every
+#: other code (that one included) is left to Clarabel.
+_QOCO_STATUS = {"QOCO_SOLVED": cps.OPTIMAL}
 
 
 def qoco_available() -> bool:
