@@ -18,6 +18,7 @@ a bound, the model matrices) never share a map.  The cache keeps the
 from __future__ import annotations
 
 import hashlib
+import time
 from collections import OrderedDict
 
 import cvxpy as cp
@@ -30,13 +31,14 @@ from cvxpy.expressions.variable import Variable
 
 from gfc_verify.problems.compiled import ConicMap
 
-__all__ = ["MAX_ENTRIES", "structure_key", "conic_map", "cache_info", "clear"]
+__all__ = ["MAX_ENTRIES", "structure_key", "conic_map", "add_compile_time", "cache_info",
+           "clear"]
 
 #: Maps kept (least recently used dropped first); a map of Problem 2 is ~100 kB.
 MAX_ENTRIES = 64
 
 _CACHE: OrderedDict[bytes, ConicMap] = OrderedDict()
-_STATS = {"hits": 0, "misses": 0}
+_STATS: dict = {"hits": 0, "misses": 0, "compile_s": 0.0}
 
 
 def _leaf_bytes(value) -> bytes:
@@ -116,19 +118,30 @@ def conic_map(problem: cp.Problem) -> ConicMap:
         _STATS["hits"] += 1
         return found
     _STATS["misses"] += 1
+    start = time.perf_counter()
     found = ConicMap(problem)
+    _STATS["compile_s"] += time.perf_counter() - start
     _CACHE[key] = found
     while len(_CACHE) > MAX_ENTRIES:
         _CACHE.popitem(last=False)
     return found
 
 
-def cache_info() -> dict[str, int]:
-    """``hits``, ``misses`` (compiles) and ``size`` of the cache in this process."""
+def add_compile_time(seconds: float) -> None:
+    """Count ``seconds`` of compilation done outside :func:`conic_map` (the condensation)."""
+    _STATS["compile_s"] += float(seconds)
+
+
+def cache_info() -> dict:
+    """``hits``, ``misses`` (compiles), ``size`` and ``compile_s`` in this process.
+
+    ``compile_s`` is the wall time spent compiling (CVXPY's compilation and
+    the condensation), which a timed first solve includes.
+    """
     return {**_STATS, "size": len(_CACHE)}
 
 
 def clear() -> None:
     """Empty the cache and reset its counters (tests and benchmarks)."""
     _CACHE.clear()
-    _STATS.update(hits=0, misses=0)
+    _STATS.update(hits=0, misses=0, compile_s=0.0)

@@ -37,6 +37,8 @@ one: :mod:`gfc_verify.problems.compile_cache` keys it by structure.
 
 from __future__ import annotations
 
+import time
+
 import clarabel
 import cvxpy as cp
 import numpy as np
@@ -253,9 +255,12 @@ class ConicMap:
         :func:`~gfc_verify.problems.condensed.condense`).
         """
         if not self._condensed_tried:
+            from gfc_verify.problems.compile_cache import add_compile_time
             from gfc_verify.problems.condensed import condense
 
+            start = time.perf_counter()
             self._condensation = condense(self)
+            add_compile_time(time.perf_counter() - start)
             self._condensed_tried = True
         return self._condensation
 

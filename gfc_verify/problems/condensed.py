@@ -79,7 +79,7 @@ def qoco_available() -> bool:
 
 
 def qoco_settings(settings: dict) -> dict:
-    """QOCO options matching Clarabel's ``settings`` (gap and feasibility tolerances, iterations)."""
+    """QOCO options matching Clarabel's ``settings`` (gap, feasibility, iterations)."""
     return {
         "verbose": False,
         "abstol": float(min(settings["tol_gap_abs"], settings["tol_feas"])),
@@ -421,8 +421,9 @@ def _qoco_condensed(comp, cond, q_c, A_c, b_c):
                             if isinstance(c, clarabel.SecondOrderConeT))
         socs = [c.dim for c in cond.cones if isinstance(c, clarabel.SecondOrderConeT)]
         solver = qoco.QOCO()
-        solver.setup(cond.k, cond.m_c, 0, _int32(cond.P_c, cond.P_c.data), q_c, None, None, A, b_c, l_, len(socs),
-                     np.array(socs, dtype=np.int32), **qoco_settings(comp._settings_dict))
+        solver.setup(cond.k, cond.m_c, 0, _int32(cond.P_c, cond.P_c.data), q_c, None, None,
+                     A, b_c, l_, len(socs), np.array(socs, dtype=np.int32),
+                     **qoco_settings(comp._settings_dict))
         comp._condensed_solvers["qoco"] = solver
     else:
         solver.update_vector_data(c=q_c, h=b_c)
