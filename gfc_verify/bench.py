@@ -1,27 +1,51 @@
-"""``gfc-verify bench``: per-solve and closed-loop timings of the solve paths.
+"""``gfc-verify bench``: per-solve and closed-loop timings of the solve paths, and the targets.
 
 Per solve (Problems 2 and 4, two sizes each), on the same recorded
 instances and interleaved round-robin (the method order rotates from one
 instance to the next so machine drift hits all alike):
 
-``naive``     build the agent's problem anew, ``set_data``, solve through CVXPY;
-``dpp``       the simulator's problem, ``set_data`` untimed, ``problem.solve``;
-``compiled``  the same, solved by :mod:`gfc_verify.problems.compiled`;
-``raw``       Clarabel's ``update()`` + ``solve()`` on the identical conic
-              data (computed untimed), the floor.
+``naive``           build the agent's problem anew, ``set_data``, and solve it
+                    once through CVXPY *without* DPP (``ignore_dpp=True``: the
+                    parameters are constants, what a one-shot solve pays);
+``dpp``             the simulator's problem, ``set_data`` untimed, ``problem.solve``;
+``compiled``        the same, solved by the compiled map (:mod:`.problems.compiled`);
+``condensed``       the condensed form, Clarabel (:mod:`.problems.condensed`);
+``condensed-qoco``  the condensed form, QOCO (the ``[fast]`` extra);
+``raw``             Clarabel ``update()`` + ``solve()`` on the full conic data
+                    (computed untimed): the floor of ``compiled``;
+``raw-condensed``   the same on the condensed data: the floor of ``condensed``;
+``raw-qoco``        QOCO's update + solve on the condensed data: the floor of
+                    ``condensed-qoco``;
+``agent-step``      ``set_data`` + solve (default method) + the solution's
+                    write-back and copies: what one agent-step costs a user.
 
-Closed loop: ``simulate`` + checks + figures of ``paper-4.1-leader`` and of
-the largest paper preset, ``paper-4.2-member``; ``solve_s`` is the sum of
-the recorded per-solve times.  Nothing is asserted: the numbers depend on
-the machine; only ratios within one run mean anything.
+Every method's first solve (with its compile) is done untimed before the
+rounds.  Closed loop: ``simulate`` + checks + figures of
+``paper-4.1-leader`` and ``paper-4.2-member``; ``solve_s`` is the recorded
+per-solve time *minus* the compilation inside the first solves, which is
+reported as ``compile_s``.  A compile-cache section runs one small hunt with
+the structure cache and one without.
+
+The machine's load average and the process's CPU share (CPU time over wall
+time; one thread is busy, so a share below :data:`MIN_CPU_SHARE` means the
+run waited for the CPU) are recorded and a starved run is flagged.  Each
+target of issue 12 is printed as met, missed, or not measured with the
+reason (those comparing with another version need ``--baseline``).
+Nothing is asserted: the numbers depend on the machine; only ratios within
+one run mean anything.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import gc
 import json
 import os
+import resource
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -30,15 +54,22 @@ from pathlib import Path
 import clarabel
 import numpy as np
 
-from gfc_verify.problems.compiled import clarabel_settings, raw_data
-from gfc_verify.problems.solver import solve_status
+from gfc_verify.problems.compiled import clarabel_settings, compiled, raw_data
+from gfc_verify.problems.condensed import qoco_available, qoco_settings
+from gfc_verify.problems.solver import DEFAULT_METHOD, solve_status
+from gfc_verify.tolerances import SOLVER_SETTINGS
 
 __all__ = [
     "METHODS",
     "PER_SOLVE_CASES",
     "CLOSED_LOOP_PRESETS",
+    "MIN_CPU_SHARE",
+    "AGENT_STEP_TARGET",
     "per_solve",
     "closed_loop",
+    "compile_cache_hunt",
+    "baseline_comparison",
+    "targets",
     "run_bench",
     "format_table",
     "append_results",
@@ -48,7 +79,11 @@ __all__ = [
 ]
 
 #: Methods of the per-solve benchmark, in report order.
-METHODS = ("naive", "dpp", "compiled", "raw")
+METHODS = ("naive", "dpp", "compiled", "condensed", "condensed-qoco",
+           "raw", "raw-condensed", "raw-qoco", "agent-step")
+
+#: Methods that need QOCO.
+_QOCO_METHODS = ("condensed-qoco", "raw-qoco")
 
 #: (problem, preset, agent id): the instances of the per-solve benchmark.
 PER_SOLVE_CASES = (
@@ -61,6 +96,12 @@ PER_SOLVE_CASES = (
 #: Scenarios of the closed-loop benchmark.
 CLOSED_LOOP_PRESETS = ("paper-4.1-leader", "paper-4.2-member")
 
+#: CPU share (CPU time / wall time) below which a run is flagged as starved.
+MIN_CPU_SHARE = 0.8
+
+#: Issue 12's per-solve target: agent-step <= this x QOCO's solve-only time.
+AGENT_STEP_TARGET = 1.3
+
 #: The repository's results file, where measurements worth keeping are appended
 #: (with ``--results benchmarks/RESULTS.md``); nothing is written unless asked.
 RESULTS_MD = Path("benchmarks") / "RESULTS.md"
@@ -69,6 +110,26 @@ RESULTS_MD = Path("benchmarks") / "RESULTS.md"
 def _stats(seconds: list[float]) -> tuple[float, float]:
     ms = 1e3 * np.asarray(seconds)
     return float(np.median(ms)), float(np.percentile(ms, 90))
+
+
+class _Meter:
+    """Wall and CPU time of a block, and the load average at its start and end."""
+
+    def __enter__(self):
+        self.load_start = os.getloadavg()[0]
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.wall
+        self.cpu = time.process_time() - self.cpu
+        self.load_end = os.getloadavg()[0]
+
+    def record(self) -> dict:
+        share = self.cpu / self.wall if self.wall > 0 else float("nan")
+        return {"wall_s": self.wall, "cpu_s": self.cpu, "cpu_share": share,
+                "load_start": self.load_start, "load_end": self.load_end,
+                "starved": bool(share < MIN_CPU_SHARE)}
 
 
 def _case(preset: str, agent_id: int, steps: int):
@@ -86,14 +147,41 @@ def _case(preset: str, agent_id: int, steps: int):
     return law, (lambda: make_law(scenario, model, agent_id)), data
 
 
+def _condensed_raw(prob) -> dict:
+    """The condensed data of ``prob``'s current parameters (what both condensed solvers get)."""
+    comp = compiled(prob.problem)
+    cond = comp.map.condensation()
+    theta = comp.map.theta(comp._params)
+    q_c, A_c, b_c, d_c, _ = cond.data(cond.q_tensor @ theta, theta)
+    return {"q": q_c, "A": A_c, "b": b_c, "offset": d_c}
+
+
+def _qoco_solver(cond, r: dict):
+    import qoco
+
+    from gfc_verify.problems.condensed import _int32
+
+    socs = [c.dim for c in cond.cones if isinstance(c, clarabel.SecondOrderConeT)]
+    solver = qoco.QOCO()
+    solver.setup(cond.k, cond.m_c, 0, _int32(cond.P_c, cond.P_c.data), r["q"], None, None,
+                 _int32(cond.A_c_pattern, r["A"]), r["b"], cond.m_c - sum(socs), len(socs),
+                 np.array(socs, dtype=np.int32), **qoco_settings(SOLVER_SETTINGS))
+    return solver
+
+
 def _time_one(method: str, j: int, case: dict) -> tuple[float, float]:
     """Seconds of one solve of instance ``j`` by ``method``, and the optimal value."""
     prob, data = case["prob"], case["data"]
     if method == "naive":
+        import cvxpy as cp
+
         start = time.perf_counter()
         p = case["fresh"]().problem
         p.set_data(data[j])
-        solve_status(p.problem, method="dpp")
+        try:
+            p.problem.solve(solver=cp.CLARABEL, ignore_dpp=True, **SOLVER_SETTINGS)
+        except cp.error.SolverError:
+            return time.perf_counter() - start, float("nan")
         return time.perf_counter() - start, p.problem.value
     if method == "raw":
         r, solver = case["raws"][j], case["solver"]
@@ -101,6 +189,24 @@ def _time_one(method: str, j: int, case: dict) -> tuple[float, float]:
         solver.update(P=r["P"].data, q=r["q"], A=r["A"].data, b=r["b"])
         out = solver.solve()
         return time.perf_counter() - start, out.obj_val + r["offset"]
+    if method == "raw-condensed":
+        r, solver = case["cond_raws"][j], case["cond_solver"]
+        start = time.perf_counter()
+        solver.update(q=r["q"], A=r["A"], b=r["b"])
+        out = solver.solve()
+        return time.perf_counter() - start, out.obj_val + r["offset"]
+    if method == "raw-qoco":
+        r, solver = case["cond_raws"][j], case["qoco_solver"]
+        start = time.perf_counter()
+        solver.update_vector_data(c=r["q"], h=r["b"])
+        solver.update_matrix_data(G=r["A"])
+        out = solver.solve()
+        return time.perf_counter() - start, out.obj + r["offset"]
+    if method == "agent-step":
+        start = time.perf_counter()
+        prob.set_data(data[j])
+        sol = prob.solve()
+        return time.perf_counter() - start, sol.cost
     prob.set_data(data[j])  # untimed: the data derivation is the same for every method
     start = time.perf_counter()
     solve_status(prob.problem, method=method)
@@ -120,41 +226,52 @@ def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
     Returns
     -------
     list of dict
-        ``{problem, size, method, median_ms, p90_ms}`` per case and method,
-        plus ``max_rel_cost_diff`` (largest relative difference of a method's
-        optimal value to ``dpp``'s over the instances).
+        ``{problem, size, method, median_ms, p90_ms, max_rel_cost_diff}`` per
+        case and method (``max_rel_cost_diff``: largest relative difference of
+        the method's optimal value to ``dpp``'s over the instances).  The QOCO
+        methods are left out where QOCO is not installed.
     """
+    methods = tuple(m for m in METHODS if qoco_available() or m not in _QOCO_METHODS)
     rows = []
     for problem_name, preset, agent_id in PER_SOLVE_CASES:
         law, fresh, data = _case(preset, agent_id, steps)
         prob = law.problem
         size = f"{preset}#{agent_id}: {prob.n_nb} nb, {prob.n_obs} obs, N={prob.N}"
-        raws = []
+        raws, cond_raws = [], []
         for d in data:  # untimed: the conic data of each instance, and first solves
             prob.set_data(d)
             raws.append(raw_data(prob.problem))
-            solve_status(prob.problem, method="dpp")
+            cond_raws.append(_condensed_raw(prob))
         solver = clarabel.DefaultSolver(
             raws[0]["P"], raws[0]["q"], raws[0]["A"], raws[0]["b"], raws[0]["cones"],
             clarabel_settings(),
         )
-
-        case = {"prob": prob, "fresh": fresh, "data": data, "raws": raws, "solver": solver}
-        times = {m: [] for m in METHODS}
-        diff = {m: 0.0 for m in METHODS}
+        cond = compiled(prob.problem).map.condensation()
+        A0 = cond.A_c_pattern.copy()
+        A0.data = cond_raws[0]["A"]
+        cond_solver = clarabel.DefaultSolver(cond.P_c, cond_raws[0]["q"], A0, cond_raws[0]["b"],
+                                             cond.cones, clarabel_settings())
+        case = {"prob": prob, "fresh": fresh, "data": data, "raws": raws, "solver": solver,
+                "cond_raws": cond_raws, "cond_solver": cond_solver}
+        if qoco_available():
+            case["qoco_solver"] = _qoco_solver(cond, cond_raws[0])
+        for method in methods:  # untimed: every method's first solve (and compile)
+            _time_one(method, 0, case)
+        times = {m: [] for m in methods}
+        diff = {m: 0.0 for m in methods}
         for r in range(repeats):
             gc.collect()
             for j in range(len(data)):
-                shift = (r + j) % len(METHODS)
+                shift = (r + j) % len(methods)
                 values = {}
-                for method in METHODS[shift:] + METHODS[:shift]:
+                for method in methods[shift:] + methods[:shift]:
                     seconds, values[method] = _time_one(method, j, case)
                     times[method].append(seconds)
-                for m in METHODS:
+                for m in methods:
                     ref = values["dpp"]
-                    if np.isfinite(ref):
+                    if np.isfinite(ref) and np.isfinite(values[m]):
                         diff[m] = max(diff[m], abs(values[m] - ref) / max(1.0, abs(ref)))
-        for m in METHODS:
+        for m in methods:
             median, p90 = _stats(times[m])
             rows.append({"problem": problem_name, "size": size, "method": m,
                          "median_ms": median, "p90_ms": p90, "max_rel_cost_diff": diff[m]})
@@ -172,35 +289,269 @@ def closed_loop(steps: int | None = None) -> list[dict]:
     Returns
     -------
     list of dict
-        ``{scenario, steps, wall_s, simulate_s, solve_s, check_s, plot_s}``.
+        ``{scenario, steps, wall_s, cpu_s, cpu_share, simulate_s, solve_s,
+        compile_s, check_s, plot_s}``; ``solve_s`` excludes ``compile_s``,
+        the compilation done inside the first solves (the structure cache is
+        emptied first, so every compile is counted).
     """
     from gfc_verify.claims import check_all
     from gfc_verify.dmpc import build_model, simulate
     from gfc_verify.metrics import metrics_for
     from gfc_verify.plots import save_figures
+    from gfc_verify.problems import compile_cache
     from gfc_verify.report import terminal_report
     from gfc_verify.scenario import load_preset
 
     rows = []
     for preset in CLOSED_LOOP_PRESETS:
         scenario = load_preset(preset)
-        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out:
+        compile_cache.clear()
+        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out, _Meter() as meter:
             warnings.simplefilter("ignore")
             t0 = time.perf_counter()
             trace = simulate(scenario, steps=steps)
             t1 = time.perf_counter()
+            compile_s = compile_cache.cache_info()["compile_s"]
             check_all(trace, scenario)
             metrics_for(trace, scenario)
             terminal_report(scenario, build_model(scenario))
             t2 = time.perf_counter()
             save_figures(trace, scenario, out)
             t3 = time.perf_counter()
+        load = meter.record()
         rows.append({
             "scenario": preset, "steps": int(trace.n_steps), "wall_s": t3 - t0,
-            "simulate_s": t1 - t0, "solve_s": float(np.nansum(trace.solve_time)),
-            "check_s": t2 - t1, "plot_s": t3 - t2,
+            "cpu_s": load["cpu_s"], "cpu_share": load["cpu_share"],
+            "simulate_s": t1 - t0,
+            "solve_s": max(float(np.nansum(trace.solve_time)) - compile_s, 0.0),
+            "compile_s": compile_s, "check_s": t2 - t1, "plot_s": t3 - t2,
         })
     return rows
+
+
+def compile_cache_hunt(examples: int = 4, seed: int = 0) -> dict:
+    """One small hunt with the structure cache and one without: compile time saved.
+
+    Parameters
+    ----------
+    examples : int, optional
+        Hunt examples (each a whole pipeline run).
+    seed : int, optional
+
+    Returns
+    -------
+    dict
+        ``{examples, cached: {...}, uncached: {...}, saved_compile_s}``, each
+        run with ``compile_s``, ``hits``, ``misses``, ``wall_s``, ``cpu_s``.
+    """
+    from gfc_verify.hunt import hunt
+    from gfc_verify.problems import compile_cache
+    from gfc_verify.strategies import DEFAULT_SPACE
+
+    space = dataclasses.replace(DEFAULT_SPACE, obstacles=(0, 0))
+    out: dict = {"examples": examples}
+    size = compile_cache.MAX_ENTRIES
+    try:
+        for label, entries in (("uncached", 0), ("cached", size)):
+            compile_cache.MAX_ENTRIES = entries
+            compile_cache.clear()
+            with warnings.catch_warnings(), _Meter() as meter:
+                warnings.simplefilter("ignore")
+                hunt("obstacle_safety", space, max_examples=examples, seed=seed, progress=False)
+            info = compile_cache.cache_info()
+            out[label] = {"compile_s": info["compile_s"], "hits": info["hits"],
+                          "misses": info["misses"], **meter.record()}
+    finally:
+        compile_cache.MAX_ENTRIES = size
+        compile_cache.clear()
+    out["saved_compile_s"] = out["uncached"]["compile_s"] - out["cached"]["compile_s"]
+    return out
+
+
+# ------------------------------------------------------------- baseline
+_CHILD = (
+    "import sys, warnings, dataclasses, tempfile, pathlib\n"
+    "warnings.simplefilter('ignore')\n"
+    "what = sys.argv[1]\n"
+    "if what == 'run':\n"
+    "    from gfc_verify.cli import main\n"
+    "    sys.exit(main(['run', sys.argv[2], '--no-plots', '--out', sys.argv[3]]))\n"
+    "from gfc_verify.strategies import DEFAULT_SPACE\n"
+    "space = dataclasses.replace(DEFAULT_SPACE, obstacles=(0, 0))\n"
+    "n = int(sys.argv[2])\n"
+    "if what == 'hunt':\n"
+    "    from gfc_verify.hunt import hunt\n"
+    "    hunt('obstacle_safety', space, max_examples=n, seed=0, progress=False)\n"
+    "else:\n"
+    "    from gfc_verify.sweep import sweep\n"
+    "    sweep(n, 0, pathlib.Path(sys.argv[3]) / 'b.sqlite', space, workers=1,"
+    " progress=False)\n"
+)
+
+
+def _child_cpu(python: str, pythonpath: str, args: list[str]) -> dict:
+    """CPU and wall seconds of one child process running :data:`_CHILD` with ``args``."""
+    env = {**os.environ, "PYTHONPATH": pythonpath, "CI": "true"}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = [a.replace("{tmp}", tmp) for a in args]
+        proc = subprocess.run([python, "-c", _CHILD, *argv], cwd=tmp, env=env,
+                              capture_output=True, text=True, timeout=3600)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"cpu_s": cpu, "wall_s": wall, "returncode": proc.returncode,
+            "stderr": proc.stderr[-500:] if proc.returncode not in (0, 1) else ""}
+
+
+def _repo() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
+def _baseline_spec(spec: str) -> str:
+    """argparse type of ``--baseline``: a python, a venv, or a revision git knows here."""
+    import argparse
+
+    path = Path(spec)
+    if (path.is_dir() and (path / "bin" / "python").exists()) or (
+            path.is_file() and os.access(path, os.X_OK)):
+        return spec
+    ok = shutil.which("git") is not None and subprocess.run(
+        ["git", "-C", str(_repo()), "rev-parse", "--verify", "--quiet", f"{spec}^{{commit}}"],
+        capture_output=True).returncode == 0
+    if not ok:
+        raise argparse.ArgumentTypeError(
+            f"{spec!r} is neither a python executable, a venv directory, nor a git revision "
+            f"of {_repo()}")
+    return spec
+
+
+def _resolve_baseline(spec: str, workdir: Path) -> tuple[str, str]:
+    """(python, PYTHONPATH) of the comparison version: a python, a venv, or a git revision."""
+    path = Path(spec)
+    if path.is_dir() and (path / "bin" / "python").exists():
+        return str(path / "bin" / "python"), ""
+    if path.is_file() and os.access(path, os.X_OK):
+        return str(path), ""
+    archive = subprocess.run(["git", "-C", str(_repo()), "archive", spec], capture_output=True)
+    if archive.returncode != 0:
+        raise ValueError(f"--baseline {spec}: not a python, a venv, or a git revision "
+                         f"({archive.stderr.decode(errors='replace').strip()})")
+    subprocess.run(["tar", "-x", "-C", str(workdir)], input=archive.stdout, check=True)
+    # the revision's package on the current interpreter (same dependencies)
+    return sys.executable, str(workdir)
+
+
+def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
+    """End-to-end CPU and hunt/sweep throughput per CPU second, this version vs ``baseline``.
+
+    Parameters
+    ----------
+    baseline : str or None
+        A python executable or venv of the comparison version, or a git
+        revision of this repository (extracted to a temporary directory and
+        run on the current interpreter).  None: nothing is measured.
+    quick : bool, optional
+        Tiny hunts and sweeps (for tests).
+
+    Returns
+    -------
+    dict
+        ``{"measured": False, "reason": ...}``, or per measurement
+        (``run``, ``hunt``, ``sweep``) the ``current`` and ``baseline`` child
+        runs and ``ratio`` (baseline CPU / current CPU: > 1 is faster now).
+    """
+    if baseline is None:
+        return {"measured": False, "reason": "no --baseline given"}
+    here = str(_repo())
+    jobs = {"run": ["run", "paper-4.1-leader", "{tmp}"],
+            "hunt": ["hunt", "2" if quick else "12"],
+            "sweep": ["sweep", "2" if quick else "12", "{tmp}"]}
+    out: dict = {"measured": True, "baseline": baseline}
+    with tempfile.TemporaryDirectory() as work:
+        python, path = _resolve_baseline(baseline, Path(work))
+        for name, args in jobs.items():
+            # interleaved: baseline, current, baseline, current; best of two each
+            runs = {"baseline": [], "current": []}
+            for _ in range(1 if quick else 2):
+                runs["baseline"].append(_child_cpu(python, path, args))
+                runs["current"].append(_child_cpu(sys.executable, here, args))
+            best = {k: min(v, key=lambda r: r["cpu_s"]) for k, v in runs.items()}
+            out[name] = {**best, "ratio": best["baseline"]["cpu_s"] / best["current"]["cpu_s"]}
+    return out
+
+
+def _swarm_100(quick: bool) -> dict:
+    """Wall time of a 100-UAV grouped swarm, 100 steps, every claim checked (if a preset exists)."""
+    from gfc_verify.scenario import presets
+
+    names = [n for n in presets.list_presets() if "100" in n]
+    if not names:
+        return {"measured": False,
+                "reason": "no 100-UAV preset in this version (issue 12, item 4)"}
+    if quick:
+        return {"measured": False, "reason": "quick mode"}
+    from gfc_verify.claims import check_all
+    from gfc_verify.dmpc import simulate
+
+    scenario = presets.load_preset(names[0])
+    with warnings.catch_warnings(), _Meter() as meter:
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario, steps=100)
+        check_all(trace, scenario)
+    return {"measured": True, "scenario": names[0], **meter.record()}
+
+
+def targets(result: dict) -> list[dict]:
+    """Issue 12's targets, each ``{target, status, value, detail}``: met, missed or not measured.
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`run_bench`.
+
+    Returns
+    -------
+    list of dict
+    """
+    out = []
+    med = {(r["problem"], r["size"], r["method"]): r["median_ms"] for r in result["per_solve"]}
+    cases = list(dict.fromkeys((r["problem"], r["size"]) for r in result["per_solve"]))
+    for problem, size in cases:
+        name = f"agent-step <= {AGENT_STEP_TARGET}x QOCO solve-only ({problem} {size})"
+        if (problem, size, "raw-qoco") not in med:
+            out.append({"target": name, "status": "not measured", "value": None,
+                        "detail": "QOCO not installed (pip install 'gfc_verify[fast]')"})
+            continue
+        ratio = med[(problem, size, "agent-step")] / med[(problem, size, "raw-qoco")]
+        out.append({"target": name, "status": "met" if ratio <= AGENT_STEP_TARGET else "missed",
+                    "value": ratio, "detail": f"ratio {ratio:.2f}"})
+    base = result.get("baseline", {"measured": False, "reason": "not run"})
+    for key, name, need in (("run", "paper-4.1-leader --no-plots CPU <= 0.5x baseline", 2.0),
+                            ("hunt", "hunt throughput per core >= 2x baseline", 2.0),
+                            ("sweep", "sweep throughput per core >= 2x baseline", 2.0)):
+        if not base.get("measured"):
+            out.append({"target": name, "status": "not measured", "value": None,
+                        "detail": base.get("reason", "")})
+            continue
+        ratio = base[key]["ratio"]
+        failed = any(base[key][v]["returncode"] not in (0, 1) for v in ("current", "baseline"))
+        out.append({"target": name, "value": ratio,
+                    "status": "not measured" if failed else
+                    ("met" if ratio >= need else "missed"),
+                    "detail": "a child run failed" if failed else
+                    f"baseline/current CPU {ratio:.2f}"})
+    swarm = result.get("swarm_100", {"measured": False, "reason": "not run"})
+    name = "100-UAV swarm, 100 steps, all claims, < 60 s wall"
+    if swarm.get("measured"):
+        out.append({"target": name, "value": swarm["wall_s"],
+                    "status": "met" if swarm["wall_s"] < 60 else "missed",
+                    "detail": f"{swarm['wall_s']:.1f} s ({swarm['scenario']})"})
+    else:
+        out.append({"target": name, "status": "not measured", "value": None,
+                    "detail": swarm["reason"]})
+    return out
 
 
 def environment() -> dict:
@@ -224,48 +575,73 @@ def environment() -> dict:
         "python": platform.python_version(), "numpy": np.__version__,
         "scipy": scipy.__version__, "cvxpy": cvxpy.__version__,
         "clarabel": getattr(clarabel, "__version__", "unknown"),
+        "qoco": _version("qoco"), "default_method": DEFAULT_METHOD,
         "gfc_verify": gfc_verify.__version__,
     }
 
 
-def run_bench(repeats: int = 5, quick: bool = False) -> dict:
-    """Both benchmarks and the environment.
+def _version(dist: str) -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None) -> dict:
+    """Every benchmark, the targets and the environment.
 
     Parameters
     ----------
     repeats : int, optional
         Rounds of the per-solve benchmark.
     quick : bool, optional
-        Two instances per case and 3 closed-loop steps (for tests; the
-        numbers are then noise).
+        Two instances per case, 3 closed-loop steps, a 2-example hunt (for
+        tests; the numbers are then noise).
+    baseline : str, optional
+        The comparison version of :func:`baseline_comparison`.
 
     Returns
     -------
     dict
-        ``per_solve``, ``closed_loop``, ``environment``, ``date``, ``quick``.
+        ``per_solve``, ``closed_loop``, ``compile_cache``, ``baseline``,
+        ``swarm_100``, ``load`` (of the per-solve section), ``targets``,
+        ``environment``, ``date``, ``quick``.
     """
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
-    return {
+    result: dict = {
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "quick": quick,
-        "per_solve": per_solve(repeats, steps=2 if quick else 10),
-        "closed_loop": closed_loop(steps=3 if quick else None),
-        "environment": environment(),
     }
+    with _Meter() as meter:
+        result["per_solve"] = per_solve(repeats, steps=2 if quick else 10)
+    result["load"] = meter.record()
+    result["closed_loop"] = closed_loop(steps=3 if quick else None)
+    result["compile_cache"] = compile_cache_hunt(examples=2 if quick else 6)
+    result["baseline"] = baseline_comparison(baseline, quick)
+    result["swarm_100"] = _swarm_100(quick)
+    result["targets"] = targets(result)
+    result["environment"] = environment()
+    return result
 
 
 def _ratios(result: dict) -> list[str]:
-    """compiled vs raw, dpp and naive (the issue's targets) per case."""
+    """Per case: agent-step and the solve paths against their floors and against dpp."""
     med = {(r["problem"], r["size"], r["method"]): r["median_ms"] for r in result["per_solve"]}
     lines = []
     for problem, size in dict.fromkeys((r["problem"], r["size"]) for r in result["per_solve"]):
-        c = med[(problem, size, "compiled")]
-        lines.append(
-            f"{problem} {size}: compiled/raw {c / med[(problem, size, 'raw')]:.2f} (<= 1.3), "
-            f"dpp/compiled {med[(problem, size, 'dpp')] / c:.2f} (>= 3), "
-            f"naive/compiled {med[(problem, size, 'naive')] / c:.1f} (>= 20)"
-        )
+        m = {k[2]: v for k, v in med.items() if k[:2] == (problem, size)}
+        parts = [f"compiled/raw {m['compiled'] / m['raw']:.2f}",
+                 f"condensed/raw-condensed {m['condensed'] / m['raw-condensed']:.2f}",
+                 f"dpp/{DEFAULT_METHOD} {m['dpp'] / m[DEFAULT_METHOD]:.2f}",
+                 f"naive/{DEFAULT_METHOD} {m['naive'] / m[DEFAULT_METHOD]:.1f}",
+                 f"compiled/condensed {m['compiled'] / m['condensed']:.2f}"]
+        if "raw-qoco" in m:
+            parts += [f"raw-condensed/raw-qoco {m['raw-condensed'] / m['raw-qoco']:.2f}",
+                      f"agent-step/raw-qoco {m['agent-step'] / m['raw-qoco']:.2f}"]
+        lines.append(f"{problem} {size}: " + ", ".join(parts))
     return lines
 
 
@@ -276,18 +652,37 @@ def format_table(result: dict) -> str:
     for r in result["per_solve"]:
         lines.append(f"| {r['problem']} | {r['size']} | {r['method']} | {r['median_ms']:.3f} "
                      f"| {r['p90_ms']:.3f} | {r['max_rel_cost_diff']:.1e} |")
-    lines += ["", *(f"- {line}" for line in _ratios(result)), "",
-              "| scenario | steps | wall s | simulate s | solve s | check s | plot s |",
-              "|---|---:|---:|---:|---:|---:|---:|"]
+    lines += ["", *(f"- {line}" for line in _ratios(result))]
+    load = result.get("load")
+    if load:
+        flag = " **STARVED: ratios unreliable**" if load["starved"] else ""
+        lines += ["", f"per-solve section: CPU share {100 * load['cpu_share']:.0f} % "
+                  f"(flagged below {100 * MIN_CPU_SHARE:.0f} %), load average "
+                  f"{load['load_start']:.2f} -> {load['load_end']:.2f}{flag}"]
+    lines += ["", "| scenario | steps | wall s | CPU share | simulate s | solve s | compile s "
+              "| check s | plot s |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in result["closed_loop"]:
         lines.append(f"| {r['scenario']} | {r['steps']} | {r['wall_s']:.2f} | "
-                     f"{r['simulate_s']:.2f} | {r['solve_s']:.2f} | {r['check_s']:.2f} | "
-                     f"{r['plot_s']:.2f} |")
+                     f"{100 * r.get('cpu_share', float('nan')):.0f} % | "
+                     f"{r['simulate_s']:.2f} | {r['solve_s']:.2f} | {r.get('compile_s', 0):.2f} "
+                     f"| {r['check_s']:.2f} | {r['plot_s']:.2f} |")
+    cc = result.get("compile_cache")
+    if cc:
+        lines += ["", f"compile cache, hunt of {cc['examples']} examples: compile "
+                  f"{cc['uncached']['compile_s']:.2f} s without the cache "
+                  f"({cc['uncached']['misses']} compiles), {cc['cached']['compile_s']:.2f} s with "
+                  f"it ({cc['cached']['misses']} compiles, {cc['cached']['hits']} hits): "
+                  f"{cc['saved_compile_s']:.2f} s saved; hunt CPU "
+                  f"{cc['uncached']['cpu_s']:.2f} -> {cc['cached']['cpu_s']:.2f} s"]
+    if result.get("targets"):
+        lines += ["", "targets (issue 12):"]
+        lines += [f"- {t['target']}: **{t['status']}** ({t['detail']})" for t in result["targets"]]
     env = result["environment"]
     lines += ["", f"machine: {env['cpu']} ({env['cpu_count']} CPUs), {env['platform']}",
+              f"default solve method: {env.get('default_method', '?')}",
               "versions: " + ", ".join(f"{k} {env[k]}" for k in
-                                       ("python", "numpy", "scipy", "cvxpy", "clarabel",
-                                        "gfc_verify"))]
+                                       ("python", "numpy", "scipy", "cvxpy", "clarabel", "qoco",
+                                        "gfc_verify") if k in env)]
     return "\n".join(lines)
 
 
@@ -322,7 +717,7 @@ def run_bench_command(args) -> int:
 
     _check_target("--results", args.results)
     _check_target("--json", args.json)
-    result = run_bench(args.repeats, args.quick)
+    result = run_bench(args.repeats, args.quick, args.baseline)
     print(format_table(result))
     if args.results is not None:
         path = append_results(result, args.results)
@@ -337,10 +732,12 @@ def add_bench_parser(sub) -> None:
     """Register the ``bench`` subcommand on ``sub`` (argparse subparsers)."""
     p = sub.add_parser(
         "bench", help="time the solve paths per solve and in closed loop",
-        description="Time Problem 2 solved four ways (naive rebuild, CVXPY DPP re-solve, the "
-        "compiled conic map, raw Clarabel) per solve and over a closed-loop run, and print "
-        "the ratios measured in this one run, and append them as a dated section to the "
-        "results file (speed is measured, never asserted).",
+        description="Time Problems 2 and 4 per solve (naive one-shot CVXPY, DPP re-solve, the "
+        "compiled map, the condensed form with Clarabel and QOCO, their raw-solver floors, "
+        "and a whole agent-step), a closed-loop run, the compile cache in a hunt, and "
+        "optionally this version against --baseline; print the ratios measured in this one "
+        "run, the machine load, and each target as met, missed or not measured (speed is "
+        "measured, never asserted).  Nothing is written without --results or --json.",
     )
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
     from gfc_verify.hunt import int_at_least
@@ -348,6 +745,11 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--repeats", type=int_at_least(1), default=5,
                    help="rounds over the instances (5)")
     p.add_argument("--quick", action="store_true", help="tiny run (for tests)")
+    p.add_argument("--baseline", metavar="PATH|REV", type=_baseline_spec,
+                   help="comparison version for the end-to-end and hunt/sweep targets: a python "
+                   "executable or venv directory, or a git revision of this repository "
+                   "(extracted to a temporary directory); without it those targets are "
+                   "reported as not measured")
     p.add_argument("--results", type=Path, metavar="FILE",
                    help=f"Markdown file to append a dated section to, e.g. {RESULTS_MD} in a "
                    "clone (default: print only)")

@@ -361,7 +361,7 @@ class CompiledProblem:
                     return out.status
                 if out.status in cps.SOLUTION_PRESENT:
                     self.last_gap, self.last_residual = out.gap, out.residual
-                self._unpack(out.status, out.x)
+                self._unpack(out.status, out.x, out.value)
                 return out.status
         P_data, q, d, A_data, b = self.map.conic_data(theta)
         clar = self._solver
@@ -400,15 +400,20 @@ class CompiledProblem:
         r = A @ np.asarray(result.x) + np.asarray(result.s) - b
         self.last_residual = float(np.abs(r).max(initial=0.0))
 
-    def _unpack(self, status: str, x: np.ndarray | None) -> None:
-        """Write values and status as ``Problem.unpack`` does after the chain's inversion."""
+    def _unpack(self, status: str, x: np.ndarray | None, value: float | None = None) -> None:
+        """Write values and status as ``Problem.unpack`` does after the chain's inversion.
+
+        ``value`` is the optimal value when the caller has it (the condensed
+        path: the original objective at the recovered point, as CVXPY's
+        solution value is); else the objective is evaluated.
+        """
         problem = self.problem
         if status in cps.SOLUTION_PRESENT:
             for pos, col, size, project in self.map.variable_layout:
                 v = self._variables[pos]
-                value = x[col : col + size].reshape(v.shape, order="F")
-                v.save_value(v.project(value) if project else value)
-            problem._value = problem.objective.value
+                val = x[col : col + size].reshape(v.shape, order="F")
+                v.save_value(v.project(val) if project else val)
+            problem._value = problem.objective.value if value is None else value
         else:
             for v in self._variables:
                 v.save_value(None)

@@ -98,6 +98,8 @@ class CondensedResult:
         CVXPY's status string.
     x : ndarray or None
         The full primal of CVXPY's conic data (None without a solution).
+    value : float
+        The original objective at ``x`` (NaN without a solution).
     gap, residual : float
         For the original problem (module docstring); NaN without a solution.
     solver : str
@@ -106,6 +108,7 @@ class CondensedResult:
 
     status: str
     x: np.ndarray | None
+    value: float
     gap: float
     residual: float
     solver: str
@@ -218,6 +221,32 @@ class Condensation:
         self.A_c_pattern = pattern
         self._soc_groups = _soc_groups(cmap.dims, self.n_eq + int(cmap.dims.nonneg))
         self._nonneg = slice(self.n_eq, self.n_eq + int(cmap.dims.nonneg))
+        self._runtime_maps(g_rows, g_cols, in_G, n_k)
+
+    def _runtime_maps(self, rows, cols, in_G, n_k) -> None:
+        """Sparse per-solve maps (no dense BLAS: small threaded products stall on a busy CPU)."""
+        n_eq = self.n_eq
+        e_sel = (rows < n_eq) & (cols == n_k)
+        h_sel = (rows >= n_eq) & (cols == n_k)
+        self._e_idx, self._e_rows = np.flatnonzero(e_sel), rows[e_sel]
+        self._h_idx, self._h_rows = np.flatnonzero(h_sel), rows[h_sel] - n_eq
+        self._g_idx = np.flatnonzero(in_G)
+        self._g_rows, self._g_cols = rows[in_G] - n_eq, cols[in_G]
+        # A_c(r, j) = sum_c G(r, c) Z(c, j): compose the tensor of G with Z once.
+        Zs = sp.csr_array(self.Z)
+        counts = np.diff(Zs.indptr)[self._g_cols]
+        entry = np.repeat(np.arange(self._g_idx.size), counts)
+        offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        zi = np.repeat(Zs.indptr[self._g_cols], counts) + offset
+        lookup = -np.ones((self.m_c, self.k), dtype=int)
+        lookup[self.A_c_rows, self.A_c_cols] = np.arange(self.A_c_rows.size)
+        C = sp.csr_array((Zs.data[zi], (lookup[self._g_rows[entry], Zs.indices[zi]], entry)),
+                         shape=(self.A_c_rows.size, self._g_idx.size))
+        self._T_Ac = sp.csr_array(C @ self.T[self._g_idx])
+        self._Zs, self._ZsT = Zs, sp.csr_array(self.Z.T)
+        self._Ms = sp.csr_array(self.M)
+        self._Pk = sp.csr_array(self.P_k)
+        self._ZtP = sp.csr_array(self.ZtP)
 
     # -------------------------------------------------------------- per solve
     def _augmented(self, theta: np.ndarray) -> np.ndarray:
@@ -239,21 +268,25 @@ class Condensation:
         x_p : ndarray
             The particular solution on the kept variables.
         """
-        Ab = self._augmented(theta)
-        e = Ab[: self.n_eq, -1]
-        G, h = Ab[self.n_eq :, :-1], Ab[self.n_eq :, -1]
-        x_p = -(self.M @ e)
+        v = self.T @ theta  # [G h] and e at their structural positions
+        e = np.zeros(self.n_eq)
+        e[self._e_rows] = v[self._e_idx]
+        x_p = -(self._Ms @ e)
+        b_c = np.zeros(self.m_c)
+        b_c[self._h_rows] = v[self._h_idx]
+        # + G x_p: bilinear in theta, so computed here rather than mapped
+        b_c += np.bincount(self._g_rows, v[self._g_idx] * x_p[self._g_cols],
+                           minlength=self.m_c)
         q, d = q_tensor_theta[:-1], float(q_tensor_theta[-1])
-        q_c = self.Z.T @ q + self.ZtP @ x_p
-        d_c = d + float(q @ x_p) + 0.5 * float(x_p @ self.P_k @ x_p)
-        A_c = -(G @ self.Z)[self.A_c_rows, self.A_c_cols]
-        return q_c, A_c, G @ x_p + h, d_c, x_p
+        q_c = self._ZsT @ q + self._ZtP @ x_p
+        d_c = d + float(q @ x_p) + 0.5 * float(x_p @ (self._Pk @ x_p))
+        return q_c, -(self._T_Ac @ theta), b_c, d_c, x_p
 
     def recover(self, theta: np.ndarray, x_p: np.ndarray, w: np.ndarray) -> tuple:
         """Full primal of the original data and its residual ``||y - Pi_K(y)||_inf``, y = Ax+b."""
         x = np.zeros(self.n + 1)
         x[self.n] = 1.0  # the b column
-        x[self.kept] = x_p + self.Z @ w
+        x[self.kept] = x_p + self._Zs @ w
         a = self.A_tensor @ theta
         if self.eliminated.size:
             rest = np.bincount(self.rows_e, a * x[self.cols_e], minlength=self.m)
@@ -274,7 +307,7 @@ class Condensation:
     def objective(self, x: np.ndarray, q_tensor_theta: np.ndarray) -> float:
         """The original objective ``1/2 x'Px + q'x + d`` at a full primal ``x``."""
         xk = x[self.kept]
-        return float(0.5 * xk @ self.P_k @ xk + q_tensor_theta[:-1] @ xk + q_tensor_theta[-1])
+        return float(0.5 * xk @ (self._Pk @ xk) + q_tensor_theta[:-1] @ xk + q_tensor_theta[-1])
 
 
 def _soc_groups(dims, start: int) -> list[np.ndarray]:
@@ -466,8 +499,8 @@ def solve_condensed(comp, cond: Condensation, theta: np.ndarray, warm_start: boo
         name = "clarabel"
         status, w, z = _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start)
     if status not in cps.SOLUTION_PRESENT:
-        return CondensedResult(status, None, float("nan"), float("nan"), name)
+        return CondensedResult(status, None, float("nan"), float("nan"), float("nan"), name)
     x, residual = cond.recover(theta, x_p, w)
     dual = -0.5 * float(w @ cond.P_c_dense @ w) - float(b_c @ z) + d_c
-    gap = abs(cond.objective(x, qt) - dual)
-    return CondensedResult(status, x, gap, residual, name)
+    value = cond.objective(x, qt)
+    return CondensedResult(status, x, value, abs(value - dual), residual, name)
