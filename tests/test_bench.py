@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import json
 
-from gfc_verify.bench import CLOSED_LOOP_PRESETS, METHODS
+from gfc_verify.bench import CLOSED_LOOP_PRESETS, METHODS, _resolve_baseline, targets
 from gfc_verify.cli import main
+from gfc_verify.problems.condensed import qoco_available
+
+TARGET_STATUSES = {"met", "missed", "not measured"}
 
 
 def test_bench_quick_writes_the_documented_json(tmp_path, capsys):
@@ -15,7 +18,8 @@ def test_bench_quick_writes_the_documented_json(tmp_path, capsys):
     data = json.loads(out.read_text())
     per_solve = data["per_solve"]
     assert {r["problem"] for r in per_solve} == {"P2", "P4"}
-    assert {r["method"] for r in per_solve} == set(METHODS)
+    expected = set(METHODS) - (set() if qoco_available() else {"condensed-qoco", "raw-qoco"})
+    assert {r["method"] for r in per_solve} == expected
     assert len({(r["problem"], r["size"]) for r in per_solve}) == 4  # two sizes each
     for r in per_solve:
         assert {"problem", "size", "method", "median_ms", "p90_ms"} <= r.keys()
@@ -24,11 +28,25 @@ def test_bench_quick_writes_the_documented_json(tmp_path, capsys):
         assert r["max_rel_cost_diff"] <= 1e-6
     assert [r["scenario"] for r in data["closed_loop"]] == list(CLOSED_LOOP_PRESETS)
     for r in data["closed_loop"]:
-        assert {"scenario", "wall_s", "solve_s", "check_s", "plot_s"} <= r.keys()
-        assert min(r["wall_s"], r["solve_s"], r["check_s"], r["plot_s"]) >= 0
+        assert {"scenario", "wall_s", "solve_s", "compile_s", "check_s", "plot_s",
+                "cpu_share"} <= r.keys()
+        assert min(r["wall_s"], r["solve_s"], r["compile_s"], r["check_s"], r["plot_s"]) >= 0
+        assert r["compile_s"] > 0  # the cache is emptied first: compiles are counted apart
+    load = data["load"]
+    assert load["starved"] == (load["cpu_share"] < 0.8) and load["load_start"] >= 0
+    cache = data["compile_cache"]
+    assert cache["cached"]["misses"] < cache["uncached"]["misses"]
+    assert cache["uncached"]["hits"] == 0 and cache["cached"]["hits"] > 0
+    # every target is printed, and those needing --baseline or a swarm preset say why not
+    assert {t["status"] for t in data["targets"]} <= TARGET_STATUSES
+    assert sum("baseline" in t["target"] for t in data["targets"]) == 3
+    for t in data["targets"]:
+        if "baseline" in t["target"]:
+            assert t["status"] == "not measured" and "--baseline" in t["detail"]
     section = results.read_text()
     assert section.startswith("\n## ") and "clarabel" in section
-    assert "compiled/raw" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "compiled/raw" in out and "targets (issue 12):" in out and "CPU share" in out
 
 
 def test_bench_refuses_bad_targets_before_running(tmp_path, capsys, monkeypatch):
@@ -61,7 +79,48 @@ def test_bench_without_results_writes_nothing(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     fake = {"date": "2026-01-01T00:00:00+00:00", "quick": True, "per_solve": [],
             "closed_loop": [], "environment": bench.environment()}
-    monkeypatch.setattr(bench, "run_bench", lambda repeats, quick: fake)
+    monkeypatch.setattr(bench, "run_bench", lambda repeats, quick, baseline: fake)
     assert main(["bench", "--quick"]) == 0
     assert list(tmp_path.iterdir()) == []
     assert "appended" not in capsys.readouterr().out
+
+
+def test_bench_refuses_a_bad_baseline_before_running(capsys):
+    try:
+        main(["bench", "--quick", "--baseline", "no-such-rev-or-python"])
+    except SystemExit as exc:
+        assert exc.code == 2
+    else:
+        raise AssertionError("a bad --baseline was accepted")
+    assert "--baseline" in capsys.readouterr().err
+
+
+def test_a_git_revision_baseline_is_extracted_and_run_on_this_interpreter(tmp_path):
+    import sys
+
+    python, path = _resolve_baseline("HEAD", tmp_path)
+    assert python == sys.executable and path == str(tmp_path)
+    assert (tmp_path / "gfc_verify" / "bench.py").exists()
+
+
+def test_targets_are_met_missed_or_not_measured():
+    rows = [{"problem": "P2", "size": "s", "method": m, "median_ms": v}
+            for m, v in (("agent-step", 1.2), ("raw-qoco", 1.0))]
+    base = {"measured": True}
+    for key, ratio in (("run", 2.5), ("hunt", 1.5), ("sweep", 2.0)):
+        base[key] = {"ratio": ratio, "current": {"returncode": 0},
+                     "baseline": {"returncode": 0}}
+    got = {t["target"].split(" (")[0]: t["status"] for t in targets(
+        {"per_solve": rows, "baseline": base,
+         "swarm_100": {"measured": False, "reason": "no preset"}})}
+    assert got == {
+        "agent-step <= 1.3x QOCO solve-only": "met",
+        "paper-4.1-leader --no-plots CPU <= 0.5x baseline": "met",
+        "hunt throughput per core >= 2x baseline": "missed",
+        "sweep throughput per core >= 2x baseline": "met",
+        "100-UAV swarm, 100 steps, all claims, < 60 s wall": "not measured",
+    }
+    rows[0]["median_ms"] = 1.4
+    assert targets({"per_solve": rows})[0]["status"] == "missed"
+    no_qoco = [r for r in rows if r["method"] != "raw-qoco"]
+    assert targets({"per_solve": no_qoco})[0]["status"] == "not measured"

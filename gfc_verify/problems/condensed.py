@@ -16,16 +16,19 @@ Two exact reductions, built once per structure from the map
    ``t`` is, so each helped row gets the upper row added in the multiple that
    cancels ``t``, and the upper row is dropped.  This is a constant row
    operation ``S`` on ``[A b]``.
-2. **Equalities** (null space).  The zero-cone rows ``E x + e(theta) = 0``
+2. **Equalities** (substitution).  The zero-cone rows ``E x + e(theta) = 0``
    have a parameter-free matrix ``E`` (the dynamics and ``z(0) = z0``; the
-   right-hand side carries the parameters).  With the pivoted QR factors of
-   ``E'``, every solution is ``x = x_p + Z w``, ``x_p = -M e(theta)``, ``Z``
-   an orthonormal basis of ``null(E)``.
+   right-hand side carries the parameters).  The pivoted QR of ``E`` picks
+   independent columns ``D`` (states, cost residuals) to solve for and
+   leaves the rest free (the inputs): every solution is ``x = x_p + Z w``,
+   ``x_p = -M e(theta)``, ``Z = [-E_D^-1 E_F; I]``, a basis that keeps the
+   dynamics' sparsity.
 
 Per solve the data is ``[G h](theta)`` (one sparse mat-vec of the composed
-tensor ``kron(S, select) @ T``), then ``A_c = G Z`` and ``b_c = G x_p + h``
-(the second is bilinear in ``theta`` through ``x_p``, so it is computed, not
-mapped), ``q_c = Z'(q + P x_p)`` with ``Z'PZ`` fixed.  A structure where
+tensor ``kron(S, select) @ T``), ``A_c = G Z`` (one sparse mat-vec of that
+tensor composed with ``Z``), ``b_c = G x_p + h`` (bilinear in ``theta``
+through ``x_p``, so computed, not mapped) and ``q_c = Z'(q + P x_p)`` with
+``Z'PZ`` fixed.  A structure where
 ``E`` or ``P`` depends on a parameter, where ``E`` is rank deficient, or
 with cones other than zero, nonnegative and second-order ones is not
 condensed (:func:`condense` returns None and the full data is solved).
