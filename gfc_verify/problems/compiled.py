@@ -22,7 +22,8 @@ Three solvers use the map (:data:`SOLVERS`):
 ``"condensed-qoco"``
     QOCO on the same condensed form (``pip install 'gfc_verify[fast]'``),
     Clarabel on it where QOCO stops without an accurate solution (QOCO
-    detects no infeasibility, so the status then comes from Clarabel).
+    detects no infeasibility, so the status then comes from Clarabel) or
+    where its point misses Clarabel's stopping rule on the original problem.
 
 The CVXPY model stays the single source of truth: the map *is* CVXPY's
 compilation of it, and the results are written back into the model so that

@@ -485,8 +485,9 @@ def solve_condensed(comp, cond: Condensation, theta: np.ndarray, warm_start: boo
     warm_start : bool
         Reuse Clarabel through ``update()`` (QOCO is always updated in place).
     solver : {"condensed", "condensed-qoco"}
-        Clarabel, or QOCO with Clarabel deciding where QOCO stops without a
-        solution.
+        Clarabel, or QOCO with Clarabel re-solving where QOCO stops without
+        an accurate solution or its point misses Clarabel's stopping rule
+        (:func:`_meets_clarabel_rule`).
 
     Returns
     -------
@@ -494,16 +495,35 @@ def solve_condensed(comp, cond: Condensation, theta: np.ndarray, warm_start: boo
     """
     qt = cond.q_tensor @ theta
     q_c, A_c, b_c, d_c, x_p = cond.data(qt, theta)
-    status = None
-    name = "qoco"
     if solver == "condensed-qoco":
         status, w, z = _qoco_condensed(comp, cond, q_c, A_c, b_c)
-    if status is None:
-        name = "clarabel"
-        status, w, z = _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start)
+        if status is not None:
+            out = _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, "qoco")
+            if _meets_clarabel_rule(out, comp._settings_dict, b_c):
+                return out
+    status, w, z = _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start)
     if status not in cps.SOLUTION_PRESENT:
-        return CondensedResult(status, None, float("nan"), float("nan"), float("nan"), name)
+        return CondensedResult(status, None, float("nan"), float("nan"), float("nan"), "clarabel")
+    return _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, "clarabel")
+
+
+def _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, name) -> CondensedResult:
+    """The full primal, value, gap and residual of the original problem (module docstring)."""
     x, residual = cond.recover(theta, x_p, w)
     dual = -0.5 * float(w @ cond.P_c_dense @ w) - float(b_c @ z) + d_c
     value = cond.objective(x, qt)
     return CondensedResult(status, x, value, abs(value - dual), residual, name)
+
+
+def _meets_clarabel_rule(out: CondensedResult, settings: dict, b_c: np.ndarray) -> bool:
+    """Whether a QOCO point meets what Clarabel's stopping rule guarantees for the original.
+
+    QOCO's own criteria differ from Clarabel's; a point is taken only with
+    gap <= tol_gap_abs + tol_gap_rel |J| (what the verdicts' error bounds
+    assume of a solve, :func:`gfc_verify.claims.accuracy.solve_gaps`) and
+    residual <= tol_feas max(1, ||b||_inf); otherwise Clarabel re-solves.
+    """
+    gap_ok = out.gap <= (float(settings["tol_gap_abs"])
+                         + float(settings["tol_gap_rel"]) * abs(out.value))
+    feas = float(settings["tol_feas"]) * max(1.0, float(np.abs(b_c).max(initial=0.0)))
+    return bool(gap_ok and out.residual <= feas)

@@ -15,7 +15,8 @@ Four methods solve the same CVXPY model with the same
     CVXPY's epigraph variables eliminated), solved by Clarabel.
 ``"condensed-qoco"``
     The condensed data solved by QOCO (the ``[fast]`` extra), Clarabel
-    deciding the status where QOCO returns no accurate solution.
+    re-solving where QOCO returns no accurate solution or one that misses
+    Clarabel's stopping rule.
 
 ``tests/test_condensed.py`` shows the condensed methods equal to ``"dpp"``
 to the solver's tolerance.  :data:`DEFAULT_METHOD` is ``"condensed-qoco"``
