@@ -200,3 +200,48 @@ def test_a_short_run_gives_the_same_claims_as_the_dpp_path(method, monkeypatch):
     verdicts = {m: [(r.claim, r.scope, r.holds, r.verdict == "not_checked")
                     for r in check_all(t, s)] for m, t in traces.items()}
     assert verdicts[method] == verdicts["dpp"]
+
+
+@pytest.mark.skipif(not qoco_available(), reason="QOCO not installed")
+def test_a_qoco_point_that_misses_clarabels_rule_is_re_solved(monkeypatch):
+    from gfc_verify.problems import condensed
+
+    _, law = _law("two_leaders", (), 1)
+    prob = law.problem
+    prob.set_data(run("two_leaders").problem_data(4, 1))
+    comp = compiled(prob.problem)
+    real = condensed._qoco_condensed
+
+    def sloppy(*args):  # "solved", but the point is off by 1e-3 in every input
+        status, w, z = real(*args)
+        return status, w + 1e-3, z
+
+    monkeypatch.setattr(condensed, "_qoco_condensed", sloppy)
+    solve_status(prob.problem, method="dpp")
+    ref = prob.problem.value
+    assert solve_status(prob.problem, method="condensed-qoco")[0] == "optimal"
+    assert comp.last_solver == "clarabel"
+    assert prob.problem.value == pytest.approx(ref, rel=OBJ_RTOL)
+    monkeypatch.setattr(condensed, "_qoco_condensed", real)
+    assert solve_status(prob.problem, method="condensed-qoco")[0] == "optimal"
+    assert comp.last_solver == "qoco"
+
+
+@pytest.mark.parametrize("method", CONDENSED)
+def test_the_elastic_diagnosis_is_the_same(method, monkeypatch):
+    from tests.test_compiled import _crafted
+
+    _, law = _law("two_leaders", (), 1)
+    prob = law.problem
+    crafted, family = _crafted(run("two_leaders").problem_data(3, 1), "speed",
+                               float(prob.v_max[0]))
+    prob.set_data(crafted)
+    diagnosed = {}
+    for m in ("dpp", method):
+        monkeypatch.setattr(solver, "DEFAULT_METHOD", m)
+        assert solve_status(prob.problem)[0] == "infeasible"
+        diagnosed[m] = prob.diagnose()
+    assert diagnosed[method].keys() == diagnosed["dpp"].keys() != set()
+    for label, value in diagnosed["dpp"].items():
+        assert diagnosed[method][label] == pytest.approx(value, rel=1e-6, abs=1e-6)
+    assert diagnosed[method][family] > 0
