@@ -20,11 +20,14 @@ instance to the next so machine drift hits all alike):
                     write-back and copies: what one agent-step costs a user.
 
 Every method's first solve (with its compile) is done untimed before the
-rounds.  Closed loop: ``simulate`` + checks + figures of
-``paper-4.1-leader`` and ``paper-4.2-member``; ``solve_s`` is the recorded
-per-solve time *minus* the compilation inside the first solves, which is
-reported as ``compile_s``.  A compile-cache section runs one small hunt with
-the structure cache and one without.
+rounds.  Each solve's wall and CPU time are recorded; ratios and targets are
+taken of CPU-time medians, which do not count time spent waiting for a busy
+CPU (a loaded machine still inflates them a little, through caches).
+Closed loop: ``simulate`` + checks + figures of ``paper-4.1-leader`` and
+``paper-4.2-member``; ``solve_s`` is the recorded per-solve time *minus*
+the compilation inside the first solves, which is reported as
+``compile_s``.  A compile-cache section runs one small hunt with the
+structure cache and one without.
 
 The machine's load average and the process's CPU share (CPU time over wall
 time; one thread is busy, so a share below :data:`MIN_CPU_SHARE` means the
@@ -169,48 +172,58 @@ def _qoco_solver(cond, r: dict):
     return solver
 
 
-def _time_one(method: str, j: int, case: dict) -> tuple[float, float]:
-    """Seconds of one solve of instance ``j`` by ``method``, and the optimal value."""
+def _start() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(start: tuple[float, float]) -> tuple[float, float]:
+    """Wall and CPU seconds since :func:`_start`.  CPU time does not count the
+    time the process waited for a busy CPU, so its ratios survive a loaded machine."""
+    return time.perf_counter() - start[0], time.process_time() - start[1]
+
+
+def _time_one(method: str, j: int, case: dict) -> tuple[tuple[float, float], float]:
+    """(wall, CPU) seconds of one solve of instance ``j`` by ``method``, and the optimal value."""
     prob, data = case["prob"], case["data"]
     if method == "naive":
         import cvxpy as cp
 
-        start = time.perf_counter()
+        start = _start()
         p = case["fresh"]().problem
         p.set_data(data[j])
         try:
             p.problem.solve(solver=cp.CLARABEL, ignore_dpp=True, **SOLVER_SETTINGS)
         except cp.error.SolverError:
-            return time.perf_counter() - start, float("nan")
-        return time.perf_counter() - start, p.problem.value
+            return _since(start), float("nan")
+        return _since(start), p.problem.value
     if method == "raw":
         r, solver = case["raws"][j], case["solver"]
-        start = time.perf_counter()
+        start = _start()
         solver.update(P=r["P"].data, q=r["q"], A=r["A"].data, b=r["b"])
         out = solver.solve()
-        return time.perf_counter() - start, out.obj_val + r["offset"]
+        return _since(start), out.obj_val + r["offset"]
     if method == "raw-condensed":
         r, solver = case["cond_raws"][j], case["cond_solver"]
-        start = time.perf_counter()
+        start = _start()
         solver.update(q=r["q"], A=r["A"], b=r["b"])
         out = solver.solve()
-        return time.perf_counter() - start, out.obj_val + r["offset"]
+        return _since(start), out.obj_val + r["offset"]
     if method == "raw-qoco":
         r, solver = case["cond_raws"][j], case["qoco_solver"]
-        start = time.perf_counter()
+        start = _start()
         solver.update_vector_data(c=r["q"], h=r["b"])
         solver.update_matrix_data(G=r["A"])
         out = solver.solve()
-        return time.perf_counter() - start, out.obj + r["offset"]
+        return _since(start), out.obj + r["offset"]
     if method == "agent-step":
-        start = time.perf_counter()
+        start = _start()
         prob.set_data(data[j])
         sol = prob.solve()
-        return time.perf_counter() - start, sol.cost
+        return _since(start), sol.cost
     prob.set_data(data[j])  # untimed: the data derivation is the same for every method
-    start = time.perf_counter()
+    start = _start()
     solve_status(prob.problem, method=method)
-    return time.perf_counter() - start, prob.problem.value
+    return _since(start), prob.problem.value
 
 
 def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
@@ -226,8 +239,9 @@ def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
     Returns
     -------
     list of dict
-        ``{problem, size, method, median_ms, p90_ms, max_rel_cost_diff}`` per
-        case and method (``max_rel_cost_diff``: largest relative difference of
+        ``{problem, size, method, median_ms, p90_ms, cpu_median_ms,
+        max_rel_cost_diff}`` per case and method (wall-time median and p90,
+        CPU-time median; ``max_rel_cost_diff``: largest relative difference of
         the method's optimal value to ``dpp``'s over the instances).  The QOCO
         methods are left out where QOCO is not installed.
     """
@@ -258,6 +272,7 @@ def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
         for method in methods:  # untimed: every method's first solve (and compile)
             _time_one(method, 0, case)
         times = {m: [] for m in methods}
+        cpu = {m: [] for m in methods}
         diff = {m: 0.0 for m in methods}
         for r in range(repeats):
             gc.collect()
@@ -265,8 +280,9 @@ def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
                 shift = (r + j) % len(methods)
                 values = {}
                 for method in methods[shift:] + methods[:shift]:
-                    seconds, values[method] = _time_one(method, j, case)
-                    times[method].append(seconds)
+                    (wall, used), values[method] = _time_one(method, j, case)
+                    times[method].append(wall)
+                    cpu[method].append(used)
                 for m in methods:
                     ref = values["dpp"]
                     if np.isfinite(ref) and np.isfinite(values[m]):
@@ -274,7 +290,8 @@ def per_solve(repeats: int = 5, steps: int = 10) -> list[dict]:
         for m in methods:
             median, p90 = _stats(times[m])
             rows.append({"problem": problem_name, "size": size, "method": m,
-                         "median_ms": median, "p90_ms": p90, "max_rel_cost_diff": diff[m]})
+                         "median_ms": median, "p90_ms": p90,
+                         "cpu_median_ms": _stats(cpu[m])[0], "max_rel_cost_diff": diff[m]})
     return rows
 
 
@@ -503,6 +520,11 @@ def _swarm_100(quick: bool) -> dict:
     return {"measured": True, "scenario": names[0], **meter.record()}
 
 
+def _per_solve_ms(row: dict) -> float:
+    """The figure ratios are taken of: the CPU-time median (wall time where absent)."""
+    return row.get("cpu_median_ms", row["median_ms"])
+
+
 def targets(result: dict) -> list[dict]:
     """Issue 12's targets, each ``{target, status, value, detail}``: met, missed or not measured.
 
@@ -516,7 +538,7 @@ def targets(result: dict) -> list[dict]:
     list of dict
     """
     out = []
-    med = {(r["problem"], r["size"], r["method"]): r["median_ms"] for r in result["per_solve"]}
+    med = {(r["problem"], r["size"], r["method"]): _per_solve_ms(r) for r in result["per_solve"]}
     cases = list(dict.fromkeys((r["problem"], r["size"]) for r in result["per_solve"]))
     for problem, size in cases:
         name = f"agent-step <= {AGENT_STEP_TARGET}x QOCO solve-only ({problem} {size})"
@@ -629,7 +651,7 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
 
 def _ratios(result: dict) -> list[str]:
     """Per case: agent-step and the solve paths against their floors and against dpp."""
-    med = {(r["problem"], r["size"], r["method"]): r["median_ms"] for r in result["per_solve"]}
+    med = {(r["problem"], r["size"], r["method"]): _per_solve_ms(r) for r in result["per_solve"]}
     lines = []
     for problem, size in dict.fromkeys((r["problem"], r["size"]) for r in result["per_solve"]):
         m = {k[2]: v for k, v in med.items() if k[:2] == (problem, size)}
@@ -647,12 +669,13 @@ def _ratios(result: dict) -> list[str]:
 
 def format_table(result: dict) -> str:
     """The result of :func:`run_bench` as plain-text tables (Markdown-compatible)."""
-    lines = ["| problem | size | method | median ms | p90 ms | max rel cost diff to dpp |",
-             "|---|---|---|---:|---:|---:|"]
+    lines = ["| problem | size | method | median ms | p90 ms | CPU median ms "
+             "| max rel cost diff to dpp |", "|---|---|---|---:|---:|---:|---:|"]
     for r in result["per_solve"]:
         lines.append(f"| {r['problem']} | {r['size']} | {r['method']} | {r['median_ms']:.3f} "
-                     f"| {r['p90_ms']:.3f} | {r['max_rel_cost_diff']:.1e} |")
-    lines += ["", *(f"- {line}" for line in _ratios(result))]
+                     f"| {r['p90_ms']:.3f} | {r.get('cpu_median_ms', float('nan')):.3f} "
+                     f"| {r['max_rel_cost_diff']:.1e} |")
+    lines += ["", "ratios of CPU-time medians:", *(f"- {line}" for line in _ratios(result))]
     load = result.get("load")
     if load:
         flag = " **STARVED: ratios unreliable**" if load["starved"] else ""
