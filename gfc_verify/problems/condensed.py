@@ -145,7 +145,7 @@ class Condensation:
     bound to the map.
     """
 
-    def __init__(self, cmap, eliminated, upper_row, upper_coef, S, kept_rows, cones) -> None:
+    def __init__(self, cmap, eliminated, upper_row, upper_coef, S, cones, piv) -> None:
         n, m = cmap.n, cmap.m
         self.n, self.m = n, m
         self.n_eq = int(cmap.dims.zero)
@@ -182,14 +182,15 @@ class Condensation:
             # inputs) stay free.  Z = [-E_dep^-1 E_free; I] keeps the
             # structure of the dynamics (a state depends on earlier inputs
             # only), so A_c = G Z stays sparse.
-            piv = sla.qr(E, mode="r", pivoting=True)[1]
             dep, free = piv[: self.n_eq], np.sort(piv[self.n_eq :])
-            lu = sla.lu_factor(E[:, dep])
+            # one factorisation, one solve: [E_D^-1 E_F, E_D^-1]
+            sol = sla.lu_solve(sla.lu_factor(E[:, dep]),
+                               np.hstack([E[:, free], np.eye(self.n_eq)]))
             self.Z = np.zeros((n_k, free.size))
-            self.Z[dep] = -sla.lu_solve(lu, E[:, free])
+            self.Z[dep] = -sol[:, : free.size]
             self.Z[free, np.arange(free.size)] = 1.0
             self.M = np.zeros((n_k, self.n_eq))
-            self.M[dep] = sla.lu_solve(lu, np.eye(self.n_eq))
+            self.M[dep] = sol[:, free.size :]
         else:
             self.Z, self.M = np.eye(n_k), np.zeros((n_k, 0))
         self.k = self.Z.shape[1]
@@ -416,11 +417,15 @@ def condense(cmap) -> Condensation | None:
         kept = np.setdiff1d(np.arange(n), elim)
         E = sp.csc_array((value[eq_var], (rows_e[eq_var], cols_e[eq_var])), shape=(n_eq, n))
         E = E[:, kept].toarray()
-        R = sla.qr(E.T, mode="r", pivoting=True)[0]
+        # pivoted QR of E: full row rank iff its n_eq leading pivots are nonzero
+        # (the pivots also pick the columns to solve for, see Condensation)
+        R, piv = sla.qr(E, mode="r", pivoting=True)
         d = np.abs(np.diag(R))
         if d.size < n_eq or d.min(initial=np.inf) <= _RANK_RTOL * max(d.max(initial=0.0), 1.0):
             return None
-    return Condensation(cmap, elim, upper_row, upper_coef, S, keep, cones)
+    else:
+        piv = None
+    return Condensation(cmap, elim, upper_row, upper_coef, S, cones, piv)
 
 
 def _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start):
