@@ -6,6 +6,9 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 ``scenario``        {name, description, modified, overrides, toml}
 ``groups``          per group: leader, followers, strategy, and the leader's
                     obstacle safety radius (R + max ||d_im|| under "group")
+``graph_conditions`` per group and structural hypothesis of the proof's chain
+                    (:mod:`gfc_verify.claims.graph`): {group, name, text, met,
+                    offending, needed_by}
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
                     violations, tolerance, n_checked, within_precision, note, extra,
                     premise, n_premise_unmet, reason, error_bound, certified,
@@ -19,7 +22,9 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     claim is ``not_checked``
 ``metrics``         d_ij_min, d_obs_min, t_formation, t_tracking, bands, e_f, e_t
 ``terminal``        Lambda eigenvalues, DARE alternative, SDP certificate
-``solver``          status counts, Problem 1 status counts, solve-time statistics,
+``solver``          status counts, Problem 1/3 status counts ("closed_form" unless
+                    ``controller.terminal_eta = "solve"``) and ``p1_check``
+                    (:func:`terminal_check`), solve-time statistics,
                     fallbacks and their elastic diagnoses with the exact-problem
                     class of each infeasible step, and ``outcomes``: infeasible
                     steps by class, and the agents that diverged after a
@@ -52,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.io import atomic_write_text
 from gfc_verify.problems.p2_leader import LABEL_UNITS
@@ -63,12 +69,15 @@ __all__ = [
     "REPORT_SCHEMA_VERSION",
     "REQUIRED_KEYS",
     "solver_summary",
+    "terminal_check",
     "fallback_outcomes",
     "groups_summary",
     "terminal_report",
     "build_report",
     "write_report",
     "format_table",
+    "graph_lines",
+    "first_failing_lines",
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
@@ -97,6 +106,14 @@ MARGIN_UNITS = {
     "formation_bound": "cost",
     "formation_bound_per_agent": "cost",
     "nu_root_identity": "cost",
+    "exchange_identity": "m",  # residual of states (m and m/s), position rows dominate
+    "terminal_formation": "cost",
+    "terminal_formation_per_agent": "cost",
+    "candidate_bound": "cost",
+    "formation_term_leader": "cost",
+    "formation_term_follower": "cost",
+    "swarm_lyapunov_bound": "cost",
+    "swarm_lyapunov_decrease": "cost",
     "convergence": "m",  # band - tail maximum of the tracking or formation error
 }
 
@@ -200,6 +217,25 @@ def _counts(values: np.ndarray) -> dict[str, int]:
     return {str(k): int(c) for k, c in zip(keys, counts, strict=True)}
 
 
+def terminal_check(trace: Trace) -> dict | None:
+    """Problems 1 / 3 solved as a check of the closed form (``controller.terminal_eta``).
+
+    None when nothing was checked (the default closed form, or a trace older
+    than the field); else the rows checked, those where the solve disagreed
+    (``p1_margin < 0``) and the smallest margin with its row.
+    """
+    margin = getattr(trace, "p1_margin", np.zeros((0, 0)))
+    checked = ~np.isnan(margin)  # +inf: infeasible as (21.a) alone predicts
+    if margin.size == 0 or not checked.any():
+        return None
+    flat = np.where(checked, margin, np.inf)
+    k, a = np.unravel_index(int(np.argmin(flat)), flat.shape)
+    low = float(flat[k, a])
+    return {"checked": int(checked.sum()), "disagree": int((margin[checked] < 0).sum()),
+            "min_margin": low if np.isfinite(low) else None,
+            "where": {"k": int(k), "agent": int(trace.agent_ids[a])}}
+
+
 def solver_summary(trace: Trace) -> dict:
     """Status counts, solve-time statistics and the diagnoses of failed steps."""
     solved = trace.status != "initial_plan"
@@ -220,6 +256,7 @@ def solver_summary(trace: Trace) -> dict:
     return {
         "status_counts": _counts(trace.status),
         "p1_status_counts": _counts(trace.p1_status),
+        "p1_check": terminal_check(trace),
         "n_solves": int(solved.sum()),
         "median_solve_ms": float(np.median(times_ms)) if times_ms.size else None,
         "p90_solve_ms": float(np.percentile(times_ms, 90)) if times_ms.size else None,
@@ -362,6 +399,7 @@ def build_report(
             "toml": export_toml(scenario),
         },
         "groups": groups_summary(scenario),
+        "graph_conditions": [g.to_dict() for g in graph_conditions(scenario)],
         "claims": claim_dicts,
         "metrics": metrics,
         "terminal": terminal,
@@ -422,6 +460,35 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
+def graph_lines(conditions) -> list[str]:
+    """The graph conditions the proof's links need, met or not, one line per group and condition."""
+    out = []
+    for c in conditions:
+        mark = "met" if c["met"] else "NOT met"
+        pairs = ", ".join(f"{i}->{j}" for i, j in c["offending"][:6])
+        more = f" (+{len(c['offending']) - 6})" if len(c["offending"]) > 6 else ""
+        line = (f"graph   group {c['group']}  {c['name']:<12}  {mark:<7}  needed by "
+                + ", ".join(c["needed_by"]))
+        out.append(line + (f"; offending i->j: {pairs}{more}" if pairs else ""))
+    return out
+
+
+def first_failing_lines(claims) -> list[str]:
+    """One line per violated (41)/decrease claim naming the first failing link of its chain."""
+    out = []
+    for c in claims:
+        link = (c.get("extra") or {}).get("first_failing_link")
+        if not link:
+            continue
+        roles = link.get("by_role")
+        split = ("; by neighbour role: " + ", ".join(f"{r} {v:.4g}" for r, v in roles.items())
+                 if roles else "")
+        margin = f" (margin {link['margin']:.4g})" if "margin" in link else ""
+        out.append(f"first failing link  {c['scope']} {c['claim']} at k={link['k']}: "
+                   f"{link['link']} {link['equation']}{margin}{split}")
+    return ["", *out] if out else []
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -445,7 +512,9 @@ def format_table(report: dict) -> str:
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [head, ""]
+    lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
+    if len(lines) == 3:
+        lines = lines[:2]
     for j, r in enumerate(rows):
         lines.append("  ".join(s.ljust(w) for s, w in zip(r, widths, strict=True)).rstrip())
         if j == 0:
@@ -453,6 +522,7 @@ def format_table(report: dict) -> str:
     if certified:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
+    lines += first_failing_lines(report["claims"])
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:
@@ -471,10 +541,16 @@ def format_table(report: dict) -> str:
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",
-        # Problems 1 and 3 are degenerate: solving them only tests eta <= 0 (proofs/theorem1.md, S3)
-        "eta <= 0 test   (Problems 1, 3) "
+        # Problems 1 and 3 are degenerate: eta is their closed form, and solving them
+        # only tests eta <= 0 (proofs/terminal_problems.md)
+        "eta (21)/(35)   (Problems 1, 3) "
         + ", ".join(f"{k}: {v}" for k, v in s["p1_status_counts"].items()),
     ]
+    check = s.get("p1_check")
+    if check:
+        low = _fmt(check["min_margin"], "", 3)
+        lines.append(f"closed form     checked by {check['checked']} solves of Problems 1, 3: "
+                     f"{check['disagree']} disagree (smallest margin {low})")
     out = s.get("outcomes")
     if out:
         by_class = ", ".join(f"{k}: {v}" for k, v in out["infeasible_by_class"].items())
