@@ -73,12 +73,10 @@ _QOCO_STATUS = {"QOCO_SOLVED": cps.OPTIMAL}
 
 
 def qoco_available() -> bool:
-    """Whether QOCO is importable (the ``[fast]`` extra)."""
-    try:
-        import qoco  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether QOCO is installed (the ``[fast]`` extra); found without importing it."""
+    from importlib.util import find_spec
+
+    return find_spec("qoco") is not None
 
 
 def qoco_settings(settings: dict) -> dict:
