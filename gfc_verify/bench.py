@@ -10,7 +10,7 @@ instance to the next so machine drift hits all alike):
 ``dpp``             the simulator's problem, ``set_data`` untimed, ``problem.solve``;
 ``compiled``        the same, solved by the compiled map (:mod:`.problems.compiled`);
 ``condensed``       the condensed form, Clarabel (:mod:`.problems.condensed`);
-``condensed-qoco``  the condensed form, QOCO (the ``[fast]`` extra);
+``condensed-qoco``  the condensed form, QOCO (a core dependency);
 ``raw``             Clarabel ``update()`` + ``solve()`` on the full conic data
                     (computed untimed): the floor of ``compiled``;
 ``raw-condensed``   the same on the condensed data: the floor of ``condensed``;
@@ -544,7 +544,7 @@ def targets(result: dict) -> list[dict]:
         name = f"agent-step <= {AGENT_STEP_TARGET}x QOCO solve-only ({problem} {size})"
         if (problem, size, "raw-qoco") not in med:
             out.append({"target": name, "status": "not measured", "value": None,
-                        "detail": "QOCO not installed (pip install 'gfc_verify[fast]')"})
+                        "detail": "QOCO not installed (pip install qoco)"})
             continue
         ratio = med[(problem, size, "agent-step")] / med[(problem, size, "raw-qoco")]
         out.append({"target": name, "status": "met" if ratio <= AGENT_STEP_TARGET else "missed",

@@ -176,7 +176,7 @@ def test_unknown_or_unavailable_method_is_refused(monkeypatch):
     with pytest.raises(ValueError, match="solver must be one of"):
         compiled(prob).solve(solver="fast")
     monkeypatch.setattr(solver, "qoco_available", lambda: False)
-    with pytest.raises(ValueError, match=r"gfc_verify\[fast\]"):
+    with pytest.raises(ValueError, match="pip install qoco"):
         solve_status(prob, method="condensed-qoco")
 
 

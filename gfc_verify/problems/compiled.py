@@ -20,7 +20,7 @@ Three solvers use the map (:data:`SOLVERS`):
     variables eliminated, a problem in the inputs only; the full primal is
     recovered and the gap and residual are those of the original problem.
 ``"condensed-qoco"``
-    QOCO on the same condensed form (``pip install 'gfc_verify[fast]'``),
+    QOCO on the same condensed form (a core dependency),
     Clarabel on it where QOCO stops without an accurate solution (QOCO
     detects no infeasibility, so the status then comes from Clarabel) or
     where its point misses Clarabel's stopping rule on the original problem.

@@ -73,7 +73,7 @@ _QOCO_STATUS = {"QOCO_SOLVED": cps.OPTIMAL}
 
 
 def qoco_available() -> bool:
-    """Whether QOCO is installed (the ``[fast]`` extra); found without importing it."""
+    """Whether QOCO is installed (a core dependency), found without importing it."""
     from importlib.util import find_spec
 
     return find_spec("qoco") is not None

@@ -14,7 +14,7 @@ Four methods solve the same CVXPY model with the same
     The same map, condensed (:mod:`gfc_verify.problems.condensed`: states and
     CVXPY's epigraph variables eliminated), solved by Clarabel.
 ``"condensed-qoco"``
-    The condensed data solved by QOCO (the ``[fast]`` extra), Clarabel
+    The condensed data solved by QOCO (a core dependency), Clarabel
     re-solving where QOCO returns no accurate solution or one that misses
     Clarabel's stopping rule.
 
@@ -81,7 +81,7 @@ def solve_status(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if method == "condensed-qoco" and not qoco_available():
-        raise ValueError("method 'condensed-qoco' needs QOCO: pip install 'gfc_verify[fast]'")
+        raise ValueError("method 'condensed-qoco' needs QOCO: pip install qoco")
     start = time.perf_counter()
     try:
         if method != "dpp":
