@@ -25,10 +25,14 @@ class _UsageError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gfc_verify.variants.registry import variant_names
+
     parser = argparse.ArgumentParser(
         prog="gfc-verify",
         description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
         "stability claims numerically.",
+        epilog="controller variants (select with --set controller.variant=NAME; "
+        "'gfc-verify scenarios list' describes them): " + ", ".join(variant_names()),
     )
     from gfc_verify import __version__
 
@@ -75,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sc = sub.add_parser("scenarios", help="list, show or export built-in presets")
     sc_sub = sc.add_subparsers(dest="action", required=True)
-    sc_sub.add_parser("list", help="list preset names")
+    sc_sub.add_parser("list", help="list preset names and controller variants")
     show = sc_sub.add_parser("show", help="print a preset's TOML")
     show.add_argument("name")
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
@@ -209,6 +213,11 @@ def _scenarios(args) -> int:
 
         for name in list_presets():
             print(f"{name:24s} {load_preset(name).description}")
+        from gfc_verify.variants.registry import available_variants
+
+        print("\ncontroller variants (controller.variant = NAME):")
+        for v in available_variants():
+            print(f"{v.name:24s} {v.summary or v.target} ({v.source})")
         return 0
     if args.action == "show":
         # The preset exactly as shipped, with its comments citing the paper.
@@ -226,6 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
     from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
+    from gfc_verify.variants.registry import VariantError
 
     args = build_parser().parse_args(argv)
     try:
@@ -253,7 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return (run_hunt if args.command == "hunt" else run_sweep)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
-    except (ScenarioError, _UsageError, OutputError) as err:
+    except (ScenarioError, _UsageError, OutputError, VariantError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -11,6 +11,9 @@ Each step k, every agent (synchronously, one exchange per step):
 3. applies u_i(k) = u_i*(k|k) and forms the next assumed plan by shifting
    its optimal plan and appending the velocity-hold input u^K = v_i*(k+N|k).
 
+Steps 2 and 3 are the scenario's controller variant's (``controller.variant``,
+:mod:`gfc_verify.variants`): its laws and its candidate; the paper's by default.
+
 A failed solve (any status other than optimal / optimal_inaccurate) is
 recorded with its status; an elastic re-solve records which constraint
 families conflict and by how much, and for an infeasible status
@@ -382,17 +385,20 @@ def register_law(name: str, factory: Callable[[Scenario, LinearModel, int], Lead
 
 def make_law(scenario: Scenario, model: LinearModel, agent_id: int,
              law: str | None = None) -> LeaderLaw:
-    """The law an agent runs: Algorithm 1 for leaders, 2 or 3 for followers.
+    """The law an agent runs, as the scenario's controller variant builds it.
 
-    ``law`` names a registered law (:data:`LAWS`) that replaces them for every agent.
+    ``controller.variant`` (:mod:`gfc_verify.variants`) decides; the paper's
+    (``"paper"``) is Algorithm 1 for leaders, 2 or 3 for followers.  ``law``
+    names a registered baseline law (:data:`LAWS`) that replaces them for
+    every agent.
     """
     if law is not None:
         if law not in LAWS:
             raise KeyError(f"unknown law {law!r}; registered: {sorted(LAWS)}")
         return LAWS[law](scenario, model, agent_id)
-    if scenario.agent(agent_id).role == "leader":
-        return LeaderLaw(scenario, model, agent_id)
-    return FollowerLaw(scenario, model, agent_id)
+    from gfc_verify.variants import get_variant  # the variants import this module
+
+    return get_variant(scenario.controller.variant).make_law(scenario, model, agent_id)
 
 
 def _padded(shape: tuple, fill=np.nan) -> np.ndarray:
@@ -407,8 +413,13 @@ def simulate(
 ) -> Trace:
     """Run Algorithms 1-3 for every agent of ``scenario`` and return the Trace.
 
-    With ``law``, every agent runs that registered law instead (:data:`LAWS`),
-    recorded in the trace's ``law`` field like the paper's laws.
+    The scenario's controller variant (``controller.variant``,
+    :mod:`gfc_verify.variants`) supplies each agent's law
+    (:func:`make_law`) and the plan exchanged for k+1
+    (:meth:`~gfc_verify.variants.base.Variant.candidate`; the paper's is
+    :func:`shift_plan`).  With ``law``, every agent runs that registered law
+    instead (:data:`LAWS`), recorded in the trace's ``law`` field like the
+    paper's laws.
 
     Parameters
     ----------
@@ -424,6 +435,9 @@ def simulate(
     ids = scenario.agent_ids
     n = len(ids)
     index = {i: a for a, i in enumerate(ids)}
+    from gfc_verify.variants import get_variant  # the variants import this module
+
+    variant = get_variant(c.variant)
     laws = {i: make_law(scenario, model, i, law) for i in ids}
     horizon = np.array([laws[i].horizon for i in ids])
     Nmax = int(horizon.max())
@@ -497,7 +511,8 @@ def simulate(
         for i in ids:
             a, N = index[i], laws[i].horizon
             z[k + 1, a] = model.step(z[k, a], u[k, a])
-            assumed[i] = shift_plan(model, rec["u_plan"][k, a, :N], rec["z_plan"][k, a, : N + 1])
+            assumed[i] = variant.candidate(laws[i], rec["u_plan"][k, a, :N],
+                                           rec["z_plan"][k, a, : N + 1])
         if progress is not None:
             progress(k)
 

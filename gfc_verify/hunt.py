@@ -64,6 +64,7 @@ from gfc_verify.strategies import (
     scenarios,
     space_toml,
 )
+from gfc_verify.variants import get_variant
 
 __all__ = [
     "COUNTEREXAMPLE_FILE",
@@ -165,6 +166,8 @@ class HuntResult:
         (Hypothesis's own caps, 500 shrinks and 300 s, end it silently).
     interrupted : bool
         True when Ctrl-C stopped the hunt.
+    variant : str
+        The controller variant every scenario ran (``controller.variant``).
     """
 
     claim: str
@@ -178,6 +181,7 @@ class HuntResult:
     closest: Probe | None
     shrink_complete: bool
     interrupted: bool
+    variant: str = "paper"
 
     @property
     def found(self) -> bool:
@@ -278,6 +282,7 @@ def hunt(
     seed: int = 0,
     shrink_seconds: float = DEFAULT_SHRINK_SECONDS,
     progress: bool = True,
+    variant: str = "paper",
 ) -> HuntResult:
     """Search ``space`` for a scenario on which ``claim`` is violated, and shrink it.
 
@@ -299,6 +304,9 @@ def hunt(
         smallest violation reached.
     progress : bool, optional
         Show a progress bar on stderr.
+    variant : str, optional
+        Controller variant (:mod:`gfc_verify.variants`) every drawn scenario
+        runs; ``claim`` may then also be one the variant adds.
 
     Returns
     -------
@@ -311,8 +319,10 @@ def hunt(
     ValueError
         For an unknown claim or a budget below 1.
     """
-    if claim not in HUNTABLE_CLAIMS:
-        raise ValueError(f"unknown claim {claim!r}; claims are {', '.join(HUNTABLE_CLAIMS)}")
+    adds = get_variant(variant).adds
+    if claim not in HUNTABLE_CLAIMS + adds:
+        raise ValueError(f"unknown claim {claim!r}; claims are "
+                         f"{', '.join(HUNTABLE_CLAIMS + adds)}")
     if max_examples < 1:
         raise ValueError(f"max_examples must be >= 1, got {max_examples}")
     space = space_for_claim(claim, space)
@@ -329,6 +339,9 @@ def hunt(
     @given(scenarios(space))
     def probe(scenario: Scenario) -> None:
         book.before()
+        if variant != scenario.controller.variant:
+            scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
+                scenario.controller, variant=variant))
         result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):
@@ -354,7 +367,7 @@ def hunt(
         search_examples=book.search_examples if book.found_at is not None else book.examples,
         wall_s=time.perf_counter() - start, counterexample=book.counterexample,
         closest=book.closest, shrink_complete=shrink_complete and book.found_at is not None,
-        interrupted=interrupted,
+        interrupted=interrupted, variant=variant,
     )
 
 
@@ -438,7 +451,7 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         "search_examples": result.search_examples,
         "shrink_examples": result.examples - result.search_examples,
         "max_examples": result.max_examples, "seed": result.seed, "wall_s": result.wall_s,
-        "command": command, "space": space_toml(result.space),
+        "command": command, "space": space_toml(result.space), "variant": result.variant,
     }
     written: list[Path] = []
     probe = result.counterexample or result.closest
@@ -517,7 +530,12 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Search a scenario space with Hypothesis for a scenario on which CLAIM is "
         "violated, shrink it, and write it as a scenario file with its report and figures.",
     )
-    p.add_argument("--claim", required=True, choices=HUNTABLE_CLAIMS, help="the claim to hunt")
+    p.add_argument("--claim", required=True, type=_claim_name, metavar="CLAIM",
+                   help="the claim to hunt: one of " + ", ".join(HUNTABLE_CLAIMS)
+                   + ", or one a controller variant adds")
+    p.add_argument("--variant", default="paper", type=_variant_name, metavar="NAME",
+                   help="controller variant the scenarios run (controller.variant; default "
+                   "paper; 'gfc-verify scenarios list' lists them)")
     p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
                    help="control law of the scenarios: leader, or follower groups under "
                    "member or group; repeat for several (default: the space's laws; a "
@@ -537,9 +555,39 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
+def _claim_name(text: str) -> str:
+    """``--claim``: a claim of the paper's, or one some registered variant adds."""
+    if text in HUNTABLE_CLAIMS:
+        return text
+    from gfc_verify.variants.registry import VariantError, variant_names
+
+    added: list[str] = []
+    for name in variant_names():
+        try:
+            added += get_variant(name).adds
+        except VariantError:
+            continue  # a broken plug-in adds nothing here; naming it reports why
+    if text in added:
+        return text
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {text!r} (choose from {', '.join(HUNTABLE_CLAIMS + tuple(added))})")
+
+
+def _variant_name(text: str) -> str:
+    """``--variant``: a registered controller variant, loaded here so a broken one exits 2."""
+    from gfc_verify.variants.registry import VariantError
+
+    try:
+        return get_variant(text).name
+    except VariantError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def _command_line(args: argparse.Namespace, out: Path) -> str:
     """The command that repeats this hunt: every option that changes its result, and --out."""
     parts = ["gfc-verify hunt", f"--claim {args.claim}"]
+    if getattr(args, "variant", "paper") != "paper":
+        parts.append(f"--variant {args.variant}")
     parts += [f"--law {law}" for law in args.laws or ()]
     if args.space is not None:
         parts.append(f"--space {shlex.quote(str(args.space))}")
@@ -623,8 +671,13 @@ def run_hunt(args: argparse.Namespace) -> int:
     except OutputError as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
+    if args.claim not in HUNTABLE_CLAIMS + get_variant(args.variant).adds:
+        print(f"gfc-verify: error: claim '{args.claim}' is not made by controller variant "
+              f"'{args.variant}'.", file=sys.stderr)
+        return 2
     result = hunt(args.claim, space, max_examples=args.max_examples, seed=args.seed,
-                  shrink_seconds=args.shrink_time, progress=not args.quiet)
+                  shrink_seconds=args.shrink_time, progress=not args.quiet,
+                  variant=args.variant)
     command = _command_line(args, out)
     try:
         output = write_hunt(result, out, command=command, plots=not args.no_plots)

@@ -3,7 +3,7 @@
 Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
 
 ``schema_version``  int
-``scenario``        {name, description, modified, overrides, toml}
+``scenario``        {name, description, modified, overrides, variant, toml}
 ``groups``          per group: leader, followers, strategy, and the leader's
                     obstacle safety radius (R + max ||d_im|| under "group")
 ``claims``          list of {claim, scope, holds, verdict, worst_margin, where,
@@ -359,6 +359,7 @@ def build_report(
             "description": scenario.description,
             "modified": bool(scenario.overrides),
             "overrides": [f"{k}={v}" for k, v in scenario.overrides],
+            "variant": scenario.controller.variant,
             "toml": export_toml(scenario),
         },
         "groups": groups_summary(scenario),
@@ -426,6 +427,8 @@ def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
     head = f"scenario: {sc['name']}"
+    if sc.get("variant", "paper") != "paper":
+        head += f"  [controller variant: {sc['variant']}]"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",

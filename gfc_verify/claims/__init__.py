@@ -28,8 +28,25 @@ __all__ = [
 ]
 
 
+def _variant_claims(results, trace, scenario, laws, refiner) -> tuple[ClaimResult, ...]:
+    """The claims the scenario's controller variant makes (:mod:`gfc_verify.variants`).
+
+    The paper's results less the variant's ``retires``, then its own
+    (``check_extra``); the paper's variant keeps every result as it is.
+    """
+    from gfc_verify.variants import get_variant
+
+    variant = get_variant(scenario.controller.variant)
+    kept = tuple(r for r in results if r.claim not in variant.retires)
+    return kept + tuple(variant.check_extra(trace, scenario, laws=laws, refiner=refiner))
+
+
 def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResult, ...]:
     """Theorem 1 for the leaders, then Theorem 2 or 3 for every follower group.
+
+    The claim set is the scenario's controller variant's
+    (``controller.variant``): the paper's claims less those it retires,
+    plus those it adds (:class:`gfc_verify.variants.base.Variant`).
 
     Every margin carries an error bound (:mod:`gfc_verify.claims.accuracy`).
     With ``refine`` (``gfc-verify run``'s default), the deciding and
@@ -43,6 +60,7 @@ def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResul
     refiner = Refiner(trace, scenario, laws) if refine else None
     results = (check_theorem1(trace, scenario, laws=laws, refiner=refiner)
                + check_followers(trace, scenario, laws=laws, refiner=refiner))
+    results = _variant_claims(results, trace, scenario, laws, refiner)
     if refine:
         for r in results:  # claims without a solve quantity refine nothing
             r.extra.setdefault("refined", 0)

@@ -35,12 +35,12 @@ import numpy as np
 from gfc_verify import certify, exact_checks
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
-from gfc_verify.dmpc import shift_plan
 from gfc_verify.problems.compiled import compiled
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL, REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
 from gfc_verify.trace import Trace
+from gfc_verify.variants import get_variant
 
 __all__ = ["TightRow", "Refiner", "refine_rows", "scope_ids", "certify_result"]
 
@@ -259,8 +259,8 @@ def _cert_lyapunov(res, trace, scenario, ref):
 
 def _cert_candidate(res, trace, scenario, ref):
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
-    model = ref.laws.model
-    cand = shift_plan(model, *trace.plan(k - 1, i))
+    variant = get_variant(scenario.controller.variant)
+    cand = variant.candidate(ref.laws.law(i), *trace.plan(k - 1, i))
     rc = exact_checks.row_check(ref._problem(k, i), *cand)
     sign = rc.sign.get(label)
     if sign is None:

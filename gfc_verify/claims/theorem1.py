@@ -46,13 +46,14 @@ from gfc_verify.claims.premises import (
 )
 from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
 from gfc_verify.claims.verdict import ClaimResult, summarise
-from gfc_verify.dmpc import build_model, make_law, shift_plan
+from gfc_verify.dmpc import build_model, make_law
 from gfc_verify.metrics import obstacle_distances
 from gfc_verify.problems.p2_leader import LABELS
 from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL
 from gfc_verify.trace import Trace
+from gfc_verify.variants import get_variant
 
 __all__ = [
     "CLAIMS",
@@ -94,24 +95,28 @@ def shifted_candidates(
 ) -> CandidateCheck:
     """Build (24)-(25) from each plan at k and evaluate it on the k+1 problem.
 
+    The candidate and the problem are the scenario's controller variant's
+    (:meth:`~gfc_verify.variants.base.Variant.candidate`, :func:`~gfc_verify.dmpc.make_law`).
+
     ``agent_ids`` defaults to the leaders; columns of the result follow it.
     ``laws`` (shared with the error bounds) saves building each problem again.
     """
     scenario = scenario or trace.scenario
     model = build_model(scenario)
+    variant = get_variant(scenario.controller.variant)
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     K, n = trace.n_steps, len(ids)
     margins = {label: np.full((max(K - 1, 0), n), np.nan)
-               for label in (*LABELS, *FOLLOWER_LABELS)}
+               for label in (*LABELS, *FOLLOWER_LABELS, *variant.labels)}
     cost = np.full((max(K - 1, 0), n), np.nan)
     for a, i in enumerate(ids.tolist()):
-        problem = (laws.law(i) if laws is not None else make_law(scenario, model, i)).problem
+        law = laws.law(i) if laws is not None else make_law(scenario, model, i)
         for k in range(K - 1):
-            candidate = shift_plan(model, *trace.plan(k, i))
-            problem.set_data(trace.problem_data(k + 1, i))
-            cost[k, a], rows = problem.evaluate(*candidate)
+            candidate = variant.candidate(law, *trace.plan(k, i))
+            law.problem.set_data(trace.problem_data(k + 1, i))
+            cost[k, a], rows = law.problem.evaluate(*candidate)
             for label, m in rows.items():
-                margins[label][k, a] = m.min()
+                margins.setdefault(label, np.full((max(K - 1, 0), n), np.nan))[k, a] = m.min()
     return CandidateCheck(margins, cost)
 
 

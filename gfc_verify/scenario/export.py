@@ -133,7 +133,8 @@ def export_toml(scenario: Scenario) -> str:
     lines += [f"strategy = {_string(c.strategy)}",
               f"collision_set = {_string(c.collision_set)}",
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
-              f"fallback = {_string(c.fallback)}"]
+              f"fallback = {_string(c.fallback)}",
+              f"variant = {_string(c.variant)}"]
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 

@@ -38,6 +38,7 @@ from gfc_verify.scenario.schema import (
     SimulationSpec,
     TopologySpec,
 )
+from gfc_verify.variants.registry import DEFAULT_VARIANT, is_known, variant_names
 
 __all__ = [
     "ScenarioError",
@@ -61,7 +62,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback"),
+         "fallback", "variant"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -569,7 +570,22 @@ def _controller(value: object) -> ControllerSpec:
         ),
         drop=_drop(table.get("drop", [])),
         fallback=_string(table.get("fallback", "shifted"), "controller.fallback", FALLBACKS),
+        variant=_variant(table.get("variant", DEFAULT_VARIANT)),
     )
+
+
+def _variant(value: object) -> str:
+    """A registered controller variant (:mod:`gfc_verify.variants`), by name only.
+
+    The variant's module is not imported here (a plug-in's import errors
+    surface when the run starts); the name must be a built-in or a
+    ``gfc_verify.variants`` entry point.
+    """
+    name = _string(value, "controller.variant")
+    if not is_known(name):
+        raise _FieldError("controller.variant", f"unknown controller variant '{name}'; "
+                          f"available: {', '.join(variant_names())}")
+    return name
 
 
 def _simulation(value: object) -> SimulationSpec:

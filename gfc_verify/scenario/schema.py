@@ -142,6 +142,7 @@ class ControllerSpec:
     collision_set: str = "paper"  # see COLLISION_SETS
     drop: tuple[str, ...] = ()  # constraint families removed (diagnosis runs only)
     fallback: str = "shifted"  # see FALLBACKS
+    variant: str = "paper"  # controller variant, see gfc_verify.variants
 
     @property
     def follower_horizon(self) -> int:

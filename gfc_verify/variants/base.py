@@ -1,0 +1,205 @@
+"""What a controller variant supplies: the :class:`Variant` protocol and its :class:`AgentLaw`.
+
+A *variant* is a change of the paper's scheme that keeps its setting (model
+(3), the scenario file, the synchronous loop of :func:`gfc_verify.dmpc.simulate`)
+and changes what each agent solves, or how the proof's candidate is built,
+or what is claimed.  It supplies four things, and nothing else changes:
+
+1. **the per-agent law** (:meth:`Variant.make_law`): an object with the
+   :class:`AgentLaw` interface, normally a subclass of
+   :class:`gfc_verify.dmpc.LeaderLaw` / :class:`~gfc_verify.dmpc.FollowerLaw`
+   that overrides ``_build_problem`` (its problem: labelled constraint
+   families, DPP, solved through :mod:`gfc_verify.problems.compiled` by
+   :func:`gfc_verify.problems.solver.solve_status`) and, if it changes the
+   terminal ingredients, ``_build_terminal`` and ``eta``;
+2. **the candidate** (:meth:`Variant.candidate`): the plan for k+1 built from
+   the plan at k.  It is both the assumed plan the agent exchanges (eq.
+   (5)-(6)) and the candidate (24)-(25) the recursive-feasibility claim
+   evaluates on the k+1 problem; the paper's is
+   :func:`gfc_verify.dmpc.shift_plan` (shift, append the velocity-hold input);
+3. **the eta / terminal formula**: ``law.eta(data, u_plan, z_plan, u_r_N)``
+   (eq. (21) / (35) for the paper), recorded in the trace and checked by
+   ``eta_nonpositive``; the certification
+   (:func:`gfc_verify.certify.eta_function`) reads ``law.terminal`` and
+   ``law.stage_cost_0``;
+4. **its claims**: the paper's claim names minus :attr:`Variant.retires`,
+   plus the results of :meth:`Variant.check_extra` (named in
+   :attr:`Variant.adds`), e.g. ``terminal_invariance`` for a variant with a
+   terminal set.  :func:`gfc_verify.claims.check_all` asks the scenario's
+   variant which claims to report.
+
+Everything that builds a law (the simulator, every claim checker, the
+refinement and certification, ``bench``) goes through
+:func:`gfc_verify.dmpc.make_law`, which asks the scenario's variant: a
+variant's problems are the ones checked, not the paper's.
+
+Writing one
+-----------
+::
+
+    from dataclasses import dataclass
+    from gfc_verify.dmpc import LeaderLaw, FollowerLaw
+    from gfc_verify.variants.base import Variant
+
+    class MyLeaderLaw(LeaderLaw):
+        def _build_problem(self, scenario):
+            return MyLeaderProblem(*self._problem_args(scenario), ...)
+
+    @dataclass(frozen=True)
+    class MyVariant(Variant):
+        def make_law(self, scenario, model, agent_id):
+            if scenario.agent(agent_id).role == "leader":
+                return MyLeaderLaw(scenario, model, agent_id)
+            return FollowerLaw(scenario, model, agent_id)
+
+    MY_VARIANT = MyVariant(name="my-variant", summary="one line for the listings",
+                           proof="proofs/variant-my-variant.md")
+
+then add ``"my-variant": ("my_package.module:MY_VARIANT", "summary")`` to
+:data:`gfc_verify.variants.registry.BUILTIN` (inside gfc_verify), or declare
+the entry point ``my-variant = "my_package.module:MY_VARIANT"`` in the group
+``gfc_verify.variants`` of your package's ``pyproject.toml`` (outside it; see
+``tests/plugin_example/``).  A scenario selects it with
+``controller.variant = "my-variant"`` (or ``--set controller.variant=my-variant``).
+
+A problem class should keep :class:`~gfc_verify.problems.p2_leader.LeaderProblem`'s
+interface (``set_data``, ``solve``, ``evaluate`` returning per-label margins,
+``diagnose``, ``elastic_plan``), which subclassing it gives; constraint
+families the variant adds are listed in :attr:`Variant.labels` with their
+meaning, so that reports and the recursive-feasibility claim name them.
+
+The baselines (``dmpc.LAWS`` / ``dmpc.register_law``: APF, consensus) stay
+a separate mechanism: they replace every agent's law for Table 2's
+comparison runs and make no claims, so they are not variants.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:  # the protocol's types only; importing dmpc here would be circular
+    from gfc_verify.claims.verdict import ClaimResult
+    from gfc_verify.model import LinearModel
+    from gfc_verify.scenario.schema import Scenario
+    from gfc_verify.trace import Trace
+
+__all__ = ["AgentLaw", "Variant"]
+
+
+@runtime_checkable
+class AgentLaw(Protocol):
+    """What the loop of :func:`gfc_verify.dmpc.simulate` and the claim checkers use of a law.
+
+    :class:`gfc_verify.dmpc.LeaderLaw` and :class:`~gfc_verify.dmpc.FollowerLaw`
+    implement it; a variant's laws normally subclass them.
+
+    Attributes
+    ----------
+    kind : str
+        ``"leader"``, ``"member"`` or ``"group"`` (recorded as ``trace.law``).
+    horizon : int
+        Its prediction horizon (N or N_f).
+    neighbours : tuple of int
+        Agents whose assumed positions enter its collision rows.
+    model : LinearModel
+    problem : object
+        Its per-step problem: ``set_data(data)``, ``solve()``,
+        ``evaluate(u, z) -> (cost, {label: margins})``, ``diagnose()``,
+        ``elastic_plan()`` (:class:`~gfc_verify.problems.p2_leader.LeaderProblem`).
+    terminal : object
+        Its terminal problem (Problem 1 or 3), read by the certification.
+    """
+
+    kind: str
+    horizon: int
+    neighbours: tuple[int, ...]
+    model: LinearModel
+    problem: Any
+    terminal: Any
+
+    def reference(self, ctx) -> tuple[np.ndarray, np.ndarray]:
+        """z_ir(k+l), l = 0..N, and u_r(k+l), l = 0..N."""
+
+    def data(self, z_k: np.ndarray, ctx):
+        """The step's problem data (a :class:`~gfc_verify.problems.p2_leader.LeaderData`)."""
+
+    def eta(self, data, u_plan: np.ndarray, z_plan: np.ndarray,
+            u_r_N: np.ndarray) -> tuple[float, str]:
+        """eta_i(k) of the plan in force and the status of the terminal problem."""
+
+    def step(self, data, candidate: tuple[np.ndarray, np.ndarray], u_r_N: np.ndarray,
+             solve: bool):
+        """Solve (or keep ``candidate``) and return the step's result."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A controller variant: the paper's scheme by default; subclass and override to change it.
+
+    Attributes
+    ----------
+    name : str
+        The name scenarios use (``controller.variant``), matching
+        :data:`~gfc_verify.variants.registry.NAME_PATTERN`.
+    summary : str
+        One line for ``gfc-verify scenarios list`` and reports.
+    proof : str
+        Path (in the repository) of the proof its claims check, e.g.
+        ``"proofs/theorem1.md"``.
+    labels : mapping of str to str
+        Constraint families its problems have beyond the paper's
+        (:data:`~gfc_verify.problems.p2_leader.LABELS`,
+        :data:`~gfc_verify.problems.p4_follower_member.FOLLOWER_LABELS`),
+        label -> meaning.
+    retires : tuple of str
+        Claim names of the paper the variant no longer makes (their results
+        are not reported).
+    adds : tuple of str
+        Claim names :meth:`check_extra` returns results for.
+    """
+
+    name: str
+    summary: str
+    proof: str = "proofs/theorem1.md"
+    labels: Mapping[str, str] = field(default_factory=dict)
+    retires: tuple[str, ...] = ()
+    adds: tuple[str, ...] = ()
+
+    # ------------------------------------------------------------ the scheme
+    def make_law(self, scenario: Scenario, model: LinearModel, agent_id: int) -> AgentLaw:
+        """The law agent ``agent_id`` runs: Algorithm 1 for leaders, 2 or 3 for followers."""
+        from gfc_verify.dmpc import FollowerLaw, LeaderLaw
+
+        if scenario.agent(agent_id).role == "leader":
+            return LeaderLaw(scenario, model, agent_id)
+        return FollowerLaw(scenario, model, agent_id)
+
+    def candidate(self, law: AgentLaw, u_plan: np.ndarray,
+                  z_plan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan for k+1 from the plan at k: exchanged as assumed plan, checked as candidate.
+
+        The paper's: :func:`gfc_verify.dmpc.shift_plan`, eq. (5)-(6) = (24)-(25).
+        """
+        from gfc_verify.dmpc import shift_plan
+
+        return shift_plan(law.model, u_plan, z_plan)
+
+    # ----------------------------------------------------------- its claims
+    def claim_names(self, paper: Sequence[str]) -> tuple[str, ...]:
+        """The claims it makes, given the paper's for one scope: ``paper - retires + adds``."""
+        kept = tuple(c for c in paper if c not in self.retires)
+        return kept + tuple(c for c in self.adds if c not in kept)
+
+    def check_extra(self, trace: Trace, scenario: Scenario, *, laws=None,
+                    refiner=None) -> tuple[ClaimResult, ...]:
+        """Results of the claims in :attr:`adds` (none for the paper's scheme).
+
+        ``laws`` is the :class:`~gfc_verify.claims.accuracy.Laws` shared by
+        the checkers (each agent's law built once), ``refiner`` the
+        :class:`~gfc_verify.claims.refine.Refiner` when ``check_all`` refines.
+        """
+        return ()
