@@ -51,6 +51,8 @@ NAME_PATTERN = re.compile(r"[a-z][a-z0-9-]{0,39}")
 BUILTIN: dict[str, tuple[str, str]] = {
     "paper": ("gfc_verify.variants.paper:PAPER",
               "the paper's scheme (Problems 1-5, Algorithms 1-3), as printed"),
+    "exact-vo": ("gfc_verify.variants.exact_vo:EXACT_VO",
+                 "the VO rows (15) for every t >= 0 (finite convex form) and |v(N)| in the boxes"),
 }
 
 

@@ -1,0 +1,184 @@
+"""Problems 2, 4 and 5 with the exact velocity-obstacle window: (15) for every t >= 0.
+
+The paper's VO rows (15.a)-(15.c) ask the velocity-hold ray
+``p(N) + t v(N)`` to stay clear of the neighbours' and obstacles' rays for
+``t = Ts, 2Ts, ...``; a solver gets the finite window ``t = Ts..W Ts``
+(erratum E8), whose last row has no antecedent at the previous step, so the
+shifted candidate can break it (step F4 of ``proofs/theorem1.md``).  Here
+the whole family ``t >= 0`` is imposed through a finite convex
+representation (``proofs/variant-exact-vo.md``): for a unit normal ``n``
+fixed for the ray,
+
+    n . (q + t w) >= r  for every t >= 0   <=>   n . q >= r  and  n . w >= 0,
+
+and ``n . x <= ||x||`` makes it an inner approximation of
+``||q + t w|| >= r`` for every t >= 0.  The families, replacing (15.a)-(15.c)::
+
+    (X15.b)  n_ij . (p(N) - c_ij) >= R,   n_ij . (v(N) - w_ij) >= delta    each j it avoids
+    (X15.c)  n_s . (p(N) - p_s) >= R + r_s,   n_s . (v(N) - v_s) >= delta   each obstacle s (x, y)
+    (X22.c)  |v(N)| <= min(v_max, u_max)                                    the terminal velocity
+
+with ``c_ij = (hat p_i(N) + hat p_j(N))/2`` and ``w_ij = (hat v_i(N) + hat
+v_j(N))/2`` the mid-point of the two assumed rays (so i and j, which compute
+the same plane from the same exchanged data with opposite normals, each keep
+R on their side: their rays stay 2R apart for every t >= 0), ``p_s``,
+``v_s`` the obstacle's axis and velocity at k+N (horizontal components).
+(X22.c) closes the box gap F2: the candidate's appended input u = v(N) and
+its new last state must lie in U and Z.  ``delta`` =
+:data:`~gfc_verify.tolerances.EXACT_VO_VELOCITY_MARGIN` (1e-6 m/s) absorbs
+the solver's feasibility error: a velocity row violated by eps lets the ray
+reach the keep-out region at t ~ 1/eps, so without it a solve accurate to
+1e-9 produced plans whose rays cross an obstacle 1e7 s ahead, and shifted
+candidates that miss (X15.c) by 5 mm (``paper-4.1``, k = 16).
+
+The normal of each ray pair is the direction of the point of the *assumed*
+relative ray ``dq + t dw`` (t >= 0) nearest the origin (``dq``, ``dw``: the
+assumed relative position and velocity at k+N).  With this rule the shifted
+candidate meets every (X15) row at k+1 by construction whenever the plans at
+k met theirs and the obstacle moves uniformly: its relative ray is a tail of
+the one planned at k, whose distance from the origin was >= the radius, and
+at the nearest point the ray is not approaching (``n . dw >= 0``).  (15.a),
+the compatibility of the ray that the mu-chain (12) needed, is not needed by
+the mid-point plane and is dropped, as are (15.b), (15.c); ``vo_steps`` then
+only sizes (32) of the follower problems, and (X15) is imposed whatever it is.
+
+Built once per agent with :class:`cvxpy.Parameter` (DPP, tested), solved
+like Problem 2 through :mod:`gfc_verify.problems.compiled`.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+
+from gfc_verify.problems.convexify import unit_normals
+from gfc_verify.problems.p2_leader import LeaderProblem
+from gfc_verify.problems.p4_follower_member import FollowerProblem
+from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
+from gfc_verify.problems.params import assign
+from gfc_verify.tolerances import EXACT_VO_VELOCITY_MARGIN
+
+__all__ = [
+    "EXACT_VO_LABELS",
+    "REPLACED_LABELS",
+    "ray_normals",
+    "ray_clearance",
+    "ExactVOLeaderProblem",
+    "ExactVOFollowerProblem",
+    "ExactVOGroupFollowerProblem",
+]
+
+#: Families the exact window adds, with their meaning (``proofs/variant-exact-vo.md``).
+EXACT_VO_LABELS: dict[str, str] = {
+    "(X15.b)": "collision avoidance along the whole velocity-hold ray, t >= 0 (mid-point plane)",
+    "(X15.c)": "obstacle avoidance along the whole velocity-hold ray, t >= 0 (relative velocity)",
+    "(X22.c)": "terminal velocity |v(N)| <= min(v_max, u_max)",
+}
+
+#: The paper's finite-window families the exact window replaces.
+REPLACED_LABELS = ("(15.a)", "(15.b)", "(15.c)")
+
+
+def ray_normals(dq: np.ndarray, dw: np.ndarray) -> np.ndarray:
+    """Unit direction of the point of the ray ``dq + t dw``, t >= 0, nearest the origin.
+
+    Parameters
+    ----------
+    dq, dw : ndarray, shape (..., d)
+        Relative position and velocity (the ray's origin and direction).
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+        ``q*/||q*||`` with ``q* = dq + t* dw`` (:func:`ray_clearance`); a
+        fixed unit vector where ``q* = 0`` (the rays meet).  Then
+        ``n . dw >= 0`` and ``n . dq = ||q*||``: the normal that gives the
+        ray its true clearance, and the one the proof's step X2 uses.
+    """
+    _, t = ray_clearance(dq, dw)
+    return unit_normals(dq + t[..., None] * dw, np.zeros_like(dq))
+
+
+def ray_clearance(dq: np.ndarray, dw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``min_{t >= 0} ||dq + t dw||`` along the last axis, and the minimising t.
+
+    The true (non-convex) distance of a relative ray from the origin, in
+    closed form: ``t* = max(0, -dq.dw/||dw||^2)`` (0 where ``dw = 0``).
+    """
+    ww = np.sum(dw * dw, axis=-1, keepdims=True)
+    qw = np.sum(dq * dw, axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(ww > 0, np.maximum(0.0, -qw / np.where(ww > 0, ww, 1.0)), 0.0)
+    return np.linalg.norm(dq + t * dw, axis=-1), t[..., 0]
+
+
+class _ExactVO:
+    """The exact window on top of a Problem 2 / 4 / 5 class (the paper's (15) left out)."""
+
+    def __init__(self, *args, drop: tuple[str, ...] = (), **kwargs) -> None:
+        # (15.a)-(15.c) are not part of this problem; user drops still apply
+        super().__init__(*args, drop=tuple(drop) + REPLACED_LABELS, **kwargs)
+
+    def _parameters(self) -> None:
+        super()._parameters()
+        par = self.par
+        if self.n_nb:
+            par["A_xb"] = cp.Parameter((2 * self.n_nb, 6), name="A_X15b")
+            par["b_xb"] = cp.Parameter(2 * self.n_nb, name="b_X15b")
+        if self.n_obs:
+            par["A_xc"] = cp.Parameter((2 * self.n_obs, 6), name="A_X15c")
+            par["b_xc"] = cp.Parameter(2 * self.n_obs, name="b_X15c")
+
+    def _constraints(self, slack):
+        cons = super()._constraints(slack)
+
+        def s(label):
+            return 0.0 if slack is None else slack.get(label, 0.0)
+
+        z_N, par = self.z[self.N], self.par
+        v_cap = np.minimum(self.v_max, self.u_max)
+        extra = {"(X22.c)": [cp.abs(z_N[3:6]) <= v_cap + s("(X22.c)")]}
+        if self.n_nb:
+            extra["(X15.b)"] = [par["A_xb"] @ z_N + s("(X15.b)") >= par["b_xb"]]
+        if self.n_obs:
+            extra["(X15.c)"] = [par["A_xc"] @ z_N + s("(X15.c)") >= par["b_xc"]]
+        cons.update({k: v for k, v in extra.items() if k not in self.drop})
+        return cons
+
+    def set_data(self, data) -> None:
+        super().set_data(data)
+        N, par = self.N, self.par
+        z_hat_N = data.z_hat[N]
+        if self.n_nb:
+            nb_N = data.z_hat_nb[:, N]  # (n_nb, 6)
+            n = ray_normals(z_hat_N[None, 0:3] - nb_N[:, 0:3], z_hat_N[None, 3:6] - nb_N[:, 3:6])
+            mid = (z_hat_N[None] + nb_N) / 2.0
+            A = np.zeros((2 * self.n_nb, 6))
+            A[0::2, 0:3], A[1::2, 3:6] = n, n
+            b = np.empty(2 * self.n_nb)
+            b[0::2] = np.sum(n * mid[:, 0:3], axis=1) + self.R
+            b[1::2] = np.sum(n * mid[:, 3:6], axis=1) + EXACT_VO_VELOCITY_MARGIN
+            assign(par["A_xb"], A)
+            assign(par["b_xb"], b)
+        if self.n_obs:
+            c_N, v_s = data.obs_centre[:, N], data.obs_velocity  # (n_obs, 2)
+            n = ray_normals(z_hat_N[None, 0:2] - c_N, z_hat_N[None, 3:5] - v_s)
+            A = np.zeros((2 * self.n_obs, 6))
+            A[0::2, 0:2], A[1::2, 3:5] = n, n
+            b = np.empty(2 * self.n_obs)
+            b[0::2] = np.sum(n * c_N, axis=1) + self.R + self.obstacle_radii
+            b[1::2] = np.sum(n * v_s, axis=1) + EXACT_VO_VELOCITY_MARGIN
+            assign(par["A_xc"], A)
+            assign(par["b_xc"], b)
+
+
+class ExactVOLeaderProblem(_ExactVO, LeaderProblem):
+    """Problem 2 with (15.a)-(15.c) replaced by (X15.b), (X15.c), (X22.c)."""
+
+
+class ExactVOFollowerProblem(_ExactVO, FollowerProblem):
+    """Problem 4 with (15.a)-(15.c) replaced by (X15.b), (X15.c), (X22.c); (30)-(32) kept."""
+
+
+class ExactVOGroupFollowerProblem(_ExactVO, GroupFollowerProblem):
+    """Problem 5 with (15.a)-(15.b) replaced by (X15.b), (X22.c) (no obstacle rows)."""
