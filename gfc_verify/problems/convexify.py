@@ -93,7 +93,8 @@ def _entry_points(p_ref: np.ndarray, q_hat: np.ndarray, c: np.ndarray, r: np.nda
 
 
 def tangent_normals(
-    q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, p_ref: np.ndarray | None = None
+    q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, p_ref: np.ndarray | None = None,
+    boundary_tol: float = 0.0,
 ) -> np.ndarray:
     """The normals of the module docstring's rule, along the last axis.
 
@@ -106,6 +107,10 @@ def tangent_normals(
     p_ref : ndarray, shape (..., d), optional
         Reference point (the agent's current position).  Without it the
         normal is always ``(q_hat - c)/||q_hat - c||`` (the rule before issue 9).
+    boundary_tol : float, optional
+        ``q_hat`` inside by at most this much counts as outside (on the
+        boundary up to a solver's error): its normal is ``(q_hat - c)/||q_hat - c||``.
+        0 (default) is the paper's problems' rule.
 
     Returns
     -------
@@ -119,7 +124,7 @@ def tangent_normals(
     r = np.broadcast_to(np.asarray(r, dtype=float), q_hat.shape[:-1])
     d_hat = np.linalg.norm(q_hat - c, axis=-1)
     d_ref = np.linalg.norm(p_ref - c, axis=-1)
-    inside = d_hat < r
+    inside = d_hat < r - boundary_tol
     if not inside.any():
         return n_hat
     entry = _entry_points(p_ref, q_hat, c, r)
@@ -131,7 +136,7 @@ def tangent_normals(
 
 def ball_exclusion_rows(
     q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, S: np.ndarray,
-    p_ref: np.ndarray | None = None,
+    p_ref: np.ndarray | None = None, boundary_tol: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for ``||S z - c|| >= r`` linearised at ``q_hat``, eq. (10)/(15.b).
 
@@ -145,6 +150,8 @@ def ball_exclusion_rows(
         Map from ``z`` to the point ``q``.
     p_ref : ndarray, shape (..., 3), optional
         The agent's current position (see :func:`tangent_normals`).
+    boundary_tol : float, optional
+        See :func:`tangent_normals`.
 
     Returns
     -------
@@ -152,7 +159,7 @@ def ball_exclusion_rows(
     b : ndarray, shape (...)
         The rows ``a @ z >= b``.
     """
-    n = tangent_normals(q_hat, c, r, p_ref)
+    n = tangent_normals(q_hat, c, r, p_ref, boundary_tol)
     a = np.einsum("...i,...ij->...j", n, S)
     b = np.einsum("...i,...i->...", n, c) + r
     return a, b
@@ -160,12 +167,12 @@ def ball_exclusion_rows(
 
 def cylinder_exclusion_rows(
     q_hat_xy: np.ndarray, c_xy: np.ndarray, r: float, S_xy: np.ndarray,
-    p_ref_xy: np.ndarray | None = None,
+    p_ref_xy: np.ndarray | None = None, boundary_tol: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for the horizontal distance ``||S_xy z - c_xy|| >= r``, eq. (13)/(15.c)."""
     r_b = np.broadcast_to(np.asarray(r, dtype=float), np.broadcast_shapes(
         q_hat_xy.shape[:-1], c_xy.shape[:-1]))
-    n = tangent_normals(q_hat_xy, c_xy, r_b, p_ref_xy)
+    n = tangent_normals(q_hat_xy, c_xy, r_b, p_ref_xy, boundary_tol)
     a = np.einsum("...i,...ij->...j", n, S_xy)
     b = np.einsum("...i,...i->...", n, c_xy) + r
     return a, b

@@ -182,6 +182,11 @@ class LeaderProblem:
         point), kept to reproduce its artifacts.
     """
 
+    #: Assumed points inside a keep-out region by at most this much (m) take the
+    #: normal through their nearest boundary point (:func:`.convexify.tangent_normals`);
+    #: 0 for the paper's problems, GEOMETRY_ATOL for :mod:`.exact_vo`'s.
+    boundary_tol: float = 0.0
+
     def __init__(
         self,
         G: np.ndarray,
@@ -340,7 +345,8 @@ class LeaderProblem:
             assign(par["mu"], mu_ij.min(axis=0))
             S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
             a, b = ball_exclusion_rows(
-                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref
+                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref,
+                self.boundary_tol,
             )
             assign(par["A_f"], a[:, :N].reshape(-1, 6))
             assign(par["b_f"], b[:, :N].reshape(-1))
@@ -355,7 +361,7 @@ class LeaderProblem:
                 S_t = self._ray_map().reshape(W, 3, 6)
                 a, b = ball_exclusion_rows(
                     np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
-                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)), p_ref,
+                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)), p_ref, self.boundary_tol,
                 )
                 assign(par["A_15b"], a.reshape(-1, 6))
                 assign(par["b_15b"], b.reshape(-1))
@@ -364,7 +370,7 @@ class LeaderProblem:
             S_xy = np.broadcast_to(np.eye(2, 6), (self.n_obs, N + 1, 2, 6))
             a, b = cylinder_exclusion_rows(
                 np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy,
-                None if p_ref is None else p_ref[0:2],
+                None if p_ref is None else p_ref[0:2], self.boundary_tol,
             )
             assign(par["A_g"], a[:, :N].reshape(-1, 6))
             assign(par["b_g"], b[:, :N].reshape(-1))
@@ -380,7 +386,7 @@ class LeaderProblem:
                 a, b = cylinder_exclusion_rows(
                     np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
                     np.broadcast_to(S_t, (self.n_obs, W, 2, 6)),
-                    None if p_ref is None else p_ref[0:2],
+                    None if p_ref is None else p_ref[0:2], self.boundary_tol,
                 )
                 assign(par["A_15c"], a.reshape(-1, 6))
                 assign(par["b_15c"], b.reshape(-1))
