@@ -75,6 +75,9 @@ EXACT_VO_LABELS: dict[str, str] = {
     "(X22.c)": "terminal velocity |v(N)| <= min(v_max, u_max)",
 }
 
+# A clearance below this (m) counts as zero: the rays meet.
+_TINY = 1e-12
+
 #: The paper's finite-window families the exact window replaces.
 REPLACED_LABELS = ("(15.a)", "(15.b)", "(15.c)")
 
@@ -90,13 +93,16 @@ def ray_normals(dq: np.ndarray, dw: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (..., d)
-        ``q*/||q*||`` with ``q* = dq + t* dw`` (:func:`ray_clearance`); a
-        fixed unit vector where ``q* = 0`` (the rays meet).  Then
+        ``q*/||q*||`` with ``q* = dq + t* dw`` (:func:`ray_clearance`);
+        ``dw``'s direction where ``q* = 0`` (the rays meet; a fixed unit
+        vector if ``dw = 0`` too).  Then
         ``n . dw >= 0`` and ``n . dq = ||q*||``: the normal that gives the
         ray its true clearance, and the one the proof's step X2 uses.
     """
-    _, t = ray_clearance(dq, dw)
-    return unit_normals(dq + t[..., None] * dw, np.zeros_like(dq))
+    d, t = ray_clearance(dq, dw)
+    n = unit_normals(dq + t[..., None] * dw, np.zeros_like(dq))
+    # the rays meet (q* = 0): any normal is as bad; dw's keeps n . dw >= 0
+    return np.where((d > _TINY)[..., None], n, unit_normals(dw, np.zeros_like(dw)))
 
 
 def ray_clearance(dq: np.ndarray, dw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
