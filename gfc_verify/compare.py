@@ -337,6 +337,7 @@ def format_compare(result: CompareResult) -> str:
 
     rows.append(("strategy", *(r.scenario.controller.strategy if r.has_followers else
                                "leaders only" for r in runs)))
+    rows.append(("variant", *(r.scenario.controller.variant for r in runs)))
     rows.append(("steps", *(str(r.trace.n_steps) for r in runs)))
     rows.append(("overrides", *("; ".join(r.trace.overrides) or "-" for r in runs)))
 
@@ -355,6 +356,9 @@ def format_compare(result: CompareResult) -> str:
     rows.append(("d_obs_min (46)", *(_where(r.leader.d_obs_min) for r in runs)))
     rows.append(("t_formation (47)", *(_seconds(r.leader.t_formation) for r in runs)))
     rows.append(("t_tracking (48)", *(_seconds(r.leader.t_tracking) for r in runs)))
+    rows.append(("median solve", *(_fmt(r.report["solver"]["median_solve_ms"], "ms")
+                                   for r in runs)))
+    rows.append(("failed solves", *(str(int(r.report["solver"]["fallbacks"])) for r in runs)))
 
     if any(r.has_followers for r in runs):
         section()

@@ -157,3 +157,18 @@ def test_cli_lists_the_variants(capsys, registered):
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "test-zero-tail" in capsys.readouterr().out
+
+
+def test_compare_across_variants():
+    from gfc_verify.compare import compare, format_compare
+
+    path = DATA / "fast_past_obstacle.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = compare([path, path], steps=4, overrides=("2:controller.variant=exact-vo",))
+    assert [r.scenario.controller.variant for r in result.runs] == ["paper", "exact-vo"]
+    assert "ray_clearance" in [c.claim for c in result.runs[1].claims]
+    assert "ray_clearance" not in [c.claim for c in result.runs[0].claims]
+    variant_row = next(line for line in format_compare(result).splitlines()
+                       if line.startswith("variant "))
+    assert variant_row.split()[1:] == ["paper", "exact-vo"]
