@@ -29,7 +29,6 @@ __all__ = [
     "DIVERGENCE_RATIO",
     "DIVERGENCE_FLOOR",
     "GEOMETRY_ATOL",
-    "EXACT_VO_VELOCITY_MARGIN",
     "COST_ATOL",
     "COST_RTOL",
     "IDENTITY_RTOL",
@@ -75,14 +74,6 @@ DIVERGENCE_FLOOR = 1.0
 #: Distances and constraint rows (metres, m/s): about 1e3 x solver feasibility.
 GEOMETRY_ATOL = 1e-5
 
-#: Inward margin (m/s) of the velocity rows of the exact VO window
-#: (``gfc_verify.problems.exact_vo``, ``n . (v(N) - w) >= margin``): a solve
-#: that violates ``n . (v - w) >= 0`` by its feasibility residual lets the ray
-#: drift into the keep-out region at t ~ 1/residual; 100 x the solver's
-#: feasibility tolerance, a tenth of GEOMETRY_ATOL, so the shifted candidate
-#: (which meets the row with 0, not with the margin) stays within precision.
-EXACT_VO_VELOCITY_MARGIN = 1e-6
-
 #: Cost claims (J*, eta): absolute floor and relative part of the scale.
 COST_ATOL = 1e-6
 COST_RTOL = 1e-6
@@ -107,7 +98,6 @@ REFINE_MAX_ROWS = 8
 #: The table reported in every JSON report.
 TOLERANCES: dict[str, float] = {
     "geometry_atol": GEOMETRY_ATOL,
-    "exact_vo_velocity_margin": EXACT_VO_VELOCITY_MARGIN,
     "cost_atol": COST_ATOL,
     "cost_rtol": COST_RTOL,
     "identity_rtol": IDENTITY_RTOL,

@@ -20,7 +20,7 @@ from gfc_verify.problems.exact_vo import (
     ray_normals,
 )
 from gfc_verify.scenario import resolve_scenario
-from gfc_verify.tolerances import EXACT_VO_VELOCITY_MARGIN, GEOMETRY_ATOL
+from gfc_verify.tolerances import GEOMETRY_ATOL
 from gfc_verify.variants import get_variant
 from gfc_verify.variants.exact_vo import ray_clearance_claim
 from tests.helpers import run, scenario
@@ -88,7 +88,7 @@ def test_the_group_follower_problem_has_no_obstacle_rows():
 
 def test_row_margins_are_the_closed_forms():
     # one leader, one static obstacle: the (X15.c) margins of a plan are n.(p - c) - (R + r)
-    # and n.v - delta, with n from the assumed ray (here the plan itself)
+    # and n.(v - v_s), with n from the assumed ray
     sc = scenario("fast_past_obstacle", "controller.variant=exact-vo")
     trace = run("fast_past_obstacle", "controller.variant=exact-vo")
     i = sc.agent_ids[0]
@@ -103,7 +103,7 @@ def test_row_margins_are_the_closed_forms():
     n = ray_normals(z_hat[0:2] - c, z_hat[3:5] - v)
     z = trace.plan(k, i)[1][N]
     expected = [n @ (z[0:2] - c) - (sc.controller.R + o.radius),
-                n @ (z[3:5] - v) - EXACT_VO_VELOCITY_MARGIN]
+                n @ (z[3:5] - v)]
     np.testing.assert_allclose(m["(X15.c)"], expected, atol=1e-12)
     cap = np.minimum(sc.model.v_max, sc.model.u_max)
     np.testing.assert_allclose(m["(X22.c)"], cap - np.abs(z[3:6]), atol=1e-12)
@@ -119,7 +119,7 @@ def test_recursive_feasibility_holds_where_the_paper_breaks_it(name):
     rf_mine = _worst(check_all(mine), "recursive_feasibility")["leaders"]
     assert rf_paper.verdict == "violated"  # F4 (15.c), or F2 (22.c) for fast_commands
     assert rf_mine.verdict in ("holds", "within_precision"), rf_mine.where
-    assert rf_mine.worst_margin >= -EXACT_VO_VELOCITY_MARGIN - GEOMETRY_ATOL
+    assert rf_mine.worst_margin >= -max(rf_mine.tolerance, rf_mine.error_bound)
 
 
 def test_ray_clearance_fails_on_the_papers_finite_window():
@@ -140,3 +140,43 @@ def test_ray_clearance_is_reported_with_the_variants_claims():
     ray = results[-1]
     assert ray.verdict in ("holds", "within_precision") and ray.n_checked > 0
     assert get_variant("exact-vo").claim_names(names[:-1]) == tuple(names)
+
+
+# --- the presets: what now holds, and what remains (hypothesis H1) -------------------------
+
+@pytest.fixture(scope="module")
+def paper41_exact():
+    import warnings
+
+    from gfc_verify.dmpc import simulate
+
+    sc = resolve_scenario("paper-4.1", overrides=("controller.variant=exact-vo",))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(sc, steps=28)
+    return trace, check_all(trace, sc)
+
+
+def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exact):
+    trace, results = paper41_exact
+    assert not np.isin(trace.status, ["infeasible", "infeasible_inaccurate"]).any()
+    rf = _worst(results, "recursive_feasibility")["leaders"]
+    assert rf.verdict == "within_precision" and rf.where["label"] == "(X15.c)"
+    # the -5.2 mm of a nearly stopped leader's ray drifting 1e7 s ahead is the solve's
+    # residual amplified by 1 + t* + Ts (margin_amplification), not a gap of the proof
+    assert -rf.error_bound < rf.worst_margin < -GEOMETRY_ATOL
+    for claim in ("ray_clearance", "collision_safety", "obstacle_safety"):
+        assert all(r.verdict != "violated" for r in results if r.claim == claim), claim
+
+
+def test_paper41_circling_obstacle_breaks_the_followers_candidate(paper41_exact):
+    # pinned counterexample of hypothesis (H1): obstacle o3 circles (x = 30 + t, y = ... sin),
+    # so the k+1 ray of the obstacle is not the tail of the one at k (paper's Note 2)
+    trace, results = paper41_exact
+    rf = _worst(results, "recursive_feasibility")["group 4"]
+    assert rf.verdict == "violated"
+    assert rf.where == {"k": 25, "agent": 7, "label": "(X15.c)"}
+    assert rf.worst_margin == pytest.approx(-0.008924, abs=1e-4) and rf.error_bound < 1e-4
+    o3 = trace.scenario.obstacles[2]
+    t = trace.scenario.model.Ts * np.array([27.0, 28.0])  # k+N at k = 24 and 25
+    assert o3.name == "o3" and not np.allclose(o3.velocity(t[0]), o3.velocity(t[1]))

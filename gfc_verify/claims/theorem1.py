@@ -25,7 +25,7 @@ Each claim is evaluated only where its premise holds
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -80,10 +80,14 @@ class CandidateCheck:
     ``margins[label]`` has shape (K-1, n): the smallest row margin of that
     family (nan where the agent's problem has no such family); ``cost`` is
     J_i of the candidate under the k+1 data, shape (K-1, n).
+    ``amplification[label]`` (same shape, families whose problem reports one
+    through ``margin_amplification()``, e.g. the exact VO window's): how many
+    times the plan's residual a candidate row's margin can be off by.
     """
 
     margins: dict[str, np.ndarray]
     cost: np.ndarray
+    amplification: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _columns(trace: Trace, ids) -> np.ndarray:
@@ -109,15 +113,19 @@ def shifted_candidates(
     margins = {label: np.full((max(K - 1, 0), n), np.nan)
                for label in (*LABELS, *FOLLOWER_LABELS, *variant.labels)}
     cost = np.full((max(K - 1, 0), n), np.nan)
+    amplification: dict[str, np.ndarray] = {}
     for a, i in enumerate(ids.tolist()):
         law = laws.law(i) if laws is not None else make_law(scenario, model, i)
+        amplify = getattr(law.problem, "margin_amplification", None)
         for k in range(K - 1):
             candidate = variant.candidate(law, *trace.plan(k, i))
             law.problem.set_data(trace.problem_data(k + 1, i))
             cost[k, a], rows = law.problem.evaluate(*candidate)
             for label, m in rows.items():
                 margins.setdefault(label, np.full((max(K - 1, 0), n), np.nan))[k, a] = m.min()
-    return CandidateCheck(margins, cost)
+            for label, f in (amplify() if amplify is not None else {}).items():
+                amplification.setdefault(label, np.ones((max(K - 1, 0), n)))[k, a] = f.max()
+    return CandidateCheck(margins, cost, amplification)
 
 
 def _status_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
@@ -161,6 +169,9 @@ def recursive_feasibility(
     unmet = ~premise & np.isfinite(stack)
     # The candidate is the plan at k shifted: it inherits that plan's primal residual.
     residual = np.broadcast_to(plan_residuals(trace, ids)[:-1, :, None], stack.shape)
+    if cand.amplification:
+        residual = residual * np.stack([cand.amplification.get(lbl, np.ones(stack.shape[:2]))
+                                        for lbl in labels], axis=-1)
     bound = np.nan_to_num(residual, nan=0.0) + rounding(stack)
     return summarise(
         "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,

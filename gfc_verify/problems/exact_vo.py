@@ -14,9 +14,9 @@ fixed for the ray,
 and ``n . x <= ||x||`` makes it an inner approximation of
 ``||q + t w|| >= r`` for every t >= 0.  The families, replacing (15.a)-(15.c)::
 
-    (X15.b)  n_ij . (p(N) - c_ij) >= R,   n_ij . (v(N) - w_ij) >= delta    each j it avoids
-    (X15.c)  n_s . (p(N) - p_s) >= R + r_s,   n_s . (v(N) - v_s) >= delta   each obstacle s (x, y)
-    (X22.c)  |v(N)| <= min(v_max, u_max)                                    the terminal velocity
+    (X15.b)  n_ij . (p(N) - c_ij) >= R,       n_ij . (v(N) - w_ij) >= 0    each j it avoids
+    (X15.c)  n_s . (p(N) - p_s) >= R + r_s,   n_s . (v(N) - v_s) >= 0      each obstacle s (x, y)
+    (X22.c)  |v(N)| <= min(v_max, u_max)                                  the terminal velocity
 
 with ``c_ij = (hat p_i(N) + hat p_j(N))/2`` and ``w_ij = (hat v_i(N) + hat
 v_j(N))/2`` the mid-point of the two assumed rays (so i and j, which compute
@@ -24,12 +24,17 @@ the same plane from the same exchanged data with opposite normals, each keep
 R on their side: their rays stay 2R apart for every t >= 0), ``p_s``,
 ``v_s`` the obstacle's axis and velocity at k+N (horizontal components).
 (X22.c) closes the box gap F2: the candidate's appended input u = v(N) and
-its new last state must lie in U and Z.  ``delta`` =
-:data:`~gfc_verify.tolerances.EXACT_VO_VELOCITY_MARGIN` (1e-6 m/s) absorbs
-the solver's feasibility error: a velocity row violated by eps lets the ray
-reach the keep-out region at t ~ 1/eps, so without it a solve accurate to
-1e-9 produced plans whose rays cross an obstacle 1e7 s ahead, and shifted
-candidates that miss (X15.c) by 5 mm (``paper-4.1``, k = 16).
+its new last state must lie in U and Z.
+
+Precision.  A velocity row met only up to the solve's residual eps lets the
+ray drift eps per second towards the keep-out region: a ray of a nearly
+stopped agent can cross an obstacle 1e7 s ahead, and the shifted candidate
+inherits that (``paper-4.1``: 5 mm at (X15.c), k = 16, from a solve accurate
+to 3e-9).  :meth:`margin_amplification` reports the factor ``1 + t* + Ts``
+by which a candidate's position row can be off (t* the time of the nearest
+point of its ray), so the claims' error bounds carry it.  An inward margin
+on the velocity rows would remove the drift but makes a hovering agent
+between two obstacles infeasible (both rows ask it to move away).
 
 The normal of each ray pair is the direction of the point of the *assumed*
 relative ray ``dq + t dw`` (t >= 0) nearest the origin (``dq``, ``dw``: the
@@ -56,7 +61,7 @@ from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
 from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
 from gfc_verify.problems.params import assign
-from gfc_verify.tolerances import EXACT_VO_VELOCITY_MARGIN, GEOMETRY_ATOL
+from gfc_verify.tolerances import GEOMETRY_ATOL
 
 __all__ = [
     "EXACT_VO_LABELS",
@@ -161,29 +166,51 @@ class _ExactVO:
         cons.update({k: v for k, v in extra.items() if k not in self.drop})
         return cons
 
+    def margin_amplification(self) -> dict[str, np.ndarray]:
+        """Per row of (X15.b)-(X15.c), the factor ``1 + t* + Ts`` on a plan's residual.
+
+        For the data last set, t* is the time of the nearest point of the
+        assumed relative ray (:func:`ray_clearance`); velocity rows get 1.
+        Evaluated on the shifted candidate (whose ray is the tail t >= Ts of
+        the plan's), a position row's margin is the plan's ray clearance at
+        t* + Ts, which the plan's own rows bound only up to eps (1 + t* + Ts).
+        """
+        return dict(self._amplification)
+
     def set_data(self, data) -> None:
         super().set_data(data)
         N, par = self.N, self.par
         z_hat_N = data.z_hat[N]
+        self._amplification: dict[str, np.ndarray] = {}
+
+        def amplification(dq, dw):
+            f = np.ones(2 * dq.shape[0])
+            f[0::2] = 1.0 + ray_clearance(dq, dw)[1] + self.Ts
+            return f
+
         if self.n_nb:
             nb_N = data.z_hat_nb[:, N]  # (n_nb, 6)
-            n = ray_normals(z_hat_N[None, 0:3] - nb_N[:, 0:3], z_hat_N[None, 3:6] - nb_N[:, 3:6])
+            dq, dw = z_hat_N[None, 0:3] - nb_N[:, 0:3], z_hat_N[None, 3:6] - nb_N[:, 3:6]
+            n = ray_normals(dq, dw)
+            self._amplification["(X15.b)"] = amplification(dq, dw)
             mid = (z_hat_N[None] + nb_N) / 2.0
             A = np.zeros((2 * self.n_nb, 6))
             A[0::2, 0:3], A[1::2, 3:6] = n, n
             b = np.empty(2 * self.n_nb)
             b[0::2] = np.sum(n * mid[:, 0:3], axis=1) + self.R
-            b[1::2] = np.sum(n * mid[:, 3:6], axis=1) + EXACT_VO_VELOCITY_MARGIN
+            b[1::2] = np.sum(n * mid[:, 3:6], axis=1)
             assign(par["A_xb"], A)
             assign(par["b_xb"], b)
         if self.n_obs:
             c_N, v_s = data.obs_centre[:, N], data.obs_velocity  # (n_obs, 2)
-            n = ray_normals(z_hat_N[None, 0:2] - c_N, z_hat_N[None, 3:5] - v_s)
+            dq, dw = z_hat_N[None, 0:2] - c_N, z_hat_N[None, 3:5] - v_s
+            n = ray_normals(dq, dw)
+            self._amplification["(X15.c)"] = amplification(dq, dw)
             A = np.zeros((2 * self.n_obs, 6))
             A[0::2, 0:2], A[1::2, 3:5] = n, n
             b = np.empty(2 * self.n_obs)
             b[0::2] = np.sum(n * c_N, axis=1) + self.R + self.obstacle_radii
-            b[1::2] = np.sum(n * v_s, axis=1) + EXACT_VO_VELOCITY_MARGIN
+            b[1::2] = np.sum(n * v_s, axis=1)
             assign(par["A_xc"], A)
             assign(par["b_xc"], b)
 
