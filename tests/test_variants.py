@@ -172,3 +172,16 @@ def test_compare_across_variants():
     variant_row = next(line for line in format_compare(result).splitlines()
                        if line.startswith("variant "))
     assert variant_row.split()[1:] == ["paper", "exact-vo"]
+
+
+def test_a_hunt_may_name_a_claim_only_its_variant_makes(capsys):
+    from gfc_verify.hunt import hunt
+
+    with pytest.raises(ValueError, match="unknown claim"):
+        hunt("ray_clearance", variant="paper", max_examples=1, progress=False)
+    assert main(["hunt", "--claim", "ray_clearance", "--max-examples", "1"]) == 2
+    assert "not made by controller variant 'paper'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["hunt", "--claim", "eta_nonpositive", "--variant", "nope"])
+    assert exc.value.code == 2
+    assert "unknown controller variant 'nope'" in capsys.readouterr().err

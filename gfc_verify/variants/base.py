@@ -66,7 +66,11 @@ A problem class should keep :class:`~gfc_verify.problems.p2_leader.LeaderProblem
 interface (``set_data``, ``solve``, ``evaluate`` returning per-label margins,
 ``diagnose``, ``elastic_plan``), which subclassing it gives; constraint
 families the variant adds are listed in :attr:`Variant.labels` with their
-meaning, so that reports and the recursive-feasibility claim name them.
+meaning, so that reports and the recursive-feasibility claim name them.  A
+problem may also offer ``margin_amplification() -> {label: factors}`` (per
+row, for the data last set): how many times the plan's solve residual a
+shifted candidate's margin can be off by; ``recursive_feasibility`` then
+widens those rows' error bounds (:mod:`gfc_verify.problems.exact_vo` needs it).
 
 The baselines (``dmpc.LAWS`` / ``dmpc.register_law``: APF, consensus) stay
 a separate mechanism: they replace every agent's law for Table 2's
