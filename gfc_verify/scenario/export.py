@@ -134,6 +134,7 @@ def export_toml(scenario: Scenario) -> str:
               f"collision_set = {_string(c.collision_set)}",
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
               f"fallback = {_string(c.fallback)}",
+              f"terminal_eta = {_string(c.terminal_eta)}",
               f"variant = {_string(c.variant)}"]
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
