@@ -319,10 +319,10 @@ def hunt(
     ValueError
         For an unknown claim or a budget below 1.
     """
-    adds = get_variant(variant).adds
-    if claim not in HUNTABLE_CLAIMS + adds:
-        raise ValueError(f"unknown claim {claim!r}; claims are "
-                         f"{', '.join(HUNTABLE_CLAIMS + adds)}")
+    made = get_variant(variant).claim_names(HUNTABLE_CLAIMS)
+    if claim not in made:
+        raise ValueError(f"unknown claim {claim!r}; claims of variant {variant!r} are "
+                         f"{', '.join(made)}")
     if max_examples < 1:
         raise ValueError(f"max_examples must be >= 1, got {max_examples}")
     space = space_for_claim(claim, space)
@@ -671,7 +671,7 @@ def run_hunt(args: argparse.Namespace) -> int:
     except OutputError as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
-    if args.claim not in HUNTABLE_CLAIMS + get_variant(args.variant).adds:
+    if args.claim not in get_variant(args.variant).claim_names(HUNTABLE_CLAIMS):
         print(f"gfc-verify: error: claim '{args.claim}' is not made by controller variant "
               f"'{args.variant}'.", file=sys.stderr)
         return 2
