@@ -17,6 +17,7 @@ from gfc_verify.dmpc import build_model, make_law
 from gfc_verify.problems.exact_vo import (
     EXACT_VO_LABELS,
     REPLACED_LABELS,
+    STOPPED,
     ExactVOFollowerProblem,
     ExactVOGroupFollowerProblem,
     ExactVOLeaderProblem,
@@ -44,12 +45,23 @@ def test_the_nearest_point_normal_gives_the_ray_its_true_clearance(dq, dw):
     n = ray_normals(dq, dw)
     d, t = ray_clearance(dq, dw)
     assert np.isclose(np.linalg.norm(n), 1.0)
+    if np.linalg.norm(dw) < STOPPED:  # as good as stopped: the normal of the point dq
+        if np.linalg.norm(dq) > 1e-6:
+            np.testing.assert_allclose(n, dq / np.linalg.norm(dq))
+        return
     assert t >= 0 and n @ dw >= -1e-9 * (1 + np.linalg.norm(dw))
     if d > 1e-6:
         assert np.isclose(n @ dq, d, rtol=1e-9, atol=1e-9)
     # closed form against a dense sample of the ray
     ts = np.concatenate([np.linspace(0, 2 * t + 10, 2001), [t]])
     assert np.min(np.linalg.norm(dq + ts[:, None] * dw, axis=1)) >= d - 1e-9
+
+
+def test_a_barely_moving_ray_takes_the_normal_of_its_origin():
+    dq = np.array([3.0, 0.0])
+    for dw in (np.array([-1e-7, 1e-7]), np.array([0.0, -3e-6]), np.zeros(2)):
+        np.testing.assert_allclose(ray_normals(dq, dw), [1.0, 0.0])
+    assert not np.allclose(ray_normals(dq, np.array([-1e-3, -1e-3])), [1.0, 0.0])
 
 
 @given(vec2, vec2, st.floats(0, 2 * np.pi), st.floats(0.1, 10))
@@ -165,10 +177,10 @@ def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exa
     trace, results = paper41_exact
     assert not np.isin(trace.status, ["infeasible", "infeasible_inaccurate"]).any()
     rf = _worst(results, "recursive_feasibility")["leaders"]
-    assert rf.verdict == "within_precision" and rf.where["label"] == "(X15.c)"
-    # the -5.2 mm of a nearly stopped leader's ray drifting 1e7 s ahead is the solve's
-    # residual amplified by 1 + t* + Ts (margin_amplification), not a gap of the proof
-    assert -rf.error_bound < rf.worst_margin < -GEOMETRY_ATOL
+    # within the solver's own precision on every row, (X15) included: no drift of a
+    # nearly stopped leader's ray (STOPPED), no amplified bound needed
+    assert rf.verdict in ("holds", "within_precision")
+    assert rf.worst_margin > -GEOMETRY_ATOL and rf.error_bound < 1e-3
     for claim in ("ray_clearance", "collision_safety", "obstacle_safety"):
         assert all(r.verdict != "violated" for r in results if r.claim == claim), claim
 

@@ -66,6 +66,7 @@ from gfc_verify.tolerances import GEOMETRY_ATOL
 __all__ = [
     "EXACT_VO_LABELS",
     "REPLACED_LABELS",
+    "STOPPED",
     "ray_normals",
     "ray_clearance",
     "ExactVOLeaderProblem",
@@ -82,6 +83,17 @@ EXACT_VO_LABELS: dict[str, str] = {
 
 # A clearance below this (m) counts as zero: the rays meet.
 _TINY = 1e-12
+
+#: Relative speed (m/s) below which a ray's normal is taken as if it did not move
+#: (:func:`ray_normals`): the solver's feasibility floor, GEOMETRY_ATOL in m/s.  The
+#: shifted candidate then meets the velocity row up to this speed (within precision).
+STOPPED = GEOMETRY_ATOL
+
+
+def _moving(dw: np.ndarray) -> np.ndarray:
+    """``dw`` with the relative velocities below :data:`STOPPED` set to zero."""
+    slow = np.linalg.norm(dw, axis=-1, keepdims=True) < STOPPED
+    return np.where(slow, 0.0, dw)
 
 #: The paper's finite-window families the exact window replaces.
 REPLACED_LABELS = ("(15.a)", "(15.b)", "(15.c)")
@@ -100,11 +112,14 @@ def ray_normals(dq: np.ndarray, dw: np.ndarray) -> np.ndarray:
     ndarray, shape (..., d)
         ``q*/||q*||`` with ``q* = dq + t* dw`` (:func:`ray_clearance`);
         ``dw``'s direction where ``q* = 0`` (the rays meet; a fixed unit
-        vector if ``dw = 0`` too).  Then
+        vector if ``dw = 0`` too).  A relative velocity below
+        :data:`STOPPED` counts as zero (``t* = 0``, ``n = dq/||dq||``): the
+        nearest point of a ray that barely moves lies ~1/||dw|| ahead in the
+        direction of the solver's noise.  Otherwise
         ``n . dw >= 0`` and ``n . dq = ||q*||``: the normal that gives the
         ray its true clearance, and the one the proof's step X2 uses.
     """
-    d, t = ray_clearance(dq, dw)
+    d, t = ray_clearance(dq, _moving(dw))
     n = unit_normals(dq + t[..., None] * dw, np.zeros_like(dq))
     # the rays meet (q* = 0): any normal is as bad; dw's keeps n . dw >= 0
     return np.where((d > _TINY)[..., None], n, unit_normals(dw, np.zeros_like(dw)))
@@ -185,7 +200,7 @@ class _ExactVO:
 
         def amplification(dq, dw):
             f = np.ones(2 * dq.shape[0])
-            f[0::2] = 1.0 + ray_clearance(dq, dw)[1] + self.Ts
+            f[0::2] = 1.0 + ray_clearance(dq, _moving(dw))[1] + self.Ts
             return f
 
         if self.n_nb:
