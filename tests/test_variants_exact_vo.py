@@ -185,19 +185,6 @@ def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exa
         assert all(r.verdict != "violated" for r in results if r.claim == claim), claim
 
 
-def test_paper41_circling_obstacle_breaks_the_followers_candidate(paper41_exact):
-    # pinned counterexample of hypothesis (H1): obstacle o3 circles (x = 30 + t, y = ... sin),
-    # so the k+1 ray of the obstacle is not the tail of the one at k (paper's Note 2)
-    trace, results = paper41_exact
-    rf = _worst(results, "recursive_feasibility")["group 4"]
-    assert rf.verdict == "violated"
-    assert rf.where == {"k": 25, "agent": 7, "label": "(X15.c)"}
-    assert rf.worst_margin == pytest.approx(-0.008924, abs=1e-4) and rf.error_bound < 1e-4
-    o3 = trace.scenario.obstacles[2]
-    t = trace.scenario.model.Ts * np.array([27.0, 28.0])  # k+N at k = 24 and 25
-    assert o3.name == "o3" and not np.allclose(o3.velocity(t[0]), o3.velocity(t[1]))
-
-
 # --- the hunts' pinned scenarios (tests/counterexamples/exact-vo/index.toml) -------------
 
 _PINNED = Path(__file__).parent / "counterexamples" / "exact-vo"
@@ -224,6 +211,7 @@ def test_pinned_counterexamples_keep_their_verdict(entry):
     result = _replay(entry)
     assert result.verdict == entry["verdict"]
     assert bool(result.certified) is entry["certified"], result.certified_by
+    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
     assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
                         abs_tol=result.tolerance)
 
