@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+import tomllib
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -13,6 +17,7 @@ from gfc_verify.dmpc import build_model, make_law
 from gfc_verify.problems.exact_vo import (
     EXACT_VO_LABELS,
     REPLACED_LABELS,
+    STOPPED,
     ExactVOFollowerProblem,
     ExactVOGroupFollowerProblem,
     ExactVOLeaderProblem,
@@ -40,12 +45,23 @@ def test_the_nearest_point_normal_gives_the_ray_its_true_clearance(dq, dw):
     n = ray_normals(dq, dw)
     d, t = ray_clearance(dq, dw)
     assert np.isclose(np.linalg.norm(n), 1.0)
+    if np.linalg.norm(dw) < STOPPED:  # as good as stopped: the normal of the point dq
+        if np.linalg.norm(dq) > 1e-6:
+            np.testing.assert_allclose(n, dq / np.linalg.norm(dq))
+        return
     assert t >= 0 and n @ dw >= -1e-9 * (1 + np.linalg.norm(dw))
     if d > 1e-6:
         assert np.isclose(n @ dq, d, rtol=1e-9, atol=1e-9)
     # closed form against a dense sample of the ray
     ts = np.concatenate([np.linspace(0, 2 * t + 10, 2001), [t]])
     assert np.min(np.linalg.norm(dq + ts[:, None] * dw, axis=1)) >= d - 1e-9
+
+
+def test_a_barely_moving_ray_takes_the_normal_of_its_origin():
+    dq = np.array([3.0, 0.0])
+    for dw in (np.array([-1e-7, 1e-7]), np.array([0.0, -3e-6]), np.zeros(2)):
+        np.testing.assert_allclose(ray_normals(dq, dw), [1.0, 0.0])
+    assert not np.allclose(ray_normals(dq, np.array([-1e-3, -1e-3])), [1.0, 0.0])
 
 
 @given(vec2, vec2, st.floats(0, 2 * np.pi), st.floats(0.1, 10))
@@ -161,22 +177,46 @@ def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exa
     trace, results = paper41_exact
     assert not np.isin(trace.status, ["infeasible", "infeasible_inaccurate"]).any()
     rf = _worst(results, "recursive_feasibility")["leaders"]
-    assert rf.verdict == "within_precision" and rf.where["label"] == "(X15.c)"
-    # the -5.2 mm of a nearly stopped leader's ray drifting 1e7 s ahead is the solve's
-    # residual amplified by 1 + t* + Ts (margin_amplification), not a gap of the proof
-    assert -rf.error_bound < rf.worst_margin < -GEOMETRY_ATOL
+    # within the solver's own precision on every row, (X15) included: no drift of a
+    # nearly stopped leader's ray (STOPPED), no amplified bound needed
+    assert rf.verdict in ("holds", "within_precision")
+    assert rf.worst_margin > -GEOMETRY_ATOL and rf.error_bound < 1e-3
     for claim in ("ray_clearance", "collision_safety", "obstacle_safety"):
         assert all(r.verdict != "violated" for r in results if r.claim == claim), claim
 
 
-def test_paper41_circling_obstacle_breaks_the_followers_candidate(paper41_exact):
-    # pinned counterexample of hypothesis (H1): obstacle o3 circles (x = 30 + t, y = ... sin),
-    # so the k+1 ray of the obstacle is not the tail of the one at k (paper's Note 2)
-    trace, results = paper41_exact
-    rf = _worst(results, "recursive_feasibility")["group 4"]
-    assert rf.verdict == "violated"
-    assert rf.where == {"k": 25, "agent": 7, "label": "(X15.c)"}
-    assert rf.worst_margin == pytest.approx(-0.008924, abs=1e-4) and rf.error_bound < 1e-4
-    o3 = trace.scenario.obstacles[2]
-    t = trace.scenario.model.Ts * np.array([27.0, 28.0])  # k+N at k = 24 and 25
-    assert o3.name == "o3" and not np.allclose(o3.velocity(t[0]), o3.velocity(t[1]))
+# --- the hunts' pinned scenarios (tests/counterexamples/exact-vo/index.toml) -------------
+
+_PINNED = Path(__file__).parent / "counterexamples" / "exact-vo"
+_INDEX = tomllib.loads((_PINNED / "index.toml").read_text(encoding="utf-8"))
+
+
+def _replay(entry):
+    import warnings
+
+    from gfc_verify.dmpc import simulate
+    from gfc_verify.hunt import worst_of
+    from gfc_verify.scenario import load_scenario
+
+    scenario = load_scenario(_PINNED / entry["file"])
+    assert scenario.controller.variant == "exact-vo"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario)
+        return worst_of(check_all(trace, scenario, refine=True), entry["claim"])
+
+
+@pytest.mark.parametrize("entry", _INDEX.get("counterexample", []), ids=lambda e: e["file"])
+def test_pinned_counterexamples_keep_their_verdict(entry):
+    result = _replay(entry)
+    assert result.verdict == entry["verdict"]
+    assert bool(result.certified) is entry["certified"], result.certified_by
+    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
+    assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
+                        abs_tol=result.tolerance)
+
+
+@pytest.mark.parametrize("entry", _INDEX.get("closest", []), ids=lambda e: e["file"])
+def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
+    result = _replay(entry)
+    assert result.verdict == entry["verdict"] != "violated"
