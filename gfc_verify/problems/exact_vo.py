@@ -67,6 +67,7 @@ __all__ = [
     "EXACT_VO_LABELS",
     "REPLACED_LABELS",
     "STOPPED",
+    "moving",
     "ray_normals",
     "ray_clearance",
     "ExactVOLeaderProblem",
@@ -90,7 +91,7 @@ _TINY = 1e-12
 STOPPED = GEOMETRY_ATOL
 
 
-def _moving(dw: np.ndarray) -> np.ndarray:
+def moving(dw: np.ndarray) -> np.ndarray:
     """``dw`` with the relative velocities below :data:`STOPPED` set to zero."""
     slow = np.linalg.norm(dw, axis=-1, keepdims=True) < STOPPED
     return np.where(slow, 0.0, dw)
@@ -119,7 +120,7 @@ def ray_normals(dq: np.ndarray, dw: np.ndarray) -> np.ndarray:
         ``n . dw >= 0`` and ``n . dq = ||q*||``: the normal that gives the
         ray its true clearance, and the one the proof's step X2 uses.
     """
-    d, t = ray_clearance(dq, _moving(dw))
+    d, t = ray_clearance(dq, moving(dw))
     n = unit_normals(dq + t[..., None] * dw, np.zeros_like(dq))
     # the rays meet (q* = 0): any normal is as bad; dw's keeps n . dw >= 0
     return np.where((d > _TINY)[..., None], n, unit_normals(dw, np.zeros_like(dw)))
@@ -200,7 +201,7 @@ class _ExactVO:
 
         def amplification(dq, dw):
             f = np.ones(2 * dq.shape[0])
-            f[0::2] = 1.0 + ray_clearance(dq, _moving(dw))[1] + self.Ts
+            f[0::2] = 1.0 + ray_clearance(dq, moving(dw))[1] + self.Ts
             return f
 
         if self.n_nb:

@@ -23,6 +23,7 @@ from gfc_verify.problems.exact_vo import (
     ExactVOFollowerProblem,
     ExactVOGroupFollowerProblem,
     ExactVOLeaderProblem,
+    moving,
     ray_clearance,
 )
 from gfc_verify.tolerances import FLOAT_ROUNDING, GEOMETRY_ATOL
@@ -64,7 +65,10 @@ def ray_clearance_claim(trace, scenario, laws) -> ClaimResult:
     obstacle in its problem, with ``p_s``, ``v_s`` the obstacle's axis and
     velocity at k+N taken from the scenario, not from the problem data.
     (X15.b)-(X15.c) are inner approximations of these, so the claim can fail
-    only through the solver's residual or a wrong row.
+    only through the solver's residual or a wrong row.  A relative speed
+    below :data:`~gfc_verify.problems.exact_vo.STOPPED` counts as zero, as in
+    the rows: such a ray is a point to the solver's precision (its noise
+    would put the nearest point ~1e7 s ahead and the error bound with it).
     """
     ok = solved(trace)
     Ts = scenario.model.Ts
@@ -90,13 +94,13 @@ def ray_clearance_claim(trace, scenario, laws) -> ClaimResult:
             if int(trace.horizon[b]) != N or j < i:
                 continue  # each pair once; rays compared at one instant k+N
             zj = trace.z_plan[:, b, N]
-            d, t_star = ray_clearance(z_N[:, 0:3] - zj[:, 0:3], z_N[:, 3:6] - zj[:, 3:6])
+            d, t_star = ray_clearance(z_N[:, 0:3] - zj[:, 0:3], moving(z_N[:, 3:6] - zj[:, 3:6]))
             add(d - 2 * R, t_star, residual[:, a] + residual[:, b], ok[:, a] & ok[:, b],
                 {"agent": i, "other": int(j), "label": "(X15.b)"})
         for o in law.obstacles:
             t = Ts * (np.arange(trace.n_steps) + N)
             c, v = o.centre(t), o.velocity(t)  # (K, 2), from the scenario
-            d, t_star = ray_clearance(z_N[:, 0:2] - c, z_N[:, 3:5] - v)
+            d, t_star = ray_clearance(z_N[:, 0:2] - c, moving(z_N[:, 3:5] - v))
             add(d - (R + o.radius + law.extra_radius), t_star, residual[:, a], ok[:, a],
                 {"agent": i, "obstacle": o.name, "label": "(X15.c)"})
     return summarise(
