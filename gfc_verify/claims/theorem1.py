@@ -25,7 +25,7 @@ Each claim is evaluated only where its premise holds
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,13 +46,14 @@ from gfc_verify.claims.premises import (
 )
 from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
 from gfc_verify.claims.verdict import ClaimResult, summarise
-from gfc_verify.dmpc import build_model, make_law, shift_plan
+from gfc_verify.dmpc import build_model, make_law
 from gfc_verify.metrics import obstacle_distances
 from gfc_verify.problems.p2_leader import LABELS
 from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL
 from gfc_verify.trace import Trace
+from gfc_verify.variants import get_variant
 
 __all__ = [
     "CLAIMS",
@@ -79,10 +80,14 @@ class CandidateCheck:
     ``margins[label]`` has shape (K-1, n): the smallest row margin of that
     family (nan where the agent's problem has no such family); ``cost`` is
     J_i of the candidate under the k+1 data, shape (K-1, n).
+    ``amplification[label]`` (same shape, families whose problem reports one
+    through ``margin_amplification()``, e.g. the exact VO window's): how many
+    times the plan's residual a candidate row's margin can be off by.
     """
 
     margins: dict[str, np.ndarray]
     cost: np.ndarray
+    amplification: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _columns(trace: Trace, ids) -> np.ndarray:
@@ -94,25 +99,33 @@ def shifted_candidates(
 ) -> CandidateCheck:
     """Build (24)-(25) from each plan at k and evaluate it on the k+1 problem.
 
+    The candidate and the problem are the scenario's controller variant's
+    (:meth:`~gfc_verify.variants.base.Variant.candidate`, :func:`~gfc_verify.dmpc.make_law`).
+
     ``agent_ids`` defaults to the leaders; columns of the result follow it.
     ``laws`` (shared with the error bounds) saves building each problem again.
     """
     scenario = scenario or trace.scenario
     model = build_model(scenario)
+    variant = get_variant(scenario.controller.variant)
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     K, n = trace.n_steps, len(ids)
     margins = {label: np.full((max(K - 1, 0), n), np.nan)
-               for label in (*LABELS, *FOLLOWER_LABELS)}
+               for label in (*LABELS, *FOLLOWER_LABELS, *variant.labels)}
     cost = np.full((max(K - 1, 0), n), np.nan)
+    amplification: dict[str, np.ndarray] = {}
     for a, i in enumerate(ids.tolist()):
-        problem = (laws.law(i) if laws is not None else make_law(scenario, model, i)).problem
+        law = laws.law(i) if laws is not None else make_law(scenario, model, i)
+        amplify = getattr(law.problem, "margin_amplification", None)
         for k in range(K - 1):
-            candidate = shift_plan(model, *trace.plan(k, i))
-            problem.set_data(trace.problem_data(k + 1, i))
-            cost[k, a], rows = problem.evaluate(*candidate)
+            candidate = variant.candidate(law, *trace.plan(k, i))
+            law.problem.set_data(trace.problem_data(k + 1, i))
+            cost[k, a], rows = law.problem.evaluate(*candidate)
             for label, m in rows.items():
-                margins[label][k, a] = m.min()
-    return CandidateCheck(margins, cost)
+                margins.setdefault(label, np.full((max(K - 1, 0), n), np.nan))[k, a] = m.min()
+            for label, f in (amplify() if amplify is not None else {}).items():
+                amplification.setdefault(label, np.ones((max(K - 1, 0), n)))[k, a] = f.max()
+    return CandidateCheck(margins, cost, amplification)
 
 
 def _status_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
@@ -156,6 +169,9 @@ def recursive_feasibility(
     unmet = ~premise & np.isfinite(stack)
     # The candidate is the plan at k shifted: it inherits that plan's primal residual.
     residual = np.broadcast_to(plan_residuals(trace, ids)[:-1, :, None], stack.shape)
+    if cand.amplification:
+        residual = residual * np.stack([cand.amplification.get(lbl, np.ones(stack.shape[:2]))
+                                        for lbl in labels], axis=-1)
     bound = np.nan_to_num(residual, nan=0.0) + rounding(stack)
     return summarise(
         "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,

@@ -40,6 +40,7 @@ from gfc_verify.scenario.schema import (
     SimulationSpec,
     TopologySpec,
 )
+from gfc_verify.variants.registry import DEFAULT_VARIANT, is_known, variant_names
 
 __all__ = [
     "ScenarioError",
@@ -63,7 +64,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback", "terminal_eta", "prune"),
+         "fallback", "terminal_eta", "prune", "variant"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -574,7 +575,22 @@ def _controller(value: object) -> ControllerSpec:
         terminal_eta=_string(table.get("terminal_eta", "closed_form"), "controller.terminal_eta",
                              TERMINAL_ETA_RULES),
         prune=_string(table.get("prune", "off"), "controller.prune", PRUNE_RULES),
+        variant=_variant(table.get("variant", DEFAULT_VARIANT)),
     )
+
+
+def _variant(value: object) -> str:
+    """A registered controller variant (:mod:`gfc_verify.variants`), by name only.
+
+    The variant's module is not imported here (a plug-in's import errors
+    surface when the run starts); the name must be a built-in or a
+    ``gfc_verify.variants`` entry point.
+    """
+    name = _string(value, "controller.variant")
+    if not is_known(name):
+        raise _FieldError("controller.variant", f"unknown controller variant '{name}'; "
+                          f"available: {', '.join(variant_names())}")
+    return name
 
 
 def _simulation(value: object) -> SimulationSpec:
