@@ -1,0 +1,380 @@
+"""Stabilising terminal ingredients: an LQR terminal law, its cost-to-go P and an invariant set.
+
+The paper's terminal law (17) is velocity hold, under which no P makes
+Lambda of eq. (20) negative semidefinite (``proofs/theorem1.md``, S4).  This
+module replaces the three terminal ingredients of Problems 1-5 by ones for
+which the proof's steps S2-S3 hold by construction
+(``proofs/variant-terminal-lqr.md``):
+
+* **terminal law** ``Delta u = K Delta z``, ``K`` the LQR gain of the error
+  model (19) for the design weights ``Q_d = alpha I``, ``R_d = rho_d I``
+  (python-control ``dlqr``).  ``rho_d >= rho`` is chosen by
+  :func:`design_terminal` (a gentler gain has a larger invariant set);
+* **terminal weight** ``P_i``: the solution of the Lyapunov equation
+  ``A_cl^T P A_cl - P = -(q_i I + rho K^T K)``, ``A_cl = G + H K``
+  (``dlyap``), with ``q_i = alpha`` for a leader and ``alpha + kappa_i``
+  for a follower (eq. (33)).  Then ``Lambda_i(P_i, K) = 0`` exactly, so
+  eta_i = ||dz_N||^2_Lambda - L_i(k|k) = -L_i(k|k) <= 0 (eq. (21), (35));
+  with ``rho_d = rho`` and a leader, ``P_i`` is the DARE solution;
+* **terminal set** ``X_f``: the product over the three axes of the
+  ellipses ``x_a^T E_a^{-1} x_a <= 1``, ``x_a = (Delta p_a, Delta v_a)``.
+  Each is invariant under ``A_cl`` (``A_a E_a A_a^T <= E_a``, an LMI) and
+  lies inside the velocity and input boxes tightened by the reference:
+  ``|Delta v_a| <= v_max,a - max_t |v_r,a(t)|`` and ``|K_a x_a| <=
+  u_max,a - max_t |u_r,a(t)|``.  So a terminal state in X_f stays in X_f
+  under the terminal law, and the state and input stay inside (22.c)-(22.d)
+  for ever.  ``E_a`` maximises the position error covered at zero velocity
+  error (the Schur complement ``E_pp - E_pv^2 / E_vv``, a linear SDP).
+
+The error model is per axis: G and H of eq. (3) are ``kron``-structured,
+so K, P and A_cl are too, and the 6-state objects are assembled from the
+2-state ones of one axis.
+
+The terminal set ignores obstacles and other agents: what that costs and
+which constraints carry the safety instead is in the variant's proof file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import control
+import cvxpy as cp
+import numpy as np
+
+from gfc_verify.problems.p2_leader import LeaderProblem
+from gfc_verify.problems.p4_follower_member import FollowerProblem
+from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
+from gfc_verify.problems.solver import SOLVED
+
+__all__ = [
+    "AXIS_STATES",
+    "DESIGN_RHO_FACTORS",
+    "CONTAIN_LEVEL",
+    "TerminalDesign",
+    "axis_model",
+    "axis_invariant_ellipse",
+    "design_terminal",
+    "lyapunov_weight",
+    "terminal_set_levels",
+    "lqr_candidate",
+    "TERMINAL_LABELS",
+    "VO_FAMILIES",
+    "TerminalSetMixin",
+    "TerminalLeaderProblem",
+    "TerminalFollowerProblem",
+    "TerminalGroupFollowerProblem",
+    "LqrTerminal",
+]
+
+#: Indices of (position, velocity) of axis a in z = [p; v].
+AXIS_STATES = ((0, 3), (1, 4), (2, 5))
+
+#: rho_d / rho tried by :func:`design_terminal`, most aggressive gain first.
+DESIGN_RHO_FACTORS = tuple(10.0**e for e in range(0, 9))
+
+#: The terminal set must contain the required errors at this level (< 1), so
+#: that they sit strictly inside X_f and the k = 1 candidate meets (Xf) with room.
+CONTAIN_LEVEL = 0.9
+
+
+def axis_model(G: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(g, h) of one axis: rows/columns (p_x, v_x) of G and column u_x of H, eq. (3)."""
+    idx = list(AXIS_STATES[0])
+    return G[np.ix_(idx, idx)], H[np.ix_(idx, [0])]
+
+
+def _axis_lqr(g: np.ndarray, h: np.ndarray, q: float, rho_d: float) -> np.ndarray:
+    """LQR gain (1, 2) in the sign convention Delta u = K Delta z (``control.dlqr`` gives -K)."""
+    F, _, _ = control.dlqr(g, h, q * np.eye(2), rho_d * np.eye(1))
+    return -np.asarray(F, dtype=float)
+
+
+def lyapunov_weight(A_cl: np.ndarray, K: np.ndarray, q: float, rho: float) -> np.ndarray:
+    """``P`` with ``A_cl^T P A_cl - P = -(q I + rho K^T K)``: Lambda(P, K) = 0, eq. (20).
+
+    ``control.dlyap(A, Q)`` solves ``A X A^T - X + Q = 0``; passing ``A_cl^T``
+    gives the equation above.  Symmetrised against rounding.
+    """
+    n = A_cl.shape[0]
+    P = np.asarray(control.dlyap(A_cl.T, q * np.eye(n) + rho * K.T @ K), dtype=float)
+    return 0.5 * (P + P.T)
+
+
+def axis_invariant_ellipse(
+    A: np.ndarray, K: np.ndarray, v_slack: float, u_slack: float
+) -> tuple[np.ndarray, str]:
+    """Largest invariant ellipse ``{x: x^T E^{-1} x <= 1}`` of one axis inside the boxes.
+
+    Solves ``max s`` s.t. ``E - s e_p e_p^T >= 0`` (the ellipse contains
+    ``(sqrt(s), 0)``), ``A E A^T <= E`` (invariance under ``x+ = A x``),
+    ``E_vv <= v_slack^2`` (velocity box) and ``K E K^T <= u_slack^2``
+    (input box): all linear in ``(E, s)``.
+
+    Returns
+    -------
+    E : ndarray (2, 2)
+        Shape matrix (zeros if the SDP failed or a slack is not positive).
+    status : str
+        CVXPY status, or ``"no_slack"``.
+    """
+    if v_slack <= 0 or u_slack <= 0:
+        return np.zeros((2, 2)), "no_slack"
+    E = cp.Variable((2, 2), symmetric=True, name="E")
+    s = cp.Variable(name="s")
+    e_p = np.array([[1.0], [0.0]])
+    growth = E - A @ E @ A.T
+    problem = cp.Problem(cp.Maximize(s), [
+        E - s * (e_p @ e_p.T) >> 0,
+        0.5 * (growth + growth.T) >> 0,
+        E[1, 1] <= v_slack**2,
+        K @ E @ K.T <= u_slack**2,
+    ])
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return np.zeros((2, 2)), "solver_error"
+    if problem.status not in SOLVED or E.value is None:
+        return np.zeros((2, 2)), str(problem.status)
+    # Shrink by a hair so that rounding in the SDP cannot leave E outside the boxes.
+    E_val = 0.5 * (E.value + E.value.T)
+    scale = min(1.0, v_slack**2 / E_val[1, 1], u_slack**2 / float((K @ E_val @ K.T)[0, 0])) * (1 - 1e-9)
+    return E_val * scale, str(problem.status)
+
+
+@dataclass(frozen=True)
+class TerminalDesign:
+    """The terminal ingredients of one scenario (common gain and set; P per weight).
+
+    Attributes
+    ----------
+    K : ndarray (3, 6)
+        Terminal gain, ``Delta u = K Delta z``.
+    A_cl : ndarray (6, 6)
+        ``G + H K``.
+    E : ndarray (3, 2, 2)
+        Shape matrix of X_f on each axis: ``x_a^T E_a^{-1} x_a <= 1``.
+    E_inv : ndarray (3, 2, 2)
+        Their inverses (zeros on an axis whose set is empty).
+    rho_d : float
+        Design input weight of K.
+    v_slack, u_slack : ndarray (3,)
+        The tightened boxes ``v_max - max|v_r|`` and ``u_max - max|u_r|``.
+    contained : bool
+        Whether X_f contains every error it was asked to (at :data:`CONTAIN_LEVEL`).
+    status : str
+        ``"ok"`` or why the set is empty (an SDP status, ``"no_slack"``).
+    """
+
+    K: np.ndarray
+    A_cl: np.ndarray
+    E: np.ndarray
+    E_inv: np.ndarray
+    rho_d: float
+    v_slack: np.ndarray
+    u_slack: np.ndarray
+    contained: bool
+    status: str
+
+    def weight(self, q: float, rho: float) -> np.ndarray:
+        """Terminal weight P for stage weights (q, rho): Lambda(P, K) = 0 (:func:`lyapunov_weight`)."""
+        return lyapunov_weight(self.A_cl, self.K, q, rho)
+
+    def levels(self, dz: np.ndarray) -> np.ndarray:
+        """``x_a^T E_a^{-1} x_a`` per axis for errors ``dz`` (..., 6): shape (..., 3)."""
+        return terminal_set_levels(self.E_inv, dz)
+
+    @property
+    def empty(self) -> bool:
+        return self.status != "ok"
+
+
+def terminal_set_levels(E_inv: np.ndarray, dz: np.ndarray) -> np.ndarray:
+    """``x_a^T E_a^{-1} x_a`` for each axis a of ``dz`` (..., 6); X_f is every level <= 1."""
+    dz = np.asarray(dz, dtype=float)
+    out = np.empty(dz.shape[:-1] + (3,))
+    for a, (ip, iv) in enumerate(AXIS_STATES):
+        x = np.stack([dz[..., ip], dz[..., iv]], axis=-1)
+        out[..., a] = np.einsum("...i,ij,...j->...", x, E_inv[a], x)
+    return out
+
+
+def _assemble(K_axis: np.ndarray) -> np.ndarray:
+    """The (3, 6) gain acting on z = [p; v] from one axis' (1, 2) gain."""
+    return np.hstack([K_axis[0, 0] * np.eye(3), K_axis[0, 1] * np.eye(3)])
+
+
+@lru_cache(maxsize=64)
+def _design_cached(G_bytes, H_bytes, alpha, rho, v_slack, u_slack, contain_bytes, n_contain):
+    G = np.frombuffer(G_bytes).reshape(6, 6)
+    H = np.frombuffer(H_bytes).reshape(6, 3)
+    contain = np.frombuffer(contain_bytes).reshape(n_contain, 6)
+    g, h = axis_model(G, H)
+    v_slack, u_slack = np.array(v_slack), np.array(u_slack)
+    last = None
+    for factor in DESIGN_RHO_FACTORS:
+        rho_d = rho * factor
+        K_axis = _axis_lqr(g, h, alpha, rho_d)
+        A_axis = g + h @ K_axis
+        E, statuses = np.zeros((3, 2, 2)), []
+        for a in range(3):
+            E[a], st = axis_invariant_ellipse(A_axis, K_axis, v_slack[a], u_slack[a])
+            statuses.append(st)
+        status = "ok" if all(st in SOLVED for st in statuses) else next(
+            st for st in statuses if st not in SOLVED)
+        E_inv = np.array([np.linalg.inv(e) if status == "ok" else np.zeros((2, 2)) for e in E])
+        K = _assemble(K_axis)
+        contained = bool(status == "ok" and (
+            not len(contain) or terminal_set_levels(E_inv, contain).max() <= CONTAIN_LEVEL))
+        last = TerminalDesign(K, G + H @ K, E, E_inv, rho_d, v_slack, u_slack, contained, status)
+        if contained or status != "ok":
+            return last
+    return last
+
+
+def design_terminal(
+    G: np.ndarray,
+    H: np.ndarray,
+    alpha: float,
+    rho: float,
+    v_slack,
+    u_slack,
+    contain: np.ndarray | None = None,
+) -> TerminalDesign:
+    """Terminal gain and set for model (3), weights (alpha, rho) and the tightened boxes.
+
+    Tries ``rho_d = rho * f`` for f in :data:`DESIGN_RHO_FACTORS` (the most
+    aggressive gain first; ``f = 1`` is the DARE gain) and returns the first
+    design whose X_f contains every row of ``contain`` at level
+    :data:`CONTAIN_LEVEL` (the gentlest one, ``contained = False``, if none
+    does).  Deterministic, and cached on its arguments.
+
+    Parameters
+    ----------
+    G, H : ndarray (6, 6), (6, 3)
+        Discrete model of eq. (3).
+    alpha, rho : float
+        Stage weights of eq. (7); K is designed with Q_d = alpha I.
+    v_slack, u_slack : array_like (3,)
+        Velocity and input margins left by the reference (see the module doc).
+    contain : ndarray (n, 6), optional
+        Errors the set must contain, e.g. every agent's initial error.
+    """
+    contain = np.zeros((0, 6)) if contain is None else np.asarray(contain, dtype=float)
+    return _design_cached(
+        np.ascontiguousarray(G, dtype=float).tobytes(),
+        np.ascontiguousarray(H, dtype=float).tobytes(),
+        float(alpha), float(rho),
+        tuple(float(x) for x in np.broadcast_to(np.asarray(v_slack, dtype=float), (3,))),
+        tuple(float(x) for x in np.broadcast_to(np.asarray(u_slack, dtype=float), (3,))),
+        np.ascontiguousarray(contain.reshape(-1, 6)).tobytes(), int(contain.reshape(-1, 6).shape[0]),
+    )
+
+
+def lqr_candidate(
+    G: np.ndarray, H: np.ndarray, K: np.ndarray, u_plan: np.ndarray, z_plan: np.ndarray,
+    z_ref_N: np.ndarray, u_ref_N: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shift the plan and append the terminal law: the candidate (24)-(25) of this variant.
+
+    ``u(k+N) = u_r(k+N) + K (z*(k+N|k) - z_r(k+N))`` replaces the velocity-hold
+    input of :func:`gfc_verify.dmpc.shift_plan`; the appended state is
+    ``G z*(k+N|k) + H u(k+N)``, so its error is ``A_cl`` times the old one.
+    """
+    z_N = z_plan[-1]
+    u_N = u_ref_N + K @ (z_N - z_ref_N)
+    return np.vstack([u_plan[1:], u_N]), np.vstack([z_plan[1:], G @ z_N + H @ u_N])
+
+
+# --------------------------------------------------------------------- problems
+#: The family this variant adds to Problems 2, 4 and 5.
+TERMINAL_LABELS: dict[str, str] = {
+    "(Xf)": "terminal set: Delta z(k+N|k) in X_f (invariant under the LQR law, inside the boxes)",
+}
+
+#: Families of the paper left out: the velocity-hold ray is not this candidate's tail.
+VO_FAMILIES = ("(15.a)", "(15.b)", "(15.c)")
+
+
+def _axis_factor(E_inv: np.ndarray) -> np.ndarray:
+    """(6, 6) map M with ``||(M dz)_a|| ^2 = x_a^T E_a^{-1} x_a``, rows (axis, 2) stacked."""
+    M = np.zeros((6, 6))
+    for a, (ip, iv) in enumerate(AXIS_STATES):
+        L = np.linalg.cholesky(E_inv[a])  # E^-1 = L L^T, so x^T E^-1 x = ||L^T x||^2
+        M[2 * a : 2 * a + 2, [ip, iv]] = L.T
+    return M
+
+
+class TerminalSetMixin:
+    """Adds (Xf) to a Problem 2/4/5 class: ``||L_a^T (z(N) - z_r(N))_a|| <= 1`` per axis.
+
+    The set's Cholesky factors are constants and ``z_ref`` is a Parameter,
+    so the family is a second-order cone affine in the parameters (DPP).
+    The class must be built with ``design=`` (a :class:`TerminalDesign`
+    whose set is not empty).
+    """
+
+    def __init__(self, *args, design: TerminalDesign, **kwargs) -> None:
+        if design.empty:
+            raise ValueError(f"the terminal set is empty ({design.status}): no margin is left "
+                             "between the reference and the velocity or input bounds")
+        self.design = design
+        self._xf_map = _axis_factor(design.E_inv)
+        super().__init__(*args, **kwargs)
+
+    def _constraints(self, slack):
+        cons = super()._constraints(slack)
+        if "(Xf)" in self.drop:
+            return cons
+        s = 0.0 if slack is None else slack.get("(Xf)", 0.0)
+        dz_N = self.z[self.N] - self.z_ref[self.N]
+        rows = cp.reshape(self._xf_map @ dz_N, (3, 2), order="C")
+        cons["(Xf)"] = [cp.norm(rows, 2, axis=1) <= 1.0 + s]
+        return cons
+
+
+class TerminalLeaderProblem(TerminalSetMixin, LeaderProblem):
+    """Problem 2 with the LQR terminal weight and (Xf), without (15) (``proofs/variant-terminal-lqr.md``)."""
+
+
+class TerminalFollowerProblem(TerminalSetMixin, FollowerProblem):
+    """Problem 4 with the LQR terminal weight and (Xf), without (15)."""
+
+
+class TerminalGroupFollowerProblem(TerminalSetMixin, GroupFollowerProblem):
+    """Problem 5 with the LQR terminal weight and (Xf), without (15)."""
+
+
+@dataclass(frozen=True)
+class LqrTerminal:
+    """eta's terminal value under the LQR law, in the shape the paper's closed form reads.
+
+    :func:`gfc_verify.problems.p1_terminal_leader.terminal_value_closed_form`
+    computes ``alpha |dz|^2 + rho |w|^2 + |G dz + H w|_P^2 - |dz|_P^2``; with
+    ``alpha = rho = 0``, ``H = 0`` and ``G = F``, ``F^T P F = M = q I +
+    rho K^T K + A_cl^T P A_cl``, it is ``dz^T (M - P) dz = ||dz||^2_Lambda(P, K)``,
+    eq. (20) under the terminal law ``w = K dz`` whatever ``w`` is passed.
+    So the certification (:func:`gfc_verify.certify.eta_function`) evaluates
+    this variant's eta without knowing about it.
+    """
+
+    G: np.ndarray
+    H: np.ndarray
+    P: np.ndarray
+    alpha: float
+    rho: float
+    Lambda: np.ndarray
+
+    @classmethod
+    def build(cls, design: TerminalDesign, P: np.ndarray, q: float, rho: float) -> LqrTerminal:
+        A, K = design.A_cl, design.K
+        M = q * np.eye(6) + rho * K.T @ K + A.T @ P @ A
+        M = 0.5 * (M + M.T)
+        L_P, L_M = np.linalg.cholesky(P), np.linalg.cholesky(M)
+        F = np.linalg.solve(L_P.T, L_M.T)  # F^T P F = L_M L_P^-1 L_P L_P^T L_P^-T L_M^T = M
+        return cls(G=F, H=np.zeros((6, 3)), P=P, alpha=0.0, rho=0.0, Lambda=M - P)
+
+    def value(self, dz_N: np.ndarray) -> float:
+        """``||dz_N||^2_Lambda``: 0 up to rounding (Lambda(P, K) = 0 by construction)."""
+        return float(dz_N @ self.Lambda @ dz_N)
