@@ -63,6 +63,7 @@ __all__ = [
     "make_law",
     "LAWS",
     "register_law",
+    "step_candidate",
     "simulate",
 ]
 
@@ -401,6 +402,23 @@ def make_law(scenario: Scenario, model: LinearModel, agent_id: int,
     return get_variant(scenario.controller.variant).make_law(scenario, model, agent_id)
 
 
+def step_candidate(variant, law, u_plan: np.ndarray, z_plan: np.ndarray, data,
+                   u_r_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The variant's candidate for k+1 from the plan at k, given the step-k data it was solved with.
+
+    A variant whose terminal law needs the step's reference (z_r(k+N) is
+    ``data.z_ref[-1]``, u_r(k+N) is ``u_r_N``) defines
+    ``candidate_at(law, u_plan, z_plan, data, u_r_N)``; every other variant's
+    :meth:`~gfc_verify.variants.base.Variant.candidate` ignores them.  The
+    simulator, ``recursive_feasibility`` and its certification all call this,
+    so the three agree on the candidate.
+    """
+    at = getattr(variant, "candidate_at", None)
+    if at is None:
+        return variant.candidate(law, u_plan, z_plan)
+    return at(law, u_plan, z_plan, data, u_r_N)
+
+
 def _padded(shape: tuple, fill=np.nan) -> np.ndarray:
     return np.full(shape, fill)
 
@@ -468,6 +486,7 @@ def simulate(
 
     # k = 0: the hold plan is the assumed trajectory everyone exchanges.
     assumed = {i: hold_plan(model, z[0, index[i]], laws[i].horizon) for i in ids}
+    step_inputs: dict[int, tuple] = {}  # agent -> (data, u_r_N) of this step, for the candidate
     for k in range(K):
         ctx = StepContext(k, {i: assumed[i][1] for i in ids}, z_r, u_r, z, u, index)
         solve = k > 0 or c.initial_plan == "solve"
@@ -478,6 +497,7 @@ def simulate(
             if law.kind == "group":  # u_m(k), decided this step by the leader
                 u_r_N = u[k, index[law.leader]]
             res = law.step(data, assumed[i], u_r_N, solve)
+            step_inputs[i] = (data, u_r_N)
             u[k, a] = res.u_plan[0]
             for f, v in vars(data).items():
                 data_rec.setdefault(f"{f}@{i}", []).append(v)
@@ -511,8 +531,8 @@ def simulate(
         for i in ids:
             a, N = index[i], laws[i].horizon
             z[k + 1, a] = model.step(z[k, a], u[k, a])
-            assumed[i] = variant.candidate(laws[i], rec["u_plan"][k, a, :N],
-                                           rec["z_plan"][k, a, : N + 1])
+            assumed[i] = step_candidate(variant, laws[i], rec["u_plan"][k, a, :N],
+                                        rec["z_plan"][k, a, : N + 1], *step_inputs[i])
         if progress is not None:
             progress(k)
 

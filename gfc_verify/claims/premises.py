@@ -63,6 +63,7 @@ PREMISES: dict[str, str] = {
     "nu_root_identity": "none: an identity of the data exchanged at k, solved or not",
     "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
+    "terminal_invariance": "the agent solved its problem at k (X_f binds optimal plans)",
     "convergence": (
         "evaluated from the first step after the last fallback of the scope or of an agent "
         "whose plan enters its problems (the loop is time-invariant; before that it follows "

@@ -35,6 +35,7 @@ import numpy as np
 from gfc_verify import certify, exact_checks
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
+from gfc_verify.dmpc import step_candidate
 from gfc_verify.problems.compiled import compiled
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
@@ -260,7 +261,8 @@ def _cert_lyapunov(res, trace, scenario, ref):
 def _cert_candidate(res, trace, scenario, ref):
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
     variant = get_variant(scenario.controller.variant)
-    cand = variant.candidate(ref.laws.law(i), *trace.plan(k - 1, i))
+    cand = step_candidate(variant, ref.laws.law(i), *trace.plan(k - 1, i),
+                          trace.problem_data(k - 1, i), ref.laws.u_r_N(k - 1, i))
     rc = exact_checks.row_check(ref._problem(k, i), *cand)
     sign = rc.sign.get(label)
     if sign is None:

@@ -46,7 +46,7 @@ from gfc_verify.claims.premises import (
 )
 from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
 from gfc_verify.claims.verdict import ClaimResult, summarise
-from gfc_verify.dmpc import build_model, make_law
+from gfc_verify.dmpc import step_candidate
 from gfc_verify.metrics import obstacle_distances
 from gfc_verify.problems.p2_leader import LABELS
 from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
@@ -102,7 +102,7 @@ def shifted_candidates(
     ``laws`` (shared with the error bounds) saves building each problem again.
     """
     scenario = scenario or trace.scenario
-    model = build_model(scenario)
+    laws = laws if laws is not None else Laws(trace, scenario)
     variant = get_variant(scenario.controller.variant)
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     K, n = trace.n_steps, len(ids)
@@ -110,9 +110,10 @@ def shifted_candidates(
                for label in (*LABELS, *FOLLOWER_LABELS, *variant.labels)}
     cost = np.full((max(K - 1, 0), n), np.nan)
     for a, i in enumerate(ids.tolist()):
-        law = laws.law(i) if laws is not None else make_law(scenario, model, i)
+        law = laws.law(i)
         for k in range(K - 1):
-            candidate = variant.candidate(law, *trace.plan(k, i))
+            candidate = step_candidate(variant, law, *trace.plan(k, i),
+                                       trace.problem_data(k, i), laws.u_r_N(k, i))
             law.problem.set_data(trace.problem_data(k + 1, i))
             cost[k, a], rows = law.problem.evaluate(*candidate)
             for label, m in rows.items():

@@ -36,6 +36,7 @@ which constraints carry the safety instead is in the variant's proof file.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -43,9 +44,11 @@ import control
 import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.convexify import cylinder_exclusion_rows
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
 from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
+from gfc_verify.problems.params import assign
 from gfc_verify.problems.solver import SOLVED
 
 __all__ = [
@@ -139,7 +142,8 @@ def axis_invariant_ellipse(
         return np.zeros((2, 2)), str(problem.status)
     # Shrink by a hair so that rounding in the SDP cannot leave E outside the boxes.
     E_val = 0.5 * (E.value + E.value.T)
-    scale = min(1.0, v_slack**2 / E_val[1, 1], u_slack**2 / float((K @ E_val @ K.T)[0, 0])) * (1 - 1e-9)
+    u_term = float((K @ E_val @ K.T)[0, 0])
+    scale = min(1.0, v_slack**2 / E_val[1, 1], u_slack**2 / u_term) * (1 - 1e-9)
     return E_val * scale, str(problem.status)
 
 
@@ -178,7 +182,7 @@ class TerminalDesign:
     status: str
 
     def weight(self, q: float, rho: float) -> np.ndarray:
-        """Terminal weight P for stage weights (q, rho): Lambda(P, K) = 0 (:func:`lyapunov_weight`)."""
+        """Terminal weight for stage weights (q, rho): Lambda(P, K) = 0, :func:`lyapunov_weight`."""
         return lyapunov_weight(self.A_cl, self.K, q, rho)
 
     def levels(self, dz: np.ndarray) -> np.ndarray:
@@ -268,7 +272,7 @@ def design_terminal(
         float(alpha), float(rho),
         tuple(float(x) for x in np.broadcast_to(np.asarray(v_slack, dtype=float), (3,))),
         tuple(float(x) for x in np.broadcast_to(np.asarray(u_slack, dtype=float), (3,))),
-        np.ascontiguousarray(contain.reshape(-1, 6)).tobytes(), int(contain.reshape(-1, 6).shape[0]),
+        np.ascontiguousarray(contain.reshape(-1, 6)).tobytes(), int(contain.size // 6),
     )
 
 
@@ -291,6 +295,7 @@ def lqr_candidate(
 #: The family this variant adds to Problems 2, 4 and 5.
 TERMINAL_LABELS: dict[str, str] = {
     "(Xf)": "terminal set: Delta z(k+N|k) in X_f (invariant under the LQR law, inside the boxes)",
+    "(14.c+)": "obstacle avoidance (13) at the terminal law's first step, l = N+1",
 }
 
 #: Families of the paper left out: the velocity-hold ray is not this candidate's tail.
@@ -307,12 +312,20 @@ def _axis_factor(E_inv: np.ndarray) -> np.ndarray:
 
 
 class TerminalSetMixin:
-    """Adds (Xf) to a Problem 2/4/5 class: ``||L_a^T (z(N) - z_r(N))_a|| <= 1`` per axis.
+    """Adds (Xf) and (14.c+) to a Problem 2/4/5 class.
 
-    The set's Cholesky factors are constants and ``z_ref`` is a Parameter,
-    so the family is a second-order cone affine in the parameters (DPP).
-    The class must be built with ``design=`` (a :class:`TerminalDesign`
-    whose set is not empty).
+    (Xf): ``||L_a^T (z(N) - z_r(N))_a|| <= 1`` per axis, ``E_a^{-1} = L_a L_a^T``.
+    (14.c+): the obstacle rows (13) at ``z(N+1) = z_r(N+1) + A_cl (z(N) - z_r(N))``,
+    the state the terminal law appends, which the k+1 problem checks at
+    l = N (14.c); linearised like (14.c) at the assumed point (the assumed
+    plan's own appended state), with the obstacle extrapolated uniformly
+    over the step (``obs_velocity``), the hypothesis of step F3 of Theorem 1.
+
+    The problem's data carries ``u_ref`` with N+1 rows (the law appends
+    u_r(k+N), so ``z_r(N+1) = G z_r(N) + H u_r(N)``); the first N enter the
+    objective.  The Cholesky factors are constants and the half-plane rows
+    Parameters, so both families keep the problem DPP.  Build with
+    ``design=`` (a :class:`TerminalDesign` whose set is not empty).
     """
 
     def __init__(self, *args, design: TerminalDesign, **kwargs) -> None:
@@ -323,19 +336,55 @@ class TerminalSetMixin:
         self._xf_map = _axis_factor(design.E_inv)
         super().__init__(*args, **kwargs)
 
+    def _parameters(self) -> None:
+        super()._parameters()
+        if self.n_obs:
+            self.par["A_14c+"] = cp.Parameter((self.n_obs, 6), name="A_14c_plus")
+            self.par["b_14c+"] = cp.Parameter(self.n_obs, name="b_14c_plus")
+
     def _constraints(self, slack):
         cons = super()._constraints(slack)
-        if "(Xf)" in self.drop:
-            return cons
-        s = 0.0 if slack is None else slack.get("(Xf)", 0.0)
-        dz_N = self.z[self.N] - self.z_ref[self.N]
-        rows = cp.reshape(self._xf_map @ dz_N, (3, 2), order="C")
-        cons["(Xf)"] = [cp.norm(rows, 2, axis=1) <= 1.0 + s]
+
+        def s(label):
+            return 0.0 if slack is None else slack.get(label, 0.0)
+
+        N = self.N
+        if "(Xf)" not in self.drop:
+            dz_N = self.z[N] - self.z_ref[N]
+            rows = cp.reshape(self._xf_map @ dz_N, (3, 2), order="C")
+            cons["(Xf)"] = [cp.norm(rows, 2, axis=1) <= 1.0 + s("(Xf)")]
+        if self.n_obs and "(14.c+)" not in self.drop:
+            cons["(14.c+)"] = [self.par["A_14c+"] @ self.z[N] + s("(14.c+)")
+                               >= self.par["b_14c+"]]
         return cons
+
+    def set_data(self, data) -> None:
+        N = self.N
+        if data.u_ref.shape[0] != N + 1:
+            raise ValueError(f"terminal-lqr problem data needs u_ref with N+1 = {N + 1} rows "
+                             f"(u_r(k+N) appended), got {data.u_ref.shape[0]}")
+        super().set_data(dataclasses.replace(data, u_ref=data.u_ref[:N]))
+        if not self.n_obs:
+            return
+        A = self.design.A_cl
+        z_ref_N = data.z_ref[N]
+        off = (self.G @ z_ref_N + self.H @ data.u_ref[N] - A @ z_ref_N)[0:2]
+        q_hat = (A @ data.z_hat[N])[0:2]  # the assumed appended point, less the offset
+        centre = data.obs_centre[:, N] + self.Ts * data.obs_velocity - off  # (n_obs, 2)
+        p_ref = data.z0[0:2] - off if self.normal_rule == "reference" else None
+        a, b = cylinder_exclusion_rows(
+            np.broadcast_to(q_hat, centre.shape), centre, self.R + self.obstacle_radii,
+            np.broadcast_to(A[0:2], (self.n_obs, 2, 6)), p_ref,
+        )
+        assign(self.par["A_14c+"], a)
+        assign(self.par["b_14c+"], b)
 
 
 class TerminalLeaderProblem(TerminalSetMixin, LeaderProblem):
-    """Problem 2 with the LQR terminal weight and (Xf), without (15) (``proofs/variant-terminal-lqr.md``)."""
+    """Problem 2 with the LQR terminal weight and (Xf), without (15).
+
+    See ``proofs/variant-terminal-lqr.md``.
+    """
 
 
 class TerminalFollowerProblem(TerminalSetMixin, FollowerProblem):

@@ -51,6 +51,8 @@ NAME_PATTERN = re.compile(r"[a-z][a-z0-9-]{0,39}")
 BUILTIN: dict[str, tuple[str, str]] = {
     "paper": ("gfc_verify.variants.paper:PAPER",
               "the paper's scheme (Problems 1-5, Algorithms 1-3), as printed"),
+    "terminal-lqr": ("gfc_verify.variants.terminal_lqr:TERMINAL_LQR",
+                     "LQR terminal law, its cost-to-go P and an invariant terminal set"),
 }
 
 

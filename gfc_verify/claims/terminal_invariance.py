@@ -1,0 +1,121 @@
+"""Claim ``terminal_invariance``: the terminal state is in X_f, and the terminal law keeps it there.
+
+For a variant with a terminal set (``terminal-lqr``,
+``proofs/variant-terminal-lqr.md``, steps TV.F2-TV.F3), at every solved
+agent-step k with terminal error ``dz_N = z*(k+N|k) - z_r(k+N)``:
+
+* ``(Xf)``: ``dz_N`` is in X_f, margin ``1 - max_a x_a^T E_a^{-1} x_a``;
+* ``(Xf+)``: ``A_cl^t dz_N`` is in X_f for t = 1..:data:`TAIL_STEPS` (the
+  invariance the candidate's tail relies on);
+* ``(v)``, ``(u)``: the terminal velocity and the appended input
+  ``u_r(k+N) + K dz_N`` are inside the boxes (22.c)-(22.d), margins
+  ``1 - |v| / v_max`` and ``1 - |u| / u_max``;
+* ``(v+)``, ``(u+)``: along the tail, ``|Delta v| <= v_slack`` and
+  ``|K Delta z| <= u_slack``, the tightened boxes X_f was built inside,
+  margins relative to the slacks.
+
+Every margin is dimensionless.  The reference is rebuilt from the scenario
+(and, for group-level followers, from the leader's realised states), not
+read from what the law recorded; the gain and the set are the law's, which
+is what the claim is about.  A plan whose terminal state leaves X_f, or a
+set that is not invariant, fails it (``tests/test_variant_terminal_lqr.py``).
+
+Premise: the agent solved at k (the terminal constraint binds optimal plans).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
+from gfc_verify.claims.convergence import target_states
+from gfc_verify.claims.premises import PREMISES, solved
+from gfc_verify.claims.verdict import ClaimResult, summarise
+from gfc_verify.reference import reference_trajectory
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import GEOMETRY_ATOL
+from gfc_verify.trace import Trace
+
+__all__ = ["TAIL_STEPS", "terminal_invariance", "terminal_invariance_all"]
+
+#: Steps of the terminal law's tail checked against X_f and the tightened boxes.
+TAIL_STEPS = 20
+
+
+def _references(trace: Trace, scenario: Scenario, i: int, laws: Laws, N: int):
+    """(K, 6) z_r(k+N) and (K, 3) u_r(k+N) of agent i, rebuilt from the scenario."""
+    K = trace.n_steps
+    spec = scenario.agent(i)
+    if spec.role == "follower" and scenario.controller.strategy == "group":
+        z_ref = target_states(trace, scenario, i)[np.arange(K) + N]  # z_m(k) + d: known at k
+    else:
+        z_r, _ = reference_trajectory(scenario.reference, laws.model, K + N + 1)
+        z_ref = z_r[np.arange(K) + N] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
+    u_ref = np.array([laws.u_r_N(k, i) for k in range(K)])
+    return z_ref, u_ref
+
+
+def terminal_invariance(
+    trace: Trace, scenario: Scenario, ids, scope: str, laws: Laws | None = None
+) -> ClaimResult:
+    """``terminal_invariance`` for the agents ``ids`` (see the module docstring)."""
+    laws = laws or Laws(trace, scenario)
+    ok = solved(trace)
+    v_max = np.asarray(scenario.model.v_max, dtype=float)
+    u_max = np.asarray(scenario.model.u_max, dtype=float)
+    residual = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)
+    margins, where, premise, bound = [], [], [], []
+    for i in np.asarray(ids).tolist():
+        law = laws.law(int(i))
+        design = getattr(law, "design", None)
+        if design is None:
+            continue
+        a = trace.index(int(i))
+        N = int(trace.horizon[a])
+        z_ref, u_ref = _references(trace, scenario, int(i), laws, N)
+        z_N = trace.z_plan[:, a, N]  # (K, 6)
+        dz = z_N - z_ref
+        rows = {
+            "(Xf)": 1.0 - design.levels(dz).max(axis=-1),
+            "(v)": (1.0 - np.abs(z_N[:, 3:6]) / v_max).min(axis=-1),
+            "(u)": (1.0 - np.abs(u_ref + dz @ design.K.T) / u_max).min(axis=-1),
+        }
+        tail, worst_set, worst_v, worst_u = dz, [], [], []
+        for _ in range(TAIL_STEPS):
+            tail = tail @ design.A_cl.T
+            worst_set.append(1.0 - design.levels(tail).max(axis=-1))
+            worst_v.append((1.0 - np.abs(tail[:, 3:6]) / design.v_slack).min(axis=-1))
+            worst_u.append((1.0 - np.abs(tail @ design.K.T) / design.u_slack).min(axis=-1))
+        rows["(Xf+)"] = np.min(worst_set, axis=0)
+        rows["(v+)"] = np.min(worst_v, axis=0)
+        rows["(u+)"] = np.min(worst_u, axis=0)
+        for label, m in rows.items():
+            for k in range(trace.n_steps):
+                margins.append(m[k])
+                premise.append(ok[k, a])
+                bound.append(residual[k, a])
+                where.append({"k": k, "agent": int(i), "label": label})
+    m = np.array(margins, dtype=float)
+    return summarise(
+        "terminal_invariance", scope, m, GEOMETRY_ATOL, where,
+        note="terminal error in X_f and A_cl^t of it (t = 1..20) in X_f; terminal velocity "
+        "and appended input inside the boxes; margins dimensionless (1 - level, 1 - |x|/bound)",
+        premise=np.array(premise, dtype=bool), premise_text=PREMISES["terminal_invariance"],
+        empty_reason="no agent has a terminal set",
+        error_bound=np.array(bound) + rounding(m) if len(m) else None,
+    )
+
+
+def terminal_invariance_all(
+    trace: Trace, scenario: Scenario, *, laws: Laws | None = None
+) -> tuple[ClaimResult, ...]:
+    """``terminal_invariance`` for the leaders, then for every follower group."""
+    laws = laws or Laws(trace, scenario)
+    out = [terminal_invariance(trace, scenario, trace.agents_of("leader"), "leaders", laws)]
+    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
+                     if law != "leader"})
+    for g in groups:
+        ids = [int(i) for i in trace.agents_of(group=g)
+               if trace.law[trace.index(int(i))] != "leader"]
+        out.append(terminal_invariance(trace, scenario, ids, f"group {g}", laws))
+    return tuple(out)

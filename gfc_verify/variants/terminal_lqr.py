@@ -1,0 +1,191 @@
+"""Variant ``terminal-lqr``: stabilising terminal ingredients (LQR law, cost-to-go, invariant set).
+
+Repairs steps S3-S4 of Theorem 1 (and S1 of Theorems 2-3): under the
+paper's velocity-hold terminal law no P makes eta <= 0 provable
+(``proofs/theorem1.md``).  Here every agent
+
+* appends the LQR input ``u_r(k+N) + K (z*(k+N|k) - z_r(k+N))`` to its
+  shifted plan (the candidate, and the plan it exchanges);
+* weighs the terminal error with the P of that law,
+  ``Lambda_i(P_i, K) = 0`` (q_i = alpha for leaders, alpha + kappa_i for
+  followers, eq. (33)), so eta_i = -L_i(k|k) <= 0;
+* constrains the terminal error to the invariant set X_f, family ``(Xf)``;
+* drops the VO rows (15): they constrain the velocity-hold ray, which is no
+  longer the candidate's tail; imposes the obstacle rows (13) on the
+  terminal law's first step instead, family ``(14.c+)``.
+
+The gain, the set and each P are designed by
+:func:`gfc_verify.problems.terminal_lqr.design_terminal` from the scenario
+alone (its boxes, its reference and the agents' initial errors).  The proof,
+what it costs and which constraints it keeps: ``proofs/variant-terminal-lqr.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gfc_verify.dmpc import FollowerLaw, LeaderLaw
+from gfc_verify.problems.p3_terminal_follower import kappa
+from gfc_verify.problems.terminal_lqr import (
+    TERMINAL_LABELS,
+    VO_FAMILIES,
+    LqrTerminal,
+    TerminalDesign,
+    TerminalFollowerProblem,
+    TerminalGroupFollowerProblem,
+    TerminalLeaderProblem,
+    design_terminal,
+    lqr_candidate,
+)
+from gfc_verify.reference import reference_trajectory
+from gfc_verify.variants.base import Variant
+
+__all__ = [
+    "ETA_STATUS",
+    "scenario_design",
+    "TerminalLeaderLaw",
+    "TerminalFollowerLaw",
+    "TerminalLqrVariant",
+    "TERMINAL_LQR",
+]
+
+#: ``p1_status`` recorded for this variant's eta: no Problem 1/3 is solved,
+#: the terminal value is the closed form ||dz_N||^2_Lambda(P, K) (zero up to rounding).
+ETA_STATUS = "lqr_closed_form"
+
+
+def scenario_design(scenario, model) -> TerminalDesign:
+    """The terminal gain and set of a scenario, by :func:`~.terminal_lqr.design_terminal`.
+
+    Boxes tightened by the scenario's reference over the run and one
+    horizon beyond: ``v_max - max_t |v_r(t)|``, ``u_max - max_t |u_r(t)|``
+    (a group-level follower tracks its leader's realised motion instead; the
+    proof file states what that leaves open).  The set must contain every
+    agent's initial error against its reference over the first horizon
+    (z(0) - z_r(t) - d_i, t = 0..N+1; for group-level followers against the
+    leader's initial state plus the offset), so that the k = 1 candidate of
+    the hold plan meets (Xf).
+    """
+    c = scenario.controller
+    N = max(c.N, c.follower_horizon)
+    z_r, u_r = reference_trajectory(scenario.reference, model, scenario.simulation.steps + N + 2)
+    v_slack = np.asarray(scenario.model.v_max, dtype=float) - np.abs(z_r[:, 3:6]).max(axis=0)
+    u_slack = np.asarray(scenario.model.u_max, dtype=float) - np.abs(u_r).max(axis=0)
+    contain = []
+    for a in scenario.agents:
+        if a.role == "follower" and c.strategy == "group":
+            lead = scenario.agent(scenario.leader_of(a.group))
+            target = np.concatenate([np.asarray(lead.z0[0:3]) + a.offset, np.zeros(3)])
+            contain.append(np.asarray(a.z0) - target)
+        offset = np.concatenate([scenario.absolute_offset(a.id), np.zeros(3)])
+        contain.extend(np.asarray(a.z0) - (z_r[t] + offset) for t in range(N + 2))
+    return design_terminal(model.G, model.H, c.alpha, c.rho, v_slack, u_slack,
+                           np.array(contain).reshape(-1, 6))
+
+
+class _LqrTerminalLaw:
+    """What the leader and follower laws of this variant share (a mixin before LeaderLaw)."""
+
+    design: TerminalDesign
+
+    def _terminal_q(self) -> float:
+        """State weight of the terminal equation: alpha (leaders), alpha + kappa_i (followers)."""
+        return self.c.alpha
+
+    def _weight(self, scenario) -> np.ndarray:
+        if not hasattr(self, "design"):
+            self.design = scenario_design(scenario, self.model)
+        return self.design.weight(self._terminal_q(), self.c.rho)
+
+    def _problem_args(self, scenario) -> tuple:
+        args = list(super()._problem_args(scenario))
+        args[5] = self._weight(scenario)  # P of eq. (8): the LQR law's cost-to-go
+        return tuple(args)
+
+    def _drop(self) -> tuple[str, ...]:
+        return tuple(self.c.drop) + tuple(f for f in VO_FAMILIES if f not in self.c.drop)
+
+    def _build_terminal(self, scenario) -> LqrTerminal:
+        return LqrTerminal.build(self.design, self._weight(scenario), self._terminal_q(),
+                                 self.c.rho)
+
+    def data(self, z_k, ctx):
+        """The paper's data with u_r(k+N) appended to ``u_ref`` (for (14.c+))."""
+        base = super().data(z_k, ctx)
+        u_ref = self.reference(ctx)[1][: self.horizon + 1]
+        if self.kind == "group":  # u_m(k), decided this step by the leader (as simulate passes it)
+            u_ref = u_ref.copy()
+            u_ref[-1] = ctx.u_hist[ctx.k, ctx.index[self.leader]]
+        return dataclasses.replace(base, u_ref=np.array(u_ref, dtype=float))
+
+    def eta(self, data, u_plan, z_plan, u_r_N) -> tuple[float, str]:
+        """eta (21)/(35) under the LQR law: ||dz_N||^2_Lambda(P, K) - L(k|k), Lambda = 0."""
+        dz = z_plan - data.z_ref
+        stage0 = self.stage_cost_0(data, u_plan[0] - data.u_ref[0], dz[0])
+        return self.terminal.value(dz[-1]) - stage0, ETA_STATUS
+
+
+class TerminalLeaderLaw(_LqrTerminalLaw, LeaderLaw):
+    """Algorithm 1 with the LQR terminal ingredients (:class:`TerminalLeaderProblem`)."""
+
+    def _build_problem(self, scenario) -> TerminalLeaderProblem:
+        args = self._problem_args(scenario)
+        return TerminalLeaderProblem(
+            *args, [o.radius + self.extra_radius for o in self.obstacles], drop=self._drop(),
+            design=self.design,
+        )
+
+
+class TerminalFollowerLaw(_LqrTerminalLaw, FollowerLaw):
+    """Algorithms 2-3 with the LQR terminal ingredients (Problems 4-5 with (Xf), no (15))."""
+
+    def _terminal_q(self) -> float:
+        return self.c.alpha + kappa(self.c.beta, np.full(len(self.formation), self.c.beta))
+
+    def _build_problem(self, scenario):
+        args = self._problem_args(scenario)
+        kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
+                  "drop": self._drop(), "design": self.design}
+        if self.kind == "group":
+            return TerminalGroupFollowerProblem(*args, **kwargs)
+        return TerminalFollowerProblem(*args, obstacle_radii=[o.radius for o in self.obstacles],
+                                       **kwargs)
+
+
+@dataclass(frozen=True)
+class TerminalLqrVariant(Variant):
+    """The ``terminal-lqr`` variant (see the module docstring)."""
+
+    labels: dict = field(default_factory=lambda: dict(TERMINAL_LABELS))
+
+    def make_law(self, scenario, model, agent_id):
+        if scenario.agent(agent_id).role == "leader":
+            return TerminalLeaderLaw(scenario, model, agent_id)
+        return TerminalFollowerLaw(scenario, model, agent_id)
+
+    def candidate(self, law, u_plan, z_plan):
+        raise TypeError("the terminal-lqr candidate needs the step's reference: "
+                        "use gfc_verify.dmpc.step_candidate (candidate_at)")
+
+    def candidate_at(self, law, u_plan, z_plan, data, u_r_N):
+        """Shift and append the LQR input (:func:`~.terminal_lqr.lqr_candidate`)."""
+        m = law.model
+        return lqr_candidate(m.G, m.H, law.design.K, u_plan, z_plan, data.z_ref[-1], u_r_N)
+
+    def check_extra(self, trace, scenario, *, laws=None, refiner=None):
+        from gfc_verify.claims.terminal_invariance import terminal_invariance_all
+
+        return terminal_invariance_all(trace, scenario, laws=laws)
+
+
+TERMINAL_LQR = TerminalLqrVariant(
+    name="terminal-lqr",
+    summary="LQR terminal law, its cost-to-go as P (Lambda = 0) and an invariant terminal set; "
+            "no VO rows (15)",
+    proof="proofs/variant-terminal-lqr.md",
+    retires=("nu_root_identity",),
+    adds=("terminal_invariance",),
+)
