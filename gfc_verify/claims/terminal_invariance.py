@@ -28,9 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
-from gfc_verify.claims.convergence import target_states
 from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.verdict import ClaimResult, summarise
+from gfc_verify.problems.terminal_lqr import AXIS_STATES
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL
@@ -47,12 +47,32 @@ def _references(trace: Trace, scenario: Scenario, i: int, laws: Laws, N: int):
     K = trace.n_steps
     spec = scenario.agent(i)
     if spec.role == "follower" and scenario.controller.strategy == "group":
-        z_ref = target_states(trace, scenario, i)[np.arange(K) + N]  # z_m(k) + d: known at k
+        # z_m(k+N-N_f) + d_im, realised by step k (N = N_f); target_states stops at K
+        lead = trace.index(scenario.leader_of(spec.group))
+        back = np.maximum(np.arange(K) + N - scenario.controller.follower_horizon, 0)
+        z_ref = trace.z[back, lead] + np.concatenate([spec.offset, np.zeros(3)])
     else:
         z_r, _ = reference_trajectory(scenario.reference, laws.model, K + N + 1)
         z_ref = z_r[np.arange(K) + N] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
     u_ref = np.array([laws.u_r_N(k, i) for k in range(K)])
     return z_ref, u_ref
+
+
+def _set_margin(design, dz: np.ndarray) -> np.ndarray:
+    """1 - level on the ellipse axes; minus the residual on the axes where X_f = {0}."""
+    levels = design.levels(dz)
+    parts = []
+    for a, eq in enumerate(design.equality_axes):
+        x = dz[..., list(AXIS_STATES[a])]
+        parts.append(-np.abs(x).max(axis=-1) if eq else 1.0 - levels[..., a])
+    return np.min(parts, axis=0)
+
+
+def _box_margin(x: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """1 - |x|/bound, or minus |x| where the bound is 0 (an equality axis)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(bound > 0, 1.0 - np.abs(x) / np.where(bound > 0, bound, 1.0), -np.abs(x))
+    return rel.min(axis=-1)
 
 
 def terminal_invariance(
@@ -76,16 +96,16 @@ def terminal_invariance(
         z_N = trace.z_plan[:, a, N]  # (K, 6)
         dz = z_N - z_ref
         rows = {
-            "(Xf)": 1.0 - design.levels(dz).max(axis=-1),
+            "(Xf)": _set_margin(design, dz),
             "(v)": (1.0 - np.abs(z_N[:, 3:6]) / v_max).min(axis=-1),
             "(u)": (1.0 - np.abs(u_ref + dz @ design.K.T) / u_max).min(axis=-1),
         }
         tail, worst_set, worst_v, worst_u = dz, [], [], []
         for _ in range(TAIL_STEPS):
             tail = tail @ design.A_cl.T
-            worst_set.append(1.0 - design.levels(tail).max(axis=-1))
-            worst_v.append((1.0 - np.abs(tail[:, 3:6]) / design.v_slack).min(axis=-1))
-            worst_u.append((1.0 - np.abs(tail @ design.K.T) / design.u_slack).min(axis=-1))
+            worst_set.append(_set_margin(design, tail))
+            worst_v.append(_box_margin(tail[:, 3:6], design.v_slack))
+            worst_u.append(_box_margin(tail @ design.K.T, design.u_slack))
         rows["(Xf+)"] = np.min(worst_set, axis=0)
         rows["(v+)"] = np.min(worst_v, axis=0)
         rows["(u+)"] = np.min(worst_u, axis=0)

@@ -160,7 +160,7 @@ class TerminalDesign:
     E : ndarray (3, 2, 2)
         Shape matrix of X_f on each axis: ``x_a^T E_a^{-1} x_a <= 1``.
     E_inv : ndarray (3, 2, 2)
-        Their inverses (zeros on an axis whose set is empty).
+        Their inverses (zeros on an equality axis).
     rho_d : float
         Design input weight of K.
     v_slack, u_slack : ndarray (3,)
@@ -168,7 +168,12 @@ class TerminalDesign:
     contained : bool
         Whether X_f contains every error it was asked to (at :data:`CONTAIN_LEVEL`).
     status : str
-        ``"ok"`` or why the set is empty (an SDP status, ``"no_slack"``).
+        ``"ok"``, or ``"equality"`` when some axis has no invariant ellipse
+        (no margin left by the reference, ``"no_slack"``, or a failed SDP):
+        on such an axis X_f is the point {0}, a terminal equality, invariant
+        and inside the boxes whenever the reference itself is.
+    equality_axes : tuple of bool
+        The axes on which X_f is {0}.
     """
 
     K: np.ndarray
@@ -180,6 +185,7 @@ class TerminalDesign:
     u_slack: np.ndarray
     contained: bool
     status: str
+    equality_axes: tuple[bool, bool, bool] = (False, False, False)
 
     def weight(self, q: float, rho: float) -> np.ndarray:
         """Terminal weight for stage weights (q, rho): Lambda(P, K) = 0, :func:`lyapunov_weight`."""
@@ -189,9 +195,6 @@ class TerminalDesign:
         """``x_a^T E_a^{-1} x_a`` per axis for errors ``dz`` (..., 6): shape (..., 3)."""
         return terminal_set_levels(self.E_inv, dz)
 
-    @property
-    def empty(self) -> bool:
-        return self.status != "ok"
 
 
 def terminal_set_levels(E_inv: np.ndarray, dz: np.ndarray) -> np.ndarray:
@@ -221,18 +224,21 @@ def _design_cached(G_bytes, H_bytes, alpha, rho, v_slack, u_slack, contain_bytes
         rho_d = rho * factor
         K_axis = _axis_lqr(g, h, alpha, rho_d)
         A_axis = g + h @ K_axis
-        E, statuses = np.zeros((3, 2, 2)), []
+        E, equality = np.zeros((3, 2, 2)), []
         for a in range(3):
             E[a], st = axis_invariant_ellipse(A_axis, K_axis, v_slack[a], u_slack[a])
-            statuses.append(st)
-        status = "ok" if all(st in SOLVED for st in statuses) else next(
-            st for st in statuses if st not in SOLVED)
-        E_inv = np.array([np.linalg.inv(e) if status == "ok" else np.zeros((2, 2)) for e in E])
+            equality.append(st not in SOLVED)
+        E_inv = np.array([np.zeros((2, 2)) if eq else np.linalg.inv(e)
+                          for e, eq in zip(E, equality, strict=True)])
         K = _assemble(K_axis)
-        contained = bool(status == "ok" and (
-            not len(contain) or terminal_set_levels(E_inv, contain).max() <= CONTAIN_LEVEL))
-        last = TerminalDesign(K, G + H @ K, E, E_inv, rho_d, v_slack, u_slack, contained, status)
-        if contained or status != "ok":
+        levels = terminal_set_levels(E_inv, contain)
+        contained = bool(not len(contain) or all(
+            np.allclose(contain[:, list(AXIS_STATES[a])], 0.0) if equality[a]
+            else levels[:, a].max() <= CONTAIN_LEVEL for a in range(3)))
+        status = "equality" if any(equality) else "ok"
+        last = TerminalDesign(K, G + H @ K, E, E_inv, rho_d, v_slack, u_slack, contained, status,
+                              tuple(equality))
+        if contained or all(equality):
             return last
     return last
 
@@ -303,9 +309,14 @@ VO_FAMILIES = ("(15.a)", "(15.b)", "(15.c)")
 
 
 def _axis_factor(E_inv: np.ndarray) -> np.ndarray:
-    """(6, 6) map M with ``||(M dz)_a|| ^2 = x_a^T E_a^{-1} x_a``, rows (axis, 2) stacked."""
+    """(6, 6) map M with ``||(M dz)_a|| ^2 = x_a^T E_a^{-1} x_a``, rows (axis, 2) stacked.
+
+    An equality axis (``E_inv`` zero) has zero rows; (Xf) constrains it directly.
+    """
     M = np.zeros((6, 6))
     for a, (ip, iv) in enumerate(AXIS_STATES):
+        if not E_inv[a].any():
+            continue
         L = np.linalg.cholesky(E_inv[a])  # E^-1 = L L^T, so x^T E^-1 x = ||L^T x||^2
         M[2 * a : 2 * a + 2, [ip, iv]] = L.T
     return M
@@ -325,13 +336,10 @@ class TerminalSetMixin:
     u_r(k+N), so ``z_r(N+1) = G z_r(N) + H u_r(N)``); the first N enter the
     objective.  The Cholesky factors are constants and the half-plane rows
     Parameters, so both families keep the problem DPP.  Build with
-    ``design=`` (a :class:`TerminalDesign` whose set is not empty).
+    ``design=`` (a :class:`TerminalDesign`).
     """
 
     def __init__(self, *args, design: TerminalDesign, **kwargs) -> None:
-        if design.empty:
-            raise ValueError(f"the terminal set is empty ({design.status}): no margin is left "
-                             "between the reference and the velocity or input bounds")
         self.design = design
         self._xf_map = _axis_factor(design.E_inv)
         super().__init__(*args, **kwargs)
@@ -352,7 +360,14 @@ class TerminalSetMixin:
         if "(Xf)" not in self.drop:
             dz_N = self.z[N] - self.z_ref[N]
             rows = cp.reshape(self._xf_map @ dz_N, (3, 2), order="C")
-            cons["(Xf)"] = [cp.norm(rows, 2, axis=1) <= 1.0 + s("(Xf)")]
+            eq = np.array(self.design.equality_axes)
+            xf = []
+            if (~eq).any():
+                xf.append(cp.norm(rows[np.flatnonzero(~eq)], 2, axis=1) <= 1.0 + s("(Xf)"))
+            if eq.any():  # X_f = {0} on these axes: a terminal equality
+                idx = [i for a in np.flatnonzero(eq) for i in AXIS_STATES[a]]
+                xf.append(cp.abs(dz_N[idx]) <= s("(Xf)"))
+            cons["(Xf)"] = xf
         if self.n_obs and "(14.c+)" not in self.drop:
             cons["(14.c+)"] = [self.par["A_14c+"] @ self.z[N] + s("(14.c+)")
                                >= self.par["b_14c+"]]

@@ -53,6 +53,8 @@ BUILTIN: dict[str, tuple[str, str]] = {
               "the paper's scheme (Problems 1-5, Algorithms 1-3), as printed"),
     "terminal-lqr": ("gfc_verify.variants.terminal_lqr:TERMINAL_LQR",
                      "LQR terminal law, its cost-to-go P and an invariant terminal set"),
+    "follower-repair": ("gfc_verify.variants.follower_repair:FOLLOWER_REPAIR",
+                        "followers: no shrinking envelope in (32), group leader as fixed data"),
 }
 
 

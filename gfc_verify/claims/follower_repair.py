@@ -1,0 +1,211 @@
+"""The follower claims of variant ``follower-repair`` whose statement changes (steps TF.S2-TF.S4).
+
+``proofs/variant-follower-repair.md`` states them; each is the paper's
+checker (:mod:`gfc_verify.claims.theorem2`) with the group leader's row
+taken as the variant defines it, rebuilt from raw data:
+
+* ``formation_bound`` / ``formation_bound_per_agent`` -- the chain (40):
+  beta sum_{l=1}^{N-1} sum_j (||z*_i - w_j(k+1) - d_ij||^2 - ||z*_i - w_j(k) - d_ij||^2)
+  <= gamma alpha ||dz_i(k|k)||^2, where w_j is follower j's plan (its
+  optimal plan at k, which is its assumed plan at k+1) and, for the group
+  leader, the trajectory the follower tracks less the offset (its
+  reference slot, or its realised record N_f steps back) at k+l, the
+  same at k and at k+1.  Premise: the agent and its *follower*
+  neighbours solved at k (the leader's plan no longer enters).
+* ``nu_root_identity`` -- (30)-(31): M (a nu^2 + b nu) = gamma alpha
+  ||dz(k|k)||^2 with phi recomputed from the rebuilt assumed plans and the
+  leader's rows; (32'): nu' = ||M_t||_2 nu(k, N), M_t rebuilt from G, H.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gfc_verify.claims.accuracy import rounding
+from gfc_verify.claims.premises import solved
+from gfc_verify.claims.theorem2 import _assumed_plans
+from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
+from gfc_verify.dmpc import build_model
+from gfc_verify.reference import reference_trajectory
+from gfc_verify.scenario.schema import Scenario
+from gfc_verify.tolerances import COST_ATOL, COST_RTOL, IDENTITY_RTOL
+from gfc_verify.trace import Trace
+
+__all__ = [
+    "PREMISE_FORMATION",
+    "PREMISE_FORMATION_PER_AGENT",
+    "PREMISE_NU",
+    "tracked_states",
+    "formation_bound_fixed_leader",
+    "nu_identity_repaired",
+    "check_repaired_followers",
+]
+
+PREMISE_FORMATION = ("every follower of the group and its follower neighbours solved at k "
+                     "(the group leader enters as data, not as a plan)")
+PREMISE_FORMATION_PER_AGENT = "the agent and its follower neighbours solved at k"
+PREMISE_NU = "none: an identity of the data exchanged at k, solved or not"
+
+
+def tracked_states(trace: Trace, scenario: Scenario, i: int, n_after: int) -> np.ndarray:
+    """(K + n_after, 6): what follower i tracks at k = 0..K-1+n_after, from the scenario.
+
+    Member-level: z_r(k) + d_i (the reference rebuilt through (3));
+    group-level: z_m(k - N_f) + d_im, the leader's realised state (its
+    initial state before k = N_f), as :func:`~gfc_verify.claims.convergence.target_states`.
+    """
+    K = trace.n_steps
+    n = K + n_after
+    spec = scenario.agent(i)
+    if scenario.controller.strategy == "group":
+        lead = trace.index(scenario.leader_of(spec.group))
+        back = np.maximum(np.arange(n) - scenario.controller.follower_horizon, 0)
+        if back.max() > trace.z.shape[0] - 1:
+            raise ValueError("the leader's record does not reach that far")
+        return trace.z[back, lead] + np.concatenate([spec.offset, np.zeros(3)])
+    z_r, _ = reference_trajectory(scenario.reference, build_model(scenario), n)
+    return z_r[:n] + np.concatenate([scenario.absolute_offset(i), np.zeros(3)])
+
+
+def _offset_z(scenario: Scenario, i: int, j: int) -> np.ndarray:
+    return np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j),
+                           np.zeros(3)])
+
+
+def formation_bound_fixed_leader(
+    trace: Trace, scenario: Scenario, ids, scope: str
+) -> tuple[ClaimResult, ClaimResult]:
+    """(40) summed over the group and per agent, the leader's row as the variant defines it."""
+    beta = scenario.controller.beta
+    ok = solved(trace)
+    K = trace.n_steps
+    lhs, rhs, prem = {}, {}, {}
+    for i in np.asarray(ids).tolist():
+        i = int(i)
+        a = trace.index(i)
+        N = int(trace.horizon[a])
+        form = scenario.topology.formation_neighbours(i)
+        if not form:
+            continue
+        z_i = trace.z_plan[:, a, 1:N, :]  # l = 1..N-1
+        leader = scenario.leader_of(scenario.agent(i).group)
+        target = tracked_states(trace, scenario, i, N)  # (K+N, 6)
+        total = np.zeros(K)
+        premise = ok[:, a].copy()
+        for q, j in enumerate(form):
+            d_z = _offset_z(scenario, i, j)
+            if j == leader:
+                # k+l for l = 1..N-1: the row at k, and the row l-1 at k+1 (the same instant)
+                idx = np.arange(K)[:, None] + np.arange(1, N)[None, :]
+                w_next = target[idx] - d_z
+                w_now = target[idx] - d_z
+            else:
+                b = trace.index(j)
+                premise &= ok[:, b]
+                w_next = trace.z_plan[:, b, 1:N, :]
+                w_now = trace.data[f"z_hat_form@{i}"][:, q, 1:N, :]
+            total += beta * np.sum((z_i - w_next - d_z) ** 2 - (z_i - w_now - d_z) ** 2,
+                                   axis=(1, 2))
+        lhs[i], rhs[i], prem[i] = total, trace.compat["S"][:, a], premise
+    if not lhs:
+        return (summarise("formation_bound", scope, np.empty(0), COST_ATOL,
+                          premise_text=PREMISE_FORMATION),
+                summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL,
+                          premise_text=PREMISE_FORMATION_PER_AGENT))
+    agents = list(lhs)
+    L = np.stack([lhs[i] for i in agents], axis=1)
+    Rr = np.stack([rhs[i] for i in agents], axis=1)
+    P = np.stack([prem[i] for i in agents], axis=1)
+    tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
+    rnd = rounding(L, Rr)
+    n = len(agents)
+    per_agent = summarise(
+        "formation_bound_per_agent", scope, Rr - L, tol,
+        lambda r: {"k": r // n, "agent": agents[r % n]},
+        note="(40) agent by agent, the group leader's row the tracked trajectory (data)",
+        premise=P, premise_text=PREMISE_FORMATION_PER_AGENT, error_bound=rnd,
+    )
+    summed = summarise(
+        "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
+        lambda r: {"k": int(r), "agent": "all"},
+        note="(40) summed over the group, the group leader's row the tracked trajectory (data)",
+        extra={"per_agent_verdict": per_agent.verdict,
+               "per_agent_worst_margin": per_agent.worst_margin},
+        premise=P.all(axis=1), premise_text=PREMISE_FORMATION, error_bound=rnd.sum(axis=1),
+    )
+    return summed, per_agent
+
+
+def _hold_gains(G: np.ndarray, H: np.ndarray, W: int) -> np.ndarray:
+    """||M_t||_2, t = 1..W, with M_t written out: M_1 = G + H [0 I], M_{t+1} = (G + H [0 I]) M_t."""
+    step = G + H @ np.hstack([np.zeros((3, 3)), np.eye(3)])
+    M, out = np.eye(6), []
+    for _ in range(W):
+        M = step @ M
+        out.append(np.linalg.norm(M, 2))
+    return np.array(out)
+
+
+def nu_identity_repaired(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+    """The root identities of (30)-(31) and the envelope identity of (32'), from raw data."""
+    c = scenario.controller
+    model = build_model(scenario)
+    G, H = model.G, model.H
+    K, W = trace.n_steps, c.vo_steps
+    gains = _hold_gains(G, H, W)
+    res, tols, where = [], [], []
+    for i in np.asarray(ids).tolist():
+        i = int(i)
+        a_col = trace.index(i)
+        N = int(trace.horizon[a_col])
+        form = scenario.topology.formation_neighbours(i)
+        if not form or c.beta <= 0:
+            continue
+        leader = scenario.leader_of(scenario.agent(i).group)
+        target = tracked_states(trace, scenario, i, N + 1)
+        dz0 = trace.z[:K, a_col] - target[:K]
+        S = c.gamma * c.alpha * np.einsum("ki,ki->k", dz0, dz0)
+        A = 3.0 * c.beta * len(form)
+        hat_i = _assumed_plans(trace, G, H, a_col, N)
+        b = np.zeros((K, 2))
+        for j in form:
+            d_z = _offset_z(scenario, i, j)
+            if j == leader:
+                rows = target[np.arange(K)[:, None] + np.arange(N + 1)[None, :]] - d_z
+            else:
+                rows = _assumed_plans(trace, G, H, trace.index(j), N)
+            rel = np.linalg.norm(hat_i - rows - d_z, axis=-1)  # (K, N+1)
+            phi_n1 = rel[:, 1:N].max(axis=1) if N > 1 else np.zeros(K)
+            b += 2 * c.beta * np.stack([phi_n1, rel[:, 1 : N + 1].max(axis=1)], axis=1)
+        nu, nu_r = trace.compat["nu"][:, a_col], trace.compat["nu_ray"][:, a_col]
+        r_main = np.array([N - 1, N]) * (A * nu**2 + b * nu) - S[:, None]
+        r_ray = nu_r - gains[None, :] * nu[:, 1:2]
+        for k in range(K):
+            scale = max(S[k], 1.0)
+            for label, r, tol in (("(30)", r_main[k, :1], scale), ("(31)", r_main[k, 1:], scale),
+                                  ("(32')", r_ray[k], max(float(nu[k, 1]), 1.0))):
+                for col, value in enumerate(r):
+                    res.append(value)
+                    tols.append(IDENTITY_RTOL * tol)
+                    where.append({"k": k, "agent": i, "label": label, "row": col})
+    return summarise_identity(
+        "nu_root_identity", scope, np.array(res), np.array(tols) if res else IDENTITY_RTOL,
+        where,
+        note="(30)-(31): M (a nu^2 + b nu) - gamma alpha ||dz(k|k)||^2 with the leader's rows "
+        "the tracked trajectory; (32'): nu' - ||M_t||_2 nu(k, N); recomputed from raw data",
+        premise_text=PREMISE_NU,
+    )
+
+
+def check_repaired_followers(trace: Trace, scenario: Scenario) -> tuple[ClaimResult, ...]:
+    """The three claims above for every follower group."""
+    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
+                     if law != "leader"})
+    out: list[ClaimResult] = []
+    for g in groups:
+        ids = [int(i) for i in trace.agents_of(group=g) if trace.law[trace.index(int(i))]
+               != "leader"]
+        scope = f"group {g}"
+        out.extend(formation_bound_fixed_leader(trace, scenario, ids, scope))
+        out.append(nu_identity_repaired(trace, scenario, ids, scope))
+    return tuple(out)

@@ -1,0 +1,98 @@
+"""Variant ``follower-repair``: no shrinking envelope in (32), and the group leader as fixed data.
+
+Two changes to the follower laws (Problems 4-5, Algorithms 2-3); the
+leaders run the paper's Problem 2 unchanged:
+
+1. **(32')** -- the radius of (32) along the velocity-hold extension is
+   ``||M_t||_2 nu(k, N)``, the envelope (31) already implies, instead of the
+   shrinking nu'(k, N, t) that drives the ratchet
+   (:mod:`gfc_verify.problems.follower_repair`);
+2. **the group leader as fixed data** -- where the group leader m is a
+   formation neighbour of follower i (epsilon^4's rule), the follower's
+   formation term and the phi of (30)-(31) use, instead of the leader's
+   assumed plan hat z_m (which no constraint (30) bounds), the leader's
+   trajectory the follower already tracks: its reference slot z_r + d_m
+   under the member-level law, its realised record z_m(k+l-N_f) under the
+   group-level law.  Both are exactly shifted from k to k+1, so the
+   leader's term of (40) is zero.
+
+Proof, the steps of Theorems 2-3 that now hold, and costs:
+``proofs/variant-follower-repair.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from gfc_verify.dmpc import FollowerLaw, LeaderLaw
+from gfc_verify.problems.follower_repair import (
+    RepairedFollowerProblem,
+    RepairedGroupFollowerProblem,
+)
+from gfc_verify.variants.base import Variant
+
+__all__ = [
+    "leader_rows",
+    "RepairedFollowerLaw",
+    "FollowerRepairVariant",
+    "FOLLOWER_REPAIR",
+]
+
+
+def leader_rows(z_ref: np.ndarray, d_im: np.ndarray) -> np.ndarray:
+    """The leader's row of the formation data: ``z_ref_i(k+l) - d_im^z``, l = 0..N.
+
+    ``z_ref_i`` is what follower i tracks (z_r + d_i, or z_m(k+l-N_f) + d_im),
+    so ``||z_i - row - d_im|| = ||z_i - z_ref_i||``: the leader's formation
+    term becomes a second tracking term, data that the shift to k+1
+    reproduces exactly.
+    """
+    return z_ref - np.concatenate([d_im, np.zeros(3)])[None, :]
+
+
+class RepairedFollowerLaw(FollowerLaw):
+    """Algorithm 2 or 3 with (32') and the group leader as fixed data."""
+
+    def _build_problem(self, scenario):
+        cls = RepairedGroupFollowerProblem if self.kind == "group" else RepairedFollowerProblem
+        kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
+                  "drop": self.c.drop}
+        if cls is RepairedFollowerProblem:
+            kwargs["obstacle_radii"] = [o.radius for o in self.obstacles]
+        return cls(*self._problem_args(scenario), **kwargs)
+
+    def data(self, z_k, ctx):
+        base = super().data(z_k, ctx)
+        if self.leader not in self.formation:
+            return base
+        q = self.formation.index(self.leader)
+        z_hat_form = base.z_hat_form.copy()
+        z_hat_form[q] = leader_rows(base.z_ref, base.d_form[q])
+        return dataclasses.replace(base, z_hat_form=z_hat_form)
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowerRepairVariant(Variant):
+    """The ``follower-repair`` variant (see the module docstring)."""
+
+    def make_law(self, scenario, model, agent_id):
+        if scenario.agent(agent_id).role == "leader":
+            return LeaderLaw(scenario, model, agent_id)
+        return RepairedFollowerLaw(scenario, model, agent_id)
+
+    def check_extra(self, trace, scenario, *, laws=None, refiner=None):
+        from gfc_verify.claims.follower_repair import check_repaired_followers
+
+        return check_repaired_followers(trace, scenario)
+
+
+FOLLOWER_REPAIR = FollowerRepairVariant(
+    name="follower-repair",
+    summary="followers: (32) with the envelope (31) implies (no shrinking), group leader "
+            "as fixed data in the formation term",
+    proof="proofs/variant-follower-repair.md",
+    retires=("formation_bound", "formation_bound_per_agent", "nu_root_identity"),
+    adds=("formation_bound", "formation_bound_per_agent", "nu_root_identity"),
+)
