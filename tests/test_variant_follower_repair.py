@@ -105,3 +105,14 @@ def test_the_repaired_checkers_can_fail():
     summed, _ = formation_bound_fixed_leader(dataclasses.replace(trace, compat=compat), sc,
                                              ids, "group 1")
     assert summed.verdict == "violated"
+
+
+def test_gfc_verify_run_takes_the_variant(tmp_path, capsys):
+    from gfc_verify.cli import main
+
+    assert main(["run", "paper-4.2-group", "--set", "controller.variant=follower-repair",
+                 "--steps", "3", "--no-plots", "--quiet", "--no-refine",
+                 "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "report.json").exists()
+    assert main(["scenarios", "list"]) == 0
+    assert "follower-repair" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""Variant terminal-lqr: Lambda(P, K) = 0, an invariant X_f inside the boxes, and the claims that now hold."""
+"""Variant terminal-lqr: Lambda(P, K) = 0, an invariant X_f inside the boxes, what now holds."""
 
 from __future__ import annotations
 
@@ -172,3 +172,13 @@ def test_the_variant_keeps_the_obstacle_rows_and_drops_the_vo_rows():
     labels = set(law.problem.constraints)
     assert {"(22.g)", "(14.c)", "(14.c+)", "(Xf)"} <= labels
     assert not labels & {"(15.a)", "(15.b)", "(15.c)"}
+
+
+def test_gfc_verify_run_takes_the_variant(tmp_path, capsys):
+    from gfc_verify.cli import main
+
+    assert main(["run", "paper-4.1", "--set", "controller.variant=terminal-lqr", "--steps", "3",
+                 "--no-plots", "--quiet", "--no-refine", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "report.json").exists()
+    assert main(["scenarios", "list"]) == 0
+    assert "terminal-lqr" in capsys.readouterr().out

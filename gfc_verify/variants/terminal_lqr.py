@@ -64,10 +64,11 @@ def scenario_design(scenario, model) -> TerminalDesign:
     horizon beyond: ``v_max - max_t |v_r(t)|``, ``u_max - max_t |u_r(t)|``
     (a group-level follower tracks its leader's realised motion instead; the
     proof file states what that leaves open).  The set must contain every
-    agent's initial error against its reference over the first horizon
-    (z(0) - z_r(t) - d_i, t = 0..N+1; for group-level followers against the
-    leader's initial state plus the offset), so that the k = 1 candidate of
-    the hold plan meets (Xf).
+    agent's initial error against the common reference over the first
+    horizon (z(0) - z_r(t) - d_i, t = 0..N+1) and, for group-level
+    followers, also against the leader's initial state plus the offset (the
+    reference they track at first), so that the k = 1 candidate of the hold
+    plan meets (Xf).
     """
     c = scenario.controller
     N = max(c.N, c.follower_horizon)
