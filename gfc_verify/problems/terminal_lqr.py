@@ -55,6 +55,7 @@ __all__ = [
     "AXIS_STATES",
     "DESIGN_RHO_FACTORS",
     "CONTAIN_LEVEL",
+    "RHO_D_FLOOR",
     "TerminalDesign",
     "axis_model",
     "axis_invariant_ellipse",
@@ -76,6 +77,10 @@ AXIS_STATES = ((0, 3), (1, 4), (2, 5))
 
 #: rho_d / rho tried by :func:`design_terminal`, most aggressive gain first.
 DESIGN_RHO_FACTORS = tuple(10.0**e for e in range(0, 9))
+
+#: Smallest design input weight: with rho = 0 (allowed by eq. (7)) the LQR
+#: problem is singular, so the gain is designed with this weight instead.
+RHO_D_FLOOR = 1e-3
 
 #: The terminal set must contain the required errors at this level (< 1), so
 #: that they sit strictly inside X_f and the k = 1 candidate meets (Xf) with room.
@@ -101,7 +106,9 @@ def lyapunov_weight(A_cl: np.ndarray, K: np.ndarray, q: float, rho: float) -> np
     gives the equation above.  Symmetrised against rounding.
     """
     n = A_cl.shape[0]
-    P = np.asarray(control.dlyap(A_cl.T, q * np.eye(n) + rho * K.T @ K), dtype=float)
+    Q = q * np.eye(n) + rho * K.T @ K
+    # K^T K is symmetric only up to rounding, and dlyap checks exactly
+    P = np.asarray(control.dlyap(A_cl.T, 0.5 * (Q + Q.T)), dtype=float)
     return 0.5 * (P + P.T)
 
 
@@ -221,7 +228,7 @@ def _design_cached(G_bytes, H_bytes, alpha, rho, v_slack, u_slack, contain_bytes
     v_slack, u_slack = np.array(v_slack), np.array(u_slack)
     last = None
     for factor in DESIGN_RHO_FACTORS:
-        rho_d = rho * factor
+        rho_d = max(rho, RHO_D_FLOOR) * factor
         K_axis = _axis_lqr(g, h, alpha, rho_d)
         A_axis = g + h @ K_axis
         E, equality = np.zeros((3, 2, 2)), []
@@ -254,8 +261,9 @@ def design_terminal(
 ) -> TerminalDesign:
     """Terminal gain and set for model (3), weights (alpha, rho) and the tightened boxes.
 
-    Tries ``rho_d = rho * f`` for f in :data:`DESIGN_RHO_FACTORS` (the most
-    aggressive gain first; ``f = 1`` is the DARE gain) and returns the first
+    Tries ``rho_d = max(rho, RHO_D_FLOOR) * f`` for f in
+    :data:`DESIGN_RHO_FACTORS` (the most aggressive gain first; ``f = 1``
+    is the DARE gain) and returns the first
     design whose X_f contains every row of ``contain`` at level
     :data:`CONTAIN_LEVEL` (the gentlest one, ``contained = False``, if none
     does).  Deterministic, and cached on its arguments.
