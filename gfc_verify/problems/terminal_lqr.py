@@ -397,7 +397,7 @@ class TerminalSetMixin:
         p_ref = data.z0[0:2] - off if self.normal_rule == "reference" else None
         a, b = cylinder_exclusion_rows(
             np.broadcast_to(q_hat, centre.shape), centre, self.R + self.obstacle_radii,
-            np.broadcast_to(A[0:2], (self.n_obs, 2, 6)), p_ref,
+            np.broadcast_to(A[0:2], (self.n_obs, 2, 6)), p_ref, self.boundary_tol,
         )
         assign(self.par["A_14c+"], a)
         assign(self.par["b_14c+"], b)
