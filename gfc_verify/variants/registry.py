@@ -57,6 +57,8 @@ BUILTIN: dict[str, tuple[str, str]] = {
                      "LQR terminal law, its cost-to-go P and an invariant terminal set"),
     "follower-repair": ("gfc_verify.variants.follower_repair:FOLLOWER_REPAIR",
                         "followers: no shrinking envelope in (32), group leader as fixed data"),
+    "terminal-repair": ("gfc_verify.variants.terminal_repair:TERMINAL_REPAIR",
+                        "terminal-lqr and follower-repair together"),
 }
 
 

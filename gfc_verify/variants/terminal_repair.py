@@ -1,0 +1,82 @@
+"""Variant ``terminal-repair``: ``terminal-lqr`` and ``follower-repair`` together.
+
+Leaders run ``terminal-lqr``'s Problem 2 (LQR terminal law, its cost-to-go,
+X_f, (14.c+), no VO rows).  Followers run Problems 4-5 with the same
+terminal ingredients *and* ``follower-repair``'s two changes: (32') with the
+envelope (31) implies, and the group leader entering the formation term as
+the trajectory the follower tracks.  The first repairs eta <= 0 (S1), the
+second the chain (40) (S3), which together are what Theorems 2-3's
+conclusion needs.  Proof and costs: ``proofs/variant-terminal-repair.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from gfc_verify.problems.terminal_repair import (
+    TerminalRepairedFollowerProblem,
+    TerminalRepairedGroupFollowerProblem,
+)
+from gfc_verify.variants.follower_repair import leader_rows
+from gfc_verify.variants.terminal_lqr import (
+    TerminalFollowerLaw,
+    TerminalLeaderLaw,
+    TerminalLqrVariant,
+)
+
+__all__ = ["TerminalRepairedFollowerLaw", "TerminalRepairVariant", "TERMINAL_REPAIR"]
+
+
+class TerminalRepairedFollowerLaw(TerminalFollowerLaw):
+    """Algorithms 2-3 with the LQR terminal ingredients, (32') and the leader as data."""
+
+    def _build_problem(self, scenario):
+        args = self._problem_args(scenario)
+        kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
+                  "drop": self._drop(), "design": self.design}
+        if self.kind == "group":
+            return TerminalRepairedGroupFollowerProblem(*args, **kwargs)
+        return TerminalRepairedFollowerProblem(
+            *args, obstacle_radii=[o.radius for o in self.obstacles], **kwargs)
+
+    def data(self, z_k, ctx):
+        base = super().data(z_k, ctx)  # u_ref with u_r(k+N) appended
+        if self.leader not in self.formation:
+            return base
+        q = self.formation.index(self.leader)
+        z_hat_form = base.z_hat_form.copy()
+        z_hat_form[q] = leader_rows(base.z_ref, base.d_form[q])
+        return dataclasses.replace(base, z_hat_form=z_hat_form)
+
+
+@dataclasses.dataclass(frozen=True)
+class TerminalRepairVariant(TerminalLqrVariant):
+    """The ``terminal-repair`` variant (see the module docstring)."""
+
+    def make_law(self, scenario, model, agent_id):
+        if scenario.agent(agent_id).role == "leader":
+            return TerminalLeaderLaw(scenario, model, agent_id)
+        return TerminalRepairedFollowerLaw(scenario, model, agent_id)
+
+    def check_extra(self, trace, scenario, *, laws=None, refiner=None):
+        from gfc_verify.claims.follower_repair import formation_bound_fixed_leader
+        from gfc_verify.claims.terminal_invariance import terminal_invariance_all
+
+        out = list(terminal_invariance_all(trace, scenario, laws=laws))
+        groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
+                         if law != "leader"})
+        for g in groups:
+            ids = [int(i) for i in trace.agents_of(group=g)
+                   if trace.law[trace.index(int(i))] != "leader"]
+            out.extend(formation_bound_fixed_leader(trace, scenario, ids, f"group {g}"))
+        return tuple(out)
+
+
+TERMINAL_REPAIR = TerminalRepairVariant(
+    name="terminal-repair",
+    summary="terminal-lqr and follower-repair together: LQR terminal ingredients, (32') "
+            "and the group leader as data",
+    proof="proofs/variant-terminal-repair.md",
+    retires=("nu_root_identity", "formation_bound", "formation_bound_per_agent"),
+    adds=("terminal_invariance", "formation_bound", "formation_bound_per_agent"),
+)
