@@ -56,6 +56,7 @@ __all__ = [
     "DESIGN_RHO_FACTORS",
     "CONTAIN_LEVEL",
     "RHO_D_FLOOR",
+    "SDP_SHRINK",
     "TerminalDesign",
     "axis_model",
     "axis_invariant_ellipse",
@@ -77,6 +78,9 @@ AXIS_STATES = ((0, 3), (1, 4), (2, 5))
 
 #: rho_d / rho tried by :func:`design_terminal`, most aggressive gain first.
 DESIGN_RHO_FACTORS = tuple(10.0**e for e in range(0, 9))
+
+#: Relative shrink of the SDP's ellipse, so that its rounding cannot leave it outside the boxes.
+SDP_SHRINK = 1e-9
 
 #: Smallest design input weight: with rho = 0 (allowed by eq. (7)) the LQR
 #: problem is singular, so the gain is designed with this weight instead.
@@ -147,10 +151,9 @@ def axis_invariant_ellipse(
         return np.zeros((2, 2)), "solver_error"
     if problem.status not in SOLVED or E.value is None:
         return np.zeros((2, 2)), str(problem.status)
-    # Shrink by a hair so that rounding in the SDP cannot leave E outside the boxes.
     E_val = 0.5 * (E.value + E.value.T)
     u_term = float((K @ E_val @ K.T)[0, 0])
-    scale = min(1.0, v_slack**2 / E_val[1, 1], u_slack**2 / u_term) * (1 - 1e-9)
+    scale = min(1.0, v_slack**2 / E_val[1, 1], u_slack**2 / u_term) * (1 - SDP_SHRINK)
     return E_val * scale, str(problem.status)
 
 
