@@ -185,3 +185,11 @@ def test_a_hunt_may_name_a_claim_only_its_variant_makes(capsys):
         main(["hunt", "--claim", "eta_nonpositive", "--variant", "nope"])
     assert exc.value.code == 2
     assert "unknown controller variant 'nope'" in capsys.readouterr().err
+
+
+def test_pruning_is_refused_for_a_variant_it_is_not_proved_for():
+    # Lemma 1 of proofs/pruning.md covers the paper's rows; a variant's rows differ.
+    from gfc_verify.scenario import load_preset
+
+    with pytest.raises(ScenarioError, match="controller.prune"):
+        load_preset("swarm-20", overrides=("controller.variant=exact-vo",))

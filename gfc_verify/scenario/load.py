@@ -551,6 +551,16 @@ def _weight(value: object, path: str, low: float) -> float:
 
 def _controller(value: object) -> ControllerSpec:
     table = _table(value, "controller", "controller")
+    spec = _controller_spec(table)
+    if spec.prune != "off" and spec.variant != DEFAULT_VARIANT:
+        # Lemma 1 of proofs/pruning.md is proved for the paper's rows only.
+        raise _FieldError("controller.prune", f"'{spec.prune}' is proved for the paper's "
+                          f"problems only (proofs/pruning.md), not variant '{spec.variant}'; "
+                          "use prune = \"off\"")
+    return spec
+
+
+def _controller_spec(table: dict) -> ControllerSpec:
     return ControllerSpec(
         N=_integer(table["N"], "controller.N", 1, LIMITS.horizon),
         alpha=_weight(table["alpha"], "controller.alpha", LIMITS.weight_min),

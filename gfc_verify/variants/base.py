@@ -132,8 +132,12 @@ class AgentLaw(Protocol):
         """The step's problem data (a :class:`~gfc_verify.problems.p2_leader.LeaderData`)."""
 
     def eta(self, data, u_plan: np.ndarray, z_plan: np.ndarray,
-            u_r_N: np.ndarray) -> tuple[float, str]:
-        """eta_i(k) of the plan in force and the status of the terminal problem."""
+            u_r_N: np.ndarray) -> tuple[float, str, float]:
+        """eta_i(k) of the plan in force, the terminal problem's status, its check margin.
+
+        The margin is NaN where no terminal problem was solved
+        (:meth:`gfc_verify.dmpc.LeaderLaw.eta`).
+        """
 
     def step(self, data, candidate: tuple[np.ndarray, np.ndarray], u_r_N: np.ndarray,
              solve: bool):

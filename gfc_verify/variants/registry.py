@@ -53,6 +53,12 @@ BUILTIN: dict[str, tuple[str, str]] = {
               "the paper's scheme (Problems 1-5, Algorithms 1-3), as printed"),
     "exact-vo": ("gfc_verify.variants.exact_vo:EXACT_VO",
                  "the VO rows (15) for every t >= 0 (finite convex form) and |v(N)| in the boxes"),
+    "terminal-lqr": ("gfc_verify.variants.terminal_lqr:TERMINAL_LQR",
+                     "LQR terminal law, its cost-to-go P and an invariant terminal set"),
+    "follower-repair": ("gfc_verify.variants.follower_repair:FOLLOWER_REPAIR",
+                        "followers: no shrinking envelope in (32), group leader as fixed data"),
+    "terminal-repair": ("gfc_verify.variants.terminal_repair:TERMINAL_REPAIR",
+                        "terminal-lqr and follower-repair together"),
 }
 
 
