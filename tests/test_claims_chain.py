@@ -166,6 +166,19 @@ def test_first_failing_link_of_41_in_paper_4_2_group():
     assert res["formation_term_follower"].verdict != "violated"
 
 
+def test_first_failing_link_skips_the_links_a_variant_retires():
+    # A variant whose proof replaces a link must not have (41) blamed on it.
+    from gfc_verify.claims.chain import first_failing_links
+
+    trace, s = _case(GROUP)
+    full = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound")
+    assert full["transitions"][1]["link"] == "terminal_formation"
+    skipped = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound",
+                                  skip=("terminal_formation", "lyapunov_bound"))
+    assert all(e["link"] != "terminal_formation" for e in skipped["transitions"].values())
+    assert set(skipped["transitions"]) == set(full["transitions"])
+
+
 # ---------------------------------------------------------------- the swarm
 def test_swarm_claims_sum_the_leaders_and_every_group():
     trace, s = _case()

@@ -400,7 +400,7 @@ def _group_rows(trace: Trace, scenario: Scenario, ids, chains: list[AgentChain],
 
 def first_failing_links(
     trace: Trace, scenario: Scenario, ids, claim: str, laws: Laws | None = None,
-    group: GroupChain | None = None,
+    group: GroupChain | None = None, skip: tuple[str, ...] = (),
 ) -> dict:
     """For every transition where ``claim`` (41 or the decrease) fails: the first failing link.
 
@@ -411,6 +411,8 @@ def first_failing_links(
     when every link before the claim holds there (the claim's own row then
     decides).  A failing (40) also names its margin by neighbour role.
     ``group``: the chain as :func:`chain_claims` computed it (else rebuilt).
+    ``skip``: links not considered (those a controller variant retires, whose
+    step its own proof replaces).
     """
     if group is None:
         chains = [ch for i in np.asarray(ids).tolist()
@@ -420,7 +422,7 @@ def first_failing_links(
     chains, rows = list(group.chains), group.rows
     if not chains:
         return {"transitions": {}, "counts": {}}
-    links = [name for name, _ in CHAIN]
+    links = [name for name, _ in CHAIN if name not in skip or name == claim]
     # (41) is reached through (38), (33), (39), (40); the decrease adds (41) and eta <= 0
     order = links[: links.index("lyapunov_bound")] if claim == "lyapunov_bound" else links
     target = rows[claim]

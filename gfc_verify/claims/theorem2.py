@@ -336,7 +336,10 @@ def _name_first_failing_link(result: ClaimResult, trace: Trace, scenario: Scenar
     failing transitions each link was the first to fail at
     (:func:`~gfc_verify.claims.chain.first_failing_links`).
     """
-    links = first_failing_links(trace, scenario, ids, result.claim, laws, chain)
+    from gfc_verify.variants import get_variant
+
+    retired = get_variant(scenario.controller.variant).retires
+    links = first_failing_links(trace, scenario, ids, result.claim, laws, chain, skip=retired)
     result.extra["failing_links"] = links["counts"]
     k = result.where.get("k") if result.verdict == "violated" else None
     entry = links["transitions"].get(k) if k is not None else None

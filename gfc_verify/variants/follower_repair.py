@@ -93,6 +93,11 @@ FOLLOWER_REPAIR = FollowerRepairVariant(
     summary="followers: (32) with the envelope (31) implies (no shrinking), group leader "
             "as fixed data in the formation term",
     proof="proofs/variant-follower-repair.md",
-    retires=("formation_bound", "formation_bound_per_agent", "nu_root_identity"),
+    # The group leader enters the formation term as data, not as an exchanged plan,
+    # so the paper's chain links through the leader's plan ((38), (33), (39) and the
+    # (40) leader term) are not this scheme's; its (40) and (41) are checked instead.
+    retires=("formation_bound", "formation_bound_per_agent", "nu_root_identity",
+             "exchange_identity", "terminal_formation", "terminal_formation_per_agent",
+             "candidate_bound", "formation_term_leader"),
     adds=("formation_bound", "formation_bound_per_agent", "nu_root_identity"),
 )

@@ -190,6 +190,9 @@ TERMINAL_LQR = TerminalLqrVariant(
     summary="LQR terminal law, its cost-to-go as P (Lambda = 0) and an invariant terminal set; "
             "no VO rows (15)",
     proof="proofs/variant-terminal-lqr.md",
-    retires=("nu_root_identity",),
+    # (33) and (39) of the paper's chain price the terminal state with the paper's
+    # P and Lambda_{i-f}; this variant's step is Lambda(P, K) = 0 (terminal_invariance).
+    retires=("nu_root_identity", "terminal_formation", "terminal_formation_per_agent",
+             "candidate_bound"),
     adds=("terminal_invariance",),
 )

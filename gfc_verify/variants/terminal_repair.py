@@ -77,6 +77,9 @@ TERMINAL_REPAIR = TerminalRepairVariant(
     summary="terminal-lqr and follower-repair together: LQR terminal ingredients, (32') "
             "and the group leader as data",
     proof="proofs/variant-terminal-repair.md",
-    retires=("nu_root_identity", "formation_bound", "formation_bound_per_agent"),
+    # The paper's chain links that neither terminal-lqr nor follower-repair keeps.
+    retires=("nu_root_identity", "formation_bound", "formation_bound_per_agent",
+             "exchange_identity", "terminal_formation", "terminal_formation_per_agent",
+             "candidate_bound", "formation_term_leader"),
     adds=("terminal_invariance", "formation_bound", "formation_bound_per_agent"),
 )
