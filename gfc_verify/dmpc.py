@@ -216,6 +216,7 @@ class LeaderLaw:
         """The full problem (every row), built on first use."""
         if self._problem is None:
             self._problem = self._build_problem(self._scenario)
+            self._problem.solve_method = self.c.solve_method
         return self._problem
 
     @property
@@ -225,6 +226,7 @@ class LeaderLaw:
             return self.problem
         if self._step_problem is None:
             self._step_problem = self._build_problem(self._scenario, self.pruned)
+            self._step_problem.solve_method = self.c.solve_method
         return self._step_problem
 
     def _family_rows(self, family: str) -> int:

@@ -245,3 +245,31 @@ def test_the_elastic_diagnosis_is_the_same(method, monkeypatch):
     for label, value in diagnosed["dpp"].items():
         assert diagnosed[method][label] == pytest.approx(value, rel=1e-6, abs=1e-6)
     assert diagnosed[method][family] > 0
+
+
+@pytest.mark.parametrize("method", ["compiled", "condensed-qoco"])
+def test_the_scenario_chooses_the_solve_method_and_its_file_records_it(method, monkeypatch):
+    # controller.solve_method reaches every solve, and export/reload keeps it, so a
+    # replayed file takes the same path (the closed loop amplifies the paths' 1e-8).
+    from gfc_verify.scenario import export_toml, loads_scenario
+
+    seen = []
+    real = solver.solve_status
+
+    def spy(problem, warm_start=True, method=None):
+        seen.append(method)
+        return real(problem, warm_start, method)
+
+    monkeypatch.setattr("gfc_verify.problems.p2_leader.solve_status", spy)
+    s = scenario("small_group", f'controller.solve_method="{method}"')
+    assert s.controller.solve_method == method
+    assert loads_scenario(export_toml(s)).controller.solve_method == method
+    simulate(s, steps=3)
+    assert seen and set(seen) == {method}
+
+
+def test_the_default_solve_method_is_cvxpys_own_iterates():
+    from gfc_verify.scenario.schema import ControllerSpec
+
+    assert solver.DEFAULT_METHOD == "compiled"
+    assert ControllerSpec.__dataclass_fields__["solve_method"].default == "compiled"

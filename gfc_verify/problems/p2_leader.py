@@ -187,6 +187,10 @@ class LeaderProblem:
     #: 0 for the paper's problems, GEOMETRY_ATOL for :mod:`.exact_vo`'s.
     boundary_tol: float = 0.0
 
+    #: The solve method (:data:`gfc_verify.problems.solver.METHODS`); None: the
+    #: module default.  The law sets it from ``controller.solve_method``.
+    solve_method: str | None = None
+
     def __init__(
         self,
         G: np.ndarray,
@@ -405,7 +409,7 @@ class LeaderProblem:
     # ----------------------------------------------------------------- solve
     def solve(self) -> LeaderSolution:
         """Solve with the current data; solver status is returned, never raised."""
-        status, elapsed = solve_status(self.problem)
+        status, elapsed = solve_status(self.problem, method=self.solve_method)
         if status in SOLVED and self.u.value is not None:
             comp = getattr(self.problem, "_gfc_compiled", None)
             gap, res = ((comp.last_gap, comp.last_residual) if comp is not None
@@ -450,7 +454,7 @@ class LeaderProblem:
                 cp.Minimize(cp.sum(cp.hstack(list(self._slack.values())))),
                 [c for cs in cons.values() for c in cs],
             )
-        status, _ = solve_status(self._elastic)
+        status, _ = solve_status(self._elastic, method=self.solve_method)
         self._elastic_plan = None
         if status not in SOLVED or self.u.value is None:
             return {}

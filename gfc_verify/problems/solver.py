@@ -19,9 +19,12 @@ Four methods solve the same CVXPY model with the same
     Clarabel's stopping rule.
 
 ``tests/test_condensed.py`` shows the condensed methods equal to ``"dpp"``
-to the solver's tolerance.  :data:`DEFAULT_METHOD` is ``"condensed-qoco"``
-where QOCO is installed and ``"condensed"`` otherwise (measured in
-``gfc-verify bench``; see benchmarks/README.md).
+to the solver's tolerance, per solve.  :data:`DEFAULT_METHOD` is
+``"compiled"``: the same iterates as CVXPY's own solve.  The condensed
+methods are faster per solve (``gfc-verify bench``), but a closed loop
+amplifies their 1e-8 differences into a different run, so a scenario opts
+into them with ``controller.solve_method`` (recorded in its file, hence
+reproduced by every replay).
 
 Every method reports a ``cvxpy.error.SolverError`` and Clarabel's failure
 statuses as ``"solver_error"`` (tests/test_p1_terminal_leader.py forces both
@@ -48,7 +51,7 @@ SOLVED = ("optimal", "optimal_inaccurate")
 METHODS = ("dpp", "compiled", "condensed", "condensed-qoco")
 
 #: Method used when none is given.
-DEFAULT_METHOD = "condensed-qoco" if qoco_available() else "condensed"
+DEFAULT_METHOD = "compiled"
 
 
 def solve_status(

@@ -138,6 +138,8 @@ def export_toml(scenario: Scenario) -> str:
               f"variant = {_string(c.variant)}"]
     if c.prune != "off":  # absent reads back as "off"
         lines.append(f"prune = {_string(c.prune)}")
+    if c.solve_method != "compiled":  # absent reads back as "compiled"
+        lines.append(f"solve_method = {_string(c.solve_method)}")
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 

@@ -170,13 +170,14 @@ def grouped_swarm(
                      f"{n_groups} groups of up to {group_size} (Section 4.2's structure on a "
                      f"{columns}-column lattice, pitch {pitch:g} m), {n_obs} obstacles in the "
                      f"lanes, straight reference at {speed:g} m/s, {strategy}-level followers, "
-                     f"prune = {prune}."),
+                     f"prune = {prune}, solve_method = condensed-qoco (the fast path)."),
         model=ModelSpec(3.0, 0.2, (15.0,) * 3, (15.0,) * 3),
         controller=ControllerSpec(
             N=5, alpha=1.0, rho=0.1,
             P=tuple(tuple(float(v) for v in row)
                     for row in np.diag([120.0] * 3 + [20.0] * 3)),
             R=R, vo_steps=10, beta=1.0, gamma=0.9, N_f=3, strategy=strategy, prune=prune,
+            solve_method="condensed-qoco",  # large swarms: speed over the reference iterates
         ),
         agents=tuple(agents),
         topology=TopologySpec(tuple(sorted(communication)), tuple(sorted(formation))),

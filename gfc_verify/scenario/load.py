@@ -28,6 +28,7 @@ from gfc_verify.scenario.schema import (
     PRUNE_RULES,
     ROLES,
     SCHEMA_VERSION,
+    SOLVE_METHODS,
     STRATEGIES,
     TERMINAL_ETA_RULES,
     AgentSpec,
@@ -64,7 +65,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback", "terminal_eta", "prune", "variant"),
+         "fallback", "terminal_eta", "prune", "variant", "solve_method"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -585,6 +586,8 @@ def _controller_spec(table: dict) -> ControllerSpec:
         terminal_eta=_string(table.get("terminal_eta", "closed_form"), "controller.terminal_eta",
                              TERMINAL_ETA_RULES),
         prune=_string(table.get("prune", "off"), "controller.prune", PRUNE_RULES),
+        solve_method=_string(table.get("solve_method", "compiled"), "controller.solve_method",
+                             SOLVE_METHODS),
         variant=_variant(table.get("variant", DEFAULT_VARIANT)),
     )
 

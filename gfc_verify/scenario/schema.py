@@ -24,6 +24,7 @@ __all__ = [
     "FALLBACKS",
     "TERMINAL_ETA_RULES",
     "PRUNE_RULES",
+    "SOLVE_METHODS",
     "DROPPABLE_FAMILIES",
     "LIMITS",
     "Limits",
@@ -80,6 +81,15 @@ TERMINAL_ETA_RULES = ("closed_form", "solve")
 #: (22.e)/(14.a)/(15.a) imply, so the same plans are found with rows that no
 #: longer grow with the number of neighbours.
 PRUNE_RULES = ("off", "implied")
+
+#: How each agent's problem is solved (``gfc_verify.problems.solver.METHODS``).
+#: "compiled" (default): Clarabel on CVXPY's own conic data, the same
+#: iterates as ``problem.solve``; "condensed" / "condensed-qoco": the
+#: condensed form (proofs/condensation.md), faster per solve but not the same
+#: iterates, and the closed loop amplifies differences of 1e-8 per solve into
+#: different runs (on paper-4.2-group: 0 failed solves under "compiled", 56
+#: under "condensed-qoco"); "dpp": ``problem.solve`` itself.
+SOLVE_METHODS = ("compiled", "condensed", "condensed-qoco", "dpp")
 
 #: Constraint families a diagnosis run may drop (``controller.drop``); the
 #: definitional (22.a)-(22.b) cannot be dropped.
@@ -158,6 +168,7 @@ class ControllerSpec:
     fallback: str = "shifted"  # see FALLBACKS
     terminal_eta: str = "closed_form"  # see TERMINAL_ETA_RULES
     prune: str = "off"  # see PRUNE_RULES
+    solve_method: str = "compiled"  # see SOLVE_METHODS
     variant: str = "paper"  # controller variant, see gfc_verify.variants
 
     @property
