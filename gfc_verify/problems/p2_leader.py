@@ -46,11 +46,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from gfc_verify.problems.convexify import (
-    ball_exclusion_rows,
-    cylinder_exclusion_rows,
-)
-from gfc_verify.problems.params import assign
+from gfc_verify.problems.convexify import tangent_normals
+from gfc_verify.problems.params import assign, put
 from gfc_verify.problems.solver import SOLVED, solve_status
 
 __all__ = [
@@ -332,69 +329,103 @@ class LeaderProblem:
 
     # ------------------------------------------------------------- step data
     def set_data(self, data: LeaderData) -> None:
-        """Write one step's data into the Parameters (derived quantities in numpy)."""
-        N, W, R, par = self.N, self.vo_steps, self.R, self.par
-        assign(self.z0, data.z0)
-        assign(self.z_ref, data.z_ref)
-        assign(self.u_ref, data.u_ref)
+        """Write one step's data into the Parameters (derived quantities in numpy).
+
+        Every keep-out family of one kind is derived in one vectorised call
+        of :func:`~.convexify.tangent_normals`: the agent-agent rows (22.f),
+        (14.b), (15.b) together, and the obstacle rows (22.g), (14.c),
+        (15.c) together (the rule is pointwise, so stacking the points
+        changes no row).  The row of a point ``S z`` is ``a = n' S``,
+        ``b = n' c + r``, with ``S = [I 0]`` at l <= N and ``S_t = [I tI]``
+        along the ray (15): ``a = [n, 0]`` and ``[n, t n]``.
+        ``tests/test_set_data.py`` checks the Parameters equal those of the
+        family-by-family derivation with :func:`~.convexify.ball_exclusion_rows`
+        and :func:`~.convexify.cylinder_exclusion_rows`.
+        """
+        N, W, R, par, n_nb, n_obs = self.N, self.vo_steps, self.R, self.par, self.n_nb, self.n_obs
+        put(self.z0, data.z0)
+        put(self.z_ref, data.z_ref)
+        put(self.u_ref, data.u_ref)
+        if not (n_nb or n_obs):
+            return
         p_hat = data.z_hat[:, 0:3]
         # Reference point of the half-plane rule: the measured position z(k).
         p_ref = data.z0[0:3] if self.normal_rule == "reference" else None
-        if self.n_nb:
+        ray_i = ray_points(data.z_hat[N], self.ray_t) if W else None  # (W, 3)
+        if n_nb:
             p_hat_nb = data.z_hat_nb[:, :, 0:3]  # (n_nb, N+1, 3)
             mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
-            assign(par["p_hat"], p_hat)
-            assign(par["mu"], mu_ij.min(axis=0))
-            if "A_f" in par or "A_14b" in par:
-                S_l = np.broadcast_to(np.eye(3, 6), (self.n_nb, N + 1, 3, 6))
-                a, b = ball_exclusion_rows(
-                    np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref
-                )
-                if "A_f" in par:
-                    assign(par["A_f"], a[:, :N].reshape(-1, 6))
-                    assign(par["b_f"], b[:, :N].reshape(-1))
-                if "A_14b" in par:
-                    assign(par["A_14b"], a[:, N])
-                    assign(par["b_14b"], b[:, N])
+            put(par["p_hat"], p_hat)
+            put(par["mu"], mu_ij.min(axis=0))
+            points = "A_f" in par or "A_14b" in par
+            rays = bool(W) and "A_15b" in par
             if W:
-                ray_i = ray_points(data.z_hat[N], self.ray_t)  # (W, 3)
                 ray_j = ray_points(data.z_hat_nb[:, N], self.ray_t)  # (n_nb, W, 3)
                 mu_ray_ij = pairwise_mu(ray_i[None], ray_j, R)  # (n_nb, W)
-                assign(par["ray_hat"], ray_i.reshape(-1))
-                assign(par["mu_ray"], mu_ray_ij.min(axis=0))
-            if W and "A_15b" in par:
-                S_t = self._ray_map().reshape(W, 3, 6)
-                a, b = ball_exclusion_rows(
-                    np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
-                    np.broadcast_to(S_t, (self.n_nb, W, 3, 6)), p_ref,
-                )
-                assign(par["A_15b"], a.reshape(-1, 6))
-                assign(par["b_15b"], b.reshape(-1))
-        if self.n_obs:
-            r = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
-            S_xy = np.broadcast_to(np.eye(2, 6), (self.n_obs, N + 1, 2, 6))
-            a, b = cylinder_exclusion_rows(
-                np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy,
-                None if p_ref is None else p_ref[0:2],
-            )
-            assign(par["A_g"], a[:, :N].reshape(-1, 6))
-            assign(par["b_g"], b[:, :N].reshape(-1))
-            assign(par["A_14c"], a[:, N])
-            assign(par["b_14c"], b[:, N])
+                put(par["ray_hat"], ray_i.reshape(-1))
+                put(par["mu_ray"], mu_ray_ij.min(axis=0))
+            if points or rays:
+                q, c, r = [], [], []
+                if points:
+                    q.append(np.broadcast_to(p_hat, p_hat_nb.shape))
+                    c.append(p_hat_nb)
+                    r.append(2 * R + mu_ij)
+                if rays:
+                    q.append(np.broadcast_to(ray_i, ray_j.shape))
+                    c.append(ray_j)
+                    r.append(2 * R + mu_ray_ij)
+                a, b = self._rows(q, c, r, p_ref, 3, rays)
+                if points:
+                    if "A_f" in par:
+                        put(par["A_f"], a[:, :N].reshape(-1, 6))
+                        put(par["b_f"], b[:, :N].reshape(-1))
+                    if "A_14b" in par:
+                        put(par["A_14b"], a[:, N])
+                        put(par["b_14b"], b[:, N])
+                if rays:
+                    put(par["A_15b"], a[:, -W:].reshape(-1, 6))
+                    put(par["b_15b"], b[:, -W:].reshape(-1))
+        if n_obs:
+            r_obs = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
+            centre = data.obs_centre  # (n_obs, N+1, 2)
+            q = [np.broadcast_to(p_hat[:, 0:2], centre.shape)]
+            c = [centre]
+            r = [np.broadcast_to(r_obs, centre.shape[:-1])]
             if W:
-                ray_i = ray_points(data.z_hat[N], self.ray_t)[:, 0:2]  # (W, 2)
                 ray_o = (
-                    data.obs_centre[:, N, None, :]
+                    centre[:, N, None, :]
                     + self.ray_t[None, :, None] * data.obs_velocity[:, None, :]
                 )  # (n_obs, W, 2)
-                S_t = self._ray_map().reshape(W, 3, 6)[:, 0:2]
-                a, b = cylinder_exclusion_rows(
-                    np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
-                    np.broadcast_to(S_t, (self.n_obs, W, 2, 6)),
-                    None if p_ref is None else p_ref[0:2],
-                )
-                assign(par["A_15c"], a.reshape(-1, 6))
-                assign(par["b_15c"], b.reshape(-1))
+                q.append(np.broadcast_to(ray_i[:, 0:2], ray_o.shape))
+                c.append(ray_o)
+                r.append(np.broadcast_to(r_obs, ray_o.shape[:-1]))
+            a, b = self._rows(q, c, r, None if p_ref is None else p_ref[0:2], 2, bool(W))
+            put(par["A_g"], a[:, :N].reshape(-1, 6))
+            put(par["b_g"], b[:, :N].reshape(-1))
+            put(par["A_14c"], a[:, N])
+            put(par["b_14c"], b[:, N])
+            if W:
+                put(par["A_15c"], a[:, N + 1 :].reshape(-1, 6))
+                put(par["b_15c"], b[:, N + 1 :].reshape(-1))
+
+    def _rows(self, q: list, c: list, r: list, p_ref, d: int,
+              ray: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Half-planes ``a @ z >= b`` of stacked keep-out points (see :meth:`set_data`).
+
+        ``q``, ``c``, ``r``: the assumed points, centres and radii of up to
+        two blocks (l = 0..N with ``S = [I 0]``; with ``ray``, the W ray
+        points, the last block, with ``S_t = [I tI]``), in the first ``d``
+        coordinates.
+        """
+        q, c, r = (np.concatenate(x, axis=1) if len(x) > 1 else x[0] for x in (q, c, r))
+        n = tangent_normals(q, c, r, p_ref)  # (rows, points, d)
+        a = np.zeros(n.shape[:-1] + (6,))
+        a[..., 0:d] = n
+        if ray:
+            W = self.vo_steps
+            a[:, -W:, 3 : 3 + d] = self.ray_t[:, None] * n[:, -W:]
+        b = np.einsum("...i,...i->...", n, c) + r
+        return a, b
 
     # ----------------------------------------------------------------- solve
     def solve(self) -> LeaderSolution:
@@ -415,12 +446,33 @@ class LeaderProblem:
     def evaluate(self, u: np.ndarray, z: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
         """Cost and signed per-row margins of a given plan under the current data.
 
-        The margins are computed from the very constraint objects that are
-        solved (positive: satisfied with that much room; for equalities, minus
-        the absolute residual), so a check never re-states the formulation.
+        Positive: satisfied with that much room; for equalities, minus the
+        absolute residual.  Rows are in the order of the constraint
+        objects' expressions.  The margins are those of the very constraint
+        objects that are solved: for a class whose :meth:`_objective` and
+        :meth:`_constraints` are the ones :meth:`_numpy_margins` mirrors
+        (this class and the followers' of Problems 4-5) they are computed in
+        numpy from the same Parameter values, row for row (``tests/
+        test_set_data.py`` checks them equal to :meth:`evaluate_cvxpy` on
+        random plans and data); any other subclass is evaluated through the
+        CVXPY expressions.
         """
         assign(self.u, u)
         assign(self.z, z)
+        cls = type(self)
+        if cls._objective is cls._numpy_objective_of and \
+                cls._constraints is cls._numpy_constraints_of:
+            u, z = self.u.value, self.z.value
+            return self._numpy_cost(u, z), self._numpy_margins(u, z)
+        return self._evaluate_expressions()
+
+    def evaluate_cvxpy(self, u: np.ndarray, z: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
+        """:meth:`evaluate` through the CVXPY expressions (the reference of the numpy path)."""
+        assign(self.u, u)
+        assign(self.z, z)
+        return self._evaluate_expressions()
+
+    def _evaluate_expressions(self) -> tuple[float, dict[str, np.ndarray]]:
         margins = {}
         for label, cons in self.constraints.items():
             vals = []
@@ -429,6 +481,58 @@ class LeaderProblem:
                 vals.append(-np.abs(expr) if isinstance(c, cp.constraints.Equality) else -expr)
             margins[label] = np.concatenate(vals)
         return float(self.cost.value), margins
+
+    def _numpy_cost(self, u: np.ndarray, z: np.ndarray) -> float:
+        """J_i of :meth:`_objective` in numpy."""
+        dz, du = z - self.z_ref.value, u - self.u_ref.value
+        dN = self._P_half @ dz[self.N]
+        return float(self.alpha * np.sum(dz[: self.N] ** 2) + self.rho * np.sum(du**2)
+                     + dN @ dN)
+
+    def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
+        """The margins of :meth:`_constraints` (slack None) in numpy, row for row."""
+        N, W, par = self.N, self.vo_steps, self.par
+        p = z[:, 0:3]
+        dyn = z[1:].T - (self.G @ z[:N].T + self.H @ u.T)
+        out = {
+            "(22.a)": -np.abs(z[0] - self.z0.value),
+            "(22.b)": -np.abs(dyn).reshape(-1),
+            "(22.c)": (self.v_max - np.abs(z[:N, 3:6])).reshape(-1),
+            "(22.d)": (self.u_max - np.abs(u)).reshape(-1),
+        }
+
+        def rows(A, n, b):
+            # a_r @ z(r mod N) - b_r for the tiled rows of (22.f)/(22.g)
+            return np.einsum("rlj,lj->rl", A.value.reshape(n, N, 6), z[:N]).reshape(-1) - b.value
+
+        if self.n_nb:
+            p_hat, mu = par["p_hat"].value, par["mu"].value
+            out["(22.e)"] = mu[:N] - np.linalg.norm(p[:N] - p_hat[:N], axis=1)
+            if "A_f" in par:
+                out["(22.f)"] = rows(par["A_f"], self.n_nb, par["b_f"])
+        if self.n_obs:
+            out["(22.g)"] = rows(par["A_g"], self.n_obs, par["b_g"])
+        if self.n_nb:
+            out["(14.a)"] = np.array([mu[N] - np.linalg.norm(p[N] - p_hat[N])])
+            if "A_14b" in par:
+                out["(14.b)"] = par["A_14b"].value @ z[N] - par["b_14b"].value
+        if self.n_obs:
+            out["(14.c)"] = par["A_14c"].value @ z[N] - par["b_14c"].value
+        if W and self.n_nb:
+            dev = (self._ray_map() @ z[N] - par["ray_hat"].value).reshape(W, 3)
+            out["(15.a)"] = par["mu_ray"].value - np.linalg.norm(dev, axis=1)
+            if "A_15b" in par:
+                out["(15.b)"] = par["A_15b"].value @ z[N] - par["b_15b"].value
+        if W and self.n_obs:
+            out["(15.c)"] = par["A_15c"].value @ z[N] - par["b_15c"].value
+        # a subclass's own families are added by its override (Problem 4: (30)-(32))
+        return {label: out[label] for label in self.constraints if label in out}
+
+    # The formulation _numpy_cost / _numpy_margins mirror: evaluate's numpy path is taken
+    # only while a class's _objective and _constraints are these (a subclass redefines both
+    # names together with the formulation, or gets the CVXPY path).
+    _numpy_objective_of = _objective
+    _numpy_constraints_of = _constraints
 
     def diagnose(self) -> dict[str, float]:
         """Elastic re-solve: one slack >= 0 per labelled family, total slack minimised.

@@ -206,6 +206,32 @@ class FollowerProblem(LeaderProblem):
         cons.update({k: v for k, v in extra.items() if k not in self.drop})
         return cons
 
+    def _numpy_cost(self, u: np.ndarray, z: np.ndarray) -> float:
+        cost = super()._numpy_cost(u, z)
+        if not self.n_form:
+            return cost
+        dev = np.tile(z[: self.N], (self.n_form, 1)) - self.par["form_target"].value
+        return cost + self.beta * float(np.sum(dev**2))
+
+    def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
+        out = super()._numpy_margins(u, z)
+        if not self.n_form:
+            return out
+        N, W, par = self.N, self.vo_steps, self.par
+        z_hat, nu = par["z_hat"].value, par["nu"].value
+        extra = {
+            "(30)": nu[0] - np.linalg.norm(z[:N] - z_hat[:N], axis=1),
+            "(31)": np.array([nu[1] - np.linalg.norm(z[N] - z_hat[N])]),
+        }
+        if W:
+            dev = (self._hold_maps() @ z[N] - par["ray_state_hat"].value).reshape(W, 6)
+            extra["(32)"] = par["nu_ray"].value - np.linalg.norm(dev, axis=1)
+        out.update({k: v for k, v in extra.items() if k in self.constraints})
+        return out
+
+    _numpy_objective_of = _objective
+    _numpy_constraints_of = _constraints
+
     def bounds(self, data: FollowerData) -> CompatibilityBounds:
         """nu and friends of (30)-(32) for ``data`` (reused for the data last set)."""
         last = getattr(self, "_last_bounds", None)

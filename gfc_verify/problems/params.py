@@ -15,7 +15,7 @@ import numpy as np
 from cvxpy import interface as intf
 from cvxpy.expressions.leaf import Leaf
 
-__all__ = ["assign"]
+__all__ = ["assign", "put"]
 
 
 def assign(leaf: Leaf, value) -> None:
@@ -44,3 +44,19 @@ def assign(leaf: Leaf, value) -> None:
         leaf.value = value
         return
     leaf.save_value(val)
+
+
+def put(leaf: Leaf, value: np.ndarray) -> None:
+    """:func:`assign` with a shortcut for the arrays ``set_data`` derives.
+
+    A float64 ndarray of the leaf's shape, with no NaN, written into an
+    attribute-free real leaf is stored as is (what ``Parameter.value``
+    stores: ``intf.convert`` returns such an array unchanged); anything
+    else goes through :func:`assign`, with its checks and errors.
+    """
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == leaf.shape
+            and not (leaf.num_attributes or leaf.sparse_idx is not None or leaf.is_complex())
+            and not np.isnan(value).any()):
+        leaf.save_value(value)
+        return
+    assign(leaf, value)
