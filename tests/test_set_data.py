@@ -227,3 +227,34 @@ def test_evaluate_takes_the_cvxpy_path_for_a_subclass_that_changes_the_formulati
     u = np.full((4, 3), 0.8)
     _, margins = prob.evaluate(u, rng.standard_normal((5, 6)))
     np.testing.assert_allclose(margins["(22.d)"], -0.3)
+
+
+def test_put_nonneg_value_stored_as_is():
+    import cvxpy as cp
+
+    q = cp.Parameter(3, nonneg=True)
+    x = np.array([0.0, 1.0, 2.0])
+    put(q, x)
+    assert q.value is x
+
+
+def test_compatibility_bounds_extension_in_one_call_equals_per_agent():
+    from gfc_verify.problems.p4_follower_member import compatibility_bounds, hold_extension
+
+    scenario = load_preset("paper-4.2-member")
+    model = build_model(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario, steps=3)
+    c = scenario.controller
+    for i in trace.agents_of("follower").tolist():
+        data = trace.problem_data(2, int(i))
+        bnd = compatibility_bounds(model.G, model.H, c.alpha, c.beta, c.gamma, c.vo_steps, data)
+        N, W = data.z_hat.shape[0] - 1, c.vo_steps
+        d_z = np.concatenate([data.d_form, np.zeros((len(data.d_form), 3))], axis=1)[:, None]
+        ext_i = hold_extension(model.G, model.H, data.z_hat[N], W)
+        ext_j = np.array([hold_extension(model.G, model.H, zj, W) for zj in data.z_hat_form[:, N]])
+        rel = np.linalg.norm(data.z_hat[None] - data.z_hat_form - d_z, axis=-1)
+        rel_ext = np.linalg.norm(ext_i[None] - ext_j - d_z, axis=-1)
+        phi = np.maximum(rel[:, 1:].max(axis=1)[:, None], np.maximum.accumulate(rel_ext, axis=1))
+        np.testing.assert_array_equal(bnd.b_ray, 2.0 * c.beta * phi.sum(axis=0))

@@ -216,7 +216,10 @@ class ConicMap:
         theta = np.zeros(self.n_theta)
         theta[self.constant_col] = 1.0  # CVXPY's constant column holds the 1 of the map
         for pos, col, size in self.param_layout:
-            theta[col : col + size] = np.ravel(params[pos].value, order="F")
+            v = params[pos].value
+            # the method, not np.ravel: a few microseconds per parameter, every solve
+            theta[col : col + size] = (v.ravel(order="F") if type(v) is np.ndarray
+                                       else np.ravel(v, order="F"))
         return theta
 
     def conic_data(self, theta: np.ndarray) -> tuple:

@@ -249,6 +249,12 @@ class Condensation:
         self._Ms = sp.csr_array(self.M)
         self._Pk = sp.csr_array(self.P_k)
         self._ZtP = sp.csr_array(self.ZtP)
+        # Every product with theta a solve needs, as one mat-vec (the blocks' rows stacked):
+        # q(theta), [G h e](theta), A_c(theta) and the full [A b](theta) for the recovery.
+        blocks = (self.q_tensor, self.T, self._T_Ac, self.A_tensor)
+        self._stacked = sp.csr_array(sp.vstack(blocks, format="csr"))
+        ends = np.cumsum([b.shape[0] for b in blocks])
+        self._splits = ends[:-1]
 
     # -------------------------------------------------------------- per solve
     def _augmented(self, theta: np.ndarray) -> np.ndarray:
@@ -270,7 +276,14 @@ class Condensation:
         x_p : ndarray
             The particular solution on the kept variables.
         """
-        v = self.T @ theta  # [G h] and e at their structural positions
+        return self._data(q_tensor_theta, self.T @ theta, self._T_Ac @ theta)
+
+    def products(self, theta: np.ndarray) -> tuple:
+        """``(q_tensor @ theta, T @ theta, T_Ac @ theta, A_tensor @ theta)`` in one mat-vec."""
+        return tuple(np.split(self._stacked @ theta, self._splits))
+
+    def _data(self, q_tensor_theta: np.ndarray, v: np.ndarray, ac: np.ndarray) -> tuple:
+        """:meth:`data` from the products of :meth:`products` (v: [G h] and e, ac: A_c)."""
         e = np.zeros(self.n_eq)
         e[self._e_rows] = v[self._e_idx]
         x_p = -(self._Ms @ e)
@@ -282,14 +295,17 @@ class Condensation:
         q, d = q_tensor_theta[:-1], float(q_tensor_theta[-1])
         q_c = self._ZsT @ q + self._ZtP @ x_p
         d_c = d + float(q @ x_p) + 0.5 * float(x_p @ (self._Pk @ x_p))
-        return q_c, -(self._T_Ac @ theta), b_c, d_c, x_p
+        return q_c, -ac, b_c, d_c, x_p
 
     def recover(self, theta: np.ndarray, x_p: np.ndarray, w: np.ndarray) -> tuple:
         """Full primal of the original data and its residual ``||y - Pi_K(y)||_inf``, y = Ax+b."""
+        return self._recover(self.A_tensor @ theta, x_p, w)
+
+    def _recover(self, a: np.ndarray, x_p: np.ndarray, w: np.ndarray) -> tuple:
+        """:meth:`recover` from ``a = A_tensor @ theta`` (:meth:`products`)."""
         x = np.zeros(self.n + 1)
         x[self.n] = 1.0  # the b column
         x[self.kept] = x_p + self._Zs @ w
-        a = self.A_tensor @ theta
         if self.eliminated.size:
             rest = np.bincount(self.rows_e, a * x[self.cols_e], minlength=self.m)
             x[self.eliminated] = -rest[self.upper_row] / self.upper_coef
@@ -496,23 +512,26 @@ def solve_condensed(comp, cond: Condensation, theta: np.ndarray, warm_start: boo
     -------
     CondensedResult
     """
-    qt = cond.q_tensor @ theta
-    q_c, A_c, b_c, d_c, x_p = cond.data(qt, theta)
+    qt, v, ac, a = cond.products(theta)
+    q_c, A_c, b_c, d_c, x_p = cond._data(qt, v, ac)
     if solver == "condensed-qoco":
         status, w, z = _qoco_condensed(comp, cond, q_c, A_c, b_c)
         if status is not None:
-            out = _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, "qoco")
+            out = _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, "qoco")
             if _meets_clarabel_rule(out, comp._settings_dict, b_c):
                 return out
     status, w, z = _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start)
     if status not in cps.SOLUTION_PRESENT:
         return CondensedResult(status, None, float("nan"), float("nan"), float("nan"), "clarabel")
-    return _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, "clarabel")
+    return _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, "clarabel")
 
 
-def _mapped_back(cond, theta, qt, x_p, b_c, d_c, status, w, z, name) -> CondensedResult:
-    """The full primal, value, gap and residual of the original problem (module docstring)."""
-    x, residual = cond.recover(theta, x_p, w)
+def _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, name) -> CondensedResult:
+    """The full primal, value, gap and residual of the original problem (module docstring).
+
+    ``a`` is ``A_tensor @ theta`` (:meth:`Condensation.products`).
+    """
+    x, residual = cond._recover(a, x_p, w)
     dual = -0.5 * float(w @ cond.P_c_dense @ w) - float(b_c @ z) + d_c
     value = cond.objective(x, qt)
     return CondensedResult(status, x, value, abs(value - dual), residual, name)

@@ -37,7 +37,7 @@ import cvxpy as cp
 import numpy as np
 
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
-from gfc_verify.problems.params import assign
+from gfc_verify.problems.params import put
 
 __all__ = [
     "FOLLOWER_LABELS",
@@ -132,8 +132,9 @@ def compatibility_bounds(
     phi_N = rel[:, 1 : N + 1].max(axis=1)
     b = 2.0 * beta * np.array([phi_N1.sum(), phi_N.sum()])
     nu = nu_root(a, b, S, np.array([N - 1, N]))
-    ext_i = hold_extension(G, H, data.z_hat[N], W)
-    ext_j = hold_extension(G, H, data.z_hat_form[:, N], W)
+    # own and neighbours' extensions in one call (the recursion is row by row)
+    ext = hold_extension(G, H, np.concatenate([data.z_hat[None, N], data.z_hat_form[:, N]]), W)
+    ext_i, ext_j = ext[0], ext[1:]
     rel_ext = np.linalg.norm(ext_i[None] - ext_j - d_z, axis=-1)  # (n_form, W)
     phi_ray = np.maximum(phi_N[:, None], np.maximum.accumulate(rel_ext, axis=1))
     b_ray = 2.0 * beta * phi_ray.sum(axis=0)
@@ -249,10 +250,10 @@ class FollowerProblem(LeaderProblem):
             return
         N, par = self.N, self.par
         d_z = np.concatenate([data.d_form, np.zeros((self.n_form, 3))], axis=1)
-        assign(par["form_target"], (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6))
-        assign(par["z_hat"], data.z_hat)
+        put(par["form_target"], (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6))
+        put(par["z_hat"], data.z_hat)
         bnd = self.bounds(data)
-        assign(par["nu"], bnd.nu)
+        put(par["nu"], bnd.nu)
         if self.vo_steps:
-            assign(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
-            assign(par["nu_ray"], bnd.nu_ray)
+            put(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
+            put(par["nu_ray"], bnd.nu_ray)

@@ -49,14 +49,18 @@ def assign(leaf: Leaf, value) -> None:
 def put(leaf: Leaf, value: np.ndarray) -> None:
     """:func:`assign` with a shortcut for the arrays ``set_data`` derives.
 
-    A float64 ndarray of the leaf's shape, with no NaN, written into an
-    attribute-free real leaf is stored as is (what ``Parameter.value``
-    stores: ``intf.convert`` returns such an array unchanged); anything
-    else goes through :func:`assign`, with its checks and errors.
+    A float64 ndarray of the leaf's shape, with no NaN, written into a
+    real leaf that is attribute-free, or ``nonneg`` only with the value
+    ``>= 0`` (its projection is then the value itself), is stored as is:
+    what ``Parameter.value`` stores (``intf.convert`` returns such an array
+    unchanged).  Anything else goes through :func:`assign`, with its checks
+    and errors.
     """
     if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == leaf.shape
-            and not (leaf.num_attributes or leaf.sparse_idx is not None or leaf.is_complex())
+            and leaf.sparse_idx is None and not leaf.is_complex()
             and not np.isnan(value).any()):
-        leaf.save_value(value)
-        return
+        n_attr = leaf.num_attributes
+        if not n_attr or (n_attr == 1 and leaf.attributes["nonneg"] and (value >= 0).all()):
+            leaf.save_value(value)
+            return
     assign(leaf, value)
