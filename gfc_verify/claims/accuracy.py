@@ -45,6 +45,7 @@ __all__ = [
     "solve_gaps",
     "cost_bounds",
     "input_form",
+    "eta_basis",
     "eta_form",
     "eta_gradient",
     "eta_bounds",
@@ -88,6 +89,7 @@ class Laws:
         self._laws: dict[int, object] = {}
         self._q: dict[int, tuple] = {}
         self._Q: dict[int, np.ndarray] = {}
+        self._basis: dict[int, tuple | None] = {}
         self.eta_bound_cache: dict[int, np.ndarray] = {}
         K = trace.n_steps
         self.u_r = reference_trajectory(scenario.reference, self.model,
@@ -130,13 +132,19 @@ class Laws:
     def eta_form_matrix(self, i: int) -> np.ndarray:
         """Q of eta's quadratic form for agent i (:func:`eta_form`), computed once."""
         if i not in self._Q:
-            self._Q[i] = eta_form(self.eta_of_u(0, i), self.law(i).horizon)
+            self._Q[i] = eta_form(self.eta_of_u(0, i), self.law(i).horizon, self.basis(i))
         return self._Q[i]
+
+    def basis(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Agent i's :func:`eta_basis`, computed once."""
+        if i not in self._basis:
+            self._basis[i] = eta_basis(self.law(i))
+        return self._basis[i]
 
     def eta_error(self, k: int, i: int, u: np.ndarray, gap: float) -> float:
         """Bound on |eta(u*) - eta(u)| for a plan u with J(u) - J* <= gap (see the module doc)."""
         _, Minv, q = self.metric(i)
-        g = eta_gradient(self.eta_of_u(k, i), u, self.eta_form_matrix(i))
+        g = eta_gradient(self.eta_of_u(k, i), u, self.eta_form_matrix(i), self.basis(i))
         gap = max(float(gap), 0.0)
         err = math.sqrt(gap * max(float(g @ Minv @ g), 0.0)) + q * gap
         return err * (1 + 1e-6) + float(rounding(self.eta_of_u(k, i)(u), np.abs(g).sum()))
@@ -164,30 +172,67 @@ def input_form(law) -> np.ndarray:
     return p.rho * np.eye(3 * N) + Phi.T @ W @ Phi
 
 
-def eta_form(eta_of_u, N: int) -> np.ndarray:
-    """The matrix Q of eta's quadratic form in u (eta(u + d) = eta(u) + g.d + d'Qd)."""
+def eta_basis(law) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(B, D)``: eta depends on the inputs only through ``B u``, and ``B D = I``.
+
+    :func:`gfc_verify.certify.eta_function` evaluates eta from ``u(0)`` (the
+    stage part, with ``dz(0) = z(k) - z_ref(0)`` fixed) and the terminal
+    state ``z(N)`` of the rollout, which is ``z(N)`` of ``z(k)`` plus
+    ``Gamma_N u``.  So ``eta(u) = phi(B u)`` with ``B = [Gamma_N; E_0]``
+    (9 x 3N), and eta's gradient and form are ``B' grad phi`` and ``B' Q_phi
+    B``: 9 directions ``D`` (``B D = I``) determine them instead of 3N.
+    None where ``B`` has rank below 9 (short horizons: use all 3N).
+    """
+    N = law.horizon
     n = 3 * N
-    eye = np.eye(n)
+    B = np.zeros((9, n))
+    for a in range(n):
+        e = np.zeros(n)
+        e[a] = 1.0
+        B[0:6, a] = law.model.rollout(np.zeros(6), e.reshape(N, 3))[N]
+    B[6:9, 0:3] = np.eye(3)
+    if n < 9 or np.linalg.matrix_rank(B) < 9:
+        return None
+    return B, np.linalg.pinv(B)
+
+
+def eta_form(eta_of_u, N: int, basis: tuple | None = None) -> np.ndarray:
+    """The matrix Q of eta's quadratic form in u (eta(u + d) = eta(u) + g.d + d'Qd).
+
+    Second differences along the unit vectors, or, with ``basis = (B, D)``
+    (:func:`eta_basis`), along the columns of D: ``Q = B' (D'QD) B``.
+    """
+    n = 3 * N
+    dirs = np.eye(n) if basis is None else basis[1].T
 
     def e(x):
         return float(eta_of_u(x.reshape(N, 3)))
 
-    Q = np.empty((n, n))
-    for a in range(n):
-        for b in range(a, n):
-            Q[a, b] = Q[b, a] = (e(eye[a] + eye[b]) - e(eye[a] - eye[b])
-                                 - e(-eye[a] + eye[b]) + e(-eye[a] - eye[b])) / 8
-    return Q
+    m = dirs.shape[0]
+    Q = np.empty((m, m))
+    for a in range(m):
+        for b in range(a, m):
+            Q[a, b] = Q[b, a] = (e(dirs[a] + dirs[b]) - e(dirs[a] - dirs[b])
+                                 - e(-dirs[a] + dirs[b]) + e(-dirs[a] - dirs[b])) / 8
+    return Q if basis is None else basis[0].T @ Q @ basis[0]
 
 
-def eta_gradient(eta_of_u, u: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
+def eta_gradient(eta_of_u, u: np.ndarray, Q: np.ndarray | None = None,
+                 basis: tuple | None = None) -> np.ndarray:
     """grad eta at ``u`` (flat), exact for a quadratic up to rounding.
 
     Central differences of unit step; with eta's form Q known, one-sided
     ones corrected by it (eta(u + e_a) - eta(u) = g_a + Q_aa), half the
-    evaluations.
+    evaluations; with ``basis = (B, D)`` too (:func:`eta_basis`), along the
+    9 columns ``d`` of D only (eta(u + d) - eta(u) - d'Qd = g.d, and
+    ``g = B' (D' g)``).
     """
     flat = np.ravel(u)
+    if Q is not None and basis is not None:
+        B, D = basis
+        f0 = eta_of_u(u)
+        dg = np.array([eta_of_u((flat + d).reshape(u.shape)) - f0 - d @ Q @ d for d in D.T])
+        return B.T @ dg
     eye = np.eye(flat.size)
     if Q is not None:
         f0 = eta_of_u(u)
