@@ -98,7 +98,8 @@ def shifted_candidates(
     ``laws`` (shared with the error bounds) saves building each problem again.
     """
     scenario = scenario or trace.scenario
-    model = build_model(scenario)
+    # the laws' model where given (discretising the model again costs an expm)
+    model = laws.model if laws is not None else build_model(scenario)
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     K, n = trace.n_steps, len(ids)
     margins = {label: np.full((max(K - 1, 0), n), np.nan)
