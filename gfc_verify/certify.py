@@ -329,6 +329,34 @@ def _violations(model: RowModel, x: list) -> tuple[Fraction, Fraction]:
     return worst_lin, worst_cone
 
 
+def _violations_float(model: RowModel, x: np.ndarray) -> tuple[float, float, float]:
+    """:func:`_violations` in floating point, and the scale of its terms.
+
+    Returns (largest linear-row violation, largest cone excess in squared
+    form, sum of the rows' magnitudes ``|a||x| + |b|`` / ``||w||^2 + r^2``):
+    a diagnostic and a pre-screen, never a certificate.
+    """
+    worst_lin, worst_cone, scale = 0.0, 0.0, 0.0
+    if model.linear:
+        for row in model.linear:
+            xi = x[row.idx]
+            worst_lin = max(worst_lin, float(row.b - row.a @ xi))
+            scale = max(scale, float(np.abs(row.a) @ np.abs(xi)) + abs(row.b))
+    for c in model.cones:
+        w = c.F @ (x[c.idx] - c.g) - c.h
+        ww = float(w @ w)
+        excess = ww - c.r * c.r if c.r >= 0 else ww + c.r * c.r + 1
+        worst_cone = max(worst_cone, excess)
+        scale = max(scale, ww + c.r * c.r)
+    return worst_lin, worst_cone, scale
+
+
+#: Relative size (to the rows' magnitudes) above which a float violation rejects a point
+#: before the exact check: float rounding of the rollout and the rows is ~1e-15 of it, and
+#: a wrong rejection would only cost a certificate, never make a false one.
+_PRESCREEN_RTOL = 1e-11
+
+
 def _equality_residual(model: RowModel, x: list) -> tuple[list, list]:
     """(z0 - z(0), [G z(l) + H u(l) - z(l+1) for l < N]) exactly."""
     Gq, Hq = _fr(model.G), _fr(model.H)
@@ -481,10 +509,25 @@ def _lower_bound(model: RowModel, u: np.ndarray, z: np.ndarray, duals: dict):
     return _down(L - correction), residual, _up(correction)
 
 
-def _certify_point(model: RowModel, u: np.ndarray):
-    """(exact cost, inputs) of ``u`` clipped to the box and rolled out, if exactly feasible."""
+def _certify_point(model: RowModel, u: np.ndarray, prescreen: bool = True):
+    """(exact cost, inputs) of ``u`` clipped to the box and rolled out, if exactly feasible.
+
+    With ``prescreen``, a point whose float rollout violates a row by more
+    than :data:`_PRESCREEN_RTOL` of the rows' magnitude is rejected without
+    the exact evaluation (the exact one would reject it too; either way the
+    decision to certify is exact).
+    """
     if model.u_max is not None:
         u = np.clip(u, -model.u_max, model.u_max)
+    if prescreen:
+        uf = np.asarray(u, dtype=float).reshape(model.N, 3)
+        z = np.empty((model.N + 1, 6))
+        z[0] = model.z0
+        for l in range(model.N):
+            z[l + 1] = model.G @ z[l] + model.H @ uf[l]
+        lin, cone, scale = _violations_float(model, model.stack(uf, z))
+        if max(lin, cone) > _PRESCREEN_RTOL * (1.0 + scale):
+            return None
     uq = _fr(np.ravel(u))
     x = uq + _rollout(model, uq)
     lin, cone = _violations(model, x)
@@ -574,8 +617,9 @@ def bracket(
     value = float(problem.problem.value)
     model = row_model(problem)
     lower, residual, correction = _lower_bound(model, u, z, duals)
-    lin, cone = _violations(model, _fr(model.stack(u, z)))
-    violation = max(float(lin), math.sqrt(float(cone)))
+    # a diagnostic of the solver's point: floats suffice
+    lin, cone, _ = _violations_float(model, model.stack(u, z))
+    violation = max(lin, math.sqrt(cone))
     found, source, used = _certify_point(model, u), "solution", 0.0
     for delta in deltas:
         if found is not None:
