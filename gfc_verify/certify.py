@@ -87,7 +87,8 @@ def _fr(a) -> list:
 
 
 def _dot(a, b) -> Fraction:
-    return sum((x * y for x, y in zip(a, b, strict=True)), F0)
+    # zero coefficients skipped (exactly 0; most rows are unit or [I tI] maps)
+    return sum((x * y for x, y in zip(a, b, strict=True) if x), F0)
 
 
 def _matvec(M, x) -> list:
@@ -294,7 +295,8 @@ def _objective(model: RowModel, x: list) -> tuple[Fraction, list]:
         arg = _matvec(Fq, d)
         J += wq * _dot(arg, arg)
         for col, i in enumerate(idx):
-            grad[i] += 2 * wq * sum((Fq[r][col] * arg[r] for r in range(len(arg))), F0)
+            grad[i] += 2 * wq * sum((Fq[r][col] * arg[r] for r in range(len(arg))
+                                     if Fq[r][col]), F0)
     return J, grad
 
 
@@ -474,7 +476,7 @@ def _lower_bound(model: RowModel, u: np.ndarray, z: np.ndarray, duals: dict):
         L += _dot(y, w) - lam * Fraction(c.r)
         Fq = _fr(c.F)
         for col, i in enumerate(c.idx):
-            grad[i] += sum((Fq[r][col] * y[r] for r in range(len(y))), F0)
+            grad[i] += sum((Fq[r][col] * y[r] for r in range(len(y)) if Fq[r][col]), F0)
     for row in model.linear:
         lam = multiplier(row.label)
         if lam == 0:
