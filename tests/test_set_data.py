@@ -42,7 +42,8 @@ def reference_parameters(prob: LeaderProblem, data: LeaderData) -> dict[str, np.
         if "A_f" in par or "A_14b" in par:
             S_l = np.broadcast_to(np.eye(3, 6), (prob.n_nb, N + 1, 3, 6))
             a, b = ball_exclusion_rows(
-                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref)
+                np.broadcast_to(p_hat, p_hat_nb.shape), p_hat_nb, 2 * R + mu_ij, S_l, p_ref,
+                prob.boundary_tol)
             if "A_f" in par:
                 out["A_f"], out["b_f"] = a[:, :N].reshape(-1, 6), b[:, :N].reshape(-1)
             if "A_14b" in par:
@@ -56,14 +57,15 @@ def reference_parameters(prob: LeaderProblem, data: LeaderData) -> dict[str, np.
                 S_t = prob._ray_map().reshape(W, 3, 6)
                 a, b = ball_exclusion_rows(
                     np.broadcast_to(ray_i, ray_j.shape), ray_j, 2 * R + mu_ray_ij,
-                    np.broadcast_to(S_t, (prob.n_nb, W, 3, 6)), p_ref)
+                    np.broadcast_to(S_t, (prob.n_nb, W, 3, 6)), p_ref, prob.boundary_tol)
                 out["A_15b"], out["b_15b"] = a.reshape(-1, 6), b.reshape(-1)
     if prob.n_obs:
         r = (R + prob.obstacle_radii)[:, None]
         S_xy = np.broadcast_to(np.eye(2, 6), (prob.n_obs, N + 1, 2, 6))
         pr = None if p_ref is None else p_ref[0:2]
         a, b = cylinder_exclusion_rows(
-            np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy, pr)
+            np.broadcast_to(p_hat[:, 0:2], data.obs_centre.shape), data.obs_centre, r, S_xy, pr,
+            prob.boundary_tol)
         out["A_g"], out["b_g"] = a[:, :N].reshape(-1, 6), b[:, :N].reshape(-1)
         out["A_14c"], out["b_14c"] = a[:, N], b[:, N]
         if W:
@@ -73,7 +75,7 @@ def reference_parameters(prob: LeaderProblem, data: LeaderData) -> dict[str, np.
             S_t = prob._ray_map().reshape(W, 3, 6)[:, 0:2]
             a, b = cylinder_exclusion_rows(
                 np.broadcast_to(ray_i, ray_o.shape), ray_o, r,
-                np.broadcast_to(S_t, (prob.n_obs, W, 2, 6)), pr)
+                np.broadcast_to(S_t, (prob.n_obs, W, 2, 6)), pr, prob.boundary_tol)
             out["A_15c"], out["b_15c"] = a.reshape(-1, 6), b.reshape(-1)
     return out
 
@@ -120,13 +122,16 @@ _PROBLEMS: dict = {}
     drop=st.sampled_from([(), ("(22.f)",), ("(14.b)", "(15.b)"), ("(22.f)", "(14.b)", "(15.b)")]),
     rule=st.sampled_from(["reference", "assumed"]),
     seed=st.integers(0, 2**32 - 1), spread=st.sampled_from([0.3, 1.0, 5.0]),
+    boundary_tol=st.sampled_from([0.0, 1e-3, 0.2]),
 )
-def test_set_data_equals_reference_on_random_data(n_nb, n_obs, W, drop, rule, seed, spread):
+def test_set_data_equals_reference_on_random_data(n_nb, n_obs, W, drop, rule, seed, spread,
+                                                  boundary_tol):
     # small spreads put assumed points inside the 2R balls and obstacle cylinders
     key = (n_nb, n_obs, W, drop, rule)
     if key not in _PROBLEMS:
         _PROBLEMS[key] = _problem(*key)
     prob = _PROBLEMS[key]
+    prob.boundary_tol = boundary_tol  # an instance attribute shadows the class's 0.0
     rng = np.random.default_rng(seed)
     N = prob.N
     data = LeaderData(

@@ -179,6 +179,11 @@ class LeaderProblem:
         point), kept to reproduce its artifacts.
     """
 
+    #: Assumed points inside a keep-out region by at most this much (m) take the
+    #: normal through their nearest boundary point (:func:`.convexify.tangent_normals`);
+    #: 0 for the paper's problems, GEOMETRY_ATOL for :mod:`.exact_vo`'s.
+    boundary_tol: float = 0.0
+
     def __init__(
         self,
         G: np.ndarray,
@@ -418,7 +423,7 @@ class LeaderProblem:
         coordinates.
         """
         q, c, r = (np.concatenate(x, axis=1) if len(x) > 1 else x[0] for x in (q, c, r))
-        n = tangent_normals(q, c, r, p_ref)  # (rows, points, d)
+        n = tangent_normals(q, c, r, p_ref, self.boundary_tol)  # (rows, points, d)
         a = np.zeros(n.shape[:-1] + (6,))
         a[..., 0:d] = n
         if ray:

@@ -40,6 +40,7 @@ from gfc_verify.scenario.schema import (
     SimulationSpec,
     TopologySpec,
 )
+from gfc_verify.variants.registry import DEFAULT_VARIANT, is_known, variant_names
 
 __all__ = [
     "ScenarioError",
@@ -63,7 +64,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (
         ("N", "alpha", "rho", "P", "R", "vo_steps"),
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
-         "fallback", "terminal_eta", "prune"),
+         "fallback", "terminal_eta", "prune", "variant"),
     ),
     "simulation": (("steps",), ()),
     "topology": (("communication",), ("neighbours",)),
@@ -550,6 +551,16 @@ def _weight(value: object, path: str, low: float) -> float:
 
 def _controller(value: object) -> ControllerSpec:
     table = _table(value, "controller", "controller")
+    spec = _controller_spec(table)
+    if spec.prune != "off" and spec.variant != DEFAULT_VARIANT:
+        # Lemma 1 of proofs/pruning.md is proved for the paper's rows only.
+        raise _FieldError("controller.prune", f"'{spec.prune}' is proved for the paper's "
+                          f"problems only (proofs/pruning.md), not variant '{spec.variant}'; "
+                          "use prune = \"off\"")
+    return spec
+
+
+def _controller_spec(table: dict) -> ControllerSpec:
     return ControllerSpec(
         N=_integer(table["N"], "controller.N", 1, LIMITS.horizon),
         alpha=_weight(table["alpha"], "controller.alpha", LIMITS.weight_min),
@@ -574,7 +585,22 @@ def _controller(value: object) -> ControllerSpec:
         terminal_eta=_string(table.get("terminal_eta", "closed_form"), "controller.terminal_eta",
                              TERMINAL_ETA_RULES),
         prune=_string(table.get("prune", "off"), "controller.prune", PRUNE_RULES),
+        variant=_variant(table.get("variant", DEFAULT_VARIANT)),
     )
+
+
+def _variant(value: object) -> str:
+    """A registered controller variant (:mod:`gfc_verify.variants`), by name only.
+
+    The variant's module is not imported here (a plug-in's import errors
+    surface when the run starts); the name must be a built-in or a
+    ``gfc_verify.variants`` entry point.
+    """
+    name = _string(value, "controller.variant")
+    if not is_known(name):
+        raise _FieldError("controller.variant", f"unknown controller variant '{name}'; "
+                          f"available: {', '.join(variant_names())}")
+    return name
 
 
 def _simulation(value: object) -> SimulationSpec:

@@ -158,6 +158,7 @@ class ControllerSpec:
     fallback: str = "shifted"  # see FALLBACKS
     terminal_eta: str = "closed_form"  # see TERMINAL_ETA_RULES
     prune: str = "off"  # see PRUNE_RULES
+    variant: str = "paper"  # controller variant, see gfc_verify.variants
 
     @property
     def follower_horizon(self) -> int:
