@@ -37,7 +37,7 @@ import cvxpy as cp
 import numpy as np
 
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
-from gfc_verify.problems.params import assign
+from gfc_verify.problems.params import put
 
 __all__ = [
     "FOLLOWER_LABELS",
@@ -132,8 +132,9 @@ def compatibility_bounds(
     phi_N = rel[:, 1 : N + 1].max(axis=1)
     b = 2.0 * beta * np.array([phi_N1.sum(), phi_N.sum()])
     nu = nu_root(a, b, S, np.array([N - 1, N]))
-    ext_i = hold_extension(G, H, data.z_hat[N], W)
-    ext_j = hold_extension(G, H, data.z_hat_form[:, N], W)
+    # own and neighbours' extensions in one call (the recursion is row by row)
+    ext = hold_extension(G, H, np.concatenate([data.z_hat[None, N], data.z_hat_form[:, N]]), W)
+    ext_i, ext_j = ext[0], ext[1:]
     rel_ext = np.linalg.norm(ext_i[None] - ext_j - d_z, axis=-1)  # (n_form, W)
     phi_ray = np.maximum(phi_N[:, None], np.maximum.accumulate(rel_ext, axis=1))
     b_ray = 2.0 * beta * phi_ray.sum(axis=0)
@@ -206,6 +207,32 @@ class FollowerProblem(LeaderProblem):
         cons.update({k: v for k, v in extra.items() if k not in self.drop})
         return cons
 
+    def _numpy_cost(self, u: np.ndarray, z: np.ndarray) -> float:
+        cost = super()._numpy_cost(u, z)
+        if not self.n_form:
+            return cost
+        dev = np.tile(z[: self.N], (self.n_form, 1)) - self.par["form_target"].value
+        return cost + self.beta * float(np.sum(dev**2))
+
+    def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
+        out = super()._numpy_margins(u, z)
+        if not self.n_form:
+            return out
+        N, W, par = self.N, self.vo_steps, self.par
+        z_hat, nu = par["z_hat"].value, par["nu"].value
+        extra = {
+            "(30)": nu[0] - np.linalg.norm(z[:N] - z_hat[:N], axis=1),
+            "(31)": np.array([nu[1] - np.linalg.norm(z[N] - z_hat[N])]),
+        }
+        if W:
+            dev = (self._hold_maps() @ z[N] - par["ray_state_hat"].value).reshape(W, 6)
+            extra["(32)"] = par["nu_ray"].value - np.linalg.norm(dev, axis=1)
+        out.update({k: v for k, v in extra.items() if k in self.constraints})
+        return out
+
+    _numpy_objective_of = _objective
+    _numpy_constraints_of = _constraints
+
     def bounds(self, data: FollowerData) -> CompatibilityBounds:
         """nu and friends of (30)-(32) for ``data`` (reused for the data last set)."""
         last = getattr(self, "_last_bounds", None)
@@ -223,10 +250,10 @@ class FollowerProblem(LeaderProblem):
             return
         N, par = self.N, self.par
         d_z = np.concatenate([data.d_form, np.zeros((self.n_form, 3))], axis=1)
-        assign(par["form_target"], (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6))
-        assign(par["z_hat"], data.z_hat)
+        put(par["form_target"], (data.z_hat_form[:, :N] + d_z[:, None, :]).reshape(-1, 6))
+        put(par["z_hat"], data.z_hat)
         bnd = self.bounds(data)
-        assign(par["nu"], bnd.nu)
+        put(par["nu"], bnd.nu)
         if self.vo_steps:
-            assign(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
-            assign(par["nu_ray"], bnd.nu_ray)
+            put(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
+            put(par["nu_ray"], bnd.nu_ray)

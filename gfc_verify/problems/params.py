@@ -15,7 +15,7 @@ import numpy as np
 from cvxpy import interface as intf
 from cvxpy.expressions.leaf import Leaf
 
-__all__ = ["assign"]
+__all__ = ["assign", "put"]
 
 
 def assign(leaf: Leaf, value) -> None:
@@ -44,3 +44,23 @@ def assign(leaf: Leaf, value) -> None:
         leaf.value = value
         return
     leaf.save_value(val)
+
+
+def put(leaf: Leaf, value: np.ndarray) -> None:
+    """:func:`assign` with a shortcut for the arrays ``set_data`` derives.
+
+    A float64 ndarray of the leaf's shape, with no NaN, written into a
+    real leaf that is attribute-free, or ``nonneg`` only with the value
+    ``>= 0`` (its projection is then the value itself), is stored as is:
+    what ``Parameter.value`` stores (``intf.convert`` returns such an array
+    unchanged).  Anything else goes through :func:`assign`, with its checks
+    and errors.
+    """
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == leaf.shape
+            and leaf.sparse_idx is None and not leaf.is_complex()
+            and not np.isnan(value).any()):
+        n_attr = leaf.num_attributes
+        if not n_attr or (n_attr == 1 and leaf.attributes["nonneg"] and (value >= 0).all()):
+            leaf.save_value(value)
+            return
+    assign(leaf, value)
