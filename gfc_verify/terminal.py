@@ -31,7 +31,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import cvxpy as cp
 import numpy as np
 
@@ -144,7 +143,7 @@ def dare_terminal(
     *,
     extra_diagonal: float = 0.0,
 ) -> DareTerminal:
-    """Solve the DARE with python-control and evaluate Lambda of eq. (20) there.
+    """Solve the DARE and evaluate Lambda of eq. (20) there.
 
     Parameters
     ----------
@@ -162,15 +161,19 @@ def dare_terminal(
 
     Notes
     -----
-    ``control.dare`` returns ``(X, L, F)`` with ``u = -F x``; the gain here is
+    The Riccati solution is scipy's ``solve_discrete_are``, the solver
+    ``control.dare`` wraps (tests/test_terminal.py checks the two agree);
+    importing python-control would pull matplotlib into every run's report.
+    With ``F = (R + H^T P H)^{-1} H^T P G`` (``u = -F x``), the gain here is
     ``K = -F`` so that ``Delta u = K Delta z`` as in eq. (16).
     """
+    from scipy.linalg import solve_discrete_are
+
     n, m = H.shape
     Q = (alpha + extra_diagonal) * np.eye(n)
     R = rho * np.eye(m)
-    X, _, F = control.dare(G, H, Q, R)
-    P = np.asarray(X)
-    K = -np.asarray(F)
+    P = np.asarray(solve_discrete_are(G, H, Q, R))
+    K = -np.linalg.solve(R + H.T @ P @ H, H.T @ P @ G)
     residual = G.T @ P @ G - P - G.T @ P @ H @ np.linalg.solve(R + H.T @ P @ H, H.T @ P @ G) + Q
     return DareTerminal(
         P=P,

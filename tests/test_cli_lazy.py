@@ -75,6 +75,15 @@ def test_a_run_reaches_its_first_step_without_plots_or_claims(tmp_path):
                        "gfc_verify.report", "gfc_verify.metrics", "gfc_verify.terminal"}
 
 
+def test_a_whole_run_without_plots_never_imports_matplotlib(tmp_path):
+    # the report's terminal analysis needs python-control's dare only when called,
+    # and importing python-control pulls in matplotlib
+    packages, ours = _imported("exit", "run", "paper-4.1-leader", "--steps", "3", "--quiet",
+                               "--no-plots", "--no-refine", "--out", str(tmp_path))
+    assert "gfc_verify.report" in ours  # the run did report
+    assert not packages & {"matplotlib", "hypothesis", "dask"}
+
+
 @pytest.mark.parametrize("name", sorted(LAZY_COMMANDS))
 def test_a_named_subcommand_gets_its_full_parser_and_only_it(name):
     packages, ours = _imported("exit", name, "--help")

@@ -115,6 +115,18 @@ def test_dare_residual_and_lambda_vanish(alpha, rho, extra):
     assert np.max(np.abs(np.linalg.eigvals(G + H @ d.K))) < 1.0
 
 
+@settings(deadline=None, max_examples=10)
+@given(alpha=weights, rho=weights)
+def test_dare_equals_python_controls(alpha, rho):
+    import control
+
+    d = dare_terminal(G, H, alpha, rho)
+    X, _, F = control.dare(G, H, alpha * np.eye(6), rho * np.eye(3))
+    scale = np.abs(d.P).max()
+    np.testing.assert_allclose(d.P, X, atol=1e-9 * scale)
+    np.testing.assert_allclose(d.K, -np.asarray(F), atol=1e-8 * max(1.0, np.abs(F).max()))
+
+
 @settings(deadline=None, max_examples=30)
 @given(K=gains)
 def test_lambda_at_dare_is_gain_regret(K):
