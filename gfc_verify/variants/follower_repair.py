@@ -35,6 +35,7 @@ from gfc_verify.variants.base import Variant
 
 __all__ = [
     "leader_rows",
+    "leader_as_data",
     "RepairedFollowerLaw",
     "FollowerRepairVariant",
     "FOLLOWER_REPAIR",
@@ -64,13 +65,21 @@ class RepairedFollowerLaw(FollowerLaw):
         return cls(*self._problem_args(scenario), **kwargs)
 
     def data(self, z_k, ctx):
-        base = super().data(z_k, ctx)
-        if self.leader not in self.formation:
-            return base
-        q = self.formation.index(self.leader)
-        z_hat_form = base.z_hat_form.copy()
-        z_hat_form[q] = leader_rows(base.z_ref, base.d_form[q])
-        return dataclasses.replace(base, z_hat_form=z_hat_form)
+        return leader_as_data(self, super().data(z_k, ctx))
+
+
+def leader_as_data(law, base):
+    """``base`` with the group leader's formation row replaced by the trajectory tracked.
+
+    The follower's reference less its offset to the leader (:func:`leader_rows`),
+    instead of the leader's exchanged plan; shared with ``terminal-repair``.
+    """
+    if law.leader not in law.formation:
+        return base
+    q = law.formation.index(law.leader)
+    z_hat_form = base.z_hat_form.copy()
+    z_hat_form[q] = leader_rows(base.z_ref, base.d_form[q])
+    return dataclasses.replace(base, z_hat_form=z_hat_form)
 
 
 @dataclasses.dataclass(frozen=True)

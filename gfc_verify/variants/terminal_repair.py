@@ -17,7 +17,7 @@ from gfc_verify.problems.terminal_repair import (
     TerminalRepairedFollowerProblem,
     TerminalRepairedGroupFollowerProblem,
 )
-from gfc_verify.variants.follower_repair import leader_rows
+from gfc_verify.variants.follower_repair import leader_as_data
 from gfc_verify.variants.terminal_lqr import (
     TerminalFollowerLaw,
     TerminalLeaderLaw,
@@ -40,13 +40,7 @@ class TerminalRepairedFollowerLaw(TerminalFollowerLaw):
             *args, obstacle_radii=[o.radius for o in self.obstacles], **kwargs)
 
     def data(self, z_k, ctx):
-        base = super().data(z_k, ctx)  # u_ref with u_r(k+N) appended
-        if self.leader not in self.formation:
-            return base
-        q = self.formation.index(self.leader)
-        z_hat_form = base.z_hat_form.copy()
-        z_hat_form[q] = leader_rows(base.z_ref, base.d_form[q])
-        return dataclasses.replace(base, z_hat_form=z_hat_form)
+        return leader_as_data(self, super().data(z_k, ctx))  # u_ref with u_r(k+N) appended
 
 
 @dataclasses.dataclass(frozen=True)
