@@ -21,14 +21,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from gfc_verify.claims.accuracy import rounding
 from gfc_verify.claims.chain import assumed_plans
 from gfc_verify.claims.premises import solved
-from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
+from gfc_verify.claims.theorem2 import formation_results
+from gfc_verify.claims.verdict import ClaimResult, summarise_identity
 from gfc_verify.dmpc import build_model
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
-from gfc_verify.tolerances import COST_ATOL, COST_RTOL, IDENTITY_RTOL
+from gfc_verify.tolerances import IDENTITY_RTOL
 from gfc_verify.trace import Trace
 
 __all__ = [
@@ -107,33 +107,12 @@ def formation_bound_fixed_leader(
             total += beta * np.sum((z_i - w_next - d_z) ** 2 - (z_i - w_now - d_z) ** 2,
                                    axis=(1, 2))
         lhs[i], rhs[i], prem[i] = total, trace.compat["S"][:, a], premise
-    if not lhs:
-        return (summarise("formation_bound", scope, np.empty(0), COST_ATOL,
-                          premise_text=PREMISE_FORMATION),
-                summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL,
-                          premise_text=PREMISE_FORMATION_PER_AGENT))
-    agents = list(lhs)
-    L = np.stack([lhs[i] for i in agents], axis=1)
-    Rr = np.stack([rhs[i] for i in agents], axis=1)
-    P = np.stack([prem[i] for i in agents], axis=1)
-    tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
-    rnd = rounding(L, Rr)
-    n = len(agents)
-    per_agent = summarise(
-        "formation_bound_per_agent", scope, Rr - L, tol,
-        lambda r: {"k": r // n, "agent": agents[r % n]},
-        note="(40) agent by agent, the group leader's row the tracked trajectory (data)",
-        premise=P, premise_text=PREMISE_FORMATION_PER_AGENT, error_bound=rnd,
+    return formation_results(
+        scope, lhs, rhs, prem,
+        ("(40) summed over the group, the group leader's row the tracked trajectory (data)",
+         "(40) agent by agent, the group leader's row the tracked trajectory (data)"),
+        (PREMISE_FORMATION, PREMISE_FORMATION_PER_AGENT),
     )
-    summed = summarise(
-        "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
-        lambda r: {"k": int(r), "agent": "all"},
-        note="(40) summed over the group, the group leader's row the tracked trajectory (data)",
-        extra={"per_agent_verdict": per_agent.verdict,
-               "per_agent_worst_margin": per_agent.worst_margin},
-        premise=P.all(axis=1), premise_text=PREMISE_FORMATION, error_bound=rnd.sum(axis=1),
-    )
-    return summed, per_agent
 
 
 def _hold_gains(G: np.ndarray, H: np.ndarray, W: int) -> np.ndarray:

@@ -60,6 +60,7 @@ __all__ = [
     "FOLLOWER_CLAIMS",
     "state_compatibility",
     "formation_bound",
+    "formation_results",
     "nu_root_identity",
     "recompute_bounds",
     "check_group",
@@ -160,45 +161,62 @@ def formation_bound(
         by_role[int(i)] = parts
         rhs[int(i)] = trace.compat["S"][:, a]
         prem[int(i)] = premise
+    summed, per_agent = formation_results(
+        scope, lhs, rhs, prem,
+        ("(40) summed over the group, the form (41) uses",
+         "(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
+         "(||z*_ij||^2 - ||hat z*_ij||^2)"),
+        (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"]),
+    )
+    if lhs:
+        agents = list(lhs)
+        roles = {role: np.stack([by_role[i][role] for i in agents], axis=1)
+                 for role in ("leader", "follower")}
+        if per_agent.where:
+            k, i = per_agent.where["k"], agents.index(per_agent.where["agent"])
+            per_agent.extra["lhs_by_role"] = {r: float(v[k, i]) for r, v in roles.items()}
+        if summed.where:
+            k = summed.where["k"]
+            summed.extra["lhs_by_role"] = {r: float(v[k].sum()) for r, v in roles.items()}
+    return summed, per_agent
+
+
+def formation_results(
+    scope: str, lhs: dict, rhs: dict, prem: dict, notes: tuple[str, str],
+    premise_texts: tuple[str, str],
+) -> tuple[ClaimResult, ClaimResult]:
+    """``formation_bound`` (group sum) and ``formation_bound_per_agent`` from their sides.
+
+    ``lhs``, ``rhs``, ``prem``: agent -> (K,) left side, right side and premise
+    of (40); ``notes`` and ``premise_texts`` for the summed and the per-agent
+    result.  (40) is evaluated on recorded plans (what was exchanged), so the
+    error bound is rounding only; its certification is exact
+    (:func:`gfc_verify.certify.formation_sides`).
+    """
     if not lhs:
-        texts = (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"])
-        empty = summarise("formation_bound", scope, np.empty(0), COST_ATOL,
-                          premise_text=texts[0])
-        return empty, summarise("formation_bound_per_agent", scope, np.empty(0), COST_ATOL,
-                                premise_text=texts[1])
+        return tuple(summarise(name, scope, np.empty(0), COST_ATOL, premise_text=text)
+                     for name, text in zip(("formation_bound", "formation_bound_per_agent"),
+                                           premise_texts, strict=True))
     agents = list(lhs)
     L = np.stack([lhs[i] for i in agents], axis=1)  # (K, n)
     Rr = np.stack([rhs[i] for i in agents], axis=1)
     P = np.stack([prem[i] for i in agents], axis=1)
-    roles = {role: np.stack([by_role[i][role] for i in agents], axis=1)
-             for role in ("leader", "follower")}
     tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
-    # (40) is evaluated on recorded plans (what was exchanged): rounding only;
-    # its certification is exact (gfc_verify.certify.formation_sides)
     rnd = rounding(L, Rr)
     n = len(agents)
     per_agent = summarise(
         "formation_bound_per_agent", scope, Rr - L, tol,
         lambda r: {"k": r // n, "agent": agents[r % n]},
-        note="(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
-        "(||z*_ij||^2 - ||hat z*_ij||^2)",
-        premise=P, premise_text=PREMISES["formation_bound_per_agent"], error_bound=rnd,
+        note=notes[1], premise=P, premise_text=premise_texts[1], error_bound=rnd,
     )
-    if per_agent.where:
-        k, i = per_agent.where["k"], agents.index(per_agent.where["agent"])
-        per_agent.extra["lhs_by_role"] = {r: float(v[k, i]) for r, v in roles.items()}
     summed = summarise(
         "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
         lambda r: {"k": int(r), "agent": "all"},
-        note="(40) summed over the group, the form (41) uses",
+        note=notes[0],
         extra={"per_agent_verdict": per_agent.verdict,
                "per_agent_worst_margin": per_agent.worst_margin},
-        premise=P.all(axis=1), premise_text=PREMISES["formation_bound"],
-        error_bound=rnd.sum(axis=1),
+        premise=P.all(axis=1), premise_text=premise_texts[0], error_bound=rnd.sum(axis=1),
     )
-    if summed.where:
-        k = summed.where["k"]
-        summed.extra["lhs_by_role"] = {r: float(v[k].sum()) for r, v in roles.items()}
     return summed, per_agent
 
 
