@@ -179,6 +179,12 @@ class Trace:
             mask &= self.group == group
         return self.agent_ids[mask]
 
+    def follower_groups(self) -> list[tuple[int, list[int]]]:
+        """(group, its followers' ids) for every group with followers, in group order."""
+        followers = self.law != "leader"
+        return [(g, [int(i) for i in self.agent_ids[followers & (self.group == g)]])
+                for g in sorted({int(g) for g in self.group[followers]})]
+
     # ------------------------------------------------------------- save/load
     def save(self, path: str | Path) -> Path:
         """Write a compressed ``.npz``; returns the path written."""

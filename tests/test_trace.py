@@ -31,3 +31,13 @@ def test_load_refuses_pickled_objects(tmp_path):
     np.savez(path, meta=np.array([{"format": 1}], dtype=object))
     with pytest.raises(ValueError):
         Trace.load(path)
+
+
+def test_follower_groups_partition_the_followers():
+    trace = run("small_group")
+    groups = trace.follower_groups()
+    ids = [i for _, members in groups for i in members]
+    assert sorted(ids) == sorted(int(i) for i in trace.agent_ids[trace.law != "leader"])
+    assert [g for g, _ in groups] == sorted({g for g, _ in groups})
+    for g, members in groups:
+        assert all(int(trace.group[trace.index(i)]) == g for i in members)

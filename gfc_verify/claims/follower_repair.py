@@ -178,12 +178,8 @@ def nu_identity_repaired(trace: Trace, scenario: Scenario, ids, scope: str) -> C
 
 def check_repaired_followers(trace: Trace, scenario: Scenario) -> tuple[ClaimResult, ...]:
     """The three claims above for every follower group."""
-    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
-                     if law != "leader"})
     out: list[ClaimResult] = []
-    for g in groups:
-        ids = [int(i) for i in trace.agents_of(group=g) if trace.law[trace.index(int(i))]
-               != "leader"]
+    for g, ids in trace.follower_groups():
         scope = f"group {g}"
         out.extend(formation_bound_fixed_leader(trace, scenario, ids, scope))
         out.append(nu_identity_repaired(trace, scenario, ids, scope))

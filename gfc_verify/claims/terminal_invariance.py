@@ -132,10 +132,6 @@ def terminal_invariance_all(
     """``terminal_invariance`` for the leaders, then for every follower group."""
     laws = laws or Laws(trace, scenario)
     out = [terminal_invariance(trace, scenario, trace.agents_of("leader"), "leaders", laws)]
-    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
-                     if law != "leader"})
-    for g in groups:
-        ids = [int(i) for i in trace.agents_of(group=g)
-               if trace.law[trace.index(int(i))] != "leader"]
+    for g, ids in trace.follower_groups():
         out.append(terminal_invariance(trace, scenario, ids, f"group {g}", laws))
     return tuple(out)

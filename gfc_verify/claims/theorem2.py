@@ -371,7 +371,5 @@ def check_followers(
 ) -> tuple[ClaimResult, ...]:
     """Theorem 2 (member-level) or 3 (group-level) claims for every group with followers."""
     scenario = scenario or trace.scenario
-    groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
-                     if law != "leader"})
-    return tuple(r for g in groups
+    return tuple(r for g, _ in trace.follower_groups()
                  for r in check_group(trace, scenario, g, laws=laws, refiner=refiner))

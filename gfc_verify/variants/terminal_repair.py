@@ -57,11 +57,7 @@ class TerminalRepairVariant(TerminalLqrVariant):
         from gfc_verify.claims.terminal_invariance import terminal_invariance_all
 
         out = list(terminal_invariance_all(trace, scenario, laws=laws))
-        groups = sorted({int(g) for g, law in zip(trace.group, trace.law, strict=True)
-                         if law != "leader"})
-        for g in groups:
-            ids = [int(i) for i in trace.agents_of(group=g)
-                   if trace.law[trace.index(int(i))] != "leader"]
+        for g, ids in trace.follower_groups():
             out.extend(formation_bound_fixed_leader(trace, scenario, ids, f"group {g}"))
         return tuple(out)
 
