@@ -479,17 +479,12 @@ def step_candidate(variant, law, u_plan: np.ndarray, z_plan: np.ndarray, data,
                    u_r_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The variant's candidate for k+1 from the plan at k, given the step-k data it was solved with.
 
-    A variant whose terminal law needs the step's reference (z_r(k+N) is
-    ``data.z_ref[-1]``, u_r(k+N) is ``u_r_N``) defines
-    ``candidate_at(law, u_plan, z_plan, data, u_r_N)``; every other variant's
-    :meth:`~gfc_verify.variants.base.Variant.candidate` ignores them.  The
-    simulator, ``recursive_feasibility`` and its certification all call this,
-    so the three agree on the candidate.
+    :meth:`~gfc_verify.variants.base.Variant.candidate_at` (by default the
+    variant's ``candidate``, which ignores the data).  The simulator,
+    ``recursive_feasibility`` and its certification all call this, so the
+    three agree on the candidate.
     """
-    at = getattr(variant, "candidate_at", None)
-    if at is None:
-        return variant.candidate(law, u_plan, z_plan)
-    return at(law, u_plan, z_plan, data, u_r_N)
+    return variant.candidate_at(law, u_plan, z_plan, data, u_r_N)
 
 
 def _padded(shape: tuple, fill=np.nan) -> np.ndarray:

@@ -12,7 +12,8 @@ or what is claimed.  It supplies four things, and nothing else changes:
    families, DPP, solved through :mod:`gfc_verify.problems.compiled` by
    :func:`gfc_verify.problems.solver.solve_status`) and, if it changes the
    terminal ingredients, ``_build_terminal`` and ``eta``;
-2. **the candidate** (:meth:`Variant.candidate`): the plan for k+1 built from
+2. **the candidate** (:meth:`Variant.candidate`, or :meth:`Variant.candidate_at`
+   where it needs the step's data): the plan for k+1 built from
    the plan at k.  It is both the assumed plan the agent exchanges (eq.
    (5)-(6)) and the candidate (24)-(25) the recursive-feasibility claim
    evaluates on the k+1 problem; the paper's is
@@ -195,6 +196,16 @@ class Variant:
         from gfc_verify.dmpc import shift_plan
 
         return shift_plan(law.model, u_plan, z_plan)
+
+    def candidate_at(self, law: AgentLaw, u_plan: np.ndarray, z_plan: np.ndarray, data,
+                     u_r_N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`candidate`, given also the step-k data the plan was solved with.
+
+        A variant whose terminal law needs the step's reference (z_r(k+N) is
+        ``data.z_ref[-1]``, u_r(k+N) is ``u_r_N``) overrides this; the
+        default ignores them.  :func:`gfc_verify.dmpc.step_candidate` calls it.
+        """
+        return self.candidate(law, u_plan, z_plan)
 
     # ----------------------------------------------------------- its claims
     def claim_names(self, paper: Sequence[str]) -> tuple[str, ...]:
