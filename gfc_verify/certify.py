@@ -60,6 +60,7 @@ __all__ = [
     "eta_interval",
     "lyapunov_interval",
     "verdict_of",
+    "box_correction",
 ]
 
 F0 = Fraction(0)
@@ -504,11 +505,21 @@ def _lower_bound(model: RowModel, u: np.ndarray, z: np.ndarray, duals: dict):
     residual = max((abs(float(g)) for g in g_u), default=0.0)
     if model.u_max is None:
         return (-math.inf if residual > 0 else _down(L)), residual, math.inf
-    box = _fr(np.tile(model.u_max, N))
-    correction = F0
-    for g, ui, b in zip(g_u, x[: 3 * N], box, strict=True):
-        correction += max(g * (-b - ui), g * (b - ui)) if g else F0
+    correction = box_correction(g_u, x[: 3 * N], _fr(np.tile(model.u_max, N)))
     return _down(L - correction), residual, _up(correction)
+
+
+def box_correction(g: list, u_hat: list, box: list) -> Fraction:
+    """``-min over |u| <= box of g . (u - u_hat)`` = ``sum_i |g_i| box_i + g_i u_hat_i``, exactly.
+
+    The linear term of Jansson's bound (``proofs/certification.md``): the
+    convexity of L gives ``J* >= L(x_hat) + g . (u* - u_hat)`` and the box
+    (22.d) holds at u*, so the worst case over it is subtracted.  Each
+    coordinate's minimum of ``g_i (u_i - u_hat_i)`` is at ``u_i = -sign(g_i)
+    box_i``: ``-|g_i| box_i - g_i u_hat_i``.
+    """
+    return sum((abs(gi) * bi + gi * ui for gi, ui, bi in zip(g, u_hat, box, strict=True)
+                if gi), F0)
 
 
 def _certify_point(model: RowModel, u: np.ndarray, prescreen: bool = True):

@@ -145,6 +145,130 @@ def test_a_wrong_multiplier_only_loosens_the_lower_bound():
     assert lower0 <= br.lower <= br.value
 
 
+# ------------------------------------------- soundness of the lower bound
+def _tight_optimum(problem):
+    """(J*_tight, u, z, duals, slack): the tight re-solve and how far below J* it can lie."""
+    status, u, z, duals = certify._solve_with_duals(problem, TIGHT_SOLVER_SETTINGS)
+    assert status in SOLVED
+    value = float(problem.problem.value)
+    # the tight point is within its stopping rule of J* (gap and 1e-10 feasibility);
+    # 1e-8 relative covers both with room and is far below any sign error (O(|g| u_max))
+    return value, u, z, duals, 1e-8 * (1.0 + abs(value))
+
+
+def _lower_bound_at(problem, u, z, duals):
+    return certify._lower_bound(certify.row_model(problem), u, z, duals)[0]
+
+
+def _variant(rng, model, u_opt, duals, kind_point: str, kind_mult: str):
+    """A (point, multipliers) pair: the bound must hold for any of them (weak duality)."""
+    u_max = model.u_max
+    if kind_point == "corner":
+        u = np.where(rng.random(u_opt.shape) < 0.5, -1.0, 1.0) * u_max
+    elif kind_point == "inside":
+        u = rng.uniform(-1.0, 1.0, u_opt.shape) * u_max
+    elif kind_point == "outside":  # beyond the box: the bound still holds at u*
+        u = rng.uniform(-2.0, 2.0, u_opt.shape) * u_max
+    else:  # near the optimum
+        u = u_opt + rng.normal(0.0, 0.1, u_opt.shape)
+    z = MODEL.rollout(model.z0, u)
+    if rng.random() < 0.5:  # states off the dynamics: the equality terms carry it
+        z = z + rng.normal(0.0, 0.05, z.shape)
+    if kind_mult == "zero":
+        mult = {k: np.zeros_like(v) for k, v in duals.items()}
+    elif kind_mult == "solver":
+        mult = duals
+    elif kind_mult == "scaled":
+        mult = {k: v * rng.uniform(0.0, 3.0, v.shape) for k, v in duals.items()}
+    else:  # perturbed, sign included (negative entries are clipped to the cone)
+        mult = {k: v + rng.normal(0.0, 1.0 + np.abs(v).max(initial=0.0), v.shape)
+                for k, v in duals.items()}
+    return u, z, mult
+
+
+POINTS = ("corner", "inside", "outside", "near")
+MULTIPLIERS = ("zero", "solver", "scaled", "perturbed")
+
+
+def _unsound_instances(problem, data, seeds) -> list:
+    """Instances (one per seed) whose lower bound exceeds J*_tight; must be none."""
+    problem.set_data(data)
+    J, u_opt, _, duals, slack = _tight_optimum(problem)
+    model = certify.row_model(problem)
+    bad = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        kind = (POINTS[seed % 4], MULTIPLIERS[(seed // 4) % 4])
+        u, z, mult = _variant(rng, model, u_opt, duals, *kind)
+        lower = _lower_bound_at(problem, u, z, mult)
+        if lower > J + slack:
+            bad.append((seed, kind, lower, J))
+    return bad
+
+
+#: Instances per example (each a point kind and a multiplier kind, cycled); with
+#: max_examples = 50 that is 200 instances per run, whatever the Hypothesis profile.
+VARIANTS_PER_EXAMPLE = 4
+
+
+@settings(max_examples=50)
+@given(leader_data(), st.integers(0, 2**20))
+def test_the_lower_bound_is_below_the_tight_optimum_for_any_multipliers_and_point(data, seed):
+    """Weak duality: J* >= L(x^) - sum(|g| u_max + g u^) for any multipliers, any x^."""
+    seeds = [seed * VARIANTS_PER_EXAMPLE + j for j in range(VARIANTS_PER_EXAMPLE)]
+    assert _unsound_instances(leader_problem(), data, seeds) == []
+
+
+@settings(max_examples=15)
+@given(follower_data(), st.integers(0, 2**20))
+def test_the_lower_bound_is_sound_on_problem_4(data, seed):
+    seeds = [seed * VARIANTS_PER_EXAMPLE + j for j in range(VARIANTS_PER_EXAMPLE)]
+    assert _unsound_instances(follower_problem(), data, seeds) == []
+
+
+def _old_box_correction(g, u_hat, box):
+    """The sign error this module once had: sum(|g| b - g u^) instead of sum(|g| b + g u^)."""
+    return sum((max(gi * (-bi - ui), gi * (bi - ui)) for gi, ui, bi in zip(g, u_hat, box,
+                                                                          strict=True) if gi),
+               Fraction(0))
+
+
+def _fixed_data() -> LeaderData:
+    z0 = np.array([0.0, 0, 0, 1, 0, 0])
+    z_hat = _hold(z0)
+    return LeaderData(z0=z0, z_ref=np.tile([5.0, 0, 0, 0, 0, 0], (N + 1, 1)),
+                      u_ref=np.zeros((N, 3)), z_hat=z_hat,
+                      z_hat_nb=(z_hat + [0, 3, 0, 0, 0, 0])[None],
+                      obs_centre=(z_hat[:, 0:2] + [0, -4])[None],
+                      obs_velocity=np.array([[1.0, 0.0]]))
+
+
+def test_the_soundness_property_fails_on_the_old_formula(monkeypatch):
+    """The property can fail: with the old correction it does, on the same instances."""
+    seeds = range(32)
+    assert _unsound_instances(leader_problem(), _fixed_data(), seeds) == []
+    monkeypatch.setattr(certify, "box_correction", _old_box_correction)
+    bad = _unsound_instances(leader_problem(), _fixed_data(), seeds)
+    assert len(bad) >= 8, bad
+    # zero multipliers at an input corner: the old bound lies above J*
+    assert any(kind == ("corner", "zero") for _, kind, _, _ in bad)
+
+
+def test_box_correction_is_the_worst_case_over_the_box():
+    """-min over the box of g.(u - u^), checked against the 2^n corners (a linear minimum)."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        g, u_hat, box = rng.normal(size=3), rng.normal(size=3) * 3, rng.uniform(0.5, 2, 3)
+        corners = np.array(np.meshgrid(*[[-b, b] for b in box])).reshape(3, -1).T
+        worst = max(-float(g @ (c - u_hat)) for c in corners)
+        got = certify.box_correction(_fr3(g), _fr3(u_hat), _fr3(box))
+        assert float(got) == pytest.approx(worst, rel=1e-12)
+
+
+def _fr3(a):
+    return [Fraction(float(v)) for v in a]
+
+
 # ---------------------------------------------------------------- eta, (26)
 def test_eta_interval_contains_eta_at_the_tight_solution():
     prob = leader_problem()
