@@ -180,6 +180,7 @@ class _StepResult:
     exact: ExactSearch | None = None
     gap: float = float("nan")
     residual: float = float("nan")
+    cost_error: float = float("nan")
     p1_margin: float = float("nan")
     pruned_rows: int = 0  # collision rows left out of the problem solved (gfc_verify.pruning)
 
@@ -329,7 +330,7 @@ class LeaderLaw:
         diagnosis, status, elapsed = None, "initial_plan", 0.0
         u_plan, z_plan = candidate
         fallback, cost, exact = False, None, None
-        gap = residual = float("nan")
+        gap = residual = cost_err = float("nan")
         pruned_rows = 0
         if solve:
             sol = problem.solve()
@@ -340,11 +341,11 @@ class LeaderLaw:
                 first = sol.solve_time
                 sol = problem.solve()
                 sol = LeaderSolution(sol.status, sol.u, sol.z, sol.cost, first + sol.solve_time,
-                                     sol.gap, sol.residual)
+                                     sol.gap, sol.residual, sol.cost_error)
             status, elapsed = sol.status, sol.solve_time
             if sol.usable:
                 u_plan, z_plan, cost = sol.u, sol.z, sol.cost
-                gap, residual = sol.gap, sol.residual
+                gap, residual, cost_err = sol.gap, sol.residual, sol.cost_error
             else:
                 fallback = True
                 diagnosis = problem.diagnose()
@@ -361,7 +362,7 @@ class LeaderLaw:
         eta, p1_status, p1_margin = self.eta(data, u_plan, z_plan, u_r_N)
         return _StepResult(
             u_plan, z_plan, cost, eta, status, p1_status, fallback, elapsed, diagnosis, exact, gap,
-            residual, p1_margin, pruned_rows,
+            residual, cost_err, p1_margin, pruned_rows,
         )
 
 
@@ -543,6 +544,7 @@ def simulate(
         "cost": _padded(shape), "eta": _padded(shape), "mu": _padded(shape + (Nmax + 1,)),
         "solve_time": np.zeros(shape), "fallback": np.zeros(shape, dtype=bool),
         "solve_gap": _padded(shape), "solve_residual": _padded(shape),
+        "solve_cost_error": _padded(shape),
         "p1_margin": _padded(shape),
     }
     compat = {"a": _padded(shape), "b": _padded(shape + (2,)), "nu": _padded(shape + (2,)),
@@ -581,6 +583,7 @@ def simulate(
             rec["cost"][k, a], rec["eta"][k, a] = res.cost, res.eta
             rec["solve_time"][k, a], rec["fallback"][k, a] = res.solve_time, res.fallback
             rec["solve_gap"][k, a], rec["solve_residual"][k, a] = res.gap, res.residual
+            rec["solve_cost_error"][k, a] = res.cost_error
             rec["p1_margin"][k, a] = res.p1_margin
             status[k, a], p1_status[k, a] = res.status, res.p1_status
             pruning["rows"][k, a] = res.pruned_rows

@@ -95,6 +95,8 @@ class Trace:
     solve_residual : (K, n)   primal residual ||A x + s - b||_inf of the returned point, in
                               the rows' units
                               (same conventions)
+    solve_cost_error : (K, n) s'z + |z'r_p| at termination, the bound on |J - J*|
+                              (``gfc_verify.problems.kkt``; same conventions)
     compat : dict[str, ndarray]  (30)-(32) quantities per step and agent, NaN for
                               leaders: a (K,n), b (K,n,2), nu (K,n,2), b_ray, nu_ray
                               (K,n,W), S (K,n) = gamma alpha ||dz(k|k)||^2
@@ -135,6 +137,7 @@ class Trace:
     compat: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     solve_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     solve_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    solve_cost_error: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     p1_margin: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     pruning: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 

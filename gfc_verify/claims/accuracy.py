@@ -43,6 +43,7 @@ from gfc_verify.trace import Trace
 
 __all__ = [
     "solve_gaps",
+    "solve_cost_errors",
     "cost_bounds",
     "input_form",
     "eta_basis",
@@ -64,6 +65,7 @@ def solve_gaps(trace: Trace) -> np.ndarray:
     """(K, n) duality gap of each solve: recorded, or what the stopping rule guaranteed.
 
     NaN where the agent did not solve (its rows are outside every premise).
+    The gap is a report, not a bound on |J - J*| (:func:`solve_cost_errors`).
     """
     ok = np.isin(trace.status, SOLVED)
     floor = (float(SOLVER_SETTINGS["tol_gap_abs"])
@@ -75,9 +77,24 @@ def solve_gaps(trace: Trace) -> np.ndarray:
     return np.where(ok, gap, np.nan)
 
 
+def solve_cost_errors(trace: Trace) -> np.ndarray:
+    """(K, n) ``s'z + |z'r|`` of each solve (:mod:`gfc_verify.problems.kkt`), NaN where unsolved.
+
+    The bound on |J_i(k) recorded - J_i*(k)| and on the ellipsoid
+    ``(u - u*)'M(u - u*)`` of the plan.  A trace written before it was
+    recorded falls back to :func:`solve_gaps`, which is a bound only for a
+    primal residual of zero: re-run such a trace for sound bounds.
+    """
+    err = np.asarray(trace.solve_cost_error, dtype=float)
+    if err.shape != trace.cost.shape:
+        err = np.full(trace.cost.shape, np.nan)
+    gaps = solve_gaps(trace)
+    return np.where(np.isfinite(err), err, gaps)
+
+
 def cost_bounds(trace: Trace) -> np.ndarray:
-    """(K, n) bound on |J_i(k) recorded - J_i*(k)|: the gap plus float rounding."""
-    return solve_gaps(trace) + rounding(trace.cost)
+    """(K, n) bound on |J_i(k) recorded - J_i*(k)|: ``s'z + |z'r|`` plus float rounding."""
+    return solve_cost_errors(trace) + rounding(trace.cost)
 
 
 class Laws:
@@ -142,7 +159,11 @@ class Laws:
         return self._basis[i]
 
     def eta_error(self, k: int, i: int, u: np.ndarray, gap: float) -> float:
-        """Bound on |eta(u*) - eta(u)| for a plan u with J(u) - J* <= gap (see the module doc)."""
+        """Bound on |eta(u*) - eta(u)| for a plan u with (u - u*)'M(u - u*) <= gap (module doc).
+
+        ``gap`` is the ellipsoid's size: the solve's ``s'z + |z'r|``
+        (:func:`solve_cost_errors`), or ``upper - lower`` of a bracket.
+        """
         _, Minv, q = self.metric(i)
         g = eta_gradient(self.eta_of_u(k, i), u, self.eta_form_matrix(i), self.basis(i))
         gap = max(float(gap), 0.0)
@@ -246,11 +267,12 @@ def eta_gradient(eta_of_u, u: np.ndarray, Q: np.ndarray | None = None,
 def eta_bounds(trace: Trace, scenario: Scenario, ids, laws: Laws | None = None) -> np.ndarray:
     """(K, len(ids)) bound on |eta_i(k) recorded - eta_i(k) at the optimal plan|.
 
-    ``||g|| delta + ||Q|| delta^2 + rounding``, delta = sqrt(gap / lambda);
-    NaN where the agent did not solve.
+    ``sqrt(e g'M^-1 g) + e lambda_max(M^-1/2 Q M^-1/2) + rounding`` with e the
+    solve's ``s'z + |z'r|`` (:func:`solve_cost_errors`); NaN where the agent
+    did not solve.
     """
     laws = laws or Laws(trace, scenario)
-    gaps = solve_gaps(trace)
+    gaps = solve_cost_errors(trace)
     out = np.full((trace.n_steps, len(ids)), np.nan)
     for c, i in enumerate(np.asarray(ids).tolist()):
         if int(i) in laws.eta_bound_cache:

@@ -94,8 +94,10 @@ class Refiner:
             except cp.error.SolverError:  # status is data: a failed re-solve refines nothing
                 status = "solver_error"
             row = None
-            if status in SOLVED and problem.u.value is not None and math.isfinite(comp.last_gap):
-                u, gap = problem.u.value.copy(), comp.last_gap
+            if (status in SOLVED and problem.u.value is not None
+                    and math.isfinite(comp.last_cost_error)):
+                # the tight solve's s'z + |z'r| (problems.kkt): its gap alone is no bound
+                u, gap = problem.u.value.copy(), comp.last_cost_error
                 value = float(problem.cost.value)
                 eta = float(self.laws.eta_of_u(k, i)(u))
                 row = TightRow(value, gap + float(rounding(value)), eta,

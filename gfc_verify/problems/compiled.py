@@ -52,6 +52,7 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
     dims_to_solver_cones,
 )
 
+from gfc_verify.problems.kkt import cost_error
 from gfc_verify.tolerances import active_settings
 
 __all__ = [
@@ -287,7 +288,7 @@ class CompiledProblem:
 
     Attributes
     ----------
-    last_gap, last_residual : float
+    last_gap, last_residual, last_cost_error : float
         Accuracy of the last solve for the original problem (NaN if it
         returned no solution): see :meth:`_record_accuracy`.
     last_solver : str
@@ -305,6 +306,7 @@ class CompiledProblem:
         self._condensed_solvers: dict = {}
         self.last_gap = float("nan")
         self.last_residual = float("nan")
+        self.last_cost_error = float("nan")
         self.last_solver = ""
         # Parsed once (Clarabel copies it); the settings in force at binding time.
         self._settings_dict = dict(active_settings())
@@ -352,7 +354,7 @@ class CompiledProblem:
         """
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-        self.last_gap = self.last_residual = float("nan")
+        self.last_gap = self.last_residual = self.last_cost_error = float("nan")
         theta = self.map.theta(self._params)
         if settings is None and solver != "compiled":
             cond = self.map.condensation()
@@ -365,6 +367,7 @@ class CompiledProblem:
                     return out.status
                 if out.status in cps.SOLUTION_PRESENT:
                     self.last_gap, self.last_residual = out.gap, out.residual
+                    self.last_cost_error = out.cost_error
                 self._unpack(out.status, out.x, out.value)
                 return out.status
         P_data, q, d, A_data, b = self.map.conic_data(theta)
@@ -395,14 +398,19 @@ class CompiledProblem:
         ``last_gap`` = |primal - dual objective|; ``last_residual`` =
         ||A x + s - b||_inf, the primal residual of the returned point in the
         rows' own units (m, m/s): with the slack s in its cone, no row is
-        violated by more.  Read by :mod:`gfc_verify.claims.accuracy` through
-        the trace.
+        violated by more (a cone row by the residual's norm over the cone's
+        rows).  ``last_cost_error`` = ``s'z + |z'r|``, the bound on
+        |J - J*| of :func:`gfc_verify.problems.kkt.cost_error` (the gap alone
+        bounds it only when r = 0).  Read by :mod:`gfc_verify.claims.accuracy`
+        through the trace.
         """
         self.last_gap = abs(float(result.obj_val) - float(result.obj_val_dual))
         A = self.map.A_pattern.copy()
         A.data = A_data
-        r = A @ np.asarray(result.x) + np.asarray(result.s) - b
+        s = np.asarray(result.s)
+        r = A @ np.asarray(result.x) + s - b
         self.last_residual = float(np.abs(r).max(initial=0.0))
+        self.last_cost_error = cost_error(np.asarray(result.z), s, r)
 
     def _unpack(self, status: str, x: np.ndarray | None, value: float | None = None) -> None:
         """Write values and status as ``Problem.unpack`` does after the chain's inversion.

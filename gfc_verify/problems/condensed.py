@@ -54,6 +54,8 @@ import scipy.sparse as sp
 from cvxpy import settings as cps
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
 
+from gfc_verify.problems.kkt import cost_error, project_onto_cones
+
 __all__ = [
     "Condensation",
     "CondensedResult",
@@ -103,6 +105,10 @@ class CondensedResult:
         The original objective at ``x`` (NaN without a solution).
     gap, residual : float
         For the original problem (module docstring); NaN without a solution.
+    cost_error : float
+        ``s'z + |z'r_p|`` of the condensed solve
+        (:func:`gfc_verify.problems.compiled.cost_error`): bounds |value - J*|
+        to first order; NaN without a solution.
     solver : str
         ``"clarabel"`` or ``"qoco"``: the solver whose status this is.
     """
@@ -113,6 +119,7 @@ class CondensedResult:
     gap: float
     residual: float
     solver: str
+    cost_error: float = float("nan")
 
 
 def _entry_coordinates(index) -> tuple[np.ndarray, np.ndarray]:
@@ -517,24 +524,32 @@ def solve_condensed(comp, cond: Condensation, theta: np.ndarray, warm_start: boo
     if solver == "condensed-qoco":
         status, w, z = _qoco_condensed(comp, cond, q_c, A_c, b_c)
         if status is not None:
-            out = _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, "qoco")
+            out = _mapped_back(cond, a, qt, x_p, A_c, b_c, d_c, status, w, z, "qoco")
             if _meets_clarabel_rule(out, comp._settings_dict, b_c):
                 return out
     status, w, z = _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start)
     if status not in cps.SOLUTION_PRESENT:
         return CondensedResult(status, None, float("nan"), float("nan"), float("nan"), "clarabel")
-    return _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, "clarabel")
+    return _mapped_back(cond, a, qt, x_p, A_c, b_c, d_c, status, w, z, "clarabel")
 
 
-def _mapped_back(cond, a, qt, x_p, b_c, d_c, status, w, z, name) -> CondensedResult:
-    """The full primal, value, gap and residual of the original problem (module docstring).
+def _mapped_back(cond, a, qt, x_p, A_c, b_c, d_c, status, w, z, name) -> CondensedResult:
+    """The full primal, value, gap, residual and cost error of the original problem.
 
-    ``a`` is ``A_tensor @ theta`` (:meth:`Condensation.products`).
+    ``a`` is ``A_tensor @ theta`` (:meth:`Condensation.products`).  The cost
+    error is that of the condensed problem, whose optimum is the original's
+    (module docstring): slack ``s = Pi_K(b_c - A_c w)``, residual ``s - (b_c -
+    A_c w)``.
     """
     x, residual = cond._recover(a, x_p, w)
     dual = -0.5 * float(w @ cond.P_c_dense @ w) - float(b_c @ z) + d_c
     value = cond.objective(x, qt)
-    return CondensedResult(status, x, value, abs(value - dual), residual, name)
+    A = cond.A_c_pattern.copy()
+    A.data = A_c
+    y = b_c - A @ w
+    s = project_onto_cones(y, cond.cones)
+    err = cost_error(np.asarray(z, dtype=float), s, s - y)
+    return CondensedResult(status, x, value, abs(value - dual), residual, name, err)
 
 
 def _meets_clarabel_rule(out: CondensedResult, settings: dict, b_c: np.ndarray) -> bool:

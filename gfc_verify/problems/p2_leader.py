@@ -137,6 +137,7 @@ class LeaderSolution:
     solve_time: float
     gap: float = float("nan")  # |primal - dual objective| Clarabel reported (compiled path)
     residual: float = float("nan")  # ||A x + s - b||_inf at termination (compiled path)
+    cost_error: float = float("nan")  # s'z + |z'r|, bound on |cost - J*| (problems.kkt)
 
     @property
     def usable(self) -> bool:
@@ -442,13 +443,13 @@ class LeaderProblem:
         status, elapsed = solve_status(self.problem, method=self.solve_method)
         if status in SOLVED and self.u.value is not None:
             comp = getattr(self.problem, "_gfc_compiled", None)
-            gap, res = ((comp.last_gap, comp.last_residual) if comp is not None
-                        else (float("nan"), float("nan")))
+            gap, res, err = ((comp.last_gap, comp.last_residual, comp.last_cost_error)
+                             if comp is not None else (float("nan"),) * 3)
             # The solver's optimal value (problem.value), not a re-evaluation of the cost
             # expression at its point: checkers recompute J from raw data themselves.
             return LeaderSolution(
                 status, self.u.value.copy(), self.z.value.copy(), float(self.problem.value),
-                elapsed, gap, res,
+                elapsed, gap, res, err,
             )
         return LeaderSolution(status, None, None, float("nan"), elapsed)
 
