@@ -15,10 +15,12 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from gfc_verify.claims import check_all
 from gfc_verify.claims.premises import solved
-from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
+from gfc_verify.claims.refine import Refiner, certify_result, refine_deciding, refine_rows
+from gfc_verify.claims.theorem2 import state_compatibility
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli import main
 from gfc_verify.dmpc import simulate
@@ -69,9 +71,9 @@ def test_a_loose_solve_leaves_its_row_undecided_until_refined():
     trace, scenario = run("eta_nonpositive.toml")
     base = worst_of(check_all(trace, scenario), "eta_nonpositive")
     k, a = base.where["k"], trace.index(base.where["agent"])
-    gap = trace.solve_gap.copy()
-    gap[k, a] = 1e3
-    loose = dataclasses.replace(trace, solve_gap=gap)
+    gap, err = trace.solve_gap.copy(), trace.solve_cost_error.copy()
+    gap[k, a] = err[k, a] = 1e3
+    loose = dataclasses.replace(trace, solve_gap=gap, solve_cost_error=err)
     plain = worst_of(check_all(loose, scenario), "eta_nonpositive")
     assert plain.violations == base.violations - 1
     refined = worst_of(check_all(loose, scenario, refine=True), "eta_nonpositive")
@@ -136,3 +138,98 @@ def test_a_certificate_that_cannot_be_computed_is_reported_not_raised():
     bad = _crafted(trace, "obstacle_safety", {"k": 1, "agent": 1, "obstacle": "no-such"})
     r = certify_result(bad, trace, scenario, Refiner(trace, scenario))
     assert r.certified is None and r.certified_by.startswith("certification failed: ValueError")
+
+
+# ------------------------------------------- constraint rows decided at the floor
+def test_refine_deciding_follows_the_deciding_row_while_it_is_violated():
+    margins = np.array([-5.0, -3.0, -1.0, 2.0])
+    seen = []
+
+    def resolve(r):
+        seen.append(r)
+        return {0: (1.0, 0.0), 1: (-2.5, 0.0), 2: (-1.0, 0.0)}[r]
+
+    m, _, info = refine_deciding(margins, 1e-3, 0.0, None, resolve, limit=5)
+    # row 0 re-solves to 1.0, row 1 then decides and stays violated once re-solved
+    assert seen == [0, 1] and m[0] == 1.0 and m[1] == -2.5
+    assert info["refined"] == 2 and info["changed_class"] == 1
+    seen.clear()
+    _, _, info = refine_deciding(margins, 1e-3, 0.0, None,
+                                 lambda r: (seen.append(r), (1.0, 0.0))[1], limit=2)
+    assert seen == [0, 1] and info["unrefined_deciding"] is True  # row 2 left as solved
+
+
+def _state_fixture():
+    """A member-follower trace and one solved follower row of (30) to push out of its cone."""
+    trace, scenario = run("formation_bound-member.toml")
+    ok = solved(trace)
+    followers = [int(i) for i in trace.agent_ids
+                 if trace.law[trace.index(int(i))] != "leader"
+                 and trace.data[f"z_hat_form@{int(i)}"].shape[1]]
+    i = followers[0]
+    a = trace.index(i)
+    k = int(np.flatnonzero(ok[:, a] & (trace.compat["nu"][:, a, 0] > 1e-3))[1])
+    return trace, scenario, i, a, k
+
+
+def _pushed_out(trace, a, k, excess):
+    """The recorded plan at (k, a) moved so that its (30) row l = 1 is violated by ``excess``."""
+    zp = trace.z_plan.copy()
+    dev = zp[k, a, 1] - trace.z_assumed[k, a, 1]
+    n = np.linalg.norm(dev)
+    unit = dev / n if n > 0 else np.eye(6)[0]
+    zp[k, a, 1] = trace.z_assumed[k, a, 1] + unit * (trace.compat["nu"][k, a, 0] + excess)
+    return dataclasses.replace(trace, z_plan=zp)
+
+
+def test_a_floor_violation_of_a_sloppy_plan_is_refined_away_and_not_certified():
+    """A plan 2e-5 outside (30) (twice the floor, a solver's residual): violated unrefined,
+    not once the row is re-solved tightly, and never certified on the sloppy plan."""
+    trace, scenario, i, a, k = _state_fixture()
+    sloppy = _pushed_out(trace, a, k, 2e-5)
+    plain = state_compatibility(sloppy, scenario, [i], "group x")
+    assert plain.verdict == "violated" and plain.where["k"] == k
+    ref = Refiner(sloppy, scenario)
+    refined = state_compatibility(sloppy, scenario, [i], "group x", ref)
+    assert refined.verdict != "violated", refined
+    assert refined.extra["refined"] >= 1
+    row = refined.extra["refined_rows"][0]
+    assert (row["k"], row["agent"], row["before"]) == (k, i, "violated")
+    assert row["after"] != "violated" and row["tight_margin"] > -1e-6
+    # certifying the unrefined verdict looks at the tight plan, which is not violated
+    r = certify_result(plain, sloppy, scenario, ref)
+    assert r.certified is False, r.certified_by
+
+
+def test_a_violation_the_tight_plan_keeps_stays_violated():
+    """The checker can fail: a law that records a smaller nu than it solved with."""
+    trace, scenario, i, a, k = _state_fixture()
+    compat = {key: v.copy() for key, v in trace.compat.items()}
+    compat["nu"][k, a, 0] *= 0.5
+    nu_full = trace.compat["nu"][k, a, 0]
+    dev = np.linalg.norm(trace.z_plan[k, a, 1:int(trace.horizon[a])]
+                         - trace.z_assumed[k, a, 1:int(trace.horizon[a])], axis=-1)
+    assert dev.max() > 0.5 * nu_full + 1e-4  # the plan uses more than the recorded radius
+    bad = dataclasses.replace(trace, compat=compat)
+    refined = state_compatibility(bad, scenario, [i], "group x", Refiner(bad, scenario))
+    assert refined.verdict == "violated" and refined.where["k"] == k
+    assert refined.extra["refined_rows"][0]["after"] == "violated"
+
+
+@pytest.mark.slow
+def test_paper_4_2_group_state_compatibility_is_not_a_certified_violation():
+    """The full paper-4.2-group run: group 1's (32) row at k = 50 was violated* at -1.557e-5
+    (the default solve's residual); its tight re-solve is -3.2e-8."""
+    from gfc_verify.scenario.presets import load_preset
+
+    scenario = load_preset("paper-4.2-group")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(scenario)
+    results = check_all(trace, scenario, refine=True)
+    for r in results:
+        if r.claim == "state_compatibility":
+            assert not (r.verdict == "violated" and r.certified), (r.scope, r.worst_margin)
+    g1 = next(r for r in results if r.claim == "state_compatibility" and r.scope == "group 1")
+    row = next(x for x in g1.extra["refined_rows"] if (x["k"], x["agent"]) == (50, 4))
+    assert row["margin"] < -1e-5 < row["tight_margin"]

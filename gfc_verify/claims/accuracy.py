@@ -8,19 +8,23 @@ solver itself reports; :func:`gfc_verify.claims.verdict.summarise` decides
 tolerances of :mod:`gfc_verify.tolerances` are floors of ``e``
 (derivations in ``proofs/certification.md``, "Error bounds per row"):
 
-* **J_i*(k)** (:func:`cost_bounds`): Clarabel's duality gap at termination,
-  |primal - dual objective|, recorded per solve in ``trace.solve_gap``
-  (for a trace without it, the gap its stopping rule guaranteed,
-  ``tol_gap_abs + tol_gap_rel |J|``), plus float rounding.
+* **J_i*(k)** (:func:`cost_bounds`): ``e = s'z + |z'r|`` of the solve's
+  returned slack s, dual z and primal residual r
+  (:mod:`gfc_verify.problems.kkt`), recorded per solve in
+  ``trace.solve_cost_error``, plus float rounding.  Clarabel's reported gap
+  |primal - dual objective| is not a bound when r != 0 (a trace without the
+  record falls back to it).
 * **eta_i*(k)** (:func:`eta_bounds`): J is quadratic in u with form M
-  (:func:`input_form`), so by first-order optimality a feasible plan u^ with
-  J(u^) - J* <= gap has d = u^ - u* in the ellipsoid d'Md <= gap; eta is
-  quadratic in u with gradient g and form Q (:func:`eta_form`), so
-  ``|eta(u*) - eta(u^)| <= sqrt(gap g'M^-1 g) + gap lambda_max(M^-1/2 Q M^-1/2)``.
+  (:func:`input_form`); the returned plan u^ has d = u^ - u* in the
+  ellipsoid d'Md <= e (convexity and complementarity, ``problems.kkt``);
+  eta is quadratic in u with gradient g and form Q (:func:`eta_form`), so
+  ``|eta(u*) - eta(u^)| <= sqrt(e g'M^-1 g) + e lambda_max(M^-1/2 Q M^-1/2)``.
 * **(26)/(41)** margins: the sum of the bounds of every J and eta in them.
-* **constraint rows** (:func:`plan_residuals`): the primal residual
-  ||A x + s - b||_inf of the solve of the plan the row is evaluated on (the
-  candidate inherits its plan's), in the rows' units, plus float rounding.
+* **constraint rows** (:func:`plan_residuals`, :func:`row_residual_factor`):
+  the primal residual ||A x + s - b||_inf of the solve of the plan the row
+  is evaluated on (the candidate inherits its plan's), in the rows' units,
+  times the row's factor (a cone of dimension d through its epigraph:
+  2 + sqrt d), plus float rounding.
 * **realised distances**: float rounding of the recorded positions only.
 
 These bounds take the solver's report at its word; the rigorous brackets of
@@ -51,6 +55,7 @@ __all__ = [
     "eta_gradient",
     "eta_bounds",
     "plan_residuals",
+    "row_residual_factor",
     "rounding",
     "Laws",
 ]
@@ -283,6 +288,35 @@ def eta_bounds(trace: Trace, scenario: Scenario, ids, laws: Laws | None = None) 
             out[k, c] = laws.eta_error(k, int(i), trace.plan(k, int(i))[0], gaps[k, a])
         laws.eta_bound_cache[int(i)] = out[:, c].copy()
     return out
+
+
+#: Vector dimension d of each family's rows and whether CVXPY writes it through an
+#: epigraph variable: ``cp.norm(w) <= r`` becomes ``(t, w) in SOC`` and ``t <= r``;
+#: ``cp.abs(x) <= b`` becomes ``t >= x``, ``t >= -x`` and ``t <= b``.
+_ROW_SHAPE: dict[str, tuple[int, bool]] = {
+    "(22.a)": (1, False), "(22.b)": (1, False),
+    "(22.c)": (1, True), "(22.d)": (1, True),
+    "(22.e)": (3, True), "(14.a)": (3, True), "(15.a)": (3, True), "(11)": (3, True),
+    "(30)": (6, True), "(31)": (6, True), "(32)": (6, True),
+}
+
+
+def row_residual_factor(label: str) -> float:
+    """How many times the primal residual ||A x + s - b||_inf a row of ``label`` can be violated by.
+
+    With the slack s in its cone, the row's own value is ``s - r`` over its
+    conic rows.  A half-plane ``a'x >= b`` is one nonnegative row: factor 1.
+    A box ``|x| <= b`` through its epigraph t: ``|x| <= t + r_1 <= b + r_1 +
+    r_2``: factor 2.  A cone ``||w|| <= r`` through its epigraph t: the SOC
+    rows give ``||w|| <= ||s_1..d|| + ||r_1..d|| <= s_0 + sqrt(d) ||r||_inf
+    = t + r_0 + sqrt(d) ||r||_inf`` and ``t <= r + r_t``: factor
+    ``2 + sqrt(d)`` (d = 3 for positions, 6 for the states of (30)-(32)).
+    Families not listed are half-planes.
+    """
+    d, epigraph = _ROW_SHAPE.get(label, (1, False))
+    if d == 1:
+        return 2.0 if epigraph else 1.0
+    return 2.0 + math.sqrt(d)
 
 
 def plan_residuals(trace: Trace, ids) -> np.ndarray:

@@ -43,17 +43,25 @@ from gfc_verify.tolerances import GEOMETRY_ATOL, REFINE_MAX_ROWS, TIGHT_SOLVER_S
 from gfc_verify.trace import Trace
 from gfc_verify.variants import get_variant
 
-__all__ = ["TightRow", "Refiner", "refine_rows", "scope_ids", "certify_result"]
+__all__ = ["TightRow", "Refiner", "refine_rows", "refine_deciding", "scope_ids",
+           "certify_result"]
 
 
 @dataclass(frozen=True)
 class TightRow:
-    """One agent-step re-solved at tight tolerances: J*, eta at the tight plan, and their bounds."""
+    """One agent-step re-solved at tight tolerances: J*, eta at the tight plan, and their bounds.
+
+    ``u``, ``z`` are the tight plan and ``residual`` its primal residual
+    (for constraint rows re-evaluated on it).
+    """
 
     cost: float
     cost_bound: float
     eta: float
     eta_bound: float
+    u: np.ndarray = dataclasses.field(default=None, repr=False)
+    z: np.ndarray = dataclasses.field(default=None, repr=False)
+    residual: float = math.nan
 
 
 class Refiner:
@@ -101,9 +109,24 @@ class Refiner:
                 value = float(problem.cost.value)
                 eta = float(self.laws.eta_of_u(k, i)(u))
                 row = TightRow(value, gap + float(rounding(value)), eta,
-                               self.laws.eta_error(k, i, u, gap))
+                               self.laws.eta_error(k, i, u, gap), u, problem.z.value.copy(),
+                               comp.last_residual)
             self._tight[key] = row
         return self._tight[key]
+
+    def tight_state(self, k: int, i: int, model, W: int):
+        """(30)-(32) margins of the tight plan of (k, i) (each (1, rows)) and its residual."""
+        from gfc_verify.claims.theorem2 import state_margins
+
+        t = self.tight(k, i)
+        if t is None or t.z is None:
+            return None
+        a = self.trace.index(int(i))
+        N = int(self.trace.horizon[a])
+        dev = (t.z[: N + 1] - self.trace.z_assumed[k, a, : N + 1])[None]
+        m = state_margins(model.G, model.H, W, dev, self.trace.compat["nu"][k : k + 1, a],
+                          self.trace.compat["nu_ray"][k : k + 1, a])
+        return m, float(t.residual)
 
     def bracket(self, k: int, i: int) -> tuple[certify.Interval, certify.Interval]:
         """Rigorous intervals of J_i*(k) and of eta_i(k) at the exact optimum."""
@@ -195,6 +218,56 @@ def refine_rows(
                              "before": before, "after": after})
         flat[r], b_flat[r] = m_new, e_new
     return m, b_in, info
+
+
+def refine_deciding(
+    margins: np.ndarray, tol, bound, premise, resolve, limit: int = REFINE_MAX_ROWS,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Re-solve the deciding row, and again while a violated deciding row is not yet re-solved.
+
+    For constraint claims: a row's margin is a function of one plan, and a
+    violation as large as a few residuals is the solver's, not the law's.
+    The deciding (smallest-margin) row is re-evaluated on a tight re-solve
+    (``resolve(row) -> (margin, bound)`` or None); if another row then
+    decides and is violated at its bound, it is re-solved too, up to
+    ``limit`` rows.  Arguments and
+    results as :func:`refine_rows`; ``info["unrefined_deciding"]`` is True
+    when the limit left the deciding row as solved by default.
+    """
+    m = np.array(margins, dtype=float).reshape(-1)
+    b = np.array(np.broadcast_to(np.asarray(bound, dtype=float), m.shape), dtype=float)
+    tol_flat = np.broadcast_to(np.asarray(tol, dtype=float), m.shape).reshape(-1)
+    ok = (np.ones(m.size, bool) if premise is None
+          else np.broadcast_to(np.asarray(premise, bool), m.shape).reshape(-1))
+    ok = ok & np.isfinite(tol_flat)
+    info = {"refined": 0, "changed_class": 0, "refine_failed": 0, "rows": [],
+            "unrefined_deciding": False}
+    done: set[int] = set()
+    while ok.any():
+        m_eff = np.where(np.isnan(m) | ~ok, np.inf, m)
+        r = int(np.argmin(m_eff))
+        eff = max(tol_flat[r], b[r]) if math.isfinite(b[r]) else tol_flat[r]
+        if r in done or (done and classify(m[r], eff) != "violated"):
+            break
+        if len(done) >= limit:
+            info["unrefined_deciding"] = True
+            break
+        done.add(r)
+        new = resolve(r)
+        if new is None:
+            info["refine_failed"] += 1
+            continue
+        m_new, e_new = new
+        e_eff = max(tol_flat[r], e_new) if math.isfinite(e_new) else tol_flat[r]
+        before, after = classify(m[r], eff), classify(m_new, e_eff)
+        info["refined"] += 1
+        info["changed_class"] += int(before != after)
+        info["rows"].append({"row": r, "margin": float(m[r]), "bound": float(eff),
+                             "tight_margin": float(m_new), "tight_bound": float(e_eff),
+                             "before": before, "after": after})
+        m[r], b[r] = m_new, e_new
+    shape = np.shape(margins)
+    return m.reshape(shape), b.reshape(shape), info
 
 
 def scope_ids(trace: Trace, scope: str) -> np.ndarray:
@@ -317,13 +390,25 @@ def _cert_obstacle(res, trace, scenario, ref):
 
 
 def _cert_state(res, trace, scenario, ref):
+    """The deciding row's plan as re-solved tightly, checked exactly (never the default plan).
+
+    state_compatibility re-solves its deciding row before it decides
+    (:func:`refine_deciding`), so the violation to certify is the tight
+    plan's; a deciding row the refinement limit left unrefined is not
+    certified.
+    """
     w = res.where
     k, i = w["k"], w["agent"]
-    rc = exact_checks.row_check(ref._problem(k, i), *trace.plan(k, i))
+    t = ref._tight.get((int(k), int(i)))
+    if t is None or t.z is None:
+        return False, (f"not certified: the deciding row (k={k}, agent={i}) was not re-solved "
+                       "tightly, so its violation may be the default solve's residual")
+    rc = exact_checks.row_check(ref._problem(k, i), t.u, t.z)
     sign = rc.sign.get(w["label"])
     if sign is None or w["row"] >= sign.size:
         return None, f"no exact row model for {w['label']}"
-    return bool(sign[w["row"]] < 0), f"exact rational cone check of {w['label']} (squares)"
+    return bool(sign[w["row"]] < 0), (f"exact rational cone check of {w['label']} (squares) "
+                                      "on the tight re-solve's plan")
 
 
 def _formation_sides(trace, scenario, k, i):

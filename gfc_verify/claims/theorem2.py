@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
+from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding, row_residual_factor
 from gfc_verify.claims.chain import (
     CHAIN_CLAIMS,
     GroupChain,
@@ -39,7 +39,7 @@ from gfc_verify.claims.chain import (
 )
 from gfc_verify.claims.convergence import convergence, target_states
 from gfc_verify.claims.premises import PREMISES, solved
-from gfc_verify.claims.refine import Refiner, certify_result
+from gfc_verify.claims.refine import Refiner, certify_result, refine_deciding
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -85,10 +85,31 @@ FOLLOWER_CLAIMS = (
 )
 
 
-def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+def state_margins(G, H, W: int, dev: np.ndarray, nu: np.ndarray,
+                  nu_ray: np.ndarray) -> dict[str, np.ndarray]:
+    """Margins ``nu - ||.||`` of (30), (31), (32) for plan deviations ``dev = z* - hat z``.
+
+    ``dev`` (K, N+1, 6), ``nu`` (K, 2), ``nu_ray`` (K, W); returns (K, rows) arrays.
+    """
+    N = dev.shape[1] - 1
+    ext = hold_extension(G, H, dev[:, N], W)  # linear: M_t (z* - hat z)
+    return {"(30)": nu[:, [0]] - np.linalg.norm(dev[:, :N], axis=-1),
+            "(31)": (nu[:, 1] - np.linalg.norm(dev[:, N], axis=-1))[:, None],
+            "(32)": nu_ray - np.linalg.norm(ext, axis=-1)}
+
+
+def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str,
+                        refiner: Refiner | None = None) -> ClaimResult:
     """(30)-(32) on the optimal plans: ||z* - hat z|| <= nu, (horizon and VO extension).
 
-    Families left out with ``controller.drop`` are not checked.
+    Families left out with ``controller.drop`` are not checked.  Each row's
+    bound is its plan's primal residual times ``2 + sqrt 6`` (a 6-dimensional
+    cone through its epigraph, :func:`~gfc_verify.claims.accuracy.row_residual_factor`).
+    With ``refiner``, the deciding row is re-solved tightly and re-evaluated
+    on the tight plan, repeatedly while the deciding row is one not yet
+    re-solved (:func:`~gfc_verify.claims.refine.refine_deciding`): a
+    violation decided at the tolerance floor by a solver's residual is not
+    reported as the law's.
     """
     model = build_model(scenario)
     W = scenario.controller.vo_steps
@@ -101,24 +122,43 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
         if not trace.data[f"z_hat_form@{i}"].shape[1]:
             continue
         dev = trace.z_plan[:, a, : N + 1] - trace.z_assumed[:, a, : N + 1]  # (K, N+1, 6)
-        nu = trace.compat["nu"][:, a]  # (K, 2)
-        m30 = nu[:, [0]] - np.linalg.norm(dev[:, :N], axis=-1)
-        m31 = nu[:, 1] - np.linalg.norm(dev[:, N], axis=-1)
-        ext = hold_extension(model.G, model.H, dev[:, N], W)  # linear: M_t (z* - hat z)
-        m32 = trace.compat["nu_ray"][:, a] - np.linalg.norm(ext, axis=-1)
-        for label, m in (("(30)", m30), ("(31)", m31[:, None]), ("(32)", m32)):
+        margins = state_margins(model.G, model.H, W, dev, trace.compat["nu"][:, a],
+                                trace.compat["nu_ray"][:, a])
+        for label, m in margins.items():
             if label in scenario.controller.drop:
                 continue  # left out of the problem (--drop): nothing to check
+            factor = row_residual_factor(label)
             for k, col in np.argwhere(np.ones(m.shape, dtype=bool)):
                 rows.append(m[k, col])
-                bound.append(residual[k, a])
+                bound.append(factor * residual[k, a])
                 premise.append(ok[k, a])
                 where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
+    margin = np.array(rows)
+    bound = np.array(bound) + rounding(margin) if rows else None
+    extra = None
+    if refiner is not None and rows:
+        prem = np.array(premise, dtype=bool)
+
+        def resolve(r: int):
+            w = where[r]
+            t = refiner.tight_state(int(w["k"]), int(w["agent"]), model, W)
+            if t is None:
+                return None
+            m, res = t
+            return (float(m[w["label"]][0, w["row"]]),
+                    row_residual_factor(w["label"]) * res + float(rounding(m[w["label"]][0,
+                                                                               w["row"]])))
+
+        margin, bound, info = refine_deciding(margin, GEOMETRY_ATOL, bound, prem, resolve,
+                                              refiner.limit)
+        extra = {"refined": info["refined"], "changed_class": info["changed_class"],
+                 "refine_failed": info["refine_failed"],
+                 "refined_rows": [{**where[r.pop("row")], **r} for r in info["rows"]]}
     return summarise(
-        "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
+        "state_compatibility", scope, margin, GEOMETRY_ATOL, where,
         note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
         premise=np.array(premise, dtype=bool), premise_text=PREMISES["state_compatibility"],
-        error_bound=np.array(bound) + rounding(np.array(rows)) if rows else None,
+        error_bound=bound, extra=extra,
     )
 
 
@@ -326,7 +366,7 @@ def check_group(
         eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
         lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", **cost),
         lyapunov_decrease(trace, agent_ids=ids, scope=scope, **cost),
-        state_compatibility(trace, scenario, ids, scope),
+        state_compatibility(trace, scenario, ids, scope, refiner),
         summed,
         per_agent,
         *links,
