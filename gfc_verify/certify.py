@@ -39,7 +39,9 @@ from fractions import Fraction
 
 import cvxpy as cp
 import numpy as np
+from flint import arb, arb_mat
 
+from gfc_verify.intervals import arb_matrix, arb_of, arb_vector, float_bounds, nonneg_sqrt
 from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
@@ -57,6 +59,8 @@ __all__ = [
     "cost_interval",
     "strong_convexity",
     "eta_function",
+    "eta_function_arb",
+    "input_form_arb",
     "eta_interval",
     "lyapunov_interval",
     "verdict_of",
@@ -752,55 +756,147 @@ def eta_function(law, data, u_r_N: np.ndarray):
     return eta
 
 
-def eta_interval(eta_of_u, br: Bracket, rho: float, safety: float = 1e-6) -> Interval:
-    """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve.
+def eta_function_arb(law, data, u_r_N: np.ndarray):
+    """:func:`eta_function` in ball arithmetic: ``u (3N arbs, flat) -> eta`` as an arb.
+
+    The same formula, eq. (21) with (17) for leaders, (35) for followers
+    (``law`` with a ``formation``): ``T(dz(N), v(N) - u_r(k+N)) - L(k|k)`` with
+    T of :func:`~gfc_verify.problems.p1_terminal_leader.terminal_value_closed_form`
+    (the law's terminal weights: alpha + kappa for followers) and L the stage
+    part, every float datum taken exactly.  ``law`` needs ``model`` (G, H),
+    ``terminal`` (G, H, P, alpha, rho) and ``c`` (alpha, rho; beta, gamma for
+    followers).
+    """
+    t, c = law.terminal, law.c
+    G, H = arb_matrix(law.model.G), arb_matrix(law.model.H)
+    tG, tH, tP = arb_matrix(t.G), arb_matrix(t.H), arb_matrix(t.P)
+    t_alpha, t_rho = arb_of(t.alpha), arb_of(t.rho)
+    z0 = arb_matrix(np.reshape(data.z0, (6, 1)))
+    zref_N = arb_vector(data.z_ref[-1])
+    dz0 = [a - b for a, b in zip(arb_vector(data.z0), arb_vector(data.z_ref[0]), strict=True)]
+    uref0 = arb_vector(data.u_ref[0])
+    urN = arb_vector(u_r_N)
+    alpha, rho = arb_of(c.alpha), arb_of(c.rho)
+    follower = getattr(law, "formation", None)
+    if follower:
+        beta, gamma = arb_of(c.beta), arb_of(c.gamma)
+        d_z = np.concatenate([data.d_form, np.zeros((len(follower), 3))], axis=1)
+        zij = [[arb_of(data.z0[e]) - arb_of(data.z_hat_form[j, 0, e]) - arb_of(d_z[j, e])
+                for e in range(6)] for j in range(len(follower))]
+        fixed = (1 - gamma) * alpha * _sq(dz0) + beta * sum((_sq(v) for v in zij), arb(0))
+    else:
+        fixed = alpha * _sq(dz0)
+
+    def eta(u: list) -> arb:
+        N = len(u) // 3
+        z = z0
+        for l in range(N):
+            z = G * z + H * arb_mat([[u[3 * l + a]] for a in range(3)])
+        zN = [z[e, 0] for e in range(6)]
+        dz = [a - b for a, b in zip(zN, zref_N, strict=True)]
+        w = [zN[3 + a] - urN[a] for a in range(3)]
+        nxt = tG * arb_mat([[v] for v in dz]) + tH * arb_mat([[v] for v in w])
+        dzc = arb_mat([[v] for v in dz])
+        T = (t_alpha * _sq(dz) + t_rho * _sq(w) + (nxt.transpose() * tP * nxt)[0, 0]
+             - (dzc.transpose() * tP * dzc)[0, 0])
+        du0 = [u[a] - uref0[a] for a in range(3)]
+        return T - (fixed + rho * _sq(du0))
+
+    return eta
+
+
+def _sq(v) -> arb:
+    return sum((x * x for x in v), arb(0))
+
+
+def input_form_arb(G, H, N: int, w_stage: float, P, rho: float) -> arb_mat:
+    """J's quadratic form M in u, ``rho I + Phi' W Phi`` (``claims.accuracy.input_form``), as arbs.
+
+    Phi is the input-to-state map of (22.b) (rows z(0..N)), W the weights:
+    ``w_stage`` on z(l), l < N, and P on z(N).
+    """
+    Ga, Ha = arb_matrix(G), arb_matrix(H)
+    Wa, Pa = arb_of(w_stage), arb_matrix(P)
+    # blocks[l][m] = d z(l) / d u(m) = G^(l-1-m) H for m < l
+    powers = [arb_mat(6, 6)]
+    for r in range(6):
+        powers[0][r, r] = 1
+    for _ in range(N):
+        powers.append(Ga * powers[-1])
+    n = 3 * N
+    M = arb_mat(n, n)
+    for a in range(n):
+        M[a, a] = arb_of(rho)
+    for l in range(1, N + 1):
+        weight = Pa if l == N else None
+        row = arb_mat(6, n)
+        for m in range(l):
+            block = powers[l - 1 - m] * Ha
+            for r in range(6):
+                for q in range(3):
+                    row[r, 3 * m + q] = block[r, q]
+        M += row.transpose() * (weight * row if weight is not None else Wa * row)
+    return M
+
+
+def eta_interval(eta_of_u, M: arb_mat, br: Bracket) -> Interval:
+    """eta (21)/(35) at the exact optimal plan u*, from the bracket of its solve, rigorously.
 
     Parameters
     ----------
     eta_of_u : callable
-        ``u (N, 3) -> eta`` for the plan rolled out from z(k); eta is a
-        quadratic function of u (eq. (21) with (17), or (35)).
+        ``u (3N arbs, flat) -> eta`` in ball arithmetic (:func:`eta_function_arb`);
+        eta is a quadratic function of u.
+    M : flint.arb_mat
+        J's quadratic form in u (:func:`input_form_arb`): for the optimum u*
+        and every feasible u, ``J(u) - J* >= (u - u*)' M (u - u*)``
+        (first-order optimality), so the certified point u_upper has
+        ``d = u_upper - u*`` in the ellipsoid ``d'Md <= upper - lower =: D``.
     br : Bracket
         The solve's bracket; needs a certified point (``u_upper``).
-    rho : float
-        A modulus with ``J(u) - J* >= rho ||u - u*||^2`` on the feasible set:
-        the input weight rho always qualifies (J contains rho ||u - u_ref||^2),
-        :func:`strong_convexity` gives a larger one.  Then
-        ``||u_upper - u*||^2 <= (upper - lower) / rho``.
-    safety : float
-        Relative inflation of the gradient and Hessian norms, which are
-        computed in floating point (central differences, exact for a
-        quadratic up to rounding).
 
     Returns
     -------
     Interval
-        Contains eta(u*); the whole line if ``rho <= 0`` or no point is certified.
+        Contains eta(u*); the whole line if no point is certified.
+
+    Notes
+    -----
+    With eta(u* ) = eta(u_up) - g'd + d'Qd (g, Q the gradient and form at
+    u_up), ``|g'd| <= sqrt(D g'M^-1 g)`` and ``|d'Qd| <= D ||M^-1/2 Q M^-1/2||_F``,
+    ``||S||_F^2 = tr((M^-1 Q)^2)``.  g and Q are exact differences of the
+    quadratic (central, unit steps) evaluated in arb; M^-1 through arb's
+    linear solve; every step is a ball containing the real number, so the
+    interval is rigorous for the data (no float safety factor).
     """
-    if br.u_upper is None or rho <= 0 or not math.isfinite(br.width):
+    if br.u_upper is None or not math.isfinite(br.width):
         return Interval(-math.inf, math.inf)
-    u0 = np.ravel(br.u_upper)
-    n = u0.size
-    radius = math.sqrt(max(br.width, 0.0) / rho) * (1 + safety)
+    u0 = arb_vector(br.u_upper)
+    n = len(u0)
+    D = arb_of(br.upper) - arb_of(br.lower)
+    if D < 0:
+        raise ArithmeticError("a bracket with upper < lower")
 
-    def f(x):
-        return float(eta_of_u(x.reshape(br.u_upper.shape)))
+    def f(steps: dict[int, int]) -> arb:
+        return eta_of_u([u0[a] + steps.get(a, 0) for a in range(n)])
 
-    f0, eye = f(u0), np.eye(n)
-    grad = np.array([(f(u0 + eye[i]) - f(u0 - eye[i])) / 2 for i in range(n)])
-    hess = np.empty((n, n))
-    for i in range(n):
-        for j in range(i, n):
-            hess[i, j] = hess[j, i] = (
-                f(u0 + eye[i] + eye[j]) - f(u0 + eye[i] - eye[j])
-                - f(u0 - eye[i] + eye[j]) + f(u0 - eye[i] - eye[j])
-            ) / 8  # = d^2 eta / du_i du_j / 2, the matrix of the quadratic form
-    scale = abs(f0) + float(np.abs(grad).sum()) + float(np.abs(hess).sum())
-    g_norm = float(np.linalg.norm(grad)) * (1 + safety) + safety * scale
-    q_norm = float(np.linalg.norm(hess, 2)) * (1 + safety) + safety * scale
-    # eta(u*) - eta(u_up) = g.d + d'Q d with ||d|| <= radius.
-    err = g_norm * radius + q_norm * radius**2 + safety * abs(f0)
-    return Interval(f0 - err, f0 + err)
+    f0 = f({})
+    g = [(f({a: 1}) - f({a: -1})) / 2 for a in range(n)]
+    Q = arb_mat(n, n)
+    for a in range(n):
+        for b in range(a, n):
+            if a == b:
+                q = (f({a: 2}) - 2 * f0 + f({a: -2})) / 8
+            else:
+                q = (f({a: 1, b: 1}) - f({a: 1, b: -1}) - f({a: -1, b: 1})
+                     + f({a: -1, b: -1})) / 8
+            Q[a, b] = Q[b, a] = q
+    gcol = arb_mat([[v] for v in g])
+    s1 = (gcol.transpose() * M.solve(gcol))[0, 0]
+    X = M.solve(Q)
+    fro2 = (X * X).trace()
+    err = nonneg_sqrt(D * s1) + D * nonneg_sqrt(fro2)
+    return Interval(float_bounds(f0 - err)[0], float_bounds(f0 + err)[1])
 
 
 def lyapunov_interval(

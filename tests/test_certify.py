@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from fractions import Fraction
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from gfc_verify import certify
@@ -20,6 +22,7 @@ from gfc_verify.certify import (
     tight_resolve,
     verdict_of,
 )
+from gfc_verify.intervals import arb_vector
 from gfc_verify.model import LinearModel
 from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
@@ -270,6 +273,65 @@ def _fr3(a):
 
 
 # ---------------------------------------------------------------- eta, (26)
+def _leader_law():
+    """What certify's eta needs of a law, for the bare Problem 2 of this module."""
+    return SimpleNamespace(model=MODEL, c=SimpleNamespace(alpha=ALPHA, rho=RHO),
+                           terminal=SimpleNamespace(G=MODEL.G, H=MODEL.H, P=P, alpha=ALPHA,
+                                                    rho=RHO))
+
+
+def _follower_law(n_form: int = 2, beta: float = 1.0, gamma: float = 0.9):
+    kappa = sum(2 * (beta + beta) for _ in range(n_form))  # Problem 3's alpha + kappa
+    return SimpleNamespace(model=MODEL, formation=list(range(n_form)),
+                           c=SimpleNamespace(alpha=ALPHA, rho=RHO, beta=beta, gamma=gamma),
+                           terminal=SimpleNamespace(G=MODEL.G, H=MODEL.H, P=P,
+                                                    alpha=ALPHA + kappa, rho=RHO))
+
+
+def _eta_float(law, data, u_r_N):
+    """eta (21)/(35) in floats, independently of certify (the formula of the paper)."""
+    def eta(u):
+        z = MODEL.rollout(data.z0, u)
+        dz = z - data.z_ref
+        du0 = u[0] - data.u_ref[0]
+        if getattr(law, "formation", None):
+            c = law.c
+            d_z = np.concatenate([data.d_form, np.zeros((len(law.formation), 3))], axis=1)
+            zij = data.z0[None] - data.z_hat_form[:, 0] - d_z
+            stage0 = ((1 - c.gamma) * c.alpha * dz[0] @ dz[0] + c.beta * np.sum(zij**2)
+                      + c.rho * du0 @ du0)
+        else:
+            stage0 = ALPHA * dz[0] @ dz[0] + RHO * du0 @ du0
+        t = law.terminal
+        return terminal_value_closed_form(MODEL.G, MODEL.H, P, t.alpha, RHO, dz[-1],
+                                          z[-1, 3:6] - u_r_N) - stage0
+    return eta
+
+
+def _eta_case(problem, law, data, n_form: int = 0):
+    problem.set_data(data)
+    u_r_N = np.zeros(3)
+    f_arb = certify.eta_function_arb(law, data, u_r_N)
+    M = certify.input_form_arb(MODEL.G, MODEL.H, N, ALPHA + 1.0 * n_form, P, RHO)
+    return _eta_float(law, data, u_r_N), f_arb, M
+
+
+def _check_eta_interval(problem, law, data, n_form: int = 0, in_property: bool = True):
+    eta, f_arb, M = _eta_case(problem, law, data, n_form)
+    br = bracket(problem)
+    if in_property:
+        assume(br.u_upper is not None)  # no certified point: no interval to test
+    assert br.u_upper is not None
+    iv = eta_interval(f_arb, M, br)
+    tight = tight_resolve(problem)
+    assert tight.status in SOLVED
+    # the ball version is the float formula
+    mid = f_arb(arb_vector(tight.u))
+    assert float(mid.mid()) == pytest.approx(eta(tight.u), rel=1e-9, abs=1e-9)
+    assert eta(tight.u) in iv, (iv, eta(tight.u))
+    return iv
+
+
 def test_eta_interval_contains_eta_at_the_tight_solution():
     prob = leader_problem()
     z0 = np.array([1.0, -2, 0.5, 2, -1, 0.5])
@@ -279,24 +341,37 @@ def test_eta_interval_contains_eta_at_the_tight_solution():
                       z_hat_nb=(z_hat + [0, 0, 4, 0, 0, 0])[None],
                       obs_centre=(z_hat[:, 0:2] + [3, 6])[None],
                       obs_velocity=z0[None, 3:5])
-    prob.set_data(data)
-    u_r_N = np.zeros(3)
-
-    def eta(u):
-        z = MODEL.rollout(z0, u)
-        dz = z - data.z_ref
-        stage0 = ALPHA * dz[0] @ dz[0] + RHO * (u[0] - data.u_ref[0]) @ (u[0] - data.u_ref[0])
-        return terminal_value_closed_form(MODEL.G, MODEL.H, P, ALPHA, RHO, dz[-1],
-                                          z[-1, 3:6] - u_r_N) - stage0
-
-    br = bracket(prob)
-    iv = eta_interval(eta, br, RHO)
-    tight = tight_resolve(prob)
-    assert eta(tight.u) in iv
-    # the bound scales with sqrt(bracket width / rho): a tighter solve narrows it
-    iv_tight = eta_interval(eta, bracket(prob, TIGHT_SOLVER_SETTINGS), RHO)
-    assert eta(tight.u) in iv_tight
+    iv = _check_eta_interval(prob, _leader_law(), data, in_property=False)
+    # the bound scales with sqrt(bracket width): a tighter solve narrows it
+    eta, f_arb, M = _eta_case(prob, _leader_law(), data)
+    iv_tight = eta_interval(f_arb, M, bracket(prob, TIGHT_SOLVER_SETTINGS))
+    assert eta(tight_resolve(prob).u) in iv_tight
     assert iv_tight.width < iv.width
+
+
+@settings(max_examples=15)
+@given(leader_data())
+def test_the_eta_interval_contains_the_tight_eta_problem_2(data):
+    _check_eta_interval(leader_problem(), _leader_law(), data)
+
+
+@settings(max_examples=10)
+@given(follower_data())
+def test_the_eta_interval_contains_the_tight_eta_problem_4(data):
+    _check_eta_interval(follower_problem(), _follower_law(), data, n_form=2)
+
+
+def test_the_eta_interval_fails_when_its_radius_is_cut():
+    """The interval can fail to contain: the same data with the bracket's width shrunk."""
+    prob = leader_problem()
+    data = _fixed_data()
+    eta, f_arb, M = _eta_case(prob, _leader_law(), data)
+    br = bracket(prob)
+    t = tight_resolve(prob)
+    # centred on a point off the optimum by 0.5 per input, with a zero width claimed
+    off = dataclasses.replace(br, u_upper=t.u + 0.5, lower=br.upper)
+    iv = eta_interval(f_arb, M, off)
+    assert eta(t.u) not in iv
 
 
 def test_eta_function_reproduces_the_recorded_eta():

@@ -83,6 +83,7 @@ class Refiner:
         self.limit = int(limit)
         self._tight: dict[tuple[int, int], TightRow | None] = {}
         self._brackets: dict[tuple[int, int], tuple] = {}
+        self._forms: dict[int, object] = {}
 
     def _problem(self, k: int, i: int):
         problem = self.laws.law(i).problem
@@ -137,14 +138,24 @@ class Refiner:
             if br.u_upper is None or not math.isfinite(br.width):
                 eta = certify.Interval(-math.inf, math.inf)
             else:
-                # |eta(u*) - eta(u_up)| over the ellipsoid d'Md <= upper - lower
-                # (accuracy.Laws.eta_error), with its float safety factor
-                c = float(self.laws.eta_of_u(k, i)(br.u_upper))
-                e = self.laws.eta_error(k, i, br.u_upper, br.width) * (1 + 1e-6)
-                eta = certify.Interval(math.nextafter(c - e, -math.inf),
-                                       math.nextafter(c + e, math.inf))
+                # eta(u*) over the ellipsoid d'Md <= upper - lower around the certified
+                # point, in ball arithmetic (certify.eta_interval)
+                law = self.laws.law(i)
+                f = certify.eta_function_arb(law, self.trace.problem_data(k, i),
+                                             self.laws.u_r_N(k, i))
+                eta = certify.eta_interval(f, self._form(int(i)), br)
             self._brackets[key] = (br.interval, eta)
         return self._brackets[key]
+
+    def _form(self, i: int):
+        """J's quadratic form in u of agent i's law, as arb balls (certify.input_form_arb)."""
+        if i not in self._forms:
+            law = self.laws.law(i)
+            p = law.problem
+            w_stage = p.alpha + getattr(p, "beta", 0.0) * getattr(p, "n_form", 0)
+            self._forms[i] = certify.input_form_arb(law.model.G, law.model.H, p.N, w_stage,
+                                                    p.P, p.rho)
+        return self._forms[i]
 
 
 def refine_rows(

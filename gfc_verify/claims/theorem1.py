@@ -35,6 +35,7 @@ from gfc_verify.claims.accuracy import (
     eta_bounds,
     plan_residuals,
     rounding,
+    row_residual_factor,
 )
 from gfc_verify.claims.convergence import convergence
 from gfc_verify.claims.premises import (
@@ -386,7 +387,8 @@ def position_compatibility(
     premise = np.concatenate([p11.reshape(-1), p12])
     # (11) and (12) are rows of the solved problems: each inherits its plans' primal residual
     res = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)  # (K, all agents)
-    b11 = np.broadcast_to(res[:, cols, None], m11.shape).reshape(-1)
+    # (11) is the cone (22.e)/(14.a) of dimension 3: 2 + sqrt 3 residuals (row_residual_factor)
+    b11 = row_residual_factor("(11)") * np.broadcast_to(res[:, cols, None], m11.shape).reshape(-1)
     b12 = [np.repeat(res[:, trace.index(i)] + res[:, trace.index(j)],
                      int(min(trace.horizon[trace.index(i)], trace.horizon[trace.index(j)])) + 1)
            for i, j in pairs]
