@@ -314,3 +314,20 @@ def test_both_readings_of_section_4_1_side_by_side():
         assert res["lyapunov_decrease"].verdict == "violated"
     assert first["formation_term_leader"].verdict == "holds"
     assert second["formation_term_leader"].verdict == "not_checked"
+
+
+def test_the_budget_ball_encloses_the_float_budget_and_is_narrow():
+    """(40)'s budget in arb (certify_link's upper bound) agrees with agent_chain's floats."""
+    from gfc_verify.claims.chain import budget_ball
+
+    trace, s = _case(GROUP)
+    n = 0
+    for i in FOLLOWERS:
+        ch = agent_chain(trace, s, i)
+        for j in ch.neighbours:
+            for k in range(0, trace.n_steps, 4):
+                b, f = budget_ball(trace, s, k, i, j), float(ch.budget[j][k])
+                assert abs(float(b.mid()) - f) <= 1e-12 * (1 + abs(f))
+                assert float(b.rad()) <= 1e-30 * (1 + abs(f))
+                n += 1
+    assert n >= 10

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
+from flint import arb
 
 from gfc_verify import certify
 from gfc_verify.claims.accuracy import Laws, cost_bounds, eta_bounds, rounding
@@ -53,6 +54,7 @@ from gfc_verify.claims.refine import Refiner
 from gfc_verify.claims.theorem1 import lyapunov_bound, lyapunov_decrease
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
 from gfc_verify.dmpc import build_model
+from gfc_verify.intervals import arb_of, nonneg_sqrt, upper_fraction
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, IDENTITY_RTOL
@@ -71,6 +73,7 @@ __all__ = [
     "exchange_identity",
     "chain_claims",
     "certify_link",
+    "budget_ball",
     "first_failing_links",
     "check_swarm",
 ]
@@ -624,9 +627,51 @@ def _exact_term(trace: Trace, scenario: Scenario, k: int, i: int, j: int) -> Fra
     return Fraction(scenario.controller.beta) * total
 
 
-#: Relative bound on the float error of a (40) budget (a few dozen operations,
-#: square roots included, each within 2^-53): far above the true error.
-_BUDGET_RTOL = 1e-10
+def budget_ball(trace: Trace, scenario: Scenario, k: int, i: int, j: int) -> arb:
+    """Neighbour j's share of (40)'s right side for follower i at step k, as an arb ball.
+
+    ``(N-1)[(beta_i + 2 beta_j) nu_i^2 + 2 beta_j phi_ij nu_i]`` with nu_i the
+    positive root of ``a nu^2 + b nu = S/(N-1)`` (cancellation-free form, E13)
+    and phi_ij = max_l ||hat z_i - hat z_j - d_ij|| (l = 1..N-1), computed
+    from the same floats as :func:`agent_chain` (realised state, rebuilt
+    reference and assumed plans), each taken exactly, in ball arithmetic:
+    the square roots and the division enclosed, no float safety factor.
+    """
+    form = scenario.topology.formation_neighbours(int(i))
+    c = scenario.controller
+    model = build_model(scenario)
+    a = trace.index(int(i))
+    N = int(trace.horizon[a])
+    zr, _ = reference_window(trace, scenario, int(i), N)
+    dz0 = [arb_of(p) - arb_of(q) for p, q in zip(trace.z[k, a], zr[k, 0], strict=True)]
+    beta = arb_of(c.beta)
+    S = arb_of(c.gamma) * arb_of(c.alpha) * sum((x * x for x in dz0), arb(0))
+    hat_i = assumed_plans(trace, model.G, model.H, a, N)[k]
+    phi = {}
+    for q in form:
+        hat_q = assumed_plans(trace, model.G, model.H, trace.index(q), N)[k]
+        d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(q),
+                            np.zeros(3)])
+        norms = [nonneg_sqrt(sum(((arb_of(x) - arb_of(y) - arb_of(e)) ** 2
+                                  for x, y, e in zip(hat_i[l], hat_q[l], d, strict=True)),
+                                 arb(0)))
+                 for l in range(1, N)]
+        phi[q] = _ball_max(norms) if norms else arb(0)
+    A = sum((beta + 2 * beta for _ in form), arb(0))
+    B = sum((2 * beta * phi[q] for q in form), arb(0))
+    cq = S / max(N - 1, 1)
+    if cq == 0:
+        nu = arb(0)
+    else:
+        nu = 2 * cq / (B + nonneg_sqrt(B * B + 4 * A * cq))
+    return (N - 1) * ((beta + 2 * beta) * nu * nu + 2 * beta * phi[j] * nu)
+
+
+def _ball_max(balls: list) -> arb:
+    """A ball containing the maximum of the reals the balls contain."""
+    lo = max((b.lower() for b in balls), key=float)
+    hi = max((b.upper() for b in balls), key=float)
+    return lo.union(hi)
 
 
 def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> ClaimResult:
@@ -634,8 +679,8 @@ def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> Claim
 
     (33): both sides in rational arithmetic on the recorded plans and the
     rebuilt reference.  (40) terms: the neighbour's term in rational
-    arithmetic; the budget (square roots) bounded above by its float value
-    times 1 + 1e-10.  (38): the recorded floats differ exactly.  (39) mixes
+    arithmetic; the budget (square roots) bounded above by arb ball
+    arithmetic (:func:`budget_ball`).  (38): the recorded floats differ exactly.  (39) mixes
     solver costs with plan quantities and is not certified here; its
     deficit at the deciding row is (33)'s when (33) fails there.
     """
@@ -655,13 +700,12 @@ def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> Claim
             f"exact rational evaluation of both sides of (33): margin {float(margin):.6g}"))
     if result.claim.startswith("formation_term_"):
         k, i, j = int(w["k"]), int(w["agent"]), int(w["neighbour"])
-        ch = agent_chain(trace, scenario, i)
-        budget = float(ch.budget[j][k]) * (1 + _BUDGET_RTOL) + 1e-300
+        budget = upper_fraction(budget_ball(trace, scenario, k, i, j))
         term = _exact_term(trace, scenario, k, i, j)
-        return dataclasses.replace(result, certified=bool(term > Fraction(budget)),
+        return dataclasses.replace(result, certified=bool(term > budget),
                                    certified_by="exact rational evaluation of the neighbour's "
                                    f"term ({float(term):.6g}) against the budget bounded above "
-                                   f"({budget:.6g})")
+                                   f"in ball arithmetic ({float(budget):.6g})")
     return dataclasses.replace(result, certified=None, certified_by=(
         "not certified: (39) mixes solver costs J* and plan quantities; where (33) fails at "
         "the same row, its certificate covers the deficit"))
