@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gfc_verify.certify import tight_resolve
 from gfc_verify.claims.accuracy import (
@@ -25,12 +27,16 @@ from gfc_verify.claims.accuracy import (
     eta_form,
     input_form,
     plan_residuals,
+    rounding,
     solve_gaps,
 )
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.verdict import summarise
 from gfc_verify.dmpc import simulate
+from gfc_verify.problems.compiled import compiled
+from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario import load_scenario
+from gfc_verify.scenario.presets import resolve_scenario
 from gfc_verify.tolerances import SOLVER_SETTINGS, TIGHT_SOLVER_SETTINGS, tight_solves
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
@@ -121,6 +127,116 @@ def test_the_tight_resolve_lies_within_the_default_bounds(name):
         assert abs(eta_t - trace.eta[k, a]) <= eb[k, a] + laws.eta_error(int(k), i, t.u, own)
         n += 1
     assert n >= 10
+
+
+# ------------------------------------------ containment on random instances, per problem
+def _random_run(name: str, seed: int, terminal_eta: str = "closed_form"):
+    """The pinned scenario with every initial state and the reference moved at random."""
+    base = load_scenario(COUNTEREXAMPLES / name)
+    rng = np.random.default_rng(seed)
+    overrides = [f'controller.terminal_eta="{terminal_eta}"']
+    for q, agent in enumerate(base.agents):
+        z0 = np.asarray(agent.z0, float) + np.concatenate([rng.uniform(-1.5, 1.5, 3),
+                                                             rng.uniform(-2.0, 2.0, 3)])
+        overrides.append(f"agents[{q}].z0=[{', '.join(repr(float(v)) for v in z0)}]")
+    scenario = resolve_scenario(COUNTEREXAMPLES / name, overrides)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate(scenario), scenario
+
+
+def _outside(trace, scenario, kind: str) -> tuple[int, list]:
+    """(rows checked, rows whose tight re-solve lies outside the recorded bounds).
+
+    For every solved agent-step of law ``kind``: J* and eta re-solved tightly
+    (compiled path, fresh Clarabel) must lie within the recorded value +- the
+    default bound, plus the tight solve's own bound (J* is known to that).
+    """
+    laws = Laws(trace, scenario)
+    ids = trace.agent_ids
+    eb, cb = eta_bounds(trace, scenario, ids, laws), cost_bounds(trace)
+    n, bad = 0, []
+    for k, a in np.argwhere(solved(trace)):
+        if trace.law[a] != kind:
+            continue
+        i = int(ids[a])
+        problem = laws.law(i).problem
+        problem.set_data(trace.problem_data(int(k), i))
+        comp = compiled(problem.problem)
+        status = comp.solve(warm_start=False, settings=TIGHT_SOLVER_SETTINGS)
+        if status not in SOLVED:  # refinement counts it as failed: nothing to compare
+            continue
+        J_t, u_t, e_t = float(problem.problem.value), problem.u.value.copy(), comp.last_cost_error
+        eta_t = laws.eta_of_u(int(k), i)(u_t)
+        dJ = abs(J_t - trace.cost[k, a]) - (cb[k, a] + e_t + float(rounding(J_t)))
+        de = abs(eta_t - trace.eta[k, a]) - (eb[k, a] + laws.eta_error(int(k), i, u_t, e_t))
+        if dJ > 0 or de > 0:
+            bad.append((int(k), i, dJ, de))
+        n += 1
+    return n, bad
+
+
+@settings(max_examples=5)
+@given(st.integers(0, 2**20))
+def test_problem_2_tight_resolve_lies_within_the_bounds(seed):
+    """Leaders (Problem 2, eta of Problem 1): J* and eta inside the default bounds."""
+    trace, scenario = _random_run("eta_nonpositive.toml", seed)
+    n, bad = _outside(trace, scenario, "leader")
+    assert n >= 5 and bad == []
+
+
+@settings(max_examples=5)
+@given(st.integers(0, 2**20))
+def test_problem_4_tight_resolve_lies_within_the_bounds(seed):
+    """Member-level followers (Problem 4, eta_{i-f} of Problem 3)."""
+    trace, scenario = _random_run("formation_bound-member.toml", seed)
+    n, bad = _outside(trace, scenario, "member")
+    assert n >= 3 and bad == []
+
+
+@settings(max_examples=5)
+@given(st.integers(0, 2**20))
+def test_problem_5_tight_resolve_lies_within_the_bounds(seed):
+    """Group-level followers (Problem 5, eta_{i-f} of Problem 3): where the gap alone failed."""
+    trace, scenario = _random_run("formation_bound-group.toml", seed)
+    n, bad = _outside(trace, scenario, "group")
+    assert n >= 3 and bad == []
+
+
+@pytest.mark.parametrize(("name", "kind"), [("eta_nonpositive.toml", "leader"),
+                                            ("formation_bound-member.toml", "member"),
+                                            ("formation_bound-group.toml", "group")])
+def test_problems_1_and_3_solved_agree_with_the_closed_form_the_bound_uses(name, kind):
+    """Problems 1 and 3 solved (terminal_eta = "solve") agree with their closed form, which
+    the eta bound assumes exact (eta's error is the plan's, not Problem 1/3's)."""
+    for seed in (1, 2):
+        trace, scenario = _random_run(name, seed, terminal_eta="solve")
+        cols = [a for a in range(trace.agent_ids.size) if trace.law[a] == kind]
+        # solved, or infeasible where (21.b)'s eta <= 0 fails: both are checked
+        margins = trace.p1_margin[:, cols][solved(trace)[:, cols]]
+        margins = margins[np.isfinite(margins)]
+        assert margins.size >= 3 and np.all(margins >= 0), margins.min()
+        n, bad = _outside(trace, scenario, kind)
+        assert n >= 3 and bad == []
+
+
+@functools.cache
+def _paper_group(steps: int):
+    scenario = resolve_scenario("paper-4.2-group", [f"simulation.steps={steps}"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate(scenario), scenario
+
+
+def test_the_gap_alone_is_no_bound_on_paper_group_followers():
+    """On paper-4.2-group's group-level followers the reported gap (the old bound) misses
+    the tight re-solve; s'z + |z'r| does not: the containment check can fail."""
+    trace, scenario = _paper_group(8)
+    n, bad = _outside(trace, scenario, "group")
+    assert n >= 20 and bad == []
+    old = dataclasses.replace(trace, solve_cost_error=np.zeros((0, 0)))  # falls back to gap
+    _, bad_old = _outside(old, scenario, "group")
+    assert len(bad_old) >= 1
 
 
 def test_the_recorded_gap_is_what_the_solve_reported_and_a_tight_run_reports_less():
