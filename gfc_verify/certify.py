@@ -20,7 +20,8 @@ rounding and no solver tolerance can overturn (derivations in
 * :func:`tight_resolve` -- the refinement re-solve at
   :data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`.
 * :func:`eta_interval`, :func:`lyapunov_interval` -- eta (21)/(35) at the
-  exact optimum and the margin of (26)/(41), propagated from brackets.
+  exact optimum (in arb ball arithmetic, :mod:`gfc_verify.intervals`) and the
+  margin of (26)/(41), propagated from brackets.
 * :func:`cost_interval` -- a plan's cost under a problem's data, exactly.
 
 The exact sign checks of constraint rows, of (11)/(12) and of (40) are in
@@ -400,7 +401,8 @@ class Bracket:
     dual_residual : float
         Largest |d L / d u| at the solver's point (what the box corrects).
     box_correction : float
-        The correction subtracted for it (sum_i |g_i| * max distance to the box).
+        The correction subtracted for it, ``sum_i |g_i| u_max,i + g_i u^_i``
+        (:func:`box_correction`).
     primal_violation : float
         Largest violation (m, m/s) of any row by the solver's own (u, z).
     u_upper : ndarray or None

@@ -5,7 +5,7 @@ lies within its error bound (``within_precision``) and the row that decides
 a claim's verdict are re-solved at
 :data:`~gfc_verify.tolerances.TIGHT_SOLVER_SETTINGS`
 (the settings of :func:`gfc_verify.certify.tight_resolve`, through the
-compiled path, which reports the solve's duality gap) where the quantity depends on a
+compiled path, which reports the solve's s'z + |z'r| bound) where the quantity depends on a
 solve (J*, eta, (26)/(41)), and re-classified with the tight solve's value
 and bound.  At most :data:`~gfc_verify.tolerances.REFINE_MAX_ROWS` rows per
 claim, the deciding row first.  Claims report ``extra["refined"]`` and
@@ -96,7 +96,7 @@ class Refiner:
         if key not in self._tight:
             problem = self._problem(k, i)
             # certify.tight_resolve's settings, through the compiled path (the same
-            # model and Clarabel call, tests/test_compiled.py), which reports the gap
+            # model and Clarabel call, tests/test_compiled.py), which reports the accuracy
             comp = compiled(problem.problem)
             try:
                 status = comp.solve(warm_start=False, settings=TIGHT_SOLVER_SETTINGS)

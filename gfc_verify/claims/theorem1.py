@@ -208,7 +208,7 @@ def eta_nonpositive(
     Premise: the agent solved at k.  eta of the k = 0 hold plan or of a
     fallback plan is the value at a plan nobody optimised; it is counted in
     ``n_premise_unmet`` and its largest value reported in ``extra``.  Each
-    row's error bound comes from its solve's gap
+    row's error bound comes from its solve's s'z + |z'r|
     (:func:`~gfc_verify.claims.accuracy.eta_bounds`); with ``refiner``, the
     deciding and within-precision rows are re-solved tightly.
     """
