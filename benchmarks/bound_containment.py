@@ -1,6 +1,6 @@
 """Do the per-solve error bounds contain the tight re-solve?  Ratios per problem.
 
-    python benchmarks/bound_containment.py PRESET_OR_TOML [--steps K] [--sample S]
+    python benchmarks/bound_containment.py PRESET_OR_TOML [--steps K] [--sample S] [--set KEY=VALUE]
 
 Simulates the scenario (default settings), then re-solves S sampled solved
 agent-steps per law at the tight settings (a fresh Clarabel through the
@@ -79,8 +79,11 @@ def main() -> None:
     ap.add_argument("scenario")
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--sample", type=int, default=60)
+    ap.add_argument("--set", action="append", default=[], help="scenario override, as for run")
     args = ap.parse_args()
-    overrides = [] if args.steps is None else [f"simulation.steps={args.steps}"]
+    overrides = list(args.set)
+    if args.steps is not None:
+        overrides.append(f"simulation.steps={args.steps}")
     scenario = resolve_scenario(args.scenario, overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
