@@ -27,6 +27,7 @@ from gfc_verify.model import LinearModel
 from gfc_verify.problems.p1_terminal_leader import terminal_value_closed_form
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerData, FollowerProblem
+from gfc_verify.problems.p5_follower_group import GroupFollowerProblem
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.tolerances import TIGHT_SOLVER_SETTINGS
 
@@ -227,6 +228,22 @@ def test_the_lower_bound_is_below_the_tight_optimum_for_any_multipliers_and_poin
 def test_the_lower_bound_is_sound_on_problem_4(data, seed):
     seeds = [seed * VARIANTS_PER_EXAMPLE + j for j in range(VARIANTS_PER_EXAMPLE)]
     assert _unsound_instances(follower_problem(), data, seeds) == []
+
+
+@functools.cache
+def group_problem() -> GroupFollowerProblem:
+    """One Problem 5 (Problem 4 without obstacles)."""
+    return GroupFollowerProblem(MODEL.G, MODEL.H, N, ALPHA, RHO, P, R, [V_MAX] * 3,
+                                [V_MAX] * 3, W, TS, 1, beta=1.0, gamma=0.9, n_formation=2)
+
+
+@settings(max_examples=15)
+@given(follower_data(), st.integers(0, 2**20))
+def test_the_lower_bound_is_sound_on_problem_5(data, seed):
+    no_obstacles = dataclasses.replace(data, obs_centre=np.zeros((0, N + 1, 2)),
+                                       obs_velocity=np.zeros((0, 2)))
+    seeds = [seed * VARIANTS_PER_EXAMPLE + j for j in range(VARIANTS_PER_EXAMPLE)]
+    assert _unsound_instances(group_problem(), no_obstacles, seeds) == []
 
 
 def _old_box_correction(g, u_hat, box):
