@@ -443,3 +443,28 @@ def test_interval_addition_rounds_outward():
 @given(leader_data())
 def test_bracket_thorough_problem_2(data):
     _check_bracket(leader_problem(), data)
+
+
+@pytest.mark.parametrize(("name", "overrides"), [
+    ("two_leaders", ()),
+    ("small_group", ()),
+    ("small_group", ('controller.strategy="group"',)),
+    ("one_leader", ('controller.variant="terminal-lqr"',)),
+])
+def test_the_ball_eta_is_the_recorded_eta(name, overrides):
+    """eta_function_arb (what the certified interval evaluates) is the law's eta, every law."""
+    from gfc_verify.claims.accuracy import Laws
+    from tests.helpers import run, scenario
+
+    tr, sc = run(name, *overrides), scenario(name, *overrides)
+    laws = Laws(tr, sc)
+    ok = np.isin(tr.status, SOLVED)
+    n = 0
+    for k, a in np.argwhere(ok)[:: max(1, int(ok.sum()) // 12)]:
+        i = int(tr.agent_ids[a])
+        u, _ = tr.plan(int(k), i)
+        f = certify.eta_function_arb(laws.law(i), tr.problem_data(int(k), i),
+                                     laws.u_r_N(int(k), i))
+        assert float(f(arb_vector(u)).mid()) == pytest.approx(tr.eta[k, a], rel=1e-9, abs=1e-9)
+        n += 1
+    assert n >= 3
