@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from gfc_verify.tolerances import CONVERGENCE_TAIL, TREND_TOLERANCE
+
 if TYPE_CHECKING:
     from gfc_verify.scenario.schema import Scenario
     from gfc_verify.trace import Trace
@@ -564,13 +566,6 @@ def leader_metrics(trace: Trace, scenario: Scenario) -> LeaderMetrics:
 
 
 # ===================================================================== Section 4.2
-
-#: Share of a run's samples, at its end, that :func:`convergence` examines.
-CONVERGENCE_TAIL = 0.1
-
-#: Largest rise of the tail's least-squares line, as a share of the band,
-#: that still counts as "non-increasing on average" in :func:`convergence`.
-TREND_TOLERANCE = 0.01
 
 #: The role pairs minimum distances are reported for, eq. (45) split by layer.
 ROLE_PAIRS = ("leader-leader", "leader-follower", "follower-follower")

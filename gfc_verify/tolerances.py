@@ -34,6 +34,9 @@ __all__ = [
     "IDENTITY_RTOL",
     "STALL_DISTANCE",
     "STALL_STEPS",
+    "CONVERGENCE_TAIL",
+    "TREND_TOLERANCE",
+    "PROGRESS_TOLERANCE",
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
@@ -112,18 +115,38 @@ TOLERANCES: dict[str, float] = {
     "refine_max_rows": REFINE_MAX_ROWS,
 }
 
-#: Convergence claim: an agent that moved less than this over the examined
-#: tail of a run (metres) is standing still; with its error above the band
-#: that is a deadlock (see :mod:`gfc_verify.claims.convergence`).
+#: Convergence claim (:mod:`gfc_verify.claims.convergence`): a UAV within this
+#: distance of its slot (metres) is at its slot; a deadlock needs some UAV
+#: further off than this.
 STALL_DISTANCE = 1e-2
 
-#: ... and it must stand still for at least this many sampling periods (and
-#: the whole examined tail) before a deadlock is declared; a shorter run is
-#: not checked for convergence.
+#: ... and no outcome is decided on fewer than this many sampling periods
+#: (a shorter window after the last fallback is not checked); every window
+#: the claim examines (settling, stillness, growth) has at least this many.
 STALL_STEPS = 10
+
+#: Share of a window's samples, at its end, that the convergence tests examine
+#: at least (:func:`gfc_verify.metrics.convergence`); the claim lengthens it
+#: to the closed loop's slowest time constant when that is longer.
+CONVERGENCE_TAIL = 0.1
+
+#: Largest rise of the tail's least-squares line, as a share of the band,
+#: that still counts as "non-increasing on average" (an error sitting at
+#: round-off level, or weaving inside its band, has a slope of either sign).
+TREND_TOLERANCE = 0.01
+
+#: "No progress" for a deadlock: over a window longer than the slowest time
+#: constant, the error vector of a stuck UAV moves less than this share of
+#: its remaining distance (and J_Sigma* does not fall by more than the cost
+#: tolerance).  A loop that works makes 1 - 1/e (63 %) of relative progress
+#: per time constant, so 1 % leaves a factor of 60 between the two.
+PROGRESS_TOLERANCE = 0.01
 
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS
+TOLERANCES["convergence_tail"] = CONVERGENCE_TAIL
+TOLERANCES["trend_tolerance"] = TREND_TOLERANCE
+TOLERANCES["progress_tolerance"] = PROGRESS_TOLERANCE
 
 
 _ACTIVE: list[dict[str, float | int]] = [SOLVER_SETTINGS]

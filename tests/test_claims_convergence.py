@@ -9,8 +9,16 @@ import pytest
 
 from gfc_verify import load_preset, simulate
 from gfc_verify.claims import check_all
-from gfc_verify.claims.convergence import OUTCOMES, convergence, cost_band, stall_step
-from gfc_verify.tolerances import STALL_DISTANCE, STALL_STEPS
+from gfc_verify.claims.convergence import (
+    OUTCOMES,
+    convergence,
+    cost_band,
+    decide,
+    law_time_constant,
+    still_from,
+    target_states,
+)
+from gfc_verify.tolerances import PROGRESS_TOLERANCE, STALL_STEPS
 from tests.helpers import run, scenario
 
 
@@ -73,13 +81,20 @@ def test_runs_shorter_than_the_stall_window_are_not_checked():
     assert r.verdict == "not_checked" and "needs 10 fallback-free steps" in r.reason
 
 
-def test_stall_step_is_the_first_step_of_the_final_stillness():
-    p = np.zeros((20, 2, 3))
-    p[:8, 0, 0] = np.arange(8)[::-1] * 1.0  # moves for 8 samples, then still
-    assert stall_step(p) == 7
-    p[-1, 1, 1] = 10 * STALL_DISTANCE  # moved at the last sample
-    assert stall_step(p) == 19
-    assert stall_step(np.zeros((5, 1, 3))) == 0
+def test_still_from_is_the_first_sample_of_the_final_stillness_relative_to_the_distance_left():
+    ev = np.zeros((20, 2, 3))
+    ev[:, :, 0] = 2.0
+    ev[:8, 0, 0] += np.arange(8)[::-1] * 1.0  # moves for 8 samples, then still
+    assert still_from(ev).tolist() == [7, 0]
+    ev[-1, 1, 0] += 10 * PROGRESS_TOLERANCE * 2.0  # moved at the last sample
+    assert still_from(ev)[1] == 19
+    # the same absolute motion is no motion 100 m from the slot, and a large one 1 cm from it
+    far = np.zeros((20, 1, 3))
+    far[:, 0, 0] = 100.0 + 1e-3 * np.arange(20)
+    assert still_from(far)[0] == 0
+    near = far.copy()
+    near[:, 0, 0] -= 100.0 - 1e-2
+    assert still_from(near)[0] == 19
 
 
 def test_cost_band_of_a_leader_is_alpha_N_plus_lambda_max_P():

@@ -23,38 +23,67 @@ N |N_i|`` per follower (two UAVs 1 m off in opposite directions).
 **The window.**  The closed loop is time-invariant, so after a fallback
 the theorem applies afresh from the first step k0 at which every agent of
 the scope, and every agent whose plan enters its problems, solves again
-(the state and the exchanged plans at k0 play the role of k = 0).  The test
-runs on [k0, K] (``extra["evaluated_from_k"]``); before k0 the loop follows
-the toolkit's fallback rule, not the paper's law, and what fails there is
-recursive feasibility.  A window shorter than ``STALL_STEPS`` periods is
-``not_checked``.
+(the state and the exchanged plans at k0 play the role of k = 0).  For
+group-level followers k0 is at least N_f: before it the toolkit supplies
+their reference (the leader's initial state; erratum E15), not the paper's
+law.  The test runs on [k0, K] (``extra["evaluated_from_k"]``); a window
+shorter than ``STALL_STEPS`` periods is ``not_checked``.
 
-**The test**, on the last ``CONVERGENCE_TAIL`` share of the window and at
-least ``STALL_STEPS`` samples (:func:`gfc_verify.metrics.convergence`): each
-error in its band and not rising.  Outcomes (``extra["outcome"]``):
+**The time scale.**  A finite run is evidence only over a window longer
+than the closed loop's slowest time constant (``extra["time_constant"]``):
 
-``deadlock``         the error vectors (each UAV's position minus its target)
-                     move less than ``STALL_DISTANCE`` over the examined tail
-                     while some UAV is more than ``STALL_DISTANCE`` from its
-                     slot: **violated**, inside the band or not (bands are
-                     absolute, a small-scale deadlock is still one; measured
-                     relative to the slots, a deadlock that flies along with
-                     a moving reference is one too);  the margin is minus the
-                     largest distance from a slot;
-``settled``          errors and J in their bands, not rising: **holds**;
-``diverging``        the tracking error above its band, rising over the tail,
-                     and larger than at k0 by more than its band plus the
-                     distance the initial relative velocities carry the UAVs
-                     before the velocity loop brakes them (sum |v_rel| /
-                     tau_v): **violated**.  The formation error alone never
-                     decides divergence: it rises in transit whenever the
-                     UAVs close in at different speeds, and it is at most
-                     (n - 1) times the tracking error;
-``still_converging`` an error above its band, the tracking error not rising:
-                     **within_precision**, since only a longer run can tell;
-``not_settled``      the tracking error rising (but not past its start and
-                     momentum), an error rising inside its band, or J above
-                     its band: **within_precision**.
+* ``law_s``: the slowest mode of the scope's law without its inequality
+  constraints, an exact linear loop: the first input of the unconstrained
+  minimiser of (7)-(8) (or (28) with the formation term at rest: the common
+  mode of a group, in which it vanishes) with the run's G, H, alpha, rho, P
+  and horizon (:func:`law_time_constant`);
+* ``travel_s``: the speed limit's time scale, the largest remaining
+  distance to a slot over the fastest speed the velocity box allows towards
+  it (a saturated loop makes progress v_max per second, not per time
+  constant);
+* ``slowest_s`` = the larger of the two; ``observed_s``: the e-folding time
+  of the tracking error over the window (reported, never a decider: a
+  deadlock has none).
+
+**The outcomes** (``extra["outcome"]``), decided in this order:
+
+``deadlock``         over the last ``slowest_s`` of the window (and at least
+                     ``STALL_STEPS`` periods) some UAV more than
+                     ``STALL_DISTANCE`` from its slot whose error vector
+                     (position minus target, so a deadlock flying along with
+                     a moving reference is one too) moves less than
+                     ``PROGRESS_TOLERANCE`` of its remaining distance, and
+                     J_Sigma* does not fall (by more than the cost claims'
+                     tolerance ``COST_ATOL + COST_RTOL |J|``; a J still
+                     falling, however slowly, is evidence of progress):
+                     **violated**, inside the band or not; the margin is
+                     minus the stuck UAV's distance from its slot;
+``settled``          the window spans ``slowest_s``, and over the tail every
+                     error and J are in their bands, not rising: **holds**;
+``diverging``        the tracking error above its band, rising over the tail
+                     (at least ``law_s`` long: persistent, not one sample), and
+                     larger than at k0 by more than the transient can explain:
+                     its band, the distance the initial relative velocities
+                     carry the UAVs before the velocity loop brakes them (sum
+                     |v_rel| / tau_v), the distance a target moving faster
+                     than the velocity box gains (the reference outruns the
+                     UAV), and how deep an obstacle's keep-out region covers a
+                     slot: **violated**.  The formation error alone never
+                     decides divergence: it rises in transit whenever the UAVs
+                     close in at different speeds, and it is at most (n - 1)
+                     times the tracking error;
+``still_converging`` the tracking error not rising but above its band, or the
+                     window shorter than ``slowest_s``: **within_precision**,
+                     since only a longer run can tell;
+``not_settled``      anything else (an error rising inside its band or short
+                     of the transient's allowance, J above its band):
+                     **within_precision**.
+
+**Run length.**  The same test is run on the first K/2 and 3K/4 steps
+(``extra["checkpoints"]``; the text report prints them).  When the verdicts
+differ, ``extra["verdict_changes"]`` is true and the note says so; a
+``holds`` at K after a ``violated`` checkpoint is reported as
+``within_precision``: the run itself contradicts one of them.
 
 What a finite run cannot show: that the errors stay in band after the run,
 or converge to zero rather than to a small band.  ``holds`` means "settled
@@ -63,39 +92,58 @@ within the run", no more.
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass, field
+from typing import Literal
+
 import numpy as np
 
 from gfc_verify.claims.premises import PREMISES, plan_sources, solved
 from gfc_verify.claims.verdict import ClaimResult
-from gfc_verify.metrics import (
-    BAND_PER_PAIR,
-    BAND_PER_UAV,
-    CONVERGENCE_TAIL,
-    formation_error,
-)
+from gfc_verify.metrics import BAND_PER_PAIR, BAND_PER_UAV, formation_error, obstacle_distances
 from gfc_verify.metrics import convergence as tail_test
+from gfc_verify.model import discretise
 from gfc_verify.scenario.schema import Scenario
-from gfc_verify.tolerances import GEOMETRY_ATOL, STALL_DISTANCE, STALL_STEPS
+from gfc_verify.tolerances import (
+    CONVERGENCE_TAIL,
+    COST_ATOL,
+    COST_RTOL,
+    GEOMETRY_ATOL,
+    PROGRESS_TOLERANCE,
+    STALL_DISTANCE,
+    STALL_STEPS,
+)
 from gfc_verify.trace import Trace
 
 __all__ = [
+    "Outcome",
     "OUTCOMES",
+    "CHECKPOINTS",
+    "Decision",
     "target_states",
     "error_vectors",
     "scope_errors",
     "cost_band",
-    "stall_step",
+    "unconstrained_gain",
+    "law_time_constant",
+    "still_from",
+    "decide",
     "convergence",
 ]
 
+Outcome = Literal["settled", "deadlock", "diverging", "still_converging", "not_settled"]
+
 #: Outcome -> verdict.
-OUTCOMES = {
+OUTCOMES: dict[str, str] = {
     "settled": "holds",
     "deadlock": "violated",
     "diverging": "violated",
     "still_converging": "within_precision",
     "not_settled": "within_precision",
 }
+
+#: The run lengths, as shares of K, at which the verdict is also reported.
+CHECKPOINTS = (("K/2", 0.5), ("3K/4", 0.75), ("K", 1.0))
 
 
 def target_states(trace: Trace, scenario: Scenario, agent_id: int) -> np.ndarray:
@@ -152,18 +200,265 @@ def cost_band(scenario: Scenario, ids) -> float:
     return total
 
 
-def stall_step(p: np.ndarray, distance: float = STALL_DISTANCE) -> int:
-    """First k from which every row of ``p`` stays within ``distance`` of its last value.
+def unconstrained_gain(G: np.ndarray, H: np.ndarray, alpha: float, rho: float,
+                       P: np.ndarray, N: int) -> np.ndarray:
+    """(3, 6) gain K: the first input of the unconstrained minimiser of (7)-(8) is -K dz(k).
 
-    Applied to the error vectors (position minus target), so a UAV that
-    moves with a moving reference but never closes in counts as still.
-
-    ``p`` has shape (K+1, n, 3); returns K (only the last sample is "still")
-    if the UAVs move up to the end, 0 if they never move.
+    With dz(l+1) = G dz(l) + H du(l) (the reference obeys (3) too), the cost
+    sum_{l<N} alpha ||dz(l)||^2 + rho ||du(l)||^2 + ||dz(N)||_P^2 is the
+    quadratic ||Phi dz0 + Gamma w||_Q^2 + rho ||w||^2 in the stacked inputs w;
+    its minimiser is w = -(Gamma' Q Gamma + rho I)^-1 Gamma' Q Phi dz0.
     """
-    off = np.linalg.norm(p - p[-1][None], axis=-1).max(axis=1)  # (K+1,)
-    moving = np.flatnonzero(off >= distance)
-    return int(moving[-1] + 1) if moving.size else 0
+    n, m = H.shape
+    powers = [np.linalg.matrix_power(G, l) for l in range(N + 1)]
+    Gamma = np.zeros(((N + 1) * n, N * m))
+    for l in range(1, N + 1):
+        for j in range(l):
+            Gamma[l * n:(l + 1) * n, j * m:(j + 1) * m] = powers[l - 1 - j] @ H
+    Q = np.kron(np.eye(N + 1), alpha * np.eye(n))
+    Q[N * n:, N * n:] = P
+    Phi = np.vstack(powers)
+    M = Gamma.T @ Q @ Gamma + rho * np.eye(N * m)
+    return np.linalg.solve(M, Gamma.T @ Q @ Phi)[:m]
+
+
+@functools.lru_cache(maxsize=64)
+def _time_constant(tau_v: float, Ts: float, alpha: float, rho: float,
+                   P: tuple[float, ...], N: int) -> float:
+    G, H = discretise(tau_v, Ts)
+    K = unconstrained_gain(G, H, alpha, rho, np.array(P).reshape(6, 6), N)
+    radius = float(np.abs(np.linalg.eigvals(G - H @ K)).max())
+    # a mode on or outside the unit circle never decays: no finite time constant
+    return float(-Ts / np.log(radius)) if radius < 1.0 else float("inf")
+
+
+def law_time_constant(scenario: Scenario, agent_id: int) -> float:
+    """Seconds: the slowest time constant of ``agent_id``'s law without inequality constraints.
+
+    The closed loop dz(k+1) = (G - H K) dz(k) of :func:`unconstrained_gain`
+    with the agent's horizon (N, or N_f for a follower); ``-Ts / ln rho`` for
+    the spectral radius rho of G - H K.  For a follower this is the common
+    mode of its group, every neighbour displaced alike, in which the
+    formation term of (28) vanishes.
+    """
+    c, m = scenario.controller, scenario.model
+    N = c.N if scenario.agent(agent_id).role == "leader" else c.follower_horizon
+    P = tuple(float(x) for x in np.asarray(c.P_matrix, dtype=float).ravel())
+    return _time_constant(float(m.tau_v), float(m.Ts), float(c.alpha), float(c.rho), P, int(N))
+
+
+def still_from(ev: np.ndarray, share: float = PROGRESS_TOLERANCE) -> np.ndarray:
+    """(n,) for each UAV the first sample from which its error vector stays near its last value.
+
+    "Near": within ``share`` of the UAV's remaining distance ||ev[-1]||.
+    ``ev`` has shape (S, n, 3); a UAV that moves up to the end gets S - 1,
+    one that never moves 0.
+    """
+    moved = np.linalg.norm(ev - ev[-1][None], axis=-1)  # (S, n)
+    limit = share * np.linalg.norm(ev[-1], axis=-1)  # (n,)
+    out = np.zeros(ev.shape[1], dtype=int)
+    for a in range(ev.shape[1]):
+        moving = np.flatnonzero(moved[:, a] > limit[a])
+        out[a] = int(moving[-1] + 1) if moving.size else 0
+    return np.minimum(out, ev.shape[0] - 1)
+
+
+def _speed_towards(direction: np.ndarray, v_max: np.ndarray) -> np.ndarray:
+    """Fastest speed the velocity box allows along each unit ``direction`` (..., 3)."""
+    return np.abs(direction) @ v_max
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Decision:
+    """The convergence test on the run's first ``K`` steps (:func:`decide`).
+
+    Attributes
+    ----------
+    K : int                 run length tested
+    verdict : str           ``OUTCOMES[outcome]``, or ``"not_checked"``
+    outcome : str or None   an :data:`Outcome`; None when not checked
+    margin : float          band - tail maximum of the worst series; for a
+                            deadlock minus the stuck UAV's distance from its slot
+    where : dict            k, agent, series, outcome
+    reason : str            why (one sentence)
+    extra : dict            the series tests, time constants and allowances
+    """
+
+    K: int
+    verdict: str
+    outcome: str | None
+    margin: float
+    where: dict = field(default_factory=dict)
+    reason: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The checkpoint entry of ``extra["checkpoints"]``."""
+        return {"K": self.K, "verdict": self.verdict, "outcome": self.outcome,
+                "margin": self.margin if np.isfinite(self.margin) else None,
+                "reason": self.reason}
+
+
+def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, dict]:
+    """k0 for the first K steps: after the last fallback, and from N_f for group-level followers."""
+    involved = sorted({trace.index(j) for i in ids
+                       for j in (int(i), *plan_sources(trace, scenario, int(i)))})
+    fb = np.asarray(trace.fallback)[:K, involved]
+    k0 = int(np.flatnonzero(fb.any(axis=1))[-1]) + 1 if fb.any() else 0
+    info: dict = {}
+    if fb.any():
+        k_first, a_first = np.argwhere(fb)[0]
+        info["first_fallback"] = {"k": int(k_first),
+                                  "agent": int(trace.agent_ids[involved[a_first]])}
+        info["last_fallback_k"] = k0 - 1
+    group_level = scenario.controller.strategy == "group" and any(
+        scenario.agent(int(i)).role == "follower" for i in ids)
+    if group_level:
+        info["startup"] = int(scenario.controller.follower_horizon)
+        k0 = max(k0, info["startup"])
+    return k0, info
+
+
+def decide(trace: Trace, scenario: Scenario, ids, K: int,
+           tail: float = CONVERGENCE_TAIL) -> Decision:
+    """The convergence test of the module docstring on the first ``K`` steps of the run."""
+    ids = [int(i) for i in np.asarray(ids).tolist()]
+    cols = [trace.index(i) for i in ids]
+    n = len(ids)
+    Ts = float(scenario.model.Ts)
+    k0, info = _window_start(trace, scenario, ids, K)
+    if K - k0 < STALL_STEPS:
+        if "first_fallback" in info:
+            why = f"only {K - k0} steps after the last fallback (k = {k0 - 1})"
+        elif "startup" in info:
+            why = (f"only {max(K - k0, 0)} steps after the start-up window k < N_f = "
+                   f"{info['startup']}")
+        else:
+            why = f"a run of {K} step{'s' if K != 1 else ''}"
+        return Decision(K=K, verdict="not_checked", outcome=None, margin=float("nan"),
+                        reason=f"{why}: the test needs {STALL_STEPS} fallback-free steps",
+                        extra={"evaluated_from_k": k0, **info})
+
+    t = np.asarray(trace.t, dtype=float)[k0:K + 1]
+    S = t.size
+    bands = {"tracking": BAND_PER_UAV * n, "formation": BAND_PER_PAIR * n * (n - 1) / 2}
+    errors = {name: e[k0:K + 1] for name, e in scope_errors(trace, scenario, ids).items()}
+    ev_all = error_vectors(trace, scenario, ids)
+    ev = ev_all[k0:K + 1]
+    v_max = np.asarray(scenario.model.v_max, dtype=float)
+
+    # The time scale the window must exceed (module doc, "The time scale").
+    tau_law = float(max(law_time_constant(scenario, i) for i in ids))
+    remaining = np.linalg.norm(ev[-1], axis=-1)  # (n,)
+    towards = _speed_towards(_unit(-ev[-1]), v_max)
+    towards = np.where(towards > 0, towards, float(v_max.min()))
+    tau_travel = float(np.max(remaining / towards))
+    tau_slow = max(tau_law, tau_travel)
+    e_t = errors["tracking"]
+    live = e_t > STALL_DISTANCE * n  # above the floor where a log-fit means something
+    tau_obs = float("inf")
+    if live.sum() >= 2 and np.ptp(t[live]) > 0:
+        slope = float(np.polyfit(t[live], np.log(e_t[live]), 1)[0])
+        tau_obs = -1.0 / slope if slope < 0 else float("inf")
+    n_law = int(np.ceil(tau_law / Ts)) if np.isfinite(tau_law) else S
+    span_slow = (S - 1) * Ts >= tau_slow and S - 1 >= STALL_STEPS  # the window spans tau_slow
+    m_slow = (max(STALL_STEPS, int(np.ceil(tau_slow / Ts))) + 1) if span_slow else S
+
+    # Trend and band tests over a tail at least tau_law long.
+    m_tail = min(S, max(int(np.ceil(tail * S)), STALL_STEPS, n_law + 1))
+    tests = {name: tail_test(t, e, bands[name], tail=m_tail / S) for name, e in errors.items()}
+
+    # J_Sigma* on the window's steps where the whole scope solved (J* defined).
+    ok = solved(trace)[k0:K, cols].all(axis=1)
+    J = np.asarray(trace.cost, dtype=float)[k0:K, cols].sum(axis=1)
+    J_band = cost_band(scenario, ids)
+    tail_J = J[-min(m_tail, J.size):][ok[-min(m_tail, J.size):]]
+    J_in_band = bool(tail_J.size) and bool(np.all(tail_J <= J_band))
+
+    # Deadlock: a stuck UAV and no decrease of J over the last m_slow samples.
+    still = still_from(ev[-m_slow:])
+    stuck = (remaining > STALL_DISTANCE) & (still == 0)
+    J_slow = J[-(m_slow - 1):][ok[-(m_slow - 1):]] if m_slow > 1 else J[:0]
+    # "No decrease": J falls by no more than the cost claims' tolerance (a J still
+    # falling, however slowly, is a Lyapunov function still at work).
+    J_flat = J_slow.size >= 2 and bool(J_slow[0] - J_slow[-1] <= COST_ATOL
+                                       + COST_RTOL * abs(J_slow[0]))
+    stalled_from = (k0 + int(still_from(ev)[stuck].min())) if stuck.any() else None
+
+    # Growth the transient explains (module doc, "diverging").
+    v_rel = np.linalg.norm(ev[1] - ev[0], axis=-1) / Ts
+    momentum = float(v_rel.sum() / scenario.model.tau_v)
+    targets = np.stack([target_states(trace, scenario, i)[k0:K + 1, 0:3] for i in ids], axis=1)
+    step = np.diff(targets, axis=0)  # (S-1, n, 3)
+    gained = np.linalg.norm(step, axis=-1) - Ts * _speed_towards(_unit(step), v_max)
+    outrun = float(np.maximum(gained, 0.0).sum())
+    covered = 0.0
+    if scenario.obstacles:
+        obs = scenario.obstacles
+        d = obstacle_distances(targets, np.asarray(trace.obstacle_centres)[k0:K + 1],
+                               np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]))
+        depth = scenario.controller.R + np.array([o.radius for o in obs])[None, None] - d
+        covered = float(np.maximum(depth, 0.0).max(axis=2).sum(axis=1).max())
+    allowance = bands["tracking"] + momentum + outrun + covered
+    grown = bool(e_t[-1] > e_t[0] + allowance)
+
+    above = [name for name, r in tests.items() if not r.in_band]
+    rising = [name for name, r in tests.items() if not r.non_increasing]
+    if span_slow and stuck.any() and J_flat:
+        outcome: Outcome = "deadlock"
+        reason = (f"{int(stuck.sum())} UAV(s) up to {remaining[stuck].max():.3g} m from the slot "
+                  f"moved less than {PROGRESS_TOLERANCE:.0%} of that over the last "
+                  f"{(m_slow - 1) * Ts:.3g} s (slowest time constant {tau_slow:.3g} s), "
+                  "and J_Sigma* did not fall")
+    elif span_slow and not above and not rising and J_in_band:
+        outcome, reason = "settled", "every error and J in its band and not rising"
+    elif "tracking" in above and "tracking" in rising and grown:
+        outcome = "diverging"
+        reason = (f"the tracking error rose from {e_t[0]:.4g} m to {e_t[-1]:.4g} m, more than "
+                  f"the {allowance:.4g} m the transient explains, and is still rising")
+    elif not span_slow and "tracking" not in rising:
+        outcome = "still_converging"
+        reason = (f"the window ({(S - 1) * Ts:.3g} s) is shorter than the slowest time "
+                  f"constant ({tau_slow:.3g} s)")
+    elif above and "tracking" not in rising:
+        outcome, reason = "still_converging", "above its band, the tracking error not rising"
+    else:
+        outcome = "not_settled"
+        reason = ("rising: " + ", ".join(rising) if rising else
+                  "J above its band" if not J_in_band else
+                  f"the window ({(S - 1) * Ts:.3g} s) is shorter than the slowest time "
+                  f"constant ({tau_slow:.3g} s)")
+    margins = {name: r.band - r.tail_max for name, r in tests.items()}
+    worst = min(margins, key=lambda k: margins[k] if np.isfinite(margins[k]) else -np.inf)
+    margin = -float(remaining[stuck].max()) if outcome == "deadlock" else float(margins[worst])
+    verdict = OUTCOMES[outcome]
+    if verdict == "holds" and margin < GEOMETRY_ATOL:
+        verdict = "within_precision"
+    k_where = stalled_from if outcome == "deadlock" else k0 + S - m_tail
+    where = {"k": int(k_where), "agent": "all",
+             "series": "tracking" if outcome == "deadlock" else worst, "outcome": outcome}
+    extra = {
+        "evaluated_from_k": k0, **info,
+        "outcome": outcome,
+        "series": {name: r.to_dict() for name, r in tests.items()},
+        "J_band": J_band,
+        "J_tail_max": float(tail_J.max()) if tail_J.size else None,
+        "J_in_band": J_in_band,
+        "time_constant": {"law_s": tau_law, "travel_s": tau_travel, "slowest_s": tau_slow,
+                          "observed_s": tau_obs, "window_s": (S - 1) * Ts},
+        "stalled_from_k": stalled_from if outcome == "deadlock" else None,
+        "largest_distance_from_slot": float(remaining.max()),
+        "growth_allowance": allowance,
+        "allowances": {"band": bands["tracking"], "momentum": momentum,
+                       "reference_outruns": outrun, "obstacle_covers_slot": covered},
+    }
+    return Decision(K=K, verdict=verdict, outcome=outcome, margin=margin, where=where,
+                    reason=reason, extra=extra)
 
 
 def _not_checked(scope: str, reason: str, extra: dict | None = None,
@@ -181,91 +476,32 @@ def convergence(
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     if not len(ids):
         return _not_checked(scope, "no agents")
-    cols = [trace.index(int(i)) for i in ids.tolist()]
-    n = len(ids)
-
-    # The window: from the first step after the last fallback of any agent involved
-    # (the closed loop is time-invariant, so the theorem applies again from there).
-    involved = sorted({trace.index(j) for i in ids.tolist()
-                       for j in (int(i), *plan_sources(trace, scenario, int(i)))})
-    fb = np.asarray(trace.fallback)[:, involved]
-    k0 = int(np.flatnonzero(fb.any(axis=1))[-1]) + 1 if fb.any() else 0
-    extra: dict = {"evaluated_from_k": k0}
-    if fb.any():
-        k_first, a_first = np.argwhere(fb)[0]
-        extra["first_fallback"] = {"k": int(k_first),
-                                   "agent": int(trace.agent_ids[involved[a_first]])}
-        extra["last_fallback_k"] = k0 - 1
-    clean = trace.n_steps - k0
-    if clean < STALL_STEPS:
-        why = (f"a run of {trace.n_steps} step{'s' if trace.n_steps != 1 else ''}"
-               if not fb.any() else
-               f"only {clean} steps after the last fallback (k = {k0 - 1})")
-        return _not_checked(scope, f"{why}: the test needs {STALL_STEPS} fallback-free steps",
-                            extra, unmet=int(fb.any()))
-
-    t = np.asarray(trace.t, dtype=float)[k0:]
-    bands = {"tracking": BAND_PER_UAV * n, "formation": BAND_PER_PAIR * n * (n - 1) / 2}
-    errors = {name: e[k0:] for name, e in scope_errors(trace, scenario, ids).items()}
-    tail_eff = max(tail, STALL_STEPS / t.size)  # examine at least STALL_STEPS samples
-    tests = {name: tail_test(t, e, bands[name], tail=tail_eff) for name, e in errors.items()}
-    m = tests["tracking"].tail_samples
-    ev = error_vectors(trace, scenario, ids)[k0:]
-    # Growth allowance: the distance the initial relative velocity carries a UAV
-    # before the velocity loop (3) brakes it, sum_i |v_rel,i| / tau_v.
-    v_rel = np.linalg.norm(ev[1] - ev[0], axis=-1) / scenario.model.Ts
-    allowance = float(v_rel.sum() / scenario.model.tau_v)
-    e_t = errors["tracking"]
-    grown = bool(e_t[-1] > e_t[0] + bands["tracking"] + allowance)
-
-    # J_Sigma* on the tail's steps where the whole scope solved (J* defined).
-    ok = solved(trace)[k0:, cols].all(axis=1)
-    J = np.asarray(trace.cost, dtype=float)[k0:, cols].sum(axis=1)
-    J_band = cost_band(scenario, ids)
-    mJ = min(m, J.size)
-    tail_J = J[-mJ:][ok[-mJ:]]
-    J_in_band = bool(tail_J.size) and bool(np.all(tail_J <= J_band))
-
-    stall = stall_step(ev)
-    stalled = stall <= ev.shape[0] - m  # no progress over the whole examined tail
-    off_slot = float(np.linalg.norm(ev[-1], axis=-1).max())
-    above = [name for name, r in tests.items() if not r.in_band]
-    rising = [name for name, r in tests.items() if not r.non_increasing]
-    if stalled and off_slot > STALL_DISTANCE:
-        outcome = "deadlock"
-    elif not above and not rising and J_in_band:
-        outcome = "settled"
-    elif "tracking" in above and "tracking" in rising and grown:
-        outcome = "diverging"
-    elif above and "tracking" not in rising:
-        outcome = "still_converging"
-    else:
-        outcome = "not_settled"
-    margins = {name: r.band - r.tail_max for name, r in tests.items()}
-    worst = min(margins, key=lambda k: margins[k] if np.isfinite(margins[k]) else -np.inf)
-    margin = -off_slot if outcome == "deadlock" else float(margins[worst])
-    verdict = OUTCOMES[outcome]
-    if verdict == "holds" and margin < GEOMETRY_ATOL:
-        verdict = "within_precision"
-    k_where = k0 + (stall if outcome == "deadlock" else ev.shape[0] - m)
-    where = {"k": int(k_where), "agent": "all",
-             "series": "tracking" if outcome == "deadlock" else worst, "outcome": outcome}
-    extra.update({
-        "outcome": outcome,
-        "series": {name: r.to_dict() for name, r in tests.items()},
-        "J_band": J_band,
-        "J_tail_max": float(tail_J.max()) if tail_J.size else None,
-        "J_in_band": J_in_band,
-        "stalled_from_k": int(k0 + stall) if stalled else None,
-        "largest_distance_from_slot": off_slot,
-        "growth_allowance": allowance,
-    })
-    window = f" from k = {k0} (after the last fallback)" if k0 else ""
+    K = trace.n_steps
+    checks = [(label, decide(trace, scenario, ids, max(1, int(np.ceil(share * K))), tail))
+              for label, share in CHECKPOINTS]
+    final = checks[-1][1]
+    fell_back = "first_fallback" in final.extra
+    points = {label: d.to_dict() for label, d in checks}
+    changes = len({d.verdict for _, d in checks}) > 1
+    if final.verdict == "not_checked":
+        return _not_checked(scope, final.reason, {**final.extra, "checkpoints": points},
+                            unmet=int(fell_back))
+    verdict = final.verdict
+    if verdict == "holds" and any(d.verdict == "violated" for _, d in checks):
+        verdict = "within_precision"  # the run contradicts one of its own checkpoints
+    extra = {**final.extra, "checkpoints": points, "verdict_changes": changes}
+    k0 = final.extra["evaluated_from_k"]
+    window = (f" from k = {k0} (after the last fallback)" if fell_back else
+              f" from k = {k0} (after the start-up window k < N_f)" if k0 else "")
+    history = ("; the verdict changes with the run length ("
+               + ", ".join(f"{label} = {d.K}: {d.verdict}"
+                           + (f" ({d.outcome})" if d.outcome else "") for label, d in checks)
+               + ")" if changes else "")
     return ClaimResult(
-        "convergence", scope, verdict != "violated", verdict, margin, where,
+        "convergence", scope, verdict != "violated", verdict, final.margin, final.where,
         int(verdict == "violated"), GEOMETRY_ATOL, 1, int(verdict == "within_precision"),
-        note=f"outcome {outcome}{window}: errors against 1 m per UAV / per pair over the last "
-        f"{m} samples; a finite run shows settling within the run, not the limit",
-        extra=extra, premise=PREMISES["convergence"], n_premise_unmet=int(fb.any()),
+        note=f"outcome {final.outcome}{window}: {final.reason}{history}; errors against 1 m "
+        "per UAV / per pair; a finite run shows settling within the run, not the limit",
+        extra=extra, premise=PREMISES["convergence"], n_premise_unmet=int(fell_back),
         error_bound=GEOMETRY_ATOL,  # errors of realised states: rounding only, the floor
     )
