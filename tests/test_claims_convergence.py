@@ -147,3 +147,200 @@ def test_initial_momentum_is_not_divergence():
     r = convergence(run("one_leader", *s), scenario("one_leader", *s))
     assert r.verdict != "violated", r.extra
     assert r.extra["growth_allowance"] > 20
+
+
+# ------------------------------------------------ sound by construction: the classes of
+# run that a finite run used to misjudge, and the two it judged right
+
+
+def _first(trace, K):
+    """The trace of the run's first K steps (the loop is causal: a shorter run is its prefix)."""
+    return _with(trace, t=trace.t[:K + 1], z=trace.z[:K + 1], z_r=trace.z_r[:K + 1],
+                 u=trace.u[:K], fallback=trace.fallback[:K], status=trace.status[:K],
+                 cost=trace.cost[:K], eta=trace.eta[:K],
+                 obstacle_centres=trace.obstacle_centres[:K + 1])
+
+
+def _verdicts(name, lengths, *overrides):
+    trace, s = run(name, *overrides), scenario(name, *overrides)
+    return {K: convergence(_first(trace, K), s) for K in lengths}
+
+
+def _stable_or_says_so(r):
+    """The claim's verdict does not change between K/2 and K, or it says it may."""
+    seen = {p["verdict"] for p in r.extra["checkpoints"].values()}
+    assert r.extra["verdict_changes"] == (len(seen) > 1)
+    assert (len(seen) == 1) or "changes with the run length" in r.note
+
+
+def test_law_time_constant_is_the_unconstrained_loops_and_matches_the_observed_decay():
+    s = scenario("slow_approach")
+    tau = law_time_constant(s, 1)
+    assert tau == pytest.approx(5.0, abs=0.05)
+    r = convergence(run("slow_approach"), s)
+    assert r.extra["time_constant"]["law_s"] == tau
+    assert r.extra["time_constant"]["observed_s"] == pytest.approx(tau, rel=0.02)
+    assert law_time_constant(scenario("tiny_weights"), 1) > 1000
+
+
+def test_an_exponential_approach_is_never_a_deadlock_at_any_run_length():
+    results = _verdicts("slow_approach", range(20, 101, 10))
+    assert all(r.verdict != "violated" for r in results.values())
+    for K, r in results.items():
+        _stable_or_says_so(r)
+        if K >= 50:  # K/2 spans the 5 s time constant: settled at every checkpoint
+            assert r.verdict == "holds" and not r.extra["verdict_changes"], K
+
+
+def test_progress_at_the_speed_limit_is_not_a_deadlock():
+    results = _verdicts("slow_box", range(20, 101, 20))
+    for r in results.values():
+        assert r.verdict == "within_precision" and r.extra["outcome"] == "still_converging"
+        assert r.extra["time_constant"]["travel_s"] > 100  # 0.42 m at 4 mm/s
+        assert not r.extra["verdict_changes"]
+
+
+def test_a_loop_slower_than_the_run_is_undecided_not_deadlocked():
+    results = _verdicts("tiny_weights", range(20, 61, 20))
+    for r in results.values():
+        assert r.verdict == "within_precision" and "shorter than the slowest" in r.note
+        assert not r.extra["verdict_changes"]
+
+
+def test_a_reference_outrunning_the_speed_limit_is_not_divergence():
+    results = _verdicts("outrun_reference", (15, 20, 30, 80))
+    assert all(r.verdict != "violated" for r in results.values())
+    assert results[15].extra["allowances"]["reference_outruns"] > 5.0  # 3 s at 3 - 1 m/s
+    assert results[80].verdict == "holds" or results[80].extra["verdict_changes"]
+    for r in results.values():
+        _stable_or_says_so(r)
+
+
+def test_an_obstacle_orbiting_through_the_slot_never_makes_a_violation():
+    results = _verdicts("orbiting_obstacle", range(20, 201, 10))
+    assert all(r.verdict != "violated" for r in results.values())
+    assert max(r.extra["allowances"]["obstacle_covers_slot"] for r in results.values()) > 1.0
+    for r in results.values():
+        _stable_or_says_so(r)
+    # the dodges alternate the verdict: the claim says so where they do
+    assert any(r.extra["verdict_changes"] for r in results.values())
+
+
+def test_the_real_deadlock_offset_by_2_cm_is_violated_at_every_run_length():
+    off = ("agents[0].z0=[-0.5,0.01,0,0,0,0]", "agents[1].z0=[0.5,-0.01,0,0,0,0]",
+           "simulation.steps=100")
+    for K, r in _verdicts("deadlock_leaders", (20, 40, 100), *off).items():
+        assert r.verdict == "violated" and r.extra["outcome"] == "deadlock", K
+        assert not r.extra["verdict_changes"]
+
+
+def test_the_pinned_member_drift_is_violated():
+    from gfc_verify.scenario import load_scenario
+    from tests.test_hunt import COUNTEREXAMPLES
+
+    s = load_scenario(COUNTEREXAMPLES / "convergence-member.toml")
+    trace = simulate(s)
+    r = convergence(trace, s, agent_ids=[2], scope="group 1")
+    assert r.verdict == "violated" and r.extra["outcome"] == "diverging"
+    assert not r.extra["verdict_changes"]
+
+
+# ------------------------------------------------ crafted series (fast)
+
+
+def _crafted(errors, s=None, cost=None):
+    """one_leader's trace with agent 1 placed ``errors[k]`` metres along x from its slot."""
+    trace, s = run("one_leader"), s or scenario("one_leader")
+    K = trace.n_steps
+    z = trace.z.copy()
+    z[:, 0, 0:3] = trace.z_r[:, 0:3]
+    z[:, 0, 0] += np.asarray(errors, dtype=float)[:K + 1]
+    z[:, 0, 3:] = 0.0
+    J = np.full_like(trace.cost, 100.0) if cost is None else cost
+    return _with(trace, z=z, cost=J), s
+
+
+def test_diverging_needs_the_error_still_rising():
+    """It grew far past its start and its allowances, but is falling again: not divergence."""
+    K = run("one_leader").n_steps
+    k = np.arange(K + 1)
+    rising = 0.02 * k**2
+    trace, s = _crafted(rising)
+    assert convergence(trace, s).extra["outcome"] == "diverging"
+    peak = int(0.7 * K)
+    falling = np.where(k <= peak, 0.02 * k**2, 0.02 * peak**2 - 0.5 * (k - peak))
+    trace, s = _crafted(falling)
+    r = convergence(trace, s)
+    assert falling[-1] > falling[0] + r.extra["growth_allowance"]  # grown: only "rising" fails
+    assert r.verdict == "within_precision" and r.extra["outcome"] != "diverging"
+
+
+def test_a_standstill_shorter_than_the_slowest_time_constant_is_no_deadlock():
+    K = run("one_leader").n_steps
+    still = np.full(K + 1, 2.0)
+    trace, s = _crafted(still)
+    assert convergence(trace, s).extra["outcome"] == "deadlock"
+    # the same standstill judged with a 1 mm/s box: the slot is 2000 s away at that speed
+    slow = scenario("one_leader", "model.v_max=[0.001,0.001,0.001]")
+    r = convergence(_crafted(still, slow)[0], slow)
+    assert r.verdict == "within_precision" and r.extra["time_constant"]["travel_s"] > 1000
+
+
+def test_a_standstill_with_J_still_falling_is_no_deadlock():
+    K = run("one_leader").n_steps
+    trace, s = _crafted(np.full(K + 1, 2.0), cost=np.linspace(100.0, 90.0, K)[:, None])
+    assert convergence(trace, s).verdict == "within_precision"
+
+
+def test_a_holds_after_a_violated_checkpoint_is_reported_within_precision():
+    K = run("one_leader").n_steps
+    k = np.arange(K + 1)
+    # stuck 2 m off past K/2, then on the slot for the last STALL_STEPS + 1 samples
+    stuck = K - STALL_STEPS - 1
+    e = np.where(k < stuck, 2.0, 0.0)
+    trace, s = _crafted(e, cost=np.where(np.arange(K) < stuck, 100.0, 0.0)[:, None])
+    r = convergence(trace, s)
+    points = r.extra["checkpoints"]
+    assert points["K/2"]["verdict"] == "violated" and points["K"]["verdict"] == "holds"
+    assert r.verdict == "within_precision" and r.extra["verdict_changes"]
+
+
+# ------------------------------------------------ group-level followers: target and window
+
+
+def _group_run():
+    o = ("controller.strategy=group", "simulation.steps=24")
+    return run("small_group", *o), scenario("small_group", *o)
+
+
+def test_the_group_level_target_is_the_leaders_record_N_f_steps_back():
+    trace, s = _group_run()
+    N_f = s.controller.follower_horizon
+    leader = trace.index(1)
+    for i in (2, 3):
+        target = target_states(trace, s, i)
+        offset = np.concatenate([s.agent(i).offset, np.zeros(3)])
+        assert np.array_equal(target[N_f:], trace.z[:-N_f, leader] + offset)
+        assert np.array_equal(target[:N_f], np.broadcast_to(trace.z[0, leader] + offset,
+                                                             (N_f, 6)))
+
+
+def test_a_follower_tracking_the_delayed_leader_exactly_settles():
+    """The leader flies at 2 m/s; followers sit exactly on its record N_f steps back."""
+    trace, s = _group_run()
+    N_f = s.controller.follower_horizon
+    z = trace.z.copy()
+    leader = trace.index(1)
+    z[:, leader] = 0.0
+    z[:, leader, 0] = 2.0 * trace.t
+    z[:, leader, 3] = 2.0
+    back = np.maximum(np.arange(z.shape[0]) - N_f, 0)
+    for i in (2, 3):
+        z[:, trace.index(i)] = z[back, leader] + np.concatenate([s.agent(i).offset, np.zeros(3)])
+    crafted = _with(trace, z=z, cost=np.zeros_like(trace.cost))
+    r = convergence(crafted, s, agent_ids=[2, 3], scope="group 1")
+    assert r.verdict == "holds" and r.extra["outcome"] == "settled"
+    assert r.extra["startup"] == N_f and r.extra["evaluated_from_k"] >= N_f
+    # without the delay the followers would sit 2 m/s x N_f Ts behind for ever
+    d = decide(crafted, s, [2, 3], crafted.n_steps)
+    assert d.extra["largest_distance_from_slot"] < 1e-12
