@@ -202,6 +202,7 @@ class AgentChain:
     eta: np.ndarray
     slip: dict[int, np.ndarray]
     premise: np.ndarray
+    startup: np.ndarray  # rows outside ``premise`` only because of a start-up window k < N_f
 
     @property
     def F(self) -> np.ndarray:
@@ -220,6 +221,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     N = int(trace.horizon[a])
     K = trace.n_steps
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     zr, ur = reference_window(trace, scenario, int(i), N)
     zi = np.asarray(trace.z_plan[:, a, : N + 1], dtype=float)
     hat_i = assumed_plans(trace, G, H, a, N)
@@ -237,9 +239,11 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     terms, budget, form_N, slip, phi = {}, {}, {}, {}, {}
     z0_form = np.zeros(K)
     premise = ok[:, a].copy()
+    premise_all = ok_all[:, a].copy()
     for j in form:
         b = trace.index(j)
         premise &= ok[:, b]
+        premise_all &= ok_all[:, b]
         d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(j),
                             np.zeros(3)])
         zj = _plans(trace, G, H, b, N)
@@ -268,7 +272,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     eta = T - L + S
     roles = tuple(scenario.agent(j).role for j in form)
     return AgentChain(int(i), tuple(form), roles, terms, budget, form_N, kappa * nrm, T, L, S,
-                      eta, slip, premise)
+                      eta, slip, premise, premise_all & ~premise)
 
 
 def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
@@ -443,7 +447,7 @@ def first_failing_links(
 
 def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
                 K: int) -> ClaimResult:
-    margins, tols, bounds, prem, where, slips = [], [], [], [], [], []
+    margins, tols, bounds, prem, where, slips, start = [], [], [], [], [], [], []
     for ch in chains:
         for j, r in zip(ch.neighbours, ch.roles, strict=True):
             if r != role:
@@ -454,6 +458,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
             tols.append(_tol(scale))
             bounds.append(rounding(scale, ch.S))
             prem.append(ch.premise)
+            start.append(ch.startup)
             slips.append(np.where(ch.premise, ch.slip[j], np.inf))
             where += [{"k": k, "agent": ch.agent, "neighbour": j, "role": role}
                       for k in range(K)]
@@ -471,7 +476,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
         f"{role}; nu_i, phi_ij rebuilt from raw data; printed_step_*: the second step of (40) "
         "as printed, ||hat z*_ij|| <= ||eps_j|| + phi_ij (the index slip)",
         extra=extra, premise=np.concatenate(prem), premise_text=PREMISES[name],
-        error_bound=np.concatenate(bounds),
+        error_bound=np.concatenate(bounds), startup=np.concatenate(start),
     )
 
 
@@ -491,6 +496,7 @@ def chain_claims(
     agents = [ch.agent for ch in chains]
     n = len(chains)
     Pm = np.stack([ch.premise for ch in chains], axis=1)
+    Sm = np.stack([ch.startup for ch in chains], axis=1)
     lhs33 = np.stack([sum(ch.form_N.values()) for ch in chains], axis=1)
     rhs33 = np.stack([ch.kappa_dzN for ch in chains], axis=1)
     tol33 = _tol(lhs33, rhs33)
@@ -500,7 +506,7 @@ def chain_claims(
         note="(33), formation part, agent by agent: 2 sum_j (beta_i + beta_j) ||dz*_i(k+N|k)||^2 "
         "- beta_i sum_j ||z*_i(k+N|k) - z*_j(k+N|k) - d_ij||^2",
         premise=Pm, premise_text=PREMISES["terminal_formation_per_agent"],
-        error_bound=rounding(lhs33, rhs33),
+        error_bound=rounding(lhs33, rhs33), startup=Sm,
     )
     grp33 = summarise(
         "terminal_formation", scope, (rhs33 - lhs33).sum(axis=1), tol33.sum(axis=1),
@@ -508,6 +514,7 @@ def chain_claims(
         note="(33), formation part, summed over the group (E17)",
         premise=Pm.all(axis=1), premise_text=PREMISES["terminal_formation"],
         error_bound=rounding(lhs33, rhs33).sum(axis=1),
+        startup=~Pm.all(axis=1) & (Pm | Sm).all(axis=1),
     )
     rows = _group_rows(trace, scenario, ids, chains, laws)
     r39 = rows["candidate_bound"]
@@ -516,6 +523,7 @@ def chain_claims(
         note="(39): sum_i [F_i + ||dz*_i(k+N|k)||^2_Lambda - L_i(k|k)] - (J_Sigma-f(k+1) - "
         "J_Sigma-f(k)), the right side rebuilt from plans, assumed plans and the reference",
         premise=r39.premise, premise_text=PREMISES["candidate_bound"], error_bound=r39.bound,
+        startup=transition_premise(trace, scenario, ids, with_startup=True) & ~r39.premise,
     )
     terms = tuple(_term_claim(f"formation_term_{role}", role, chains, scope, K)
                   for role in ("leader", "follower"))

@@ -10,7 +10,13 @@ count it in ``n_premise_unmet`` and never as a violation
 (:func:`gfc_verify.claims.verdict.summarise`).
 
 "Solved" means the solver returned a usable primal point
-(:data:`gfc_verify.problems.solver.SOLVED`) and the agent applied it.
+(:data:`gfc_verify.problems.solver.SOLVED`) and the agent applied it, and
+that the problem was the paper's: a group-level follower at k < N_f solves
+Problem 5 against a reference the toolkit supplies (the leader's initial
+state: the record z_m(k - N_f) of (42) does not exist yet, erratum E15), so
+its start-up rows are outside every claim's premise (:func:`startup`).
+Checkers count them in ``n_premise_unmet`` and report them apart, as
+``extra["startup"]``.
 
 Outcome claims on the realised trajectory (``collision_safety``,
 ``obstacle_safety``) have no premise: a collision is a collision whatever
@@ -32,6 +38,7 @@ from gfc_verify.trace import Trace
 
 __all__ = [
     "PREMISES",
+    "startup",
     "solved",
     "plan_sources",
     "candidate_premise",
@@ -90,9 +97,28 @@ PREMISES: dict[str, str] = {
 }
 
 
-def solved(trace: Trace) -> np.ndarray:
-    """(K, n) bool: agent a solved its problem at step k and applied the solution."""
-    return np.isin(trace.status, SOLVED) & ~trace.fallback
+def startup(trace: Trace) -> np.ndarray:
+    """(K, n) bool: the start-up rows k < N_f of group-level followers (module doc).
+
+    A group-level follower's horizon is N_f, which is also its tracking delay
+    (Section 3.4.1); the trace records both (``law``, ``horizon``).
+    """
+    law = np.asarray(trace.law)
+    out = np.zeros(np.shape(trace.fallback), dtype=bool)
+    if law.size:
+        k = np.arange(out.shape[0])[:, None]
+        out |= (law == "group")[None, :] & (k < np.asarray(trace.horizon)[None, :])
+    return out
+
+
+def solved(trace: Trace, *, with_startup: bool = False) -> np.ndarray:
+    """(K, n) bool: agent a solved its problem of the paper's law at k and applied the solution.
+
+    ``with_startup``: count the start-up rows of :func:`startup` as solved
+    (what the solver saw); checkers use it only to count those rows apart.
+    """
+    ok = np.isin(trace.status, SOLVED) & ~trace.fallback
+    return ok if with_startup else ok & ~startup(trace)
 
 
 def plan_sources(trace: Trace, scenario: Scenario, agent_id: int) -> tuple[int, ...]:
@@ -119,9 +145,13 @@ def candidate_premise(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
     return both[:-1]
 
 
-def transition_premise(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
-    """(K-1,) bool: the premise of the Lyapunov claims for the transition k -> k+1."""
-    ok = solved(trace)
+def transition_premise(trace: Trace, scenario: Scenario, ids, *,
+                       with_startup: bool = False) -> np.ndarray:
+    """(K-1,) bool: the premise of the Lyapunov claims for the transition k -> k+1.
+
+    ``with_startup`` as in :func:`solved`.
+    """
+    ok = solved(trace, with_startup=with_startup)
     cols = [trace.index(int(i)) for i in np.asarray(ids).tolist()]
     scope = ok[:, cols].all(axis=1)
     sources = _sources_solved(trace, scenario, ids, ok).all(axis=1)

@@ -238,6 +238,7 @@ def eta_nonpositive(
         note="margin = -eta_i(k); eta from (21)/(35) with the terminal law (17), which fixes "
         "Lambda's value for every feasible K (Problems 1 and 3 are degenerate)",
         extra=extra, premise=ok, premise_text=PREMISES["eta_nonpositive"], error_bound=bound,
+        startup=solved(trace, with_startup=True)[:, cols] & ~ok,
     )
 
 
@@ -252,8 +253,15 @@ def _transitions(trace: Trace, scenario: Scenario | None, ids) -> tuple[np.ndarr
     note = ""
     if (~premise).any():
         note = (f"; {int((~premise).sum())} transitions outside the premise (a solve failed, "
-                "or k = 0 was not solved)")
+                "k = 0 was not solved, or a group-level follower's start-up k < N_f)")
     return premise, note
+
+
+def _startup_transitions(trace: Trace, scenario: Scenario | None, ids,
+                         premise: np.ndarray) -> np.ndarray:
+    """Transitions outside ``premise`` only because of a start-up window k < N_f."""
+    return transition_premise(trace, scenario or trace.scenario, ids,
+                              with_startup=True) & ~premise
 
 
 def _transition_rows(trace: Trace, ids, refiner: Refiner, k: int, with_eta: bool):
@@ -298,7 +306,8 @@ def _lyapunov(
             lambda r: _transition_rows(trace, ids, refiner, int(r), with_eta), refiner.limit)
         extra.update(_refined_extra(info, where))
     return summarise(claim, scope, margin, tol, where, note=note + pnote, extra=extra,
-                     premise=premise, premise_text=PREMISES[claim], error_bound=bound)
+                     premise=premise, premise_text=PREMISES[claim], error_bound=bound,
+                     startup=_startup_transitions(trace, scenario, ids, premise))
 
 
 def lyapunov_bound(

@@ -160,6 +160,7 @@ def summarise(
     premise_text: str = "",
     empty_reason: str = "no rows to check",
     error_bound: np.ndarray | float | None = None,
+    startup: np.ndarray | None = None,
 ) -> ClaimResult:
     """Fold per-row margins into a :class:`ClaimResult`.
 
@@ -186,8 +187,16 @@ def summarise(
         depends on (:mod:`gfc_verify.claims.accuracy`).  A row is violated
         only when ``m < -max(tol, e)``, holds only when ``m >= max(tol, e)``;
         default: the tolerance alone (``e = tol``).
+    startup : bool ndarray broadcastable to ``margins``, optional
+        Rows outside the premise only because they fall in a group-level
+        follower's start-up window k < N_f (:func:`gfc_verify.claims.premises.startup`);
+        counted in ``n_premise_unmet`` like any unmet row and reported apart
+        as ``extra["startup"]`` when there are any.
     """
     m_full = np.asarray(margins, dtype=float)
+    if startup is not None and np.any(startup):
+        extra = {**(extra or {}), "startup": int(np.count_nonzero(
+            np.broadcast_to(np.asarray(startup, dtype=bool), m_full.shape)))}
     rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, m_full.shape, tol, premise,
                                                   empty_reason, note, extra, premise_text)
     if empty is not None:
