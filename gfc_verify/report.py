@@ -78,6 +78,7 @@ __all__ = [
     "format_table",
     "graph_lines",
     "first_failing_lines",
+    "convergence_lines",
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
@@ -490,6 +491,21 @@ def first_failing_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def convergence_lines(claims) -> list[str]:
+    """One line per ``convergence`` claim: its verdicts at K/2, 3K/4 and K, and if they change."""
+    out = []
+    for c in claims:
+        points = (c.get("extra") or {}).get("checkpoints") if c["claim"] == "convergence" else None
+        if not points:
+            continue
+        steps = ", ".join(f"{label} = {p['K']}: {p['verdict']}"
+                          + (f" ({p['outcome']})" if p.get("outcome") else "")
+                          for label, p in points.items())
+        changes = "  CHANGES with the run length" if c["extra"].get("verdict_changes") else ""
+        out.append(f"convergence  {c['scope']}  {steps}{changes}")
+    return ["", *out] if out else []
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -526,6 +542,7 @@ def format_table(report: dict) -> str:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
+    lines += convergence_lines(report["claims"])
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

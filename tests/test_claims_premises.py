@@ -20,10 +20,12 @@ from gfc_verify.claims.premises import (
     after_fallback,
     candidate_premise,
     solved,
+    startup,
     transition_premise,
 )
 from gfc_verify.claims.theorem1 import (
     eta_nonpositive,
+    lyapunov_bound,
     lyapunov_decrease,
     obstacle_safety,
     position_compatibility,
@@ -96,6 +98,56 @@ def test_transition_premise_needs_both_ends_solved():
     fallback[5, 0] = True
     p = transition_premise(_with(trace, fallback=fallback), scenario("two_leaders"), [1, 2])
     assert not p[0] and not p[4] and not p[5] and p[6]
+
+
+def _group_level():
+    o = ("controller.strategy=group", "simulation.steps=12")
+    return run("small_group", *o), scenario("small_group", *o)
+
+
+def test_a_group_level_followers_start_up_rows_are_outside_the_premise():
+    """k < N_f: the toolkit supplies the follower's reference (E15), not the paper's law."""
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    st = startup(trace)
+    followers = [trace.index(i) for i in (2, 3)]
+    assert st[:N_f, followers].all() and not st[N_f:].any()
+    assert not st[:, trace.index(1)].any()  # the leader's law has no start-up window
+    raw = solved(trace, with_startup=True)
+    assert raw[1:N_f, followers].all() and not solved(trace)[:N_f, followers].any()
+    # the member-level law has none either
+    member = run("small_group")
+    assert not startup(member).any()
+    assert np.array_equal(solved(member), solved(member, with_startup=True))
+
+
+def test_the_transition_premise_of_a_group_starts_at_N_f():
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    p = transition_premise(trace, s, [2, 3])
+    assert not p[:N_f].any() and p[N_f:].all()
+    assert transition_premise(trace, s, [2, 3], with_startup=True)[1:].all()
+
+
+def test_start_up_rows_are_counted_apart_and_never_decide_a_group_claim():
+    """A (41) row that fails only at k < N_f: outside the premise, reported as startup."""
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    cols = [trace.index(i) for i in (2, 3)]
+    eta = trace.eta.copy()
+    eta[1, cols] -= 1e6  # (41) fails at the transition 1 -> 2, inside the start-up window
+    crafted = _with(trace, eta=eta)
+    r = lyapunov_bound(crafted, agent_ids=[2, 3], scope="group 1", equation="(41)",
+                       scenario=s)
+    assert r.verdict != "violated" and r.extra["startup"] == N_f - 1
+    assert r.n_premise_unmet == N_f  # k = 0 (hold) and the start-up transitions
+    eta[N_f, cols] -= 1e6  # the same defect right after the window is a violation
+    r = lyapunov_bound(_with(trace, eta=eta), agent_ids=[2, 3], scope="group 1",
+                       equation="(41)", scenario=s)
+    assert r.verdict == "violated" and r.where["k"] == N_f
+    # the leaders' claims do not see the followers' start-up
+    lead = eta_nonpositive(crafted, agent_ids=[1], scope="leaders")
+    assert "startup" not in lead.extra
 
 
 def test_every_claim_states_its_premise():

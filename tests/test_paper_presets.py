@@ -46,10 +46,21 @@ def test_member_level_law_on_section_41_fails_feasibility_and_safety():
     assert metrics["t_formation"] is None and metrics["t_tracking"] is None
 
 
-def test_group_level_law_on_section_42_breaks_41_at_the_start():
+def test_group_level_law_on_section_42_is_decided_after_the_start_up_window():
+    """(41) failed only at k = 1, inside the start-up window k < N_f (E15): outside the premise."""
     verdicts, metrics = _run("paper-4.2-group")
+    N_f = load_preset("paper-4.2-group").controller.follower_horizon
     for group in (1, 2, 3):
         bound = verdicts[f"group {group}", "lyapunov_bound"]
-        assert bound.verdict == "violated" and bound.where["k"] == 1
-        assert verdicts[f"group {group}", "formation_bound"].verdict == "violated"
+        assert bound.verdict == "holds" and bound.where["k"] >= N_f
+        assert bound.extra["startup"] == N_f - 1  # transitions k = 1, 2 (k = 0: the hold plan)
+        for claim in ("terminal_formation", "candidate_bound"):
+            assert verdicts[f"group {group}", claim].verdict == "holds", claim
+        # (40) still fails just after the window, at k = N_f
+        for claim in ("formation_bound", "formation_term_leader"):
+            r = verdicts[f"group {group}", claim]
+            assert r.verdict == "violated" and r.where["k"] >= N_f, claim
+        conv = verdicts[f"group {group}", "convergence"]
+        assert conv.verdict == "violated" and conv.extra["evaluated_from_k"] >= N_f
+        assert not conv.extra["verdict_changes"]
     assert metrics["d_obs_min"]["value"] >= 2.5 - 1e-4

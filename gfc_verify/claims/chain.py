@@ -286,7 +286,8 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
     """
     model = build_model(scenario)
     ok = solved(trace)
-    res, tols, prem, where = [], [], [], []
+    ok_all = solved(trace, with_startup=True)
+    res, tols, prem, where, start = [], [], [], [], []
     for i in np.asarray(ids).tolist():
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -303,6 +304,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
                 res.append(gap[k - 1])
                 tols.append(IDENTITY_RTOL * max(1.0, scale[k - 1]))
                 prem.append(ok[k - 1, b])
+                start.append(ok_all[k - 1, b] and not ok[k - 1, b])
                 where.append({"k": k, "agent": int(i), "neighbour": int(j),
                               "role": scenario.agent(j).role})
     return summarise_identity(
@@ -310,6 +312,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
         where, note="(38): residual max_l ||hat z_j(k+l|k) - z*_j(k+l|k-1)|| (m, m/s)",
         premise=np.array(prem, dtype=bool) if prem else None,
         premise_text=PREMISES["exchange_identity"],
+        startup=np.array(start, dtype=bool) if prem else None,
     )
 
 

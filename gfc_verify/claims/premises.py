@@ -137,9 +137,13 @@ def _sources_solved(trace: Trace, scenario: Scenario, ids, ok: np.ndarray) -> np
     return out
 
 
-def candidate_premise(trace: Trace, scenario: Scenario, ids) -> np.ndarray:
-    """(K-1, len(ids)) bool: the premise of ``recursive_feasibility`` at k+1, row k."""
-    ok = solved(trace)
+def candidate_premise(trace: Trace, scenario: Scenario, ids, *,
+                      with_startup: bool = False) -> np.ndarray:
+    """(K-1, len(ids)) bool: the premise of ``recursive_feasibility`` at k+1, row k.
+
+    ``with_startup`` as in :func:`solved`.
+    """
+    ok = solved(trace, with_startup=with_startup)
     cols = [trace.index(int(i)) for i in np.asarray(ids).tolist()]
     both = ok[:, cols] & _sources_solved(trace, scenario, ids, ok)
     return both[:-1]

@@ -159,6 +159,8 @@ def recursive_feasibility(
             valid[..., j] &= stack[..., j] < -GEOMETRY_ATOL
     idx = np.argwhere(valid)
     premise = np.broadcast_to(candidate_premise(trace, scenario, ids)[..., None], stack.shape)
+    premise_all = np.broadcast_to(
+        candidate_premise(trace, scenario, ids, with_startup=True)[..., None], stack.shape)
 
     def where(r: int) -> dict:
         k, a, j = idx[r]
@@ -184,7 +186,7 @@ def recursive_feasibility(
                                               else None),
                "solver_status": _status_counts(trace, _columns(trace, ids))},
         premise=premise[valid], premise_text=PREMISES["recursive_feasibility"],
-        error_bound=bound[valid],
+        error_bound=bound[valid], startup=(premise_all & ~premise)[valid],
     )
 
 
@@ -361,16 +363,18 @@ def position_compatibility(
     ids = np.array([i for i in ids if trace.neighbours[int(i)]], dtype=int)
     cols = _columns(trace, ids)
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     h = int(trace.horizon[cols].min()) if len(cols) else 0
     dev = np.linalg.norm(
         trace.z_plan[:, cols, : h + 1, 0:3] - trace.z_assumed[:, cols, : h + 1, 0:3], axis=-1
     )
     m11 = trace.mu[:, cols, : h + 1] - dev  # (K, n, h+1)
     p11 = np.broadcast_to(ok[:, cols, None], m11.shape)
+    s11 = np.broadcast_to((ok_all & ~ok)[:, cols, None], m11.shape)
     idx11 = np.argwhere(np.ones(m11.shape, dtype=bool))
     pairs = sorted({(min(int(i), j), max(int(i), j)) for i in ids
                     for j in trace.neighbours[int(i)]})
-    blocks, prem12, rows12 = [], [], []
+    blocks, prem12, start12, rows12 = [], [], [], []
     for q, (i, j) in enumerate(pairs):
         a, b = trace.index(i), trace.index(j)
         hq = int(min(trace.horizon[a], trace.horizon[b]))
@@ -379,6 +383,7 @@ def position_compatibility(
         ) - 2 * R  # (K, hq+1)
         blocks.append(d.reshape(-1))
         prem12.append(np.repeat(ok[:, a] & ok[:, b], hq + 1))
+        start12.append(np.repeat(ok_all[:, a] & ok_all[:, b] & ~(ok[:, a] & ok[:, b]), hq + 1))
         rows12 += [(k, q, l) for k in range(d.shape[0]) for l in range(d.shape[1])]
     m12 = np.concatenate(blocks) if blocks else np.empty(0)
     p12 = np.concatenate(prem12) if prem12 else np.empty(0, dtype=bool)
@@ -393,6 +398,7 @@ def position_compatibility(
 
     margins = np.concatenate([m11.reshape(-1), m12])
     premise = np.concatenate([p11.reshape(-1), p12])
+    start = np.concatenate([s11.reshape(-1), *start12])
     # (11) and (12) are rows of the solved problems: each inherits its plans' primal residual
     res = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)  # (K, all agents)
     b11 = np.broadcast_to(res[:, cols, None], m11.shape).reshape(-1)
@@ -410,7 +416,7 @@ def position_compatibility(
         "distance - 2R over each collision set, l = 0..N",
         extra={"worst_11": worst(m11.reshape(-1), p11.reshape(-1)), "worst_12": worst(m12, p12)},
         premise=premise, premise_text=PREMISES["position_compatibility"],
-        empty_reason="no agent has a collision set", error_bound=bound,
+        empty_reason="no agent has a collision set", error_bound=bound, startup=start,
     )
 
 

@@ -93,8 +93,9 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
     model = build_model(scenario)
     W = scenario.controller.vo_steps
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     residual = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)
-    rows, where, premise, bound = [], [], [], []
+    rows, where, premise, bound, start = [], [], [], [], []
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -113,12 +114,14 @@ def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> Cl
                 rows.append(m[k, col])
                 bound.append(residual[k, a])
                 premise.append(ok[k, a])
+                start.append(ok_all[k, a] and not ok[k, a])
                 where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
     return summarise(
         "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
         note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
         premise=np.array(premise, dtype=bool), premise_text=PREMISES["state_compatibility"],
         error_bound=np.array(bound) + rounding(np.array(rows)) if rows else None,
+        startup=np.array(start, dtype=bool) if rows else None,
     )
 
 
@@ -138,7 +141,8 @@ def formation_bound(
     """
     beta = scenario.controller.beta
     ok = solved(trace)
-    lhs, rhs, prem, by_role = {}, {}, {}, {}
+    ok_all = solved(trace, with_startup=True)
+    lhs, rhs, prem, by_role, start = {}, {}, {}, {}, {}
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -149,9 +153,11 @@ def formation_bound(
         z_i = trace.z_plan[:, a, 1:N, :]  # l = 1..N-1
         parts = {"leader": np.zeros(trace.n_steps), "follower": np.zeros(trace.n_steps)}
         premise = ok[:, a].copy()
+        premise_all = ok_all[:, a].copy()
         for q, j in enumerate(form):
             b = trace.index(j)
             premise &= ok[:, b]
+            premise_all &= ok_all[:, b]
             d_z = np.concatenate([d[q], np.zeros(3)])
             z_j = trace.z_plan[:, b, 1:N, :]
             z_hat_j = trace.data[f"z_hat_form@{i}"][:, q, 1:N, :]
@@ -161,12 +167,13 @@ def formation_bound(
         by_role[int(i)] = parts
         rhs[int(i)] = trace.compat["S"][:, a]
         prem[int(i)] = premise
+        start[int(i)] = premise_all & ~premise
     summed, per_agent = formation_results(
         scope, lhs, rhs, prem,
         ("(40) summed over the group, the form (41) uses",
          "(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
          "(||z*_ij||^2 - ||hat z*_ij||^2)"),
-        (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"]),
+        (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"]), start,
     )
     if lhs:
         agents = list(lhs)
@@ -183,13 +190,15 @@ def formation_bound(
 
 def formation_results(
     scope: str, lhs: dict, rhs: dict, prem: dict, notes: tuple[str, str],
-    premise_texts: tuple[str, str],
+    premise_texts: tuple[str, str], startup: dict | None = None,
 ) -> tuple[ClaimResult, ClaimResult]:
     """``formation_bound`` (group sum) and ``formation_bound_per_agent`` from their sides.
 
     ``lhs``, ``rhs``, ``prem``: agent -> (K,) left side, right side and premise
     of (40); ``notes`` and ``premise_texts`` for the summed and the per-agent
-    result.  (40) is evaluated on recorded plans (what was exchanged), so the
+    result; ``startup``: agent -> (K,) rows outside the premise only because of
+    a start-up window k < N_f (counted apart, :func:`~gfc_verify.claims.verdict.summarise`).
+    (40) is evaluated on recorded plans (what was exchanged), so the
     error bound is rounding only; its certification is exact
     (:func:`gfc_verify.certify.formation_sides`).
     """
@@ -201,13 +210,15 @@ def formation_results(
     L = np.stack([lhs[i] for i in agents], axis=1)  # (K, n)
     Rr = np.stack([rhs[i] for i in agents], axis=1)
     P = np.stack([prem[i] for i in agents], axis=1)
+    St = (np.stack([startup[i] for i in agents], axis=1) if startup
+          else np.zeros_like(P))
     tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
     rnd = rounding(L, Rr)
     n = len(agents)
     per_agent = summarise(
         "formation_bound_per_agent", scope, Rr - L, tol,
         lambda r: {"k": r // n, "agent": agents[r % n]},
-        note=notes[1], premise=P, premise_text=premise_texts[1], error_bound=rnd,
+        note=notes[1], premise=P, premise_text=premise_texts[1], error_bound=rnd, startup=St,
     )
     summed = summarise(
         "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
@@ -216,6 +227,7 @@ def formation_results(
         extra={"per_agent_verdict": per_agent.verdict,
                "per_agent_worst_margin": per_agent.worst_margin},
         premise=P.all(axis=1), premise_text=premise_texts[0], error_bound=rnd.sum(axis=1),
+        startup=~P.all(axis=1) & (P | St).all(axis=1),
     )
     return summed, per_agent
 

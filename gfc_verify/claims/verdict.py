@@ -144,6 +144,14 @@ def _prepare(claim, scope, shape, tol, premise, empty_reason, note, extra, premi
     return rows, tol_arr, unmet, extra, empty
 
 
+def _startup_extra(extra: dict | None, startup, shape) -> dict | None:
+    """``extra`` with the start-up row count (``"startup"``) when there are any."""
+    if startup is None or not np.any(startup):
+        return extra
+    count = int(np.count_nonzero(np.broadcast_to(np.asarray(startup, dtype=bool), shape)))
+    return {**(extra or {}), "startup": count}
+
+
 def _locate(where, row: int) -> dict:
     return where(row) if callable(where) else (where[row] if where else {})
 
@@ -194,9 +202,7 @@ def summarise(
         as ``extra["startup"]`` when there are any.
     """
     m_full = np.asarray(margins, dtype=float)
-    if startup is not None and np.any(startup):
-        extra = {**(extra or {}), "startup": int(np.count_nonzero(
-            np.broadcast_to(np.asarray(startup, dtype=bool), m_full.shape)))}
+    extra = _startup_extra(extra, startup, m_full.shape)
     rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, m_full.shape, tol, premise,
                                                   empty_reason, note, extra, premise_text)
     if empty is not None:
@@ -227,13 +233,15 @@ def summarise_identity(
     extra: dict | None = None,
     premise: np.ndarray | None = None,
     premise_text: str = "",
+    startup: np.ndarray | None = None,
 ) -> ClaimResult:
     """Fold the residuals of an identity: it holds where ``|r| <= tol``, else it is violated.
 
     An identity cannot hold "with margin"; ``worst_margin`` is ``-max |r|``.
-    ``premise`` and ``premise_text`` as in :func:`summarise`.
+    ``premise``, ``premise_text`` and ``startup`` as in :func:`summarise`.
     """
     r_full = np.abs(np.asarray(residuals, dtype=float))
+    extra = _startup_extra(extra, startup, r_full.shape)
     rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, r_full.shape, tol, premise,
                                                   "no rows to check", note, extra, premise_text)
     if empty is not None:
