@@ -95,11 +95,16 @@ def test_terminal_formation_holds_on_a_rigid_formation():
     assert per.verdict == grp.verdict == "holds"
 
 
-def test_terminal_formation_fails_for_a_follower_on_its_slot():
-    # follower 2 on its slot: ||dz_2(N)|| ~ 0, but its leader's term is not (E17)
-    per, grp = _claims(*_case(*SPLIT), "terminal_formation_per_agent", "terminal_formation")
-    assert per.verdict == "violated" and per.where["agent"] == 2
-    assert grp.verdict == "holds"  # follower 3's budget pays for it in the sum
+def test_terminal_formation_can_fail_per_agent_while_the_group_sum_holds():
+    # E17: (33) is summed over the group; agent by agent it can fail.  Follower 2 on
+    # its slot failed it at k = 1, inside the start-up window k < N_f (outside the
+    # premise now, counted apart); after the window follower 3 fails it at k = 15.
+    trace, s = _case(*SPLIT)
+    per, grp = _claims(trace, s, "terminal_formation_per_agent", "terminal_formation")
+    N_f = s.controller.follower_horizon
+    assert per.verdict == "violated" and per.where["k"] >= N_f
+    assert per.extra["startup"] == len(FOLLOWERS) * (N_f - 1)
+    assert grp.verdict == "holds"  # the other follower's budget pays for it in the sum
 
 
 # ---------------------------------------------------------------- (39)
@@ -147,21 +152,34 @@ def test_the_printed_second_step_of_40_fails_where_the_corrected_one_cannot():
 
 
 # ---------------------------------------------------------------- first failing link
-def test_first_failing_link_of_41_names_33_in_the_fixture():
+def _bumped(k: int = 4):
+    """The group-level fixture with J_2*(k) raised far above any candidate: (39) fails."""
+    trace, s = _case(GROUP)
+    cost = trace.cost.copy()
+    cost[k, trace.index(2)] += 1e4
+    return dataclasses.replace(trace, cost=cost), s
+
+
+def test_first_failing_link_of_41_is_named_after_the_start_up_window():
     (r,) = _claims(*_case(GROUP), "lyapunov_bound")
+    assert r.verdict == "holds" and "first_failing_link" not in r.extra  # k = 1 is start-up
+    (r,) = _claims(*_bumped(), "lyapunov_bound")
     assert r.verdict == "violated"
     link = r.extra["first_failing_link"]
-    assert link["k"] == r.where["k"] == 1 and link["link"] == "terminal_formation"
+    assert link["k"] == r.where["k"] == 3 and link["link"] == "candidate_bound"
 
 
-def test_first_failing_link_of_41_in_paper_4_2_group():
-    trace, s = _preset("paper-4.2-group", 4)
+def test_paper_4_2_group_after_the_start_up_window():
+    """(41) failed at k = 1 only, in the start-up window; (40) still fails at k = N_f."""
+    trace, s = _preset("paper-4.2-group", 6)
     res = {r.claim: r for r in check_group(trace, s, 1)}
+    N_f = s.controller.follower_horizon
     r = res["lyapunov_bound"]
-    assert r.verdict == "violated" and r.where["k"] == 1
-    assert r.extra["first_failing_link"]["link"] == "terminal_formation"
-    assert res["formation_bound"].extra["lhs_by_role"]["leader"] == pytest.approx(491.8, abs=0.1)
-    assert abs(res["formation_bound"].extra["lhs_by_role"]["follower"]) < 1e-9
+    assert r.verdict == "holds" and r.extra["startup"] == N_f - 1
+    fb = res["formation_bound"]
+    assert fb.verdict == "violated" and fb.where["k"] == N_f
+    assert fb.extra["lhs_by_role"]["leader"] > 0  # the leader's term carries it
+    assert abs(fb.extra["lhs_by_role"]["follower"]) < 1e-9
     assert res["formation_term_leader"].verdict == "violated"
     assert res["formation_term_follower"].verdict != "violated"
 
@@ -170,12 +188,12 @@ def test_first_failing_link_skips_the_links_a_variant_retires():
     # A variant whose proof replaces a link must not have (41) blamed on it.
     from gfc_verify.claims.chain import first_failing_links
 
-    trace, s = _case(GROUP)
+    trace, s = _bumped()
     full = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound")
-    assert full["transitions"][1]["link"] == "terminal_formation"
+    assert full["transitions"][3]["link"] == "candidate_bound"
     skipped = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound",
-                                  skip=("terminal_formation", "lyapunov_bound"))
-    assert all(e["link"] != "terminal_formation" for e in skipped["transitions"].values())
+                                  skip=("candidate_bound", "lyapunov_bound"))
+    assert all(e["link"] != "candidate_bound" for e in skipped["transitions"].values())
     assert set(skipped["transitions"]) == set(full["transitions"])
 
 
@@ -246,11 +264,15 @@ def test_chain_claims_cover_every_chain_claim_name():
 
 # ---------------------------------------------------------------- certification
 def test_violated_links_are_certified_in_rational_arithmetic():
-    trace, s = _case(GROUP)
-    grp, per, leader = _claims(trace, s, "terminal_formation", "terminal_formation_per_agent",
-                               "formation_term_leader")
-    for r in (grp, per, leader):
-        c = certify_link(r, trace, s)
+    # the group sum of (33) no longer fails after the start-up window: the per-agent
+    # form and the leader term of (40) still do
+    trace, s = _case(*SPLIT)
+    per, leader = _claims(trace, s, "terminal_formation_per_agent", "formation_term_leader")
+    trace_g, s_g = _case(GROUP)
+    (leader_g,) = _claims(trace_g, s_g, "formation_term_leader")
+    for r, tr, sc in ((per, trace, s), (leader, trace, s), (leader_g, trace_g, s_g)):
+        assert r.verdict == "violated", r.claim
+        c = certify_link(r, tr, sc)
         assert c.certified is True, (r.claim, c.certified_by)
     (held,) = _claims(*_case(), "terminal_formation")
     assert certify_link(held, *_case()) is held  # nothing to certify
@@ -275,10 +297,11 @@ def test_the_report_states_graph_conditions_first_and_names_the_first_failing_li
     header = next(n for n, l in enumerate(lines) if l.startswith("scope"))
     assert first_graph < header  # before any number
     assert "constrained   NOT met" in table and "2->1" in table
-    assert "first failing link  group 1 lyapunov_bound at k=1: terminal_formation (33)" in table
+    assert "first failing link  group 1 lyapunov_decrease at k=11: eta_nonpositive" in table
+    assert "convergence  group 1  K/2 = 8: not_checked" in table
     page = render_html(out.report, figures=[])
     assert page.index('id="graph"') < page.index('id="verdicts"')
-    assert 'id="first-failing-links"' in page and "terminal_formation" in page
+    assert 'id="first-failing-links"' in page and "eta_nonpositive" in page
     swarm = [c for c in out.report["claims"] if c["scope"] == "swarm"]
     assert [c["claim"] for c in swarm] == list(SWARM_CLAIMS)
     assert all(c["margin_unit"] == "cost" for c in swarm)

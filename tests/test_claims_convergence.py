@@ -168,7 +168,7 @@ def _verdicts(name, lengths, *overrides):
 
 def _stable_or_says_so(r):
     """The claim's verdict does not change between K/2 and K, or it says it may."""
-    seen = {p["verdict"] for p in r.extra["checkpoints"].values()}
+    seen = {p["verdict"] for p in r.extra["checkpoints"].values()} - {"not_checked"}
     assert r.extra["verdict_changes"] == (len(seen) > 1)
     assert (len(seen) == 1) or "changes with the run length" in r.note
 

@@ -25,6 +25,7 @@ from gfc_verify.claims.theorem1 import (
 )
 from gfc_verify.claims.theorem2 import (
     formation_bound,
+    formation_results,
     nu_root_identity,
     state_compatibility,
 )
@@ -94,12 +95,19 @@ def test_bound_41_and_decrease_hold_member_level():
     assert lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g").verdict == "holds"
 
 
-def test_bound_41_and_decrease_fail_group_level():
-    """Under Problem 5 the formation change exceeds (40)'s bound at k = 1, so (41) fails."""
-    trace, _ = _case(GROUP)
+def test_bound_41_is_decided_after_the_start_up_window_and_the_decrease_fails_group_level():
+    """Under Problem 5 (41) failed only at k = 1, where the toolkit supplies the reference (E15).
+
+    Those transitions are outside the premise (counted as ``startup``); from
+    k = N_f on (41) holds here, and J still rises: the decrease fails there.
+    """
+    trace, s = _case(GROUP)
+    N_f = s.controller.follower_horizon
     bound = lyapunov_bound(trace, agent_ids=FOLLOWERS, scope="g", equation="(41)")
-    assert bound.verdict == "violated" and bound.where["k"] == 1 and "(41)" in bound.note
-    assert lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g").verdict == "violated"
+    assert bound.verdict == "holds" and bound.where["k"] >= N_f and "(41)" in bound.note
+    assert bound.extra["startup"] == N_f - 1
+    decrease = lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g")
+    assert decrease.verdict == "violated" and decrease.where["k"] >= N_f
 
 
 # ----------------------------------------------------- (30)-(32) on plans
@@ -141,22 +149,29 @@ def test_formation_bound_splits_its_left_side_by_the_neighbours_role():
 
 
 def test_formation_bound_can_fail_per_agent_while_the_group_sum_holds():
-    """(40) is written agent by agent, but (41) only needs its sum over the group."""
-    trace, s = _case(*SPLIT)
-    summed, per_agent = formation_bound(_slice_steps(trace, 1), s, FOLLOWERS, "g")
+    """(40) is written agent by agent, but (41) only needs its sum over the group.
+
+    Crafted sides: agent 2's formation change exceeds its bound by 1, agent 3's
+    bound has 5 to spare.  (In the SPLIT fixture this happened at k = 1 only,
+    inside the start-up window k < N_f, now outside the premise.)
+    """
+    K = 4
+    lhs = {2: np.full(K, 3.0), 3: np.full(K, 1.0)}
+    rhs = {2: np.full(K, 2.0), 3: np.full(K, 6.0)}
+    prem = {2: np.ones(K, dtype=bool), 3: np.ones(K, dtype=bool)}
+    summed, per_agent = formation_results("g", lhs, rhs, prem, ("sum", "per agent"),
+                                          ("p", "p"))
     assert per_agent.verdict == "violated" and per_agent.where["agent"] == 2
-    assert summed.verdict == "holds"
-
-
-def _slice_steps(trace, k):
-    """The trace restricted to step k (for a single-step verdict)."""
-    keep = slice(k, k + 1)
-    arrays = {f: getattr(trace, f)[keep] for f in (
-        "u", "u_plan", "z_plan", "u_assumed", "z_assumed", "cost", "eta", "mu", "status",
-        "p1_status", "fallback", "solve_time")}
-    data = {key: v[keep] for key, v in trace.data.items()}
-    compat = {key: v[keep] for key, v in trace.compat.items()}
-    return _with(trace, data=data, compat=compat, **arrays)
+    assert summed.verdict == "holds" and summed.worst_margin == pytest.approx(4.0)
+    start = {2: np.array([True, False, False, False]), 3: np.zeros(K, dtype=bool)}
+    prem[2] = ~start[2]
+    summed, per_agent = formation_results("g", lhs, rhs, prem, ("sum", "per agent"),
+                                          ("p", "p"), start)
+    assert per_agent.extra["startup"] == 1 and summed.extra["startup"] == 1
+    trace, s = _case(*SPLIT)
+    summed, per_agent = formation_bound(trace, s, FOLLOWERS, "g")
+    assert per_agent.verdict != "violated"
+    assert per_agent.extra["startup"] == len(FOLLOWERS) * (s.controller.follower_horizon - 1)
 
 
 # --------------------------------------------------------- nu identity

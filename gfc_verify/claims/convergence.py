@@ -81,7 +81,8 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
 
 **Run length.**  The same test is run on the first K/2 and 3K/4 steps
 (``extra["checkpoints"]``; the text report prints them).  When the verdicts
-differ, ``extra["verdict_changes"]`` is true and the note says so; a
+of the checkpoints long enough to test differ, ``extra["verdict_changes"]``
+is true and the note says so; a
 ``holds`` at K after a ``violated`` checkpoint is reported as
 ``within_precision``: the run itself contradicts one of them.
 
@@ -482,7 +483,8 @@ def convergence(
     final = checks[-1][1]
     fell_back = "first_fallback" in final.extra
     points = {label: d.to_dict() for label, d in checks}
-    changes = len({d.verdict for _, d in checks}) > 1
+    # a checkpoint too short to test is no verdict: only decided ones can disagree
+    changes = len({d.verdict for _, d in checks if d.verdict != "not_checked"}) > 1
     if final.verdict == "not_checked":
         return _not_checked(scope, final.reason, {**final.extra, "checkpoints": points},
                             unmet=int(fell_back))
