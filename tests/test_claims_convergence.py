@@ -57,7 +57,13 @@ def _moved(trace, offset_per_step):
 def test_an_error_that_grows_past_its_start_is_diverging():
     trace, s = run("two_leaders"), scenario("two_leaders")
     assert convergence(trace, s).extra["outcome"] == "still_converging"
-    r = convergence(_moved(trace, [0.0, 1.5, 0.0]), s)
+    moved = _moved(trace, [0.0, 1.5, 0.0])
+    # positions alone: J_Sigma* (the run's, falling) says the loop is at work
+    r = convergence(moved, s)
+    assert r.verdict == "within_precision" and not r.extra["J_rising"]
+    # with J_Sigma* growing along with the error it is divergence
+    rising = trace.cost * np.linspace(1.0, 50.0, trace.n_steps)[:, None]
+    r = convergence(_with(moved, cost=rising), s)
     assert r.verdict == "violated" and r.extra["outcome"] == "diverging"
 
 
@@ -344,3 +350,18 @@ def test_a_follower_tracking_the_delayed_leader_exactly_settles():
     # without the delay the followers would sit 2 m/s x N_f Ts behind for ever
     d = decide(crafted, s, [2, 3], crafted.n_steps)
     assert d.extra["largest_distance_from_slot"] < 1e-12
+
+
+def test_a_constrained_followers_slow_transient_is_not_divergence_once_J_turns_down():
+    """Found by a hunt against this claim: the error doubles, then the follower settles.
+
+    At 10 steps (3 s) the run still reads as divergence: error and J both rising,
+    no checkpoint long enough to test; from 15 steps on, J has turned down.
+    """
+    trace, s = run("slow_follower_transient"), scenario("slow_follower_transient")
+    for K in range(15, 41, 5):
+        r = convergence(_first(trace, K), s, agent_ids=[2], scope="group 1")
+        assert r.verdict != "violated", (K, r.extra["outcome"])
+        assert r.extra["outcome"] == "still_converging" or not r.extra["J_rising"], K
+    final = convergence(trace, s, agent_ids=[2], scope="group 1")
+    assert final.extra["series"]["tracking"]["final"] < 1.0  # back on its slot

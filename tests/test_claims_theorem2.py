@@ -95,7 +95,7 @@ def test_bound_41_and_decrease_hold_member_level():
     assert lyapunov_decrease(trace, agent_ids=FOLLOWERS, scope="g").verdict == "holds"
 
 
-def test_bound_41_is_decided_after_the_start_up_window_and_the_decrease_fails_group_level():
+def test_41_after_start_up_decrease_fails_group():
     """Under Problem 5 (41) failed only at k = 1, where the toolkit supplies the reference (E15).
 
     Those transitions are outside the premise (counted as ``startup``); from

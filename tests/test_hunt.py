@@ -247,7 +247,9 @@ def test_follower_only_claim_with_only_the_leader_law_exits_2(tmp_path, capsys):
 
 def test_follower_hunt_finds_shrinks_and_replays_a_formation_bound_violation(tmp_path):
     """Without --space a follower-only claim searches FOLLOWER_SPACE; (40) fails at once."""
-    code, _, _ = cli("hunt", "--claim", "formation_bound", "--max-examples", "3",
+    # 8 examples: the first group-level scenarios of the search fail (40) only on
+    # start-up rows k < N_f, outside the premise; the fourth (member-level) fails it
+    code, _, _ = cli("hunt", "--claim", "formation_bound", "--max-examples", "8",
                      "--shrink-time", "5", "--out", str(tmp_path), "--quiet", "--no-plots")
     assert code == 0
     summary = strict_json(tmp_path / SUMMARY_FILE)

@@ -61,8 +61,12 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
 ``settled``          the window spans ``slowest_s``, and over the tail every
                      error and J are in their bands, not rising: **holds**;
 ``diverging``        the tracking error above its band, rising over the tail
-                     (at least ``law_s`` long: persistent, not one sample), and
-                     larger than at k0 by more than the transient can explain:
+                     (at least ``law_s`` long: persistent, not one sample),
+                     J_Sigma* still rising at the end of the window (its last
+                     value the tail's largest: a J that has turned down is a
+                     loop recovering, as a constrained follower slower than
+                     ``law_s`` does), and the error larger than at k0 by more
+                     than the transient can explain:
                      its band, the distance the initial relative velocities
                      carry the UAVs before the velocity loop brakes them (sum
                      |v_rel| / tau_v), the distance a target moving faster
@@ -75,8 +79,9 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
 ``still_converging`` the tracking error not rising but above its band, or the
                      window shorter than ``slowest_s``: **within_precision**,
                      since only a longer run can tell;
-``not_settled``      anything else (an error rising inside its band or short
-                     of the transient's allowance, J above its band):
+``not_settled``      anything else (an error rising inside its band, short of
+                     the transient's allowance or with J falling, J above its
+                     band):
                      **within_precision**.
 
 **Run length.**  The same test is run on the first K/2 and 3K/4 steps
@@ -380,6 +385,10 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     J_band = cost_band(scenario, ids)
     tail_J = J[-min(m_tail, J.size):][ok[-min(m_tail, J.size):]]
     J_in_band = bool(tail_J.size) and bool(np.all(tail_J <= J_band))
+    # J still rising: its last value is the tail's largest (up to the cost tolerance).
+    # A J that has turned down is a Lyapunov function at work again, whatever the error.
+    J_rising = bool(tail_J.size) and bool(
+        tail_J[-1] >= tail_J.max() - (COST_ATOL + COST_RTOL * abs(tail_J.max())))
 
     # Deadlock: a stuck UAV and no decrease of J over the last m_slow samples.
     still = still_from(ev[-m_slow:])
@@ -418,10 +427,11 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
                   "and J_Sigma* did not fall")
     elif span_slow and not above and not rising and J_in_band:
         outcome, reason = "settled", "every error and J in its band and not rising"
-    elif "tracking" in above and "tracking" in rising and grown:
+    elif "tracking" in above and "tracking" in rising and grown and J_rising:
         outcome = "diverging"
         reason = (f"the tracking error rose from {e_t[0]:.4g} m to {e_t[-1]:.4g} m, more than "
-                  f"the {allowance:.4g} m the transient explains, and is still rising")
+                  f"the {allowance:.4g} m the transient explains, and is still rising, "
+                  "as is J_Sigma*")
     elif not span_slow and "tracking" not in rising:
         outcome = "still_converging"
         reason = (f"the window ({(S - 1) * Ts:.3g} s) is shorter than the slowest time "
@@ -450,6 +460,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         "J_band": J_band,
         "J_tail_max": float(tail_J.max()) if tail_J.size else None,
         "J_in_band": J_in_band,
+        "J_rising": J_rising,
         "time_constant": {"law_s": tau_law, "travel_s": tau_travel, "slowest_s": tau_slow,
                           "observed_s": tau_obs, "window_s": (S - 1) * Ts},
         "stalled_from_k": stalled_from if outcome == "deadlock" else None,
