@@ -58,7 +58,11 @@ teach.check("L10.1", answer, scenario=scenario)
 # Every follower starts exactly on its slot of the leader's record, so
 # $\|\Delta z_i(0|0)\| = 0$, $S_i = \gamma\alpha\|\Delta z_i\|^2 = 0$ and $\nu_i = 0$: the
 # right-hand side of (40) is 0, yet the leader (a neighbour) changes its plan
-# as soon as it moves.  (40) and with it (41) then fail at the start.
+# as soon as it moves.  (40) and with it (41) then fail at k = 1, but that is
+# inside the start-up window k < N_f, where the toolkit, not the record of
+# (42), supplies the reference (E15): those rows are outside every claim's
+# premise (`extra["startup"]` counts them).  Inside the premise (40) still
+# fails at k = N_f, from the leader's term, while (41) holds.
 
 # %%
 fol = trace.agents_of("group")
