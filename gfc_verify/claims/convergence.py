@@ -332,7 +332,25 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
 
 def decide(trace: Trace, scenario: Scenario, ids, K: int,
            tail: float = CONVERGENCE_TAIL) -> Decision:
-    """The convergence test of the module docstring on the first ``K`` steps of the run."""
+    """The convergence test of the module docstring on the first ``K`` steps of the run.
+
+    Parameters
+    ----------
+    trace, scenario
+        The run and the scenario it ran.
+    ids : array_like of int
+        The scope's agents (leaders, or one group's followers).
+    K : int
+        Run length tested: samples 0..K of the states, steps 0..K-1 of J*.
+    tail : float
+        Least share of the window the band and trend tests examine.
+
+    Returns
+    -------
+    Decision
+        ``not_checked`` when fewer than ``STALL_STEPS`` steps remain after the
+        last fallback (or the start-up window); the outcome otherwise.
+    """
     ids = [int(i) for i in np.asarray(ids).tolist()]
     cols = [trace.index(i) for i in ids]
     n = len(ids)
