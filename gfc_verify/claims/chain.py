@@ -205,6 +205,7 @@ class AgentChain:
     eta: np.ndarray
     slip: dict[int, np.ndarray]
     premise: np.ndarray
+    startup: np.ndarray  # rows outside ``premise`` only because of a start-up window k < N_f
 
     @property
     def F(self) -> np.ndarray:
@@ -223,6 +224,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     N = int(trace.horizon[a])
     K = trace.n_steps
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     zr, ur = reference_window(trace, scenario, int(i), N)
     zi = np.asarray(trace.z_plan[:, a, : N + 1], dtype=float)
     hat_i = assumed_plans(trace, G, H, a, N)
@@ -240,9 +242,11 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     terms, budget, form_N, slip, phi = {}, {}, {}, {}, {}
     z0_form = np.zeros(K)
     premise = ok[:, a].copy()
+    premise_all = ok_all[:, a].copy()
     for j in form:
         b = trace.index(j)
         premise &= ok[:, b]
+        premise_all &= ok_all[:, b]
         d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(j),
                             np.zeros(3)])
         zj = _plans(trace, G, H, b, N)
@@ -271,7 +275,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     eta = T - L + S
     roles = tuple(scenario.agent(j).role for j in form)
     return AgentChain(int(i), tuple(form), roles, terms, budget, form_N, kappa * nrm, T, L, S,
-                      eta, slip, premise)
+                      eta, slip, premise, premise_all & ~premise)
 
 
 def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
@@ -285,7 +289,8 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
     """
     model = build_model(scenario)
     ok = solved(trace)
-    res, tols, prem, where = [], [], [], []
+    ok_all = solved(trace, with_startup=True)
+    res, tols, prem, where, start = [], [], [], [], []
     for i in np.asarray(ids).tolist():
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -302,6 +307,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
                 res.append(gap[k - 1])
                 tols.append(IDENTITY_RTOL * max(1.0, scale[k - 1]))
                 prem.append(ok[k - 1, b])
+                start.append(ok_all[k - 1, b] and not ok[k - 1, b])
                 where.append({"k": k, "agent": int(i), "neighbour": int(j),
                               "role": scenario.agent(j).role})
     return summarise_identity(
@@ -309,6 +315,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
         where, note="(38): residual max_l ||hat z_j(k+l|k) - z*_j(k+l|k-1)|| (m, m/s)",
         premise=np.array(prem, dtype=bool) if prem else None,
         premise_text=PREMISES["exchange_identity"],
+        startup=np.array(start, dtype=bool) if prem else None,
     )
 
 
@@ -446,7 +453,7 @@ def first_failing_links(
 
 def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
                 K: int) -> ClaimResult:
-    margins, tols, bounds, prem, where, slips = [], [], [], [], [], []
+    margins, tols, bounds, prem, where, slips, start = [], [], [], [], [], [], []
     for ch in chains:
         for j, r in zip(ch.neighbours, ch.roles, strict=True):
             if r != role:
@@ -457,6 +464,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
             tols.append(_tol(scale))
             bounds.append(rounding(scale, ch.S))
             prem.append(ch.premise)
+            start.append(ch.startup)
             slips.append(np.where(ch.premise, ch.slip[j], np.inf))
             where += [{"k": k, "agent": ch.agent, "neighbour": j, "role": role}
                       for k in range(K)]
@@ -474,7 +482,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
         f"{role}; nu_i, phi_ij rebuilt from raw data; printed_step_*: the second step of (40) "
         "as printed, ||hat z*_ij|| <= ||eps_j|| + phi_ij (the index slip)",
         extra=extra, premise=np.concatenate(prem), premise_text=PREMISES[name],
-        error_bound=np.concatenate(bounds),
+        error_bound=np.concatenate(bounds), startup=np.concatenate(start),
     )
 
 
@@ -494,6 +502,7 @@ def chain_claims(
     agents = [ch.agent for ch in chains]
     n = len(chains)
     Pm = np.stack([ch.premise for ch in chains], axis=1)
+    Sm = np.stack([ch.startup for ch in chains], axis=1)
     lhs33 = np.stack([sum(ch.form_N.values()) for ch in chains], axis=1)
     rhs33 = np.stack([ch.kappa_dzN for ch in chains], axis=1)
     tol33 = _tol(lhs33, rhs33)
@@ -503,7 +512,7 @@ def chain_claims(
         note="(33), formation part, agent by agent: 2 sum_j (beta_i + beta_j) ||dz*_i(k+N|k)||^2 "
         "- beta_i sum_j ||z*_i(k+N|k) - z*_j(k+N|k) - d_ij||^2",
         premise=Pm, premise_text=PREMISES["terminal_formation_per_agent"],
-        error_bound=rounding(lhs33, rhs33),
+        error_bound=rounding(lhs33, rhs33), startup=Sm,
     )
     grp33 = summarise(
         "terminal_formation", scope, (rhs33 - lhs33).sum(axis=1), tol33.sum(axis=1),
@@ -511,6 +520,7 @@ def chain_claims(
         note="(33), formation part, summed over the group (E17)",
         premise=Pm.all(axis=1), premise_text=PREMISES["terminal_formation"],
         error_bound=rounding(lhs33, rhs33).sum(axis=1),
+        startup=~Pm.all(axis=1) & (Pm | Sm).all(axis=1),
     )
     rows = _group_rows(trace, scenario, ids, chains, laws)
     r39 = rows["candidate_bound"]
@@ -519,6 +529,7 @@ def chain_claims(
         note="(39): sum_i [F_i + ||dz*_i(k+N|k)||^2_Lambda - L_i(k|k)] - (J_Sigma-f(k+1) - "
         "J_Sigma-f(k)), the right side rebuilt from plans, assumed plans and the reference",
         premise=r39.premise, premise_text=PREMISES["candidate_bound"], error_bound=r39.bound,
+        startup=transition_premise(trace, scenario, ids, with_startup=True) & ~r39.premise,
     )
     terms = tuple(_term_claim(f"formation_term_{role}", role, chains, scope, K)
                   for role in ("leader", "follower"))
