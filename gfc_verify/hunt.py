@@ -145,8 +145,10 @@ class HuntResult:
         The hunted claim, one of :data:`HUNTABLE_CLAIMS`.
     space : ScenarioSpace
         The space searched (:func:`space_for_claim` of the one asked for).
-    seed : int
-        Hypothesis seed; the same seed and space repeat the same hunt.
+    seed : int or None
+        Hypothesis seed; the same seed and space repeat the same hunt.  None
+        for a property test (:func:`gfc_verify.testing.claim_property`),
+        whose seed comes from the Hypothesis settings in force.
     max_examples : int
         The search budget (Hypothesis ``max_examples``).
     examples : int
@@ -172,7 +174,7 @@ class HuntResult:
 
     claim: str
     space: ScenarioSpace
-    seed: int
+    seed: int | None
     max_examples: int
     examples: int
     search_examples: int
@@ -373,7 +375,7 @@ def hunt(
 
 def _claim_summary(result: ClaimResult) -> dict:
     return {
-        "verdict": result.verdict, "worst_margin": result.worst_margin,
+        "scope": result.scope, "verdict": result.verdict, "worst_margin": result.worst_margin,
         "tolerance": result.tolerance, "error_bound": result.error_bound,
         "where": result.where, "violations": result.violations, "n_checked": result.n_checked,
         "n_premise_unmet": result.n_premise_unmet,
@@ -459,12 +461,12 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         key = "counterexample" if result.found else "closest"
         if result.found:
             name, what = f"hunt-{result.claim}", "Minimal counterexample"
-            description = (f"counterexample to {result.claim} found by gfc-verify hunt "
-                           f"(seed {result.seed}, {result.examples} scenarios tried)")
+            description = (f"counterexample to {result.claim} found by {_by(result)} "
+                           f"({result.examples} scenarios tried)")
         else:
             name, what = f"hunt-{result.claim}-closest", "Closest scenario (no counterexample)"
-            description = (f"smallest {result.claim} margin seen by gfc-verify hunt "
-                           f"(seed {result.seed}); not a counterexample")
+            description = (f"smallest {result.claim} margin seen by {_by(result)}; not a "
+                           "counterexample")
         scenario = dataclasses.replace(probe.scenario, name=name, description=description)
         text = _header(result, probe, what, command) + export_toml(scenario)
         path = atomic_write_text(out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE),
@@ -482,6 +484,12 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
     summary = _json_safe(summary)
     summary_path = atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return HuntOutput(summary, (summary_path, *written))
+
+
+def _by(result: HuntResult) -> str:
+    """Who found it: a seeded hunt, or a property test (whose seed Hypothesis chose)."""
+    return ("a property test" if result.seed is None
+            else f"gfc-verify hunt (seed {result.seed})")
 
 
 def _json_safe(obj):

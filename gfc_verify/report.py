@@ -81,6 +81,7 @@ __all__ = [
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
+    "claim_unit",
     "report_summary",
 ]
 
@@ -140,6 +141,22 @@ def margin_unit(claim: dict) -> str:
         label = (claim.get("where") or {}).get("label")
         unit = LABEL_UNITS.get(label, "m") if label else "m"
     return unit
+
+
+def claim_unit(claim: dict, variant: str | None = None) -> str:
+    """:func:`margin_unit`, else the unit ``variant`` declares for a claim it adds.
+
+    Empty when neither knows the claim.
+    """
+    unit = margin_unit(claim)
+    if unit or variant is None:
+        return unit
+    from gfc_verify.variants import VariantError, get_variant
+
+    try:
+        return dict(get_variant(variant).units).get(claim.get("claim"), "")
+    except VariantError:  # a report of a run whose variant is not installed here
+        return ""
 
 
 def _where_text(where: dict) -> str:
@@ -383,7 +400,7 @@ def build_report(
     claim_dicts = []
     for c in claims:
         d = c.to_dict()
-        d["margin_unit"] = margin_unit(d)
+        d["margin_unit"] = claim_unit(d, scenario.controller.variant)
         at = _at_step(d, trace)
         if at is not None:
             d["at_step"] = at

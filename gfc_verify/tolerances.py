@@ -34,6 +34,7 @@ __all__ = [
     "IDENTITY_RTOL",
     "STALL_DISTANCE",
     "STALL_STEPS",
+    "REPLAY_MARGIN_RTOL",
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
@@ -121,6 +122,12 @@ STALL_DISTANCE = 1e-2
 #: the whole examined tail) before a deadlock is declared; a shorter run is
 #: not checked for convergence.
 STALL_STEPS = 10
+
+#: Replaying a pinned counterexample (:mod:`gfc_verify.testing.pinned`): its worst
+#: margin must equal the recorded one to this relative tolerance (or within the
+#: claim's own tolerance).  The same machine gives the same bits; other BLAS and
+#: solver builds differ in the last digits, which the closed loop can amplify.
+REPLAY_MARGIN_RTOL = 1e-3
 
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS

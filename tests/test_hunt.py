@@ -13,18 +13,15 @@ import dataclasses
 import io
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import pytest
 
 import gfc_verify.hunt as hunt_module
-from gfc_verify.claims import check_all
 from gfc_verify.claims.chain import CHAIN_CLAIMS
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli import main
-from gfc_verify.dmpc import simulate
 from gfc_verify.hunt import (
     CLOSEST_FILE,
     COUNTEREXAMPLE_FILE,
@@ -46,6 +43,7 @@ from gfc_verify.strategies import (
     ScenarioSpace,
     space_toml,
 )
+from gfc_verify.testing.pinned import load_index, replay
 from tests.helpers import TINY
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
@@ -277,38 +275,20 @@ def test_worst_of_takes_the_violating_scope_and_skips_unchecked_ones():
 
 
 # --- committed counterexamples of real hunts ------------------------------------------
+# Every entry of tests/counterexamples/index.toml is replayed by the pytest plugin
+# (gfc_verify.pytest_plugin; pyproject's gfc_counterexamples): one item per entry, each
+# keeping its verdict, margin, scope and certificate (tests/test_pytest_plugin.py checks
+# that they are all collected).  What the plugin cannot know is checked here, on the
+# same cached replays.
 
-INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8"))
-
-
-@pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
-def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
-    """Each pinned file violates its claim on rows where the claim's premise holds.
-
-    As ``gfc-verify run`` checks it (refined and certified): the deciding row
-    is certified exactly as the index says, or the index says why it cannot be.
-    """
-    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
-    trace = simulate(scenario)
-    results = check_all(trace, scenario, refine=True)
-    result = worst_of(results, entry["claim"])
-    assert result.verdict == entry["verdict"]
-    assert bool(result.certified) is entry["certified"], result.certified_by
-    # what certified it (or why not), up to the numbers of its interval
-    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
-    assert result.scope == entry.get("scope", "leaders")
-    # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
-    assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
-                        abs_tol=result.tolerance)
-    # violations are counted on premise rows only; the deciding row is one of them
-    assert result.violations >= 1 and result.n_checked >= result.violations
-    if entry["claim"] == "eta_nonpositive":
-        k, a = result.where["k"], trace.index(result.where["agent"])
-        assert solved(trace)[k, a], "the deciding eta row must be a solved plan"
+PINNED = load_index(COUNTEREXAMPLES / "index.toml")
 
 
-@pytest.mark.parametrize("entry", INDEX["closest"], ids=lambda e: e["file"])
-def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
-    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
-    result = worst_of(check_all(simulate(scenario), scenario), entry["claim"])
-    assert result.verdict == entry["verdict"] != "violated"
+@pytest.mark.parametrize("pinned", [p for p in PINNED if p.claim == "eta_nonpositive"],
+                         ids=lambda p: p.name)
+def test_the_deciding_eta_row_of_a_pinned_counterexample_is_a_solved_plan(pinned):
+    """Violations are counted on premise rows only: the deciding eta row was solved."""
+    verdicts = replay(pinned.file, pinned.variant)
+    result = verdicts.worst("eta_nonpositive")
+    k, a = result.where["k"], verdicts.trace.index(result.where["agent"])
+    assert solved(verdicts.trace)[k, a], "the deciding eta row must be a solved plan"

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import math
-import tomllib
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given
@@ -185,38 +181,6 @@ def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exa
         assert all(r.verdict != "violated" for r in results if r.claim == claim), claim
 
 
-# --- the hunts' pinned scenarios (tests/counterexamples/exact-vo/index.toml) -------------
-
-_PINNED = Path(__file__).parent / "counterexamples" / "exact-vo"
-_INDEX = tomllib.loads((_PINNED / "index.toml").read_text(encoding="utf-8"))
-
-
-def _replay(entry):
-    import warnings
-
-    from gfc_verify.dmpc import simulate
-    from gfc_verify.hunt import worst_of
-    from gfc_verify.scenario import load_scenario
-
-    scenario = load_scenario(_PINNED / entry["file"])
-    assert scenario.controller.variant == "exact-vo"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        trace = simulate(scenario)
-        return worst_of(check_all(trace, scenario, refine=True), entry["claim"])
-
-
-@pytest.mark.parametrize("entry", _INDEX.get("counterexample", []), ids=lambda e: e["file"])
-def test_pinned_counterexamples_keep_their_verdict(entry):
-    result = _replay(entry)
-    assert result.verdict == entry["verdict"]
-    assert bool(result.certified) is entry["certified"], result.certified_by
-    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
-    assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
-                        abs_tol=result.tolerance)
-
-
-@pytest.mark.parametrize("entry", _INDEX.get("closest", []), ids=lambda e: e["file"])
-def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
-    result = _replay(entry)
-    assert result.verdict == entry["verdict"] != "violated"
+# The hunts' pinned scenarios (tests/counterexamples/exact-vo/index.toml) are replayed by
+# the pytest plugin (gfc_verify.pytest_plugin), one item per entry: a counterexample keeps
+# its verdict, margin and certification; a closest scenario stays un-violated.

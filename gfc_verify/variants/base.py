@@ -169,6 +169,11 @@ class Variant:
         are not reported).
     adds : tuple of str
         Claim names :meth:`check_extra` returns results for.
+    units : mapping of str to str
+        Unit of each added claim's margin (``"m"``, ``"m/s"``, ``"cost"``,
+        ``"1"`` for a dimensionless one), shown in reports and verdict tables
+        next to the paper's (:data:`gfc_verify.report.MARGIN_UNITS`);
+        :func:`gfc_verify.testing.check_variant` requires one per added claim.
     """
 
     name: str
@@ -177,6 +182,7 @@ class Variant:
     labels: Mapping[str, str] = field(default_factory=dict)
     retires: tuple[str, ...] = ()
     adds: tuple[str, ...] = ()
+    units: Mapping[str, str] = field(default_factory=dict)
 
     # ------------------------------------------------------------ the scheme
     def make_law(self, scenario: Scenario, model: LinearModel, agent_id: int) -> AgentLaw:

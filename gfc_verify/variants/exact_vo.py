@@ -137,4 +137,5 @@ EXACT_VO = ExactVOVariant(
     proof="proofs/variant-exact-vo.md",
     labels=EXACT_VO_LABELS,
     adds=("ray_clearance",),
+    units={"ray_clearance": "m"},
 )

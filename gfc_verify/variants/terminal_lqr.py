@@ -195,4 +195,5 @@ TERMINAL_LQR = TerminalLqrVariant(
     retires=("nu_root_identity", "terminal_formation", "terminal_formation_per_agent",
              "candidate_bound"),
     adds=("terminal_invariance",),
+    units={"terminal_invariance": "1"},  # every margin is relative (X_f, the boxes)
 )

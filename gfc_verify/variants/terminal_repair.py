@@ -72,4 +72,5 @@ TERMINAL_REPAIR = TerminalRepairVariant(
              "exchange_identity", "terminal_formation", "terminal_formation_per_agent",
              "candidate_bound", "formation_term_leader"),
     adds=("terminal_invariance", "formation_bound", "formation_bound_per_agent"),
+    units={"terminal_invariance": "1"},
 )
