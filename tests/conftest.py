@@ -1,10 +1,14 @@
-"""Shared test configuration: Hypothesis profiles.
+"""Shared test configuration: Hypothesis profiles, and what pytest must not collect.
 
-``ci``: derandomised, no deadline (solver-backed examples vary in time), few
-examples; loaded automatically when the ``CI`` environment variable is set.
+``ci``: gfc_verify's public CI profile (``gfc_verify.testing.profiles.CI_PROFILE``:
+derandomised, no deadline, 15 examples, no database); loaded automatically when
+the ``CI`` environment variable is set.
 ``dev``: the default locally, a little more search, still no deadline.
 ``hunt``: thorough, with the example database on, for counterexample
 hunting (``HYPOTHESIS_PROFILE=hunt pytest -m slow``).
+
+``tests/plugin_example/`` is a downstream project with its own test suite, run
+in its own venv by ``tests/test_downstream_example.py``, never collected here.
 """
 
 from __future__ import annotations
@@ -13,15 +17,11 @@ import os
 
 from hypothesis import HealthCheck, settings
 
-settings.register_profile(
-    "ci",
-    derandomize=True,
-    deadline=None,
-    max_examples=15,
-    database=None,
-    print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+from gfc_verify.testing.profiles import CI_PROFILE
+
+collect_ignore = ["plugin_example"]
+
+settings.register_profile("ci", parent=settings.get_profile(CI_PROFILE))
 settings.register_profile("dev", deadline=None, max_examples=30)
 settings.register_profile(
     "hunt", deadline=None, max_examples=500, suppress_health_check=[HealthCheck.too_slow]

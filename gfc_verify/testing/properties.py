@@ -136,12 +136,11 @@ def _write(record: _Record, claim: str, space: ScenarioSpace, variant: str, out:
         where=replay["where"], violations=replay["violations"], tolerance=replay["tolerance"],
         n_checked=replay["n_checked"], certified=replay["certified"],
         certified_by=replay["certified_by"] or "")
-    variant_set = "" if variant == "paper" else f" --set controller.variant={variant}"
     return ("\n".join([
         f"counterexample written to {path} (with hunt.json, report.json, trace.npz);",
         "replayed from the file as gfc-verify run does (refined, certified):", "",
         format_verdicts([row], scenario=record.counterexample.scenario), "",
-        f"replay: gfc-verify run {path}{variant_set}",
+        f"replay: gfc-verify run {path}",
         f"pin it: move {out} under a counterexample directory of the pytest plugin "
         "(--gfc-counterexamples / gfc_counterexamples)",
     ]))

@@ -305,11 +305,12 @@ def _num(x: float) -> str:
 
 
 def _certificate(r: ClaimResult) -> str:
+    """A violation's certificate: certified or not and by what, or why none applies."""
     if r.verdict != "violated":
         return "-"
-    if r.certified is None and not r.certified_by:
-        return "not attempted (refine=False)"
-    mark = {True: "certified", False: "NOT certified", None: "no certificate"}[r.certified]
+    if r.certified is None:
+        return r.certified_by or "not attempted (unrefined run)"
+    mark = "certified" if r.certified else "NOT certified"
     return f"{mark}: {r.certified_by}" if r.certified_by else mark
 
 
@@ -331,6 +332,11 @@ def format_verdicts(results: Iterable[ClaimResult], *, expected: Mapping[str, st
         Claim name -> expected verdict, shown in an ``expected`` column.
     scenario : Scenario, optional
         Supplies the variant whose ``units`` name the margins of its own claims.
+
+    Returns
+    -------
+    str
+        A header, a rule, then one line per result, columns padded to align.
     """
     head = ["scope", "claim", "verdict", "worst margin", "tolerance", "viol.", "where",
             "certificate"]

@@ -1,38 +1,81 @@
-"""An example third-party controller variant: the paper's scheme plus the claim ``speed_bound``.
+"""An example third-party package of gfc_verify controller variants, with its own test suite.
 
-It registers itself through the ``gfc_verify.variants`` entry point of its
-``pyproject.toml``; a scenario selects it with
-``--set controller.variant=example-speed``.  Its laws and candidate are the
-paper's (inherited from :class:`gfc_verify.variants.base.Variant`); it
-retires ``convergence`` and adds ``speed_bound``: the realised speed of every
-UAV stays within the velocity box, ``|v_i(k)| <= v_max`` on each axis.
+It registers two variants through the ``gfc_verify.variants`` entry points of
+its ``pyproject.toml``; a scenario selects one with
+``--set controller.variant=NAME``:
+
+``example-speed``
+    The paper's scheme plus the claim ``speed_bound``: the realised speed of
+    every UAV stays within the velocity box, ``|v_i(k)| <= v_max`` on each
+    axis.  Its laws and candidate are the paper's (inherited from
+    :class:`gfc_verify.variants.base.Variant`); it retires ``convergence``.
+``example-buggy``
+    The same claims, with a seeded bug of the kind a variant's author makes:
+    the leaders' Problem 2 leaves out the velocity box (22.c) (as if the
+    constraint had been forgotten).  The simulation and every checker use
+    the buggy problem, so the paper's claims cannot see the bug;
+    ``speed_bound``, measured on the realised states against the scenario's
+    ``v_max``, can.  ``tests/test_example.py`` finds it with a property test.
+
+The package's tests (``tests/``) use :mod:`gfc_verify.testing` and the
+pytest plugin: ``docs/testing.md`` of gfc_verify walks through them.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from gfc_verify.claims.verdict import summarise
+from gfc_verify.dmpc import LeaderLaw
 from gfc_verify.tolerances import GEOMETRY_ATOL
 from gfc_verify.variants.base import Variant
 
-__all__ = ["EXAMPLE"]
+__all__ = ["BUGGY", "EXAMPLE"]
 
 
 @dataclass(frozen=True)
 class SpeedBoundVariant(Variant):
+    """The paper's scheme plus ``speed_bound``."""
+
     def check_extra(self, trace, scenario, *, laws=None, refiner=None):
         v_max = np.asarray(scenario.model.v_max, dtype=float)
         margin = (v_max - np.abs(trace.z[..., 3:6])).min(axis=-1)  # (K+1, n)
         n = margin.shape[1]
-        return (summarise(
+        result = summarise(
             "speed_bound", "all agents", margin, GEOMETRY_ATOL,
             lambda r: {"k": int(r) // n, "agent": int(trace.agent_ids[int(r) % n])},
             note="margin = v_max - |v_i(k)|, smallest axis", premise_text="none",
-        ),)
+        )
+        if result.verdict == "violated" and refiner is not None:
+            # a realised speed is a float state, not a solve: no exact re-check applies
+            result = dataclasses.replace(
+                result, certified=None,
+                certified_by="not certifiable: a realised state, measured, not re-solved")
+        return (result,)
+
+
+@dataclass(frozen=True)
+class BuggyVariant(SpeedBoundVariant):
+    """``example-speed`` with the seeded bug: the leaders' velocity box (22.c) left out."""
+
+    def make_law(self, scenario, model, agent_id):
+        if scenario.agent(agent_id).role != "leader":
+            return super().make_law(scenario, model, agent_id)
+        controller = dataclasses.replace(scenario.controller,
+                                         drop=(*scenario.controller.drop, "(22.c)"))
+        return LeaderLaw(dataclasses.replace(scenario, controller=controller), model, agent_id)
 
 
 EXAMPLE = SpeedBoundVariant(
     name="example-speed", summary="example plug-in: the paper's scheme plus speed_bound",
     proof="(none: an example)", retires=("convergence",), adds=("speed_bound",),
+    units={"speed_bound": "m/s"},
+)
+
+BUGGY = BuggyVariant(
+    name="example-buggy",
+    summary="example plug-in with a seeded bug: Problem 2 without the velocity box (22.c)",
+    proof="(none: an example)", retires=("convergence",), adds=("speed_bound",),
+    units={"speed_bound": "m/s"},
 )

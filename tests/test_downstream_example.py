@@ -1,0 +1,120 @@
+"""A downstream project tests its own variant: gfc_verify's wheel and the example, in a fresh venv.
+
+``tests/plugin_example/`` is a package of two controller variants (one with a
+seeded bug) and its own test suite, written against ``gfc_verify.testing``
+and the pytest plugin.  Here gfc_verify's wheel is built from this checkout,
+a fresh venv is created from the running interpreter, the wheel and the
+example are ``pip install --no-deps --no-index``-ed into it (nothing is
+downloaded: the venv sees this environment's dependencies through a ``.pth``
+line, and the wheel, in the venv's own site-packages, comes first), and the
+example's pytest runs there.  ``--runxfail`` makes the property test that
+finds the seeded bug report as a failure, so its report can be read here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "tests" / "plugin_example"
+
+
+def _run(argv: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "HYPOTHESIS_PROFILE", "VIRTUAL_ENV")}
+    env["PIP_NO_INDEX"] = "1"  # nothing may be downloaded
+    env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
+    return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _check(done: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+    assert done.returncode == 0, f"{done.args}\n{done.stdout}\n{done.stderr}"
+    return done
+
+
+@pytest.fixture(scope="module")
+def downstream(tmp_path_factory) -> dict:
+    """The example's pytest run in a fresh venv: its output, exit code and directory."""
+    tmp = tmp_path_factory.mktemp("downstream")
+    src = tmp / "gfc_verify-src"  # a copy: building writes build/ and *.egg-info
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    shutil.copytree(ROOT / "gfc_verify", src / "gfc_verify",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    _check(_run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                 "--no-build-isolation", "--wheel-dir", str(tmp / "dist"), str(src)], tmp))
+    wheel = next((tmp / "dist").glob("gfc_verify-*.whl"))
+
+    venv = tmp / "venv"
+    _check(_run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
+                 str(venv)], tmp))
+    python = venv / "bin" / "python"
+    site = Path(_check(_run([str(python), "-c", "import sysconfig; "
+                                                "print(sysconfig.get_paths()['purelib'])"],
+                            tmp)).stdout.strip())
+    # this environment's packages (the dependencies, pip, setuptools), after the venv's own
+    outer = dict.fromkeys(sysconfig.get_paths()[k] for k in ("purelib", "platlib"))
+    (site / "_outer_environment.pth").write_text("\n".join(outer) + "\n")
+
+    example = tmp / "example"
+    shutil.copytree(EXAMPLE, example, ignore=shutil.ignore_patterns("__pycache__", "found"))
+    _check(_run([str(python), "-m", "pip", "install", "--quiet", "--no-deps",
+                 "--no-build-isolation", str(wheel), str(example)], tmp))
+    where = _check(_run([str(python), "-c", "import gfc_verify, gfc_variant_example; "
+                                            "print(gfc_verify.__file__)"], example))
+    done = _run([str(python), "-m", "pytest", "--runxfail", "-p", "no:cacheprovider", "-rA",
+                 "-v"], example)
+    return {"done": done, "dir": example, "gfc_verify": Path(where.stdout.strip()),
+            "venv": venv}
+
+
+def test_the_example_runs_against_the_wheel_in_its_own_venv(downstream):
+    assert downstream["gfc_verify"].is_relative_to(downstream["venv"])
+    assert not downstream["gfc_verify"].is_relative_to(ROOT)
+
+
+def test_the_property_test_finds_shrinks_and_reports_the_seeded_bug(downstream):
+    done, out = downstream["done"], downstream["done"].stdout
+    assert done.returncode == 1, out + done.stderr  # exactly the seeded bug fails
+    assert "FAILED tests/test_example.py::test_speed_bound_finds_the_seeded_bug" in out
+    assert " 1 failed" in out
+    # the report: the verdict table of the shrunk scenario, then where it was written
+    assert "speed_bound is violated under variant example-buggy" in out
+    assert "scope       claim        verdict" in out and "worst margin" in out
+    assert "counterexample written to" in out and "replay: gfc-verify run" in out
+    found = downstream["dir"] / "tests" / "found" / "speed_bound"
+    summary = json.loads((found / "hunt.json").read_text())
+    assert summary["found"] and summary["variant"] == "example-buggy"
+    assert summary["counterexample"]["replay"]["verdict"] == "violated"
+    # shrunk towards the paper: v_max at the space's end nearest the paper's 15 m/s
+    scenario = tomllib.loads((found / "counterexample.toml").read_text())
+    assert scenario["model"]["v_max"] == [6.0, 6.0, 6.0]
+    assert summary["shrink_examples"] >= 1
+
+
+def test_the_correct_variant_passes_its_suite(downstream):
+    out = downstream["done"].stdout
+    for test in ("test_example_speed_keeps_the_variant_contract",
+                 "test_the_speed_bound_holds_on_the_papers_scenario",
+                 "test_speed_bound_holds_for_the_correct_variant"):
+        assert f"PASSED tests/test_example.py::{test}" in out, out
+
+
+def test_the_pinned_counterexamples_are_collected_and_pass(downstream):
+    out = downstream["done"].stdout
+    index = tomllib.loads((EXAMPLE / "tests" / "counterexamples" / "index.toml").read_text())
+    n = sum(len(index.get(kind, ())) for kind in ("counterexample", "closest", "fixed"))
+    passed = [line for line in out.splitlines()
+              if line.startswith("PASSED tests/counterexamples/index.toml::")]
+    assert len(passed) == n >= 2, out
