@@ -97,10 +97,16 @@ def test_the_property_test_finds_shrinks_and_reports_the_seeded_bug(downstream):
     summary = json.loads((found / "hunt.json").read_text())
     assert summary["found"] and summary["variant"] == "example-buggy"
     assert summary["counterexample"]["replay"]["verdict"] == "violated"
-    # shrunk towards the paper: v_max at the space's end nearest the paper's 15 m/s
+    # shrunk towards the paper: every parameter the violation does not need at Section
+    # 4.1's value, the UAVs at rest, and v_max inside the space (3-6 m/s)
+    assert summary["shrink_examples"] >= 1 and summary["shrink_complete"]
     scenario = tomllib.loads((found / "counterexample.toml").read_text())
-    assert scenario["model"]["v_max"] == [6.0, 6.0, 6.0]
-    assert summary["shrink_examples"] >= 1
+    model, controller = scenario["model"], scenario["controller"]
+    assert (model["tau_v"], model["Ts"], model["u_max"]) == (3.0, 0.2, [15.0] * 3)
+    assert (controller["alpha"], controller["rho"], controller["R"]) == (1.0, 0.1, 0.5)
+    assert controller["P"] == [100.0] * 3 + [20.0] * 3
+    assert all(a["z0"][3:] == [0.0] * 3 for a in scenario["agents"])
+    assert 3.0 <= model["v_max"][0] <= 6.0
 
 
 def test_the_correct_variant_passes_its_suite(downstream):

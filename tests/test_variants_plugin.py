@@ -19,7 +19,8 @@ import pytest
 from gfc_verify.strategies import space_toml
 from tests.helpers import DATA, TINY
 
-PLUGIN = Path(__file__).parent / "plugin_example"
+ROOT = Path(__file__).resolve().parent.parent
+PLUGIN = ROOT / "tests" / "plugin_example"
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +40,9 @@ def site(tmp_path_factory) -> Path:
 
 def _gfc(args, site: Path | None, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ)
-    env.pop("PYTHONPATH", None)
-    if site is not None:
-        env["PYTHONPATH"] = str(site)
+    # this checkout's gfc_verify (whatever version the venv has installed), and the plug-in
+    env["PYTHONPATH"] = os.pathsep.join([*([str(site)] if site is not None else []),
+                                         str(ROOT)])
     return subprocess.run([sys.executable, "-m", "gfc_verify.cli", *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
 

@@ -18,6 +18,7 @@ plugin.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import inspect
 import math
 import os
@@ -102,6 +103,14 @@ def _resolve_out(out: str | os.PathLike[str] | None, fn: Callable) -> Path | Non
         return Path(inspect.getfile(fn)).resolve().parent / path
     except (TypeError, OSError):
         return Path.cwd() / path
+
+
+def _stable_seed(fn: Callable, claim: str, variant: str, space: ScenarioSpace) -> int:
+    """A seed from the test's module and name, the claim, the variant and the space."""
+    from gfc_verify.strategies import space_toml
+
+    text = "\n".join([f"{fn.__module__}.{fn.__qualname__}", claim, variant, space_toml(space)])
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big")
 
 
 def _command(fn: Callable) -> str:
@@ -202,6 +211,10 @@ def claim_property(
     closed-loop simulation; the written file, pinned, is the persistent
     record), Hypothesis's explain phase is skipped (it would re-run
     simulations), and the other settings come from the profile in force.
+    Under a derandomised profile (``gfc-verify-ci``) the seed follows from
+    the test's module and name, the claim, the variant and the space, so an
+    edit of gfc_verify's own test machinery does not reseed the search (a
+    change of the strategies still changes what is drawn).
 
     Examples
     --------
@@ -228,7 +241,9 @@ def claim_property(
         out_dir = _resolve_out(out, fn)
 
         def test() -> None:
+            __tracebackhide__ = True  # pytest shows the verdict table, not this frame
             from hypothesis import HealthCheck, Phase, given, settings, target
+            from hypothesis import seed as hypothesis_seed
 
             from gfc_verify.hunt import evaluate
             from gfc_verify.scenario.schema import Scenario
@@ -238,13 +253,6 @@ def claim_property(
             record = _Record(shrink_seconds)
             budget = max_examples or settings.default.max_examples
 
-            @settings(
-                parent=settings.default, max_examples=budget, deadline=None, database=None,
-                phases=tuple(p for p in settings.default.phases if p != Phase.explain),
-                report_multiple_bugs=False,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-            )
-            @given(scenarios(drawn_space))
             def probe(scenario: Scenario) -> None:
                 record.before()
                 changed = fn(scenario)
@@ -261,6 +269,20 @@ def claim_property(
                 if result.verdict == "violated":
                     raise ClaimViolation(_message(claim, variant, record.counterexample,
                                                   "shrunk"))
+
+            # Hypothesis names the failing example after the user's test, not "probe"
+            probe.__name__, probe.__qualname__ = fn.__name__, fn.__qualname__
+            probe = given(scenarios(drawn_space))(probe)
+            if settings.default.derandomize:
+                # derandomised, Hypothesis would seed from the inner test's source, i.e.
+                # gfc_verify's; the user's test, claim, variant and space decide instead
+                probe = hypothesis_seed(_stable_seed(fn, claim, variant, drawn_space))(probe)
+            probe = settings(
+                parent=settings.default, max_examples=budget, deadline=None, database=None,
+                phases=tuple(p for p in settings.default.phases if p != Phase.explain),
+                report_multiple_bugs=False,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+            )(probe)
 
             start = time.perf_counter()
             try:

@@ -49,6 +49,6 @@ def test_speed_bound_holds_for_the_correct_variant(scenario):
 @pytest.mark.xfail(raises=ClaimViolation, strict=True,
                    reason="seeded bug: example-buggy leaves the velocity box (22.c) out")
 @claim_property("speed_bound", SPACE, variant="example-buggy", out="found/speed_bound",
-                shrink_seconds=30)
+                shrink_seconds=120)
 def test_speed_bound_finds_the_seeded_bug(scenario):
     """Fails (expectedly): shrunk to a minimal scenario, written to tests/found/speed_bound/."""
