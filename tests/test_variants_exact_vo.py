@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -184,3 +186,13 @@ def test_paper41_leaders_are_recursively_feasible_and_no_solve_fails(paper41_exa
 # The hunts' pinned scenarios (tests/counterexamples/exact-vo/index.toml) are replayed by
 # the pytest plugin (gfc_verify.pytest_plugin), one item per entry: a counterexample keeps
 # its verdict, margin and certification; a closest scenario stays un-violated.
+
+
+def test_every_pinned_file_names_the_variant():
+    from gfc_verify.scenario import load_scenario
+    from gfc_verify.testing.pinned import load_index
+
+    index = Path(__file__).parent / "counterexamples" / "exact-vo" / "index.toml"
+    for pinned in load_index(index):
+        assert pinned.variant is None  # the file itself selects the variant
+        assert load_scenario(pinned.file).controller.variant == "exact-vo", pinned.name
