@@ -70,6 +70,7 @@ def test_a_trace_is_rechecked_without_simulating_to_the_same_verdicts(decrease, 
     path = decrease.trace.save(tmp_path / "trace.npz")
     monkeypatch.setattr(pipeline, "run_scenario", None)  # any simulation would fail
     again = verify(path, refine=False)
+    assert again.replay_command is None  # gfc-verify run takes scenarios, not traces
     unrefined = {r.claim: r for r in decrease}
     for r in again:
         assert r.verdict == unrefined[r.claim].verdict or r.claim in (
@@ -93,6 +94,8 @@ def test_a_variant_is_run_by_name_and_an_unknown_one_is_refused():
     v = verify(BOUND, variant="exact-vo", steps=3, refine=False)
     assert v.scenario.controller.variant == "exact-vo" and "ray_clearance" in v.claims
     assert v.trace.n_steps == 3
+    assert v.replay_command == (f"gfc-verify run {BOUND} --steps 3 --set "
+                                "controller.variant=exact-vo --no-refine")
     with pytest.raises(registry.VariantError, match="unknown controller variant 'nope'"):
         verify(BOUND, variant="nope")
 

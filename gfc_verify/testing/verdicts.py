@@ -91,6 +91,9 @@ class Verdicts:
     refined : bool
         Whether deciding rows were re-solved tightly and violations certified
         (``gfc-verify run``'s default).
+    replay_command : str or None
+        The ``gfc-verify run`` command that reproduces the run (with its
+        ``--steps`` and variant override), if it came from a file or preset.
     """
 
     results: tuple[ClaimResult, ...]
@@ -98,6 +101,7 @@ class Verdicts:
     trace: Trace
     source: str | None = None
     refined: bool = True
+    replay_command: str | None = None
 
     def __iter__(self) -> Iterator[ClaimResult]:
         return iter(self.results)
@@ -132,17 +136,6 @@ class Verdicts:
     def verdict(self, claim: str) -> str:
         """``self.worst(claim).verdict``: violated if any scope violates ``claim``."""
         return self.worst(claim).verdict
-
-    @property
-    def replay_command(self) -> str | None:
-        """The ``gfc-verify run`` command that reproduces the run, if it came from a file."""
-        if self.source is None:
-            return None
-        from gfc_verify.pipeline import reproduce_command
-
-        variant = self.scenario.controller.variant
-        text = reproduce_command(self.source)
-        return text if variant == "paper" else f"{text} --set controller.variant={variant}"
 
     def table(self, claims: Iterable[str] | None = None,
               expected: Mapping[str, str] | None = None) -> str:
@@ -254,6 +247,7 @@ def verify(
     if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
         raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
     scenario, trace, source = _load(target)
+    loaded_variant = (trace.scenario if trace is not None else scenario).controller.variant
     if trace is not None:
         if steps is not None:
             raise ValueError("steps cannot be given with a trace: it is checked as simulated")
@@ -286,8 +280,17 @@ def verify(
     if claims is not None:
         keep = set(claims)
         results = tuple(r for r in results if r.claim in keep)
+    command = None
+    if source is not None and not Path(source).suffix == ".npz":  # a trace is not re-run
+        from gfc_verify.pipeline import reproduce_command
+
+        override = () if variant is None or variant == loaded_variant else (
+            f"controller.variant={variant}",)
+        command = reproduce_command(source, steps=steps, overrides=override)
+        if not refine:
+            command += " --no-refine"
     return Verdicts(results=tuple(results), scenario=scenario, trace=trace, source=source,
-                    refined=refine)
+                    refined=refine, replay_command=command)
 
 
 # --- the verdict table -----------------------------------------------------------------
