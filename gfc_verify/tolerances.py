@@ -37,6 +37,7 @@ __all__ = [
     "CONVERGENCE_TAIL",
     "TREND_TOLERANCE",
     "PROGRESS_TOLERANCE",
+    "REPLAY_MARGIN_RTOL",
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
@@ -141,6 +142,12 @@ TREND_TOLERANCE = 0.01
 #: tolerance).  A loop that works makes 1 - 1/e (63 %) of relative progress
 #: per time constant, so 1 % leaves a factor of 60 between the two.
 PROGRESS_TOLERANCE = 0.01
+
+#: Replaying a pinned counterexample (:mod:`gfc_verify.testing.pinned`): its worst
+#: margin must equal the recorded one to this relative tolerance (or within the
+#: claim's own tolerance).  The same machine gives the same bits; other BLAS and
+#: solver builds differ in the last digits, which the closed loop can amplify.
+REPLAY_MARGIN_RTOL = 1e-3
 
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS
