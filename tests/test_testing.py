@@ -12,6 +12,7 @@ import dataclasses
 import inspect
 import json
 import math
+import tomllib
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -216,7 +217,9 @@ def test_a_bad_index_names_the_file_the_entry_and_the_field(tmp_path, text, mess
 
 def test_the_projects_index_reads_as_the_replay_tests_read_it():
     pins = load_pinned(COUNTEREXAMPLES / "index.toml")
-    assert [p.kind for p in pins].count("closest") == 2
+    raw = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text())
+    for kind in ("counterexample", "closest", "fixed"):
+        assert [p.kind for p in pins].count(kind) == len(raw.get(kind, []))
     assert all(p.scope for p in pins if p.kind == "counterexample")  # "leaders" by default
     assert {p.name for p in pins} >= {"eta_nonpositive.toml[eta_nonpositive]",
                                       "convergence-closest.toml[convergence,closest]"}
