@@ -40,6 +40,7 @@ from gfc_verify.paper_values import paper_values_for
 
 __all__ = [
     "HTML_NAME",
+    "OWN_PROOF_STEPS",
     "PROOF_STEPS",
     "FIGURE_CAPTIONS",
     "proof_step",
@@ -80,6 +81,13 @@ PROOF_STEPS = {
         "lyapunov_decrease": "S6", "convergence": "S7", "collision_safety": "C1",
         "obstacle_safety": "C2", **CHAIN_STEPS,
     },
+}
+
+#: Claims of the toolkit's own (not steps of the paper's proofs), each with its
+#: derivation's summary-table step: claim -> (proof file stem, step).
+OWN_PROOF_STEPS = {
+    "intersample_collision_safety": ("intersample", "I1"),
+    "intersample_obstacle_safety": ("intersample", "I2"),
 }
 
 #: What each figure shows, by file name (the paper's figure it corresponds to).
@@ -285,6 +293,8 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         scope, claim, verdict = c.get("scope", "-"), c.get("claim", "-"), c.get("verdict", "-")
         theorem = _theorem(scope, groups)
         step = PROOF_STEPS.get(theorem, {}).get(claim)
+        if step is None and claim in OWN_PROOF_STEPS:
+            theorem, step = OWN_PROOF_STEPS[claim]
         if step is not None:
             pid = _slug("proof", theorem, step)
             proofs.setdefault(pid, proof_step(theorem, step))

@@ -100,6 +100,8 @@ MARGIN_UNITS = {
     "position_compatibility": "m",
     "collision_safety": "m",
     "obstacle_safety": "m",
+    "intersample_collision_safety": "m",
+    "intersample_obstacle_safety": "m",
     "eta_nonpositive": "cost",
     "lyapunov_bound": "cost",
     "lyapunov_decrease": "cost",
@@ -126,7 +128,8 @@ METRIC_UNITS = {
 # Which finding a reader needs first: realised safety, then the theorem's
 # conclusion, then its premises and intermediate steps.
 _IMPORTANCE = (
-    "collision_safety", "obstacle_safety", "convergence", "lyapunov_decrease",
+    "collision_safety", "obstacle_safety", "intersample_collision_safety",
+    "intersample_obstacle_safety", "convergence", "lyapunov_decrease",
     "recursive_feasibility",
     "lyapunov_bound", "eta_nonpositive", "formation_bound", "formation_bound_per_agent",
     "position_compatibility", "state_compatibility", "nu_root_identity",

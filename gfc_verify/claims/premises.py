@@ -13,7 +13,7 @@ count it in ``n_premise_unmet`` and never as a violation
 (:data:`gfc_verify.problems.solver.SOLVED`) and the agent applied it.
 
 Outcome claims on the realised trajectory (``collision_safety``,
-``obstacle_safety``) have no premise: a collision is a collision whatever
+``obstacle_safety`` and their intersample counterparts) have no premise: a collision is a collision whatever
 plan caused it.  Their results say how many violations came after a
 fallback (:func:`after_fallback`).
 
@@ -80,6 +80,12 @@ PREMISES: dict[str, str] = {
     ),
     "collision_safety": "none: the realised trajectory (violations after a fallback are counted)",
     "obstacle_safety": "none: the realised trajectory (violations after a fallback are counted)",
+    "intersample_collision_safety": (
+        "none: the flown path between samples (violations after a fallback are counted)"
+    ),
+    "intersample_obstacle_safety": (
+        "none: the flown path between samples (violations after a fallback are counted)"
+    ),
     "terminal_invariance": "the agent solved its problem at k (X_f binds optimal plans)",
     "convergence": (
         "evaluated from the first step after the last fallback of the scope or of an agent "

@@ -36,6 +36,7 @@ from gfc_verify import certify, exact_checks
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
 from gfc_verify.dmpc import step_candidate
+from gfc_verify.intersample import certify_obstacle_violation, certify_pair_violation
 from gfc_verify.problems.compiled import compiled
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
@@ -314,6 +315,22 @@ def _cert_obstacle(res, trace, scenario, ref):
     return d2 < need * need, "exact: squared distance to the axis segment < (R + r_s)^2"
 
 
+def _cert_intersample_collision(res, trace, scenario, ref):
+    w = res.where
+    a, b, k = trace.index(w["agent"]), trace.index(w["other"]), w["k"]
+    return certify_pair_violation(trace.z[k, a], trace.u[k, a], trace.z[k, b], trace.u[k, b],
+                                  scenario.model.tau_v, w["s"], 2 * scenario.controller.R)
+
+
+def _cert_intersample_obstacle(res, trace, scenario, ref):
+    w = res.where
+    obs = next(o for o in scenario.obstacles if o.name == w["obstacle"])
+    a, k = trace.index(w["agent"]), w["k"]
+    return certify_obstacle_violation(trace.z[k, a], trace.u[k, a], scenario.model.tau_v,
+                                      float(trace.t[k]), w["s"], obs,
+                                      scenario.controller.R + obs.radius)
+
+
 def _cert_state(res, trace, scenario, ref):
     w = res.where
     k, i = w["k"], w["agent"]
@@ -356,6 +373,8 @@ _CERTIFIERS = {
     "position_compatibility": _cert_position,
     "collision_safety": _cert_collision,
     "obstacle_safety": _cert_obstacle,
+    "intersample_collision_safety": _cert_intersample_collision,
+    "intersample_obstacle_safety": _cert_intersample_obstacle,
     "state_compatibility": _cert_state,
     "formation_bound": _cert_formation,
     "formation_bound_per_agent": _cert_formation,

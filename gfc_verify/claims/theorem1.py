@@ -15,6 +15,10 @@ and :mod:`gfc_verify.steps`):
 * ``collision_safety`` / ``obstacle_safety`` (T1.C1, T1.C2) -- the realised trajectory against
   the true, non-convex geometry: ||p_i - p_j|| >= 2R, and distance to each
   obstacle's axis segment >= R + r_s.
+* ``intersample_collision_safety`` / ``intersample_obstacle_safety`` -- the same
+  inequalities over every instant of the flown path between samples
+  (:mod:`gfc_verify.claims.intersample`, ``proofs/intersample.md``); not a step of
+  the paper's proof, which speaks of the sampling instants only.
 * ``convergence`` (T1.S6) -- the conclusion, "asymptotically stable", as far as a
   finite run shows it (:mod:`gfc_verify.claims.convergence`).
 
@@ -37,6 +41,10 @@ from gfc_verify.claims.accuracy import (
     rounding,
 )
 from gfc_verify.claims.convergence import convergence
+from gfc_verify.claims.intersample import (
+    intersample_collision_safety,
+    intersample_obstacle_safety,
+)
 from gfc_verify.claims.premises import (
     PREMISES,
     after_fallback,
@@ -487,6 +495,8 @@ CLAIMS = (
     "position_compatibility",
     "collision_safety",
     "obstacle_safety",
+    "intersample_collision_safety",
+    "intersample_obstacle_safety",
     "convergence",
 )
 
@@ -512,6 +522,8 @@ def check_theorem1(
         position_compatibility(trace, R),
         collision_safety(trace, R),
         obstacle_safety(trace, scenario),
+        intersample_collision_safety(trace, scenario),
+        intersample_obstacle_safety(trace, scenario),
         convergence(trace, scenario),
     )
     if refiner is None:

@@ -17,6 +17,8 @@ Every claim takes a Trace and returns a ClaimResult with ``scope = "group m"``:
 * ``position_compatibility`` (T2.C1) -- (11)/(12) for the follower collision sets.
 * ``collision_safety`` (T2.C1) -- every pair with a follower of group m, against all UAVs.
 * ``obstacle_safety`` (T2.C2) -- the followers of group m against every obstacle.
+* ``intersample_collision_safety`` / ``intersample_obstacle_safety`` -- the same two
+  over the flown path between samples (:mod:`gfc_verify.claims.intersample`).
 * ``convergence`` (T2.S7) -- the group settles within the run (:mod:`.convergence`).
 
 Premises as in :mod:`gfc_verify.claims.premises`.  Under the group-level strategy
@@ -38,6 +40,10 @@ from gfc_verify.claims.chain import (
     hold_steps,
 )
 from gfc_verify.claims.convergence import convergence, target_states
+from gfc_verify.claims.intersample import (
+    intersample_collision_safety,
+    intersample_obstacle_safety,
+)
 from gfc_verify.claims.premises import PREMISES, solved
 from gfc_verify.claims.refine import Refiner, certify_result
 from gfc_verify.claims.theorem1 import (
@@ -81,6 +87,8 @@ FOLLOWER_CLAIMS = (
     "position_compatibility",
     "collision_safety",
     "obstacle_safety",
+    "intersample_collision_safety",
+    "intersample_obstacle_safety",
     "convergence",
 )
 
@@ -334,6 +342,10 @@ def check_group(
         position_compatibility(trace, R, agent_ids=ids, scope=scope),
         collision_safety(trace, R, agent_ids=ids, scope=scope, against=trace.agent_ids),
         obstacle_safety(trace, scenario, agent_ids=ids, scope=scope, note=obstacle_note),
+        intersample_collision_safety(trace, scenario, agent_ids=ids, scope=scope,
+                                     against=trace.agent_ids),
+        intersample_obstacle_safety(trace, scenario, agent_ids=ids, scope=scope,
+                                    note=obstacle_note),
         convergence(trace, scenario, agent_ids=ids, scope=scope),
     )
     if refiner is not None:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Expr", "ExprError", "MAX_SOURCE_LENGTH", "MAX_DEPTH", "FUNCTIONS"]
+__all__ = ["Expr", "ExprError", "MAX_SOURCE_LENGTH", "MAX_DEPTH", "FUNCTIONS", "LIBM_ULPS"]
 
 #: Longest accepted expression text; real formulas are far shorter, and the
 #: cap bounds parser work on hostile input.
@@ -144,6 +144,142 @@ def _evaluate(node: _Node, t: np.ndarray) -> np.ndarray | float:
     if isinstance(node, _Bin):
         return _NP_BINARY[node.op](_evaluate(node.left, t), _evaluate(node.right, t))
     return _NP_FUNCTIONS[node.fn](_evaluate(node.arg, t))
+
+
+# --- interval enclosure ----------------------------------------------------------
+
+#: Units in the last place by which :meth:`Expr.enclose` widens every result of
+#: ``sin cos exp sqrt``: the C library's error bound for them (glibc documents
+#: at most 1 ulp for these four on x86-64; ``sqrt`` is correctly rounded by
+#: IEEE 754), doubled.  ``+ - * /`` are correctly rounded, so one step outward
+#: after each of them encloses the exact value.
+LIBM_ULPS = 2
+
+_Interval = tuple[np.ndarray, np.ndarray]
+_ENTIRE = (-np.inf, np.inf)
+
+
+def _down(x: np.ndarray, ulps: int = 1) -> np.ndarray:
+    for _ in range(ulps):
+        x = np.nextafter(x, -np.inf)
+    return x
+
+
+def _up(x: np.ndarray, ulps: int = 1) -> np.ndarray:
+    for _ in range(ulps):
+        x = np.nextafter(x, np.inf)
+    return x
+
+
+def _sanitise(lo: np.ndarray, hi: np.ndarray) -> _Interval:
+    """An undefined bound (nan: inf - inf, 0 * inf, outside a domain) becomes unbounded."""
+    bad = np.isnan(lo) | np.isnan(hi)
+    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+
+
+def _i_mul(a: _Interval, b: _Interval) -> _Interval:
+    products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    # 0 * inf is nan; the product of a zero bound with an unbounded one is unbounded
+    return _sanitise(_down(np.min(products, axis=0)), _up(np.max(products, axis=0)))
+
+
+def _i_div(a: _Interval, b: _Interval) -> _Interval:
+    spans_zero = (b[0] <= 0) & (b[1] >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        recip = (_down(1.0 / b[1]), _up(1.0 / b[0]))
+    lo, hi = _i_mul(a, recip)
+    return np.where(spans_zero, -np.inf, lo), np.where(spans_zero, np.inf, hi)
+
+
+def _i_monotone(fn, x: _Interval) -> _Interval:
+    """An increasing function of the C library, widened by :data:`LIBM_ULPS`."""
+    return _sanitise(_down(fn(x[0]), LIBM_ULPS), _up(fn(x[1]), LIBM_ULPS))
+
+
+def _i_sin(x: _Interval, shift: float) -> _Interval:
+    """sin(x + shift) over x (shift pi/2 gives cos), with its extrema inside the interval.
+
+    A maximum of sin lies at pi/2 + 2 pi n: the interval contains one when the
+    least such point >= lo is <= hi.  The test runs on the interval widened by
+    a relative 1e-12, so that the rounding of the test itself can only add an
+    extremum (a wider, still valid enclosure), never lose one.
+    """
+    lo, hi = x[0] + shift, x[1] + shift
+    slack = 1e-12 * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
+    wlo, whi = lo - slack, hi + slack
+    two_pi = 2.0 * np.pi
+    has_max = np.ceil((wlo - np.pi / 2) / two_pi) * two_pi + np.pi / 2 <= whi
+    has_min = np.ceil((wlo + np.pi / 2) / two_pi) * two_pi - np.pi / 2 <= whi
+    s_lo, s_hi = np.sin(lo), np.sin(hi)
+    out_lo = np.where(has_min, -1.0, _down(np.minimum(s_lo, s_hi), LIBM_ULPS) - slack)
+    out_hi = np.where(has_max, 1.0, _up(np.maximum(s_lo, s_hi), LIBM_ULPS) + slack)
+    whole = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= two_pi)
+    return (np.where(whole, -1.0, np.maximum(out_lo, -1.0)),
+            np.where(whole, 1.0, np.minimum(out_hi, 1.0)))
+
+
+def _i_pow(a: _Interval, b: _Interval) -> _Interval:
+    """a ** b: integer exponents on any base, any exponent on a positive base."""
+    point = b[0] == b[1]
+    n = b[0]
+    integer = point & (np.floor(n) == n) & (np.abs(n) <= 1024)
+    # integer exponent n: |a|**n is monotone in |a|, the sign follows a when n is odd
+    amag_lo = np.where((a[0] <= 0) & (a[1] >= 0), 0.0, np.minimum(np.abs(a[0]), np.abs(a[1])))
+    amag_hi = np.maximum(np.abs(a[0]), np.abs(a[1]))
+    ip = _i_monotone(lambda v: np.power(v, np.abs(n)), (amag_lo, amag_hi))
+    odd = integer & (np.mod(n, 2) == 1)
+    # odd n: increasing over the whole line
+    odd_lo = np.where(a[0] < 0, -_up(np.power(-a[0], np.abs(n)), LIBM_ULPS),
+                      _down(np.power(a[0], np.abs(n)), LIBM_ULPS))
+    odd_hi = np.where(a[1] < 0, -_down(np.power(-a[1], np.abs(n)), LIBM_ULPS),
+                      _up(np.power(a[1], np.abs(n)), LIBM_ULPS))
+    int_lo, int_hi = np.where(odd, odd_lo, ip[0]), np.where(odd, odd_hi, ip[1])
+    neg = integer & (n < 0)
+    if np.any(neg):
+        r = _i_div((np.ones_like(int_lo), np.ones_like(int_hi)), (int_lo, int_hi))
+        int_lo, int_hi = np.where(neg, r[0], int_lo), np.where(neg, r[1], int_hi)
+    # a > 0: a**b is monotone in each argument, so its extremes are at the corners
+    corners = np.stack([np.power(a[0], b[0]), np.power(a[0], b[1]),
+                        np.power(a[1], b[0]), np.power(a[1], b[1])])
+    pos_lo = _down(np.min(corners, axis=0), LIBM_ULPS)
+    pos_hi = _up(np.max(corners, axis=0), LIBM_ULPS)
+    positive = a[0] > 0
+    lo = np.where(integer, int_lo, np.where(positive, pos_lo, -np.inf))
+    hi = np.where(integer, int_hi, np.where(positive, pos_hi, np.inf))
+    return _sanitise(lo, hi)
+
+
+def _enclose(node: _Node, x: _Interval) -> _Interval:
+    if isinstance(node, _Num):
+        v = np.full_like(x[0], node.value)
+        return v, v.copy()
+    if isinstance(node, _T):
+        return x
+    if isinstance(node, _Pi):
+        return np.full_like(x[0], _down(np.pi)), np.full_like(x[0], _up(np.pi))
+    if isinstance(node, _Neg):
+        lo, hi = _enclose(node.arg, x)
+        return -hi, -lo
+    if isinstance(node, _Call):
+        a = _enclose(node.arg, x)
+        if node.fn == "exp":
+            return _i_monotone(np.exp, a)
+        if node.fn == "sqrt":
+            defined = a[1] >= 0
+            lo, hi = _i_monotone(np.sqrt, (np.maximum(a[0], 0.0), np.maximum(a[1], 0.0)))
+            return (np.where(defined, np.maximum(lo, 0.0), -np.inf),
+                    np.where(defined, hi, np.inf))
+        return _i_sin(a, 0.0 if node.fn == "sin" else np.pi / 2)
+    a, b = _enclose(node.left, x), _enclose(node.right, x)
+    if node.op == "+":
+        return _sanitise(_down(a[0] + b[0]), _up(a[1] + b[1]))
+    if node.op == "-":
+        return _sanitise(_down(a[0] - b[1]), _up(a[1] - b[0]))
+    if node.op == "*":
+        return _i_mul(a, b)
+    if node.op == "/":
+        return _i_div(a, b)
+    return _i_pow(a, b)
 
 
 # --- translation from the Python ast, with the whitelist ----------------------
@@ -533,6 +669,34 @@ class Expr:
         with np.errstate(all="ignore"):
             value = _evaluate(self._tree, t)
         return np.broadcast_to(np.asarray(value, dtype=float), t.shape).copy()
+
+    def enclose(self, lo: np.ndarray | float, hi: np.ndarray | float) -> _Interval:
+        """Rigorous bounds of the expression over the time intervals ``[lo, hi]``.
+
+        Interval arithmetic on the expression tree: every operation returns
+        an interval containing the exact value for every ``t`` in its input
+        interval, rounded outwards (``+ - * /`` by one ulp, ``sin cos exp
+        sqrt`` by :data:`LIBM_ULPS`).  Where the expression is undefined or
+        unbounded on part of the interval (a division by an interval
+        containing 0, ``sqrt`` of a negative part, a negative base under a
+        non-integer power) the bound is ``-inf`` / ``inf``: never too tight.
+
+        Parameters
+        ----------
+        lo, hi : float or numpy.ndarray
+            Interval end points (broadcast together), ``lo <= hi``.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(lower, upper)``, float arrays of the broadcast shape.
+        """
+        lo, hi = np.broadcast_arrays(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
+        with np.errstate(all="ignore"):
+            low, high = _enclose(self._tree, (lo.astype(float), hi.astype(float)))
+        shape = lo.shape
+        return (np.broadcast_to(np.asarray(low, dtype=float), shape).copy(),
+                np.broadcast_to(np.asarray(high, dtype=float), shape).copy())
 
     def derivative(self) -> Expr:
         """Exact symbolic derivative with respect to ``t``.
