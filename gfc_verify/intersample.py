@@ -317,7 +317,7 @@ def certify_pair_violation(za, ua, zb, ub, tau_v: float, s: float,
     worst = Fraction(-1)
     for e in _exp_enclosure(tau_v, s):
         pa, pb = _exact_position(za, ua, tau_v, s, e), _exact_position(zb, ub, tau_v, s, e)
-        worst = max(worst, sum((x - y) ** 2 for x, y in zip(pa, pb)))
+        worst = max(worst, sum((x - y) ** 2 for x, y in zip(pa, pb, strict=True)))
     return worst < need2, (f"exact: ||p_i(t) - p_j(t)||^2 < (2R)^2 at s = {s:.17g} s into the "
                            "interval, rationals with exp(-tau_v s) enclosed (60-digit decimal)")
 

@@ -13,9 +13,9 @@ count it in ``n_premise_unmet`` and never as a violation
 (:data:`gfc_verify.problems.solver.SOLVED`) and the agent applied it.
 
 Outcome claims on the realised trajectory (``collision_safety``,
-``obstacle_safety`` and their intersample counterparts) have no premise: a collision is a collision whatever
-plan caused it.  Their results say how many violations came after a
-fallback (:func:`after_fallback`).
+``obstacle_safety`` and their intersample counterparts) have no premise: a
+collision is a collision whatever plan caused it.  Their results say how
+many violations came after a fallback (:func:`after_fallback`).
 
 :data:`PREMISES` states each claim's hypothesis in words; the same text is
 in every :class:`~gfc_verify.claims.verdict.ClaimResult` (``premise``) and in
