@@ -241,3 +241,37 @@ def test_replace_and_pickle_keep_source_and_compiled_form_together():
     assert float(dataclasses.replace(e, source="5")(3.0)) == 5.0
     again = pickle.loads(pickle.dumps(e.derivative()))
     assert again == e.derivative() and float(again(2.0)) == 1.0
+
+
+# --- interval enclosure (the intersample bound's obstacle velocities) ----------
+
+ENCLOSED = ("-15 - t - sin(0.5*t)", "3*cos(2*t) + t", "(t - 3)**3", "(t - 3)**2 / (1 + t)",
+            "sqrt(t) * exp(-t)", "2**t - t**0.5", "sin(t)", "-cos(t)**2", "1 / (t - 0.5)")
+
+
+@given(src=st.sampled_from(ENCLOSED), lo=st.floats(0.0, 20.0), width=st.floats(0.0, 4.0))
+def test_enclosure_contains_every_value_of_the_interval(src, lo, width):
+    e = Expr(src)
+    low, high = e.enclose(lo, lo + width)
+    t = np.linspace(lo, lo + width, 2001)
+    v = e(t)
+    v = v[np.isfinite(v)]
+    assert low.shape == () and low <= high
+    if v.size:
+        assert low <= v.min() and v.max() <= high
+
+
+def test_enclosure_includes_the_extrema_of_sin_and_cos_inside_the_interval():
+    # end points alone would give [sin(1), sin(2)] = [0.84, 0.91]: the maximum 1
+    # at pi/2 lies between them
+    low, high = Expr("sin(t)").enclose(1.0, 2.0)
+    assert high == 1.0 and low <= np.sin(1.0)
+    low, high = Expr("cos(t)").enclose(3.0, 3.5)
+    assert low == -1.0
+
+
+def test_enclosure_is_unbounded_where_the_expression_is():
+    low, high = Expr("1 / (t - 0.5)").enclose(0.0, 1.0)
+    assert low == -np.inf and high == np.inf
+    low, high = Expr("sqrt(t - 1)").enclose(0.0, 2.0)
+    assert high >= 1.0
