@@ -40,7 +40,6 @@ from gfc_verify.paper_values import paper_values_for
 
 __all__ = [
     "HTML_NAME",
-    "OWN_PROOF_STEPS",
     "PROOF_STEPS",
     "FIGURE_CAPTIONS",
     "proof_step",
@@ -61,33 +60,31 @@ CHAIN_STEPS = {
     "swarm_lyapunov_decrease": "S13",
 }
 
+#: Safety between samples: row C3 of every walkthrough (not a step of the paper's
+#: proofs, which speak of the sampling instants; derivation in proofs/intersample.md).
+INTERSAMPLE_STEPS = {"intersample_collision_safety": "C3", "intersample_obstacle_safety": "C3"}
+
 #: Proof step (in the summary table of ``proofs/theorem{1,2,3}.md``) that each claim checks.
 PROOF_STEPS = {
     "theorem1": {
         "recursive_feasibility": "F1", "lyapunov_bound": "S1", "eta_nonpositive": "S3",
         "lyapunov_decrease": "S5", "convergence": "S6", "position_compatibility": "C1",
         "collision_safety": "C1", "obstacle_safety": "C2",
+        **INTERSAMPLE_STEPS,
     },
     "theorem2": {
         "recursive_feasibility": "F1", "state_compatibility": "F3", "eta_nonpositive": "S1",
         "formation_bound_per_agent": "S2", "formation_bound": "S3", "nu_root_identity": "S4",
         "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "convergence": "S7",
         "position_compatibility": "C1", "collision_safety": "C1", "obstacle_safety": "C2",
-        **CHAIN_STEPS,
+        **INTERSAMPLE_STEPS, **CHAIN_STEPS,
     },
     "theorem3": {
         "recursive_feasibility": "F1", "eta_nonpositive": "S1", "formation_bound_per_agent": "S2",
         "formation_bound": "S3", "nu_root_identity": "S4", "lyapunov_bound": "S5",
         "lyapunov_decrease": "S6", "convergence": "S7", "collision_safety": "C1",
-        "obstacle_safety": "C2", **CHAIN_STEPS,
+        "obstacle_safety": "C2", **INTERSAMPLE_STEPS, **CHAIN_STEPS,
     },
-}
-
-#: Claims of the toolkit's own (not steps of the paper's proofs), each with its
-#: derivation's summary-table step: claim -> (proof file stem, step).
-OWN_PROOF_STEPS = {
-    "intersample_collision_safety": ("intersample", "I1"),
-    "intersample_obstacle_safety": ("intersample", "I2"),
 }
 
 #: What each figure shows, by file name (the paper's figure it corresponds to).
@@ -293,8 +290,6 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         scope, claim, verdict = c.get("scope", "-"), c.get("claim", "-"), c.get("verdict", "-")
         theorem = _theorem(scope, groups)
         step = PROOF_STEPS.get(theorem, {}).get(claim)
-        if step is None and claim in OWN_PROOF_STEPS:
-            theorem, step = OWN_PROOF_STEPS[claim]
         if step is not None:
             pid = _slug("proof", theorem, step)
             proofs.setdefault(pid, proof_step(theorem, step))

@@ -26,6 +26,7 @@ _T2 = "tests/test_claims_theorem2.py::"
 _TT = "tests/test_terminal.py::"
 _TC = "tests/test_claims_convergence.py::"
 _TK = "tests/test_claims_chain.py::"
+_TI = "tests/test_claims_intersample.py::"
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,12 @@ STEPS: dict[str, Step] = {
                   (_T1 + "test_obstacle_safety_holds",
                    _T1 + "test_obstacle_safety_fails_when_rammed"),
                   "(13) implies obstacle avoidance"),
+    "T1.C3": Step("theorem1.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (_TI + "test_a_fast_crossing_at_a_large_Ts_is_unsafe_between_samples"
+                         "_while_the_samples_hold",
+                   _TI + "test_the_same_crossing_clear_of_a_smaller_obstacle_holds_between_samples",
+                   _TI + "test_two_uavs_passing_through_each_other_between_samples_collide"),
+                  "safety between the sampling instants"),
     # Theorem 2 (member-level followers), proofs/theorem2.md
     "T2.F1": Step("theorem2.md", ("recursive_feasibility",),
                   (_T2 + "test_follower_recursive_feasibility_fails"
@@ -123,6 +130,9 @@ STEPS: dict[str, Step] = {
     "T2.C2": Step("theorem2.md", ("obstacle_safety",),
                   (_T2 + "test_member_level_followers_avoid_the_obstacle",),
                   "(29) keeps followers clear of obstacles"),
+    "T2.C3": Step("theorem2.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (_TI + "test_every_follower_scope_reports_both_intersample_claims",),
+                  "safety between the sampling instants"),
     "T2.S8": Step("theorem2.md", ("exchange_identity",),
                   (_TK + "test_exchange_identity_holds_on_the_recorded_exchange",
                    _TK + "test_exchange_identity_fails_on_a_stale_plan"),
@@ -179,6 +189,8 @@ STEPS: dict[str, Step] = {
     "T3.C2": Step("theorem3.md", ("obstacle_safety",),
                   (_T2 + "test_group_level_followers_have_no_obstacle_guarantee",),
                   "no obstacle guarantee for followers"),
+    "T3.C3": Step("theorem3.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (), "safety between the sampling instants"),
 }
 
 #: Steps no lecture teaches yet, and why (the lectures that would are not written).
@@ -188,4 +200,5 @@ NOT_TAUGHT: dict[str, str] = {
     "T3.S7": "the convergence claim came after the series; L10 computes the errors directly",
     **{f"T{t}.S{n}": "the link-by-link chain (issue 15) came after the lecture series"
        for t in (2, 3) for n in range(8, 14)},
+    **{f"T{t}.C3": "safety between samples came after the lecture series" for t in (1, 2, 3)},
 }
