@@ -53,6 +53,7 @@ from gfc_verify.pruning import (
 )
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.export import export_toml
+from gfc_verify.scenario.resources import check_resources
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.trace import Diagnosis, Trace
 
@@ -514,8 +515,16 @@ def simulate(
         Number of sampling periods (default: ``scenario.simulation.steps``).
     progress : callable, optional
         Called with the step index after each step (for a progress bar).
+
+    Raises
+    ------
+    ResourceError
+        Before any work, when the run's estimate exceeds a resource limit
+        (:func:`gfc_verify.scenario.resources.check_resources`; the loader
+        checks the scenario's own steps, this the run length asked for).
     """
     K = int(steps if steps is not None else scenario.simulation.steps)
+    check_resources(scenario, K)
     model = build_model(scenario)
     c = scenario.controller
     ids = scenario.agent_ids

@@ -414,6 +414,14 @@ def run_table2_command(args: argparse.Namespace) -> int:
         print(f"gfc-verify: error: option '--steps': must be an integer >= 1, got "
               f"{args.steps}.", file=sys.stderr)
         return 2
+    from gfc_verify.scenario import ScenarioError, load_preset
+    from gfc_verify.scenario.resources import ResourceError, check_resources
+
+    for preset in ("paper-4.1", "paper-4.1-leader"):  # the DMPC runs; baselines cost less
+        try:
+            check_resources(load_preset(preset), args.steps)
+        except ResourceError as err:
+            raise ScenarioError(preset, None, f"{err} (with --steps {args.steps})") from None
     out = args.out if args.out is not None else DEFAULT_OUT
     try:
         out.mkdir(parents=True, exist_ok=True)

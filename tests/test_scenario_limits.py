@@ -18,6 +18,7 @@ import pytest
 
 from gfc_verify.scenario import Expr, ScenarioError, list_presets, load_preset, loads_scenario
 from gfc_verify.scenario.load import _check_finite, _Grid
+from gfc_verify.scenario.resources import RESOURCE_LIMITS, check_resources, problem_rows
 from gfc_verify.scenario.schema import LIMITS
 from gfc_verify.strategies import _SPECS, MAX_FOLLOWER_AGENTS
 
@@ -37,8 +38,6 @@ def refused(*overrides: str, text: str = TWO) -> ScenarioError:
 
 @pytest.mark.parametrize("key, at, beyond, field", [
     ("simulation.steps", LIMITS.steps, LIMITS.steps + 1, "simulation.steps"),
-    ("controller.N", LIMITS.horizon, LIMITS.horizon + 1, "controller.N"),
-    ("controller.vo_steps", LIMITS.vo_steps, LIMITS.vo_steps + 1, "controller.vo_steps"),
     ("model.tau_v", LIMITS.tau_v[1], LIMITS.tau_v[1] * 1.01, "model.tau_v"),
     ("model.tau_v", 0.5, LIMITS.tau_v[0] * 0.99, "model.tau_v"),
     ("model.Ts", LIMITS.Ts[1], LIMITS.Ts[1] * 1.01, "model.Ts"),
@@ -69,10 +68,19 @@ def test_each_limit_is_accepted_at_the_bound_and_refused_beyond(key, at, beyond,
     assert err.field == field and "Limits" in err.reason, err
 
 
-def test_the_follower_horizon_and_the_counts_are_capped():
+def test_horizons_and_the_vo_window_are_bounded_by_rows_not_by_a_cap():
+    # no cap of their own: a long window on one UAV is a legitimate experiment,
+    # and a horizon or window no problem can hold is refused by its rows
     group = (DATA / "small_group.toml").read_text(encoding="utf-8")
-    load(group, f"controller.N_f={LIMITS.horizon}")
-    assert refused(f"controller.N_f={LIMITS.horizon + 1}", text=group).field == "controller.N_f"
+    assert load(group, "controller.N_f=60").controller.N_f == 60
+    assert load(TWO, "controller.vo_steps=250").controller.vo_steps == 250
+    for key in ("controller.N", "controller.vo_steps"):
+        err = refused(f"{key}=100000")
+        assert err.field == key and "rows per problem" in err.reason, err
+    assert refused("controller.N_f=100000", text=group).field == "controller.N_f"
+
+
+def test_the_counts_are_capped():
     agent = ('\n[[agents]]\nid = {i}\nrole = "leader"\nz0 = [{i}.0, 60, 0, 0, 0, 0]\n'
              'offset = [0, 0, 0]\n')
     many = TWO + "".join(agent.format(i=i) for i in range(3, LIMITS.agents + 1))
@@ -96,15 +104,19 @@ def test_the_presets_and_the_widest_scenario_space_are_well_inside_the_limits():
     for name in list_presets():
         s = load_preset(name)
         assert s.simulation.steps * 10 <= LIMITS.steps
-        assert s.controller.N * 5 <= LIMITS.horizon and s.controller.vo_steps * 5 <= LIMITS.vo_steps
+        est = check_resources(s)
+        assert est.rows * 20 <= RESOURCE_LIMITS.rows and est.work * 100 <= RESOURCE_LIMITS.work
+        assert est.memory_bytes * 5 <= RESOURCE_LIMITS.memory_bytes
         # the generated swarms (gfc_verify.scenario.generate) go up to 100 UAVs: half the cap
         room = 2 if name.startswith("swarm-") else 4
         assert len(s.agents) * room <= LIMITS.agents and len(s.obstacles) * 4 <= LIMITS.obstacles
         assert np.abs(s.controller.P_matrix).max() * 100 <= LIMITS.weight
     assert _SPECS["steps"].limits[1] * 10 <= LIMITS.steps
-    assert _SPECS["horizon"].limits[1] * 2 <= LIMITS.horizon
-    assert _SPECS["N_f"].limits[1] * 2 <= LIMITS.horizon
-    assert _SPECS["vo_steps"].limits[1] * 3 <= LIMITS.vo_steps
+    # the widest space's largest problem: every size at its top
+    N, W = max(_SPECS["horizon"].limits[1], _SPECS["N_f"].limits[1]), _SPECS["vo_steps"].limits[1]
+    n = max(_SPECS["agents"].limits[1], MAX_FOLLOWER_AGENTS)
+    rows = problem_rows(N, W, n - 1, _SPECS["obstacles"].limits[1], n - 1, follower=True)
+    assert rows * 10 <= RESOURCE_LIMITS.rows
     assert max(_SPECS["agents"].limits[1], MAX_FOLLOWER_AGENTS) * 5 <= LIMITS.agents
     assert _SPECS["obstacles"].limits[1] * 5 <= LIMITS.obstacles
     for key in ("p_position", "p_velocity", "alpha", "rho", "beta"):
@@ -190,8 +202,8 @@ def test_a_byte_order_mark_is_dropped():
 def test_the_limits_are_documented_in_schema_md():
     schema = (Path(__file__).parents[1] / "gfc_verify" / "scenario" / "SCHEMA.md").read_text()
     section = schema.split("## Limits", 1)[1]
-    for value in (LIMITS.steps, LIMITS.horizon, LIMITS.vo_steps, LIMITS.agents,
-                  LIMITS.obstacles, LIMITS.segments):
+    for value in (LIMITS.steps, LIMITS.agents, LIMITS.obstacles, LIMITS.segments,
+                  RESOURCE_LIMITS.rows):
         assert f"{value:,}".replace(",", " ") in section or str(value) in section
     for value in (LIMITS.position, LIMITS.speed, LIMITS.weight, LIMITS.weight_min,
                   LIMITS.tau_v_Ts_min, *LIMITS.tau_v, *LIMITS.Ts):

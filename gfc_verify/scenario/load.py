@@ -19,6 +19,12 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from gfc_verify.scenario.expr import Expr, ExprError
+from gfc_verify.scenario.resources import (
+    RESOURCE_LIMITS,
+    ResourceError,
+    check_resources,
+    problem_rows,
+)
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
     DROPPABLE_FAMILIES,
@@ -506,7 +512,6 @@ def _gamma(value: object) -> float:
 def _follower_horizon(value: object) -> int:
     path = "controller.N_f"
     horizon = _integer(value, path)
-    _integer(horizon, path, None, LIMITS.horizon)
     if horizon < 2:
         raise _FieldError(
             path,
@@ -563,13 +568,13 @@ def _controller(value: object) -> ControllerSpec:
 
 def _controller_spec(table: dict) -> ControllerSpec:
     return ControllerSpec(
-        N=_integer(table["N"], "controller.N", 1, LIMITS.horizon),
+        N=_integer(table["N"], "controller.N", 1),
         alpha=_weight(table["alpha"], "controller.alpha", LIMITS.weight_min),
         rho=_weight(table["rho"], "controller.rho", 0.0),
         P=_weight_matrix(table["P"]),
         R=_in_range(_positive(table["R"], "controller.R"), "controller.R", *LIMITS.length,
                     " m"),
-        vo_steps=_integer(table["vo_steps"], "controller.vo_steps", 0, LIMITS.vo_steps),
+        vo_steps=_integer(table["vo_steps"], "controller.vo_steps", 0),
         initial_plan=_string(
             table.get("initial_plan", "hold"), "controller.initial_plan", INITIAL_PLAN_RULES
         ),
@@ -922,6 +927,8 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
     model = _model(top["model"])
     controller = _controller(top["controller"])
     simulation = _simulation(top["simulation"])
+    # before the time grid (its length grows with N and vo_steps) and the O(n^2) checks
+    _check_smallest_problem(controller, top.get("obstacles", []))
     grid = _Grid(model.Ts, _grid_length(controller, simulation.steps))
     agents = _agents(top["agents"], model, controller)
     followers = [a.id for a in agents if a.role == "follower"]
@@ -936,7 +943,7 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
     reference = _reference(top["reference"], grid)
     obstacles = _obstacles(top.get("obstacles", []), grid)
     _check_keep_out(agents, obstacles, controller)
-    return Scenario(
+    scenario = Scenario(
         name=name,
         description=_string(top.get("description", ""), "description"),
         model=model,
@@ -949,6 +956,47 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
         version=version,
         overrides=overrides,
     )
+    try:
+        check_resources(scenario)
+    except ResourceError as err:
+        raise _FieldError(None, str(err)) from None
+    return scenario
+
+
+def _check_smallest_problem(controller: ControllerSpec, obstacles: object) -> None:
+    """Rows of a problem without neighbours must fit: it bounds N, N_f and vo_steps early.
+
+    Every agent's problem has at least these rows, so a horizon or VO window
+    too long for the row limit is refused here, naming the field, before the
+    time grid that grows with them is built.
+    """
+    n_obs = len(obstacles) if isinstance(obstacles, list) else 0
+    limit = RESOURCE_LIMITS.rows
+    W = controller.vo_steps
+    for path, N in (("controller.N", controller.N),
+                    ("controller.N_f", controller.N_f)):
+        if N is None:
+            continue
+        rows = problem_rows(N, W, 0, n_obs)
+        if rows > limit:
+            field = path if problem_rows(N, 0, 0, n_obs) > limit / 2 else "controller.vo_steps"
+            raise _FieldError(field, (
+                f"resource 'rows per problem': with {path.split('.')[1]} = {_short(N)} and "
+                f"vo_steps = {_short(W)} every problem has at least {_short(rows)} constraint "
+                f"rows, {_times(rows, limit)} the limit of {limit} (over by "
+                f"{_short(rows - limit)} rows; SCHEMA.md, Limits by resource)"))
+
+
+def _times(value: int, limit: int) -> str:
+    """'2.5 times' (exact integers, so a 10**300 estimate cannot overflow a float)."""
+    if value < 10**15 * limit:
+        return f"{value / limit:.3g} times"
+    return f"about 1e{len(str(value // limit)) - 1} times"
+
+
+def _short(value: int) -> str:
+    """An integer for a message: huge ones (a hostile 10**30) by their size only."""
+    return str(value) if abs(value) < 10**15 else f"about 1e{len(str(abs(value))) - 1}"
 
 
 # --- overrides -------------------------------------------------------------------

@@ -103,18 +103,19 @@ DROPPABLE_FAMILIES = (
 class Limits:
     """Upper (and a few lower) bounds every scenario must respect (``SCHEMA.md``, "Limits").
 
-    They keep a hostile or mistyped file from exhausting the machine or the
-    solver's floating point: each is far beyond the paper's presets (100
-    steps, N = 5, vo_steps = 10, 11 UAVs, 5 obstacles, P <= 100) and the
-    largest scenario space a hunt or sweep accepts
+    They keep values meaningful (finite, representable, a well-conditioned
+    eq. (3)) and the loader's own work bounded (file size, tables to parse,
+    the time grid its expression checks walk); each is far beyond the
+    paper's presets (100 steps, N = 5, vo_steps = 10, 11 UAVs, 5 obstacles,
+    P <= 100) and the largest scenario space a hunt or sweep accepts
     (:data:`gfc_verify.strategies` ``_SPECS``: 200 steps, N <= 20, vo_steps
-    <= 30, 9 UAVs, 6 obstacles, P <= 1e4).
+    <= 30, 9 UAVs, 6 obstacles, P <= 1e4).  What a run costs (N, N_f and
+    vo_steps have no cap of their own) is bounded by resource:
+    :mod:`gfc_verify.scenario.resources`.
     """
 
     file_bytes: int = 1_000_000  # a scenario file; the presets are ~5 KB
     steps: int = 10_000  # simulation.steps, and --steps
-    horizon: int = 50  # controller.N and controller.N_f
-    vo_steps: int = 100  # controller.vo_steps
     agents: int = 200  # [[agents]] tables (gfc_verify.scenario.generate: up to 100)
     obstacles: int = 50  # [[obstacles]] tables
     segments: int = 100  # [[reference.segments]] tables
