@@ -957,7 +957,7 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
         overrides=overrides,
     )
     try:
-        check_resources(scenario)
+        check_resources(scenario, limits=RESOURCE_LIMITS)
     except ResourceError as err:
         raise _FieldError(None, str(err)) from None
     return scenario
