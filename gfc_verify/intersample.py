@@ -61,10 +61,11 @@ INTERSAMPLE_GAP = 1e-6
 #: pieces, h >= Ts / 2**(3 + 40), far below any resolvable time.
 MAX_LEVELS = 40
 
-#: Refinement stops (the bounds stay valid, only less tight) when more pieces
-#: than this are open at once, so that a distance grazing its threshold over
-#: many intervals costs bounded memory (about 100 bytes per piece).
-MAX_OPEN_PIECES = 2_000_000
+#: At most this many pieces are bisected at once, those with the lowest bounds;
+#: the others keep their (valid, looser) bounds.  A distance grazing its
+#: threshold over many intervals (a UAV circling an obstacle on its keep-out
+#: boundary) then costs bounded memory: about 1 KB per piece evaluated.
+MAX_OPEN_PIECES = 100_000
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,8 +119,8 @@ def _branch_and_bound(distance, speed_bound, K: int, P: int, Ts: float, threshol
     [a, b].  With ``refine``, a piece is bisected while its bound is below
     both the interval's evaluated minimum (less half the target gap: it may
     hide a lower point) and ``threshold`` (K, P) plus the gap (it is not yet
-    certified clear), for at most :data:`MAX_LEVELS` levels and
-    :data:`MAX_OPEN_PIECES` pieces at a time.
+    certified clear), for at most :data:`MAX_LEVELS` levels, at most
+    :data:`MAX_OPEN_PIECES` pieces (the lowest bounds) at a time.
     """
     kk, ii = np.meshgrid(np.arange(K), np.arange(P), indexing="ij")
     s = np.linspace(0.0, Ts, pieces + 1)
@@ -141,8 +142,15 @@ def _branch_and_bound(distance, speed_bound, K: int, P: int, Ts: float, threshol
     settled = np.full(K * P, np.inf)  # least bound of the pieces set aside
     for _ in range(MAX_LEVELS if refine else 0):
         open_ = (plb < up[row] - 0.5 * INTERSAMPLE_GAP) & (plb < thr[row] + INTERSAMPLE_GAP)
-        if not open_.any() or open_.sum() > MAX_OPEN_PIECES:
+        if not open_.any():
             break
+        if open_.sum() > MAX_OPEN_PIECES:
+            # keep bisecting the lowest bounds (where a violation or the minimum
+            # hides); the others are set aside with their (valid) bounds
+            candidates = np.flatnonzero(open_)
+            keep = candidates[np.argpartition(plb[candidates], MAX_OPEN_PIECES)[:MAX_OPEN_PIECES]]
+            open_ = np.zeros_like(open_)
+            open_[keep] = True
         np.minimum.at(settled, row[~open_], plb[~open_])
         row, pa, pb, da, db = row[open_], pa[open_], pb[open_], da[open_], db[open_]
         mid = 0.5 * (pa + pb)
