@@ -25,6 +25,7 @@ from gfc_verify.scenario.resources import (
     estimate_resources,
     problem_rows,
 )
+from gfc_verify.trace import Trace
 
 DATA = Path(__file__).parent / "data"
 
@@ -76,8 +77,10 @@ def test_a_250_row_vo_window_on_one_uav_runs(tmp_path):
     code = main(["run", str(DATA / "fast_past_obstacle.toml"), "--set", "controller.vo_steps=250",
                  "--steps", "3", "--out", str(out), "--quiet", "--no-plots", "--no-refine"])
     assert code == 0
-    report = json.loads((out / "report.json").read_text())
-    assert "vo_steps = 250" in report["scenario"]["toml"] or report["scenario"]
+    trace = Trace.load(out / "trace.npz")
+    # the (32)-style ray record has one column per VO row; every step has a solver status
+    assert trace.compat["b_ray"].shape[-1] == 250 and (trace.status != "").all()
+    assert json.loads((out / "report.json").read_text())["claims"]
 
 
 def test_an_oversized_swarm_is_refused_by_memory_before_any_work(tmp_path, capsys, monkeypatch):
