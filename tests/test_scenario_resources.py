@@ -16,6 +16,7 @@ import pytest
 import gfc_verify.dmpc as dmpc
 import gfc_verify.scenario.load as load_module
 from gfc_verify.cli import main
+from gfc_verify.problems import compile_cache
 from gfc_verify.scenario import ScenarioError, loads_scenario
 from gfc_verify.scenario.resources import (
     RESOURCE_LIMITS,
@@ -153,7 +154,9 @@ def test_a_loader_refusal_names_rows_and_the_factor():
 
 
 def _peak(text: str, steps: int) -> int:
+    """tracemalloc's peak over a cold run (as in a fresh ``gfc-verify run`` process)."""
     sc = loads_scenario(text, "measured.toml")
+    compile_cache.clear()  # a structure compiled by an earlier test would lower the peak
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tracemalloc.start()
@@ -168,6 +171,8 @@ def _peak(text: str, steps: int) -> int:
     (leaders(1, 5, 100), 4),  # a lone UAV with a long VO window
     (leaders(5, 10, 20, n_obs=2), 3),  # a small complete graph
     ((DATA / "small_group.toml").read_text(), 6),  # followers
+    (leaders(1, 5, 10, steps=300), 300),  # a long run: the trace's share
+    (leaders(5, 10, 20, n_obs=2, steps=120), 120),
 ])
 def test_the_memory_estimate_is_within_a_stated_factor_of_the_measured_peak(text, steps):
     measured = _peak(text, steps)

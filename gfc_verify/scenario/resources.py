@@ -62,9 +62,9 @@ BYTES_PER_ROW = 4_500
 BYTES_PER_AGENT = 700_000
 
 #: Bytes per recorded float of the trace: the recording lists and the stacked
-#: arrays built from them coexist at the end of a run (2 x 8 bytes), plus the
-#: per-step objects around them.
-BYTES_PER_TRACE_FLOAT = 24
+#: arrays built from them coexist at the end of a run (2 x 8 bytes); measured
+#: 1.3-1.4 times the measured peak on runs of 120-300 steps.
+BYTES_PER_TRACE_FLOAT = 16
 
 #: Row-steps per second of CPU: ``swarm-100`` (about 500 rows per problem,
 #: 100 agents, 100 steps: 5e6 row-steps) took 136 s of CPU including its
