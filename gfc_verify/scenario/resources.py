@@ -14,7 +14,7 @@ sizes, horizon, VO window, obstacles, steps), so it is bounded as such
   :data:`BYTES_PER_ROW` per constraint row (the CVXPY problem, its
   parameterised conic map and the solver workspace; the term that made a
   200-leader complete graph with N = 50, vo_steps = 100 allocate 26.6 GiB at
-  its first solve: 200 x 31 559 rows x 4.5 KB = 26.5 GiB of the 29.4 GiB
+  its first solve: 200 x 31 559 rows x 4.5 KB = 26.5 GiB of the 28.5 GiB
   estimated), plus the trace
   (every agent-step's plans, exchanged data and records), in bytes allocated
   beyond the interpreter's own; tested against tracemalloc's peak on small
