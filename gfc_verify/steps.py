@@ -88,7 +88,8 @@ STEPS: dict[str, Step] = {
                   (_TI + "test_a_fast_crossing_at_a_large_Ts_is_unsafe_between_samples"
                          "_while_the_samples_hold",
                    _TI + "test_the_same_crossing_clear_of_a_smaller_obstacle_holds_between_samples",
-                   _TI + "test_two_uavs_passing_through_each_other_between_samples_collide"),
+                   _TI + "test_two_uavs_passing_through_each_other_between_samples_collide",
+                   _TI + "test_the_leader_laws_active_obstacle_row_is_cut_between_samples"),
                   "safety between the sampling instants"),
     # Theorem 2 (member-level followers), proofs/theorem2.md
     "T2.F1": Step("theorem2.md", ("recursive_feasibility",),

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
+import scipy.linalg
 
 from gfc_verify.claims import check_all
 from gfc_verify.claims.intersample import (
@@ -13,6 +15,9 @@ from gfc_verify.claims.intersample import (
     intersample_obstacle_safety,
 )
 from gfc_verify.claims.theorem1 import collision_safety, obstacle_safety
+from gfc_verify.dmpc import simulate
+from gfc_verify.model import continuous_matrices
+from gfc_verify.scenario import load_preset
 from tests.helpers import run, scenario
 
 
@@ -82,3 +87,25 @@ def test_a_trace_whose_inputs_do_not_explain_its_states_is_flagged():
     assert closed_form_residual(bent, sc) > 0.1
     r = intersample_obstacle_safety(bent, sc)
     assert "do not reproduce the recorded states" in r.note
+
+
+def test_the_leader_laws_active_obstacle_row_is_cut_between_samples():
+    # paper-4.1-leader: (13) active at the samples (obstacle_safety within precision),
+    # while UAV 4's flown path passes 0.079 m inside the moving o2's keep-out region
+    sc = load_preset("paper-4.1-leader")
+    trace = simulate(sc, steps=16)
+    claims = {r.claim: r for r in check_all(trace, sc, refine=True)}
+    assert claims["obstacle_safety"].verdict != "violated"
+    r = claims["intersample_obstacle_safety"]
+    assert r.verdict == "violated" and r.certified is True
+    assert r.where["agent"] == 4 and r.where["obstacle"] == "o2" and r.where["k"] == 14
+    assert r.extra["violations_after_fallback"] == 0
+    # independent truth: the matrix exponential of (2) from the recorded sample
+    k, s, a = r.where["k"], r.where["s"], trace.index(4)
+    A, B = continuous_matrices(sc.model.tau_v)
+    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((3, 9))]]) * s)
+    p = (M[:6, :6] @ trace.z[k, a] + M[:6, 6:] @ trace.u[k, a])[0:3]
+    o2 = next(o for o in sc.obstacles if o.name == "o2")
+    d = np.linalg.norm(p[0:2] - o2.centre(trace.t[k] + s))
+    assert d - (sc.controller.R + o2.radius) == pytest.approx(r.worst_margin, abs=1e-9)
+    assert r.worst_margin < -0.07
