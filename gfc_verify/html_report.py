@@ -60,25 +60,30 @@ CHAIN_STEPS = {
     "swarm_lyapunov_decrease": "S13",
 }
 
+#: Safety between samples: row C3 of every walkthrough (not a step of the paper's
+#: proofs, which speak of the sampling instants; derivation in proofs/intersample.md).
+INTERSAMPLE_STEPS = {"intersample_collision_safety": "C3", "intersample_obstacle_safety": "C3"}
+
 #: Proof step (in the summary table of ``proofs/theorem{1,2,3}.md``) that each claim checks.
 PROOF_STEPS = {
     "theorem1": {
         "recursive_feasibility": "F1", "lyapunov_bound": "S1", "eta_nonpositive": "S3",
         "lyapunov_decrease": "S5", "convergence": "S6", "position_compatibility": "C1",
         "collision_safety": "C1", "obstacle_safety": "C2",
+        **INTERSAMPLE_STEPS,
     },
     "theorem2": {
         "recursive_feasibility": "F1", "state_compatibility": "F3", "eta_nonpositive": "S1",
         "formation_bound_per_agent": "S2", "formation_bound": "S3", "nu_root_identity": "S4",
         "lyapunov_bound": "S5", "lyapunov_decrease": "S6", "convergence": "S7",
         "position_compatibility": "C1", "collision_safety": "C1", "obstacle_safety": "C2",
-        **CHAIN_STEPS,
+        **INTERSAMPLE_STEPS, **CHAIN_STEPS,
     },
     "theorem3": {
         "recursive_feasibility": "F1", "eta_nonpositive": "S1", "formation_bound_per_agent": "S2",
         "formation_bound": "S3", "nu_root_identity": "S4", "lyapunov_bound": "S5",
         "lyapunov_decrease": "S6", "convergence": "S7", "collision_safety": "C1",
-        "obstacle_safety": "C2", **CHAIN_STEPS,
+        "obstacle_safety": "C2", **INTERSAMPLE_STEPS, **CHAIN_STEPS,
     },
 }
 
