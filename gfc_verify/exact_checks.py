@@ -146,9 +146,9 @@ def sign_sqrt_sum(a, b=0, B=0, c=0, C=0) -> int:
 
 
 def compatibility_signs(
-    p: np.ndarray, p_hat: np.ndarray, p_hat_nb: np.ndarray, R: float
+    p: np.ndarray, p_hat: np.ndarray, p_hat_nb: np.ndarray, R: float, bound: float = 0.0,
 ) -> np.ndarray:
-    """Exact sign of the margin of (11), ``mu_i(l) - ||p(l) - hat p_i(l)||``, per l.
+    """Exact sign of the margin of (11), ``mu_i(l) - ||p(l) - hat p_i(l)||``, plus ``bound``, per l.
 
     Parameters
     ----------
@@ -157,16 +157,20 @@ def compatibility_signs(
     p_hat_nb : ndarray (n_nb, L, 3)
         Neighbours' assumed positions.
     R : float
+    bound : float
+        Added to the margin (a row's error bound: a sign -1 then says the
+        margin lies below minus its bound).
 
     Returns
     -------
     ndarray of int8, shape (L,)
         With ``mu_i = min_j (||hat p_i - hat p_j|| - 2R)/2``:
-        sign of ``min_j (||hat p_i - hat p_j|| - 2R - 2||p - hat p_i||)``.
+        sign of ``min_j (||hat p_i - hat p_j|| - 2R - 2||p - hat p_i|| + 2 bound)``.
     """
     out = []
+    shift = 2 * Fraction(float(bound)) - 2 * Fraction(float(R))
     for l in range(p.shape[0]):
-        signs = [sign_sqrt_sum(-2 * Fraction(float(R)), 1, _sq_diff(p_hat[l], q[l]), -2,
+        signs = [sign_sqrt_sum(shift, 1, _sq_diff(p_hat[l], q[l]), -2,
                                _sq_diff(p[l], p_hat[l])) for q in p_hat_nb]
         out.append(min(signs) if signs else 1)
     return np.array(out, dtype=np.int8)
@@ -178,11 +182,18 @@ def _sq_diff(x, y) -> Fraction:
     return _dot(d, d)
 
 
-def pair_distance_signs(p_i: np.ndarray, p_j: np.ndarray, R: float) -> np.ndarray:
-    """Exact sign of ``||p_i - p_j|| - 2R`` along the last axis but one ((12), (45))."""
-    two_r = 2 * Fraction(float(R))
+def pair_distance_signs(p_i: np.ndarray, p_j: np.ndarray, R: float,
+                        bound: float = 0.0) -> np.ndarray:
+    """Exact sign of ``||p_i - p_j|| - 2R + bound`` along the last axis but one ((12), (45)).
+
+    ``bound`` (>= 0) is the row's error bound: -1 then says the distance is
+    below 2R by more than it.
+    """
+    level = 2 * Fraction(float(R)) - Fraction(float(bound))
     pi, pj = np.atleast_2d(p_i), np.atleast_2d(p_j)
-    return np.array([_sign(_sq_diff(a, b) - two_r * two_r) for a, b in zip(pi, pj, strict=True)],
+    if level < 0:  # a distance is never below a negative level
+        return np.ones(len(pi), dtype=np.int8)
+    return np.array([_sign(_sq_diff(a, b) - level * level) for a, b in zip(pi, pj, strict=True)],
                     dtype=np.int8)
 
 

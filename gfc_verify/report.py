@@ -60,6 +60,7 @@ import numpy as np
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.io import atomic_write_text
+from gfc_verify.paper_rows import row_unit
 from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
@@ -138,7 +139,7 @@ def margin_unit(claim: dict) -> str:
     unit = MARGIN_UNITS.get(claim.get("claim"), "")
     if unit == "label":
         label = (claim.get("where") or {}).get("label")
-        unit = LABEL_UNITS.get(label, "m") if label else "m"
+        unit = row_unit(label) if label else "m"
     return unit
 
 

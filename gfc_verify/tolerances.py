@@ -29,6 +29,7 @@ __all__ = [
     "DIVERGENCE_RATIO",
     "DIVERGENCE_FLOOR",
     "GEOMETRY_ATOL",
+    "TANGENT_SWITCH_TOL",
     "COST_ATOL",
     "COST_RTOL",
     "IDENTITY_RTOL",
@@ -73,6 +74,14 @@ DIVERGENCE_FLOOR = 1.0
 
 #: Distances and constraint rows (metres, m/s): about 1e3 x solver feasibility.
 GEOMETRY_ATOL = 1e-5
+
+#: The tangent rule's inside/outside switch (``gfc_verify.problems.convexify``): an
+#: assumed point inside a keep-out region by at most this much (m) counts as on its
+#: boundary and keeps the normal through its nearest boundary point.  The assumed
+#: point is a solved plan's, feasible only up to the solve's residual (Clarabel's
+#: tol_feas 1e-8, scaled by the data); this floor is at least that residual, so a
+#: plan sitting on an active row is never cut off by the tangent seen from z(k).
+TANGENT_SWITCH_TOL = GEOMETRY_ATOL
 
 #: Cost claims (J*, eta): absolute floor and relative part of the scale.
 COST_ATOL = 1e-6

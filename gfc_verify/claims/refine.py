@@ -32,14 +32,14 @@ from fractions import Fraction
 import cvxpy as cp
 import numpy as np
 
-from gfc_verify import certify, exact_checks
+from gfc_verify import certify, exact_checks, paper_rows
 from gfc_verify.claims.accuracy import Laws, rounding
 from gfc_verify.claims.verdict import ClaimResult, classify, effective_bound
 from gfc_verify.dmpc import step_candidate
 from gfc_verify.problems.compiled import compiled
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
-from gfc_verify.tolerances import GEOMETRY_ATOL, REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
+from gfc_verify.tolerances import REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
 from gfc_verify.trace import Trace
 from gfc_verify.variants import get_variant
 
@@ -258,46 +258,60 @@ def _cert_lyapunov(res, trace, scenario, ref):
     return margin.hi < 0, f"Jansson brackets on every J* (and eta): {what} in {_fmt(margin)}"
 
 
+def _beyond(res) -> float:
+    """The deciding row's bound a certificate must beat: ``max(tolerance, error bound)``.
+
+    A violation certified only against the tolerance floor, or only below 0,
+    could be the solve's own error (the row's derived bound).
+    """
+    b = res.error_bound if math.isfinite(res.error_bound) else res.tolerance
+    return float(max(b, 0.0))
+
+
 def _cert_candidate(res, trace, scenario, ref):
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
     variant = get_variant(scenario.controller.variant)
-    cand = step_candidate(variant, ref.laws.law(i), *trace.plan(k - 1, i),
+    u, z = step_candidate(variant, ref.laws.law(i), *trace.plan(k - 1, i),
                           trace.problem_data(k - 1, i), ref.laws.u_r_N(k - 1, i))
-    rc = exact_checks.row_check(ref._problem(k, i), *cand)
-    sign = rc.sign.get(label)
-    if sign is None:
-        return None, f"no exact row model for {label}"
-    if label in ("(22.a)", "(22.b)"):
-        worst = float(np.min(rc.margin[label]))
-        ok = bool((sign < 0).any()) and worst + float(np.max(rc.error[label])) < -GEOMETRY_ATOL
-        return ok, f"exact rational residual of {label}: {-worst:.3g} > tolerance"
-    n = int((sign < 0).sum())
-    return n > 0, f"exact rational row check of the shifted candidate: {n} row(s) of {label} < 0"
+    problem, data = ref._problem(k, i), trace.problem_data(k, i)
+    _, paper, _ = paper_rows.paper_margins(problem, data, u, z)
+    if label not in paper:
+        return None, f"no rows of {label} in the k+1 problem"
+    r = int(np.argmin(paper[label]))  # the deciding row of the family
+    b = _beyond(res)
+    ok, how = paper_rows.exact_beyond(problem, data, u, z, label, r, b)
+    if ok is None:
+        return None, how
+    return ok, (f"{how} (paper's row {r} of {label} on the shifted candidate: margin "
+                f"{paper[label][r]:.4g} {paper_rows.row_unit(label)}, bound {b:.2g})")
 
 
 def _cert_position(res, trace, scenario, ref):
     w, R = res.where, scenario.controller.R
     k, l = w["k"], w["l"]
+    b = _beyond(res)
     if w["label"] == "(12)":
-        a, b = trace.index(w["agent"]), trace.index(w["other"])
+        a, c = trace.index(w["agent"]), trace.index(w["other"])
         s = exact_checks.pair_distance_signs(trace.z_plan[k, a, l, 0:3],
-                                             trace.z_plan[k, b, l, 0:3], R)
-        return bool(s[0] < 0), "exact: ||p*_i - p*_j||^2 < (2R)^2 in rationals"
+                                             trace.z_plan[k, c, l, 0:3], R, b)
+        return bool(s[0] < 0), f"exact: ||p*_i - p*_j|| < 2R - {b:.2g} (squares, rationals)"
     i = w["agent"]
     a = trace.index(i)
     data = trace.problem_data(k, i)
     s = exact_checks.compatibility_signs(trace.z_plan[k, a, l : l + 1, 0:3],
                                          data.z_hat[l : l + 1, 0:3],
-                                         data.z_hat_nb[:, l : l + 1, 0:3], R)
-    return bool(s[0] < 0), "exact sign of mu_i - ||p* - hat p|| (square roots squared away)"
+                                         data.z_hat_nb[:, l : l + 1, 0:3], R, b)
+    return bool(s[0] < 0), (f"exact sign of mu_i - ||p* - hat p|| + {b:.2g} (square roots "
+                            "squared away, mu from the assumed positions)")
 
 
 def _cert_collision(res, trace, scenario, ref):
     w = res.where
-    a, b = trace.index(w["agent"]), trace.index(w["other"])
-    s = exact_checks.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], b, 0:3],
-                                         scenario.controller.R)
-    return bool(s[0] < 0), "exact: realised ||p_i - p_j||^2 < (2R)^2 in rationals"
+    a, c = trace.index(w["agent"]), trace.index(w["other"])
+    b = _beyond(res)
+    s = exact_checks.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], c, 0:3],
+                                         scenario.controller.R, b)
+    return bool(s[0] < 0), f"exact: realised ||p_i - p_j||^2 < (2R - {b:.2g})^2 in rationals"
 
 
 def _cert_obstacle(res, trace, scenario, ref):
@@ -310,18 +324,20 @@ def _cert_obstacle(res, trace, scenario, ref):
     lo, hi = Fraction(float(obs.h_min)), Fraction(float(obs.h_max))
     dz = max(lo - p[2], Fraction(0), p[2] - hi)
     d2 = (p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2 + dz**2
-    need = Fraction(float(scenario.controller.R)) + Fraction(float(obs.radius))
-    return d2 < need * need, "exact: squared distance to the axis segment < (R + r_s)^2"
+    b = _beyond(res)
+    level = Fraction(float(scenario.controller.R)) + Fraction(float(obs.radius)) \
+        - Fraction(b)
+    return (level > 0 and d2 < level * level,
+            f"exact: squared distance to the axis segment < (R + r_s - {b:.2g})^2")
 
 
 def _cert_state(res, trace, scenario, ref):
     w = res.where
     k, i = w["k"], w["agent"]
-    rc = exact_checks.row_check(ref._problem(k, i), *trace.plan(k, i))
-    sign = rc.sign.get(w["label"])
-    if sign is None or w["row"] >= sign.size:
-        return None, f"no exact row model for {w['label']}"
-    return bool(sign[w["row"]] < 0), f"exact rational cone check of {w['label']} (squares)"
+    u, z = trace.plan(k, i)
+    ok, how = paper_rows.exact_beyond(ref._problem(k, i), trace.problem_data(k, i), u, z,
+                                      w["label"], int(w["row"]), _beyond(res))
+    return ok, how
 
 
 def _formation_sides(trace, scenario, k, i):

@@ -48,6 +48,7 @@ from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
 from gfc_verify.claims.verdict import ClaimResult, summarise
 from gfc_verify.dmpc import step_candidate
 from gfc_verify.metrics import obstacle_distances
+from gfc_verify.paper_rows import paper_margins
 from gfc_verify.problems.p2_leader import LABELS
 from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
 from gfc_verify.scenario.schema import Scenario
@@ -78,8 +79,11 @@ class CandidateCheck:
     """The shifted candidate of every agent at every k+1, evaluated on the k+1 problem.
 
     ``margins[label]`` has shape (K-1, n): the smallest row margin of that
-    family (nan where the agent's problem has no such family); ``cost`` is
-    J_i of the candidate under the k+1 data, shape (K-1, n).
+    family on the paper's own inequality (:func:`gfc_verify.paper_rows.paper_margins`:
+    distances, not half-planes; nan where the agent's problem has no such
+    family); ``as_solved[label]`` the same for the convexified rows the
+    solver received (a diagnostic); ``cost`` is J_i of the candidate under
+    the k+1 data, shape (K-1, n).
     ``amplification[label]`` (same shape, families whose problem reports one
     through ``margin_amplification()``, e.g. the exact VO window's): how many
     times the plan's residual a candidate row's margin can be off by.
@@ -88,6 +92,7 @@ class CandidateCheck:
     margins: dict[str, np.ndarray]
     cost: np.ndarray
     amplification: dict[str, np.ndarray] = field(default_factory=dict)
+    as_solved: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _columns(trace: Trace, ids) -> np.ndarray:
@@ -110,9 +115,11 @@ def shifted_candidates(
     variant = get_variant(scenario.controller.variant)
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     K, n = trace.n_steps, len(ids)
-    margins = {label: np.full((max(K - 1, 0), n), np.nan)
-               for label in (*LABELS, *FOLLOWER_LABELS, *variant.labels)}
-    cost = np.full((max(K - 1, 0), n), np.nan)
+    shape = (max(K - 1, 0), n)
+    labels = (*LABELS, *FOLLOWER_LABELS, *variant.labels)
+    margins = {label: np.full(shape, np.nan) for label in labels}
+    as_solved = {label: np.full(shape, np.nan) for label in labels}
+    cost = np.full(shape, np.nan)
     amplification: dict[str, np.ndarray] = {}
     for a, i in enumerate(ids.tolist()):
         law = laws.law(i)
@@ -120,13 +127,15 @@ def shifted_candidates(
         for k in range(K - 1):
             candidate = step_candidate(variant, law, *trace.plan(k, i),
                                        trace.problem_data(k, i), laws.u_r_N(k, i))
-            law.problem.set_data(trace.problem_data(k + 1, i))
-            cost[k, a], rows = law.problem.evaluate(*candidate)
+            data = trace.problem_data(k + 1, i)
+            law.problem.set_data(data)
+            cost[k, a], rows, solved = paper_margins(law.problem, data, *candidate)
             for label, m in rows.items():
-                margins.setdefault(label, np.full((max(K - 1, 0), n), np.nan))[k, a] = m.min()
+                margins.setdefault(label, np.full(shape, np.nan))[k, a] = m.min()
+                as_solved.setdefault(label, np.full(shape, np.nan))[k, a] = solved[label].min()
             for label, f in (amplify() if amplify is not None else {}).items():
-                amplification.setdefault(label, np.ones((max(K - 1, 0), n)))[k, a] = f.max()
-    return CandidateCheck(margins, cost, amplification)
+                amplification.setdefault(label, np.ones(shape))[k, a] = f.max()
+    return CandidateCheck(margins, cost, amplification, as_solved)
 
 
 def _status_counts(trace: Trace, cols: np.ndarray) -> dict[str, int]:
@@ -174,12 +183,21 @@ def recursive_feasibility(
         residual = residual * np.stack([cand.amplification.get(lbl, np.ones(stack.shape[:2]))
                                         for lbl in labels], axis=-1)
     bound = np.nan_to_num(residual, nan=0.0) + rounding(stack)
+    solved_per_label = {}
+    for lbl in labels:
+        m_solved = cand.as_solved.get(lbl)
+        ok = met[..., labels.index(lbl)] & np.isfinite(m_solved) if m_solved is not None else None
+        solved_per_label[lbl] = float(np.min(m_solved[ok])) if ok is not None and ok.any() \
+            else None
     return summarise(
         "recursive_feasibility", scope, stack[valid], GEOMETRY_ATOL, where,
         note="shifted candidate (24)-(25) from the plan at k, every constraint row of the "
-        "k+1 problem (convexified as solved) with the k+1 data; margins in m (m/s for boxes); "
+        "k+1 problem with the k+1 data, on the paper's own inequality (distances against "
+        "2R + mu and R + r_s, not the half-planes solved: those are in extra, 'as solved'); "
+        "margins in the deciding row's unit (m, m/s for boxes); "
         "equality rows (22.a)-(22.b) count only if their residual exceeds the tolerance",
         extra={"worst_margin_per_label": per_label,
+               "worst_margin_as_solved_per_label": solved_per_label,
                "worst_margin_premise_unmet": (float(np.min(stack[unmet])) if unmet.any()
                                               else None),
                "solver_status": _status_counts(trace, _columns(trace, ids))},

@@ -23,6 +23,8 @@ by (22.a)), which a safe agent has outside every keep-out region.
   margin ``||q_hat - c|| - r >= 0`` it has in the original constraint, which
   is what the recursive-feasibility argument needs
   (``proofs/theorem1.md``, "Convexification").
+  "Satisfies" is up to :data:`~gfc_verify.tolerances.TANGENT_SWITCH_TOL`:
+  ``q_hat`` comes from a solved plan, feasible only up to its residual.
 * ``||q_hat - c|| < r`` (the assumed point is inside: a fast agent whose VO
   ray point lies past an obstacle, or assumed plans closer than 2R): the
   normal through ``q_hat`` is meaningless there and flips to the far side as
@@ -52,6 +54,8 @@ Rows are returned as ``(a, b)`` with the constraint ``a @ z >= b`` on the
 from __future__ import annotations
 
 import numpy as np
+
+from gfc_verify.tolerances import TANGENT_SWITCH_TOL
 
 __all__ = [
     "unit_normals",
@@ -94,7 +98,7 @@ def _entry_points(p_ref: np.ndarray, q_hat: np.ndarray, c: np.ndarray, r: np.nda
 
 def tangent_normals(
     q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, p_ref: np.ndarray | None = None,
-    boundary_tol: float = 0.0,
+    boundary_tol: float = TANGENT_SWITCH_TOL,
 ) -> np.ndarray:
     """The normals of the module docstring's rule, along the last axis.
 
@@ -110,7 +114,11 @@ def tangent_normals(
     boundary_tol : float, optional
         ``q_hat`` inside by at most this much counts as outside (on the
         boundary up to a solver's error): its normal is ``(q_hat - c)/||q_hat - c||``.
-        0 (default) is the paper's problems' rule.
+        Default :data:`~gfc_verify.tolerances.TANGENT_SWITCH_TOL`, at least
+        the residual of the solved plan ``q_hat`` comes from: with 0, a plan
+        on an active row whose point is inside by its residual (1e-9 m) gets
+        the tangent seen from ``p_ref``, which can cut the shifted candidate
+        off by metres.
 
     Returns
     -------
@@ -136,7 +144,7 @@ def tangent_normals(
 
 def ball_exclusion_rows(
     q_hat: np.ndarray, c: np.ndarray, r: np.ndarray, S: np.ndarray,
-    p_ref: np.ndarray | None = None, boundary_tol: float = 0.0,
+    p_ref: np.ndarray | None = None, boundary_tol: float = TANGENT_SWITCH_TOL,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for ``||S z - c|| >= r`` linearised at ``q_hat``, eq. (10)/(15.b).
 
@@ -167,7 +175,7 @@ def ball_exclusion_rows(
 
 def cylinder_exclusion_rows(
     q_hat_xy: np.ndarray, c_xy: np.ndarray, r: float, S_xy: np.ndarray,
-    p_ref_xy: np.ndarray | None = None, boundary_tol: float = 0.0,
+    p_ref_xy: np.ndarray | None = None, boundary_tol: float = TANGENT_SWITCH_TOL,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes for the horizontal distance ``||S_xy z - c_xy|| >= r``, eq. (13)/(15.c)."""
     r_b = np.broadcast_to(np.asarray(r, dtype=float), np.broadcast_shapes(

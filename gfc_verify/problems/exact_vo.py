@@ -142,15 +142,13 @@ def ray_clearance(dq: np.ndarray, dw: np.ndarray) -> tuple[np.ndarray, np.ndarra
 class _ExactVO:
     """The exact window on top of a Problem 2 / 4 / 5 class (the paper's (15) left out).
 
-    Also ``boundary_tol = GEOMETRY_ATOL``: an assumed point inside a keep-out
-    region by no more than a solve's error keeps the normal through its
-    nearest boundary point, so the shifted candidate meets (22.f)-(22.g) and
-    (14.b)-(14.c) with its true margin (the paper's rule switches to the
-    tangent from z(k) there and can cut the candidate off: step X4 of
-    ``proofs/variant-exact-vo.md``).
+    Like every problem it has ``boundary_tol = TANGENT_SWITCH_TOL``: an
+    assumed point inside a keep-out region by no more than a solve's error
+    keeps the normal through its nearest boundary point, so the shifted
+    candidate meets (22.f)-(22.g) and (14.b)-(14.c) with its true margin
+    (with 0 the rule switches to the tangent from z(k) there and can cut
+    the candidate off: step X4 of ``proofs/variant-exact-vo.md``).
     """
-
-    boundary_tol = GEOMETRY_ATOL
 
     def __init__(self, *args, drop: tuple[str, ...] = (), **kwargs) -> None:
         # (15.a)-(15.c) are not part of this problem; user drops still apply

@@ -49,6 +49,7 @@ import numpy as np
 from gfc_verify.problems.convexify import tangent_normals
 from gfc_verify.problems.params import assign, put
 from gfc_verify.problems.solver import SOLVED, solve_status
+from gfc_verify.tolerances import TANGENT_SWITCH_TOL
 
 __all__ = [
     "LeaderData",
@@ -180,9 +181,10 @@ class LeaderProblem:
     """
 
     #: Assumed points inside a keep-out region by at most this much (m) take the
-    #: normal through their nearest boundary point (:func:`.convexify.tangent_normals`);
-    #: 0 for the paper's problems, GEOMETRY_ATOL for :mod:`.exact_vo`'s.
-    boundary_tol: float = 0.0
+    #: normal through their nearest boundary point (:func:`.convexify.tangent_normals`):
+    #: at least a solved plan's residual, so the shifted candidate of a plan on an
+    #: active row meets its half-plane up to that residual.
+    boundary_tol: float = TANGENT_SWITCH_TOL
 
     #: The solve method (:data:`gfc_verify.problems.solver.METHODS`); None: the
     #: module default.  The law sets it from ``controller.solve_method``.
