@@ -205,7 +205,17 @@ def _value(p) -> np.ndarray:
 
 
 def row_model(problem: LeaderProblem) -> RowModel:
-    """The :class:`RowModel` of ``problem`` with its current data (after ``set_data``)."""
+    """The :class:`RowModel` of ``problem`` with its current data (after ``set_data``).
+
+    Every family of ``problem.constraints`` is modelled, the variants' (Xf),
+    (14.c+), (X15.b), (X15.c), (X22.c) included.
+
+    Raises
+    ------
+    ValueError
+        For a family it has no model of (a certificate built without it
+        would not be one).
+    """
     N, W = problem.N, problem.vo_steps
     par, cons = problem.par, problem.constraints
     probe = RowModel(N, problem.G, problem.H, _value(problem.z0), (), (), (), None)
@@ -279,6 +289,31 @@ def row_model(problem: LeaderProblem) -> RowModel:
         nu_ray = _value(par["nu_ray"])
         for t in range(W):
             cone("(32)", z_cols(N), maps[t], np.zeros(6), hat[t], nu_ray[t])
+    # the variants' families (terminal-lqr, exact-vo): rows of the solved problem too, so
+    # a point certified feasible meets them (without them it could violate (14.c+))
+    if "(Xf)" in cons:
+        eq = np.asarray(problem.design.equality_axes, dtype=bool)
+        xf, z_ref_N = problem._xf_map, z_ref[N]
+        for a in np.flatnonzero(~eq):
+            cone("(Xf)", z_cols(N), xf[2 * a : 2 * a + 2], z_ref_N, np.zeros(2), 1.0)
+        for a in np.flatnonzero(eq):  # X_f = {0} on this axis: |dz| <= 0
+            for i in (a, 3 + a):
+                cone("(Xf)", z_cols(N)[i : i + 1], one, z_ref_N[i : i + 1], [0.0], 0.0)
+    if "(14.c+)" in cons:
+        half_planes("(14.c+)", par["A_14c+"], par["b_14c+"], lambda r: z_cols(N))
+    if "(X15.b)" in cons:
+        half_planes("(X15.b)", par["A_xb"], par["b_xb"], lambda r: z_cols(N))
+    if "(X15.c)" in cons:
+        half_planes("(X15.c)", par["A_xc"], par["b_xc"], lambda r: z_cols(N))
+    if "(X22.c)" in cons:
+        cap = np.minimum(problem.v_max, problem.u_max)
+        for a in range(3):
+            cone("(X22.c)", z_cols(N)[3 + a : 4 + a], one, [0.0], [0.0], cap[a])
+    modelled = {c.label for c in cones} | {r.label for r in linear} | {"(22.a)", "(22.b)"}
+    missing = sorted(set(cons) - modelled)
+    if missing:
+        # a point "certified feasible" without these rows might violate them: refuse
+        raise ValueError(f"no row model for {', '.join(missing)} of {type(problem).__name__}")
     u_max = np.asarray(problem.u_max, float) if "(22.d)" in cons else None
     return RowModel(N, problem.G, problem.H, _value(problem.z0), tuple(obj), tuple(cones),
                     tuple(linear), u_max)
