@@ -303,7 +303,7 @@ def exact_beyond(problem, data, u: np.ndarray, z: np.ndarray, label: str, row: i
             l, a = divmod(row, 3)
             val = _q(z[l, 3 + a] if label == "(22.c)" else u[l, a])
             cap = _q((problem.v_max if label == "(22.c)" else problem.u_max)[a])
-        return abs(val) > cap + b, f"exact: |{label} component| > bound + its error bound"
+        return abs(val) > cap + b, "exact: |component| exceeds the box by more than the error bound"
     if label in ("(22.a)", "(22.b)"):
         if label == "(22.a)":
             res = _q(z[0, row]) - _q(data.z0[row])

@@ -359,3 +359,31 @@ def test_row_model_refuses_a_family_it_does_not_know():
     finally:
         del problem.constraints["(99)"]
 
+
+
+@functools.cache
+def _claims(preset: str, steps: int | None):
+    from gfc_verify.pipeline import run_scenario
+
+    out = run_scenario(load_preset(preset), steps=steps, plots=False)
+    return {(c.scope, c.claim): c for c in out.claims}
+
+
+@pytest.mark.slow
+def test_section_42_leaders_candidate_on_the_obstacle_is_within_precision():
+    """paper-4.2-group, k = 17, agent 2: -0.54 m on the tangent, -3.6e-9 m on (13)."""
+    c = _claims("paper-4.2-group", 30)["leaders", "recursive_feasibility"]
+    worst_22g = c.extra["worst_margin_per_label"]["(22.g)"]
+    assert abs(worst_22g) < 1e-7
+    assert c.where.get("label") != "(22.g)"
+    # what stays violated is real: the last VO row (15.c), metres past its bound, certified
+    assert c.verdict == "violated" and c.certified is True and c.worst_margin < -0.1
+
+
+@pytest.mark.slow
+def test_section_41_follower_candidate_violation_reads_millimetres():
+    """The demo's group 4 (15.b) row: -1.856 m on the tangent, -5.6 mm on (15)."""
+    c = _claims("paper-4.1", None)["group 4", "recursive_feasibility"]
+    assert c.verdict == "violated" and c.certified is True
+    assert -0.01 < c.worst_margin < -1e-3
+    assert c.where["label"] == "(15.b)"
