@@ -278,30 +278,39 @@ def test_ray_clearance_exactly_against_the_closed_form(dq, w, level):
 
 
 @given(data=leader_data(), l0=st.integers(0, N), direction=finite(0, 2 * np.pi),
+       nb_dir=st.lists(finite(-1, 1), min_size=3, max_size=3),
        depth=st.one_of(st.just(0.0), finite(0.0, 1.0)),
-       residual=st.sampled_from([1e-10, 1e-9, 4.2e-9, 1e-8, 1e-6]))
+       residual=st.sampled_from([1e-10, 1e-9, 4.2e-9, 1e-8, 1e-6, TANGENT_SWITCH_TOL]))
 def test_an_active_candidate_perturbed_by_its_residual_is_never_certified_violated(
-        data, l0, direction, depth, residual):
-    """The candidate = the assumed plan; one point on the obstacle's boundary, inside by <= eps.
+        data, l0, direction, nb_dir, depth, residual):
+    """The candidate = the assumed plan, on active rows, inside them by at most eps.
 
-    eps is the plan's residual (what the solve at k allows); the row must be
-    within its bound both on (13) and on the half-plane as solved.
+    eps is the plan's residual (what the solve at k allows).  One point sits
+    on the obstacle's boundary, inside by <= eps; the neighbour flies parallel
+    2R - 2 eps' away (every (22.f), (14.b), (15.b) row inside by eps' <= eps).
+    Every such row must stay within its bound, on the paper's inequality
+    (never certified) and on the half-plane as solved.
     """
     inside = depth * residual
     p = data.z_hat[l0, 0:2]
     centre = p - (R_OBS - inside) * np.array([np.cos(direction), np.sin(direction)])
+    sep = np.asarray(nb_dir)
+    assume(np.linalg.norm(sep) > 0.1)
+    sep = sep / np.linalg.norm(sep) * (2 * R - 2 * inside)
     d = dataclasses.replace(data, obs_centre=np.tile(centre, (N + 1, 1))[None],
-                            obs_velocity=np.zeros((1, 2)))
+                            obs_velocity=np.zeros((1, 2)),
+                            z_hat_nb=(data.z_hat + np.concatenate([sep, np.zeros(3)]))[None])
     problem = leader_problem()
     problem.set_data(d)
     u = np.tile(d.z0[3:6], (N, 1))
     _, paper, solved = paper_margins(problem, d, u, d.z_hat)
-    label, r = ("(22.g)", l0) if l0 < N else ("(14.c)", 0)
-    assume(residual <= TANGENT_SWITCH_TOL)
-    assert paper[label][r] >= -residual - 1e-12
-    assert solved[label][r] >= -residual - 1e-9
-    ok, _ = exact_beyond(problem, d, u, d.z_hat, label, r, residual + 1e-12)
-    assert ok is False
+    active = [("(22.g)", l0) if l0 < N else ("(14.c)", 0)]
+    active += [(lbl, r) for lbl in ("(22.f)", "(14.b)", "(15.b)") for r in range(paper[lbl].size)]
+    for label, r in active:
+        assert paper[label][r] >= -residual - 1e-12, (label, r)
+        assert solved[label][r] >= -residual - 1e-9, (label, r)
+        ok, _ = exact_beyond(problem, d, u, d.z_hat, label, r, residual + 1e-12)
+        assert ok is False, (label, r)
 
 
 def test_row_units_follow_the_family():
