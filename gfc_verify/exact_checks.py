@@ -6,7 +6,10 @@ floats are read as :class:`fractions.Fraction` (exactly), linear rows are
 evaluated exactly, second-order cones ``||w|| <= r`` by comparing ``||w||^2``
 with ``r^2``, and sums of square roots by :func:`sign_sqrt_sum`.  The rows
 are those of :func:`gfc_verify.certify.row_model` (the problem the solver
-received); derivations in ``proofs/certification.md``.
+received, half-planes with their float normals: a check of the problem as
+solved); derivations in ``proofs/certification.md``.  The candidate rows
+on the paper's own inequalities are decided by :mod:`gfc_verify.paper_rows`,
+which uses :func:`sign_sqrt_sum`.
 """
 
 from __future__ import annotations
