@@ -131,7 +131,7 @@ def _points(problem, data, z, label):
     raise KeyError(label)
 
 
-def _float_rows(problem, data, u, z, label) -> np.ndarray:
+def _float_rows(problem, data, z, label) -> np.ndarray:
     """Float margins of one family on the paper's inequality, rows as the solved family's."""
     R = problem.R
     if label in ("(22.f)", "(14.b)", "(15.b)"):
@@ -188,17 +188,36 @@ def _xf_float(problem, data, z) -> np.ndarray:
 def paper_margins(problem, data, u: np.ndarray, z: np.ndarray):
     """Cost and per-family margins of ``(u, z)`` on the paper's inequalities, and as solved.
 
-    ``problem.set_data(data)`` must have been called.  Returns ``(cost,
-    paper, solved)``: ``solved`` is :meth:`~gfc_verify.problems.p2_leader.LeaderProblem.evaluate`'s
-    margins (the convexified rows, a diagnostic); ``paper`` the same with
-    every family of :data:`NONCONVEX_FAMILIES` (and (Xf)) replaced by its
-    paper margin.  Positive: satisfied.  Units: :func:`row_unit`.
+    Parameters
+    ----------
+    problem : LeaderProblem or a subclass (Problems 2, 4, 5 and the variants')
+        With ``problem.set_data(data)`` called.
+    data : LeaderData or FollowerData
+        The step's data (the assumed plans, obstacles, references).
+    u : ndarray (N, 3)
+    z : ndarray (N+1, 6)
+        The plan evaluated (for ``recursive_feasibility``, the shifted candidate).
+
+    Returns
+    -------
+    cost : float
+        J of the plan under the data.
+    paper : dict of str to ndarray
+        Per family, the row margins on the paper's inequality: the
+        families of :data:`NONCONVEX_FAMILIES`, (22.e), (14.a), (15.a) and
+        (Xf) recomputed from the data (module docstring), the others as
+        solved (they are the paper's rows).  Positive: satisfied; rows in
+        the solved family's order (one per neighbour/obstacle for (X15));
+        units :func:`row_unit`.
+    solved : dict of str to ndarray
+        :meth:`~gfc_verify.problems.p2_leader.LeaderProblem.evaluate`'s
+        margins, the convexified rows the solver received (a diagnostic).
     """
     cost, solved = problem.evaluate(u, z)
     paper = dict(solved)
     for label in solved:
         if label in NONCONVEX_FAMILIES or label in ("(22.e)", "(14.a)", "(15.a)", "(Xf)"):
-            paper[label] = _float_rows(problem, data, u, z, label)
+            paper[label] = _float_rows(problem, data, z, label)
     return cost, paper, solved
 
 
@@ -282,9 +301,32 @@ def exact_beyond(problem, data, u: np.ndarray, z: np.ndarray, label: str, row: i
 
     Decided in rational arithmetic on the recorded floats (``problem``'s
     constants, ``data``, ``u``, ``z``) against the paper's inequality
-    (module docstring); ``bound >= 0`` is the row's error bound, so True
-    means the row is violated beyond it.  Returns ``(None, reason)`` for a
-    family in :data:`REFUSED` or unknown here.
+    (module docstring).
+
+    Parameters
+    ----------
+    problem, data, u, z
+        As for :func:`paper_margins`.
+    label : str
+        The family.
+    row : int
+        The row, in the order of :func:`paper_margins`'s ``paper[label]``.
+    bound : float
+        The row's error bound (>= 0), e.g. ``max(tolerance, error bound)``
+        of a claim's deciding row.
+
+    Returns
+    -------
+    beyond : bool or None
+        True if the exact margin is < -bound (violated beyond the bound),
+        False if not, None for a family in :data:`REFUSED` or unknown here.
+    how : str
+        What was compared, or the reason for refusing.
+
+    Raises
+    ------
+    ValueError
+        If ``bound`` is negative.
     """
     b = Fraction(float(bound))
     if b < 0:
