@@ -153,7 +153,9 @@ def test_a_wrong_multiplier_only_loosens_the_lower_bound():
 def _tight_optimum(problem):
     """(J*_tight, u, z, duals, slack): the tight re-solve and how far below J* it can lie."""
     status, u, z, duals = certify._solve_with_duals(problem, TIGHT_SOLVER_SETTINGS)
-    assert status in SOLVED
+    # J*_tight is the independent truth: an instance the tight solve cannot answer
+    # (Clarabel's solver_error on a drawn follower instance) tests nothing
+    assume(status in SOLVED)
     value = float(problem.problem.value)
     # the tight point is within its stopping rule of J* (gap and 1e-10 feasibility);
     # 1e-8 relative covers both with room and is far below any sign error (O(|g| u_max))
