@@ -8,7 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from gfc_verify import certify
@@ -173,6 +173,26 @@ def test_eta_interval_contains_eta_at_the_tight_solution():
     iv_tight = eta_interval(eta, bracket(prob, TIGHT_SOLVER_SETTINGS), RHO)
     assert eta(tight.u) in iv_tight
     assert iv_tight.width < iv.width
+
+
+@settings(max_examples=25)
+@given(st.lists(st.floats(-1, 1), min_size=6, max_size=6), st.floats(1e-6, 10.0),
+       st.floats(-3, 3))
+def test_eta_interval_covers_eta_anywhere_in_the_ball_around_a_stationary_point(v, width, c):
+    # eta(u) = c + ||u||^2 is stationary at u_upper = 0: every change within the radius
+    # sqrt(width / rho) is quadratic, so only the interval's quadratic term contains it
+    d = np.asarray(v, dtype=float)
+    assume(np.linalg.norm(d) > 1e-3)
+    rho = 1.0
+    d *= math.sqrt(width / rho) / np.linalg.norm(d)  # on the sphere: the worst case
+    br = certify.Bracket(status="optimal", value=0.0, lower=0.0, upper=width,
+                         upper_source="crafted", u_upper=np.zeros((2, 3)))
+
+    def eta(u):
+        return c + float(np.sum(np.asarray(u) ** 2))
+
+    iv = eta_interval(eta, br, rho)
+    assert eta(d.reshape(2, 3)) in iv
 
 
 def test_eta_function_reproduces_the_recorded_eta():

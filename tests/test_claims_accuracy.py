@@ -145,3 +145,45 @@ def test_a_trace_without_the_record_falls_back_to_the_stopping_rule():
     stop = SOLVER_SETTINGS["tol_gap_abs"] + SOLVER_SETTINGS["tol_gap_rel"] * np.abs(old.cost)
     assert np.allclose(solve_gaps(old)[ok], stop[ok])
     assert np.all(plan_residuals(old, old.agent_ids)[ok] == SOLVER_SETTINGS["tol_feas"])
+
+
+def _quadratic(f, u0):
+    """Gradient g and form Q of a quadratic f at u0: f(u0 + d) = f(u0) + g.d + d'Qd."""
+    n = u0.size
+    e = np.eye(n)
+
+    def fx(x):
+        return float(f(x.reshape(u0.shape)))
+
+    x0 = u0.ravel()
+    g = np.array([(fx(x0 + e[a]) - fx(x0 - e[a])) / 2 for a in range(n)])
+    Q = np.array([[(fx(x0 + e[a] + e[b]) - fx(x0 + e[a] - e[b]) - fx(x0 - e[a] + e[b])
+                    + fx(x0 - e[a] - e[b])) / 8 for b in range(n)] for a in range(n)])
+    return g, (Q + Q.T) / 2
+
+
+@pytest.mark.parametrize("name", ["eta_nonpositive.toml", "eta_nonpositive-member.toml"])
+def test_the_eta_error_bound_covers_every_pair_in_its_ellipsoid(name):
+    # the bound's statement: d'Md <= gap  =>  |eta(u + d) - eta(u)| <= eta_error(u, gap),
+    # for any u.  At a stationary point of eta only the quadratic term can pay for it.
+    trace, scenario = run(name)
+    laws = Laws(trace, scenario)
+    rng = np.random.default_rng(0)
+    ok = solved(trace)
+    for a in range(trace.cost.shape[1]):
+        k = int(np.flatnonzero(ok[:, a])[0])
+        i = int(trace.agent_ids[a])
+        f = laws.eta_of_u(k, i)
+        M = laws.metric(i)[0]
+        u_rec = trace.plan(k, i)[0]
+        g, Q = _quadratic(f, u_rec)
+        u_stat = u_rec - (0.5 * np.linalg.pinv(Q) @ g).reshape(u_rec.shape)
+        pairs = [(u_stat, u_rec - u_stat)]
+        pairs += [(u_rec, rng.normal(size=u_rec.shape)) for _ in range(5)]
+        for u, d in pairs:
+            gap = float(d.ravel() @ M @ d.ravel())
+            diff = abs(float(f(u + d)) - float(f(u)))
+            assert diff <= laws.eta_error(k, i, u, gap), (name, k, i)
+        # the crafted pair: eta's gradient vanishes at u_stat, the change is all quadratic
+        d = (u_rec - u_stat).ravel()
+        assert abs(d @ Q @ d) > 1e3 * np.linalg.norm(_quadratic(f, u_stat)[0]) * np.linalg.norm(d)

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS, check_all
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.chain import (
     _exact_33,
+    _exact_term,
     agent_chain,
     certify_link,
     chain_claims,
@@ -20,12 +22,13 @@ from gfc_verify.claims.chain import (
 )
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.theorem2 import check_group, formation_bound
-from gfc_verify.dmpc import simulate
+from gfc_verify.dmpc import simulate, step_candidate
 from gfc_verify.html_report import proof_step, render_html
 from gfc_verify.pipeline import run_scenario
 from gfc_verify.report import format_table
 from gfc_verify.scenario.presets import load_preset
 from gfc_verify.scenario.schema import TopologySpec
+from gfc_verify.variants import get_variant
 from tests.helpers import run, scenario
 
 GROUP = 'controller.strategy="group"'
@@ -89,6 +92,30 @@ def test_exchange_identity_fails_on_a_stale_plan():
     assert r.where["k"] == 5 and r.where["agent"] == 2
 
 
+def test_exchange_identity_fails_when_the_simulator_sends_stale_plans(monkeypatch):
+    # the simulator writes z_hat_form from the same shift the checker rebuilds, so on a
+    # normal run (38) holds by construction; here every follower is sent, at k, the
+    # neighbour plans it was sent at k-1 (one step stale), and the check must see it
+    from gfc_verify.dmpc import FollowerLaw
+
+    data, sent = FollowerLaw.data, {}
+
+    def stale(self, z_k, ctx):
+        d = data(self, z_k, ctx)
+        old = sent.get(id(self), d.z_hat_form)
+        sent[id(self)] = d.z_hat_form
+        return dataclasses.replace(d, z_hat_form=old)
+
+    monkeypatch.setattr(FollowerLaw, "data", stale)
+    s = scenario("small_group")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(s, steps=6)
+    r = exchange_identity(trace, s, FOLLOWERS, "group 1")
+    assert r.verdict == "violated" and r.violations > 0
+    assert r.where["k"] >= 1 and r.where["agent"] in (2, 3)
+
+
 # ---------------------------------------------------------------- (33)
 def test_terminal_formation_holds_on_a_rigid_formation():
     per, grp = _claims(*_case(), "terminal_formation_per_agent", "terminal_formation")
@@ -117,16 +144,58 @@ def test_candidate_bound_fails_when_J_rises():
 
 
 # ---------------------------------------------------------------- (40) by term
-def test_formation_terms_add_up_to_the_per_agent_margin():
+def test_the_neighbour_budgets_sum_to_S_and_each_term_is_its_exact_F_ij():
+    # budgets: (N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2 because nu is the root of (30);
+    # terms: F_ij = beta sum_{l=1}^{N-1} (||z*_ij||^2 - ||hat z*_ij||^2) in rationals
     trace, s = _case(GROUP)
     _, per_agent = formation_bound(trace, s, FOLLOWERS, "group 1")
     for i in FOLLOWERS.tolist():
         ch = agent_chain(trace, s, i)
-        total = sum(ch.budget[j] - ch.terms[j] for j in ch.neighbours)
-        # the budgets sum to gamma alpha ||dz(k|k)||^2: nu is the root of (30)
         np.testing.assert_allclose(sum(ch.budget.values()), ch.S, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(total, ch.S - ch.F, rtol=1e-9, atol=1e-9)
+        for k in np.flatnonzero(ch.premise).tolist():
+            for j in ch.neighbours:
+                exact = float(_exact_term(trace, s, k, i, j))
+                assert ch.terms[j][k] == pytest.approx(exact, rel=1e-9, abs=1e-9), (k, i, j)
     assert per_agent.verdict == "violated"
+
+
+def _candidate_costs(trace, s, i):
+    """{k: J_i(candidate for k+1)}: the problem of k+1 evaluated at the shifted plan of k."""
+    laws = Laws(trace, s)
+    law, variant = laws.law(i), get_variant(s.controller.variant)
+    out = {}
+    for k in range(trace.n_steps - 1):
+        cand = step_candidate(variant, law, *trace.plan(k, i), trace.problem_data(k, i),
+                              laws.u_r_N(k, i))
+        law.problem.set_data(trace.problem_data(k + 1, i))
+        out[k] = law.problem.evaluate(*cand)[0]
+    return out
+
+
+@pytest.mark.parametrize("overrides", [(), (GROUP,)], ids=["member", "group"])
+def test_39_right_side_is_the_candidates_cost_plus_the_33_slack(overrides):
+    # the proof of (39): J_cand(k+1) - J*(k) = F_i + ||dz_N||^2_Lambda - L_i - (33)'s slack,
+    # with J_cand the problem of k+1 evaluated at the candidate (independent of the chain)
+    trace, s = _case(*overrides)
+    _, group = chain_claims(trace, s, FOLLOWERS, "group 1")
+    J = trace.cost[:, [trace.index(i) for i in FOLLOWERS.tolist()]].sum(axis=1)
+    cand_sum = np.zeros(trace.n_steps - 1)
+    slack = np.zeros(trace.n_steps - 1)
+    for ch in group.chains:
+        a = trace.index(ch.agent)
+        cand = _candidate_costs(trace, s, ch.agent)
+        s33 = ch.kappa_dzN - sum(ch.form_N.values())
+        for k in np.flatnonzero(ch.premise[:-1]).tolist():
+            rhs = ch.F[k] + ch.T[k] - ch.L[k] - s33[k]
+            assert cand[k] - trace.cost[k, a] == pytest.approx(rhs, rel=1e-9, abs=1e-8)
+        cand_sum += np.array([cand[k] for k in range(trace.n_steps - 1)])
+        slack += s33[:-1]
+    rows = group.rows["candidate_bound"]
+    assert rows.premise.sum() >= 10
+    # (39)'s margin = sum_i J_cand,i(k+1) - J(k+1) + (33)'s group slack
+    want = cand_sum - J[1:] + slack
+    np.testing.assert_allclose(rows.margin[rows.premise], want[rows.premise],
+                               rtol=1e-9, atol=1e-8)
 
 
 def test_the_leader_term_carries_the_violation_of_40():

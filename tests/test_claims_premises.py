@@ -19,6 +19,7 @@ from gfc_verify.claims.premises import (
     PREMISES,
     after_fallback,
     candidate_premise,
+    plan_sources,
     solved,
     transition_premise,
 )
@@ -186,3 +187,18 @@ def test_every_claim_runs_on_runs_of_one_to_five_steps(steps, name):
         s.follower_ids)
     assert all(r.verdict in ("holds", "within_precision", "violated", "not_checked")
                for r in results)
+
+
+def test_plan_sources_include_formation_neighbours_outside_the_collision_set():
+    # in small_group follower 2's collision set is {3}, but leader 1 is a formation
+    # neighbour: its exchanged plan enters (27)'s formation terms, so its failed
+    # solve takes follower 2's candidate row out of the premise
+    trace, s = run("small_group"), scenario("small_group")
+    assert 1 not in trace.neighbours[2] and 1 in s.topology.formation_neighbours(2)
+    assert plan_sources(trace, s, 2) == (1, 3)
+    assert plan_sources(trace, s, 1) == tuple(sorted(trace.neighbours[1]))
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True  # the leader failed at k = 5
+    p = candidate_premise(_with(trace, fallback=fallback), s, [2, 3])
+    before = candidate_premise(trace, s, [2, 3])
+    assert before[5].all() and not p[5].any() and (p[6] == before[6]).all()

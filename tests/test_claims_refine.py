@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gfc_verify import certify
 from gfc_verify.claims import check_all
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.refine import Refiner, certify_result, refine_rows
@@ -136,3 +137,42 @@ def test_a_certificate_that_cannot_be_computed_is_reported_not_raised():
     bad = _crafted(trace, "obstacle_safety", {"k": 1, "agent": 1, "obstacle": "no-such"})
     r = certify_result(bad, trace, scenario, Refiner(trace, scenario))
     assert r.certified is None and r.certified_by.startswith("certification failed: ValueError")
+
+
+class _Brackets:
+    """A stand-in for :class:`Refiner` whose brackets are given: J* and eta per (k, agent)."""
+
+    def __init__(self, table):
+        self.table = table
+
+    def bracket(self, k, i):
+        return self.table[(k, i)]
+
+
+def _iv(lo, hi):
+    return certify.Interval(lo, hi)
+
+
+def test_an_eta_interval_that_reaches_zero_certifies_nothing():
+    # eta_nonpositive is violated at a row only if the whole interval of eta(u*) is > 0
+    trace, scenario = run("eta_nonpositive.toml")
+    res = _crafted(trace, "eta_nonpositive", {"k": 1, "agent": 1})
+    for (lo, hi), want in [((-1.0, 2.0), False), ((0.0, 1.0), False), ((-2.0, -1.0), False),
+                           ((1e-9, 1.0), True)]:
+        ref = _Brackets({(1, 1): (_iv(0.0, 1.0), _iv(lo, hi))})
+        r = certify_result(res, trace, scenario, ref)
+        assert r.certified is want, ((lo, hi), r.certified_by)
+
+
+def test_a_decrease_interval_that_reaches_zero_certifies_nothing():
+    # lyapunov_decrease is violated only if J(k) - J(k+1) < 0 on the whole bracket
+    trace, scenario = run("eta_nonpositive.toml")
+    res = _crafted(trace, "lyapunov_decrease", {"k": 2, "agent": "all"})
+    ids = trace.agents_of("leader").tolist()
+    for now, nxt, want in [((0.0, 2.0), (1.0, 1.5), False), ((0.0, 1.0), (2.0, 3.0), True)]:
+        table = {}
+        for i in ids:
+            table[(2, i)] = (_iv(*now), _iv(0.0, 0.0))
+            table[(3, i)] = (_iv(*nxt), _iv(0.0, 0.0))
+        r = certify_result(res, trace, scenario, _Brackets(table))
+        assert r.certified is want, (now, nxt, r.certified_by)
