@@ -202,3 +202,14 @@ def test_plan_sources_include_formation_neighbours_outside_the_collision_set():
     p = candidate_premise(_with(trace, fallback=fallback), s, [2, 3])
     before = candidate_premise(trace, s, [2, 3])
     assert before[5].all() and not p[5].any() and (p[6] == before[6]).all()
+
+
+def test_a_fallback_row_is_unsolved_whatever_its_status():
+    # the premise is "solved and applied": a plan replaced by the fallback is not the
+    # solution even when the solver's status was a solved one (another law may record so)
+    trace = run("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[5, 0] = True
+    assert trace.status[5, 0] == "optimal"
+    ok = solved(_with(trace, fallback=fallback))
+    assert not ok[5, 0] and ok[5, 1] and ok[6, 0]

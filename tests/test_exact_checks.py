@@ -109,3 +109,10 @@ def test_formation_sides_of_40_exactly():
     assert lhs == Fraction(3, 2) and rhs == Fraction(3, 2) and s == 0  # 2 (1 - 0.25) = 1.5
     assert formation_sides(2.0, z_i, z_j, z_hat_j, d, 1.6)[2] == 1
     assert formation_sides(2.0, z_i, z_j, z_hat_j, d, 1.4)[2] == -1
+
+
+def test_pair_distance_signs_between_R_and_2R():
+    # (12)/(45): two discs of radius R overlap below 2R, however far apart beyond R
+    R = 0.5
+    p = np.array([[0.75, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0], [1.25, 0.0, 0.0]])
+    assert pair_distance_signs(p, np.zeros((4, 3)), R).tolist() == [-1, -1, 0, 1]
