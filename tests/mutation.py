@@ -4,8 +4,9 @@ A mutant (``tests/mutants/catalogue.toml``) is a small source patch: a file,
 an ``old`` snippet that occurs exactly once in it, and its ``new`` text.
 :func:`applied` compiles the patched module, takes the function or method
 whose body contains the change, and puts its code in place of the original
-function's code with ``monkeypatch``, so every reference to the function (``from module import name`` copies,
-dispatch tables) runs the mutant with the original module's globals.
+function's code with ``monkeypatch``, so every reference to the function
+(``from module import name`` copies, dispatch tables) runs the mutant with
+the original module's globals.
 Nothing is written to disk and no process is started, so the whole
 catalogue runs in seconds of CPU; the cached fixture runs of
 ``tests.helpers`` stay valid because every mutant lives in a checker, never

@@ -1,0 +1,488 @@
+"""The numbers the documents quote, generated from runs and checked against the documents.
+
+The README, ``proofs/*.md`` and ``lectures/README.md`` quote numbers from runs
+of the presets.  None of them is typed by hand: :func:`generate` runs the
+presets of :data:`RUNS` and extracts every quoted number into
+``proofs/quoted.json`` (committed), and :func:`check_documents` compares the
+documents with that file.
+
+Marking, so that a reader on GitHub sees only the number (HTML comments are
+not rendered):
+
+* a number is followed immediately by ``<!--q:KEY-->``, e.g.
+  ``stays 0.84<!--q:paper-4.2-group.obstacle_clearance_followers--> m clear``;
+  the quoted text is the number right before the marker (digits, a minus
+  sign, ``.``, exponent) and must equal the data file's ``text`` for KEY;
+  ``<!--q:KEY abs-->`` quotes its magnitude ("fails by 621" for a margin
+  of -621);
+* a verbatim listing (what ``gfc-verify run`` prints) is a fenced code block
+  whose fence line is preceded by ``<!--q:listing NAME-->``; every line of
+  the block except ``...`` lines must appear, in order, among the stored
+  lines of NAME (so a listing may be abridged, never altered).  Solve times
+  (``median solve ... ms``) are timings, not results, and are compared with
+  the number masked.
+
+Commands::
+
+    python -m gfc_verify.quoted            # documents against proofs/quoted.json (fast)
+    python -m gfc_verify.quoted --write    # run the presets, rewrite proofs/quoted.json
+    python -m gfc_verify.quoted --check    # run the presets, compare with the committed file
+    python -m gfc_verify.quoted --update-docs  # rewrite the documents' numbers from the file
+
+After a change of verdicts, ``--write --update-docs`` is the one command that
+regenerates the file and the documents; review the diff (the prose around a
+number is not rewritten).
+
+``--write`` and ``--check`` run every preset of :data:`RUNS` (a few minutes
+of CPU); the fast form reads no run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import tomllib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "ROOT",
+    "DATA_FILE",
+    "DOCUMENTS",
+    "RUNS",
+    "Quote",
+    "Listing",
+    "Run",
+    "generate",
+    "scan",
+    "check_documents",
+    "update_documents",
+    "compare",
+    "main",
+]
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA_FILE = ROOT / "proofs" / "quoted.json"
+#: The documents whose quoted numbers are checked (relative to the repository root).
+DOCUMENTS = ("README.md", "lectures/README.md", *sorted(
+    str(p.relative_to(ROOT)) for p in (ROOT / "proofs").glob("*.md")))
+
+_NUMBER = r"-?(?:\d[\d,]*(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?"
+_QUOTE = re.compile(rf"({_NUMBER})<!--q:([\w.\-]+)( abs)?-->")
+_MARKER = re.compile(r"<!--q:([\w.\-]+)(?: abs)?-->")
+_LISTING = re.compile(r"<!--q:listing ([\w.\-]+)-->\s*\n```[^\n]*\n(.*?)\n```", re.S)
+_TIMING = re.compile(r"(median solve )[\d.]+( ms)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Quote:
+    """A marked number in a document: its key, the text quoted, where."""
+
+    key: str
+    text: str
+    document: str
+    line: int
+    magnitude: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class Listing:
+    """A marked verbatim listing: the stored listing's name and the block's lines."""
+
+    name: str
+    lines: tuple[str, ...]
+    document: str
+    line: int
+
+
+def scan(text: str, document: str = "") -> tuple[tuple[Quote, ...], tuple[Listing, ...]]:
+    """Every marked number and listing of a document.
+
+    Raises
+    ------
+    ValueError
+        A ``<!--q:KEY-->`` marker not directly after a number (the marker
+        would check nothing).
+    """
+    quotes = []
+    for m in _MARKER.finditer(text):
+        if m.group(1) == "listing":
+            continue
+        q = _QUOTE.search(text, max(0, m.start() - 40), m.end())
+        if q is None or q.end() != m.end():
+            line = text.count("\n", 0, m.start()) + 1
+            raise ValueError(f"{document}:{line}: marker {m.group(0)} does not follow a number")
+        quotes.append(Quote(key=q.group(2), text=q.group(1), document=document,
+                            line=text.count("\n", 0, q.start()) + 1,
+                            magnitude=q.group(3) is not None))
+    listings = tuple(
+        Listing(name=m.group(1), lines=tuple(m.group(2).splitlines()), document=document,
+                line=text.count("\n", 0, m.start()) + 1)
+        for m in _LISTING.finditer(text))
+    n_markers = len(re.findall(r"<!--q:listing ", text))
+    if n_markers != len(listings):
+        raise ValueError(f"{document}: a listing marker is not followed by a fenced block")
+    return tuple(quotes), listings
+
+
+def _subsequence(block: Sequence[str], stored: Sequence[str]) -> str | None:
+    """The first line of ``block`` not found in order in ``stored`` (None: all are)."""
+    it = iter(_TIMING.sub(r"\1...\2", s) for s in stored)
+    for line in block:
+        if line.strip() in ("", "..."):
+            continue
+        want = _TIMING.sub(r"\1...\2", line)
+        if not any(s == want for s in it):
+            return line
+    return None
+
+
+def check_documents(data: dict, root: Path = ROOT,
+                    documents: Iterable[str] = DOCUMENTS) -> list[str]:
+    """Every mismatch between the documents' quoted numbers and listings and ``data``."""
+    problems = []
+    numbers, listings = data["numbers"], data["listings"]
+    for doc in documents:
+        text = (root / doc).read_text(encoding="utf-8")
+        try:
+            quotes, blocks = scan(text, doc)
+        except ValueError as exc:
+            problems.append(str(exc))
+            continue
+        for q in quotes:
+            if q.key not in numbers:
+                problems.append(f"{doc}:{q.line}: {q.key} is not in {DATA_FILE.name}")
+                continue
+            want = numbers[q.key]["text"]
+            if q.magnitude:
+                want = want.removeprefix("-")
+            if q.text != want:
+                problems.append(f"{doc}:{q.line}: {q.key} quotes {q.text}, the runs give "
+                                f"{want} ({numbers[q.key]['source']})")
+        for b in blocks:
+            if b.name not in listings:
+                problems.append(f"{doc}:{b.line}: listing {b.name} is not in {DATA_FILE.name}")
+                continue
+            bad = _subsequence(b.lines, listings[b.name])
+            if bad is not None:
+                problems.append(f"{doc}:{b.line}: listing {b.name}: this line is not in the "
+                                f"run's output (in order): {bad.strip()}")
+    return problems
+
+
+def _nearest(line: str, stored: Sequence[str], start: int) -> int | None:
+    """Index (>= start) of the stored line sharing the longest prefix with ``line``."""
+    best, best_n = None, 0
+    for i in range(start, len(stored)):
+        n = len(_common_prefix(line, stored[i]))
+        if n > best_n:
+            best, best_n = i, n
+    return best if best_n >= _LISTING_KEY else None
+
+
+def _common_prefix(a: str, b: str) -> str:
+    n = 0
+    for x, y in zip(a, b, strict=False):
+        if x != y:
+            break
+        n += 1
+    return a[:n]
+
+
+#: Characters a listing line must share with a stored line to be its update
+#: (a table row's scope and claim columns, a metric's label).
+_LISTING_KEY = 16
+
+
+def update_documents(data: dict, root: Path = ROOT,
+                     documents: Iterable[str] = DOCUMENTS) -> list[str]:
+    """Rewrite the quoted numbers and listing lines of the documents from ``data``.
+
+    A marked number is replaced by the data file's text; each line of a
+    marked listing by the stored line of the run's output it matches best,
+    in order (the longest common prefix, at least a row's scope and claim);
+    ``...`` lines and solve times stay.  Returns the documents changed.  Review the diff:
+    prose around a number is not rewritten.
+    """
+    numbers, listings = data["numbers"], data["listings"]
+    changed = []
+    for doc in documents:
+        path = root / doc
+        text = path.read_text(encoding="utf-8")
+
+        def number(m: re.Match) -> str:
+            if m.group(2) not in numbers:
+                return m.group(0)
+            want = numbers[m.group(2)]["text"]
+            if m.group(3):
+                want = want.removeprefix("-")
+            return f"{want}<!--q:{m.group(2)}{m.group(3) or ''}-->"
+
+        def listing(m: re.Match) -> str:
+            stored = listings.get(m.group(1))
+            if stored is None:
+                return m.group(0)
+            out, at = [], 0
+            for line in m.group(2).splitlines():
+                i = None if line.strip() in ("", "...") else _nearest(line, stored, at)
+                if i is None:
+                    out.append(line)
+                else:  # a solve time is a timing: the document's stays
+                    kept = _TIMING.search(line)
+                    out.append(_TIMING.sub(lambda _: kept.group(0), stored[i]) if kept
+                               else stored[i])
+                    at = i + 1
+            head = m.group(0)[: m.start(2) - m.start(0)]
+            return head + "\n".join(out) + "\n```"
+
+        new = _LISTING.sub(listing, _QUOTE.sub(number, text))
+        if new != text:
+            path.write_text(new, encoding="utf-8")
+            changed.append(doc)
+    return changed
+
+
+# ------------------------------------------------------------------ the runs
+@dataclass(frozen=True, kw_only=True)
+class Run:
+    """One run of a preset and the numbers taken from it.
+
+    ``extract(out, scenario)`` returns ``{quantity: (value, format)}``; the
+    key of a number is ``f"{name}.{quantity}"``.  ``listing`` stores the
+    verdict table the CLI prints for the run under ``name``.
+    """
+
+    name: str
+    preset: str
+    overrides: tuple[str, ...] = ()
+    listing: bool = False
+    extract: Callable[..., dict[str, tuple[float | int, str]]]
+
+    @property
+    def command(self) -> str:
+        sets = (f"--set '{o}'" for o in self.overrides)
+        return " ".join(("gfc-verify run", self.preset, *sets))
+
+
+def _claims(report: dict) -> dict[tuple[str, str], dict]:
+    return {(c["scope"], c["claim"]): c for c in report["claims"]}
+
+
+def _rows(c: dict) -> tuple[int, int]:
+    return int(c["violations"]), int(c["n_checked"])
+
+
+def _paper_41(out, scenario) -> dict:
+    rep, trace = out.report, out.trace
+    c = _claims(rep)
+    g = f"group {scenario.agent(1).group}"
+    followers = [trace.index(int(i)) for i in scenario.follower_ids]
+    fb = np.asarray(trace.fallback)[:, followers]
+    per = fb.sum(axis=0)
+    ks = np.flatnonzero(fb.any(axis=1))
+    conv = c[(g, "convergence")]["extra"]
+    return {
+        "infeasible": (int(rep["solver"]["status_counts"].get("infeasible", 0)), "d"),
+        "fallback_steps": (int(fb.sum()), "d"),
+        "fallback_steps_per_follower_min": (int(per.min()), "d"),
+        "fallback_steps_per_follower_max": (int(per.max()), "d"),
+        "first_fallback_k": (int(ks[0]) if ks.size else -1, "d"),
+        "last_fallback_k": (int(ks[-1]) if ks.size else -1, "d"),
+        "candidate_rows_violated": (_rows(c[(g, "recursive_feasibility")])[0], "d"),
+        "collision_violations": (_rows(c[(g, "collision_safety")])[0], "d"),
+        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
+        "convergence_evaluated_from_k": (int(conv["evaluated_from_k"]), "d"),
+    }
+
+
+def _infeasible_and_distance(out, scenario) -> dict:
+    rep = out.report
+    return {
+        "infeasible": (int(rep["solver"]["status_counts"].get("infeasible", 0)), "d"),
+        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
+    }
+
+
+def _settling(out, scenario) -> dict:
+    m = out.report["metrics"]
+    return {"t_formation": (m["t_formation"], ".1f"), "t_tracking": (m["t_tracking"], ".1f")}
+
+
+def _leader_law(out, scenario) -> dict:
+    v, n = _rows(_claims(out.report)[("leaders", "eta_nonpositive")])
+    return {"eta_positive_rows": (v, "d"), "eta_rows": (n, "d")}
+
+
+def _paper_42_group(out, scenario) -> dict:
+    rep = out.report
+    c = _claims(rep)
+    sw = rep["metrics"]["swarm"]
+    res: dict[str, tuple[float | int, str]] = {
+        "solves": (int(rep["solver"]["n_solves"]), "d"),
+        "followers_tracking_error_final": (sw["final"]["e_t1_follower"], ".0f"),
+        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".1f"),
+        "obstacle_clearance_followers": (sw["obs_clearance_min_followers"]["value"], ".2f"),
+        "obstacle_distance_followers": (sw["d_obs_min_followers"]["value"], ".2f"),
+        "obstacle_closest_follower": (int(sw["d_obs_min_followers"]["where"]["agent"]), "d"),
+        "obstacle_closest_k": (int(sw["d_obs_min_followers"]["where"]["k"]), "d"),
+    }
+    for name in ("swarm_lyapunov_bound", "swarm_lyapunov_decrease"):
+        v, n = _rows(c[("swarm", name)])
+        res[f"{name}.violations"], res[f"{name}.rows"] = (v, "d"), (n, "d")
+    groups = sorted(int(s.split()[-1]) for s, _ in c if s.startswith("group "))
+    per_agent = []
+    for m in groups:
+        s = f"group {m}"
+        for name in ("eta_nonpositive", "lyapunov_decrease", "formation_term_leader"):
+            v, n = _rows(c[(s, name)])
+            res[f"g{m}.{name}.violations"], res[f"g{m}.{name}.rows"] = (v, "d"), (n, "d")
+        res[f"g{m}.exchange_identity.rows"] = (_rows(c[(s, "exchange_identity")])[1], "d")
+        for name, fmt in (("formation_bound", ".0f"), ("lyapunov_bound", ".0f"),
+                          ("terminal_formation", ".1f"), ("formation_term_leader", ".1f")):
+            res[f"g{m}.{name}.worst"] = (c[(s, name)]["worst_margin"], fmt)
+        for name in ("lyapunov_bound", "formation_bound"):
+            res[f"g{m}.{name}.worst_1"] = (c[(s, name)]["worst_margin"], ".1f")
+        lhs = c[(s, "formation_bound")]["extra"]["lhs_by_role"]
+        res[f"g{m}.formation_bound.leader_term"] = (lhs["leader"], ".1f")
+        per_agent.append(c[(s, "terminal_formation_per_agent")])
+    worst = min(per_agent, key=lambda r: r["worst_margin"])
+    res["terminal_formation_per_agent.worst"] = (worst["worst_margin"], ".1f")
+    res["terminal_formation_per_agent.agent"] = (int(worst["where"]["agent"]), "d")
+    fb = min((c[(f"group {m}", "formation_bound_per_agent")] for m in groups),
+             key=lambda r: r["worst_margin"])
+    res["formation_bound_per_agent.worst"] = (fb["worst_margin"], ".0f")
+    return res
+
+
+#: Every run whose numbers a document quotes.
+RUNS = (
+    Run(name="paper-4.1", preset="paper-4.1", listing=True, extract=_paper_41),
+    Run(name="paper-4.1-vo1", preset="paper-4.1", overrides=("controller.vo_steps=1",),
+        extract=_infeasible_and_distance),
+    Run(name="paper-4.1-vo0-drop-30-32", preset="paper-4.1",
+        overrides=("controller.vo_steps=0", 'controller.drop=["(30)", "(31)", "(32)"]'),
+        extract=_settling),
+    Run(name="paper-4.1-leader", preset="paper-4.1-leader", extract=_leader_law),
+    Run(name="paper-4.2-group", preset="paper-4.2-group", listing=True,
+        extract=_paper_42_group),
+)
+
+
+def _format(value, fmt: str) -> str:
+    if value is None:
+        return "-"
+    text = format(value, fmt)
+    return "0" if fmt.endswith("f") and float(text) == 0 else text  # no "-0"
+
+
+def _run(r: Run) -> tuple[dict, list[str] | None]:
+    from gfc_verify.pipeline import run_scenario
+    from gfc_verify.report import format_table
+    from gfc_verify.scenario import load_preset
+
+    scenario = load_preset(r.preset, r.overrides)
+    out = run_scenario(scenario, plots=False)
+    numbers = {f"{r.name}.{q}": {"value": v, "text": _format(v, fmt), "source": r.command}
+               for q, (v, fmt) in r.extract(out, scenario).items()}
+    return numbers, (format_table(out.report).splitlines() if r.listing else None)
+
+
+def _pinned_counterexamples() -> dict:
+    index = tomllib.loads((ROOT / "tests" / "counterexamples" / "index.toml")
+                          .read_text(encoding="utf-8"))["counterexample"]
+    src = "tests/counterexamples/index.toml (replayed by tests/test_hunt.py)"
+    n, cert = len(index), sum(1 for e in index if e.get("certified") is True)
+    return {"counterexamples.pinned": {"value": n, "text": str(n), "source": src},
+            "counterexamples.certified": {"value": cert, "text": str(cert), "source": src}}
+
+
+def _test_count() -> dict:
+    """The fast suite's size, as ``pytest -q`` collects it."""
+    proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q"], cwd=ROOT,
+                          capture_output=True, text=True, check=False)
+    m = re.search(r"(\d+)(?:/\d+)? tests? collected", proc.stdout) or re.search(
+        r"(\d+) tests? collected", proc.stdout)
+    if m is None:
+        raise RuntimeError(f"pytest --collect-only gave no count:\n{proc.stdout[-2000:]}")
+    n = int(m.group(1))
+    return {"tests.fast": {"value": n, "text": str(n), "source": "pytest --collect-only -q"}}
+
+
+def generate(runs: Sequence[Run] = RUNS, tests: bool = True) -> dict:
+    """Run ``runs`` and collect every quoted number and listing (the data file's content)."""
+    numbers: dict = {}
+    listings: dict = {}
+    for r in runs:
+        n, lines = _run(r)
+        numbers.update(n)
+        if lines is not None:
+            listings[r.name] = lines
+    numbers.update(_pinned_counterexamples())
+    if tests:
+        numbers.update(_test_count())
+    return {"generated_by": "python -m gfc_verify.quoted --write",
+            "numbers": dict(sorted(numbers.items())), "listings": listings}
+
+
+def compare(generated: dict, committed: dict) -> list[str]:
+    """Differences between a fresh generation and the committed data file."""
+    out = []
+    a, b = generated["numbers"], committed["numbers"]
+    for key in sorted(set(a) | set(b)):
+        if key not in b:
+            out.append(f"{key}: new ({a[key]['text']}), not in the committed file")
+        elif key not in a:
+            out.append(f"{key}: in the committed file, no longer generated")
+        elif a[key]["text"] != b[key]["text"]:
+            out.append(f"{key}: committed {b[key]['text']}, the runs give {a[key]['text']}")
+    for name in sorted(set(generated["listings"]) | set(committed["listings"])):
+        x = [_TIMING.sub(r"\1...\2", s) for s in generated["listings"].get(name, [])]
+        y = [_TIMING.sub(r"\1...\2", s) for s in committed["listings"].get(name, [])]
+        if x != y:
+            diff = next((f"{p!r} != {q!r}" for p, q in zip(x, y, strict=False) if p != q),
+                        f"{len(x)} lines != {len(y)} lines")
+            out.append(f"listing {name}: differs from the committed one: {diff}")
+    return out
+
+
+def load(path: Path = DATA_FILE) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m gfc_verify.quoted", description=__doc__.split(
+        "\n")[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--write", action="store_true", help="run the presets, rewrite the data file")
+    g.add_argument("--check", action="store_true",
+                   help="run the presets, compare with the committed data file")
+    p.add_argument("--update-docs", action="store_true",
+                   help="rewrite the documents' quoted numbers and listings from the data file")
+    args = p.parse_args(argv)
+    if args.write or args.check:
+        fresh = generate()
+        if args.write:
+            DATA_FILE.write_text(json.dumps(fresh, indent=1) + "\n", encoding="utf-8")
+            print(f"wrote {DATA_FILE.relative_to(ROOT)}: {len(fresh['numbers'])} numbers, "
+                  f"{len(fresh['listings'])} listings")
+        else:
+            diff = compare(fresh, load())
+            print("\n".join(diff) or "the committed data file matches the runs")
+            if diff:
+                return 1
+    if args.update_docs:
+        for doc in update_documents(load()):
+            print(f"updated {doc}")
+    problems = check_documents(load())
+    print("\n".join(problems) or "every quoted number matches the data file")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,107 @@
+"""gfc_verify.quoted: every quoted number of the documents equals the generated data file.
+
+The fast tests compare the documents with the committed ``proofs/quoted.json``
+only (no run); ``-m slow`` regenerates the file from the presets' runs and
+compares it with the committed one, so a stale data file fails there.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from gfc_verify import quoted
+from gfc_verify.quoted import DATA_FILE, DOCUMENTS, ROOT, check_documents, compare, load, scan
+
+
+def test_every_quoted_number_and_listing_matches_the_data_file():
+    assert check_documents(load()) == []
+
+
+def test_the_documents_quote_numbers_and_listings():
+    quotes, listings = [], []
+    for doc in DOCUMENTS:
+        q, b = scan((ROOT / doc).read_text(encoding="utf-8"), doc)
+        quotes += q
+        listings += b
+    docs = {q.document for q in quotes}
+    assert {"README.md", "proofs/theorem3.md", "proofs/certification.md"} <= docs
+    assert {b.name for b in listings} == set(load()["listings"])
+    # every number of the data file is quoted somewhere: no dead entries
+    assert {q.key for q in quotes} == set(load()["numbers"])
+
+
+def _copy(tmp_path):
+    for doc in DOCUMENTS:
+        (tmp_path / doc).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / doc, tmp_path / doc)
+    return tmp_path
+
+
+def test_a_changed_number_fails(tmp_path):
+    root = _copy(tmp_path)
+    path = root / "proofs" / "theorem3.md"
+    text = path.read_text(encoding="utf-8")
+    key = "paper-4.2-group.obstacle_clearance_followers"
+    want = load()["numbers"][key]["text"]
+    marked = f"{want}<!--q:{key}-->"
+    assert marked in text
+    path.write_text(text.replace(marked, f"0.93<!--q:{key}-->", 1), encoding="utf-8")
+    problems = check_documents(load(), root)
+    assert len(problems) == 1 and key in problems[0] and "quotes 0.93" in problems[0]
+
+
+def test_a_changed_listing_row_fails_and_an_abridged_one_passes(tmp_path):
+    root = _copy(tmp_path)
+    path = root / "README.md"
+    text = path.read_text(encoding="utf-8")
+    stored = load()["listings"]["paper-4.1"]
+    row = next(line for line in stored if "nu_root_identity" in line)
+    assert row in text
+    path.write_text(text.replace(row + "\n", "", 1), encoding="utf-8")  # abridged: fine
+    assert check_documents(load(), root) == []
+    path.write_text(text.replace(row, row.replace("holds", "violated", 1), 1), encoding="utf-8")
+    problems = check_documents(load(), root)
+    assert len(problems) == 1 and "nu_root_identity" in problems[0]
+
+
+def test_a_solve_time_in_a_listing_is_not_a_result(tmp_path):
+    root = _copy(tmp_path)
+    path = root / "README.md"
+    text = path.read_text(encoding="utf-8")
+    line = next(line for line in text.splitlines() if "median solve" in line)
+    changed = quoted._TIMING.sub(r"\g<1>99.99\g<2>", line)
+    path.write_text(text.replace(line, changed, 1), encoding="utf-8")
+    assert check_documents(load(), root) == []
+
+
+def test_a_marker_after_no_number_and_an_unknown_key_are_errors(tmp_path):
+    with pytest.raises(ValueError, match="does not follow a number"):
+        scan("clear by about<!--q:x.y--> m", "doc.md")
+    (tmp_path / "doc.md").write_text("it is 3<!--q:no.such.key--> m", encoding="utf-8")
+    problems = check_documents(load(), tmp_path, ["doc.md"])
+    assert problems == ["doc.md:1: no.such.key is not in quoted.json"]
+
+
+def test_a_magnitude_quote_drops_the_sign():
+    (q,) = scan("fails by 621<!--q:k abs--> in group 1", "d.md")[0]
+    assert q.text == "621" and q.magnitude
+
+
+def test_compare_names_a_stale_number_and_a_changed_listing():
+    data = load()
+    key = next(iter(data["numbers"]))
+    fresh = {"numbers": {**data["numbers"], key: {**data["numbers"][key], "text": "12345"}},
+             "listings": {n: [*v, "extra"] for n, v in data["listings"].items()}}
+    diff = compare(fresh, data)
+    assert any(key in d and "12345" in d for d in diff)
+    assert sum(d.startswith("listing ") for d in diff) == len(data["listings"])
+    assert compare(data, data) == []
+
+
+@pytest.mark.slow
+def test_the_data_file_matches_fresh_runs():
+    """Regenerate every quoted number from the presets (minutes of CPU) and compare."""
+    assert compare(quoted.generate(), load()) == [], (
+        f"regenerate with python -m gfc_verify.quoted --write ({DATA_FILE.name} is stale)")
