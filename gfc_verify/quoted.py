@@ -13,14 +13,15 @@ not rendered):
   ``stays 0.84<!--q:paper-4.2-group.obstacle_clearance_followers--> m clear``;
   the quoted text is the number right before the marker (digits, a minus
   sign, ``.``, exponent) and must equal the data file's ``text`` for KEY;
-  ``<!--q:KEY abs-->`` quotes its magnitude ("fails by 621" for a margin
-  of -621);
+  ``<!--q:KEY .3g-->`` quotes the value in a format of its own (a Python
+  format spec: ``d``, ``.2f``, ``.3g``, ...), ``<!--q:KEY abs-->`` its
+  magnitude ("fails by 621" for a margin of -621);
 * a verbatim listing (what ``gfc-verify run`` prints) is a fenced code block
   whose fence line is preceded by ``<!--q:listing NAME-->``; every line of
   the block except ``...`` lines must appear, in order, among the stored
-  lines of NAME (so a listing may be abridged, never altered).  Solve times
-  (``median solve ... ms``) are timings, not results, and are compared with
-  the number masked.
+  lines of NAME (so a listing may be abridged, never altered).  Timings
+  (``median solve ... ms``, ``wall time ... s``) are not results and are
+  compared with the number masked.
 
 Commands::
 
@@ -41,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import subprocess
 import sys
@@ -60,6 +62,7 @@ __all__ = [
     "Listing",
     "Run",
     "generate",
+    "quoted_keys",
     "scan",
     "check_documents",
     "update_documents",
@@ -74,10 +77,20 @@ DOCUMENTS = ("README.md", "lectures/README.md", *sorted(
     str(p.relative_to(ROOT)) for p in (ROOT / "proofs").glob("*.md")))
 
 _NUMBER = r"-?(?:\d[\d,]*(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?"
-_QUOTE = re.compile(rf"({_NUMBER})<!--q:([\w.\-]+)( abs)?-->")
-_MARKER = re.compile(r"<!--q:([\w.\-]+)(?: abs)?-->")
+_SPEC = r"(?: ([-+]?\.?\d*[dfge]))?"
+_QUOTE = re.compile(rf"({_NUMBER})<!--q:([\w.\-]+){_SPEC}( abs)?-->")
+_QUOTE_END = re.compile(_QUOTE.pattern + r"\Z")
+_MARKER = re.compile(rf"<!--q:([\w.\-]+){_SPEC}(?: abs)?-->")
 _LISTING = re.compile(r"<!--q:listing ([\w.\-]+)-->\s*\n```[^\n]*\n(.*?)\n```", re.S)
-_TIMING = re.compile(r"(median solve )[\d.]+( ms)")
+_CODE_SPAN = re.compile(r"`[^`\n]+`")
+#: Timings in a listing (solve times, wall time): not results, masked when compared.
+_TIMINGS = (re.compile(r"(median solve )[\d.]+( ms)"), re.compile(r"(wall time\s+)[\d.]+( s)"))
+
+
+def _mask(line: str) -> str:
+    for r in _TIMINGS:
+        line = r.sub(r"\1...\2", line)
+    return line
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,6 +101,7 @@ class Quote:
     text: str
     document: str
     line: int
+    spec: str | None = None
     magnitude: bool = False
 
 
@@ -110,34 +124,42 @@ def scan(text: str, document: str = "") -> tuple[tuple[Quote, ...], tuple[Listin
         A ``<!--q:KEY-->`` marker not directly after a number (the marker
         would check nothing).
     """
+    # inline code shows the convention itself (`0.84<!--q:KEY--> m`): not a quote
+    text = _CODE_SPAN.sub(lambda m: " " * len(m.group(0)), text)
     quotes = []
     for m in _MARKER.finditer(text):
         if m.group(1) == "listing":
             continue
-        q = _QUOTE.search(text, max(0, m.start() - 40), m.end())
-        if q is None or q.end() != m.end():
+        q = _QUOTE_END.search(text[: m.end()], max(0, m.start() - 80))
+        if q is None:
             line = text.count("\n", 0, m.start()) + 1
             raise ValueError(f"{document}:{line}: marker {m.group(0)} does not follow a number")
         quotes.append(Quote(key=q.group(2), text=q.group(1), document=document,
-                            line=text.count("\n", 0, q.start()) + 1,
-                            magnitude=q.group(3) is not None))
+                            line=text.count("\n", 0, q.start()) + 1, spec=q.group(3),
+                            magnitude=q.group(4) is not None))
     listings = tuple(
         Listing(name=m.group(1), lines=tuple(m.group(2).splitlines()), document=document,
                 line=text.count("\n", 0, m.start()) + 1)
         for m in _LISTING.finditer(text))
-    n_markers = len(re.findall(r"<!--q:listing ", text))
+    n_markers = len(re.findall(r"<!--q:listing [\w.\-]+-->", text))
     if n_markers != len(listings):
         raise ValueError(f"{document}: a listing marker is not followed by a fenced block")
     return tuple(quotes), listings
 
 
+def _expected(entry: dict, spec: str | None, magnitude: bool) -> str:
+    """The text a quote of ``entry`` must show: its own, or its value in ``spec``."""
+    text = entry["text"] if spec is None else _format(entry["value"], spec)
+    return text.removeprefix("-") if magnitude else text
+
+
 def _subsequence(block: Sequence[str], stored: Sequence[str]) -> str | None:
     """The first line of ``block`` not found in order in ``stored`` (None: all are)."""
-    it = iter(_TIMING.sub(r"\1...\2", s) for s in stored)
+    it = iter(_mask(s) for s in stored)
     for line in block:
         if line.strip() in ("", "..."):
             continue
-        want = _TIMING.sub(r"\1...\2", line)
+        want = _mask(line)
         if not any(s == want for s in it):
             return line
     return None
@@ -159,9 +181,7 @@ def check_documents(data: dict, root: Path = ROOT,
             if q.key not in numbers:
                 problems.append(f"{doc}:{q.line}: {q.key} is not in {DATA_FILE.name}")
                 continue
-            want = numbers[q.key]["text"]
-            if q.magnitude:
-                want = want.removeprefix("-")
+            want = _expected(numbers[q.key], q.spec, q.magnitude)
             if q.text != want:
                 problems.append(f"{doc}:{q.line}: {q.key} quotes {q.text}, the runs give "
                                 f"{want} ({numbers[q.key]['source']})")
@@ -219,10 +239,8 @@ def update_documents(data: dict, root: Path = ROOT,
         def number(m: re.Match) -> str:
             if m.group(2) not in numbers:
                 return m.group(0)
-            want = numbers[m.group(2)]["text"]
-            if m.group(3):
-                want = want.removeprefix("-")
-            return f"{want}<!--q:{m.group(2)}{m.group(3) or ''}-->"
+            want = _expected(numbers[m.group(2)], m.group(3), m.group(4) is not None)
+            return want + m.group(0)[len(m.group(1)):]
 
         def listing(m: re.Match) -> str:
             stored = listings.get(m.group(1))
@@ -233,10 +251,12 @@ def update_documents(data: dict, root: Path = ROOT,
                 i = None if line.strip() in ("", "...") else _nearest(line, stored, at)
                 if i is None:
                     out.append(line)
-                else:  # a solve time is a timing: the document's stays
-                    kept = _TIMING.search(line)
-                    out.append(_TIMING.sub(lambda _: kept.group(0), stored[i]) if kept
-                               else stored[i])
+                else:  # a timing is not a result: the document's stays
+                    new = stored[i]
+                    for r in _TIMINGS:
+                        kept = r.search(line)
+                        new = r.sub(kept.group(0), new) if kept else new
+                    out.append(new)
                     at = i + 1
             head = m.group(0)[: m.start(2) - m.start(0)]
             return head + "\n".join(out) + "\n```"
@@ -298,7 +318,16 @@ def _paper_41(out, scenario) -> dict:
         "collision_violations": (_rows(c[(g, "collision_safety")])[0], "d"),
         "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
         "convergence_evaluated_from_k": (int(conv["evaluated_from_k"]), "d"),
+        **_followers_error(rep),
     }
+
+
+def _followers_error(rep: dict) -> dict:
+    """The followers' tracking error at the end of the run (m), where the run has followers."""
+    sw = rep["metrics"].get("swarm")
+    if not sw:
+        return {}
+    return {"followers_tracking_error_final": (sw["final"]["e_t1_follower"], ".0f")}
 
 
 def _infeasible_and_distance(out, scenario) -> dict:
@@ -306,6 +335,7 @@ def _infeasible_and_distance(out, scenario) -> dict:
     return {
         "infeasible": (int(rep["solver"]["status_counts"].get("infeasible", 0)), "d"),
         "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
+        **_followers_error(rep),
     }
 
 
@@ -371,6 +401,9 @@ RUNS = (
     Run(name="paper-4.1-leader", preset="paper-4.1-leader", extract=_leader_law),
     Run(name="paper-4.2-group", preset="paper-4.2-group", listing=True,
         extract=_paper_42_group),
+    Run(name="paper-4.2-member", preset="paper-4.2-member", extract=_infeasible_and_distance),
+    Run(name="paper-4.1-followers", preset="paper-4.1-followers",
+        extract=_infeasible_and_distance),
 )
 
 
@@ -381,6 +414,31 @@ def _format(value, fmt: str) -> str:
     return "0" if fmt.endswith("f") and float(text) == 0 else text  # no "-0"
 
 
+def _slug(scope: str) -> str:
+    return "g" + scope.split()[-1] if scope.startswith("group ") else scope
+
+
+def _claim_numbers(report: dict) -> dict[str, tuple[float | int, str]]:
+    """Every claim's counts and worst margin: ``{scope}.{claim}.{field}`` (scope g<m>)."""
+    out: dict[str, tuple[float | int, str]] = {}
+    for c in report["claims"]:
+        base = f"{_slug(c['scope'])}.{c['claim']}"
+        out[f"{base}.violations"] = (int(c["violations"]), "d")
+        out[f"{base}.rows"] = (int(c["n_checked"]), "d")
+        out[f"{base}.unmet"] = (int(c.get("n_premise_unmet") or 0), "d")
+        if c["worst_margin"] is not None and math.isfinite(c["worst_margin"]):
+            out[f"{base}.worst"] = (float(c["worst_margin"]), ".4g")
+        for field in ("k", "agent"):
+            v = (c.get("where") or {}).get(field)
+            if isinstance(v, int):
+                out[f"{base}.where.{field}"] = (v, "d")
+        if c["scope"].startswith("group "):  # the followers of every group together
+            for field, key in (("violations", "violations"), ("n_checked", "rows")):
+                name = f"groups.{c['claim']}.{key}"
+                out[name] = (out.get(name, (0, "d"))[0] + int(c[field]), "d")
+    return out
+
+
 def _run(r: Run) -> tuple[dict, list[str] | None]:
     from gfc_verify.pipeline import run_scenario
     from gfc_verify.report import format_table
@@ -388,8 +446,9 @@ def _run(r: Run) -> tuple[dict, list[str] | None]:
 
     scenario = load_preset(r.preset, r.overrides)
     out = run_scenario(scenario, plots=False)
+    found = {**_claim_numbers(out.report), **r.extract(out, scenario)}
     numbers = {f"{r.name}.{q}": {"value": v, "text": _format(v, fmt), "source": r.command}
-               for q, (v, fmt) in r.extract(out, scenario).items()}
+               for q, (v, fmt) in found.items()}
     return numbers, (format_table(out.report).splitlines() if r.listing else None)
 
 
@@ -414,8 +473,26 @@ def _test_count() -> dict:
     return {"tests.fast": {"value": n, "text": str(n), "source": "pytest --collect-only -q"}}
 
 
-def generate(runs: Sequence[Run] = RUNS, tests: bool = True) -> dict:
-    """Run ``runs`` and collect every quoted number and listing (the data file's content)."""
+def quoted_keys(root: Path = ROOT, documents: Iterable[str] = DOCUMENTS) -> set[str]:
+    """Every key the documents quote."""
+    return {q.key for doc in documents
+            for q in scan((root / doc).read_text(encoding="utf-8"), doc)[0]}
+
+
+def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
+             keys: set[str] | None = None) -> dict:
+    """Run ``runs`` and collect the quoted numbers and listings (the data file's content).
+
+    Each run yields every claim's counts and worst margin and the run's own
+    quantities; the file keeps those of ``keys`` (default: the keys the
+    documents quote), so it holds no number nobody quotes.
+
+    Raises
+    ------
+    KeyError
+        A document quotes a key no run produces.
+    """
+    keys = quoted_keys() if keys is None else keys
     numbers: dict = {}
     listings: dict = {}
     for r in runs:
@@ -426,6 +503,10 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True) -> dict:
     numbers.update(_pinned_counterexamples())
     if tests:
         numbers.update(_test_count())
+    missing = sorted(keys - set(numbers))
+    if missing:
+        raise KeyError(f"quoted but produced by no run: {', '.join(missing)}")
+    numbers = {k: v for k, v in numbers.items() if k in keys}
     return {"generated_by": "python -m gfc_verify.quoted --write",
             "numbers": dict(sorted(numbers.items())), "listings": listings}
 
@@ -442,8 +523,8 @@ def compare(generated: dict, committed: dict) -> list[str]:
         elif a[key]["text"] != b[key]["text"]:
             out.append(f"{key}: committed {b[key]['text']}, the runs give {a[key]['text']}")
     for name in sorted(set(generated["listings"]) | set(committed["listings"])):
-        x = [_TIMING.sub(r"\1...\2", s) for s in generated["listings"].get(name, [])]
-        y = [_TIMING.sub(r"\1...\2", s) for s in committed["listings"].get(name, [])]
+        x = [_mask(s) for s in generated["listings"].get(name, [])]
+        y = [_mask(s) for s in committed["listings"].get(name, [])]
         if x != y:
             diff = next((f"{p!r} != {q!r}" for p, q in zip(x, y, strict=False) if p != q),
                         f"{len(x)} lines != {len(y)} lines")

@@ -71,7 +71,7 @@ def test_a_solve_time_in_a_listing_is_not_a_result(tmp_path):
     path = root / "README.md"
     text = path.read_text(encoding="utf-8")
     line = next(line for line in text.splitlines() if "median solve" in line)
-    changed = quoted._TIMING.sub(r"\g<1>99.99\g<2>", line)
+    changed = quoted._TIMINGS[0].sub(r"\g<1>99.99\g<2>", line)
     path.write_text(text.replace(line, changed, 1), encoding="utf-8")
     assert check_documents(load(), root) == []
 
