@@ -213,3 +213,14 @@ def test_a_fallback_row_is_unsolved_whatever_its_status():
     assert trace.status[5, 0] == "optimal"
     ok = solved(_with(trace, fallback=fallback))
     assert not ok[5, 0] and ok[5, 1] and ok[6, 0]
+
+
+def test_transition_premise_needs_the_plan_sources_outside_the_scope_solved():
+    # group 1's followers solved at k = 5, their formation neighbour (the leader) did not:
+    # the candidates of k+1 are built on a fallback plan, so (41) is outside its premise
+    trace, s = run("small_group"), scenario("small_group")
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True
+    before = transition_premise(trace, s, [2, 3])
+    p = transition_premise(_with(trace, fallback=fallback), s, [2, 3])
+    assert before[5] and not p[5] and p[6] == before[6]
