@@ -27,6 +27,7 @@ Commands::
 
     python -m gfc_verify.quoted            # documents against proofs/quoted.json (fast)
     python -m gfc_verify.quoted --write    # run the presets, rewrite proofs/quoted.json
+    python -m gfc_verify.quoted --write --only paper-4.1   # one run (or "tests") only
     python -m gfc_verify.quoted --check    # run the presets, compare with the committed file
     python -m gfc_verify.quoted --update-docs  # rewrite the documents' numbers from the file
 
@@ -480,12 +481,13 @@ def quoted_keys(root: Path = ROOT, documents: Iterable[str] = DOCUMENTS) -> set[
 
 
 def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
-             keys: set[str] | None = None) -> dict:
+             keys: set[str] | None = None, previous: dict | None = None) -> dict:
     """Run ``runs`` and collect the quoted numbers and listings (the data file's content).
 
     Each run yields every claim's counts and worst margin and the run's own
     quantities; the file keeps those of ``keys`` (default: the keys the
-    documents quote), so it holds no number nobody quotes.
+    documents quote), so it holds no number nobody quotes.  With
+    ``previous`` (a data file), its entries of the runs not re-run are kept.
 
     Raises
     ------
@@ -495,6 +497,11 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     keys = quoted_keys() if keys is None else keys
     numbers: dict = {}
     listings: dict = {}
+    if previous is not None:
+        redone = {r.name for r in runs} | ({"tests"} if tests else set())
+        numbers = {k: v for k, v in previous["numbers"].items()
+                   if k.split(".")[0] not in redone}
+        listings = {k: v for k, v in previous["listings"].items() if k not in redone}
     for r in runs:
         n, lines = _run(r)
         numbers.update(n)
@@ -543,11 +550,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     g.add_argument("--write", action="store_true", help="run the presets, rewrite the data file")
     g.add_argument("--check", action="store_true",
                    help="run the presets, compare with the committed data file")
+    p.add_argument("--only", action="append", metavar="RUN", choices=[
+                       *(r.name for r in RUNS), "tests"],
+                   help="with --write: re-run only this run (repeatable; 'tests' is the test "
+                   "count), keep the data file's other entries")
     p.add_argument("--update-docs", action="store_true",
                    help="rewrite the documents' quoted numbers and listings from the data file")
     args = p.parse_args(argv)
+    if args.only and not args.write:
+        p.error("--only needs --write")
     if args.write or args.check:
-        fresh = generate()
+        if args.only:
+            fresh = generate([r for r in RUNS if r.name in args.only], "tests" in args.only,
+                             previous=load())
+        else:
+            fresh = generate()
         if args.write:
             DATA_FILE.write_text(json.dumps(fresh, indent=1) + "\n", encoding="utf-8")
             print(f"wrote {DATA_FILE.relative_to(ROOT)}: {len(fresh['numbers'])} numbers, "

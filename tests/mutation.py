@@ -15,6 +15,8 @@ in the simulator.
 :func:`killed_by` calls the killing tests (plain, fixture-free functions, or
 functions taking ``monkeypatch``; parametrised ones by ``id``) and reports
 the first one that fails.  ``python -m tests.mutation`` prints the score.
+A mutant must lie inside a function or method (module-level constants are
+not patched this way).
 """
 
 from __future__ import annotations
@@ -101,6 +103,11 @@ def applied(m: Mutant, monkeypatch: pytest.MonkeyPatch) -> None:
         old, new = getattr(module, cls).__dict__[name], ns[cls].__dict__[name]
     if isinstance(old, property):
         old, new = old.fget, new.fget
+    if isinstance(old, staticmethod | classmethod):
+        old, new = old.__func__, new.__func__
+    if hasattr(old, "cache_clear"):  # its cache would answer for the unmutated code
+        raise AssertionError(f"mutant {m.name}: {name} is memoised; patch what it calls")
+    old, new = inspect.unwrap(old), inspect.unwrap(new)
     if old.__code__.co_freevars != new.__code__.co_freevars:
         raise AssertionError(f"mutant {m.name}: the mutated {name} has other free variables")
     monkeypatch.setattr(old, "__code__", new.__code__)
