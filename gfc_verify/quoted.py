@@ -309,7 +309,6 @@ def _paper_41(out, scenario) -> dict:
     ks = np.flatnonzero(fb.any(axis=1))
     conv = c[(g, "convergence")]["extra"]
     return {
-        "infeasible": (int(rep["solver"]["status_counts"].get("infeasible", 0)), "d"),
         "fallback_steps": (int(fb.sum()), "d"),
         "fallback_steps_per_follower_min": (int(per.min()), "d"),
         "fallback_steps_per_follower_max": (int(per.max()), "d"),
@@ -331,10 +330,9 @@ def _followers_error(rep: dict) -> dict:
     return {"followers_tracking_error_final": (sw["final"]["e_t1_follower"], ".0f")}
 
 
-def _infeasible_and_distance(out, scenario) -> dict:
+def _distance_and_error(out, scenario) -> dict:
     rep = out.report
     return {
-        "infeasible": (int(rep["solver"]["status_counts"].get("infeasible", 0)), "d"),
         "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
         **_followers_error(rep),
     }
@@ -395,16 +393,16 @@ def _paper_42_group(out, scenario) -> dict:
 RUNS = (
     Run(name="paper-4.1", preset="paper-4.1", listing=True, extract=_paper_41),
     Run(name="paper-4.1-vo1", preset="paper-4.1", overrides=("controller.vo_steps=1",),
-        extract=_infeasible_and_distance),
+        extract=_distance_and_error),
     Run(name="paper-4.1-vo0-drop-30-32", preset="paper-4.1",
         overrides=("controller.vo_steps=0", 'controller.drop=["(30)", "(31)", "(32)"]'),
         extract=_settling),
     Run(name="paper-4.1-leader", preset="paper-4.1-leader", extract=_leader_law),
     Run(name="paper-4.2-group", preset="paper-4.2-group", listing=True,
         extract=_paper_42_group),
-    Run(name="paper-4.2-member", preset="paper-4.2-member", extract=_infeasible_and_distance),
+    Run(name="paper-4.2-member", preset="paper-4.2-member", extract=_distance_and_error),
     Run(name="paper-4.1-followers", preset="paper-4.1-followers",
-        extract=_infeasible_and_distance),
+        extract=_distance_and_error),
 )
 
 
@@ -420,7 +418,11 @@ def _slug(scope: str) -> str:
 
 
 def _claim_numbers(report: dict) -> dict[str, tuple[float | int, str]]:
-    """Every claim's counts and worst margin: ``{scope}.{claim}.{field}`` (scope g<m>)."""
+    """Every claim's counts and worst margin: ``{scope}.{claim}.{field}`` (scope g<m>).
+
+    With the solver's counts (``solver.infeasible``, ``solver.solves``, added by
+    :func:`_run`), these are the keys every run provides.
+    """
     out: dict[str, tuple[float | int, str]] = {}
     for c in report["claims"]:
         base = f"{_slug(c['scope'])}.{c['claim']}"
@@ -447,7 +449,11 @@ def _run(r: Run) -> tuple[dict, list[str] | None]:
 
     scenario = load_preset(r.preset, r.overrides)
     out = run_scenario(scenario, plots=False)
-    found = {**_claim_numbers(out.report), **r.extract(out, scenario)}
+    counts = out.report["solver"]["status_counts"]
+    found = {**_claim_numbers(out.report),
+             "solver.infeasible": (int(counts.get("infeasible", 0)), "d"),
+             "solver.solves": (int(out.report["solver"]["n_solves"]), "d"),
+             **r.extract(out, scenario)}
     numbers = {f"{r.name}.{q}": {"value": v, "text": _format(v, fmt), "source": r.command}
                for q, (v, fmt) in found.items()}
     return numbers, (format_table(out.report).splitlines() if r.listing else None)
@@ -499,8 +505,8 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     listings: dict = {}
     if previous is not None:
         redone = {r.name for r in runs} | ({"tests"} if tests else set())
-        numbers = {k: v for k, v in previous["numbers"].items()
-                   if k.split(".")[0] not in redone}
+        numbers = {k: v for k, v in previous["numbers"].items()  # run names hold dots
+                   if not any(k.startswith(f"{name}.") for name in redone)}
         listings = {k: v for k, v in previous["listings"].items() if k not in redone}
     for r in runs:
         n, lines = _run(r)

@@ -105,3 +105,18 @@ def test_the_data_file_matches_fresh_runs():
     """Regenerate every quoted number from the presets (minutes of CPU) and compare."""
     assert compare(quoted.generate(), load()) == [], (
         f"regenerate with python -m gfc_verify.quoted --write ({DATA_FILE.name} is stale)")
+
+
+def test_a_partial_regeneration_keeps_the_other_runs(monkeypatch):
+    # --write --only RUN: the named run's entries are replaced, every other one is kept
+    # (run names hold dots: paper-4.1 must not take paper-4.1-leader's entries with it)
+    data = load()
+    run = next(r for r in quoted.RUNS if r.name == "paper-4.1")
+    fake = {f"paper-4.1.{k.removeprefix('paper-4.1.')}": {"value": 1, "text": "1", "source": "x"}
+            for k in data["numbers"] if k.startswith("paper-4.1.")}
+    monkeypatch.setattr(quoted, "_run", lambda r: (fake, ["line"]))
+    out = quoted.generate([run], tests=False, keys=set(data["numbers"]), previous=data)
+    for k, v in data["numbers"].items():
+        assert out["numbers"][k] == (fake[k] if k.startswith("paper-4.1.") else v), k
+    assert out["listings"]["paper-4.1"] == ["line"]
+    assert out["listings"]["paper-4.2-group"] == data["listings"]["paper-4.2-group"]
