@@ -213,7 +213,8 @@ def proof_step(theorem: str, step: str, root: Path | None = None) -> dict:
         text = path.read_text(encoding="utf-8")
     except OSError:
         return out
-    for line in text.splitlines():
+    # the quoted-number markers (gfc_verify.quoted) are HTML comments: not shown
+    for line in re.sub(r"<!--.*?-->", "", text).splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) >= 4 and cells[0] == step:
             out["needs"], out["numbers"] = cells[1], " | ".join(cells[3:])

@@ -120,3 +120,13 @@ def test_a_partial_regeneration_keeps_the_other_runs(monkeypatch):
         assert out["numbers"][k] == (fake[k] if k.startswith("paper-4.1.") else v), k
     assert out["listings"]["paper-4.1"] == ["line"]
     assert out["listings"]["paper-4.2-group"] == data["listings"]["paper-4.2-group"]
+
+
+def test_the_markers_do_not_reach_the_html_report():
+    # report.html embeds proof-step rows as escaped text: a marker would show as text
+    from gfc_verify.html_report import proof_step
+
+    row = proof_step("theorem3", "C2")
+    key = "paper-4.2-group.obstacle_clearance_followers"
+    assert "<!--" not in row["numbers"]
+    assert f"stays {load()['numbers'][key]['text']} m clear" in row["numbers"]
