@@ -480,6 +480,19 @@ def _test_count() -> dict:
     return {"tests.fast": {"value": n, "text": str(n), "source": "pytest --collect-only -q"}}
 
 
+def _mutation_score() -> dict:
+    """The curated mutants killed and in all, as ``python -m tests.mutation`` prints them."""
+    proc = subprocess.run([sys.executable, "-m", "tests.mutation"], cwd=ROOT,
+                          capture_output=True, text=True, check=False)
+    m = re.search(r"mutation score: (\d+) / (\d+) killed", proc.stdout)
+    if m is None:
+        raise RuntimeError(f"python -m tests.mutation gave no score:\n{proc.stdout[-2000:]}"
+                           f"{proc.stderr[-2000:]}")
+    src = "python -m tests.mutation (tests/mutants/catalogue.toml)"
+    return {"mutants.killed": {"value": int(m.group(1)), "text": m.group(1), "source": src},
+            "mutants.total": {"value": int(m.group(2)), "text": m.group(2), "source": src}}
+
+
 def quoted_keys(root: Path = ROOT, documents: Iterable[str] = DOCUMENTS) -> set[str]:
     """Every key the documents quote."""
     return {q.key for doc in documents
@@ -504,7 +517,7 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     numbers: dict = {}
     listings: dict = {}
     if previous is not None:
-        redone = {r.name for r in runs} | ({"tests"} if tests else set())
+        redone = {r.name for r in runs} | ({"tests", "mutants"} if tests else set())
         numbers = {k: v for k, v in previous["numbers"].items()  # run names hold dots
                    if not any(k.startswith(f"{name}.") for name in redone)}
         listings = {k: v for k, v in previous["listings"].items() if k not in redone}
@@ -516,6 +529,7 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     numbers.update(_pinned_counterexamples())
     if tests:
         numbers.update(_test_count())
+        numbers.update(_mutation_score())
     missing = sorted(keys - set(numbers))
     if missing:
         raise KeyError(f"quoted but produced by no run: {', '.join(missing)}")
@@ -559,7 +573,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--only", action="append", metavar="RUN", choices=[
                        *(r.name for r in RUNS), "tests"],
                    help="with --write: re-run only this run (repeatable; 'tests' is the test "
-                   "count), keep the data file's other entries")
+                   "count and the mutation score), keep the data file's other entries")
     p.add_argument("--update-docs", action="store_true",
                    help="rewrite the documents' quoted numbers and listings from the data file")
     args = p.parse_args(argv)
