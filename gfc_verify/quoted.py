@@ -580,11 +580,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.only and not args.write:
         p.error("--only needs --write")
     if args.write or args.check:
-        if args.only:
-            fresh = generate([r for r in RUNS if r.name in args.only], "tests" in args.only,
-                             previous=load())
-        else:
-            fresh = generate()
+        try:
+            if args.only:
+                fresh = generate([r for r in RUNS if r.name in args.only],
+                                 "tests" in args.only, previous=load())
+            else:
+                fresh = generate()
+        except (KeyError, RuntimeError, ValueError) as exc:  # a document or a run, named
+            print(f"python -m gfc_verify.quoted: {exc.args[0]}", file=sys.stderr)
+            return 2
         if args.write:
             DATA_FILE.write_text(json.dumps(fresh, indent=1) + "\n", encoding="utf-8")
             print(f"wrote {DATA_FILE.relative_to(ROOT)}: {len(fresh['numbers'])} numbers, "
@@ -599,6 +603,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"updated {doc}")
     problems = check_documents(load())
     print("\n".join(problems) or "every quoted number matches the data file")
+    # exit 1: a quoted number differs (the documents' state, not bad input)
     return 1 if problems else 0
 
 
