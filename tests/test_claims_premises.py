@@ -19,6 +19,7 @@ from gfc_verify.claims.premises import (
     PREMISES,
     after_fallback,
     candidate_premise,
+    plan_sources,
     solved,
     startup,
     transition_premise,
@@ -238,3 +239,40 @@ def test_every_claim_runs_on_runs_of_one_to_five_steps(steps, name):
         s.follower_ids)
     assert all(r.verdict in ("holds", "within_precision", "violated", "not_checked")
                for r in results)
+
+
+def test_plan_sources_include_formation_neighbours_outside_the_collision_set():
+    # in small_group follower 2's collision set is {3}, but leader 1 is a formation
+    # neighbour: its exchanged plan enters (27)'s formation terms, so its failed
+    # solve takes follower 2's candidate row out of the premise
+    trace, s = run("small_group"), scenario("small_group")
+    assert 1 not in trace.neighbours[2] and 1 in s.topology.formation_neighbours(2)
+    assert plan_sources(trace, s, 2) == (1, 3)
+    assert plan_sources(trace, s, 1) == tuple(sorted(trace.neighbours[1]))
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True  # the leader failed at k = 5
+    p = candidate_premise(_with(trace, fallback=fallback), s, [2, 3])
+    before = candidate_premise(trace, s, [2, 3])
+    assert before[5].all() and not p[5].any() and (p[6] == before[6]).all()
+
+
+def test_a_fallback_row_is_unsolved_whatever_its_status():
+    # the premise is "solved and applied": a plan replaced by the fallback is not the
+    # solution even when the solver's status was a solved one (another law may record so)
+    trace = run("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[5, 0] = True
+    assert trace.status[5, 0] == "optimal"
+    ok = solved(_with(trace, fallback=fallback))
+    assert not ok[5, 0] and ok[5, 1] and ok[6, 0]
+
+
+def test_transition_premise_needs_the_plan_sources_outside_the_scope_solved():
+    # group 1's followers solved at k = 5, their formation neighbour (the leader) did not:
+    # the candidates of k+1 are built on a fallback plan, so (41) is outside its premise
+    trace, s = run("small_group"), scenario("small_group")
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True
+    before = transition_premise(trace, s, [2, 3])
+    p = transition_premise(_with(trace, fallback=fallback), s, [2, 3])
+    assert before[5] and not p[5] and p[6] == before[6]

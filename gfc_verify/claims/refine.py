@@ -455,7 +455,8 @@ def _cert_state(res, trace, scenario, ref):
     rc = exact_checks.row_check(ref._problem(k, i), t.u, t.z)
     sign = rc.sign.get(w["label"])
     if sign is None or w["row"] >= sign.size:
-        return None, f"no exact row model for {w['label']}: {paper_rows.REFUSED.get(w['label'], '')}"
+        reason = paper_rows.REFUSED.get(w["label"], "")
+        return None, f"no exact row model for {w['label']}: {reason}"
     # nu is the recorded float root (paper_rows.REFUSED says why no exact root is taken): the
     # margin beyond the bound, not the root's last bits, carries the certificate
     return bool(sign[w["row"]] < 0), (f"exact rational cone check of {w['label']} (squares) "
