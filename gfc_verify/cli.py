@@ -113,6 +113,7 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
         p.add_argument("--tight", action="store_true",
                        help="solve every problem of the simulation at the tight settings "
                        "(TIGHT_SOLVER_SETTINGS in gfc_verify/tolerances.py)")
+        replica_options(p)
 
     demo = sub.add_parser(
         "demo", help=f"run the paper's Section 4.1 scenario ({DEMO_PRESET})",
@@ -148,6 +149,34 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
         else:  # never parsed: a command named on the line gets its real parser
             sub.add_parser(name, help=help_line)
     return parser
+
+
+def replica_options(p: argparse.ArgumentParser) -> None:
+    """``--replicas`` and ``--replica-solve-methods`` (run, demo, compare, hunt, sweep)."""
+    p.add_argument("--replicas", type=int, metavar="N",
+                   help="ensemble verdicts: N runs, replica 0 as written, the others with "
+                   "every initial position moved by simulation.perturbation (default 1e-9 m); "
+                   "a claim is robust only when all agree (default: simulation.replicas, "
+                   "else 5; 1 = a single run)")
+    p.add_argument("--replica-solve-methods", metavar="LIST",
+                   help="also one unperturbed replica per other solve path, e.g. "
+                   "condensed,condensed-qoco, or all")
+
+
+def replica_settings(args, scenario) -> tuple[int, tuple[str, ...]]:
+    """The replica count and extra solve paths of a command line, validated (exit 2)."""
+    from gfc_verify.ensemble import parse_solve_methods, resolve_replicas
+    from gfc_verify.scenario.schema import LIMITS
+
+    n = resolve_replicas(getattr(args, "replicas", None), scenario)
+    if not 1 <= n <= LIMITS.replicas:
+        raise _UsageError(f"option '--replicas': must be an integer between 1 and "
+                          f"{LIMITS.replicas} (SCHEMA.md, Limits), got {n}.")
+    try:
+        methods = parse_solve_methods(getattr(args, "replica_solve_methods", None))
+    except ValueError as err:
+        raise _UsageError(f"option '--replica-solve-methods': {err}.") from None
+    return n, methods
 
 
 def run_overrides(args) -> tuple[str, ...]:
@@ -205,7 +234,8 @@ def _steps(args) -> None:
 
 
 def _run(args, target: str) -> int:
-    from gfc_verify.pipeline import RunProgress, reproduce_command, run_scenario, write_run
+    from gfc_verify.ensemble import run_ensemble
+    from gfc_verify.pipeline import RunProgress, reproduce_command, write_run
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
     _steps(args)
@@ -222,6 +252,7 @@ def _run(args, target: str) -> int:
                 err.file, err.field, f"{err.reason.rstrip('.')} (with --steps {args.steps})"
             ) from None
     _check_model(scenario, target)
+    replicas, methods = replica_settings(args, scenario)
     out = _out_dir(args, scenario.name)  # fail before the run, not after
     _file_target(args.json, "--json")
     _file_target(getattr(args, "html", None), "--html")
@@ -230,9 +261,9 @@ def _run(args, target: str) -> int:
     bar = RunProgress(steps, plots=not args.no_plots, quiet=args.quiet)
     command = reproduce_command(target, args.steps, args.overrides, getattr(args, "drop", ()))
     try:
-        run = run_scenario(scenario, steps=steps, progress=bar.step, out=out,
-                           plots=not args.no_plots, stage=bar.stage,
-                           refine=not args.no_refine, tight=args.tight)
+        run = run_ensemble(scenario, replicas=replicas, solve_methods=methods, steps=steps,
+                           progress=bar.step, out=out, plots=not args.no_plots,
+                           stage=bar.stage, refine=not args.no_refine, tight=args.tight).run
         report, claims = run.report, run.claims
         write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
     except OSError as err:  # e.g. the disk filled up during the run

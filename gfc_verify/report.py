@@ -39,7 +39,12 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     margins, per claim (each claim also carries ``margin_unit``)
 
 Optional keys: ``files`` (what was written), ``command`` (the command line
-that reproduces the run), ``hunt`` (a hunt's record).  Each claim dict also
+that reproduces the run), ``hunt`` (a hunt's record), ``ensemble`` (the
+replicas of an ensemble verdict, :meth:`gfc_verify.ensemble.EnsembleResult.to_dict`:
+replicas, tested, note, perturbation_m, seed, runs, claims with their
+robustness, split and ranges, fragile, metrics as min / median / max; each
+claim dict then also carries ``robustness`` -- robust, fragile or untested --
+and, with more than one replica, ``replica_verdicts`` and ``margin_range``).  Each claim dict also
 carries ``at_step`` ({k, t_s, agent, status, fallback}: the solver status of
 the agent at the deciding row) when its ``where`` names one step and agent.
 
@@ -76,6 +81,7 @@ __all__ = [
     "build_report",
     "write_report",
     "format_table",
+    "ensemble_lines",
     "graph_lines",
     "first_failing_lines",
     "MARGIN_UNITS",
@@ -490,6 +496,35 @@ def first_failing_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def ensemble_lines(report: dict) -> list[str]:
+    """What the replicas say: fragile verdicts, metric ranges; or that nothing was tested."""
+    ens = report.get("ensemble")
+    if not ens:
+        return []
+    if not ens.get("tested"):
+        return ["", f"replicas        1: {ens.get('note', '')}"]
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    lines = ["", f"replicas        {ens['replicas']}: {ens.get('note', '')}",
+             f"  robust {len(ens.get('claims', [])) - len(fragile)}, fragile {len(fragile)}"
+             + ("; the verdicts, margins and metrics above are replica 0's (the run as "
+                "written): a FRAGILE verdict changes under a perturbation far below every "
+                "tolerance, so this run alone does not decide it" if fragile else "")]
+    for key, label, unit in (("d_ij_min", "d_ij_min (45)", " m"),
+                             ("d_obs_min", "d_obs_min (46)", " m"),
+                             ("t_formation", "t_formation", " s"),
+                             ("t_tracking", "t_tracking", " s"),
+                             ("failed_solves", "failed solves", ""),
+                             ("fallbacks", "fallbacks", "")):
+        r = (ens.get("metrics") or {}).get(key)
+        if not r:
+            continue
+        vals = ", ".join("-" if v is None else f"{v:.4g}" for v in r["values"])
+        rng = ("-" if r["min"] is None else
+               f"{r['min']:.4g} / {r['median']:.4g} / {r['max']:.4g}{unit}")
+        lines.append(f"  {label:<15} min / median / max {rng}  (replicas: {vals})")
+    return lines
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -498,8 +533,12 @@ def format_table(report: dict) -> str:
         head += f"  [controller variant: {sc['variant']}]"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
+    ens = report.get("ensemble") or {}
+    tested = bool(ens.get("tested"))
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
              "unmet", "where")]
+    if tested:  # the replicas' verdicts and margins, before the location
+        rows[0] = (*rows[0][:-1], "replicas", "margin min / median / max", "where")
     certified = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
@@ -508,12 +547,18 @@ def format_table(report: dict) -> str:
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
         bound = c.get("error_bound")
-        rows.append((
+        if c.get("robustness") == "fragile":
+            verdict += " FRAGILE"
+        row = (
             c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]),
             "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             "-" if bound is None else f"{bound:.1e}",
-            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
-        ))
+            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)),
+        )
+        if tested:
+            row += (("robust" if c.get("robustness") == "robust"
+                     else c.get("replica_verdicts", "-")), c.get("margin_range", "-"))
+        rows.append((*row, where))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
     if len(lines) == 3:
@@ -526,6 +571,7 @@ def format_table(report: dict) -> str:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
+    lines += ensemble_lines(report)
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

@@ -17,7 +17,7 @@ from gfc_verify.scenario.expr import Expr
 # the loader's own expansions, so that a keyword is written only when it reads
 # back as exactly the stored edges
 from gfc_verify.scenario.load import _group_edges, _pairs
-from gfc_verify.scenario.schema import Scenario
+from gfc_verify.scenario.schema import Scenario, SimulationSpec
 
 __all__ = ["export_toml"]
 
@@ -141,7 +141,14 @@ def export_toml(scenario: Scenario) -> str:
     if c.solve_method != "compiled":  # absent reads back as "compiled"
         lines.append(f"solve_method = {_string(c.solve_method)}")
 
-    lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
+    sim = scenario.simulation
+    lines += ["", "[simulation]", f"steps = {sim.steps}"]
+    if sim.replicas is not None:  # absent reads back as "the command line's default"
+        lines.append(f"replicas = {sim.replicas}")
+    if sim.perturbation != SimulationSpec.perturbation:  # absent reads back as the default
+        lines.append(f"perturbation = {_float(sim.perturbation)}")
+    if sim.perturbation_seed != 0:
+        lines.append(f"perturbation_seed = {sim.perturbation_seed}")
 
     topology = scenario.topology
     complete = _pairs(scenario.agent_ids)

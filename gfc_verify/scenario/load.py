@@ -67,7 +67,7 @@ _TABLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("initial_plan", "beta", "gamma", "N_f", "strategy", "collision_set", "drop",
          "fallback", "terminal_eta", "prune", "variant", "solve_method"),
     ),
-    "simulation": (("steps",), ()),
+    "simulation": (("steps",), ("replicas", "perturbation", "perturbation_seed")),
     "topology": (("communication",), ("neighbours",)),
     "reference": (("kind", "z"), ("segments",)),
     "reference.segments[]": (("u",), ("until",)),
@@ -608,7 +608,17 @@ def _variant(value: object) -> str:
 
 def _simulation(value: object) -> SimulationSpec:
     table = _table(value, "simulation", "simulation")
-    return SimulationSpec(steps=_integer(table["steps"], "simulation.steps", 1, LIMITS.steps))
+    replicas = table.get("replicas")
+    perturbation = _in_range(table.get("perturbation", SimulationSpec.perturbation),
+                             "simulation.perturbation", 0.0, LIMITS.perturbation, " m")
+    return SimulationSpec(
+        steps=_integer(table["steps"], "simulation.steps", 1, LIMITS.steps),
+        replicas=(None if replicas is None
+                  else _integer(replicas, "simulation.replicas", 1, LIMITS.replicas)),
+        perturbation=perturbation,
+        perturbation_seed=_integer(table.get("perturbation_seed", 0),
+                                   "simulation.perturbation_seed", 0, 2**63 - 1),
+    )
 
 
 def _agent(value: object, path: str, model: ModelSpec) -> AgentSpec:

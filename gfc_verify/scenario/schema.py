@@ -128,6 +128,8 @@ class Limits:
     weight_min: float = 1e-6  # alpha and the smallest eigenvalue of P
     length: tuple[float, float] = (1e-3, 1e4)  # m: R and obstacle radii
     time: float = 1e7  # s: |until| of a reference segment
+    replicas: int = 64  # simulation.replicas, and --replicas: runs of one ensemble
+    perturbation: float = 1.0  # m: simulation.perturbation, far above any rounding
 
 
 #: The limits in force; documented in SCHEMA.md, checked by the loader.
@@ -284,9 +286,19 @@ class ObstacleSpec:
 
 @dataclass(frozen=True)
 class SimulationSpec:
-    """How long to run: ``steps`` sampling periods."""
+    """How long to run (``steps`` sampling periods) and how often (the ensemble).
+
+    ``replicas`` is the number of runs of an ensemble verdict
+    (:mod:`gfc_verify.ensemble`), ``None`` when the file does not say (the
+    command line's default then applies); replica r >= 1 moves every agent's
+    initial position by ``perturbation`` metres in a direction drawn from
+    ``perturbation_seed`` and r, replica 0 is the unperturbed run.
+    """
 
     steps: int
+    replicas: int | None = None
+    perturbation: float = 1e-9  # m: far below any tolerance, far above rounding of z0
+    perturbation_seed: int = 0
 
 
 @dataclass(frozen=True)
