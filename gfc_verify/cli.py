@@ -163,12 +163,18 @@ def replica_options(p: argparse.ArgumentParser) -> None:
                    "condensed,condensed-qoco, or all")
 
 
-def replica_settings(args, scenario) -> tuple[int, tuple[str, ...]]:
-    """The replica count and extra solve paths of a command line, validated (exit 2)."""
-    from gfc_verify.ensemble import parse_solve_methods, resolve_replicas
+def replica_settings(args, scenario=None) -> tuple[int, tuple[str, ...]]:
+    """The replica count and extra solve paths of a command line, validated (exit 2).
+
+    The count is ``--replicas``, else the scenario's ``simulation.replicas``
+    (none without a scenario), else the default.
+    """
+    from gfc_verify.ensemble import DEFAULT_REPLICAS, parse_solve_methods, resolve_replicas
     from gfc_verify.scenario.schema import LIMITS
 
-    n = resolve_replicas(getattr(args, "replicas", None), scenario)
+    option = getattr(args, "replicas", None)
+    n = (resolve_replicas(option, scenario) if scenario is not None
+         else DEFAULT_REPLICAS if option is None else option)
     if not 1 <= n <= LIMITS.replicas:
         raise _UsageError(f"option '--replicas': must be an integer between 1 and "
                           f"{LIMITS.replicas} (SCHEMA.md, Limits), got {n}.")

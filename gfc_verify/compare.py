@@ -39,13 +39,16 @@ import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.metrics import LeaderMetrics, SwarmMetrics
 from gfc_verify.scenario import ScenarioError
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.trace import Trace
+
+if TYPE_CHECKING:
+    from gfc_verify.ensemble import EnsembleResult
 
 __all__ = [
     "COMPARE_SCHEMA_VERSION",
@@ -94,7 +97,10 @@ class RunResult:
         are zero and e_t', e_f' reduce to (51), (52).
     report : dict
         :func:`gfc_verify.report.build_report` of the run, its ``metrics``
-        from :func:`gfc_verify.metrics.metrics_for`.
+        from :func:`gfc_verify.metrics.metrics_for`, extended by the ensemble
+        (:func:`gfc_verify.ensemble.annotate_report`).
+    ensemble : EnsembleResult
+        The replicas of the run (the trace, claims and report are replica 0's).
     """
 
     label: str
@@ -104,6 +110,7 @@ class RunResult:
     leader: LeaderMetrics
     swarm: SwarmMetrics
     report: dict
+    ensemble: EnsembleResult
 
     @property
     def has_followers(self) -> bool:
@@ -204,22 +211,27 @@ def _labels(scenarios: Sequence[Scenario]) -> list[str]:
     return [f"{n} #{q + 1}" if names.count(n) > 1 else n for q, n in enumerate(names)]
 
 
-def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool) -> RunResult:
+def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool,
+             replicas: int | None, solve_methods: Sequence[str]) -> RunResult:
+    from gfc_verify.ensemble import resolve_replicas, run_ensemble
     from gfc_verify.metrics import leader_metrics, swarm_metrics
-    from gfc_verify.pipeline import RunProgress, run_scenario
+    from gfc_verify.pipeline import RunProgress
 
     K = steps if steps is not None else scenario.simulation.steps
     # One bar per run, over simulating and checking (the figures are drawn once, overlaid).
     bar = RunProgress(K, plots=False, quiet=not progress, desc=label)
     try:
-        run = run_scenario(scenario, steps=K, progress=bar.step, stage=bar.stage)
+        ensemble = run_ensemble(scenario, replicas=resolve_replicas(replicas, scenario),
+                                solve_methods=solve_methods, steps=K, progress=bar.step,
+                                stage=bar.stage)
     finally:
         bar.close()
+    run = ensemble.run
     trace, claims, report = run.trace, run.claims, run.report
     # The metric objects (not only their dicts) feed the overlay figures.
     leader = leader_metrics(trace, scenario)
     swarm = swarm_metrics(trace, scenario)
-    return RunResult(label, scenario, trace, claims, leader, swarm, report)
+    return RunResult(label, scenario, trace, claims, leader, swarm, report, ensemble)
 
 
 def compare(
@@ -228,6 +240,8 @@ def compare(
     *,
     overrides: Iterable[str] = (),
     progress: bool = False,
+    replicas: int | None = 1,
+    solve_methods: Sequence[str] = (),
 ) -> CompareResult:
     """Run and judge every scenario: simulate, check_all, metrics.
 
@@ -244,6 +258,13 @@ def compare(
         only).
     progress : bool
         Show a tqdm progress bar per run on stderr.
+    replicas : int or None
+        Ensemble replicas per scenario (:mod:`gfc_verify.ensemble`); default
+        1, a single run each; None: each scenario's ``simulation.replicas``,
+        else :data:`gfc_verify.ensemble.DEFAULT_REPLICAS` (the command line's
+        default).
+    solve_methods : sequence of str
+        Further unperturbed replicas, one per other solve path.
 
     Returns
     -------
@@ -255,7 +276,8 @@ def compare(
         If a scenario cannot be resolved, an override is invalid, or
         ``steps`` is not a positive integer.
     """
-    return _execute(_prepare(scenarios, steps, overrides), steps, progress)
+    return _execute(_prepare(scenarios, steps, overrides), steps, progress, replicas,
+                    solve_methods)
 
 
 def _prepare(scenarios: Sequence[str | os.PathLike | Scenario], steps: int | None,
@@ -271,8 +293,9 @@ def _prepare(scenarios: Sequence[str | os.PathLike | Scenario], steps: int | Non
     return [_resolve(s, o, steps) for s, o in zip(scenarios, per_run, strict=True)]
 
 
-def _execute(resolved: list[Scenario], steps: int | None, progress: bool) -> CompareResult:
-    runs = tuple(_run_one(sc, label, steps, progress)
+def _execute(resolved: list[Scenario], steps: int | None, progress: bool,
+             replicas: int | None, solve_methods: Sequence[str]) -> CompareResult:
+    runs = tuple(_run_one(sc, label, steps, progress, replicas, solve_methods)
                  for sc, label in zip(resolved, _labels(resolved), strict=True))
     return CompareResult(runs, steps)
 
@@ -286,12 +309,29 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
-def _verdict_cell(c: ClaimResult | None) -> str:
+def _verdict_cell(c: ClaimResult | None, ens=None) -> str:
+    """Verdict and worst margin; FRAGILE and the split when the replicas disagree."""
     if c is None:
         return "-"
-    if c.verdict == "not_checked":
-        return "not_checked"
-    return f"{c.verdict} {_fmt(c.worst_margin, digits=3)}"
+    cell = ("not_checked" if c.verdict == "not_checked"
+            else f"{c.verdict} {_fmt(c.worst_margin, digits=3)}")
+    if ens is not None and ens.robustness == "fragile":
+        cell += f" FRAGILE ({ens.split})"
+    return cell
+
+
+def _ensemble_claim(r: RunResult, scope: str, claim: str):
+    try:
+        return r.ensemble.claim(scope, claim)
+    except KeyError:
+        return None
+
+
+def _range_cell(r: RunResult, key: str, unit: str = "") -> str:
+    rng = r.ensemble.metrics.get(key)
+    if r.ensemble.n == 1 or rng is None or rng.min is None:
+        return ""
+    return f" [{rng.text()}{(' ' + unit) if unit and rng.min is not None else ''}]"
 
 
 def _where(m) -> str:
@@ -300,6 +340,13 @@ def _where(m) -> str:
     if hasattr(m, "agent"):
         return f"{_fmt(m.value, 'm')} (UAV {m.agent}, {m.name}, k={m.k})"
     return f"{_fmt(m.value, 'm')} (UAV {m.i}-{m.j}, k={m.k})"
+
+
+def _replicas_cell(r: RunResult) -> str:
+    ens = r.ensemble
+    if ens.n == 1:
+        return "1 (not tested for robustness)"
+    return f"{ens.n}: {len(ens.claims) - len(ens.fragile)} robust, {len(ens.fragile)} fragile"
 
 
 def _seconds(t: float | None) -> str:
@@ -348,17 +395,22 @@ def format_compare(result: CompareResult) -> str:
             keys[(c.scope, c.claim)] = None
     index = [{(c.scope, c.claim): c for c in r.claims} for r in runs]
     for scope, claim in keys:
-        rows.append((f"{scope}: {claim}", *(_verdict_cell(ix.get((scope, claim)))
-                                             for ix in index)))
+        rows.append((f"{scope}: {claim}", *(_verdict_cell(ix.get((scope, claim)),
+                                                          _ensemble_claim(r, scope, claim))
+                                             for ix, r in zip(index, runs, strict=True))))
 
     section()
-    rows.append(("d_ij_min (45)", *(_where(r.leader.d_ij_min) for r in runs)))
-    rows.append(("d_obs_min (46)", *(_where(r.leader.d_obs_min) for r in runs)))
+    rows.append(("replicas", *(_replicas_cell(r) for r in runs)))
+    rows.append(("d_ij_min (45)", *(_where(r.leader.d_ij_min) + _range_cell(r, "d_ij_min", "m")
+                                    for r in runs)))
+    rows.append(("d_obs_min (46)", *(_where(r.leader.d_obs_min)
+                                     + _range_cell(r, "d_obs_min", "m") for r in runs)))
     rows.append(("t_formation (47)", *(_seconds(r.leader.t_formation) for r in runs)))
     rows.append(("t_tracking (48)", *(_seconds(r.leader.t_tracking) for r in runs)))
     rows.append(("median solve", *(_fmt(r.report["solver"]["median_solve_ms"], "ms")
                                    for r in runs)))
-    rows.append(("failed solves", *(str(int(r.report["solver"]["fallbacks"])) for r in runs)))
+    rows.append(("failed solves", *(str(int(r.report["solver"]["fallbacks"]))
+                                    + _range_cell(r, "fallbacks") for r in runs)))
 
     if any(r.has_followers for r in runs):
         section()
@@ -390,7 +442,13 @@ def format_compare(result: CompareResult) -> str:
         if j in sections or j == 1:
             lines.append(rule)
         lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
-    lines += ["", "verdict cells: the verdict and the worst margin over the run."]
+    lines += ["", "verdict cells: the verdict and the worst margin over the run (replica 0's, "
+              "the run as written); FRAGILE: the replicas disagree, with their split; "
+              "[min / median / max] over the replicas."]
+    if any(r.ensemble.n == 1 for r in runs):
+        from gfc_verify.ensemble import UNTESTED_NOTE
+
+        lines.append(f"runs with 1 replica: {UNTESTED_NOTE}.")
     if any(r.has_followers for r in runs):
         lines += ["e_t', e_f' bands: 1 m per term; 'converges': the last 10% of the samples "
                   "inside the band and", "not rising (gfc_verify.metrics.convergence)."]
@@ -476,6 +534,9 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
                    "only in the N-th (1-based), e.g. --set 2:controller.strategy=group")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars, no table")
+    from gfc_verify.cli import replica_options
+
+    replica_options(p)
     p.set_defaults(func=run_compare)
     return p
 
@@ -488,12 +549,18 @@ def _default_out(scenarios: Sequence[Scenario]) -> Path:
 def run_compare(args: argparse.Namespace) -> int:
     """Execute ``gfc-verify compare``.
 
+    ``--replicas`` (default each scenario's ``simulation.replicas``, else
+    :data:`gfc_verify.ensemble.DEFAULT_REPLICAS`) runs each scenario as an
+    ensemble (:mod:`gfc_verify.ensemble`).
+
     Returns
     -------
     int
         0 when every run completed, 2 on bad input (message on stderr, no
         traceback).
     """
+    from gfc_verify.cli import _UsageError
+
     try:
         if len(args.scenarios) < 2:
             raise ScenarioError(args.scenarios[0] if args.scenarios else "compare", None,
@@ -501,13 +568,14 @@ def run_compare(args: argparse.Namespace) -> int:
         resolved = _prepare(args.scenarios, args.steps, args.overrides)
         out = args.out if args.out is not None else _default_out(resolved)
         _make_dir(out)  # fail before minutes of simulation, not after
-        result = _execute(resolved, args.steps, progress=not args.quiet)
+        replicas, methods = _replica_settings(args, resolved)
+        result = _execute(resolved, args.steps, not args.quiet, replicas, methods)
         try:
             write_compare(result, out, plots=not getattr(args, "no_plots", False))
         except OSError as err:
             raise _OutputError(f"output directory '{out}': cannot write ({err.strerror}).") \
                 from None
-    except (ScenarioError, _OutputError) as err:
+    except (ScenarioError, _OutputError, _UsageError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     if not args.quiet:
@@ -518,6 +586,20 @@ def run_compare(args: argparse.Namespace) -> int:
 
 class _OutputError(Exception):
     """An output path that cannot be written (bad input, exit 2)."""
+
+
+def _replica_settings(args, resolved: Sequence[Scenario]) -> tuple[int | None, tuple[str, ...]]:
+    """``--replicas`` (None: each scenario's own, else the default) and the solve paths.
+
+    Validated as ``gfc-verify run`` validates them, for every scenario
+    (raises the CLI's usage error, exit 2).
+    """
+    from gfc_verify.cli import replica_settings
+
+    methods: tuple[str, ...] = ()
+    for sc in resolved:
+        _, methods = replica_settings(args, sc)
+    return args.replicas, methods
 
 
 def _make_dir(out: Path) -> None:

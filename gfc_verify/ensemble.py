@@ -179,7 +179,8 @@ class ClaimEnsemble:
 
     @property
     def split(self) -> str:
-        """The verdicts by count, most frequent first (ties: first seen): ``violated 4 / holds 1``."""
+        """The verdicts by count, most frequent first (ties: first seen): ``violated 4 / holds 1``.
+        """
         order = {v: i for i, v in reversed(list(enumerate(self.verdicts)))}
         counts = sorted(Counter(self.verdicts).items(), key=lambda kv: (-kv[1], order[kv[0]]))
         return " / ".join(f"{v} {n}" for v, n in counts)

@@ -12,7 +12,10 @@ Sections, in reading order (each an ``id`` the navigation links to):
 ``summary``    claim counts by verdict and the single most important finding
 ``verdicts``   the verdict table; every claim links to its proof step (an
                excerpt of ``proofs/`` embedded under ``proofs``) and to the row
-               where it was decided (``locations``)
+               where it was decided (``locations``); a fragile verdict (the
+               replicas of an ensemble disagree) is marked FRAGILE in its cell
+``robustness`` the ensemble: fragile verdicts with their split and margin
+               range, the metrics' ranges; or that one run tested nothing
 ``metrics``    eq. (45)-(48) against the paper's values (Table 2, Figs. 3, 7-8)
 ``solver``     status counts and solve times; ``diagnoses`` of failed steps
 ``figures``    every figure
@@ -125,6 +128,8 @@ border-radius:6px;font-weight:600}
 .summary{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px}
 .summary h2{margin-top:.2em}
 .counts span{display:inline-block;margin-right:14px}
+.fragile{color:var(--bad);font-weight:600;font-size:.85em}.r-fragile td{background:#fff8c5}
+.fragile-note{border-left:4px solid var(--warn);padding-left:8px}
 .v-holds{color:var(--ok)}.v-within_precision{color:var(--warn)}.v-violated{color:var(--bad);
 font-weight:600}.v-not_checked{color:var(--mute)}
 .scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;max-width:100%}
@@ -304,10 +309,15 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
             *[_cell(c.get(k)) if k in c else "-" for k in extra_cols],
             proof,
         ]
+        robustness = c.get("robustness", "untested")
+        if robustness == "fragile":  # the verdict cell says it too, not only a column
+            cells[2] += (' <span class="fragile" title="replicas disagree">FRAGILE '
+                         f'({_e(c.get("replica_verdicts", ""))})</span>')
         tds = "".join(x if x.startswith("<td") else f"<td>{x}</td>" for x in cells)
         rows.append(
-            f'<tr id="{_slug("claim", i)}" class="claim-row" data-scope="{_e(scope)}" '
-            f'data-claim="{_e(claim)}" data-verdict="{_e(verdict)}">{tds}</tr>'
+            f'<tr id="{_slug("claim", i)}" class="claim-row r-{_e(robustness)}" '
+            f'data-scope="{_e(scope)}" data-claim="{_e(claim)}" data-verdict="{_e(verdict)}" '
+            f'data-robustness="{_e(robustness)}">{tds}</tr>'
         )
     ths = "".join(f"<th>{_e(h)}</th>" for h in head)
     return (
@@ -507,6 +517,46 @@ def _environment_section(report: Mapping) -> str:
             f'<div class="scroll"><table>{tols}</table></div></details></section>')
 
 
+def _robustness_section(report: Mapping) -> str:
+    """The ensemble: which verdicts survive perturbed replicas, and the metrics' ranges."""
+    ens = report.get("ensemble") or {}
+    if not ens.get("tested"):
+        note = ens.get("note") or ("this report records no replicas: its verdicts were not "
+                                   "tested for robustness")
+        return ('<section id="robustness"><h2>Robustness</h2>'
+                f'<p class="fragile-note">{_e(note[0].upper() + note[1:])}. A single run '
+                "cannot show whether a perturbation far below every tolerance changes a "
+                "verdict.</p></section>")
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    rows = "".join(
+        f"<tr><td>{_e(c.get('scope'))}</td><td><code>{_e(c.get('claim'))}</code></td>"
+        f"<td>{_e(c.get('split'))}</td>"
+        + "".join(f"<td class='num'>{_num((c.get('worst_margin') or {}).get(k))}</td>"
+                  for k in ("min", "median", "max"))
+        + "</tr>" for c in fragile)
+    table = ('<div class="scroll"><table id="fragile-table"><thead><tr><th>scope</th>'
+             "<th>claim</th><th>verdicts over the replicas</th><th>margin min</th>"
+             "<th>median</th><th>max</th></tr></thead>"
+             f"<tbody>{rows}</tbody></table></div>" if fragile else "")
+    metrics = "".join(
+        f"<tr><td>{_e(k)}</td>"
+        + "".join(f"<td class='num'>{_num(r.get(s))}</td>" for s in ("min", "median", "max"))
+        + f"<td>{_e(', '.join('-' if v is None else f'{v:.4g}' for v in r.get('values', [])))}"
+        "</td></tr>" for k, r in (ens.get("metrics") or {}).items())
+    runs = "".join(f"<li>replica {_e(r.get('index'))}: {_e(r.get('label'))}</li>"
+                   for r in ens.get("runs", []))
+    verdict = (f'<p class="fragile-note"><b>{len(fragile)} fragile verdicts</b>: the replicas '
+               "disagree, so the verdict shown (replica 0's) was decided by the numerics, not "
+               "by the scenario.</p>" if fragile else
+               f"<p>Every verdict is robust over {_e(ens.get('replicas'))} replicas.</p>")
+    return ('<section id="robustness"><h2>Robustness</h2>'
+            f"<p>{_e(ens.get('note', ''))}.</p>{verdict}{table}"
+            '<div class="scroll"><table id="ensemble-metrics"><thead><tr><th>metric</th>'
+            "<th>min</th><th>median</th><th>max</th><th>per replica</th></tr></thead>"
+            f"<tbody>{metrics}</tbody></table></div>"
+            f"<details><summary>Replicas</summary><ul>{runs}</ul></details></section>")
+
+
 def _banner(report: Mapping) -> str:
     sc = report.get("scenario", {})
     if not sc.get("modified"):
@@ -517,7 +567,8 @@ def _banner(report: Mapping) -> str:
             "and not the paper's.</div>")
 
 
-_NAV = (("summary", "Summary"), ("verdicts", "Verdicts"), ("metrics", "Metrics"),
+_NAV = (("summary", "Summary"), ("verdicts", "Verdicts"), ("robustness", "Robustness"),
+        ("metrics", "Metrics"),
         ("solver", "Solver"), ("diagnoses", "Diagnoses"), ("figures", "Figures"),
         ("scenario", "Reproduce"), ("proofs", "Proof steps"), ("environment", "Environment"))
 
@@ -568,7 +619,7 @@ def _report_body(report: Mapping, figures: Sequence[Path]) -> str:
     table = _verdict_table(report, proofs)
     desc = f"<p>{_e(sc.get('description', ''))}</p>" if sc.get("description") else ""
     return (desc + _banner(report) + _summary_block(report) + _graph_section(report) + table
-            + _locations(report)
+            + _robustness_section(report) + _locations(report)
             + _metrics_section(report) + _solver_section(report) + _figures_section(figures)
             + _scenario_section(report) + _proofs_section(proofs)
             + _environment_section(report))
@@ -621,9 +672,12 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
         for r in runs:
             c = next((c for c in r.get("claims", [])
                       if c.get("scope") == scope and c.get("claim") == claim), None)
+            fragile = (' <span class="fragile">FRAGILE '
+                       f'({_e(c.get("replica_verdicts", ""))})</span>'
+                       if c is not None and c.get("robustness") == "fragile" else "")
             cells.append("<td>-</td>" if c is None else
                          f'<td><span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}'
-                         f"</span> {_num(c.get('worst_margin'), 3)}</td>")
+                         f"</span> {_num(c.get('worst_margin'), 3)}{fragile}</td>")
         rows.append(f'<tr class="claim-row" data-scope="{_e(scope)}" data-claim="{_e(claim)}">'
                     f"<td>{_e(scope)}: <code>{_e(claim)}</code></td>{''.join(cells)}</tr>")
     modified = [lab for lab, r in zip(labels, runs, strict=False)

@@ -49,8 +49,9 @@ from tqdm import tqdm
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import simulate
+from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
-from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
+from gfc_verify.pipeline import reproduce_command, write_run
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -82,6 +83,7 @@ __all__ = [
     "evaluate",
     "hunt",
     "write_hunt",
+    "hunted_robustness",
     "int_at_least",
     "add_hunt_parser",
     "run_hunt",
@@ -392,15 +394,41 @@ def _header(result: HuntResult, probe: Probe, what: str, command: str) -> str:
     )
 
 
-def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt_info: dict
-                 ) -> tuple[ClaimResult, list[Path]]:
-    """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures."""
+def hunted_robustness(ensemble: EnsembleResult, claim: str) -> dict:
+    """Whether the hunted claim is violated in every replica (its worst scope in each).
+
+    ``robust``: violated in all of them, the counterexample is the
+    scenario's; ``fragile``: not in all, the numerics decided it;
+    ``untested``: one replica.
+    """
+    verdicts = [worst_of(r.claims, claim).verdict for r in ensemble.replicas]
+    n_violated = verdicts.count("violated")
+    robustness = ("untested" if len(verdicts) == 1 else
+                  "robust" if n_violated == len(verdicts) else "fragile")
+    split = " / ".join(f"{v} {verdicts.count(v)}" for v in dict.fromkeys(
+        sorted(verdicts, key=lambda v: -verdicts.count(v))))
+    return {"robustness": robustness, "replicas": len(verdicts), "violated": n_violated,
+            "split": split, "verdicts": verdicts, "perturbation_m": ensemble.perturbation}
+
+
+def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt_info: dict,
+                 replicas: int | None, solve_methods: Sequence[str]
+                 ) -> tuple[ClaimResult, list[Path], dict]:
+    """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures.
+
+    The run is an ensemble (:func:`gfc_verify.ensemble.run_ensemble`); the
+    third value is :func:`hunted_robustness`.
+    """
     scenario = loads_scenario(text, source_name=str(path))
-    run = run_scenario(scenario, out=out, plots=plots)
+    ensemble = run_ensemble(scenario, replicas=resolve_replicas(replicas, scenario),
+                            solve_methods=solve_methods, out=out, plots=plots)
+    run = ensemble.run
+    robust = hunted_robustness(ensemble, claim)
+    hunt_info["robustness"] = robust
     written = [Path(run.report["files"]["trace"]), *run.figures]
     written[:0] = write_run(run, out, command=reproduce_command(path),
                             extra={"hunt": hunt_info})
-    return worst_of(run.claims, claim), written
+    return worst_of(run.claims, claim), written, robust
 
 
 @dataclass(frozen=True)
@@ -412,7 +440,8 @@ class HuntOutput:
 
 
 def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-verify hunt",
-               plots: bool = True) -> HuntOutput:
+               plots: bool = True, replicas: int | None = None,
+               solve_methods: Sequence[str] = ()) -> HuntOutput:
     """Write a hunt's files into ``out_dir``.
 
     Written files:
@@ -424,7 +453,10 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
     * ``counterexample.toml`` (if found): the shrunk scenario, with a
       header comment saying how it was found and how to replay it, and
       ``report.json``, ``trace.npz`` and the figures of running that file
-      exactly as ``gfc-verify run`` does;
+      exactly as ``gfc-verify run`` does, as an ensemble of ``replicas``:
+      the counterexample is pinned as robust only when the claim is violated
+      in every replica, and otherwise pinned marked FRAGILE (a header line
+      of the file, ``robustness`` in ``hunt.json``);
     * ``closest.toml`` (if nothing was found): the scenario with the smallest
       margin seen.
 
@@ -437,6 +469,11 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         The command line recorded in the files.
     plots : bool, optional
         Write the figures of the counterexample.
+    replicas : int, optional
+        Replicas of the counterexample's replay (default
+        :data:`gfc_verify.ensemble.DEFAULT_REPLICAS`).
+    solve_methods : sequence of str, optional
+        Further replicas, one per other solve path.
 
     Returns
     -------
@@ -473,8 +510,17 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         summary[key] = {"file": str(path), "size": probe.size,
                         "law": scenario_law(probe.scenario), **_claim_summary(probe.result)}
         if result.found:
-            replayed, files = _run_outputs(text, path, out, result.claim, plots, summary)
+            replayed, files, robust = _run_outputs(text, path, out, result.claim, plots,
+                                                   summary, replicas, solve_methods)
             summary[key]["replay"] = _claim_summary(replayed)
+            summary[key]["robustness"] = robust
+            if robust["robustness"] != "robust":  # the pin says what it was not tested for
+                mark = (f"# FRAGILE: violated in {robust['violated']} of {robust['replicas']} "
+                        f"replicas ({robust['split']}; initial positions moved "
+                        f"{robust['perturbation_m']:g} m): the numerics, not the scenario, "
+                        "decided it\n" if robust["robustness"] == "fragile" else
+                        "# not tested for robustness (one replica)\n")
+                atomic_write_text(path, mark + text)
             # the hunt's search skips refinement; the replay (gfc-verify run) certifies
             summary[key]["certified"] = replayed.certified
             summary[key]["certified_by"] = replayed.certified_by
@@ -552,6 +598,9 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    "gfc-verify-out/hunt-<claim>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    from gfc_verify.cli import replica_options
+
+    replica_options(p)  # for the counterexample's replay only: the search runs once each
     return p
 
 
@@ -625,6 +674,15 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
         replay = output.summary["counterexample"]["replay"]
         print(f"  replayed from the file: {replay['verdict']}, worst margin "
               f"{replay['worst_margin']:.6g}")
+        robust = output.summary["counterexample"]["robustness"]
+        if robust["robustness"] == "robust":
+            print(f"  robust: violated in all {robust['replicas']} replicas (initial positions "
+                  f"moved {robust['perturbation_m']:g} m)")
+        elif robust["robustness"] == "fragile":
+            print(f"  FRAGILE: violated in {robust['violated']} of {robust['replicas']} "
+                  f"replicas ({robust['split']}); pinned marked fragile")
+        else:
+            print("  not tested for robustness (--replicas 1)")
         if replay.get("certified") is not None:
             word = "certified" if replay["certified"] else "NOT certified"
             print(f"  {word}: {replay['certified_by']}")
@@ -666,9 +724,12 @@ def run_hunt(args: argparse.Namespace) -> int:
     if laws:
         space = dataclasses.replace(space, laws=laws)
     out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
+    from gfc_verify.cli import _UsageError, replica_settings
+
     try:
         writable_dir(out)  # before the search, not after it
-    except OutputError as err:
+        replicas, methods = replica_settings(args)
+    except (OutputError, _UsageError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     if args.claim not in get_variant(args.variant).claim_names(HUNTABLE_CLAIMS):
@@ -680,12 +741,14 @@ def run_hunt(args: argparse.Namespace) -> int:
                   variant=args.variant)
     command = _command_line(args, out)
     try:
-        output = write_hunt(result, out, command=command, plots=not args.no_plots)
+        output = write_hunt(result, out, command=command, plots=not args.no_plots,
+                            replicas=replicas, solve_methods=methods)
     except OSError as err:
         # the directory passed the probe but failed since (disk full, remounted...):
         # the hunt's result is too dear to lose, so it goes to a fresh directory
         fallback = Path(tempfile.mkdtemp(prefix=f"gfc-verify-hunt-{args.claim}-"))
-        output = write_hunt(result, fallback, command=command, plots=not args.no_plots)
+        output = write_hunt(result, fallback, command=command, plots=not args.no_plots,
+                            replicas=replicas, solve_methods=methods)
         print(f"gfc-verify: error: output directory '{out}': cannot write "
               f"({err.strerror or err}); the hunt's files are in {fallback}/ instead.",
               file=sys.stderr)
