@@ -151,13 +151,14 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     return parser
 
 
-def replica_options(p: argparse.ArgumentParser) -> None:
+def replica_options(p: argparse.ArgumentParser,
+                    default: str = "simulation.replicas, else 5") -> None:
     """``--replicas`` and ``--replica-solve-methods`` (run, demo, compare, hunt, sweep)."""
     p.add_argument("--replicas", type=int, metavar="N",
                    help="ensemble verdicts: N runs, replica 0 as written, the others with "
                    "every initial position moved by simulation.perturbation (default 1e-9 m); "
-                   "a claim is robust only when all agree (default: simulation.replicas, "
-                   "else 5; 1 = a single run)")
+                   f"a claim is robust only when all agree (default: {default}; "
+                   "1 = a single run)")
     p.add_argument("--replica-solve-methods", metavar="LIST",
                    help="also one unperturbed replica per other solve path, e.g. "
                    "condensed,condensed-qoco, or all")

@@ -59,6 +59,7 @@ __all__ = [
     "EnsembleResult",
     "perturb_initial_positions",
     "replica_specs",
+    "replica_scenario",
     "aggregate_claims",
     "aggregate_metrics",
     "replica_summary",
@@ -276,7 +277,7 @@ def replica_specs(scenario: Scenario, replicas: int,
     return tuple(specs)
 
 
-def _scenario_of(scenario: Scenario, spec: ReplicaSpec) -> Scenario:
+def replica_scenario(scenario: Scenario, spec: ReplicaSpec) -> Scenario:
     """The scenario replica ``spec`` runs (delta 0: the solve path differs, or nothing)."""
     sc = scenario
     if spec.solve_method != scenario.controller.solve_method:
@@ -341,7 +342,7 @@ def aggregate_metrics(per_replica: Sequence[dict[str, float | None]]) -> dict[st
 def _run_replica(scenario: Scenario, spec: ReplicaSpec, steps: int | None, refine: bool,
                  tight: bool) -> Replica:
     """One replica without figures or files (also the worker processes' entry point)."""
-    run = run_scenario(_scenario_of(scenario, spec), steps=steps, plots=False,
+    run = run_scenario(replica_scenario(scenario, spec), steps=steps, plots=False,
                        refine=refine, tight=tight)
     return Replica(spec=spec, claims=run.claims, metrics=replica_summary(run.report))
 

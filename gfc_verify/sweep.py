@@ -32,10 +32,18 @@ Either way each worker runs BLAS on one thread: the local workers inherit
 sets the same variables to 1 before a worker starts (its default
 ``distributed.nanny.pre-spawn-environ``).
 
+Replicas.  With ``--replicas N`` (default 1: a sweep samples a space, and
+N replicas multiply its cost by N) each scenario is also run N-1 times with
+its initial positions perturbed (:mod:`gfc_verify.ensemble`), in the same
+worker; ``{claim}_robustness`` says whether the worst scope's verdict was
+the same in every replica (robust), not (fragile), or was not tested (one
+replica), and ``replica_verdicts_json`` holds the verdicts.  Databases made
+before these columns gain them when a sweep resumes (old rows: untested).
+
 Reporting.  :func:`sweep_report` gives each claim's failure rate (rows whose
 verdict is ``violated`` among rows where the claim was checked) with a
-Wilson score interval, and :func:`write_histograms` plots the distribution
-of worst margins per claim.
+Wilson score interval and the number of fragile verdicts, and
+:func:`write_histograms` plots the distribution of worst margins per claim.
 """
 
 from __future__ import annotations
@@ -109,7 +117,7 @@ DB_FORMAT_VERSION = 2
 #: and small enough that the bookkeeping of finished indices stays in memory.
 MAX_SCENARIOS = 1_000_000
 
-_PER_CLAIM = ("verdict", "margin", "tolerance", "scope")
+_PER_CLAIM = ("verdict", "margin", "tolerance", "scope", "robustness")
 _VERDICT_COLOURS = {"holds": "#4c72b0", "within_precision": "#dd8452", "violated": "#c44e52"}
 
 
@@ -162,12 +170,15 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
+def run_scenario(space: ScenarioSpace, seed: int, index: int, replicas: int = 1,
+                 solve_methods: Sequence[str] = ()) -> dict:
     """Draw, simulate and check scenario ``index`` of ``seed``: one database row.
 
     Runs in the worker.  A simulation that raises is a finding about the
     toolkit, not a reason to stop the sweep: the row then holds the error
-    text and no claim results.
+    text and no claim results.  With ``replicas`` > 1 (or ``solve_methods``)
+    the replicas of :func:`gfc_verify.ensemble.replica_specs` run after it,
+    one after another; the margins and verdicts stored are replica 0's.
 
     Returns
     -------
@@ -191,6 +202,7 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
             row["simulate_s"] = time.perf_counter() - start
             t_check = time.perf_counter()
             results = check_all(trace, scenario)
+            per_replica = [results, *_replicas(scenario, replicas, solve_methods)]
         row["check_s"] = time.perf_counter() - t_check
     except Exception:  # recorded in the row, see the docstring
         row["error"] = traceback.format_exc(limit=4)
@@ -202,6 +214,7 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
     )
     row["fallbacks"] = int(trace.fallback.sum())
     checked = {r.claim for r in results}
+    replica_verdicts: dict[str, list[str]] = {}
     for claim in HUNTABLE_CLAIMS:
         if claim not in checked:
             continue  # no scope has this claim: its columns stay NULL
@@ -210,9 +223,26 @@ def run_scenario(space: ScenarioSpace, seed: int, index: int) -> dict:
         row[f"{claim}_margin"] = _finite(r.worst_margin)
         row[f"{claim}_tolerance"] = r.tolerance
         row[f"{claim}_scope"] = r.scope
+        verdicts = [worst_of(res, claim).verdict for res in per_replica]
+        row[f"{claim}_robustness"] = ("untested" if len(verdicts) == 1 else
+                                      "robust" if len(set(verdicts)) == 1 else "fragile")
+        replica_verdicts[claim] = verdicts
+    row["replicas"] = len(per_replica)
+    row["replica_verdicts_json"] = json.dumps(replica_verdicts)
     row["claims_json"] = json.dumps([_json_ready(r.to_dict()) for r in results])
     row["wall_s"] = time.perf_counter() - start
     return row
+
+
+def _replicas(scenario, replicas: int, solve_methods: Sequence[str]) -> list:
+    """The claim results of replicas 1.. of ``scenario`` (empty for a single run)."""
+    from gfc_verify.ensemble import replica_scenario, replica_specs
+
+    out = []
+    for spec in replica_specs(scenario, replicas, solve_methods)[1:]:
+        sc = replica_scenario(scenario, spec)
+        out.append(check_all(simulate(sc), sc))
+    return out
 
 
 def _json_ready(obj):
@@ -237,14 +267,31 @@ def _columns() -> list[tuple[str, str]]:
         ("moving_obstacles", "INTEGER"), ("steps", "INTEGER"), ("horizon", "INTEGER"),
         ("law", "TEXT"), ("followers", "INTEGER"),
     ]
-    kinds = {"verdict": "TEXT", "margin": "REAL", "tolerance": "REAL", "scope": "TEXT"}
+    kinds = {"verdict": "TEXT", "margin": "REAL", "tolerance": "REAL", "scope": "TEXT",
+             "robustness": "TEXT"}
     cols += [(f"{c}_{p}", kinds[p]) for c in HUNTABLE_CLAIMS for p in _PER_CLAIM]
     cols += [
         ("claims_json", "TEXT"), ("status_counts", "TEXT"), ("fallbacks", "INTEGER"),
         ("simulate_s", "REAL"), ("check_s", "REAL"), ("wall_s", "REAL"),
         ("worker", "TEXT"), ("error", "TEXT"), ("finished_at", "TEXT NOT NULL"),
+        ("replicas", "INTEGER"), ("replica_verdicts_json", "TEXT"),
     ]
     return cols
+
+
+def _ensemble_columns() -> list[tuple[str, str]]:
+    """The columns added with replicas: a database made before them lacks them."""
+    return [(n, k) for n, k in _columns()
+            if n.endswith("_robustness") or n in ("replicas", "replica_verdicts_json")]
+
+
+def _add_ensemble_columns(conn: sqlite3.Connection) -> None:
+    """Give a database made before replicas their columns (its rows read as untested)."""
+    have = {r[1] for r in conn.execute("PRAGMA table_info(scenarios)")}
+    with conn:
+        for name, kind in _ensemble_columns():
+            if name not in have:
+                conn.execute(f'ALTER TABLE scenarios ADD COLUMN "{name}" {kind}')
 
 
 def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Connection:
@@ -306,6 +353,12 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
     if problem is not None:
         conn.close()
         raise SweepError(f"sweep database '{path}': {problem}.")
+    if space is not None:  # about to write rows
+        try:
+            _add_ensemble_columns(conn)
+        except sqlite3.Error as err:
+            conn.close()
+            raise _database_error(path, err) from None
     return conn
 
 
@@ -369,16 +422,17 @@ def _kill_workers(pool: ProcessPoolExecutor) -> None:
             process.kill()
 
 
-def _local(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
+def _local(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int,
+           replicas: tuple
            ) -> Iterator[dict | None]:
     # Workers start on demand while the pool runs, so BLAS stays pinned to one
     # thread in the environment they inherit until the pool is shut down.
     with single_threaded_blas():
-        yield from _pool(space, seed, pending, workers)
+        yield from _pool(space, seed, pending, workers, replicas)
 
 
-def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
-          ) -> Iterator[dict | None]:
+def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int,
+          replicas: tuple) -> Iterator[dict | None]:
     # spawn, not fork: the parent may hold threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                initializer=_worker_init, initargs=(os.getpid(),))
@@ -393,7 +447,7 @@ def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
                 if index is None:
                     break
                 try:
-                    running.add(pool.submit(run_scenario, space, seed, index))
+                    running.add(pool.submit(run_scenario, space, seed, index, *replicas))
                 except BrokenProcessPool:
                     yield None  # a worker died: the pool takes nothing more, a re-run retries
             if not running:
@@ -413,8 +467,8 @@ def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str
-          ) -> Iterator[dict | None]:
+def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str,
+          replicas: tuple) -> Iterator[dict | None]:
     try:
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
@@ -428,7 +482,7 @@ def _dask(space: ScenarioSpace, seed: int, pending: Sequence[int], address: str
         raise SweepError(f"option '--scheduler {address}': cannot connect to a Dask scheduler "
                          f"there ({err}).") from None
     try:
-        futures = [client.submit(run_scenario, space, seed, i, pure=False,
+        futures = [client.submit(run_scenario, space, seed, i, *replicas, pure=False,
                                  key=f"gfc-sweep-{seed}-{i}-{os.getpid()}-{time.time_ns()}")
                    for i in pending]
         for future in dask_completed(futures):
@@ -447,6 +501,8 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    replicas: int = 1,
+    solve_methods: Sequence[str] = (),
 ) -> SweepRun:
     """Run scenarios ``0 .. n-1`` of ``seed`` that ``db`` does not hold yet.
 
@@ -467,6 +523,10 @@ def sweep(
         the local pool.
     progress : bool, optional
         Show a progress bar on stderr.
+    replicas : int, optional
+        Runs per scenario (:mod:`gfc_verify.ensemble`; default 1).
+    solve_methods : sequence of str, optional
+        Further unperturbed replicas per scenario, one per other solve path.
 
     Returns
     -------
@@ -505,8 +565,9 @@ def sweep(
                disable=not progress, leave=False, dynamic_ncols=True)
     try:
         if n_pending:
-            rows = (_dask(space, seed, pending, scheduler) if scheduler is not None
-                    else _local(space, seed, pending, workers))
+            plan = (replicas, tuple(solve_methods))
+            rows = (_dask(space, seed, pending, scheduler, plan) if scheduler is not None
+                    else _local(space, seed, pending, workers, plan))
             for row in rows:
                 if row is None:
                     lost += 1
@@ -559,7 +620,9 @@ class ClaimRate:
 
     ``checked`` counts rows where the claim had something to check (verdict
     other than ``not_checked``); ``rate = violated / checked`` with its
-    Wilson interval ``(low, high)``.
+    Wilson interval ``(low, high)``.  ``tested`` counts rows run with more
+    than one replica, ``fragile`` those among them whose verdict changed
+    across the replicas.
     """
 
     claim: str
@@ -568,6 +631,8 @@ class ClaimRate:
     rate: float
     low: float
     high: float
+    tested: int = 0
+    fragile: int = 0
 
 
 @dataclass(frozen=True)
@@ -597,8 +662,16 @@ def _sweep_report(conn: sqlite3.Connection, db: str | Path, confidence: float) -
     rows = conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
     errors = conn.execute("SELECT COUNT(*) FROM scenarios WHERE error IS NOT NULL").fetchone()[0]
     seeds = dict(conn.execute("SELECT seed, COUNT(*) FROM scenarios GROUP BY seed"))
+    columns = {r[1] for r in conn.execute("PRAGMA table_info(scenarios)")}
     rates = []
     for claim in HUNTABLE_CLAIMS:
+        robustness = {"robust": 0, "fragile": 0}
+        if f"{claim}_robustness" in columns:  # absent from a database made before replicas
+            for value, count in conn.execute(
+                    f'SELECT "{claim}_robustness", COUNT(*) FROM scenarios '
+                    f'WHERE "{claim}_robustness" IN (\'robust\', \'fragile\') '
+                    f'GROUP BY "{claim}_robustness"'):
+                robustness[value] = count
         counts = dict.fromkeys(VERDICTS, 0)
         for verdict, count in conn.execute(
                 f'SELECT "{claim}_verdict", COUNT(*) FROM scenarios '
@@ -612,7 +685,8 @@ def _sweep_report(conn: sqlite3.Connection, db: str | Path, confidence: float) -
         k = counts["violated"]
         low, high = wilson_interval(k, checked, confidence)
         rates.append(ClaimRate(claim, checked, counts,
-                               k / checked if checked else float("nan"), low, high))
+                               k / checked if checked else float("nan"), low, high,
+                               sum(robustness.values()), robustness["fragile"]))
     return SweepReport(Path(db), rows, errors, seeds, tuple(rates), confidence)
 
 
@@ -622,19 +696,25 @@ def format_sweep_report(report: SweepReport) -> str:
     level = f"{100 * report.confidence:g}%"
     lines = [f"sweep {report.db}: {report.rows} scenarios ({seeds}), {report.errors} errors", ""]
     table = [("claim", "checked", "violated", "rate", f"{level} CI (Wilson)", "within_prec.",
-              "holds")]
+              "holds", "fragile / tested")]
     for r in report.claims:
         ci = f"[{r.low:.3f}, {r.high:.3f}]" if r.checked else "-"
         rate = f"{r.rate:.3f}" if r.checked else "-"
         table.append((r.claim, str(r.checked), str(r.counts["violated"]), rate, ci,
-                      str(r.counts["within_precision"]), str(r.counts["holds"])))
+                      str(r.counts["within_precision"]), str(r.counts["holds"]),
+                      f"{r.fragile} / {r.tested}"))
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
     for j, row in enumerate(table):
         lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
         if j == 0:
             lines.append("  ".join("-" * w for w in widths))
     lines += ["", "rate = violated / checked; rows where a claim had nothing to check "
-              "(not_checked) are left out of its rate."]
+              "(not_checked) are left out of its rate.",
+              "fragile / tested: rows whose verdict changed across their replicas, of the rows "
+              "run with more than one (--replicas); the rate counts replica 0's verdicts."]
+    if not any(r.tested for r in report.claims):
+        lines.append("No row was run with replicas: the verdicts were not tested for "
+                     "robustness (gfc-verify sweep --replicas N).")
     return "\n".join(lines)
 
 
@@ -752,6 +832,9 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     p.add_argument("--out", type=Path, help="with 'report': directory for the histograms "
                    "(default: <DB stem>-report next to DB)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    from gfc_verify.cli import replica_options
+
+    replica_options(p, default="1: a sample of a space; replicas multiply its cost")
     return p
 
 
@@ -782,6 +865,8 @@ def run_sweep(args: argparse.Namespace) -> int:
         rows are kept; re-run to resume), 2 for bad input, with a
         one-paragraph message on stderr.
     """
+    from gfc_verify.cli import _UsageError
+
     try:
         if args.action == "report":
             return _report(args)
@@ -794,9 +879,14 @@ def run_sweep(args: argparse.Namespace) -> int:
         if args.out is not None:
             raise SweepError("option --out applies to 'sweep report' only.")
         space = load_space(args.space) if args.space is not None else DEFAULT_SPACE
+        from gfc_verify.cli import replica_settings
+
+        args.replicas = 1 if args.replicas is None else args.replicas
+        replicas, methods = replica_settings(args)
         run = sweep(args.n, args.seed, args.db, space, workers=args.workers,
-                    scheduler=args.scheduler, progress=not args.quiet)
-    except (SweepError, OutputError) as err:
+                    scheduler=args.scheduler, progress=not args.quiet, replicas=replicas,
+                    solve_methods=methods)
+    except (SweepError, OutputError, _UsageError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2
     if not args.quiet:
