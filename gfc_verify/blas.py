@@ -9,15 +9,23 @@ is loaded (on numpy's import), so it must be in the environment before that:
 sweep's spawned workers) and, when numpy is not imported yet, for this one.
 
 Only the standard library is imported here, so the CLI can pin before numpy.
+:func:`worker_init` is the other half of a worker process's set-up (sweeps and
+ensembles): it dies with its parent; :func:`kill_workers` stops a pool's
+workers at once (Ctrl-C), instead of letting them finish their tasks.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Iterator
 
-__all__ = ["BLAS_THREAD_VARIABLES", "single_threaded_blas"]
+__all__ = ["BLAS_THREAD_VARIABLES", "single_threaded_blas", "worker_init", "kill_workers"]
 
 #: The variables OpenBLAS (numpy's and scipy's wheels), OpenMP and MKL read.
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -38,3 +46,41 @@ def single_threaded_blas() -> Iterator[dict[str, str]]:
     finally:
         for name in added:
             os.environ.pop(name, None)
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(1.0)
+
+
+def worker_init(parent: int) -> None:
+    """Set up a pool worker: it dies with the coordinating process and leaves Ctrl-C to it.
+
+    A SIGKILLed coordinator cannot clean up, so each worker asks the kernel
+    for SIGKILL when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``) and,
+    elsewhere or if that fails, polls its parent id once a second.  With the
+    workers gone, the resource tracker sees its pipe close and exits too.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def kill_workers(pool) -> None:
+    """Kill the processes of a ``concurrent.futures.ProcessPoolExecutor`` now."""
+    # no public API before Python 3.14 (kill_workers); the mapping is stable since 3.2
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.kill()

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gfc_verify.blas import kill_workers, single_threaded_blas, worker_init
 from gfc_verify.pipeline import RunOutput, run_scenario
 from gfc_verify.scenario.schema import SOLVE_METHODS, Scenario
 
@@ -400,10 +401,11 @@ def run_ensemble(
     pool = None
     futures = []
     if n_workers:
-        from gfc_verify.blas import single_threaded_blas
-
         with single_threaded_blas():  # the spawned workers inherit it: one BLAS thread each
-            pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"))
+            # spawn, not fork: this process may hold threads (progress bar, BLAS);
+            # worker_init: a worker dies with this process, however it ends
+            pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"),
+                                       initializer=worker_init, initargs=(os.getpid(),))
             futures = [pool.submit(_run_replica, scenario, s, steps, refine, tight)
                        for s in others]
     try:
@@ -413,9 +415,13 @@ def run_ensemble(
             stage("replicas")
         rest = ([f.result() for f in futures] if pool is not None else
                 [_run_replica(scenario, s, steps, refine, tight) for s in others])
-    finally:
+    except BaseException:  # Ctrl-C or a failed replica: stop the others now
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            kill_workers(pool)
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)
     done = (Replica(spec=specs[0], claims=run0.claims, metrics=replica_summary(run0.report)),
             *rest)
     result = EnsembleResult(

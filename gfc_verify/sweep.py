@@ -49,16 +49,13 @@ Wilson score interval and the number of fragile verdicts, and
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import math
 import os
-import signal
 import socket
 import sqlite3
 import statistics
 import sys
-import threading
 import time
 import traceback
 import warnings
@@ -75,7 +72,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
-from gfc_verify.blas import single_threaded_blas
+from gfc_verify.blas import kill_workers, single_threaded_blas, worker_init
 from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
@@ -385,46 +382,8 @@ def _database_error(db: str | Path, err: sqlite3.Error) -> SweepError:
 # --- running -------------------------------------------------------------------
 
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _watch_parent(parent: int) -> None:
-    while True:
-        if os.getppid() != parent:
-            os._exit(1)
-        time.sleep(1.0)
-
-
-def _worker_init(parent: int) -> None:
-    """Set up a pool worker: it dies with the coordinating process and leaves Ctrl-C to it.
-
-    A SIGKILLed coordinator cannot clean up, so each worker asks the kernel
-    for SIGKILL when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``) and,
-    elsewhere or if that fails, polls its parent id once a second.  With the
-    workers gone, the resource tracker sees its pipe close and exits too.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-
-
-def _kill_workers(pool: ProcessPoolExecutor) -> None:
-    # no public API before Python 3.14 (kill_workers); the mapping is stable since 3.2
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        if process.is_alive():
-            process.kill()
-
-
 def _local(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int,
-           replicas: tuple
-           ) -> Iterator[dict | None]:
+           replicas: tuple) -> Iterator[dict | None]:
     # Workers start on demand while the pool runs, so BLAS stays pinned to one
     # thread in the environment they inherit until the pool is shut down.
     with single_threaded_blas():
@@ -435,7 +394,7 @@ def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int,
           replicas: tuple) -> Iterator[dict | None]:
     # spawn, not fork: the parent may hold threads (progress bar, BLAS)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+                               initializer=worker_init, initargs=(os.getpid(),))
     todo = iter(pending)
     running: set = set()
     complete = False
@@ -463,7 +422,7 @@ def _pool(space: ScenarioSpace, seed: int, pending: Iterable[int], workers: int,
         else:
             # Ctrl-C (or the caller stopped): stop the workers now instead of letting
             # them finish their scenarios, so the command returns at once
-            _kill_workers(pool)
+            kill_workers(pool)
             pool.shutdown(wait=False, cancel_futures=True)
 
 
