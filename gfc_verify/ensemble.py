@@ -25,9 +25,10 @@ margin, violation count and rows checked, and the run's metrics and failed
 solves, become ranges (min / median / max over the replicas).  A run with one
 replica says that its verdicts were not tested for robustness.
 
-Replicas 1.. run in spawned worker processes, one BLAS thread each
-(:func:`gfc_verify.blas.single_threaded_blas`), while this process runs
-replica 0.
+Replica 0 runs first, in this process; replicas 1.. then run in spawned
+worker processes, one per core and one BLAS thread each
+(:func:`gfc_verify.blas.single_threaded_blas`), so a scenario that fails
+fails before any worker starts.
 """
 
 from __future__ import annotations
@@ -43,8 +44,9 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gfc_verify import pipeline
 from gfc_verify.blas import kill_workers, single_threaded_blas, worker_init
-from gfc_verify.pipeline import RunOutput, run_scenario
+from gfc_verify.pipeline import RunOutput
 from gfc_verify.scenario.schema import SOLVE_METHODS, Scenario
 
 if TYPE_CHECKING:
@@ -75,7 +77,8 @@ __all__ = [
 #: ``gfc-verify demo`` costs 10.7 s of CPU with its figures and 8.2 s without
 #: (a replica draws none), so 5 replicas cost about 10.7 + 4 x 7.5 (a worker
 #: imports once) = 41 s of CPU: under a minute even run one after another, about
-#: 21 s of wall time on an idle 2-core machine.  7 would be 56 s of CPU.
+#: 10.7 + 2 x 7.5 + 1.5 = 27 s of wall time on an idle 2-core machine (replica
+#: 0, then two workers).  7 would be 56 s of CPU.
 DEFAULT_REPLICAS = 5
 
 #: ``robust``: every replica gave the same verdict; ``fragile``: they did not;
@@ -343,13 +346,13 @@ def aggregate_metrics(per_replica: Sequence[dict[str, float | None]]) -> dict[st
 def _run_replica(scenario: Scenario, spec: ReplicaSpec, steps: int | None, refine: bool,
                  tight: bool) -> Replica:
     """One replica without figures or files (also the worker processes' entry point)."""
-    run = run_scenario(replica_scenario(scenario, spec), steps=steps, plots=False,
-                       refine=refine, tight=tight)
+    run = pipeline.run_scenario(replica_scenario(scenario, spec), steps=steps, plots=False,
+                                refine=refine, tight=tight)
     return Replica(spec=spec, claims=run.claims, metrics=replica_summary(run.report))
 
 
 def _workers(n_others: int, workers: int | None) -> int:
-    """Worker processes for the replicas beyond 0: one per core (this process runs replica 0)."""
+    """Worker processes for the replicas beyond 0: one per core, none on one core."""
     if workers is None:
         workers = os.cpu_count() or 1
         if workers < 2:
@@ -397,31 +400,30 @@ def run_ensemble(
         raise ValueError(f"unknown solve methods {unknown}; known: {SOLVE_METHODS}")
     specs = replica_specs(scenario, replicas, solve_methods)
     others = specs[1:]
+    # Replica 0 first, through the module's attribute (the one spine, also when a
+    # test stands in for it): a scenario that fails does so before any worker starts.
+    run0 = pipeline.run_scenario(scenario, steps=steps, progress=progress, out=out,
+                                 plots=plots, stage=stage, refine=refine, tight=tight)
+    if stage is not None and others:
+        stage("replicas")
     n_workers = _workers(len(others), workers)
-    pool = None
-    futures = []
-    if n_workers:
+    if not n_workers:
+        rest = [_run_replica(scenario, s, steps, refine, tight) for s in others]
+    else:
         with single_threaded_blas():  # the spawned workers inherit it: one BLAS thread each
             # spawn, not fork: this process may hold threads (progress bar, BLAS);
             # worker_init: a worker dies with this process, however it ends
             pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"),
                                        initializer=worker_init, initargs=(os.getpid(),))
-            futures = [pool.submit(_run_replica, scenario, s, steps, refine, tight)
-                       for s in others]
-    try:
-        run0 = run_scenario(scenario, steps=steps, progress=progress, out=out, plots=plots,
-                            stage=stage, refine=refine, tight=tight)
-        if stage is not None and others:
-            stage("replicas")
-        rest = ([f.result() for f in futures] if pool is not None else
-                [_run_replica(scenario, s, steps, refine, tight) for s in others])
-    except BaseException:  # Ctrl-C or a failed replica: stop the others now
-        if pool is not None:
-            kill_workers(pool)
-            pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    if pool is not None:
-        pool.shutdown(wait=True)
+            try:
+                futures = [pool.submit(_run_replica, scenario, s, steps, refine, tight)
+                           for s in others]
+                rest = [f.result() for f in futures]
+            except BaseException:  # Ctrl-C or a failed replica: stop the others now
+                kill_workers(pool)
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     done = (Replica(spec=specs[0], claims=run0.claims, metrics=replica_summary(run0.report)),
             *rest)
     result = EnsembleResult(
@@ -446,18 +448,10 @@ def annotate_report(report: dict, result: EnsembleResult) -> dict:
         if c.robustness != "untested":
             d["replica_verdicts"] = c.split
             d["margin_range"] = c.worst_margin.text()
-    if result.fragile:
-        names = ", ".join(f"{c.scope} {c.claim} ({c.split})" for c in result.fragile)
-        line = (f"{len(result.fragile)} verdicts are fragile over {result.n} replicas "
-                f"(the numerics, not the scenario, decided them): {names}.")
-    elif result.n > 1:
-        line = f"Every verdict is robust over {result.n} replicas."
-    else:
-        line = UNTESTED_NOTE[0].upper() + UNTESTED_NOTE[1:] + "."
-    summary = report.get("summary")
-    if isinstance(summary, dict):
-        summary.setdefault("findings", []).append(line)
-        summary["robustness"] = line
+    from gfc_verify.report import report_summary
+
+    if isinstance(report.get("summary"), dict):  # recomputable from the dict alone
+        report["summary"] = report_summary(report)
     return report
 
 

@@ -158,7 +158,9 @@ def report_summary(report: dict) -> dict:
     The most important finding is the violated claim ranked first by
     realised safety, then the theorem's conclusion, then its premises
     (``_IMPORTANCE``), ties broken by the most violated rows; with no
-    violation, the count of claims the numbers cannot decide.
+    violation, the count of claims the numbers cannot decide.  With an
+    ``ensemble``, a last finding (also ``robustness``) names the fragile
+    verdicts, or says that all are robust or that none was tested.
     """
     claims = report.get("claims", [])
     counts = {v: 0 for v in ("holds", "within_precision", "violated", "not_checked")}
@@ -181,6 +183,8 @@ def report_summary(report: dict) -> dict:
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
             f"{c.get('n_checked')} rows{fb}, worst margin "
             f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
+            + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
+               if c.get("robustness") == "fragile" else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -197,7 +201,27 @@ def report_summary(report: dict) -> dict:
         headline = "No claim is violated."
     if report.get("scenario", {}).get("modified"):
         headline = "Modified run. " + headline
-    return {"counts": counts, "headline": headline, "findings": findings}
+    summary = {"counts": counts, "headline": headline, "findings": findings}
+    robustness = _robustness_finding(report.get("ensemble"))
+    if robustness:
+        findings.append(robustness)
+        summary["robustness"] = robustness
+    return summary
+
+
+def _robustness_finding(ens: dict | None) -> str:
+    """The ensemble in one sentence: fragile verdicts, all robust, or not tested."""
+    if not ens:
+        return ""
+    if not ens.get("tested"):
+        note = ens.get("note", "")
+        return note[:1].upper() + note[1:] + "."
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    if not fragile:
+        return f"Every verdict is robust over {ens.get('replicas')} replicas."
+    names = ", ".join(f"{c['scope']} {c['claim']} ({c['split']})" for c in fragile)
+    return (f"{len(fragile)} verdicts are fragile over {ens.get('replicas')} replicas (the "
+            f"numerics, not the scenario, decided them): {names}.")
 
 
 def _at_step(claim: dict, trace: Trace) -> dict | None:
