@@ -503,7 +503,8 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
             description = (f"smallest {result.claim} margin seen by gfc-verify hunt "
                            f"(seed {result.seed}); not a counterexample")
         scenario = dataclasses.replace(probe.scenario, name=name, description=description)
-        text = _header(result, probe, what, command) + export_toml(scenario)
+        header, body = _header(result, probe, what, command), export_toml(scenario)
+        text = header + body
         path = atomic_write_text(out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE),
                                  text)
         written.append(path)
@@ -520,7 +521,7 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
                         f"{robust['perturbation_m']:g} m): the numerics, not the scenario, "
                         "decided it\n" if robust["robustness"] == "fragile" else
                         "# not tested for robustness (one replica)\n")
-                atomic_write_text(path, mark + text)
+                atomic_write_text(path, header + mark + body)
             # the hunt's search skips refinement; the replay (gfc-verify run) certifies
             summary[key]["certified"] = replayed.certified
             summary[key]["certified_by"] = replayed.certified_by

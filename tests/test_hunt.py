@@ -172,6 +172,39 @@ def test_the_closest_scenario_is_kept_when_nothing_is_found(tmp_path):
     assert evaluate(kept, "lyapunov_bound").worst_margin == closest["worst_margin"]
 
 
+def test_a_counterexample_violated_in_every_replica_is_pinned_robust(eta_hunt):
+    _, out, _ = eta_hunt
+    robust = strict_json(out / SUMMARY_FILE)["counterexample"]["robustness"]
+    assert robust["robustness"] == "robust" and robust["replicas"] == 5
+    assert robust["verdicts"] == ["violated"] * 5
+    assert "FRAGILE" not in (out / COUNTEREXAMPLE_FILE).read_text(encoding="utf-8")
+
+
+def test_a_counterexample_not_violated_in_every_replica_is_pinned_fragile(monkeypatch,
+                                                                         tmp_path):
+    """Replica 1 made to hold: the pin must say FRAGILE, not pass as the scenario's finding."""
+    real = hunt_module.run_ensemble
+
+    def one_replica_holds(scenario, **kw):
+        ens = real(scenario, **kw)
+        r1 = ens.replicas[1]
+        held = tuple(dataclasses.replace(c, verdict="holds", holds=True)
+                     if c.claim == "eta_nonpositive" else c for c in r1.claims)
+        return dataclasses.replace(ens, replicas=(ens.replicas[0],
+                                                  dataclasses.replace(r1, claims=held)))
+
+    monkeypatch.setattr(hunt_module, "run_ensemble", one_replica_holds)
+    found = hunt("eta_nonpositive", TINY, max_examples=5, shrink_seconds=0, progress=False)
+    output = write_hunt(found, tmp_path, plots=False, replicas=2)
+    robust = output.summary["counterexample"]["robustness"]
+    assert robust["robustness"] == "fragile" and robust["violated"] == 1
+    assert robust["split"] == "violated 1 / holds 1"
+    text = (tmp_path / COUNTEREXAMPLE_FILE).read_text(encoding="utf-8")
+    assert text.startswith("# Minimal counterexample for claim eta_nonpositive")
+    assert "\n# FRAGILE: violated in 1 of 2 replicas" in text
+    assert loads_scenario(text).agents == found.counterexample.scenario.agents
+
+
 def test_same_seed_repeats_the_hunt():
     space = ScenarioSpace(agents=(2, 2), steps=(10, 10), horizon=(3, 3), obstacles=(0, 0))
     first, again = (hunt("eta_nonpositive", space, max_examples=10, seed=4, shrink_seconds=0,

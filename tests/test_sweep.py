@@ -280,3 +280,41 @@ def test_cli_sweep_then_report(tmp_path, tiny_file):
     assert code == 0
     assert stdout.startswith(f"sweep {db}: 2 scenarios (seed 3: 2), 0 errors")
     assert "margin histograms" in stdout and any((tmp_path / "rep").glob("margins_*.png"))
+
+
+# --- replicas (gfc_verify/ensemble.py) -------------------------------------------------------
+
+def test_a_row_with_replicas_records_each_claims_robustness():
+    row = run_scenario(TINY, 0, 0, 3)
+    assert row["error"] is None and row["replicas"] == 3
+    verdicts = json.loads(row["replica_verdicts_json"])
+    for claim, per_replica in verdicts.items():
+        assert len(per_replica) == 3 and per_replica[0] == row[f"{claim}_verdict"]
+        assert row[f"{claim}_robustness"] == ("robust" if len(set(per_replica)) == 1
+                                              else "fragile")
+    single = run_scenario(TINY, 0, 0)
+    assert single["replicas"] == 1
+    assert {single[f"{c}_robustness"] for c in verdicts} == {"untested"}
+    # replica 0 is the single run
+    assert all(single[f"{c}_margin"] == row[f"{c}_margin"] for c in verdicts)
+
+
+def test_report_counts_tested_rows_and_an_old_database_gains_the_columns(tmp_path):
+    db = tmp_path / "s.sqlite"
+    sweep(2, 0, db, TINY, workers=1, progress=False, replicas=2)
+    report = sweep_report(db)
+    rate = next(r for r in report.claims if r.claim == "collision_safety")
+    assert rate.tested == 2 and 0 <= rate.fragile <= rate.tested
+    assert "fragile / tested" in format_sweep_report(report)
+    # a database made before the replicas: no such columns, its rows untested
+    old = tmp_path / "old.sqlite"
+    sweep(1, 0, old, TINY, workers=1, progress=False)
+    with sqlite3.connect(old) as conn:
+        for name in ("replicas", "replica_verdicts_json",
+                     *(f"{c}_robustness" for c in HUNTABLE_CLAIMS)):
+            conn.execute(f'ALTER TABLE scenarios DROP COLUMN "{name}"')
+    assert all(r.tested == 0 for r in sweep_report(old).claims)
+    assert "not tested for robustness" in format_sweep_report(sweep_report(old))
+    sweep(2, 0, old, TINY, workers=1, progress=False, replicas=2)  # resumes, adds them
+    rate = next(r for r in sweep_report(old).claims if r.claim == "collision_safety")
+    assert rate.tested == 1
