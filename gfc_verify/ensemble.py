@@ -33,6 +33,7 @@ fails before any worker starts.
 
 from __future__ import annotations
 
+import math
 import os
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -56,6 +57,7 @@ __all__ = [
     "DEFAULT_REPLICAS",
     "Robustness",
     "Range",
+    "ReplicaKind",
     "ReplicaSpec",
     "Replica",
     "ClaimEnsemble",
@@ -136,19 +138,25 @@ class Range:
         return f"{self.min:.{digits}g} / {self.median:.{digits}g} / {self.max:.{digits}g}"
 
 
+#: ``as_written``: replica 0; ``perturbed``: initial positions moved by delta;
+#: ``solve_path``: unperturbed, another ``controller.solve_method``.
+ReplicaKind = Literal["as_written", "perturbed", "solve_path"]
+
+
 @dataclass(frozen=True, kw_only=True)
 class ReplicaSpec:
-    """One replica: its index, the delta its initial positions moved by, its solve path."""
+    """One replica: its index and kind, the delta its initial positions moved by, its solve path."""
 
     index: int
+    kind: ReplicaKind
     perturbation: float
     solve_method: str
 
     @property
     def label(self) -> str:
-        if self.index == 0:
+        if self.kind == "as_written":
             return "as written"
-        if self.perturbation == 0:
+        if self.kind == "solve_path":
             return f"solve_method {self.solve_method}"
         return f"p(0) moved {self.perturbation:g} m"
 
@@ -254,6 +262,13 @@ def perturb_initial_positions(scenario: Scenario, replica: int, delta: float,
     The direction u_i is uniform on the unit sphere (a normalised Gaussian
     draw of ``numpy.random.default_rng([seed, replica])``, agents in file
     order); velocities are unchanged.  Replica 0 is the scenario itself.
+
+    Raises
+    ------
+    ScenarioError
+        If the moved positions break what the loader requires of the file's
+        (two agents closer than 2R, eq. (9)): ``simulation.perturbation`` is
+        then too large for this scenario.
     """
     if replica == 0:
         return scenario
@@ -265,6 +280,18 @@ def perturb_initial_positions(scenario: Scenario, replica: int, delta: float,
         z0 = np.asarray(agent.z0, dtype=float)
         p = z0[0:3] + delta * u
         agents.append(replace(agent, z0=(*map(float, p), *map(float, z0[3:6]))))
+    two_r = 2 * scenario.controller.R
+    for i, a in enumerate(agents):
+        for b in agents[i + 1:]:
+            d = math.dist(a.z0[:3], b.z0[:3])
+            if d < two_r:
+                from gfc_verify.scenario import ScenarioError
+
+                raise ScenarioError(
+                    scenario.name, "simulation.perturbation",
+                    f"replica {replica} moves the initial positions of agents {a.id} and "
+                    f"{b.id} to {d:.6g} m apart, closer than 2R = {two_r:.6g} m (eq. (9)); "
+                    f"use a perturbation below {delta:g} m")
     return replace(scenario, agents=tuple(agents))
 
 
@@ -273,11 +300,13 @@ def replica_specs(scenario: Scenario, replicas: int,
     """Replicas 0..replicas-1 (perturbed but 0), then one unperturbed per other solve path."""
     own = scenario.controller.solve_method
     delta = scenario.simulation.perturbation
-    specs = [ReplicaSpec(index=r, perturbation=0.0 if r == 0 else delta, solve_method=own)
+    specs = [ReplicaSpec(index=r, kind="as_written" if r == 0 else "perturbed",
+                         perturbation=0.0 if r == 0 else delta, solve_method=own)
              for r in range(replicas)]
     for m in dict.fromkeys(solve_methods):
         if m != own:
-            specs.append(ReplicaSpec(index=len(specs), perturbation=0.0, solve_method=m))
+            specs.append(ReplicaSpec(index=len(specs), kind="solve_path", perturbation=0.0,
+                                     solve_method=m))
     return tuple(specs)
 
 
@@ -400,6 +429,8 @@ def run_ensemble(
         raise ValueError(f"unknown solve methods {unknown}; known: {SOLVE_METHODS}")
     specs = replica_specs(scenario, replicas, solve_methods)
     others = specs[1:]
+    for spec in others:  # a replica the loader would refuse fails now, not after replica 0
+        replica_scenario(scenario, spec)
     # Replica 0 first, through the module's attribute (the one spine, also when a
     # test stands in for it): a scenario that fails does so before any worker starts.
     run0 = pipeline.run_scenario(scenario, steps=steps, progress=progress, out=out,

@@ -137,9 +137,21 @@ def test_replica_specs_add_each_other_solve_path_once_unperturbed():
     assert [s.index for s in specs] == list(range(len(specs)))
     assert [s.solve_method for s in specs] == ["compiled"] * 3 + ["condensed", "dpp"]
     assert [s.perturbation for s in specs] == [0.0, 1e-9, 1e-9, 0.0, 0.0]
+    assert [s.kind for s in specs] == ["as_written", "perturbed", "perturbed", "solve_path",
+                                       "solve_path"]
+    assert [s.label for s in specs][:2] == ["as written", "p(0) moved 1e-09 m"]
     assert parse_solve_methods("all") == SOLVE_METHODS
     with pytest.raises(ValueError, match="bogus"):
         parse_solve_methods("condensed,bogus")
+
+
+def test_a_perturbation_that_breaks_eq_9_is_refused_before_any_run(tmp_path, capsys):
+    """The fragile fixture starts 1e-5 m above 2R: moving by 1e-3 m may bring them closer."""
+    code = main(["run", str(FRAGILE), "--no-plots", "--quiet", "--out", str(tmp_path / "o"),
+                 "--set", "simulation.perturbation=1e-3"])
+    err = capsys.readouterr().err
+    assert code == 2 and "field 'simulation.perturbation'" in err and "eq. (9)" in err
+    assert not (tmp_path / "o" / "report.json").exists()
 
 
 def test_replica_count_resolution():
