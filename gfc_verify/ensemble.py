@@ -73,6 +73,7 @@ __all__ = [
     "resolve_replicas",
     "parse_solve_methods",
     "UNTESTED_NOTE",
+    "RANGE_METRICS",
 ]
 
 #: Replicas when neither ``--replicas`` nor ``simulation.replicas`` says.  One
@@ -80,7 +81,8 @@ __all__ = [
 #: (a replica draws none), so 5 replicas cost about 10.7 + 4 x 7.5 (a worker
 #: imports once) = 41 s of CPU: under a minute even run one after another, about
 #: 10.7 + 2 x 7.5 + 1.5 = 27 s of wall time on an idle 2-core machine (replica
-#: 0, then two workers).  7 would be 56 s of CPU.
+#: 0, then two workers).  Measured: 45.7 s of CPU (user + system, workers
+#: included) at load average 8-10.  7 replicas would be 56 s of CPU.
 DEFAULT_REPLICAS = 5
 
 #: ``robust``: every replica gave the same verdict; ``fragile``: they did not;
@@ -235,15 +237,23 @@ class EnsembleResult:
                 return c
         raise KeyError((scope, claim))
 
+    def _note(self) -> str:
+        kinds = Counter(r.spec.kind for r in self.replicas)
+        parts = []
+        if kinds["perturbed"]:
+            parts.append(f"{kinds['perturbed']} with every initial position moved "
+                         f"{self.perturbation:g} m (seed {self.seed})")
+        if kinds["solve_path"]:
+            parts.append(f"{kinds['solve_path']} unperturbed on another solve path")
+        return ("replica 0 as written, " + " and ".join(parts)
+                + "; a claim is robust when all agree")
+
     def to_dict(self) -> dict:
         tested = self.n > 1
         return {
             "replicas": self.n,
             "tested": tested,
-            "note": (f"{self.n} replicas: replica 0 as written, the others with every "
-                     f"initial position moved {self.perturbation:g} m (seed {self.seed}) "
-                     "or another solve path; a claim is robust when all agree"
-                     if tested else UNTESTED_NOTE),
+            "note": self._note() if tested else UNTESTED_NOTE,
             "perturbation_m": self.perturbation,
             "seed": self.seed,
             "runs": [{"index": r.spec.index, "perturbation_m": r.spec.perturbation,

@@ -550,7 +550,8 @@ def _robustness_section(report: Mapping) -> str:
                "by the scenario.</p>" if fragile else
                f"<p>Every verdict is robust over {_e(ens.get('replicas'))} replicas.</p>")
     return ('<section id="robustness"><h2>Robustness</h2>'
-            f"<p>{_e(ens.get('note', ''))}.</p>{verdict}{table}"
+            f"<p>{_e(ens.get('replicas'))} replicas: {_e(ens.get('note', ''))}.</p>"
+            f"{verdict}{table}"
             '<div class="scroll"><table id="ensemble-metrics"><thead><tr><th>metric</th>'
             "<th>min</th><th>median</th><th>max</th><th>per replica</th></tr></thead>"
             f"<tbody>{metrics}</tbody></table></div>"
