@@ -333,3 +333,17 @@ def test_paper_group_state_compatibility_is_fragile():
     assert sc.verdicts == ("violated", *["within_precision"] * 4)
     assert sc.robustness == "fragile" and sc.split == "within_precision 4 / violated 1"
     assert -1.6e-5 < sc.worst_margin.values[0] < -1.5e-5
+
+
+def test_compare_marks_the_fragile_column_only():
+    from gfc_verify.compare import compare, format_compare
+
+    result = compare([str(FRAGILE), str(ROBUST)], replicas=None)  # each file's 5
+    text = format_compare(result)
+    row = next(line for line in text.splitlines() if "collision_safety" in line)
+    fragile_cell, robust_cell = row.split("FRAGILE (")[0], row.split(")")[-1]
+    assert "holds" in fragile_cell and "FRAGILE" not in robust_cell
+    assert text.count("FRAGILE (") == 1
+    assert "5: 7 robust, 1 fragile" in text and "5: 8 robust, 0 fragile" in text
+    single = format_compare(compare([str(ROBUST), str(ROBUST)], steps=2))  # replicas=1
+    assert "1 (not tested for robustness)" in single and "verdicts not tested" in single
