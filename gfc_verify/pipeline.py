@@ -4,7 +4,9 @@ The command line, ``compare`` and ``hunt`` all produce their reports here, so a
 counterexample file replayed with ``gfc-verify run`` gives the same report, and
 :func:`write_run` writes every run's ``report.json`` and ``report.html`` alike.
 :class:`RunProgress` is the one progress bar of a run: simulating (a tick per
-step), then checking, plotting and writing.
+step), then checking, plotting and writing.  An ensemble
+(:func:`gfc_verify.ensemble.run_ensemble`, what the command line runs) calls
+:func:`run_scenario` once per replica and aggregates their verdicts.
 """
 
 from __future__ import annotations
