@@ -39,7 +39,12 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     margins, per claim (each claim also carries ``margin_unit``)
 
 Optional keys: ``files`` (what was written), ``command`` (the command line
-that reproduces the run), ``hunt`` (a hunt's record).  Each claim dict also
+that reproduces the run), ``hunt`` (a hunt's record), ``ensemble`` (the
+replicas of an ensemble verdict, :meth:`gfc_verify.ensemble.EnsembleResult.to_dict`:
+replicas, tested, note, perturbation_m, seed, runs, claims with their
+robustness, split and ranges, fragile, metrics as min / median / max; each
+claim dict then also carries ``robustness`` -- robust, fragile or untested --
+and, with more than one replica, ``replica_verdicts`` and ``margin_range``).  Each claim dict also
 carries ``at_step`` ({k, t_s, agent, status, fallback}: the solver status of
 the agent at the deciding row) when its ``where`` names one step and agent.
 
@@ -77,6 +82,7 @@ __all__ = [
     "build_report",
     "write_report",
     "format_table",
+    "ensemble_lines",
     "graph_lines",
     "first_failing_lines",
     "convergence_lines",
@@ -174,7 +180,9 @@ def report_summary(report: dict) -> dict:
     The most important finding is the violated claim ranked first by
     realised safety, then the theorem's conclusion, then its premises
     (``_IMPORTANCE``), ties broken by the most violated rows; with no
-    violation, the count of claims the numbers cannot decide.
+    violation, the count of claims the numbers cannot decide.  With an
+    ``ensemble``, a last finding (also ``robustness``) names the fragile
+    verdicts, or says that all are robust or that none was tested.
     """
     claims = report.get("claims", [])
     counts = {v: 0 for v in ("holds", "within_precision", "violated", "not_checked")}
@@ -197,6 +205,8 @@ def report_summary(report: dict) -> dict:
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
             f"{c.get('n_checked')} rows{fb}, worst margin "
             f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
+            + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
+               if c.get("robustness") == "fragile" else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -213,7 +223,27 @@ def report_summary(report: dict) -> dict:
         headline = "No claim is violated."
     if report.get("scenario", {}).get("modified"):
         headline = "Modified run. " + headline
-    return {"counts": counts, "headline": headline, "findings": findings}
+    summary = {"counts": counts, "headline": headline, "findings": findings}
+    robustness = _robustness_finding(report.get("ensemble"))
+    if robustness:
+        findings.append(robustness)
+        summary["robustness"] = robustness
+    return summary
+
+
+def _robustness_finding(ens: dict | None) -> str:
+    """The ensemble in one sentence: fragile verdicts, all robust, or not tested."""
+    if not ens:
+        return ""
+    if not ens.get("tested"):
+        note = ens.get("note", "")
+        return note[:1].upper() + note[1:] + "."
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    if not fragile:
+        return f"Every verdict is robust over {ens.get('replicas')} replicas."
+    names = ", ".join(f"{c['scope']} {c['claim']} ({c['split']})" for c in fragile)
+    return (f"{len(fragile)} verdicts are fragile over {ens.get('replicas')} replicas (the "
+            f"numerics, not the scenario, decided them): {names}.")
 
 
 def _at_step(claim: dict, trace: Trace) -> dict | None:
@@ -527,6 +557,35 @@ def convergence_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def ensemble_lines(report: dict) -> list[str]:
+    """What the replicas say: fragile verdicts, metric ranges; or that nothing was tested."""
+    ens = report.get("ensemble")
+    if not ens:
+        return []
+    if not ens.get("tested"):
+        return ["", f"replicas        1: {ens.get('note', '')}"]
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    lines = ["", f"replicas        {ens['replicas']}: {ens.get('note', '')}",
+             f"  robust {len(ens.get('claims', [])) - len(fragile)}, fragile {len(fragile)}"
+             + ("; the verdicts, margins and metrics above are replica 0's (the run as "
+                "written): a FRAGILE verdict changes under a perturbation far below every "
+                "tolerance, so this run alone does not decide it" if fragile else "")]
+    for key, label, unit in (("d_ij_min", "d_ij_min (45)", " m"),
+                             ("d_obs_min", "d_obs_min (46)", " m"),
+                             ("t_formation", "t_formation", " s"),
+                             ("t_tracking", "t_tracking", " s"),
+                             ("failed_solves", "failed solves", ""),
+                             ("fallbacks", "fallbacks", "")):
+        r = (ens.get("metrics") or {}).get(key)
+        if not r:
+            continue
+        vals = ", ".join("-" if v is None else f"{v:.4g}" for v in r["values"])
+        rng = ("-" if r["min"] is None else
+               f"{r['min']:.4g} / {r['median']:.4g} / {r['max']:.4g}{unit}")
+        lines.append(f"  {label:<15} min / median / max {rng}  (replicas: {vals})")
+    return lines
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -535,8 +594,12 @@ def format_table(report: dict) -> str:
         head += f"  [controller variant: {sc['variant']}]"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
+    ens = report.get("ensemble") or {}
+    tested = bool(ens.get("tested"))
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
              "unmet", "where")]
+    if tested:  # the replicas' verdicts and margins, before the location
+        rows[0] = (*rows[0][:-1], "replicas", "margin min / median / max", "where")
     certified = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
@@ -545,12 +608,18 @@ def format_table(report: dict) -> str:
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
         bound = c.get("error_bound")
-        rows.append((
+        if c.get("robustness") == "fragile":
+            verdict += " FRAGILE"
+        row = (
             c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]),
             "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             "-" if bound is None else f"{bound:.1e}",
-            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
-        ))
+            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)),
+        )
+        if tested:
+            row += (("robust" if c.get("robustness") == "robust"
+                     else c.get("replica_verdicts", "-")), c.get("margin_range", "-"))
+        rows.append((*row, where))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
     if len(lines) == 3:
@@ -564,6 +633,7 @@ def format_table(report: dict) -> str:
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
     lines += convergence_lines(report["claims"])
+    lines += ensemble_lines(report)
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:
