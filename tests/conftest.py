@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 from gfc_verify.testing.profiles import CI_PROFILE
@@ -29,3 +30,18 @@ settings.register_profile(
 settings.load_profile(
     os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev")
 )
+
+
+@pytest.fixture(autouse=True)
+def _single_run_default(request, monkeypatch):
+    """Commands default to one run here, not the ensemble's five.
+
+    Ensembles are tested where they are the subject (``tests/test_ensemble.py``
+    passes its replica counts); every other test checks one closed-loop run, and
+    paying the default's five runs in each would multiply the suite's cost.  A
+    test of the default itself is marked ``ensemble_default``.
+    """
+    if request.node.get_closest_marker("ensemble_default") is None:
+        import gfc_verify.ensemble
+
+        monkeypatch.setattr(gfc_verify.ensemble, "DEFAULT_REPLICAS", 1)

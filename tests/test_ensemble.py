@@ -154,6 +154,7 @@ def test_a_perturbation_that_breaks_eq_9_is_refused_before_any_run(tmp_path, cap
     assert not (tmp_path / "o" / "report.json").exists()
 
 
+@pytest.mark.ensemble_default
 def test_replica_count_resolution():
     sc = scenario("two_leaders")
     assert resolve_replicas(None, sc) == DEFAULT_REPLICAS
