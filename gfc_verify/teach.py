@@ -3,9 +3,14 @@
 Each exercise has a checker that *recomputes* the expected value from the
 toolkit (or from the run passed as context) and compares the student's answer
 by value and tolerance; no answer is stored here as a literal, so the student
-notebooks carry none.  A wrong answer is rejected with a message saying what
-was expected in form (type, shape, units) and, where it helps, in which
-direction the answer is off, never the answer itself.
+notebooks carry none.  (The methods are in this module, so a student who
+reads the installed package can find them: the checks are feedback, not an
+exam.)  Equivalent forms of a right answer are accepted (arrays of size 1,
+0-d arrays, integral floats, words in any case, one name for a set of one).
+A wrong answer is rejected with a message saying what was expected in form
+(type, shape, units) and a hint about the method, never the answer itself
+nor the direction in which it is off (that would let an answer be found by
+bisection).
 
 ``check`` prints its verdict and returns ``True``/``False``; it never raises,
 so a student notebook runs top to bottom with exercises left open.
@@ -56,27 +61,70 @@ def check(ex_id: str, answer, **context) -> bool:
 
 
 # ----------------------------------------------------------------- helpers
+# Equivalent forms of one answer are accepted: a NumPy scalar, a 0-d array or
+# an array of size 1 for a number; an integral float for an integer; any case
+# and surrounding spaces for a word; a single name for a set of one name.
+# A wrong answer gets a hint about the method, never the direction in which
+# it is off: "too large / too small" lets an answer be found by bisection
+# without doing the exercise.
+
+
+def _as_scalar(answer) -> float | None:
+    """The one real number ``answer`` stands for, or None if it is not one."""
+    if isinstance(answer, bool | np.bool_ | str | bytes):
+        return None
+    try:
+        a = np.asarray(answer)
+    except Exception:  # noqa: BLE001 - an object NumPy cannot read is not a number
+        return None
+    if a.size != 1 or not (np.issubdtype(a.dtype, np.number)) or np.iscomplexobj(a):
+        return None
+    return float(a.reshape(()))
+
+
 def _number(answer, expected: float, rtol: float = 1e-3, atol: float = 0.0,
-            what: str = "the value") -> str | None:
-    if isinstance(answer, bool) or not np.isscalar(answer) or not np.isreal(answer):
+            what: str = "the value", hint: str = "") -> str | None:
+    a = _as_scalar(answer)
+    if a is None:
         return f"expected a single real number for {what}, got {type(answer).__name__}."
-    a = float(answer)
+    if not math.isfinite(a):
+        return f"{what} should be a finite number, got {a}."
     if np.isclose(a, expected, rtol=rtol, atol=atol):
         return None
-    side = "too large" if a > expected else "too small"
-    return f"{what} is {side} (tolerance: relative {rtol:g})."
+    return f"{what} is not right (tolerance: relative {rtol:g}).{' ' + hint if hint else ''}"
 
 
-def _integer(answer, expected: int, what: str) -> str | None:
-    if isinstance(answer, bool) or not isinstance(answer, int | np.integer):
-        return f"expected an integer for {what}, got {type(answer).__name__}."
-    if int(answer) == expected:
+def _integer(answer, expected: int, what: str, hint: str = "") -> str | None:
+    a = _as_scalar(answer)
+    if a is None or not math.isfinite(a) or a != round(a):
+        return f"expected an integer for {what}, got {answer!r}."
+    if int(round(a)) == expected:
         return None
-    return f"{what} is {'too large' if answer > expected else 'too small'}."
+    return f"{what} is not right.{' ' + hint if hint else ''}"
+
+
+def _word(answer, choices: tuple[str, ...], what: str) -> str | None:
+    """``answer`` as one of ``choices`` (any case, spaces stripped), or None if it is none."""
+    if not isinstance(answer, str):
+        return None
+    w = answer.strip().lower()
+    return w if w in choices else None
+
+
+def _boolean(answer) -> bool | None:
+    """``answer`` as True/False (a bool, a size-1 bool array, or the word), or None."""
+    if isinstance(answer, str):
+        return {"true": True, "yes": True, "false": False, "no": False}.get(answer.strip().lower())
+    a = np.asarray(answer) if isinstance(answer, np.ndarray | np.bool_ | bool) else None
+    if a is None or a.size != 1 or a.dtype != bool:
+        return None
+    return bool(a.reshape(()))
 
 
 def _array(answer, expected: np.ndarray, atol: float, what: str) -> str | None:
     a = np.asarray(answer, dtype=float)
+    if a.shape != expected.shape and a.size == expected.size:
+        a = a.reshape(expected.shape)  # a row for a column, (2,) for (2, 1): the same numbers
     if a.shape != expected.shape:
         return f"{what} should have shape {expected.shape}, got {a.shape}."
     err = float(np.abs(a - expected).max())
@@ -86,9 +134,11 @@ def _array(answer, expected: np.ndarray, atol: float, what: str) -> str | None:
 
 
 def _name_set(answer, expected: set[str], what: str) -> str | None:
-    if isinstance(answer, str) or not hasattr(answer, "__iter__"):
+    if isinstance(answer, str):
+        answer = {answer}  # one name for a set of one name
+    if not hasattr(answer, "__iter__"):
         return f"expected a set of names for {what}, got {type(answer).__name__}."
-    a = {str(x) for x in answer}
+    a = {str(x).strip() for x in answer}
     if a == expected:
         return None
     missing, extra = len(expected - a), len(a - expected)
@@ -104,10 +154,11 @@ def _verdicts(claims, scope: str, verdict: str) -> set[str]:
 def _l0_1(answer):
     from gfc_verify.claims import VERDICTS, summarise
 
-    if answer not in VERDICTS:
+    word = _word(answer, tuple(VERDICTS), "the verdict")
+    if word is None:
         return f"a verdict is one of {VERDICTS}."
     expected = summarise("ex", "demo", np.array([0.5, -3e-6, 1e-7, 2.0]), 1e-6).verdict
-    return None if answer == expected else "look for the row that decides: the most negative."
+    return None if word == expected else "look for the row that decides: the most negative."
 
 
 @exercise("L0.2")
@@ -201,9 +252,10 @@ def _l7_1(answer, trace, scenario):
 
 @exercise("L7.2")
 def _l7_2(answer, ratio):
-    if not isinstance(answer, bool | np.bool_):
+    b = _boolean(answer)
+    if b is None:
         return "expected True or False."
-    return None if bool(answer) == bool(np.min(ratio) > 0) else "look at the sign of the minimum."
+    return None if b == bool(np.min(ratio) > 0) else "look at the sign of the minimum."
 
 
 # --------------------------------------------------------------------- L6
@@ -214,17 +266,20 @@ def _l6_1(answer, trace, scenario):
     m = shifted_candidates(trace, scenario).margins["(22.c)"]
     solved = np.isin(trace.status[:-1], ("optimal", "optimal_inaccurate"))
     expected = -float(np.nanmin(np.where(solved, m, np.nan)))
-    if np.isscalar(answer) and float(answer) < 0:
+    a = _as_scalar(answer)
+    if a is not None and a < 0:
         return "give the excess as a positive number (minus the margin)."
     return _number(answer, expected, rtol=1e-3, what="the excess over v_max")
 
 
 @exercise("L6.2")
 def _l6_2(answer, trace):
-    if not isinstance(answer, str) or not answer.startswith("("):
+    if not isinstance(answer, str) or not answer.strip():
         return 'expected a family label such as "(22.c)".'
+    label = answer.strip().lower()
+    label = label if label.startswith("(") else f"({label})"  # "22.c" names (22.c)
     expected = trace.diagnoses[0].worst()[0][0]
-    return None if answer == expected else "read the first diagnosis: the largest slack first."
+    return None if label == expected.lower() else "read the first diagnosis: the largest slack first."
 
 
 # --------------------------------------------------------------------- L8
@@ -273,10 +328,11 @@ def _l4_1(answer):
 
 @exercise("L4.2")
 def _l4_2(answer):
-    if answer not in ("hold", "solve"):
+    word = _word(answer, ("hold", "solve"), "the rule")
+    if word is None:
         return 'expected "hold" or "solve".'
     # Only a solved plan at k = 0 says anything about feasibility of Problem 2 there.
-    return None if answer == "solve" else "under that rule, is Problem 2 solved at k = 0?"
+    return None if word == "solve" else "under that rule, is Problem 2 solved at k = 0?"
 
 
 # --------------------------------------------------------------------- L2
@@ -319,16 +375,21 @@ def _l9_1(answer, trace):
     st = trace.status[:, [trace.index(int(i)) for i in ids]]
     bad = ~np.isin(st, ("optimal", "optimal_inaccurate")) & (st != "initial_plan")
     k, j = np.argwhere(bad)[0]
-    if int(answer[0]) != int(k):
-        return f"the step is {'too late' if int(answer[0]) > k else 'too early'}."
-    return None if int(answer[1]) == int(ids[j]) else "right step, other UAV."
+    step, uav = _as_scalar(answer[0]), _as_scalar(answer[1])
+    if step is None or uav is None:
+        return "expected a pair of integers (k, uav)."
+    if step != k:
+        return ("that is not the first step at which a member's solve failed "
+                "(an initial plan is not a failure).")
+    return None if uav == ids[j] else "right step, other UAV."
 
 
 @exercise("L9.2")
 def _l9_2(answer, d_min, R):
-    if not isinstance(answer, bool | np.bool_):
+    b = _boolean(answer)
+    if b is None:
         return "expected True or False."
-    return None if bool(answer) == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
+    return None if b == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
 
 
 # -------------------------------------------------------------------- L10
@@ -351,27 +412,41 @@ def _l10_2(answer, trace):
 # -------------------------------------------------------------------- L11
 @exercise("L11.1")
 def _l11_1(answer):
-    n, z = 50, 1.96
-    expected = (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
-    return _number(answer, expected, rtol=1e-6, what="the upper end")
+    from statistics import NormalDist
+
+    def wilson_upper(z: float, n: int = 50) -> float:  # 0 failures in n: p_hat = 0
+        return (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
+
+    # z = 1.96 (the rounded quantile) and the exact 97.5 % quantile are both right.
+    wrong = [_number(answer, wilson_upper(z), rtol=1e-6, what="the upper end",
+                     hint="0 failures: p_hat = 0, and the interval's upper end is not 0.")
+             for z in (1.96, NormalDist().inv_cdf(0.975))]
+    return None if None in wrong else wrong[0]
 
 
 @exercise("L11.2")
 def _l11_2(answer):
     from gfc_verify.hunt import HUNTABLE_CLAIMS
 
-    if answer not in HUNTABLE_CLAIMS:
+    word = _word(answer, tuple(HUNTABLE_CLAIMS), "the claim")
+    if word is None:
         return f"not a huntable claim; they are {', '.join(HUNTABLE_CLAIMS)}."
     from gfc_verify.steps import STEPS
 
-    return None if answer in STEPS["T1.S3"].claims else "that claim checks another step."
+    return None if word in STEPS["T1.S3"].claims else "that claim checks another step."
 
 
 # -------------------------------------------------------------------- L12
 @exercise("L12.1")
-def _l12_1(answer):
-    from gfc_verify.steps import STEPS
+def _l12_1(answer, scenario):
+    from gfc_verify.claims import check_all
+    from gfc_verify.dmpc import simulate
+    from gfc_verify.scenario import export_toml, loads_scenario
 
-    expected = {i for i, s in STEPS.items()
-                if i.startswith("T1.") and "recursive_feasibility" in s.claims}
-    return _name_set(answer, expected, "the step ids")
+    def violated(sc) -> set[str]:
+        return {c.claim for c in check_all(simulate(sc), sc) if c.verdict == "violated"}
+
+    repaired = loads_scenario(export_toml(scenario), source_name=scenario.name,
+                              overrides=['controller.variant="exact-vo"'])
+    expected = violated(scenario) - violated(repaired)
+    return _name_set(answer, expected, "the claims the repair changes")

@@ -20,25 +20,25 @@ def test_unanswered_and_unknown_exercises_are_reported_not_raised(capsys):
     [
         ("L0.1", "within_precision", "most negative"),
         ("L0.1", "maybe", "a verdict is one of"),
-        ("L1.1", 3, "too small"),
-        ("L1.1", 8.0, "expected an integer"),
+        ("L1.1", 3, "not right"),
+        ("L1.1", 8.5, "expected an integer"),
+        ("L1.1", "8", "expected an integer"),
         ("L1.2", (np.eye(2), np.array([0.2, 1.0])), "G_lim is off"),
         ("L1.2", np.eye(2), "expected a pair"),
-        ("L1.3", 1000, "too large"),
-        ("L2.1", 1.0, "too small"),
-        ("L2.2", 0.0, "too small"),
-        ("L3.2", 1.0, "too small"),
+        ("L1.3", 1000, "not right"),
+        ("L2.1", 1.0, "not right"),
+        ("L2.2", 0.0, "not right"),
+        ("L3.2", 1.0, "not right"),
         ("L3.3", 100 * np.eye(6), "not yet below 1.01"),
         ("L3.3", np.zeros((6, 6)), "P >= I"),
         ("L3.3", np.eye(3), "6x6"),
-        ("L4.1", 0.0, "too small"),
+        ("L4.1", 0.0, "not right"),
         ("L4.2", "hold", "solved at k = 0"),
-        ("L5.1", 2.5, "too large"),
-        ("L8.1", 1.0, "too large"),
-        ("L11.1", 0.06, "too small"),
+        ("L5.1", 2.5, "not right"),
+        ("L8.1", 1.0, "not right"),
+        ("L11.1", 0.06, "upper end"),
         ("L11.2", "lyapunov_decrease", "another step"),
         ("L11.2", "eta", "not a huntable claim"),
-        ("L12.1", {"T1.F1"}, "missing"),
     ],
 )
 def test_wrong_answers_are_rejected_with_a_hint(ex, wrong, hint, capsys):
@@ -50,6 +50,80 @@ def test_wrong_answers_are_rejected_with_a_hint(ex, wrong, hint, capsys):
 def test_a_malformed_answer_is_feedback_not_a_crash(capsys):
     assert teach.check("L1.2", ("a", "b")) is False
     assert "could not check" in capsys.readouterr().out
+
+
+def _l1_1_expected() -> int:
+    e, k = np.exp(-3.0 * 0.2), 0  # the velocity error's decay per step, tau_v = 3, Ts = 0.2
+    while e**k >= 0.01:
+        k += 1
+    return k
+
+
+def _wilson_upper(z: float, n: int = 50) -> float:
+    return (z * z / (2 * n) + z * np.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
+
+
+@pytest.mark.parametrize(
+    ("ex", "answer"),
+    [
+        # one number in any of its NumPy or Python forms
+        ("L1.1", "int"), ("L1.1", "float"), ("L1.1", "0-d"), ("L1.1", "1x1"), ("L1.1", "list"),
+        # words in any case, with spaces
+        ("L0.1", "Violated"), ("L0.1", " VIOLATED "), ("L4.2", "Solve"),
+        ("L11.2", "Eta_Nonpositive"),
+    ],
+)
+def test_equivalent_forms_of_a_right_answer_are_accepted(ex, answer, capsys):
+    if ex == "L1.1":
+        k = _l1_1_expected()
+        answer = {"int": k, "float": float(k), "0-d": np.array(k), "1x1": np.array([[k]]),
+                  "list": [k]}[answer]
+    assert teach.check(ex, answer) is True, capsys.readouterr().out
+
+
+def test_the_wilson_bound_with_the_exact_quantile_is_accepted():
+    from statistics import NormalDist
+
+    assert teach.check("L11.1", _wilson_upper(1.96)) is True
+    assert teach.check("L11.1", _wilson_upper(NormalDist().inv_cdf(0.975))) is True
+    assert teach.check("L11.1", _wilson_upper(1.645)) is False  # a 90 % interval is not it
+
+
+def test_a_single_claim_name_stands_for_a_set_of_one():
+    class Row:  # the three fields L0.2's checker reads
+        def __init__(self, claim, verdict):
+            self.claim, self.verdict, self.scope = claim, verdict, "leaders"
+
+    claims = [Row("eta_nonpositive", "violated"), Row("lyapunov_decrease", "holds")]
+    assert teach.check("L0.2", "eta_nonpositive", claims=claims) is True
+    assert teach.check("L0.2", {"eta_nonpositive"}, claims=claims) is True
+    assert teach.check("L0.2", "lyapunov_decrease", claims=claims) is False
+
+
+@pytest.mark.parametrize(("ex", "expected"), [
+    ("L1.1", _l1_1_expected()),
+    ("L11.1", _wilson_upper(1.96)),
+])
+def test_a_wrong_answer_does_not_say_in_which_direction_it_is_off(ex, expected, capsys):
+    """The message for an answer above the expected value equals the one for an answer below."""
+    messages = []
+    for wrong in (expected * 0.5, expected * 2):
+        if ex == "L1.1":
+            wrong = int(round(wrong))
+        assert teach.check(ex, wrong) is False
+        messages.append(capsys.readouterr().out)
+    assert messages[0] == messages[1]
+    for word in ("large", "small", "late", "early", "high", "low"):
+        assert word not in messages[0]
+
+
+def test_no_checker_answers_with_a_direction():
+    """No message of teach.py says which way an answer is off."""
+    import inspect
+
+    src = inspect.getsource(teach)
+    for phrase in ("too large", "too small", "too late", "too early"):
+        assert src.count(phrase) <= 1, phrase  # once: the comment that forbids it
 
 
 
