@@ -33,8 +33,11 @@ __all__ = [
     "LECTURES",
     "BuildResult",
     "LectureError",
+    "PACKAGED_COURSE",
     "add_lectures_parser",
     "build",
+    "course_file",
+    "course_root",
     "execute",
     "exercise_id",
     "read_source",
@@ -45,7 +48,39 @@ __all__ = [
     "tags",
 ]
 
-LECTURES = Path(__file__).resolve().parent.parent / "lectures"
+#: Where an installed wheel keeps the course (``setup.py`` copies ``lectures/`` and
+#: ``proofs/`` of the checkout there at build time).
+PACKAGED_COURSE = Path(__file__).resolve().parent / "course"
+_CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+def course_root() -> Path:
+    """The directory holding ``lectures/`` and ``proofs/``.
+
+    A checkout's own (an editable install, or ``PYTHONPATH`` on a clone) wins,
+    so edits to the sources are what gets built; otherwise the copy inside the
+    installed package.
+    """
+    if any((_CHECKOUT / "lectures").glob("L[0-9][0-9]_*.py")):
+        return _CHECKOUT
+    return PACKAGED_COURSE
+
+
+def course_file(relative: str | Path) -> Path:
+    """A file of the course by its path from the repository root, e.g. ``proofs/theorem1.md``.
+
+    Raises
+    ------
+    LectureError
+        If the file is in neither the checkout nor the installed package.
+    """
+    path = course_root() / relative
+    if not path.is_file():
+        raise LectureError(f"'{relative}': not found under {course_root()}")
+    return path
+
+
+LECTURES = course_root() / "lectures"
 CELL_TIMEOUT_S = 120  # the issue's per-notebook budget; no single cell may take longer
 STUB = (
     "# Exercise {ex}: your solution here.  Compute `answer` (see the exercise above),\n"

@@ -164,3 +164,53 @@ def test_build_command_writes_student_and_solution_notebooks(tmp_path, capsys):
     assert not (tmp_path / "html").exists()
     assert main(["lectures", "build", str(tmp_path), "--source", str(tmp_path)]) == 2
     assert "no lecture sources" in capsys.readouterr().err
+
+
+def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
+    """``pip install .`` then ``gfc-verify lectures build DIR``, without ``--source``.
+
+    The wheel is built from a copy of the checkout (no network, no build
+    isolation), unpacked, and the command is run from the unpacked package
+    alone (no checkout on ``sys.path``), without executing the notebooks.
+    """
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+
+    pytest.importorskip("wheel")
+    root = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
+        shutil.copy(root / name, src / name)
+    for name in ("gfc_verify", "lectures", "proofs"):
+        shutil.copytree(root / name, src / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "course"))
+    dist = tmp_path / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(dist), str(src)], check=True, capture_output=True)
+    (whl,) = dist.glob("gfc_verify-*.whl")
+    names = set(zipfile.ZipFile(whl).namelist())
+    for p in lectures.sources():
+        assert f"gfc_verify/course/lectures/{p.name}" in names, p.name
+    assert "gfc_verify/course/proofs/theorem1.md" in names
+    assert "gfc_verify/course/proofs/variant-exact-vo.md" in names  # L12 reads it
+
+    site = tmp_path / "site"
+    zipfile.ZipFile(whl).extractall(site)
+    out = tmp_path / "out"
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site), "HOME": str(tmp_path)}
+    probe = ("import gfc_verify.lectures as L, sys; "
+             "assert L.__file__.startswith(sys.argv[1]), L.__file__; "
+             "print(L.course_root())")
+    where = subprocess.run([sys.executable, "-c", probe, str(site)], cwd=tmp_path, env=env,
+                           check=True, capture_output=True, text=True).stdout.strip()
+    assert Path(where) == site / "gfc_verify" / "course"
+    res = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
+                          str(out), "--no-execute"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.stem for p in (out / "student").glob("*.ipynb")) == NAMES
+    assert (out / "proofs" / "theorem1.md").is_file()
