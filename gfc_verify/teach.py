@@ -279,7 +279,9 @@ def _l6_2(answer, trace):
     label = answer.strip().lower()
     label = label if label.startswith("(") else f"({label})"  # "22.c" names (22.c)
     expected = trace.diagnoses[0].worst()[0][0]
-    return None if label == expected.lower() else "read the first diagnosis: the largest slack first."
+    if label == expected.lower():
+        return None
+    return "read the first diagnosis: the largest slack first."
 
 
 # --------------------------------------------------------------------- L8

@@ -53,6 +53,16 @@ print(format_table(run.report))
 # * **not_checked**: no row (for example, no communicating pair to check).
 #
 # `classify` does it for one margin; `summarise` for a set of rows.
+#
+# One claim is not a fold of rows: `convergence` tests a trend over the run
+# (settled, diverging, or neither; `proofs/premises.md`).  Its
+# `within_precision` keeps the meaning "the numbers cannot tell", here
+# because the run is too short or the error is still falling
+# (`still_converging`), and its margin is not a row margin but the band minus
+# the tracking error's largest value over the run's tail (metres): a margin
+# far below zero, like the one in the table above, with `within_precision`
+# is not a contradiction.  The general rule is the one to keep: only
+# `holds` is a pass.
 
 # %%
 from gfc_verify.claims import VERDICTS, classify, summarise
@@ -62,6 +72,10 @@ for m in (1e-3, 5e-7, -5e-7, -1e-3):
 res = summarise("toy", "demo", np.array([0.3, 2e-7, 0.1]), 1e-6)
 print("rows [0.3, 2e-7, 0.1]:", res.verdict, "worst margin", res.worst_margin)
 assert res.verdict == "within_precision" and set(VERDICTS) >= {c.verdict for c in run.claims}
+conv = [c for c in run.claims if c.claim == "convergence" and c.scope == "leaders"][0]
+print(f"convergence: {conv.verdict}, outcome {conv.extra.get('outcome')}, "
+      f"margin (band - tail maximum) {conv.worst_margin:.4g} m")
+assert conv.verdict != "holds" or conv.worst_margin >= 0
 
 # %% [markdown]
 # **Exercise L0.1.**  Fold the rows `[0.5, -3e-6, 1e-7, 2.0]` with tolerance

@@ -153,6 +153,8 @@ teach.check("L1.3", answer)
 #   terminal law (17) is an ingredient of a stabilising terminal cost.
 # * **Numbers**: (3) is exact to $10^{-12}$ against two independent
 #   computations; $\tau_v$ is a rate (E5 in [`proofs/errata.md`](../proofs/errata.md));
-#   the terminal law is a Jordan block with eigenvalue 1, so no terminal cost
-#   can be a control Lyapunov function for it, which step `T1.S4` of
-#   [`proofs/theorem1.md`](../proofs/theorem1.md) turns into a certificate (L3).
+#   the terminal law is a Jordan block with eigenvalue 1: velocity hold is not
+#   a stabilising terminal law (it keeps a position error forever), so no
+#   terminal cost can decrease along it by the stage cost; step `T1.S4` of
+#   [`proofs/theorem1.md`](../proofs/theorem1.md) turns this into a
+#   certificate (L3).

@@ -1,7 +1,8 @@
 # %% [markdown]
 # # L2 — Single-agent tracking MPC done right: the baseline the paper departs from
 #
-# **Learning goals.**  (1) Build the textbook stabilising MPC for one axis of
+# **Learning goals.**  (1) Follow, cell by cell, the textbook stabilising MPC
+# this notebook builds for one axis of
 # the paper's UAV model: DARE terminal cost, LQR terminal law, an invariant
 # ellipsoidal terminal set that respects the constraints; (2) check the three
 # properties a stability proof needs with the toolkit's own verdict
@@ -152,9 +153,12 @@ plt.show()
 # %% [markdown]
 # ## 5. Where the paper departs
 #
-# The paper keeps a DARE-like terminal *cost* shape but replaces the terminal
-# law by velocity hold $K_{hold} = [0, I]$ (forced by its VO rows (15)) and has
-# no terminal set.  With this $P$ and $K_{hold}$, $\Lambda$ is no longer 0:
+# The paper keeps a quadratic terminal cost, but its $P$ is a heuristic (a
+# diagonal weight chosen by hand, not the DARE solution used here nor a
+# solution of any descent condition), replaces the terminal law by velocity
+# hold $K_{hold} = [0, I]$ (forced by its VO rows (15)), and has no terminal
+# set.  Even with this notebook's DARE $P$, under $K_{hold}$ $\Lambda$ is no
+# longer 0:
 
 # %%
 K_hold_axis = velocity_hold_gain()[:1, [0, 3]]  # one axis of [0, I]

@@ -145,7 +145,7 @@ teach.check("L4.2", answer)
 # *Instructor.*  Under `"hold"` the $k = 0$ plan satisfies Problem 2's
 # constraints trivially for the compatibility rows (it is its own assumed
 # plan) but is not optimal, so $J^*(0)$ and $\eta(0)$ are not the theorem's
-# quantities: issue 8 evaluates the claims only on solved rows for that reason.
+# quantities: the claims are evaluated only on solved rows for that reason.
 
 # %% [markdown]
 # ## What the paper claims / what the numbers show

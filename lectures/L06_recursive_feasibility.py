@@ -76,7 +76,8 @@ assert worst >= -GEOMETRY_ATOL  # T1.F1 is supported here, within precision
 # Problem 2 imposes (22.c)-(22.d) only for $l < N$, so nothing bounds
 # $v(k+N|k)$, which becomes row $N-1$ of the candidate.  $v(k+N|k)$ is a convex
 # combination of $v(k+N-1)$ and $u(k+N-1)$: inside the velocity box if
-# $u_{max} = v_{max}$ (the paper's 15 m/s), not otherwise.  A lone leader with
+# $u_{max} \le v_{max}$ (the paper's $u_{max} = v_{max} = 15$ m/s meets it);
+# if $u_{max} > v_{max}$ it is not guaranteed.  A lone leader with
 # $v_{max} = 5$, $u_{max} = 15$ on a long leg:
 
 # %%

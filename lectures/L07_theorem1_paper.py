@@ -67,10 +67,14 @@ print(f"collision_safety: worst margin (distance - 2R) {col.worst_margin:.3f} m"
 assert verdict["collision_safety"] != "violated" and verdict["obstacle_safety"] != "violated"
 
 # %% [markdown]
-# The paper, under Fig. 5: "the Lyapunov function ... decreases monotonically,
-# which verifies Theorem 1".  The decrease is observed here too.  But the
-# argument was $J^*(k+1) \le J_{cand}(k+1) = J^*(k) + \eta(k) \le J^*(k)$, and its
-# last step fails at the rows printed above.  Where does the decrease come from?
+# The paper, under Fig. 5: "Every $\eta_i^*$ curve in Figure 5(a) is negative
+# at all times", and "in Figure 5(b), $J_\Sigma^*(k)$ monotonically decreases
+# and tends to 0.  Therefore, the swarm system is asymptotically stable."  The
+# first sentence is the premise of step `T1.S3` stated as an observation, and
+# it is the one the numbers contradict: $\eta_i(k) > 0$ on solved rows printed
+# above.  The decrease is observed here too.  But the argument was
+# $J^*(k+1) \le J_{cand}(k+1) = J^*(k) + \eta(k) \le J^*(k)$, and its last step
+# fails at those rows.  Where does the decrease come from?
 #
 # ## 2. Decomposing the cost change (steps `T1.S1`, `T1.S5`)
 # $$J_\Sigma^*(k+1) - J_\Sigma^*(k) =
@@ -142,10 +146,19 @@ plot_distances(trace, paper)
 # %% [markdown]
 # ## 4. Decrease is not convergence (step `T1.S6`)
 #
-# A non-increasing $J_\Sigma^*$ that is positive definite in the tracking errors
-# gives Lyapunov stability; asymptotic stability needs a strict decrease bounded
-# by a positive-definite function, e.g. $J_\Sigma^*(k+1) - J_\Sigma^*(k) \le -c\,\|\Delta
-# z(k|k)\|^2$.  Even with $\eta \le 0$ the proof obtains only "$\le 0$".  We compute
+# What is $J_\Sigma^*$ a function of?  Not of the tracking errors alone: each
+# $J_i^*$ is the optimal value of a problem whose data are the agent's state
+# error *and* the plans exchanged at the previous step (the assumed
+# trajectories of L4), and, with moving obstacles, the time $k$.  A Lyapunov
+# argument must be made on that augmented state.  Then a non-increasing
+# $J_\Sigma^*$ gives Lyapunov stability only with bounds on both sides: a lower
+# bound positive definite in the state (the stage cost gives it) and an
+# *upper* bound $J_\Sigma^* \le \bar\beta(\|\cdot\|)$ with $\bar\beta$ of class
+# $\mathcal{K}$, which the paper never establishes (without a terminal set it
+# is not automatic).  Asymptotic stability needs in addition a strict
+# decrease bounded by a positive-definite function, e.g.
+# $J_\Sigma^*(k+1) - J_\Sigma^*(k) \le -c\,\|\Delta z(k|k)\|^2$.  Even with
+# $\eta \le 0$ the proof obtains only "$\le 0$".  We compute
 # the ratio directly, then ask the `convergence` claim, which checks what a
 # finite run can show: settled within the run, a deadlock, or growth
 # ([`proofs/premises.md`](../proofs/premises.md)).
@@ -177,8 +190,9 @@ teach.check("L7.2", answer, ratio=ratio)
 # %% [markdown]
 # ## What the paper claims / what the numbers show
 #
-# * **Paper** (text under Fig. 5): $J_\Sigma$ decreases monotonically, "which
-#   verifies Theorem 1".
+# * **Paper** (text under Fig. 5): "Every $\eta_i^*$ curve in Figure 5(a) is
+#   negative at all times", and $J_\Sigma^*(k)$ "monotonically decreases and
+#   tends to 0.  Therefore, the swarm system is asymptotically stable."
 # * **Numbers** (this run, printed above): the decrease is observed
 #   (`T1.S5`), the bound (26) holds (`T1.S1`), but $\eta_i(k) > 0$ on solved plans
 #   (`T1.S3`): the decrease comes from re-optimisation beating the candidate, a

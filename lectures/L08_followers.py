@@ -142,6 +142,41 @@ teach.check("L8.2", answer, alpha=ctrl.alpha, beta=ctrl.beta)
 #   case where only the sum holds.
 # * `T2.S5`, `T2.S6`: (41) and the decrease (`lyapunov_bound`, `lyapunov_decrease`).
 # * `T2.C1`, `T2.C2`: collision and obstacle safety of the followers.
+#
+# The table of section 1 also prints the **links of the chain** from which
+# the proof of (41) is assembled (`proofs/theorem2.md`, S2-S8), each
+# recomputed from the realised states, the recorded plans and the scenario,
+# not from what the law recorded:
+#
+# * `exchange_identity`, (38): the plan a neighbour sends at $k+1$ is its
+#   optimal plan of $k$ shifted, so the candidate's formation terms are the
+#   optimal ones;
+# * `terminal_formation` (group sum) and `terminal_formation_per_agent`,
+#   (33): the candidate's formation term at $l = N$ is at most the formation
+#   part of $\Lambda_{i-f}$, i.e. $2\sum_j(\beta_i + \beta_j)\|\Delta z_i^*(k+N|k)\|^2$;
+#   it holds only after summing over a group (E17), hence two rows;
+# * `candidate_bound`, (39): optimality at $k+1$ with (38) and (33) together,
+#   $J_{\Sigma-f}^*(k+1) - J_{\Sigma-f}^*(k) \le \sum_i [F_i +
+#   \|\Delta z_i^*(k+N|k)\|^2_{\Lambda_{i-f}} - L_{i-f}(k|k)]$;
+# * `formation_term_leader`, `formation_term_follower`: (40) split by
+#   neighbour, each row one neighbour's budget
+#   $(N-1)[(\beta_i + 2\beta_j)\nu_i^2 + 2\beta_j\phi_{ij}\nu_i]$ minus its
+#   term, labelled by the neighbour's role (a leader neighbour is not bound
+#   by (30), so its rows are where (40) can break);
+# * `swarm_lyapunov_bound`, `swarm_lyapunov_decrease`: the leaders' and
+#   every group's Lyapunov functions summed, the "entire swarm system is
+#   stable" that closes Sections 3.3.3 and 3.4.2.
+#
+# When (41) fails, the first of these links that fails at the same
+# transition is where the argument broke (`gfc_verify.claims.chain.first_failing_links`).
+
+# %%
+from gfc_verify.claims.chain import CHAIN_CLAIMS, SWARM_CLAIMS
+
+links = [c for c in claims if c.claim in CHAIN_CLAIMS + SWARM_CLAIMS]
+for c in links:
+    print(f"{c.scope:8s} {c.claim:30s} {c.verdict:17s} {c.violations}/{c.n_checked}")
+assert {c.claim for c in links} <= set(CHAIN_CLAIMS + SWARM_CLAIMS) and links
 
 # %%
 group = {c.claim: c.verdict for c in claims if c.scope != "leaders"}

@@ -1,13 +1,16 @@
 # %% [markdown]
 # # L10 — The group-level strategy, Section 4.2 (Theorem 3)
 #
-# **Learning goals.**  (1) Set up Problem 5: followers without obstacle rows
-# tracking the leader's recorded trajectory (E15), the leader avoiding
-# obstacles with the group radius $R_m$ (E16); (2) see why "completely
-# consistent with the proof of Theorem 2" skips two facts: followers that
-# start on their slot have $\nu_i = 0$, so (40) has right-hand side 0 at the
-# start (steps `T3.S2`, `T3.S3`, `T3.S5`), and $\sum\eta_{i-f} > 0$ makes
-# $J_{\Sigma-f}^*$ rise (steps `T3.S1`, `T3.S6`); (3) say what the followers'
+# **Learning goals.**  (1) Read Problem 5 as the preset `paper-4.2-group`
+# runs it: followers without obstacle rows tracking the leader's recorded
+# trajectory (E15), the leader avoiding obstacles with the group radius $R_m$
+# (E16); (2) see why "completely consistent with the proof of Theorem 2"
+# skips two facts: followers that start on their slot have $\nu_i = 0$, so
+# (40) has right-hand side 0 at the start (steps `T3.S2`, `T3.S3`, `T3.S5`),
+# and $\sum\eta_{i-f} > 0$ removes the proof's guarantee that
+# $J_{\Sigma-f}^*$ does not rise: it permits a rise, it does not cause one, so
+# the rises counted below are measured, not implied (steps `T3.S1`, `T3.S6`);
+# (3) say what the followers'
 # obstacle clearance is: measured, not guaranteed (step `T3.C2`).
 #
 # **Prerequisites.**  L8, L9.

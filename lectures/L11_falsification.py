@@ -4,9 +4,9 @@
 # **Learning goals.**  (1) Hunt a claim with Hypothesis over a space of
 # scenarios, shrink the counterexample and replay it; (2) estimate how often
 # a claim fails over a space, with a confidence interval, and say what that
-# number does and does not mean; (3) write a property test of your own: an
-# identity that must hold on *every* scenario (step `T1.S2`), and a bound that
-# a hunt tries to break (step `T1.F2`).
+# number does and does not mean; (3) read, run and modify a property test: an
+# identity that must hold on *every* scenario (step `T1.S2`); writing one of
+# your own for another step is the project of L12.
 #
 # **Prerequisites.**  L0, L3, L6; Hypothesis basics (`@given`, strategies).
 #

@@ -116,7 +116,7 @@ offset = [0, 0, 0]
 """
 paper = loads_scenario(FAST, source_name="fast-commands")
 tr_paper, rows_paper = audit(paper)
-for scope, claim, verdict, margin, ids in rows_paper:
+for _, claim, verdict, margin, ids in rows_paper:
     print(f"{claim:24s} {verdict:17s} {margin:+10.3g}  {ids}")
 v_paper = {r[1]: r[2] for r in rows_paper}
 assert v_paper["recursive_feasibility"] == "violated"
@@ -192,9 +192,11 @@ plt.show()
 # %%
 proof = course_file(get_variant("exact-vo").proof).read_text(encoding="utf-8")
 for line in proof.splitlines():
-    if line.startswith(("| X2 ", "| X4 ")) or line.startswith("Not claimed"):
-        print(line[:400], "\n")
-assert "(H1)" in proof and "Not claimed" in proof
+    if line.startswith(("| X2 ", "| X4 ")):
+        print(line[:420], "\n")
+not_claimed = proof[proof.index("Not claimed"):].split("\n\n")[0]
+print(not_claimed)
+assert "(H1)" in proof and "the Lyapunov bound" in not_claimed
 
 # %% [markdown]
 # Three things to take from it.  (i) X2 *is* the repaired `T1.F2`, with a
@@ -205,23 +207,35 @@ assert "(H1)" in proof and "Not claimed" in proof
 # moving obstacle the file reports a counterexample: a repair is a theorem
 # with its own premises, and those premises become claims to check.
 # (iii) "Not claimed": the terminal ingredients are untouched, so `T1.S3`-`T1.S6`
-# are exactly as unsupported as for the paper.
+# are exactly as unsupported as for the paper.  That includes the bound (26)
+# we just saw repaired: on this scenario it follows from a feasible candidate,
+# but the variant proves nothing about it in general.  Your prediction in
+# L12.1 was about one run; the proof file is about every run.
 #
 # ## 3. What the shipped variants do not repair
 #
 # From the four proof files (read them for the numbers and the pinned
 # counterexamples); each is a capstone project.
 #
-# | flaw (step ids) | what the numbers show | where |
-# |---|---|---|
-# | obstacles in non-uniform motion (`T1.F4` without (H1)) | `exact-vo` fails against a sinusoidal obstacle | `variant-exact-vo.md`, X4 |
-# | the obstacle half-planes of the terminal tail (`T1.F4`, `T1.F5` for `terminal-lqr`) | (14.c+) at $k+1$ has no antecedent at $k$; violated on the three presets | `variant-terminal-lqr.md`, TL.F5, TL.F6 |
-# | the head-on deadlock of leaders (`T1.C1`, `T1.S6`) | no variant has a priority or tie-breaking rule (L5) | `theorem1.md` |
-# | 2R between a follower and its own leader (`T2.C1`, `T3.C1`) | no collision set contains the pair (E14); `terminal-repair` collides there after a fallback | `variant-terminal-repair.md`, TR.C1 |
-# | group-level followers and obstacles (`T3.C2`) | Problem 5 has no obstacle rows; violated under every variant | `variant-terminal-repair.md`, TR.C2 |
-# | group-level reference input (`T3.F1` under `terminal-lqr`) | the leader's realised input may use the whole box, leaving no margin for $K\Delta z$ | `variant-terminal-lqr.md`, TL.F2 |
-# | the per-agent chain (40) (`T2.S2`) | `follower-repair` still fails it in group 1 (the index slip) | `variant-follower-repair.md`, FR.S2 |
-# | convergence (`T1.S6`, `T2.S7`) | no variant proves a strict decrease; the claim stays measured | `premises.md` |
+# * **Obstacles in non-uniform motion** (`T1.F4` without (H1)): `exact-vo`
+#   fails against a sinusoidally moving obstacle (`variant-exact-vo.md`, X4).
+# * **The obstacle half-planes of the terminal tail** (`T1.F4`, `T1.F5` under
+#   `terminal-lqr`): (14.c+) at $k+1$ has no antecedent at $k$, and it is
+#   violated on the three presets (`variant-terminal-lqr.md`, TL.F5, TL.F6).
+# * **The head-on deadlock of leaders** (`T1.C1`, `T1.S6`): no variant has a
+#   priority or tie-breaking rule (L5).
+# * **2R between a follower and its own leader** (`T2.C1`, `T3.C1`): no
+#   collision set contains the pair (E14); `terminal-repair` collides there
+#   after a fallback (`variant-terminal-repair.md`, TR.C1).
+# * **Group-level followers and obstacles** (`T3.C2`): Problem 5 has no
+#   obstacle rows, under every variant (`variant-terminal-repair.md`, TR.C2).
+# * **The group-level reference input** (`T3.F1` under `terminal-lqr`): the
+#   leader's realised input may use the whole box, leaving no margin for
+#   $K\Delta z$ (`variant-terminal-lqr.md`, TL.F2).
+# * **The per-agent chain (40)** (`T2.S2`): `follower-repair` still fails it
+#   in group 1, the index slip (`variant-follower-repair.md`, FR.S2).
+# * **Convergence** (`T1.S6`, `T2.S7`): no variant proves a strict decrease;
+#   the claim stays measured (`premises.md`).
 #
 # Directed communication graphs are not covered by the toolkit at all: a
 # project there starts with the topology, not with a variant.
@@ -258,8 +272,8 @@ assert "(H1)" in proof and "Not claimed" in proof
 # | 10 | the prediction: specific, written before the runs, compared with them honestly |
 # | 25 | the mathematics: hypotheses stated, every repaired step proved, gaps named |
 # | 20 | the implementation: one module through the variant API, tests, checkers shown to fail |
-# | 20 | the re-verification: counterexample, presets and hunts, verdicts with margins and tolerances |
-# | 10 | the write-up: claims limited to what the numbers show; the cost of the repair |
+# | 20 | the re-verification: counterexample, presets, hunts; margins and tolerances |
+# | 10 | the write-up: claims limited to what the numbers show; the repair's cost |
 
 # %% [markdown] tags=["instructor"]
 # *Instructor.*  Grade the prediction (deliverable 2) before the numbers: a

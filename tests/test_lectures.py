@@ -214,3 +214,72 @@ def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
     assert res.returncode == 0, res.stderr
     assert sorted(p.stem for p in (out / "student").glob("*.ipynb")) == NAMES
     assert (out / "proofs" / "theorem1.md").is_file()
+
+
+#: Statements the lectures must not make: each was true of an older toolkit, or
+#: never true of the paper.
+STALE = {
+    r"variant plug-in API (does not exist|is not there)|plug-in API (lands|exists)":
+        "the variant API exists (gfc_verify/variants/)",
+    r"needs a code change": "a repair is a variant module (L12)",
+    r"which verifies Theorem 1": "the paper does not say this; quote it verbatim (L7)",
+    r"\bissue\s*#?\d+": "no internal references in course material",
+    r"DARE-like": "the paper's P is a heuristic, not a DARE solution",
+    r"can be a CLF|u_\{max\} = v_\{max\}\$ \(the paper": "statements corrected in L1 and L6",
+}
+
+
+def _course_texts():
+    from pathlib import Path
+
+    root = Path(lectures.LECTURES)
+    return [*sorted(root.glob("L[0-9][0-9]_*.py")), root / "README.md"]
+
+
+@pytest.mark.parametrize("pattern", list(STALE), ids=list(STALE.values()))
+def test_no_stale_or_invented_statement_in_the_course(pattern):
+    hits = [f"{p.name}:{i}: {line.strip()}" for p in _course_texts()
+            for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+            if re.search(pattern, line, flags=re.IGNORECASE)]
+    assert not hits, f"{STALE[pattern]}:\n" + "\n".join(hits)
+
+
+def test_the_stale_statement_check_can_fail():
+    """The patterns match the sentences they were written against."""
+    old = ["**Plainly: the variant plug-in API is not there yet.**",
+           "Two repairs: impose (22.c) at $l = N$ (needs a code change: not expressible",
+           '# The paper, under Fig. 5: "the Lyapunov function ... decreases monotonically,'
+           '\n# which verifies Theorem 1".',
+           "quantities: issue 8 evaluates the claims only on solved rows",
+           "The paper keeps a DARE-like terminal *cost* shape"]
+    for text in old:
+        assert any(re.search(p, text, flags=re.IGNORECASE) for p in STALE), text
+
+
+def test_quotations_of_the_paper_are_verbatim():
+    """Every double-quoted phrase of L7 that names Figure 5 occurs in the paper's text."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    # shared/ sits beside the clone (CI) or at the workplace's root (a session)
+    found = [p for d in (root.parent / "shared", Path("/work/shared"))
+             for p in sorted((d / "paper").glob("*.txt"))]
+    if not found:
+        pytest.skip("the paper's text is not on this machine")
+    text = " ".join(found[0].read_text(encoding="utf-8").split())
+    src = (Path(lectures.LECTURES) / "L07_theorem1_paper.py").read_text(encoding="utf-8")
+    prose = " ".join(line.lstrip("# ").strip() for line in src.splitlines()
+                     if line.startswith("#"))
+    # each quotation around a phrase the lecture quotes: from the nearest quote
+    # mark before it to the nearest after it
+    quotes = []
+    for m in re.finditer(r"Figure 5\(a\)|monotonically decreases", prose):
+        left, right = prose.rfind('"', 0, m.start()), prose.find('"', m.end())
+        quotes.append(prose[left + 1:right])
+    assert len(quotes) >= 2
+    # the lecture writes the paper's symbols in LaTeX: compare on the words around them
+    for q in quotes:
+        for words in re.split(r"\$[^$]*\$", q):
+            words = " ".join(words.split()).strip(" .")
+            if len(words) > 10:
+                assert words in text, words
