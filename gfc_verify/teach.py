@@ -241,6 +241,29 @@ def _l3_3(answer):
     return None if lam < 1.01 else f"lambda_max(Lambda(P)) = {lam:.4g}, not yet below 1.01."
 
 
+@exercise("L3.4")
+def _l3_4(answer):
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import lambda_matrix, velocity_hold_gain
+
+    e = np.ravel(np.asarray(answer, dtype=float))
+    if e.shape != (6,):
+        return f"expected a 6-vector, got {e.size} entries."
+    if not np.isclose(np.linalg.norm(e), 1.0, rtol=1e-9):
+        return "e should be a unit vector (the Rayleigh quotient needs e'e = 1)."
+    G, H = discretise(_TAU_V, _TS)
+    rng = np.random.default_rng(7)
+    for alpha in (1.0, 0.3):
+        for _ in range(20):
+            X = rng.normal(size=(6, 6)) * rng.choice([0.1, 1.0, 10.0])
+            P = X @ X.T + np.eye(6)
+            lam = lambda_matrix(G, H, velocity_hold_gain(), P, alpha, 0.1)
+            if not np.isclose(e @ lam @ e, alpha, rtol=1e-9, atol=1e-9 * np.abs(P).max()):
+                return ("e' Lambda(P) e is not alpha for some P: it must not depend on P. "
+                        "What does G + H K_hold do to e?")
+    return None
+
+
 # --------------------------------------------------------------------- L7
 @exercise("L7.1")
 def _l7_1(answer, trace, scenario):
@@ -282,6 +305,21 @@ def _l6_2(answer, trace):
     if label == expected.lower():
         return None
     return "read the first diagnosis: the largest slack first."
+
+
+@exercise("L6.3")
+def _l6_3(answer):
+    if not callable(answer):
+        return "expected a function speed_bound(v_max, u_max, tau_v, Ts)."
+    grid = [(v, u, tau, ts) for v in (1.0, 5.0, 15.0) for u in (0.5 * v, v, 3.0 * v)
+            for tau, ts in ((3.0, 0.2), (0.5, 0.1), (10.0, 1.0))]
+    for v, u, tau, ts in grid:
+        c = math.exp(-tau * ts)  # v(N) = c v(N-1) + (1 - c) u(N-1), both at their bounds
+        got = _as_scalar(answer(v, u, tau, ts))
+        if got is None or not math.isclose(got, c * v + (1 - c) * u, rel_tol=1e-9):
+            return ("not the tightest bound on some input: which v(N-1) and u(N-1) in "
+                    "their boxes make |v(N)| largest?")
+    return None
 
 
 # --------------------------------------------------------------------- L8
@@ -409,6 +447,34 @@ def _l10_2(answer, trace):
     both = ok[:-1].all(axis=1) & ok[1:].all(axis=1)
     expected = int((np.diff(trace.cost[:, gc].sum(axis=1))[both] > 0).sum())
     return _integer(answer, expected, "the number of rising transitions")
+
+
+@exercise("L10.3")
+def _l10_3(answer):
+    from decimal import Decimal, localcontext
+
+    def exact_root(a: float, b: float, S: float, M: int) -> float:
+        # in 50 digits, in the form without a subtraction
+        with localcontext() as ctx:
+            ctx.prec = 50
+            a_, b_, c_ = Decimal(a), Decimal(b), Decimal(S) / Decimal(M)
+            return float(2 * c_ / (b_ + (b_ * b_ + 4 * a_ * c_).sqrt())) if c_ else 0.0
+
+    if not callable(answer):
+        return "expected a function nu(a, b, S, M)."
+    for a in (1e-3, 4.0):
+        for b in (0.0, 3.0, 1e8):
+            for S in (0.0, 1e-30, 1e-12, 1e-3, 1.0, 1e12):
+                got = _as_scalar(answer(a, b, S, 4))
+                want = exact_root(a, b, S, 4)
+                if got is None or not math.isfinite(got):
+                    return f"nu({a}, {b}, {S}, 4) is not a finite number."
+                if S == 0 and got != 0.0:
+                    return "on the slot (S = 0) the root is exactly 0."
+                if not math.isclose(got, want, rel_tol=1e-12):
+                    return ("not accurate for some (a, b, S): a subtraction of nearly equal "
+                            "numbers loses the digits; rewrite the root without one.")
+    return None
 
 
 # -------------------------------------------------------------------- L11

@@ -186,6 +186,21 @@ ax.legend()
 plt.show()
 
 # %% [markdown]
+# **Exercise L3.4 (derivation).**  Turn the paragraph above into the
+# one-line proof of $\lambda_{max}(\Lambda(P)) \ge \alpha$: by the Rayleigh
+# quotient, it suffices to exhibit one unit vector $e$ with
+# $e^\top \Lambda(P, K_{hold})\, e = \alpha$ for **every** $P$.  Work out which
+# $e$ by hand (what does $G + HK_{hold}$ do to it, and what does $K_{hold}$ do
+# to it?), then set `answer` to it as a 6-vector.  The self-check tries it
+# against many $P$, not only the paper's.
+
+# %% tags=["solution"] exercise="L3.4"
+# A position direction: (G + H K_hold) e = e (a position with zero velocity
+# stays put), so e'(A'PA - P)e = 0, and K_hold e = 0, so e' Lambda e = alpha e'e.
+answer = np.array([1.0, 0, 0, 0, 0, 0])
+teach.check("L3.4", answer)
+
+# %% [markdown]
 # A sweep is not a proof; the SDP dual is.  `sdp_certificate` solves "find
 # $P \succeq I$ minimising $\lambda_{max}(\Lambda(P))$" and its dual, whose value bounds
 # $\lambda_{max}$ from below for every $P \succeq 0$.  For contrast: the LQR gain of

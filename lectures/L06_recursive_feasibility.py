@@ -138,7 +138,29 @@ teach.check("L6.1", answer, trace=fast_trace, scenario=fast)
 # %% [markdown] tags=["instructor"]
 # *Instructor.*  The repair is a one-line change to Problem 2: impose (22.c)
 # at $l = N$ too, or require $u_{max} \le v_{max}$ componentwise.  Let students
-# argue why the convex-combination argument then closes the step.
+# argue why the convex-combination argument then closes the step.  The
+# variant `exact-vo` imposes exactly that box at $l = N$ ((X22.c); L12).
+
+# %% [markdown]
+# **Exercise L6.3 (implementation).**  Under the exact discretisation (3),
+# $v(k+N|k) = c\,v(k+N-1|k) + (1 - c)\,u(k+N-1|k)$ with $c = e^{-\tau_v T_s}$.
+# Write a function `speed_bound(v_max, u_max, tau_v, Ts)` returning the
+# *tightest* bound on $|v(k+N|k)|$ (one axis) that (22.c)-(22.d) at $l = N-1$
+# guarantee, then read off from it the condition under which the candidate's
+# last state is boxed.  Set `answer` to the function; the self-check compares
+# it with the exact bound on a grid of $(v_{max}, u_{max}, \tau_v, T_s)$ that
+# includes $u_{max} < v_{max}$, $u_{max} = v_{max}$ and $u_{max} > v_{max}$.
+
+# %% tags=["solution"] exercise="L6.3"
+def speed_bound(v_max, u_max, tau_v, Ts):
+    c = np.exp(-tau_v * Ts)
+    return c * v_max + (1 - c) * u_max  # both extremes attained: |v| = v_max, u = u_max
+
+
+# <= v_max exactly when u_max <= v_max (for any c < 1): the paper's 15 = 15 is boxed.
+print("fast-commands:", speed_bound(5.0, 15.0, 3.0, 0.2), "m/s > v_max = 5")
+answer = speed_bound
+teach.check("L6.3", answer)
 
 # %% [markdown]
 # ## 3. The appended step against (14) needs (15) (step `T1.F3`)

@@ -42,7 +42,7 @@ scenario = load_preset("paper-4.2-group")
 groups = sorted({a.group for a in scenario.agents})
 for g in groups:
     print(f"group {g}: leader {scenario.leader_of(g)}, followers "
-          f"{list(scenario.followers_of(g))}, R_m = {group_safety_radius(scenario, g):.3f} m")
+          f"{list(scenario.followers_of(g))}")
 trace = simulate(scenario, steps=20)
 claims = check_all(trace, scenario)
 
@@ -54,6 +54,10 @@ claims = check_all(trace, scenario)
 offsets = [np.linalg.norm(scenario.agent(i).offset) for i in scenario.followers_of(2)]
 answer = scenario.controller.R + max(offsets)
 teach.check("L10.1", answer, scenario=scenario)
+
+# %%
+for g in groups:  # the toolkit's rule, printed after the exercise
+    print(f"group {g}: R_m = {group_safety_radius(scenario, g):.3f} m")
 
 # %% [markdown]
 # ## 2. Followers on their slot: $\nu = 0$ at the start (steps `T3.S2`, `T3.S3`, `T3.S5`)
@@ -79,6 +83,26 @@ for c in claims:
                                             "lyapunov_bound", "nu_root_identity"):
         print(f"{c.scope:8s} {c.claim:26s} {c.verdict:17s} worst at {c.where}")
 assert all(c.verdict == "holds" for c in claims if c.claim == "nu_root_identity")  # T3.S4
+
+# %% [markdown]
+# **Exercise L10.3 (implementation).**  $\nu_i$ is the positive root of
+# $a\nu^2 + b\nu = S/M$ ($M = N-1$; L8).  On the slot $S = 0$ and the root is
+# exactly 0; just off it, $S$ is tiny and the textbook formula
+# $(-b + \sqrt{b^2 + 4aS/M})/2a$ cancels to 0 or to noise.  Write
+# `nu(a, b, S, M)` (scalars, $a > 0$, $b \ge 0$, $S \ge 0$) that is exact at
+# $S = 0$ and accurate to relative $10^{-12}$ for every $S > 0$.  Set `answer`
+# to the function; the self-check tries it from $S = 0$ to $S/M = 10^{12}$
+# with $b$ up to $10^8$.
+
+# %% tags=["solution"] exercise="L10.3"
+def nu(a, b, S, M):
+    c = S / M
+    # multiply the textbook root by (b + sqrt(.)) / (b + sqrt(.)): no subtraction left
+    return 0.0 if c == 0 else 2.0 * c / (b + np.sqrt(b * b + 4.0 * a * c))
+
+
+answer = nu
+teach.check("L10.3", answer)
 
 # %% [markdown]
 # ## 3. $\eta_{i-f} > 0$ and a rising $J_{\Sigma-f}^*$ (steps `T3.S1`, `T3.S6`)

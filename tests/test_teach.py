@@ -38,6 +38,14 @@ def test_unanswered_and_unknown_exercises_are_reported_not_raised(capsys):
         ("L8.1", 1.0, "not right"),
         ("L11.1", 0.06, "upper end"),
         ("L11.2", "lyapunov_decrease", "another step"),
+        ("L3.4", np.eye(6)[3], "must not depend on P"),  # a velocity direction
+        ("L3.4", 2 * np.eye(6)[0], "unit vector"),
+        ("L3.4", np.ones(5), "6-vector"),
+        ("L6.3", lambda v, u, tau, ts: max(v, u), "tightest bound"),
+        ("L6.3", 5.0, "expected a function"),
+        # the textbook root: right for moderate S, zero or noise just off the slot
+        ("L10.3", lambda a, b, S, M: (-b + np.sqrt(b * b + 4 * a * S / M)) / (2 * a),
+         "subtraction"),
         ("L11.2", "eta", "not a huntable claim"),
     ],
 )
@@ -135,3 +143,22 @@ def test_every_exercise_of_the_lectures_has_a_checker():
     ids = {exercise_id(c) for p in lectures.sources() for c in lectures.read_source(p).cells
            if "solution" in tags(c)}
     assert ids == set(teach.CHECKS)
+
+
+def test_the_derivation_and_implementation_exercises_accept_every_right_answer():
+    """Any unit position direction for L3.4; any exact implementation for L6.3 and L10.3."""
+    for e in (np.eye(6)[0], -np.eye(6)[1], np.array([0.6, 0, 0.8, 0, 0, 0])):
+        assert teach.check("L3.4", e) is True
+
+    def speed_bound(v_max, u_max, tau_v, Ts):
+        c = np.exp(-tau_v * Ts)
+        return np.array([c * v_max + (1 - c) * u_max])  # a 1-vector is a number too
+
+    assert teach.check("L6.3", speed_bound) is True
+
+    def nu(a, b, S, M):
+        c = S / M
+        return 0.0 if c == 0 else 2 * c / (b + np.sqrt(b * b + 4 * a * c))
+
+    assert teach.check("L10.3", nu) is True
+    assert teach.check("L10.3", lambda a, b, S, M: nu(a, b, S, M) * (1 + 1e-9)) is False
