@@ -18,12 +18,17 @@ so a student notebook runs top to bottom with exercises left open.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import secrets
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-__all__ = ["CHECKS", "check", "exercise"]
+__all__ = ["CHECKS", "KEYS", "KEY_DIGITS", "KEY_ITERATIONS", "Key", "check", "exercise",
+           "make_key"]
 
 #: exercise id -> checker(answer, **context) returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
@@ -145,6 +150,75 @@ def _name_set(answer, expected: set[str], what: str) -> str | None:
     return f"{what}: {missing} name(s) missing, {extra} name(s) that do not belong."
 
 
+# ------------------------------------------------------------ answer keys
+#: Significant digits a numeric key keeps: an answer within about one unit of
+#: the 7th digit is accepted (every exercise's own tolerance is looser than a
+#: float computation's error and tighter than a guess).
+KEY_DIGITS = 7
+#: PBKDF2 rounds per digest: a check costs a few milliseconds, while trying
+#: every 7-digit value of a known magnitude costs hours.  A deterrent against
+#: reading the key, not a secret: an integer or a word is a small space.
+KEY_ITERATIONS = 20_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class Key:
+    """A salted, slow digest of one exercise's answer, rounded (no answer in clear).
+
+    ``exponent``: a number is rounded to a multiple of ``10**exponent``
+    (:data:`KEY_DIGITS` significant digits); 0 for integers and words.
+    """
+
+    kind: Literal["number", "integer", "word"]
+    exponent: int
+    salt: str
+    digest: str
+
+
+def _digest(ex_id: str, token: str, salt: str) -> str:
+    return hashlib.pbkdf2_hmac("sha256", f"{ex_id}|{token}".encode(), bytes.fromhex(salt),
+                               KEY_ITERATIONS).hex()
+
+
+def make_key(ex_id: str, value, kind: Literal["number", "integer", "word"]) -> Key:
+    """The key of answer ``value`` (the instructor's side: ``tests/teach_answers.py``)."""
+    salt = secrets.token_hex(8)
+    if kind == "number":
+        exponent = math.floor(math.log10(abs(value))) - (KEY_DIGITS - 1)
+        token = str(round(value / 10.0**exponent))
+    elif kind == "integer":
+        exponent, token = 0, str(int(value))
+    else:
+        exponent, token = 0, str(value).strip().lower()
+    return Key(kind=kind, exponent=exponent, salt=salt, digest=_digest(ex_id, token, salt))
+
+
+def _tokens(key: Key, answer) -> list[str] | None:
+    """The tokens ``answer`` may round to under ``key`` (None: not of the key's kind)."""
+    if key.kind == "word":
+        return [answer.strip().lower()] if isinstance(answer, str) else None
+    a = _as_scalar(answer)
+    if a is None or not math.isfinite(a):
+        return None
+    if key.kind == "integer":
+        return [str(int(a))] if a == round(a) else None
+    k = round(a / 10.0**key.exponent)
+    return [str(k - 1), str(k), str(k + 1)]  # either side of a rounding boundary
+
+
+def _keyed(ex_id: str, answer, what: str, hint: str = "") -> str | None:
+    """Compare ``answer`` with the keys of ``ex_id`` (any of them is right)."""
+    expected_form = {"number": "a single real number", "integer": "an integer",
+                     "word": "a word"}
+    for key in KEYS[ex_id]:
+        tokens = _tokens(key, answer)
+        if tokens is None:
+            return f"expected {expected_form[key.kind]} for {what}, got {answer!r}."
+        if any(_digest(ex_id, t, key.salt) == key.digest for t in tokens):
+            return None
+    return f"{what} is not right.{' ' + hint if hint else ''}"
+
+
 def _verdicts(claims, scope: str, verdict: str) -> set[str]:
     return {c.claim for c in claims if c.scope == scope and c.verdict == verdict}
 
@@ -152,13 +226,12 @@ def _verdicts(claims, scope: str, verdict: str) -> set[str]:
 # --------------------------------------------------------------------- L0
 @exercise("L0.1")
 def _l0_1(answer):
-    from gfc_verify.claims import VERDICTS, summarise
+    from gfc_verify.claims import VERDICTS
 
-    word = _word(answer, tuple(VERDICTS), "the verdict")
-    if word is None:
+    if _word(answer, tuple(VERDICTS), "the verdict") is None:
         return f"a verdict is one of {VERDICTS}."
-    expected = summarise("ex", "demo", np.array([0.5, -3e-6, 1e-7, 2.0]), 1e-6).verdict
-    return None if word == expected else "look for the row that decides: the most negative."
+    return _keyed("L0.1", answer, "the verdict",
+                  "look for the row that decides: the most negative.")
 
 
 @exercise("L0.2")
@@ -172,11 +245,8 @@ _TAU_V, _TS = 3.0, 0.2  # the paper's Section 4.1 values, as in lecture L1
 
 @exercise("L1.1")
 def _l1_1(answer):
-    e = np.exp(-_TAU_V * _TS)
-    k = 0
-    while e**k >= 0.01:
-        k += 1
-    return _integer(answer, k, "the number of steps")
+    return _keyed("L1.1", answer, "the number of steps",
+                  "the velocity error shrinks by the same factor every step.")
 
 
 @exercise("L1.2")
@@ -193,15 +263,8 @@ def _l1_2(answer):
 
 @exercise("L1.3")
 def _l1_3(answer):
-    from gfc_verify.model import discretise
-    from gfc_verify.terminal import velocity_hold_gain
-
-    G, H = discretise(_TAU_V, _TS)
-    A = G + H @ velocity_hold_gain()
-    z, n = np.array([0, 0, 0, 0.5, 0, 0]), 0
-    while abs(z[0]) < 10.0 - 1e-9:
-        z, n = A @ z, n + 1
-    return _integer(answer, n, "the number of steps")
+    return _keyed("L1.3", answer, "the number of steps",
+                  "under velocity hold the speed stays what it is after the first step.")
 
 
 # --------------------------------------------------------------------- L3
@@ -224,8 +287,7 @@ def _l3_1(answer, G, H, P, alpha, rho, dz_N, w, stage_0):
 
 @exercise("L3.2")
 def _l3_2(answer):
-    expected = _lambda_max(np.diag([120.0, 120, 120, 20, 20, 20]))
-    return _number(answer, expected, rtol=1e-4, what="lambda_max")
+    return _keyed("L3.2", answer, "lambda_max", "the largest eigenvalue of Lambda(P, K_hold).")
 
 
 @exercise("L3.3")
@@ -325,10 +387,7 @@ def _l6_3(answer):
 # --------------------------------------------------------------------- L8
 @exercise("L8.1")
 def _l8_1(answer):
-    from gfc_verify.problems.p4_follower_member import nu_root
-
-    expected = float(nu_root(4.0, np.array([3.0]), 0.02, np.array([5 - 1]))[0])
-    return _number(answer, expected, rtol=1e-9, what="nu")
+    return _keyed("L8.1", answer, "nu", "the positive root of a nu^2 + b nu = S / (N - 1).")
 
 
 @exercise("L8.2")
@@ -345,8 +404,7 @@ def _l8_2(answer, alpha, beta):
 # --------------------------------------------------------------------- L5
 @exercise("L5.1")
 def _l5_1(answer):
-    p_i, p_j, R = np.zeros(3), np.array([3.0, 4.0, 0.0]), 0.5
-    return _number(answer, (np.linalg.norm(p_i - p_j) - 2 * R) / 2, rtol=1e-9, what="mu_ij")
+    return _keyed("L5.1", answer, "mu_ij", "half of the clearance beyond 2R.")
 
 
 @exercise("L5.2")
@@ -358,52 +416,27 @@ def _l5_2(answer, trace):
 # --------------------------------------------------------------------- L4
 @exercise("L4.1")
 def _l4_1(answer):
-    from gfc_verify.dmpc import hold_plan
-    from gfc_verify.model import LinearModel
-
-    model = LinearModel.from_parameters(_TAU_V, _TS, v_max=(15.0,) * 3, u_max=(15.0,) * 3)
-    _, z = hold_plan(model, np.array([0.0, 0, 0, 2, 0, 0]), 5)
-    return _number(answer, float(z[-1, 0]), rtol=1e-9, what="the final x position")
+    return _keyed("L4.1", answer, "the final x position",
+                  "the hold plan applies u = v at every step of (3).")
 
 
 @exercise("L4.2")
 def _l4_2(answer):
-    word = _word(answer, ("hold", "solve"), "the rule")
-    if word is None:
+    if _word(answer, ("hold", "solve"), "the rule") is None:
         return 'expected "hold" or "solve".'
-    # Only a solved plan at k = 0 says anything about feasibility of Problem 2 there.
-    return None if word == "solve" else "under that rule, is Problem 2 solved at k = 0?"
+    return _keyed("L4.2", answer, "the rule", "under that rule, is Problem 2 solved at k = 0?")
 
 
 # --------------------------------------------------------------------- L2
-def _dare_axis(alpha: float = 1.0, rho: float = 0.1):
-    import control
-
-    from gfc_verify.model import discretise
-
-    G6, H6 = discretise(_TAU_V, _TS)
-    G, H = G6[np.ix_([0, 3], [0, 3])], H6[[0, 3], :1]
-    P, _, _ = control.dare(G, H, alpha * np.eye(2), rho * np.eye(1))
-    K = -np.linalg.solve(rho * np.eye(1) + H.T @ P @ H, H.T @ P @ G)
-    return G, H, P, K
-
-
 @exercise("L2.1")
 def _l2_1(answer):
-    _, _, P, K = _dare_axis()
-    P_inv = np.linalg.inv(P)
-    rows = [(np.array([0.0, 1.0]), 5.0), (K.ravel(), 2.0)]
-    expected = min(b * b / (a @ P_inv @ a) for a, b in rows)
-    return _number(answer, expected, rtol=1e-6, what="the terminal level c")
+    return _keyed("L2.1", answer, "the terminal level c",
+                  "the largest c for which the ellipsoid lies inside every constraint row.")
 
 
 @exercise("L2.2")
 def _l2_2(answer):
-    from gfc_verify.terminal import lambda_matrix
-
-    G, H, P, _ = _dare_axis()
-    lam = lambda_matrix(G, H, np.array([[0.0, 1.0]]), P, 1.0, 0.1)
-    return _number(answer, float(np.linalg.eigvalsh(lam).max()), rtol=1e-6, what="lambda_max")
+    return _keyed("L2.2", answer, "lambda_max", "Lambda with the DARE P and K_hold, one axis.")
 
 
 # --------------------------------------------------------------------- L9
@@ -480,16 +513,8 @@ def _l10_3(answer):
 # -------------------------------------------------------------------- L11
 @exercise("L11.1")
 def _l11_1(answer):
-    from statistics import NormalDist
-
-    def wilson_upper(z: float, n: int = 50) -> float:  # 0 failures in n: p_hat = 0
-        return (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
-
-    # z = 1.96 (the rounded quantile) and the exact 97.5 % quantile are both right.
-    wrong = [_number(answer, wilson_upper(z), rtol=1e-6, what="the upper end",
-                     hint="0 failures: p_hat = 0, and the interval's upper end is not 0.")
-             for z in (1.96, NormalDist().inv_cdf(0.975))]
-    return None if None in wrong else wrong[0]
+    return _keyed("L11.1", answer, "the upper end",
+                  "0 failures: p_hat = 0, and the interval's upper end is not 0.")
 
 
 @exercise("L11.2")
@@ -518,3 +543,56 @@ def _l12_1(answer, scenario):
                               overrides=['controller.variant="exact-vo"'])
     expected = violated(scenario) - violated(repaired)
     return _name_set(answer, expected, "the claims the repair changes")
+
+
+# ---------------------------------------------------------------- the keys
+#: exercise -> its keys (any one matches a right answer); made by
+#: ``python -m tests.teach_answers``, checked by tests/test_teach.py
+KEYS: dict[str, tuple[Key, ...]] = {
+    "L0.1": (
+        Key(kind="word", exponent=0, salt="46453b7b84af1330",
+            digest="82e18d46754bf4a2d52a1d369c3590f7a14d5c2c0ccbf8d5ce8fb68c0cdc4af4"),
+    ),
+    "L1.1": (
+        Key(kind="integer", exponent=0, salt="afac23f645e3d705",
+            digest="b6d36fb19ad82dd78132a3fd36f479e32d7e9d5286bc35fec889e69cb60a9faa"),
+    ),
+    "L1.3": (
+        Key(kind="integer", exponent=0, salt="deb5240ad96bb2e8",
+            digest="ff11d47976c946a477c1ecb853610538744ffff8760c51a00305ace46415cf90"),
+    ),
+    "L2.1": (
+        Key(kind="number", exponent=-6, salt="5d265904d433d3f9",
+            digest="17a051c851d5ccbee2e93bc679d276316e1a786d37c853c32005eaeb0d264cf6"),
+    ),
+    "L2.2": (
+        Key(kind="number", exponent=-6, salt="c98de2b5bc7dce39",
+            digest="9f0e65a3d11731490ba8941a61a67c15bc29b9274b900ff6a0e1cd65ca64651f"),
+    ),
+    "L3.2": (
+        Key(kind="number", exponent=-5, salt="37e9433a4c3231e1",
+            digest="2f9eba784cf5e1f9a025a0225a8a12dc30dfd9358118469fcc506b5a31f7db40"),
+    ),
+    "L4.1": (
+        Key(kind="number", exponent=-6, salt="705f647ca3c7780a",
+            digest="20c56cd5c703705c0e74d1de1deccc094fce32a31da59c9983753129e61232e8"),
+    ),
+    "L4.2": (
+        Key(kind="word", exponent=0, salt="2f4afe93c32ffff0",
+            digest="7ab48c535b56e86e9d00ce0eb656e3d0769dbfe2998be1add66fd59d43f90fea"),
+    ),
+    "L5.1": (
+        Key(kind="number", exponent=-6, salt="3f4261be42bad73b",
+            digest="a292714d43b6dcc4548cfa01fcfe79800806b675ff37e061ed3dd0fb2f9e2fdc"),
+    ),
+    "L8.1": (
+        Key(kind="number", exponent=-9, salt="acb5d07aeb560d0a",
+            digest="8a55b4e9ed03036ca1544ae65881800a6c0df9e5123a608b42495513a2d5e5af"),
+    ),
+    "L11.1": (
+        Key(kind="number", exponent=-8, salt="594c9e08257fbaa7",
+            digest="d79ca2c13166f02bd755b95fed4eccedb013199eee2cb674b64ca1ae1f6bb5dc"),
+        Key(kind="number", exponent=-8, salt="0fabfadd2ef2683b",
+            digest="12ccdb9f7d827c5bb3cd814a36fca19c784deb85ab97e53aa2d715079ebce28a"),
+    ),
+}

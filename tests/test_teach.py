@@ -162,3 +162,52 @@ def test_the_derivation_and_implementation_exercises_accept_every_right_answer()
 
     assert teach.check("L10.3", nu) is True
     assert teach.check("L10.3", lambda a, b, S, M: nu(a, b, S, M) * (1 + 1e-9)) is False
+
+
+def test_every_stored_key_matches_the_instructors_recomputation():
+    """The keys of teach.KEYS accept the value tests/teach_answers.py computes, and only it."""
+    from tests.teach_answers import ANSWERS
+
+    assert set(ANSWERS) == set(teach.KEYS)
+    for ex, (kind, values) in ANSWERS.items():
+        for v in values():
+            assert teach.check(ex, v) is True, (ex, v)
+            if kind == "number":
+                assert teach.check(ex, v * (1 + 1e-4)) is False, ex
+                assert teach.check(ex, v * (1 - 1e-4)) is False, ex
+            elif kind == "integer":
+                assert teach.check(ex, v + 1) is False and teach.check(ex, v - 1) is False, ex
+
+
+def test_a_keyed_answer_is_accepted_across_a_rounding_boundary():
+    """An answer a hair from the expected value rounds to a neighbouring bucket: still right."""
+    from tests.teach_answers import l2_1
+
+    v = l2_1()
+    q = 10.0 ** teach.KEYS["L2.1"][0].exponent
+    for delta in (-0.6 * q, -0.2 * q, 0.2 * q, 0.6 * q):
+        assert teach.check("L2.1", v + delta) is True, delta
+    assert teach.check("L2.1", v + 5 * q) is False
+
+
+def test_the_student_module_does_not_contain_the_keyed_answers():
+    """No keyed answer appears in teach.py in clear (to 4 significant digits)."""
+    import inspect
+
+    from tests.teach_answers import ANSWERS
+
+    src = inspect.getsource(teach)
+    for ex, (kind, values) in ANSWERS.items():
+        if kind != "number":
+            continue
+        for v in values():
+            digits = f"{v:.4g}"
+            if len(digits.replace("0", "").replace(".", "")) >= 3:  # skip round values (2.0)
+                assert digits not in src, (ex, digits)
+
+
+def test_a_fresh_key_verifies_the_same_answer():
+    key = teach.make_key("L9.9", 3.14159265, "number")
+    assert key.exponent == -6 and len(key.salt) == 16
+    other = teach.make_key("L9.9", 3.14159265, "number")
+    assert other.salt != key.salt and other.digest != key.digest  # salted

@@ -1,0 +1,152 @@
+"""The instructor's side of the self-checks: every keyed exercise's expected value, recomputed.
+
+The student package (``gfc_verify/teach.py``) stores, for the exercises whose
+answer is one fixed number or word, only a salted, slow digest of the
+rounded answer (:data:`gfc_verify.teach.KEYS`); the methods that compute
+those answers live here, in the test tree, which the wheel does not ship.
+``tests/test_teach.py`` checks that every stored key matches this
+recomputation.  After changing an exercise, regenerate the keys with::
+
+    python -m tests.teach_answers      # prints the KEYS literal for teach.py
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+
+TAU_V, TS = 3.0, 0.2  # the paper's Section 4.1 values, as in lecture L1
+
+
+def _dare_axis(alpha: float = 1.0, rho: float = 0.1):
+    import control
+
+    from gfc_verify.model import discretise
+
+    G6, H6 = discretise(TAU_V, TS)
+    G, H = G6[np.ix_([0, 3], [0, 3])], H6[[0, 3], :1]
+    P, _, _ = control.dare(G, H, alpha * np.eye(2), rho * np.eye(1))
+    K = -np.linalg.solve(rho * np.eye(1) + H.T @ P @ H, H.T @ P @ G)
+    return G, H, P, K
+
+
+def l0_1() -> str:
+    from gfc_verify.claims import summarise
+
+    return summarise("ex", "demo", np.array([0.5, -3e-6, 1e-7, 2.0]), 1e-6).verdict
+
+
+def l1_1() -> int:
+    e, k = np.exp(-TAU_V * TS), 0
+    while e**k >= 0.01:
+        k += 1
+    return k
+
+
+def l1_3() -> int:
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import velocity_hold_gain
+
+    G, H = discretise(TAU_V, TS)
+    A = G + H @ velocity_hold_gain()
+    z, n = np.array([0, 0, 0, 0.5, 0, 0]), 0
+    while abs(z[0]) < 10.0 - 1e-9:
+        z, n = A @ z, n + 1
+    return n
+
+
+def l2_1() -> float:
+    _, _, P, K = _dare_axis()
+    P_inv = np.linalg.inv(P)
+    rows = [(np.array([0.0, 1.0]), 5.0), (K.ravel(), 2.0)]
+    return float(min(b * b / (a @ P_inv @ a) for a, b in rows))
+
+
+def l2_2() -> float:
+    from gfc_verify.terminal import lambda_matrix
+
+    G, H, P, _ = _dare_axis()
+    lam = lambda_matrix(G, H, np.array([[0.0, 1.0]]), P, 1.0, 0.1)
+    return float(np.linalg.eigvalsh(lam).max())
+
+
+def l3_2() -> float:
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import lambda_matrix, velocity_hold_gain
+
+    G, H = discretise(TAU_V, TS)
+    P = np.diag([120.0, 120, 120, 20, 20, 20])
+    return float(np.linalg.eigvalsh(lambda_matrix(G, H, velocity_hold_gain(), P, 1.0, 0.1))[-1])
+
+
+def l4_1() -> float:
+    from gfc_verify.dmpc import hold_plan
+    from gfc_verify.model import LinearModel
+
+    model = LinearModel.from_parameters(TAU_V, TS, v_max=(15.0,) * 3, u_max=(15.0,) * 3)
+    _, z = hold_plan(model, np.array([0.0, 0, 0, 2, 0, 0]), 5)
+    return float(z[-1, 0])
+
+
+def l4_2() -> str:
+    return "solve"  # only a solved plan at k = 0 says anything about Problem 2 there
+
+
+def l5_1() -> float:
+    p_i, p_j, R = np.zeros(3), np.array([3.0, 4.0, 0.0]), 0.5
+    return float((np.linalg.norm(p_i - p_j) - 2 * R) / 2)
+
+
+def l8_1() -> float:
+    from gfc_verify.problems.p4_follower_member import nu_root
+
+    return float(nu_root(4.0, np.array([3.0]), 0.02, np.array([5 - 1]))[0])
+
+
+def _wilson_upper(z: float, n: int = 50) -> float:  # 0 failures in n: p_hat = 0
+    return (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
+
+
+def l11_1() -> tuple[float, float]:
+    """z = 1.96 (the rounded quantile) and the exact 97.5 % quantile: both right."""
+    return _wilson_upper(1.96), _wilson_upper(NormalDist().inv_cdf(0.975))
+
+
+#: exercise -> (kind, the expected values)
+ANSWERS = {
+    "L0.1": ("word", lambda: (l0_1(),)),
+    "L1.1": ("integer", lambda: (l1_1(),)),
+    "L1.3": ("integer", lambda: (l1_3(),)),
+    "L2.1": ("number", lambda: (l2_1(),)),
+    "L2.2": ("number", lambda: (l2_2(),)),
+    "L3.2": ("number", lambda: (l3_2(),)),
+    "L4.1": ("number", lambda: (l4_1(),)),
+    "L4.2": ("word", lambda: (l4_2(),)),
+    "L5.1": ("number", lambda: (l5_1(),)),
+    "L8.1": ("number", lambda: (l8_1(),)),
+    "L11.1": ("number", l11_1),
+}
+
+
+def make_keys() -> str:
+    """The ``KEYS`` literal of ``gfc_verify/teach.py``, with fresh salts."""
+    from gfc_verify.teach import make_key
+
+    lines = ["#: exercise -> its keys (any one matches a right answer); made by",
+             "#: ``python -m tests.teach_answers``, checked by tests/test_teach.py",
+             "KEYS: dict[str, tuple[Key, ...]] = {"]
+    for ex, (kind, values) in ANSWERS.items():
+        lines.append(f'    "{ex}": (')
+        for v in values():
+            k = make_key(ex, v, kind)
+            lines += [f'        Key(kind="{k.kind}", exponent={k.exponent}, salt="{k.salt}",',
+                      f'            digest="{k.digest}"),']
+        lines.append("    ),")
+    lines.append("}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(make_keys())
