@@ -1,12 +1,15 @@
 """Self-checks for the lecture exercises: ``teach.check("L5.2", answer, ...)``.
 
-Each exercise has a checker that *recomputes* the expected value from the
-toolkit (or from the run passed as context) and compares the student's answer
-by value and tolerance; no answer is stored here as a literal, so the student
-notebooks carry none.  (The methods are in this module, so a student who
-reads the installed package can find them: the checks are feedback, not an
-exam.)  Equivalent forms of a right answer are accepted (arrays of size 1,
-0-d arrays, integral floats, words in any case, one name for a set of one).
+No answer is stored in clear, here or in the student notebooks.  An
+exercise whose answer is one fixed number or word is checked against its
+:data:`KEYS`: a salted PBKDF2 digest of the answer rounded to
+:data:`KEY_DIGITS` significant digits, made from ``tests/teach_answers.py``
+(the instructor's recomputation, not shipped in the wheel).  An exercise on
+the student's own run recomputes the expected value from the run passed as
+context; a design, derivation or implementation exercise is checked by the
+property it must have.  Equivalent forms of a right answer are accepted
+(arrays of size 1, 0-d arrays, integral floats, words in any case, one name
+for a set of one).
 A wrong answer is rejected with a message saying what was expected in form
 (type, shape, units) and a hint about the method, never the answer itself
 nor the direction in which it is off (that would let an answer be found by
@@ -463,6 +466,31 @@ def _l9_2(answer, d_min, R):
     if b is None:
         return "expected True or False."
     return None if b == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
+
+
+@exercise("L9.3")
+def _l9_3(answer):
+    if not callable(answer):
+        return "expected a function first_failure(status, ids)."
+    o, i, init = "optimal", "optimal_inaccurate", "initial_plan"
+    cases = [  # (status rows, ids, expected, what the case tests)
+        ([[init, init], [o, o], [o, "infeasible"]], [4, 7], (2, 7), "a failure"),
+        ([[init, init], [i, o], [o, o]], [1, 2], None, "optimal_inaccurate is solved"),
+        ([[init, init], [o, o]], [1, 2], None, "initial_plan is not a failure"),
+        ([["infeasible", o], [o, o]], [3, 5], (0, 3), "a failure at k = 0"),
+        ([[o, o], [o, "solver_error"], ["infeasible", o]], [9, 2], (1, 2),
+         "the earliest step, not the first column"),
+        ([[o, o], ["unbounded", "infeasible"]], [6, 1], (1, 6), "two at one step"),
+    ]
+    for rows, ids, expected, what in cases:
+        got = answer(np.array(rows), np.array(ids))
+        if expected is None:
+            if got is not None:
+                return f"wrong on a crafted table ({what}): expected no failure."
+            continue
+        if got is None or len(got) != 2 or (_as_scalar(got[0]), _as_scalar(got[1])) != expected:
+            return f"wrong on a crafted table ({what})."
+    return None
 
 
 # -------------------------------------------------------------------- L10

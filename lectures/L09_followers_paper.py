@@ -103,6 +103,33 @@ answer = (int(k1), agent1)
 teach.check("L9.1", answer, trace=trace)
 
 # %% [markdown]
+# **Exercise L9.3 (implementation).**  A solver status is data: the toolkit
+# records one per agent and step (`trace.status`, shape (K, n)), and a claim
+# is evaluated only where its premise, a *solved* plan, holds.  Write
+# `first_failure(status, ids)` returning `(k, uav)` of the first failed solve
+# of the given UAVs: `status` is an array of strings with one column per UAV
+# of `ids` (in that order); "optimal" and "optimal_inaccurate" are solved, the
+# toolkit's k = 0 "initial_plan" is neither solved nor failed, anything else
+# is a failure; of two failures at one step, the first column's; `None` if
+# nothing failed.  The self-check runs it on crafted status tables.
+
+# %% tags=["solution"] exercise="L9.3"
+def first_failure(status, ids):
+    status = np.asarray(status)
+    failed = ~np.isin(status, SOLVED) & (status != "initial_plan")
+    if not failed.any():
+        return None
+    k, j = np.argwhere(failed)[0]  # row-major: the earliest step, then the first column
+    return int(k), int(ids[j])
+
+
+members = trace.agents_of("member")
+print("on this run:", first_failure(trace.status[:, [trace.index(int(i)) for i in members]],
+                                    members))
+answer = first_failure
+teach.check("L9.3", answer)
+
+# %% [markdown]
 # ## 4. The diagnosis switches
 #
 # Switch the suspects off one at a time: the VO rows (`vo_steps = 0`), then

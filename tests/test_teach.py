@@ -43,6 +43,10 @@ def test_unanswered_and_unknown_exercises_are_reported_not_raised(capsys):
         ("L3.4", np.ones(5), "6-vector"),
         ("L6.3", lambda v, u, tau, ts: max(v, u), "tightest bound"),
         ("L6.3", 5.0, "expected a function"),
+        # counts the k = 0 initial plan as a failure
+        ("L9.3", lambda st, ids: next(((k, int(ids[j])) for k, row in enumerate(st)
+                                       for j, x in enumerate(row) if x != "optimal"), None),
+         "crafted table"),
         # the textbook root: right for moderate S, zero or noise just off the slot
         ("L10.3", lambda a, b, S, M: (-b + np.sqrt(b * b + 4 * a * S / M)) / (2 * a),
          "subtraction"),
@@ -161,6 +165,13 @@ def test_the_derivation_and_implementation_exercises_accept_every_right_answer()
         return 0.0 if c == 0 else 2 * c / (b + np.sqrt(b * b + 4 * a * c))
 
     assert teach.check("L10.3", nu) is True
+
+    def first_failure(status, ids):
+        failed = ~np.isin(status, ("optimal", "optimal_inaccurate")) & (status != "initial_plan")
+        hits = np.argwhere(failed)
+        return None if hits.size == 0 else (hits[0][0], ids[hits[0][1]])  # NumPy ints are fine
+
+    assert teach.check("L9.3", first_failure) is True
     assert teach.check("L10.3", lambda a, b, S, M: nu(a, b, S, M) * (1 + 1e-9)) is False
 
 
