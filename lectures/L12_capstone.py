@@ -234,7 +234,7 @@ assert "(H1)" in proof and "the Lyapunov bound" in not_claimed
 #   $K\Delta z$ (`variant-terminal-lqr.md`, TL.F2).
 # * **The per-agent chain (40)** (`T2.S2`): `follower-repair` still fails it
 #   in group 1, the index slip (`variant-follower-repair.md`, FR.S2).
-# * **Convergence** (`T1.S6`, `T2.S7`): no variant proves a strict decrease;
+# * **Convergence** (`T1.S6`, and its follower counterparts): no variant proves a strict decrease;
 #   the claim stays measured (`premises.md`).
 #
 # Directed communication graphs are not covered by the toolkit at all: a

@@ -134,7 +134,7 @@ def test_a_student_notebook_runs_and_rejects_a_wrong_answer(built, tmp_path):
     stub.source = stub.source.replace("answer = ...", "answer = 3")
     done = lectures.execute(nb, tmp_path)
     text = "".join(o.get("text", "") for c in _code(done) for o in c.outputs)
-    assert "L1.1: not yet. the number of steps is too small." in text
+    assert "L1.1: not yet. the number of steps is not right." in text
     assert "L1.2: not answered yet" in text
 
 
@@ -197,6 +197,7 @@ def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
         assert f"gfc_verify/course/lectures/{p.name}" in names, p.name
     assert "gfc_verify/course/proofs/theorem1.md" in names
     assert "gfc_verify/course/proofs/variant-exact-vo.md" in names  # L12 reads it
+    assert not [n for n in names if n.startswith("tests/")]  # the answer methods stay out
 
     site = tmp_path / "site"
     zipfile.ZipFile(whl).extractall(site)
