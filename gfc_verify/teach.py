@@ -111,7 +111,7 @@ def _integer(answer, expected: int, what: str, hint: str = "") -> str | None:
     return f"{what} is not right.{' ' + hint if hint else ''}"
 
 
-def _word(answer, choices: tuple[str, ...], what: str) -> str | None:
+def _word(answer, choices: tuple[str, ...]) -> str | None:
     """``answer`` as one of ``choices`` (any case, spaces stripped), or None if it is none."""
     if not isinstance(answer, str):
         return None
@@ -231,7 +231,7 @@ def _verdicts(claims, scope: str, verdict: str) -> set[str]:
 def _l0_1(answer):
     from gfc_verify.claims import VERDICTS
 
-    if _word(answer, tuple(VERDICTS), "the verdict") is None:
+    if _word(answer, tuple(VERDICTS)) is None:
         return f"a verdict is one of {VERDICTS}."
     return _keyed("L0.1", answer, "the verdict",
                   "look for the row that decides: the most negative.")
@@ -425,7 +425,7 @@ def _l4_1(answer):
 
 @exercise("L4.2")
 def _l4_2(answer):
-    if _word(answer, ("hold", "solve"), "the rule") is None:
+    if _word(answer, ("hold", "solve")) is None:
         return 'expected "hold" or "solve".'
     return _keyed("L4.2", answer, "the rule", "under that rule, is Problem 2 solved at k = 0?")
 
@@ -549,7 +549,7 @@ def _l11_1(answer):
 def _l11_2(answer):
     from gfc_verify.hunt import HUNTABLE_CLAIMS
 
-    word = _word(answer, tuple(HUNTABLE_CLAIMS), "the claim")
+    word = _word(answer, tuple(HUNTABLE_CLAIMS))
     if word is None:
         return f"not a huntable claim; they are {', '.join(HUNTABLE_CLAIMS)}."
     from gfc_verify.steps import STEPS

@@ -115,7 +115,7 @@ def test_every_outcome_maps_to_a_verdict():
 
 
 def test_the_window_starts_after_the_last_fallback():
-    """The loop is time-invariant: after the last fallback the theorem applies afresh."""
+    """After the last fallback every problem is solved again: the theorem applies afresh."""
     trace, s = run("rammed_leader"), scenario("rammed_leader")
     last = int(np.flatnonzero(trace.fallback[:, 0])[-1])
     r = convergence(trace, s)

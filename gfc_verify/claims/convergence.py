@@ -20,8 +20,10 @@ Bands are those of Table 2, 1 m per UAV (tracking) and 1 m per pair
 rest over the horizon, ``alpha N + lambda_max(P)`` per UAV, plus ``4 beta
 N |N_i|`` per follower (two UAVs 1 m off in opposite directions).
 
-**The window.**  The closed loop is time-invariant, so after a fallback
-the theorem applies afresh from the first step k0 at which every agent of
+**The window.**  The proof uses nothing of k = 0 but that every problem
+was solved there (the loop is not time-invariant: moving obstacles and a
+moving reference make the problems depend on k), so after a fallback the
+theorem applies afresh from the first step k0 at which every agent of
 the scope, and every agent whose plan enters its problems, solves again
 (the state and the exchanged plans at k0 play the role of k = 0).  For
 group-level followers k0 is at least N_f: before it the toolkit supplies

@@ -90,7 +90,8 @@ PREMISES: dict[str, str] = {
     "terminal_invariance": "the agent solved its problem at k (X_f binds optimal plans)",
     "convergence": (
         "evaluated from the first step after the last fallback of the scope or of an agent "
-        "whose plan enters its problems (the loop is time-invariant; before that it follows "
+        "whose plan enters its problems (the proof needs only solved problems at its first "
+        "step, not time invariance; before that the loop follows "
         "the toolkit's fallback rule, not the paper's law); a finite run shows settling, a "
         "deadlock or growth, not the limit"
     ),
