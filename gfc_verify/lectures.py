@@ -98,7 +98,7 @@ def _need(module: str):
     try:
         return __import__(module)
     except ImportError:
-        msg = (f"the lecture build needs '{module}': pip install -e '.[lectures]' "
+        msg = (f"the lecture build needs '{module}': pip install 'gfc_verify[lectures]' "
                "(jupytext, nbclient, nbconvert, ipykernel)")
         raise LectureError(msg) from None
 
