@@ -179,6 +179,7 @@ def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
     import zipfile
     from pathlib import Path
 
+    pytest.importorskip("setuptools")
     pytest.importorskip("wheel")
     root = Path(__file__).resolve().parent.parent
     src = tmp_path / "src"
