@@ -1,11 +1,19 @@
 """Self-checks for the lecture exercises: ``teach.check("L5.2", answer, ...)``.
 
-Each exercise has a checker that *recomputes* the expected value from the
-toolkit (or from the run passed as context) and compares the student's answer
-by value and tolerance; no answer is stored here as a literal, so the student
-notebooks carry none.  A wrong answer is rejected with a message saying what
-was expected in form (type, shape, units) and, where it helps, in which
-direction the answer is off, never the answer itself.
+No answer is stored in clear, here or in the student notebooks.  An
+exercise whose answer is one fixed number or word is checked against its
+:data:`KEYS`: a salted PBKDF2 digest of the answer rounded to
+:data:`KEY_DIGITS` significant digits, made from ``tests/teach_answers.py``
+(the instructor's recomputation, not shipped in the wheel).  An exercise on
+the student's own run recomputes the expected value from the run passed as
+context; a design, derivation or implementation exercise is checked by the
+property it must have.  Equivalent forms of a right answer are accepted
+(arrays of size 1, 0-d arrays, integral floats, words in any case, one name
+for a set of one).
+A wrong answer is rejected with a message saying what was expected in form
+(type, shape, units) and a hint about the method, never the answer itself
+nor the direction in which it is off (that would let an answer be found by
+bisection).
 
 ``check`` prints its verdict and returns ``True``/``False``; it never raises,
 so a student notebook runs top to bottom with exercises left open.
@@ -13,12 +21,17 @@ so a student notebook runs top to bottom with exercises left open.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import secrets
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-__all__ = ["CHECKS", "check", "exercise"]
+__all__ = ["CHECKS", "KEYS", "KEY_DIGITS", "KEY_ITERATIONS", "Key", "check", "exercise",
+           "make_key"]
 
 #: exercise id -> checker(answer, **context) returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
@@ -56,27 +69,70 @@ def check(ex_id: str, answer, **context) -> bool:
 
 
 # ----------------------------------------------------------------- helpers
+# Equivalent forms of one answer are accepted: a NumPy scalar, a 0-d array or
+# an array of size 1 for a number; an integral float for an integer; any case
+# and surrounding spaces for a word; a single name for a set of one name.
+# A wrong answer gets a hint about the method, never the direction in which
+# it is off: "too large / too small" lets an answer be found by bisection
+# without doing the exercise.
+
+
+def _as_scalar(answer) -> float | None:
+    """The one real number ``answer`` stands for, or None if it is not one."""
+    if isinstance(answer, bool | np.bool_ | str | bytes):
+        return None
+    try:
+        a = np.asarray(answer)
+    except Exception:  # noqa: BLE001 - an object NumPy cannot read is not a number
+        return None
+    if a.size != 1 or not (np.issubdtype(a.dtype, np.number)) or np.iscomplexobj(a):
+        return None
+    return float(a.reshape(()))
+
+
 def _number(answer, expected: float, rtol: float = 1e-3, atol: float = 0.0,
-            what: str = "the value") -> str | None:
-    if isinstance(answer, bool) or not np.isscalar(answer) or not np.isreal(answer):
+            what: str = "the value", hint: str = "") -> str | None:
+    a = _as_scalar(answer)
+    if a is None:
         return f"expected a single real number for {what}, got {type(answer).__name__}."
-    a = float(answer)
+    if not math.isfinite(a):
+        return f"{what} should be a finite number, got {a}."
     if np.isclose(a, expected, rtol=rtol, atol=atol):
         return None
-    side = "too large" if a > expected else "too small"
-    return f"{what} is {side} (tolerance: relative {rtol:g})."
+    return f"{what} is not right (tolerance: relative {rtol:g}).{' ' + hint if hint else ''}"
 
 
-def _integer(answer, expected: int, what: str) -> str | None:
-    if isinstance(answer, bool) or not isinstance(answer, int | np.integer):
-        return f"expected an integer for {what}, got {type(answer).__name__}."
-    if int(answer) == expected:
+def _integer(answer, expected: int, what: str, hint: str = "") -> str | None:
+    a = _as_scalar(answer)
+    if a is None or not math.isfinite(a) or a != round(a):
+        return f"expected an integer for {what}, got {answer!r}."
+    if int(round(a)) == expected:
         return None
-    return f"{what} is {'too large' if answer > expected else 'too small'}."
+    return f"{what} is not right.{' ' + hint if hint else ''}"
+
+
+def _word(answer, choices: tuple[str, ...]) -> str | None:
+    """``answer`` as one of ``choices`` (any case, spaces stripped), or None if it is none."""
+    if not isinstance(answer, str):
+        return None
+    w = answer.strip().lower()
+    return w if w in choices else None
+
+
+def _boolean(answer) -> bool | None:
+    """``answer`` as True/False (a bool, a size-1 bool array, or the word), or None."""
+    if isinstance(answer, str):
+        return {"true": True, "yes": True, "false": False, "no": False}.get(answer.strip().lower())
+    a = np.asarray(answer) if isinstance(answer, np.ndarray | np.bool_ | bool) else None
+    if a is None or a.size != 1 or a.dtype != bool:
+        return None
+    return bool(a.reshape(()))
 
 
 def _array(answer, expected: np.ndarray, atol: float, what: str) -> str | None:
     a = np.asarray(answer, dtype=float)
+    if a.shape != expected.shape and a.size == expected.size:
+        a = a.reshape(expected.shape)  # a row for a column, (2,) for (2, 1): the same numbers
     if a.shape != expected.shape:
         return f"{what} should have shape {expected.shape}, got {a.shape}."
     err = float(np.abs(a - expected).max())
@@ -86,13 +142,84 @@ def _array(answer, expected: np.ndarray, atol: float, what: str) -> str | None:
 
 
 def _name_set(answer, expected: set[str], what: str) -> str | None:
-    if isinstance(answer, str) or not hasattr(answer, "__iter__"):
+    if isinstance(answer, str):
+        answer = {answer}  # one name for a set of one name
+    if not hasattr(answer, "__iter__"):
         return f"expected a set of names for {what}, got {type(answer).__name__}."
-    a = {str(x) for x in answer}
+    a = {str(x).strip() for x in answer}
     if a == expected:
         return None
     missing, extra = len(expected - a), len(a - expected)
     return f"{what}: {missing} name(s) missing, {extra} name(s) that do not belong."
+
+
+# ------------------------------------------------------------ answer keys
+#: Significant digits a numeric key keeps: an answer within about one unit of
+#: the 7th digit is accepted (every exercise's own tolerance is looser than a
+#: float computation's error and tighter than a guess).
+KEY_DIGITS = 7
+#: PBKDF2 rounds per digest: a check costs a few milliseconds, while trying
+#: every 7-digit value of a known magnitude costs hours.  A deterrent against
+#: reading the key, not a secret: an integer or a word is a small space.
+KEY_ITERATIONS = 20_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class Key:
+    """A salted, slow digest of one exercise's answer, rounded (no answer in clear).
+
+    ``exponent``: a number is rounded to a multiple of ``10**exponent``
+    (:data:`KEY_DIGITS` significant digits); 0 for integers and words.
+    """
+
+    kind: Literal["number", "integer", "word"]
+    exponent: int
+    salt: str
+    digest: str
+
+
+def _digest(ex_id: str, token: str, salt: str) -> str:
+    return hashlib.pbkdf2_hmac("sha256", f"{ex_id}|{token}".encode(), bytes.fromhex(salt),
+                               KEY_ITERATIONS).hex()
+
+
+def make_key(ex_id: str, value, kind: Literal["number", "integer", "word"]) -> Key:
+    """The key of answer ``value`` (the instructor's side: ``tests/teach_answers.py``)."""
+    salt = secrets.token_hex(8)
+    if kind == "number":
+        exponent = math.floor(math.log10(abs(value))) - (KEY_DIGITS - 1)
+        token = str(round(value / 10.0**exponent))
+    elif kind == "integer":
+        exponent, token = 0, str(int(value))
+    else:
+        exponent, token = 0, str(value).strip().lower()
+    return Key(kind=kind, exponent=exponent, salt=salt, digest=_digest(ex_id, token, salt))
+
+
+def _tokens(key: Key, answer) -> list[str] | None:
+    """The tokens ``answer`` may round to under ``key`` (None: not of the key's kind)."""
+    if key.kind == "word":
+        return [answer.strip().lower()] if isinstance(answer, str) else None
+    a = _as_scalar(answer)
+    if a is None or not math.isfinite(a):
+        return None
+    if key.kind == "integer":
+        return [str(int(a))] if a == round(a) else None
+    k = round(a / 10.0**key.exponent)
+    return [str(k - 1), str(k), str(k + 1)]  # either side of a rounding boundary
+
+
+def _keyed(ex_id: str, answer, what: str, hint: str = "") -> str | None:
+    """Compare ``answer`` with the keys of ``ex_id`` (any of them is right)."""
+    expected_form = {"number": "a single real number", "integer": "an integer",
+                     "word": "a word"}
+    for key in KEYS[ex_id]:
+        tokens = _tokens(key, answer)
+        if tokens is None:
+            return f"expected {expected_form[key.kind]} for {what}, got {answer!r}."
+        if any(_digest(ex_id, t, key.salt) == key.digest for t in tokens):
+            return None
+    return f"{what} is not right.{' ' + hint if hint else ''}"
 
 
 def _verdicts(claims, scope: str, verdict: str) -> set[str]:
@@ -102,12 +229,12 @@ def _verdicts(claims, scope: str, verdict: str) -> set[str]:
 # --------------------------------------------------------------------- L0
 @exercise("L0.1")
 def _l0_1(answer):
-    from gfc_verify.claims import VERDICTS, summarise
+    from gfc_verify.claims import VERDICTS
 
-    if answer not in VERDICTS:
+    if _word(answer, tuple(VERDICTS)) is None:
         return f"a verdict is one of {VERDICTS}."
-    expected = summarise("ex", "demo", np.array([0.5, -3e-6, 1e-7, 2.0]), 1e-6).verdict
-    return None if answer == expected else "look for the row that decides: the most negative."
+    return _keyed("L0.1", answer, "the verdict",
+                  "look for the row that decides: the most negative.")
 
 
 @exercise("L0.2")
@@ -121,11 +248,8 @@ _TAU_V, _TS = 3.0, 0.2  # the paper's Section 4.1 values, as in lecture L1
 
 @exercise("L1.1")
 def _l1_1(answer):
-    e = np.exp(-_TAU_V * _TS)
-    k = 0
-    while e**k >= 0.01:
-        k += 1
-    return _integer(answer, k, "the number of steps")
+    return _keyed("L1.1", answer, "the number of steps",
+                  "the velocity error shrinks by the same factor every step.")
 
 
 @exercise("L1.2")
@@ -142,15 +266,8 @@ def _l1_2(answer):
 
 @exercise("L1.3")
 def _l1_3(answer):
-    from gfc_verify.model import discretise
-    from gfc_verify.terminal import velocity_hold_gain
-
-    G, H = discretise(_TAU_V, _TS)
-    A = G + H @ velocity_hold_gain()
-    z, n = np.array([0, 0, 0, 0.5, 0, 0]), 0
-    while abs(z[0]) < 10.0 - 1e-9:
-        z, n = A @ z, n + 1
-    return _integer(answer, n, "the number of steps")
+    return _keyed("L1.3", answer, "the number of steps",
+                  "under velocity hold the speed stays what it is after the first step.")
 
 
 # --------------------------------------------------------------------- L3
@@ -173,8 +290,7 @@ def _l3_1(answer, G, H, P, alpha, rho, dz_N, w, stage_0):
 
 @exercise("L3.2")
 def _l3_2(answer):
-    expected = _lambda_max(np.diag([120.0, 120, 120, 20, 20, 20]))
-    return _number(answer, expected, rtol=1e-4, what="lambda_max")
+    return _keyed("L3.2", answer, "lambda_max", "the largest eigenvalue of Lambda(P, K_hold).")
 
 
 @exercise("L3.3")
@@ -190,6 +306,29 @@ def _l3_3(answer):
     return None if lam < 1.01 else f"lambda_max(Lambda(P)) = {lam:.4g}, not yet below 1.01."
 
 
+@exercise("L3.4")
+def _l3_4(answer):
+    from gfc_verify.model import discretise
+    from gfc_verify.terminal import lambda_matrix, velocity_hold_gain
+
+    e = np.ravel(np.asarray(answer, dtype=float))
+    if e.shape != (6,):
+        return f"expected a 6-vector, got {e.size} entries."
+    if not np.isclose(np.linalg.norm(e), 1.0, rtol=1e-9):
+        return "e should be a unit vector (the Rayleigh quotient needs e'e = 1)."
+    G, H = discretise(_TAU_V, _TS)
+    rng = np.random.default_rng(7)
+    for alpha in (1.0, 0.3):
+        for _ in range(20):
+            X = rng.normal(size=(6, 6)) * rng.choice([0.1, 1.0, 10.0])
+            P = X @ X.T + np.eye(6)
+            lam = lambda_matrix(G, H, velocity_hold_gain(), P, alpha, 0.1)
+            if not np.isclose(e @ lam @ e, alpha, rtol=1e-9, atol=1e-9 * np.abs(P).max()):
+                return ("e' Lambda(P) e is not alpha for some P: it must not depend on P. "
+                        "What does G + H K_hold do to e?")
+    return None
+
+
 # --------------------------------------------------------------------- L7
 @exercise("L7.1")
 def _l7_1(answer, trace, scenario):
@@ -201,9 +340,10 @@ def _l7_1(answer, trace, scenario):
 
 @exercise("L7.2")
 def _l7_2(answer, ratio):
-    if not isinstance(answer, bool | np.bool_):
+    b = _boolean(answer)
+    if b is None:
         return "expected True or False."
-    return None if bool(answer) == bool(np.min(ratio) > 0) else "look at the sign of the minimum."
+    return None if b == bool(np.min(ratio) > 0) else "look at the sign of the minimum."
 
 
 # --------------------------------------------------------------------- L6
@@ -214,26 +354,43 @@ def _l6_1(answer, trace, scenario):
     m = shifted_candidates(trace, scenario).margins["(22.c)"]
     solved = np.isin(trace.status[:-1], ("optimal", "optimal_inaccurate"))
     expected = -float(np.nanmin(np.where(solved, m, np.nan)))
-    if np.isscalar(answer) and float(answer) < 0:
+    a = _as_scalar(answer)
+    if a is not None and a < 0:
         return "give the excess as a positive number (minus the margin)."
     return _number(answer, expected, rtol=1e-3, what="the excess over v_max")
 
 
 @exercise("L6.2")
 def _l6_2(answer, trace):
-    if not isinstance(answer, str) or not answer.startswith("("):
+    if not isinstance(answer, str) or not answer.strip():
         return 'expected a family label such as "(22.c)".'
+    label = answer.strip().lower()
+    label = label if label.startswith("(") else f"({label})"  # "22.c" names (22.c)
     expected = trace.diagnoses[0].worst()[0][0]
-    return None if answer == expected else "read the first diagnosis: the largest slack first."
+    if label == expected.lower():
+        return None
+    return "read the first diagnosis: the largest slack first."
+
+
+@exercise("L6.3")
+def _l6_3(answer):
+    if not callable(answer):
+        return "expected a function speed_bound(v_max, u_max, tau_v, Ts)."
+    grid = [(v, u, tau, ts) for v in (1.0, 5.0, 15.0) for u in (0.5 * v, v, 3.0 * v)
+            for tau, ts in ((3.0, 0.2), (0.5, 0.1), (10.0, 1.0))]
+    for v, u, tau, ts in grid:
+        c = math.exp(-tau * ts)  # v(N) = c v(N-1) + (1 - c) u(N-1), both at their bounds
+        got = _as_scalar(answer(v, u, tau, ts))
+        if got is None or not math.isclose(got, c * v + (1 - c) * u, rel_tol=1e-9):
+            return ("not the tightest bound on some input: which v(N-1) and u(N-1) in "
+                    "their boxes make |v(N)| largest?")
+    return None
 
 
 # --------------------------------------------------------------------- L8
 @exercise("L8.1")
 def _l8_1(answer):
-    from gfc_verify.problems.p4_follower_member import nu_root
-
-    expected = float(nu_root(4.0, np.array([3.0]), 0.02, np.array([5 - 1]))[0])
-    return _number(answer, expected, rtol=1e-9, what="nu")
+    return _keyed("L8.1", answer, "nu", "the positive root of a nu^2 + b nu = S / (N - 1).")
 
 
 @exercise("L8.2")
@@ -250,8 +407,7 @@ def _l8_2(answer, alpha, beta):
 # --------------------------------------------------------------------- L5
 @exercise("L5.1")
 def _l5_1(answer):
-    p_i, p_j, R = np.zeros(3), np.array([3.0, 4.0, 0.0]), 0.5
-    return _number(answer, (np.linalg.norm(p_i - p_j) - 2 * R) / 2, rtol=1e-9, what="mu_ij")
+    return _keyed("L5.1", answer, "mu_ij", "half of the clearance beyond 2R.")
 
 
 @exercise("L5.2")
@@ -263,51 +419,27 @@ def _l5_2(answer, trace):
 # --------------------------------------------------------------------- L4
 @exercise("L4.1")
 def _l4_1(answer):
-    from gfc_verify.dmpc import hold_plan
-    from gfc_verify.model import LinearModel
-
-    model = LinearModel.from_parameters(_TAU_V, _TS, v_max=(15.0,) * 3, u_max=(15.0,) * 3)
-    _, z = hold_plan(model, np.array([0.0, 0, 0, 2, 0, 0]), 5)
-    return _number(answer, float(z[-1, 0]), rtol=1e-9, what="the final x position")
+    return _keyed("L4.1", answer, "the final x position",
+                  "the hold plan applies u = v at every step of (3).")
 
 
 @exercise("L4.2")
 def _l4_2(answer):
-    if answer not in ("hold", "solve"):
+    if _word(answer, ("hold", "solve")) is None:
         return 'expected "hold" or "solve".'
-    # Only a solved plan at k = 0 says anything about feasibility of Problem 2 there.
-    return None if answer == "solve" else "under that rule, is Problem 2 solved at k = 0?"
+    return _keyed("L4.2", answer, "the rule", "under that rule, is Problem 2 solved at k = 0?")
 
 
 # --------------------------------------------------------------------- L2
-def _dare_axis(alpha: float = 1.0, rho: float = 0.1):
-    import control
-
-    from gfc_verify.model import discretise
-
-    G6, H6 = discretise(_TAU_V, _TS)
-    G, H = G6[np.ix_([0, 3], [0, 3])], H6[[0, 3], :1]
-    P, _, _ = control.dare(G, H, alpha * np.eye(2), rho * np.eye(1))
-    K = -np.linalg.solve(rho * np.eye(1) + H.T @ P @ H, H.T @ P @ G)
-    return G, H, P, K
-
-
 @exercise("L2.1")
 def _l2_1(answer):
-    _, _, P, K = _dare_axis()
-    P_inv = np.linalg.inv(P)
-    rows = [(np.array([0.0, 1.0]), 5.0), (K.ravel(), 2.0)]
-    expected = min(b * b / (a @ P_inv @ a) for a, b in rows)
-    return _number(answer, expected, rtol=1e-6, what="the terminal level c")
+    return _keyed("L2.1", answer, "the terminal level c",
+                  "the largest c for which the ellipsoid lies inside every constraint row.")
 
 
 @exercise("L2.2")
 def _l2_2(answer):
-    from gfc_verify.terminal import lambda_matrix
-
-    G, H, P, _ = _dare_axis()
-    lam = lambda_matrix(G, H, np.array([[0.0, 1.0]]), P, 1.0, 0.1)
-    return _number(answer, float(np.linalg.eigvalsh(lam).max()), rtol=1e-6, what="lambda_max")
+    return _keyed("L2.2", answer, "lambda_max", "Lambda with the DARE P and K_hold, one axis.")
 
 
 # --------------------------------------------------------------------- L9
@@ -319,16 +451,46 @@ def _l9_1(answer, trace):
     st = trace.status[:, [trace.index(int(i)) for i in ids]]
     bad = ~np.isin(st, ("optimal", "optimal_inaccurate")) & (st != "initial_plan")
     k, j = np.argwhere(bad)[0]
-    if int(answer[0]) != int(k):
-        return f"the step is {'too late' if int(answer[0]) > k else 'too early'}."
-    return None if int(answer[1]) == int(ids[j]) else "right step, other UAV."
+    step, uav = _as_scalar(answer[0]), _as_scalar(answer[1])
+    if step is None or uav is None:
+        return "expected a pair of integers (k, uav)."
+    if step != k:
+        return ("that is not the first step at which a member's solve failed "
+                "(an initial plan is not a failure).")
+    return None if uav == ids[j] else "right step, other UAV."
 
 
 @exercise("L9.2")
 def _l9_2(answer, d_min, R):
-    if not isinstance(answer, bool | np.bool_):
+    b = _boolean(answer)
+    if b is None:
         return "expected True or False."
-    return None if bool(answer) == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
+    return None if b == bool(d_min >= 2 * R) else "compare d_ij_min with 2R."
+
+
+@exercise("L9.3")
+def _l9_3(answer):
+    if not callable(answer):
+        return "expected a function first_failure(status, ids)."
+    o, i, init = "optimal", "optimal_inaccurate", "initial_plan"
+    cases = [  # (status rows, ids, expected, what the case tests)
+        ([[init, init], [o, o], [o, "infeasible"]], [4, 7], (2, 7), "a failure"),
+        ([[init, init], [i, o], [o, o]], [1, 2], None, "optimal_inaccurate is solved"),
+        ([[init, init], [o, o]], [1, 2], None, "initial_plan is not a failure"),
+        ([["infeasible", o], [o, o]], [3, 5], (0, 3), "a failure at k = 0"),
+        ([[o, o], [o, "solver_error"], ["infeasible", o]], [9, 2], (1, 2),
+         "the earliest step, not the first column"),
+        ([[o, o], ["unbounded", "infeasible"]], [6, 1], (1, 6), "two at one step"),
+    ]
+    for rows, ids, expected, what in cases:
+        got = answer(np.array(rows), np.array(ids))
+        if expected is None:
+            if got is not None:
+                return f"wrong on a crafted table ({what}): expected no failure."
+            continue
+        if got is None or len(got) != 2 or (_as_scalar(got[0]), _as_scalar(got[1])) != expected:
+            return f"wrong on a crafted table ({what})."
+    return None
 
 
 # -------------------------------------------------------------------- L10
@@ -348,30 +510,117 @@ def _l10_2(answer, trace):
     return _integer(answer, expected, "the number of rising transitions")
 
 
+@exercise("L10.3")
+def _l10_3(answer):
+    from decimal import Decimal, localcontext
+
+    def exact_root(a: float, b: float, S: float, M: int) -> float:
+        # in 50 digits, in the form without a subtraction
+        with localcontext() as ctx:
+            ctx.prec = 50
+            a_, b_, c_ = Decimal(a), Decimal(b), Decimal(S) / Decimal(M)
+            return float(2 * c_ / (b_ + (b_ * b_ + 4 * a_ * c_).sqrt())) if c_ else 0.0
+
+    if not callable(answer):
+        return "expected a function nu(a, b, S, M)."
+    for a in (1e-3, 4.0):
+        for b in (0.0, 3.0, 1e8):
+            for S in (0.0, 1e-30, 1e-12, 1e-3, 1.0, 1e12):
+                got = _as_scalar(answer(a, b, S, 4))
+                want = exact_root(a, b, S, 4)
+                if got is None or not math.isfinite(got):
+                    return f"nu({a}, {b}, {S}, 4) is not a finite number."
+                if S == 0 and got != 0.0:
+                    return "on the slot (S = 0) the root is exactly 0."
+                if not math.isclose(got, want, rel_tol=1e-12):
+                    return ("not accurate for some (a, b, S): a subtraction of nearly equal "
+                            "numbers loses the digits; rewrite the root without one.")
+    return None
+
+
 # -------------------------------------------------------------------- L11
 @exercise("L11.1")
 def _l11_1(answer):
-    n, z = 50, 1.96
-    expected = (z * z / (2 * n) + z * math.sqrt(z * z / (4 * n * n))) / (1 + z * z / n)
-    return _number(answer, expected, rtol=1e-6, what="the upper end")
+    return _keyed("L11.1", answer, "the upper end",
+                  "0 failures: p_hat = 0, and the interval's upper end is not 0.")
 
 
 @exercise("L11.2")
 def _l11_2(answer):
     from gfc_verify.hunt import HUNTABLE_CLAIMS
 
-    if answer not in HUNTABLE_CLAIMS:
+    word = _word(answer, tuple(HUNTABLE_CLAIMS))
+    if word is None:
         return f"not a huntable claim; they are {', '.join(HUNTABLE_CLAIMS)}."
     from gfc_verify.steps import STEPS
 
-    return None if answer in STEPS["T1.S3"].claims else "that claim checks another step."
+    return None if word in STEPS["T1.S3"].claims else "that claim checks another step."
 
 
 # -------------------------------------------------------------------- L12
 @exercise("L12.1")
-def _l12_1(answer):
-    from gfc_verify.steps import STEPS
+def _l12_1(answer, scenario):
+    from gfc_verify.claims import check_all
+    from gfc_verify.dmpc import simulate
+    from gfc_verify.scenario import export_toml, loads_scenario
 
-    expected = {i for i, s in STEPS.items()
-                if i.startswith("T1.") and "recursive_feasibility" in s.claims}
-    return _name_set(answer, expected, "the step ids")
+    def violated(sc) -> set[str]:
+        return {c.claim for c in check_all(simulate(sc), sc) if c.verdict == "violated"}
+
+    repaired = loads_scenario(export_toml(scenario), source_name=scenario.name,
+                              overrides=['controller.variant="exact-vo"'])
+    expected = violated(scenario) - violated(repaired)
+    return _name_set(answer, expected, "the claims the repair changes")
+
+
+# ---------------------------------------------------------------- the keys
+#: exercise -> its keys (any one matches a right answer); made by
+#: ``python -m tests.teach_answers``, checked by tests/test_teach.py
+KEYS: dict[str, tuple[Key, ...]] = {
+    "L0.1": (
+        Key(kind="word", exponent=0, salt="46453b7b84af1330",
+            digest="82e18d46754bf4a2d52a1d369c3590f7a14d5c2c0ccbf8d5ce8fb68c0cdc4af4"),
+    ),
+    "L1.1": (
+        Key(kind="integer", exponent=0, salt="afac23f645e3d705",
+            digest="b6d36fb19ad82dd78132a3fd36f479e32d7e9d5286bc35fec889e69cb60a9faa"),
+    ),
+    "L1.3": (
+        Key(kind="integer", exponent=0, salt="deb5240ad96bb2e8",
+            digest="ff11d47976c946a477c1ecb853610538744ffff8760c51a00305ace46415cf90"),
+    ),
+    "L2.1": (
+        Key(kind="number", exponent=-6, salt="5d265904d433d3f9",
+            digest="17a051c851d5ccbee2e93bc679d276316e1a786d37c853c32005eaeb0d264cf6"),
+    ),
+    "L2.2": (
+        Key(kind="number", exponent=-6, salt="c98de2b5bc7dce39",
+            digest="9f0e65a3d11731490ba8941a61a67c15bc29b9274b900ff6a0e1cd65ca64651f"),
+    ),
+    "L3.2": (
+        Key(kind="number", exponent=-5, salt="37e9433a4c3231e1",
+            digest="2f9eba784cf5e1f9a025a0225a8a12dc30dfd9358118469fcc506b5a31f7db40"),
+    ),
+    "L4.1": (
+        Key(kind="number", exponent=-6, salt="705f647ca3c7780a",
+            digest="20c56cd5c703705c0e74d1de1deccc094fce32a31da59c9983753129e61232e8"),
+    ),
+    "L4.2": (
+        Key(kind="word", exponent=0, salt="2f4afe93c32ffff0",
+            digest="7ab48c535b56e86e9d00ce0eb656e3d0769dbfe2998be1add66fd59d43f90fea"),
+    ),
+    "L5.1": (
+        Key(kind="number", exponent=-6, salt="3f4261be42bad73b",
+            digest="a292714d43b6dcc4548cfa01fcfe79800806b675ff37e061ed3dd0fb2f9e2fdc"),
+    ),
+    "L8.1": (
+        Key(kind="number", exponent=-9, salt="acb5d07aeb560d0a",
+            digest="8a55b4e9ed03036ca1544ae65881800a6c0df9e5123a608b42495513a2d5e5af"),
+    ),
+    "L11.1": (
+        Key(kind="number", exponent=-8, salt="594c9e08257fbaa7",
+            digest="d79ca2c13166f02bd755b95fed4eccedb013199eee2cb674b64ca1ae1f6bb5dc"),
+        Key(kind="number", exponent=-8, salt="0fabfadd2ef2683b",
+            digest="12ccdb9f7d827c5bb3cd814a36fca19c784deb85ab97e53aa2d715079ebce28a"),
+    ),
+}
