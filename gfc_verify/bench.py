@@ -76,6 +76,7 @@ __all__ = [
     "run_bench",
     "format_table",
     "append_results",
+    "read_results",
     "run_bench_command",
     "add_bench_parser",
     "environment",
@@ -108,6 +109,8 @@ AGENT_STEP_TARGET = 1.3
 #: The repository's results file, where measurements worth keeping are appended
 #: (with ``--results benchmarks/RESULTS.md``); nothing is written unless asked.
 RESULTS_MD = Path("benchmarks") / "RESULTS.md"
+#: Largest results file appended to (the repository's is about 11 kB).
+RESULTS_MAX_BYTES = 10_000_000
 
 
 def _stats(seconds: list[float]) -> tuple[float, float]:
@@ -709,45 +712,84 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def append_results(result: dict, path: Path = RESULTS_MD) -> Path:
-    """Append a dated section with :func:`format_table` to ``path`` (Markdown), atomically."""
+def read_results(path: Path, option: str = "--results") -> str:
+    """The current text of a results file ("" if it does not exist yet), read before the
+    benchmark: a regular UTF-8 file of at most :data:`RESULTS_MAX_BYTES`.
+
+    Raises
+    ------
+    gfc_verify.io.OutputError
+        Naming the option, the file and the reason.
+    """
+    from gfc_verify.guards import InputFileError, read_bounded
+    from gfc_verify.io import OutputError
+
+    path = Path(path)
+    if not os.path.lexists(path):
+        return ""
+    try:
+        data = read_bounded(path, RESULTS_MAX_BYTES)
+        return data.decode("utf-8")
+    except InputFileError as err:
+        raise OutputError(f"option '{option} {path}': {err}.") from None
+    except UnicodeDecodeError as err:
+        raise OutputError(f"option '{option} {path}': is not valid UTF-8 (byte "
+                          f"0x{data[err.start]:02x} at byte offset {err.start}); the results "
+                          "file is Markdown text.") from None
+
+
+def append_results(result: dict, path: Path = RESULTS_MD, old: str | None = None) -> Path:
+    """Append a dated section with :func:`format_table` to ``path`` (Markdown), atomically.
+
+    ``old`` is the file's text read earlier by :func:`read_results` (read now if None).
+    """
     from gfc_verify.io import atomic_write_text
 
     mode = " (quick mode: noise)" if result["quick"] else ""
     path = Path(path)
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    old = read_results(path) if old is None else old
     return atomic_write_text(path, old + f"\n## {result['date']}{mode}\n\n"
                              f"{format_table(result)}\n")
 
 
-def _check_target(option: str, path: Path | None) -> None:
+def _check_target(option: str, path: Path | None, stdout_ok: bool,
+                  reserved=()) -> Path | None:
     """An output file option must name a writable file: checked before minutes of timing."""
-    from gfc_verify.io import OutputError, writable_dir
+    from gfc_verify.guards import check_output_file
+    from gfc_verify.io import OutputError
 
     if path is None:
-        return
-    if path.is_dir():
-        raise OutputError(f"option '{option} {path}': cannot write (is a directory); give "
-                          "a file name.")
-    if path.exists() and not os.access(path, os.W_OK):
+        return None
+    if path.exists() and path.is_file() and not os.access(path, os.W_OK):
         raise OutputError(f"option '{option} {path}': the file is not writable.")
-    writable_dir(path.parent, f"option '{option} {path}': directory")
+    return check_output_file(path, option, stdout_ok=stdout_ok, reserved=reserved)
 
 
 def run_bench_command(args) -> int:
-    """``gfc-verify bench``: run and print; append to ``--results``, write ``--json`` if given."""
+    """``gfc-verify bench``: run and print; append to ``--results``, write ``--json`` if given.
+
+    Both files are checked, and the results file read, before the benchmark;
+    ``--json -`` writes the JSON to stdout (the table then goes to stderr).
+    """
     from gfc_verify.io import atomic_write_text
 
-    _check_target("--results", args.results)
-    _check_target("--json", args.json)
+    results = _check_target("--results", args.results, stdout_ok=False)
+    old = read_results(results) if results is not None else None
+    reserved = [(results, "the --results file")] if results is not None else []
+    json_file = _check_target("--json", args.json, stdout_ok=True, reserved=reserved)
+    json_stdout = args.json is not None and json_file is None
     result = run_bench(args.repeats, args.quick, args.baseline)
-    print(format_table(result))
-    if args.results is not None:
-        path = append_results(result, args.results)
-        print(f"\nappended to {path}")
-    if args.json is not None:
-        atomic_write_text(args.json, json.dumps(result, indent=2) + "\n")
-        print(f"wrote {args.json}")
+    table_to = sys.stderr if json_stdout else sys.stdout
+    print(format_table(result), file=table_to)
+    if results is not None:
+        path = append_results(result, results, old=old)
+        print(f"\nappended to {path}", file=table_to)
+    text = json.dumps(result, indent=2) + "\n"
+    if json_stdout:
+        sys.stdout.write(text)
+    elif json_file is not None:
+        atomic_write_text(json_file, text)
+        print(f"wrote {json_file}")
     return 0
 
 
@@ -762,8 +804,9 @@ def add_bench_parser(sub) -> None:
         "run, the machine load, and each target as met, missed or not measured (speed is "
         "measured, never asserted).  Nothing is written without --results or --json.",
     )
-    p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
-    from gfc_verify.hunt import int_at_least
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write the figures as JSON ('-': stdout, the table to stderr)")
+    from gfc_verify.guards import int_at_least
 
     p.add_argument("--repeats", type=int_at_least(1), default=5,
                    help="rounds over the instances (5)")

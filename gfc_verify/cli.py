@@ -51,6 +51,16 @@ class _UsageError(Exception):
     """Bad input that is not a scenario file (e.g. an option out of range)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors capped like every other message (it quotes the value)."""
+
+    def error(self, message: str):
+        from gfc_verify.guards import cap_message
+
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {cap_message(message)}\n")
+
+
 def _named_command(argv: Sequence[str] | None) -> str | None:
     """The subcommand on the command line: the first argument that is not an option.
 
@@ -74,9 +84,10 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     full : bool
         Register every subcommand's full parser (imports their modules).
     """
+    from gfc_verify.guards import out_dir_arg, steps_arg
     from gfc_verify.variants.registry import variant_names
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="gfc-verify",
         description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
         "stability claims numerically.",
@@ -89,13 +100,17 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--steps", type=int, help="number of sampling periods to simulate")
-        p.add_argument("--out", type=Path, help="directory for report.json, trace.npz, figures "
-                       "(default: gfc-verify-out/<scenario name>)")
-        p.add_argument("--json", type=Path, help="also write the JSON report to this file")
+        p.add_argument("--steps", type=steps_arg,
+                       help="number of sampling periods to simulate (1..10000)")
+        p.add_argument("--out", type=out_dir_arg, help="directory for report.json, trace.npz, "
+                       "figures (default: gfc-verify-out/<scenario name>)")
+        p.add_argument("--json", type=Path, metavar="FILE",
+                       help="also write the JSON report to this file ('-': stdout, and no "
+                       "table)")
         p.add_argument("--html", type=Path, metavar="FILE",
-                       help="also write the self-contained HTML report to this file "
-                       "(report.html is always written to the output directory)")
+                       help="also write the self-contained HTML report to this file ('-': "
+                       "stdout, and no table; report.html is always written to the output "
+                       "directory)")
         p.add_argument("--strict", action="store_true",
                        help="exit 1 if any claim is violated")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
@@ -136,7 +151,8 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
                             "as a scenario file on stdout")
     gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
-    gen.add_argument("--steps", type=int, default=100, help="simulation.steps (default 100)")
+    gen.add_argument("--steps", type=steps_arg, default=100,
+                     help="simulation.steps (default 100)")
     gen.add_argument("--strategy", choices=("member", "group"), default="member")
     gen.add_argument("--prune", choices=("implied", "off"), default="implied",
                      help="controller.prune (proofs/pruning.md; default implied)")
@@ -158,24 +174,37 @@ def run_overrides(args) -> tuple[str, ...]:
 
 
 def _out_dir(args, name: str) -> Path:
+    from gfc_verify.guards import default_out
     from gfc_verify.io import safe_slug, writable_dir
 
     # the loader admits only safe names; a Scenario built in Python is slugged too,
-    # so the default output never leaves gfc-verify-out/
-    out = args.out if args.out is not None else DEFAULT_OUT / safe_slug(name)
+    # so the default output never leaves gfc-verify-out/ (nor follows a link planted there)
+    out = args.out if args.out is not None else default_out(DEFAULT_OUT / safe_slug(name))
     return writable_dir(out)
 
 
-def _file_target(path: Path | None, option: str) -> None:
-    """``--json FILE`` / ``--html FILE`` must be writable: checked before the run, not after."""
-    if path is None:
-        return
-    from gfc_verify.io import writable_dir
+#: What a run writes into its output directory besides figures: name -> what it is.
+_RUN_FILES = {"report.json": "the run's own report.json", "report.html": "the run's own "
+              "report.html", "trace.npz": "the run's own trace"}
 
-    if path.is_dir():
-        raise _UsageError(f"option '{option} {path}': cannot write (is a directory); give a "
-                          "file name.")
-    writable_dir(path.parent, f"option '{option} {path}': directory")
+
+def _file_target(path: Path | None, option: str, target: str, out: Path,
+                 own: str) -> Path | None:
+    """``--json FILE`` / ``--html FILE``: checked before the run, not after.
+
+    The file must be new or a regular file that is neither the input scenario
+    nor another file of the run (``own`` is the one it duplicates anyway);
+    None when absent or ``-`` (stdout).
+    """
+    if path is None:
+        return None
+    from gfc_verify.guards import check_output_file
+
+    reserved = [(out / name, what) for name, what in _RUN_FILES.items() if name != own]
+    reserved += [(png, "one of the run's figures") for png in sorted(out.glob("*.png"))]
+    if Path(target).is_file():
+        reserved.append((Path(target), "the input scenario"))
+    return check_output_file(path, option, reserved=reserved)
 
 
 def _check_model(scenario, target: str) -> None:
@@ -196,19 +225,10 @@ def _check_model(scenario, target: str) -> None:
                             "finite for these tau_v and Ts")
 
 
-def _steps(args) -> None:
-    from gfc_verify.scenario.schema import LIMITS
-
-    if args.steps is not None and not 1 <= args.steps <= LIMITS.steps:
-        raise _UsageError(f"option '--steps': must be an integer between 1 and {LIMITS.steps} "
-                          f"(SCHEMA.md, Limits), got {args.steps}.")
-
-
 def _run(args, target: str) -> int:
     from gfc_verify.pipeline import RunProgress, reproduce_command, run_scenario, write_run
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
-    _steps(args)
     scenario = resolve_scenario(target, overrides=run_overrides(args))
     if args.steps is not None and args.steps > scenario.simulation.steps:
         # The file's expressions were checked on its own run length only: validate
@@ -223,8 +243,14 @@ def _run(args, target: str) -> int:
             ) from None
     _check_model(scenario, target)
     out = _out_dir(args, scenario.name)  # fail before the run, not after
-    _file_target(args.json, "--json")
-    _file_target(getattr(args, "html", None), "--html")
+    json_file = _file_target(args.json, "--json", target, out, "report.json")
+    html_arg = getattr(args, "html", None)
+    html_file = _file_target(html_arg, "--html", target, out, "report.html")
+    to_stdout = [opt for opt, arg in (("--json", args.json), ("--html", html_arg))
+                 if arg is not None and str(arg) == "-"]
+    if len(to_stdout) > 1:
+        raise _UsageError("options '--json -' and '--html -': only one output can go to "
+                          "stdout.")
     steps = args.steps or scenario.simulation.steps
 
     bar = RunProgress(steps, plots=not args.no_plots, quiet=args.quiet)
@@ -234,21 +260,29 @@ def _run(args, target: str) -> int:
                            plots=not args.no_plots, stage=bar.stage,
                            refine=not args.no_refine, tight=args.tight)
         report, claims = run.report, run.claims
-        write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
+        write_run(run, out, command=command, html_copy=html_file, stage=bar.stage)
     except OSError as err:  # e.g. the disk filled up during the run
-        bad = err.filename or (args.html if args.html is not None else out)
+        bad = err.filename or (html_file if html_file is not None else out)
         raise _UsageError(f"output '{bad}': cannot write ({err.strerror or err}).") from None
     finally:
         bar.close()
     from gfc_verify.report import format_table, write_report
 
-    if args.json is not None:
+    if json_file is not None:
         try:
-            write_report(report, args.json)
+            write_report(report, json_file)
         except OSError as err:
-            msg = f"option '--json {args.json}': cannot write ({err.strerror})."
+            msg = f"option '--json {json_file}': cannot write ({err.strerror})."
             raise _UsageError(msg) from None
-    if not args.quiet:
+    if to_stdout == ["--json"]:
+        from gfc_verify.report import report_json
+
+        sys.stdout.write(report_json(report))
+    elif to_stdout == ["--html"]:
+        from gfc_verify.html_report import render_html
+
+        sys.stdout.write(render_html(report, run.figures))
+    elif not args.quiet:
         print(format_table(report))
         print(f"report, trace{'' if args.no_plots else ' and figures'} in {out}/")
     violated = any(not cl.holds for cl in claims)
@@ -295,6 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
     args = build_parser(argv, full=False).parse_args(argv)
     # after parsing: --help and --version need neither (nor numpy)
+    from gfc_verify.guards import cap_message
     from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
     from gfc_verify.variants.registry import VariantError
@@ -314,7 +349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return getattr(importlib.import_module(module), runner)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError, VariantError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        print(f"gfc-verify: error: {cap_message(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("gfc-verify: interrupted", file=sys.stderr)

@@ -35,13 +35,14 @@ import argparse
 import math
 import os
 import re
-import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.guards import default_out, print_error
+from gfc_verify.io import OutputError
 from gfc_verify.metrics import LeaderMetrics, SwarmMetrics
 from gfc_verify.scenario import ScenarioError
 from gfc_verify.scenario.schema import Scenario
@@ -466,9 +467,11 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
                    help="two or more presets or scenario .toml files")
-    p.add_argument("--steps", type=int, help="number of sampling periods per run "
-                   "(default: each scenario's own)")
-    p.add_argument("--out", type=Path, help="directory for compare.json and the figures "
+    from gfc_verify.guards import out_dir_arg, steps_arg
+
+    p.add_argument("--steps", type=steps_arg, help="number of sampling periods per run "
+                   "(1..10000; default: each scenario's own)")
+    p.add_argument("--out", type=out_dir_arg, help="directory for compare.json and the figures "
                    "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="[N:]KEY=VALUE",
@@ -499,7 +502,7 @@ def run_compare(args: argparse.Namespace) -> int:
             raise ScenarioError(args.scenarios[0] if args.scenarios else "compare", None,
                                 "compare needs at least two scenarios")
         resolved = _prepare(args.scenarios, args.steps, args.overrides)
-        out = args.out if args.out is not None else _default_out(resolved)
+        out = args.out if args.out is not None else default_out(_default_out(resolved))
         _make_dir(out)  # fail before minutes of simulation, not after
         result = _execute(resolved, args.steps, progress=not args.quiet)
         try:
@@ -507,8 +510,8 @@ def run_compare(args: argparse.Namespace) -> int:
         except OSError as err:
             raise _OutputError(f"output directory '{out}': cannot write ({err.strerror}).") \
                 from None
-    except (ScenarioError, _OutputError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+    except (ScenarioError, _OutputError, OutputError) as err:
+        print_error(err)
         return 2
     if not args.quiet:
         print(format_compare(result))

@@ -38,7 +38,7 @@ import sys
 import tempfile
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,7 +49,8 @@ from tqdm import tqdm
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.dmpc import simulate
-from gfc_verify.io import OutputError, atomic_write_text, writable_dir
+from gfc_verify.guards import default_out, hypothesis_home, int_at_least, out_dir_arg
+from gfc_verify.io import atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
@@ -352,7 +353,9 @@ def hunt(
     start = time.perf_counter()
     shrink_complete, interrupted = True, False
     try:
-        probe()
+        # Hypothesis' caches go to a temporary directory, not ./.hypothesis
+        with hypothesis_home(None):
+            probe()
     except _Violation:
         pass  # the shrunk counterexample was the last violation recorded
     except _ShrinkBudgetSpent:
@@ -498,21 +501,6 @@ def _json_safe(obj):
 # --- command line --------------------------------------------------------------
 
 
-def int_at_least(minimum: int) -> Callable[[str], int]:
-    """An argparse ``type`` accepting integers >= ``minimum`` (else exit 2 with usage)."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
-        return value
-
-    return parse
-
-
 def _seconds(text: str) -> float:
     try:
         value = float(text)
@@ -548,7 +536,7 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
     p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
                    help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
-    p.add_argument("--out", type=Path, help="output directory (default "
+    p.add_argument("--out", type=out_dir_arg, help="output directory (default "
                    "gfc-verify-out/hunt-<claim>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -665,12 +653,9 @@ def run_hunt(args: argparse.Namespace) -> int:
         space = DEFAULT_SPACE
     if laws:
         space = dataclasses.replace(space, laws=laws)
-    out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
-    try:
-        writable_dir(out)  # before the search, not after it
-    except OutputError as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
-        return 2
+    out = (args.out if args.out is not None
+           else default_out(Path("gfc-verify-out") / f"hunt-{args.claim}"))
+    writable_dir(out)  # before the search, not after it (OutputError: exit 2 in the CLI)
     if args.claim not in get_variant(args.variant).claim_names(HUNTABLE_CLAIMS):
         print(f"gfc-verify: error: claim '{args.claim}' is not made by controller variant "
               f"'{args.variant}'.", file=sys.stderr)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -28,8 +29,25 @@ class OutputError(Exception):
     """An output path that cannot be written: bad input, CLI exit status 2."""
 
 
+def _replaceable(path: Path) -> None:
+    """Refuse to rename over anything but a regular file: a device, a FIFO or a symbolic
+    link at ``path`` would be replaced by the new file, not written to (as root, an
+    output path of /dev/null would replace the system's)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        from gfc_verify.guards import file_kind
+
+        raise OutputError(f"output '{path}': cannot write: it is {file_kind(st.st_mode)}, "
+                          "which the atomic rename would replace; give a regular file or a "
+                          "new path.")
+
+
 @contextlib.contextmanager
 def _temporary_beside(path: Path) -> Iterator[tuple[BinaryIO, Path]]:
+    _replaceable(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     tmp_path = Path(tmp)
     try:
@@ -65,6 +83,9 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -
 
     Raises
     ------
+    OutputError
+        If ``path`` exists and is not a regular file (a device, a FIFO, a
+        symbolic link, a directory): it is left alone.
     OSError
         If the directory cannot be written; the target is then untouched and
         no temporary file is left.

@@ -46,6 +46,8 @@ __all__ = [
 ]
 
 LECTURES = Path(__file__).resolve().parent.parent / "lectures"
+#: Largest lecture source read (the longest shipped one is ~30 kB).
+SOURCE_MAX_BYTES = 1_000_000
 CELL_TIMEOUT_S = 120  # the issue's per-notebook budget; no single cell may take longer
 STUB = (
     "# Exercise {ex}: your solution here.  Compute `answer` (see the exercise above),\n"
@@ -75,8 +77,18 @@ def sources(source: Path = LECTURES) -> list[Path]:
 
 def read_source(path: Path):
     """A py:percent source as an nbformat notebook, with the python3 kernelspec."""
+    from gfc_verify.guards import InputFileError, read_bounded
+
     jupytext = _need("jupytext")
-    nb = jupytext.read(path, fmt="py:percent")
+    try:
+        data = read_bounded(path, SOURCE_MAX_BYTES)
+        text = data.decode("utf-8")
+    except InputFileError as err:
+        raise LectureError(f"lecture source '{path}': {err}.") from None
+    except UnicodeDecodeError as err:
+        raise LectureError(f"lecture source '{path}': is not valid UTF-8 ({err.reason} at "
+                           f"byte {err.start}).") from None
+    nb = jupytext.reads(text, fmt="py:percent")
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
     nb.metadata.pop("jupytext", None)
@@ -177,9 +189,21 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
     from concurrent.futures import ThreadPoolExecutor
 
     nbformat = _need("nbformat")
-    paths = [p for p in sources(source) if not only or any(p.stem.startswith(o) for o in only)]
-    if not paths:
+    from gfc_verify.io import writable_dir
+
+    if jobs < 1:
+        raise LectureError(f"option '--jobs': must be an integer >= 1, got {jobs}.")
+    found = sources(source)
+    if not found:
         raise LectureError(f"'{source}': no lecture sources L<nn>_*.py")
+    paths = [p for p in found if not only or any(p.stem.startswith(o) for o in only)]
+    if not paths:
+        from gfc_verify.guards import cap_message
+
+        raise LectureError(cap_message(
+            f"option '--only {' '.join(only)}': matches none of the {len(found)} lectures in "
+            f"'{source}' ({', '.join(p.stem for p in found)})."))
+    writable_dir(out, "lecture directory")  # a file, /proc/self, read-only: refused here
     dirs = {d: out / d for d in ("student", "solutions", "html")}
     for name, d in dirs.items():
         if name != "html" or (run and make_html):
@@ -238,14 +262,18 @@ def add_lectures_parser(sub) -> None:
     lec = sub.add_parser("lectures", help="build the lecture notebooks and their HTML site")
     lec_sub = lec.add_subparsers(dest="action", required=True)
     b = lec_sub.add_parser("build", help="write student/, solutions/ and html/ under DIR")
-    b.add_argument("dir", type=Path)
+    from gfc_verify.guards import int_at_least, out_dir_arg
+
+    b.add_argument("dir", type=out_dir_arg,
+                   help="output directory: student/, solutions/ and html/ are written here "
+                   "(created if missing)")
     b.add_argument("--source", type=Path, default=LECTURES,
                    help=f"directory of the py:percent sources (default: {LECTURES})")
     b.add_argument("--no-execute", action="store_true",
                    help="write the notebooks without running them (no HTML)")
     b.add_argument("--only", action="append", default=[], metavar="PREFIX",
                    help="only the lectures whose file name starts with PREFIX, e.g. L03")
-    b.add_argument("--jobs", type=int, default=1, metavar="N",
+    b.add_argument("--jobs", type=int_at_least(1), default=1, metavar="N",
                    help="execute N notebooks at a time (default 1)")
 
 
@@ -257,7 +285,9 @@ def run_lectures_command(args) -> int:
         res = build(args.dir, source=args.source, run=not args.no_execute,
                     only=tuple(args.only), progress=progress, jobs=args.jobs)
     except LectureError as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        from gfc_verify.guards import print_error
+
+        print_error(err)
         return 2
     print(f"{len(res.student)} student notebooks in {args.dir / 'student'}/")
     print(f"{len(res.solutions)} solution notebooks in {args.dir / 'solutions'}/")

@@ -219,6 +219,13 @@ def _figure(nrows: int = 1, *, projection: str | None = None,
         yield fig, axes
 
 
+def _plain(text: object) -> str:
+    """User text (an obstacle name, an override, a run label) drawn as itself: every ``$``
+    escaped, so that matplotlib never parses it as mathtext (a malformed formula would
+    raise and abort the figures, a well-formed one would render as math)."""
+    return str(text).replace("$", r"\$")
+
+
 def _clip(text: str, width: int) -> str:
     # Keep the title on the page.
     return text if len(text) <= width else text[:width - 3] + "..."
@@ -234,9 +241,10 @@ def _suptitle(fig: Figure, line: str, mark: str | None) -> None:
 
 def _title(fig: Figure, text: str, scenario: Scenario, modified: bool, title_suffix: str,
            overrides: Sequence[str]) -> None:
-    detail = _clip(", ".join(overrides), 70)
+    detail = _plain(_clip(", ".join(overrides), 70))
     mark = "MODIFIED SCENARIO" + (f" (--set {detail})" if detail else "")
-    _suptitle(fig, f"{text}: {scenario.name}{title_suffix}", mark if modified else None)
+    _suptitle(fig, f"{text}: {_plain(scenario.name)}{title_suffix}",
+              mark if modified else None)
 
 
 def _positions(trace: Trace) -> np.ndarray:
@@ -296,7 +304,7 @@ def _draw_obstacles_top(ax: Axes, trace: Trace, scenario: Scenario) -> None:
         if moving:
             ax.plot(centres[:, 0], centres[:, 1], color="k", ls=":", lw=1.2)
         # Names go above the disc: at print scale they are wider than it.
-        ax.text(centres[0, 0], centres[0, 1] + o.radius + R, o.name, ha="center",
+        ax.text(centres[0, 0], centres[0, 1] + o.radius + R, _plain(o.name), ha="center",
                 va="bottom", fontsize=9, fontweight="bold")
 
 
@@ -418,7 +426,7 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
             for rank, k in enumerate(shots):
                 _cylinder(ax, centres[k], o.radius, o.h_min, o.h_max,
                           alpha=0.35 if rank == 0 else 0.12)
-            ax.text(centres[0, 0], centres[0, 1], o.h_max, f" {o.name}", fontsize=9)
+            ax.text(centres[0, 0], centres[0, 1], o.h_max, f" {_plain(o.name)}", fontsize=9)
         # Scale x and y equally (over the limits autoscaling chose, obstacles
         # included); give height a visible share of the box.
         span_x, span_y = np.ptp(ax.get_xlim3d()), np.ptp(ax.get_ylim3d())
@@ -542,7 +550,7 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
             shared = np.unique(radii).size == 1
             for s, o in enumerate(obstacles):
                 c = _colour(s)
-                ax_o.plot(t, d[:, s], color=c, ls=_linestyle(s), lw=1.5, label=o.name)
+                ax_o.plot(t, d[:, s], color=c, ls=_linestyle(s), lw=1.5, label=_plain(o.name))
                 if not shared:
                     ax_o.axhline(R + o.radius, color=c, ls="--", lw=0.9)
             if shared:
@@ -554,7 +562,7 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
             if mo is not None:
                 ax_o.plot(t[mo.k], mo.value, marker="o", color="k", ls="none",
                           label=f"$d_{{obs,min}}$ = {mo.value:.3g} m\n(UAV {mo.agent}, "
-                                f"{mo.name}, t = {t[mo.k]:.1f} s)")
+                                f"{_plain(mo.name)}, t = {t[mo.k]:.1f} s)")
             _log_if_positive(ax_o, d, R + radii)
             _side_legend(ax_o)
         else:
@@ -957,7 +965,7 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
                 if limit is not None and mo is not None:
                     ax_o.plot(t[mo.k], mo.value, marker="o", color=_colour(q), mec="k",
                               ls="none", label=f"min {mo.value:.3g} m (UAV {mo.agent}, "
-                                               f"{mo.name})")
+                                               f"{_plain(mo.name)})")
             _, what = _obstacle_limit(ax_o, limit, series.values(), lw=1.2)
             _side_legend(ax_o)
         else:
@@ -1175,8 +1183,8 @@ def _run_style(r: int) -> str:
 def _compare_title(fig: Figure, text: str, runs: Sequence[OverlayRun], title_suffix: str
                    ) -> None:
     styles = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
-    key = ", ".join(f"{r.label} {styles[_run_style(q)]}" for q, r in enumerate(runs))
-    marks = [f"{r.label} (--set {', '.join(r.trace.overrides)})"
+    key = ", ".join(f"{_plain(r.label)} {styles[_run_style(q)]}" for q, r in enumerate(runs))
+    marks = [f"{_plain(r.label)} (--set {_plain(', '.join(r.trace.overrides))})"
              for r in runs if r.trace.overrides]
     _suptitle(fig, f"{text}{title_suffix}\n{key}",
               f"MODIFIED SCENARIO: {_clip('; '.join(marks), 90)}" if marks else None)
@@ -1185,7 +1193,7 @@ def _compare_title(fig: Figure, text: str, runs: Sequence[OverlayRun], title_suf
 def _runs_legend(fig: Figure, runs: Sequence[OverlayRun]) -> None:
     # One legend for the line styles, for the whole figure: the per-panel
     # legends then say only what the colours mean.
-    handles = [Line2D([], [], color="k", ls=_run_style(q), lw=1.6, label=r.label)
+    handles = [Line2D([], [], color="k", ls=_run_style(q), lw=1.6, label=_plain(r.label))
                for q, r in enumerate(runs)]
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(runs), 4),
                title="line style = run")

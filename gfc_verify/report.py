@@ -74,6 +74,7 @@ __all__ = [
     "groups_summary",
     "terminal_report",
     "build_report",
+    "report_json",
     "write_report",
     "format_table",
     "graph_lines",
@@ -432,10 +433,14 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def report_json(report: dict) -> str:
+    """The report as strict JSON text (NaN and inf written as null), newline-terminated."""
+    return json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
 def write_report(report: dict, path: str | Path) -> Path:
-    """Write the report as JSON (NaN and inf written as null), atomically (gfc_verify.io)."""
-    text = json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False)
-    return atomic_write_text(path, text + "\n")
+    """Write :func:`report_json` to ``path``, atomically (gfc_verify.io)."""
+    return atomic_write_text(path, report_json(report))
 
 
 def _finite(obj):

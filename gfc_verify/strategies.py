@@ -85,6 +85,7 @@ from typing import Protocol, TypeVar
 import numpy as np
 from hypothesis import strategies as st
 
+from gfc_verify.guards import TomlNestingError, parse_toml
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.expr import Expr
 from gfc_verify.scenario.load import ScenarioError, loads_scenario, read_utf8
@@ -505,9 +506,11 @@ def loads_space(text: str, source_name: str = "<string>") -> ScenarioSpace:
         the closest valid key suggested) or an invalid value.
     """
     try:
-        raw = tomllib.loads(text)
+        raw = parse_toml(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpaceError(source_name, None, f"TOML syntax error: {exc}") from None
+    except TomlNestingError as exc:
+        raise SpaceError(source_name, None, str(exc)) from None
     except ValueError as exc:  # an integer of more than 4300 digits
         raise SpaceError(source_name, None, f"TOML value error: {str(exc)[:120]}") from None
     if "version" not in raw:

@@ -71,7 +71,8 @@ from gfc_verify.blas import single_threaded_blas
 from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.dmpc import simulate
-from gfc_verify.hunt import HUNTABLE_CLAIMS, int_at_least, scenario_law, worst_of
+from gfc_verify.guards import InputFileError, check_regular, int_at_least, out_dir_arg, print_error
+from gfc_verify.hunt import HUNTABLE_CLAIMS, scenario_law, worst_of
 from gfc_verify.io import OutputError, atomic_write, writable_dir
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.strategies import (
@@ -247,6 +248,44 @@ def _columns() -> list[tuple[str, str]]:
     return cols
 
 
+#: Largest sweep database opened (a 10 000-scenario sweep is a few MB).
+DB_MAX_BYTES = 1 << 32
+
+
+def _tables(conn: sqlite3.Connection) -> set[str]:
+    return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+
+
+def _create(conn: sqlite3.Connection, space: ScenarioSpace, claims: str) -> None:
+    """Create the tables of a new database, unless another process just did.
+
+    ``BEGIN IMMEDIATE`` takes the write lock before the tables are looked up
+    again, so of two sweeps creating the same file at the same moment one
+    creates them and the other, waiting for the lock (the connection's busy
+    timeout), finds them made and checks them like any existing database.
+    """
+    previous = conn.isolation_level
+    conn.isolation_level = None  # explicit transaction control
+    try:
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            if not _tables(conn):
+                conn.execute("CREATE TABLE sweep_meta (key TEXT PRIMARY KEY, value TEXT NOT "
+                             "NULL)")
+                conn.executemany("INSERT INTO sweep_meta VALUES (?, ?)", [
+                    ("format", str(DB_FORMAT_VERSION)), ("space", space_toml(space)),
+                    ("claims", claims),
+                ])
+                cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
+                conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
+            conn.execute("COMMIT")
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+    finally:
+        conn.isolation_level = previous
+
+
 def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Connection:
     """Open (or create) a sweep database in WAL mode.
 
@@ -265,30 +304,33 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
         another space or claim set.
     """
     path = Path(path)
-    if space is None and not path.is_file():
+    if space is None and not path.exists():
         raise SweepError(f"sweep database '{path}': no such file.")
+    if path.exists():
+        try:
+            # a FIFO or a device would hang or mislead SQLite: a regular file only
+            check_regular(path, DB_MAX_BYTES)
+        except InputFileError as err:
+            raise SweepError(f"sweep database '{path}': {err}.") from None
     try:
         conn = sqlite3.connect(path, timeout=30.0)
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
-        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        tables = _tables(conn)
     except sqlite3.Error as err:
         raise SweepError(f"sweep database '{path}': cannot be opened as SQLite ({err}).") from None
     claims = ",".join(HUNTABLE_CLAIMS)
-    if "sweep_meta" not in tables:
-        if space is None or tables:
+    if "sweep_meta" not in tables and space is not None and not tables:
+        try:
+            _create(conn, space, claims)
+        except sqlite3.Error as err:
             conn.close()
-            raise SweepError(f"sweep database '{path}': not a gfc_verify sweep database (no "
-                             "sweep_meta table).")
-        with conn:
-            conn.execute("CREATE TABLE sweep_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            conn.executemany("INSERT INTO sweep_meta VALUES (?, ?)", [
-                ("format", str(DB_FORMAT_VERSION)), ("space", space_toml(space)),
-                ("claims", claims),
-            ])
-            cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
-            conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
-        return conn
+            raise SweepError(f"sweep database '{path}': cannot be created ({err}).") from None
+        tables = _tables(conn)
+    if "sweep_meta" not in tables:
+        conn.close()
+        raise SweepError(f"sweep database '{path}': not a gfc_verify sweep database (no "
+                         "sweep_meta table).")
     try:
         meta = dict(conn.execute("SELECT key, value FROM sweep_meta"))
     except (sqlite3.Error, ValueError) as err:  # ValueError: rows that are not pairs
@@ -749,7 +791,7 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
     p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")
-    p.add_argument("--out", type=Path, help="with 'report': directory for the histograms "
+    p.add_argument("--out", type=out_dir_arg, help="with 'report': directory for the histograms "
                    "(default: <DB stem>-report next to DB)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return p
@@ -797,7 +839,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         run = sweep(args.n, args.seed, args.db, space, workers=args.workers,
                     scheduler=args.scheduler, progress=not args.quiet)
     except (SweepError, OutputError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        print_error(err)
         return 2
     if not args.quiet:
         rate = f"{run.per_minute:.1f} scenarios/min" if run.ran else "nothing to run"

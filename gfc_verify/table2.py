@@ -397,8 +397,11 @@ def add_table2_parser(subparsers) -> argparse.ArgumentParser:
         "the proposed algorithm forms the formation faster and tracks better, and write "
         "table2.json, report.html and Figs. 2(a), 2(c), 2(d) and 4.",
     )
-    p.add_argument("--steps", type=int, help="sampling periods per run (default 100)")
-    p.add_argument("--out", type=Path, help=f"output directory (default {DEFAULT_OUT})")
+    from gfc_verify.guards import out_dir_arg, steps_arg
+
+    p.add_argument("--steps", type=steps_arg,
+                   help="sampling periods per run (1..10000, default 100)")
+    p.add_argument("--out", type=out_dir_arg, help=f"output directory (default {DEFAULT_OUT})")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     return p
@@ -409,18 +412,12 @@ def run_table2_command(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from gfc_verify.baselines import APF_GRID, CONSENSUS_GRID
+    from gfc_verify.guards import default_out
+    from gfc_verify.io import writable_dir
 
-    if args.steps is not None and args.steps < 1:
-        print(f"gfc-verify: error: option '--steps': must be an integer >= 1, got "
-              f"{args.steps}.", file=sys.stderr)
-        return 2
-    out = args.out if args.out is not None else DEFAULT_OUT
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        print(f"gfc-verify: error: output directory '{out}': cannot be created "
-              f"({err.strerror}).", file=sys.stderr)
-        return 2
+    # --steps is bounded by its argparse type; the directory is proved writable before
+    # the ten runs (OutputError: exit 2 in the CLI)
+    out = writable_dir(args.out if args.out is not None else default_out(DEFAULT_OUT))
     bar = tqdm(total=2 + len(APF_GRID) + len(CONSENSUS_GRID), desc="table2", unit="run",
                file=sys.stderr, disable=args.quiet, leave=False, dynamic_ncols=True)
 

@@ -20,7 +20,46 @@ from gfc_verify.io import atomic_write
 from gfc_verify.problems.p2_leader import LeaderData
 from gfc_verify.problems.p4_follower_member import FollowerData
 
-__all__ = ["Diagnosis", "Trace", "TRACE_FORMAT_VERSION"]
+__all__ = ["Diagnosis", "Trace", "TraceError", "TRACE_FORMAT_VERSION", "TRACE_MAX_BYTES"]
+
+#: Largest trace read, on disk and inflated (the 100-step paper runs are ~2 MB inflated):
+#: a zip whose members declare more is refused before anything is decompressed.
+TRACE_MAX_BYTES = 1 << 30
+
+
+class TraceError(ValueError):
+    """A file that is not a readable trace: the message names the file and the reason."""
+
+
+def _check_archive(data: bytes, name: str) -> None:
+    """Refuse an archive that would inflate beyond :data:`TRACE_MAX_BYTES`.
+
+    The members' declared sizes bound what :mod:`zipfile` decompresses (it
+    stops at the declared size), and each array's header must fit in its
+    member, so the allocation numpy makes from the header is bounded too.
+    """
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        infos = archive.infolist()
+        total = sum(info.file_size for info in infos)
+        if total > TRACE_MAX_BYTES:
+            raise TraceError(f"trace '{name}': its members inflate to {total} bytes, more "
+                             f"than the {TRACE_MAX_BYTES} allowed (a zip bomb?)")
+        for info in infos:
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read_header = {(1, 0): np.lib.format.read_array_header_1_0,
+                               (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+                if read_header is None:
+                    raise TraceError(f"trace '{name}': member '{info.filename}' has .npy "
+                                     f"format {version}, not 1.0 or 2.0")
+                shape, _, dtype = read_header(member)
+                need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                if need > info.file_size:
+                    raise TraceError(f"trace '{name}': member '{info.filename}' declares "
+                                     f"{need} bytes of data in a {info.file_size}-byte member")
 
 TRACE_FORMAT_VERSION = 1
 
@@ -215,12 +254,40 @@ class Trace:
 
     @classmethod
     def load(cls, path: str | Path) -> Trace:
-        """Read a trace written by :meth:`save` (``allow_pickle=False``)."""
-        with np.load(Path(path), allow_pickle=False) as npz:
-            meta = json.loads(str(npz["meta"]))
-            if meta.get("format") != TRACE_FORMAT_VERSION:
-                raise ValueError(f"{path}: trace format {meta.get('format')} is not supported")
-            arrays = {k: npz[k] for k in npz.files if k != "meta"}
+        """Read a trace written by :meth:`save` (``allow_pickle=False``).
+
+        The file must be a regular file of at most :data:`TRACE_MAX_BYTES`
+        whose members inflate to at most as much (checked before any is
+        decompressed).
+
+        Raises
+        ------
+        TraceError
+            If the file cannot be read or is not a trace of this format.
+        """
+        import io
+        import zipfile
+
+        from gfc_verify.guards import InputFileError, read_bounded
+
+        name = str(path)
+        try:
+            data = read_bounded(path, TRACE_MAX_BYTES)
+            _check_archive(data, name)
+            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                meta = json.loads(str(npz["meta"]))
+                if not isinstance(meta, dict) or meta.get("format") != TRACE_FORMAT_VERSION:
+                    got = meta.get("format") if isinstance(meta, dict) else None
+                    raise TraceError(f"trace '{name}': trace format {got} is not supported")
+                arrays = {k: npz[k] for k in npz.files if k != "meta"}
+        except InputFileError as err:
+            raise TraceError(f"trace '{name}': {err}") from None
+        except (zipfile.BadZipFile, OSError, EOFError, KeyError, ValueError,
+                RecursionError) as err:
+            if isinstance(err, TraceError):
+                raise
+            raise TraceError(f"trace '{name}': not a readable trace ({type(err).__name__}: "
+                             f"{str(err)[:200]})") from None
         data = {k[5:]: v for k, v in arrays.items() if k.startswith("data/")}
         compat = {k[7:]: v for k, v in arrays.items() if k.startswith("compat/")}
         pruning = {k[8:]: v for k, v in arrays.items() if k.startswith("pruning/")}

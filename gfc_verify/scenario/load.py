@@ -18,6 +18,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from gfc_verify.guards import TomlNestingError, parse_toml
 from gfc_verify.scenario.expr import Expr, ExprError
 from gfc_verify.scenario.schema import (
     COLLISION_SETS,
@@ -976,9 +977,10 @@ def _override_value(text: str) -> object:
     # a TOML value if it is one ("[1, 2]", "3", "\"s\""), else a bare string,
     # so that --set obstacles[0].x=30+t needs no shell-quoted TOML quotes
     try:
-        doc = tomllib.loads(f"v = {text}")
+        doc = parse_toml(f"v = {text}")
     except (tomllib.TOMLDecodeError, ValueError):
-        # ValueError: an integer of more than 4300 digits; kept as text, then refused
+        # ValueError: an integer of more than 4300 digits, or nesting beyond the limit
+        # (TomlNestingError); kept as text, then refused
         return text
     return doc["v"] if list(doc) == ["v"] else text
 
@@ -1102,10 +1104,12 @@ def loads_scenario(
         raise ScenarioError(source_name, None, f"is {len(text)} characters long, more than the "
                             f"{LIMITS.file_bytes} a scenario may have (SCHEMA.md, Limits)")
     try:
-        raw = tomllib.loads(text)
+        raw = parse_toml(text)
     except tomllib.TOMLDecodeError as exc:
         # the message carries "(at line L, column C)"
         raise ScenarioError(source_name, None, f"TOML syntax error: {exc}") from None
+    except TomlNestingError as exc:
+        raise ScenarioError(source_name, None, f"{exc} (SCHEMA.md, Limits)") from None
     except ValueError as exc:
         # tomllib passes on int()'s refusal of integers above 4300 digits
         raise ScenarioError(source_name, None, f"TOML value error: {str(exc)[:120]}") from None
@@ -1133,16 +1137,14 @@ def read_utf8(path: str | os.PathLike, error: type[ScenarioError] = ScenarioErro
     Shared by every loader of user files (scenarios, scenario spaces), so they
     report unreadable and non-UTF-8 files alike.
     """
+    from gfc_verify.guards import InputFileError, read_bounded
+
     name = os.fspath(path)
     try:
-        with open(path, "rb") as handle:
-            # one byte more than the limit tells "too long" without reading a huge file
-            data = handle.read(LIMITS.file_bytes + 1)
-    except OSError as exc:
-        raise error(name, None, f"cannot be read: {exc.strerror or exc}") from None
-    if len(data) > LIMITS.file_bytes:
-        raise error(name, None, f"is larger than {LIMITS.file_bytes} bytes, the most a "
-                    "scenario or space file may have (SCHEMA.md, Limits)")
+        # a regular file only (a FIFO would block the open, a device never end)
+        data = read_bounded(path, LIMITS.file_bytes)
+    except InputFileError as exc:
+        raise error(name, None, f"{exc} (SCHEMA.md, Limits)") from None
     try:
         # utf-8-sig: a byte-order mark some editors write is dropped, not a syntax error
         return data.decode("utf-8-sig")
