@@ -69,7 +69,14 @@ _PSEUDO_FS = ("/dev", "/proc", "/sys")
 
 
 class InputFileError(Exception):
-    """A file that must not be read: ``str(err)`` is the reason, without the file name."""
+    """A file that must not be read: ``str(err)`` is the reason, without the file name.
+
+    ``too_large`` tells a size limit (which a caller may cite) from the rest.
+    """
+
+    def __init__(self, reason: str, *, too_large: bool = False) -> None:
+        super().__init__(reason)
+        self.too_large = too_large
 
 
 class TomlNestingError(ValueError):
@@ -77,13 +84,14 @@ class TomlNestingError(ValueError):
 
 
 def file_kind(mode: int) -> str:
-    """What a non-regular file is, in words, for messages."""
-    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    """What a file is, in words, for messages."""
+    for test, name in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a directory"),
+                       (stat.S_ISFIFO, "a FIFO (named pipe)"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
                        (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
         if test(mode):
             return name
-    return "not a regular file"
+    return "an unknown kind of file"
 
 
 def check_regular(path: str | os.PathLike, limit: int) -> os.stat_result:
@@ -110,7 +118,8 @@ def _check_stat(st: os.stat_result, limit: int) -> None:
         raise InputFileError(f"cannot be read: it is {file_kind(st.st_mode)}, not a regular "
                              "file")
     if st.st_size > limit:
-        raise InputFileError(f"is {st.st_size} bytes, more than the {limit} allowed")
+        raise InputFileError(f"is {st.st_size} bytes, more than the {limit} allowed",
+                             too_large=True)
 
 
 def read_bounded(path: str | os.PathLike, limit: int) -> bytes:
@@ -142,7 +151,7 @@ def read_bounded(path: str | os.PathLike, limit: int) -> bytes:
         except OSError as exc:
             raise InputFileError(f"cannot be read: {exc.strerror or exc}") from None
     if len(data) > limit:
-        raise InputFileError(f"is larger than the {limit} bytes allowed")
+        raise InputFileError(f"is larger than the {limit} bytes allowed", too_large=True)
     return data
 
 

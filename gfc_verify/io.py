@@ -110,6 +110,11 @@ def writable_dir(path: str | os.PathLike, what: str = "output directory") -> Pat
     only root would ignore.
     """
     path = Path(path)
+    if path.exists() and not path.is_dir():
+        from gfc_verify.guards import file_kind
+
+        raise OutputError(f"{what} '{path}': cannot be created (it exists and is "
+                          f"{file_kind(path.stat().st_mode)}, not a directory).")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -832,6 +832,10 @@ def _obstacle(value: object, index: int, grid: _Grid) -> ObstacleSpec:
     path = f"obstacles[{index}]"
     table = _table(value, path, "obstacles[]")
     name = _string(table.get("name", f"o{index + 1}"), f"{path}.name")
+    if not 1 <= len(name) <= LIMITS.label or not name.isprintable():
+        # the name labels figures, tables and the HTML report
+        raise _FieldError(f"{path}.name", f"must be 1 to {LIMITS.label} printable characters "
+                          f"(SCHEMA.md, Limits), got {excerpt(name, 40)}")
     axes = {}
     for key in ("x", "y"):
         expr = _expression(table[key], f"{path}.{key}")
@@ -978,9 +982,10 @@ def _override_value(text: str) -> object:
     # so that --set obstacles[0].x=30+t needs no shell-quoted TOML quotes
     try:
         doc = parse_toml(f"v = {text}")
+    except TomlNestingError:
+        raise  # refused as such by the caller, which names the option
     except (tomllib.TOMLDecodeError, ValueError):
-        # ValueError: an integer of more than 4300 digits, or nesting beyond the limit
-        # (TomlNestingError); kept as text, then refused
+        # ValueError: an integer of more than 4300 digits; kept as text, then refused
         return text
     return doc["v"] if list(doc) == ["v"] else text
 
@@ -1019,7 +1024,10 @@ def _apply_one(root: dict, text: str) -> tuple[str, str]:
             kind = _join(kind, token)
             where = _join(where, token)
         if last:
-            node[token] = _override_value(value_text)
+            try:
+                node[token] = _override_value(value_text)
+            except TomlNestingError as exc:
+                raise _FieldError(option, f"{exc} (SCHEMA.md, Limits)") from None
         else:
             node = node[token]
     return key, value_text
@@ -1144,7 +1152,8 @@ def read_utf8(path: str | os.PathLike, error: type[ScenarioError] = ScenarioErro
         # a regular file only (a FIFO would block the open, a device never end)
         data = read_bounded(path, LIMITS.file_bytes)
     except InputFileError as exc:
-        raise error(name, None, f"{exc} (SCHEMA.md, Limits)") from None
+        raise error(name, None, f"{exc} (SCHEMA.md, Limits)" if exc.too_large else str(exc)) \
+            from None
     try:
         # utf-8-sig: a byte-order mark some editors write is dropped, not a syntax error
         return data.decode("utf-8-sig")

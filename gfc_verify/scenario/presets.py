@@ -12,7 +12,6 @@ import os
 from collections.abc import Iterable
 from importlib import resources
 from importlib.resources.abc import Traversable
-from pathlib import Path
 
 from gfc_verify.scenario.load import ScenarioError, load_scenario, loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -118,6 +117,8 @@ def resolve_scenario(name_or_path: str | os.PathLike, overrides: Iterable[str] =
     text = os.fspath(name_or_path)
     if text in list_presets():
         return load_preset(text, overrides)
-    if not Path(text).exists():
+    # lexists: a broken link or an unreadable file is reported by the loader, which names
+    # the reason; exists() itself raises on a name longer than the system allows
+    if not os.path.lexists(text):
         raise _unknown(text, "no such file, and not the name of a built-in preset")
     return load_scenario(text, overrides)

@@ -118,6 +118,7 @@ class Limits:
     agents: int = 200  # [[agents]] tables (gfc_verify.scenario.generate: up to 100)
     obstacles: int = 50  # [[obstacles]] tables
     segments: int = 100  # [[reference.segments]] tables
+    label: int = 100  # characters of an obstacle name (it labels figures and tables)
     position: float = 1e5  # m: |coordinates| of z0, offsets, z_r, obstacle axes and heights
     speed: float = 1e3  # m/s: v_max, u_max, |reference velocity and input|
     speed_min: float = 1e-3  # m/s: v_max, u_max
