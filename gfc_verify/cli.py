@@ -84,7 +84,7 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     full : bool
         Register every subcommand's full parser (imports their modules).
     """
-    from gfc_verify.guards import out_dir_arg, steps_arg
+    from gfc_verify.guards import out_dir_arg
     from gfc_verify.variants.registry import variant_names
 
     parser = _Parser(
@@ -100,7 +100,7 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--steps", type=steps_arg,
+        p.add_argument("--steps", type=int,
                        help="number of sampling periods to simulate (1..10000)")
         p.add_argument("--out", type=out_dir_arg, help="directory for report.json, trace.npz, "
                        "figures (default: gfc-verify-out/<scenario name>)")
@@ -151,7 +151,7 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
                             "as a scenario file on stdout")
     gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
-    gen.add_argument("--steps", type=steps_arg, default=100,
+    gen.add_argument("--steps", type=int, default=100,
                      help="simulation.steps (default 100)")
     gen.add_argument("--strategy", choices=("member", "group"), default="member")
     gen.add_argument("--prune", choices=("implied", "off"), default="implied",
@@ -226,9 +226,11 @@ def _check_model(scenario, target: str) -> None:
 
 
 def _run(args, target: str) -> int:
+    from gfc_verify.guards import check_steps
     from gfc_verify.pipeline import RunProgress, reproduce_command, run_scenario, write_run
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
+    check_steps(args.steps)
     scenario = resolve_scenario(target, overrides=run_overrides(args))
     if args.steps is not None and args.steps > scenario.simulation.steps:
         # The file's expressions were checked on its own run length only: validate
@@ -308,10 +310,12 @@ def _scenarios(args) -> int:
         sys.stdout.write(preset_text(args.name))
         return 0
     if args.action == "generate":
+        from gfc_verify.guards import check_steps
         from gfc_verify.scenario import ScenarioError
         from gfc_verify.scenario.generate import swarm_toml
         from gfc_verify.scenario.schema import LIMITS
 
+        check_steps(args.steps)  # the file it writes must load
         if not 1 <= args.uavs <= LIMITS.agents:
             raise ScenarioError(None, "--uavs", f"must be 1..{LIMITS.agents}, got {args.uavs}")
         sys.stdout.write(swarm_toml(args.uavs, steps=args.steps, strategy=args.strategy,

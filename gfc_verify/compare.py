@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from gfc_verify.claims.verdict import ClaimResult
-from gfc_verify.guards import default_out, print_error
+from gfc_verify.guards import check_steps, default_out, print_error
 from gfc_verify.io import OutputError
 from gfc_verify.metrics import LeaderMetrics, SwarmMetrics
 from gfc_verify.scenario import ScenarioError
@@ -266,8 +266,7 @@ def _prepare(scenarios: Sequence[str | os.PathLike | Scenario], steps: int | Non
     scenarios = list(scenarios)
     if not scenarios:
         raise ScenarioError("compare", None, "no scenario to compare")
-    if steps is not None and (not isinstance(steps, int) or steps < 1):
-        raise ScenarioError("compare", "--steps", f"must be an integer >= 1, got {steps}")
+    check_steps(steps)
     per_run = split_overrides(overrides, len(scenarios))
     return [_resolve(s, o, steps) for s, o in zip(scenarios, per_run, strict=True)]
 
@@ -467,9 +466,9 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
                    help="two or more presets or scenario .toml files")
-    from gfc_verify.guards import out_dir_arg, steps_arg
+    from gfc_verify.guards import out_dir_arg
 
-    p.add_argument("--steps", type=steps_arg, help="number of sampling periods per run "
+    p.add_argument("--steps", type=int, help="number of sampling periods per run "
                    "(1..10000; default: each scenario's own)")
     p.add_argument("--out", type=out_dir_arg, help="directory for compare.json and the figures "
                    "(default: gfc-verify-out/compare-<A>-vs-<B>...)")

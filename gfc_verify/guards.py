@@ -14,7 +14,7 @@ of its own:
   :mod:`gfc_verify.io` would replace); ``-`` means stdout;
 * :func:`out_dir_arg` / :func:`default_out`: an empty or system ``--out`` is
   refused, and the default output directory never follows a symbolic link;
-* :func:`steps_arg`, :func:`int_at_least`: the same limits for every command
+* :func:`check_steps`, :func:`int_at_least`: the same limits for every command
   that simulates (``SCHEMA.md``, Limits);
 * :func:`cap_message`: an error message is at most :data:`MAX_MESSAGE`
   characters however long the input it quotes;
@@ -52,7 +52,7 @@ __all__ = [
     "parse_toml",
     "print_error",
     "read_bounded",
-    "steps_arg",
+    "check_steps",
     "toml_depth",
 ]
 
@@ -347,11 +347,21 @@ def int_at_least(minimum: int, maximum: int | None = None, why: str = ""
     return parse
 
 
-def steps_arg(text: str) -> int:
-    """argparse ``type`` of ``--steps``, the same for every command that simulates."""
+def check_steps(steps: int | None, option: str = "--steps") -> None:
+    """``--steps`` of every command that simulates: None or 1..``LIMITS.steps``.
+
+    Raises
+    ------
+    gfc_verify.scenario.ScenarioError
+        Naming the option (exit 2, one paragraph), before any run starts.
+    """
+    from gfc_verify.scenario.load import ScenarioError
     from gfc_verify.scenario.schema import LIMITS
 
-    return int_at_least(1, LIMITS.steps, " (SCHEMA.md, Limits)")(text)
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int)
+                              or not 1 <= steps <= LIMITS.steps):
+        raise ScenarioError(None, option, f"must be an integer between 1 and {LIMITS.steps} "
+                            f"(SCHEMA.md, Limits), got {steps!r}")
 
 
 # --- messages -------------------------------------------------------------------------------

@@ -188,7 +188,6 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    nbformat = _need("nbformat")
     from gfc_verify.io import writable_dir
 
     if jobs < 1:
@@ -204,6 +203,7 @@ def build(out: Path, source: Path = LECTURES, run: bool = True, make_html: bool 
             f"option '--only {' '.join(only)}': matches none of the {len(found)} lectures in "
             f"'{source}' ({', '.join(p.stem for p in found)})."))
     writable_dir(out, "lecture directory")  # a file, /proc/self, read-only: refused here
+    nbformat = _need("nbformat")
     dirs = {d: out / d for d in ("student", "solutions", "html")}
     for name, d in dirs.items():
         if name != "html" or (run and make_html):

@@ -397,9 +397,9 @@ def add_table2_parser(subparsers) -> argparse.ArgumentParser:
         "the proposed algorithm forms the formation faster and tracks better, and write "
         "table2.json, report.html and Figs. 2(a), 2(c), 2(d) and 4.",
     )
-    from gfc_verify.guards import out_dir_arg, steps_arg
+    from gfc_verify.guards import out_dir_arg
 
-    p.add_argument("--steps", type=steps_arg,
+    p.add_argument("--steps", type=int,
                    help="sampling periods per run (1..10000, default 100)")
     p.add_argument("--out", type=out_dir_arg, help=f"output directory (default {DEFAULT_OUT})")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -412,11 +412,11 @@ def run_table2_command(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from gfc_verify.baselines import APF_GRID, CONSENSUS_GRID
-    from gfc_verify.guards import default_out
+    from gfc_verify.guards import check_steps, default_out
     from gfc_verify.io import writable_dir
 
-    # --steps is bounded by its argparse type; the directory is proved writable before
-    # the ten runs (OutputError: exit 2 in the CLI)
+    # both before the ten runs (ScenarioError, OutputError: exit 2 in the CLI)
+    check_steps(args.steps)
     out = writable_dir(args.out if args.out is not None else default_out(DEFAULT_OUT))
     bar = tqdm(total=2 + len(APF_GRID) + len(CONSENSUS_GRID), desc="table2", unit="run",
                file=sys.stderr, disable=args.quiet, leave=False, dynamic_ncols=True)
