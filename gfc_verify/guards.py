@@ -262,8 +262,6 @@ def check_output_file(path: Path, option: str, *, reserved: Iterable[tuple[Path,
             return None
         raise OutputError(f"{where}: '-' (stdout) is not available for this output; give a "
                           "file name.")
-    if str(path) == "":
-        raise OutputError(f"option '{option}': empty file name (an unset shell variable?).")
     try:
         st = os.lstat(path)
     except FileNotFoundError:

@@ -4,8 +4,10 @@ or ends in a traceback (issue 13).
 Two sources of input, both run in-process through the real entry point
 :func:`gfc_verify.cli.main`:
 
-* the corpus ``tests/data/hostile/corpus.toml`` (the cases of issue 13 and
-  their relatives, over 100 of them), each of which must exit 2;
+* the corpus ``tests/data/hostile/corpus.toml`` (the cases of issue 13, the
+  second pass's classes and their relatives), each of which must exit 2,
+  or, for an input that must now work (``exit = 0``), run to completion
+  without writing outside its output directory;
 * a Hypothesis strategy that mutates valid scenario files (values of the
   wrong type or magnitude, missing and unknown keys, expression fragments,
   encodings, truncation), which must exit 0 or 2.
@@ -21,11 +23,16 @@ replaced by two simulated steps, enough to reach every solver call.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import math
+import os
 import re
 import resource
 import signal
+import stat
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -38,13 +45,21 @@ from gfc_verify.cli import main
 
 DATA = Path(__file__).parent / "data"
 CORPUS = tomllib.loads((DATA / "hostile" / "corpus.toml").read_text(encoding="utf-8"))["case"]
-BASES = {"two": DATA / "two_leaders.toml", "group": DATA / "small_group.toml"}
+BASES = {"two": DATA / "two_leaders.toml", "group": DATA / "small_group.toml",
+         "space": DATA / "hostile" / "tiny_space.toml"}
 DEFAULT_ARGV = ("run", "{file}", "--out", "{out}", "--no-plots", "--quiet")
 PLACEHOLDERS = {
     "{parens10000}": "(" * 10_000 + "t" + ")" * 10_000,
     "{plus20k}": "+".join(["t"] * 10_000),
     "{digits5000}": "9" * 5000,
+    "{brackets600}": "[" * 600 + "]" * 600,
+    "{tables600}": "{a = " * 600 + "1" + "}" * 600,
+    "{long100k}": "x" * 100_000,
+    "{long300k}": "x" * 300_000,
 }
+#: What ``make`` entries create before a case runs: kind -> the file type it must still be.
+MADE = {"fifo": stat.S_ISFIFO, "chardev": stat.S_ISCHR, "dir": stat.S_ISDIR,
+        "symlink": stat.S_ISLNK}
 #: Address space a case may add to the test process, and its wall-clock budget.
 MEMORY_HEADROOM = 2 << 30
 SECONDS_PER_CASE = 30
@@ -133,7 +148,7 @@ def check_refusal(code, err: str, tmp: Path, before: set[Path], out: Path) -> No
     assert code == 2, f"exit {code}: {err[-2000:]}"
     assert "Traceback" not in err, err[-3000:]
     lines = [line for line in err.splitlines() if line.strip()]
-    assert lines and re.match(r"gfc-verify( \w+)?: error: ", lines[-1]), err[-2000:]
+    assert lines and re.match(r"gfc-verify( [\w-]+)*: error: ", lines[-1]), err[-2000:]
     assert len(err) <= MAX_MESSAGE, f"a {len(err)}-character message"
     stray = {p for p in _files(tmp) - before if out not in (p, *p.parents)}
     assert not stray, f"written outside the output directory: {sorted(map(str, stray))}"
@@ -143,8 +158,55 @@ def test_the_corpus_has_at_least_60_distinct_cases():
     ids = [c["id"] for c in CORPUS]
     assert len(ids) == len(set(ids)) >= 60
     files = {(c["base"], repr(c.get("sub")), c.get("text"), c.get("hex"), c.get("append"),
-              c.get("pad_bytes"), tuple(c.get("argv", DEFAULT_ARGV))) for c in CORPUS}
+              c.get("pad_bytes"), tuple(c.get("argv", DEFAULT_ARGV)), repr(c.get("make")),
+              c.get("call"), c.get("call_arg")) for c in CORPUS}
     assert len(files) == len(ids)  # no two cases are the same input
+
+
+def _make(entries, fill) -> list[tuple[str, Path]]:
+    """Create the special files of a case: FIFOs, device nodes (copies of /dev/null, made
+    with mknod in the test's directory: never the real one), directories, symbolic links."""
+    made = []
+    for kind, where in entries:
+        path = Path(fill(where))
+        base, _, target = kind.partition(":")
+        if base == "fifo":
+            os.mkfifo(path)
+        elif base == "chardev":
+            try:
+                os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+            except PermissionError:
+                pytest.skip("creating a device node needs root (CAP_MKNOD)")
+        elif base == "dir":
+            path.mkdir(parents=True, exist_ok=True)
+        else:
+            assert base == "symlink", kind
+            path.symlink_to(fill(target))
+        made.append((base, path))
+    return made
+
+
+def _run_processes(argv: list[str], n: int, cwd: Path) -> list[tuple[int, str, str]]:
+    """``gfc-verify argv`` in ``n`` fresh processes started together, in ``cwd`` (what
+    the process does to its working directory is then visible, unlike in-process where
+    libraries fixed their paths at import): exit status, stdout and stderr of each."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    procs = [subprocess.Popen([sys.executable, "-m", "gfc_verify.cli", *argv], cwd=cwd,
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(n)]
+    return [(p.wait(timeout=300), *p.communicate()) for p in procs]
+
+
+def _call(case: dict, fill) -> str:
+    """Call the API function of a case on its file: it must raise ``raises``; its message."""
+    module, _, attr = case["call"].partition(":")
+    target = importlib.import_module(module)
+    for part in attr.split("."):
+        target = getattr(target, part)
+    with confined(), pytest.raises(Exception) as info:
+        target(fill(case.get("call_arg", "{file}")))
+    assert type(info.value).__name__ == case["raises"], repr(info.value)
+    return str(info.value)
 
 
 @pytest.mark.parametrize("case", CORPUS, ids=[c["id"] for c in CORPUS])
@@ -152,7 +214,6 @@ def test_hostile_case_exits_2_naming_the_field(case, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     path, out = tmp_path / "case.toml", tmp_path / "out"
     path.write_bytes(case_bytes(case, tmp_path))
-    before = _files(tmp_path)
     subs = {"{file}": str(path), "{out}": str(out)}
 
     def fill(text: str) -> str:
@@ -160,8 +221,34 @@ def test_hostile_case_exits_2_naming_the_field(case, tmp_path, monkeypatch):
             text = text.replace(key, value)
         return _expand(text, tmp_path)
 
+    made = _make(case.get("make", []), fill)
+    before = _files(tmp_path)
+    if "call" in case:
+        err = _call(case, fill)
+        assert fill(case.get("call_arg", "{file}")) in err, err
+        assert len(err) <= MAX_MESSAGE and case["message"] in err, err
+        return
     argv = [fill(a) for a in case.get("argv", DEFAULT_ARGV)]
-    code, stdout, err = run_cli(argv)
+    if "processes" in case:
+        runs = _run_processes(argv, case["processes"], tmp_path)
+        for code, _, err in runs:
+            assert code == case.get("exit", 2) and "Traceback" not in err, err[-3000:]
+        code, stdout, err = runs[0]
+    else:
+        code, stdout, err = run_cli(argv)
+    for kind, path in made:  # a special file the command was pointed at is left as it was
+        assert MADE[kind](os.lstat(path).st_mode), f"{path} is no longer a {kind}"
+    if case.get("exit", 2) == 0:
+        assert code == 0 and "Traceback" not in err, f"exit {code}: {err[-3000:]}"
+        stray = {p for p in _files(tmp_path) - before if out not in (p, *p.parents)}
+        assert not stray, f"written outside the output directory: {sorted(map(str, stray))}"
+        for path in case.get("creates", []):
+            assert Path(fill(path)).is_file(), f"{path} was not written"
+        if "stdout_starts" in case:
+            assert stdout.startswith(case["stdout_starts"]), stdout[:200]
+        for escape in case.get("escape", []):
+            assert not os.path.lexists(fill(escape)), f"{escape} was written"
+        return
     check_refusal(code, err, tmp_path, before, out)
     field = fill(case["field"])
     if field:
