@@ -159,3 +159,17 @@ def test_a_hunt_that_cannot_write_keeps_its_files_elsewhere_and_says_where(
     assert f"the hunt's files are in {fallback}/ instead" in err
     assert "No space left on device" in err and "Traceback" not in err
     assert json.loads((fallback / "hunt.json").read_text())["found"]
+
+
+def test_table2_into_a_read_only_directory_exits_2_before_running(readonly_dir, monkeypatch):
+    import gfc_verify.table2 as table2
+
+    monkeypatch.setattr(table2, "run_table2", _never)
+    code, out, err = cli("table2", "--steps", "2", "--out", str(readonly_dir), "--quiet")
+    assert code == 2 and out == ""
+    assert f"output directory '{readonly_dir}': cannot be written" in err
+
+
+def test_lectures_into_a_read_only_directory_exits_2_before_building(readonly_dir):
+    code, out, err = cli("lectures", "build", str(readonly_dir), "--no-execute")
+    assert code == 2 and "cannot be written" in err and "Traceback" not in err
