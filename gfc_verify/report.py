@@ -473,7 +473,7 @@ def graph_lines(conditions) -> list[str]:
         mark = "met" if c["met"] else "NOT met"
         pairs = ", ".join(f"{i}->{j}" for i, j in c["offending"][:6])
         more = f" (+{len(c['offending']) - 6})" if len(c["offending"]) > 6 else ""
-        line = (f"graph   group {c['group']}  {c['name']:<12}  {mark:<7}  needed by "
+        line = (f"graph   group {c['group']}  {c['name']:<13}  {mark:<7}  needed by "
                 + ", ".join(c["needed_by"]))
         out.append(line + (f"; offending i->j: {pairs}{more}" if pairs else ""))
     return out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,9 +25,12 @@ from gfc_verify.dmpc import simulate
 from gfc_verify.html_report import proof_step, render_html
 from gfc_verify.pipeline import run_scenario
 from gfc_verify.report import format_table
+from gfc_verify.scenario import loads_scenario
 from gfc_verify.scenario.presets import load_preset
 from gfc_verify.scenario.schema import TopologySpec
 from tests.helpers import run, scenario
+
+DATA = Path(__file__).parent / "data"
 
 GROUP = 'controller.strategy="group"'
 FOLLOWERS = np.array([2, 3])
@@ -209,6 +213,27 @@ def test_graph_conditions_of_the_paper_graphs():
     assert "formation_bound" in c["constrained"].needed_by
     c = _conditions(load_preset("paper-4.1-followers"), 8)
     assert all(x.met for x in c.values())
+    for name in ("paper-4.1", "paper-4.2-member"):  # the paper's graphs communicate
+        s = load_preset(name)
+        assert all(x.met for x in graph_conditions(s) if x.name == "communication"), name
+
+
+def test_formation_neighbours_that_do_not_communicate_are_reported_unmet():
+    # small_group: leader 1, followers 2 and 3, neighbours "groups"; here only 1-2 and
+    # 1-3 communicate, so follower 2 cannot receive z_3^a for its formation term
+    text = (DATA / "small_group.toml").read_text().replace(
+        'communication = "complete"', "communication = [[1, 2], [1, 3]]")
+    s = loads_scenario(text, "no-comm.toml")
+    c = _conditions(s, 1)
+    assert not c["communication"].met
+    assert set(c["communication"].offending) == {(2, 3), (3, 2)}
+    assert c["symmetric"].met and "lyapunov_decrease" in c["communication"].needed_by
+    out = run_scenario(s, steps=3, plots=False, refine=False)
+    (reported,) = [g for g in out.report["graph_conditions"] if g["name"] == "communication"]
+    assert reported["met"] is False and reported["offending"] == [[2, 3], [3, 2]]
+    assert "communication  NOT met" in format_table(out.report)
+    page = render_html(out.report, figures=[])
+    assert "receives z_j^a" in page and "2-&gt;3, 3-&gt;2" in page
 
 
 class _Directed(TopologySpec):
@@ -268,13 +293,15 @@ def test_the_report_states_graph_conditions_first_and_names_the_first_failing_li
     s = scenario("small_group", GROUP)
     out = run_scenario(s, plots=False, refine=False)
     conds = out.report["graph_conditions"]
-    assert {c["name"] for c in conds} == {"symmetric", "constrained", "within_group"}
+    assert {c["name"] for c in conds} == {"symmetric", "constrained", "within_group",
+                                          "communication"}
+    assert next(c for c in conds if c["name"] == "communication")["met"]  # complete graph
     table = format_table(out.report)
     lines = table.splitlines()
     first_graph = next(n for n, l in enumerate(lines) if l.startswith("graph"))
     header = next(n for n, l in enumerate(lines) if l.startswith("scope"))
     assert first_graph < header  # before any number
-    assert "constrained   NOT met" in table and "2->1" in table
+    assert "constrained    NOT met" in table and "2->1" in table
     assert "first failing link  group 1 lyapunov_bound at k=1: terminal_formation (33)" in table
     page = render_html(out.report, figures=[])
     assert page.index('id="graph"') < page.index('id="verdicts"')

@@ -11,7 +11,15 @@ That swap, and the bounds it feeds, hold only for some graphs:
   solves Problem 2, which has no (30));
 * ``within_group``: every formation neighbour of a follower of G_m is a
   follower of G_m (the swapped sum stays inside the group's Lyapunov
-  function; a neighbour outside it carries terms no follower of G_m pays for).
+  function; a neighbour outside it carries terms no follower of G_m pays for);
+* ``communication``: every formation neighbour j of a follower i is a
+  communication neighbour of i (the formation term of (28) is evaluated on
+  j's assumed trajectory z_j^a, which i has only if j sends it: Section 2
+  lets followers of a group communicate, Section 4 gives the two graphs as
+  separate matrices epsilon^1 / epsilon^2 and epsilon^3 / epsilon^4, and a
+  scenario file may make them disagree; the simulation hands every agent
+  its neighbours' assumed plans regardless, so an unmet condition means the
+  run's follower law is not implementable on the scenario's network).
 
 :func:`graph_conditions` evaluates each on a scenario's graph, group by group;
 :data:`LINK_NEEDS` says which claim needs which.  The report prints both
@@ -32,21 +40,25 @@ CONDITIONS: dict[str, str] = {
     "constrained": "every formation neighbour of a follower is constrained by (30) "
                    "(a follower, with (30) not dropped)",
     "within_group": "every formation neighbour of a follower of G_m is a follower of G_m",
+    "communication": "every formation neighbour j of a follower i is a communication "
+                     "neighbour of i (i receives z_j^a of (28))",
 }
 
 #: Claim -> the conditions its step of the proof needs (empty: no structural
 #: hypothesis suffices or none is needed; the claim's note says which).
+#: Every link evaluates the formation term on the neighbours' assumed plans, so every
+#: link needs ``communication``.
 LINK_NEEDS: dict[str, tuple[str, ...]] = {
-    "exchange_identity": (),
-    "terminal_formation": ("symmetric", "within_group"),
-    "terminal_formation_per_agent": (),
-    "candidate_bound": ("symmetric", "within_group"),
-    "formation_bound": ("symmetric", "constrained", "within_group"),
-    "formation_bound_per_agent": (),
-    "formation_term_leader": ("constrained",),
-    "formation_term_follower": (),
-    "lyapunov_bound": ("symmetric", "constrained", "within_group"),
-    "lyapunov_decrease": ("symmetric", "constrained", "within_group"),
+    "exchange_identity": ("communication",),
+    "terminal_formation": ("symmetric", "within_group", "communication"),
+    "terminal_formation_per_agent": ("communication",),
+    "candidate_bound": ("symmetric", "within_group", "communication"),
+    "formation_bound": ("symmetric", "constrained", "within_group", "communication"),
+    "formation_bound_per_agent": ("communication",),
+    "formation_term_leader": ("constrained", "communication"),
+    "formation_term_follower": ("communication",),
+    "lyapunov_bound": ("symmetric", "constrained", "within_group", "communication"),
+    "lyapunov_decrease": ("symmetric", "constrained", "within_group", "communication"),
 }
 
 
@@ -92,6 +104,8 @@ def _offending(scenario: Scenario, group: int) -> dict[str, list[tuple[int, int]
                 out["constrained"].append((i, j))
             if j not in members:
                 out["within_group"].append((i, j))
+            if j not in topo.neighbours(i):
+                out["communication"].append((i, j))
     return out
 
 
