@@ -46,7 +46,6 @@ import gc
 import json
 import os
 import resource
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -57,6 +56,7 @@ from pathlib import Path
 import clarabel
 import numpy as np
 
+from gfc_verify.cli_parsers import RESULTS_MD, add_bench_parser
 from gfc_verify.problems.compiled import clarabel_settings, compiled, raw_data
 from gfc_verify.problems.condensed import qoco_available, qoco_settings
 from gfc_verify.problems.solver import DEFAULT_METHOD, solve_status
@@ -106,9 +106,6 @@ MIN_CPU_SHARE = 0.8
 #: Issue 12's per-solve target: agent-step <= this x QOCO's solve-only time.
 AGENT_STEP_TARGET = 1.3
 
-#: The repository's results file, where measurements worth keeping are appended
-#: (with ``--results benchmarks/RESULTS.md``); nothing is written unless asked.
-RESULTS_MD = Path("benchmarks") / "RESULTS.md"
 #: Largest results file appended to (the repository's is about 11 kB).
 RESULTS_MAX_BYTES = 10_000_000
 
@@ -427,24 +424,6 @@ def _child_cpu(python: str, pythonpath: str, args: list[str]) -> dict:
 
 def _repo() -> Path:
     return Path(__file__).resolve().parent.parent
-
-
-def _baseline_spec(spec: str) -> str:
-    """argparse type of ``--baseline``: a python, a venv, or a revision git knows here."""
-    import argparse
-
-    path = Path(spec)
-    if (path.is_dir() and (path / "bin" / "python").exists()) or (
-            path.is_file() and os.access(path, os.X_OK)):
-        return spec
-    ok = shutil.which("git") is not None and subprocess.run(
-        ["git", "-C", str(_repo()), "rev-parse", "--verify", "--quiet", f"{spec}^{{commit}}"],
-        capture_output=True).returncode == 0
-    if not ok:
-        raise argparse.ArgumentTypeError(
-            f"{spec!r} is neither a python executable, a venv directory, nor a git revision "
-            f"of {_repo()}")
-    return spec
 
 
 def _resolve_baseline(spec: str, workdir: Path) -> tuple[str, str]:
@@ -793,29 +772,3 @@ def run_bench_command(args) -> int:
     return 0
 
 
-def add_bench_parser(sub) -> None:
-    """Register the ``bench`` subcommand on ``sub`` (argparse subparsers)."""
-    p = sub.add_parser(
-        "bench", help="time the solve paths per solve and in closed loop",
-        description="Time Problems 2 and 4 per solve (naive one-shot CVXPY, DPP re-solve, the "
-        "compiled map, the condensed form with Clarabel and QOCO, their raw-solver floors, "
-        "and a whole agent-step), a closed-loop run, the compile cache in a hunt, and "
-        "optionally this version against --baseline; print the ratios measured in this one "
-        "run, the machine load, and each target as met, missed or not measured (speed is "
-        "measured, never asserted).  Nothing is written without --results or --json.",
-    )
-    p.add_argument("--json", type=Path, metavar="FILE",
-                   help="also write the figures as JSON ('-': stdout, the table to stderr)")
-    from gfc_verify.guards import int_at_least
-
-    p.add_argument("--repeats", type=int_at_least(1), default=5,
-                   help="rounds over the instances (5)")
-    p.add_argument("--quick", action="store_true", help="tiny run (for tests)")
-    p.add_argument("--baseline", metavar="PATH|REV", type=_baseline_spec,
-                   help="comparison version for the end-to-end and hunt/sweep targets: a python "
-                   "executable or venv directory, or a git revision of this repository "
-                   "(extracted to a temporary directory); without it those targets are "
-                   "reported as not measured")
-    p.add_argument("--results", type=Path, metavar="FILE",
-                   help=f"Markdown file to append a dated section to, e.g. {RESULTS_MD} in a "
-                   "clone (default: print only)")

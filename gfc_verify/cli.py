@@ -27,23 +27,27 @@ __all__ = ["main", "build_parser", "LAZY_COMMANDS"]
 DEMO_PRESET = "paper-4.1"
 DEFAULT_OUT = Path("gfc-verify-out")
 
-#: Subcommands whose parser and runner live in their own module:
-#: name -> (module, function adding the parser, function running it, one-line help).
+#: Subcommands whose runner lives in its own module:
+#: name -> (module, "module:function" adding the parser, function running it, one-line
+#: help).  The parsers live in light modules (gfc_verify/cli_parsers.py), so that
+#: ``gfc-verify COMMAND --help`` imports neither the command's module nor numpy.
 #: The help is repeated here so that ``gfc-verify --help`` lists every command
 #: without importing its module (a test keeps it equal to the module's own).
 LAZY_COMMANDS: dict[str, tuple[str, str, str, str]] = {
-    "compare": ("gfc_verify.compare", "add_compare_parser", "run_compare",
+    "compare": ("gfc_verify.compare", "gfc_verify.cli_parsers:add_compare_parser",
+                "run_compare",
                 "run several scenarios and compare them side by side (Figs. 7-10)"),
-    "table2": ("gfc_verify.table2", "add_table2_parser", "run_table2_command",
+    "table2": ("gfc_verify.table2", "gfc_verify.cli_parsers:add_table2_parser",
+               "run_table2_command",
                "Table 2: APF, consensus and DMPC on the Section 4.1 scenario"),
-    "hunt": ("gfc_verify.hunt", "add_hunt_parser", "run_hunt",
+    "hunt": ("gfc_verify.hunt", "gfc_verify.cli_parsers:add_hunt_parser", "run_hunt",
              "search a scenario space for a counterexample to one claim and shrink it"),
-    "sweep": ("gfc_verify.sweep", "add_sweep_parser", "run_sweep",
+    "sweep": ("gfc_verify.sweep", "gfc_verify.cli_parsers:add_sweep_parser", "run_sweep",
               "run a random sample of a scenario space into SQLite, or report on one"),
-    "bench": ("gfc_verify.bench", "add_bench_parser", "run_bench_command",
-              "time the solve paths per solve and in closed loop"),
-    "lectures": ("gfc_verify.lectures", "add_lectures_parser", "run_lectures_command",
-                 "build the lecture notebooks and their HTML site"),
+    "bench": ("gfc_verify.bench", "gfc_verify.cli_parsers:add_bench_parser",
+              "run_bench_command", "time the solve paths per solve and in closed loop"),
+    "lectures": ("gfc_verify.lectures", "gfc_verify.lectures:add_lectures_parser",
+                 "run_lectures_command", "build the lecture notebooks and their HTML site"),
 }
 
 
@@ -145,9 +149,10 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sc_sub = sc.add_subparsers(dest="action", required=True)
     sc_sub.add_parser("list", help="list preset names and controller variants")
     show = sc_sub.add_parser("show", help="print a preset's TOML")
-    show.add_argument("name")
+    show.add_argument("name", help="a preset name ('gfc-verify scenarios list' lists them)")
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
-    export.add_argument("name")
+    export.add_argument("name", help="a preset name ('gfc-verify scenarios list' lists them); "
+                        "every field is written, with the preset's comments")
     gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
                             "as a scenario file on stdout")
     gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
@@ -158,9 +163,10 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
                      help="controller.prune (proofs/pruning.md; default implied)")
 
     named = _named_command(argv)
-    for name, (module, adder, _, help_line) in LAZY_COMMANDS.items():
+    for name, (_, adder, _, help_line) in LAZY_COMMANDS.items():
         if full or name == named:
-            getattr(importlib.import_module(module), adder)(sub)
+            module, _, function = adder.partition(":")
+            getattr(importlib.import_module(module), function)(sub)
         else:  # never parsed: a command named on the line gets its real parser
             sub.add_parser(name, help=help_line)
     return parser

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gfc_verify import cli_parsers
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.guards import check_steps, default_out, print_error
 from gfc_verify.io import OutputError
@@ -446,38 +447,8 @@ def write_compare(result: CompareResult, out_dir: str | Path, plots: bool = True
 # ---------------------------------------------------------------- the command
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
-    """Add the ``compare`` subcommand to ``gfc-verify``'s subparsers.
-
-    Parameters
-    ----------
-    subparsers
-        The object returned by ``ArgumentParser.add_subparsers``.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The new subparser; ``run_compare`` is set as its ``func`` default.
-    """
-    p = subparsers.add_parser(
-        "compare", help="run several scenarios and compare them side by side (Figs. 7-10)",
-        description="Run each scenario (simulate, check every claim, compute the metrics), "
-        "print one table with a column per scenario and write overlaid error and distance "
-        "figures and compare.json.",
-    )
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="two or more presets or scenario .toml files")
-    from gfc_verify.guards import out_dir_arg
-
-    p.add_argument("--steps", type=int, help="number of sampling periods per run "
-                   "(1..10000; default: each scenario's own)")
-    p.add_argument("--out", type=out_dir_arg, help="directory for compare.json and the figures "
-                   "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
-    p.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="[N:]KEY=VALUE",
-                   help="override a scenario field in every scenario, or with an 'N:' prefix "
-                   "only in the N-th (1-based), e.g. --set 2:controller.strategy=group")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bars, no table")
+    """:func:`gfc_verify.cli_parsers.add_compare_parser`, with ``run_compare`` as ``func``."""
+    p = cli_parsers.add_compare_parser(subparsers)
     p.set_defaults(func=run_compare)
     return p
 

@@ -46,10 +46,12 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
 from hypothesis import seed as hypothesis_seed
 from tqdm import tqdm
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
+from gfc_verify import claim_names
+from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.cli_parsers import DEFAULT_SHRINK_SECONDS, add_hunt_parser
 from gfc_verify.dmpc import simulate
-from gfc_verify.guards import default_out, hypothesis_home, int_at_least, out_dir_arg
+from gfc_verify.guards import default_out, hypothesis_home, int_at_least
 from gfc_verify.io import atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
 from gfc_verify.scenario.export import export_toml
@@ -59,7 +61,6 @@ from gfc_verify.strategies import (
     DEFAULT_SPACE,
     FOLLOWER_LAWS,
     FOLLOWER_SPACE,
-    SUPPORTED_LAWS,
     ScenarioSpace,
     load_space,
     scenarios,
@@ -92,15 +93,11 @@ COUNTEREXAMPLE_FILE = "counterexample.toml"
 CLOSEST_FILE = "closest.toml"
 SUMMARY_FILE = "hunt.json"
 
-#: Default seconds of shrinking after the first violation; Hypothesis's own
-#: cap is 300 s, and a 200-example hunt should fit in 10 minutes.
-DEFAULT_SHRINK_SECONDS = 240.0
 
-#: Claims that only follower groups have (Theorems 2-3: (30)-(32), (40)).
-FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
-
-#: Every claim name a hunt or a sweep knows: Theorem 1's, then the follower-only ones.
-HUNTABLE_CLAIMS = CLAIMS + FOLLOWER_ONLY_CLAIMS
+#: Claims that only follower groups have, and every claim a hunt or a sweep knows
+#: (gfc_verify/claim_names.py, where ``hunt --help`` reads them without numpy).
+FOLLOWER_ONLY_CLAIMS = claim_names.FOLLOWER_ONLY_CLAIMS
+HUNTABLE_CLAIMS = claim_names.HUNTABLE_CLAIMS
 
 
 def scenario_law(scenario: Scenario) -> str:
@@ -499,76 +496,6 @@ def _json_safe(obj):
 
 
 # --- command line --------------------------------------------------------------
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not value >= 0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
-def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``gfc-verify hunt`` to the subcommands of the main parser."""
-    p = sub.add_parser(
-        "hunt", help="search a scenario space for a counterexample to one claim and shrink it",
-        description="Search a scenario space with Hypothesis for a scenario on which CLAIM is "
-        "violated, shrink it, and write it as a scenario file with its report and figures.",
-    )
-    p.add_argument("--claim", required=True, type=_claim_name, metavar="CLAIM",
-                   help="the claim to hunt: one of " + ", ".join(HUNTABLE_CLAIMS)
-                   + ", or one a controller variant adds")
-    p.add_argument("--variant", default="paper", type=_variant_name, metavar="NAME",
-                   help="controller variant the scenarios run (controller.variant; default "
-                   "paper; 'gfc-verify scenarios list' lists them)")
-    p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
-                   help="control law of the scenarios: leader, or follower groups under "
-                   "member or group; repeat for several (default: the space's laws; a "
-                   "follower-only claim drops leader)")
-    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: "
-                   "gfc_verify.strategies.DEFAULT_SPACE, or FOLLOWER_SPACE when a follower "
-                   "law or a follower-only claim is asked for)")
-    p.add_argument("--max-examples", type=int_at_least(1), default=200,
-                   help="search budget in scenarios (default 200); shrinking comes on top")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
-    p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
-                   help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
-    p.add_argument("--out", type=out_dir_arg, help="output directory (default "
-                   "gfc-verify-out/hunt-<claim>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    return p
-
-
-def _claim_name(text: str) -> str:
-    """``--claim``: a claim of the paper's, or one some registered variant adds."""
-    if text in HUNTABLE_CLAIMS:
-        return text
-    from gfc_verify.variants.registry import VariantError, variant_names
-
-    added: list[str] = []
-    for name in variant_names():
-        try:
-            added += get_variant(name).adds
-        except VariantError:
-            continue  # a broken plug-in adds nothing here; naming it reports why
-    if text in added:
-        return text
-    raise argparse.ArgumentTypeError(
-        f"invalid choice: {text!r} (choose from {', '.join(HUNTABLE_CLAIMS + tuple(added))})")
-
-
-def _variant_name(text: str) -> str:
-    """``--variant``: a registered controller variant, loaded here so a broken one exits 2."""
-    from gfc_verify.variants.registry import VariantError
-
-    try:
-        return get_variant(text).name
-    except VariantError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _command_line(args: argparse.Namespace, out: Path) -> str:

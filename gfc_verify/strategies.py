@@ -85,6 +85,7 @@ from typing import Protocol, TypeVar
 import numpy as np
 from hypothesis import strategies as st
 
+from gfc_verify import claim_names
 from gfc_verify.guards import TomlNestingError, parse_toml
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.expr import Expr
@@ -129,8 +130,9 @@ SPACE_VERSION = 1
 
 #: Control laws a scenario may be drawn with: ``"leader"`` (every UAV runs
 #: Algorithm 1), or follower groups under ``controller.strategy`` ``"member"``
-#: (Algorithm 2, Theorem 2) or ``"group"`` (Algorithm 3, Theorem 3).
-SUPPORTED_LAWS = ("leader", "member", "group")
+#: (Algorithm 2, Theorem 2) or ``"group"`` (Algorithm 3, Theorem 3); named in
+#: gfc_verify/claim_names.py, where ``hunt --help`` reads them without numpy.
+SUPPORTED_LAWS = claim_names.SUPPORTED_LAWS
 
 #: The laws that put followers in the scenario.
 FOLLOWER_LAWS = ("member", "group")

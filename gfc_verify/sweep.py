@@ -70,8 +70,9 @@ from tqdm import tqdm
 from gfc_verify.blas import single_threaded_blas
 from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
+from gfc_verify.cli_parsers import add_sweep_parser
 from gfc_verify.dmpc import simulate
-from gfc_verify.guards import InputFileError, check_regular, int_at_least, out_dir_arg, print_error
+from gfc_verify.guards import InputFileError, check_regular, print_error
 from gfc_verify.hunt import HUNTABLE_CLAIMS, scenario_law, worst_of
 from gfc_verify.io import OutputError, atomic_write, writable_dir
 from gfc_verify.scenario.export import export_toml
@@ -768,33 +769,6 @@ def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
 
 
 # --- command line --------------------------------------------------------------
-
-
-def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``gfc-verify sweep`` (and ``gfc-verify sweep report DB``) to the main parser."""
-    p = sub.add_parser(
-        "sweep", help="run a random sample of a scenario space into SQLite, or report on one",
-        description="Run scenarios 0..N-1 of a seeded random sample of a scenario space, check "
-        "every claim, and store one row per scenario in an SQLite file (resumable). "
-        "'gfc-verify sweep report DB' prints each claim's failure rate with Wilson confidence "
-        "intervals and writes margin histograms.",
-    )
-    p.add_argument("action", nargs="?", choices=("report",), help="'report': summarise DB")
-    p.add_argument("report_db", nargs="?", type=Path, metavar="DB",
-                   help="the database to report on (with 'report')")
-    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="sample seed (default 0)")
-    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: built-in)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int_at_least(1),
-                       help="local worker processes (default: the number of CPUs)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
-    p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")
-    p.add_argument("--out", type=out_dir_arg, help="with 'report': directory for the histograms "
-                   "(default: <DB stem>-report next to DB)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    return p
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from gfc_verify.claims.verdict import ClaimResult, classify
+from gfc_verify.cli_parsers import TABLE2_OUT, add_table2_parser
 from gfc_verify.metrics import LeaderMetrics, leader_metrics
 from gfc_verify.paper_values import PAPER_VALUES, TABLE2
 from gfc_verify.scenario.schema import Scenario
@@ -58,7 +59,7 @@ __all__ = [
 ]
 
 TABLE2_JSON = "table2.json"
-DEFAULT_OUT = Path("gfc-verify-out") / "table2"
+DEFAULT_OUT = TABLE2_OUT
 CLAIM_NAME = "table2_dmpc_faster"
 
 
@@ -384,27 +385,6 @@ def write_table2(result: Table2Result, out: Path, plots: bool = True) -> list[Pa
     html = out / HTML_NAME
     html.write_text(_html(result, figures), encoding="utf-8")
     return [*written, html, *figures]
-
-
-def add_table2_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``table2`` to ``gfc-verify``'s subcommands."""
-    p = subparsers.add_parser(
-        "table2", help="Table 2: APF, consensus and DMPC on the Section 4.1 scenario",
-        description="Run the paper's Section 4.1 scenario under the APF law [10], the "
-        "consensus + APF law [15] (each at its best tuning over a small gain grid), the "
-        "proposed DMPC follower law (paper-4.1) and leader law (paper-4.1-leader); print "
-        "Table 2 paper vs measured with d_ij_min and d_obs_min, check the paper's claim that "
-        "the proposed algorithm forms the formation faster and tracks better, and write "
-        "table2.json, report.html and Figs. 2(a), 2(c), 2(d) and 4.",
-    )
-    from gfc_verify.guards import out_dir_arg
-
-    p.add_argument("--steps", type=int,
-                   help="sampling periods per run (1..10000, default 100)")
-    p.add_argument("--out", type=out_dir_arg, help=f"output directory (default {DEFAULT_OUT})")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
-    return p
 
 
 def run_table2_command(args: argparse.Namespace) -> int:

@@ -6,7 +6,9 @@ time (benchmarks/cli_startup.py measures the time).
 
 from __future__ import annotations
 
+import argparse
 import json
+import resource
 import subprocess
 import sys
 
@@ -84,13 +86,60 @@ def test_a_whole_run_without_plots_never_imports_matplotlib(tmp_path):
     assert not packages & {"matplotlib", "hypothesis", "dask"}
 
 
-@pytest.mark.parametrize("name", sorted(LAZY_COMMANDS))
-def test_a_named_subcommand_gets_its_full_parser_and_only_it(name):
-    packages, ours = _imported("exit", name, "--help")
-    assert f"gfc_verify.{name}" in ours
-    others = {f"gfc_verify.{n}" for n in LAZY_COMMANDS if n != name}
-    # a command module may import another (sweep uses hunt's helpers); never all of them
-    assert others - ours
+#: Every subcommand, and an option only its full parser has (the placeholder has none).
+SUBCOMMAND_HELP = {
+    ("demo",): "--no-refine", ("run",): "--no-refine", ("compare",): "[N:]KEY=VALUE",
+    ("table2",): "--steps", ("hunt",): "--shrink-time", ("sweep",): "--scheduler",
+    ("bench",): "--baseline", ("lectures",): "build", ("lectures", "build"): "--jobs",
+    ("scenarios",): "generate", ("scenarios", "list"): "-h", ("scenarios", "show"): "name",
+    ("scenarios", "export"): "name", ("scenarios", "generate"): "--uavs",
+}
+
+
+@pytest.mark.parametrize("argv", sorted(SUBCOMMAND_HELP), ids=" ".join)
+def test_every_subcommands_help_is_its_full_parser_and_imports_nothing_heavy(argv):
+    # the parsers live in light modules (gfc_verify/cli_parsers.py): neither the
+    # command's module nor numpy is imported to print its help
+    done = subprocess.run([sys.executable, "-c", _PROBE, "exit", *argv, "--help"],
+                          capture_output=True, text=True, timeout=300)
+    assert SUBCOMMAND_HELP[argv] in done.stdout, done.stdout
+    line = next(ln for ln in done.stdout.splitlines() if ln.startswith("MODULES "))
+    modules = set(json.loads(line[len("MODULES "):]))
+    packages = {m.split(".")[0] for m in modules}
+    assert not packages & {*HEAVY, "numpy"}, packages & {*HEAVY, "numpy"}
+    commands = {f"gfc_verify.{n}" for n in LAZY_COMMANDS if n != "lectures"}
+    assert not modules & commands, modules & commands
+
+
+def test_every_subcommands_help_takes_under_0_3_s_of_cpu():
+    # CPU time of the child, not wall time: a loaded machine delays it, it hardly
+    # inflates it; the imports above are why it is small
+    slow = {}
+    for argv in SUBCOMMAND_HELP:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        subprocess.run([sys.executable, "-m", "gfc_verify.cli", *argv, "--help"],
+                       capture_output=True, timeout=300, check=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        if cpu >= 0.3:
+            slow[" ".join(argv)] = round(cpu, 3)
+    assert not slow, slow
+
+
+def test_every_positional_argument_has_help():
+    parser = build_parser(full=True)
+    missing = []
+
+    def walk(p, name):
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    walk(sub, f"{name} {sub_name}")
+            elif not action.option_strings and not action.help:
+                missing.append(f"{name} {action.dest}")
+
+    walk(parser, "gfc-verify")
+    assert not missing, missing
 
 
 def test_placeholder_help_lines_equal_the_modules_own():

@@ -46,7 +46,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from gfc_verify import certify
+from gfc_verify import certify, claim_names
 from gfc_verify.claims.accuracy import Laws, cost_bounds, eta_bounds, rounding
 from gfc_verify.claims.premises import PREMISES, solved, transition_premise
 from gfc_verify.claims.refine import Refiner
@@ -76,14 +76,7 @@ __all__ = [
 ]
 
 #: Claims of the chain per group, in report order.
-CHAIN_CLAIMS = (
-    "exchange_identity",
-    "terminal_formation",
-    "terminal_formation_per_agent",
-    "candidate_bound",
-    "formation_term_leader",
-    "formation_term_follower",
-)
+CHAIN_CLAIMS = claim_names.CHAIN_CLAIMS
 
 #: Claims of the whole swarm (scope ``"swarm"``).
 SWARM_CLAIMS = ("swarm_lyapunov_bound", "swarm_lyapunov_decrease")

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gfc_verify import claim_names
 from gfc_verify.claims.accuracy import (
     Laws,
     cost_bounds,
@@ -478,17 +479,8 @@ def obstacle_safety(
     )
 
 
-#: Claim names in report order.
-CLAIMS = (
-    "recursive_feasibility",
-    "eta_nonpositive",
-    "lyapunov_bound",
-    "lyapunov_decrease",
-    "position_compatibility",
-    "collision_safety",
-    "obstacle_safety",
-    "convergence",
-)
+#: Claim names in report order (defined with the other names, importable without numpy).
+CLAIMS = claim_names.CLAIMS
 
 
 def check_theorem1(

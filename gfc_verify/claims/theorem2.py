@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfc_verify import claim_names
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.chain import (
     CHAIN_CLAIMS,
@@ -67,22 +68,9 @@ __all__ = [
     "check_followers",
 ]
 
-#: Claim names of a follower group, in report order.
-FOLLOWER_CLAIMS = (
-    "recursive_feasibility",
-    "eta_nonpositive",
-    "lyapunov_bound",
-    "lyapunov_decrease",
-    "state_compatibility",
-    "formation_bound",
-    "formation_bound_per_agent",
-    *CHAIN_CLAIMS,
-    "nu_root_identity",
-    "position_compatibility",
-    "collision_safety",
-    "obstacle_safety",
-    "convergence",
-)
+#: Claim names of a follower group, in report order (with the other names, importable
+#: without numpy; the chain's links sit in it in :data:`CHAIN_CLAIMS` order).
+FOLLOWER_CLAIMS = claim_names.FOLLOWER_CLAIMS
 
 
 def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
