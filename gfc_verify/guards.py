@@ -159,10 +159,11 @@ def read_bounded(path: str | os.PathLike, limit: int) -> bytes:
 
 # what can open or close a level, start a string or a comment
 _TOML_TOKEN = re.compile(r'"""|\'\'\'|"|\'|#|[\[\]{}]')
-# the rest of a string after its opening quote (TOML 1.0: basic strings escape with \)
+# the rest of a string after its opening quote (TOML 1.0: basic strings escape with \;
+# a multi-line string may end in one or two quotes of its own before the closing three)
 _STRING_END = {
-    '"""': re.compile(r'(?:[^\\]|\\.)*?"""', re.S),
-    "'''": re.compile(r".*?'''", re.S),
+    '"""': re.compile(r'(?:[^\\]|\\.)*?"""(?:""?)?', re.S),
+    "'''": re.compile(r".*?'''(?:''?)?", re.S),
     '"': re.compile(r'(?:[^"\\\n]|\\.)*"'),
     "'": re.compile(r"[^'\n]*'"),
 }

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import gfc_verify.guards as guards
@@ -112,6 +112,47 @@ def test_the_scan_counts_the_nesting_tomllib_parses_and_nothing_in_strings(value
     text = f"{prefix}v = {_dump(value)}\n"
     assert tomllib.loads(text)["v"] == value  # the independent truth: the parsed structure
     assert toml_depth(text) == _depth(value)
+
+
+# TOML string tokens of every kind, full of what the scan must skip; multi-line ones may
+# end in one or two quotes of their own before the closing three
+_TOKENS = st.one_of(
+    st.text(alphabet="[]{}#' a", max_size=6).map(lambda t: f'"{t}"'),
+    st.lists(st.sampled_from(['\\"', "\\\\", "[", "{", "a"]), max_size=6).map(
+        lambda parts: '"' + "".join(parts) + '"'),
+    st.text(alphabet='[]{}#" a\\', max_size=6).map(lambda t: f"'{t}'"),
+    st.lists(st.sampled_from(["[", "}", "#", "'", " ", "\n", '"', '\\"', "\\\n"]),
+             max_size=6).map(lambda parts: '"""' + "".join(parts) + '"""'),
+    st.text(alphabet="[]{}#\" a\n\\'", max_size=6).map(lambda t: f"'''{t}'''"),
+)
+_NESTED = st.recursive(
+    _TOKENS.map(lambda t: (t, 0)),
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=3).map(lambda xs: (
+            "[" + ", ".join(x for x, _ in xs) + "]", 1 + max((d for _, d in xs), default=0))),
+        st.lists(inner, max_size=2).map(lambda xs: (
+            "{" + ", ".join(f"k{n} = {x}" for n, (x, _) in enumerate(xs)) + "}",
+            1 + max((d for _, d in xs), default=0)))),
+    max_leaves=10,
+)
+
+
+@given(_NESTED)
+def test_the_scan_skips_every_kind_of_string_tomllib_accepts(value):
+    text, depth = value
+    text = f"v = {text} # [{{\n"
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        assume(False)  # the scan need only agree with the parser on valid TOML
+    assert toml_depth(text) == depth
+
+
+def test_multi_line_strings_ending_in_their_own_quotes_are_not_nesting():
+    # pinned: the scan once closed these at the first three quotes and counted the rest
+    for text in ("v = ['''a'''', [[1]]]\n", 'v = ["""a"""", [[1]]]\n',
+                 "v = ['''a''''', [[1]]]\n"):
+        assert tomllib.loads(text) and toml_depth(text) == 3, text
 
 
 def test_nesting_up_to_the_limit_parses_and_one_more_is_refused_before_parsing(monkeypatch):
