@@ -195,7 +195,7 @@ _RUN_FILES = {"report.json": "the run's own report.json", "report.html": "the ru
 
 
 def _file_target(path: Path | None, option: str, target: str, out: Path,
-                 own: str) -> Path | None:
+                 own: str, other: tuple[Path, str] | None = None) -> Path | None:
     """``--json FILE`` / ``--html FILE``: checked before the run, not after.
 
     The file must be new or a regular file that is neither the input scenario
@@ -210,6 +210,8 @@ def _file_target(path: Path | None, option: str, target: str, out: Path,
     reserved += [(png, "one of the run's figures") for png in sorted(out.glob("*.png"))]
     if Path(target).is_file():
         reserved.append((Path(target), "the input scenario"))
+    if other is not None:  # the other output option's file
+        reserved.append(other)
     return check_output_file(path, option, reserved=reserved)
 
 
@@ -253,7 +255,8 @@ def _run(args, target: str) -> int:
     out = _out_dir(args, scenario.name)  # fail before the run, not after
     json_file = _file_target(args.json, "--json", target, out, "report.json")
     html_arg = getattr(args, "html", None)
-    html_file = _file_target(html_arg, "--html", target, out, "report.html")
+    html_file = _file_target(html_arg, "--html", target, out, "report.html",
+                             (json_file, "the --json file") if json_file else None)
     to_stdout = [opt for opt, arg in (("--json", args.json), ("--html", html_arg))
                  if arg is not None and str(arg) == "-"]
     if len(to_stdout) > 1:
