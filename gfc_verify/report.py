@@ -79,9 +79,11 @@ __all__ = [
     "format_table",
     "graph_lines",
     "first_failing_lines",
+    "convergence_lines",
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
+    "claim_unit",
     "report_summary",
 ]
 
@@ -141,6 +143,22 @@ def margin_unit(claim: dict) -> str:
         label = (claim.get("where") or {}).get("label")
         unit = LABEL_UNITS.get(label, "m") if label else "m"
     return unit
+
+
+def claim_unit(claim: dict, variant: str | None = None) -> str:
+    """:func:`margin_unit`, else the unit ``variant`` declares for a claim it adds.
+
+    Empty when neither knows the claim.
+    """
+    unit = margin_unit(claim)
+    if unit or variant is None:
+        return unit
+    from gfc_verify.variants import VariantError, get_variant
+
+    try:
+        return dict(get_variant(variant).units).get(claim.get("claim"), "")
+    except VariantError:  # a report of a run whose variant is not installed here
+        return ""
 
 
 def _where_text(where: dict) -> str:
@@ -384,7 +402,7 @@ def build_report(
     claim_dicts = []
     for c in claims:
         d = c.to_dict()
-        d["margin_unit"] = margin_unit(d)
+        d["margin_unit"] = claim_unit(d, scenario.controller.variant)
         at = _at_step(d, trace)
         if at is not None:
             d["at_step"] = at
@@ -495,6 +513,21 @@ def first_failing_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def convergence_lines(claims) -> list[str]:
+    """One line per ``convergence`` claim: its verdicts at K/2, 3K/4 and K, and if they change."""
+    out = []
+    for c in claims:
+        points = (c.get("extra") or {}).get("checkpoints") if c["claim"] == "convergence" else None
+        if not points:
+            continue
+        steps = ", ".join(f"{label} = {p['K']}: {p['verdict']}"
+                          + (f" ({p['outcome']})" if p.get("outcome") else "")
+                          for label, p in points.items())
+        changes = "  CHANGES with the run length" if c["extra"].get("verdict_changes") else ""
+        out.append(f"convergence  {c['scope']}  {steps}{changes}")
+    return ["", *out] if out else []
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -531,6 +564,7 @@ def format_table(report: dict) -> str:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
+    lines += convergence_lines(report["claims"])
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

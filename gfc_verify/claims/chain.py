@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
+from flint import arb
 
 from gfc_verify import certify, claim_names
 from gfc_verify.claims.accuracy import Laws, cost_bounds, eta_bounds, rounding
@@ -53,6 +54,7 @@ from gfc_verify.claims.refine import Refiner
 from gfc_verify.claims.theorem1 import lyapunov_bound, lyapunov_decrease
 from gfc_verify.claims.verdict import ClaimResult, summarise, summarise_identity
 from gfc_verify.dmpc import build_model
+from gfc_verify.intervals import arb_of, nonneg_sqrt, upper_fraction
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL, IDENTITY_RTOL
@@ -71,6 +73,7 @@ __all__ = [
     "exchange_identity",
     "chain_claims",
     "certify_link",
+    "budget_ball",
     "first_failing_links",
     "check_swarm",
 ]
@@ -195,6 +198,7 @@ class AgentChain:
     eta: np.ndarray
     slip: dict[int, np.ndarray]
     premise: np.ndarray
+    startup: np.ndarray  # rows outside ``premise`` only because of a start-up window k < N_f
 
     @property
     def F(self) -> np.ndarray:
@@ -213,6 +217,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     N = int(trace.horizon[a])
     K = trace.n_steps
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     zr, ur = reference_window(trace, scenario, int(i), N)
     zi = np.asarray(trace.z_plan[:, a, : N + 1], dtype=float)
     hat_i = assumed_plans(trace, G, H, a, N)
@@ -230,9 +235,11 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     terms, budget, form_N, slip, phi = {}, {}, {}, {}, {}
     z0_form = np.zeros(K)
     premise = ok[:, a].copy()
+    premise_all = ok_all[:, a].copy()
     for j in form:
         b = trace.index(j)
         premise &= ok[:, b]
+        premise_all &= ok_all[:, b]
         d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(j),
                             np.zeros(3)])
         zj = _plans(trace, G, H, b, N)
@@ -261,7 +268,7 @@ def agent_chain(trace: Trace, scenario: Scenario, i: int) -> AgentChain | None:
     eta = T - L + S
     roles = tuple(scenario.agent(j).role for j in form)
     return AgentChain(int(i), tuple(form), roles, terms, budget, form_N, kappa * nrm, T, L, S,
-                      eta, slip, premise)
+                      eta, slip, premise, premise_all & ~premise)
 
 
 def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
@@ -275,7 +282,8 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
     """
     model = build_model(scenario)
     ok = solved(trace)
-    res, tols, prem, where = [], [], [], []
+    ok_all = solved(trace, with_startup=True)
+    res, tols, prem, where, start = [], [], [], [], []
     for i in np.asarray(ids).tolist():
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -292,6 +300,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
                 res.append(gap[k - 1])
                 tols.append(IDENTITY_RTOL * max(1.0, scale[k - 1]))
                 prem.append(ok[k - 1, b])
+                start.append(ok_all[k - 1, b] and not ok[k - 1, b])
                 where.append({"k": k, "agent": int(i), "neighbour": int(j),
                               "role": scenario.agent(j).role})
     return summarise_identity(
@@ -299,6 +308,7 @@ def exchange_identity(trace: Trace, scenario: Scenario, ids, scope: str) -> Clai
         where, note="(38): residual max_l ||hat z_j(k+l|k) - z*_j(k+l|k-1)|| (m, m/s)",
         premise=np.array(prem, dtype=bool) if prem else None,
         premise_text=PREMISES["exchange_identity"],
+        startup=np.array(start, dtype=bool) if prem else None,
     )
 
 
@@ -436,7 +446,7 @@ def first_failing_links(
 
 def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
                 K: int) -> ClaimResult:
-    margins, tols, bounds, prem, where, slips = [], [], [], [], [], []
+    margins, tols, bounds, prem, where, slips, start = [], [], [], [], [], [], []
     for ch in chains:
         for j, r in zip(ch.neighbours, ch.roles, strict=True):
             if r != role:
@@ -447,6 +457,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
             tols.append(_tol(scale))
             bounds.append(rounding(scale, ch.S))
             prem.append(ch.premise)
+            start.append(ch.startup)
             slips.append(np.where(ch.premise, ch.slip[j], np.inf))
             where += [{"k": k, "agent": ch.agent, "neighbour": j, "role": role}
                       for k in range(K)]
@@ -464,7 +475,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
         f"{role}; nu_i, phi_ij rebuilt from raw data; printed_step_*: the second step of (40) "
         "as printed, ||hat z*_ij|| <= ||eps_j|| + phi_ij (the index slip)",
         extra=extra, premise=np.concatenate(prem), premise_text=PREMISES[name],
-        error_bound=np.concatenate(bounds),
+        error_bound=np.concatenate(bounds), startup=np.concatenate(start),
     )
 
 
@@ -484,6 +495,7 @@ def chain_claims(
     agents = [ch.agent for ch in chains]
     n = len(chains)
     Pm = np.stack([ch.premise for ch in chains], axis=1)
+    Sm = np.stack([ch.startup for ch in chains], axis=1)
     lhs33 = np.stack([sum(ch.form_N.values()) for ch in chains], axis=1)
     rhs33 = np.stack([ch.kappa_dzN for ch in chains], axis=1)
     tol33 = _tol(lhs33, rhs33)
@@ -493,7 +505,7 @@ def chain_claims(
         note="(33), formation part, agent by agent: 2 sum_j (beta_i + beta_j) ||dz*_i(k+N|k)||^2 "
         "- beta_i sum_j ||z*_i(k+N|k) - z*_j(k+N|k) - d_ij||^2",
         premise=Pm, premise_text=PREMISES["terminal_formation_per_agent"],
-        error_bound=rounding(lhs33, rhs33),
+        error_bound=rounding(lhs33, rhs33), startup=Sm,
     )
     grp33 = summarise(
         "terminal_formation", scope, (rhs33 - lhs33).sum(axis=1), tol33.sum(axis=1),
@@ -501,6 +513,7 @@ def chain_claims(
         note="(33), formation part, summed over the group (E17)",
         premise=Pm.all(axis=1), premise_text=PREMISES["terminal_formation"],
         error_bound=rounding(lhs33, rhs33).sum(axis=1),
+        startup=~Pm.all(axis=1) & (Pm | Sm).all(axis=1),
     )
     rows = _group_rows(trace, scenario, ids, chains, laws)
     r39 = rows["candidate_bound"]
@@ -509,6 +522,7 @@ def chain_claims(
         note="(39): sum_i [F_i + ||dz*_i(k+N|k)||^2_Lambda - L_i(k|k)] - (J_Sigma-f(k+1) - "
         "J_Sigma-f(k)), the right side rebuilt from plans, assumed plans and the reference",
         premise=r39.premise, premise_text=PREMISES["candidate_bound"], error_bound=r39.bound,
+        startup=transition_premise(trace, scenario, ids, with_startup=True) & ~r39.premise,
     )
     terms = tuple(_term_claim(f"formation_term_{role}", role, chains, scope, K)
                   for role in ("leader", "follower"))
@@ -617,9 +631,51 @@ def _exact_term(trace: Trace, scenario: Scenario, k: int, i: int, j: int) -> Fra
     return Fraction(scenario.controller.beta) * total
 
 
-#: Relative bound on the float error of a (40) budget (a few dozen operations,
-#: square roots included, each within 2^-53): far above the true error.
-_BUDGET_RTOL = 1e-10
+def budget_ball(trace: Trace, scenario: Scenario, k: int, i: int, j: int) -> arb:
+    """Neighbour j's share of (40)'s right side for follower i at step k, as an arb ball.
+
+    ``(N-1)[(beta_i + 2 beta_j) nu_i^2 + 2 beta_j phi_ij nu_i]`` with nu_i the
+    positive root of ``a nu^2 + b nu = S/(N-1)`` (cancellation-free form, E13)
+    and phi_ij = max_l ||hat z_i - hat z_j - d_ij|| (l = 1..N-1), computed
+    from the same floats as :func:`agent_chain` (realised state, rebuilt
+    reference and assumed plans), each taken exactly, in ball arithmetic:
+    the square roots and the division enclosed, no float safety factor.
+    """
+    form = scenario.topology.formation_neighbours(int(i))
+    c = scenario.controller
+    model = build_model(scenario)
+    a = trace.index(int(i))
+    N = int(trace.horizon[a])
+    zr, _ = reference_window(trace, scenario, int(i), N)
+    dz0 = [arb_of(p) - arb_of(q) for p, q in zip(trace.z[k, a], zr[k, 0], strict=True)]
+    beta = arb_of(c.beta)
+    S = arb_of(c.gamma) * arb_of(c.alpha) * sum((x * x for x in dz0), arb(0))
+    hat_i = assumed_plans(trace, model.G, model.H, a, N)[k]
+    phi = {}
+    for q in form:
+        hat_q = assumed_plans(trace, model.G, model.H, trace.index(q), N)[k]
+        d = np.concatenate([scenario.absolute_offset(int(i)) - scenario.absolute_offset(q),
+                            np.zeros(3)])
+        norms = [nonneg_sqrt(sum(((arb_of(x) - arb_of(y) - arb_of(e)) ** 2
+                                  for x, y, e in zip(hat_i[l], hat_q[l], d, strict=True)),
+                                 arb(0)))
+                 for l in range(1, N)]
+        phi[q] = _ball_max(norms) if norms else arb(0)
+    A = sum((beta + 2 * beta for _ in form), arb(0))
+    B = sum((2 * beta * phi[q] for q in form), arb(0))
+    cq = S / max(N - 1, 1)
+    if cq == 0:
+        nu = arb(0)
+    else:
+        nu = 2 * cq / (B + nonneg_sqrt(B * B + 4 * A * cq))
+    return (N - 1) * ((beta + 2 * beta) * nu * nu + 2 * beta * phi[j] * nu)
+
+
+def _ball_max(balls: list) -> arb:
+    """A ball containing the maximum of the reals the balls contain."""
+    lo = max((b.lower() for b in balls), key=float)
+    hi = max((b.upper() for b in balls), key=float)
+    return lo.union(hi)
 
 
 def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> ClaimResult:
@@ -627,8 +683,8 @@ def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> Claim
 
     (33): both sides in rational arithmetic on the recorded plans and the
     rebuilt reference.  (40) terms: the neighbour's term in rational
-    arithmetic; the budget (square roots) bounded above by its float value
-    times 1 + 1e-10.  (38): the recorded floats differ exactly.  (39) mixes
+    arithmetic; the budget (square roots) bounded above by arb ball
+    arithmetic (:func:`budget_ball`).  (38): the recorded floats differ exactly.  (39) mixes
     solver costs with plan quantities and is not certified here; its
     deficit at the deciding row is (33)'s when (33) fails there.
     """
@@ -648,13 +704,12 @@ def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> Claim
             f"exact rational evaluation of both sides of (33): margin {float(margin):.6g}"))
     if result.claim.startswith("formation_term_"):
         k, i, j = int(w["k"]), int(w["agent"]), int(w["neighbour"])
-        ch = agent_chain(trace, scenario, i)
-        budget = float(ch.budget[j][k]) * (1 + _BUDGET_RTOL) + 1e-300
+        budget = upper_fraction(budget_ball(trace, scenario, k, i, j))
         term = _exact_term(trace, scenario, k, i, j)
-        return dataclasses.replace(result, certified=bool(term > Fraction(budget)),
+        return dataclasses.replace(result, certified=bool(term > budget),
                                    certified_by="exact rational evaluation of the neighbour's "
                                    f"term ({float(term):.6g}) against the budget bounded above "
-                                   f"({budget:.6g})")
+                                   f"in ball arithmetic ({float(budget):.6g})")
     return dataclasses.replace(result, certified=None, certified_by=(
         "not certified: (39) mixes solver costs J* and plan quantities; where (33) fails at "
         "the same row, its certificate covers the deficit"))

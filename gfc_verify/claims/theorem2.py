@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify import claim_names
-from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
+from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding, row_residual_factor
 from gfc_verify.claims.chain import (
     CHAIN_CLAIMS,
     GroupChain,
@@ -40,7 +40,7 @@ from gfc_verify.claims.chain import (
 )
 from gfc_verify.claims.convergence import convergence, target_states
 from gfc_verify.claims.premises import PREMISES, solved
-from gfc_verify.claims.refine import Refiner, certify_result
+from gfc_verify.claims.refine import Refiner, certify_result, refine_deciding
 from gfc_verify.claims.theorem1 import (
     collision_safety,
     eta_nonpositive,
@@ -73,40 +73,83 @@ __all__ = [
 FOLLOWER_CLAIMS = claim_names.FOLLOWER_CLAIMS
 
 
-def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str) -> ClaimResult:
+def state_margins(G, H, W: int, dev: np.ndarray, nu: np.ndarray,
+                  nu_ray: np.ndarray) -> dict[str, np.ndarray]:
+    """Margins ``nu - ||.||`` of (30), (31), (32) for plan deviations ``dev = z* - hat z``.
+
+    ``dev`` (K, N+1, 6), ``nu`` (K, 2), ``nu_ray`` (K, W); returns (K, rows) arrays.
+    """
+    N = dev.shape[1] - 1
+    ext = hold_extension(G, H, dev[:, N], W)  # linear: M_t (z* - hat z)
+    return {"(30)": nu[:, [0]] - np.linalg.norm(dev[:, :N], axis=-1),
+            "(31)": (nu[:, 1] - np.linalg.norm(dev[:, N], axis=-1))[:, None],
+            "(32)": nu_ray - np.linalg.norm(ext, axis=-1)}
+
+
+def state_compatibility(trace: Trace, scenario: Scenario, ids, scope: str,
+                        refiner: Refiner | None = None) -> ClaimResult:
     """(30)-(32) on the optimal plans: ||z* - hat z|| <= nu, (horizon and VO extension).
 
-    Families left out with ``controller.drop`` are not checked.
+    Families left out with ``controller.drop`` are not checked.  Each row's
+    bound is its plan's primal residual times ``2 + sqrt 6`` (a 6-dimensional
+    cone through its epigraph, :func:`~gfc_verify.claims.accuracy.row_residual_factor`).
+    With ``refiner``, the deciding row is re-solved tightly and re-evaluated
+    on the tight plan, repeatedly while the deciding row is one not yet
+    re-solved (:func:`~gfc_verify.claims.refine.refine_deciding`): a
+    violation decided at the tolerance floor by a solver's residual is not
+    reported as the law's.
     """
     model = build_model(scenario)
     W = scenario.controller.vo_steps
     ok = solved(trace)
+    ok_all = solved(trace, with_startup=True)
     residual = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)
-    rows, where, premise, bound = [], [], [], []
+    rows, where, premise, bound, start = [], [], [], [], []
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
         if not trace.data[f"z_hat_form@{i}"].shape[1]:
             continue
         dev = trace.z_plan[:, a, : N + 1] - trace.z_assumed[:, a, : N + 1]  # (K, N+1, 6)
-        nu = trace.compat["nu"][:, a]  # (K, 2)
-        m30 = nu[:, [0]] - np.linalg.norm(dev[:, :N], axis=-1)
-        m31 = nu[:, 1] - np.linalg.norm(dev[:, N], axis=-1)
-        ext = hold_extension(model.G, model.H, dev[:, N], W)  # linear: M_t (z* - hat z)
-        m32 = trace.compat["nu_ray"][:, a] - np.linalg.norm(ext, axis=-1)
-        for label, m in (("(30)", m30), ("(31)", m31[:, None]), ("(32)", m32)):
+        margins = state_margins(model.G, model.H, W, dev, trace.compat["nu"][:, a],
+                                trace.compat["nu_ray"][:, a])
+        for label, m in margins.items():
             if label in scenario.controller.drop:
                 continue  # left out of the problem (--drop): nothing to check
+            factor = row_residual_factor(label)
             for k, col in np.argwhere(np.ones(m.shape, dtype=bool)):
                 rows.append(m[k, col])
-                bound.append(residual[k, a])
+                bound.append(factor * residual[k, a])
                 premise.append(ok[k, a])
+                start.append(ok_all[k, a] and not ok[k, a])
                 where.append({"k": int(k), "agent": int(i), "label": label, "row": int(col)})
+    margin = np.array(rows)
+    bound = np.array(bound) + rounding(margin) if rows else None
+    extra = None
+    if refiner is not None and rows:
+        prem = np.array(premise, dtype=bool)
+
+        def resolve(r: int):
+            w = where[r]
+            t = refiner.tight_state(int(w["k"]), int(w["agent"]), model, W)
+            if t is None:
+                return None
+            m, res = t
+            return (float(m[w["label"]][0, w["row"]]),
+                    row_residual_factor(w["label"]) * res + float(rounding(m[w["label"]][0,
+                                                                               w["row"]])))
+
+        margin, bound, info = refine_deciding(margin, GEOMETRY_ATOL, bound, prem, resolve,
+                                              refiner.limit)
+        extra = {"refined": info["refined"], "changed_class": info["changed_class"],
+                 "refine_failed": info["refine_failed"],
+                 "refined_rows": [{**where[r.pop("row")], **r} for r in info["rows"]]}
     return summarise(
-        "state_compatibility", scope, np.array(rows), GEOMETRY_ATOL, where,
+        "state_compatibility", scope, margin, GEOMETRY_ATOL, where,
         note="margin = nu - ||z* - hat z||; (32) along the velocity-hold extension",
         premise=np.array(premise, dtype=bool), premise_text=PREMISES["state_compatibility"],
-        error_bound=np.array(bound) + rounding(np.array(rows)) if rows else None,
+        error_bound=bound, extra=extra,
+        startup=np.array(start, dtype=bool) if rows else None,
     )
 
 
@@ -126,7 +169,8 @@ def formation_bound(
     """
     beta = scenario.controller.beta
     ok = solved(trace)
-    lhs, rhs, prem, by_role = {}, {}, {}, {}
+    ok_all = solved(trace, with_startup=True)
+    lhs, rhs, prem, by_role, start = {}, {}, {}, {}, {}
     for i in ids:
         a = trace.index(int(i))
         N = int(trace.horizon[a])
@@ -137,9 +181,11 @@ def formation_bound(
         z_i = trace.z_plan[:, a, 1:N, :]  # l = 1..N-1
         parts = {"leader": np.zeros(trace.n_steps), "follower": np.zeros(trace.n_steps)}
         premise = ok[:, a].copy()
+        premise_all = ok_all[:, a].copy()
         for q, j in enumerate(form):
             b = trace.index(j)
             premise &= ok[:, b]
+            premise_all &= ok_all[:, b]
             d_z = np.concatenate([d[q], np.zeros(3)])
             z_j = trace.z_plan[:, b, 1:N, :]
             z_hat_j = trace.data[f"z_hat_form@{i}"][:, q, 1:N, :]
@@ -149,12 +195,13 @@ def formation_bound(
         by_role[int(i)] = parts
         rhs[int(i)] = trace.compat["S"][:, a]
         prem[int(i)] = premise
+        start[int(i)] = premise_all & ~premise
     summed, per_agent = formation_results(
         scope, lhs, rhs, prem,
         ("(40) summed over the group, the form (41) uses",
          "(40) agent by agent: gamma alpha ||dz_i(k|k)||^2 - beta sum_l sum_j "
          "(||z*_ij||^2 - ||hat z*_ij||^2)"),
-        (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"]),
+        (PREMISES["formation_bound"], PREMISES["formation_bound_per_agent"]), start,
     )
     if lhs:
         agents = list(lhs)
@@ -171,13 +218,15 @@ def formation_bound(
 
 def formation_results(
     scope: str, lhs: dict, rhs: dict, prem: dict, notes: tuple[str, str],
-    premise_texts: tuple[str, str],
+    premise_texts: tuple[str, str], startup: dict | None = None,
 ) -> tuple[ClaimResult, ClaimResult]:
     """``formation_bound`` (group sum) and ``formation_bound_per_agent`` from their sides.
 
     ``lhs``, ``rhs``, ``prem``: agent -> (K,) left side, right side and premise
     of (40); ``notes`` and ``premise_texts`` for the summed and the per-agent
-    result.  (40) is evaluated on recorded plans (what was exchanged), so the
+    result; ``startup``: agent -> (K,) rows outside the premise only because of
+    a start-up window k < N_f (counted apart, :func:`~gfc_verify.claims.verdict.summarise`).
+    (40) is evaluated on recorded plans (what was exchanged), so the
     error bound is rounding only; its certification is exact
     (:func:`gfc_verify.certify.formation_sides`).
     """
@@ -189,13 +238,15 @@ def formation_results(
     L = np.stack([lhs[i] for i in agents], axis=1)  # (K, n)
     Rr = np.stack([rhs[i] for i in agents], axis=1)
     P = np.stack([prem[i] for i in agents], axis=1)
+    St = (np.stack([startup[i] for i in agents], axis=1) if startup
+          else np.zeros_like(P))
     tol = COST_ATOL + COST_RTOL * np.maximum(np.abs(L), np.abs(Rr))
     rnd = rounding(L, Rr)
     n = len(agents)
     per_agent = summarise(
         "formation_bound_per_agent", scope, Rr - L, tol,
         lambda r: {"k": r // n, "agent": agents[r % n]},
-        note=notes[1], premise=P, premise_text=premise_texts[1], error_bound=rnd,
+        note=notes[1], premise=P, premise_text=premise_texts[1], error_bound=rnd, startup=St,
     )
     summed = summarise(
         "formation_bound", scope, Rr.sum(axis=1) - L.sum(axis=1), tol.sum(axis=1),
@@ -204,6 +255,7 @@ def formation_results(
         extra={"per_agent_verdict": per_agent.verdict,
                "per_agent_worst_margin": per_agent.worst_margin},
         premise=P.all(axis=1), premise_text=premise_texts[0], error_bound=rnd.sum(axis=1),
+        startup=~P.all(axis=1) & (P | St).all(axis=1),
     )
     return summed, per_agent
 
@@ -314,7 +366,7 @@ def check_group(
         eta_nonpositive(trace, agent_ids=ids, scope=scope, **cost),
         lyapunov_bound(trace, agent_ids=ids, scope=scope, equation="(41)", **cost),
         lyapunov_decrease(trace, agent_ids=ids, scope=scope, **cost),
-        state_compatibility(trace, scenario, ids, scope),
+        state_compatibility(trace, scenario, ids, scope, refiner),
         summed,
         per_agent,
         *links,

@@ -144,6 +144,14 @@ def _prepare(claim, scope, shape, tol, premise, empty_reason, note, extra, premi
     return rows, tol_arr, unmet, extra, empty
 
 
+def _startup_extra(extra: dict | None, startup, shape) -> dict | None:
+    """``extra`` with the start-up row count (``"startup"``) when there are any."""
+    if startup is None or not np.any(startup):
+        return extra
+    count = int(np.count_nonzero(np.broadcast_to(np.asarray(startup, dtype=bool), shape)))
+    return {**(extra or {}), "startup": count}
+
+
 def _locate(where, row: int) -> dict:
     return where(row) if callable(where) else (where[row] if where else {})
 
@@ -160,6 +168,7 @@ def summarise(
     premise_text: str = "",
     empty_reason: str = "no rows to check",
     error_bound: np.ndarray | float | None = None,
+    startup: np.ndarray | None = None,
 ) -> ClaimResult:
     """Fold per-row margins into a :class:`ClaimResult`.
 
@@ -186,8 +195,14 @@ def summarise(
         depends on (:mod:`gfc_verify.claims.accuracy`).  A row is violated
         only when ``m < -max(tol, e)``, holds only when ``m >= max(tol, e)``;
         default: the tolerance alone (``e = tol``).
+    startup : bool ndarray broadcastable to ``margins``, optional
+        Rows outside the premise only because they fall in a group-level
+        follower's start-up window k < N_f (:func:`gfc_verify.claims.premises.startup`);
+        counted in ``n_premise_unmet`` like any unmet row and reported apart
+        as ``extra["startup"]`` when there are any.
     """
     m_full = np.asarray(margins, dtype=float)
+    extra = _startup_extra(extra, startup, m_full.shape)
     rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, m_full.shape, tol, premise,
                                                   empty_reason, note, extra, premise_text)
     if empty is not None:
@@ -218,13 +233,15 @@ def summarise_identity(
     extra: dict | None = None,
     premise: np.ndarray | None = None,
     premise_text: str = "",
+    startup: np.ndarray | None = None,
 ) -> ClaimResult:
     """Fold the residuals of an identity: it holds where ``|r| <= tol``, else it is violated.
 
     An identity cannot hold "with margin"; ``worst_margin`` is ``-max |r|``.
-    ``premise`` and ``premise_text`` as in :func:`summarise`.
+    ``premise``, ``premise_text`` and ``startup`` as in :func:`summarise`.
     """
     r_full = np.abs(np.asarray(residuals, dtype=float))
+    extra = _startup_extra(extra, startup, r_full.shape)
     rows, tol_arr, unmet, extra, empty = _prepare(claim, scope, r_full.shape, tol, premise,
                                                   "no rows to check", note, extra, premise_text)
     if empty is not None:
