@@ -22,33 +22,49 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from gfc_verify.cli_parsers import replica_options
+
 __all__ = ["main", "build_parser", "LAZY_COMMANDS"]
 
 DEMO_PRESET = "paper-4.1"
 DEFAULT_OUT = Path("gfc-verify-out")
 
-#: Subcommands whose parser and runner live in their own module:
-#: name -> (module, function adding the parser, function running it, one-line help).
+#: Subcommands whose runner lives in its own module:
+#: name -> (module, "module:function" adding the parser, function running it, one-line
+#: help).  The parsers live in light modules (gfc_verify/cli_parsers.py), so that
+#: ``gfc-verify COMMAND --help`` imports neither the command's module nor numpy.
 #: The help is repeated here so that ``gfc-verify --help`` lists every command
 #: without importing its module (a test keeps it equal to the module's own).
 LAZY_COMMANDS: dict[str, tuple[str, str, str, str]] = {
-    "compare": ("gfc_verify.compare", "add_compare_parser", "run_compare",
+    "compare": ("gfc_verify.compare", "gfc_verify.cli_parsers:add_compare_parser",
+                "run_compare",
                 "run several scenarios and compare them side by side (Figs. 7-10)"),
-    "table2": ("gfc_verify.table2", "add_table2_parser", "run_table2_command",
+    "table2": ("gfc_verify.table2", "gfc_verify.cli_parsers:add_table2_parser",
+               "run_table2_command",
                "Table 2: APF, consensus and DMPC on the Section 4.1 scenario"),
-    "hunt": ("gfc_verify.hunt", "add_hunt_parser", "run_hunt",
+    "hunt": ("gfc_verify.hunt", "gfc_verify.cli_parsers:add_hunt_parser", "run_hunt",
              "search a scenario space for a counterexample to one claim and shrink it"),
-    "sweep": ("gfc_verify.sweep", "add_sweep_parser", "run_sweep",
+    "sweep": ("gfc_verify.sweep", "gfc_verify.cli_parsers:add_sweep_parser", "run_sweep",
               "run a random sample of a scenario space into SQLite, or report on one"),
-    "bench": ("gfc_verify.bench", "add_bench_parser", "run_bench_command",
-              "time the solve paths per solve and in closed loop"),
-    "lectures": ("gfc_verify.lectures", "add_lectures_parser", "run_lectures_command",
-                 "build the lecture notebooks and their HTML site"),
+    "bench": ("gfc_verify.bench", "gfc_verify.cli_parsers:add_bench_parser",
+              "run_bench_command", "time the solve paths per solve and in closed loop"),
+    "lectures": ("gfc_verify.lectures", "gfc_verify.lectures:add_lectures_parser",
+                 "run_lectures_command", "build the lecture notebooks and their HTML site"),
 }
 
 
 class _UsageError(Exception):
     """Bad input that is not a scenario file (e.g. an option out of range)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors capped like every other message (it quotes the value)."""
+
+    def error(self, message: str):
+        from gfc_verify.guards import cap_message
+
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {cap_message(message)}\n")
 
 
 def _named_command(argv: Sequence[str] | None) -> str | None:
@@ -74,9 +90,10 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     full : bool
         Register every subcommand's full parser (imports their modules).
     """
+    from gfc_verify.guards import out_dir_arg
     from gfc_verify.variants.registry import variant_names
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="gfc-verify",
         description="Simulate the synchronous-DMPC UAV swarm of the paper and check its "
         "stability claims numerically.",
@@ -89,13 +106,17 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--steps", type=int, help="number of sampling periods to simulate")
-        p.add_argument("--out", type=Path, help="directory for report.json, trace.npz, figures "
-                       "(default: gfc-verify-out/<scenario name>)")
-        p.add_argument("--json", type=Path, help="also write the JSON report to this file")
+        p.add_argument("--steps", type=int,
+                       help="number of sampling periods to simulate (1..10000)")
+        p.add_argument("--out", type=out_dir_arg, help="directory for report.json, trace.npz, "
+                       "figures (default: gfc-verify-out/<scenario name>)")
+        p.add_argument("--json", type=Path, metavar="FILE",
+                       help="also write the JSON report to this file ('-': stdout, and no "
+                       "table)")
         p.add_argument("--html", type=Path, metavar="FILE",
-                       help="also write the self-contained HTML report to this file "
-                       "(report.html is always written to the output directory)")
+                       help="also write the self-contained HTML report to this file ('-': "
+                       "stdout, and no table; report.html is always written to the output "
+                       "directory)")
         p.add_argument("--strict", action="store_true",
                        help="exit 1 if any claim is violated")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
@@ -131,37 +152,27 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sc_sub = sc.add_subparsers(dest="action", required=True)
     sc_sub.add_parser("list", help="list preset names and controller variants")
     show = sc_sub.add_parser("show", help="print a preset's TOML")
-    show.add_argument("name")
+    show.add_argument("name", help="a preset name ('gfc-verify scenarios list' lists them)")
     export = sc_sub.add_parser("export", help="write a preset as a scenario file on stdout")
-    export.add_argument("name")
+    export.add_argument("name", help="a preset name ('gfc-verify scenarios list' lists them); "
+                        "every field is written, with the preset's comments")
     gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
                             "as a scenario file on stdout")
     gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
-    gen.add_argument("--steps", type=int, default=100, help="simulation.steps (default 100)")
+    gen.add_argument("--steps", type=int, default=100,
+                     help="simulation.steps (default 100)")
     gen.add_argument("--strategy", choices=("member", "group"), default="member")
     gen.add_argument("--prune", choices=("implied", "off"), default="implied",
                      help="controller.prune (proofs/pruning.md; default implied)")
 
     named = _named_command(argv)
-    for name, (module, adder, _, help_line) in LAZY_COMMANDS.items():
+    for name, (_, adder, _, help_line) in LAZY_COMMANDS.items():
         if full or name == named:
-            getattr(importlib.import_module(module), adder)(sub)
+            module, _, function = adder.partition(":")
+            getattr(importlib.import_module(module), function)(sub)
         else:  # never parsed: a command named on the line gets its real parser
             sub.add_parser(name, help=help_line)
     return parser
-
-
-def replica_options(p: argparse.ArgumentParser,
-                    default: str = "simulation.replicas, else 5") -> None:
-    """``--replicas`` and ``--replica-solve-methods`` (run, demo, compare, hunt, sweep)."""
-    p.add_argument("--replicas", type=int, metavar="N",
-                   help="ensemble verdicts: N runs, replica 0 as written, the others with "
-                   "every initial position moved by simulation.perturbation (default 1e-9 m); "
-                   f"a claim is robust only when all agree (default: {default}; "
-                   "1 = a single run)")
-    p.add_argument("--replica-solve-methods", metavar="LIST",
-                   help="also one unperturbed replica per other solve path, e.g. "
-                   "condensed,condensed-qoco, or all")
 
 
 def replica_settings(args, scenario=None) -> tuple[int, tuple[str, ...]]:
@@ -194,24 +205,39 @@ def run_overrides(args) -> tuple[str, ...]:
 
 
 def _out_dir(args, name: str) -> Path:
+    from gfc_verify.guards import default_out
     from gfc_verify.io import safe_slug, writable_dir
 
     # the loader admits only safe names; a Scenario built in Python is slugged too,
-    # so the default output never leaves gfc-verify-out/
-    out = args.out if args.out is not None else DEFAULT_OUT / safe_slug(name)
+    # so the default output never leaves gfc-verify-out/ (nor follows a link planted there)
+    out = args.out if args.out is not None else default_out(DEFAULT_OUT / safe_slug(name))
     return writable_dir(out)
 
 
-def _file_target(path: Path | None, option: str) -> None:
-    """``--json FILE`` / ``--html FILE`` must be writable: checked before the run, not after."""
-    if path is None:
-        return
-    from gfc_verify.io import writable_dir
+#: What a run writes into its output directory besides figures: name -> what it is.
+_RUN_FILES = {"report.json": "the run's own report.json", "report.html": "the run's own "
+              "report.html", "trace.npz": "the run's own trace"}
 
-    if path.is_dir():
-        raise _UsageError(f"option '{option} {path}': cannot write (is a directory); give a "
-                          "file name.")
-    writable_dir(path.parent, f"option '{option} {path}': directory")
+
+def _file_target(path: Path | None, option: str, target: str, out: Path,
+                 own: str, other: tuple[Path, str] | None = None) -> Path | None:
+    """``--json FILE`` / ``--html FILE``: checked before the run, not after.
+
+    The file must be new or a regular file that is neither the input scenario
+    nor another file of the run (``own`` is the one it duplicates anyway);
+    None when absent or ``-`` (stdout).
+    """
+    if path is None:
+        return None
+    from gfc_verify.guards import check_output_file
+
+    reserved = [(out / name, what) for name, what in _RUN_FILES.items() if name != own]
+    reserved += [(png, "one of the run's figures") for png in sorted(out.glob("*.png"))]
+    if Path(target).is_file():
+        reserved.append((Path(target), "the input scenario"))
+    if other is not None:  # the other output option's file
+        reserved.append(other)
+    return check_output_file(path, option, reserved=reserved)
 
 
 def _check_model(scenario, target: str) -> None:
@@ -232,20 +258,13 @@ def _check_model(scenario, target: str) -> None:
                             "finite for these tau_v and Ts")
 
 
-def _steps(args) -> None:
-    from gfc_verify.scenario.schema import LIMITS
-
-    if args.steps is not None and not 1 <= args.steps <= LIMITS.steps:
-        raise _UsageError(f"option '--steps': must be an integer between 1 and {LIMITS.steps} "
-                          f"(SCHEMA.md, Limits), got {args.steps}.")
-
-
 def _run(args, target: str) -> int:
     from gfc_verify.ensemble import run_ensemble
+    from gfc_verify.guards import check_steps
     from gfc_verify.pipeline import RunProgress, reproduce_command, write_run
     from gfc_verify.scenario import ScenarioError, resolve_scenario
 
-    _steps(args)
+    check_steps(args.steps)
     scenario = resolve_scenario(target, overrides=run_overrides(args))
     if args.steps is not None and args.steps > scenario.simulation.steps:
         # The file's expressions were checked on its own run length only: validate
@@ -261,8 +280,15 @@ def _run(args, target: str) -> int:
     _check_model(scenario, target)
     replicas, methods = replica_settings(args, scenario)
     out = _out_dir(args, scenario.name)  # fail before the run, not after
-    _file_target(args.json, "--json")
-    _file_target(getattr(args, "html", None), "--html")
+    json_file = _file_target(args.json, "--json", target, out, "report.json")
+    html_arg = getattr(args, "html", None)
+    html_file = _file_target(html_arg, "--html", target, out, "report.html",
+                             (json_file, "the --json file") if json_file else None)
+    to_stdout = [opt for opt, arg in (("--json", args.json), ("--html", html_arg))
+                 if arg is not None and str(arg) == "-"]
+    if len(to_stdout) > 1:
+        raise _UsageError("options '--json -' and '--html -': only one output can go to "
+                          "stdout.")
     steps = args.steps or scenario.simulation.steps
 
     bar = RunProgress(steps, plots=not args.no_plots, quiet=args.quiet)
@@ -272,21 +298,29 @@ def _run(args, target: str) -> int:
                            progress=bar.step, out=out, plots=not args.no_plots,
                            stage=bar.stage, refine=not args.no_refine, tight=args.tight).run
         report, claims = run.report, run.claims
-        write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
+        write_run(run, out, command=command, html_copy=html_file, stage=bar.stage)
     except OSError as err:  # e.g. the disk filled up during the run
-        bad = err.filename or (args.html if args.html is not None else out)
+        bad = err.filename or (html_file if html_file is not None else out)
         raise _UsageError(f"output '{bad}': cannot write ({err.strerror or err}).") from None
     finally:
         bar.close()
     from gfc_verify.report import format_table, write_report
 
-    if args.json is not None:
+    if json_file is not None:
         try:
-            write_report(report, args.json)
+            write_report(report, json_file)
         except OSError as err:
-            msg = f"option '--json {args.json}': cannot write ({err.strerror})."
+            msg = f"option '--json {json_file}': cannot write ({err.strerror})."
             raise _UsageError(msg) from None
-    if not args.quiet:
+    if to_stdout == ["--json"]:
+        from gfc_verify.report import report_json
+
+        sys.stdout.write(report_json(report))
+    elif to_stdout == ["--html"]:
+        from gfc_verify.html_report import render_html
+
+        sys.stdout.write(render_html(report, run.figures))
+    elif not args.quiet:
         print(format_table(report))
         print(f"report, trace{'' if args.no_plots else ' and figures'} in {out}/")
     violated = any(not cl.holds for cl in claims)
@@ -312,10 +346,12 @@ def _scenarios(args) -> int:
         sys.stdout.write(preset_text(args.name))
         return 0
     if args.action == "generate":
+        from gfc_verify.guards import check_steps
         from gfc_verify.scenario import ScenarioError
         from gfc_verify.scenario.generate import swarm_toml
         from gfc_verify.scenario.schema import LIMITS
 
+        check_steps(args.steps)  # the file it writes must load
         if not 1 <= args.uavs <= LIMITS.agents:
             raise ScenarioError(None, "--uavs", f"must be 1..{LIMITS.agents}, got {args.uavs}")
         sys.stdout.write(swarm_toml(args.uavs, steps=args.steps, strategy=args.strategy,
@@ -333,6 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
     args = build_parser(argv, full=False).parse_args(argv)
     # after parsing: --help and --version need neither (nor numpy)
+    from gfc_verify.guards import cap_message
     from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
     from gfc_verify.variants.registry import VariantError
@@ -352,7 +389,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return getattr(importlib.import_module(module), runner)(args)
         return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError, VariantError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        print(f"gfc-verify: error: {cap_message(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("gfc-verify: interrupted", file=sys.stderr)

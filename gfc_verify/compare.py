@@ -35,13 +35,15 @@ import argparse
 import math
 import os
 import re
-import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from gfc_verify import cli_parsers
 from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.guards import check_steps, default_out, print_error
+from gfc_verify.io import OutputError
 from gfc_verify.metrics import LeaderMetrics, SwarmMetrics
 from gfc_verify.scenario import ScenarioError
 from gfc_verify.scenario.schema import Scenario
@@ -287,8 +289,7 @@ def _prepare(scenarios: Sequence[str | os.PathLike | Scenario], steps: int | Non
     scenarios = list(scenarios)
     if not scenarios:
         raise ScenarioError("compare", None, "no scenario to compare")
-    if steps is not None and (not isinstance(steps, int) or steps < 1):
-        raise ScenarioError("compare", "--steps", f"must be an integer >= 1, got {steps}")
+    check_steps(steps)
     per_run = split_overrides(overrides, len(scenarios))
     return [_resolve(s, o, steps) for s, o in zip(scenarios, per_run, strict=True)]
 
@@ -504,39 +505,8 @@ def write_compare(result: CompareResult, out_dir: str | Path, plots: bool = True
 # ---------------------------------------------------------------- the command
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
-    """Add the ``compare`` subcommand to ``gfc-verify``'s subparsers.
-
-    Parameters
-    ----------
-    subparsers
-        The object returned by ``ArgumentParser.add_subparsers``.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The new subparser; ``run_compare`` is set as its ``func`` default.
-    """
-    p = subparsers.add_parser(
-        "compare", help="run several scenarios and compare them side by side (Figs. 7-10)",
-        description="Run each scenario (simulate, check every claim, compute the metrics), "
-        "print one table with a column per scenario and write overlaid error and distance "
-        "figures and compare.json.",
-    )
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="two or more presets or scenario .toml files")
-    p.add_argument("--steps", type=int, help="number of sampling periods per run "
-                   "(default: each scenario's own)")
-    p.add_argument("--out", type=Path, help="directory for compare.json and the figures "
-                   "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
-    p.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="[N:]KEY=VALUE",
-                   help="override a scenario field in every scenario, or with an 'N:' prefix "
-                   "only in the N-th (1-based), e.g. --set 2:controller.strategy=group")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bars, no table")
-    from gfc_verify.cli import replica_options
-
-    replica_options(p)
+    """:func:`gfc_verify.cli_parsers.add_compare_parser`, with ``run_compare`` as ``func``."""
+    p = cli_parsers.add_compare_parser(subparsers)
     p.set_defaults(func=run_compare)
     return p
 
@@ -566,7 +536,7 @@ def run_compare(args: argparse.Namespace) -> int:
             raise ScenarioError(args.scenarios[0] if args.scenarios else "compare", None,
                                 "compare needs at least two scenarios")
         resolved = _prepare(args.scenarios, args.steps, args.overrides)
-        out = args.out if args.out is not None else _default_out(resolved)
+        out = args.out if args.out is not None else default_out(_default_out(resolved))
         _make_dir(out)  # fail before minutes of simulation, not after
         replicas, methods = _replica_settings(args, resolved)
         result = _execute(resolved, args.steps, not args.quiet, replicas, methods)
@@ -575,8 +545,8 @@ def run_compare(args: argparse.Namespace) -> int:
         except OSError as err:
             raise _OutputError(f"output directory '{out}': cannot write ({err.strerror}).") \
                 from None
-    except (ScenarioError, _OutputError, _UsageError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+    except (ScenarioError, _OutputError, OutputError, _UsageError) as err:
+        print_error(err)
         return 2
     if not args.quiet:
         print(format_compare(result))

@@ -75,8 +75,10 @@ from tqdm import tqdm
 from gfc_verify.blas import kill_workers, single_threaded_blas, worker_init
 from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
+from gfc_verify.cli_parsers import add_sweep_parser
 from gfc_verify.dmpc import simulate
-from gfc_verify.hunt import HUNTABLE_CLAIMS, int_at_least, scenario_law, worst_of
+from gfc_verify.guards import InputFileError, check_regular, print_error
+from gfc_verify.hunt import HUNTABLE_CLAIMS, scenario_law, worst_of
 from gfc_verify.io import OutputError, atomic_write, writable_dir
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.strategies import (
@@ -291,6 +293,44 @@ def _add_ensemble_columns(conn: sqlite3.Connection) -> None:
                 conn.execute(f'ALTER TABLE scenarios ADD COLUMN "{name}" {kind}')
 
 
+#: Largest sweep database opened (a 10 000-scenario sweep is a few MB).
+DB_MAX_BYTES = 1 << 32
+
+
+def _tables(conn: sqlite3.Connection) -> set[str]:
+    return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+
+
+def _create(conn: sqlite3.Connection, space: ScenarioSpace, claims: str) -> None:
+    """Create the tables of a new database, unless another process just did.
+
+    ``BEGIN IMMEDIATE`` takes the write lock before the tables are looked up
+    again, so of two sweeps creating the same file at the same moment one
+    creates them and the other, waiting for the lock (the connection's busy
+    timeout), finds them made and checks them like any existing database.
+    """
+    previous = conn.isolation_level
+    conn.isolation_level = None  # explicit transaction control
+    try:
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            if not _tables(conn):
+                conn.execute("CREATE TABLE sweep_meta (key TEXT PRIMARY KEY, value TEXT NOT "
+                             "NULL)")
+                conn.executemany("INSERT INTO sweep_meta VALUES (?, ?)", [
+                    ("format", str(DB_FORMAT_VERSION)), ("space", space_toml(space)),
+                    ("claims", claims),
+                ])
+                cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
+                conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
+            conn.execute("COMMIT")
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+    finally:
+        conn.isolation_level = previous
+
+
 def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Connection:
     """Open (or create) a sweep database in WAL mode.
 
@@ -309,30 +349,33 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
         another space or claim set.
     """
     path = Path(path)
-    if space is None and not path.is_file():
+    if space is None and not path.exists():
         raise SweepError(f"sweep database '{path}': no such file.")
+    if path.exists():
+        try:
+            # a FIFO or a device would hang or mislead SQLite: a regular file only
+            check_regular(path, DB_MAX_BYTES)
+        except InputFileError as err:
+            raise SweepError(f"sweep database '{path}': {err}.") from None
     try:
         conn = sqlite3.connect(path, timeout=30.0)
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
-        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        tables = _tables(conn)
     except sqlite3.Error as err:
         raise SweepError(f"sweep database '{path}': cannot be opened as SQLite ({err}).") from None
     claims = ",".join(HUNTABLE_CLAIMS)
-    if "sweep_meta" not in tables:
-        if space is None or tables:
+    if "sweep_meta" not in tables and space is not None and not tables:
+        try:
+            _create(conn, space, claims)
+        except sqlite3.Error as err:
             conn.close()
-            raise SweepError(f"sweep database '{path}': not a gfc_verify sweep database (no "
-                             "sweep_meta table).")
-        with conn:
-            conn.execute("CREATE TABLE sweep_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            conn.executemany("INSERT INTO sweep_meta VALUES (?, ?)", [
-                ("format", str(DB_FORMAT_VERSION)), ("space", space_toml(space)),
-                ("claims", claims),
-            ])
-            cols = ", ".join(f'"{name}" {kind}' for name, kind in _columns())
-            conn.execute(f"CREATE TABLE scenarios ({cols}, PRIMARY KEY (seed, idx))")
-        return conn
+            raise SweepError(f"sweep database '{path}': cannot be created ({err}).") from None
+        tables = _tables(conn)
+    if "sweep_meta" not in tables:
+        conn.close()
+        raise SweepError(f"sweep database '{path}': not a gfc_verify sweep database (no "
+                         "sweep_meta table).")
     try:
         meta = dict(conn.execute("SELECT key, value FROM sweep_meta"))
     except (sqlite3.Error, ValueError) as err:  # ValueError: rows that are not pairs
@@ -767,36 +810,6 @@ def write_histograms(db: str | Path, out_dir: str | Path) -> list[Path]:
 # --- command line --------------------------------------------------------------
 
 
-def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``gfc-verify sweep`` (and ``gfc-verify sweep report DB``) to the main parser."""
-    p = sub.add_parser(
-        "sweep", help="run a random sample of a scenario space into SQLite, or report on one",
-        description="Run scenarios 0..N-1 of a seeded random sample of a scenario space, check "
-        "every claim, and store one row per scenario in an SQLite file (resumable). "
-        "'gfc-verify sweep report DB' prints each claim's failure rate with Wilson confidence "
-        "intervals and writes margin histograms.",
-    )
-    p.add_argument("action", nargs="?", choices=("report",), help="'report': summarise DB")
-    p.add_argument("report_db", nargs="?", type=Path, metavar="DB",
-                   help="the database to report on (with 'report')")
-    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="sample seed (default 0)")
-    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: built-in)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int_at_least(1),
-                       help="local worker processes (default: the number of CPUs)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
-    p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")
-    p.add_argument("--out", type=Path, help="with 'report': directory for the histograms "
-                   "(default: <DB stem>-report next to DB)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    from gfc_verify.cli import replica_options
-
-    replica_options(p, default="1: a sample of a space; replicas multiply its cost")
-    return p
-
-
 def _report(args: argparse.Namespace) -> int:
     db = args.report_db or args.db
     if db is None:
@@ -846,7 +859,7 @@ def run_sweep(args: argparse.Namespace) -> int:
                     scheduler=args.scheduler, progress=not args.quiet, replicas=replicas,
                     solve_methods=methods)
     except (SweepError, OutputError, _UsageError) as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        print_error(err)
         return 2
     if not args.quiet:
         rate = f"{run.per_minute:.1f} scenarios/min" if run.ran else "nothing to run"
