@@ -244,12 +244,15 @@ def test_fragile_fixture_marks_its_clearance_fragile(tmp_path, capsys):
     assert cs["robustness"] == "fragile"
     assert set(cs["replica_verdicts"].replace(" / ", " ").split()) >= {"holds",
                                                                       "within_precision"}
-    assert ens["fragile"] == ["leaders: collision_safety"]
+    # the flown path's minimum between samples is the same k = 0 instant: fragile too
+    assert set(ens["fragile"]) == {"leaders: collision_safety",
+                                   "leaders: intersample_collision_safety"}
     values = next(c for c in ens["claims"] if c["claim"] == "collision_safety")
     m = values["worst_margin"]
     assert m["min"] < 1e-5 <= m["max"] and m["max"] - m["min"] < 1e-8
     assert all(c["robustness"] == "robust" for k, c in claims.items()
-               if k != ("leaders", "collision_safety"))
+               if k not in {("leaders", "collision_safety"),
+                            ("leaders", "intersample_collision_safety")})
 
 
 def test_fragile_verdict_is_marked_in_table_and_html(tmp_path, capsys):
@@ -258,10 +261,10 @@ def test_fragile_verdict_is_marked_in_table_and_html(tmp_path, capsys):
     assert code == 0
     row = next(line for line in text.splitlines() if "collision_safety" in line)
     assert "FRAGILE" in row and "within_precision" in row.split("FRAGILE", 1)[1]
-    assert "robust 7, fragile 1" in text
+    assert f"robust {len(report['claims']) - 2}, fragile 2" in text
     page = render_html(report)
     assert 'data-claim="collision_safety" data-verdict="holds" data-robustness="fragile"' in page
-    assert page.count("FRAGILE (") == 1 and 'id="robustness"' in page
+    assert page.count("FRAGILE (") == 2 and 'id="robustness"' in page
     assert 'id="fragile-table"' in page
 
 
@@ -271,7 +274,7 @@ def test_robust_fixture_agrees_in_every_replica(tmp_path, capsys):
     assert code == 0 and report["ensemble"]["replicas"] == 4
     assert report["ensemble"]["fragile"] == []
     assert {c["robustness"] for c in report["claims"]} == {"robust"}
-    assert "FRAGILE" not in text and "robust 8, fragile 0" in text
+    assert "FRAGILE" not in text and f"robust {len(report['claims'])}, fragile 0" in text
     assert "Every verdict is robust over 4 replicas" in render_html(report)
 
 
@@ -344,7 +347,7 @@ def test_compare_marks_the_fragile_column_only():
     row = next(line for line in text.splitlines() if "collision_safety" in line)
     fragile_cell, robust_cell = row.split("FRAGILE (")[0], row.split(")")[-1]
     assert "holds" in fragile_cell and "FRAGILE" not in robust_cell
-    assert text.count("FRAGILE (") == 1
-    assert "5: 7 robust, 1 fragile" in text and "5: 8 robust, 0 fragile" in text
+    assert text.count("FRAGILE (") == 2  # the sampled clearance and the one between samples
+    assert "robust, 2 fragile" in text and "robust, 0 fragile" in text
     single = format_compare(compare([str(ROBUST), str(ROBUST)], steps=2))  # replicas=1
     assert "1 (not tested for robustness)" in single and "verdicts not tested" in single
