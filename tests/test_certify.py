@@ -394,22 +394,28 @@ def test_the_eta_interval_fails_when_its_radius_is_cut():
 
 @settings(max_examples=25)
 @given(st.lists(st.floats(-1, 1), min_size=6, max_size=6), st.floats(1e-6, 10.0),
-       st.floats(-3, 3))
-def test_eta_interval_covers_eta_anywhere_in_the_ball_around_a_stationary_point(v, width, c):
-    # eta(u) = c + ||u||^2 is stationary at u_upper = 0: every change within the radius
-    # sqrt(width / rho) is quadratic, so only the interval's quadratic term contains it
+       st.floats(-3, 3), st.floats(0.1, 10.0))
+def test_eta_interval_covers_eta_anywhere_in_the_ball_around_a_stationary_point(v, width, c,
+                                                                                rho):
+    # eta(u) = c + ||u||^2 is stationary at the certified point u_upper = 0 and J's form is
+    # rho I: the optimum u* may be anywhere on d'Md = width, where eta changes by d'd
+    # only, so only the interval's quadratic term can contain eta(u*)
+    from flint import arb, arb_mat
+
     d = np.asarray(v, dtype=float)
     assume(np.linalg.norm(d) > 1e-3)
-    rho = 1.0
-    d *= math.sqrt(width / rho) / np.linalg.norm(d)  # on the sphere: the worst case
+    d *= math.sqrt(width / rho) / np.linalg.norm(d)  # on the ellipsoid: the worst case
     br = certify.Bracket(status="optimal", value=0.0, lower=0.0, upper=width,
                          upper_source="crafted", u_upper=np.zeros((2, 3)))
+    M = arb_mat(6, 6)
+    for a in range(6):
+        M[a, a] = arb(rho)
 
-    def eta(u):
-        return c + float(np.sum(np.asarray(u) ** 2))
+    def eta_arb(u):
+        return arb(c) + sum((x * x for x in u), arb(0))
 
-    iv = eta_interval(eta, br, rho)
-    assert eta(d.reshape(2, 3)) in iv
+    iv = eta_interval(eta_arb, M, br)
+    assert c + float(d @ d) in iv
 
 
 def test_eta_function_reproduces_the_recorded_eta():

@@ -57,7 +57,9 @@ def decrease() -> Verdicts:
 
 
 def test_verify_returns_every_claim_as_gfc_verify_run_does(decrease):
-    assert decrease.claims == known_claims("paper")[:8]  # Theorem 1's, leaders only
+    from gfc_verify.claim_names import CLAIMS
+
+    assert decrease.claims == known_claims("paper")[:len(CLAIMS)]  # Theorem 1's, leaders only
     assert decrease.verdict("lyapunov_decrease") == "violated"
     assert decrease.worst("lyapunov_decrease").certified is True
     assert decrease.source == str(DECREASE.resolve()) and decrease.refined
