@@ -108,7 +108,8 @@ _BASE_FIELDS = {
     "n_checked", "note", "extra", "margin_unit", "at_step", "first_violation",
 }
 # Known optional fields, in the order they are shown; any other scalar field follows.
-_OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified")
+_OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified",
+                   "certified_by", "reason")
 
 _CSS = """
 :root{--ok:#1a7f37;--warn:#9a6700;--bad:#cf222e;--mute:#57606a;--line:#d0d7de;--bg:#f6f8fa}
@@ -128,6 +129,16 @@ border-radius:6px;font-weight:600}
 .v-holds{color:var(--ok)}.v-within_precision{color:var(--warn)}.v-violated{color:var(--bad);
 font-weight:600}.v-not_checked{color:var(--mute)}
 .scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;max-width:100%}
+.fit{max-width:100%}
+#verdict-table{table-layout:fixed;width:100%}
+#verdict-table td{overflow-wrap:anywhere}
+#verdict-table td.num{white-space:normal}
+#verdict-table tr.certified td:first-child{border-left:5px solid var(--bad)}
+.cert-badge{display:inline-block;margin-left:4px;padding:0 4px;border-radius:4px;
+font-size:.8em;background:var(--bad);color:#fff;font-weight:600}
+details summary{cursor:pointer;color:#0969da}
+details dl{margin:.3em 0;font-size:.92em}details dt{font-weight:600;color:var(--mute)}
+details dd{margin:0 0 .2em 0;overflow-wrap:anywhere}
 table{border-collapse:collapse;font-size:.88em;margin:.4em 0}
 th,td{border:1px solid var(--line);padding:3px 6px;text-align:left;vertical-align:top}
 th{background:var(--bg)}td.num{text-align:right;font-variant-numeric:tabular-nums;
@@ -141,7 +152,16 @@ figcaption{font-size:.88em;color:var(--mute)}
 .note{color:var(--mute);font-size:.88em}
 blockquote{margin:.4em 0;padding:.2em .8em;border-left:4px solid var(--line);
 color:#333}
-@media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}}
+@media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}
+#verdict-table thead{display:none}
+#verdict-table,#verdict-table tbody,#verdict-table tr,#verdict-table td{display:block;width:auto}
+#verdict-table tr{border:1px solid var(--line);margin:0 0 8px;padding:3px 6px}
+#verdict-table tr.certified{border-left:5px solid var(--bad)}
+#verdict-table td{border:none;padding:1px 0;text-align:left}
+#verdict-table tr.certified td:first-child{border-left:none}
+#verdict-table td::before{content:attr(data-label) ": ";color:var(--mute);font-size:.9em}
+#verdict-table td[data-label=details]::before{content:none}
+td,th{overflow-wrap:anywhere}}
 @media print{nav{display:none}body{font-size:10pt}a{color:inherit;text-decoration:none}
 .scroll{overflow:visible}pre{white-space:pre-wrap}h2{break-after:avoid}
 table,figure{break-inside:avoid}header,main,footer{max-width:none}}
@@ -161,6 +181,8 @@ def _num(x, digits: int = 4) -> str:
         return "-" if x is None else _e(x)
     if isinstance(x, float) and not math.isfinite(x):
         return "-"
+    if x == 0:  # -0.0 prints as "-0", which reads as a negative margin
+        x = 0
     return f"{x:.{digits}g}"
 
 
@@ -249,17 +271,8 @@ def _summary_block(report: Mapping) -> str:
     )
 
 
-# A text field longer than this (e.g. a premise in words) would make its column a
-# narrow tower on every screen: it is shown in the claim's details instead.
-_LONG_TEXT = 40
-
-
-def _is_long(value) -> bool:
-    return isinstance(value, str) and len(value) > _LONG_TEXT
-
-
-def _extra_fields(claims: Sequence[Mapping]) -> tuple[list[str], list[str]]:
-    """Optional claim fields: (short ones, shown as columns; long text, shown in details)."""
+def _extra_fields(claims: Sequence[Mapping]) -> list[str]:
+    """Optional claim fields present in some claim, in display order (shown in details)."""
     present: dict[str, None] = {}
     for key in _OPTIONAL_ORDER:
         if any(key in c for c in claims):
@@ -270,17 +283,56 @@ def _extra_fields(claims: Sequence[Mapping]) -> tuple[list[str], list[str]]:
                 continue
             if value is None or isinstance(value, str | int | float | bool | Mapping | list):
                 present[key] = None
-    long = [k for k in present if any(_is_long(c.get(k)) for c in claims)]
-    return [k for k in present if k not in long], long
+    return list(present)
+
+
+#: The verdict table's columns: the essentials a reader scans, the rest in each
+#: row's details.  Widths (percent of the table) fix the layout, so no cell's
+#: content can widen the table past its container (``table-layout: fixed``).
+VERDICT_COLUMNS = (("scope", 9), ("claim", 23), ("verdict", 13), ("worst margin", 12),
+                   ("where", 23), ("proof", 8), ("details", 12))
+
+
+def _margin(c: Mapping) -> str:
+    """The worst margin with the unit the claim reports for its deciding row."""
+    value = _num(c.get("worst_margin"))
+    unit = c.get("margin_unit") or ""
+    return value if value == "-" or not unit else f"{value}&nbsp;{_e(unit)}"
+
+
+def _verdict_cell(c: Mapping) -> str:
+    verdict = c.get("verdict", "-")
+    if verdict == "violated" and c.get("certified"):
+        how = c.get("certified_by") or "certified"
+        return (f'<span class="v-violated" title="{_e(how)}">violated*</span>'
+                '<span class="cert-badge">certified</span>')
+    return f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>'
+
+
+def _details(c: Mapping, fields: Sequence[str]) -> str:
+    """Everything a claim carries beyond the essentials, folded in a ``<details>``."""
+    items = [("tolerance", _num(c.get("tolerance"), 2)),
+             ("violations / checked", f"{_e(c.get('violations', '-'))} / "
+                                      f"{_e(c.get('n_checked', '-'))}")]
+    items += [(k.replace("_", " "), _cell(c.get(k))) for k in fields if k in c]
+    per_label = (c.get("extra") or {}).get("worst_margin_per_label")
+    if isinstance(per_label, Mapping) and per_label:
+        # each constraint family in its own unit (m, or m/s for the boxes)
+        from gfc_verify.problems.p2_leader import LABEL_UNITS
+
+        items.append(("worst margin per row type", ", ".join(
+            f"{_e(lbl)} {_num(v)}&nbsp;{_e(LABEL_UNITS.get(lbl, c.get('margin_unit', '')))}"
+            for lbl, v in per_label.items())))
+    body = "".join(f"<dt>{_e(a)}</dt><dd>{b}</dd>" for a, b in items)
+    return f"<details><summary>more</summary><dl>{body}</dl></details>"
 
 
 def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
     claims = report.get("claims", [])
     groups = report.get("groups", [])
-    extra_cols, _ = _extra_fields(claims)
-    head = ["scope", "claim", "verdict", "worst margin", "unit", "tolerance", "viol./checked",
-            "where", *[c.replace("_", " ") for c in extra_cols], "proof"]
+    fields = _extra_fields(claims)
     rows = []
+    certified_any = False
     for i, c in enumerate(claims):
         scope, claim, verdict = c.get("scope", "-"), c.get("claim", "-"), c.get("verdict", "-")
         theorem = _theorem(scope, groups)
@@ -292,33 +344,42 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         else:
             proof = "-"
         where = c.get("where") or {}
-        loc = (f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>' if where else "-")
-        cells = [
+        if where:
+            loc = f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>'
+        else:  # a claim not checked says why where its deciding row would be
+            loc = _e(c.get("reason") or "-")
+        certified = verdict == "violated" and bool(c.get("certified"))
+        certified_any |= certified
+        cells = (
             _e(scope), f'<a href="#{_slug("at", i)}"><code>{_e(claim)}</code></a>',
-            f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>',
-            f'<td class="num">{_num(c.get("worst_margin"))}</td>',
-            _e(c.get("margin_unit", "")) or "-",
-            f'<td class="num">{_num(c.get("tolerance"), 2)}</td>',
-            f'<td class="num">{_e(c.get("violations", "-"))}/{_e(c.get("n_checked", "-"))}</td>',
-            loc,
-            *[_cell(c.get(k)) if k in c else "-" for k in extra_cols],
-            proof,
-        ]
-        tds = "".join(x if x.startswith("<td") else f"<td>{x}</td>" for x in cells)
-        rows.append(
-            f'<tr id="{_slug("claim", i)}" class="claim-row" data-scope="{_e(scope)}" '
-            f'data-claim="{_e(claim)}" data-verdict="{_e(verdict)}">{tds}</tr>'
+            _verdict_cell(c), _margin(c), loc, proof, _details(c, fields),
         )
-    ths = "".join(f"<th>{_e(h)}</th>" for h in head)
+        num = ' class="num"'
+        tds = "".join(f'<td data-label="{_e(h)}"{num if h == "worst margin" else ""}>{x}</td>'
+                      for (h, _), x in zip(VERDICT_COLUMNS, cells, strict=True))
+        mark = ' data-certified="yes"' if certified else ""
+        rows.append(
+            f'<tr id="{_slug("claim", i)}" class="claim-row{" certified" if certified else ""}" '
+            f'data-scope="{_e(scope)}" data-claim="{_e(claim)}" data-verdict="{_e(verdict)}"'
+            f"{mark}>{tds}</tr>"
+        )
+    cols = "".join(f'<col style="width:{w}%">' for _, w in VERDICT_COLUMNS)
+    ths = "".join(f"<th>{_e(h)}</th>" for h, _ in VERDICT_COLUMNS)
+    legend = ('<p class="note" id="certified-legend"><b>violated*</b> (<span class="cert-badge">'
+              "certified</span>, the row's left edge marked): the deciding row's violation "
+              "re-checked exactly (rational arithmetic) or by a rigorous bracket on J*; the "
+              "row's details say how.</p>" if certified_any else "")
     return (
         '<section id="verdicts"><h2>Claims and verdicts</h2>'
         '<p class="note">A margin is positive when the claim holds with room. holds: every '
         "margin &ge; tolerance; within_precision: some |margin| &lt; tolerance (the numbers "
         "cannot tell); violated: some margin &lt; &minus;tolerance. <i>where</i> is the row "
         "that decided the verdict (worst margin); it links to that step below, with the "
-        "first violating row when the claim records one.</p>"
-        f'<div class="scroll"><table id="verdict-table"><thead><tr>{ths}</tr></thead>'
-        f"<tbody>{''.join(rows)}</tbody></table></div></section>"
+        "first violating row when the claim records one. Tolerance, row counts, error "
+        "bound and certificate are under each row's <i>more</i>.</p>"
+        f'<div class="fit"><table id="verdict-table"><colgroup>{cols}</colgroup>'
+        f"<thead><tr>{ths}</tr></thead><tbody>{''.join(rows)}</tbody></table></div>"
+        f"{legend}</section>"
     )
 
 
@@ -326,7 +387,6 @@ def _locations(report: Mapping) -> str:
     claims = report.get("claims", [])
     diag_index = {(d.get("k"), d.get("agent")): j
                   for j, d in enumerate(report.get("solver", {}).get("diagnoses", []))}
-    _, long_fields = _extra_fields(claims)
     items = []
     for i, c in enumerate(claims):
         where = c.get("where") or {}
@@ -348,9 +408,6 @@ def _locations(report: Mapping) -> str:
         j = diag_index.get((where.get("k"), where.get("agent")))
         if j is not None:
             bits.append(f'<a href="#{_slug("diag", j)}">elastic diagnosis</a>')
-        for key in long_fields:
-            if c.get(key):
-                bits.append(f"{_e(key.replace('_', ' '))}: {_e(c[key])}")
         if c.get("note"):
             bits.append(f'<span class="note">{_e(c["note"])}</span>')
         items.append(f'<li id="{_slug("at", i)}">' + "; ".join(bits) + "</li>")

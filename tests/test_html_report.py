@@ -13,7 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gfc_verify.html_report import proof_step, render_compare_html, render_html
+from gfc_verify.html_report import (
+    VERDICT_COLUMNS,
+    proof_step,
+    render_compare_html,
+    render_html,
+)
 from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
 from gfc_verify.scenario import load_scenario
 from tests.browser import Chromium, find_chromium
@@ -76,25 +81,56 @@ def test_page_carries_what_the_issue_lists(written):
             assert f'href="#at-{i}"' in row
 
 
-def test_optional_claim_fields_become_columns_and_absent_ones_do_not():
+def _row(page: str, i: int) -> str:
+    return re.search(rf'<tr id="claim-{i}"[^>]*>(.*?)</tr>', page, re.S).group(1)
+
+
+def test_the_table_has_the_essentials_and_optional_fields_go_to_details():
     rep = minimal_report()
     plain = render_html(rep, figures=[])
-    assert "n premise unmet" not in plain and "error bound" not in plain
+    assert "<dt>n premise unmet</dt>" not in plain and "<dt>error bound</dt>" not in plain
+    thead = plain.split('id="verdict-table"')[1].split("</thead>")[0]
+    heads = re.findall(r"<th>([^<]*)</th>", thead)
+    assert heads == [h for h, _ in VERDICT_COLUMNS]
     rich = copy.deepcopy(rep)
     rich["claims"][0].update({"n_premise_unmet": 3, "premise": "eta <= 0", "error_bound": 2e-7,
                               "certified": True, "first_violation": {"k": 4, "agent": 1}})
     page = render_html(rich, figures=[])
-    for head in ("n premise unmet", "premise", "error bound", "certified"):
-        assert f"<th>{head}</th>" in page
-    # a long text field (a premise in words) goes to the claim's details, not a column
+    row0 = _row(page, 0)
+    for field, value in (("n premise unmet", "3"), ("premise", "eta &lt;= 0"),
+                         ("error bound", "2e-07"), ("certified", "yes")):
+        assert f"<dt>{field}</dt><dd>{value}</dd>" in row0
+        assert f"<th>{field}</th>" not in page  # never a column: the table keeps its width
+    # a claim without the fields does not list them
+    assert "<dt>premise</dt>" not in _row(page, 1)
+    assert "first violation at k=4, agent=1" in page  # in the located rows
     wordy = copy.deepcopy(rich)
     wordy["claims"][0]["premise"] = "every agent of the scope solved at k and at k+1, " * 2
-    page2 = render_html(wordy, figures=[])
-    assert "<th>premise</th>" not in page2 and "premise: every agent of the scope" in page2
-    assert "first violation at k=4, agent=1" in page  # in the located rows
-    row1 = re.search(r'<tr id="claim-1"[^>]*>(.*?)</tr>', page, re.S).group(1)
-    assert row1.count("<td>-</td>") >= 5  # the claim without the fields shows dashes
-    assert "yes" in page
+    assert "<dd>every agent of the scope solved" in _row(render_html(wordy, figures=[]), 0)
+
+
+def test_margins_carry_the_unit_each_claim_reports_and_zero_has_no_sign():
+    rep = minimal_report()
+    rep["claims"][0].update({"worst_margin": -0.25, "margin_unit": "m/s", "where": {"k": 1},
+                             "extra": {"worst_margin_per_label": {"(22.c)": -0.25,
+                                                                  "(15.c)": 0.5}}})
+    rep["claims"][1].update({"worst_margin": -0.0, "margin_unit": "m"})
+    page = render_html(rep, figures=[])
+    assert ">-0.25&nbsp;m/s</td>" in _row(page, 0)
+    assert "(22.c) -0.25&nbsp;m/s, (15.c) 0.5&nbsp;m" in _row(page, 0)
+    assert ">0&nbsp;m</td>" in _row(page, 1) and "-0&nbsp;" not in page
+
+
+def test_certified_violations_carry_their_mark():
+    rep = minimal_report()
+    rep["claims"][0].update({"verdict": "violated", "holds": False, "certified": True,
+                             "certified_by": "exact rational row check"})
+    page = render_html(rep, figures=[])
+    assert 'data-certified="yes"' in page and "violated*" in _row(page, 0)
+    assert 'id="certified-legend"' in page
+    rep["claims"][0]["certified"] = False  # uncertified: no star, no legend
+    page = render_html(rep, figures=[])
+    assert "violated*" not in page and 'id="certified-legend"' not in page
 
 
 def test_modified_runs_are_flagged_before_anything_else():
@@ -154,10 +190,12 @@ def test_report_in_a_real_browser(written, browser, tmp_path):
 
     rows = browser.evaluate(
         "Array.from(document.querySelectorAll('#verdict-table tbody tr')).map(r => "
-        "[r.dataset.scope, r.dataset.claim, r.dataset.verdict, r.cells[6].innerText.trim()])"
+        "[r.dataset.scope, r.dataset.claim, r.dataset.verdict, r.cells[2].innerText.trim()])"
     )
-    expected = [[c["scope"], c["claim"], c["verdict"], f"{c['violations']}/{c['n_checked']}"]
-                for c in report["claims"]]
+    expected = [[c["scope"], c["claim"], c["verdict"], c["verdict"]] for c in report["claims"]]
+    for row, c in zip(rows, report["claims"], strict=True):  # the certificate mark is shown
+        if c["verdict"] == "violated" and c.get("certified"):
+            row[3] = row[3].replace("*\ncertified", "").replace("*certified", "")
     assert rows == expected
 
     dangling = browser.evaluate(
@@ -219,6 +257,66 @@ def test_any_report_dict_renders_even_with_fields_missing():
                                         "premise": ["a", "b"]}],
            "groups": [{"group": 3, "strategy": "group"}]}
     page = render_html(odd)
-    assert "#proof-theorem3-s1" in page and "<th>certified</th>" in page
+    assert "#proof-theorem3-s1" in page and "<dt>certified</dt>" in page
     _internal_links_resolve(page)
     assert "<table" in render_compare_html({})
+
+
+_FITS = ("(() => { const d = document.getElementById('verdict-table').parentElement;"
+         " return [d.scrollWidth, d.clientWidth]; })()")
+_OVERFLOWING = ("Array.from(document.querySelectorAll('table')).map(t => t.parentElement)"
+                ".filter(d => d.scrollWidth > d.clientWidth + 1).map(d => d.firstChild.id || "
+                "d.firstChild.tagName)")
+_MARKED = ("Array.from(document.querySelectorAll('#verdict-table tr.claim-row')).map(r => "
+           "[r.dataset.certified === 'yes', r.cells[2].innerText.includes('*'), "
+           "Math.max(parseFloat(getComputedStyle(r).borderLeftWidth), "
+           "parseFloat(getComputedStyle(r.cells[0]).borderLeftWidth))])")
+
+
+def _wide_report(report: dict) -> dict:
+    """The run's report with a certified violation, long text and every details field."""
+    rep = copy.deepcopy(report)
+    c = rep["claims"][0]
+    c.update({"verdict": "violated", "holds": False, "certified": True,
+              "certified_by": "exact rational row check of the shifted candidate: 2 rows",
+              "premise": "every agent of the scope solved at k and at k+1, " * 3,
+              "error_bound": 1.5e-5, "n_premise_unmet": 12, "robustness": "x" * 90,
+              "where": {"k": 123, "agent": 11, "label": "(15.c)", "obstacle": "o" * 60}})
+    return rep
+
+
+@pytest.mark.parametrize("width", [1280, 390])
+def test_the_verdict_table_fits_without_sideways_scrolling(written, browser, tmp_path, width):
+    report, _ = written
+    page = tmp_path / "wide.html"
+    page.write_text(render_html(_wide_report(report), figures=[]), encoding="utf-8")
+    browser.set_width(width, 900, mobile=width < 600)
+    browser.load(page)
+    scroll, client = browser.evaluate(_FITS)
+    assert scroll <= client, f"the verdict table scrolls sideways at {width} px"
+    assert browser.evaluate(_OVERFLOWING) == [] or width > 600
+    # every details opened: still no sideways scroll
+    browser.evaluate("document.querySelectorAll('#verdict-table details')"
+                     ".forEach(d => d.open = true)")
+    scroll, client = browser.evaluate(_FITS)
+    assert scroll <= client, f"an opened row's details widen the table at {width} px"
+    assert browser.evaluate("document.documentElement.scrollWidth - window.innerWidth") <= 1
+    # certified rows are marked: the star and a thick left edge; the others are not
+    marks = browser.evaluate(_MARKED)
+    assert marks[0] == [True, True, marks[0][2]] and marks[0][2] >= 4
+    assert all(not cert and not star and edge < 4 for cert, star, edge in marks[1:]
+               if not cert)
+    assert browser.errors() == []
+
+
+def test_the_fit_check_can_fail(browser, tmp_path):
+    """The old 14-column layout in a scroller is caught by the same measurement."""
+    bad = tmp_path / "bad.html"
+    cells = "".join(f"<td>{'column_' * 8}{i}</td>" for i in range(14))
+    bad.write_text('<!DOCTYPE html><html><body><div class="scroll" style="overflow-x:auto">'
+                   f'<table id="verdict-table"><tr>{cells}</tr></table></div></body></html>',
+                   encoding="utf-8")
+    browser.set_width(1280, 900)
+    browser.load(bad)
+    scroll, client = browser.evaluate(_FITS)
+    assert scroll > client
