@@ -227,14 +227,15 @@ def _run(args, target: str) -> int:
     _file_target(getattr(args, "html", None), "--html")
     steps = args.steps or scenario.simulation.steps
 
-    bar = RunProgress(steps, plots=not args.no_plots, quiet=args.quiet)
+    bar = RunProgress(steps, quiet=args.quiet)
     command = reproduce_command(target, args.steps, args.overrides, getattr(args, "drop", ()))
     try:
         run = run_scenario(scenario, steps=steps, progress=bar.step, out=out,
                            plots=not args.no_plots, stage=bar.stage,
                            refine=not args.no_refine, tight=args.tight)
         report, claims = run.report, run.claims
-        write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
+        write_run(run, out, command=command, html_copy=args.html, stage=bar.stage,
+                  progress=bar.step)
     except OSError as err:  # e.g. the disk filled up during the run
         bad = err.filename or (args.html if args.html is not None else out)
         raise _UsageError(f"output '{bad}': cannot write ({err.strerror or err}).") from None

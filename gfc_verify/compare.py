@@ -210,7 +210,7 @@ def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool) 
 
     K = steps if steps is not None else scenario.simulation.steps
     # One bar per run, over simulating and checking (the figures are drawn once, overlaid).
-    bar = RunProgress(K, plots=False, quiet=not progress, desc=label)
+    bar = RunProgress(K, quiet=not progress, desc=label)
     try:
         run = run_scenario(scenario, steps=K, progress=bar.step, stage=bar.stage)
     finally:
@@ -283,6 +283,8 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     # As the run table formats numbers (gfc_verify.report), so the two read alike.
     if x is None or not math.isfinite(x):
         return "-"
+    if x == 0:  # no "-0"
+        x = 0
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
@@ -291,7 +293,12 @@ def _verdict_cell(c: ClaimResult | None) -> str:
         return "-"
     if c.verdict == "not_checked":
         return "not_checked"
-    return f"{c.verdict} {_fmt(c.worst_margin, digits=3)}"
+    star = "*" if c.verdict == "violated" and c.certified else ""
+    # a claim that records an outcome (convergence: converged, still_converging, ...)
+    # names it: a bare margin would not say what the run did
+    outcome = (c.where or {}).get("outcome")
+    return (f"{c.verdict}{star} {_fmt(c.worst_margin, digits=3)}"
+            + (f" ({outcome})" if outcome else ""))
 
 
 def _where(m) -> str:
@@ -303,7 +310,9 @@ def _where(m) -> str:
 
 
 def _seconds(t: float | None) -> str:
-    return "not settled" if t is None else _fmt(t, "s")
+    from gfc_verify.report import settling_text
+
+    return settling_text(t)
 
 
 def _yes_no(flag: bool) -> str:
@@ -390,7 +399,8 @@ def format_compare(result: CompareResult) -> str:
         if j in sections or j == 1:
             lines.append(rule)
         lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
-    lines += ["", "verdict cells: the verdict and the worst margin over the run."]
+    lines += ["", "verdict cells: the verdict and the worst margin over the run (and the "
+              "outcome, for a claim that records one); violated*: certified."]
     if any(r.has_followers for r in runs):
         lines += ["e_t', e_f' bands: 1 m per term; 'converges': the last 10% of the samples "
                   "inside the band and", "not rising (gfc_verify.metrics.convergence)."]

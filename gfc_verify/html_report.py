@@ -658,8 +658,35 @@ def write_html(report: Mapping, path: str | Path,
     return atomic_write_text(Path(path), render_html(report, figures))
 
 
+def _metric_cell(m: Mapping, key: str, unit: str) -> str:
+    item = m.get(key)
+    if isinstance(item, Mapping):
+        return f"{_num(item.get('value'))}&nbsp;{unit} <span class=\"note\">at " \
+               f"{_e(_where(item.get('where')))}</span>"
+    if item is None:
+        return "not settled" if key.startswith("t_") else "-"
+    return f"{_num(item)}&nbsp;{unit}"
+
+
+def _compare_metrics(runs: Sequence[Mapping], head: str) -> str:
+    """Eq. (45)-(48) and the solver's fallbacks of every run in one table, a column per run."""
+    rows = []
+    for key, label, unit, _ in _METRICS:
+        cells = "".join(f"<td>{_metric_cell(r.get('metrics') or {}, key, unit)}</td>"
+                        for r in runs)
+        rows.append(f"<tr><td>{_e(label)}</td>{cells}</tr>")
+    for key, label in (("fallbacks", "fallback steps"), ("median_solve_ms", "median solve")):
+        unit = "&nbsp;ms" if key.endswith("_ms") else ""
+        cells = "".join(f"<td>{_num((r.get('solver') or {}).get(key), 3)}{unit}</td>"
+                        for r in runs)
+        rows.append(f"<tr><td>{_e(label)}</td>{cells}</tr>")
+    return ('<section id="metrics"><h2>Metrics side by side</h2><div class="scroll">'
+            f'<table id="metrics-table"><thead><tr><th>metric</th>{head}</tr></thead>'
+            f"<tbody>{''.join(rows)}</tbody></table></div></section>")
+
+
 def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) -> str:
-    """A comparison as one page: a verdict matrix, the overlaid figures, then each run.
+    """A comparison as one page: verdicts and metrics side by side, the figures, then each run.
 
     ``compare`` is the content of ``compare.json``; each run's section is the
     run report's page body, its ids prefixed so links stay inside the page.
@@ -678,9 +705,10 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
         for r in runs:
             c = next((c for c in r.get("claims", [])
                       if c.get("scope") == scope and c.get("claim") == claim), None)
+            outcome = (c.get("where") or {}).get("outcome") if c is not None else None
             cells.append("<td>-</td>" if c is None else
-                         f'<td><span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}'
-                         f"</span> {_num(c.get('worst_margin'), 3)}</td>")
+                         f"<td>{_verdict_cell(c)} {_margin(c)}"
+                         + (f" ({_e(outcome)})" if outcome else "") + "</td>")
         rows.append(f'<tr class="claim-row" data-scope="{_e(scope)}" data-claim="{_e(claim)}">'
                     f"<td>{_e(scope)}: <code>{_e(claim)}</code></td>{''.join(cells)}</tr>")
     modified = [lab for lab, r in zip(labels, runs, strict=False)
@@ -694,6 +722,7 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
             '<section id="verdicts"><h2>Verdicts side by side</h2><div class="scroll">'
             f'<table id="verdict-table"><thead><tr><th>claim</th>{head}</tr></thead>'
             f"<tbody>{''.join(rows)}</tbody></table></div></section>",
+            _compare_metrics(runs, head),
             _figures_section([Path(f) for f in figures])]
     for q, r in enumerate(runs):
         inner = _report_body(r, [])
@@ -702,7 +731,8 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
         inner = re.sub(r'href="#([^"]+)"', lambda m, p=prefix: f'href="#{p}-{m.group(1)}"', inner)
         body.append(f'<section id="{prefix}"><h2>Run {q + 1}: {_e(labels[q])}</h2>{inner}'
                     "</section>")
-    nav = (("summary", "Summary"), ("verdicts", "Verdicts"), ("figures", "Figures"),
+    nav = (("summary", "Summary"), ("verdicts", "Verdicts"), ("metrics", "Metrics"),
+           ("figures", "Figures"),
            *((_slug("run", q), f"Run {q + 1}") for q in range(len(runs))))
     return _page("gfc-verify compare: " + " vs ".join(labels), "".join(body), nav)
 

@@ -4,7 +4,8 @@ The command line, ``compare`` and ``hunt`` all produce their reports here, so a
 counterexample file replayed with ``gfc-verify run`` gives the same report, and
 :func:`write_run` writes every run's ``report.json`` and ``report.html`` alike.
 :class:`RunProgress` is the one progress bar of a run: simulating (a tick per
-step), then checking, plotting and writing.
+step), then checking claims (a tick per scope), plotting (per figure) and
+writing (per file), each counted in its own unit and run to 100 %.
 """
 
 from __future__ import annotations
@@ -26,13 +27,12 @@ from gfc_verify.trace import Trace
 if TYPE_CHECKING:
     from gfc_verify.claims.verdict import ClaimResult
 
-__all__ = ["RunOutput", "RunProgress", "STAGE_WEIGHTS", "run_scenario", "write_run",
+__all__ = ["RunOutput", "RunProgress", "STAGE_UNITS", "run_scenario", "write_run",
            "reproduce_command"]
 
-#: Width of each stage after the simulation on the progress bar, in simulated
-#: steps per step (measured on ``gfc-verify demo``: simulate 7.8 s, check
-#: 1.5 s, plot 4.5 s for 100 steps), so the bar moves at roughly even speed.
-STAGE_WEIGHTS = {"checking": 0.2, "plotting": 0.6, "writing": 0.05}
+#: The unit each stage of a run counts on the progress bar.
+STAGE_UNITS = {"simulating": "step", "checking claims": "scope", "plotting": "figure",
+               "writing": "file"}
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ def run_scenario(
     progress: Callable[[int], None] | None = None,
     out: Path | None = None,
     plots: bool = True,
-    stage: Callable[[str], None] | None = None,
+    stage: Callable[[str, int], None] | None = None,
     refine: bool = True,
     tight: bool = False,
 ) -> RunOutput:
@@ -60,16 +60,18 @@ def run_scenario(
     With ``out``, the trace (``trace.npz``) and, if ``plots``, the figures are
     written there and listed under the report's ``files``; the report itself
     is left to the caller to extend and write (:func:`write_run`).
-    ``progress`` is called after each simulated step, ``stage`` with
-    ``"checking"`` and ``"plotting"`` as those stages begin.  ``refine``
+    ``progress`` is called after each simulated step and each unit of the
+    later stages, ``stage`` with the stage's name (``"checking claims"``,
+    ``"plotting"``, keys of :data:`STAGE_UNITS`) and its number of units as
+    that stage begins.  ``refine``
     (default) re-solves deciding and within-precision rows tightly and
     certifies violations (:func:`gfc_verify.claims.check_all`); ``tight``
     runs every solve of the simulation at ``TIGHT_SOLVER_SETTINGS`` (a fully
     tight run).
     """
-    def begin(name: str) -> None:
+    def begin(name: str, total: int) -> None:
         if stage is not None:
-            stage(name)
+            stage(name, total)
 
     timings: dict[str, float] = {}
     start = time.perf_counter()
@@ -79,15 +81,15 @@ def run_scenario(
         with tight_solves(tight):
             trace = simulate(scenario, steps=steps, progress=progress)
         timings["simulate_s"] = time.perf_counter() - start
-        begin("checking")
         # imported here, not at the top, so that the first step comes sooner
         # (and matplotlib only when plotting)
-        from gfc_verify.claims import check_all
+        from gfc_verify.claims import check_all, check_scopes
         from gfc_verify.metrics import metrics_for
         from gfc_verify.report import build_report, terminal_report
 
+        begin("checking claims", len(check_scopes(trace)))
         start = time.perf_counter()
-        claims = tuple(check_all(trace, scenario, refine=refine))
+        claims = tuple(check_all(trace, scenario, refine=refine, progress=progress))
         metrics = metrics_for(trace, scenario)
         terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
@@ -95,10 +97,11 @@ def run_scenario(
     start = time.perf_counter()
     figures: list[Path] = []
     if out is not None and plots:
-        begin("plotting")
-        from gfc_verify.plots import save_figures
+        from gfc_verify.plots import figure_names, save_figures
 
-        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides))
+        begin("plotting", len(figure_names(scenario)))
+        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides),
+                               progress=progress)
     timings["plot_s"] = time.perf_counter() - start
 
     report = build_report(scenario, trace, claims, metrics, terminal, timings)
@@ -114,26 +117,34 @@ def run_scenario(
 
 def write_run(run: RunOutput, out: Path, *, command: str | None = None,
               extra: dict | None = None, html_copy: Path | None = None,
-              stage: Callable[[str], None] | None = None) -> list[Path]:
+              stage: Callable[[str, int], None] | None = None,
+              progress: Callable[[int], None] | None = None) -> list[Path]:
     """Write a run's ``report.json`` and ``report.html`` into ``out``.
 
     ``command`` (the command line that reproduces the run) and ``extra``
     (e.g. a hunt's record) are added to the report first; ``html_copy`` is a
-    second path for the HTML page (``--html FILE``).  Returns the paths written.
+    second path for the HTML page (``--html FILE``).  ``stage`` and
+    ``progress`` as for :func:`run_scenario` (stage ``"writing"``, a tick
+    per file).  Returns the paths written.
     """
     from gfc_verify.html_report import HTML_NAME, write_html
     from gfc_verify.report import write_report
 
     if stage is not None:
-        stage("writing")
+        stage("writing", 2 + (html_copy is not None))
     report = run.report
     if command is not None:
         report["command"] = command
     report.update(extra or {})
-    written = [write_report(report, out / "report.json"),
-               write_html(report, out / HTML_NAME, run.figures)]
+    writers = [lambda: write_report(report, out / "report.json"),
+               lambda: write_html(report, out / HTML_NAME, run.figures)]
     if html_copy is not None:
-        written.append(write_html(report, html_copy, run.figures))
+        writers.append(lambda: write_html(report, html_copy, run.figures))
+    written = []
+    for write in writers:
+        written.append(write())
+        if progress is not None:
+            progress(len(written))
     return written
 
 
@@ -150,36 +161,40 @@ def reproduce_command(target: str, steps: int | None = None, overrides=(), drop=
 
 
 class RunProgress:
-    """One tqdm bar on stderr over a whole run.
+    """One tqdm bar on stderr over a whole run, each stage counted in its own unit.
 
-    A tick per simulated step (:meth:`step`, pass it as ``progress``), then
-    checking, plotting and writing (:meth:`stage`, pass it as ``stage``), each
-    as wide as :data:`STAGE_WEIGHTS` says and named in the bar's description.
+    The bar starts on ``simulating 0/steps step``; :meth:`step` (pass it as
+    ``progress``) ticks the current stage; :meth:`stage` (pass it as
+    ``stage``) first runs the current stage to 100 % (a stage that ends
+    early, e.g. a simulation cut short, still shows as done), then restarts
+    the bar on the new stage's name, total and unit (:data:`STAGE_UNITS`).
+    ``desc``, e.g. a compared run's label, prefixes every stage's name.
     """
 
-    def __init__(self, steps: int, *, plots: bool = True, quiet: bool = False,
-                 desc: str = "simulating") -> None:
+    def __init__(self, steps: int, *, quiet: bool = False, desc: str = "",
+                 file=None) -> None:
         from tqdm import tqdm
 
-        self._width = {name: max(1, round(w * steps)) for name, w in STAGE_WEIGHTS.items()
-                       if plots or name != "plotting"}
-        self._current: str | None = None
-        self.bar = tqdm(total=steps + sum(self._width.values()), desc=desc, unit="step",
-                        file=sys.stderr, disable=quiet, leave=False, dynamic_ncols=True)
+        self._prefix = f"{desc}: " if desc else ""
+        self.stages: list[str] = ["simulating"]
+        self.bar = tqdm(total=steps, desc=f"{self._prefix}simulating",
+                        unit=STAGE_UNITS["simulating"], file=file or sys.stderr,
+                        disable=quiet, leave=False, dynamic_ncols=True)
 
     def step(self, k: int = 0) -> None:
         self.bar.update(1)
 
     def _finish(self) -> None:
-        if self._current is not None:
-            self.bar.update(self._width.get(self._current, 0))
-            self._current = None
-
-    def stage(self, name: str) -> None:
-        self._finish()
-        self._current = name
-        self.bar.set_description(name)
+        if self.bar.total is not None and self.bar.n != self.bar.total:
+            self.bar.n = self.bar.total
         self.bar.refresh()
+
+    def stage(self, name: str, total: int) -> None:
+        self._finish()
+        self.stages.append(name)
+        self.bar.unit = STAGE_UNITS.get(name, "it")
+        self.bar.set_description(f"{self._prefix}{name}", refresh=False)
+        self.bar.reset(total=total)
 
     def close(self) -> None:
         self._finish()

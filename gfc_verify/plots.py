@@ -70,6 +70,7 @@ __all__ = [
     "plot_compare_errors",
     "plot_compare_distances",
     "save_figures",
+    "figure_names",
     "save_compare_figures",
 ]
 
@@ -1342,15 +1343,25 @@ def plot_compare_distances(runs: Sequence[OverlayRun], *, title_suffix: str = ""
     return fig
 
 
-def _save_pngs(out: Path, names: Sequence[str], makers: Sequence[Callable[[], Figure]]
-               ) -> list[Path]:
-    """Render ``makers`` into ``out / names``, pairwise; returns the paths written."""
+def _save_pngs(out: Path, names: Sequence[str], makers: Sequence[Callable[[], Figure]],
+               progress: Callable[[int], None] | None = None) -> list[Path]:
+    """Render ``makers`` into ``out / names``, pairwise; returns the paths written.
+
+    ``progress`` is called with the number of figures written after each.
+    """
     written = []
     for name, make in zip(names, makers, strict=True):
         path = out / name
         make().savefig(path, dpi=DPI)
         written.append(path)
+        if progress is not None:
+            progress(len(written))
     return written
+
+
+def figure_names(scenario: Scenario) -> tuple[str, ...]:
+    """The files :func:`save_figures` writes for ``scenario``, in order."""
+    return FIGURE_FILES + (SWARM_FIGURE_FILES if scenario.follower_ids else ())
 
 
 def save_compare_figures(runs: Sequence[OverlayRun], out_dir: str | Path,
@@ -1380,7 +1391,8 @@ def save_compare_figures(runs: Sequence[OverlayRun], out_dir: str | Path,
 
 def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified: bool = False,
                  title_suffix: str = "", metrics: LeaderMetrics | None = None,
-                 swarm: SwarmMetrics | None = None) -> list[Path]:
+                 swarm: SwarmMetrics | None = None,
+                 progress: Callable[[int], None] | None = None) -> list[Path]:
     """Write the figures of a run as PNGs.
 
     Always the five of :data:`FIGURE_FILES` (Figs. 2-5); when the scenario
@@ -1396,6 +1408,9 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
         Computed once here if omitted and shared by the figures that use it.
     swarm : SwarmMetrics, optional
         Likewise, for the follower figures.
+    progress : callable, optional
+        Called with the number of figures written after each (of
+        :func:`figure_names`).
 
     Returns
     -------
@@ -1414,7 +1429,6 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
         lambda: plot_errors(trace, scenario, metrics, modified=m, title_suffix=suffix),
         lambda: plot_eta_cost(trace, scenario, modified=m, title_suffix=suffix),
     )
-    names = FIGURE_FILES
     if scenario.follower_ids:
         sw = swarm_metrics(trace, scenario) if swarm is None else swarm
         makers += (
@@ -1423,5 +1437,4 @@ def save_figures(trace: Trace, scenario: Scenario, out_dir: str | Path, modified
             lambda: plot_swarm_errors(trace, scenario, sw, modified=m, title_suffix=suffix),
             lambda: plot_cost_groups(trace, scenario, sw, modified=m, title_suffix=suffix),
         )
-        names = FIGURE_FILES + SWARM_FIGURE_FILES
-    return _save_pngs(out, names, makers)
+    return _save_pngs(out, figure_names(scenario), makers, progress)

@@ -82,6 +82,7 @@ __all__ = [
     "METRIC_UNITS",
     "margin_unit",
     "report_summary",
+    "settling_text",
 ]
 
 REPORT_SCHEMA_VERSION = 1
@@ -174,7 +175,7 @@ def report_summary(report: dict) -> dict:
         findings.append(
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
             f"{c.get('n_checked')} rows{fb}, worst margin "
-            f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
+            f"{_fmt(wm)} {unit} at {_where_text(c.get('where'))}."
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -458,7 +459,14 @@ def _fmt_where(where: dict) -> str:
 def _fmt(x, unit: str = "", digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "-"
+    if x == 0:  # -0.0 would print as "-0", which reads as a negative margin
+        x = 0
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def settling_text(t: float | None) -> str:
+    """A settling time (47)/(48) in seconds, or "not settled" (the HTML page says the same)."""
+    return "not settled" if t is None else _fmt(t, "s")
 
 
 def graph_lines(conditions) -> list[str]:
@@ -509,7 +517,8 @@ def format_table(report: dict) -> str:
             verdict, certified = "violated*", True
         bound = c.get("error_bound")
         rows.append((
-            c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]),
+            c["scope"], c["claim"], verdict,
+            _fmt(c["worst_margin"], c.get("margin_unit") or margin_unit(c)),
             "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             "-" if bound is None else f"{bound:.1e}",
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
@@ -538,9 +547,9 @@ def format_table(report: dict) -> str:
         "",
         f"d_ij_min (45)   {at('d_ij_min')}",
         f"d_obs_min (46)  {at('d_obs_min')}",
-        f"t_formation     {_fmt(m['t_formation'], 's')}  (e_f (47) settles into "
+        f"t_formation     {settling_text(m['t_formation'])}  (e_f (47) settles into "
         f"{_fmt(m['band_f'], 'm')} = 1 m per pair)",
-        f"t_tracking      {_fmt(m['t_tracking'], 's')}  (e_t (48) settles into "
+        f"t_tracking      {settling_text(m['t_tracking'])}  (e_t (48) settles into "
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",

@@ -85,7 +85,8 @@ def test_table_has_a_column_per_scenario_and_every_claim_row(strategies):
     first = [run.claims[0] for run in strategies.runs]
     line = next(ln for ln in text.splitlines()
                 if ln.startswith(f"{first[0].scope}: {first[0].claim} "))
-    cells = [f"{c.verdict} {c.worst_margin:.3g}" for c in first]
+    cells = [f"{c.verdict}{'*' if c.verdict == 'violated' and c.certified else ''} "
+             f"{c.worst_margin:.3g}" for c in first]
     assert cells[0] in line and cells[1] in line
     assert line.index(cells[0]) < line.rindex(cells[1])
 

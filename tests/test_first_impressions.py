@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import pytest
 
 import gfc_verify
 from gfc_verify.cli import build_parser, main
-from gfc_verify.pipeline import STAGE_WEIGHTS, RunProgress
+from gfc_verify.pipeline import STAGE_UNITS, RunProgress
 from gfc_verify.report import MARGIN_UNITS, format_table, report_summary
 from gfc_verify.scenario import list_presets, load_preset, loads_scenario, preset_text
 from gfc_verify.scenario.comments import merge_comments
@@ -110,23 +111,75 @@ def test_summary_ranks_realised_safety_first():
     assert report_summary({"claims": []})["headline"] == "No claim is violated."
 
 
-def test_progress_bar_covers_checking_plotting_and_writing():
+_FRAME = re.compile(r"(?P<desc>[^\r:]+): +(?P<pct>\d+)%\|[^|]*\| (?P<n>\d+)/(?P<total>\d+) "
+                    r"\[[^\]]*?(?:(?P<u1>[a-z]+)/s|s/(?P<u2>[a-z]+))\]")
+
+
+def bar_frames(stderr: str) -> list[dict]:
+    """Every frame a tqdm bar drew: its description, percentage, count, total and unit."""
+    out = []
+    for m in _FRAME.finditer(stderr):
+        d = m.groupdict()
+        out.append({"desc": d["desc"].strip(), "pct": int(d["pct"]), "n": int(d["n"]),
+                    "total": int(d["total"]), "unit": d["u1"] or d["u2"]})
+    return out
+
+
+def _last_frames(frames: list[dict]) -> dict[str, dict]:
+    last: dict[str, dict] = {}
+    for f in frames:
+        last[f["desc"]] = f
+    return last
+
+
+def test_the_run_bar_counts_each_stage_in_its_unit_and_reaches_100_percent():
     err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        bar = RunProgress(10)
-        seen = []
-        bar.bar.set_description = seen.append  # the stage names shown
-        for k in range(10):
-            bar.step(k)
-        for stage in ("checking", "plotting", "writing"):
-            bar.stage(stage)
-        done = bar.bar.n
-        bar.close()
-    assert seen == ["checking", "plotting", "writing"]
-    widths = {s: max(1, round(w * 10)) for s, w in STAGE_WEIGHTS.items()}
-    assert bar.bar.total == 10 + sum(widths.values())
-    assert done == 10 + widths["checking"] + widths["plotting"]  # writing is still running
-    assert bar.bar.n == bar.bar.total
+    bar = RunProgress(6, file=err)
+    for k in range(6):
+        bar.step(k)
+    for name, total in (("checking claims", 4), ("plotting", 5), ("writing", 3)):
+        bar.stage(name, total)
+        for i in range(total - (name == "plotting")):  # plotting ends one short: still 100 %
+            bar.step(i)
+    bar.close()
+    last = _last_frames(bar_frames(err.getvalue()))
+    assert list(last) == ["simulating", "checking claims", "plotting", "writing"]
+    expected = {"simulating": (6, "step"), "checking claims": (4, "scope"),
+                "plotting": (5, "figure"), "writing": (3, "file")}
+    for name, (total, unit) in expected.items():
+        f = last[name]
+        assert (f["n"], f["total"], f["pct"], f["unit"]) == (total, total, 100, unit), f
+    assert set(STAGE_UNITS) == set(expected)
+
+
+def test_a_real_run_draws_every_stage_to_100_percent(tmp_path):
+    code, _, stderr = _main(["run", str(DATA / "rammed_leader.toml"), "--steps", "5",
+                             "--out", str(tmp_path)])
+    assert code == 0
+    frames = bar_frames(stderr)
+    last = _last_frames(frames)
+    assert list(last) == ["simulating", "checking claims", "plotting", "writing"]
+    assert last["simulating"]["total"] == 5 and last["simulating"]["unit"] == "step"
+    assert last["plotting"]["total"] == len(list(tmp_path.glob("*.png")))
+    assert last["writing"]["total"] == 2
+    for f in last.values():
+        assert f["n"] == f["total"] and f["pct"] == 100, f
+    # no frame counts past its total, and no stage mixes units
+    assert all(f["n"] <= f["total"] for f in frames)
+    assert all(f["unit"] == last[f["desc"]]["unit"] for f in frames)
+
+
+def test_the_frame_parser_can_fail():
+    """A bar left short is read as short: the 100 % assertions above can fail."""
+    from tqdm import tqdm
+
+    err = io.StringIO()
+    bar = tqdm(total=10, desc="simulating", unit="step", file=err)
+    bar.update(7)
+    bar.refresh()
+    bar.close()
+    f = _last_frames(bar_frames(err.getvalue()))["simulating"]
+    assert (f["n"], f["total"], f["pct"], f["unit"]) == (7, 10, 70, "step")
 
 
 @pytest.mark.parametrize("name", list_presets())

@@ -155,6 +155,25 @@ def test_compare_page_prefixes_each_run_and_links_stay_inside(written):
     _internal_links_resolve(page)
 
 
+def test_compare_page_puts_the_metrics_side_by_side(written):
+    report, _ = written
+    other = copy.deepcopy(report)
+    other["metrics"]["d_ij_min"] = {"value": 1.25, "where": {"k": 7, "i": 1, "j": 2}}
+    other["metrics"]["t_tracking"] = None
+    other["claims"][0].update({"verdict": "violated", "certified": True,
+                               "where": {"k": 3, "outcome": "still_converging"}})
+    page = render_compare_html({"labels": ["a", "b"], "runs": [report, other]}, figures=[])
+    table = page.split('id="metrics-table"')[1].split("</table>")[0]
+    d_ij = re.search(r"<tr><td>d_ij_min \(45\)</td>(.*?)</tr>", table).group(1)
+    cells = re.findall(r"<td>(.*?)</td>", d_ij)
+    assert len(cells) == 2 and cells[1].startswith("1.25&nbsp;m")
+    assert re.search(r"t_tracking \(48\)</td><td>[^<]*</td><td>not settled</td>", table)
+    name = report["claims"][0]["claim"]
+    row = re.search(rf'data-claim="{name}">(.*?)</tr>', page).group(1)
+    assert "violated*" in row and "(still_converging)" in row
+    assert page.index('id="metrics-table"') < page.index('id="run-0"')
+
+
 # --- the page in a browser ---------------------------------------------------------------
 
 

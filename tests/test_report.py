@@ -84,7 +84,7 @@ def test_format_table_on_a_minimal_report():
     assert set(lines[3].replace(" ", "")) == {"-"}  # the rule under the header
     obstacle = next(line for line in lines if " obstacle_safety " in line)
     assert "violated" in obstacle
-    assert "-1.5" in obstacle
+    assert "-1.5 m " in obstacle  # the margin with the unit the claim reports
     assert "1.0e-05" in obstacle
     assert "1/12" in obstacle
     assert "k=10, agent=1, obstacle=ram" in obstacle
@@ -93,7 +93,7 @@ def test_format_table_on_a_minimal_report():
     metric = {line.split()[0]: line for line in lines[6:] if line.strip()}
     assert metric["d_ij_min"].split()[-1] == "-"
     assert "0.25 m" in metric["d_obs_min"] and "k=3" in metric["d_obs_min"]
-    assert metric["t_formation"].split()[1] == "-"
+    assert metric["t_formation"].split()[1:3] == ["not", "settled"]  # as report.html says
     assert "1.2 s" in metric["t_tracking"]
     assert "infeasible: 2, optimal: 9" in metric["solver"]
     assert "1.23 ms" in metric["solver"]
