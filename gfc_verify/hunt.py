@@ -233,7 +233,14 @@ def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
 
 
 class _Bookkeeper:
-    """Mutable record of a running hunt, updated from inside the inner test."""
+    """Mutable record of a running hunt, updated from inside the inner test.
+
+    Its bar shows what the hunt's summary will print: while searching, the
+    smallest margin seen (the summary's "smallest margin seen" when nothing
+    is found); once a violation is found, the current counterexample's worst
+    margin (the summary's "worst margin"), which shrinking may raise towards
+    the tolerance: a smaller scenario usually violates by less.
+    """
 
     def __init__(self, claim: str, max_examples: int, shrink_seconds: float, show: bool) -> None:
         self.claim, self.shrink_seconds = claim, shrink_seconds
@@ -250,6 +257,13 @@ class _Bookkeeper:
         if self.found_at is not None and time.perf_counter() - self.found_at > self.shrink_seconds:
             raise _ShrinkBudgetSpent
 
+    def _end_search(self) -> None:
+        # the search ends here (found, or Hypothesis stopped before the budget):
+        # the bar says so at 100 % of what it did rather than stopping short
+        self.bar.total = self.bar.n
+        self.bar.refresh()
+        self.bar.close()
+
     def record(self, scenario: Scenario, result: ClaimResult) -> None:
         self.examples += 1
         probe = Probe(scenario, result)
@@ -265,13 +279,27 @@ class _Bookkeeper:
             if self.found_at is None:
                 self.found_at = time.perf_counter()
                 self.search_examples = self.examples
-                self.bar.close()
+                self.bar.set_postfix_str(f"violated, worst margin {margin:.4g}", refresh=False)
+                self.bar.update(1)
+                self._end_search()
                 self.bar = tqdm(desc=f"shrinking {self.claim}", unit="scenario",
-                                      file=sys.stderr, disable=not self._show, leave=False,
-                                      dynamic_ncols=True)
-        best = self.closest.result.worst_margin if self.closest else float("nan")
-        self.bar.set_postfix_str(f"smallest margin {best:.3g}", refresh=False)
+                                file=sys.stderr, disable=not self._show, leave=False,
+                                dynamic_ncols=True)
+                self.bar.set_postfix_str(f"worst margin {margin:.4g}")
+                return
+        if self.counterexample is not None:
+            best = f"worst margin {self.counterexample.result.worst_margin:.4g}"
+        else:
+            best = ("smallest margin seen "
+                    f"{self.closest.result.worst_margin if self.closest else float('nan'):.4g}")
+        self.bar.set_postfix_str(best, refresh=False)
         self.bar.update(1)
+
+    def close(self) -> None:
+        if self.found_at is None:
+            self._end_search()
+        else:
+            self.bar.close()
 
 
 def hunt(
@@ -360,7 +388,7 @@ def hunt(
     except KeyboardInterrupt:
         shrink_complete, interrupted = False, True
     finally:
-        book.bar.close()
+        book.close()
     return HuntResult(
         claim=claim, space=space, seed=seed, max_examples=max_examples,
         examples=book.examples,
@@ -622,6 +650,11 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
         where = ", ".join(f"{k}={v}" for k, v in r.where.items()) or "-"
         print(f"  verdict {r.verdict}, worst margin {r.worst_margin:.6g} (tolerance "
               f"{r.tolerance:.1e}) at {where}")
+        low = result.closest
+        if low is not None and low.result.worst_margin < r.worst_margin:
+            # the search bar showed this one: say why it is not the counterexample's
+            print(f"  smallest margin seen while searching {low.result.worst_margin:.4g}, on a "
+                  "larger scenario; shrinking keeps the smallest scenario that still violates")
         replay = output.summary["counterexample"]["replay"]
         print(f"  replayed from the file: {replay['verdict']}, worst margin "
               f"{replay['worst_margin']:.6g}")

@@ -13,6 +13,7 @@ import dataclasses
 import io
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -312,3 +313,37 @@ def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
     scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
     result = worst_of(check_all(simulate(scenario), scenario), entry["claim"])
     assert result.verdict == entry["verdict"] != "violated"
+
+
+_POSTFIX = re.compile(r"(hunting|shrinking) \w+:[^\r]*?, (smallest margin seen|worst margin) "
+                      r"(\S+?)\]")
+_TOTAL = re.compile(r"hunting \w+: +(\d+)%\|[^|]*\| (\d+)/(\d+) ")
+
+
+def _hunt_bars(capsys, claim: str, space, **kw):
+    result = hunt(claim, space, progress=True, **kw)
+    err = capsys.readouterr().err
+    return result, err, _POSTFIX.findall(err), _TOTAL.findall(err)
+
+
+def test_the_hunt_bar_shows_the_summarys_margin_and_reaches_100_percent(capsys):
+    result, _, posts, totals = _hunt_bars(capsys, "eta_nonpositive", TINY, max_examples=5,
+                                          seed=1, shrink_seconds=0)
+    assert result.found
+    phase, label, value = posts[-1]
+    assert (phase, label) == ("shrinking", "worst margin")
+    assert float(value) == pytest.approx(result.counterexample.result.worst_margin, rel=1e-3)
+    pct, n, total = totals[-1]  # the search ended at the violation: shown as done
+    assert pct == "100" and n == total == str(result.search_examples)
+
+
+def test_the_hunt_bar_without_a_counterexample_shows_the_smallest_margin_seen(capsys):
+    alone = dataclasses.replace(TINY, agents=(1, 1))
+    result, _, posts, totals = _hunt_bars(capsys, "lyapunov_bound", alone, max_examples=3)
+    assert not result.found
+    phase, label, value = posts[-1]
+    assert (phase, label) == ("hunting", "smallest margin seen")
+    if result.closest is not None:
+        assert float(value) == pytest.approx(result.closest.result.worst_margin, rel=1e-3)
+    pct, n, total = totals[-1]
+    assert pct == "100" and n == total == str(result.examples)

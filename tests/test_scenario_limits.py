@@ -197,3 +197,12 @@ def test_the_limits_are_documented_in_schema_md():
                   LIMITS.tau_v_Ts_min, *LIMITS.tau_v, *LIMITS.Ts):
         assert f"{value:g}" in section, value
     assert not math.isnan(LIMITS.time)
+
+
+def test_the_readme_states_the_same_limits():
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    bullet = re.sub(r"\s+", " ", readme.split("**Bounded resources.**", 1)[1].split("\n* ")[0])
+    for what, value in (("N and N_f", LIMITS.horizon), ("`vo_steps`", LIMITS.vo_steps),
+                        ("agents", LIMITS.agents), ("obstacles", LIMITS.obstacles)):
+        assert f"{what} ({value})" in bullet, what
+    assert f"steps ({LIMITS.steps:,}".replace(",", " ") in bullet

@@ -135,11 +135,10 @@ def export_toml(scenario: Scenario) -> str:
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
               f"fallback = {_string(c.fallback)}",
               f"terminal_eta = {_string(c.terminal_eta)}",
-              f"variant = {_string(c.variant)}"]
-    if c.prune != "off":  # absent reads back as "off"
-        lines.append(f"prune = {_string(c.prune)}")
-    if c.solve_method != "compiled":  # absent reads back as "compiled"
-        lines.append(f"solve_method = {_string(c.solve_method)}")
+              f"variant = {_string(c.variant)}",
+              # written even at their defaults: an exported file shows every choice
+              f"prune = {_string(c.prune)}",
+              f"solve_method = {_string(c.solve_method)}"]
 
     lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
 
@@ -147,9 +146,10 @@ def export_toml(scenario: Scenario) -> str:
     complete = _pairs(scenario.agent_ids)
     lines += ["", "[topology]",
               f"communication = {_edges(topology.communication, {'complete': complete})}"]
-    if topology.neighbours_edges:  # absent reads back as no neighbours
-        keywords = {"complete": complete, "groups": _group_edges(scenario.agents)}
-        lines.append(f"neighbours = {_edges(topology.neighbours_edges, keywords)}")
+    keywords = {"complete": complete, "groups": _group_edges(scenario.agents)}
+    neighbours = (_edges(topology.neighbours_edges, keywords) if topology.neighbours_edges
+                  else "[]")  # written even when empty, like every field with a default
+    lines.append(f"neighbours = {neighbours}")
 
     ref = scenario.reference
     lines += ["", "[reference]", f"kind = {_string(ref.kind)}", f"z = {_floats(ref.z)}"]
