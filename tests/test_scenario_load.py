@@ -831,7 +831,7 @@ def test_export_round_trip_with_every_follower_field_set():
         assert loads_scenario(exported) == s, exported
 
 
-def test_export_writes_neighbour_keywords_and_omits_absent_keys():
+def test_export_writes_neighbour_keywords_and_every_default_but_an_absent_n_f():
     exported = export_toml(loads_scenario(_neighbours('"groups"')))
     assert 'neighbours = "groups"' in exported and "N_f" not in exported
     assert 'strategy = "member"' in exported and "drop = []" in exported
@@ -839,4 +839,7 @@ def test_export_writes_neighbour_keywords_and_omits_absent_keys():
     assert "neighbours = [[1, 3], [3, 4]]" in exported
     exported = export_toml(loads_scenario(edit("vo_steps = 10", ALL_NEW_KEYS, FOLLOWERS)))
     assert "N_f = 3\n" in exported and 'drop = ["(30)", "(15.b)"]' in exported
-    assert "neighbours" not in export_toml(loads_scenario(FOLLOWERS))
+    # no neighbours: written as the empty default (it reads back the same)
+    plain = export_toml(loads_scenario(FOLLOWERS))
+    assert "neighbours = []\n" in plain
+    assert loads_scenario(plain) == loads_scenario(FOLLOWERS)
