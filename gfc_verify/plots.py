@@ -34,7 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from matplotlib.ticker import FixedLocator, FuncFormatter, LogFormatter, NullLocator
+from matplotlib.ticker import FixedLocator, Formatter, LogFormatter, NullLocator
 
 from gfc_verify.metrics import (
     LeaderMetrics,
@@ -76,6 +76,9 @@ __all__ = [
 
 #: Figure size in inches and resolution of the saved PNGs.
 FIGSIZE = (7.0, 5.0)
+# The 3-D box projects wider than tall: a lower figure (and a zoom) leave no
+# empty band above and below it.
+_FIGSIZE_3D = (7.0, 4.4)
 DPI = 150
 
 #: The files :func:`save_figures` writes, in order.
@@ -115,8 +118,10 @@ _RC = {
     "grid.alpha": 0.4,
 }
 
-# tab10 without its grey, which is reserved for obstacles and "all pairs".
-_COLOURS = tuple(c for idx, c in enumerate(colormaps["tab10"].colors) if idx != 7)
+# tab10 without its grey, which is reserved for obstacles and "all pairs", and
+# without its red, which is reserved for limits (_LIMIT_COLOUR): no UAV's or
+# obstacle's curve can be read as a threshold or the zero line.
+_COLOURS = tuple(c for idx, c in enumerate(colormaps["tab10"].colors) if idx not in (3, 7))
 _LINESTYLES = ("-", "--", "-.", ":")
 # End markers, one per UAV.  None looks like a cross: crosses mark targets.
 _MARKERS = ("o", "s", "^", "D", "v", "p", "h", "*", "<", ">")
@@ -225,6 +230,43 @@ def _clip(text: str, width: int) -> str:
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
+#: Characters of an obstacle's name shown in a figure (labels and legends): a
+#: longer name would push the legend off the page.  The report has the full name.
+_NAME_WIDTH = 16
+#: ``gid`` of the obstacle name and time labels of the top views.
+_NAME_GID, _TIME_GID = "obstacle-name", "obstacle-time"
+
+
+def _short_name(name: str) -> str:
+    return _clip(name, _NAME_WIDTH)
+
+
+def _declutter_times(fig: Figure, ax: Axes) -> None:
+    """Hide each moving obstacle's time label that would overprint a label already shown.
+
+    In a short run the start, middle and end discs nearly coincide and so
+    would their labels; the names are always shown, then the time labels
+    in drawing order while they fit.
+    """
+    texts = [t for t in ax.texts if t.get_gid() in (_NAME_GID, _TIME_GID)]
+    if not any(t.get_gid() == _TIME_GID for t in texts):
+        return
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if hasattr(fig.canvas, "get_renderer") else FigureCanvasAgg(fig)
+    canvas.draw()  # fixes the layout and the data limits (aspect, datalim)
+    renderer = canvas.get_renderer()
+    shown = [t.get_window_extent(renderer) for t in texts if t.get_gid() == _NAME_GID]
+    for text in texts:
+        if text.get_gid() != _TIME_GID:
+            continue
+        box = text.get_window_extent(renderer)
+        if any(box.overlaps(other) for other in shown):
+            text.set_visible(False)
+        else:
+            shown.append(box)
+
+
 def _suptitle(fig: Figure, line: str, mark: str | None) -> None:
     """``line`` as the figure title, with ``mark`` (a modified run) below it in red bold."""
     if mark is None:
@@ -291,14 +333,16 @@ def _draw_obstacles_top(ax: Axes, trace: Trace, scenario: Scenario) -> None:
                                 ls="--", lw=0.8, alpha=alpha, zorder=1))
             ax.add_patch(Circle(centres[k], o.radius, fc=_OBSTACLE_FILL, ec="k", lw=0.8,
                                 alpha=alpha, zorder=1.5))
-            if moving:
-                ax.text(centres[k, 0] + o.radius + R, centres[k, 1],
-                        f" t = {trace.t[k]:.1f} s", ha="left", va="center", fontsize=9)
+        # time labels: start and end first, so those are the ones kept when the
+        # labels crowd (_declutter_times)
+        for k in (shots[0], shots[-1], *shots[1:-1]) if moving else ():
+            ax.text(centres[k, 0] + o.radius + R, centres[k, 1], f" t = {trace.t[k]:.1f} s",
+                    ha="left", va="center", fontsize=9, gid=_TIME_GID)
         if moving:
             ax.plot(centres[:, 0], centres[:, 1], color="k", ls=":", lw=1.2)
         # Names go above the disc: at print scale they are wider than it.
-        ax.text(centres[0, 0], centres[0, 1] + o.radius + R, o.name, ha="center",
-                va="bottom", fontsize=9, fontweight="bold")
+        ax.text(centres[0, 0], centres[0, 1] + o.radius + R, _short_name(o.name), ha="center",
+                va="bottom", fontsize=9, fontweight="bold", gid=_NAME_GID)
 
 
 def _obstacle_handles(trace: Trace, scenario: Scenario) -> list[Line2D | Patch]:
@@ -367,6 +411,7 @@ def plot_trajectories_top(trace: Trace, scenario: Scenario, *, modified: bool = 
         ax.set_aspect("equal", adjustable="datalim")
         _title(fig, "Top view of trajectories (Fig. 2b)", scenario, modified, title_suffix,
                trace.overrides)
+        _declutter_times(fig, ax)
     return fig
 
 
@@ -401,7 +446,7 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
     Figure
     """
     p, target = _positions(trace), _targets(trace, scenario)
-    with _figure(projection="3d") as (fig, (ax,)):
+    with _figure(projection="3d", figsize=_FIGSIZE_3D) as (fig, (ax,)):
         for a, _i in enumerate(trace.agent_ids):
             c = _colour(a)
             _plot_path(ax, (p[:, a, 0], p[:, a, 1], p[:, a, 2]), _fallback_flags(trace, a), c,
@@ -419,13 +464,13 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
             for rank, k in enumerate(shots):
                 _cylinder(ax, centres[k], o.radius, o.h_min, o.h_max,
                           alpha=0.35 if rank == 0 else 0.12)
-            ax.text(centres[0, 0], centres[0, 1], o.h_max, f" {o.name}", fontsize=9)
+            ax.text(centres[0, 0], centres[0, 1], o.h_max, f" {_short_name(o.name)}", fontsize=9)
         # Scale x and y equally (over the limits autoscaling chose, obstacles
         # included); give height a visible share of the box.
         span_x, span_y = np.ptp(ax.get_xlim3d()), np.ptp(ax.get_ylim3d())
         span_xy = max(span_x, span_y)
         ax.set_box_aspect((max(span_x, 0.05 * span_xy), max(span_y, 0.05 * span_xy),
-                           0.35 * span_xy), zoom=1.1)
+                           0.35 * span_xy), zoom=1.2)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_zlabel("h (m)")
@@ -439,7 +484,58 @@ def plot_trajectories_3d(trace: Trace, scenario: Scenario, *, modified: bool = F
                    loc="outside lower center", ncols=5)
         _title(fig, "Three-dimensional trajectories (Fig. 2a)", scenario, modified,
                title_suffix, trace.overrides)
+        _fill_3d(fig, ax)
     return fig
+
+
+def _fill_3d(fig: Figure, ax: Axes) -> None:
+    """Grow the 3-D axes over the empty band the layout leaves around its projected box.
+
+    The constrained layout reserves the axes' whole square; the box, its
+    ticks and labels fill less of it.  After one layout pass the layout is
+    frozen and the axes scaled and moved so that what it draws spans the
+    height between the title and the legend (and never the width beyond
+    the figure).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if hasattr(fig.canvas, "get_renderer") else FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    to_fig = fig.transFigure.inverted()
+    # What the box, its ticks and labels draw: the non-white pixels inside the
+    # axes' square (the axes' own bbox is the whole square, drawn or not).
+    from matplotlib.transforms import Bbox
+
+    rgba = np.asarray(canvas.buffer_rgba())
+    h_px = rgba.shape[0]
+    x0p, y0p, x1p, y1p = (int(round(v)) for v in ax.bbox.extents)
+    y0p, y1p = max(y0p, 0), min(y1p, h_px)
+    region = rgba[h_px - y1p:h_px - y0p, max(x0p, 0):x1p, :3]
+    inked = np.nonzero((region < 250).any(axis=2))
+    if not inked[0].size:
+        return
+    rows, cols = inked
+    content = Bbox.from_extents(max(x0p, 0) + cols.min(), y1p - rows.max() - 1,
+                                max(x0p, 0) + cols.max() + 1, y1p - rows.min()
+                                ).transformed(to_fig)
+    pos = ax.get_position()
+    top = min((t.get_window_extent(renderer).transformed(to_fig).y0
+               for t in [fig._suptitle] if t is not None), default=1.0) - 0.01
+    bottom = max((lg.get_window_extent(renderer).transformed(to_fig).y1
+                  for lg in fig.legends), default=0.0) + 0.01
+    if content.height <= 0 or content.width <= 0:
+        return
+    scale = min((top - bottom) / content.height, 0.98 / content.width)
+    if scale <= 1.0:
+        return
+    fig.set_layout_engine("none")
+    # scale about the content's centre, then centre it in the free height
+    cx, cy = (content.x0 + content.x1) / 2, (content.y0 + content.y1) / 2
+    width, height = pos.width * scale, pos.height * scale
+    x0 = 0.5 - (cx - pos.x0) * scale
+    y0 = (top + bottom) / 2 - (cy - pos.y0) * scale
+    ax.set_position((x0, y0, width, height))
 
 
 def _log_if_positive(ax: Axes, *values: np.ndarray | float) -> None:
@@ -454,11 +550,58 @@ def _log_if_positive(ax: Axes, *values: np.ndarray | float) -> None:
         ax.set_ylim(bottom=0.0)
 
 
+def _tick_text(v: float, powers: bool) -> str:
+    """A tick label: 0, a plain number, or (``powers``) m x 10^e in mathtext."""
+    if v == 0:
+        return "0"
+    if not powers:
+        return f"{v:g}"
+    e = int(np.floor(np.log10(abs(v)) + 1e-9))
+    m = float(f"{abs(v) / 10.0 ** e:.3g}")
+    body = f"10^{{{e}}}" if m == 1 else f"{m:g}\\times10^{{{e}}}"
+    return f"${'-' if v < 0 else ''}{body}$"
+
+
+class _UniformTicks(Formatter):
+    """Every tick label of one axis in one format.
+
+    Plain numbers (2, 5, 20 m read faster than 2 x 10^0 in print) unless a
+    visible tick, major or minor, would need an exponent (``:g`` writes
+    100000 but 1e+06, beside a 0): then all of them as powers of ten.
+    ``inner`` (a LogFormatter for minor ticks) decides which ticks are
+    labelled at all.
+    """
+
+    def __init__(self, inner: Formatter | None = None) -> None:
+        self.inner = inner
+
+    def set_axis(self, axis) -> None:
+        super().set_axis(axis)
+        if self.inner is not None:
+            self.inner.set_axis(axis)
+
+    def set_locs(self, locs) -> None:
+        super().set_locs(locs)
+        if self.inner is not None:
+            self.inner.set_locs(locs)
+
+    def _powers(self) -> bool:
+        lo, hi = sorted(self.axis.get_view_interval())
+        locs = np.concatenate([self.axis.get_majorticklocs(), self.axis.get_minorticklocs()])
+        mag = np.abs(locs[(locs >= lo) & (locs <= hi) & (locs != 0)])
+        return bool(mag.size) and bool(((mag >= 1e5) | (mag < 1e-3)).any())
+
+    def __call__(self, x, pos=None) -> str:
+        if self.inner is not None and not self.inner(x, pos):
+            return ""
+        return _tick_text(x, self._powers())
+
+
 def _plain_log_axis(ax: Axes) -> None:
     ax.set_yscale("log")
-    # Plain numbers (2, 5, 20 m) read faster than 2 x 10^0 in print.
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
+    ax.yaxis.set_major_formatter(_UniformTicks())
+    ax.yaxis.set_minor_formatter(_UniformTicks(
+        LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5))))
 
 
 #: Legend entries drawn at most; a swarm's per-UAV entries beyond it become one
@@ -543,7 +686,8 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
             shared = np.unique(radii).size == 1
             for s, o in enumerate(obstacles):
                 c = _colour(s)
-                ax_o.plot(t, d[:, s], color=c, ls=_linestyle(s), lw=1.5, label=o.name)
+                ax_o.plot(t, d[:, s], color=c, ls=_linestyle(s), lw=1.5,
+                          label=_short_name(o.name))
                 if not shared:
                     ax_o.axhline(R + o.radius, color=c, ls="--", lw=0.9)
             if shared:
@@ -555,7 +699,7 @@ def plot_distances(trace: Trace, scenario: Scenario, metrics: LeaderMetrics | No
             if mo is not None:
                 ax_o.plot(t[mo.k], mo.value, marker="o", color="k", ls="none",
                           label=f"$d_{{obs,min}}$ = {mo.value:.3g} m\n(UAV {mo.agent}, "
-                                f"{mo.name}, t = {t[mo.k]:.1f} s)")
+                                f"{_short_name(mo.name)}, t = {t[mo.k]:.1f} s)")
             _log_if_positive(ax_o, d, R + radii)
             _side_legend(ax_o)
         else:
@@ -640,7 +784,7 @@ def _symlog_if_spread(ax: Axes, values: np.ndarray) -> None:
     ax.set_ylim(min(2.0 * finite.min(), -linthresh), max(2.0 * finite.max(), linthresh))
     ax.yaxis.set_major_locator(FixedLocator(_symlog_ticks(linthresh, *ax.get_ylim())))
     ax.yaxis.set_minor_locator(NullLocator())
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_major_formatter(_UniformTicks())
 
 
 def _symlog_ticks(linthresh: float, lo: float, hi: float, max_per_side: int = 4) -> list[float]:
@@ -688,7 +832,8 @@ def plot_eta_cost(trace: Trace, scenario: Scenario, *, modified: bool = False,
             ax_e.plot(t, eta[:, a], color=_colour(a), ls=_linestyle(a), lw=1.2,
                       label=rf"$\eta_{{{int(i)}}}^*$")
         ax_e.plot(t, eta_sum, color="k", lw=2.0, label=r"$\eta_\Sigma^*$")
-        ax_e.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.0, label="0")
+        ax_e.axhline(0.0, color=_LIMIT_COLOUR, ls="--", lw=1.2, zorder=1.5,
+                     label=r"0 ($\eta^* \leq 0$ needed)")
         _symlog_if_spread(ax_e, np.concatenate([eta.ravel(), eta_sum]))
         ax_e.set_ylabel(r"$\eta^*(k)$")
         ax_e.set_title(r"(a) $\eta_i^*(k)$, eq. (21), and $\eta_\Sigma^*(k)$", loc="left")
@@ -752,7 +897,7 @@ def _positive_axis(ax: Axes, values: Sequence[np.ndarray], floor: float | None =
     linthresh = 10.0 ** np.floor(np.log10(low))
     ax.set_yscale("symlog", linthresh=linthresh, linscale=0.3)
     ax.set_ylim(bottom=0.0, top=2.0 * pos.max())
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_major_formatter(_UniformTicks())
 
 
 def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
@@ -838,6 +983,7 @@ def plot_groups_top(trace: Trace, scenario: Scenario, *, modified: bool = False,
         _title(fig, f"Top view by group, {_strategy_text(scenario)} (Fig. 6)", scenario,
                modified, title_suffix, trace.overrides)
         _spread_labels(fig, labels)
+        _declutter_times(fig, ax)
     return fig
 
 
@@ -958,7 +1104,7 @@ def plot_swarm_distances(trace: Trace, scenario: Scenario, swarm: SwarmMetrics |
                 if limit is not None and mo is not None:
                     ax_o.plot(t[mo.k], mo.value, marker="o", color=_colour(q), mec="k",
                               ls="none", label=f"min {mo.value:.3g} m (UAV {mo.agent}, "
-                                               f"{mo.name})")
+                                               f"{_short_name(mo.name)})")
             _, what = _obstacle_limit(ax_o, limit, series.values(), lw=1.2)
             _side_legend(ax_o)
         else:
