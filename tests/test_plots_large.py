@@ -20,4 +20,5 @@ def test_a_30_uav_legend_is_capped_and_keeps_its_explanatory_entries():
     assert any("more" in x for x in labels) and "start (open)" in labels
     labels = [t.get_text() for t in plot_eta_cost(trace, scenario).axes[0]
               .get_legend().get_texts()]
-    assert len(labels) <= _MAX_LEGEND_ENTRIES and labels[-2:] == [r"$\eta_\Sigma^*$", "0"]
+    assert len(labels) <= _MAX_LEGEND_ENTRIES and labels[-2] == r"$\eta_\Sigma^*$"
+    assert labels[-1].startswith("0 ")  # the zero line, saying what it is for
