@@ -503,29 +503,25 @@ def _fill_3d(fig: Figure, ax: Axes) -> None:
     canvas.draw()
     renderer = canvas.get_renderer()
     to_fig = fig.transFigure.inverted()
-    # What the box, its ticks and labels draw: the non-white pixels inside the
-    # axes' square (the axes' own bbox is the whole square, drawn or not).
-    from matplotlib.transforms import Bbox
-
-    rgba = np.asarray(canvas.buffer_rgba())
-    h_px = rgba.shape[0]
-    x0p, y0p, x1p, y1p = (int(round(v)) for v in ax.bbox.extents)
-    y0p, y1p = max(y0p, 0), min(y1p, h_px)
-    region = rgba[h_px - y1p:h_px - y0p, max(x0p, 0):x1p, :3]
-    inked = np.nonzero((region < 250).any(axis=2))
-    if not inked[0].size:
-        return
-    rows, cols = inked
-    content = Bbox.from_extents(max(x0p, 0) + cols.min(), y1p - rows.max() - 1,
-                                max(x0p, 0) + cols.max() + 1, y1p - rows.min()
-                                ).transformed(to_fig)
-    pos = ax.get_position()
     top = min((t.get_window_extent(renderer).transformed(to_fig).y0
                for t in [fig._suptitle] if t is not None), default=1.0) - 0.01
     bottom = max((lg.get_window_extent(renderer).transformed(to_fig).y1
                   for lg in fig.legends), default=0.0) + 0.01
-    if content.height <= 0 or content.width <= 0:
+    # What the box, its ticks and labels draw: the non-white pixels between the
+    # title and the legend, across the whole width (labels may reach beyond
+    # the axes' square; the square itself is drawn or not).
+    from matplotlib.transforms import Bbox
+
+    rgba = np.asarray(canvas.buffer_rgba())
+    h_px, w_px = rgba.shape[:2]
+    r0, r1 = int(h_px * (1.0 - top)), int(h_px * (1.0 - bottom))
+    inked = np.nonzero((rgba[r0:r1, :, :3] < 250).any(axis=2))
+    if not inked[0].size:
         return
+    rows, cols = inked
+    content = Bbox.from_extents(cols.min() / w_px, 1.0 - (r0 + rows.max() + 1) / h_px,
+                                (cols.max() + 1) / w_px, 1.0 - (r0 + rows.min()) / h_px)
+    pos = ax.get_position()
     scale = min((top - bottom) / content.height, 0.98 / content.width)
     if scale <= 1.0:
         return
