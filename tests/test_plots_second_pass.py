@@ -145,10 +145,18 @@ def _blank_band(fig) -> float:
     return longest / rows.size
 
 
-def test_the_3d_view_has_no_large_empty_band():
-    trace, sc = _short_paper_run()
+@pytest.mark.parametrize("case", ["paper-4.1", "one_leader", "small_group"])
+def test_the_3d_view_has_no_large_empty_band(case):
+    # one_leader flies an almost straight line: a flat box whose labels reach past its square
+    trace, sc = _short_paper_run() if case == "paper-4.1" else (run(case), scenario(case))
     fig = plot_trajectories_3d(trace, sc)
     assert _blank_band(fig) < 0.05
+    # nothing touches the left or right edge (a label cut off by the page would)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=60)
+    buf.seek(0)
+    img = image.imread(buf, format="png")[..., :3]
+    assert img[:, :3].min() > 0.97 and img[:, -3:].min() > 0.97
     # everything it draws stays on the page
     renderer = _drawn(fig)
     page = fig.bbox
