@@ -297,7 +297,10 @@ def _verdict_cell(c: ClaimResult | None) -> str:
     # a claim that records an outcome (convergence: converged, still_converging, ...)
     # names it: a bare margin would not say what the run did
     outcome = (c.where or {}).get("outcome")
-    return (f"{c.verdict}{star} {_fmt(c.worst_margin, digits=3)}"
+    from gfc_verify.report import margin_unit
+
+    unit = margin_unit({"claim": c.claim, "where": c.where})
+    return (f"{c.verdict}{star} {_fmt(c.worst_margin, unit, digits=3)}"
             + (f" ({outcome})" if outcome else ""))
 
 

@@ -150,3 +150,21 @@ def test_split_overrides_routes_indexed_sets():
     assert split_overrides(["a=1", "2:b=2", "1:c=3"], 2) == [("a=1", "c=3"), ("a=1", "b=2")]
     with pytest.raises(ScenarioError, match="out of range"):
         split_overrides(["0:a=1"], 2)
+
+
+def test_verdict_cells_name_the_outcome_the_unit_and_the_certificate():
+    from gfc_verify.claims.verdict import ClaimResult
+    from gfc_verify.compare import _verdict_cell
+
+    def claim(name, verdict, margin, where, certified=None):
+        return ClaimResult(claim=name, scope="leaders", holds=verdict != "violated",
+                           verdict=verdict, worst_margin=margin, where=where, violations=0,
+                           tolerance=1e-5, n_checked=1, certified=certified)
+
+    conv = claim("convergence", "within_precision", -261.0,
+                 {"k": 11, "agent": "all", "outcome": "still_converging"})
+    assert _verdict_cell(conv) == "within_precision -261 m (still_converging)"
+    box = claim("recursive_feasibility", "violated", -0.25, {"k": 2, "label": "(22.c)"}, True)
+    assert _verdict_cell(box) == "violated* -0.25 m/s"  # a velocity box: m/s, certified
+    zero = claim("exchange_identity", "holds", -0.0, {"k": 1})
+    assert _verdict_cell(zero) == "holds 0 m"
