@@ -235,3 +235,22 @@ def test_build_report_of_a_run_is_complete_and_strict_json(rammed, tmp_path):
     back = strict_loads(write_report(report, tmp_path / "r.json").read_text(encoding="utf-8"))
     assert back["solver"]["status_counts"]["infeasible"] > 0
     assert {c["claim"]: c["verdict"] for c in back["claims"]}["obstacle_safety"] == "violated"
+
+
+def test_the_table_shows_each_margin_in_the_unit_its_claim_reports_and_no_minus_zero():
+    rep = minimal_report()
+    rep["claims"] += [
+        {**_claim("recursive_feasibility", "violated", -0.7411, {"k": 2, "label": "(22.c)"}),
+         "margin_unit": "m/s", "certified": True},
+        {**_claim("exchange_identity", "holds", -0.0, {"k": 1}), "margin_unit": "m"},
+    ]
+    lines = format_table(rep).splitlines()
+    box = next(line for line in lines if " recursive_feasibility " in line)
+    assert "violated*" in box and "-0.7411 m/s" in box
+    ident = next(line for line in lines if " exchange_identity " in line)
+    assert " 0 m " in ident and " -0 " not in ident
+    # without a recorded unit, the claim's own rule decides (the label's family)
+    del rep["claims"][-2]["margin_unit"]
+    box = next(line for line in format_table(rep).splitlines()
+               if " recursive_feasibility " in line)
+    assert "-0.7411 m/s" in box
