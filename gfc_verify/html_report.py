@@ -130,10 +130,10 @@ border-radius:6px;font-weight:600}
 font-weight:600}.v-not_checked{color:var(--mute)}
 .scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;max-width:100%}
 .fit{max-width:100%}
-#verdict-table{table-layout:fixed;width:100%}
-#verdict-table td{overflow-wrap:anywhere}
-#verdict-table td.num{white-space:normal}
-#verdict-table tr.certified td:first-child{border-left:5px solid var(--bad)}
+.verdict-table{table-layout:fixed;width:100%}
+.verdict-table td{overflow-wrap:anywhere}
+.verdict-table td.num{white-space:normal}
+.verdict-table tr.certified td:first-child{border-left:5px solid var(--bad)}
 .cert-badge{display:inline-block;margin-left:4px;padding:0 4px;border-radius:4px;
 font-size:.8em;background:var(--bad);color:#fff;font-weight:600}
 details summary{cursor:pointer;color:#0969da}
@@ -153,14 +153,14 @@ figcaption{font-size:.88em;color:var(--mute)}
 blockquote{margin:.4em 0;padding:.2em .8em;border-left:4px solid var(--line);
 color:#333}
 @media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}
-#verdict-table thead{display:none}
-#verdict-table,#verdict-table tbody,#verdict-table tr,#verdict-table td{display:block;width:auto}
-#verdict-table tr{border:1px solid var(--line);margin:0 0 8px;padding:3px 6px}
-#verdict-table tr.certified{border-left:5px solid var(--bad)}
-#verdict-table td{border:none;padding:1px 0;text-align:left}
-#verdict-table tr.certified td:first-child{border-left:none}
-#verdict-table td::before{content:attr(data-label) ": ";color:var(--mute);font-size:.9em}
-#verdict-table td[data-label=details]::before{content:none}
+.verdict-table thead{display:none}
+.verdict-table,.verdict-table tbody,.verdict-table tr,.verdict-table td{display:block;width:auto}
+.verdict-table tr{border:1px solid var(--line);margin:0 0 8px;padding:3px 6px}
+.verdict-table tr.certified{border-left:5px solid var(--bad)}
+.verdict-table td{border:none;padding:1px 0;text-align:left}
+.verdict-table tr.certified td:first-child{border-left:none}
+.verdict-table td::before{content:attr(data-label) ": ";color:var(--mute);font-size:.9em}
+.verdict-table td[data-label=details]::before{content:none}
 td,th{overflow-wrap:anywhere}}
 @media print{nav{display:none}body{font-size:10pt}a{color:inherit;text-decoration:none}
 .scroll{overflow:visible}pre{white-space:pre-wrap}h2{break-after:avoid}
@@ -377,8 +377,9 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         "that decided the verdict (worst margin); it links to that step below, with the "
         "first violating row when the claim records one. Tolerance, row counts, error "
         "bound and certificate are under each row's <i>more</i>.</p>"
-        f'<div class="fit"><table id="verdict-table"><colgroup>{cols}</colgroup>'
-        f"<thead><tr>{ths}</tr></thead><tbody>{''.join(rows)}</tbody></table></div>"
+        '<div class="fit"><table id="verdict-table" class="verdict-table">'
+        f"<colgroup>{cols}</colgroup><thead><tr>{ths}</tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody></table></div>"
         f"{legend}</section>"
     )
 

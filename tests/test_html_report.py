@@ -339,3 +339,25 @@ def test_the_fit_check_can_fail(browser, tmp_path):
     browser.load(bad)
     scroll, client = browser.evaluate(_FITS)
     assert scroll > client
+
+
+def test_the_compare_page_fits_and_shows_metrics_side_by_side(written, browser, tmp_path):
+    report, _ = written
+    page = tmp_path / "compare.html"
+    page.write_text(render_compare_html({"labels": ["member", "group"],
+                                         "runs": [report, report]}), encoding="utf-8")
+    for width in (1280, 390):
+        browser.set_width(width, 900, mobile=width < 600)
+        browser.load(page)
+        heads = browser.evaluate("Array.from(document.querySelectorAll('#metrics-table th'))"
+                                 ".map(th => th.innerText.trim())")
+        assert heads == ["metric", "member", "group"]
+        assert browser.evaluate(_OVERFLOWING) == [] or width < 600
+        assert browser.evaluate("document.documentElement.scrollWidth - window.innerWidth") <= 1
+        # each run's own verdict table keeps the layout (fixed columns, or cards on a phone)
+        layout = browser.evaluate("Array.from(document.querySelectorAll('table.verdict-table'))"
+                                  ".map(t => getComputedStyle(t).display + ' ' + "
+                                  "getComputedStyle(t).tableLayout)")
+        assert len(layout) == 2
+        assert all(x == ("table fixed" if width > 600 else "block fixed") for x in layout), layout
+    assert browser.errors() == []
