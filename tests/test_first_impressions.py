@@ -201,3 +201,15 @@ def test_merge_comments_puts_each_block_before_its_line():
     assert merged.index("# the model") == merged.index("[model]") - 1
     assert merged.index("# Ts note") == merged.index("Ts = 0.2") - 1
     assert merged.index("# orphan") < merged.index("[simulation]")
+
+
+def test_checking_ticks_once_per_scope_it_announces():
+    from gfc_verify.claims import check_all, check_scopes
+    from tests.helpers import run, scenario
+
+    trace = run("small_group")
+    ticks = []
+    check_all(trace, scenario("small_group"), progress=ticks.append)
+    scopes = check_scopes(trace)
+    assert len(scopes) == 4 and scopes[1].startswith("group ")  # leaders, a group, swarm, variant
+    assert ticks == list(range(1, len(scopes) + 1))
