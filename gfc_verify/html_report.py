@@ -137,8 +137,10 @@ font-weight:600}.v-not_checked{color:var(--mute)}
 .cert-badge{display:inline-block;margin-left:4px;padding:0 4px;border-radius:4px;
 font-size:.8em;background:var(--bad);color:#fff;font-weight:600}
 details summary{cursor:pointer;color:#0969da}
-details dl{margin:.3em 0;font-size:.92em}details dt{font-weight:600;color:var(--mute)}
-details dd{margin:0 0 .2em 0;overflow-wrap:anywhere}
+details dl{margin:.3em 0;font-size:.88em;line-height:1.35}
+details dt{display:inline;font-weight:600;color:var(--mute)}details dt::after{content:": "}
+details dd{display:inline;margin:0;overflow-wrap:anywhere}details dd::after{content:"";
+display:block;margin-bottom:.15em}
 table{border-collapse:collapse;font-size:.88em;margin:.4em 0}
 th,td{border:1px solid var(--line);padding:3px 6px;text-align:left;vertical-align:top}
 th{background:var(--bg)}td.num{text-align:right;font-variant-numeric:tabular-nums;
@@ -289,8 +291,8 @@ def _extra_fields(claims: Sequence[Mapping]) -> list[str]:
 #: The verdict table's columns: the essentials a reader scans, the rest in each
 #: row's details.  Widths (percent of the table) fix the layout, so no cell's
 #: content can widen the table past its container (``table-layout: fixed``).
-VERDICT_COLUMNS = (("scope", 9), ("claim", 23), ("verdict", 13), ("worst margin", 12),
-                   ("where", 23), ("proof", 8), ("details", 12))
+VERDICT_COLUMNS = (("scope", 8), ("claim", 21), ("verdict", 12), ("worst margin", 12),
+                   ("where", 21), ("proof", 8), ("details", 18))
 
 
 def _margin(c: Mapping) -> str:
@@ -314,7 +316,8 @@ def _details(c: Mapping, fields: Sequence[str]) -> str:
     items = [("tolerance", _num(c.get("tolerance"), 2)),
              ("violations / checked", f"{_e(c.get('violations', '-'))} / "
                                       f"{_e(c.get('n_checked', '-'))}")]
-    items += [(k.replace("_", " "), _cell(c.get(k))) for k in fields if k in c]
+    items += [(k.replace("_", " "), _cell(c.get(k))) for k in fields
+              if k in c and c.get(k) != ""]  # an empty reason or premise says nothing
     per_label = (c.get("extra") or {}).get("worst_margin_per_label")
     if isinstance(per_label, Mapping) and per_label:
         # each constraint family in its own unit (m, or m/s for the boxes)
