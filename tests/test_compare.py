@@ -168,3 +168,18 @@ def test_verdict_cells_name_the_outcome_the_unit_and_the_certificate():
     assert _verdict_cell(box) == "violated* -0.25 m/s"  # a velocity box: m/s, certified
     zero = claim("exchange_identity", "holds", -0.0, {"k": 1})
     assert _verdict_cell(zero) == "holds 0 m"
+
+
+def test_each_runs_bar_names_the_run_and_reaches_100_percent(capsys):
+    from tests.test_first_impressions import bar_frames
+
+    compare([str(TWO), str(TWO)], steps=3, progress=True)
+    last: dict[str, dict] = {}
+    for f in bar_frames(capsys.readouterr().err):
+        last[f["desc"]] = f
+    assert list(last) == [f"two-leaders #{q}: {stage}" for q in (1, 2)
+                          for stage in ("simulating", "checking claims")]
+    for f in last.values():
+        assert f["n"] == f["total"] and f["pct"] == 100, f
+    assert last["two-leaders #1: simulating"]["total"] == 3
+    assert last["two-leaders #1: checking claims"]["unit"] == "scope"

@@ -111,7 +111,7 @@ def test_summary_ranks_realised_safety_first():
     assert report_summary({"claims": []})["headline"] == "No claim is violated."
 
 
-_FRAME = re.compile(r"(?P<desc>[^\r:]+): +(?P<pct>\d+)%\|[^|]*\| (?P<n>\d+)/(?P<total>\d+) "
+_FRAME = re.compile(r"(?P<desc>[^\r]*?): +(?P<pct>\d+)%\|[^|]*\| (?P<n>\d+)/(?P<total>\d+) "
                     r"\[[^\]]*?(?:(?P<u1>[a-z]+)/s|s/(?P<u2>[a-z]+))\]")
 
 
