@@ -5,7 +5,9 @@ counterexample file replayed with ``gfc-verify run`` gives the same report, and
 :func:`write_run` writes every run's ``report.json`` and ``report.html`` alike.
 :class:`RunProgress` is the one progress bar of a run: simulating (a tick per
 step), then checking claims (a tick per scope), plotting (per figure) and
-writing (per file), each counted in its own unit and run to 100 %.
+writing (per file), each counted in its own unit and run to 100 %.  An
+ensemble (:func:`gfc_verify.ensemble.run_ensemble`, what the command line
+runs) calls :func:`run_scenario` once per replica and aggregates their verdicts.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ __all__ = ["RunOutput", "RunProgress", "STAGE_UNITS", "run_scenario", "write_run
 
 #: The unit each stage of a run counts on the progress bar.
 STAGE_UNITS = {"simulating": "step", "checking claims": "scope", "plotting": "figure",
-               "writing": "file"}
+               "replicas": "replica", "writing": "file"}
 
 
 @dataclass(frozen=True)

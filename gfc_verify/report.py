@@ -39,7 +39,12 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     margins, per claim (each claim also carries ``margin_unit``)
 
 Optional keys: ``files`` (what was written), ``command`` (the command line
-that reproduces the run), ``hunt`` (a hunt's record).  Each claim dict also
+that reproduces the run), ``hunt`` (a hunt's record), ``ensemble`` (the
+replicas of an ensemble verdict, :meth:`gfc_verify.ensemble.EnsembleResult.to_dict`:
+replicas, tested, note, perturbation_m, seed, runs, claims with their
+robustness, split and ranges, fragile, metrics as min / median / max; each
+claim dict then also carries ``robustness`` -- robust, fragile or untested --
+and, with more than one replica, ``replica_verdicts`` and ``margin_range``).  Each claim dict also
 carries ``at_step`` ({k, t_s, agent, status, fallback}: the solver status of
 the agent at the deciding row) when its ``where`` names one step and agent.
 
@@ -60,6 +65,7 @@ import numpy as np
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.io import atomic_write_text
+from gfc_verify.paper_rows import row_unit
 from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
@@ -76,11 +82,14 @@ __all__ = [
     "build_report",
     "write_report",
     "format_table",
+    "ensemble_lines",
     "graph_lines",
     "first_failing_lines",
+    "convergence_lines",
     "MARGIN_UNITS",
     "METRIC_UNITS",
     "margin_unit",
+    "claim_unit",
     "report_summary",
     "settling_text",
 ]
@@ -101,6 +110,8 @@ MARGIN_UNITS = {
     "position_compatibility": "m",
     "collision_safety": "m",
     "obstacle_safety": "m",
+    "intersample_collision_safety": "m",
+    "intersample_obstacle_safety": "m",
     "eta_nonpositive": "cost",
     "lyapunov_bound": "cost",
     "lyapunov_decrease": "cost",
@@ -127,7 +138,8 @@ METRIC_UNITS = {
 # Which finding a reader needs first: realised safety, then the theorem's
 # conclusion, then its premises and intermediate steps.
 _IMPORTANCE = (
-    "collision_safety", "obstacle_safety", "convergence", "lyapunov_decrease",
+    "collision_safety", "obstacle_safety", "intersample_collision_safety",
+    "intersample_obstacle_safety", "convergence", "lyapunov_decrease",
     "recursive_feasibility",
     "lyapunov_bound", "eta_nonpositive", "formation_bound", "formation_bound_per_agent",
     "position_compatibility", "state_compatibility", "nu_root_identity",
@@ -139,8 +151,24 @@ def margin_unit(claim: dict) -> str:
     unit = MARGIN_UNITS.get(claim.get("claim"), "")
     if unit == "label":
         label = (claim.get("where") or {}).get("label")
-        unit = LABEL_UNITS.get(label, "m") if label else "m"
+        unit = row_unit(label) if label else "m"
     return unit
+
+
+def claim_unit(claim: dict, variant: str | None = None) -> str:
+    """:func:`margin_unit`, else the unit ``variant`` declares for a claim it adds.
+
+    Empty when neither knows the claim.
+    """
+    unit = margin_unit(claim)
+    if unit or variant is None:
+        return unit
+    from gfc_verify.variants import VariantError, get_variant
+
+    try:
+        return dict(get_variant(variant).units).get(claim.get("claim"), "")
+    except VariantError:  # a report of a run whose variant is not installed here
+        return ""
 
 
 def _where_text(where: dict) -> str:
@@ -153,7 +181,9 @@ def report_summary(report: dict) -> dict:
     The most important finding is the violated claim ranked first by
     realised safety, then the theorem's conclusion, then its premises
     (``_IMPORTANCE``), ties broken by the most violated rows; with no
-    violation, the count of claims the numbers cannot decide.
+    violation, the count of claims the numbers cannot decide.  With an
+    ``ensemble``, a last finding (also ``robustness``) names the fragile
+    verdicts, or says that all are robust or that none was tested.
     """
     claims = report.get("claims", [])
     counts = {v: 0 for v in ("holds", "within_precision", "violated", "not_checked")}
@@ -176,6 +206,8 @@ def report_summary(report: dict) -> dict:
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
             f"{c.get('n_checked')} rows{fb}, worst margin "
             f"{_fmt(wm)} {unit} at {_where_text(c.get('where'))}."
+            + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
+               if c.get("robustness") == "fragile" else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -192,7 +224,27 @@ def report_summary(report: dict) -> dict:
         headline = "No claim is violated."
     if report.get("scenario", {}).get("modified"):
         headline = "Modified run. " + headline
-    return {"counts": counts, "headline": headline, "findings": findings}
+    summary = {"counts": counts, "headline": headline, "findings": findings}
+    robustness = _robustness_finding(report.get("ensemble"))
+    if robustness:
+        findings.append(robustness)
+        summary["robustness"] = robustness
+    return summary
+
+
+def _robustness_finding(ens: dict | None) -> str:
+    """The ensemble in one sentence: fragile verdicts, all robust, or not tested."""
+    if not ens:
+        return ""
+    if not ens.get("tested"):
+        note = ens.get("note", "")
+        return note[:1].upper() + note[1:] + "."
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    if not fragile:
+        return f"Every verdict is robust over {ens.get('replicas')} replicas."
+    names = ", ".join(f"{c['scope']} {c['claim']} ({c['split']})" for c in fragile)
+    return (f"{len(fragile)} verdicts are fragile over {ens.get('replicas')} replicas (the "
+            f"numerics, not the scenario, decided them): {names}.")
 
 
 def _at_step(claim: dict, trace: Trace) -> dict | None:
@@ -384,7 +436,7 @@ def build_report(
     claim_dicts = []
     for c in claims:
         d = c.to_dict()
-        d["margin_unit"] = margin_unit(d)
+        d["margin_unit"] = claim_unit(d, scenario.controller.variant)
         at = _at_step(d, trace)
         if at is not None:
             d["at_step"] = at
@@ -498,6 +550,50 @@ def first_failing_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def convergence_lines(claims) -> list[str]:
+    """One line per ``convergence`` claim: its verdicts at K/2, 3K/4 and K, and if they change."""
+    out = []
+    for c in claims:
+        points = (c.get("extra") or {}).get("checkpoints") if c["claim"] == "convergence" else None
+        if not points:
+            continue
+        steps = ", ".join(f"{label} = {p['K']}: {p['verdict']}"
+                          + (f" ({p['outcome']})" if p.get("outcome") else "")
+                          for label, p in points.items())
+        changes = "  CHANGES with the run length" if c["extra"].get("verdict_changes") else ""
+        out.append(f"convergence  {c['scope']}  {steps}{changes}")
+    return ["", *out] if out else []
+
+
+def ensemble_lines(report: dict) -> list[str]:
+    """What the replicas say: fragile verdicts, metric ranges; or that nothing was tested."""
+    ens = report.get("ensemble")
+    if not ens:
+        return []
+    if not ens.get("tested"):
+        return ["", f"replicas        1: {ens.get('note', '')}"]
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    lines = ["", f"replicas        {ens['replicas']}: {ens.get('note', '')}",
+             f"  robust {len(ens.get('claims', [])) - len(fragile)}, fragile {len(fragile)}"
+             + ("; the verdicts, margins and metrics above are replica 0's (the run as "
+                "written): a FRAGILE verdict changes under a perturbation far below every "
+                "tolerance, so this run alone does not decide it" if fragile else "")]
+    for key, label, unit in (("d_ij_min", "d_ij_min (45)", " m"),
+                             ("d_obs_min", "d_obs_min (46)", " m"),
+                             ("t_formation", "t_formation", " s"),
+                             ("t_tracking", "t_tracking", " s"),
+                             ("failed_solves", "failed solves", ""),
+                             ("fallbacks", "fallbacks", "")):
+        r = (ens.get("metrics") or {}).get(key)
+        if not r:
+            continue
+        vals = ", ".join("-" if v is None else f"{v:.4g}" for v in r["values"])
+        rng = ("-" if r["min"] is None else
+               f"{r['min']:.4g} / {r['median']:.4g} / {r['max']:.4g}{unit}")
+        lines.append(f"  {label:<15} min / median / max {rng}  (replicas: {vals})")
+    return lines
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -506,8 +602,12 @@ def format_table(report: dict) -> str:
         head += f"  [controller variant: {sc['variant']}]"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
+    ens = report.get("ensemble") or {}
+    tested = bool(ens.get("tested"))
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
              "unmet", "where")]
+    if tested:  # the replicas' verdicts and margins, before the location
+        rows[0] = (*rows[0][:-1], "replicas", "margin min / median / max", "where")
     certified = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
@@ -516,13 +616,19 @@ def format_table(report: dict) -> str:
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
         bound = c.get("error_bound")
-        rows.append((
+        if c.get("robustness") == "fragile":
+            verdict += " FRAGILE"
+        row = (
             c["scope"], c["claim"], verdict,
             _fmt(c["worst_margin"], c.get("margin_unit") or margin_unit(c)),
             "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             "-" if bound is None else f"{bound:.1e}",
-            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
-        ))
+            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)),
+        )
+        if tested:
+            row += (("robust" if c.get("robustness") == "robust"
+                     else c.get("replica_verdicts", "-")), c.get("margin_range", "-"))
+        rows.append((*row, where))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
     if len(lines) == 3:
@@ -535,6 +641,8 @@ def format_table(report: dict) -> str:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
+    lines += convergence_lines(report["claims"])
+    lines += ensemble_lines(report)
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:

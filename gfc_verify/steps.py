@@ -26,6 +26,7 @@ _T2 = "tests/test_claims_theorem2.py::"
 _TT = "tests/test_terminal.py::"
 _TC = "tests/test_claims_convergence.py::"
 _TK = "tests/test_claims_chain.py::"
+_TI = "tests/test_claims_intersample.py::"
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,13 @@ STEPS: dict[str, Step] = {
                   (_T1 + "test_obstacle_safety_holds",
                    _T1 + "test_obstacle_safety_fails_when_rammed"),
                   "(13) implies obstacle avoidance"),
+    "T1.C3": Step("theorem1.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (_TI + "test_a_fast_crossing_at_a_large_Ts_is_unsafe_between_samples"
+                         "_while_the_samples_hold",
+                   _TI + "test_the_same_crossing_clear_of_a_smaller_obstacle_holds_between_samples",
+                   _TI + "test_two_uavs_passing_through_each_other_between_samples_collide",
+                   _TI + "test_the_leader_laws_active_obstacle_row_is_cut_between_samples"),
+                  "safety between the sampling instants"),
     # Theorem 2 (member-level followers), proofs/theorem2.md
     "T2.F1": Step("theorem2.md", ("recursive_feasibility",),
                   (_T2 + "test_follower_recursive_feasibility_fails"
@@ -110,7 +118,7 @@ STEPS: dict[str, Step] = {
     "T2.S5": Step("theorem2.md", ("lyapunov_bound",),
                   (_T2 + "test_bound_41_and_decrease_hold_member_level",), "(41)"),
     "T2.S6": Step("theorem2.md", ("lyapunov_decrease",),
-                  (_T2 + "test_bound_41_and_decrease_fail_group_level",),
+                  (_T2 + "test_41_after_start_up_decrease_fails_group",),
                   "J_Sigma-f*(k+1) <= J_Sigma-f*(k)"),
     "T2.S7": Step("theorem2.md", ("convergence",),
                   (_TC + "test_an_error_that_grows_past_its_start_is_diverging",),
@@ -123,24 +131,29 @@ STEPS: dict[str, Step] = {
     "T2.C2": Step("theorem2.md", ("obstacle_safety",),
                   (_T2 + "test_member_level_followers_avoid_the_obstacle",),
                   "(29) keeps followers clear of obstacles"),
+    "T2.C3": Step("theorem2.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (_TI + "test_every_follower_scope_reports_both_intersample_claims",),
+                  "safety between the sampling instants"),
     "T2.S8": Step("theorem2.md", ("exchange_identity",),
                   (_TK + "test_exchange_identity_holds_on_the_recorded_exchange",
-                   _TK + "test_exchange_identity_fails_on_a_stale_plan"),
+                   _TK + "test_exchange_identity_fails_on_a_stale_plan",
+                   _TK + "test_exchange_identity_fails_when_the_simulator_sends_stale_plans"),
                   "(38): the assumed plan at k+1 is the optimal plan of k shifted"),
     "T2.S9": Step("theorem2.md", ("terminal_formation_per_agent",),
                   (_TK + "test_terminal_formation_holds_on_a_rigid_formation",
-                   _TK + "test_terminal_formation_fails_for_a_follower_on_its_slot"),
+                   _TK + "test_terminal_formation_can_fail_per_agent_while_the_group_sum_holds"),
                   "(33), formation part, agent by agent"),
     "T2.S10": Step("theorem2.md", ("terminal_formation",),
                    (_TK + "test_terminal_formation_holds_on_a_rigid_formation",
-                    _TK + "test_terminal_formation_fails_for_a_follower_on_its_slot"),
+                    _TK + "test_terminal_formation_can_fail_per_agent_while_the_group_sum_holds"),
                    "(33), formation part, summed over the group (E17)"),
     "T2.S11": Step("theorem2.md", ("candidate_bound",),
                    (_TK + "test_candidate_bound_holds_member_level",
-                    _TK + "test_candidate_bound_fails_when_J_rises"),
+                    _TK + "test_candidate_bound_fails_when_J_rises",
+                    _TK + "test_39_right_side_is_the_candidates_cost_plus_the_33_slack"),
                    "(39): optimality, (38) and (33) together"),
     "T2.S12": Step("theorem2.md", ("formation_term_leader", "formation_term_follower"),
-                   (_TK + "test_formation_terms_add_up_to_the_per_agent_margin",
+                   (_TK + "test_the_neighbour_budgets_sum_to_S_and_each_term_is_its_exact_F_ij",
                     _TK + "test_the_leader_term_carries_the_violation_of_40",
                     _TK + "test_a_follower_term_fails_when_the_neighbour_leaves_its_tube"),
                    "(40) split by neighbour term and role"),
@@ -157,19 +170,20 @@ STEPS: dict[str, Step] = {
                   (_T2 + "test_formation_bound_fails_group_level_both_ways",), "(40) group sum"),
     "T3.S4": Step("theorem3.md", ("nu_root_identity",), (), "nu root identity"),
     "T3.S5": Step("theorem3.md", ("lyapunov_bound",),
-                  (_T2 + "test_bound_41_and_decrease_fail_group_level",), "(41)"),
+                  (_T2 + "test_41_after_start_up_decrease_fails_group",), "(41)"),
     "T3.S6": Step("theorem3.md", ("lyapunov_decrease",),
-                  (_T2 + "test_bound_41_and_decrease_fail_group_level",), "J_Sigma-f* decreases"),
-    "T3.S7": Step("theorem3.md", ("convergence",), (),
+                  (_T2 + "test_41_after_start_up_decrease_fails_group",), "J_Sigma-f* decreases"),
+    "T3.S7": Step("theorem3.md", ("convergence",),
+                  (_TC + "test_a_follower_tracking_the_delayed_leader_exactly_settles",),
                   "the followers are asymptotically stable"),
     "T3.S8": Step("theorem3.md", ("exchange_identity",), (), "(38)"),
     "T3.S9": Step("theorem3.md", ("terminal_formation_per_agent",),
-                  (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",), "(33) per agent"),
+                  (_TK + "test_paper_4_2_group_after_the_start_up_window",), "(33) per agent"),
     "T3.S10": Step("theorem3.md", ("terminal_formation",),
-                   (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",),
+                   (_TK + "test_paper_4_2_group_after_the_start_up_window",),
                    "(33) group sum"),
     "T3.S11": Step("theorem3.md", ("candidate_bound",),
-                   (_TK + "test_first_failing_link_of_41_in_paper_4_2_group",), "(39)"),
+                   (_TK + "test_paper_4_2_group_after_the_start_up_window",), "(39)"),
     "T3.S12": Step("theorem3.md", ("formation_term_leader", "formation_term_follower"),
                    (_TK + "test_the_leader_term_carries_the_violation_of_40",),
                    "(40) by neighbour term and role"),
@@ -179,6 +193,8 @@ STEPS: dict[str, Step] = {
     "T3.C2": Step("theorem3.md", ("obstacle_safety",),
                   (_T2 + "test_group_level_followers_have_no_obstacle_guarantee",),
                   "no obstacle guarantee for followers"),
+    "T3.C3": Step("theorem3.md", ("intersample_collision_safety", "intersample_obstacle_safety"),
+                  (), "safety between the sampling instants"),
 }
 
 #: Steps no lecture teaches yet, and why (the lectures that would are not written).
@@ -188,4 +204,5 @@ NOT_TAUGHT: dict[str, str] = {
     "T3.S7": "the convergence claim came after the series; L10 computes the errors directly",
     **{f"T{t}.S{n}": "the link-by-link chain (issue 15) came after the lecture series"
        for t in (2, 3) for n in range(8, 14)},
+    **{f"T{t}.C3": "safety between samples came after the lecture series" for t in (1, 2, 3)},
 }

@@ -153,7 +153,9 @@ def test_a_wrong_multiplier_only_loosens_the_lower_bound():
 def _tight_optimum(problem):
     """(J*_tight, u, z, duals, slack): the tight re-solve and how far below J* it can lie."""
     status, u, z, duals = certify._solve_with_duals(problem, TIGHT_SOLVER_SETTINGS)
-    assert status in SOLVED
+    # J*_tight is the independent truth: an instance the tight solve cannot answer
+    # (Clarabel's solver_error on a drawn follower instance) tests nothing
+    assume(status in SOLVED)
     value = float(problem.problem.value)
     # the tight point is within its stopping rule of J* (gap and 1e-10 feasibility);
     # 1e-8 relative covers both with room and is far below any sign error (O(|g| u_max))
@@ -389,6 +391,25 @@ def test_the_eta_interval_fails_when_its_radius_is_cut():
     off = dataclasses.replace(br, u_upper=t.u + 0.5, lower=br.upper)
     iv = eta_interval(f_arb, M, off)
     assert eta(t.u) not in iv
+
+@settings(max_examples=25)
+@given(st.lists(st.floats(-1, 1), min_size=6, max_size=6), st.floats(1e-6, 10.0),
+       st.floats(-3, 3))
+def test_eta_interval_covers_eta_anywhere_in_the_ball_around_a_stationary_point(v, width, c):
+    # eta(u) = c + ||u||^2 is stationary at u_upper = 0: every change within the radius
+    # sqrt(width / rho) is quadratic, so only the interval's quadratic term contains it
+    d = np.asarray(v, dtype=float)
+    assume(np.linalg.norm(d) > 1e-3)
+    rho = 1.0
+    d *= math.sqrt(width / rho) / np.linalg.norm(d)  # on the sphere: the worst case
+    br = certify.Bracket(status="optimal", value=0.0, lower=0.0, upper=width,
+                         upper_source="crafted", u_upper=np.zeros((2, 3)))
+
+    def eta(u):
+        return c + float(np.sum(np.asarray(u) ** 2))
+
+    iv = eta_interval(eta, br, rho)
+    assert eta(d.reshape(2, 3)) in iv
 
 
 def test_eta_function_reproduces_the_recorded_eta():

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, SWARM_CLAIMS, check_all
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.chain import (
     _exact_33,
+    _exact_term,
     agent_chain,
     certify_link,
     chain_claims,
@@ -20,12 +22,13 @@ from gfc_verify.claims.chain import (
 )
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.theorem2 import check_group, formation_bound
-from gfc_verify.dmpc import simulate
+from gfc_verify.dmpc import simulate, step_candidate
 from gfc_verify.html_report import proof_step, render_html
 from gfc_verify.pipeline import run_scenario
 from gfc_verify.report import format_table
 from gfc_verify.scenario.presets import load_preset
 from gfc_verify.scenario.schema import TopologySpec
+from gfc_verify.variants import get_variant
 from tests.helpers import run, scenario
 
 GROUP = 'controller.strategy="group"'
@@ -89,17 +92,46 @@ def test_exchange_identity_fails_on_a_stale_plan():
     assert r.where["k"] == 5 and r.where["agent"] == 2
 
 
+def test_exchange_identity_fails_when_the_simulator_sends_stale_plans(monkeypatch):
+    # the simulator writes z_hat_form from the same shift the checker rebuilds, so on a
+    # normal run (38) holds by construction; here every follower is sent, at k, the
+    # neighbour plans it was sent at k-1 (one step stale), and the check must see it
+    from gfc_verify.dmpc import FollowerLaw
+
+    data, sent = FollowerLaw.data, {}
+
+    def stale(self, z_k, ctx):
+        d = data(self, z_k, ctx)
+        old = sent.get(id(self), d.z_hat_form)
+        sent[id(self)] = d.z_hat_form
+        return dataclasses.replace(d, z_hat_form=old)
+
+    monkeypatch.setattr(FollowerLaw, "data", stale)
+    s = scenario("small_group")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        trace = simulate(s, steps=6)
+    r = exchange_identity(trace, s, FOLLOWERS, "group 1")
+    assert r.verdict == "violated" and r.violations > 0
+    assert r.where["k"] >= 1 and r.where["agent"] in (2, 3)
+
+
 # ---------------------------------------------------------------- (33)
 def test_terminal_formation_holds_on_a_rigid_formation():
     per, grp = _claims(*_case(), "terminal_formation_per_agent", "terminal_formation")
     assert per.verdict == grp.verdict == "holds"
 
 
-def test_terminal_formation_fails_for_a_follower_on_its_slot():
-    # follower 2 on its slot: ||dz_2(N)|| ~ 0, but its leader's term is not (E17)
-    per, grp = _claims(*_case(*SPLIT), "terminal_formation_per_agent", "terminal_formation")
-    assert per.verdict == "violated" and per.where["agent"] == 2
-    assert grp.verdict == "holds"  # follower 3's budget pays for it in the sum
+def test_terminal_formation_can_fail_per_agent_while_the_group_sum_holds():
+    # E17: (33) is summed over the group; agent by agent it can fail.  Follower 2 on
+    # its slot failed it at k = 1, inside the start-up window k < N_f (outside the
+    # premise now, counted apart); after the window follower 3 fails it at k = 15.
+    trace, s = _case(*SPLIT)
+    per, grp = _claims(trace, s, "terminal_formation_per_agent", "terminal_formation")
+    N_f = s.controller.follower_horizon
+    assert per.verdict == "violated" and per.where["k"] >= N_f
+    assert per.extra["startup"] == len(FOLLOWERS) * (N_f - 1)
+    assert grp.verdict == "holds"  # the other follower's budget pays for it in the sum
 
 
 # ---------------------------------------------------------------- (39)
@@ -117,16 +149,58 @@ def test_candidate_bound_fails_when_J_rises():
 
 
 # ---------------------------------------------------------------- (40) by term
-def test_formation_terms_add_up_to_the_per_agent_margin():
+def test_the_neighbour_budgets_sum_to_S_and_each_term_is_its_exact_F_ij():
+    # budgets: (N-1)(a nu^2 + b nu) = gamma alpha ||dz(k|k)||^2 because nu is the root of (30);
+    # terms: F_ij = beta sum_{l=1}^{N-1} (||z*_ij||^2 - ||hat z*_ij||^2) in rationals
     trace, s = _case(GROUP)
     _, per_agent = formation_bound(trace, s, FOLLOWERS, "group 1")
     for i in FOLLOWERS.tolist():
         ch = agent_chain(trace, s, i)
-        total = sum(ch.budget[j] - ch.terms[j] for j in ch.neighbours)
-        # the budgets sum to gamma alpha ||dz(k|k)||^2: nu is the root of (30)
         np.testing.assert_allclose(sum(ch.budget.values()), ch.S, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(total, ch.S - ch.F, rtol=1e-9, atol=1e-9)
+        for k in np.flatnonzero(ch.premise).tolist():
+            for j in ch.neighbours:
+                exact = float(_exact_term(trace, s, k, i, j))
+                assert ch.terms[j][k] == pytest.approx(exact, rel=1e-9, abs=1e-9), (k, i, j)
     assert per_agent.verdict == "violated"
+
+
+def _candidate_costs(trace, s, i):
+    """{k: J_i(candidate for k+1)}: the problem of k+1 evaluated at the shifted plan of k."""
+    laws = Laws(trace, s)
+    law, variant = laws.law(i), get_variant(s.controller.variant)
+    out = {}
+    for k in range(trace.n_steps - 1):
+        cand = step_candidate(variant, law, *trace.plan(k, i), trace.problem_data(k, i),
+                              laws.u_r_N(k, i))
+        law.problem.set_data(trace.problem_data(k + 1, i))
+        out[k] = law.problem.evaluate(*cand)[0]
+    return out
+
+
+@pytest.mark.parametrize("overrides", [(), (GROUP,)], ids=["member", "group"])
+def test_39_right_side_is_the_candidates_cost_plus_the_33_slack(overrides):
+    # the proof of (39): J_cand(k+1) - J*(k) = F_i + ||dz_N||^2_Lambda - L_i - (33)'s slack,
+    # with J_cand the problem of k+1 evaluated at the candidate (independent of the chain)
+    trace, s = _case(*overrides)
+    _, group = chain_claims(trace, s, FOLLOWERS, "group 1")
+    J = trace.cost[:, [trace.index(i) for i in FOLLOWERS.tolist()]].sum(axis=1)
+    cand_sum = np.zeros(trace.n_steps - 1)
+    slack = np.zeros(trace.n_steps - 1)
+    for ch in group.chains:
+        a = trace.index(ch.agent)
+        cand = _candidate_costs(trace, s, ch.agent)
+        s33 = ch.kappa_dzN - sum(ch.form_N.values())
+        for k in np.flatnonzero(ch.premise[:-1]).tolist():
+            rhs = ch.F[k] + ch.T[k] - ch.L[k] - s33[k]
+            assert cand[k] - trace.cost[k, a] == pytest.approx(rhs, rel=1e-9, abs=1e-8)
+        cand_sum += np.array([cand[k] for k in range(trace.n_steps - 1)])
+        slack += s33[:-1]
+    rows = group.rows["candidate_bound"]
+    assert rows.premise.sum() >= 10
+    # (39)'s margin = sum_i J_cand,i(k+1) - J(k+1) + (33)'s group slack
+    want = cand_sum - J[1:] + slack
+    np.testing.assert_allclose(rows.margin[rows.premise], want[rows.premise],
+                               rtol=1e-9, atol=1e-8)
 
 
 def test_the_leader_term_carries_the_violation_of_40():
@@ -147,21 +221,34 @@ def test_the_printed_second_step_of_40_fails_where_the_corrected_one_cannot():
 
 
 # ---------------------------------------------------------------- first failing link
-def test_first_failing_link_of_41_names_33_in_the_fixture():
+def _bumped(k: int = 4):
+    """The group-level fixture with J_2*(k) raised far above any candidate: (39) fails."""
+    trace, s = _case(GROUP)
+    cost = trace.cost.copy()
+    cost[k, trace.index(2)] += 1e4
+    return dataclasses.replace(trace, cost=cost), s
+
+
+def test_first_failing_link_of_41_is_named_after_the_start_up_window():
     (r,) = _claims(*_case(GROUP), "lyapunov_bound")
+    assert r.verdict == "holds" and "first_failing_link" not in r.extra  # k = 1 is start-up
+    (r,) = _claims(*_bumped(), "lyapunov_bound")
     assert r.verdict == "violated"
     link = r.extra["first_failing_link"]
-    assert link["k"] == r.where["k"] == 1 and link["link"] == "terminal_formation"
+    assert link["k"] == r.where["k"] == 3 and link["link"] == "candidate_bound"
 
 
-def test_first_failing_link_of_41_in_paper_4_2_group():
-    trace, s = _preset("paper-4.2-group", 4)
+def test_paper_4_2_group_after_the_start_up_window():
+    """(41) failed at k = 1 only, in the start-up window; (40) still fails at k = N_f."""
+    trace, s = _preset("paper-4.2-group", 6)
     res = {r.claim: r for r in check_group(trace, s, 1)}
+    N_f = s.controller.follower_horizon
     r = res["lyapunov_bound"]
-    assert r.verdict == "violated" and r.where["k"] == 1
-    assert r.extra["first_failing_link"]["link"] == "terminal_formation"
-    assert res["formation_bound"].extra["lhs_by_role"]["leader"] == pytest.approx(491.8, abs=0.1)
-    assert abs(res["formation_bound"].extra["lhs_by_role"]["follower"]) < 1e-9
+    assert r.verdict == "holds" and r.extra["startup"] == N_f - 1
+    fb = res["formation_bound"]
+    assert fb.verdict == "violated" and fb.where["k"] == N_f
+    assert fb.extra["lhs_by_role"]["leader"] > 0  # the leader's term carries it
+    assert abs(fb.extra["lhs_by_role"]["follower"]) < 1e-9
     assert res["formation_term_leader"].verdict == "violated"
     assert res["formation_term_follower"].verdict != "violated"
 
@@ -170,12 +257,12 @@ def test_first_failing_link_skips_the_links_a_variant_retires():
     # A variant whose proof replaces a link must not have (41) blamed on it.
     from gfc_verify.claims.chain import first_failing_links
 
-    trace, s = _case(GROUP)
+    trace, s = _bumped()
     full = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound")
-    assert full["transitions"][1]["link"] == "terminal_formation"
+    assert full["transitions"][3]["link"] == "candidate_bound"
     skipped = first_failing_links(trace, s, FOLLOWERS, "lyapunov_bound",
-                                  skip=("terminal_formation", "lyapunov_bound"))
-    assert all(e["link"] != "terminal_formation" for e in skipped["transitions"].values())
+                                  skip=("candidate_bound", "lyapunov_bound"))
+    assert all(e["link"] != "candidate_bound" for e in skipped["transitions"].values())
     assert set(skipped["transitions"]) == set(full["transitions"])
 
 
@@ -246,11 +333,15 @@ def test_chain_claims_cover_every_chain_claim_name():
 
 # ---------------------------------------------------------------- certification
 def test_violated_links_are_certified_in_rational_arithmetic():
-    trace, s = _case(GROUP)
-    grp, per, leader = _claims(trace, s, "terminal_formation", "terminal_formation_per_agent",
-                               "formation_term_leader")
-    for r in (grp, per, leader):
-        c = certify_link(r, trace, s)
+    # the group sum of (33) no longer fails after the start-up window: the per-agent
+    # form and the leader term of (40) still do
+    trace, s = _case(*SPLIT)
+    per, leader = _claims(trace, s, "terminal_formation_per_agent", "formation_term_leader")
+    trace_g, s_g = _case(GROUP)
+    (leader_g,) = _claims(trace_g, s_g, "formation_term_leader")
+    for r, tr, sc in ((per, trace, s), (leader, trace, s), (leader_g, trace_g, s_g)):
+        assert r.verdict == "violated", r.claim
+        c = certify_link(r, tr, sc)
         assert c.certified is True, (r.claim, c.certified_by)
     (held,) = _claims(*_case(), "terminal_formation")
     assert certify_link(held, *_case()) is held  # nothing to certify
@@ -275,10 +366,11 @@ def test_the_report_states_graph_conditions_first_and_names_the_first_failing_li
     header = next(n for n, l in enumerate(lines) if l.startswith("scope"))
     assert first_graph < header  # before any number
     assert "constrained   NOT met" in table and "2->1" in table
-    assert "first failing link  group 1 lyapunov_bound at k=1: terminal_formation (33)" in table
+    assert "first failing link  group 1 lyapunov_decrease at k=11: eta_nonpositive" in table
+    assert "convergence  group 1  K/2 = 8: not_checked" in table
     page = render_html(out.report, figures=[])
     assert page.index('id="graph"') < page.index('id="verdicts"')
-    assert 'id="first-failing-links"' in page and "terminal_formation" in page
+    assert 'id="first-failing-links"' in page and "eta_nonpositive" in page
     swarm = [c for c in out.report["claims"] if c["scope"] == "swarm"]
     assert [c["claim"] for c in swarm] == list(SWARM_CLAIMS)
     assert all(c["margin_unit"] == "cost" for c in swarm)

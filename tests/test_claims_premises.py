@@ -19,11 +19,14 @@ from gfc_verify.claims.premises import (
     PREMISES,
     after_fallback,
     candidate_premise,
+    plan_sources,
     solved,
+    startup,
     transition_premise,
 )
 from gfc_verify.claims.theorem1 import (
     eta_nonpositive,
+    lyapunov_bound,
     lyapunov_decrease,
     obstacle_safety,
     position_compatibility,
@@ -96,6 +99,56 @@ def test_transition_premise_needs_both_ends_solved():
     fallback[5, 0] = True
     p = transition_premise(_with(trace, fallback=fallback), scenario("two_leaders"), [1, 2])
     assert not p[0] and not p[4] and not p[5] and p[6]
+
+
+def _group_level():
+    o = ("controller.strategy=group", "simulation.steps=12")
+    return run("small_group", *o), scenario("small_group", *o)
+
+
+def test_a_group_level_followers_start_up_rows_are_outside_the_premise():
+    """k < N_f: the toolkit supplies the follower's reference (E15), not the paper's law."""
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    st = startup(trace)
+    followers = [trace.index(i) for i in (2, 3)]
+    assert st[:N_f, followers].all() and not st[N_f:].any()
+    assert not st[:, trace.index(1)].any()  # the leader's law has no start-up window
+    raw = solved(trace, with_startup=True)
+    assert raw[1:N_f, followers].all() and not solved(trace)[:N_f, followers].any()
+    # the member-level law has none either
+    member = run("small_group")
+    assert not startup(member).any()
+    assert np.array_equal(solved(member), solved(member, with_startup=True))
+
+
+def test_the_transition_premise_of_a_group_starts_at_N_f():
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    p = transition_premise(trace, s, [2, 3])
+    assert not p[:N_f].any() and p[N_f:].all()
+    assert transition_premise(trace, s, [2, 3], with_startup=True)[1:].all()
+
+
+def test_start_up_rows_are_counted_apart_and_never_decide_a_group_claim():
+    """A (41) row that fails only at k < N_f: outside the premise, reported as startup."""
+    trace, s = _group_level()
+    N_f = s.controller.follower_horizon
+    cols = [trace.index(i) for i in (2, 3)]
+    eta = trace.eta.copy()
+    eta[1, cols] -= 1e6  # (41) fails at the transition 1 -> 2, inside the start-up window
+    crafted = _with(trace, eta=eta)
+    r = lyapunov_bound(crafted, agent_ids=[2, 3], scope="group 1", equation="(41)",
+                       scenario=s)
+    assert r.verdict != "violated" and r.extra["startup"] == N_f - 1
+    assert r.n_premise_unmet == N_f  # k = 0 (hold) and the start-up transitions
+    eta[N_f, cols] -= 1e6  # the same defect right after the window is a violation
+    r = lyapunov_bound(_with(trace, eta=eta), agent_ids=[2, 3], scope="group 1",
+                       equation="(41)", scenario=s)
+    assert r.verdict == "violated" and r.where["k"] == N_f
+    # the leaders' claims do not see the followers' start-up
+    lead = eta_nonpositive(crafted, agent_ids=[1], scope="leaders")
+    assert "startup" not in lead.extra
 
 
 def test_every_claim_states_its_premise():
@@ -186,3 +239,40 @@ def test_every_claim_runs_on_runs_of_one_to_five_steps(steps, name):
         s.follower_ids)
     assert all(r.verdict in ("holds", "within_precision", "violated", "not_checked")
                for r in results)
+
+
+def test_plan_sources_include_formation_neighbours_outside_the_collision_set():
+    # in small_group follower 2's collision set is {3}, but leader 1 is a formation
+    # neighbour: its exchanged plan enters (27)'s formation terms, so its failed
+    # solve takes follower 2's candidate row out of the premise
+    trace, s = run("small_group"), scenario("small_group")
+    assert 1 not in trace.neighbours[2] and 1 in s.topology.formation_neighbours(2)
+    assert plan_sources(trace, s, 2) == (1, 3)
+    assert plan_sources(trace, s, 1) == tuple(sorted(trace.neighbours[1]))
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True  # the leader failed at k = 5
+    p = candidate_premise(_with(trace, fallback=fallback), s, [2, 3])
+    before = candidate_premise(trace, s, [2, 3])
+    assert before[5].all() and not p[5].any() and (p[6] == before[6]).all()
+
+
+def test_a_fallback_row_is_unsolved_whatever_its_status():
+    # the premise is "solved and applied": a plan replaced by the fallback is not the
+    # solution even when the solver's status was a solved one (another law may record so)
+    trace = run("two_leaders")
+    fallback = trace.fallback.copy()
+    fallback[5, 0] = True
+    assert trace.status[5, 0] == "optimal"
+    ok = solved(_with(trace, fallback=fallback))
+    assert not ok[5, 0] and ok[5, 1] and ok[6, 0]
+
+
+def test_transition_premise_needs_the_plan_sources_outside_the_scope_solved():
+    # group 1's followers solved at k = 5, their formation neighbour (the leader) did not:
+    # the candidates of k+1 are built on a fallback plan, so (41) is outside its premise
+    trace, s = run("small_group"), scenario("small_group")
+    fallback = trace.fallback.copy()
+    fallback[5, trace.index(1)] = True
+    before = transition_premise(trace, s, [2, 3])
+    p = transition_premise(_with(trace, fallback=fallback), s, [2, 3])
+    assert before[5] and not p[5] and p[6] == before[6]

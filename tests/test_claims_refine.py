@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gfc_verify import certify
 from gfc_verify.claims import check_all
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.refine import Refiner, certify_result, refine_deciding, refine_rows
@@ -233,3 +234,41 @@ def test_paper_4_2_group_state_compatibility_is_not_a_certified_violation():
     g1 = next(r for r in results if r.claim == "state_compatibility" and r.scope == "group 1")
     row = next(x for x in g1.extra["refined_rows"] if (x["k"], x["agent"]) == (50, 4))
     assert row["margin"] < -1e-5 < row["tight_margin"]
+
+class _Brackets:
+    """A stand-in for :class:`Refiner` whose brackets are given: J* and eta per (k, agent)."""
+
+    def __init__(self, table):
+        self.table = table
+
+    def bracket(self, k, i):
+        return self.table[(k, i)]
+
+
+def _iv(lo, hi):
+    return certify.Interval(lo, hi)
+
+
+def test_an_eta_interval_that_reaches_zero_certifies_nothing():
+    # eta_nonpositive is violated at a row only if the whole interval of eta(u*) is > 0
+    trace, scenario = run("eta_nonpositive.toml")
+    res = _crafted(trace, "eta_nonpositive", {"k": 1, "agent": 1})
+    for (lo, hi), want in [((-1.0, 2.0), False), ((0.0, 1.0), False), ((-2.0, -1.0), False),
+                           ((1e-9, 1.0), True)]:
+        ref = _Brackets({(1, 1): (_iv(0.0, 1.0), _iv(lo, hi))})
+        r = certify_result(res, trace, scenario, ref)
+        assert r.certified is want, ((lo, hi), r.certified_by)
+
+
+def test_a_decrease_interval_that_reaches_zero_certifies_nothing():
+    # lyapunov_decrease is violated only if J(k) - J(k+1) < 0 on the whole bracket
+    trace, scenario = run("eta_nonpositive.toml")
+    res = _crafted(trace, "lyapunov_decrease", {"k": 2, "agent": "all"})
+    ids = trace.agents_of("leader").tolist()
+    for now, nxt, want in [((0.0, 2.0), (1.0, 1.5), False), ((0.0, 1.0), (2.0, 3.0), True)]:
+        table = {}
+        for i in ids:
+            table[(2, i)] = (_iv(*now), _iv(0.0, 0.0))
+            table[(3, i)] = (_iv(*nxt), _iv(0.0, 0.0))
+        r = certify_result(res, trace, scenario, _Brackets(table))
+        assert r.certified is want, (now, nxt, r.certified_by)

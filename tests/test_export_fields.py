@@ -39,6 +39,7 @@ def _exempt(scenario, section: str, key: str) -> bool:
     """Fields TOML cannot write for this scenario (it has no null, no such table)."""
     c = scenario.controller
     return ((section, key) == ("controller", "N_f") and c.N_f is None
+            or (section, key) == ("simulation", "replicas") and scenario.simulation.replicas is None
             or (section, key) == ("", "obstacles") and not scenario.obstacles
             or (section, key) == ("reference", "segments") and not scenario.reference.segments)
 

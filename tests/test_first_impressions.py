@@ -149,7 +149,7 @@ def test_the_run_bar_counts_each_stage_in_its_unit_and_reaches_100_percent():
     for name, (total, unit) in expected.items():
         f = last[name]
         assert (f["n"], f["total"], f["pct"], f["unit"]) == (total, total, 100, unit), f
-    assert set(STAGE_UNITS) == set(expected)
+    assert set(STAGE_UNITS) == {*expected, "replicas"}  # replicas: an ensemble's stage
 
 
 def test_a_real_run_draws_every_stage_to_100_percent(tmp_path):

@@ -14,18 +14,15 @@ import io
 import json
 import math
 import re
-import tomllib
 from pathlib import Path
 
 import pytest
 
 import gfc_verify.hunt as hunt_module
-from gfc_verify.claims import check_all
 from gfc_verify.claims.chain import CHAIN_CLAIMS
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli import main
-from gfc_verify.dmpc import simulate
 from gfc_verify.hunt import (
     CLOSEST_FILE,
     COUNTEREXAMPLE_FILE,
@@ -47,6 +44,7 @@ from gfc_verify.strategies import (
     ScenarioSpace,
     space_toml,
 )
+from gfc_verify.testing.pinned import load_index, replay
 from tests.helpers import TINY
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
@@ -173,6 +171,39 @@ def test_the_closest_scenario_is_kept_when_nothing_is_found(tmp_path):
     assert evaluate(kept, "lyapunov_bound").worst_margin == closest["worst_margin"]
 
 
+def test_a_counterexample_violated_in_every_replica_is_pinned_robust(eta_hunt):
+    _, out, _ = eta_hunt
+    robust = strict_json(out / SUMMARY_FILE)["counterexample"]["robustness"]
+    assert robust["robustness"] == "robust" and robust["replicas"] == 5
+    assert robust["verdicts"] == ["violated"] * 5
+    assert "FRAGILE" not in (out / COUNTEREXAMPLE_FILE).read_text(encoding="utf-8")
+
+
+def test_a_counterexample_not_violated_in_every_replica_is_pinned_fragile(monkeypatch,
+                                                                         tmp_path):
+    """Replica 1 made to hold: the pin must say FRAGILE, not pass as the scenario's finding."""
+    real = hunt_module.run_ensemble
+
+    def one_replica_holds(scenario, **kw):
+        ens = real(scenario, **kw)
+        r1 = ens.replicas[1]
+        held = tuple(dataclasses.replace(c, verdict="holds", holds=True)
+                     if c.claim == "eta_nonpositive" else c for c in r1.claims)
+        return dataclasses.replace(ens, replicas=(ens.replicas[0],
+                                                  dataclasses.replace(r1, claims=held)))
+
+    monkeypatch.setattr(hunt_module, "run_ensemble", one_replica_holds)
+    found = hunt("eta_nonpositive", TINY, max_examples=5, shrink_seconds=0, progress=False)
+    output = write_hunt(found, tmp_path, plots=False, replicas=2)
+    robust = output.summary["counterexample"]["robustness"]
+    assert robust["robustness"] == "fragile" and robust["violated"] == 1
+    assert robust["split"] == "violated 1 / holds 1"
+    text = (tmp_path / COUNTEREXAMPLE_FILE).read_text(encoding="utf-8")
+    assert text.startswith("# Minimal counterexample for claim eta_nonpositive")
+    assert "\n# FRAGILE: violated in 1 of 2 replicas" in text
+    assert loads_scenario(text).agents == found.counterexample.scenario.agents
+
+
 def test_same_seed_repeats_the_hunt():
     space = ScenarioSpace(agents=(2, 2), steps=(10, 10), horizon=(3, 3), obstacles=(0, 0))
     first, again = (hunt("eta_nonpositive", space, max_examples=10, seed=4, shrink_seconds=0,
@@ -248,7 +279,9 @@ def test_follower_only_claim_with_only_the_leader_law_exits_2(tmp_path, capsys):
 
 def test_follower_hunt_finds_shrinks_and_replays_a_formation_bound_violation(tmp_path):
     """Without --space a follower-only claim searches FOLLOWER_SPACE; (40) fails at once."""
-    code, _, _ = cli("hunt", "--claim", "formation_bound", "--max-examples", "3",
+    # 8 examples: the first group-level scenarios of the search fail (40) only on
+    # start-up rows k < N_f, outside the premise; the fourth (member-level) fails it
+    code, _, _ = cli("hunt", "--claim", "formation_bound", "--max-examples", "8",
                      "--shrink-time", "5", "--out", str(tmp_path), "--quiet", "--no-plots")
     assert code == 0
     summary = strict_json(tmp_path / SUMMARY_FILE)
@@ -278,41 +311,23 @@ def test_worst_of_takes_the_violating_scope_and_skips_unchecked_ones():
 
 
 # --- committed counterexamples of real hunts ------------------------------------------
+# Every entry of tests/counterexamples/index.toml is replayed by the pytest plugin
+# (gfc_verify.pytest_plugin; pyproject's gfc_counterexamples): one item per entry, each
+# keeping its verdict, margin, scope and certificate (tests/test_pytest_plugin.py checks
+# that they are all collected).  What the plugin cannot know is checked here, on the
+# same cached replays.
 
-INDEX = tomllib.loads((COUNTEREXAMPLES / "index.toml").read_text(encoding="utf-8"))
-
-
-@pytest.mark.parametrize("entry", INDEX["counterexample"], ids=lambda e: e["file"])
-def test_committed_counterexample_keeps_its_verdict_and_margin(entry):
-    """Each pinned file violates its claim on rows where the claim's premise holds.
-
-    As ``gfc-verify run`` checks it (refined and certified): the deciding row
-    is certified exactly as the index says, or the index says why it cannot be.
-    """
-    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
-    trace = simulate(scenario)
-    results = check_all(trace, scenario, refine=True)
-    result = worst_of(results, entry["claim"])
-    assert result.verdict == entry["verdict"]
-    assert bool(result.certified) is entry["certified"], result.certified_by
-    # what certified it (or why not), up to the numbers of its interval
-    assert result.certified_by.split(":")[0] == entry["certified_by"].split(":")[0]
-    assert result.scope == entry.get("scope", "leaders")
-    # the same machine gives the same bits; elsewhere BLAS and solver builds may differ
-    assert math.isclose(result.worst_margin, entry["worst_margin"], rel_tol=1e-3,
-                        abs_tol=result.tolerance)
-    # violations are counted on premise rows only; the deciding row is one of them
-    assert result.violations >= 1 and result.n_checked >= result.violations
-    if entry["claim"] == "eta_nonpositive":
-        k, a = result.where["k"], trace.index(result.where["agent"])
-        assert solved(trace)[k, a], "the deciding eta row must be a solved plan"
+PINNED = load_index(COUNTEREXAMPLES / "index.toml")
 
 
-@pytest.mark.parametrize("entry", INDEX["closest"], ids=lambda e: e["file"])
-def test_closest_scenarios_of_fruitless_hunts_stay_unviolated(entry):
-    scenario = load_scenario(COUNTEREXAMPLES / entry["file"])
-    result = worst_of(check_all(simulate(scenario), scenario), entry["claim"])
-    assert result.verdict == entry["verdict"] != "violated"
+@pytest.mark.parametrize("pinned", [p for p in PINNED if p.claim == "eta_nonpositive"],
+                         ids=lambda p: p.name)
+def test_the_deciding_eta_row_of_a_pinned_counterexample_is_a_solved_plan(pinned):
+    """Violations are counted on premise rows only: the deciding eta row was solved."""
+    verdicts = replay(pinned.file, pinned.variant)
+    result = verdicts.worst("eta_nonpositive")
+    k, a = result.where["k"], verdicts.trace.index(result.where["agent"])
+    assert solved(verdicts.trace)[k, a], "the deciding eta row must be a solved plan"
 
 
 _POSTFIX = re.compile(r"(hunting|shrinking) \w+:[^\r]*?, (smallest margin seen|worst margin) "

@@ -140,7 +140,12 @@ def export_toml(scenario: Scenario) -> str:
               f"prune = {_string(c.prune)}",
               f"solve_method = {_string(c.solve_method)}"]
 
-    lines += ["", "[simulation]", f"steps = {scenario.simulation.steps}"]
+    sim = scenario.simulation
+    lines += ["", "[simulation]", f"steps = {sim.steps}"]
+    if sim.replicas is not None:  # absent reads back as "the command line's default"
+        lines.append(f"replicas = {sim.replicas}")
+    lines += [f"perturbation = {_float(sim.perturbation)}",
+              f"perturbation_seed = {sim.perturbation_seed}"]
 
     topology = scenario.topology
     complete = _pairs(scenario.agent_ids)

@@ -103,18 +103,19 @@ DROPPABLE_FAMILIES = (
 class Limits:
     """Upper (and a few lower) bounds every scenario must respect (``SCHEMA.md``, "Limits").
 
-    They keep a hostile or mistyped file from exhausting the machine or the
-    solver's floating point: each is far beyond the paper's presets (100
-    steps, N = 5, vo_steps = 10, 11 UAVs, 5 obstacles, P <= 100) and the
-    largest scenario space a hunt or sweep accepts
+    They keep values meaningful (finite, representable, a well-conditioned
+    eq. (3)) and the loader's own work bounded (file size, tables to parse,
+    the time grid its expression checks walk); each is far beyond the
+    paper's presets (100 steps, N = 5, vo_steps = 10, 11 UAVs, 5 obstacles,
+    P <= 100) and the largest scenario space a hunt or sweep accepts
     (:data:`gfc_verify.strategies` ``_SPECS``: 200 steps, N <= 20, vo_steps
-    <= 30, 9 UAVs, 6 obstacles, P <= 1e4).
+    <= 30, 9 UAVs, 6 obstacles, P <= 1e4).  What a run costs (N, N_f and
+    vo_steps have no cap of their own) is bounded by resource:
+    :mod:`gfc_verify.scenario.resources`.
     """
 
     file_bytes: int = 1_000_000  # a scenario file; the presets are ~5 KB
     steps: int = 10_000  # simulation.steps, and --steps
-    horizon: int = 50  # controller.N and controller.N_f
-    vo_steps: int = 100  # controller.vo_steps
     agents: int = 200  # [[agents]] tables (gfc_verify.scenario.generate: up to 100)
     obstacles: int = 50  # [[obstacles]] tables
     segments: int = 100  # [[reference.segments]] tables
@@ -128,6 +129,8 @@ class Limits:
     weight_min: float = 1e-6  # alpha and the smallest eigenvalue of P
     length: tuple[float, float] = (1e-3, 1e4)  # m: R and obstacle radii
     time: float = 1e7  # s: |until| of a reference segment
+    replicas: int = 64  # simulation.replicas, and --replicas: runs of one ensemble
+    perturbation: float = 1.0  # m: simulation.perturbation, far above any rounding
 
 
 #: The limits in force; documented in SCHEMA.md, checked by the loader.
@@ -284,9 +287,19 @@ class ObstacleSpec:
 
 @dataclass(frozen=True)
 class SimulationSpec:
-    """How long to run: ``steps`` sampling periods."""
+    """How long to run (``steps`` sampling periods) and how often (the ensemble).
+
+    ``replicas`` is the number of runs of an ensemble verdict
+    (:mod:`gfc_verify.ensemble`), ``None`` when the file does not say (the
+    command line's default then applies); replica r >= 1 moves every agent's
+    initial position by ``perturbation`` metres in a direction drawn from
+    ``perturbation_seed`` and r, replica 0 is the unperturbed run.
+    """
 
     steps: int
+    replicas: int | None = None
+    perturbation: float = 1e-9  # m: far below any tolerance, far above rounding of z0
+    perturbation_seed: int = 0
 
 
 @dataclass(frozen=True)
