@@ -173,7 +173,11 @@ def test_simulation_fields_round_trip_through_export():
     assert back.simulation == sc.simulation
     plain = load_preset("paper-4.1")
     assert plain.simulation.replicas is None and plain.simulation.perturbation == 1e-9
-    assert "replicas" not in export_toml(plain) and "perturbation" not in export_toml(plain)
+    # replicas has no default TOML can write (None: the command line's); the others
+    # are written at their defaults too, as every field is
+    text = export_toml(plain)
+    assert "replicas" not in text and "perturbation = 1e-09\n" in text
+    assert "perturbation_seed = 0\n" in text and loads_scenario(text).simulation == plain.simulation
 
 
 @pytest.mark.parametrize(("override", "field"), [
