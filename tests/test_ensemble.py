@@ -352,3 +352,20 @@ def test_compare_marks_the_fragile_column_only():
     assert "5: 7 robust, 1 fragile" in text and "5: 8 robust, 0 fragile" in text
     single = format_compare(compare([str(ROBUST), str(ROBUST)], steps=2))  # replicas=1
     assert "1 (not tested for robustness)" in single and "verdicts not tested" in single
+
+
+def test_the_bar_counts_the_replicas_and_reaches_100_percent():
+    import io
+
+    from gfc_verify.pipeline import RunProgress
+    from tests.test_first_impressions import bar_frames
+
+    err = io.StringIO()
+    bar = RunProgress(4, file=err)
+    run_ensemble(scenario("two_leaders"), replicas=3, steps=4, plots=False, refine=False,
+                 workers=0, progress=bar.step, stage=bar.stage)
+    bar.close()
+    last = {f["desc"]: f for f in bar_frames(err.getvalue())}
+    assert list(last) == ["simulating", "checking claims", "replicas"]
+    assert (last["replicas"]["n"], last["replicas"]["total"]) == (2, 2)
+    assert last["replicas"]["unit"] == "replica" and last["replicas"]["pct"] == 100
