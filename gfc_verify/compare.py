@@ -221,7 +221,7 @@ def _run_one(scenario: Scenario, label: str, steps: int | None, progress: bool,
 
     K = steps if steps is not None else scenario.simulation.steps
     # One bar per run, over simulating and checking (the figures are drawn once, overlaid).
-    bar = RunProgress(K, plots=False, quiet=not progress, desc=label)
+    bar = RunProgress(K, quiet=not progress, desc=label)
     try:
         ensemble = run_ensemble(scenario, replicas=resolve_replicas(replicas, scenario),
                                 solve_methods=solve_methods, steps=K, progress=bar.step,
@@ -307,6 +307,8 @@ def _fmt(x, unit: str = "", digits: int = 4) -> str:
     # As the run table formats numbers (gfc_verify.report), so the two read alike.
     if x is None or not math.isfinite(x):
         return "-"
+    if x == 0:  # no "-0"
+        x = 0
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
@@ -314,8 +316,18 @@ def _verdict_cell(c: ClaimResult | None, ens=None) -> str:
     """Verdict and worst margin; FRAGILE and the split when the replicas disagree."""
     if c is None:
         return "-"
-    cell = ("not_checked" if c.verdict == "not_checked"
-            else f"{c.verdict} {_fmt(c.worst_margin, digits=3)}")
+    if c.verdict == "not_checked":
+        cell = "not_checked"
+    else:
+        star = "*" if c.verdict == "violated" and c.certified else ""
+        # a claim that records an outcome (convergence: converged, still_converging,
+        # ...) names it: a bare margin would not say what the run did
+        outcome = (c.where or {}).get("outcome")
+        from gfc_verify.report import margin_unit
+
+        unit = margin_unit({"claim": c.claim, "where": c.where})
+        cell = (f"{c.verdict}{star} {_fmt(c.worst_margin, unit, digits=3)}"
+                + (f" ({outcome})" if outcome else ""))
     if ens is not None and ens.robustness == "fragile":
         cell += f" FRAGILE ({ens.split})"
     return cell
@@ -351,7 +363,9 @@ def _replicas_cell(r: RunResult) -> str:
 
 
 def _seconds(t: float | None) -> str:
-    return "not settled" if t is None else _fmt(t, "s")
+    from gfc_verify.report import settling_text
+
+    return settling_text(t)
 
 
 def _yes_no(flag: bool) -> str:
@@ -444,7 +458,8 @@ def format_compare(result: CompareResult) -> str:
             lines.append(rule)
         lines.append("  ".join(s.ljust(w) for s, w in zip(row, widths, strict=True)).rstrip())
     lines += ["", "verdict cells: the verdict and the worst margin over the run (replica 0's, "
-              "the run as written); FRAGILE: the replicas disagree, with their split; "
+              "the run as written; and the outcome, for a claim that records one); "
+              "violated*: certified; FRAGILE: the replicas disagree, with their split; "
               "[min / median / max] over the replicas."]
     if any(r.ensemble.n == 1 for r in runs):
         from gfc_verify.ensemble import UNTESTED_NOTE

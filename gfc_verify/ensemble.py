@@ -426,8 +426,10 @@ def run_ensemble(
         Further unperturbed replicas, one per solve path other than the
         scenario's own (:data:`SOLVE_METHODS`).
     steps, progress, out, plots, stage, refine, tight
-        As :func:`gfc_verify.pipeline.run_scenario`; ``progress``, ``out``
-        and ``plots`` concern replica 0 only (the others write nothing).
+        As :func:`gfc_verify.pipeline.run_scenario`; ``out`` and ``plots``
+        concern replica 0 only (the others write nothing); ``progress`` ticks
+        replica 0's stages, then once per further replica (stage
+        ``"replicas"``).
     workers : int, optional
         Worker processes for replicas 1..; default one per core, none on one
         core; 0 runs them in this process, one after another.
@@ -446,10 +448,16 @@ def run_ensemble(
     run0 = pipeline.run_scenario(scenario, steps=steps, progress=progress, out=out,
                                  plots=plots, stage=stage, refine=refine, tight=tight)
     if stage is not None and others:
-        stage("replicas")
+        stage("replicas", len(others))
+
+    def tick(replica):  # the progress bar counts replicas in this stage
+        if progress is not None:
+            progress(0)
+        return replica
+
     n_workers = _workers(len(others), workers)
     if not n_workers:
-        rest = [_run_replica(scenario, s, steps, refine, tight) for s in others]
+        rest = [tick(_run_replica(scenario, s, steps, refine, tight)) for s in others]
     else:
         with single_threaded_blas():  # the spawned workers inherit it: one BLAS thread each
             # spawn, not fork: this process may hold threads (progress bar, BLAS);
@@ -459,7 +467,7 @@ def run_ensemble(
             try:
                 futures = [pool.submit(_run_replica, scenario, s, steps, refine, tight)
                            for s in others]
-                rest = [f.result() for f in futures]
+                rest = [tick(f.result()) for f in futures]
             except BaseException:  # Ctrl-C or a failed replica: stop the others now
                 kill_workers(pool)
                 pool.shutdown(wait=False, cancel_futures=True)

@@ -173,7 +173,11 @@ def test_simulation_fields_round_trip_through_export():
     assert back.simulation == sc.simulation
     plain = load_preset("paper-4.1")
     assert plain.simulation.replicas is None and plain.simulation.perturbation == 1e-9
-    assert "replicas" not in export_toml(plain) and "perturbation" not in export_toml(plain)
+    # replicas has no default TOML can write (None: the command line's); the others
+    # are written at their defaults too, as every field is
+    text = export_toml(plain)
+    assert "replicas" not in text and "perturbation = 1e-09\n" in text
+    assert "perturbation_seed = 0\n" in text and loads_scenario(text).simulation == plain.simulation
 
 
 @pytest.mark.parametrize(("override", "field"), [
@@ -351,3 +355,20 @@ def test_compare_marks_the_fragile_column_only():
     assert "robust, 2 fragile" in text and "robust, 0 fragile" in text
     single = format_compare(compare([str(ROBUST), str(ROBUST)], steps=2))  # replicas=1
     assert "1 (not tested for robustness)" in single and "verdicts not tested" in single
+
+
+def test_the_bar_counts_the_replicas_and_reaches_100_percent():
+    import io
+
+    from gfc_verify.pipeline import RunProgress
+    from tests.test_first_impressions import bar_frames
+
+    err = io.StringIO()
+    bar = RunProgress(4, file=err)
+    run_ensemble(scenario("two_leaders"), replicas=3, steps=4, plots=False, refine=False,
+                 workers=0, progress=bar.step, stage=bar.stage)
+    bar.close()
+    last = {f["desc"]: f for f in bar_frames(err.getvalue())}
+    assert list(last) == ["simulating", "checking claims", "replicas"]
+    assert (last["replicas"]["n"], last["replicas"]["total"]) == (2, 2)
+    assert last["replicas"]["unit"] == "replica" and last["replicas"]["pct"] == 100

@@ -84,7 +84,7 @@ def test_format_table_on_a_minimal_report():
     assert set(lines[3].replace(" ", "")) == {"-"}  # the rule under the header
     obstacle = next(line for line in lines if " obstacle_safety " in line)
     assert "violated" in obstacle
-    assert "-1.5" in obstacle
+    assert "-1.5 m " in obstacle  # the margin with the unit the claim reports
     assert "1.0e-05" in obstacle
     assert "1/12" in obstacle
     assert "k=10, agent=1, obstacle=ram" in obstacle
@@ -93,7 +93,7 @@ def test_format_table_on_a_minimal_report():
     metric = {line.split()[0]: line for line in lines[6:] if line.strip()}
     assert metric["d_ij_min"].split()[-1] == "-"
     assert "0.25 m" in metric["d_obs_min"] and "k=3" in metric["d_obs_min"]
-    assert metric["t_formation"].split()[1] == "-"
+    assert metric["t_formation"].split()[1:3] == ["not", "settled"]  # as report.html says
     assert "1.2 s" in metric["t_tracking"]
     assert "infeasible: 2, optimal: 9" in metric["solver"]
     assert "1.23 ms" in metric["solver"]
@@ -235,3 +235,22 @@ def test_build_report_of_a_run_is_complete_and_strict_json(rammed, tmp_path):
     back = strict_loads(write_report(report, tmp_path / "r.json").read_text(encoding="utf-8"))
     assert back["solver"]["status_counts"]["infeasible"] > 0
     assert {c["claim"]: c["verdict"] for c in back["claims"]}["obstacle_safety"] == "violated"
+
+
+def test_the_table_shows_each_margin_in_the_unit_its_claim_reports_and_no_minus_zero():
+    rep = minimal_report()
+    rep["claims"] += [
+        {**_claim("recursive_feasibility", "violated", -0.7411, {"k": 2, "label": "(22.c)"}),
+         "margin_unit": "m/s", "certified": True},
+        {**_claim("exchange_identity", "holds", -0.0, {"k": 1}), "margin_unit": "m"},
+    ]
+    lines = format_table(rep).splitlines()
+    box = next(line for line in lines if " recursive_feasibility " in line)
+    assert "violated*" in box and "-0.7411 m/s" in box
+    ident = next(line for line in lines if " exchange_identity " in line)
+    assert " 0 m " in ident and " -0 " not in ident
+    # without a recorded unit, the claim's own rule decides (the label's family)
+    del rep["claims"][-2]["margin_unit"]
+    box = next(line for line in format_table(rep).splitlines()
+               if " recursive_feasibility " in line)
+    assert "-0.7411 m/s" in box

@@ -17,7 +17,7 @@ from gfc_verify.scenario.expr import Expr
 # the loader's own expansions, so that a keyword is written only when it reads
 # back as exactly the stored edges
 from gfc_verify.scenario.load import _group_edges, _pairs
-from gfc_verify.scenario.schema import Scenario, SimulationSpec
+from gfc_verify.scenario.schema import Scenario
 
 __all__ = ["export_toml"]
 
@@ -135,28 +135,26 @@ def export_toml(scenario: Scenario) -> str:
               "drop = [" + ", ".join(_string(family) for family in c.drop) + "]",
               f"fallback = {_string(c.fallback)}",
               f"terminal_eta = {_string(c.terminal_eta)}",
-              f"variant = {_string(c.variant)}"]
-    if c.prune != "off":  # absent reads back as "off"
-        lines.append(f"prune = {_string(c.prune)}")
-    if c.solve_method != "compiled":  # absent reads back as "compiled"
-        lines.append(f"solve_method = {_string(c.solve_method)}")
+              f"variant = {_string(c.variant)}",
+              # written even at their defaults: an exported file shows every choice
+              f"prune = {_string(c.prune)}",
+              f"solve_method = {_string(c.solve_method)}"]
 
     sim = scenario.simulation
     lines += ["", "[simulation]", f"steps = {sim.steps}"]
     if sim.replicas is not None:  # absent reads back as "the command line's default"
         lines.append(f"replicas = {sim.replicas}")
-    if sim.perturbation != SimulationSpec.perturbation:  # absent reads back as the default
-        lines.append(f"perturbation = {_float(sim.perturbation)}")
-    if sim.perturbation_seed != 0:
-        lines.append(f"perturbation_seed = {sim.perturbation_seed}")
+    lines += [f"perturbation = {_float(sim.perturbation)}",
+              f"perturbation_seed = {sim.perturbation_seed}"]
 
     topology = scenario.topology
     complete = _pairs(scenario.agent_ids)
     lines += ["", "[topology]",
               f"communication = {_edges(topology.communication, {'complete': complete})}"]
-    if topology.neighbours_edges:  # absent reads back as no neighbours
-        keywords = {"complete": complete, "groups": _group_edges(scenario.agents)}
-        lines.append(f"neighbours = {_edges(topology.neighbours_edges, keywords)}")
+    keywords = {"complete": complete, "groups": _group_edges(scenario.agents)}
+    neighbours = (_edges(topology.neighbours_edges, keywords) if topology.neighbours_edges
+                  else "[]")  # written even when empty, like every field with a default
+    lines.append(f"neighbours = {neighbours}")
 
     ref = scenario.reference
     lines += ["", "[reference]", f"kind = {_string(ref.kind)}", f"z = {_floats(ref.z)}"]
