@@ -562,12 +562,34 @@ def _graph_section(report: Mapping) -> str:
             f"<tbody>{rows}</tbody></table></div>{first}</section>")
 
 
+def _hypotheses_section(report: Mapping) -> str:
+    """The variant theorem's hypotheses, met or not, before any number."""
+    hyps = report.get("hypotheses") or []
+    if not hyps:
+        return ""
+    rows = "".join(
+        f"<tr><td><code>{_e(h.get('name'))}</code></td><td>{_e(h.get('text'))}</td>"
+        f'<td class="v-{"holds" if h.get("met") else "violated"}">'
+        + ("met (by construction)" if h.get("kind") == "by_construction"
+           else "met" if h.get("met") else "not met")
+        + f"</td><td>{_e(', '.join(h.get('needed_by', [])))}</td>"
+        f"<td>{_e('; '.join(h.get('offending', [])[:12]))}</td></tr>"
+        for h in hyps)
+    return ('<section id="hypotheses"><h2>Hypotheses of the variant\'s theorem</h2>'
+            '<p class="note">A claim that needs an unmet hypothesis is measured outside the '
+            "theorem's statement; its note says so.</p>"
+            '<div class="scroll"><table><thead><tr><th>hypothesis</th><th>asserts</th>'
+            "<th>met</th><th>needed by</th><th>offending</th></tr></thead>"
+            f"<tbody>{rows}</tbody></table></div></section>")
+
+
 def _report_body(report: Mapping, figures: Sequence[Path]) -> str:
     sc = report.get("scenario", {})
     proofs: dict[str, dict] = {}
     table = _verdict_table(report, proofs)
     desc = f"<p>{_e(sc.get('description', ''))}</p>" if sc.get("description") else ""
-    return (desc + _banner(report) + _summary_block(report) + _graph_section(report) + table
+    return (desc + _banner(report) + _summary_block(report) + _graph_section(report)
+            + _hypotheses_section(report) + table
             + _locations(report)
             + _metrics_section(report) + _solver_section(report) + _figures_section(figures)
             + _scenario_section(report) + _proofs_section(proofs)

@@ -64,6 +64,7 @@ from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
 from gfc_verify.trace import Trace
+from gfc_verify.variants.hypotheses import check_hypotheses
 
 __all__ = [
     "REPORT_SCHEMA_VERSION",
@@ -77,6 +78,7 @@ __all__ = [
     "write_report",
     "format_table",
     "graph_lines",
+    "hypothesis_lines",
     "first_failing_lines",
     "convergence_lines",
     "MARGIN_UNITS",
@@ -419,6 +421,7 @@ def build_report(
         },
         "groups": groups_summary(scenario),
         "graph_conditions": [g.to_dict() for g in graph_conditions(scenario)],
+        "hypotheses": [h.to_dict() for h in check_hypotheses(scenario)],
         "claims": claim_dicts,
         "metrics": metrics,
         "terminal": terminal,
@@ -492,6 +495,20 @@ def graph_lines(conditions) -> list[str]:
     return out
 
 
+def hypothesis_lines(hypotheses) -> list[str]:
+    """The variant theorem's hypotheses, met, NOT met or met by construction, one line each."""
+    out = []
+    for h in hypotheses:
+        mark = ("met (by construction)" if h["kind"] == "by_construction"
+                else "met" if h["met"] else "NOT met")
+        items = "; ".join(h["offending"][:4])
+        more = f" (+{len(h['offending']) - 4})" if len(h["offending"]) > 4 else ""
+        line = f"hypothesis  {h['name']:<26}  {mark:<21}  needed by " + (
+            ", ".join(h["needed_by"]) or "-")
+        out.append(line + (f"; offending: {items}{more}" if items else ""))
+    return out
+
+
 def first_failing_lines(claims) -> list[str]:
     """One line per violated (41)/decrease claim naming the first failing link of its chain."""
     out = []
@@ -533,13 +550,15 @@ def format_table(report: dict) -> str:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
              "unmet", "where")]
-    certified = False
+    certified = unmet = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
             c["where"])
         verdict = c["verdict"]
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
+        if (c.get("extra") or {}).get("unmet_hypotheses"):
+            verdict, unmet = verdict + "^", True
         bound = c.get("error_bound")
         rows.append((
             c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]),
@@ -548,7 +567,8 @@ def format_table(report: dict) -> str:
             f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
         ))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
+    lines = [head, "", *graph_lines(report.get("graph_conditions", ())),
+             *hypothesis_lines(report.get("hypotheses", ())), ""]
     if len(lines) == 3:
         lines = lines[:2]
     for j, r in enumerate(rows):
@@ -558,6 +578,9 @@ def format_table(report: dict) -> str:
     if certified:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
+    if unmet:
+        lines += ["", "^ a hypothesis of the variant's theorem is unmet here: the verdict is "
+                  "measured outside the theorem's statement (the claim's note names it)"]
     lines += first_failing_lines(report["claims"])
     lines += convergence_lines(report["claims"])
     m, s = report["metrics"], report["solver"]

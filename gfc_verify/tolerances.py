@@ -38,6 +38,7 @@ __all__ = [
     "TREND_TOLERANCE",
     "PROGRESS_TOLERANCE",
     "REPLAY_MARGIN_RTOL",
+    "REFERENCE_BOX_MARGIN",
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
@@ -149,11 +150,19 @@ PROGRESS_TOLERANCE = 0.01
 #: solver builds differ in the last digits, which the closed loop can amplify.
 REPLAY_MARGIN_RTOL = 1e-3
 
+#: A reference is admissible for a variant with terminal ingredients
+#: (:mod:`gfc_verify.variants.hypotheses`) when its velocity and input stay
+#: inside the boxes (22.c)-(22.d) by at least this share of each bound: the
+#: terminal set is built in the slack ``v_max - max |v_r|``, which must be
+#: positive, and a slack at rounding level gives a set of that size.
+REFERENCE_BOX_MARGIN = 1e-3
+
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS
 TOLERANCES["convergence_tail"] = CONVERGENCE_TAIL
 TOLERANCES["trend_tolerance"] = TREND_TOLERANCE
 TOLERANCES["progress_tolerance"] = PROGRESS_TOLERANCE
+TOLERANCES["reference_box_margin"] = REFERENCE_BOX_MARGIN
 
 
 _ACTIVE: list[dict[str, float | int]] = [SOLVER_SETTINGS]

@@ -36,12 +36,16 @@ def _variant_claims(results, trace, scenario, laws, refiner) -> tuple[ClaimResul
 
     The paper's results less the variant's ``retires``, then its own
     (``check_extra``); the paper's variant keeps every result as it is.
+    Each result whose proof needs a hypothesis of the variant the scenario
+    does not meet is marked (:func:`gfc_verify.variants.hypotheses.annotate_claims`).
     """
     from gfc_verify.variants import get_variant
+    from gfc_verify.variants.hypotheses import annotate_claims, check_hypotheses
 
     variant = get_variant(scenario.controller.variant)
     kept = tuple(r for r in results if r.claim not in variant.retires)
-    return kept + tuple(variant.check_extra(trace, scenario, laws=laws, refiner=refiner))
+    out = kept + tuple(variant.check_extra(trace, scenario, laws=laws, refiner=refiner))
+    return annotate_claims(out, check_hypotheses(scenario))
 
 
 def check_all(trace, scenario=None, *, refine: bool = False) -> tuple[ClaimResult, ...]:

@@ -64,6 +64,7 @@ __all__ = [
     "lyapunov_weight",
     "terminal_set_levels",
     "lqr_candidate",
+    "TAIL_VOID",
     "TERMINAL_LABELS",
     "VO_FAMILIES",
     "TerminalSetMixin",
@@ -248,7 +249,7 @@ def _design_cached(G_bytes, H_bytes, alpha, rho, v_slack, u_slack, contain_bytes
         status = "equality" if any(equality) else "ok"
         last = TerminalDesign(K, G + H @ K, E, E_inv, rho_d, v_slack, u_slack, contained, status,
                               tuple(equality))
-        if contained or all(equality):
+        if contained:
             return last
     return last
 
@@ -269,7 +270,9 @@ def design_terminal(
     is the DARE gain) and returns the first
     design whose X_f contains every row of ``contain`` at level
     :data:`CONTAIN_LEVEL` (the gentlest one, ``contained = False``, if none
-    does).  Deterministic, and cached on its arguments.
+    does: a scenario whose design is not contained is refused,
+    :func:`gfc_verify.variants.terminal_lqr.terminal_refusal`).  Deterministic,
+    and cached on its arguments.
 
     Parameters
     ----------
@@ -309,10 +312,16 @@ def lqr_candidate(
 
 
 # --------------------------------------------------------------------- problems
+#: mu of a (14.a+) row with no neighbour sharing the reference: no bound in effect
+#: (metres; far above any scenario's extent, SCHEMA.md limits).
+TAIL_VOID = 1e9
+
 #: The family this variant adds to Problems 2, 4 and 5.
 TERMINAL_LABELS: dict[str, str] = {
     "(Xf)": "terminal set: Delta z(k+N|k) in X_f (invariant under the LQR law, inside the boxes)",
     "(14.c+)": "obstacle avoidance (13) at the terminal law's first step, l = N+1",
+    "(14.a+)": "position compatibility (14.a) along the terminal law's tail, l = N+1..N+W: "
+               "||p(N+t) - hat p(N+t)|| <= mu_i(N+t), the tails extrapolated by A_cl",
 }
 
 #: Families of the paper left out: the velocity-hold ray is not this candidate's tail.
@@ -350,9 +359,19 @@ class TerminalSetMixin:
     ``design=`` (a :class:`TerminalDesign`).
     """
 
-    def __init__(self, *args, design: TerminalDesign, **kwargs) -> None:
+    def __init__(self, *args, design: TerminalDesign, tail_offsets=None, tail_steps: int = 0,
+                 **kwargs) -> None:
         self.design = design
         self._xf_map = _axis_factor(design.E_inv)
+        # (14.a+): d_j - d_i of the neighbours it covers (NaN rows: a neighbour that
+        # tracks another reference, left out), and the stacked C A_cl^t, t = 1..W
+        self._tail_offsets = None if tail_offsets is None else np.asarray(tail_offsets, float)
+        self._tail_W = int(tail_steps) if self._tail_offsets is not None else 0
+        powers, A = [], np.eye(6)
+        for _ in range(self._tail_W):
+            A = design.A_cl @ A
+            powers.append(A[0:3])
+        self._tail_map = np.vstack(powers) if powers else np.zeros((0, 6))
         super().__init__(*args, **kwargs)
 
     def _parameters(self) -> None:
@@ -360,6 +379,9 @@ class TerminalSetMixin:
         if self.n_obs:
             self.par["A_14c+"] = cp.Parameter((self.n_obs, 6), name="A_14c_plus")
             self.par["b_14c+"] = cp.Parameter(self.n_obs, name="b_14c_plus")
+        if self._tail_W:
+            self.par["zN_hat"] = cp.Parameter(6, name="zN_hat")
+            self.par["mu_tail"] = cp.Parameter(self._tail_W, name="mu_tail")
 
     def _constraints(self, slack):
         cons = super()._constraints(slack)
@@ -382,7 +404,32 @@ class TerminalSetMixin:
         if self.n_obs and "(14.c+)" not in self.drop:
             cons["(14.c+)"] = [self.par["A_14c+"] @ self.z[N] + s("(14.c+)")
                                >= self.par["b_14c+"]]
+        if self._tail_W and "(14.a+)" not in self.drop:
+            dev = cp.reshape(self._tail_map @ (self.z[N] - self.par["zN_hat"]),
+                             (self._tail_W, 3), order="C")
+            cons["(14.a+)"] = [cp.norm(dev, 2, axis=1) <= self.par["mu_tail"] + s("(14.a+)")]
         return cons
+
+    def _set_tail(self, data) -> None:
+        """mu_i(N+t) = min_j (||hat q_i(t) - hat q_j(t)|| - 2R) / 2 of the assumed tails (14.a+).
+
+        ``hat q_i(t) - hat q_j(t) = d_i - d_j + C A_cl^t (hat dz_i(N) - hat dz_j(N))``:
+        the common reference cancels, so the rows need no reference beyond k+N.
+        A neighbour that tracks another reference (NaN offset) is left out;
+        with none left the rows are void (mu = +inf is not DPP-safe, so a
+        large finite bound stands in).
+        """
+        N, W = self.N, self._tail_W
+        dz_i = data.z_hat[N] - data.z_ref[N]
+        mu = np.full(W, TAIL_VOID)
+        for j, off in enumerate(self._tail_offsets):
+            if np.isnan(off).any():
+                continue
+            ref_j = data.z_ref[N] + np.concatenate([off, np.zeros(3)])
+            rel = (self._tail_map @ (dz_i - (data.z_hat_nb[j, N] - ref_j))).reshape(W, 3) - off
+            mu = np.minimum(mu, 0.5 * (np.linalg.norm(rel, axis=1) - 2 * self.R))
+        assign(self.par["zN_hat"], data.z_hat[N])
+        assign(self.par["mu_tail"], mu)
 
     def set_data(self, data) -> None:
         N = self.N
@@ -390,6 +437,8 @@ class TerminalSetMixin:
             raise ValueError(f"terminal-lqr problem data needs u_ref with N+1 = {N + 1} rows "
                              f"(u_r(k+N) appended), got {data.u_ref.shape[0]}")
         super().set_data(dataclasses.replace(data, u_ref=data.u_ref[:N]))
+        if self._tail_W:
+            self._set_tail(data)
         if not self.n_obs:
             return
         A = self.design.A_cl

@@ -936,7 +936,7 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
     reference = _reference(top["reference"], grid)
     obstacles = _obstacles(top.get("obstacles", []), grid)
     _check_keep_out(agents, obstacles, controller)
-    return Scenario(
+    scenario = Scenario(
         name=name,
         description=_string(top.get("description", ""), "description"),
         model=model,
@@ -949,6 +949,26 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
         version=version,
         overrides=overrides,
     )
+    _check_variant_admits(scenario)
+    return scenario
+
+
+def _check_variant_admits(scenario: Scenario) -> None:
+    """A variant may refuse a scenario it cannot run at all (``Variant.refusal``).
+
+    The paper's scheme refuses nothing, so its scenarios load without
+    importing any variant module (nor CVXPY).
+    """
+    if scenario.controller.variant == DEFAULT_VARIANT:
+        return
+    from gfc_verify.variants.registry import VariantError, get_variant
+
+    try:
+        refused = get_variant(scenario.controller.variant).refusal(scenario)
+    except VariantError as err:
+        raise _FieldError("controller.variant", str(err)) from None
+    if refused is not None:
+        raise _FieldError(*refused)
 
 
 # --- overrides -------------------------------------------------------------------

@@ -91,6 +91,7 @@ if TYPE_CHECKING:  # the protocol's types only; importing dmpc here would be cir
     from gfc_verify.model import LinearModel
     from gfc_verify.scenario.schema import Scenario
     from gfc_verify.trace import Trace
+    from gfc_verify.variants.hypotheses import Hypothesis
 
 __all__ = ["AgentLaw", "Variant"]
 
@@ -174,6 +175,11 @@ class Variant:
         ``"1"`` for a dimensionless one), shown in reports and verdict tables
         next to the paper's (:data:`gfc_verify.report.MARGIN_UNITS`);
         :func:`gfc_verify.testing.check_variant` requires one per added claim.
+    hypotheses : tuple of Hypothesis
+        The hypotheses of its theorem (:mod:`gfc_verify.variants.hypotheses`),
+        each naming the claims whose proof needs it: evaluated on every
+        scenario before any number and reported met or not; a claim needing
+        an unmet one says so (``extra["unmet_hypotheses"]``).
     """
 
     name: str
@@ -183,6 +189,7 @@ class Variant:
     retires: tuple[str, ...] = ()
     adds: tuple[str, ...] = ()
     units: Mapping[str, str] = field(default_factory=dict)
+    hypotheses: tuple[Hypothesis, ...] = ()
 
     # ------------------------------------------------------------ the scheme
     def make_law(self, scenario: Scenario, model: LinearModel, agent_id: int) -> AgentLaw:
@@ -228,3 +235,12 @@ class Variant:
         :class:`~gfc_verify.claims.refine.Refiner` when ``check_all`` refines.
         """
         return ()
+
+    def refusal(self, scenario: Scenario) -> tuple[str, str] | None:
+        """Why the variant cannot run ``scenario`` at all, as (field, reason), or None.
+
+        Checked when a scenario is loaded (:func:`gfc_verify.scenario.loads_scenario`
+        turns it into a :class:`~gfc_verify.scenario.ScenarioError`, exit 2)
+        and when a law is built.  The paper's scheme refuses nothing.
+        """
+        return None

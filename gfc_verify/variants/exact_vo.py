@@ -28,9 +28,16 @@ from gfc_verify.problems.exact_vo import (
 )
 from gfc_verify.tolerances import FLOAT_ROUNDING, GEOMETRY_ATOL
 from gfc_verify.variants.base import Variant
+from gfc_verify.variants.hypotheses import (
+    CollisionSetCoverage,
+    CollisionSetsSymmetric,
+    MatchingHorizons,
+    SynchronousExchange,
+    UniformObstacleMotion,
+)
 
-__all__ = ["EXACT_VO", "ExactVOVariant", "ExactVOLeaderLaw", "ExactVOFollowerLaw",
-           "ray_clearance_claim"]
+__all__ = ["EXACT_VO", "EXACT_VO_HYPOTHESES", "ExactVOVariant", "ExactVOLeaderLaw",
+           "ExactVOFollowerLaw", "ray_clearance_claim"]
 
 
 class ExactVOLeaderLaw(LeaderLaw):
@@ -131,6 +138,36 @@ class ExactVOVariant(Variant):
         return (ray_clearance_claim(trace, scenario, laws or Laws(trace, scenario)),)
 
 
+#: Theorem X's hypotheses (proofs/variant-exact-vo.md): (H1), (H2) split into its
+#: two parts, the coverage that (iii) needs for every pair it is checked on
+#: (errata E14), and the exchange the proof assumes.
+EXACT_VO_HYPOTHESES = (
+    UniformObstacleMotion(
+        name="uniform_obstacle_motion",
+        text="(H1) every obstacle static or at constant velocity over the run",
+        needed_by=("recursive_feasibility", "ray_clearance", "obstacle_safety")),
+    CollisionSetsSymmetric(
+        name="collision_sets_symmetric",
+        text="(H2) j in the collision set of i implies i in that of j",
+        needed_by=("recursive_feasibility", "ray_clearance", "collision_safety")),
+    MatchingHorizons(
+        name="matching_horizons",
+        text="(H2) the agents of a collision set share one horizon",
+        needed_by=("recursive_feasibility", "ray_clearance", "collision_safety")),
+    CollisionSetCoverage(
+        name="collision_set_coverage",
+        text="X(iii) keeps 2R only between collision-set pairs: every pair collision_safety "
+             "checks (leaders with leaders, a group's followers with every agent) must be one "
+             "(a follower and its group leader are not under collision_set = \"paper\", E14)",
+        needed_by=("collision_safety",)),
+    SynchronousExchange(
+        name="synchronous_exchange",
+        text="every agent receives its neighbours' step-k plans before solving at k+1, without "
+             "loss or delay (the simulator's synchronous loop does so by construction)",
+        needed_by=("recursive_feasibility", "ray_clearance", "collision_safety",
+                   "obstacle_safety")),
+)
+
 EXACT_VO = ExactVOVariant(
     name="exact-vo",
     summary="the VO rows (15) for every t >= 0 (finite convex form) and |v(N)| in the boxes",
@@ -138,4 +175,5 @@ EXACT_VO = ExactVOVariant(
     labels=EXACT_VO_LABELS,
     adds=("ray_clearance",),
     units={"ray_clearance": "m"},
+    hypotheses=EXACT_VO_HYPOTHESES,
 )

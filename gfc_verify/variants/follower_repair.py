@@ -32,6 +32,7 @@ from gfc_verify.problems.follower_repair import (
     RepairedGroupFollowerProblem,
 )
 from gfc_verify.variants.base import Variant
+from gfc_verify.variants.hypotheses import GraphHypothesis, SynchronousExchange
 
 __all__ = [
     "leader_rows",
@@ -39,6 +40,7 @@ __all__ = [
     "RepairedFollowerLaw",
     "FollowerRepairVariant",
     "FOLLOWER_REPAIR",
+    "FOLLOWER_REPAIR_HYPOTHESES",
 ]
 
 
@@ -97,6 +99,26 @@ class FollowerRepairVariant(Variant):
         return check_repaired_followers(trace, scenario)
 
 
+#: Theorem FR's hypotheses (proofs/variant-follower-repair.md): the swap of the
+#: double sum in (40) stays inside the group (its own leader is data, its term
+#: zero) and pairs each follower's term with its neighbour's budget.
+FOLLOWER_REPAIR_HYPOTHESES = (
+    GraphHypothesis(
+        name="within_group", condition="within_group", own_leader_allowed=True,
+        text="every formation neighbour of a follower of G_m is a follower of G_m or G_m's "
+             "own leader (fixed data, its formation term zero)",
+        needed_by=("formation_bound", "lyapunov_bound", "lyapunov_decrease")),
+    GraphHypothesis(
+        name="symmetric_followers", condition="symmetric",
+        text="symmetric formation neighbour sets among a group's followers",
+        needed_by=("formation_bound", "lyapunov_bound", "lyapunov_decrease")),
+    SynchronousExchange(
+        name="synchronous_exchange",
+        text="every agent receives its neighbours' step-k plans before solving at k+1, without "
+             "loss or delay (the simulator's synchronous loop does so by construction)",
+        needed_by=("formation_bound", "lyapunov_bound", "lyapunov_decrease")),
+)
+
 FOLLOWER_REPAIR = FollowerRepairVariant(
     name="follower-repair",
     summary="followers: (32) with the envelope (31) implies (no shrinking), group leader "
@@ -109,4 +131,5 @@ FOLLOWER_REPAIR = FollowerRepairVariant(
              "exchange_identity", "terminal_formation", "terminal_formation_per_agent",
              "candidate_bound", "formation_term_leader"),
     adds=("formation_bound", "formation_bound_per_agent", "nu_root_identity"),
+    hypotheses=FOLLOWER_REPAIR_HYPOTHESES,
 )

@@ -30,6 +30,8 @@ import numpy as np
 from gfc_verify.dmpc import FollowerLaw, LeaderLaw
 from gfc_verify.problems.p3_terminal_follower import kappa
 from gfc_verify.problems.terminal_lqr import (
+    AXIS_STATES,
+    CONTAIN_LEVEL,
     TERMINAL_LABELS,
     VO_FAMILIES,
     LqrTerminal,
@@ -42,10 +44,18 @@ from gfc_verify.problems.terminal_lqr import (
 )
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.variants.base import Variant
+from gfc_verify.variants.hypotheses import (
+    CommonReference,
+    ReferenceAdmissible,
+    SynchronousExchange,
+    UniformObstacleMotion,
+)
 
 __all__ = [
     "ETA_STATUS",
     "scenario_design",
+    "terminal_refusal",
+    "TERMINAL_LQR_HYPOTHESES",
     "TerminalLeaderLaw",
     "TerminalFollowerLaw",
     "TerminalLqrVariant",
@@ -55,6 +65,58 @@ __all__ = [
 #: ``p1_status`` recorded for this variant's eta: no Problem 1/3 is solved,
 #: the terminal value is the closed form ||dz_N||^2_Lambda(P, K) (zero up to rounding).
 ETA_STATUS = "lqr_closed_form"
+
+
+def _contain_rows(scenario, model) -> tuple[np.ndarray, list[int]]:
+    """The errors X_f must contain (see :func:`scenario_design`) and the agent of each row."""
+    c = scenario.controller
+    N = max(c.N, c.follower_horizon)
+    z_r, _ = reference_trajectory(scenario.reference, model, scenario.simulation.steps + N + 2)
+    contain, owner = [], []
+    for a in scenario.agents:
+        if a.role == "follower" and c.strategy == "group":
+            lead = scenario.agent(scenario.leader_of(a.group))
+            target = np.concatenate([np.asarray(lead.z0[0:3]) + a.offset, np.zeros(3)])
+            contain.append(np.asarray(a.z0) - target)
+            owner.append(a.id)
+        offset = np.concatenate([scenario.absolute_offset(a.id), np.zeros(3)])
+        contain.extend(np.asarray(a.z0) - (z_r[t] + offset) for t in range(N + 2))
+        owner.extend([a.id] * (N + 2))
+    return np.array(contain).reshape(-1, 6), owner
+
+
+def terminal_refusal(scenario) -> tuple[str, str] | None:
+    """Why ``terminal-lqr`` cannot run ``scenario``, as (field, reason), or None.
+
+    Refused when :func:`scenario_design` finds no terminal set that contains
+    every required initial error (its ``contained`` is False): the k = 1
+    candidate would then leave X_f, and a set that misses the agents' errors
+    (or collapses to a point on an axis the reference leaves no slack on)
+    makes every step infeasible instead of stabilising anything.
+    """
+    from gfc_verify.dmpc import build_model
+
+    model = build_model(scenario)
+    design = scenario_design(scenario, model)
+    if design.contained:
+        return None
+    rows, owner = _contain_rows(scenario, model)
+    axes = "xyz"
+    no_slack = [f"{axes[a]} (v_max - max|v_r| = {design.v_slack[a]:.4g} m/s, "
+                f"u_max - max|u_r| = {design.u_slack[a]:.4g} m/s)"
+                for a in range(3) if design.equality_axes[a] and not np.allclose(
+                    rows[:, list(AXIS_STATES[a])], 0.0)]
+    if no_slack:
+        return ("reference", "controller variant 'terminal-lqr' needs the reference strictly "
+                "inside the velocity and input boxes on every axis an agent starts off its "
+                "slot: no terminal set exists on axis " + "; ".join(no_slack))
+    levels = design.levels(rows)
+    r, a = np.unravel_index(int(np.argmax(levels)), levels.shape)
+    return ("agents", f"controller variant 'terminal-lqr': no terminal set of the LQR family "
+            f"(design input weight up to {design.rho_d:.3g}) contains every agent's initial "
+            f"error at level {CONTAIN_LEVEL}: agent {owner[r]}'s error "
+            f"{np.round(rows[r], 3).tolist()} sits at level {levels[r, a]:.3g} on axis "
+            f"{axes[a]} (start it closer to its slot, or raise v_max/u_max)")
 
 
 def scenario_design(scenario, model) -> TerminalDesign:
@@ -75,16 +137,8 @@ def scenario_design(scenario, model) -> TerminalDesign:
     z_r, u_r = reference_trajectory(scenario.reference, model, scenario.simulation.steps + N + 2)
     v_slack = np.asarray(scenario.model.v_max, dtype=float) - np.abs(z_r[:, 3:6]).max(axis=0)
     u_slack = np.asarray(scenario.model.u_max, dtype=float) - np.abs(u_r).max(axis=0)
-    contain = []
-    for a in scenario.agents:
-        if a.role == "follower" and c.strategy == "group":
-            lead = scenario.agent(scenario.leader_of(a.group))
-            target = np.concatenate([np.asarray(lead.z0[0:3]) + a.offset, np.zeros(3)])
-            contain.append(np.asarray(a.z0) - target)
-        offset = np.concatenate([scenario.absolute_offset(a.id), np.zeros(3)])
-        contain.extend(np.asarray(a.z0) - (z_r[t] + offset) for t in range(N + 2))
-    return design_terminal(model.G, model.H, c.alpha, c.rho, v_slack, u_slack,
-                           np.array(contain).reshape(-1, 6))
+    contain, _ = _contain_rows(scenario, model)
+    return design_terminal(model.G, model.H, c.alpha, c.rho, v_slack, u_slack, contain)
 
 
 class _LqrTerminalLaw:
@@ -98,6 +152,11 @@ class _LqrTerminalLaw:
 
     def _weight(self, scenario) -> np.ndarray:
         if not hasattr(self, "design"):
+            refused = terminal_refusal(scenario)
+            if refused is not None:  # a Scenario built without the loader (dataclasses.replace)
+                from gfc_verify.scenario import ScenarioError
+
+                raise ScenarioError(None, refused[0], refused[1])
             self.design = scenario_design(scenario, self.model)
         return self.design.weight(self._terminal_q(), self.c.rho)
 
@@ -105,6 +164,24 @@ class _LqrTerminalLaw:
         args = list(super()._problem_args(scenario))
         args[5] = self._weight(scenario)  # P of eq. (8): the LQR law's cost-to-go
         return tuple(args)
+
+    def _tail_kwargs(self, scenario) -> dict:
+        """(14.a+) for a law on the common reference: d_j - d_i per collision neighbour.
+
+        A neighbour that tracks another reference (a group-level follower)
+        gets a NaN row (left out); a group-level follower's own tail is
+        extrapolated from its leader's realised motion, so it gets no (14.a+)
+        (``proofs/variant-terminal-lqr.md`` states what that leaves open).
+        """
+        if self.kind == "group" or not self.neighbours:
+            return {}
+        group_level = self.c.strategy == "group"
+        mine = np.asarray(scenario.absolute_offset(self.agent.id), dtype=float)
+        offsets = np.array([
+            np.full(3, np.nan) if group_level and scenario.agent(j).role == "follower"
+            else np.asarray(scenario.absolute_offset(j), dtype=float) - mine
+            for j in self.neighbours])
+        return {"tail_offsets": offsets, "tail_steps": max(1, self.c.vo_steps)}
 
     def _drop(self) -> tuple[str, ...]:
         return tuple(self.c.drop) + tuple(f for f in VO_FAMILIES if f not in self.c.drop)
@@ -139,7 +216,7 @@ class TerminalLeaderLaw(_LqrTerminalLaw, LeaderLaw):
         args = self._problem_args(scenario)
         return TerminalLeaderProblem(
             *args, [o.radius + self.extra_radius for o in self.obstacles], drop=self._drop(),
-            design=self.design,
+            design=self.design, **self._tail_kwargs(scenario),
         )
 
 
@@ -152,7 +229,7 @@ class TerminalFollowerLaw(_LqrTerminalLaw, FollowerLaw):
     def _build_problem(self, scenario):
         args = self._problem_args(scenario)
         kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
-                  "drop": self._drop(), "design": self.design}
+                  "drop": self._drop(), "design": self.design, **self._tail_kwargs(scenario)}
         if self.kind == "group":
             return TerminalGroupFollowerProblem(*args, **kwargs)
         return TerminalFollowerProblem(*args, obstacle_radii=[o.radius for o in self.obstacles],
@@ -170,6 +247,10 @@ class TerminalLqrVariant(Variant):
             return TerminalLeaderLaw(scenario, model, agent_id)
         return TerminalFollowerLaw(scenario, model, agent_id)
 
+    def refusal(self, scenario):
+        """No run without a terminal set holding the agents' errors (:func:`terminal_refusal`)."""
+        return terminal_refusal(scenario)
+
     def candidate(self, law, u_plan, z_plan):
         raise TypeError("the terminal-lqr candidate needs the step's reference: "
                         "use gfc_verify.dmpc.step_candidate (candidate_at)")
@@ -185,6 +266,31 @@ class TerminalLqrVariant(Variant):
         return terminal_invariance_all(trace, scenario, laws=laws)
 
 
+#: Theorem TL's hypotheses (proofs/variant-terminal-lqr.md).  Load refuses a
+#: scenario without a terminal set (:func:`terminal_refusal`); these are the rest.
+TERMINAL_LQR_HYPOTHESES = (
+    ReferenceAdmissible(
+        name="reference_admissible",
+        text="the reference's velocity and input inside the boxes (22.c)-(22.d) with margin "
+             "(the terminal law's operating point, and the slack X_f lives in)",
+        needed_by=("recursive_feasibility", "terminal_invariance", "lyapunov_bound",
+                   "lyapunov_decrease", "convergence")),
+    UniformObstacleMotion(
+        name="uniform_obstacle_motion",
+        text="every obstacle static or at constant velocity (the (14.c+) rows extrapolate it)",
+        needed_by=("recursive_feasibility",)),
+    CommonReference(
+        name="common_reference",
+        text="every agent on the common reference (no group-level follower): (14.a+), which "
+             "carries (14.a) at l = N to k+1, is built only for such agents",
+        needed_by=("recursive_feasibility",)),
+    SynchronousExchange(
+        name="synchronous_exchange",
+        text="every agent receives its neighbours' step-k plans before solving at k+1, without "
+             "loss or delay (the simulator's synchronous loop does so by construction)",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease")),
+)
+
 TERMINAL_LQR = TerminalLqrVariant(
     name="terminal-lqr",
     summary="LQR terminal law, its cost-to-go as P (Lambda = 0) and an invariant terminal set; "
@@ -196,4 +302,5 @@ TERMINAL_LQR = TerminalLqrVariant(
              "candidate_bound"),
     adds=("terminal_invariance",),
     units={"terminal_invariance": "1"},  # every margin is relative (X_f, the boxes)
+    hypotheses=TERMINAL_LQR_HYPOTHESES,
 )

@@ -17,8 +17,9 @@ from gfc_verify.problems.terminal_repair import (
     TerminalRepairedFollowerProblem,
     TerminalRepairedGroupFollowerProblem,
 )
-from gfc_verify.variants.follower_repair import leader_as_data
+from gfc_verify.variants.follower_repair import FOLLOWER_REPAIR_HYPOTHESES, leader_as_data
 from gfc_verify.variants.terminal_lqr import (
+    TERMINAL_LQR_HYPOTHESES,
     TerminalFollowerLaw,
     TerminalLeaderLaw,
     TerminalLqrVariant,
@@ -33,7 +34,7 @@ class TerminalRepairedFollowerLaw(TerminalFollowerLaw):
     def _build_problem(self, scenario):
         args = self._problem_args(scenario)
         kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
-                  "drop": self._drop(), "design": self.design}
+                  "drop": self._drop(), "design": self.design, **self._tail_kwargs(scenario)}
         if self.kind == "group":
             return TerminalRepairedGroupFollowerProblem(*args, **kwargs)
         return TerminalRepairedFollowerProblem(
@@ -73,4 +74,7 @@ TERMINAL_REPAIR = TerminalRepairVariant(
              "candidate_bound", "formation_term_leader"),
     adds=("terminal_invariance", "formation_bound", "formation_bound_per_agent"),
     units={"terminal_invariance": "1"},
+    # Theorem TR: Theorem TL's hypotheses and Theorem FR's graph conditions.
+    hypotheses=TERMINAL_LQR_HYPOTHESES + tuple(
+        h for h in FOLLOWER_REPAIR_HYPOTHESES if h.name != "synchronous_exchange"),
 )
