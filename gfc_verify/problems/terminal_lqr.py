@@ -64,7 +64,6 @@ __all__ = [
     "lyapunov_weight",
     "terminal_set_levels",
     "lqr_candidate",
-    "TAIL_VOID",
     "TERMINAL_LABELS",
     "VO_FAMILIES",
     "TerminalSetMixin",
@@ -312,16 +311,12 @@ def lqr_candidate(
 
 
 # --------------------------------------------------------------------- problems
-#: mu of a (14.a+) row with no neighbour sharing the reference: no bound in effect
-#: (metres; far above any scenario's extent, SCHEMA.md limits).
-TAIL_VOID = 1e9
-
 #: The family this variant adds to Problems 2, 4 and 5.
 TERMINAL_LABELS: dict[str, str] = {
     "(Xf)": "terminal set: Delta z(k+N|k) in X_f (invariant under the LQR law, inside the boxes)",
     "(14.c+)": "obstacle avoidance (13) at the terminal law's first step, l = N+1",
-    "(14.a+)": "position compatibility (14.a) along the terminal law's tail, l = N+1..N+W: "
-               "||p(N+t) - hat p(N+t)|| <= mu_i(N+t), the tails extrapolated by A_cl",
+    "(14.a+)": "collision avoidance at the terminal law's first step, l = N+1: the appended "
+               "position on its side of the mid-plane of the assumed appended points, R from it",
 }
 
 #: Families of the paper left out: the velocity-hold ray is not this candidate's tail.
@@ -359,19 +354,14 @@ class TerminalSetMixin:
     ``design=`` (a :class:`TerminalDesign`).
     """
 
-    def __init__(self, *args, design: TerminalDesign, tail_offsets=None, tail_steps: int = 0,
-                 **kwargs) -> None:
+    def __init__(self, *args, design: TerminalDesign, tail_offsets=None, **kwargs) -> None:
         self.design = design
         self._xf_map = _axis_factor(design.E_inv)
-        # (14.a+): d_j - d_i of the neighbours it covers (NaN rows: a neighbour that
-        # tracks another reference, left out), and the stacked C A_cl^t, t = 1..W
-        self._tail_offsets = None if tail_offsets is None else np.asarray(tail_offsets, float)
-        self._tail_W = int(tail_steps) if self._tail_offsets is not None else 0
-        powers, A = [], np.eye(6)
-        for _ in range(self._tail_W):
-            A = design.A_cl @ A
-            powers.append(A[0:3])
-        self._tail_map = np.vstack(powers) if powers else np.zeros((0, 6))
+        # (14.a+): d_j - d_i of the neighbours it covers; a neighbour that tracks
+        # another reference (NaN row) is left out
+        offsets = np.zeros((0, 3)) if tail_offsets is None else np.asarray(tail_offsets, float)
+        self._tail_keep = np.flatnonzero(~np.isnan(offsets).any(axis=1))
+        self._tail_offsets = offsets[self._tail_keep]
         super().__init__(*args, **kwargs)
 
     def _parameters(self) -> None:
@@ -379,9 +369,10 @@ class TerminalSetMixin:
         if self.n_obs:
             self.par["A_14c+"] = cp.Parameter((self.n_obs, 6), name="A_14c_plus")
             self.par["b_14c+"] = cp.Parameter(self.n_obs, name="b_14c_plus")
-        if self._tail_W:
-            self.par["zN_hat"] = cp.Parameter(6, name="zN_hat")
-            self.par["mu_tail"] = cp.Parameter(self._tail_W, name="mu_tail")
+        if len(self._tail_keep):
+            n = len(self._tail_keep)
+            self.par["A_14a+"] = cp.Parameter((n, 6), name="A_14a_plus")
+            self.par["b_14a+"] = cp.Parameter(n, name="b_14a_plus")
 
     def _constraints(self, slack):
         cons = super()._constraints(slack)
@@ -404,32 +395,41 @@ class TerminalSetMixin:
         if self.n_obs and "(14.c+)" not in self.drop:
             cons["(14.c+)"] = [self.par["A_14c+"] @ self.z[N] + s("(14.c+)")
                                >= self.par["b_14c+"]]
-        if self._tail_W and "(14.a+)" not in self.drop:
-            dev = cp.reshape(self._tail_map @ (self.z[N] - self.par["zN_hat"]),
-                             (self._tail_W, 3), order="C")
-            cons["(14.a+)"] = [cp.norm(dev, 2, axis=1) <= self.par["mu_tail"] + s("(14.a+)")]
+        if len(self._tail_keep) and "(14.a+)" not in self.drop:
+            cons["(14.a+)"] = [self.par["A_14a+"] @ self.z[N] + s("(14.a+)")
+                               >= self.par["b_14a+"]]
         return cons
 
     def _set_tail(self, data) -> None:
-        """mu_i(N+t) = min_j (||hat q_i(t) - hat q_j(t)|| - 2R) / 2 of the assumed tails (14.a+).
+        """The (14.a+) half-planes: each agent's appended position on its side of the mid-plane.
 
-        ``hat q_i(t) - hat q_j(t) = d_i - d_j + C A_cl^t (hat dz_i(N) - hat dz_j(N))``:
-        the common reference cancels, so the rows need no reference beyond k+N.
-        A neighbour that tracks another reference (NaN offset) is left out;
-        with none left the rows are void (mu = +inf is not DPP-safe, so a
-        large finite bound stands in).
+        The appended position is ``q_i = C (z_ir(N+1) + A_cl (z(N) - z_ir(N)))``
+        (the terminal law's first step, which the k+1 problem checks at l = N
+        in (14.a)-(14.b)).  The plane is the perpendicular bisector of the
+        assumed appended points ``hat q_i``, ``hat q_j`` (the same rule
+        applied to the exchanged plans, so i and j use one plane with opposite
+        normals): ``n . (q_i - m) >= R``.  Both rows met put q_i and q_j 2R
+        apart, so the k+1 candidate meets (14.a) (mu_i(N) >= 0) and (14.b)
+        at l = N.  ``z_jr = z_ir + [d_j - d_i; 0]`` (a common reference).
         """
-        N, W = self.N, self._tail_W
-        dz_i = data.z_hat[N] - data.z_ref[N]
-        mu = np.full(W, TAIL_VOID)
-        for j, off in enumerate(self._tail_offsets):
-            if np.isnan(off).any():
-                continue
-            ref_j = data.z_ref[N] + np.concatenate([off, np.zeros(3)])
-            rel = (self._tail_map @ (dz_i - (data.z_hat_nb[j, N] - ref_j))).reshape(W, 3) - off
-            mu = np.minimum(mu, 0.5 * (np.linalg.norm(rel, axis=1) - 2 * self.R))
-        assign(self.par["zN_hat"], data.z_hat[N])
-        assign(self.par["mu_tail"], mu)
+        N = self.N
+        A, C = self.design.A_cl, np.eye(6)[0:3]
+        z_ref_N = data.z_ref[N]
+        z_ref_next = self.G @ z_ref_N + self.H @ data.u_ref[N]
+        q_i = C @ (z_ref_next + A @ (data.z_hat[N] - z_ref_N))
+        rows, rhs = [], []
+        for j, off in zip(self._tail_keep, self._tail_offsets, strict=True):
+            shift = np.concatenate([off, np.zeros(3)])
+            q_j = C @ (z_ref_next + shift + A @ (data.z_hat_nb[j, N] - z_ref_N - shift))
+            gap = q_i - q_j
+            norm = float(np.linalg.norm(gap))
+            # coincident assumed points: any plane serves; the current offset's direction
+            n = gap / norm if norm > 0 else -off / max(float(np.linalg.norm(off)), 1e-300)
+            mid = 0.5 * (q_i + q_j)
+            rows.append(n @ C @ A)
+            rhs.append(self.R + n @ mid - n @ C @ (z_ref_next - A @ z_ref_N))
+        assign(self.par["A_14a+"], np.array(rows))
+        assign(self.par["b_14a+"], np.array(rhs))
 
     def set_data(self, data) -> None:
         N = self.N
@@ -437,7 +437,7 @@ class TerminalSetMixin:
             raise ValueError(f"terminal-lqr problem data needs u_ref with N+1 = {N + 1} rows "
                              f"(u_r(k+N) appended), got {data.u_ref.shape[0]}")
         super().set_data(dataclasses.replace(data, u_ref=data.u_ref[:N]))
-        if self._tail_W:
+        if len(self._tail_keep):
             self._set_tail(data)
         if not self.n_obs:
             return

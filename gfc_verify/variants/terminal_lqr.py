@@ -181,7 +181,7 @@ class _LqrTerminalLaw:
             np.full(3, np.nan) if group_level and scenario.agent(j).role == "follower"
             else np.asarray(scenario.absolute_offset(j), dtype=float) - mine
             for j in self.neighbours])
-        return {"tail_offsets": offsets, "tail_steps": max(1, self.c.vo_steps)}
+        return {"tail_offsets": offsets}
 
     def _drop(self) -> tuple[str, ...]:
         return tuple(self.c.drop) + tuple(f for f in VO_FAMILIES if f not in self.c.drop)
