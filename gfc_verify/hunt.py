@@ -42,7 +42,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
+from hypothesis import HealthCheck, Phase, Verbosity, assume, given, settings, target
 from hypothesis import seed as hypothesis_seed
 from tqdm import tqdm
 
@@ -344,6 +344,8 @@ def hunt(
         if variant != scenario.controller.variant:
             scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
                 scenario.controller, variant=variant))
+            # a scenario the variant refuses at load is not one it claims anything for
+            assume(get_variant(variant).refusal(scenario) is None)
         result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):
