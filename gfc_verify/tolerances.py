@@ -40,6 +40,7 @@ __all__ = [
     "PROGRESS_TOLERANCE",
     "REPLAY_MARGIN_RTOL",
     "REFERENCE_BOX_MARGIN",
+    "UNIFORM_MOTION_RTOL",
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
@@ -166,12 +167,19 @@ REPLAY_MARGIN_RTOL = 1e-3
 #: positive, and a slack at rounding level gives a set of that size.
 REFERENCE_BOX_MARGIN = 1e-3
 
+#: An obstacle moves uniformly (:mod:`gfc_verify.variants.hypotheses`) when its
+#: axis velocity on the run's time grid varies by at most this share of its
+#: largest speed (or of 1 m/s, for a slow one): rounding in the expression's
+#: exact derivative, not motion.
+UNIFORM_MOTION_RTOL = 1e-9
+
 TOLERANCES["stall_distance"] = STALL_DISTANCE
 TOLERANCES["stall_steps"] = STALL_STEPS
 TOLERANCES["convergence_tail"] = CONVERGENCE_TAIL
 TOLERANCES["trend_tolerance"] = TREND_TOLERANCE
 TOLERANCES["progress_tolerance"] = PROGRESS_TOLERANCE
 TOLERANCES["reference_box_margin"] = REFERENCE_BOX_MARGIN
+TOLERANCES["uniform_motion_rtol"] = UNIFORM_MOTION_RTOL
 
 
 _ACTIVE: list[dict[str, float | int]] = [SOLVER_SETTINGS]

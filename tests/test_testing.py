@@ -41,6 +41,7 @@ from gfc_verify.testing import (
 from gfc_verify.testing import __all__ as public
 from gfc_verify.variants import registry
 from gfc_verify.variants.base import Variant
+from gfc_verify.variants.hypotheses import SynchronousExchange
 from tests.helpers import TINY
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
@@ -331,7 +332,9 @@ class _Broken(Variant):
 
 
 BROKEN = _Broken(name="broken-test", summary="a broken variant for tests",
-                 retires=("convergance",), adds=("always_violated",))
+                 retires=("convergance",), adds=("always_violated",),
+                 hypotheses=(SynchronousExchange(name="exchange", text="assumed",
+                                                 needed_by=("lyapunov_decrese",)),))
 
 
 def test_check_variant_passes_the_papers_scheme():
@@ -350,6 +353,7 @@ def test_check_variant_fails_a_broken_variant_and_says_why(monkeypatch):
     protocol = checks["protocol"].problems
     assert any("retires 'convergance'" in p for p in protocol)
     assert any("adds 'always_violated' without a margin unit" in p for p in protocol)
+    assert any("hypothesis 'exchange' is needed by 'lyapunov_decrese'" in p for p in protocol)
     assert any("always_violated has no margin unit" in p for p in checks["claims"].problems)
     assert any("always_violated is violated but says nothing of a certificate" in p
                for p in checks["certificates"].problems)

@@ -338,7 +338,7 @@ def _axis_factor(E_inv: np.ndarray) -> np.ndarray:
 
 
 class TerminalSetMixin:
-    """Adds (Xf) and (14.c+) to a Problem 2/4/5 class.
+    """Adds (Xf), (14.c+) and (14.a+) to a Problem 2/4/5 class.
 
     (Xf): ``||L_a^T (z(N) - z_r(N))_a|| <= 1`` per axis, ``E_a^{-1} = L_a L_a^T``.
     (14.c+): the obstacle rows (13) at ``z(N+1) = z_r(N+1) + A_cl (z(N) - z_r(N))``,
@@ -346,6 +346,11 @@ class TerminalSetMixin:
     l = N (14.c); linearised like (14.c) at the assumed point (the assumed
     plan's own appended state), with the obstacle extrapolated uniformly
     over the step (``obs_velocity``), the hypothesis of step F3 of Theorem 1.
+
+    (14.a+): for each collision neighbour on the common reference
+    (``tail_offsets``, its d_j - d_i; NaN for one that is not), the
+    half-plane of :meth:`_set_tail` on the same appended state, so that the
+    k+1 problem's (14.a)-(14.b) at l = N hold at the candidate.
 
     The problem's data carries ``u_ref`` with N+1 rows (the law appends
     u_r(k+N), so ``z_r(N+1) = G z_r(N) + H u_r(N)``); the first N enter the

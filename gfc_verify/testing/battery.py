@@ -7,7 +7,9 @@ CI) learns at once whether it keeps the toolkit's contract:
 ``protocol``
     it is a registered :class:`~gfc_verify.variants.base.Variant` under its
     own name, its name and claim names are well formed, it retires only
-    claims the paper makes, its constraint labels are documented, and
+    claims the paper makes, its constraint labels are documented, each of its
+    hypotheses is a :class:`~gfc_verify.variants.hypotheses.Hypothesis`
+    needed by claims it makes, and
     :meth:`~gfc_verify.variants.base.Variant.make_law` gives every agent of a
     preset an :class:`~gfc_verify.variants.base.AgentLaw`;
 ``claims``
@@ -97,6 +99,7 @@ def _protocol(v: Variant, scenario) -> list[str]:
     from gfc_verify.dmpc import build_model
     from gfc_verify.report import MARGIN_UNITS
     from gfc_verify.variants.base import AgentLaw
+    from gfc_verify.variants.hypotheses import Hypothesis
     from gfc_verify.variants.registry import NAME_PATTERN
 
     paper = set(CLAIMS + FOLLOWER_CLAIMS + SWARM_CLAIMS)
@@ -121,6 +124,15 @@ def _protocol(v: Variant, scenario) -> list[str]:
     for label, meaning in dict(v.labels).items():
         if not (isinstance(label, str) and isinstance(meaning, str) and meaning.strip()):
             out.append(f"label {label!r} has no meaning (Variant.labels maps label -> text)")
+    made = set(v.claim_names(CLAIMS)) | set(v.claim_names(FOLLOWER_CLAIMS)) | set(
+        v.claim_names(SWARM_CLAIMS))
+    for h in v.hypotheses:
+        if not isinstance(h, Hypothesis):
+            out.append(f"hypothesis {h!r} is a {type(h).__name__}, not a "
+                       "gfc_verify.variants.hypotheses.Hypothesis")
+            continue
+        for c in set(h.needed_by) - made:
+            out.append(f"hypothesis {h.name!r} is needed by {c!r}, a claim it does not make")
     model = build_model(scenario)
     for agent in scenario.agents:
         try:

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from gfc_verify.tolerances import REFERENCE_BOX_MARGIN
+from gfc_verify.tolerances import REFERENCE_BOX_MARGIN, UNIFORM_MOTION_RTOL
 
 if TYPE_CHECKING:
     from gfc_verify.scenario.schema import Scenario
@@ -208,7 +208,7 @@ class UniformObstacleMotion(Hypothesis):
         for o in scenario.obstacles:
             v = o.velocity(t)
             spread = float(np.abs(v - v[0]).max()) if len(t) else 0.0
-            if spread > 1e-9 * max(1.0, float(np.abs(v).max())):
+            if spread > UNIFORM_MOTION_RTOL * max(1.0, float(np.abs(v).max())):
                 yield (f"obstacle {o.name}: velocity varies by {spread:.3g} m/s",
                        "every scope")
 

@@ -12,7 +12,15 @@ paper's velocity-hold terminal law no P makes eta <= 0 provable
 * constrains the terminal error to the invariant set X_f, family ``(Xf)``;
 * drops the VO rows (15): they constrain the velocity-hold ray, which is no
   longer the candidate's tail; imposes the obstacle rows (13) on the
-  terminal law's first step instead, family ``(14.c+)``.
+  terminal law's first step instead, family ``(14.c+)``, and keeps each
+  agent's appended position R beyond the mid-plane of the assumed appended
+  points of each neighbour on the common reference, family ``(14.a+)``
+  (what (14.a)-(14.b) at l = N of the k+1 problem need).
+
+A scenario for which no terminal set contains the agents' initial errors
+is refused (:func:`terminal_refusal`, at load and when a law is built); the
+theorem's other hypotheses are :data:`TERMINAL_LQR_HYPOTHESES`, reported
+on every run.
 
 The gain, the set and each P are designed by
 :func:`gfc_verify.problems.terminal_lqr.design_terminal` from the scenario
