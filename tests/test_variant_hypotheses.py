@@ -335,3 +335,22 @@ def test_the_report_prints_the_hypotheses_in_text_json_and_html():
     assert re.search(r"formation_bound\s+\S+\^", text)
     html = render_html(report)
     assert 'id="hypotheses"' in html and "within_group" in html
+
+
+class _RefusalRaises(type(get_variant("paper"))):
+    def refusal(self, scenario):
+        raise RuntimeError("boom")
+
+
+RAISES = _RefusalRaises(name="refusal-raises", summary="a variant whose refusal crashes")
+
+
+def test_a_refusal_that_raises_is_a_load_error_naming_the_variant(monkeypatch):
+    from gfc_verify.variants import registry
+
+    monkeypatch.setitem(registry.BUILTIN, "refusal-raises", (f"{__name__}:RAISES", "test"))
+    monkeypatch.setattr(registry, "_CACHE", {})
+    with pytest.raises(ScenarioError) as err:
+        scenario("one_leader", "controller.variant=refusal-raises")
+    assert err.value.field == "controller.variant"
+    assert "refusal-raises" in str(err.value) and "RuntimeError: boom" in str(err.value)

@@ -428,8 +428,13 @@ class TerminalSetMixin:
             q_j = C @ (z_ref_next + shift + A @ (data.z_hat_nb[j, N] - z_ref_N - shift))
             gap = q_i - q_j
             norm = float(np.linalg.norm(gap))
-            # coincident assumed points: any plane serves; the current offset's direction
-            n = gap / norm if norm > 0 else -off / max(float(np.linalg.norm(off)), 1e-300)
+            # coincident assumed points: any plane serves; the slots' direction, else x
+            if norm > 0:
+                n = gap / norm
+            elif np.linalg.norm(off) > 0:
+                n = -off / np.linalg.norm(off)
+            else:
+                n = np.array([1.0, 0.0, 0.0])
             mid = 0.5 * (q_i + q_j)
             rows.append(n @ C @ A)
             rhs.append(self.R + n @ mid - n @ C @ (z_ref_next - A @ z_ref_N))

@@ -1021,9 +1021,15 @@ def _check_variant_admits(scenario: Scenario) -> None:
     from gfc_verify.variants.registry import VariantError, get_variant
 
     try:
-        refused = get_variant(scenario.controller.variant).refusal(scenario)
+        variant = get_variant(scenario.controller.variant)
     except VariantError as err:
         raise _FieldError("controller.variant", str(err)) from None
+    try:
+        refused = variant.refusal(scenario)
+    except Exception as err:  # noqa: BLE001 - a plug-in's broken refusal is bad input, not a crash
+        raise _FieldError("controller.variant", (
+            f"controller variant '{variant.name}' could not decide whether it admits the "
+            f"scenario: {type(err).__name__}: {err}")) from None
     if refused is not None:
         raise _FieldError(*refused)
 
