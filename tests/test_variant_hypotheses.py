@@ -225,15 +225,29 @@ def test_a_leader_61_m_from_its_slot_settles_under_terminal_lqr():
     assert np.all(np.diff(d) <= 1e-9)
 
 
-def test_a_leader_61_m_off_with_tiny_boxes_is_refused_with_the_reason(tmp_path, capsys):
-    """No set of the LQR family holds the error: refused at load, exit 2, no traceback."""
-    text = _one_leader(v=0.03)
+def test_a_leader_61_m_off_with_tiny_boxes_runs_feasibly_in_a_gentle_set():
+    """v_max = 0.03 m/s: the gentlest design's X_f misses the error (level 2.0) but holds
+    states 61 m off creeping towards the slot, reachable within N: admitted, every solve
+    optimal."""
+    from gfc_verify.dmpc import build_model
+    from gfc_verify.variants.terminal_lqr import scenario_design
+
+    sc = _load(_one_leader(v=0.03, steps=10))
+    assert not scenario_design(sc, build_model(sc)).contained
+    _, trace, _ = _run(_one_leader(v=0.03, steps=10))
+    assert set(trace.status[1:].ravel()) == {"optimal"}
+
+
+def test_a_leader_whose_terminal_set_is_out_of_reach_is_refused_with_the_reason(tmp_path,
+                                                                                capsys):
+    """2010 m off with v_max = 0.5 m/s: no set of the family is reachable within N."""
+    text = _one_leader(v=0.5, x=-2000.0)
     with pytest.raises(ScenarioError) as err:
         _load(text)
     assert err.value.field == "agents"
     msg = str(err.value)
-    assert "terminal-lqr" in msg and "agent 1" in msg and re.search(r"level \d", msg)
-    path = tmp_path / "tiny.toml"
+    assert "terminal-lqr" in msg and "agent 1" in msg and re.search(r"level 6\.\d", msg)
+    path = tmp_path / "far.toml"
     path.write_text(text, encoding="utf-8")
     from gfc_verify.cli import main
 
@@ -241,7 +255,7 @@ def test_a_leader_61_m_off_with_tiny_boxes_is_refused_with_the_reason(tmp_path, 
     out = capsys.readouterr()
     assert "Traceback" not in out.err and "terminal-lqr" in out.err
     # a Scenario changed without the loader is refused when its law is built
-    sc = dataclasses.replace(_load(_one_leader(variant="paper", v=0.03)))
+    sc = _load(_one_leader(variant="paper", v=0.5, x=-2000.0))
     sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller,
                                                                 variant="terminal-lqr"))
     with pytest.raises(ScenarioError):

@@ -39,7 +39,6 @@ from gfc_verify.dmpc import FollowerLaw, LeaderLaw
 from gfc_verify.problems.p3_terminal_follower import kappa
 from gfc_verify.problems.terminal_lqr import (
     AXIS_STATES,
-    CONTAIN_LEVEL,
     TERMINAL_LABELS,
     VO_FAMILIES,
     LqrTerminal,
@@ -93,14 +92,66 @@ def _contain_rows(scenario, model) -> tuple[np.ndarray, list[int]]:
     return np.array(contain).reshape(-1, 6), owner
 
 
+def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple[bool, int]:
+    """Whether ``agent_id`` can bring its error into X_f at l = N from z(0), per axis.
+
+    The k = 0 problem without agents and obstacles: dz(l+1) = g dz(l) + h du(l)
+    on each axis (model (3) is per-axis), |v_r(l) + dv(l)| <= v_max for l < N
+    (22.c), |u_r(l) + du(l)| <= u_max (22.d), dz(N) in X_f (Xf); z_r + d_i is
+    the common reference.  A small SOCP per axis (CVXPY, Clarabel).
+
+    Returns
+    -------
+    reachable : bool
+    axis : int
+        The first axis that cannot (-1 if all can).
+    """
+    import cvxpy as cp
+
+    from gfc_verify.problems.solver import SOLVED
+    from gfc_verify.problems.terminal_lqr import axis_model
+
+    c = scenario.controller
+    me = scenario.agent(agent_id)
+    N = c.N if me.role == "leader" else c.follower_horizon
+    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1)
+    z_ref = z_r + np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
+    dz0 = np.asarray(me.z0, dtype=float) - z_ref[0]
+    g, h = axis_model(model.G, model.H)
+    for a, (ip, iv) in enumerate(AXIS_STATES):
+        x = cp.Variable((N + 1, 2))
+        du = cp.Variable(N)
+        cons = [x[0] == dz0[[ip, iv]],
+                x[1:].T == g @ x[:N].T + h @ cp.reshape(du, (1, N), order="C"),
+                cp.abs(z_ref[:N, iv] + x[:N, 1]) <= scenario.model.v_max[a],
+                cp.abs(u_r[:N, a] + du) <= scenario.model.u_max[a]]
+        if design.equality_axes[a]:
+            cons.append(x[N] == 0)
+        else:
+            L = np.linalg.cholesky(design.E_inv[a])
+            cons.append(cp.norm(L.T @ x[N], 2) <= 1.0)
+        problem = cp.Problem(cp.Minimize(0), cons)
+        try:
+            problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return False, a
+        if problem.status not in SOLVED:
+            return False, a
+    return True, -1
+
+
 def terminal_refusal(scenario) -> tuple[str, str] | None:
     """Why ``terminal-lqr`` cannot run ``scenario``, as (field, reason), or None.
 
-    Refused when :func:`scenario_design` finds no terminal set that contains
-    every required initial error (its ``contained`` is False): the k = 1
-    candidate would then leave X_f, and a set that misses the agents' errors
-    (or collapses to a point on an axis the reference leaves no slack on)
-    makes every step infeasible instead of stabilising anything.
+    When :func:`scenario_design` finds a set containing every required
+    initial error, nothing is refused.  Otherwise (the gentlest design of the
+    family still misses some error, or an axis has collapsed to the point
+    {0} because the reference leaves no slack on it) the scenario is refused
+    if some agent cannot bring its error into that X_f within its horizon
+    from z(0) inside the boxes (:func:`_reaches_xf`): its k = 0 problem, and
+    every later one, would be infeasible instead of stabilising anything.
+    A scenario whose errors the set misses but every agent can reach it runs
+    (its first candidate may leave X_f, which ``recursive_feasibility`` shows).
     """
     from gfc_verify.dmpc import build_model
 
@@ -108,23 +159,27 @@ def terminal_refusal(scenario) -> tuple[str, str] | None:
     design = scenario_design(scenario, model)
     if design.contained:
         return None
-    rows, owner = _contain_rows(scenario, model)
+    stuck = [(a.id, axis) for a in scenario.agents
+             for ok, axis in [_reaches_xf(design, model, scenario, a.id)] if not ok]
+    if not stuck:
+        return None
+    agent, a = stuck[0]
     axes = "xyz"
-    no_slack = [f"{axes[a]} (v_max - max|v_r| = {design.v_slack[a]:.4g} m/s, "
-                f"u_max - max|u_r| = {design.u_slack[a]:.4g} m/s)"
-                for a in range(3) if design.equality_axes[a] and not np.allclose(
-                    rows[:, list(AXIS_STATES[a])], 0.0)]
-    if no_slack:
-        return ("reference", "controller variant 'terminal-lqr' needs the reference strictly "
-                "inside the velocity and input boxes on every axis an agent starts off its "
-                "slot: no terminal set exists on axis " + "; ".join(no_slack))
-    levels = design.levels(rows)
-    r, a = np.unravel_index(int(np.argmax(levels)), levels.shape)
+    others = f" (and {len(stuck) - 1} more agents)" if len(stuck) > 1 else ""
+    if design.equality_axes[a]:
+        return ("reference", f"controller variant 'terminal-lqr' needs the reference strictly "
+                f"inside the velocity and input boxes on axis {axes[a]}: it leaves "
+                f"v_max - max|v_r| = {design.v_slack[a]:.4g} m/s, u_max - max|u_r| = "
+                f"{design.u_slack[a]:.4g} m/s, so X_f is the point {{0}} there, which agent "
+                f"{agent} cannot reach within its horizon{others}")
+    rows, owner = _contain_rows(scenario, model)
+    mine = [r for r, o in enumerate(owner) if o == agent]
+    level = float(design.levels(rows[mine])[:, a].max())
     return ("agents", f"controller variant 'terminal-lqr': no terminal set of the LQR family "
-            f"(design input weight up to {design.rho_d:.3g}) contains every agent's initial "
-            f"error at level {CONTAIN_LEVEL}: agent {owner[r]}'s error "
-            f"{np.round(rows[r], 3).tolist()} sits at level {levels[r, a]:.3g} on axis "
-            f"{axes[a]} (start it closer to its slot, or raise v_max/u_max)")
+            f"(design input weight up to {design.rho_d:.3g}) is reachable for agent {agent} "
+            f"within its horizon inside the boxes: its initial error "
+            f"{np.round(rows[mine[0]], 3).tolist()} sits at level {level:.3g} of X_f on axis "
+            f"{axes[a]}{others} (start it closer to its slot, or raise v_max/u_max)")
 
 
 def scenario_design(scenario, model) -> TerminalDesign:
