@@ -269,7 +269,8 @@ def design_terminal(
     is the DARE gain) and returns the first
     design whose X_f contains every row of ``contain`` at level
     :data:`CONTAIN_LEVEL` (the gentlest one, ``contained = False``, if none
-    does: a scenario whose design is not contained is refused,
+    does: a scenario with such a design is refused if some agent cannot
+    reach its X_f within the horizon,
     :func:`gfc_verify.variants.terminal_lqr.terminal_refusal`).  Deterministic,
     and cached on its arguments.
 

@@ -17,8 +17,9 @@ paper's velocity-hold terminal law no P makes eta <= 0 provable
   points of each neighbour on the common reference, family ``(14.a+)``
   (what (14.a)-(14.b) at l = N of the k+1 problem need).
 
-A scenario for which no terminal set contains the agents' initial errors
-is refused (:func:`terminal_refusal`, at load and when a law is built); the
+A scenario in which some agent cannot reach the designed terminal set
+within its horizon is refused (:func:`terminal_refusal`, at load and when a
+law is built); the
 theorem's other hypotheses are :data:`TERMINAL_LQR_HYPOTHESES`, reported
 on every run.
 
@@ -311,7 +312,7 @@ class TerminalLqrVariant(Variant):
         return TerminalFollowerLaw(scenario, model, agent_id)
 
     def refusal(self, scenario):
-        """No run without a terminal set holding the agents' errors (:func:`terminal_refusal`)."""
+        """No run with a terminal set some agent cannot reach (:func:`terminal_refusal`)."""
         return terminal_refusal(scenario)
 
     def candidate(self, law, u_plan, z_plan):
