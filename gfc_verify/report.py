@@ -209,6 +209,10 @@ def report_summary(report: dict) -> dict:
             f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
             + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
                if c.get("robustness") == "fragile" else "")
+            # outside the theorem's statement: not a counterexample to it
+            + (" Outside the variant's theorem: hypothesis "
+               + ", ".join((c.get("extra") or {})["unmet_hypotheses"]) + " unmet."
+               if (c.get("extra") or {}).get("unmet_hypotheses") else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()

@@ -351,6 +351,18 @@ def test_the_report_prints_the_hypotheses_in_text_json_and_html():
     assert 'id="hypotheses"' in html and "within_group" in html
 
 
+def test_the_summary_says_a_violation_is_outside_the_theorem():
+    from gfc_verify.report import report_summary
+
+    claim = {"claim": "lyapunov_bound", "scope": "group 1", "verdict": "violated",
+             "violations": 3, "n_checked": 9, "worst_margin": -2.0, "margin_unit": "cost",
+             "where": {"k": 4}, "extra": {"unmet_hypotheses": ["within_group"]}}
+    text = " ".join(report_summary({"claims": [claim]})["findings"])
+    assert "Outside the variant's theorem: hypothesis within_group unmet." in text
+    claim["extra"]["unmet_hypotheses"] = []
+    assert "Outside" not in " ".join(report_summary({"claims": [claim]})["findings"])
+
+
 class _RefusalRaises(type(get_variant("paper"))):
     def refusal(self, scenario):
         raise RuntimeError("boom")
