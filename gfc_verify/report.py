@@ -70,6 +70,7 @@ from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
 from gfc_verify.trace import Trace
+from gfc_verify.variants.hypotheses import check_hypotheses
 
 __all__ = [
     "REPORT_SCHEMA_VERSION",
@@ -85,6 +86,7 @@ __all__ = [
     "format_table",
     "ensemble_lines",
     "graph_lines",
+    "hypothesis_lines",
     "first_failing_lines",
     "convergence_lines",
     "MARGIN_UNITS",
@@ -209,6 +211,10 @@ def report_summary(report: dict) -> dict:
             f"{_fmt(wm)} {unit} at {_where_text(c.get('where'))}."
             + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
                if c.get("robustness") == "fragile" else "")
+            # outside the theorem's statement: not a counterexample to it
+            + (" Outside the variant's theorem: hypothesis "
+               + ", ".join((c.get("extra") or {})["unmet_hypotheses"]) + " unmet."
+               if (c.get("extra") or {}).get("unmet_hypotheses") else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -455,6 +461,7 @@ def build_report(
         },
         "groups": groups_summary(scenario),
         "graph_conditions": [g.to_dict() for g in graph_conditions(scenario)],
+        "hypotheses": [h.to_dict() for h in check_hypotheses(scenario)],
         "claims": claim_dicts,
         "metrics": metrics,
         "terminal": terminal,
@@ -539,6 +546,20 @@ def graph_lines(conditions) -> list[str]:
     return out
 
 
+def hypothesis_lines(hypotheses) -> list[str]:
+    """The variant theorem's hypotheses, met, NOT met or met by construction, one line each."""
+    out = []
+    for h in hypotheses:
+        mark = ("met (by construction)" if h["kind"] == "by_construction"
+                else "met" if h["met"] else "NOT met")
+        items = "; ".join(h["offending"][:4])
+        more = f" (+{len(h['offending']) - 4})" if len(h["offending"]) > 4 else ""
+        line = f"hypothesis  {h['name']:<26}  {mark:<21}  needed by " + (
+            ", ".join(h["needed_by"]) or "-")
+        out.append(line + (f"; offending: {items}{more}" if items else ""))
+    return out
+
+
 def first_failing_lines(claims) -> list[str]:
     """One line per violated (41)/decrease claim naming the first failing link of its chain."""
     out = []
@@ -613,13 +634,15 @@ def format_table(report: dict) -> str:
              "unmet", "where")]
     if tested:  # the replicas' verdicts and margins, before the location
         rows[0] = (*rows[0][:-1], "replicas", "margin min / median / max", "where")
-    certified = False
+    certified = unmet = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
             c["where"])
         verdict = c["verdict"]
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
+        if (c.get("extra") or {}).get("unmet_hypotheses"):
+            verdict, unmet = verdict + "^", True
         bound = c.get("error_bound")
         if c.get("robustness") == "fragile":
             verdict += " FRAGILE"
@@ -635,7 +658,8 @@ def format_table(report: dict) -> str:
                      else c.get("replica_verdicts", "-")), c.get("margin_range", "-"))
         rows.append((*row, where))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
+    lines = [head, "", *graph_lines(report.get("graph_conditions", ())),
+             *hypothesis_lines(report.get("hypotheses", ())), ""]
     if len(lines) == 3:
         lines = lines[:2]
     for j, r in enumerate(rows):
@@ -645,6 +669,9 @@ def format_table(report: dict) -> str:
     if certified:
         lines += ["", "* certified: the deciding row's violation re-checked exactly (rational "
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
+    if unmet:
+        lines += ["", "^ a hypothesis of the variant's theorem is unmet here: the verdict is "
+                  "measured outside the theorem's statement (the claim's note names it)"]
     lines += first_failing_lines(report["claims"])
     lines += convergence_lines(report["claims"])
     lines += ensemble_lines(report)

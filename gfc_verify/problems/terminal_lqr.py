@@ -248,7 +248,7 @@ def _design_cached(G_bytes, H_bytes, alpha, rho, v_slack, u_slack, contain_bytes
         status = "equality" if any(equality) else "ok"
         last = TerminalDesign(K, G + H @ K, E, E_inv, rho_d, v_slack, u_slack, contained, status,
                               tuple(equality))
-        if contained or all(equality):
+        if contained:
             return last
     return last
 
@@ -269,7 +269,10 @@ def design_terminal(
     is the DARE gain) and returns the first
     design whose X_f contains every row of ``contain`` at level
     :data:`CONTAIN_LEVEL` (the gentlest one, ``contained = False``, if none
-    does).  Deterministic, and cached on its arguments.
+    does: a scenario with such a design is refused if some agent cannot
+    reach its X_f within the horizon,
+    :func:`gfc_verify.variants.terminal_lqr.terminal_refusal`).  Deterministic,
+    and cached on its arguments.
 
     Parameters
     ----------
@@ -313,6 +316,8 @@ def lqr_candidate(
 TERMINAL_LABELS: dict[str, str] = {
     "(Xf)": "terminal set: Delta z(k+N|k) in X_f (invariant under the LQR law, inside the boxes)",
     "(14.c+)": "obstacle avoidance (13) at the terminal law's first step, l = N+1",
+    "(14.a+)": "collision avoidance at the terminal law's first step, l = N+1: the appended "
+               "position on its side of the mid-plane of the assumed appended points, R from it",
 }
 
 #: Families of the paper left out: the velocity-hold ray is not this candidate's tail.
@@ -334,7 +339,7 @@ def _axis_factor(E_inv: np.ndarray) -> np.ndarray:
 
 
 class TerminalSetMixin:
-    """Adds (Xf) and (14.c+) to a Problem 2/4/5 class.
+    """Adds (Xf), (14.c+) and (14.a+) to a Problem 2/4/5 class.
 
     (Xf): ``||L_a^T (z(N) - z_r(N))_a|| <= 1`` per axis, ``E_a^{-1} = L_a L_a^T``.
     (14.c+): the obstacle rows (13) at ``z(N+1) = z_r(N+1) + A_cl (z(N) - z_r(N))``,
@@ -343,6 +348,11 @@ class TerminalSetMixin:
     plan's own appended state), with the obstacle extrapolated uniformly
     over the step (``obs_velocity``), the hypothesis of step F3 of Theorem 1.
 
+    (14.a+): for each collision neighbour on the common reference
+    (``tail_offsets``, its d_j - d_i; NaN for one that is not), the
+    half-plane of :meth:`_set_tail` on the same appended state, so that the
+    k+1 problem's (14.a)-(14.b) at l = N hold at the candidate.
+
     The problem's data carries ``u_ref`` with N+1 rows (the law appends
     u_r(k+N), so ``z_r(N+1) = G z_r(N) + H u_r(N)``); the first N enter the
     objective.  The Cholesky factors are constants and the half-plane rows
@@ -350,9 +360,14 @@ class TerminalSetMixin:
     ``design=`` (a :class:`TerminalDesign`).
     """
 
-    def __init__(self, *args, design: TerminalDesign, **kwargs) -> None:
+    def __init__(self, *args, design: TerminalDesign, tail_offsets=None, **kwargs) -> None:
         self.design = design
         self._xf_map = _axis_factor(design.E_inv)
+        # (14.a+): d_j - d_i of the neighbours it covers; a neighbour that tracks
+        # another reference (NaN row) is left out
+        offsets = np.zeros((0, 3)) if tail_offsets is None else np.asarray(tail_offsets, float)
+        self._tail_keep = np.flatnonzero(~np.isnan(offsets).any(axis=1))
+        self._tail_offsets = offsets[self._tail_keep]
         super().__init__(*args, **kwargs)
 
     def _parameters(self) -> None:
@@ -360,6 +375,10 @@ class TerminalSetMixin:
         if self.n_obs:
             self.par["A_14c+"] = cp.Parameter((self.n_obs, 6), name="A_14c_plus")
             self.par["b_14c+"] = cp.Parameter(self.n_obs, name="b_14c_plus")
+        if len(self._tail_keep):
+            n = len(self._tail_keep)
+            self.par["A_14a+"] = cp.Parameter((n, 6), name="A_14a_plus")
+            self.par["b_14a+"] = cp.Parameter(n, name="b_14a_plus")
 
     def _constraints(self, slack):
         cons = super()._constraints(slack)
@@ -382,7 +401,46 @@ class TerminalSetMixin:
         if self.n_obs and "(14.c+)" not in self.drop:
             cons["(14.c+)"] = [self.par["A_14c+"] @ self.z[N] + s("(14.c+)")
                                >= self.par["b_14c+"]]
+        if len(self._tail_keep) and "(14.a+)" not in self.drop:
+            cons["(14.a+)"] = [self.par["A_14a+"] @ self.z[N] + s("(14.a+)")
+                               >= self.par["b_14a+"]]
         return cons
+
+    def _set_tail(self, data) -> None:
+        """The (14.a+) half-planes: each agent's appended position on its side of the mid-plane.
+
+        The appended position is ``q_i = C (z_ir(N+1) + A_cl (z(N) - z_ir(N)))``
+        (the terminal law's first step, which the k+1 problem checks at l = N
+        in (14.a)-(14.b)).  The plane is the perpendicular bisector of the
+        assumed appended points ``hat q_i``, ``hat q_j`` (the same rule
+        applied to the exchanged plans, so i and j use one plane with opposite
+        normals): ``n . (q_i - m) >= R``.  Both rows met put q_i and q_j 2R
+        apart, so the k+1 candidate meets (14.a) (mu_i(N) >= 0) and (14.b)
+        at l = N.  ``z_jr = z_ir + [d_j - d_i; 0]`` (a common reference).
+        """
+        N = self.N
+        A, C = self.design.A_cl, np.eye(6)[0:3]
+        z_ref_N = data.z_ref[N]
+        z_ref_next = self.G @ z_ref_N + self.H @ data.u_ref[N]
+        q_i = C @ (z_ref_next + A @ (data.z_hat[N] - z_ref_N))
+        rows, rhs = [], []
+        for j, off in zip(self._tail_keep, self._tail_offsets, strict=True):
+            shift = np.concatenate([off, np.zeros(3)])
+            q_j = C @ (z_ref_next + shift + A @ (data.z_hat_nb[j, N] - z_ref_N - shift))
+            gap = q_i - q_j
+            norm = float(np.linalg.norm(gap))
+            # coincident assumed points: any plane serves; the slots' direction, else x
+            if norm > 0:
+                n = gap / norm
+            elif np.linalg.norm(off) > 0:
+                n = -off / np.linalg.norm(off)
+            else:
+                n = np.array([1.0, 0.0, 0.0])
+            mid = 0.5 * (q_i + q_j)
+            rows.append(n @ C @ A)
+            rhs.append(self.R + n @ mid - n @ C @ (z_ref_next - A @ z_ref_N))
+        assign(self.par["A_14a+"], np.array(rows))
+        assign(self.par["b_14a+"], np.array(rhs))
 
     def set_data(self, data) -> None:
         N = self.N
@@ -390,6 +448,8 @@ class TerminalSetMixin:
             raise ValueError(f"terminal-lqr problem data needs u_ref with N+1 = {N + 1} rows "
                              f"(u_r(k+N) appended), got {data.u_ref.shape[0]}")
         super().set_data(dataclasses.replace(data, u_ref=data.u_ref[:N]))
+        if len(self._tail_keep):
+            self._set_tail(data)
         if not self.n_obs:
             return
         A = self.design.A_cl

@@ -975,6 +975,7 @@ def _build(raw: dict, overrides: tuple[tuple[str, str], ...]) -> Scenario:
         check_resources(scenario, limits=RESOURCE_LIMITS)
     except ResourceError as err:
         raise _FieldError(None, str(err)) from None
+    _check_variant_admits(scenario)
     return scenario
 
 
@@ -1012,6 +1013,30 @@ def _times(value: int, limit: int) -> str:
 def _short(value: int) -> str:
     """An integer for a message: huge ones (a hostile 10**30) by their size only."""
     return str(value) if abs(value) < 10**15 else f"about 1e{len(str(abs(value))) - 1}"
+
+
+def _check_variant_admits(scenario: Scenario) -> None:
+    """A variant may refuse a scenario it cannot run at all (``Variant.refusal``).
+
+    The paper's scheme refuses nothing, so its scenarios load without
+    importing any variant module (nor CVXPY).
+    """
+    if scenario.controller.variant == DEFAULT_VARIANT:
+        return
+    from gfc_verify.variants.registry import VariantError, get_variant
+
+    try:
+        variant = get_variant(scenario.controller.variant)
+    except VariantError as err:
+        raise _FieldError("controller.variant", str(err)) from None
+    try:
+        refused = variant.refusal(scenario)
+    except Exception as err:  # noqa: BLE001 - a plug-in's broken refusal is bad input, not a crash
+        raise _FieldError("controller.variant", (
+            f"controller variant '{variant.name}' could not decide whether it admits the "
+            f"scenario: {type(err).__name__}: {err}")) from None
+    if refused is not None:
+        raise _FieldError(*refused)
 
 
 # --- overrides -------------------------------------------------------------------

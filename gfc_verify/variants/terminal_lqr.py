@@ -12,7 +12,16 @@ paper's velocity-hold terminal law no P makes eta <= 0 provable
 * constrains the terminal error to the invariant set X_f, family ``(Xf)``;
 * drops the VO rows (15): they constrain the velocity-hold ray, which is no
   longer the candidate's tail; imposes the obstacle rows (13) on the
-  terminal law's first step instead, family ``(14.c+)``.
+  terminal law's first step instead, family ``(14.c+)``, and keeps each
+  agent's appended position R beyond the mid-plane of the assumed appended
+  points of each neighbour on the common reference, family ``(14.a+)``
+  (what (14.a)-(14.b) at l = N of the k+1 problem need).
+
+A scenario in which some agent cannot reach the designed terminal set
+within its horizon is refused (:func:`terminal_refusal`, at load and when a
+law is built); the
+theorem's other hypotheses are :data:`TERMINAL_LQR_HYPOTHESES`, reported
+on every run.
 
 The gain, the set and each P are designed by
 :func:`gfc_verify.problems.terminal_lqr.design_terminal` from the scenario
@@ -30,6 +39,7 @@ import numpy as np
 from gfc_verify.dmpc import FollowerLaw, LeaderLaw
 from gfc_verify.problems.p3_terminal_follower import kappa
 from gfc_verify.problems.terminal_lqr import (
+    AXIS_STATES,
     TERMINAL_LABELS,
     VO_FAMILIES,
     LqrTerminal,
@@ -42,10 +52,18 @@ from gfc_verify.problems.terminal_lqr import (
 )
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.variants.base import Variant
+from gfc_verify.variants.hypotheses import (
+    CommonReference,
+    ReferenceAdmissible,
+    SynchronousExchange,
+    UniformObstacleMotion,
+)
 
 __all__ = [
     "ETA_STATUS",
     "scenario_design",
+    "terminal_refusal",
+    "TERMINAL_LQR_HYPOTHESES",
     "TerminalLeaderLaw",
     "TerminalFollowerLaw",
     "TerminalLqrVariant",
@@ -55,6 +73,114 @@ __all__ = [
 #: ``p1_status`` recorded for this variant's eta: no Problem 1/3 is solved,
 #: the terminal value is the closed form ||dz_N||^2_Lambda(P, K) (zero up to rounding).
 ETA_STATUS = "lqr_closed_form"
+
+
+def _contain_rows(scenario, model) -> tuple[np.ndarray, list[int]]:
+    """The errors X_f must contain (see :func:`scenario_design`) and the agent of each row."""
+    c = scenario.controller
+    N = max(c.N, c.follower_horizon)
+    z_r, _ = reference_trajectory(scenario.reference, model, scenario.simulation.steps + N + 2)
+    contain, owner = [], []
+    for a in scenario.agents:
+        if a.role == "follower" and c.strategy == "group":
+            lead = scenario.agent(scenario.leader_of(a.group))
+            target = np.concatenate([np.asarray(lead.z0[0:3]) + a.offset, np.zeros(3)])
+            contain.append(np.asarray(a.z0) - target)
+            owner.append(a.id)
+        offset = np.concatenate([scenario.absolute_offset(a.id), np.zeros(3)])
+        contain.extend(np.asarray(a.z0) - (z_r[t] + offset) for t in range(N + 2))
+        owner.extend([a.id] * (N + 2))
+    return np.array(contain).reshape(-1, 6), owner
+
+
+def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple[bool, int]:
+    """Whether ``agent_id`` can bring its error into X_f at l = N from z(0), per axis.
+
+    The k = 0 problem without agents and obstacles: dz(l+1) = g dz(l) + h du(l)
+    on each axis (model (3) is per-axis), |v_r(l) + dv(l)| <= v_max for l < N
+    (22.c), |u_r(l) + du(l)| <= u_max (22.d), dz(N) in X_f (Xf); z_r + d_i is
+    the common reference.  A small SOCP per axis (CVXPY, Clarabel).
+
+    Returns
+    -------
+    reachable : bool
+    axis : int
+        The first axis that cannot (-1 if all can).
+    """
+    import cvxpy as cp
+
+    from gfc_verify.problems.solver import SOLVED
+    from gfc_verify.problems.terminal_lqr import axis_model
+
+    c = scenario.controller
+    me = scenario.agent(agent_id)
+    N = c.N if me.role == "leader" else c.follower_horizon
+    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1)
+    z_ref = z_r + np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
+    dz0 = np.asarray(me.z0, dtype=float) - z_ref[0]
+    g, h = axis_model(model.G, model.H)
+    for a, (ip, iv) in enumerate(AXIS_STATES):
+        x = cp.Variable((N + 1, 2))
+        du = cp.Variable(N)
+        cons = [x[0] == dz0[[ip, iv]],
+                x[1:].T == g @ x[:N].T + h @ cp.reshape(du, (1, N), order="C"),
+                cp.abs(z_ref[:N, iv] + x[:N, 1]) <= scenario.model.v_max[a],
+                cp.abs(u_r[:N, a] + du) <= scenario.model.u_max[a]]
+        if design.equality_axes[a]:
+            cons.append(x[N] == 0)
+        else:
+            L = np.linalg.cholesky(design.E_inv[a])
+            cons.append(cp.norm(L.T @ x[N], 2) <= 1.0)
+        problem = cp.Problem(cp.Minimize(0), cons)
+        try:
+            problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return False, a
+        if problem.status not in SOLVED:
+            return False, a
+    return True, -1
+
+
+def terminal_refusal(scenario) -> tuple[str, str] | None:
+    """Why ``terminal-lqr`` cannot run ``scenario``, as (field, reason), or None.
+
+    When :func:`scenario_design` finds a set containing every required
+    initial error, nothing is refused.  Otherwise (the gentlest design of the
+    family still misses some error, or an axis has collapsed to the point
+    {0} because the reference leaves no slack on it) the scenario is refused
+    if some agent cannot bring its error into that X_f within its horizon
+    from z(0) inside the boxes (:func:`_reaches_xf`): its k = 0 problem, and
+    every later one, would be infeasible instead of stabilising anything.
+    A scenario whose errors the set misses but every agent can reach it runs
+    (its first candidate may leave X_f, which ``recursive_feasibility`` shows).
+    """
+    from gfc_verify.dmpc import build_model
+
+    model = build_model(scenario)
+    design = scenario_design(scenario, model)
+    if design.contained:
+        return None
+    stuck = [(a.id, axis) for a in scenario.agents
+             for ok, axis in [_reaches_xf(design, model, scenario, a.id)] if not ok]
+    if not stuck:
+        return None
+    agent, a = stuck[0]
+    axes = "xyz"
+    others = f" (and {len(stuck) - 1} more agents)" if len(stuck) > 1 else ""
+    if design.equality_axes[a]:
+        return ("reference", f"controller variant 'terminal-lqr' needs the reference strictly "
+                f"inside the velocity and input boxes on axis {axes[a]}: it leaves "
+                f"v_max - max|v_r| = {design.v_slack[a]:.4g} m/s, u_max - max|u_r| = "
+                f"{design.u_slack[a]:.4g} m/s, so X_f is the point {{0}} there, which agent "
+                f"{agent} cannot reach within its horizon{others}")
+    rows, owner = _contain_rows(scenario, model)
+    mine = [r for r, o in enumerate(owner) if o == agent]
+    level = float(design.levels(rows[mine])[:, a].max())
+    return ("agents", f"controller variant 'terminal-lqr': no terminal set of the LQR family "
+            f"(design input weight up to {design.rho_d:.3g}) is reachable for agent {agent} "
+            f"within its horizon inside the boxes: its initial error "
+            f"{np.round(rows[mine[0]], 3).tolist()} sits at level {level:.3g} of X_f on axis "
+            f"{axes[a]}{others} (start it closer to its slot, or raise v_max/u_max)")
 
 
 def scenario_design(scenario, model) -> TerminalDesign:
@@ -75,16 +201,8 @@ def scenario_design(scenario, model) -> TerminalDesign:
     z_r, u_r = reference_trajectory(scenario.reference, model, scenario.simulation.steps + N + 2)
     v_slack = np.asarray(scenario.model.v_max, dtype=float) - np.abs(z_r[:, 3:6]).max(axis=0)
     u_slack = np.asarray(scenario.model.u_max, dtype=float) - np.abs(u_r).max(axis=0)
-    contain = []
-    for a in scenario.agents:
-        if a.role == "follower" and c.strategy == "group":
-            lead = scenario.agent(scenario.leader_of(a.group))
-            target = np.concatenate([np.asarray(lead.z0[0:3]) + a.offset, np.zeros(3)])
-            contain.append(np.asarray(a.z0) - target)
-        offset = np.concatenate([scenario.absolute_offset(a.id), np.zeros(3)])
-        contain.extend(np.asarray(a.z0) - (z_r[t] + offset) for t in range(N + 2))
-    return design_terminal(model.G, model.H, c.alpha, c.rho, v_slack, u_slack,
-                           np.array(contain).reshape(-1, 6))
+    contain, _ = _contain_rows(scenario, model)
+    return design_terminal(model.G, model.H, c.alpha, c.rho, v_slack, u_slack, contain)
 
 
 class _LqrTerminalLaw:
@@ -98,6 +216,11 @@ class _LqrTerminalLaw:
 
     def _weight(self, scenario) -> np.ndarray:
         if not hasattr(self, "design"):
+            refused = terminal_refusal(scenario)
+            if refused is not None:  # a Scenario built without the loader (dataclasses.replace)
+                from gfc_verify.scenario import ScenarioError
+
+                raise ScenarioError(None, refused[0], refused[1])
             self.design = scenario_design(scenario, self.model)
         return self.design.weight(self._terminal_q(), self.c.rho)
 
@@ -105,6 +228,24 @@ class _LqrTerminalLaw:
         args = list(super()._problem_args(scenario))
         args[5] = self._weight(scenario)  # P of eq. (8): the LQR law's cost-to-go
         return tuple(args)
+
+    def _tail_kwargs(self, scenario) -> dict:
+        """(14.a+) for a law on the common reference: d_j - d_i per collision neighbour.
+
+        A neighbour that tracks another reference (a group-level follower)
+        gets a NaN row (left out); a group-level follower's own tail is
+        extrapolated from its leader's realised motion, so it gets no (14.a+)
+        (``proofs/variant-terminal-lqr.md`` states what that leaves open).
+        """
+        if self.kind == "group" or not self.neighbours:
+            return {}
+        group_level = self.c.strategy == "group"
+        mine = np.asarray(scenario.absolute_offset(self.agent.id), dtype=float)
+        offsets = np.array([
+            np.full(3, np.nan) if group_level and scenario.agent(j).role == "follower"
+            else np.asarray(scenario.absolute_offset(j), dtype=float) - mine
+            for j in self.neighbours])
+        return {"tail_offsets": offsets}
 
     def _drop(self) -> tuple[str, ...]:
         return tuple(self.c.drop) + tuple(f for f in VO_FAMILIES if f not in self.c.drop)
@@ -139,7 +280,7 @@ class TerminalLeaderLaw(_LqrTerminalLaw, LeaderLaw):
         args = self._problem_args(scenario)
         return TerminalLeaderProblem(
             *args, [o.radius + self.extra_radius for o in self.obstacles], drop=self._drop(),
-            design=self.design,
+            design=self.design, **self._tail_kwargs(scenario),
         )
 
 
@@ -152,7 +293,7 @@ class TerminalFollowerLaw(_LqrTerminalLaw, FollowerLaw):
     def _build_problem(self, scenario):
         args = self._problem_args(scenario)
         kwargs = {"beta": self.c.beta, "gamma": self.c.gamma, "n_formation": len(self.formation),
-                  "drop": self._drop(), "design": self.design}
+                  "drop": self._drop(), "design": self.design, **self._tail_kwargs(scenario)}
         if self.kind == "group":
             return TerminalGroupFollowerProblem(*args, **kwargs)
         return TerminalFollowerProblem(*args, obstacle_radii=[o.radius for o in self.obstacles],
@@ -170,6 +311,10 @@ class TerminalLqrVariant(Variant):
             return TerminalLeaderLaw(scenario, model, agent_id)
         return TerminalFollowerLaw(scenario, model, agent_id)
 
+    def refusal(self, scenario):
+        """No run with a terminal set some agent cannot reach (:func:`terminal_refusal`)."""
+        return terminal_refusal(scenario)
+
     def candidate(self, law, u_plan, z_plan):
         raise TypeError("the terminal-lqr candidate needs the step's reference: "
                         "use gfc_verify.dmpc.step_candidate (candidate_at)")
@@ -185,6 +330,31 @@ class TerminalLqrVariant(Variant):
         return terminal_invariance_all(trace, scenario, laws=laws)
 
 
+#: Theorem TL's hypotheses (proofs/variant-terminal-lqr.md).  Load refuses a
+#: scenario without a terminal set (:func:`terminal_refusal`); these are the rest.
+TERMINAL_LQR_HYPOTHESES = (
+    ReferenceAdmissible(
+        name="reference_admissible",
+        text="the reference's velocity and input inside the boxes (22.c)-(22.d) with margin "
+             "(the terminal law's operating point, and the slack X_f lives in)",
+        needed_by=("recursive_feasibility", "terminal_invariance", "lyapunov_bound",
+                   "lyapunov_decrease", "convergence")),
+    UniformObstacleMotion(
+        name="uniform_obstacle_motion",
+        text="every obstacle static or at constant velocity (the (14.c+) rows extrapolate it)",
+        needed_by=("recursive_feasibility",)),
+    CommonReference(
+        name="common_reference",
+        text="every agent on the common reference (no group-level follower): (14.a+), which "
+             "carries (14.a) at l = N to k+1, is built only for such agents",
+        needed_by=("recursive_feasibility",)),
+    SynchronousExchange(
+        name="synchronous_exchange",
+        text="every agent receives its neighbours' step-k plans before solving at k+1, without "
+             "loss or delay (the simulator's synchronous loop does so by construction)",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease")),
+)
+
 TERMINAL_LQR = TerminalLqrVariant(
     name="terminal-lqr",
     summary="LQR terminal law, its cost-to-go as P (Lambda = 0) and an invariant terminal set; "
@@ -196,4 +366,5 @@ TERMINAL_LQR = TerminalLqrVariant(
              "candidate_bound"),
     adds=("terminal_invariance",),
     units={"terminal_invariance": "1"},  # every margin is relative (X_f, the boxes)
+    hypotheses=TERMINAL_LQR_HYPOTHESES,
 )
