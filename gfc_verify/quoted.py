@@ -448,7 +448,14 @@ def _run(r: Run) -> tuple[dict, list[str] | None]:
     from gfc_verify.scenario import load_preset
 
     scenario = load_preset(r.preset, r.overrides)
-    out = run_scenario(scenario, plots=False)
+    if r.listing:
+        # a listing is what the command prints: the ensemble's table (replica 0's
+        # numbers, which are the single run's, plus the replicas' columns and ranges)
+        from gfc_verify.ensemble import DEFAULT_REPLICAS, run_ensemble
+
+        out = run_ensemble(scenario, replicas=DEFAULT_REPLICAS, plots=False).run
+    else:
+        out = run_scenario(scenario, plots=False)
     counts = out.report["solver"]["status_counts"]
     found = {**_claim_numbers(out.report),
              "solver.infeasible": (int(counts.get("infeasible", 0)), "d"),
