@@ -1,0 +1,78 @@
+"""Adversarial cases against the soundness claims (reviewer's reproducers; they fail on purpose
+where a claim breaks).  Scenario files live next to this module."""
+
+from __future__ import annotations
+
+import tracemalloc
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gfc_verify import dmpc
+from gfc_verify.intersample import intersample_state, obstacle_clearance
+from gfc_verify.problems import compile_cache
+from gfc_verify.scenario import loads_scenario
+from gfc_verify.scenario.load import load_scenario
+from gfc_verify.scenario.resources import estimate_resources
+
+HERE = Path(__file__).parent
+
+
+def _dense_obstacle_minimum(z, u, tau_v, Ts, obstacle, k, M=20001):
+    """min over [k Ts, (k+1) Ts] of the UAV-to-segment distance, on M points (independent truth)."""
+    s = np.linspace(0.0, Ts, M)
+    p = intersample_state(np.broadcast_to(z, (M, 6)), np.broadcast_to(u, (M, 3)), tau_v, s)
+    c = obstacle.centre(k * Ts + s)
+    dxy = np.linalg.norm(p[:, :2] - c, axis=-1)
+    dh = np.maximum(np.maximum(obstacle.h_min - p[:, 2], p[:, 2] - obstacle.h_max), 0.0)
+    return float(np.nanmin(np.hypot(dxy, dh)))
+
+
+def test_a_pole_between_samples_gives_a_nan_lower_bound_not_a_clearance():
+    """x = 5 + 0.01/(t - 1.1): finite at every sample, swept through the UAVs at t in (1.0, 1.1).
+
+    A UAV held still at (3, 0.8, 0) over [1.0, 1.2]: the dense minimum is 0.5 m, below
+    R + r_s = 1.5 m, yet the certified lower bound is nan, which no comparison flags.
+    """
+    sc = load_scenario(HERE / "adv_pole_obs.toml")
+    ob = sc.obstacles[0]
+    Ts, tau_v, k = sc.model.Ts, sc.model.tau_v, 5
+    z = np.zeros((k + 2, 1, 6))
+    z[:, 0, :3] = [3.0, 0.8, 0.0]
+    u = np.zeros((k + 1, 1, 3))
+    b = obstacle_clearance(z, u, tau_v, Ts, sc.obstacles, np.array([0]), np.array([1.5]))
+    truth = _dense_obstacle_minimum(z[k, 0], u[k, 0], tau_v, Ts, ob, k)
+    assert truth < 1.5
+    # sound would be: lower <= truth (a nan lower bound is no bound)
+    assert b.lower[k, 0] <= truth, (b.lower[k, 0], truth)
+
+
+MEMORY_FACTOR = 2.0
+
+
+def _leaders(n, N, W, n_obs, steps):
+    import sys
+    sys.path.insert(0, str(HERE.parent))
+    from test_scenario_resources import leaders
+    return leaders(n, N, W, n_obs=n_obs, steps=steps)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n, N, W, n_obs, steps", [
+    (1, 5, 5, 50, 300),  # many obstacles, one UAV, a long run: measured 2.47x the estimate
+])
+def test_the_memory_estimate_of_simulate_is_within_2x_on_many_obstacles(n, N, W, n_obs, steps):
+    sc = loads_scenario(_leaders(n, N, W, n_obs, steps), "probe.toml")
+    est = estimate_resources(sc, steps).memory_bytes
+    compile_cache.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tracemalloc.start()
+        try:
+            dmpc.simulate(sc, steps=steps)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak / est <= MEMORY_FACTOR, (peak / est, peak, est)
