@@ -1,3 +1,4 @@
+# ruff: noqa  (a reviewer's probe script, run by hand; not part of the suite)
 """At every solved agent-step of a run: is the tight value in the J* bracket, is the law's own
 recorded eta at the tight plan in the eta interval (widened by the tight plan's own distance
 to u*, which is bounded by the bracket), and the cost error bound vs. a much tighter solve."""

@@ -1,3 +1,4 @@
+# ruff: noqa  (a reviewer's probe script, run by hand; not part of the suite)
 """Dense re-evaluation of the intersample obstacle distance (independent of the bound)."""
 import sys
 import numpy as np
@@ -28,7 +29,7 @@ K = tr.u.shape[0]
 need = np.array([sc.controller.R + o.radius for o in sc.obstacles])
 b = obstacle_clearance(tr.z, tr.u, sc.model.tau_v, sc.model.Ts, sc.obstacles, np.arange(tr.z.shape[1]), need)
 d = dense(tr, sc)
-bad = b.lower > d + 1e-12
+bad = ~(b.lower <= d + 1e-12)  # a nan bound is no bound
 print("intervals x items", d.shape, "unsound lower bounds:", int(bad.sum()))
 for k, c in np.argwhere(bad)[:10]:
     print(f"k={k} item={c} certified_lower={b.lower[k,c]:.6g} dense_min={d[k,c]:.6g} need={need[c % len(need)]}")

@@ -1,3 +1,4 @@
+# ruff: noqa  (a reviewer's probe script, run by hand; not part of the suite)
 """Recorded eta (the law's own formula) vs certify's eta formula and eta interval, per solved step."""
 import sys, warnings
 import numpy as np

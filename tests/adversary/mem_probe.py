@@ -1,3 +1,4 @@
+# ruff: noqa  (a reviewer's probe script, run by hand; not part of the suite)
 """Peak allocation (tracemalloc) of simulate and of the whole run_scenario vs the estimate."""
 import sys, tracemalloc, warnings
 sys.path.insert(0, "tests")

@@ -30,6 +30,7 @@ def _dense_obstacle_minimum(z, u, tau_v, Ts, obstacle, k, M=20001):
     return float(np.nanmin(np.hypot(dxy, dh)))
 
 
+@pytest.mark.xfail(strict=True, reason="the nan lower bound of a pole between samples passes as clear")
 def test_a_pole_between_samples_gives_a_nan_lower_bound_not_a_clearance():
     """x = 5 + 0.01/(t - 1.1): finite at every sample, swept through the UAVs at t in (1.0, 1.1).
 
@@ -60,6 +61,7 @@ def _leaders(n, N, W, n_obs, steps):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="simulate peaks at 2.47x the estimate with 50 obstacles")
 @pytest.mark.parametrize("n, N, W, n_obs, steps", [
     (1, 5, 5, 50, 300),  # many obstacles, one UAV, a long run: measured 2.47x the estimate
 ])
@@ -76,3 +78,33 @@ def test_the_memory_estimate_of_simulate_is_within_2x_on_many_obstacles(n, N, W,
         finally:
             tracemalloc.stop()
     assert peak / est <= MEMORY_FACTOR, (peak / est, peak, est)
+
+
+@pytest.mark.xfail(strict=True, reason="the work limit is checked per replica, not per ensemble")
+def test_an_ensemble_over_the_work_limit_is_refused_before_work(tmp_path, monkeypatch):
+    """One run at 0.32x the work limit, 64 replicas: 20.7x the limit in all, accepted today."""
+    from gfc_verify.cli import main
+
+    path = tmp_path / "wide.toml"
+    path.write_text(_leaders(4, 5, 2000, 1, 10000))
+
+    def started(*a, **k):
+        raise AssertionError("work started: the ensemble was not refused")
+
+    monkeypatch.setattr(dmpc, "make_law", started)
+    code = main(["run", str(path), "--replicas", "64", "--no-plots", "--out",
+                 str(tmp_path / "out"), "--quiet"])
+    assert code == 2
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a limit cycle is not_settled (within_precision), never violated")
+def test_a_persistent_limit_cycle_is_not_reported_as_convergent(tmp_path):
+    """An obstacle orbiting through the slot (radius 2 m, 1 rad/s): the tracking error cycles
+    0.002-1.51 m with period 31-32 steps over the whole second half of 300 steps."""
+    from gfc_verify.pipeline import run_scenario
+
+    sc = load_scenario(HERE / "adv_fast_orbit.toml")
+    out = run_scenario(sc, plots=False)
+    conv = [c for c in out.claims if c.claim == "convergence"][0]
+    assert conv.verdict == "violated", (conv.verdict, conv.extra.get("outcome"))
