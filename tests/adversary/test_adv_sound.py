@@ -30,7 +30,7 @@ def _dense_obstacle_minimum(z, u, tau_v, Ts, obstacle, k, M=20001):
     return float(np.nanmin(np.hypot(dxy, dh)))
 
 
-@pytest.mark.xfail(strict=True, reason="the nan lower bound of a pole between samples passes as clear")
+@pytest.mark.xfail(strict=True, reason="a nan bound between samples passes as clear")
 def test_a_pole_between_samples_gives_a_nan_lower_bound_not_a_clearance():
     """x = 5 + 0.01/(t - 1.1): finite at every sample, swept through the UAVs at t in (1.0, 1.1).
 
@@ -98,7 +98,7 @@ def test_an_ensemble_over_the_work_limit_is_refused_before_work(tmp_path, monkey
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a limit cycle is not_settled (within_precision), never violated")
+@pytest.mark.xfail(strict=True, reason="a limit cycle is not_settled, never violated")
 def test_a_persistent_limit_cycle_is_not_reported_as_convergent(tmp_path):
     """An obstacle orbiting through the slot (radius 2 m, 1 rad/s): the tracking error cycles
     0.002-1.51 m with period 31-32 steps over the whole second half of 300 steps."""
