@@ -41,8 +41,12 @@ for k in range(0, tr.u.shape[0], max(1, tr.u.shape[0] // 12)):
         if not (eta_iv.lo - 1e-7 * (1 + abs(eta_s)) <= eta_s <= eta_iv.hi + 1e-7 * (1 + abs(eta_s))):
             bad_eta += 1; worst.append(("eta", k, i, eta_iv, eta_s))
         if abs(t.cost - Js) > t.cost_bound * 1.0 + 1e-12:
-            bad_err += 1; worst.append(("cost_bound", k, i, t.cost, Js, t.cost_bound))
+            bad_err += 1; worst.append(("cost_bound", k, i, t.cost, Js, t.cost_bound, "status", str(p.problem.status)))
+        # decisive: the rigorous bracket excludes every J* within the cost bound of J_tight
+        if t.cost + t.cost_bound < J_iv.lo or t.cost - t.cost_bound > J_iv.hi:
+            bad_rec += 1; worst.append(("cost_bound_vs_rigorous_bracket", k, i, t.cost, t.cost_bound, J_iv.lo, J_iv.hi))
 print(f"{sys.argv[1]} {' '.join(sys.argv[3:])}: agent-steps {n}; J* outside bracket {bad_J}; "
-      f"eta(u*) outside eta interval {bad_eta}; |J_tight - J_super| > cost bound {bad_err}")
-for w in worst[:6]:
+      f"eta(u*) outside eta interval {bad_eta}; |J_tight - J_super| > cost bound {bad_err}; "
+      f"[J_tight +- cost bound] disjoint from the rigorous bracket {bad_rec}")
+for w in worst[:12]:
     print("  ", w)
