@@ -108,3 +108,17 @@ def test_a_persistent_limit_cycle_is_not_reported_as_convergent(tmp_path):
     out = run_scenario(sc, plots=False)
     conv = [c for c in out.claims if c.claim == "convergence"][0]
     assert conv.verdict == "violated", (conv.verdict, conv.extra.get("outcome"))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a UAV pushed by a moving obstacle reads as diverging")
+def test_a_uav_pushed_off_its_slot_by_a_passing_obstacle_is_not_diverging():
+    """A 4 m obstacle crossing the slot at 0.6 m/s pushes the UAV 8 m back (to x = 1.9 m at
+    k = 80), then the UAV slides round it and settles (at the slot from k = 110).  At 75 steps
+    the claim says diverging (margin -6.5 m; allowance 1 m band + 4.5 m cover); at 150, settled."""
+    from gfc_verify.pipeline import run_scenario
+
+    sc = load_scenario(HERE / "adv_bulldozer.toml")
+    out = run_scenario(sc, steps=75, plots=False)
+    conv = [c for c in out.claims if c.claim == "convergence"][0]
+    assert conv.verdict != "violated", conv.reason
