@@ -441,6 +441,15 @@ def run_ensemble(
         raise ValueError(f"unknown solve methods {unknown}; known: {SOLVE_METHODS}")
     specs = replica_specs(scenario, replicas, solve_methods)
     others = specs[1:]
+    from gfc_verify.scenario.load import ScenarioError
+    from gfc_verify.scenario.resources import ResourceError, check_ensemble_resources
+
+    try:  # the ensemble as a whole, before any of its runs
+        check_ensemble_resources(scenario, steps, len(specs),
+                                 1 + _workers(len(others), workers))
+    except ResourceError as err:
+        raise ScenarioError(None, "--replicas", f"{err} (an ensemble of {len(specs)} runs)"
+                            ) from None
     for spec in others:  # a replica the loader would refuse fails now, not after replica 0
         replica_scenario(scenario, spec)
     # Replica 0 first, through the module's attribute (the one spine, also when a

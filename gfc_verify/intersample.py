@@ -168,6 +168,9 @@ def _branch_and_bound(distance, speed_bound, K: int, P: int, Ts: float, threshol
         plb = 0.5 * (da + db - L * (pb - pa))
     np.minimum.at(settled, row, plb)
     lower = np.minimum(settled, up)
+    # a bound that is not a number (a speed or distance that is not finite, e.g. an
+    # obstacle expression with a pole inside the interval) bounds nothing: -inf
+    lower = np.where(np.isnan(lower), -np.inf, lower)
     return IntervalMinimum(upper=up.reshape(K, P), lower=lower.reshape(K, P),
                            s_at=sat.reshape(K, P), evaluations=evaluations)
 

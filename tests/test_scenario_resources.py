@@ -121,9 +121,9 @@ def test_table2_refuses_a_run_length_beyond_the_limits(tmp_path, capsys, monkeyp
     monkeypatch.setattr(dmpc, "make_law", lambda *a, **k: pytest.fail("work started"))
     code = main(["table2", "--steps", "100000000", "--out", str(tmp_path), "--quiet"])
     err = capsys.readouterr().err
-    # the trace of 1e8 steps is what runs out first
-    assert code == 2 and "resource 'memory'" in err and "times the limit" in err
-    assert "with --steps 100000000" in err
+    # refused before any run: the shared step cap answers first (the resource check
+    # behind it is the one every simulating command shares)
+    assert code == 2 and "option '--steps'" in err and "100000000" in err
 
 
 def test_a_longer_run_asked_of_simulate_is_refused_before_any_work(monkeypatch):

@@ -64,15 +64,23 @@ def _pairs(ids, against) -> list[tuple[int, int]]:
 
 def _common(trace: Trace, scenario: Scenario, bounds, need) -> tuple[np.ndarray, np.ndarray, dict]:
     """Margins, error bounds and the extra record shared by both claims."""
-    margin = bounds.upper - need
+    # an interval whose lower bound is not a number (an obstacle expression with a pole
+    # between samples, say) certifies nothing: its error bound is infinite, so its row
+    # can be within precision or violated by an evaluated point, never "holds"
+    certified = np.isfinite(bounds.lower)
+    upper = np.where(np.isfinite(bounds.upper), bounds.upper, -np.inf)
+    margin = upper - need
     # the evaluation's own rounding (the distance from O(10) float terms) as a floor
-    rounding = FLOAT_ROUNDING * (1.0 + np.abs(bounds.upper))
-    error = np.maximum(bounds.upper - bounds.lower, rounding)
+    rounding = FLOAT_ROUNDING * (1.0 + np.abs(np.where(certified, upper, 0.0)))
+    error = np.where(certified & np.isfinite(upper),
+                     np.maximum(upper - np.where(certified, bounds.lower, 0.0), rounding),
+                     np.inf)
     residual = closed_form_residual(trace, scenario)
+    lower_ok = (bounds.lower - need)[certified]
     extra = {"evaluations": int(bounds.evaluations),
              "closed_form_residual": residual,
-             "certified_lower_min": (float(np.min(bounds.lower - need))
-                                     if bounds.lower.size else None)}
+             "uncertified_intervals": int(np.sum(~certified)),
+             "certified_lower_min": float(np.min(lower_ok)) if lower_ok.size else None}
     return margin, error, extra
 
 

@@ -44,6 +44,7 @@ __all__ = [
     "ResourceError",
     "ResourceEstimate",
     "ResourceLimits",
+    "check_ensemble_resources",
     "check_resources",
     "estimate_resources",
     "problem_rows",
@@ -202,4 +203,31 @@ def check_resources(scenario: Scenario, steps: int | None = None,
             f"agent-steps, {est.work / limits.work:.3g} times the limit of {limits.work:.3g} "
             f"(about {est.wall_s / 3600:.3g} h of CPU at the measured rate, limit "
             f"{limits.work / WORK_RATE / 3600:.3g} h; SCHEMA.md, Limits by resource; {sizes})")
+    return est
+
+
+def check_ensemble_resources(scenario: Scenario, steps: int | None, runs: int,
+                             concurrent: int,
+                             limits: ResourceLimits = RESOURCE_LIMITS) -> ResourceEstimate:
+    """:func:`check_resources` for ``runs`` runs of ``scenario``, ``concurrent`` at a time.
+
+    The work of an ensemble is that of all its runs, its memory that of the runs
+    alive at once (replica 0 in the calling process plus the workers); each run
+    must also fit on its own.
+    """
+    est = check_resources(scenario, steps, limits)
+    work, memory = est.work * runs, est.memory_bytes * max(1, concurrent)
+    if memory > limits.memory_bytes:
+        raise ResourceError(
+            "memory", memory, limits.memory_bytes,
+            f"resource 'memory': {concurrent} runs at once would allocate about {_gib(memory)}, "
+            f"{memory / limits.memory_bytes:.3g} times the limit of {_gib(limits.memory_bytes)} "
+            f"({_gib(est.memory_bytes)} each; SCHEMA.md, Limits by resource)")
+    if work > limits.work:
+        raise ResourceError(
+            "work", work, limits.work,
+            f"resource 'work': {runs} runs would solve {work:.3g} constraint rows over their "
+            f"agent-steps, {work / limits.work:.3g} times the limit of {limits.work:.3g} "
+            f"(about {work / WORK_RATE / 3600:.3g} h of CPU at the measured rate; SCHEMA.md, "
+            "Limits by resource)")
     return est

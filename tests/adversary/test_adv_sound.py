@@ -30,7 +30,6 @@ def _dense_obstacle_minimum(z, u, tau_v, Ts, obstacle, k, M=20001):
     return float(np.nanmin(np.hypot(dxy, dh)))
 
 
-@pytest.mark.xfail(strict=True, reason="a nan bound between samples passes as clear")
 def test_a_pole_between_samples_gives_a_nan_lower_bound_not_a_clearance():
     """x = 5 + 0.01/(t - 1.1): finite at every sample, swept through the UAVs at t in (1.0, 1.1).
 
@@ -80,7 +79,6 @@ def test_the_memory_estimate_of_simulate_is_within_2x_on_many_obstacles(n, N, W,
     assert peak / est <= MEMORY_FACTOR, (peak / est, peak, est)
 
 
-@pytest.mark.xfail(strict=True, reason="the work limit is checked per replica, not per ensemble")
 def test_an_ensemble_over_the_work_limit_is_refused_before_work(tmp_path, monkeypatch):
     """One run at 0.32x the work limit, 64 replicas: 20.7x the limit in all, accepted today."""
     from gfc_verify.cli import main
