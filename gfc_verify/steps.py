@@ -1,4 +1,4 @@
-"""Proof step ids: one table linking each step of proofs/*.md to its claim, tests and lecture.
+"""Proof step ids: one table linking each step of ``proofs/*.md`` to its claim, tests and lecture.
 
 An id is ``T<theorem>.<step>``, the step being the label of the walkthrough's
 summary table (``F`` feasibility, ``S`` stability, ``C`` collision/obstacle):

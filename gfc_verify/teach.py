@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = ["CHECKS", "check", "exercise"]
 
-#: exercise id -> checker(answer, **context) returning None (right) or a message (wrong)
+#: exercise id -> ``checker(answer, **context)`` returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
 
 
