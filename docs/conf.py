@@ -21,6 +21,7 @@ sys.path.insert(0, str(HERE / "_ext"))
 sys.path.insert(0, str(HERE.parent))  # this checkout's gfc_verify, for autodoc
 
 import gfc_docs  # noqa: E402
+
 import gfc_verify  # noqa: E402
 
 project = "gfc_verify"
@@ -100,6 +101,9 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": [],
 }
+# the theme's colour mode when the visitor has chosen none (without it the
+# theme logs a console error on a first visit)
+html_context = {"default_mode": "auto"}
 html_show_sourcelink = False
 html_copy_source = False
 html_last_updated_fmt = None

@@ -28,8 +28,8 @@ from pathlib import Path
 
 from sphinx.util.fileutil import copy_asset_file
 
-__all__ = ["EDITIONS", "api_modules", "ascii_maths", "indexed_here", "column_tables", "read_lecture", "readme_sections",
-           "rewrite_links", "setup"]
+__all__ = ["EDITIONS", "api_modules", "ascii_maths", "column_tables", "indexed_here",
+           "mathjax_source", "read_lecture", "readme_sections", "rewrite_links", "setup"]
 
 REPO = Path(__file__).resolve().parents[2]
 DOCS = REPO / "docs"
