@@ -54,6 +54,8 @@ exclude_patterns = [
 
 # --- MyST and the lectures ---------------------------------------------------
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
+# the lectures write $$...$$ inside a paragraph, as Jupyter renders it
+myst_dmath_double_inline = True
 myst_heading_anchors = 4  # links to README/proof headings, as GitHub renders them
 # The lectures are jupytext py:percent sources, read through gfc_verify.lectures.
 nb_custom_formats = {".py": ["gfc_docs.read_lecture", {}]}
@@ -67,7 +69,8 @@ autosummary_generate = True
 autosummary_ignore_module_all = False
 autosummary_context = {"indexed_here": gfc_docs.indexed_here}
 # autosummary_context holds a function, which Sphinx cannot pickle into its
-# environment cache; the cache is rebuilt when this file changes anyway.
+# environment cache: every build then reads all sources again (about 16 s of
+# CPU), which is what CI does anyway.
 suppress_warnings = ["config.cache"]
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
@@ -96,6 +99,7 @@ html_theme = "pydata_sphinx_theme"
 html_title = f"gfc_verify {release}"
 html_theme_options = {
     "navigation_with_keys": False,
+    "header_links_before_dropdown": 4,
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],
     "footer_start": ["copyright"],

@@ -346,7 +346,10 @@ def _typeset(browser: Chromium, page: Path) -> dict:
             math: document.querySelectorAll('.math').length,
             typeset: document.querySelectorAll('mjx-container').length,
             untypeset: document.querySelectorAll('.math:not(:has(mjx-container))').length,
-            errors: document.querySelectorAll('mjx-merror').length});
+            errors: document.querySelectorAll('mjx-merror').length,
+            // TeX that reached the reader as text: a $ left in the prose
+            raw: Array.from(document.querySelectorAll('article p, article li'))
+              .filter(e => !e.closest('pre') && e.innerText.includes('$')).length});
           const wait = (n) => (window.MathJax && MathJax.startup && MathJax.startup.promise)
             ? MathJax.startup.promise.then(done)
             : (n > 0 ? setTimeout(() => wait(n - 1), 100) : done());
@@ -361,7 +364,7 @@ def _typeset(browser: Chromium, page: Path) -> dict:
 def test_mathjax_typesets_a_lecture_offline(site, browser):
     state = _typeset(browser, site[0] / "lectures" / "L01_model.html")
     assert state["math"] > 0 and state["typeset"] > 0, state
-    assert state["untypeset"] == 0 and state["errors"] == 0, state
+    assert state["untypeset"] == 0 and state["errors"] == 0 and state["raw"] == 0, state
     assert [u for u in state["requests"] if not u.startswith(("file:", "data:"))] == []
     assert state["failed"] == [] and state["errors_js"] == [], state
 

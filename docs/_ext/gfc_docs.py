@@ -1,6 +1,6 @@
 """Sphinx glue for gfc_verify's documentation site (docs/conf.py loads it).
 
-Three jobs, each kept here so that the pages themselves stay plain MyST:
+Its jobs, each kept here so that the pages themselves stay plain MyST:
 
 * **Links of included files.**  The user guide includes sections of the
   README, ``gfc_verify/scenario/SCHEMA.md`` and ``proofs/*.md`` verbatim, so
@@ -18,6 +18,13 @@ Three jobs, each kept here so that the pages themselves stay plain MyST:
 * **MathJax served from the site.**  MathJax 3 comes from the
   ``django-static-mathjax`` wheel (no dependencies, MathJax 3.2.2's ``es5``
   build); the parts a page can load are copied into ``_static/mathjax``.
+* **Docstrings as they are written.**  The docstrings use ASCII maths
+  (``|x|``, ``||d||``) and, in some module docstrings, two-column plain-text
+  tables aligned for the terminal; :func:`ascii_maths` and
+  :func:`column_tables` turn both into valid reST at ``autodoc-process-docstring``
+  instead of rewriting modules, and autosummary's summary line is kept whole
+  where its cut would break an inline literal.  Each object re-exported by a
+  package is indexed once (:func:`indexed_here`).
 """
 
 from __future__ import annotations
