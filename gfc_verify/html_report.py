@@ -12,7 +12,10 @@ Sections, in reading order (each an ``id`` the navigation links to):
 ``summary``    claim counts by verdict and the single most important finding
 ``verdicts``   the verdict table; every claim links to its proof step (an
                excerpt of ``proofs/`` embedded under ``proofs``) and to the row
-               where it was decided (``locations``)
+               where it was decided (``locations``); a fragile verdict (the
+               replicas of an ensemble disagree) is marked FRAGILE in its cell
+``robustness`` the ensemble: fragile verdicts with their split and margin
+               range, the metrics' ranges; or that one run tested nothing
 ``metrics``    eq. (45)-(48) against the paper's values (Table 2, Figs. 3, 7-8)
 ``solver``     status counts and solve times; ``diagnoses`` of failed steps
 ``figures``    every figure
@@ -113,7 +116,8 @@ _BASE_FIELDS = {
     "n_checked", "note", "extra", "margin_unit", "at_step", "first_violation",
 }
 # Known optional fields, in the order they are shown; any other scalar field follows.
-_OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified")
+_OPTIONAL_ORDER = ("within_precision", "n_premise_unmet", "premise", "error_bound", "certified",
+                   "certified_by", "reason")
 
 _CSS = """
 :root{--ok:#1a7f37;--warn:#9a6700;--bad:#cf222e;--mute:#57606a;--line:#d0d7de;--bg:#f6f8fa}
@@ -130,9 +134,23 @@ border-radius:6px;font-weight:600}
 .summary{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px}
 .summary h2{margin-top:.2em}
 .counts span{display:inline-block;margin-right:14px}
+.fragile{color:var(--bad);font-weight:600;font-size:.85em}.r-fragile td{background:#fff8c5}
+.fragile-note{border-left:4px solid var(--warn);padding-left:8px}
 .v-holds{color:var(--ok)}.v-within_precision{color:var(--warn)}.v-violated{color:var(--bad);
 font-weight:600}.v-not_checked{color:var(--mute)}
 .scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;max-width:100%}
+.fit{max-width:100%}
+.verdict-table{table-layout:fixed;width:100%}
+.verdict-table td{overflow-wrap:anywhere}
+.verdict-table td.num{white-space:normal}
+.verdict-table tr.certified td:first-child{border-left:5px solid var(--bad)}
+.cert-badge{display:inline-block;margin-left:4px;padding:0 4px;border-radius:4px;
+font-size:.8em;background:var(--bad);color:#fff;font-weight:600}
+details summary{cursor:pointer;color:#0969da}
+details dl{margin:.3em 0;font-size:.88em;line-height:1.35}
+details dt{display:inline;font-weight:600;color:var(--mute)}details dt::after{content:": "}
+details dd{display:inline;margin:0;overflow-wrap:anywhere}details dd::after{content:"";
+display:block;margin-bottom:.15em}
 table{border-collapse:collapse;font-size:.88em;margin:.4em 0}
 th,td{border:1px solid var(--line);padding:3px 6px;text-align:left;vertical-align:top}
 th{background:var(--bg)}td.num{text-align:right;font-variant-numeric:tabular-nums;
@@ -146,7 +164,16 @@ figcaption{font-size:.88em;color:var(--mute)}
 .note{color:var(--mute);font-size:.88em}
 blockquote{margin:.4em 0;padding:.2em .8em;border-left:4px solid var(--line);
 color:#333}
-@media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}}
+@media (max-width:600px){body{font-size:14px}th,td{padding:2px 4px}h1{font-size:1.2em}
+.verdict-table thead{display:none}
+.verdict-table,.verdict-table tbody,.verdict-table tr,.verdict-table td{display:block;width:auto}
+.verdict-table tr{border:1px solid var(--line);margin:0 0 8px;padding:3px 6px}
+.verdict-table tr.certified{border-left:5px solid var(--bad)}
+.verdict-table td{border:none;padding:1px 0;text-align:left}
+.verdict-table tr.certified td:first-child{border-left:none}
+.verdict-table td::before{content:attr(data-label) ": ";color:var(--mute);font-size:.9em}
+.verdict-table td[data-label=details]::before{content:none}
+td,th{overflow-wrap:anywhere}}
 @media print{nav{display:none}body{font-size:10pt}a{color:inherit;text-decoration:none}
 .scroll{overflow:visible}pre{white-space:pre-wrap}h2{break-after:avoid}
 table,figure{break-inside:avoid}header,main,footer{max-width:none}}
@@ -166,6 +193,8 @@ def _num(x, digits: int = 4) -> str:
         return "-" if x is None else _e(x)
     if isinstance(x, float) and not math.isfinite(x):
         return "-"
+    if x == 0:  # -0.0 prints as "-0", which reads as a negative margin
+        x = 0
     return f"{x:.{digits}g}"
 
 
@@ -218,7 +247,8 @@ def proof_step(theorem: str, step: str, root: Path | None = None) -> dict:
         text = path.read_text(encoding="utf-8")
     except OSError:
         return out
-    for line in text.splitlines():
+    # the quoted-number markers (gfc_verify.quoted) are HTML comments: not shown
+    for line in re.sub(r"<!--.*?-->", "", text).splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) >= 4 and cells[0] == step:
             out["needs"], out["numbers"] = cells[1], " | ".join(cells[3:])
@@ -254,17 +284,8 @@ def _summary_block(report: Mapping) -> str:
     )
 
 
-# A text field longer than this (e.g. a premise in words) would make its column a
-# narrow tower on every screen: it is shown in the claim's details instead.
-_LONG_TEXT = 40
-
-
-def _is_long(value) -> bool:
-    return isinstance(value, str) and len(value) > _LONG_TEXT
-
-
-def _extra_fields(claims: Sequence[Mapping]) -> tuple[list[str], list[str]]:
-    """Optional claim fields: (short ones, shown as columns; long text, shown in details)."""
+def _extra_fields(claims: Sequence[Mapping]) -> list[str]:
+    """Optional claim fields present in some claim, in display order (shown in details)."""
     present: dict[str, None] = {}
     for key in _OPTIONAL_ORDER:
         if any(key in c for c in claims):
@@ -275,17 +296,62 @@ def _extra_fields(claims: Sequence[Mapping]) -> tuple[list[str], list[str]]:
                 continue
             if value is None or isinstance(value, str | int | float | bool | Mapping | list):
                 present[key] = None
-    long = [k for k in present if any(_is_long(c.get(k)) for c in claims)]
-    return [k for k in present if k not in long], long
+    return list(present)
+
+
+#: The verdict table's columns: the essentials a reader scans, the rest in each
+#: row's details.  Widths (percent of the table) fix the layout, so no cell's
+#: content can widen the table past its container (``table-layout: fixed``).
+VERDICT_COLUMNS = (("scope", 8), ("claim", 21), ("verdict", 12), ("worst margin", 12),
+                   ("where", 21), ("proof", 8), ("details", 18))
+
+
+def _margin(c: Mapping) -> str:
+    """The worst margin with the unit the claim reports for its deciding row."""
+    value = _num(c.get("worst_margin"))
+    unit = c.get("margin_unit") or ""
+    return value if value == "-" or not unit else f"{value}&nbsp;{_e(unit)}"
+
+
+def _verdict_cell(c: Mapping) -> str:
+    verdict = c.get("verdict", "-")
+    if verdict == "violated" and c.get("certified"):
+        how = c.get("certified_by") or "certified"
+        cell = (f'<span class="v-violated" title="{_e(how)}">violated*</span>'
+                '<span class="cert-badge">certified</span>')
+    else:
+        cell = f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>'
+    if c.get("robustness") == "fragile":  # the replicas of an ensemble disagree
+        cell += (' <span class="fragile" title="replicas disagree">FRAGILE '
+                 f'({_e(c.get("replica_verdicts", ""))})</span>')
+    return cell
+
+
+def _details(c: Mapping, fields: Sequence[str]) -> str:
+    """Everything a claim carries beyond the essentials, folded in a ``<details>``."""
+    items = [("tolerance", _num(c.get("tolerance"), 2)),
+             ("violations / checked", f"{_e(c.get('violations', '-'))} / "
+                                      f"{_e(c.get('n_checked', '-'))}")]
+    items += [(k.replace("_", " "), _cell(c.get(k))) for k in fields
+              if k in c and c.get(k) != ""]  # an empty reason or premise says nothing
+    per_label = (c.get("extra") or {}).get("worst_margin_per_label")
+    if isinstance(per_label, Mapping) and per_label:
+        # each constraint family in its own unit (m, or m/s for the boxes)
+        from gfc_verify.problems.p2_leader import LABEL_UNITS
+
+        items.append(("worst margin per row type", ", ".join(
+            f"{_e(lbl)} {_num(v)}&nbsp;{_e(LABEL_UNITS.get(lbl, c.get('margin_unit', '')))}"
+            for lbl, v in per_label.items())))
+    body = "".join(f"<dt>{_e(a)}</dt><dd>{b}</dd>" for a, b in items)
+    return f"<details><summary>more</summary><dl>{body}</dl></details>"
 
 
 def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
     claims = report.get("claims", [])
     groups = report.get("groups", [])
-    extra_cols, _ = _extra_fields(claims)
-    head = ["scope", "claim", "verdict", "worst margin", "unit", "tolerance", "viol./checked",
-            "where", *[c.replace("_", " ") for c in extra_cols], "proof"]
+    fields = _extra_fields(claims)
     rows = []
+    certified_any = False
     for i, c in enumerate(claims):
         scope, claim, verdict = c.get("scope", "-"), c.get("claim", "-"), c.get("verdict", "-")
         theorem = _theorem(scope, groups)
@@ -297,33 +363,45 @@ def _verdict_table(report: Mapping, proofs: dict[str, dict]) -> str:
         else:
             proof = "-"
         where = c.get("where") or {}
-        loc = (f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>' if where else "-")
-        cells = [
+        if where:
+            loc = f'<a href="#{_slug("at", i)}">{_e(_where(where))}</a>'
+        else:  # a claim not checked says why where its deciding row would be
+            loc = _e(c.get("reason") or "-")
+        certified = verdict == "violated" and bool(c.get("certified"))
+        certified_any |= certified
+        cells = (
             _e(scope), f'<a href="#{_slug("at", i)}"><code>{_e(claim)}</code></a>',
-            f'<span class="v-{_e(verdict)}">{_e(verdict)}</span>',
-            f'<td class="num">{_num(c.get("worst_margin"))}</td>',
-            _e(c.get("margin_unit", "")) or "-",
-            f'<td class="num">{_num(c.get("tolerance"), 2)}</td>',
-            f'<td class="num">{_e(c.get("violations", "-"))}/{_e(c.get("n_checked", "-"))}</td>',
-            loc,
-            *[_cell(c.get(k)) if k in c else "-" for k in extra_cols],
-            proof,
-        ]
-        tds = "".join(x if x.startswith("<td") else f"<td>{x}</td>" for x in cells)
-        rows.append(
-            f'<tr id="{_slug("claim", i)}" class="claim-row" data-scope="{_e(scope)}" '
-            f'data-claim="{_e(claim)}" data-verdict="{_e(verdict)}">{tds}</tr>'
+            _verdict_cell(c), _margin(c), loc, proof, _details(c, fields),
         )
-    ths = "".join(f"<th>{_e(h)}</th>" for h in head)
+        num = ' class="num"'
+        tds = "".join(f'<td data-label="{_e(h)}"{num if h == "worst margin" else ""}>{x}</td>'
+                      for (h, _), x in zip(VERDICT_COLUMNS, cells, strict=True))
+        mark = ' data-certified="yes"' if certified else ""
+        robustness = c.get("robustness", "untested")
+        rows.append(
+            f'<tr id="{_slug("claim", i)}" class="claim-row r-{_e(robustness)}'
+            f'{" certified" if certified else ""}" data-scope="{_e(scope)}" '
+            f'data-claim="{_e(claim)}" data-verdict="{_e(verdict)}" '
+            f'data-robustness="{_e(robustness)}"{mark}>{tds}</tr>'
+        )
+    cols = "".join(f'<col style="width:{w}%">' for _, w in VERDICT_COLUMNS)
+    ths = "".join(f"<th>{_e(h)}</th>" for h, _ in VERDICT_COLUMNS)
+    legend = ('<p class="note" id="certified-legend"><b>violated*</b> (<span class="cert-badge">'
+              "certified</span>, the row's left edge marked): the deciding row's violation "
+              "re-checked exactly (rational arithmetic) or by a rigorous bracket on J*; the "
+              "row's details say how.</p>" if certified_any else "")
     return (
         '<section id="verdicts"><h2>Claims and verdicts</h2>'
         '<p class="note">A margin is positive when the claim holds with room. holds: every '
         "margin &ge; tolerance; within_precision: some |margin| &lt; tolerance (the numbers "
         "cannot tell); violated: some margin &lt; &minus;tolerance. <i>where</i> is the row "
         "that decided the verdict (worst margin); it links to that step below, with the "
-        "first violating row when the claim records one.</p>"
-        f'<div class="scroll"><table id="verdict-table"><thead><tr>{ths}</tr></thead>'
-        f"<tbody>{''.join(rows)}</tbody></table></div></section>"
+        "first violating row when the claim records one. Tolerance, row counts, error "
+        "bound and certificate are under each row's <i>more</i>.</p>"
+        '<div class="fit"><table id="verdict-table" class="verdict-table">'
+        f"<colgroup>{cols}</colgroup><thead><tr>{ths}</tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody></table></div>"
+        f"{legend}</section>"
     )
 
 
@@ -331,7 +409,6 @@ def _locations(report: Mapping) -> str:
     claims = report.get("claims", [])
     diag_index = {(d.get("k"), d.get("agent")): j
                   for j, d in enumerate(report.get("solver", {}).get("diagnoses", []))}
-    _, long_fields = _extra_fields(claims)
     items = []
     for i, c in enumerate(claims):
         where = c.get("where") or {}
@@ -353,9 +430,6 @@ def _locations(report: Mapping) -> str:
         j = diag_index.get((where.get("k"), where.get("agent")))
         if j is not None:
             bits.append(f'<a href="#{_slug("diag", j)}">elastic diagnosis</a>')
-        for key in long_fields:
-            if c.get(key):
-                bits.append(f"{_e(key.replace('_', ' '))}: {_e(c[key])}")
         if c.get("note"):
             bits.append(f'<span class="note">{_e(c["note"])}</span>')
         items.append(f'<li id="{_slug("at", i)}">' + "; ".join(bits) + "</li>")
@@ -512,6 +586,47 @@ def _environment_section(report: Mapping) -> str:
             f'<div class="scroll"><table>{tols}</table></div></details></section>')
 
 
+def _robustness_section(report: Mapping) -> str:
+    """The ensemble: which verdicts survive perturbed replicas, and the metrics' ranges."""
+    ens = report.get("ensemble") or {}
+    if not ens.get("tested"):
+        note = ens.get("note") or ("this report records no replicas: its verdicts were not "
+                                   "tested for robustness")
+        return ('<section id="robustness"><h2>Robustness</h2>'
+                f'<p class="fragile-note">{_e(note[0].upper() + note[1:])}. A single run '
+                "cannot show whether a perturbation far below every tolerance changes a "
+                "verdict.</p></section>")
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    rows = "".join(
+        f"<tr><td>{_e(c.get('scope'))}</td><td><code>{_e(c.get('claim'))}</code></td>"
+        f"<td>{_e(c.get('split'))}</td>"
+        + "".join(f"<td class='num'>{_num((c.get('worst_margin') or {}).get(k))}</td>"
+                  for k in ("min", "median", "max"))
+        + "</tr>" for c in fragile)
+    table = ('<div class="scroll"><table id="fragile-table"><thead><tr><th>scope</th>'
+             "<th>claim</th><th>verdicts over the replicas</th><th>margin min</th>"
+             "<th>median</th><th>max</th></tr></thead>"
+             f"<tbody>{rows}</tbody></table></div>" if fragile else "")
+    metrics = "".join(
+        f"<tr><td>{_e(k)}</td>"
+        + "".join(f"<td class='num'>{_num(r.get(s))}</td>" for s in ("min", "median", "max"))
+        + f"<td>{_e(', '.join('-' if v is None else f'{v:.4g}' for v in r.get('values', [])))}"
+        "</td></tr>" for k, r in (ens.get("metrics") or {}).items())
+    runs = "".join(f"<li>replica {_e(r.get('index'))}: {_e(r.get('label'))}</li>"
+                   for r in ens.get("runs", []))
+    verdict = (f'<p class="fragile-note"><b>{len(fragile)} fragile verdicts</b>: the replicas '
+               "disagree, so the verdict shown (replica 0's) was decided by the numerics, not "
+               "by the scenario.</p>" if fragile else
+               f"<p>Every verdict is robust over {_e(ens.get('replicas'))} replicas.</p>")
+    return ('<section id="robustness"><h2>Robustness</h2>'
+            f"<p>{_e(ens.get('replicas'))} replicas: {_e(ens.get('note', ''))}.</p>"
+            f"{verdict}{table}"
+            '<div class="scroll"><table id="ensemble-metrics"><thead><tr><th>metric</th>'
+            "<th>min</th><th>median</th><th>max</th><th>per replica</th></tr></thead>"
+            f"<tbody>{metrics}</tbody></table></div>"
+            f"<details><summary>Replicas</summary><ul>{runs}</ul></details></section>")
+
+
 def _banner(report: Mapping) -> str:
     sc = report.get("scenario", {})
     if not sc.get("modified"):
@@ -522,7 +637,8 @@ def _banner(report: Mapping) -> str:
             "and not the paper's.</div>")
 
 
-_NAV = (("summary", "Summary"), ("verdicts", "Verdicts"), ("metrics", "Metrics"),
+_NAV = (("summary", "Summary"), ("verdicts", "Verdicts"), ("robustness", "Robustness"),
+        ("metrics", "Metrics"),
         ("solver", "Solver"), ("diagnoses", "Diagnoses"), ("figures", "Figures"),
         ("scenario", "Reproduce"), ("proofs", "Proof steps"), ("environment", "Environment"))
 
@@ -573,7 +689,7 @@ def _report_body(report: Mapping, figures: Sequence[Path]) -> str:
     table = _verdict_table(report, proofs)
     desc = f"<p>{_e(sc.get('description', ''))}</p>" if sc.get("description") else ""
     return (desc + _banner(report) + _summary_block(report) + _graph_section(report) + table
-            + _locations(report)
+            + _robustness_section(report) + _locations(report)
             + _metrics_section(report) + _solver_section(report) + _figures_section(figures)
             + _scenario_section(report) + _proofs_section(proofs)
             + _environment_section(report))
@@ -606,8 +722,35 @@ def write_html(report: Mapping, path: str | Path,
     return atomic_write_text(Path(path), render_html(report, figures))
 
 
+def _metric_cell(m: Mapping, key: str, unit: str) -> str:
+    item = m.get(key)
+    if isinstance(item, Mapping):
+        return f"{_num(item.get('value'))}&nbsp;{unit} <span class=\"note\">at " \
+               f"{_e(_where(item.get('where')))}</span>"
+    if item is None:
+        return "not settled" if key.startswith("t_") else "-"
+    return f"{_num(item)}&nbsp;{unit}"
+
+
+def _compare_metrics(runs: Sequence[Mapping], head: str) -> str:
+    """Eq. (45)-(48) and the solver's fallbacks of every run in one table, a column per run."""
+    rows = []
+    for key, label, unit, _ in _METRICS:
+        cells = "".join(f"<td>{_metric_cell(r.get('metrics') or {}, key, unit)}</td>"
+                        for r in runs)
+        rows.append(f"<tr><td>{_e(label)}</td>{cells}</tr>")
+    for key, label in (("fallbacks", "fallback steps"), ("median_solve_ms", "median solve")):
+        unit = "&nbsp;ms" if key.endswith("_ms") else ""
+        cells = "".join(f"<td>{_num((r.get('solver') or {}).get(key), 3)}{unit}</td>"
+                        for r in runs)
+        rows.append(f"<tr><td>{_e(label)}</td>{cells}</tr>")
+    return ('<section id="metrics"><h2>Metrics side by side</h2><div class="scroll">'
+            f'<table id="metrics-table"><thead><tr><th>metric</th>{head}</tr></thead>'
+            f"<tbody>{''.join(rows)}</tbody></table></div></section>")
+
+
 def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) -> str:
-    """A comparison as one page: a verdict matrix, the overlaid figures, then each run.
+    """A comparison as one page: verdicts and metrics side by side, the figures, then each run.
 
     ``compare`` is the content of ``compare.json``; each run's section is the
     run report's page body, its ids prefixed so links stay inside the page.
@@ -626,9 +769,10 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
         for r in runs:
             c = next((c for c in r.get("claims", [])
                       if c.get("scope") == scope and c.get("claim") == claim), None)
+            outcome = (c.get("where") or {}).get("outcome") if c is not None else None
             cells.append("<td>-</td>" if c is None else
-                         f'<td><span class="v-{_e(c.get("verdict"))}">{_e(c.get("verdict"))}'
-                         f"</span> {_num(c.get('worst_margin'), 3)}</td>")
+                         f"<td>{_verdict_cell(c)} {_margin(c)}"
+                         + (f" ({_e(outcome)})" if outcome else "") + "</td>")
         rows.append(f'<tr class="claim-row" data-scope="{_e(scope)}" data-claim="{_e(claim)}">'
                     f"<td>{_e(scope)}: <code>{_e(claim)}</code></td>{''.join(cells)}</tr>")
     modified = [lab for lab, r in zip(labels, runs, strict=False)
@@ -642,6 +786,7 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
             '<section id="verdicts"><h2>Verdicts side by side</h2><div class="scroll">'
             f'<table id="verdict-table"><thead><tr><th>claim</th>{head}</tr></thead>'
             f"<tbody>{''.join(rows)}</tbody></table></div></section>",
+            _compare_metrics(runs, head),
             _figures_section([Path(f) for f in figures])]
     for q, r in enumerate(runs):
         inner = _report_body(r, [])
@@ -650,7 +795,8 @@ def render_compare_html(compare: Mapping, figures: Sequence[str | Path] = ()) ->
         inner = re.sub(r'href="#([^"]+)"', lambda m, p=prefix: f'href="#{p}-{m.group(1)}"', inner)
         body.append(f'<section id="{prefix}"><h2>Run {q + 1}: {_e(labels[q])}</h2>{inner}'
                     "</section>")
-    nav = (("summary", "Summary"), ("verdicts", "Verdicts"), ("figures", "Figures"),
+    nav = (("summary", "Summary"), ("verdicts", "Verdicts"), ("metrics", "Metrics"),
+           ("figures", "Figures"),
            *((_slug("run", q), f"Run {q + 1}") for q in range(len(runs))))
     return _page("gfc-verify compare: " + " vs ".join(labels), "".join(body), nav)
 

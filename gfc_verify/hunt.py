@@ -38,7 +38,7 @@ import sys
 import tempfile
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,11 +46,15 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings, target
 from hypothesis import seed as hypothesis_seed
 from tqdm import tqdm
 
-from gfc_verify.claims import CLAIMS, FOLLOWER_CLAIMS, check_all
+from gfc_verify import claim_names
+from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import ClaimResult
+from gfc_verify.cli_parsers import DEFAULT_SHRINK_SECONDS, add_hunt_parser
 from gfc_verify.dmpc import simulate
+from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
+from gfc_verify.guards import default_out, hypothesis_home, int_at_least, print_error
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
-from gfc_verify.pipeline import reproduce_command, run_scenario, write_run
+from gfc_verify.pipeline import reproduce_command, write_run
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -58,7 +62,6 @@ from gfc_verify.strategies import (
     DEFAULT_SPACE,
     FOLLOWER_LAWS,
     FOLLOWER_SPACE,
-    SUPPORTED_LAWS,
     ScenarioSpace,
     load_space,
     scenarios,
@@ -82,6 +85,7 @@ __all__ = [
     "evaluate",
     "hunt",
     "write_hunt",
+    "hunted_robustness",
     "int_at_least",
     "add_hunt_parser",
     "run_hunt",
@@ -91,15 +95,11 @@ COUNTEREXAMPLE_FILE = "counterexample.toml"
 CLOSEST_FILE = "closest.toml"
 SUMMARY_FILE = "hunt.json"
 
-#: Default seconds of shrinking after the first violation; Hypothesis's own
-#: cap is 300 s, and a 200-example hunt should fit in 10 minutes.
-DEFAULT_SHRINK_SECONDS = 240.0
 
-#: Claims that only follower groups have (Theorems 2-3: (30)-(32), (40)).
-FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
-
-#: Every claim name a hunt or a sweep knows: Theorem 1's, then the follower-only ones.
-HUNTABLE_CLAIMS = CLAIMS + FOLLOWER_ONLY_CLAIMS
+#: Claims that only follower groups have, and every claim a hunt or a sweep knows
+#: (gfc_verify/claim_names.py, where ``hunt --help`` reads them without numpy).
+FOLLOWER_ONLY_CLAIMS = claim_names.FOLLOWER_ONLY_CLAIMS
+HUNTABLE_CLAIMS = claim_names.HUNTABLE_CLAIMS
 
 
 def scenario_law(scenario: Scenario) -> str:
@@ -235,7 +235,14 @@ def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
 
 
 class _Bookkeeper:
-    """Mutable record of a running hunt, updated from inside the inner test."""
+    """Mutable record of a running hunt, updated from inside the inner test.
+
+    Its bar shows what the hunt's summary will print: while searching, the
+    smallest margin seen (the summary's "smallest margin seen" when nothing
+    is found); once a violation is found, the current counterexample's worst
+    margin (the summary's "worst margin"), which shrinking may raise towards
+    the tolerance: a smaller scenario usually violates by less.
+    """
 
     def __init__(self, claim: str, max_examples: int, shrink_seconds: float, show: bool) -> None:
         self.claim, self.shrink_seconds = claim, shrink_seconds
@@ -252,6 +259,13 @@ class _Bookkeeper:
         if self.found_at is not None and time.perf_counter() - self.found_at > self.shrink_seconds:
             raise _ShrinkBudgetSpent
 
+    def _end_search(self) -> None:
+        # the search ends here (found, or Hypothesis stopped before the budget):
+        # the bar says so at 100 % of what it did rather than stopping short
+        self.bar.total = self.bar.n
+        self.bar.refresh()
+        self.bar.close()
+
     def record(self, scenario: Scenario, result: ClaimResult) -> None:
         self.examples += 1
         probe = Probe(scenario, result)
@@ -267,13 +281,27 @@ class _Bookkeeper:
             if self.found_at is None:
                 self.found_at = time.perf_counter()
                 self.search_examples = self.examples
-                self.bar.close()
+                self.bar.set_postfix_str(f"violated, worst margin {margin:.4g}", refresh=False)
+                self.bar.update(1)
+                self._end_search()
                 self.bar = tqdm(desc=f"shrinking {self.claim}", unit="scenario",
-                                      file=sys.stderr, disable=not self._show, leave=False,
-                                      dynamic_ncols=True)
-        best = self.closest.result.worst_margin if self.closest else float("nan")
-        self.bar.set_postfix_str(f"smallest margin {best:.3g}", refresh=False)
+                                file=sys.stderr, disable=not self._show, leave=False,
+                                dynamic_ncols=True)
+                self.bar.set_postfix_str(f"worst margin {margin:.4g}")
+                return
+        if self.counterexample is not None:
+            best = f"worst margin {self.counterexample.result.worst_margin:.4g}"
+        else:
+            best = ("smallest margin seen "
+                    f"{self.closest.result.worst_margin if self.closest else float('nan'):.4g}")
+        self.bar.set_postfix_str(best, refresh=False)
         self.bar.update(1)
+
+    def close(self) -> None:
+        if self.found_at is None:
+            self._end_search()
+        else:
+            self.bar.close()
 
 
 def hunt(
@@ -354,7 +382,9 @@ def hunt(
     start = time.perf_counter()
     shrink_complete, interrupted = True, False
     try:
-        probe()
+        # Hypothesis' caches go to a temporary directory, not ./.hypothesis
+        with hypothesis_home(None):
+            probe()
     except _Violation:
         pass  # the shrunk counterexample was the last violation recorded
     except _ShrinkBudgetSpent:
@@ -362,7 +392,7 @@ def hunt(
     except KeyboardInterrupt:
         shrink_complete, interrupted = False, True
     finally:
-        book.bar.close()
+        book.close()
     return HuntResult(
         claim=claim, space=space, seed=seed, max_examples=max_examples,
         examples=book.examples,
@@ -394,15 +424,41 @@ def _header(result: HuntResult, probe: Probe, what: str, command: str) -> str:
     )
 
 
-def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt_info: dict
-                 ) -> tuple[ClaimResult, list[Path]]:
-    """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures."""
+def hunted_robustness(ensemble: EnsembleResult, claim: str) -> dict:
+    """Whether the hunted claim is violated in every replica (its worst scope in each).
+
+    ``robust``: violated in all of them, the counterexample is the
+    scenario's; ``fragile``: not in all, the numerics decided it;
+    ``untested``: one replica.
+    """
+    verdicts = [worst_of(r.claims, claim).verdict for r in ensemble.replicas]
+    n_violated = verdicts.count("violated")
+    robustness = ("untested" if len(verdicts) == 1 else
+                  "robust" if n_violated == len(verdicts) else "fragile")
+    split = " / ".join(f"{v} {verdicts.count(v)}" for v in dict.fromkeys(
+        sorted(verdicts, key=lambda v: -verdicts.count(v))))
+    return {"robustness": robustness, "replicas": len(verdicts), "violated": n_violated,
+            "split": split, "verdicts": verdicts, "perturbation_m": ensemble.perturbation}
+
+
+def _run_outputs(text: str, path: Path, out: Path, claim: str, plots: bool, hunt_info: dict,
+                 replicas: int | None, solve_methods: Sequence[str]
+                 ) -> tuple[ClaimResult, list[Path], dict]:
+    """Re-read the written file and run it as ``gfc-verify run`` would: report, trace, figures.
+
+    The run is an ensemble (:func:`gfc_verify.ensemble.run_ensemble`); the
+    third value is :func:`hunted_robustness`.
+    """
     scenario = loads_scenario(text, source_name=str(path))
-    run = run_scenario(scenario, out=out, plots=plots)
+    ensemble = run_ensemble(scenario, replicas=resolve_replicas(replicas, scenario),
+                            solve_methods=solve_methods, out=out, plots=plots)
+    run = ensemble.run
+    robust = hunted_robustness(ensemble, claim)
+    hunt_info["robustness"] = robust
     written = [Path(run.report["files"]["trace"]), *run.figures]
     written[:0] = write_run(run, out, command=reproduce_command(path),
                             extra={"hunt": hunt_info})
-    return worst_of(run.claims, claim), written
+    return worst_of(run.claims, claim), written, robust
 
 
 @dataclass(frozen=True)
@@ -414,7 +470,8 @@ class HuntOutput:
 
 
 def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-verify hunt",
-               plots: bool = True) -> HuntOutput:
+               plots: bool = True, replicas: int | None = None,
+               solve_methods: Sequence[str] = ()) -> HuntOutput:
     """Write a hunt's files into ``out_dir``.
 
     Written files:
@@ -426,7 +483,10 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
     * ``counterexample.toml`` (if found): the shrunk scenario, with a
       header comment saying how it was found and how to replay it, and
       ``report.json``, ``trace.npz`` and the figures of running that file
-      exactly as ``gfc-verify run`` does;
+      exactly as ``gfc-verify run`` does, as an ensemble of ``replicas``:
+      the counterexample is pinned as robust only when the claim is violated
+      in every replica, and otherwise pinned marked FRAGILE (a header line
+      of the file, ``robustness`` in ``hunt.json``);
     * ``closest.toml`` (if nothing was found): the scenario with the smallest
       margin seen.
 
@@ -439,6 +499,11 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         The command line recorded in the files.
     plots : bool, optional
         Write the figures of the counterexample.
+    replicas : int, optional
+        Replicas of the counterexample's replay (default
+        :data:`gfc_verify.ensemble.DEFAULT_REPLICAS`).
+    solve_methods : sequence of str, optional
+        Further replicas, one per other solve path.
 
     Returns
     -------
@@ -468,15 +533,25 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
             description = (f"smallest {result.claim} margin seen by {_by(result)}; not a "
                            "counterexample")
         scenario = dataclasses.replace(probe.scenario, name=name, description=description)
-        text = _header(result, probe, what, command) + export_toml(scenario)
+        header, body = _header(result, probe, what, command), export_toml(scenario)
+        text = header + body
         path = atomic_write_text(out / (COUNTEREXAMPLE_FILE if result.found else CLOSEST_FILE),
                                  text)
         written.append(path)
         summary[key] = {"file": str(path), "size": probe.size,
                         "law": scenario_law(probe.scenario), **_claim_summary(probe.result)}
         if result.found:
-            replayed, files = _run_outputs(text, path, out, result.claim, plots, summary)
+            replayed, files, robust = _run_outputs(text, path, out, result.claim, plots,
+                                                   summary, replicas, solve_methods)
             summary[key]["replay"] = _claim_summary(replayed)
+            summary[key]["robustness"] = robust
+            if robust["robustness"] != "robust":  # the pin says what it was not tested for
+                mark = (f"# FRAGILE: violated in {robust['violated']} of {robust['replicas']} "
+                        f"replicas ({robust['split']}; initial positions moved "
+                        f"{robust['perturbation_m']:g} m): the numerics, not the scenario, "
+                        "decided it\n" if robust["robustness"] == "fragile" else
+                        "# not tested for robustness (one replica)\n")
+                atomic_write_text(path, header + mark + body)
             # the hunt's search skips refinement; the replay (gfc-verify run) certifies
             summary[key]["certified"] = replayed.certified
             summary[key]["certified_by"] = replayed.certified_by
@@ -504,91 +579,6 @@ def _json_safe(obj):
 
 
 # --- command line --------------------------------------------------------------
-
-
-def int_at_least(minimum: int) -> Callable[[str], int]:
-    """An argparse ``type`` accepting integers >= ``minimum`` (else exit 2 with usage)."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
-        return value
-
-    return parse
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not value >= 0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
-def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``gfc-verify hunt`` to the subcommands of the main parser."""
-    p = sub.add_parser(
-        "hunt", help="search a scenario space for a counterexample to one claim and shrink it",
-        description="Search a scenario space with Hypothesis for a scenario on which CLAIM is "
-        "violated, shrink it, and write it as a scenario file with its report and figures.",
-    )
-    p.add_argument("--claim", required=True, type=_claim_name, metavar="CLAIM",
-                   help="the claim to hunt: one of " + ", ".join(HUNTABLE_CLAIMS)
-                   + ", or one a controller variant adds")
-    p.add_argument("--variant", default="paper", type=_variant_name, metavar="NAME",
-                   help="controller variant the scenarios run (controller.variant; default "
-                   "paper; 'gfc-verify scenarios list' lists them)")
-    p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
-                   help="control law of the scenarios: leader, or follower groups under "
-                   "member or group; repeat for several (default: the space's laws; a "
-                   "follower-only claim drops leader)")
-    p.add_argument("--space", type=Path, help="scenario-space TOML file (default: "
-                   "gfc_verify.strategies.DEFAULT_SPACE, or FOLLOWER_SPACE when a follower "
-                   "law or a follower-only claim is asked for)")
-    p.add_argument("--max-examples", type=int_at_least(1), default=200,
-                   help="search budget in scenarios (default 200); shrinking comes on top")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
-    p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
-                   help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
-    p.add_argument("--out", type=Path, help="output directory (default "
-                   "gfc-verify-out/hunt-<claim>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    return p
-
-
-def _claim_name(text: str) -> str:
-    """``--claim``: a claim of the paper's, or one some registered variant adds."""
-    if text in HUNTABLE_CLAIMS:
-        return text
-    from gfc_verify.variants.registry import VariantError, variant_names
-
-    added: list[str] = []
-    for name in variant_names():
-        try:
-            added += get_variant(name).adds
-        except VariantError:
-            continue  # a broken plug-in adds nothing here; naming it reports why
-    if text in added:
-        return text
-    raise argparse.ArgumentTypeError(
-        f"invalid choice: {text!r} (choose from {', '.join(HUNTABLE_CLAIMS + tuple(added))})")
-
-
-def _variant_name(text: str) -> str:
-    """``--variant``: a registered controller variant, loaded here so a broken one exits 2."""
-    from gfc_verify.variants.registry import VariantError
-
-    try:
-        return get_variant(text).name
-    except VariantError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _command_line(args: argparse.Namespace, out: Path) -> str:
@@ -630,9 +620,23 @@ def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
         where = ", ".join(f"{k}={v}" for k, v in r.where.items()) or "-"
         print(f"  verdict {r.verdict}, worst margin {r.worst_margin:.6g} (tolerance "
               f"{r.tolerance:.1e}) at {where}")
+        low = result.closest
+        if low is not None and low.result.worst_margin < r.worst_margin:
+            # the search bar showed this one: say why it is not the counterexample's
+            print(f"  smallest margin seen while searching {low.result.worst_margin:.4g}, on a "
+                  "larger scenario; shrinking keeps the smallest scenario that still violates")
         replay = output.summary["counterexample"]["replay"]
         print(f"  replayed from the file: {replay['verdict']}, worst margin "
               f"{replay['worst_margin']:.6g}")
+        robust = output.summary["counterexample"]["robustness"]
+        if robust["robustness"] == "robust":
+            print(f"  robust: violated in all {robust['replicas']} replicas (initial positions "
+                  f"moved {robust['perturbation_m']:g} m)")
+        elif robust["robustness"] == "fragile":
+            print(f"  FRAGILE: violated in {robust['violated']} of {robust['replicas']} "
+                  f"replicas ({robust['split']}); pinned marked fragile")
+        else:
+            print("  not tested for robustness (--replicas 1)")
         if replay.get("certified") is not None:
             word = "certified" if replay["certified"] else "NOT certified"
             print(f"  {word}: {replay['certified_by']}")
@@ -673,11 +677,15 @@ def run_hunt(args: argparse.Namespace) -> int:
         space = DEFAULT_SPACE
     if laws:
         space = dataclasses.replace(space, laws=laws)
-    out = args.out if args.out is not None else Path("gfc-verify-out") / f"hunt-{args.claim}"
+    out = (args.out if args.out is not None
+           else default_out(Path("gfc-verify-out") / f"hunt-{args.claim}"))
+    from gfc_verify.cli import _UsageError, replica_settings
+
     try:
         writable_dir(out)  # before the search, not after it
-    except OutputError as err:
-        print(f"gfc-verify: error: {err}", file=sys.stderr)
+        replicas, methods = replica_settings(args)
+    except (OutputError, _UsageError) as err:
+        print_error(err)
         return 2
     if args.claim not in get_variant(args.variant).claim_names(HUNTABLE_CLAIMS):
         print(f"gfc-verify: error: claim '{args.claim}' is not made by controller variant "
@@ -688,12 +696,14 @@ def run_hunt(args: argparse.Namespace) -> int:
                   variant=args.variant)
     command = _command_line(args, out)
     try:
-        output = write_hunt(result, out, command=command, plots=not args.no_plots)
+        output = write_hunt(result, out, command=command, plots=not args.no_plots,
+                            replicas=replicas, solve_methods=methods)
     except OSError as err:
         # the directory passed the probe but failed since (disk full, remounted...):
         # the hunt's result is too dear to lose, so it goes to a fresh directory
         fallback = Path(tempfile.mkdtemp(prefix=f"gfc-verify-hunt-{args.claim}-"))
-        output = write_hunt(result, fallback, command=command, plots=not args.no_plots)
+        output = write_hunt(result, fallback, command=command, plots=not args.no_plots,
+                            replicas=replicas, solve_methods=methods)
         print(f"gfc-verify: error: output directory '{out}': cannot write "
               f"({err.strerror or err}); the hunt's files are in {fallback}/ instead.",
               file=sys.stderr)

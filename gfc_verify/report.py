@@ -39,7 +39,12 @@ Report schema (``REPORT_SCHEMA_VERSION``), top-level keys:
                     margins, per claim (each claim also carries ``margin_unit``)
 
 Optional keys: ``files`` (what was written), ``command`` (the command line
-that reproduces the run), ``hunt`` (a hunt's record).  Each claim dict also
+that reproduces the run), ``hunt`` (a hunt's record), ``ensemble`` (the
+replicas of an ensemble verdict, :meth:`gfc_verify.ensemble.EnsembleResult.to_dict`:
+replicas, tested, note, perturbation_m, seed, runs, claims with their
+robustness, split and ranges, fragile, metrics as min / median / max; each
+claim dict then also carries ``robustness`` -- robust, fragile or untested --
+and, with more than one replica, ``replica_verdicts`` and ``margin_range``).  Each claim dict also
 carries ``at_step`` ({k, t_s, agent, status, fallback}: the solver status of
 the agent at the deciding row) when its ``where`` names one step and agent.
 
@@ -60,6 +65,7 @@ import numpy as np
 from gfc_verify.claims.graph import graph_conditions
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.io import atomic_write_text
+from gfc_verify.paper_rows import row_unit
 from gfc_verify.problems.p2_leader import LABEL_UNITS
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import DIVERGENCE_FLOOR, DIVERGENCE_RATIO, TOLERANCES
@@ -74,8 +80,10 @@ __all__ = [
     "groups_summary",
     "terminal_report",
     "build_report",
+    "report_json",
     "write_report",
     "format_table",
+    "ensemble_lines",
     "graph_lines",
     "first_failing_lines",
     "convergence_lines",
@@ -84,6 +92,7 @@ __all__ = [
     "margin_unit",
     "claim_unit",
     "report_summary",
+    "settling_text",
 ]
 
 REPORT_SCHEMA_VERSION = 1
@@ -143,7 +152,7 @@ def margin_unit(claim: dict) -> str:
     unit = MARGIN_UNITS.get(claim.get("claim"), "")
     if unit == "label":
         label = (claim.get("where") or {}).get("label")
-        unit = LABEL_UNITS.get(label, "m") if label else "m"
+        unit = row_unit(label) if label else "m"
     return unit
 
 
@@ -173,7 +182,9 @@ def report_summary(report: dict) -> dict:
     The most important finding is the violated claim ranked first by
     realised safety, then the theorem's conclusion, then its premises
     (``_IMPORTANCE``), ties broken by the most violated rows; with no
-    violation, the count of claims the numbers cannot decide.
+    violation, the count of claims the numbers cannot decide.  With an
+    ``ensemble``, a last finding (also ``robustness``) names the fragile
+    verdicts, or says that all are robust or that none was tested.
     """
     claims = report.get("claims", [])
     counts = {v: 0 for v in ("holds", "within_precision", "violated", "not_checked")}
@@ -195,7 +206,9 @@ def report_summary(report: dict) -> dict:
         findings.append(
             f"{c.get('claim')} is violated for {c.get('scope')}: {c.get('violations')} of "
             f"{c.get('n_checked')} rows{fb}, worst margin "
-            f"{'-' if wm is None else f'{wm:.4g}'} {unit} at {_where_text(c.get('where'))}."
+            f"{_fmt(wm)} {unit} at {_where_text(c.get('where'))}."
+            + (f" FRAGILE: {c.get('replica_verdicts')} over the replicas."
+               if c.get("robustness") == "fragile" else "")
         )
     solver = report.get("solver") or {}
     failed = sum(v for k, v in (solver.get("status_counts") or {}).items()
@@ -212,7 +225,27 @@ def report_summary(report: dict) -> dict:
         headline = "No claim is violated."
     if report.get("scenario", {}).get("modified"):
         headline = "Modified run. " + headline
-    return {"counts": counts, "headline": headline, "findings": findings}
+    summary = {"counts": counts, "headline": headline, "findings": findings}
+    robustness = _robustness_finding(report.get("ensemble"))
+    if robustness:
+        findings.append(robustness)
+        summary["robustness"] = robustness
+    return summary
+
+
+def _robustness_finding(ens: dict | None) -> str:
+    """The ensemble in one sentence: fragile verdicts, all robust, or not tested."""
+    if not ens:
+        return ""
+    if not ens.get("tested"):
+        note = ens.get("note", "")
+        return note[:1].upper() + note[1:] + "."
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    if not fragile:
+        return f"Every verdict is robust over {ens.get('replicas')} replicas."
+    names = ", ".join(f"{c['scope']} {c['claim']} ({c['split']})" for c in fragile)
+    return (f"{len(fragile)} verdicts are fragile over {ens.get('replicas')} replicas (the "
+            f"numerics, not the scenario, decided them): {names}.")
 
 
 def _at_step(claim: dict, trace: Trace) -> dict | None:
@@ -453,10 +486,14 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def report_json(report: dict) -> str:
+    """The report as strict JSON text (NaN and inf written as null), newline-terminated."""
+    return json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
 def write_report(report: dict, path: str | Path) -> Path:
-    """Write the report as JSON (NaN and inf written as null), atomically (gfc_verify.io)."""
-    text = json.dumps(_finite(report), indent=2, default=_json_default, allow_nan=False)
-    return atomic_write_text(path, text + "\n")
+    """Write :func:`report_json` to ``path``, atomically (gfc_verify.io)."""
+    return atomic_write_text(path, report_json(report))
 
 
 def _finite(obj):
@@ -479,7 +516,14 @@ def _fmt_where(where: dict) -> str:
 def _fmt(x, unit: str = "", digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "-"
+    if x == 0:  # -0.0 would print as "-0", which reads as a negative margin
+        x = 0
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def settling_text(t: float | None) -> str:
+    """A settling time (47)/(48) in seconds, or "not settled" (the HTML page says the same)."""
+    return "not settled" if t is None else _fmt(t, "s")
 
 
 def graph_lines(conditions) -> list[str]:
@@ -489,7 +533,7 @@ def graph_lines(conditions) -> list[str]:
         mark = "met" if c["met"] else "NOT met"
         pairs = ", ".join(f"{i}->{j}" for i, j in c["offending"][:6])
         more = f" (+{len(c['offending']) - 6})" if len(c["offending"]) > 6 else ""
-        line = (f"graph   group {c['group']}  {c['name']:<12}  {mark:<7}  needed by "
+        line = (f"graph   group {c['group']}  {c['name']:<13}  {mark:<7}  needed by "
                 + ", ".join(c["needed_by"]))
         out.append(line + (f"; offending i->j: {pairs}{more}" if pairs else ""))
     return out
@@ -526,6 +570,35 @@ def convergence_lines(claims) -> list[str]:
     return ["", *out] if out else []
 
 
+def ensemble_lines(report: dict) -> list[str]:
+    """What the replicas say: fragile verdicts, metric ranges; or that nothing was tested."""
+    ens = report.get("ensemble")
+    if not ens:
+        return []
+    if not ens.get("tested"):
+        return ["", f"replicas        1: {ens.get('note', '')}"]
+    fragile = [c for c in ens.get("claims", []) if c.get("robustness") == "fragile"]
+    lines = ["", f"replicas        {ens['replicas']}: {ens.get('note', '')}",
+             f"  robust {len(ens.get('claims', [])) - len(fragile)}, fragile {len(fragile)}"
+             + ("; the verdicts, margins and metrics above are replica 0's (the run as "
+                "written): a FRAGILE verdict changes under a perturbation far below every "
+                "tolerance, so this run alone does not decide it" if fragile else "")]
+    for key, label, unit in (("d_ij_min", "d_ij_min (45)", " m"),
+                             ("d_obs_min", "d_obs_min (46)", " m"),
+                             ("t_formation", "t_formation", " s"),
+                             ("t_tracking", "t_tracking", " s"),
+                             ("failed_solves", "failed solves", ""),
+                             ("fallbacks", "fallbacks", "")):
+        r = (ens.get("metrics") or {}).get(key)
+        if not r:
+            continue
+        vals = ", ".join("-" if v is None else f"{v:.4g}" for v in r["values"])
+        rng = ("-" if r["min"] is None else
+               f"{r['min']:.4g} / {r['median']:.4g} / {r['max']:.4g}{unit}")
+        lines.append(f"  {label:<15} min / median / max {rng}  (replicas: {vals})")
+    return lines
+
+
 def format_table(report: dict) -> str:
     """The verdict table and the metrics, as printed by ``gfc-verify run``."""
     sc = report["scenario"]
@@ -534,8 +607,12 @@ def format_table(report: dict) -> str:
         head += f"  [controller variant: {sc['variant']}]"
     if sc["modified"]:
         head += "  [MODIFIED: " + "; ".join(sc["overrides"]) + "]"
+    ens = report.get("ensemble") or {}
+    tested = bool(ens.get("tested"))
     rows = [("scope", "claim", "verdict", "worst margin", "tolerance", "err. bound", "viol.",
              "unmet", "where")]
+    if tested:  # the replicas' verdicts and margins, before the location
+        rows[0] = (*rows[0][:-1], "replicas", "margin min / median / max", "where")
     certified = False
     for c in report["claims"]:
         where = (c.get("reason") or "-") if c["verdict"] == "not_checked" else _fmt_where(
@@ -544,12 +621,19 @@ def format_table(report: dict) -> str:
         if verdict == "violated" and c.get("certified"):
             verdict, certified = "violated*", True
         bound = c.get("error_bound")
-        rows.append((
-            c["scope"], c["claim"], verdict, _fmt(c["worst_margin"]),
+        if c.get("robustness") == "fragile":
+            verdict += " FRAGILE"
+        row = (
+            c["scope"], c["claim"], verdict,
+            _fmt(c["worst_margin"], c.get("margin_unit") or margin_unit(c)),
             "-" if c["verdict"] == "not_checked" else f"{c['tolerance']:.1e}",
             "-" if bound is None else f"{bound:.1e}",
-            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)), where,
-        ))
+            f"{c['violations']}/{c['n_checked']}", str(c.get("n_premise_unmet", 0)),
+        )
+        if tested:
+            row += (("robust" if c.get("robustness") == "robust"
+                     else c.get("replica_verdicts", "-")), c.get("margin_range", "-"))
+        rows.append((*row, where))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head, "", *graph_lines(report.get("graph_conditions", ())), ""]
     if len(lines) == 3:
@@ -563,6 +647,7 @@ def format_table(report: dict) -> str:
                   "arithmetic) or by a rigorous bracket on J*; see each claim's certified_by"]
     lines += first_failing_lines(report["claims"])
     lines += convergence_lines(report["claims"])
+    lines += ensemble_lines(report)
     m, s = report["metrics"], report["solver"]
 
     def at(key: str) -> str:
@@ -575,9 +660,9 @@ def format_table(report: dict) -> str:
         "",
         f"d_ij_min (45)   {at('d_ij_min')}",
         f"d_obs_min (46)  {at('d_obs_min')}",
-        f"t_formation     {_fmt(m['t_formation'], 's')}  (e_f (47) settles into "
+        f"t_formation     {settling_text(m['t_formation'])}  (e_f (47) settles into "
         f"{_fmt(m['band_f'], 'm')} = 1 m per pair)",
-        f"t_tracking      {_fmt(m['t_tracking'], 's')}  (e_t (48) settles into "
+        f"t_tracking      {settling_text(m['t_tracking'])}  (e_t (48) settles into "
         f"{_fmt(m['band_t'], 'm')} = 1 m per UAV)",
         "solver          " + ", ".join(f"{k}: {v}" for k, v in s["status_counts"].items())
         + f"; median solve {_fmt(s['median_solve_ms'], 'ms', 3)}",

@@ -1,13 +1,16 @@
 # %% [markdown]
 # # L10 — The group-level strategy, Section 4.2 (Theorem 3)
 #
-# **Learning goals.**  (1) Set up Problem 5: followers without obstacle rows
-# tracking the leader's recorded trajectory (E15), the leader avoiding
-# obstacles with the group radius $R_m$ (E16); (2) see why "completely
-# consistent with the proof of Theorem 2" skips two facts: followers that
-# start on their slot have $\nu_i = 0$, so (40) has right-hand side 0 at the
-# start (steps `T3.S2`, `T3.S3`, `T3.S5`), and $\sum\eta_{i-f} > 0$ makes
-# $J_{\Sigma-f}^*$ rise (steps `T3.S1`, `T3.S6`); (3) say what the followers'
+# **Learning goals.**  (1) Read Problem 5 as the preset `paper-4.2-group`
+# runs it: followers without obstacle rows tracking the leader's recorded
+# trajectory (E15), the leader avoiding obstacles with the group radius $R_m$
+# (E16); (2) see why "completely consistent with the proof of Theorem 2"
+# skips two facts: followers that start on their slot have $\nu_i = 0$, so
+# (40) has right-hand side 0 at the start (steps `T3.S2`, `T3.S3`, `T3.S5`),
+# and $\sum\eta_{i-f} > 0$ removes the proof's guarantee that
+# $J_{\Sigma-f}^*$ does not rise: it permits a rise, it does not cause one, so
+# the rises counted below are measured, not implied (steps `T3.S1`, `T3.S6`);
+# (3) say what the followers'
 # obstacle clearance is: measured, not guaranteed (step `T3.C2`).
 #
 # **Prerequisites.**  L8, L9.
@@ -39,7 +42,7 @@ scenario = load_preset("paper-4.2-group")
 groups = sorted({a.group for a in scenario.agents})
 for g in groups:
     print(f"group {g}: leader {scenario.leader_of(g)}, followers "
-          f"{list(scenario.followers_of(g))}, R_m = {group_safety_radius(scenario, g):.3f} m")
+          f"{list(scenario.followers_of(g))}")
 trace = simulate(scenario, steps=20)
 claims = check_all(trace, scenario)
 
@@ -51,6 +54,10 @@ claims = check_all(trace, scenario)
 offsets = [np.linalg.norm(scenario.agent(i).offset) for i in scenario.followers_of(2)]
 answer = scenario.controller.R + max(offsets)
 teach.check("L10.1", answer, scenario=scenario)
+
+# %%
+for g in groups:  # the toolkit's rule, printed after the exercise
+    print(f"group {g}: R_m = {group_safety_radius(scenario, g):.3f} m")
 
 # %% [markdown]
 # ## 2. Followers on their slot: $\nu = 0$ at the start (steps `T3.S2`, `T3.S3`, `T3.S5`)
@@ -76,6 +83,26 @@ for c in claims:
                                             "lyapunov_bound", "nu_root_identity"):
         print(f"{c.scope:8s} {c.claim:26s} {c.verdict:17s} worst at {c.where}")
 assert all(c.verdict == "holds" for c in claims if c.claim == "nu_root_identity")  # T3.S4
+
+# %% [markdown]
+# **Exercise L10.3 (implementation).**  $\nu_i$ is the positive root of
+# $a\nu^2 + b\nu = S/M$ ($M = N-1$; L8).  On the slot $S = 0$ and the root is
+# exactly 0; just off it, $S$ is tiny and the textbook formula
+# $(-b + \sqrt{b^2 + 4aS/M})/2a$ cancels to 0 or to noise.  Write
+# `nu(a, b, S, M)` (scalars, $a > 0$, $b \ge 0$, $S \ge 0$) that is exact at
+# $S = 0$ and accurate to relative $10^{-12}$ for every $S > 0$.  Set `answer`
+# to the function; the self-check tries it from $S = 0$ to $S/M = 10^{12}$
+# with $b$ up to $10^8$.
+
+# %% tags=["solution"] exercise="L10.3"
+def nu(a, b, S, M):
+    c = S / M
+    # multiply the textbook root by (b + sqrt(.)) / (b + sqrt(.)): no subtraction left
+    return 0.0 if c == 0 else 2.0 * c / (b + np.sqrt(b * b + 4.0 * a * c))
+
+
+answer = nu
+teach.check("L10.3", answer)
 
 # %% [markdown]
 # ## 3. $\eta_{i-f} > 0$ and a rising $J_{\Sigma-f}^*$ (steps `T3.S1`, `T3.S6`)

@@ -85,7 +85,8 @@ def test_table_has_a_column_per_scenario_and_every_claim_row(strategies):
     first = [run.claims[0] for run in strategies.runs]
     line = next(ln for ln in text.splitlines()
                 if ln.startswith(f"{first[0].scope}: {first[0].claim} "))
-    cells = [f"{c.verdict} {c.worst_margin:.3g}" for c in first]
+    cells = [f"{c.verdict}{'*' if c.verdict == 'violated' and c.certified else ''} "
+             f"{c.worst_margin:.3g}" for c in first]
     assert cells[0] in line and cells[1] in line
     assert line.index(cells[0]) < line.rindex(cells[1])
 
@@ -149,3 +150,36 @@ def test_split_overrides_routes_indexed_sets():
     assert split_overrides(["a=1", "2:b=2", "1:c=3"], 2) == [("a=1", "c=3"), ("a=1", "b=2")]
     with pytest.raises(ScenarioError, match="out of range"):
         split_overrides(["0:a=1"], 2)
+
+
+def test_verdict_cells_name_the_outcome_the_unit_and_the_certificate():
+    from gfc_verify.claims.verdict import ClaimResult
+    from gfc_verify.compare import _verdict_cell
+
+    def claim(name, verdict, margin, where, certified=None):
+        return ClaimResult(claim=name, scope="leaders", holds=verdict != "violated",
+                           verdict=verdict, worst_margin=margin, where=where, violations=0,
+                           tolerance=1e-5, n_checked=1, certified=certified)
+
+    conv = claim("convergence", "within_precision", -261.0,
+                 {"k": 11, "agent": "all", "outcome": "still_converging"})
+    assert _verdict_cell(conv) == "within_precision -261 m (still_converging)"
+    box = claim("recursive_feasibility", "violated", -0.25, {"k": 2, "label": "(22.c)"}, True)
+    assert _verdict_cell(box) == "violated* -0.25 m/s"  # a velocity box: m/s, certified
+    zero = claim("exchange_identity", "holds", -0.0, {"k": 1})
+    assert _verdict_cell(zero) == "holds 0 m"
+
+
+def test_each_runs_bar_names_the_run_and_reaches_100_percent(capsys):
+    from tests.test_first_impressions import bar_frames
+
+    compare([str(TWO), str(TWO)], steps=3, progress=True)
+    last: dict[str, dict] = {}
+    for f in bar_frames(capsys.readouterr().err):
+        last[f["desc"]] = f
+    assert list(last) == [f"two-leaders #{q}: {stage}" for q in (1, 2)
+                          for stage in ("simulating", "checking claims")]
+    for f in last.values():
+        assert f["n"] == f["total"] and f["pct"] == 100, f
+    assert last["two-leaders #1: simulating"]["total"] == 3
+    assert last["two-leaders #1: checking claims"]["unit"] == "scope"

@@ -134,7 +134,7 @@ def test_a_student_notebook_runs_and_rejects_a_wrong_answer(built, tmp_path):
     stub.source = stub.source.replace("answer = ...", "answer = 3")
     done = lectures.execute(nb, tmp_path)
     text = "".join(o.get("text", "") for c in _code(done) for o in c.outputs)
-    assert "L1.1: not yet. the number of steps is too small." in text
+    assert "L1.1: not yet. the number of steps is not right." in text
     assert "L1.2: not answered yet" in text
 
 
@@ -164,3 +164,124 @@ def test_build_command_writes_student_and_solution_notebooks(tmp_path, capsys):
     assert not (tmp_path / "html").exists()
     assert main(["lectures", "build", str(tmp_path), "--source", str(tmp_path)]) == 2
     assert "no lecture sources" in capsys.readouterr().err
+
+
+def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
+    """``pip install .`` then ``gfc-verify lectures build DIR``, without ``--source``.
+
+    The wheel is built from a copy of the checkout (no network, no build
+    isolation), unpacked, and the command is run from the unpacked package
+    alone (no checkout on ``sys.path``), without executing the notebooks.
+    """
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+
+    pytest.importorskip("setuptools")
+    pytest.importorskip("wheel")
+    root = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
+        shutil.copy(root / name, src / name)
+    for name in ("gfc_verify", "lectures", "proofs"):
+        shutil.copytree(root / name, src / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "course"))
+    dist = tmp_path / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(dist), str(src)], check=True, capture_output=True)
+    (whl,) = dist.glob("gfc_verify-*.whl")
+    names = set(zipfile.ZipFile(whl).namelist())
+    for p in lectures.sources():
+        assert f"gfc_verify/course/lectures/{p.name}" in names, p.name
+    assert "gfc_verify/course/proofs/theorem1.md" in names
+    assert "gfc_verify/course/proofs/variant-exact-vo.md" in names  # L12 reads it
+    assert not [n for n in names if n.startswith("tests/")]  # the answer methods stay out
+
+    site = tmp_path / "site"
+    zipfile.ZipFile(whl).extractall(site)
+    out = tmp_path / "out"
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site), "HOME": str(tmp_path)}
+    probe = ("import gfc_verify.lectures as L, sys; "
+             "assert L.__file__.startswith(sys.argv[1]), L.__file__; "
+             "print(L.course_root())")
+    where = subprocess.run([sys.executable, "-c", probe, str(site)], cwd=tmp_path, env=env,
+                           check=True, capture_output=True, text=True).stdout.strip()
+    assert Path(where) == site / "gfc_verify" / "course"
+    res = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
+                          str(out), "--no-execute"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.stem for p in (out / "student").glob("*.ipynb")) == NAMES
+    assert (out / "proofs" / "theorem1.md").is_file()
+
+
+#: Statements the lectures must not make: each was true of an older toolkit, or
+#: never true of the paper.
+STALE = {
+    r"variant plug-in API (does not exist|is not there)|plug-in API (lands|exists)":
+        "the variant API exists (gfc_verify/variants/)",
+    r"needs a code change": "a repair is a variant module (L12)",
+    r"which verifies Theorem 1": "the paper does not say this; quote it verbatim (L7)",
+    r"\bissue\s*#?\d+": "no internal references in course material",
+    r"DARE-like": "the paper's P is a heuristic, not a DARE solution",
+    r"can be a CLF|u_\{max\} = v_\{max\}\$ \(the paper": "statements corrected in L1 and L6",
+}
+
+
+def _course_texts():
+    from pathlib import Path
+
+    root = Path(lectures.LECTURES)
+    return [*sorted(root.glob("L[0-9][0-9]_*.py")), root / "README.md"]
+
+
+@pytest.mark.parametrize("pattern", list(STALE), ids=list(STALE.values()))
+def test_no_stale_or_invented_statement_in_the_course(pattern):
+    hits = [f"{p.name}:{i}: {line.strip()}" for p in _course_texts()
+            for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+            if re.search(pattern, line, flags=re.IGNORECASE)]
+    assert not hits, f"{STALE[pattern]}:\n" + "\n".join(hits)
+
+
+def test_the_stale_statement_check_can_fail():
+    """The patterns match the sentences they were written against."""
+    old = ["**Plainly: the variant plug-in API is not there yet.**",
+           "Two repairs: impose (22.c) at $l = N$ (needs a code change: not expressible",
+           '# The paper, under Fig. 5: "the Lyapunov function ... decreases monotonically,'
+           '\n# which verifies Theorem 1".',
+           "quantities: issue 8 evaluates the claims only on solved rows",
+           "The paper keeps a DARE-like terminal *cost* shape"]
+    for text in old:
+        assert any(re.search(p, text, flags=re.IGNORECASE) for p in STALE), text
+
+
+def test_quotations_of_the_paper_are_verbatim():
+    """Every double-quoted phrase of L7 that names Figure 5 occurs in the paper's text."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    # shared/ sits beside the clone (CI) or at the workplace's root (a session)
+    found = [p for d in (root.parent / "shared", Path("/work/shared"))
+             for p in sorted((d / "paper").glob("*.txt"))]
+    if not found:
+        pytest.skip("the paper's text is not on this machine")
+    text = " ".join(found[0].read_text(encoding="utf-8").split())
+    src = (Path(lectures.LECTURES) / "L07_theorem1_paper.py").read_text(encoding="utf-8")
+    prose = " ".join(line.lstrip("# ").strip() for line in src.splitlines()
+                     if line.startswith("#"))
+    # each quotation around a phrase the lecture quotes: from the nearest quote
+    # mark before it to the nearest after it
+    quotes = []
+    for m in re.finditer(r"Figure 5\(a\)|monotonically decreases", prose):
+        left, right = prose.rfind('"', 0, m.start()), prose.find('"', m.end())
+        quotes.append(prose[left + 1:right])
+    assert len(quotes) >= 2
+    # the lecture writes the paper's symbols in LaTeX: compare on the words around them
+    for q in quotes:
+        for words in re.split(r"\$[^$]*\$", q):
+            words = " ".join(words.split()).strip(" .")
+            if len(words) > 10:
+                assert words in text, words
