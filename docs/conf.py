@@ -46,6 +46,7 @@ exclude_patterns = [
     "_build",
     "_ext",
     "_templates",
+    "_static",
     "conf.py",  # .py is a notebook suffix here (the lectures); this file is not one
     "lectures/__pycache__",
     "Thumbs.db",
@@ -60,7 +61,6 @@ myst_heading_anchors = 4  # links to README/proof headings, as GitHub renders th
 # The lectures are jupytext py:percent sources, read through gfc_verify.lectures.
 nb_custom_formats = {".py": ["gfc_docs.read_lecture", {}]}
 nb_execution_mode = "off"  # CI runs the lectures in tests/test_lectures.py, not here
-nb_merge_streams = True
 
 # --- API reference -----------------------------------------------------------
 # One page per module (docs/_templates/autosummary/module.rst), written to
@@ -77,7 +77,6 @@ autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
 autodoc_default_options = {"members": True, "show-inheritance": True}
 numpydoc_show_class_members = False  # autodoc's :members: lists them once
 numpydoc_class_members_toctree = False
-numpydoc_validation_checks: set[str] = set()  # style is reviewed in code, not by the build
 
 # Names autodoc and numpydoc meet in signatures and docstrings but cannot
 # resolve: this site has no intersphinx (it is built offline), so numpy, cvxpy
@@ -108,6 +107,8 @@ html_theme_options = {
 # the theme's colour mode when the visitor has chosen none (without it the
 # theme logs a console error on a first visit)
 html_context = {"default_mode": "auto"}
+html_static_path = ["_static"]
+html_css_files = ["gfc.css"]
 html_show_sourcelink = False
 html_copy_source = False
 html_last_updated_fmt = None
