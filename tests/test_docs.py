@@ -173,6 +173,10 @@ def link_problems(root: Path) -> list[str]:
             if frag and target in pages and frag not in pages[target].ids:
                 problems.append(f"{name}: <{tag} {attr}={value!r}>: no id {frag!r} in "
                                 f"{target.relative_to(root)}")
+    for css in sorted(root.rglob("*.css")):
+        if re.search(r"(?:url\(\s*[\"']?|@import\s+[\"']?)(?:https?:)?//",
+                     css.read_text(encoding="utf-8", errors="replace"), re.I):
+            problems.append(f"{css.relative_to(root)}: loads a style or font from the network")
     return problems
 
 
@@ -191,8 +195,11 @@ def test_the_link_check_can_fail(tmp_path):
         '<script src="https://cdn.example.org/mathjax.js"></script></p>', encoding="utf-8")
     (tmp_path / "sub" / "b.html").write_text('<h1 id="there">b</h1><a href="../a.html">up</a>',
                                              encoding="utf-8")
+    (tmp_path / "sub" / "fonts.css").write_text(
+        "@font-face { src: url('https://fonts.example.org/a.woff') }", encoding="utf-8")
     problems = link_problems(tmp_path)
-    assert len(problems) == 3, problems
+    assert len(problems) == 4, problems
+    assert any("fonts.css" in p for p in problems)
     assert any("no id 'missing'" in p for p in problems)
     assert any("no file 'gone.html'" in p for p in problems)
     assert any("from the network" in p for p in problems)

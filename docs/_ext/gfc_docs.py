@@ -206,10 +206,8 @@ def _on_include_read(app, relative_path, parent_docname, content) -> None:
     source = (Path(app.srcdir) / relative_path).resolve()
     if source.suffix != ".md":
         return
-    # myst passes the including page's file stem; the guide's pages are unique by stem
-    docname = next((d for d in app.env.found_docs if d.rsplit("/", 1)[-1] == parent_docname),
-                   parent_docname)
-    content[0] = rewrite_links(content[0], source, docname)
+    # myst passes only the including page's file stem; the page being read is exact
+    content[0] = rewrite_links(content[0], source, app.env.docname)
 
 
 def api_modules(docs: Path = DOCS) -> list[str]:
