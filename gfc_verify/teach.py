@@ -33,7 +33,7 @@ import numpy as np
 __all__ = ["CHECKS", "KEYS", "KEY_DIGITS", "KEY_ITERATIONS", "Key", "check", "exercise",
            "make_key"]
 
-#: exercise id -> checker(answer, **context) returning None (right) or a message (wrong)
+#: exercise id -> ``checker(answer, **context)`` returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
 
 
