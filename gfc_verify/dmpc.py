@@ -31,6 +31,7 @@ The simulator never plots and never checks claims: it records.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -75,9 +76,26 @@ __all__ = [
 
 
 def build_model(scenario: Scenario) -> LinearModel:
-    """The discrete model (3) of a scenario."""
+    """The discrete model (3) of a scenario, one per set of model parameters.
+
+    The matrix exponential of eq. (3) is computed once per ``(tau_v, Ts,
+    v_max, u_max)`` and the model shared: a run asks for it hundreds of
+    times (every law, every claim).  Its ``G`` and ``H`` are read-only, so no
+    caller can change the model another one holds.
+    """
     m = scenario.model
-    return LinearModel.from_parameters(m.tau_v, m.Ts, m.v_max, m.u_max)
+    return _model(float(m.tau_v), float(m.Ts), tuple(float(v) for v in m.v_max),
+                  tuple(float(u) for u in m.u_max))
+
+
+@functools.lru_cache(maxsize=64)
+def _model(tau_v: float, Ts: float, v_max: tuple[float, ...], u_max: tuple[float, ...]
+           ) -> LinearModel:
+    # floats, not the scenario's own numbers, as the key: 3 and 3.0 are one model
+    model = LinearModel.from_parameters(tau_v, Ts, v_max, u_max)
+    model.G.flags.writeable = False
+    model.H.flags.writeable = False
+    return model
 
 
 def hold_plan(model: LinearModel, z0: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:

@@ -76,3 +76,39 @@ def test_failed_solve_falls_back_to_the_assumed_input_and_is_diagnosed():
     first = diag[min(diag)]
     assert first.worst()[0][0] == "(15.c)"  # the VO obstacle rows conflict first
     assert first.worst()[0][1] > 0.1
+
+
+# --- the model of eq. (3), one per set of model parameters ---------------------------
+
+
+def test_equal_model_parameters_give_the_same_model_object():
+    a = build_model(scenario("two_leaders"))
+    # another scenario object, and the parameters written as integers where they can be
+    b = build_model(scenario("two_leaders", "controller.rho=0.2"))
+    assert a is b
+    assert build_model(scenario("two_leaders", "model.tau_v=3", "model.v_max=[5, 5, 5]")) is a
+
+
+@pytest.mark.parametrize("override", ["model.tau_v=1.5", "model.Ts=0.1",
+                                      "model.v_max=[4.0, 5.0, 5.0]",
+                                      "model.u_max=[5.0, 5.0, 4.5]"])
+def test_other_model_parameters_give_another_model(override):
+    a, b = build_model(scenario("two_leaders")), build_model(scenario("two_leaders", override))
+    assert b is not a
+    assert (not np.array_equal(a.G, b.G) or not np.array_equal(a.H, b.H)
+            or a.boxes != b.boxes)
+
+
+def test_a_cached_model_cannot_be_changed_and_equals_a_fresh_one():
+    from gfc_verify.model import LinearModel
+
+    s = scenario("two_leaders")
+    model = build_model(s)
+    for arr in (model.G, model.H):
+        assert not arr.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0, 0] = 1.0
+    m = s.model
+    fresh = LinearModel.from_parameters(m.tau_v, m.Ts, m.v_max, m.u_max)
+    assert np.array_equal(model.G, fresh.G) and np.array_equal(model.H, fresh.H)
+    assert (model.tau_v, model.Ts, model.boxes) == (fresh.tau_v, fresh.Ts, fresh.boxes)
