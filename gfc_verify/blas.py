@@ -1,4 +1,4 @@
-"""One BLAS thread per worker process in hunts and sweeps (issue 12, item 2).
+"""One BLAS thread in every command, and per worker process in hunts and sweeps.
 
 Each agent's problem is tiny (a 6-state model, a horizon of a few steps), so
 a BLAS call never has enough work for a second thread; OpenBLAS's default of
@@ -9,6 +9,13 @@ is loaded (on numpy's import), so it must be in the environment before that:
 sweep's spawned workers) and, when numpy is not imported yet, for this one.
 
 Only the standard library is imported here, so the CLI can pin before numpy.
+:func:`one_blas_thread` is the same limit for a process whose BLAS is loaded
+already (``gfc_verify.cli.main`` called from Python, or any command once
+numpy is in): threadpoolctl sets the loaded libraries to one thread and
+restores their counts on exit.  Measured (a profile on 2 cores):
+``scipy.linalg.expm`` of the 9x9 matrix of eq. (3) took 7.8 ms of CPU on
+OpenBLAS's default two threads and 0.02 ms on one; whole runs took 0.90-0.95x
+the CPU on one thread, with bitwise the same trace (tests/test_blas.py).
 :func:`worker_init` is the other half of a worker process's set-up (sweeps and
 ensembles): it dies with its parent; :func:`kill_workers` stops a pool's
 workers at once (Ctrl-C), instead of letting them finish their tasks.
@@ -25,7 +32,8 @@ import threading
 import time
 from collections.abc import Iterator
 
-__all__ = ["BLAS_THREAD_VARIABLES", "single_threaded_blas", "worker_init", "kill_workers"]
+__all__ = ["BLAS_THREAD_VARIABLES", "single_threaded_blas", "one_blas_thread", "worker_init",
+           "kill_workers"]
 
 #: The variables OpenBLAS (numpy's and scipy's wheels), OpenMP and MKL read.
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -46,6 +54,26 @@ def single_threaded_blas() -> Iterator[dict[str, str]]:
     finally:
         for name in added:
             os.environ.pop(name, None)
+
+
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[bool]:
+    """Run the block with every loaded BLAS on one thread; restore the counts on exit.
+
+    Loads numpy's and scipy's BLAS first (they are distinct libraries in the
+    wheels), so that both are limited.  A BLAS variable set in the
+    environment wins, as in :func:`single_threaded_blas`: the user then
+    chose the count, and nothing is limited.  Yields whether it limited.
+    """
+    if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+        yield False
+        return
+    import numpy  # noqa: F401 - loads numpy's BLAS, so that it is limited
+    import scipy.linalg  # noqa: F401 - and scipy's
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield True
 
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h

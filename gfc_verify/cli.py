@@ -338,19 +338,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     from gfc_verify.variants.registry import VariantError
 
     try:
-        if args.command == "scenarios":
+        if args.command == "scenarios":  # no numeric work: loads no BLAS
             return _scenarios(args)
-        if args.command in LAZY_COMMANDS:
-            module, _, runner, _ = LAZY_COMMANDS[args.command]
-            if args.command in ("hunt", "sweep"):
-                from gfc_verify.blas import single_threaded_blas
+        from gfc_verify.blas import one_blas_thread, single_threaded_blas
 
-                # before the module's import loads BLAS: one thread in this process
-                # and in the sweep's workers (gfc_verify/blas.py says why)
-                with single_threaded_blas():
-                    return getattr(importlib.import_module(module), runner)(args)
-            return getattr(importlib.import_module(module), runner)(args)
-        return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
+        # one BLAS thread for the command's work, restored after it (gfc_verify/blas.py
+        # says why); the environment's for the workers that replicas, sweeps and hunts
+        # spawn, set after this process's BLAS is loaded so that its own count is restored
+        with one_blas_thread(), single_threaded_blas():
+            if args.command in LAZY_COMMANDS:
+                module, _, runner, _ = LAZY_COMMANDS[args.command]
+                return getattr(importlib.import_module(module), runner)(args)
+            return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError, VariantError) as err:
         print(f"gfc-verify: error: {err}", file=sys.stderr)
         return 2

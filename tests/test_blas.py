@@ -59,3 +59,87 @@ def test_hunt_and_sweep_commands_run_pinned(monkeypatch, command):
     assert cli.main(argv) == 0
     assert seen == dict.fromkeys(BLAS_THREAD_VARIABLES, "1")
     assert _env() == dict.fromkeys(BLAS_THREAD_VARIABLES)  # restored after the command
+
+
+def _blas_threads() -> set[int]:
+    """Thread counts of the loaded BLAS libraries that can thread (SCS's OpenBLAS cannot)."""
+    from threadpoolctl import threadpool_info
+
+    return {lib["num_threads"] for lib in threadpool_info()
+            if lib["user_api"] == "blas" and lib.get("threading_layer") != "disabled"}
+
+
+@pytest.mark.parametrize("command", ["run", "hunt"])
+def test_every_command_runs_on_one_blas_thread_and_restores_the_count(monkeypatch, command):
+    import importlib
+
+    from threadpoolctl import threadpool_limits
+
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    seen = []
+    if command == "run":
+        monkeypatch.setattr(cli, "_run", lambda args, target: seen.append(_blas_threads()) or 0)
+        argv = ["run", "paper-4.1"]
+    else:
+        module, _, runner, _ = cli.LAZY_COMMANDS[command]
+        monkeypatch.setattr(importlib.import_module(module), runner,
+                            lambda args: seen.append(_blas_threads()) or 0)
+        argv = [command, "--claim", "eta_nonpositive"]
+    with threadpool_limits(limits=2, user_api="blas"):  # a count other than one before
+        assert _blas_threads() == {2}
+        assert cli.main(argv) == 0
+        assert seen == [{1}]
+        assert _blas_threads() == {2}  # restored after the command
+
+
+def test_a_users_blas_variable_leaves_the_count_alone(monkeypatch):
+    from threadpoolctl import threadpool_limits
+
+    from gfc_verify.blas import one_blas_thread
+
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with threadpool_limits(limits=2, user_api="blas"), one_blas_thread() as limited:
+        assert not limited and _blas_threads() == {2}
+
+
+def test_a_run_is_bitwise_the_same_on_one_blas_thread_and_on_two():
+    """The limit changes the CPU a run takes, not its numbers (the trace, solve times aside)."""
+    import warnings
+
+    from threadpoolctl import threadpool_limits
+
+    from gfc_verify import dmpc
+    from gfc_verify.problems import compile_cache
+    from tests.helpers import scenario
+
+    traces = []
+    for threads in (2, 1):
+        dmpc._model.cache_clear()  # the model's expm computed under this count too
+        compile_cache.clear()
+        with threadpool_limits(limits=threads, user_api="blas"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            traces.append(dmpc.simulate(scenario("two_leaders")))
+    assert_traces_identical(*traces)
+
+
+def assert_traces_identical(a, b) -> None:
+    """Every field of two traces bitwise equal (NaN where NaN), solve times aside."""
+    import dataclasses
+
+    import numpy as np
+
+    def same(x, y, where):
+        if isinstance(x, dict):
+            assert x.keys() == y.keys(), where
+            for k in x:
+                same(x[k], y[k], f"{where}[{k}]")
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, where
+            assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), where
+        else:
+            assert x == y, where
+
+    for f in dataclasses.fields(a):
+        if f.name != "solve_time":
+            same(getattr(a, f.name), getattr(b, f.name), f.name)
