@@ -100,6 +100,9 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
                        help="exit 1 if any claim is violated")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
         p.add_argument("--no-plots", action="store_true", help="skip the figures")
+        p.add_argument("--compress-trace", action="store_true",
+                       help="write trace.npz compressed (smaller, more CPU; default: "
+                       "uncompressed)")
         p.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="KEY=VALUE",
                        help="override a scenario field, e.g. --set controller.vo_steps=25 "
@@ -270,7 +273,8 @@ def _run(args, target: str) -> int:
     try:
         run = run_ensemble(scenario, replicas=replicas, solve_methods=methods, steps=steps,
                            progress=bar.step, out=out, plots=not args.no_plots,
-                           stage=bar.stage, refine=not args.no_refine, tight=args.tight).run
+                           stage=bar.stage, refine=not args.no_refine, tight=args.tight,
+                           compress_trace=args.compress_trace).run
         report, claims = run.report, run.claims
         write_run(run, out, command=command, html_copy=args.html, stage=bar.stage)
     except OSError as err:  # e.g. the disk filled up during the run

@@ -412,6 +412,7 @@ def run_ensemble(
     refine: bool = True,
     tight: bool = False,
     workers: int | None = None,
+    compress_trace: bool = False,
 ) -> EnsembleResult:
     """Run ``scenario`` as an ensemble of replicas and aggregate their verdicts.
 
@@ -425,9 +426,10 @@ def run_ensemble(
     solve_methods : sequence of str
         Further unperturbed replicas, one per solve path other than the
         scenario's own (:data:`SOLVE_METHODS`).
-    steps, progress, out, plots, stage, refine, tight
-        As :func:`gfc_verify.pipeline.run_scenario`; ``progress``, ``out``
-        and ``plots`` concern replica 0 only (the others write nothing).
+    steps, progress, out, plots, stage, refine, tight, compress_trace
+        As :func:`gfc_verify.pipeline.run_scenario`; ``progress``, ``out``,
+        ``plots`` and ``compress_trace`` concern replica 0 only (the others
+        write nothing).
     workers : int, optional
         Worker processes for replicas 1..; default one per core, none on one
         core; 0 runs them in this process, one after another.
@@ -444,7 +446,8 @@ def run_ensemble(
     # Replica 0 first, through the module's attribute (the one spine, also when a
     # test stands in for it): a scenario that fails does so before any worker starts.
     run0 = pipeline.run_scenario(scenario, steps=steps, progress=progress, out=out,
-                                 plots=plots, stage=stage, refine=refine, tight=tight)
+                                 plots=plots, stage=stage, refine=refine, tight=tight,
+                                 compress_trace=compress_trace)
     if stage is not None and others:
         stage("replicas")
     n_workers = _workers(len(others), workers)

@@ -56,6 +56,7 @@ def run_scenario(
     stage: Callable[[str], None] | None = None,
     refine: bool = True,
     tight: bool = False,
+    compress_trace: bool = False,
 ) -> RunOutput:
     """Simulate ``scenario``, check every claim, and build its report.
 
@@ -67,7 +68,7 @@ def run_scenario(
     (default) re-solves deciding and within-precision rows tightly and
     certifies violations (:func:`gfc_verify.claims.check_all`); ``tight``
     runs every solve of the simulation at ``TIGHT_SOLVER_SETTINGS`` (a fully
-    tight run).
+    tight run).  ``compress_trace`` deflates ``trace.npz`` (:meth:`Trace.save`).
     """
     def begin(name: str) -> None:
         if stage is not None:
@@ -108,7 +109,7 @@ def run_scenario(
     report["solver"]["refine"] = bool(refine)
     if out is not None:
         report["files"] = {
-            "trace": str(trace.save(out / "trace.npz")),
+            "trace": str(trace.save(out / "trace.npz", compress=compress_trace)),
             "figures": [str(f) for f in figures],
         }
     return RunOutput(trace, claims, report, tuple(figures))

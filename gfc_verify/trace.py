@@ -5,7 +5,7 @@ fallback) plans, the assumed trajectories exchanged (5)-(6), J_i(k),
 eta_i(k), mu_i, the solver status and time, and the per-agent problem data,
 so that every checker can rebuild the problem of any step without
 re-simulating.  Saved as a single ``.npz`` (no pickles: loading never runs
-code).
+code), uncompressed unless asked.
 """
 
 from __future__ import annotations
@@ -189,8 +189,14 @@ class Trace:
                 for g in sorted({int(g) for g in self.group[followers]})]
 
     # ------------------------------------------------------------- save/load
-    def save(self, path: str | Path) -> Path:
-        """Write a compressed ``.npz``; returns the path written."""
+    def save(self, path: str | Path, *, compress: bool = False) -> Path:
+        """Write the trace as one ``.npz``; returns the path written.
+
+        Uncompressed by default: deflating costs every run CPU to save a few
+        MB of disk (benchmarks/RESULTS.md, "Speed to the limit"); with
+        ``compress`` (``gfc-verify run --compress-trace``) the members are
+        deflated.  :meth:`load` reads both.
+        """
         path = Path(path)
         arrays = {
             f.name: getattr(self, f.name)
@@ -214,7 +220,8 @@ class Trace:
         }
         arrays["meta"] = np.array(json.dumps(meta))
         # atomic: a run killed while saving leaves no truncated trace.npz
-        return atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
+        write = np.savez_compressed if compress else np.savez
+        return atomic_write(path, lambda fh: write(fh, **arrays))
 
     @classmethod
     def load(cls, path: str | Path) -> Trace:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import warnings
 from pathlib import Path
+
+import numpy as np
 
 from gfc_verify.dmpc import simulate
 from gfc_verify.scenario import load_scenario
@@ -34,3 +37,21 @@ def run(name: str, *overrides: str) -> Trace:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return simulate(scenario(name, *overrides))
+
+
+def assert_traces_identical(a, b) -> None:
+    """Every field of two traces bitwise equal (NaN where NaN), solve times aside."""
+    def same(x, y, where):
+        if isinstance(x, dict):
+            assert x.keys() == y.keys(), where
+            for k in x:
+                same(x[k], y[k], f"{where}[{k}]")
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, where
+            assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), where
+        else:
+            assert x == y, where
+
+    for f in dataclasses.fields(a):
+        if f.name != "solve_time":
+            same(getattr(a, f.name), getattr(b, f.name), f.name)

@@ -111,7 +111,7 @@ def test_a_run_is_bitwise_the_same_on_one_blas_thread_and_on_two():
 
     from gfc_verify import dmpc
     from gfc_verify.problems import compile_cache
-    from tests.helpers import scenario
+    from tests.helpers import assert_traces_identical, scenario
 
     traces = []
     for threads in (2, 1):
@@ -122,24 +122,3 @@ def test_a_run_is_bitwise_the_same_on_one_blas_thread_and_on_two():
             traces.append(dmpc.simulate(scenario("two_leaders")))
     assert_traces_identical(*traces)
 
-
-def assert_traces_identical(a, b) -> None:
-    """Every field of two traces bitwise equal (NaN where NaN), solve times aside."""
-    import dataclasses
-
-    import numpy as np
-
-    def same(x, y, where):
-        if isinstance(x, dict):
-            assert x.keys() == y.keys(), where
-            for k in x:
-                same(x[k], y[k], f"{where}[{k}]")
-        elif isinstance(x, np.ndarray):
-            assert x.dtype == y.dtype and x.shape == y.shape, where
-            assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), where
-        else:
-            assert x == y, where
-
-    for f in dataclasses.fields(a):
-        if f.name != "solve_time":
-            same(getattr(a, f.name), getattr(b, f.name), f.name)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gfc_verify.trace import Trace
-from tests.helpers import run
+from tests.helpers import assert_traces_identical, run
 
 
 @pytest.mark.parametrize("name", ["two_leaders", "rammed_leader"])
@@ -41,3 +41,34 @@ def test_follower_groups_partition_the_followers():
     assert [g for g, _ in groups] == sorted({g for g, _ in groups})
     for g, members in groups:
         assert all(int(trace.group[trace.index(i)]) == g for i in members)
+
+
+@pytest.mark.parametrize("name", ["two_leaders", "rammed_leader"])
+def test_compressed_and_uncompressed_traces_load_to_the_same_trace(tmp_path, name):
+    import zipfile
+
+    trace = run(name)
+    plain = trace.save(tmp_path / "plain.npz")
+    packed = trace.save(tmp_path / "packed.npz", compress=True)
+    kinds = {p: {i.compress_type for i in zipfile.ZipFile(p).infolist()} for p in (plain, packed)}
+    assert kinds == {plain: {zipfile.ZIP_STORED}, packed: {zipfile.ZIP_DEFLATED}}
+    assert packed.stat().st_size < plain.stat().st_size
+    a, b = Trace.load(plain), Trace.load(packed)
+    assert_traces_identical(a, b)
+    assert_traces_identical(a, trace)
+    assert a.diagnoses == b.diagnoses == trace.diagnoses
+
+
+def test_run_writes_the_trace_uncompressed_unless_asked(tmp_path):
+    import zipfile
+
+    from gfc_verify import cli
+    from tests.helpers import DATA
+
+    for flag, kind in (((), zipfile.ZIP_STORED), (("--compress-trace",), zipfile.ZIP_DEFLATED)):
+        out = tmp_path / str(kind)
+        argv = ["run", str(DATA / "two_leaders.toml"), "--steps", "3", "--no-plots", "--quiet",
+                "--no-refine", "--replicas", "1", "--out", str(out), *flag]
+        assert cli.main(argv) == 0
+        infos = zipfile.ZipFile(out / "trace.npz").infolist()
+        assert {i.compress_type for i in infos} == {kind}
