@@ -39,6 +39,7 @@ import numpy as np
 
 from gfc_verify.exact import ExactSearch, search_exact
 from gfc_verify.model import LinearModel
+from gfc_verify.problems import reuse
 from gfc_verify.problems.p1_terminal_leader import TerminalProblem
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem, LeaderSolution, pairwise_mu
 from gfc_verify.problems.p3_terminal_follower import (
@@ -273,8 +274,9 @@ class LeaderLaw:
                 len(self.neighbours))
 
     def _build_problem(self, scenario: Scenario, prune: tuple[str, ...] = ()) -> LeaderProblem:
-        return LeaderProblem(
-            *self._problem_args(scenario),
+        # through the reuse pool: a hunt's next example takes back an equal construction
+        return reuse.build(
+            LeaderProblem, *self._problem_args(scenario),
             [o.radius + self.extra_radius for o in self.obstacles], drop=self.c.drop + prune,
         )
 
@@ -416,7 +418,7 @@ class FollowerLaw(LeaderLaw):
                   "drop": self.c.drop + prune}
         if cls is FollowerProblem:
             kwargs["obstacle_radii"] = [o.radius for o in self.obstacles]
-        return cls(*self._problem_args(scenario), **kwargs)
+        return reuse.build(cls, *self._problem_args(scenario), **kwargs)
 
     def _build_terminal(self, scenario: Scenario) -> FollowerTerminalProblem:
         c = self.c

@@ -52,6 +52,7 @@ from gfc_verify.dmpc import simulate
 from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, write_run
+from gfc_verify.problems.reuse import reusing_problems
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -346,7 +347,8 @@ def hunt(
         if variant != scenario.controller.variant:
             scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
                 scenario.controller, variant=variant))
-        result = evaluate(scenario, claim)
+        with pool.example():  # nothing of this example's laws outlives it
+            result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):
             target(-result.worst_margin, label=claim)
@@ -356,7 +358,9 @@ def hunt(
     start = time.perf_counter()
     shrink_complete, interrupted = True, False
     try:
-        probe()
+        # one build per problem construction across the examples (problems.reuse)
+        with reusing_problems() as pool:
+            probe()
     except _Violation:
         pass  # the shrunk counterexample was the last violation recorded
     except _ShrinkBudgetSpent:

@@ -302,6 +302,14 @@ class CompiledProblem:
             raise ValueError("the conic map was compiled for a problem of another structure")
         self._params = problem.parameters()
         self._variables = problem.variables()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every solve: no kept solver, no accuracy, the settings in force now.
+
+        The state of a fresh binding to the same map (a problem reused by
+        :mod:`gfc_verify.problems.reuse` solves as a freshly built one does).
+        """
         self._solver: clarabel.DefaultSolver | None = None
         self._condensed_solvers: dict = {}
         self.last_gap = float("nan")
