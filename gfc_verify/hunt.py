@@ -30,6 +30,7 @@ error of the hunt.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -52,7 +53,7 @@ from gfc_verify.dmpc import simulate
 from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, write_run
-from gfc_verify.problems.reuse import reusing_problems
+from gfc_verify.problems.reuse import active_pool, reusing_problems
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -228,12 +229,21 @@ def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
 
     The checks are those of ``gfc-verify run``
     (:func:`gfc_verify.claims.check_all`).  Solver warnings are silenced: a
-    solver status is data in the trace.
+    solver status is data in the trace.  Inside
+    :func:`~gfc_verify.problems.reuse.reusing_problems` (a hunt), the
+    simulation and the checks are two examples of its pool: the checks take
+    back the problems of the simulation's laws, which end with it (the trace
+    holds only data).
     """
+    pool = active_pool()
+    simulating = pool.example() if pool is not None else contextlib.nullcontext()
+    checking = pool.example() if pool is not None else contextlib.nullcontext()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        trace = simulate(scenario)
-        results = check_all(trace, scenario)
+        with simulating:
+            trace = simulate(scenario)
+        with checking:
+            results = check_all(trace, scenario)
     return worst_of(results, claim)
 
 
@@ -347,8 +357,7 @@ def hunt(
         if variant != scenario.controller.variant:
             scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
                 scenario.controller, variant=variant))
-        with pool.example():  # nothing of this example's laws outlives it
-            result = evaluate(scenario, claim)
+        result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):
             target(-result.worst_margin, label=claim)
@@ -359,7 +368,7 @@ def hunt(
     shrink_complete, interrupted = True, False
     try:
         # one build per problem construction across the examples (problems.reuse)
-        with reusing_problems() as pool:
+        with reusing_problems():
             probe()
     except _Violation:
         pass  # the shrunk counterexample was the last violation recorded

@@ -131,3 +131,18 @@ def test_outside_the_block_every_problem_is_built():
     s = scenario("two_leaders")
     a = make_law(s, build_model(s), s.agent_ids[0]).problem
     assert make_law(s, build_model(s), s.agent_ids[0]).problem is not a
+
+
+def test_a_hunt_with_reuse_finds_and_shrinks_as_one_without(monkeypatch):
+    """The same examples, the same counterexample, the same margins (seed 0, TINY space)."""
+    from gfc_verify.hunt import hunt
+    from tests.helpers import TINY
+
+    def go():
+        r = hunt("eta_nonpositive", TINY, max_examples=3, shrink_seconds=60, progress=False)
+        probes = (r.counterexample, r.closest)
+        return r.examples, [(p.scenario, p.result) if p else None for p in probes]
+
+    pooled = go()
+    monkeypatch.setattr(reuse, "MAX_FREE", 0)  # every problem built afresh
+    assert go() == pooled

@@ -17,7 +17,9 @@ cleared, and its compiled form (:mod:`.compiled`) rebound to the same conic
 map with a fresh solver and the settings in force now (``--tight`` inside
 ``tight_solves``).  It is lent to one law until the example ends
 (:meth:`ProblemPool.example`), so two agents of one scenario never share
-one.  tests/test_reuse.py checks that a reused problem gives the traces
+one; a hunt makes a scenario's simulation and its checks two examples
+(:func:`gfc_verify.hunt.evaluate`), so the checks' laws take back the
+simulation's problems.  tests/test_reuse.py checks that a reused problem gives the traces
 and verdicts of a freshly built one.
 """
 
@@ -31,7 +33,8 @@ import numpy as np
 
 from gfc_verify.problems import p2_leader
 
-__all__ = ["MAX_FREE", "ProblemPool", "construction_key", "reusing_problems", "build"]
+__all__ = ["MAX_FREE", "ProblemPool", "construction_key", "reusing_problems", "active_pool",
+           "build"]
 
 #: Problems kept between examples (least recently released dropped first); 0: none.
 MAX_FREE = 256
@@ -157,6 +160,11 @@ def reusing_problems() -> Iterator[ProblemPool]:
         yield pool
     finally:
         _ACTIVE.remove(pool)
+
+
+def active_pool() -> ProblemPool | None:
+    """The pool of the innermost :func:`reusing_problems` block, None outside one."""
+    return _ACTIVE[-1] if _ACTIVE else None
 
 
 def build(cls: type, *args, **kwargs):
