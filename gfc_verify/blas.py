@@ -15,7 +15,10 @@ numpy is in): threadpoolctl sets the loaded libraries to one thread and
 restores their counts on exit.  Measured (a profile on 2 cores):
 ``scipy.linalg.expm`` of the 9x9 matrix of eq. (3) took 7.8 ms of CPU on
 OpenBLAS's default two threads and 0.02 ms on one; whole runs took 0.90-0.95x
-the CPU on one thread, with bitwise the same trace (tests/test_blas.py).
+the CPU on one thread, with bitwise the same trace (tests/test_blas.py), and a
+hunt 0.85x (benchmarks/RESULTS.md).  The environment alone is not enough for a
+command's own process: its parser imports the command's module, and numpy
+with it, before the command runs.
 :func:`worker_init` is the other half of a worker process's set-up (sweeps and
 ensembles): it dies with its parent; :func:`kill_workers` stops a pool's
 workers at once (Ctrl-C), instead of letting them finish their tasks.
