@@ -7,7 +7,9 @@ scenario drawn by :func:`gfc_verify.strategies.scenarios`, checks the claims
 ``target(-worst_margin)``, so the search is steered towards smaller margins;
 once a violation is found, Hypothesis shrinks it towards fewer agents, fewer
 obstacles, fewer steps, a shorter horizon and the paper's round parameter
-values.
+values.  The shrinker revisits the same few problem constructions again and
+again, so the examples reuse the problems built for earlier ones
+(:mod:`gfc_verify.problems.reuse`; the same results, tests/test_reuse.py).
 
 :func:`write_hunt` saves the result: the minimal counterexample as a
 scenario file, re-read and re-run from that file (so the JSON report,
