@@ -121,6 +121,9 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
                        help="exit 1 if any claim is violated")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
         p.add_argument("--no-plots", action="store_true", help="skip the figures")
+        p.add_argument("--compress-trace", action="store_true",
+                       help="write trace.npz compressed (smaller, more CPU; default: "
+                       "uncompressed)")
         p.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="KEY=VALUE",
                        help="override a scenario field, e.g. --set controller.vo_steps=25 "
@@ -296,7 +299,8 @@ def _run(args, target: str) -> int:
     try:
         run = run_ensemble(scenario, replicas=replicas, solve_methods=methods, steps=steps,
                            progress=bar.step, out=out, plots=not args.no_plots,
-                           stage=bar.stage, refine=not args.no_refine, tight=args.tight).run
+                           stage=bar.stage, refine=not args.no_refine, tight=args.tight,
+                           compress_trace=args.compress_trace).run
         report, claims = run.report, run.claims
         write_run(run, out, command=command, html_copy=html_file, stage=bar.stage,
                   progress=bar.step)
@@ -376,19 +380,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     from gfc_verify.variants.registry import VariantError
 
     try:
-        if args.command == "scenarios":
+        if args.command == "scenarios":  # no numeric work: loads no BLAS
             return _scenarios(args)
-        if args.command in LAZY_COMMANDS:
-            module, _, runner, _ = LAZY_COMMANDS[args.command]
-            if args.command in ("hunt", "sweep"):
-                from gfc_verify.blas import single_threaded_blas
+        from gfc_verify.blas import one_blas_thread, single_threaded_blas
 
-                # before the module's import loads BLAS: one thread in this process
-                # and in the sweep's workers (gfc_verify/blas.py says why)
-                with single_threaded_blas():
-                    return getattr(importlib.import_module(module), runner)(args)
-            return getattr(importlib.import_module(module), runner)(args)
-        return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
+        # one BLAS thread for the command's work, restored after it (gfc_verify/blas.py
+        # says why); the environment's for the workers that replicas, sweeps and hunts
+        # spawn, set after this process's BLAS is loaded so that its own count is restored
+        with one_blas_thread(), single_threaded_blas():
+            if args.command in LAZY_COMMANDS:
+                module, _, runner, _ = LAZY_COMMANDS[args.command]
+                return getattr(importlib.import_module(module), runner)(args)
+            return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError, VariantError) as err:
         print(f"gfc-verify: error: {cap_message(str(err))}", file=sys.stderr)
         return 2

@@ -7,7 +7,9 @@ scenario drawn by :func:`gfc_verify.strategies.scenarios`, checks the claims
 ``target(-worst_margin)``, so the search is steered towards smaller margins;
 once a violation is found, Hypothesis shrinks it towards fewer agents, fewer
 obstacles, fewer steps, a shorter horizon and the paper's round parameter
-values.
+values.  The shrinker revisits the same few problem constructions again and
+again, so the examples reuse the problems built for earlier ones
+(:mod:`gfc_verify.problems.reuse`; the same results, tests/test_reuse.py).
 
 :func:`write_hunt` saves the result: the minimal counterexample as a
 scenario file, re-read and re-run from that file (so the JSON report,
@@ -30,6 +32,7 @@ error of the hunt.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -55,6 +58,7 @@ from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
 from gfc_verify.guards import default_out, hypothesis_home, int_at_least, print_error
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, write_run
+from gfc_verify.problems.reuse import active_pool, reusing_problems
 from gfc_verify.scenario.export import export_toml
 from gfc_verify.scenario.load import loads_scenario
 from gfc_verify.scenario.schema import Scenario
@@ -225,12 +229,21 @@ def evaluate(scenario: Scenario, claim: str) -> ClaimResult:
 
     The checks are those of ``gfc-verify run``
     (:func:`gfc_verify.claims.check_all`).  Solver warnings are silenced: a
-    solver status is data in the trace.
+    solver status is data in the trace.  Inside
+    :func:`~gfc_verify.problems.reuse.reusing_problems` (a hunt), the
+    simulation and the checks are two examples of its pool: the checks take
+    back the problems of the simulation's laws, which end with it (the trace
+    holds only data).
     """
+    pool = active_pool()
+    simulating = pool.example() if pool is not None else contextlib.nullcontext()
+    checking = pool.example() if pool is not None else contextlib.nullcontext()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        trace = simulate(scenario)
-        results = check_all(trace, scenario)
+        with simulating:
+            trace = simulate(scenario)
+        with checking:
+            results = check_all(trace, scenario)
     return worst_of(results, claim)
 
 
@@ -384,8 +397,9 @@ def hunt(
     start = time.perf_counter()
     shrink_complete, interrupted = True, False
     try:
-        # Hypothesis' caches go to a temporary directory, not ./.hypothesis
-        with hypothesis_home(None):
+        # Hypothesis' caches go to a temporary directory, not ./.hypothesis; one
+        # build per problem construction across the examples (problems.reuse)
+        with hypothesis_home(None), reusing_problems():
             probe()
     except _Violation:
         pass  # the shrunk counterexample was the last violation recorded
