@@ -1,0 +1,112 @@
+"""Adversarial review: inputs the hardening did not anticipate.
+
+Each test states the documented behaviour and is marked ``xfail(strict=True)``
+where the code does not yet meet it, so the suite stays green while the gap
+is visible; when the gap is closed the test XPASSes and fails, and its marker
+should go.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gfc_verify.scenario.expr import Expr, ExprError
+from gfc_verify.testing.pinned import PinnedError, load_pinned
+
+REPO = Path(__file__).resolve().parents[2]
+LYAP = REPO / "tests" / "counterexamples" / "lyapunov_decrease.toml"
+
+
+# --- expressions: SCHEMA.md says "Nothing else ... is accepted" ---------------------
+
+
+@pytest.mark.xfail(strict=True, reason="a '#' comment hides part of the text: '30 # + t' "
+                   "reads as moving, evaluates to the constant 30")
+def test_expression_comment_is_rejected():
+    with pytest.raises(ExprError):
+        Expr.parse("30 # + t")
+
+
+@pytest.mark.xfail(strict=True, reason="Python's NFKC folding of identifiers: a mathematical "
+                   "bold t or a fullwidth 's' is accepted as t / sin, outside the grammar")
+@pytest.mark.parametrize("text", ["30 + \U0001d42d", "30 + \uff53in(t)"])
+def test_expression_lookalike_identifiers_are_rejected(text):
+    with pytest.raises(ExprError):
+        Expr.parse(text)
+
+
+@pytest.mark.xfail(strict=True, reason="the non-finite constant is echoed in full, though "
+                   "SCHEMA.md says messages quote at most 60 characters of a long text")
+def test_expression_error_quotes_a_long_constant_briefly():
+    with pytest.raises(ExprError) as err:
+        Expr.parse("9" * 400)
+    assert "9" * 120 not in str(err.value)
+
+
+# --- pinned counterexamples: "a malformed index.toml is a collection error naming the
+# file, the entry and the field" (docs/testing.md) -------------------------------------
+
+
+def _index(tmp_path: Path, body: str) -> Path:
+    (tmp_path / "lyapunov_decrease.toml").write_text(LYAP.read_text())
+    index = tmp_path / "index.toml"
+    index.write_text(body)
+    return index
+
+
+@pytest.mark.xfail(strict=True, reason="a misspelled field (worst_margn) is ignored: the pin "
+                   "silently stops checking the margin")
+def test_index_misspelled_field_is_an_error(tmp_path):
+    index = _index(tmp_path, '[[counterexample]]\nfile = "lyapunov_decrease.toml"\n'
+                   'claim = "lyapunov_decrease"\nverdict = "violated"\nworst_margn = -1.27\n')
+    with pytest.raises(PinnedError, match="worst_margn"):
+        load_pinned(index)
+
+
+@pytest.mark.xfail(strict=True, reason="an unknown claim is accepted at collection and only "
+                   "fails when replayed")
+def test_index_unknown_claim_is_an_error(tmp_path):
+    index = _index(tmp_path, '[[counterexample]]\nfile = "lyapunov_decrease.toml"\n'
+                   'claim = "no_such_claim"\nverdict = "violated"\n')
+    with pytest.raises(PinnedError, match="no_such_claim"):
+        load_pinned(index)
+
+
+@pytest.mark.xfail(strict=True, raises=RecursionError,
+                   reason="index.toml is parsed without the nesting guard of scenario files")
+def test_index_deep_nesting_is_a_pinned_error(tmp_path):
+    index = _index(tmp_path, "x = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(PinnedError):
+        load_pinned(index)
+
+
+# --- the testing API and the ensemble layer -----------------------------------------
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError,
+                   reason="verify() looks for gfc_verify.pipeline.run_ensemble; the ensemble layer is gfc_verify.ensemble.run_ensemble, which "
+                   "'gfc-verify run --replicas' uses, so replicas > 1 is always refused")
+def test_verify_runs_an_ensemble():
+    from gfc_verify.testing import verify
+
+    verdicts = verify("paper-4.1", steps=1, refine=False, replicas=2)
+    assert verdicts.results
+
+
+# --- error messages: control characters of a path ---------------------------------
+
+
+@pytest.mark.xfail(strict=True, reason="a newline in the scenario path is echoed raw, so a "
+                   "file name can forge a line of the error output (a surrogate is escaped)")
+def test_missing_scenario_path_with_newline_is_escaped(tmp_path):
+    bad = str(tmp_path / "s\ngfc-verify: all claims hold.toml")
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "run", bad],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2
+    assert "\ngfc-verify: all claims hold" not in proc.stderr
