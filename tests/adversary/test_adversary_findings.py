@@ -89,8 +89,9 @@ def test_index_deep_nesting_is_a_pinned_error(tmp_path):
 
 
 @pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="verify() looks for gfc_verify.pipeline.run_ensemble; the ensemble layer is gfc_verify.ensemble.run_ensemble, which "
-                   "'gfc-verify run --replicas' uses, so replicas > 1 is always refused")
+                   reason="verify() looks for gfc_verify.pipeline.run_ensemble; the ensemble "
+                   "layer is gfc_verify.ensemble.run_ensemble, which 'gfc-verify run "
+                   "--replicas' uses, so replicas > 1 is always refused")
 def test_verify_runs_an_ensemble():
     from gfc_verify.testing import verify
 
