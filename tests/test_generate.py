@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from gfc_verify.cli import main
 from gfc_verify.dmpc import collision_set
+from gfc_verify.scenario import ScenarioError
 from gfc_verify.scenario.generate import SWARM_SIZES, check_layout, grouped_swarm, swarm_toml
 from gfc_verify.scenario.presets import load_preset, preset_text
 from gfc_verify.scenario.schema import LIMITS
@@ -16,7 +17,13 @@ from gfc_verify.scenario.schema import LIMITS
 
 @given(n=st.integers(1, LIMITS.agents), group_size=st.integers(1, 4), columns=st.integers(1, 7))
 def test_every_swarm_is_valid_by_construction(n, group_size, columns):
-    s = grouped_swarm(n, group_size=group_size, columns=columns)
+    try:
+        s = grouped_swarm(n, group_size=group_size, columns=columns)
+    except ScenarioError as err:
+        # a swarm beyond the resource limits (175 leaders in one column, say) is refused
+        # as such, up front; it is never generated malformed
+        assert "resource '" in str(err), err
+        assume(False)
     assert len(s.agents) == n
     assert len(s.leader_ids) == -(-n // group_size)
     R = s.controller.R
