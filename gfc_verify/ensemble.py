@@ -135,9 +135,13 @@ class Range:
         """``min / median / max``, or one number when every replica agrees."""
         if self.min is None:
             return "-"
+
+        def g(x: float) -> str:
+            return f"{x + 0.0:.{digits}g}"  # + 0.0: a signed zero prints as 0, not -0
+
         if self.min == self.max and all(v is not None for v in self.values):
-            return f"{self.min:.{digits}g}"
-        return f"{self.min:.{digits}g} / {self.median:.{digits}g} / {self.max:.{digits}g}"
+            return g(self.min)
+        return f"{g(self.min)} / {g(self.median)} / {g(self.max)}"
 
 
 #: ``as_written``: replica 0; ``perturbed``: initial positions moved by delta;
