@@ -14,7 +14,6 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -110,22 +109,29 @@ def test_replicas_must_be_a_positive_integer(replicas):
         verify(BOUND, replicas=replicas)
 
 
-def test_replicas_above_one_need_the_ensemble_layer(monkeypatch):
-    monkeypatch.delattr(pipeline, "run_ensemble", raising=False)
-    with pytest.raises(ValueError, match="replicas=3 needs the ensemble layer"):
-        verify(BOUND, replicas=3)
-    # where the layer exists, its verdicts are returned as they are
-    calls = []
-    sentinel = replay(BOUND)
+ROBUST = Path(__file__).parent / "data" / "ensemble_robust.toml"  # every claim robust
 
-    def run_ensemble(scenario, *, replicas, steps, refine):
-        calls.append((scenario.name, replicas, steps, refine))
-        return SimpleNamespace(claims=sentinel.results[:2], trace=sentinel.trace)
 
-    monkeypatch.setattr(pipeline, "run_ensemble", run_ensemble, raising=False)
-    v = verify(BOUND, replicas=3, steps=4)
-    assert calls == [(sentinel.scenario.name, 3, 4, True)]
-    assert v.results == sentinel.results[:2]
+def test_replicas_run_the_ensemble_and_carry_robustness():
+    v = verify(ROBUST, replicas=2, refine=False)
+    assert v.ensemble is not None and v.ensemble.n == 2
+    # the results are replica 0's, the scenario as written: the same as one run of it
+    single = verify(ROBUST, refine=False)
+    assert [(r.scope, r.claim, r.verdict) for r in v] == [
+        (r.scope, r.claim, r.verdict) for r in single]
+    assert single.ensemble is None and single.robustness("collision_safety") == "untested"
+    # every margin of the fixture is far from its tolerance: both replicas agree
+    for r in v:
+        assert v.robustness(r.claim, r.scope) == "robust"
+    assert {d["robustness"] for d in v.ensemble.run.report["claims"]} == {"robust"}
+    assert v.replay_command.endswith("--replicas 2 --no-refine")
+    with pytest.raises(KeyError, match="no_such_scope"):
+        v.robustness("collision_safety", "no_such_scope")
+
+
+def test_replicas_with_a_trace_are_refused(decrease):
+    with pytest.raises(ValueError, match="a trace is one simulation"):
+        verify(decrease.trace, replicas=2)
 
 
 def test_verify_names_what_it_cannot_take():

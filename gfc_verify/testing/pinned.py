@@ -27,6 +27,13 @@ pin them, in either of two forms:
         claim = "speed_bound"         # violated (a fixed bug stays fixed)
         reason = "the velocity box is back in Problem 2"
 
+    Any other field is refused (a misspelled ``worst_margn`` would silently
+    stop the margin being compared), except those a hunt records for the
+    reader (``tolerance``, ``where``, ``size``, ``found_by``, ``budget``,
+    ``law``, ``n_premise_unmet``, ``outside_theorem``), which are never
+    compared.  ``file`` must lie in the index's directory tree, and the claim
+    must be one the entry's variant (or the file's own) reports.
+
 ``hunt.json``
     The summary :func:`gfc_verify.hunt.write_hunt` writes next to
     ``counterexample.toml`` (``gfc-verify hunt``,
@@ -41,6 +48,7 @@ process (as ``gfc-verify run`` does: refined and certified) and
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import os
@@ -80,6 +88,16 @@ _KINDS: tuple[PinnedKind, ...] = ("counterexample", "closest", "fixed")
 
 class PinnedError(ValueError):
     """A pinned-counterexample file that cannot be read: names the file, entry and field."""
+
+
+#: Keys an entry's expectation is read from (see :class:`Pinned`).
+_COMPARED_KEYS = ("file", "claim", "verdict", "worst_margin", "certified", "certified_by",
+                  "scope", "variant", "reason")
+#: Keys a hunt records in an entry for the reader, never compared: how large the
+#: scenario is, where the worst row is, what found it and at what cost.
+_INFORMATIVE_KEYS = ("tolerance", "where", "size", "found_by", "budget", "law",
+                     "n_premise_unmet", "outside_theorem")
+_KNOWN_KEYS = _COMPARED_KEYS + _INFORMATIVE_KEYS
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -166,12 +184,60 @@ def _get(entry: dict, key: str, types: tuple[type, ...], where: str, *, default=
     return value
 
 
+def _check_keys(entry: dict, where: str) -> None:
+    """Refuse a key the format does not have: a misspelled field would silently not be compared."""
+    for key in entry:
+        if key in _KNOWN_KEYS:
+            continue
+        close = difflib.get_close_matches(key, _KNOWN_KEYS, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise PinnedError(f"{where}: unknown field '{key}'{hint} (known fields: "
+                          f"{', '.join(_KNOWN_KEYS)})")
+
+
+def _file_variant(path: Path, where: str) -> str:
+    """The ``controller.variant`` the scenario file names itself (default: the paper's)."""
+    from gfc_verify.guards import TomlNestingError, parse_toml
+
+    try:
+        raw = parse_toml(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, TomlNestingError) as err:
+        raise PinnedError(f"{where}: field 'file': cannot read {path.name!r}: {err}") from None
+    controller = raw.get("controller")
+    variant = controller.get("variant") if isinstance(controller, dict) else None
+    return variant if isinstance(variant, str) else "paper"
+
+
+def _check_claim(claim: str, variant: str | None, path: Path, where: str) -> None:
+    """Refuse an unknown variant or a claim no run under it reports, before any replay."""
+    from gfc_verify.testing.verdicts import known_claims
+    from gfc_verify.variants import VariantError
+
+    run_variant = variant if variant is not None else _file_variant(path, where)
+    field = "variant" if variant is not None else "file"
+    try:
+        names = known_claims(run_variant)
+    except VariantError as err:
+        raise PinnedError(f"{where}: field '{field}': {err}") from None
+    if claim not in names:
+        close = difflib.get_close_matches(claim, names, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise PinnedError(f"{where}: field 'claim': unknown claim {claim!r} for variant "
+                          f"{run_variant!r}{hint}")
+
+
 def _entry(kind: PinnedKind, entry: dict, index: Path, position: int) -> Pinned:
     where = f"{index}: [[{kind}]] #{position + 1}"
     if not isinstance(entry, dict):
         raise PinnedError(f"{where}: not a table")
+    _check_keys(entry, where)
     file = _get(entry, "file", (str,), where, required=True)
     path = (index.parent / file).resolve()
+    # the index pins the files of its own directory tree; a path out of it (``..``, an
+    # absolute path, a symbolic link leading elsewhere) would replay an unrelated file
+    if not path.is_relative_to(index.parent):
+        raise PinnedError(f"{where}: field 'file': {file!r} is outside the directory of "
+                          f"{index.name} ({index.parent})")
     if not path.is_file():
         raise PinnedError(f"{where}: field 'file': no such file {file!r} next to {index.name}")
     verdict = _get(entry, "verdict", (str,), where, required=kind != "fixed")
@@ -185,8 +251,11 @@ def _entry(kind: PinnedKind, entry: dict, index: Path, position: int) -> Pinned:
     reason = _get(entry, "reason", (str,), where, default="")
     if kind == "fixed" and not reason:
         raise PinnedError(f"{where}: missing required key 'reason': say why it is fixed")
+    claim = _get(entry, "claim", (str,), where, required=True)
+    variant = _get(entry, "variant", (str,), where)
+    _check_claim(claim, variant, path, where)
     return Pinned(
-        kind=kind, file=path, claim=_get(entry, "claim", (str,), where, required=True),
+        kind=kind, file=path, claim=claim,
         verdict=verdict or "violated",
         worst_margin=None if margin is None else float(margin),
         certified=_get(entry, "certified", (bool,), where),
@@ -194,7 +263,7 @@ def _entry(kind: PinnedKind, entry: dict, index: Path, position: int) -> Pinned:
         # the index format's scope defaults to the leaders, as every hunt of Theorem 1
         scope=_get(entry, "scope", (str,), where, default="leaders" if kind == "counterexample"
                    else None),
-        variant=_get(entry, "variant", (str,), where), reason=reason, source=index,
+        variant=variant, reason=reason, source=index,
     )
 
 
@@ -204,13 +273,19 @@ def load_index(path: str | os.PathLike[str]) -> tuple[Pinned, ...]:
     Raises
     ------
     PinnedError
-        For a syntax error, an unknown table, a missing key, a wrong type or
-        a file that does not exist, naming the index, the entry and the field.
+        For a syntax error (or nesting deeper than the bounded parser
+        allows), an unknown table or field (with the closest known one), a
+        missing key, a wrong type, a file that does not exist or lies outside
+        the index's directory, an unknown variant, or a claim no run under
+        the entry's variant reports -- naming the index, the entry and the
+        field.
     """
+    from gfc_verify.guards import TomlNestingError, parse_toml
+
     index = Path(path).resolve()
-    try:
-        raw = tomllib.loads(index.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+    try:  # the bounded parser: a deeply nested array is an error, not a RecursionError
+        raw = parse_toml(index.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, TomlNestingError) as err:
         raise PinnedError(f"{index}: cannot read: {err}") from None
     unknown = sorted(set(raw) - set(_KINDS))
     if unknown:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Literal
 
 if TYPE_CHECKING:
     from gfc_verify.claims.verdict import ClaimResult
+    from gfc_verify.ensemble import EnsembleResult, Robustness
     from gfc_verify.scenario.schema import Scenario
     from gfc_verify.trace import Trace
 
@@ -93,7 +94,14 @@ class Verdicts:
         (``gfc-verify run``'s default).
     replay_command : str or None
         The ``gfc-verify run`` command that reproduces the run (with its
-        ``--steps`` and variant override), if it came from a file or preset.
+        ``--steps``, ``--replicas`` and variant override), if it came from a
+        file or preset.
+    ensemble : EnsembleResult or None
+        For ``replicas`` above 1, the ensemble
+        (:func:`gfc_verify.ensemble.run_ensemble`): ``results`` and ``trace``
+        are its replica 0 (the scenario as written), and
+        :meth:`robustness` tells whether every replica agreed.  None for one
+        simulation or a trace.
     """
 
     results: tuple[ClaimResult, ...]
@@ -102,6 +110,7 @@ class Verdicts:
     source: str | None = None
     refined: bool = True
     replay_command: str | None = None
+    ensemble: EnsembleResult | None = None
 
     def __iter__(self) -> Iterator[ClaimResult]:
         return iter(self.results)
@@ -137,6 +146,26 @@ class Verdicts:
         """``self.worst(claim).verdict``: violated if any scope violates ``claim``."""
         return self.worst(claim).verdict
 
+    def robustness(self, claim: str, scope: str | None = None) -> Robustness:
+        """Whether every replica gave ``claim`` the same verdict (``gfc-verify run --replicas``).
+
+        ``"robust"``: they all agree; ``"fragile"``: they do not (the verdict
+        hangs on a perturbation of p(0) or on the solve path); ``"untested"``:
+        one simulation, nothing to compare.  ``scope`` defaults to the
+        claim's worst scope (:meth:`worst`).
+
+        Raises
+        ------
+        KeyError
+            If no scope reported ``claim``, or ``scope`` did not.
+        """
+        scope = self.worst(claim).scope if scope is None else scope
+        if not any(r.scope == scope for r in self.scopes(claim)):
+            raise KeyError(f"no result for claim {claim!r} in scope {scope!r}")
+        if self.ensemble is None:
+            return "untested"
+        return self.ensemble.claim(scope, claim).robustness
+
     def table(self, claims: Iterable[str] | None = None,
               expected: Mapping[str, str] | None = None) -> str:
         """The verdict table of ``claims`` (all by default); see :func:`format_verdicts`."""
@@ -162,22 +191,6 @@ def _load(target) -> tuple[Scenario | None, Trace | None, str | None]:
         return resolve_scenario(text), None, text
     raise TypeError(f"verify() takes a Scenario, a scenario file or preset name, a trace "
                     f"file (.npz) or a Trace, not {type(target).__name__}")
-
-
-def _run_ensemble(scenario: Scenario, replicas: int, steps: int | None, refine: bool):
-    """The ensemble layer's run (``.claims``, ``.trace``), or None where it is not installed.
-
-    The ensemble layer is ``gfc_verify.pipeline.run_ensemble(scenario, *,
-    replicas, steps, refine)``, returning a
-    :class:`~gfc_verify.pipeline.RunOutput`-like object whose ``claims`` are
-    the ensemble verdicts.
-    """
-    import gfc_verify.pipeline as pipeline
-
-    run_ensemble = getattr(pipeline, "run_ensemble", None)
-    if run_ensemble is None:
-        return None
-    return run_ensemble(scenario, replicas=replicas, steps=steps, refine=refine)
 
 
 def verify(
@@ -207,10 +220,11 @@ def verify(
         Keep only these claims' results (every scope of each).  Names are
         checked against :func:`known_claims` of the variant.
     replicas : int, optional
-        1 (default): one simulation.  Values above 1 ask for an ensemble of
-        replicated runs; they need the ensemble layer
-        (``gfc_verify.pipeline.run_ensemble``) and are refused with a
-        ValueError naming ``replicas`` where it is not installed.
+        1 (default): one simulation.  Above 1: an ensemble of that many runs,
+        as ``gfc-verify run --replicas`` (:func:`gfc_verify.ensemble.run_ensemble`:
+        replica 0 as written, the others with p(0) moved by
+        ``simulation.perturbation``); the results are replica 0's and
+        :meth:`Verdicts.robustness` tells whether the replicas agreed.
     steps : int, optional
         Sampling periods to simulate (default: the scenario's); the same as
         ``gfc-verify run --steps``.
@@ -225,7 +239,7 @@ def verify(
     Raises
     ------
     ValueError
-        For ``replicas`` below 1 (or above 1 without the ensemble layer), an
+        For ``replicas`` below 1 (or above 1 with a trace), an
         unknown claim name, a variant other than a trace's own, or ``steps``
         given with a trace.
     gfc_verify.scenario.ScenarioError
@@ -244,6 +258,7 @@ def verify(
     from gfc_verify.claims import check_all
     from gfc_verify.pipeline import run_scenario
 
+    ensemble = None
     if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
         raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
     scenario, trace, source = _load(target)
@@ -268,12 +283,12 @@ def verify(
     if trace is not None:
         results = tuple(check_all(trace, scenario, refine=refine))
     elif replicas > 1:
-        run = _run_ensemble(scenario, replicas, steps, refine)
-        if run is None:
-            raise ValueError(f"replicas={replicas} needs the ensemble layer "
-                             "(gfc_verify.pipeline.run_ensemble), which this installation "
-                             "of gfc_verify does not have; use replicas=1")
-        results, trace = tuple(run.claims), run.trace
+        from gfc_verify.ensemble import run_ensemble
+
+        # the CLI's path: replica 0 through run_scenario, its report annotated
+        ensemble = run_ensemble(scenario, replicas=replicas, steps=steps, plots=False,
+                                refine=refine)
+        results, trace = ensemble.run.claims, ensemble.run.trace
     else:
         run = run_scenario(scenario, steps=steps, plots=False, refine=refine)
         results, trace = run.claims, run.trace
@@ -287,10 +302,12 @@ def verify(
         override = () if variant is None or variant == loaded_variant else (
             f"controller.variant={variant}",)
         command = reproduce_command(source, steps=steps, overrides=override)
+        if replicas > 1:
+            command += f" --replicas {replicas}"
         if not refine:
             command += " --no-refine"
     return Verdicts(results=tuple(results), scenario=scenario, trace=trace, source=source,
-                    refined=refine, replay_command=command)
+                    refined=refine, replay_command=command, ensemble=ensemble)
 
 
 # --- the verdict table -----------------------------------------------------------------

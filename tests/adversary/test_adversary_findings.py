@@ -59,44 +59,69 @@ def _index(tmp_path: Path, body: str) -> Path:
     return index
 
 
-@pytest.mark.xfail(strict=True, reason="a misspelled field (worst_margn) is ignored: the pin "
-                   "silently stops checking the margin")
 def test_index_misspelled_field_is_an_error(tmp_path):
     index = _index(tmp_path, '[[counterexample]]\nfile = "lyapunov_decrease.toml"\n'
                    'claim = "lyapunov_decrease"\nverdict = "violated"\nworst_margn = -1.27\n')
-    with pytest.raises(PinnedError, match="worst_margn"):
+    with pytest.raises(PinnedError, match=r"#1: unknown field 'worst_margn'; did you mean "
+                       r"'worst_margin'\?") as err:
         load_pinned(index)
+    assert str(index) in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, reason="an unknown claim is accepted at collection and only "
-                   "fails when replayed")
 def test_index_unknown_claim_is_an_error(tmp_path):
     index = _index(tmp_path, '[[counterexample]]\nfile = "lyapunov_decrease.toml"\n'
                    'claim = "no_such_claim"\nverdict = "violated"\n')
-    with pytest.raises(PinnedError, match="no_such_claim"):
+    with pytest.raises(PinnedError, match="field 'claim': unknown claim 'no_such_claim'"):
         load_pinned(index)
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError,
-                   reason="index.toml is parsed without the nesting guard of scenario files")
+def test_index_unknown_variant_is_an_error(tmp_path):
+    index = _index(tmp_path, '[[counterexample]]\nfile = "lyapunov_decrease.toml"\n'
+                   'claim = "lyapunov_decrease"\nverdict = "violated"\nvariant = "nope"\n')
+    with pytest.raises(PinnedError, match="field 'variant': unknown controller variant 'nope'"):
+        load_pinned(index)
+
+
+def test_index_claim_a_variant_adds_is_known_under_it(tmp_path):
+    body = ('[[fixed]]\nfile = "lyapunov_decrease.toml"\nclaim = "ray_clearance"\n'
+            'reason = "r"\n')
+    with pytest.raises(PinnedError, match="unknown claim 'ray_clearance' for variant 'paper'"):
+        load_pinned(_index(tmp_path, body))
+    (pinned,) = load_pinned(_index(tmp_path, body + 'variant = "exact-vo"\n'))
+    assert pinned.claim == "ray_clearance"
+
+
+@pytest.mark.parametrize("file", ["../../etc/hostname", "/etc/hostname"])
+def test_index_file_outside_its_directory_is_refused(tmp_path, file):
+    inner = tmp_path / "a" / "b"
+    inner.mkdir(parents=True)
+    (tmp_path / "lyapunov_decrease.toml").write_text(LYAP.read_text())
+    index = inner / "index.toml"
+    index.write_text(f'[[counterexample]]\nfile = "{file}"\nclaim = "lyapunov_decrease"\n'
+                     'verdict = "violated"\n')
+    with pytest.raises(PinnedError, match="field 'file': .* is outside the directory"):
+        load_pinned(index)
+    index.write_text('[[counterexample]]\nfile = "../../lyapunov_decrease.toml"\n'
+                     'claim = "lyapunov_decrease"\nverdict = "violated"\n')
+    with pytest.raises(PinnedError, match="outside the directory"):
+        load_pinned(index)
+
+
 def test_index_deep_nesting_is_a_pinned_error(tmp_path):
     index = _index(tmp_path, "x = " + "[" * 5000 + "]" * 5000 + "\n")
-    with pytest.raises(PinnedError):
+    with pytest.raises(PinnedError, match="nested 5000 levels deep"):
         load_pinned(index)
 
 
 # --- the testing API and the ensemble layer -----------------------------------------
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="verify() looks for gfc_verify.pipeline.run_ensemble; the ensemble "
-                   "layer is gfc_verify.ensemble.run_ensemble, which 'gfc-verify run "
-                   "--replicas' uses, so replicas > 1 is always refused")
 def test_verify_runs_an_ensemble():
     from gfc_verify.testing import verify
 
     verdicts = verify("paper-4.1", steps=1, refine=False, replicas=2)
-    assert verdicts.results
+    assert verdicts.results and verdicts.ensemble.n == 2
+    assert verdicts.robustness("collision_safety") in ("robust", "fragile")
 
 
 # --- error messages: control characters of a path ---------------------------------
