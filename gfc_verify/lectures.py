@@ -171,10 +171,20 @@ def student_notebook(nb):
 def execute(nb, cwd: Path, timeout: int = CELL_TIMEOUT_S):
     """Run ``nb`` in a fresh python3 kernel in ``cwd``; raises on the first failing cell."""
     nbclient = _need("nbclient")
+    from traitlets.config import Config
+
     out = copy.deepcopy(nb)
-    client = nbclient.NotebookClient(out, timeout=timeout, kernel_name="python3",
-                                     resources={"metadata": {"path": str(cwd)}})
-    client.execute()
+    # The kernel talks over local IPC sockets in a private temporary directory, not
+    # unencrypted TCP (which ipykernel warns about once per kernel), and nothing of
+    # it lands in the output directory; the client owns and shuts down its kernel.
+    with tempfile.TemporaryDirectory(prefix="gfc-kernel-") as sockets:
+        config = Config()
+        config.KernelManager.transport = "ipc"
+        config.KernelManager.ip = str(Path(sockets) / "kernel")
+        client = nbclient.NotebookClient(out, timeout=timeout, kernel_name="python3",
+                                         config=config,
+                                         resources={"metadata": {"path": str(cwd)}})
+        client.execute()
     return out
 
 

@@ -9,8 +9,12 @@ HTML site.  A failing ``assert`` in a notebook fails the build, hence
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -285,3 +289,16 @@ def test_quotations_of_the_paper_are_verbatim():
             words = " ".join(words.split()).strip(" .")
             if len(words) > 10:
                 assert words in text, words
+
+
+def test_a_lecture_build_prints_no_kernel_warnings(tmp_path):
+    """The kernels run over IPC sockets in a private directory: ipykernel's warning about
+    unencrypted TCP (once per kernel) and its shutdown notice never reach the user."""
+    out = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
+                          str(tmp_path / "site"), "--only", "L00"],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path,
+                         env={**os.environ,
+                              "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert out.returncode == 0, out.stderr
+    assert "IPKernelApp" not in out.stderr and "WARNING" not in out.stderr, out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["site"]  # no socket files left
