@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gfc_verify.cli_parsers import replica_options
+from gfc_verify.guards import integer
 
 __all__ = ["main", "build_parser", "LAZY_COMMANDS"]
 
@@ -61,10 +62,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its usage errors capped like every other message (it quotes the value)."""
 
     def error(self, message: str):
-        from gfc_verify.guards import cap_message
+        from gfc_verify.guards import cap_message, escape
 
         self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {cap_message(message)}\n")
+        self.exit(2, f"{self.prog}: error: {cap_message(escape(message))}\n")
 
 
 def _named_command(argv: Sequence[str] | None) -> str | None:
@@ -106,7 +107,7 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
     sub = parser.add_subparsers(dest="command", required=True)
 
     def run_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--steps", type=int,
+        p.add_argument("--steps", type=integer,
                        help="number of sampling periods to simulate (1..10000)")
         p.add_argument("--out", type=out_dir_arg, help="directory for report.json, trace.npz, "
                        "figures (default: gfc-verify-out/<scenario name>)")
@@ -161,8 +162,8 @@ def build_parser(argv: Sequence[str] | None = None, *, full: bool = True
                         "every field is written, with the preset's comments")
     gen = sc_sub.add_parser("generate", help="write a grouped swarm (Section 4.2 scaled up) "
                             "as a scenario file on stdout")
-    gen.add_argument("--uavs", type=int, required=True, help="number of UAVs (1..200)")
-    gen.add_argument("--steps", type=int, default=100,
+    gen.add_argument("--uavs", type=integer, required=True, help="number of UAVs (1..200)")
+    gen.add_argument("--steps", type=integer, default=100,
                      help="simulation.steps (default 100)")
     gen.add_argument("--strategy", choices=("member", "group"), default="member")
     gen.add_argument("--prune", choices=("implied", "off"), default="implied",
@@ -374,7 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gfc-verify`` console script."""
     args = build_parser(argv, full=False).parse_args(argv)
     # after parsing: --help and --version need neither (nor numpy)
-    from gfc_verify.guards import cap_message
+    from gfc_verify.guards import print_error
     from gfc_verify.io import OutputError
     from gfc_verify.scenario import ScenarioError
     from gfc_verify.variants.registry import VariantError
@@ -393,7 +394,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return getattr(importlib.import_module(module), runner)(args)
             return _run(args, DEMO_PRESET if args.command == "demo" else args.scenario)
     except (ScenarioError, _UsageError, OutputError, VariantError) as err:
-        print(f"gfc-verify: error: {cap_message(str(err))}", file=sys.stderr)
+        print_error(err)
         return 2
     except KeyboardInterrupt:
         print("gfc-verify: interrupted", file=sys.stderr)

@@ -17,7 +17,7 @@ import subprocess
 from pathlib import Path
 
 from gfc_verify.claim_names import HUNTABLE_CLAIMS, SUPPORTED_LAWS
-from gfc_verify.guards import int_at_least, out_dir_arg
+from gfc_verify.guards import int_at_least, integer, out_dir_arg
 
 __all__ = [
     "DEFAULT_SHRINK_SECONDS",
@@ -45,7 +45,7 @@ _REPO = Path(__file__).resolve().parent.parent
 def replica_options(p: argparse.ArgumentParser,
                     default: str = "simulation.replicas, else 5") -> None:
     """``--replicas`` and ``--replica-solve-methods`` (run, demo, compare, hunt, sweep)."""
-    p.add_argument("--replicas", type=int, metavar="N",
+    p.add_argument("--replicas", type=integer, metavar="N",
                    help="ensemble verdicts: N runs, replica 0 as written, the others with "
                    "every initial position moved by simulation.perturbation (default 1e-9 m); "
                    f"a claim is robust only when all agree (default: {default}; "
@@ -77,7 +77,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
                    help="two or more presets or scenario .toml files")
-    p.add_argument("--steps", type=int, help="number of sampling periods per run "
+    p.add_argument("--steps", type=integer, help="number of sampling periods per run "
                    "(1..10000; default: each scenario's own)")
     p.add_argument("--out", type=out_dir_arg, help="directory for compare.json and the figures "
                    "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
@@ -102,7 +102,7 @@ def add_table2_parser(subparsers) -> argparse.ArgumentParser:
         "the proposed algorithm forms the formation faster and tracks better, and write "
         "table2.json, report.html and Figs. 2(a), 2(c), 2(d) and 4.",
     )
-    p.add_argument("--steps", type=int,
+    p.add_argument("--steps", type=integer,
                    help="sampling periods per run (1..10000, default 100)")
     p.add_argument("--out", type=out_dir_arg, help=f"output directory (default {TABLE2_OUT})")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")

@@ -45,12 +45,16 @@ __all__ = [
     "check_output_file",
     "check_regular",
     "default_out",
+    "escape",
     "file_kind",
     "hypothesis_home",
     "int_at_least",
+    "integer",
     "out_dir_arg",
     "parse_toml",
     "print_error",
+    "QUOTE_LIMIT",
+    "quote",
     "read_bounded",
     "check_steps",
     "toml_depth",
@@ -328,16 +332,36 @@ def default_out(path: Path) -> Path:
 # --- numbers --------------------------------------------------------------------------------
 
 
+# ``int()`` also reads Unicode digits (Arabic-Indic, fullwidth), underscores and
+# surrounding blanks; an option value is ASCII digits with an optional sign, nothing else
+_ASCII_INT = re.compile(r"[+-]?[0-9]+")
+# longer than any limit an option has: int() of it stays cheap
+_INT_MAX_DIGITS = 30
+
+
+def integer(text: str) -> int:
+    """The argparse ``type`` of every integer option: ASCII ``[+-]?[0-9]+`` only.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For anything else (Unicode digits, ``1_0``, ``" 2 "``, ``0x10``), quoting the text
+        escaped (:func:`quote`).
+    """
+    if _ASCII_INT.fullmatch(text) is None or len(text) > _INT_MAX_DIGITS:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer written with the ASCII digits 0-9 (an optional sign, no "
+            f"spaces or underscores), got {quote(text, 80)}")
+    return int(text)
+
+
 def int_at_least(minimum: int, maximum: int | None = None, why: str = ""
                  ) -> Callable[[str], int]:
-    """An argparse ``type`` accepting integers in ``[minimum, maximum]`` (else exit 2)."""
+    """An argparse ``type`` accepting integers in ``[minimum, maximum]`` (else exit 2),
+    read by :func:`integer`."""
 
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"must be an integer, got {cap_message(repr(text), 80)}") from None
+        value = integer(text)
         if value < minimum or (maximum is not None and value > maximum):
             span = f">= {minimum}" if maximum is None else f"between {minimum} and {maximum}"
             raise argparse.ArgumentTypeError(f"must be an integer {span}{why}, got {value}")
@@ -367,10 +391,49 @@ def check_steps(steps: int | None, option: str = "--steps") -> None:
 
 
 def print_error(err: object) -> None:
-    """``gfc-verify: error: ERR`` on stderr, capped (:func:`cap_message`)."""
+    """``gfc-verify: error: ERR`` on stderr, escaped (:func:`escape`) and capped
+    (:func:`cap_message`): a message is one paragraph (one line) whatever text it
+    quotes, so a file name with a newline cannot forge a line of output."""
     import sys
 
-    print(f"gfc-verify: error: {cap_message(str(err))}", file=sys.stderr)
+    print(f"gfc-verify: error: {cap_message(escape(str(err)))}", file=sys.stderr)
+
+
+#: Most characters of one piece of input a message quotes (SCHEMA.md: "at most 60
+#: characters of a long text are quoted").
+QUOTE_LIMIT = 60
+
+
+def escape(text: str) -> str:
+    """``text`` with every control character (C0, DEL, C1, the line and paragraph
+    separators) and every lone surrogate written as a backslash escape, so that a quoted
+    file name or value cannot start a line of its own or forge terminal output.
+    """
+    return _UNSAFE.sub(_escape_char, text)
+
+
+_UNSAFE = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
+
+
+_NAMED_ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
+def _escape_char(match: re.Match) -> str:
+    char = match.group()
+    if char in _NAMED_ESCAPES:
+        return _NAMED_ESCAPES[char]
+    code = ord(char)
+    return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}"
+
+
+def quote(text: str, limit: int = QUOTE_LIMIT) -> str:
+    """``text`` as a message quotes it: in single quotes, escaped (:func:`escape`, newlines
+    included) and clipped to its first ``limit`` characters with the total length."""
+    text = escape(text)
+    if len(text) > limit:
+        text = f"{text[:limit]}...' ({len(text)} characters)"
+        return "'" + text
+    return f"'{text}'"
 
 
 def cap_message(text: str, limit: int = MAX_MESSAGE) -> str:

@@ -21,6 +21,8 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from gfc_verify.guards import integer
+
 __all__ = ["PRESETS", "variant_rows", "markdown_table", "main"]
 
 #: The presets of the table: Section 4.1 and both strategies of Section 4.2.
@@ -88,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("variants", nargs="*", metavar="VARIANT",
                    help="variants to compare (default: every available one)")
-    p.add_argument("--steps", type=int, help="sampling periods per run (default: the preset's)")
+    p.add_argument("--steps", type=integer, help="sampling periods per run (default: the preset's)")
     p.add_argument("--preset", dest="presets", action="append",
                    help=f"preset to run (repeatable; default: {', '.join(PRESETS)})")
     args = p.parse_args(argv)

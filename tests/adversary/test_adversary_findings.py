@@ -102,8 +102,6 @@ def test_verify_runs_an_ensemble():
 # --- error messages: control characters of a path ---------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="a newline in the scenario path is echoed raw, so a "
-                   "file name can forge a line of the error output (a surrogate is escaped)")
 def test_missing_scenario_path_with_newline_is_escaped(tmp_path):
     bad = str(tmp_path / "s\ngfc-verify: all claims hold.toml")
     env = dict(os.environ, PYTHONPATH=str(REPO))
