@@ -801,11 +801,14 @@ def test_export_writes_diagonal_p_and_bare_numbers():
 
 
 def test_export_with_overrides_lists_them_and_drops_them():
-    s = loads_scenario(BASE, overrides=["controller.vo_steps=25", "obstacles[0].x=(t\n+ 1)"])
+    # an expression is one line (a newline is refused at load); a tab, which it may hold,
+    # must still not break the comment that lists the overrides
+    with pytest.raises(ScenarioError, match="line break"):
+        loads_scenario(BASE, overrides=["obstacles[0].x=(t\n+ 1)"])
+    s = loads_scenario(BASE, overrides=["controller.vo_steps=25", "obstacles[0].x=(t\t+ 1)"])
     exported = export_toml(s)
     assert "#   --set controller.vo_steps=25" in exported
-    # a newline in a value must not end the comment and inject TOML
-    assert "#   --set obstacles[0].x=(t\\n+ 1)" in exported
+    assert "#   --set obstacles[0].x=(t\\t+ 1)" in exported
     again = loads_scenario(exported)
     assert again.overrides == ()
     assert again.controller.vo_steps == 25

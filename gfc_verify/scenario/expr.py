@@ -14,6 +14,14 @@ Grammar::
             | ("+" | "-") expr
             | ("sin" | "cos" | "exp" | "sqrt") "(" expr ")"
 
+``number`` is decimal: digits with an optional point and an optional exponent
+(``2``, ``0.5``, ``.5``, ``1e-3``).  The text is ASCII on one line; before
+:func:`ast.parse` sees it, anything Python would read but the grammar does not
+list is refused: a ``#`` comment (``"30 # + t"`` would be the constant 30), a
+backslash or a line break (continuations), a non-ASCII letter (Python folds
+``𝐭`` and fullwidth ``ｓin`` to ``t`` and ``sin``), underscores, hex, octal,
+binary and complex literals.
+
 Evaluation follows numpy semantics with floating-point errors suppressed, so
 ``sqrt(-1)`` gives ``nan`` and ``exp(1000)`` gives ``inf``; the scenario
 loader checks finiteness on the simulated time grid.
@@ -23,9 +31,12 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from gfc_verify.guards import quote
 
 __all__ = ["Expr", "ExprError", "MAX_SOURCE_LENGTH", "MAX_DEPTH", "FUNCTIONS", "LIBM_ULPS"]
 
@@ -288,19 +299,19 @@ def _enclose(node: _Node, x: _Interval) -> _Interval:
 def _constant(value: object) -> _Num:
     # bool is a subclass of int, so it must be refused before the int test.
     if isinstance(value, bool):
-        raise ExprError(f"boolean constant {value!r} is not allowed")
+        raise ExprError(f"boolean constant {quote(repr(value))} is not allowed")
     if isinstance(value, complex):
-        raise ExprError(f"complex number {value!r} is not allowed")
+        raise ExprError(f"complex number {quote(repr(value))} is not allowed")
     if isinstance(value, str | bytes):
-        raise ExprError(f"string constant {value!r} is not allowed")
+        raise ExprError(f"string constant {quote(repr(value))} is not allowed")
     if not isinstance(value, int | float):
-        raise ExprError(f"constant {value!r} is not allowed")
+        raise ExprError(f"constant {quote(repr(value))} is not allowed")
     try:
         number = float(value)
     except OverflowError:
         number = math.inf
     if not math.isfinite(number):
-        raise ExprError(f"non-finite constant {value!r} is not allowed")
+        raise ExprError(f"non-finite constant {quote(repr(value))} is not allowed")
     return _Num(number)
 
 
@@ -315,8 +326,8 @@ def _translate(node: ast.AST, depth: int) -> _Node:
         if node.id == "pi":
             return _Pi()
         if node.id in FUNCTIONS:
-            raise ExprError(f"function {node.id!r} must be called with one argument")
-        raise ExprError(f"unknown name {node.id!r} (allowed names: t, pi)")
+            raise ExprError(f"function {quote(node.id)} must be called with one argument")
+        raise ExprError(f"unknown name {quote(node.id)} (allowed names: t, pi)")
     if isinstance(node, ast.UnaryOp):
         operand = _translate(node.operand, depth + 1)
         if isinstance(node.op, ast.USub):
@@ -343,7 +354,7 @@ def _translate(node: ast.AST, depth: int) -> _Node:
     if isinstance(node, ast.Call):
         return _translate_call(node, depth)
     if isinstance(node, ast.Attribute):
-        raise ExprError(f"attribute access '.{node.attr}' is not allowed")
+        raise ExprError(f"attribute access {quote('.' + node.attr)} is not allowed")
     description = _REJECTED_NODES.get(type(node), f"{type(node).__name__} syntax")
     raise ExprError(f"{description} is not allowed")
 
@@ -351,7 +362,7 @@ def _translate(node: ast.AST, depth: int) -> _Node:
 def _translate_call(node: ast.Call, depth: int) -> _Call:
     if isinstance(node.func, ast.Attribute):
         raise ExprError(
-            f"attribute access '.{node.func.attr}' is not allowed "
+            f"attribute access {quote('.' + node.func.attr)} is not allowed "
             f"(callable functions: {', '.join(FUNCTIONS)})"
         )
     if not isinstance(node.func, ast.Name):
@@ -359,7 +370,7 @@ def _translate_call(node: ast.Call, depth: int) -> _Call:
     name = node.func.id
     if name not in FUNCTIONS:
         raise ExprError(
-            f"call of unknown function {name!r} (allowed: {', '.join(FUNCTIONS)})"
+            f"call of unknown function {quote(name)} (allowed: {', '.join(FUNCTIONS)})"
         )
     if node.keywords:
         raise ExprError(f"{name}() takes no keyword arguments")
@@ -368,12 +379,47 @@ def _translate_call(node: ast.Call, depth: int) -> _Call:
     return _Call(name, _translate(node.args[0], depth + 1))
 
 
+# a run of characters Python would read as one numeric literal (or try to)
+_NUMBER_RUN = re.compile(r"(?<![A-Za-z0-9_])\.?[0-9](?:[0-9A-Za-z_.]|(?<=[eE])[+-])*")
+_DECIMAL = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def _check_lexicon(source: str) -> None:
+    """Refuse text outside the grammar's characters and number forms, before parsing.
+
+    ``ast.parse`` reads all of Python's lexicon, larger than the grammar: comments hide
+    the rest of a text, NFKC folding turns look-alike letters into names, and
+    ``1_000``, ``0x10`` are numbers to it.  The checks are on the text as written.
+    """
+    for column, char in enumerate(source, start=1):
+        if not char.isascii():
+            raise ExprError(f"character {quote(char)} (U+{ord(char):04X}) at column {column} "
+                            "is not ASCII: expressions are written in ASCII (a look-alike of "
+                            "t or sin is not accepted)")
+        if char == "#":
+            raise ExprError(f"'#' at column {column}: comments are not part of the grammar "
+                            "(the text after it would be ignored)")
+        if char == "\\":
+            raise ExprError(f"backslash at column {column} is not part of the grammar (no "
+                            "line continuations or escapes)")
+        if char in "\n\r":
+            raise ExprError(f"line break at column {column}: an expression is one line")
+        if not char.isprintable() and char != "\t":
+            raise ExprError(f"invalid character {quote(char)} at column {column}")
+    for match in _NUMBER_RUN.finditer(source):
+        if _DECIMAL.fullmatch(match.group()) is None:
+            raise ExprError(f"number {quote(match.group())} at column {match.start() + 1} is "
+                            "not in the grammar: decimal digits with an optional point and "
+                            "exponent (no underscores, no hex, octal or binary prefixes, no "
+                            "complex j suffix)")
+
+
 def _near(source: str, column: int | None) -> str:
     """`` near '...x...'``: a few characters around a 1-based column, for long texts."""
     if not column or len(source) <= 60:
         return ""
     lo = max(0, column - 20)
-    return f" near {source[lo:column + 20]!r}"
+    return f" near {quote(source[lo:column + 20])}"
 
 
 def _parse_tree(source: str) -> _Node:
@@ -383,6 +429,7 @@ def _parse_tree(source: str) -> _Node:
         raise ExprError(
             f"expression is {len(source)} characters long, more than {MAX_SOURCE_LENGTH}"
         )
+    _check_lexicon(source)
     try:
         # strip: ast rejects leading blanks as an indentation error
         tree = ast.parse(source.strip(), mode="eval")
@@ -552,11 +599,11 @@ def _derive_pow(a: _Node, b: _Node, da: _Node, db: _Node) -> _Node:
         if base > 0 and math.isfinite(base):
             return _mul(_mul(_Bin("**", a, b), _Num(math.log(base))), db)
         raise ExprError(
-            f"cannot differentiate {_print(_Bin('**', a, b))!r}: a power with t in the "
+            f"cannot differentiate {quote(_print(_Bin('**', a, b)))}: a power with t in the "
             "exponent needs a positive constant base"
         )
     raise ExprError(
-        f"cannot differentiate {_print(_Bin('**', a, b))!r}: t in both base and "
+        f"cannot differentiate {quote(_print(_Bin('**', a, b)))}: t in both base and "
         "exponent needs log(), which is outside the grammar; rewrite it"
     )
 
@@ -594,7 +641,7 @@ class Expr:
 
     def __post_init__(self) -> None:
         if not isinstance(self.source, str):
-            raise ExprError(f"expression source must be a string, got {self.source!r}")
+            raise ExprError(f"expression source must be a string, got {quote(repr(self.source))}")
         # frozen dataclass: the compiled form is filled in once, here
         self._set_tree(_parse_tree(self.source))
 
@@ -634,12 +681,12 @@ class Expr:
         if isinstance(text, str):
             return cls(text)
         if isinstance(text, bool):
-            raise ExprError(f"boolean {text!r} is not a number or an expression")
+            raise ExprError(f"boolean {quote(repr(text))} is not a number or an expression")
         if isinstance(text, int):
             return cls(repr(int(text)))
         if isinstance(text, float):
             if not math.isfinite(text):
-                raise ExprError(f"non-finite constant {text!r} is not allowed")
+                raise ExprError(f"non-finite constant {quote(repr(text))} is not allowed")
             # float(): numpy scalars repr as "np.float64(...)", not as a number
             return cls(repr(float(text)))
         raise ExprError(

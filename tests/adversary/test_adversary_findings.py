@@ -25,23 +25,17 @@ LYAP = REPO / "tests" / "counterexamples" / "lyapunov_decrease.toml"
 # --- expressions: SCHEMA.md says "Nothing else ... is accepted" ---------------------
 
 
-@pytest.mark.xfail(strict=True, reason="a '#' comment hides part of the text: '30 # + t' "
-                   "reads as moving, evaluates to the constant 30")
 def test_expression_comment_is_rejected():
     with pytest.raises(ExprError):
         Expr.parse("30 # + t")
 
 
-@pytest.mark.xfail(strict=True, reason="Python's NFKC folding of identifiers: a mathematical "
-                   "bold t or a fullwidth 's' is accepted as t / sin, outside the grammar")
 @pytest.mark.parametrize("text", ["30 + \U0001d42d", "30 + \uff53in(t)"])
 def test_expression_lookalike_identifiers_are_rejected(text):
     with pytest.raises(ExprError):
         Expr.parse(text)
 
 
-@pytest.mark.xfail(strict=True, reason="the non-finite constant is echoed in full, though "
-                   "SCHEMA.md says messages quote at most 60 characters of a long text")
 def test_expression_error_quotes_a_long_constant_briefly():
     with pytest.raises(ExprError) as err:
         Expr.parse("9" * 400)
