@@ -195,7 +195,9 @@ def replica_settings(args, scenario=None) -> tuple[int, tuple[str, ...]]:
         raise _UsageError(f"option '--replicas': must be an integer between 1 and "
                           f"{LIMITS.replicas} (SCHEMA.md, Limits), got {n}.")
     try:
-        methods = parse_solve_methods(getattr(args, "replica_solve_methods", None))
+        methods = parse_solve_methods(
+            getattr(args, "replica_solve_methods", None),
+            None if scenario is None else scenario.controller.solve_method)
     except ValueError as err:
         raise _UsageError(f"option '--replica-solve-methods': {err}.") from None
     return n, methods

@@ -524,18 +524,45 @@ def resolve_replicas(option: int | None, scenario: Scenario) -> int:
     return DEFAULT_REPLICAS
 
 
-def parse_solve_methods(text: str | None) -> tuple[str, ...]:
+def parse_solve_methods(text: str | None, own: str | None = None) -> tuple[str, ...]:
     """``--replica-solve-methods``: a comma-separated list of solve paths, or ``all``.
 
-    Raises ValueError naming the unknown entries.
+    Parameters
+    ----------
+    text : str or None
+        The option's value; None when it is absent (no extra replicas).
+    own : str, optional
+        The run's own solve method, when one scenario is known: naming it is refused
+        (replica 0 already runs it), except through ``all``, which means every other path.
+
+    Raises
+    ------
+    ValueError
+        For an empty list or entry (``""``, ``",,"``: an unset shell variable?), an entry
+        named twice, an unknown entry or the run's own method, naming it.
     """
-    if not text:
+    from gfc_verify.guards import quote
+
+    if text is None:
         return ()
-    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    names = tuple(s.strip() for s in text.split(","))
+    if not any(names):
+        raise ValueError(f"empty list {quote(text)}; give solve paths, e.g. "
+                         f"{','.join(SOLVE_METHODS[:2])}, or all")
+    if "" in names:
+        raise ValueError(f"empty entry in {quote(text)} (two commas in a row, or one at an "
+                         "end)")
     if names == ("all",):
         return SOLVE_METHODS
     unknown = [n for n in names if n not in SOLVE_METHODS]
     if unknown:
-        raise ValueError(f"unknown solve method(s) {', '.join(unknown)}; known: "
+        raise ValueError(f"unknown solve method(s) {', '.join(map(quote, unknown))}; known: "
                          f"{', '.join(SOLVE_METHODS)} or all")
+    twice = [n for n in dict.fromkeys(names) if names.count(n) > 1]
+    if twice:
+        raise ValueError(f"{', '.join(map(quote, twice))} named more than once (each path "
+                         "runs one replica)")
+    if own is not None and own in names:
+        raise ValueError(f"{quote(own)} is the run's own solve method, which replica 0 "
+                         "already runs; name only other paths (or all)")
     return names

@@ -143,6 +143,15 @@ def test_replica_specs_add_each_other_solve_path_once_unperturbed():
     assert parse_solve_methods("all") == SOLVE_METHODS
     with pytest.raises(ValueError, match="bogus"):
         parse_solve_methods("condensed,bogus")
+    assert parse_solve_methods(None) == ()
+    for text, needle in [("", "empty list"), (",,,", "empty list"), ("condensed,,dpp", "empty "
+                         "entry"), ("condensed,", "empty entry"),
+                         ("condensed, condensed", "more than once")]:
+        with pytest.raises(ValueError, match=needle):
+            parse_solve_methods(text)
+    with pytest.raises(ValueError, match="own solve method"):
+        parse_solve_methods("condensed,compiled", own="compiled")
+    assert parse_solve_methods("all", own="compiled") == SOLVE_METHODS  # 'all': the others
 
 
 def test_a_perturbation_that_breaks_eq_9_is_refused_before_any_run(tmp_path, capsys):
@@ -306,6 +315,10 @@ def test_a_solve_path_replica_is_unperturbed(tmp_path, capsys):
     (["--replicas", "0"], "option '--replicas'"),
     (["--replicas", "65"], "SCHEMA.md, Limits"),
     (["--replica-solve-methods", "fast"], "option '--replica-solve-methods'"),
+    (["--replica-solve-methods", ""], "empty list"),
+    (["--replica-solve-methods", ",,,"], "empty list"),
+    (["--replica-solve-methods", "condensed,condensed"], "more than once"),
+    (["--replica-solve-methods", "compiled"], "own solve method"),
 ])
 def test_bad_replica_options_exit_2(tmp_path, capsys, args, needle):
     code = main(["run", str(ROBUST), "--no-plots", "--out", str(tmp_path / "o"), *args])
