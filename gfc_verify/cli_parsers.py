@@ -17,7 +17,7 @@ import subprocess
 from pathlib import Path
 
 from gfc_verify.claim_names import HUNTABLE_CLAIMS, SUPPORTED_LAWS
-from gfc_verify.guards import int_at_least, integer, out_dir_arg
+from gfc_verify.guards import MAX_EXAMPLES, MAX_WORKERS, int_at_least, integer, out_dir_arg
 
 __all__ = [
     "DEFAULT_SHRINK_SECONDS",
@@ -140,8 +140,9 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--space", type=Path, help="scenario-space TOML file (default: "
                    "gfc_verify.strategies.DEFAULT_SPACE, or FOLLOWER_SPACE when a follower "
                    "law or a follower-only claim is asked for)")
-    p.add_argument("--max-examples", type=int_at_least(1), default=200,
-                   help="search budget in scenarios (default 200); shrinking comes on top")
+    p.add_argument("--max-examples", type=int_at_least(1, MAX_EXAMPLES), default=200,
+                   help=f"search budget in scenarios, 1..{MAX_EXAMPLES} (default 200); "
+                   "shrinking comes on top")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
     p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
                    help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
@@ -195,12 +196,14 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     p.add_argument("action", nargs="?", choices=("report",), help="'report': summarise DB")
     p.add_argument("report_db", nargs="?", type=Path, metavar="DB",
                    help="the database to report on (with 'report')")
-    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample")
+    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample "
+                   f"(at most {MAX_EXAMPLES})")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="sample seed (default 0)")
     p.add_argument("--space", type=Path, help="scenario-space TOML file (default: built-in)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int_at_least(1),
-                       help="local worker processes (default: the number of CPUs)")
+    where.add_argument("--workers", type=int_at_least(1, MAX_WORKERS),
+                       help=f"local worker processes, 1..{MAX_WORKERS} (default: the number "
+                       "of CPUs)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
     p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")

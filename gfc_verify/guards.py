@@ -38,7 +38,9 @@ from pathlib import Path
 
 __all__ = [
     "InputFileError",
+    "MAX_EXAMPLES",
     "MAX_MESSAGE",
+    "MAX_WORKERS",
     "TOML_MAX_DEPTH",
     "TomlNestingError",
     "cap_message",
@@ -63,6 +65,12 @@ __all__ = [
 #: Longest error message the command line prints (the hostile corpus checks it):
 #: long input is excerpted, never echoed whole.
 MAX_MESSAGE = 1500
+#: Most local worker processes a sweep starts (``--workers``): far more than any machine's
+#: cores, few enough that a typo (``--workers 100000``) cannot fork the machine to a halt.
+MAX_WORKERS = 256
+#: Largest search budget of a hunt (``--max-examples``) and sample of a sweep (``--n``):
+#: far beyond what 2 CPUs run in a week.
+MAX_EXAMPLES = 1_000_000
 #: Deepest nesting of arrays and inline tables a TOML document may have.  A
 #: scenario nests three levels (``P = [[...]]`` inside a file); tomllib
 #: recurses once per level and overflows the stack at a few hundred.
@@ -348,10 +356,13 @@ def integer(text: str) -> int:
         For anything else (Unicode digits, ``1_0``, ``" 2 "``, ``0x10``), quoting the text
         escaped (:func:`quote`).
     """
-    if _ASCII_INT.fullmatch(text) is None or len(text) > _INT_MAX_DIGITS:
+    if _ASCII_INT.fullmatch(text) is None:
         raise argparse.ArgumentTypeError(
             f"must be an integer written with the ASCII digits 0-9 (an optional sign, no "
             f"spaces or underscores), got {quote(text, 80)}")
+    if len(text) > _INT_MAX_DIGITS:
+        raise argparse.ArgumentTypeError(f"is {len(text)} characters long, far beyond any "
+                                         f"limit, got {quote(text)}")
     return int(text)
 
 

@@ -55,7 +55,13 @@ from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.cli_parsers import DEFAULT_SHRINK_SECONDS, add_hunt_parser
 from gfc_verify.dmpc import simulate
 from gfc_verify.ensemble import EnsembleResult, resolve_replicas, run_ensemble
-from gfc_verify.guards import default_out, hypothesis_home, int_at_least, print_error
+from gfc_verify.guards import (
+    MAX_EXAMPLES,
+    default_out,
+    hypothesis_home,
+    int_at_least,
+    print_error,
+)
 from gfc_verify.io import OutputError, atomic_write_text, writable_dir
 from gfc_verify.pipeline import reproduce_command, write_run
 from gfc_verify.problems.reuse import active_pool, reusing_problems
@@ -366,8 +372,9 @@ def hunt(
     if claim not in made:
         raise ValueError(f"unknown claim {claim!r}; claims of variant {variant!r} are "
                          f"{', '.join(made)}")
-    if max_examples < 1:
-        raise ValueError(f"max_examples must be >= 1, got {max_examples}")
+    if not 1 <= max_examples <= MAX_EXAMPLES:
+        raise ValueError(f"max_examples must be between 1 and {MAX_EXAMPLES}, got "
+                         f"{max_examples}")
     space = space_for_claim(claim, space)
     book = _Bookkeeper(claim, max_examples, shrink_seconds, progress)
 

@@ -77,7 +77,7 @@ from gfc_verify.claims import check_all
 from gfc_verify.claims.verdict import VERDICTS
 from gfc_verify.cli_parsers import add_sweep_parser
 from gfc_verify.dmpc import simulate
-from gfc_verify.guards import InputFileError, check_regular, print_error
+from gfc_verify.guards import MAX_EXAMPLES, MAX_WORKERS, InputFileError, check_regular, print_error
 from gfc_verify.hunt import HUNTABLE_CLAIMS, scenario_law, worst_of
 from gfc_verify.io import OutputError, atomic_write, writable_dir
 from gfc_verify.scenario.export import export_toml
@@ -114,7 +114,7 @@ DB_FORMAT_VERSION = 2
 
 #: Largest sample a sweep accepts (--n): far beyond what 2 CPUs run in a week,
 #: and small enough that the bookkeeping of finished indices stays in memory.
-MAX_SCENARIOS = 1_000_000
+MAX_SCENARIOS = MAX_EXAMPLES
 
 _PER_CLAIM = ("verdict", "margin", "tolerance", "scope", "robustness")
 _VERDICT_COLOURS = {"holds": "#4c72b0", "within_precision": "#dd8452", "violated": "#c44e52"}
@@ -549,8 +549,9 @@ def sweep(
         executor = f"the Dask cluster at {scheduler}"
     else:
         workers = (os.cpu_count() or 1) if workers is None else workers
-        if workers < 1:
-            raise SweepError(f"option '--workers': must be >= 1, got {workers}.")
+        if not 1 <= workers <= MAX_WORKERS:
+            raise SweepError(f"option '--workers': must be between 1 and {MAX_WORKERS}, got "
+                             f"{workers}.")
         executor = f"{workers} local worker{'s' * (workers != 1)}"
     conn = open_db(db, space)
     start = time.perf_counter()

@@ -598,3 +598,58 @@ def test_guards_imports_only_the_standard_library():
                 if line.startswith(("import ", "from ")) and not line.startswith("from __")}
     assert imported <= {"argparse", "contextlib", "os", "re", "stat", "tempfile",
                         "collections", "pathlib"}
+
+
+# --- integers and quoted text ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text", ["\u0663", "\uff12", "1_0", " 2 ", "2 ", "0x10", "", "+",
+                                  "1e3", "3.0", "\u00b2", "9" * 31])
+def test_integer_options_take_ascii_digits_only(text):
+    """What ``int()`` reads and an option must not (Unicode digits, ``_``, blanks)."""
+    from gfc_verify.guards import integer
+
+    with pytest.raises(argparse.ArgumentTypeError):
+        integer(text)
+
+
+def test_integer_options_accept_signed_ascii_digits():
+    from gfc_verify.guards import int_at_least, integer
+
+    assert [integer(t) for t in ("0", "+3", "-12", "007")] == [0, 3, -12, 7]
+    with pytest.raises(argparse.ArgumentTypeError, match="between 1 and 256"):
+        int_at_least(1, 256)("257")
+
+
+def test_sweep_workers_and_hunt_budget_are_capped_at_the_parser():
+    from gfc_verify.cli import build_parser
+    from gfc_verify.guards import MAX_EXAMPLES, MAX_WORKERS
+
+    parser = build_parser(None)
+    ok = parser.parse_args(["sweep", "--n", "1", "--workers", str(MAX_WORKERS)])
+    assert ok.workers == MAX_WORKERS
+    for argv in (["sweep", "--n", "1", "--workers", str(MAX_WORKERS + 1)],
+                 ["hunt", "--claim", "lyapunov_decrease", "--max-examples",
+                  str(MAX_EXAMPLES + 1)]):
+        with pytest.raises(SystemExit) as exit_:
+            parser.parse_args(argv)
+        assert exit_.value.code == 2
+
+
+@pytest.mark.parametrize(("text", "shown"), [
+    ("a\nb", "a\\nb"), ("a\rb", "a\\rb"), ("\x1b[2J", "\\x1b[2J"), ("x\udcff", "x\\udcff"),
+    ("p\u2028q", "p\\u2028q"), ("\x85", "\\x85"), ("plain t\u00e9xt", "plain t\u00e9xt"),
+])
+def test_escape_writes_control_characters_and_surrogates_as_escapes(text, shown):
+    from gfc_verify.guards import escape
+
+    assert escape(text) == shown
+    assert escape(text).isprintable()
+
+
+def test_quote_clips_each_piece_to_60_characters():
+    from gfc_verify.guards import QUOTE_LIMIT, quote
+
+    assert quote("t + 1") == "'t + 1'"
+    long = quote("9" * 400)
+    assert "9" * (QUOTE_LIMIT + 1) not in long and "400 characters" in long
