@@ -275,3 +275,10 @@ def test_enclosure_is_unbounded_where_the_expression_is():
     assert low == -np.inf and high == np.inf
     low, high = Expr("sqrt(t - 1)").enclose(0.0, 2.0)
     assert high >= 1.0
+
+
+def test_size_counts_what_one_evaluation_visits():
+    """A flat product's derivative repeats its prefix products: ~n^2 nodes for n factors."""
+    assert Expr("t").size == 1 and Expr("-15 - t - sin(0.5*t)").size == 9
+    sizes = [Expr("*".join(["sin(t)"] * n)).derivative().size for n in (10, 20, 40)]
+    assert 3.5 < sizes[2] / sizes[1] < 4.5 and 3.5 < sizes[1] / sizes[0] < 4.5

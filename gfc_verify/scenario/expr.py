@@ -694,6 +694,20 @@ class Expr:
         )
 
     @property
+    def size(self) -> int:
+        """Nodes of the expression tree, a shared subtree counted each time it occurs: what
+        one evaluation visits (the derivative of an n-factor product has ~n^2)."""
+        count, stack = 0, [self._tree]
+        while stack:
+            node = stack.pop()
+            count += 1
+            if isinstance(node, _Neg | _Call):
+                stack.append(node.arg)
+            elif isinstance(node, _Bin):
+                stack.extend((node.left, node.right))
+        return count
+
+    @property
     def is_constant(self) -> bool:
         """True when ``t`` does not occur in the expression."""
         return self._constant

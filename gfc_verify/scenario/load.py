@@ -843,7 +843,9 @@ def _reference(value: object, grid: _Grid) -> ReferenceSpec:
     return ReferenceSpec(kind=kind, z=z, segments=_segments(table["segments"], grid))
 
 
-def _obstacle(value: object, index: int, grid: _Grid) -> ObstacleSpec:
+def _obstacle(value: object, index: int, grid: _Grid, spent: list[int]) -> ObstacleSpec:
+    """One obstacle; ``spent`` holds the expression nodes of the obstacles before it, so that
+    the file's total is refused (``LIMITS.expression_nodes``) before it is evaluated."""
     path = f"obstacles[{index}]"
     table = _table(value, path, "obstacles[]")
     name = _string(table.get("name", f"o{index + 1}"), f"{path}.name")
@@ -858,6 +860,13 @@ def _obstacle(value: object, index: int, grid: _Grid) -> ObstacleSpec:
             rate = expr.derivative()
         except ExprError as exc:
             raise _FieldError(f"{path}.{key}", f"the obstacle velocity is needed: {exc}") from None
+        spent[0] += expr.size + rate.size
+        if spent[0] > LIMITS.expression_nodes:
+            raise _FieldError(f"{path}.{key}", f"the obstacle expressions and their derivatives "
+                              f"up to here have {spent[0]} nodes, more than the "
+                              f"{LIMITS.expression_nodes} allowed per file (SCHEMA.md, Limits; "
+                              f"this one: {expr.size} + {rate.size} for its derivative, which "
+                              "grows as the square of a product's factors)")
         _check_finite(expr, f"{path}.{key}", grid, "expression", LIMITS.position, " m")
         _check_finite(rate, f"{path}.{key}", grid, "the derivative (obstacle velocity)",
                       LIMITS.speed, " m/s")
@@ -884,7 +893,8 @@ def _obstacles(value: object, grid: _Grid) -> tuple[ObstacleSpec, ...]:
     if len(items) > LIMITS.obstacles:
         raise _FieldError("obstacles", f"at most {LIMITS.obstacles} [[obstacles]] tables "
                           f"(SCHEMA.md, Limits), got {len(items)}")
-    obstacles = tuple(_obstacle(item, i, grid) for i, item in enumerate(items))
+    spent = [0]
+    obstacles = tuple(_obstacle(item, i, grid, spent) for i, item in enumerate(items))
     seen: dict[str, int] = {}
     for i, obstacle in enumerate(obstacles):
         if obstacle.name in seen:

@@ -120,6 +120,10 @@ class Limits:
     obstacles: int = 50  # [[obstacles]] tables
     segments: int = 100  # [[reference.segments]] tables
     label: int = 100  # characters of an obstacle name (it labels figures and tables)
+    # nodes of the obstacle expressions and their derivatives, summed over the file: the
+    # derivative of a product of n factors has ~n^2 nodes, and every check evaluates them
+    # on the whole time grid (50 obstacles of 71-factor sin products took ~27 s to load)
+    expression_nodes: int = 100_000
     position: float = 1e5  # m: |coordinates| of z0, offsets, z_r, obstacle axes and heights
     speed: float = 1e3  # m/s: v_max, u_max, |reference velocity and input|
     speed_min: float = 1e-3  # m/s: v_max, u_max
