@@ -17,7 +17,7 @@ import subprocess
 from pathlib import Path
 
 from gfc_verify.claim_names import HUNTABLE_CLAIMS, SUPPORTED_LAWS
-from gfc_verify.guards import int_at_least, out_dir_arg
+from gfc_verify.guards import MAX_EXAMPLES, MAX_WORKERS, int_at_least, integer, out_dir_arg
 
 __all__ = [
     "DEFAULT_SHRINK_SECONDS",
@@ -45,7 +45,7 @@ _REPO = Path(__file__).resolve().parent.parent
 def replica_options(p: argparse.ArgumentParser,
                     default: str = "simulation.replicas, else 5") -> None:
     """``--replicas`` and ``--replica-solve-methods`` (run, demo, compare, hunt, sweep)."""
-    p.add_argument("--replicas", type=int, metavar="N",
+    p.add_argument("--replicas", type=integer, metavar="N",
                    help="ensemble verdicts: N runs, replica 0 as written, the others with "
                    "every initial position moved by simulation.perturbation (default 1e-9 m); "
                    f"a claim is robust only when all agree (default: {default}; "
@@ -77,7 +77,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
                    help="two or more presets or scenario .toml files")
-    p.add_argument("--steps", type=int, help="number of sampling periods per run "
+    p.add_argument("--steps", type=integer, help="number of sampling periods per run "
                    "(1..10000; default: each scenario's own)")
     p.add_argument("--out", type=out_dir_arg, help="directory for compare.json and the figures "
                    "(default: gfc-verify-out/compare-<A>-vs-<B>...)")
@@ -102,7 +102,7 @@ def add_table2_parser(subparsers) -> argparse.ArgumentParser:
         "the proposed algorithm forms the formation faster and tracks better, and write "
         "table2.json, report.html and Figs. 2(a), 2(c), 2(d) and 4.",
     )
-    p.add_argument("--steps", type=int,
+    p.add_argument("--steps", type=integer,
                    help="sampling periods per run (1..10000, default 100)")
     p.add_argument("--out", type=out_dir_arg, help=f"output directory (default {TABLE2_OUT})")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -140,8 +140,9 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--space", type=Path, help="scenario-space TOML file (default: "
                    "gfc_verify.strategies.DEFAULT_SPACE, or FOLLOWER_SPACE when a follower "
                    "law or a follower-only claim is asked for)")
-    p.add_argument("--max-examples", type=int_at_least(1), default=200,
-                   help="search budget in scenarios (default 200); shrinking comes on top")
+    p.add_argument("--max-examples", type=int_at_least(1, MAX_EXAMPLES), default=200,
+                   help=f"search budget in scenarios, 1..{MAX_EXAMPLES} (default 200); "
+                   "shrinking comes on top")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
     p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
                    help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")
@@ -195,12 +196,14 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser
     p.add_argument("action", nargs="?", choices=("report",), help="'report': summarise DB")
     p.add_argument("report_db", nargs="?", type=Path, metavar="DB",
                    help="the database to report on (with 'report')")
-    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample")
+    p.add_argument("--n", type=int_at_least(1), help="number of scenarios in the sample "
+                   f"(at most {MAX_EXAMPLES})")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="sample seed (default 0)")
     p.add_argument("--space", type=Path, help="scenario-space TOML file (default: built-in)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int_at_least(1),
-                       help="local worker processes (default: the number of CPUs)")
+    where.add_argument("--workers", type=int_at_least(1, MAX_WORKERS),
+                       help=f"local worker processes, 1..{MAX_WORKERS} (default: the number "
+                       "of CPUs)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
     p.add_argument("--db", type=Path, help="SQLite results file (created if missing)")
