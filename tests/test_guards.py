@@ -516,7 +516,8 @@ def saved_trace(tmp_path_factory) -> Path:
     from tests.helpers import run
 
     path = tmp_path_factory.mktemp("trace") / "trace.npz"
-    run("two_leaders").save(path)
+    # compressed, so that its inflated size exceeds its size on disk (the bomb's shape)
+    run("two_leaders").save(path, compress=True)
     return path
 
 
