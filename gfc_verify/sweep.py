@@ -301,6 +301,24 @@ def _tables(conn: sqlite3.Connection) -> set[str]:
     return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
 
 
+def _set_wal(conn: sqlite3.Connection, seconds: float = 30.0) -> None:
+    """``journal_mode=WAL``, retried while another process holds the new file's lock.
+
+    SQLite answers a journal-mode change with "database is locked" at once,
+    without its busy handler, while a second sweep is creating the same file;
+    the connection's own timeout bounds the retries.
+    """
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            conn.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as err:
+            if "locked" not in str(err) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.05)
+
+
 def _create(conn: sqlite3.Connection, space: ScenarioSpace, claims: str) -> None:
     """Create the tables of a new database, unless another process just did.
 
@@ -359,7 +377,7 @@ def open_db(path: str | Path, space: ScenarioSpace | None = None) -> sqlite3.Con
             raise SweepError(f"sweep database '{path}': {err}.") from None
     try:
         conn = sqlite3.connect(path, timeout=30.0)
-        conn.execute("PRAGMA journal_mode=WAL")
+        _set_wal(conn)
         conn.execute("PRAGMA synchronous=NORMAL")
         tables = _tables(conn)
     except sqlite3.Error as err:
