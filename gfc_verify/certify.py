@@ -307,6 +307,8 @@ def row_model(problem: LeaderProblem) -> RowModel:
                 cone("(Xf)", z_cols(N)[i : i + 1], one, z_ref_N[i : i + 1], [0.0], 0.0)
     if "(14.c+)" in cons:
         half_planes("(14.c+)", par["A_14c+"], par["b_14c+"], lambda r: z_cols(N))
+    if "(14.a+)" in cons:
+        half_planes("(14.a+)", par["A_14a+"], par["b_14a+"], lambda r: z_cols(N))
     if "(X15.b)" in cons:
         half_planes("(X15.b)", par["A_xb"], par["b_xb"], lambda r: z_cols(N))
     if "(X15.c)" in cons:

@@ -77,13 +77,16 @@ REFUSED: dict[str, str] = {
             "no exact model of the root, only its float value",
     "(32)": "nu' of (32) is the root of a quadratic in maxima of norms of the velocity-hold "
             "extension (or ||M_t||_2 nu for (32')); no exact model, only its float value",
+    "(14.a+)": "terminal-lqr's own half-plane towards (14.a)-(14.b) one step later, not an "
+               "inequality of the paper: decided as solved; the paper's (14.a)/(14.b) are "
+               "checked on their own rows",
 }
 
 #: Unit of each family's margin: m/s for the velocity and input boxes, a level (1) for the
 #: terminal set, m for positions; (30)-(32) bound a state norm (m and m/s together).
 ROW_UNITS: dict[str, str] = {**LABEL_UNITS, "(X22.c)": "m/s", "(Xf)": "1", "(14.c+)": "m",
                              "(X15.b)": "m", "(X15.c)": "m", "(30)": "m", "(31)": "m",
-                             "(32)": "m"}
+                             "(32)": "m", "(14.a+)": "m"}
 
 
 def row_unit(label: str) -> str:

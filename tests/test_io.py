@@ -67,10 +67,13 @@ def test_a_trace_save_killed_midway_keeps_the_previous_trace(tmp_path, monkeypat
         fh.write(b"PK\x03\x04 partial")
         raise _Crash
 
+    # both writers (traces are uncompressed unless asked)
     monkeypatch.setattr(np, "savez_compressed", crash)
-    with pytest.raises(_Crash):
-        trace.save(path)
-    assert path.read_bytes() == before
+    monkeypatch.setattr(np, "savez", crash)
+    for compress in (False, True):
+        with pytest.raises(_Crash):
+            trace.save(path, compress=compress)
+        assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["trace.npz"]
 
 
