@@ -41,6 +41,7 @@ from gfc_verify.testing import __all__ as public
 from gfc_verify.variants import registry
 from gfc_verify.variants.base import Variant
 from gfc_verify.variants.hypotheses import SynchronousExchange
+from gfc_verify.variants.registry import variant_names
 from tests.helpers import TINY
 
 COUNTEREXAMPLES = Path(__file__).parent / "counterexamples"
@@ -394,3 +395,12 @@ def test_the_public_names_are_documented():
     for fn in (verify, assert_claims, claim_property, check_variant, format_verdicts):
         doc = inspect.getdoc(fn)
         assert "Parameters\n----------" in doc and "Returns\n-------" in doc, fn.__name__
+
+
+@pytest.mark.parametrize("name", sorted(variant_names()))
+def test_every_registered_variant_passes_the_battery(name):
+    """The registry walk: each shipped variant implements the protocol, registers its claims
+    with units and certificates and runs on a preset (a broken one fails, test above)."""
+    checks = check_variant(name, presets=("paper-4.1",), steps=2, raise_on_failure=False)
+    assert {c.name for c in checks} >= {"protocol", "claims", "presets", "certificates"}
+    assert all(c.passed for c in checks), [c for c in checks if not c.passed]
