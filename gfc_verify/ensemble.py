@@ -48,6 +48,8 @@ import numpy as np
 from gfc_verify import pipeline
 from gfc_verify.blas import kill_workers, single_threaded_blas, worker_init
 from gfc_verify.pipeline import RunOutput
+from gfc_verify.scenario.load import ScenarioError
+from gfc_verify.scenario.resources import ResourceError, check_resources
 from gfc_verify.scenario.schema import SOLVE_METHODS, Scenario
 
 if TYPE_CHECKING:
@@ -299,8 +301,6 @@ def perturb_initial_positions(scenario: Scenario, replica: int, delta: float,
         for b in agents[i + 1:]:
             d = math.dist(a.z0[:3], b.z0[:3])
             if d < two_r:
-                from gfc_verify.scenario import ScenarioError
-
                 raise ScenarioError(
                     scenario.name, "simulation.perturbation",
                     f"replica {replica} moves the initial positions of agents {a.id} and "
@@ -446,12 +446,9 @@ def run_ensemble(
         raise ValueError(f"unknown solve methods {unknown}; known: {SOLVE_METHODS}")
     specs = replica_specs(scenario, replicas, solve_methods)
     others = specs[1:]
-    from gfc_verify.scenario.load import ScenarioError
-    from gfc_verify.scenario.resources import ResourceError, check_ensemble_resources
-
     try:  # the ensemble as a whole, before any of its runs
-        check_ensemble_resources(scenario, steps, len(specs),
-                                 1 + _workers(len(others), workers))
+        check_resources(scenario, steps, runs=len(specs),
+                        concurrent=1 + _workers(len(others), workers))
     except ResourceError as err:
         raise ScenarioError(None, "--replicas", f"{err} (an ensemble of {len(specs)} runs)"
                             ) from None

@@ -44,7 +44,6 @@ __all__ = [
     "ResourceError",
     "ResourceEstimate",
     "ResourceLimits",
-    "check_ensemble_resources",
     "check_resources",
     "estimate_resources",
     "problem_rows",
@@ -172,62 +171,45 @@ def _gib(x: float) -> str:
 
 
 def check_resources(scenario: Scenario, steps: int | None = None,
-                    limits: ResourceLimits = RESOURCE_LIMITS) -> ResourceEstimate:
+                    limits: ResourceLimits = RESOURCE_LIMITS, *, runs: int = 1,
+                    concurrent: int = 1) -> ResourceEstimate:
     """The estimate, or :class:`ResourceError` naming the first resource over its limit.
 
     Checked in the order rows per problem, memory, work; the message gives
     the estimate, the limit and the factor between them, and the sizes that
-    drive it.
+    drive it.  An ensemble of ``runs`` runs, ``concurrent`` of them alive at
+    once (replica 0 in the calling process plus the workers), needs the memory
+    of the concurrent runs and the work of all of them; each run's estimate is
+    what :func:`estimate_resources` returns.
     """
     est = estimate_resources(scenario, steps)
     c = scenario.controller
     sizes = (f"{len(scenario.agents)} agents, N = {c.N}, vo_steps = {c.vo_steps}, "
              f"{len(scenario.obstacles)} obstacles, {est.steps} steps")
+    concurrent = max(1, int(concurrent))
+    memory, work = est.memory_bytes * concurrent, est.work * runs
+    who = "the run would" if concurrent == 1 else f"{concurrent} runs at once would"
+    whose = "the run would" if runs == 1 else f"{runs} runs would"
     if est.rows > limits.rows:
         raise ResourceError(
             "rows per problem", est.rows, limits.rows,
             f"resource 'rows per problem': agent {est.agent}'s problem would have "
             f"{est.rows} constraint rows, {est.rows / limits.rows:.3g} times the limit of "
             f"{limits.rows} (SCHEMA.md, Limits by resource; {sizes})")
-    if est.memory_bytes > limits.memory_bytes:
-        raise ResourceError(
-            "memory", est.memory_bytes, limits.memory_bytes,
-            f"resource 'memory': the run would allocate about {_gib(est.memory_bytes)}, "
-            f"{est.memory_bytes / limits.memory_bytes:.3g} times the limit of "
-            f"{_gib(limits.memory_bytes)} (by {_gib(est.memory_bytes - limits.memory_bytes)}; "
-            f"SCHEMA.md, Limits by resource; {sizes})")
-    if est.work > limits.work:
-        raise ResourceError(
-            "work", est.work, limits.work,
-            f"resource 'work': the run would solve {est.work:.3g} constraint rows over its "
-            f"agent-steps, {est.work / limits.work:.3g} times the limit of {limits.work:.3g} "
-            f"(about {est.wall_s / 3600:.3g} h of CPU at the measured rate, limit "
-            f"{limits.work / WORK_RATE / 3600:.3g} h; SCHEMA.md, Limits by resource; {sizes})")
-    return est
-
-
-def check_ensemble_resources(scenario: Scenario, steps: int | None, runs: int,
-                             concurrent: int,
-                             limits: ResourceLimits = RESOURCE_LIMITS) -> ResourceEstimate:
-    """:func:`check_resources` for ``runs`` runs of ``scenario``, ``concurrent`` at a time.
-
-    The work of an ensemble is that of all its runs, its memory that of the runs
-    alive at once (replica 0 in the calling process plus the workers); each run
-    must also fit on its own.
-    """
-    est = check_resources(scenario, steps, limits)
-    work, memory = est.work * runs, est.memory_bytes * max(1, concurrent)
     if memory > limits.memory_bytes:
         raise ResourceError(
             "memory", memory, limits.memory_bytes,
-            f"resource 'memory': {concurrent} runs at once would allocate about {_gib(memory)}, "
-            f"{memory / limits.memory_bytes:.3g} times the limit of {_gib(limits.memory_bytes)} "
-            f"({_gib(est.memory_bytes)} each; SCHEMA.md, Limits by resource)")
+            f"resource 'memory': {who} allocate about {_gib(memory)}, "
+            f"{memory / limits.memory_bytes:.3g} times the limit of "
+            f"{_gib(limits.memory_bytes)} (by {_gib(memory - limits.memory_bytes)}; "
+            f"SCHEMA.md, Limits by resource; {sizes})")
     if work > limits.work:
         raise ResourceError(
             "work", work, limits.work,
-            f"resource 'work': {runs} runs would solve {work:.3g} constraint rows over their "
-            f"agent-steps, {work / limits.work:.3g} times the limit of {limits.work:.3g} "
-            f"(about {work / WORK_RATE / 3600:.3g} h of CPU at the measured rate; SCHEMA.md, "
-            "Limits by resource)")
+            f"resource 'work': {whose} solve {work:.3g} constraint rows over "
+            f"{'its' if runs == 1 else 'their'} agent-steps, {work / limits.work:.3g} times "
+            f"the limit of {limits.work:.3g} (about {work / WORK_RATE / 3600:.3g} h of CPU at "
+            f"the measured rate, limit {limits.work / WORK_RATE / 3600:.3g} h; SCHEMA.md, "
+            f"Limits by resource; {sizes})")
     return est
+
