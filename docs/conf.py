@@ -13,6 +13,7 @@ and no page loads anything from the network (MathJax is served from
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
@@ -66,6 +67,10 @@ nb_execution_mode = "off"  # CI runs the lectures in tests/test_lectures.py, not
 # One page per module (docs/_templates/autosummary/module.rst), written to
 # docs/api/generated/ at each build; the members are each module's __all__.
 autosummary_generate = True
+# Stubs of modules that were since renamed or removed would stay behind in a
+# developer's checkout and fail the -W build; the directory is regenerated
+# from scratch, so start it empty.
+shutil.rmtree(HERE / "api" / "generated", ignore_errors=True)
 autosummary_ignore_module_all = False
 autosummary_context = {"indexed_here": gfc_docs.indexed_here}
 # autosummary_context holds a function, which Sphinx cannot pickle into its
