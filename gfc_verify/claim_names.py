@@ -1,64 +1,137 @@
-"""The names of the claims in report order per scope (and the control laws), without the checkers.
+"""The paper's claims in report order per scope (and the control laws), read without the checkers.
 
 The checkers (``gfc_verify.claims``) import numpy, CVXPY and the solvers;
 the command line needs only the names, to list them in ``hunt --help``
-before anything heavy is imported (``tests/test_cli_lazy.py``).  Everything
-else about a claim is its :class:`~gfc_verify.claims.spec.ClaimSpec`; the
-registry (:mod:`gfc_verify.claims.registry`) checks on import that these
-orders and the specs name the same claims.
+before anything heavy is imported (``tests/test_cli_lazy.py``).  So the
+names are read from the claim modules' source, never imported:
+
+* **Discovery.**  A paper's claim module is a module directly in
+  ``gfc_verify/claims/`` that assigns ``PAPER_SPECS`` at module level: a
+  tuple of calls (to :class:`~gfc_verify.claims.spec.ClaimSpec` or a
+  module-local helper returning one) with literal ``name=`` and ``scopes=``
+  keywords and, optionally, a literal ``order=``.  Modules are read in name
+  order, each one's specs in its tuple's order: the *discovery order*.  Only
+  the ``PAPER_SPECS`` statement of a module is parsed (:mod:`ast`).
+* **Report order** of a scope kind: its specs by ``order`` (ascending, a
+  spec without one after every ordered spec), ties in discovery order.
+
+A variant's claims are its ``Variant.adds``, not discovered here.  The
+registry (:mod:`gfc_verify.claims.registry`) imports the modules of
+:data:`PAPER_MODULES` and checks on import that their specs are exactly
+those read here.  Adding a paper claim is one module (or a spec in one)
+plus its proof step in :data:`gfc_verify.steps.STEPS`.
 """
 
 from __future__ import annotations
 
-__all__ = ["CHAIN_CLAIMS", "CLAIMS", "FOLLOWER_CLAIMS", "FOLLOWER_ONLY_CLAIMS",
-           "HUNTABLE_CLAIMS", "SUPPORTED_LAWS", "SWARM_CLAIMS"]
+import ast
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["CHAIN_CLAIMS", "CLAIMS", "DECLARED", "FOLLOWER_CLAIMS", "FOLLOWER_ONLY_CLAIMS",
+           "HUNTABLE_CLAIMS", "PAPER_MODULES", "SUPPORTED_LAWS", "SWARM_CLAIMS", "Declared",
+           "declared_in", "report_order"]
 
 #: The control laws a scenario space draws from (``hunt --law``): the leader law, and
 #: follower groups under the member-level or the group-level law.
 SUPPORTED_LAWS = ("leader", "member", "group")
 
-#: Theorem 1's claims (leaders), in report order.
-CLAIMS = (
-    "recursive_feasibility",
-    "eta_nonpositive",
-    "lyapunov_bound",
-    "lyapunov_decrease",
-    "position_compatibility",
-    "collision_safety",
-    "obstacle_safety",
-    "intersample_collision_safety",
-    "intersample_obstacle_safety",
-    "convergence",
-)
+#: The claim modules' directory (this file's sibling package, never imported here).
+_CLAIMS_DIR = Path(__file__).resolve().parent / "claims"
 
-#: The links of the chain (33) -> (39) -> (40) -> (41), one claim each.
-CHAIN_CLAIMS = (
-    "exchange_identity",
-    "terminal_formation",
-    "terminal_formation_per_agent",
-    "candidate_bound",
-    "formation_term_leader",
-    "formation_term_follower",
-)
+_ASSIGNMENT = re.compile(r"^PAPER_SPECS\b", re.M)
+
+# a statement's continuation lines are indented or close its brackets
+_CONTINUATION = re.compile(r"[ \t)\]}#]|$")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Declared:
+    """One paper claim as its module's source declares it: what the command line needs."""
+
+    name: str
+    scopes: tuple[str, ...]
+    order: int | None
+    module: str  # the module's name under gfc_verify.claims
+
+
+def _statement(path: Path, text: str, start: int) -> ast.expr:
+    """The value of ``PAPER_SPECS = ...`` at ``start`` of ``text`` (file ``path``), parsed alone."""
+    lines = text[start:].splitlines()
+    end = 1 + next((i for i, line in enumerate(lines[1:]) if not _CONTINUATION.match(line)),
+                   len(lines) - 1)
+    try:
+        node = ast.parse("\n".join(lines[:end])).body[0]
+    except (SyntaxError, IndexError) as err:
+        raise RuntimeError(f"{path}: PAPER_SPECS is not one statement: {err}") from None
+    if not isinstance(node, ast.Assign | ast.AnnAssign) or node.value is None:
+        raise RuntimeError(f"{path}: PAPER_SPECS must be assigned a tuple of specs")
+    return node.value
+
+
+def _literal(path: Path, call: ast.Call, key: str, required: bool):
+    for kw in call.keywords:
+        if kw.arg == key:
+            try:
+                return ast.literal_eval(kw.value)
+            except ValueError:
+                raise RuntimeError(f"{path} line {call.lineno}: {key}= of a paper spec must be "
+                                   "a literal (the command line reads it without importing "
+                                   "the checkers)") from None
+    if required:
+        raise RuntimeError(f"{path} line {call.lineno}: a paper spec needs a literal {key}=")
+    return None
+
+
+def _read(path: Path) -> tuple[Declared, ...]:
+    text = path.read_text(encoding="utf-8")
+    found = _ASSIGNMENT.search(text)
+    if found is None:
+        return ()
+    value = _statement(path, text, found.start())
+    if not isinstance(value, ast.Tuple | ast.List) or not all(
+            isinstance(e, ast.Call) for e in value.elts):
+        raise RuntimeError(f"{path}: PAPER_SPECS must be a tuple of spec calls, one per claim")
+    return tuple(Declared(name=_literal(path, call, "name", True),
+                          scopes=tuple(_literal(path, call, "scopes", True)),
+                          order=_literal(path, call, "order", False), module=path.stem)
+                 for call in value.elts)
+
+
+def _discover(directory: Path) -> tuple[Declared, ...]:
+    return tuple(d for path in sorted(directory.glob("*.py")) if path.name != "__init__.py"
+                 for d in _read(path))
+
+
+#: Every paper claim, in discovery order.
+DECLARED: tuple[Declared, ...] = _discover(_CLAIMS_DIR)
+
+#: The paper's claim modules (names under ``gfc_verify.claims``), in discovery order.
+PAPER_MODULES: tuple[str, ...] = tuple(dict.fromkeys(d.module for d in DECLARED))
+
+
+def report_order(kind: str, declared: tuple[Declared, ...] = DECLARED) -> tuple[str, ...]:
+    """The names of the claims of scope kind ``kind``, in report order."""
+    mine = [(i, d) for i, d in enumerate(declared) if kind in d.scopes]
+    mine.sort(key=lambda p: (p[1].order is None, p[1].order or 0, p[0]))
+    return tuple(d.name for _, d in mine)
+
+
+def declared_in(module: str, kind: str) -> tuple[str, ...]:
+    """The claims of scope kind ``kind`` that ``module`` declares, in its order."""
+    return tuple(d.name for d in DECLARED if d.module == module and kind in d.scopes)
+
+
+#: Theorem 1's claims (leaders), in report order.
+CLAIMS = report_order("leaders")
+
+#: The links of the chain (33) -> (39) -> (40) -> (41), one claim each
+#: (:mod:`gfc_verify.claims.chain`'s group claims).
+CHAIN_CLAIMS = declared_in("chain", "group")
 
 #: Claim names of a follower group (Theorems 2-3), in report order.
-FOLLOWER_CLAIMS = (
-    "recursive_feasibility",
-    "eta_nonpositive",
-    "lyapunov_bound",
-    "lyapunov_decrease",
-    "state_compatibility",
-    "formation_bound",
-    "formation_bound_per_agent",
-    *CHAIN_CLAIMS,
-    "nu_root_identity",
-    "position_compatibility",
-    "collision_safety",
-    "obstacle_safety",
-    "intersample_collision_safety",
-    "intersample_obstacle_safety",
-    "convergence",
-)
+FOLLOWER_CLAIMS = report_order("group")
 
 #: Claims that only follower groups have (Theorems 2-3: (30)-(32), (40)).
 FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
@@ -67,4 +140,4 @@ FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
 HUNTABLE_CLAIMS = CLAIMS + FOLLOWER_ONLY_CLAIMS
 
 #: Claims of the whole swarm (scope ``"swarm"``), in report order.
-SWARM_CLAIMS = ("swarm_lyapunov_bound", "swarm_lyapunov_decrease")
+SWARM_CLAIMS = report_order("swarm")

@@ -5,26 +5,24 @@ registered variant is checked: it states a premise and a margin unit, a
 certifier or the reason it has none, proof links that resolve to an anchor of
 an existing file under ``proofs/`` (a variant's into its own proof), and its
 checker decides a crafted case that holds and a crafted case that is
-violated.  The cases are short runs of ``tests/data/small_group.toml`` (one
-leader, two member-level followers, one obstacle; ``two_leaders.toml`` for
-the leaders' feasibility), each violated case the same run with one
-recorded quantity corrupted the way a wrong law would.  A claim added
-without a case here fails :func:`test_every_spec_has_a_crafted_case`.
+violated.  The cases are declared beside each spec (``ClaimSpec.holds`` and
+``.violated``, :mod:`gfc_verify.claims.cases`): short runs of a fixture of
+``tests/data``, each violated case the same run with one recorded quantity
+corrupted the way a wrong law would.  The paper's specs are discovered
+(:mod:`gfc_verify.claim_names`), so a claim added without its cases fails
+:func:`test_every_spec_declares_its_crafted_cases` and both case tests.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import warnings
 from functools import cache
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from gfc_verify.claims import registry
-from gfc_verify.claims.convergence import target_states
 from gfc_verify.claims.spec import SCOPE_KINDS, CheckContext, scope_kind
 from gfc_verify.dmpc import simulate
 from gfc_verify.html_report import render_html
@@ -122,158 +120,31 @@ def test_a_variants_claim_reports_unit_proof_link_and_certificate(tmp_path):
 
 
 # ---------------------------------------------------------------- crafted cases
-def _replace(trace, **fields):
-    return dataclasses.replace(trace, **fields)
+def test_every_spec_declares_its_crafted_cases():
+    """Beside its spec (``holds`` and ``violated``, :mod:`gfc_verify.claims.cases`)."""
+    missing = [f"{owner}:{s.name}" for owner, s in SPECS if s.holds is None or s.violated is None]
+    assert not missing, f"specs without a crafted holds and violated case: {missing}"
 
 
-def _plans(trace, agent: int, rows: slice, delta: float):
-    z = trace.z_plan.copy()
-    z[:, trace.index(agent), rows, 0:3] += delta
-    return _replace(trace, z_plan=z)
-
-
-def _cost_rise(trace, s):
-    cost = trace.cost.copy()
-    cost[5:] += 1e6  # J jumps between k = 4 and 5, with every solve as recorded
-    return _replace(trace, cost=cost)
-
-
-def _compat(trace, **scale):
-    return _replace(trace, compat={**trace.compat, **{k: trace.compat[k] * f
-                                                      for k, f in scale.items()}})
-
-
-def _collide(trace, s):
-    z = trace.z.copy()
-    z[:, trace.index(3)] = z[:, trace.index(2)]
-    u = trace.u.copy()
-    u[:, trace.index(3)] = u[:, trace.index(2)]
-    return _replace(trace, z=z, u=u)
-
-
-def _into_obstacle(trace, s):
-    z = trace.z.copy()
-    o = s.obstacles[0]
-    z[:, trace.index(2), 0:2] = trace.obstacle_centres[:, 0]
-    z[:, trace.index(2), 2] = 0.5 * (o.h_min + o.h_max)
-    return _replace(trace, z=z)
-
-
-def _on_target(trace, s):
-    z = trace.z.copy()
-    for i in (2, 3):
-        z[:, trace.index(i)] = target_states(trace, s, i)[: z.shape[0]]
-    return _replace(trace, z=z, cost=np.zeros_like(trace.cost))
-
-
-def _stale_exchange(trace, s):
-    data = dict(trace.data)
-    data["z_hat_form@2"] = data["z_hat_form@2"] + 1.0
-    return _replace(trace, data=data)
-
-
-def _eta_positive(trace, s):
-    return _replace(trace, eta=np.abs(trace.eta) + 1e3)
-
-
-def _terminal_out(trace, s):
-    N = int(trace.horizon[trace.index(2)])
-    return _plans(trace, 2, slice(N, N + 1), 100.0)
-
-
-def _rays_meet(trace, s):
-    z = trace.z_plan.copy()
-    a, b = trace.index(2), trace.index(3)
-    N = int(trace.horizon[a])
-    z[:, b, N] = z[:, a, N]
-    return _replace(trace, z_plan=z)
-
-
-def _candidate_breaks(trace, s):
-    z = trace.z_plan.copy()
-    z[3, trace.index(1), :, 3:6] += 100.0  # the plan at k = 3 outruns the velocity box
-    return _replace(trace, z_plan=z)
-
-
-def _leader_plan(rows):
-    """The leader's plan of step 5 alone moved by 50 m over ``rows`` (its exchange unchanged)."""
-    def corrupt(trace, s):
-        z = trace.z_plan.copy()
-        z[5, trace.index(1), rows, 0:3] += 50.0
-        return _replace(trace, z_plan=z)
-    return corrupt
-
-
-def _neighbour_plan(trace, s):
-    N = int(trace.horizon[trace.index(3)])
-    return _plans(trace, 3, slice(1, N), 50.0)
-
-
-def _same(trace, s):
-    return trace
-
-
-#: claim -> (scenario, scope of the holds case, its crafting, scope of the violated case,
-#: its corruption[, the violated case's own scenario]); the owner's variant runs them.
-CASES = {
-    "recursive_feasibility": ("two_leaders", "leaders", _same, "leaders", _candidate_breaks),
-    "eta_nonpositive": ("small_group", "leaders", _same, "leaders", _eta_positive),
-    "lyapunov_bound": ("small_group", "group 1", _same, "group 1", _cost_rise),
-    "lyapunov_decrease": ("small_group", "group 1", _same, "group 1", _cost_rise),
-    "position_compatibility": ("small_group", "group 1", _same, "group 1",
-                               lambda t, s: _plans(t, 2, slice(None), 10.0)),
-    "collision_safety": ("small_group", "group 1", _same, "group 1", _collide),
-    "obstacle_safety": ("small_group", "group 1", _same, "group 1", _into_obstacle),
-    "intersample_collision_safety": ("small_group", "group 1", _same, "group 1", _collide),
-    "intersample_obstacle_safety": ("small_group", "group 1", _same, "group 1", _into_obstacle),
-    # two leaders 2R apart with swapped slots: every step-wise claim holds, nobody moves
-    "convergence": ("small_group", "group 1", _on_target, "leaders", _same, "deadlock_leaders"),
-    "state_compatibility": ("small_group", "group 1", lambda t, s: _compat(t, nu=10, nu_ray=10),
-                            "group 1", lambda t, s: _compat(t, nu=-1, nu_ray=-1)),
-    "formation_bound": ("small_group", "group 1", _same, "group 1", _neighbour_plan),
-    "formation_bound_per_agent": ("small_group", "group 1", _same, "group 1", _neighbour_plan),
-    "exchange_identity": ("small_group", "group 1", _same, "group 1", _stale_exchange),
-    "terminal_formation": ("small_group", "group 1", _same, "group 1",
-                           _leader_plan(slice(3, 4))),
-    "terminal_formation_per_agent": ("small_group", "group 1", _same, "group 1",
-                                     _leader_plan(slice(3, 4))),
-    "candidate_bound": ("small_group", "group 1", _same, "group 1", _cost_rise),
-    "formation_term_leader": ("small_group", "group 1", _same, "group 1",
-                              _leader_plan(slice(1, 3))),
-    "formation_term_follower": ("small_group", "group 1", _same, "group 1", _neighbour_plan),
-    "nu_root_identity": ("small_group", "group 1", _same, "group 1",
-                         lambda t, s: _compat(t, nu=2)),
-    "swarm_lyapunov_bound": ("small_group", "swarm", _same, "swarm", _cost_rise),
-    "swarm_lyapunov_decrease": ("small_group", "swarm", _same, "swarm", _cost_rise),
-    "terminal_invariance": ("small_group", "group 1", _same, "group 1", _terminal_out),
-    "ray_clearance": ("small_group", "all agents", _same, "all agents", _rays_meet),
-}
-
-
-def test_every_spec_has_a_crafted_case():
-    assert {s.name for _, s in SPECS} <= set(CASES), {s.name for _, s in SPECS} - set(CASES)
-
-
-def _decide(owner, spec, scope, craft, name):
-    trace, s = _run(name, "paper" if owner == "paper" else owner)
-    crafted = craft(trace, s)
+def _decide(owner, spec, case):
+    assert case is not None, f"{spec.name} declares no such crafted case"
+    trace, s = _run(case.fixture, "paper" if owner == "paper" else owner)
+    crafted = case.craft(trace, s)
     ctx = CheckContext.build(crafted, s)
-    assert scope_kind(scope) in spec.scopes
-    result = spec.check(ctx, scope)
-    assert result.claim == spec.name and result.scope == scope
+    assert scope_kind(case.scope) in spec.scopes
+    result = spec.check(ctx, case.scope)
+    assert result.claim == spec.name and result.scope == case.scope
     assert result.premise == spec.premise
     return result
 
 
 @pytest.mark.parametrize(("owner", "spec"), SPECS, ids=IDS)
 def test_spec_holds_on_its_crafted_case(owner, spec):
-    name, scope, craft, *_ = CASES[spec.name]
-    r = _decide(owner, spec, scope, craft, name)
+    r = _decide(owner, spec, spec.holds)
     assert r.verdict == "holds", (r.verdict, r.worst_margin, r.where)
 
 
 @pytest.mark.parametrize(("owner", "spec"), SPECS, ids=IDS)
 def test_spec_is_violated_on_its_crafted_case(owner, spec):
-    name, _, _, scope, corrupt, *other = CASES[spec.name]
-    r = _decide(owner, spec, scope, corrupt, other[0] if other else name)
+    r = _decide(owner, spec, spec.violated)
     assert r.verdict == "violated", (r.verdict, r.worst_margin, r.where)

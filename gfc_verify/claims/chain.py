@@ -49,6 +49,7 @@ from flint import arb
 
 import gfc_verify.certify as certify
 from gfc_verify.claims.accuracy import Laws, cost_bounds, eta_bounds, rounding
+from gfc_verify.claims.cases import cost_rise, leader_plan, neighbour_plan, small_group
 from gfc_verify.claims.premises import (
     AGENT_FORMATION,
     GROUP_FORMATION,
@@ -69,7 +70,7 @@ from gfc_verify.trace import Trace
 __all__ = [
     "CHAIN",
     "PROOF_ORDER",
-    "SPECS",
+    "PAPER_SPECS",
     "AgentChain",
     "GroupChain",
     "assumed_plans",
@@ -490,7 +491,7 @@ def _term_claim(name: str, role: str, chains: list[AgentChain], scope: str,
 def chain_claims(
     trace: Trace, scenario: Scenario, ids, scope: str, laws: Laws | None = None,
 ) -> tuple[tuple[ClaimResult, ...], GroupChain]:
-    """The chain's link claims (:data:`SPECS`, in order) of followers ``ids``, and the chain."""
+    """The chain's link claims (:data:`PAPER_SPECS`, in order) of followers ``ids``, the chain."""
     K = trace.n_steps
     chains = [ch for i in np.asarray(ids).tolist()
               if (ch := agent_chain(trace, scenario, int(i))) is not None]
@@ -699,11 +700,11 @@ def _cert_link(result: ClaimResult, ctx: CheckContext) -> tuple[bool | None, str
 
 
 def certify_link(result: ClaimResult, trace: Trace, scenario: Scenario) -> ClaimResult:
-    """A chain claim's result with its certificate if violated (its spec's, :data:`SPECS`).
+    """A chain claim's result with its certificate if violated (its spec's, :data:`PAPER_SPECS`).
 
     Needs no refiner: every link is certified on recorded data.
     """
-    spec = next(s for s in SPECS if s.name == result.claim)
+    spec = next(s for s in PAPER_SPECS if s.name == result.claim)
     if result.verdict != "violated":
         return result
     if spec.certifier is None:
@@ -730,35 +731,54 @@ def group_chain(ctx: CheckContext, scope: str) -> tuple[tuple[ClaimResult, ...],
                                                               ctx.ids(scope), scope, ctx.laws))
 
 
-def _spec(name: str, premise: str, **kw) -> ClaimSpec:
-    check = (lambda ctx, scope: _swarm(name, ctx, scope)) if name.startswith("swarm_") else (
+def _spec(*, name: str, scopes: tuple[str, ...], unit: str = "cost", **kw) -> ClaimSpec:
+    """A link's spec (scope ``group``) or the swarm's (``swarm``), checked by its scope's chain."""
+    check = (lambda ctx, scope: _swarm(name, ctx, scope)) if scopes == ("swarm",) else (
         lambda ctx, scope: _link(name, ctx, scope))
-    return ClaimSpec(name=name, scopes=("swarm",) if name.startswith("swarm_") else ("group",),
-                     premise=premise, unit=kw.pop("unit", "cost"), check=check, **kw)
+    return ClaimSpec(name=name, scopes=scopes, unit=unit, check=check, **kw)
+
+
+def _stale_exchange(trace: Trace, scenario: Scenario) -> Trace:
+    """Agent 2's recorded formation exchange 1 m off the plan it was sent."""
+    data = dict(trace.data)
+    data["z_hat_form@2"] = data["z_hat_form@2"] + 1.0
+    return dataclasses.replace(trace, data=data)
 
 
 _SWARM = ("every agent of the swarm solved at k and at k+1 (every plan entering any problem "
           "is then solved at k)")
 
 #: The links of the chain per group, in report order, then the swarm's two claims.
-SPECS = (
+PAPER_SPECS = (
     # a residual of states (m and m/s): the position rows dominate
-    _spec("exchange_identity", "the neighbour solved its problem at k-1 (its plan of k-1 is "
-          "optimal)", unit="m", certifier=_cert_link, needs=("communication",)),
-    _spec("terminal_formation", GROUP_FORMATION, certifier=_cert_link,
-          needs=("symmetric", "within_group", "communication")),
-    _spec("terminal_formation_per_agent", AGENT_FORMATION, certifier=_cert_link,
-          needs=("communication",)),
-    _spec("candidate_bound", TRANSITION, needs=("symmetric", "within_group", "communication"),
+    _spec(name="exchange_identity", scopes=("group",), order=80, unit="m",
+          premise="the neighbour solved its problem at k-1 (its plan of k-1 is optimal)",
+          certifier=_cert_link, needs=("communication",),
+          holds=small_group(), violated=small_group(_stale_exchange)),
+    _spec(name="terminal_formation", scopes=("group",), order=90, premise=GROUP_FORMATION,
+          certifier=_cert_link, needs=("symmetric", "within_group", "communication"),
+          holds=small_group(), violated=small_group(leader_plan(slice(3, 4)))),
+    _spec(name="terminal_formation_per_agent", scopes=("group",), order=100,
+          premise=AGENT_FORMATION, certifier=_cert_link, needs=("communication",),
+          holds=small_group(), violated=small_group(leader_plan(slice(3, 4)))),
+    _spec(name="candidate_bound", scopes=("group",), order=110, premise=TRANSITION,
+          needs=("symmetric", "within_group", "communication"),
           uncertifiable="not certified: (39) mixes solver costs J* and plan quantities; where "
-                        "(33) fails at the same row, its certificate covers the deficit"),
-    _spec("formation_term_leader", AGENT_FORMATION, certifier=_cert_link,
-          needs=("constrained", "communication")),
-    _spec("formation_term_follower", AGENT_FORMATION, certifier=_cert_link,
-          needs=("communication",)),
-    _spec("swarm_lyapunov_bound", _SWARM, certifier=_cert_swarm),
-    _spec("swarm_lyapunov_decrease", _SWARM, certifier=_cert_swarm),
+                        "(33) fails at the same row, its certificate covers the deficit",
+          holds=small_group(), violated=small_group(cost_rise)),
+    _spec(name="formation_term_leader", scopes=("group",), order=120, premise=AGENT_FORMATION,
+          certifier=_cert_link, needs=("constrained", "communication"),
+          holds=small_group(), violated=small_group(leader_plan(slice(1, 3)))),
+    _spec(name="formation_term_follower", scopes=("group",), order=130,
+          premise=AGENT_FORMATION, certifier=_cert_link, needs=("communication",),
+          holds=small_group(), violated=small_group(neighbour_plan)),
+    _spec(name="swarm_lyapunov_bound", scopes=("swarm",), order=210, premise=_SWARM,
+          certifier=_cert_swarm,
+          holds=small_group(scope="swarm"), violated=small_group(cost_rise, "swarm")),
+    _spec(name="swarm_lyapunov_decrease", scopes=("swarm",), order=220, premise=_SWARM,
+          certifier=_cert_swarm,
+          holds=small_group(scope="swarm"), violated=small_group(cost_rise, "swarm")),
 )
 
-_PREMISES = {s.name: s.premise for s in SPECS}
-_LINKS = tuple(s.name for s in SPECS if s.scopes == ("group",))
+_PREMISES = {s.name: s.premise for s in PAPER_SPECS}
+_LINKS = tuple(s.name for s in PAPER_SPECS if s.scopes == ("group",))

@@ -100,12 +100,14 @@ within the run", no more.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
+from gfc_verify.claims.cases import Case, small_group
 from gfc_verify.claims.premises import plan_sources, solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
 from gfc_verify.claims.verdict import ClaimResult
@@ -126,7 +128,7 @@ from gfc_verify.trace import Trace
 
 __all__ = [
     "PREMISE",
-    "SPEC",
+    "PAPER_SPECS",
     "Outcome",
     "OUTCOMES",
     "CHECKPOINTS",
@@ -559,9 +561,19 @@ def _convergence(ctx: CheckContext, scope: str) -> ClaimResult:
     return convergence(ctx.trace, ctx.scenario, agent_ids=ctx.ids(scope), scope=scope)
 
 
-#: ``convergence``, in the leaders' scope and every follower group's.
-SPEC = ClaimSpec(
+def _on_target(trace: Trace, scenario: Scenario) -> Trace:
+    """The followers (agents 2 and 3) on their targets from the start, at zero cost."""
+    z = trace.z.copy()
+    for i in (2, 3):
+        z[:, trace.index(i)] = target_states(trace, scenario, i)[: z.shape[0]]
+    return dataclasses.replace(trace, z=z, cost=np.zeros_like(trace.cost))
+
+
+#: ``convergence``, in the leaders' scope and every follower group's; violated by two
+#: leaders 2R apart with swapped slots, where every step-wise claim holds and nobody moves.
+PAPER_SPECS = (ClaimSpec(
     name="convergence", scopes=("leaders", "group"), unit="m", premise=PREMISE,
-    check=_convergence, importance=4,
+    check=_convergence, importance=4, order=200,
     uncertifiable="not certifiable: a finite-run outcome (errors against bands), not an "
-                  "inequality to re-check")
+                  "inequality to re-check",
+    holds=small_group(_on_target), violated=Case(fixture="deadlock_leaders", scope="leaders")),)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfc_verify.claims.cases import compat, neighbour_plan, small_group
 from gfc_verify.claims.chain import assumed_plans
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
@@ -193,16 +194,19 @@ SPECS = (
     ClaimSpec(name="formation_bound", scopes=("group",), unit="cost", premise=PREMISE_FORMATION,
               check=lambda ctx, scope: _formation("formation_bound", ctx, scope),
               uncertifiable=_NOT_EXACT, importance=9,
-              proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",)),
+              proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",),
+              holds=small_group(), violated=small_group(neighbour_plan)),
     ClaimSpec(name="formation_bound_per_agent", scopes=("group",), unit="cost",
               premise=PREMISE_FORMATION_PER_AGENT,
               check=lambda ctx, scope: _formation("formation_bound_per_agent", ctx, scope),
               uncertifiable=_NOT_EXACT, importance=10,
-              proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",)),
+              proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",),
+              holds=small_group(), violated=small_group(neighbour_plan)),
     ClaimSpec(name="nu_root_identity", scopes=("group",), unit="cost", premise=PREMISE_NU,
               check=lambda ctx, scope: nu_identity_repaired(ctx.trace, ctx.scenario,
                                                             ctx.ids(scope), scope),
               uncertifiable="not certifiable: an identity with recomputed roots: its residual "
                             "is a float measurement", importance=13,
-              proof=(f"{_PROOF}#claims-it-makes",)),
+              proof=(f"{_PROOF}#claims-it-makes",),
+              holds=small_group(), violated=small_group(compat(nu=2))),
 )

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify.claims import refine
+from gfc_verify.claims.cases import collide, into_obstacle, small_group
 from gfc_verify.claims.premises import FLOWN, after_fallback
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
 from gfc_verify.claims.verdict import ClaimResult, summarise
@@ -35,7 +36,7 @@ from gfc_verify.trace import Trace
 
 __all__ = [
     "INTERSAMPLE_CLAIMS",
-    "SPECS",
+    "PAPER_SPECS",
     "closed_form_residual",
     "obstacle_note",
     "intersample_collision_safety",
@@ -207,11 +208,13 @@ def _obstacle(ctx: CheckContext, scope: str) -> ClaimResult:
 
 
 #: The two claims, each checked in every scope its sampled counterpart is.
-SPECS = (
+PAPER_SPECS = (
     ClaimSpec(name="intersample_collision_safety", scopes=("leaders", "group"), unit="m",
               premise=FLOWN, check=_collision, certifier=refine.cert_intersample_collision,
-              proof=("proofs/intersample.md#margins-error-bounds-and-verdicts",), importance=2),
+              proof=("proofs/intersample.md#margins-error-bounds-and-verdicts",), importance=2,
+              order=180, holds=small_group(), violated=small_group(collide)),
     ClaimSpec(name="intersample_obstacle_safety", scopes=("leaders", "group"), unit="m",
               premise=FLOWN, check=_obstacle, certifier=refine.cert_intersample_obstacle,
-              proof=("proofs/intersample.md#margins-error-bounds-and-verdicts",), importance=3),
+              proof=("proofs/intersample.md#margins-error-bounds-and-verdicts",), importance=3,
+              order=190, holds=small_group(), violated=small_group(into_obstacle)),
 )

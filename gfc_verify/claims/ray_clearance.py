@@ -8,8 +8,11 @@ paper's own plans violate it (the checker can fail).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from gfc_verify.claims.cases import small_group
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.spec import ClaimSpec
 from gfc_verify.claims.verdict import ClaimResult, summarise
@@ -83,6 +86,15 @@ def ray_clearance_claim(trace, scenario, laws) -> ClaimResult:
     )
 
 
+def _rays_meet(trace, scenario):
+    """Agent 3's terminal planned state on agent 2's, every step: their rays meet."""
+    z = trace.z_plan.copy()
+    a, b = trace.index(2), trace.index(3)
+    N = int(trace.horizon[a])
+    z[:, b, N] = z[:, a, N]
+    return dataclasses.replace(trace, z_plan=z)
+
+
 #: ``ray_clearance``, over every agent at once.
 SPEC = ClaimSpec(
     name="ray_clearance", scopes=("all agents",), unit="m",
@@ -90,4 +102,5 @@ SPEC = ClaimSpec(
     check=lambda ctx, scope: ray_clearance_claim(ctx.trace, ctx.scenario, ctx.laws),
     uncertifiable="not certifiable: the closed-form minimum over t >= 0 divides by the relative "
                   "speed; no exact re-check of it is built",
-    proof=("proofs/variant-exact-vo.md#X7", "proofs/variant-exact-vo.md#X6"))
+    proof=("proofs/variant-exact-vo.md#X7", "proofs/variant-exact-vo.md#X6"),
+    holds=small_group(scope="all agents"), violated=small_group(_rays_meet, "all agents"))

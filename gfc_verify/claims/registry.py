@@ -1,15 +1,17 @@
 """The claim registry: every :class:`~gfc_verify.claims.spec.ClaimSpec` of the paper and variants.
 
-The paper's specs are declared beside their checkers
-(:mod:`~gfc_verify.claims.theorem1`, :mod:`~gfc_verify.claims.theorem2`,
-:mod:`~gfc_verify.claims.intersample`, :mod:`~gfc_verify.claims.convergence`,
-:mod:`~gfc_verify.claims.chain`); a variant's are its ``Variant.adds``.  The
-report order per scope is :mod:`gfc_verify.claim_names` (light, for the
-command line); this module checks on import that it names exactly the
-specs, and answers every lookup the report, the HTML page, the graph
-conditions and the tests make: :func:`spec`, :func:`unit`,
-:func:`importance`, :func:`proof_links` (a claim's premise is its spec's
-``premise``: ``spec(name, variant).premise``).
+The paper's specs are declared beside their checkers, in the ``PAPER_SPECS``
+of the claim modules :mod:`gfc_verify.claim_names` discovers (every module of
+``gfc_verify/claims/`` assigning one; today :mod:`~gfc_verify.claims.chain`,
+:mod:`~gfc_verify.claims.convergence`, :mod:`~gfc_verify.claims.intersample`,
+:mod:`~gfc_verify.claims.theorem1` and :mod:`~gfc_verify.claims.theorem2`); a
+variant's are its ``Variant.adds``.  The report order per scope is
+:mod:`gfc_verify.claim_names`' (read from the source, light, for the command
+line); this module imports the discovered modules, checks on import that their
+specs are exactly those read there, and answers every lookup the report, the
+HTML page, the graph conditions and the tests make: :func:`spec`,
+:func:`unit`, :func:`importance`, :func:`proof_links` (a claim's premise is
+its spec's ``premise``: ``spec(name, variant).premise``).
 
 :func:`check_all` walks it: the paper's claims scope by scope (leaders,
 each follower group, the swarm), less the variant's ``retires``, then the
@@ -20,10 +22,11 @@ refining.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 
 import gfc_verify.claim_names as claim_names
-from gfc_verify.claims import chain, convergence, intersample, theorem1, theorem2
+from gfc_verify.claims import chain
 from gfc_verify.claims.spec import CheckContext, ClaimSpec, scope_kind
 from gfc_verify.claims.verdict import ClaimResult
 from gfc_verify.scenario.schema import Scenario
@@ -53,25 +56,32 @@ __all__ = [
     "importance",
 ]
 
-#: The paper's claims: name -> spec.
-PAPER: dict[str, ClaimSpec] = {s.name: s for s in (
-    *theorem1.SPECS, *theorem2.SPECS, *intersample.SPECS, convergence.SPEC, *chain.SPECS)}
+def _discovered() -> tuple[ClaimSpec, ...]:
+    """The specs of every discovered claim module, in discovery order, checked against the
+    source reading the command line uses (:data:`gfc_verify.claim_names.DECLARED`)."""
+    specs = tuple(s for m in claim_names.PAPER_MODULES
+                  for s in importlib.import_module(f"gfc_verify.claims.{m}").PAPER_SPECS)
+    read = [(d.name, d.scopes, d.order) for d in claim_names.DECLARED]
+    made = [(s.name, s.scopes, s.order) for s in specs]
+    if made != read:
+        raise RuntimeError(f"the claim modules' PAPER_SPECS {made} differ from their source "
+                           f"as gfc_verify.claim_names reads it {read}")
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise RuntimeError(f"a paper claim is declared twice: {sorted(names)}")
+    return specs
+
+
+_DISCOVERED = _discovered()
 
 #: Report order of the paper's claims per scope kind.
 ORDER: dict[str, tuple[str, ...]] = {"leaders": claim_names.CLAIMS,
                                      "group": claim_names.FOLLOWER_CLAIMS,
                                      "swarm": claim_names.SWARM_CLAIMS}
 
-
-def _check_order() -> None:
-    for kind, names in ORDER.items():
-        declared = {n for n, s in PAPER.items() if kind in s.scopes}
-        if set(names) != declared or len(set(names)) != len(names):
-            raise RuntimeError(f"claim_names' {kind} order {sorted(set(names))} and the specs "
-                               f"declared for {kind} {sorted(declared)} disagree")
-
-
-_check_order()
+#: The paper's claims: name -> spec, in report order (the leaders', the groups', the swarm's).
+PAPER: dict[str, ClaimSpec] = {s.name: s for _, s in sorted(
+    enumerate(_DISCOVERED), key=lambda p: (p[1].order is None, p[1].order or 0, p[0]))}
 
 
 def registered_specs() -> tuple[tuple[str, ClaimSpec], ...]:

@@ -28,6 +28,7 @@ import cvxpy as cp
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws
+from gfc_verify.claims.cases import Case
 from gfc_verify.claims.refine import Refiner
 from gfc_verify.variants import get_variant
 
@@ -137,6 +138,13 @@ class ClaimSpec:
     importance : int or None  rank of a violation among the report's findings (0 first:
                            realised safety, then the conclusion, then premises); None ranks
                            after every ranked claim
+    order : int or None    a paper claim's place in the report of each of its scopes
+                           (ascending; None after every ordered claim, in discovery order:
+                           :mod:`gfc_verify.claim_names`); a variant's claims follow its
+                           ``adds``
+    holds, violated : Case or None  the crafted cases its checker must decide ``"holds"``
+                           and ``"violated"`` (:mod:`gfc_verify.claims.cases`; every
+                           registered spec needs both, ``tests/test_claims_registry.py``)
     """
 
     name: str
@@ -149,6 +157,9 @@ class ClaimSpec:
     proof: tuple[str, ...] = ()
     needs: tuple[str, ...] = ()
     importance: int | None = None
+    order: int | None = None
+    holds: Case | None = None
+    violated: Case | None = None
 
     def __post_init__(self) -> None:
         problems = []

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
+from gfc_verify.claims.cases import plans, small_group
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
 from gfc_verify.claims.verdict import ClaimResult, summarise
@@ -135,6 +136,12 @@ def _check(ctx: CheckContext, scope: str) -> ClaimResult:
     return terminal_invariance(ctx.trace, ctx.scenario, ctx.ids(scope), scope, ctx.laws)
 
 
+def _terminal_out(trace: Trace, scenario: Scenario) -> Trace:
+    """Agent 2's terminal planned state moved 100 m out of X_f, every step."""
+    N = int(trace.horizon[trace.index(2)])
+    return plans(trace, 2, slice(N, N + 1), 100.0)
+
+
 #: ``terminal_invariance`` as ``terminal-lqr`` adds it (steps TL.F2-TL.F3 of its proof);
 #: ``terminal-repair`` adds it with its own proof link.
 SPEC = ClaimSpec(
@@ -143,4 +150,5 @@ SPEC = ClaimSpec(
     check=_check,
     uncertifiable="not certifiable: X_f's level sets and the gain are the law's float design, "
                   "for which no exact row model is built",
-    proof=("proofs/variant-terminal-lqr.md#TL.F3", "proofs/variant-terminal-lqr.md#TL.F2"))
+    proof=("proofs/variant-terminal-lqr.md#TL.F3", "proofs/variant-terminal-lqr.md#TL.F2"),
+    holds=small_group(), violated=small_group(_terminal_out))

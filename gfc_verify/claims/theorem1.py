@@ -31,6 +31,7 @@ Each claim is evaluated only where its premise holds
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,7 @@ from gfc_verify.claims.accuracy import (
     rounding,
     row_residual_factor,
 )
+from gfc_verify.claims.cases import Case, collide, into_obstacle, plans, small_group
 from gfc_verify.claims.intersample import obstacle_note
 from gfc_verify.claims.premises import (
     CANDIDATE,
@@ -69,7 +71,7 @@ from gfc_verify.trace import Trace
 from gfc_verify.variants import get_variant
 
 __all__ = [
-    "SPECS",
+    "PAPER_SPECS",
     "CandidateCheck",
     "shifted_candidates",
     "recursive_feasibility",
@@ -578,24 +580,44 @@ def _obstacle_safety(ctx: CheckContext, scope: str) -> ClaimResult:
                            note=obstacle_note(ctx.scenario, scope))
 
 
+def _candidate_breaks(trace: Trace, scenario: Scenario) -> Trace:
+    """The leader's plan at k = 3 outruns the velocity box by 100 m/s."""
+    z = trace.z_plan.copy()
+    z[3, trace.index(1), :, 3:6] += 100.0
+    return dataclasses.replace(trace, z_plan=z)
+
+
+def _eta_positive(trace: Trace, scenario: Scenario) -> Trace:
+    return dataclasses.replace(trace, eta=np.abs(trace.eta) + 1e3)
+
+
 #: Theorem 1's claims checked by this module's checkers (also in every follower group).
-SPECS = (
+PAPER_SPECS = (
     ClaimSpec(
         name="recursive_feasibility", scopes=("leaders", "group"), unit="label",
         premise=CANDIDATE,
-        check=_recursive_feasibility, certifier=refine.cert_candidate, importance=6),
+        check=_recursive_feasibility, certifier=refine.cert_candidate, importance=6, order=10,
+        holds=Case(fixture="two_leaders", scope="leaders"),
+        violated=Case(fixture="two_leaders", scope="leaders", craft=_candidate_breaks)),
     ClaimSpec(
         name="eta_nonpositive", scopes=("leaders", "group"), unit="cost",
         premise=SOLVED_AT_K, check=_eta_nonpositive, certifier=refine.cert_eta,
-        importance=8),
+        importance=8, order=20, holds=small_group(scope="leaders"),
+        violated=small_group(_eta_positive, "leaders")),
     ClaimSpec(
         name="position_compatibility", scopes=("leaders", "group"), unit="m",
         premise=POSITION_PREMISE,
-        check=_position_compatibility, certifier=refine.cert_position, importance=11),
+        check=_position_compatibility, certifier=refine.cert_position, importance=11,
+        order=150, holds=small_group(),
+        violated=small_group(lambda t, s: plans(t, 2, slice(None), 10.0))),
     ClaimSpec(
         name="collision_safety", scopes=("leaders", "group"), unit="m", premise=REALISED,
-        check=_collision_safety, certifier=refine.cert_collision, importance=0),
+        check=_collision_safety, certifier=refine.cert_collision, importance=0, order=160,
+        holds=small_group(),
+        violated=small_group(collide)),
     ClaimSpec(
         name="obstacle_safety", scopes=("leaders", "group"), unit="m", premise=REALISED,
-        check=_obstacle_safety, certifier=refine.cert_obstacle, importance=1),
+        check=_obstacle_safety, certifier=refine.cert_obstacle, importance=1, order=170,
+        holds=small_group(),
+        violated=small_group(into_obstacle)),
 )

@@ -33,6 +33,7 @@ import numpy as np
 
 from gfc_verify.claims import refine
 from gfc_verify.claims.accuracy import plan_residuals, rounding, row_residual_factor
+from gfc_verify.claims.cases import compat, cost_rise, neighbour_plan, small_group
 from gfc_verify.claims.chain import (
     assumed_plans,
     first_failing_links,
@@ -57,7 +58,7 @@ from gfc_verify.tolerances import COST_ATOL, COST_RTOL, GEOMETRY_ATOL, IDENTITY_
 from gfc_verify.trace import Trace
 
 __all__ = [
-    "SPECS",
+    "PAPER_SPECS",
     "state_compatibility",
     "formation_bound",
     "formation_results",
@@ -363,32 +364,39 @@ def _formation(claim: str, ctx: CheckContext, scope: str) -> ClaimResult:
 _CHAIN_NEEDS = ("symmetric", "constrained", "within_group", "communication")
 
 #: The follower-group claims this module checks, and the Lyapunov claims of every scope.
-SPECS = (
+PAPER_SPECS = (
     ClaimSpec(name="lyapunov_bound", scopes=("leaders", "group"), unit="cost",
               premise=TRANSITION, check=lambda ctx, scope: _lyapunov("lyapunov_bound", ctx, scope),
-              certifier=refine.cert_lyapunov, needs=_CHAIN_NEEDS, importance=7),
+              certifier=refine.cert_lyapunov, needs=_CHAIN_NEEDS, importance=7, order=30,
+              holds=small_group(), violated=small_group(cost_rise)),
     ClaimSpec(name="lyapunov_decrease", scopes=("leaders", "group"), unit="cost",
               premise=TRANSITION,
               check=lambda ctx, scope: _lyapunov("lyapunov_decrease", ctx, scope),
-              certifier=refine.cert_lyapunov, needs=_CHAIN_NEEDS, importance=5),
+              certifier=refine.cert_lyapunov, needs=_CHAIN_NEEDS, importance=5, order=40,
+              holds=small_group(), violated=small_group(cost_rise)),
     ClaimSpec(name="state_compatibility", scopes=("group",), unit="label",
               premise="the agent solved its problem at k",
               check=lambda ctx, scope: state_compatibility(ctx.trace, ctx.scenario,
                                                            ctx.ids(scope), scope, ctx.refiner),
-              certifier=refine.cert_state, importance=12),
+              certifier=refine.cert_state, importance=12, order=50,
+              holds=small_group(compat(nu=10, nu_ray=10)),
+              violated=small_group(compat(nu=-1, nu_ray=-1))),
     ClaimSpec(name="formation_bound", scopes=("group",), unit="cost", premise=GROUP_FORMATION,
               check=lambda ctx, scope: _formation("formation_bound", ctx, scope),
-              certifier=refine.cert_formation, needs=_CHAIN_NEEDS, importance=9),
+              certifier=refine.cert_formation, needs=_CHAIN_NEEDS, importance=9, order=60,
+              holds=small_group(), violated=small_group(neighbour_plan)),
     ClaimSpec(name="formation_bound_per_agent", scopes=("group",), unit="cost",
               premise=AGENT_FORMATION,
               check=lambda ctx, scope: _formation("formation_bound_per_agent", ctx, scope),
-              certifier=refine.cert_formation, needs=("communication",), importance=10),
+              certifier=refine.cert_formation, needs=("communication",), importance=10,
+              order=70, holds=small_group(), violated=small_group(neighbour_plan)),
     ClaimSpec(name="nu_root_identity", scopes=("group",), unit="cost",
               premise="none: an identity of the data exchanged at k, solved or not",
               check=lambda ctx, scope: nu_root_identity(ctx.trace, ctx.scenario, ctx.ids(scope),
                                                         scope),
               uncertifiable="not certifiable: an identity with recomputed roots: its residual "
-                            "is a float measurement", importance=13),
+                            "is a float measurement", importance=13, order=140,
+              holds=small_group(), violated=small_group(compat(nu=2))),
 )
 
-_PREMISES = {s.name: s.premise for s in SPECS}
+_PREMISES = {s.name: s.premise for s in PAPER_SPECS}
