@@ -62,7 +62,8 @@ def _statement(path: Path, text: str, start: int) -> ast.expr:
     end = 1 + next((i for i, line in enumerate(lines[1:]) if not _CONTINUATION.match(line)),
                    len(lines) - 1)
     try:
-        node = ast.parse("\n".join(lines[:end])).body[0]
+        tree = ast.parse("\n".join(lines[:end]))
+        node = ast.increment_lineno(tree, text.count("\n", 0, start)).body[0]
     except (SyntaxError, IndexError) as err:
         raise RuntimeError(f"{path}: PAPER_SPECS is not one statement: {err}") from None
     if not isinstance(node, ast.Assign | ast.AnnAssign) or node.value is None:
@@ -86,7 +87,9 @@ def _literal(path: Path, call: ast.Call, key: str, required: bool):
 
 def _read(path: Path) -> tuple[Declared, ...]:
     text = path.read_text(encoding="utf-8")
-    found = _ASSIGNMENT.search(text)
+    # str.find first: most modules declare none, and a regex scan of each costs start-up time
+    at = 0 if text.startswith("PAPER_SPECS") else text.find("\nPAPER_SPECS") + 1
+    found = _ASSIGNMENT.search(text, at) if at or text.startswith("PAPER_SPECS") else None
     if found is None:
         return ()
     value = _statement(path, text, found.start())
