@@ -33,8 +33,9 @@ fragile "holds 2 / violated 1" against robust "violated 3".  CPU per
 ensemble: 0.80x on ``paper-4.1-leader``, 0.85x on ``paper-4.2-group``, but
 1.07-1.27x on the other three (failed solves re-solved by Clarabel).
 
-This module imports neither CVXPY nor a solver (the schema reads the names
-at start-up); a method imports what it solves with when it solves.
+This module imports neither CVXPY nor a solver; a method imports what it
+solves with when it solves.  The names are :mod:`gfc_verify.solve_method_names`'
+(a leaf the schema reads while a scenario loads).
 """
 
 from __future__ import annotations
@@ -42,14 +43,12 @@ from __future__ import annotations
 import warnings
 from abc import ABC, abstractmethod
 from importlib.util import find_spec
-from typing import ClassVar, Literal
+from typing import ClassVar
+
+from gfc_verify.solve_method_names import DEFAULT_METHOD, NAMES, SolveMethodName
 
 __all__ = ["SolveMethodName", "SolveMethod", "Compiled", "Condensed", "CondensedQoco", "Dpp",
            "METHODS", "NAMES", "DEFAULT_METHOD", "get_method"]
-
-#: The names of :data:`METHODS`.
-SolveMethodName = Literal["compiled", "condensed", "condensed-qoco", "dpp"]
-
 
 class SolveMethod(ABC):
     """One way of solving a problem module's model.
@@ -130,15 +129,15 @@ class Dpp(SolveMethod):
         return str(problem.status)
 
 
-#: Every solve method, by name, in the order the schema lists them.
+#: Every solve method, by name, in the order the schema lists them
+#: (:data:`gfc_verify.solve_method_names.NAMES`, re-exported here with
+#: ``SolveMethodName`` and ``DEFAULT_METHOD``).
 METHODS: dict[str, SolveMethod] = {m.name: m for m in (Compiled(), Condensed(),
                                                         CondensedQoco(), Dpp())}
 
-#: The method names (``controller.solve_method``'s allowed values).
-NAMES: tuple[str, ...] = tuple(METHODS)
-
-#: The method used when none is given.
-DEFAULT_METHOD: SolveMethodName = "compiled"
+if tuple(METHODS) != NAMES:
+    raise RuntimeError(f"the solve methods {tuple(METHODS)} and their names {NAMES} "
+                       "(gfc_verify/solve_method_names.py) disagree")
 
 
 def get_method(name: str) -> SolveMethod:

@@ -238,16 +238,10 @@ def test_the_laws_sit_below_the_simulator_the_variants_and_the_claims():
 
 
 def test_the_scenario_package_imports_neither_the_simulator_nor_the_laws():
-    """It validates variant names (and refusals) through the registry alone.
-
-    It also reads the solve methods' names from ``gfc_verify.solve_methods``,
-    whose methods import the problems only inside ``solve``: those edges are
-    run-time ones of a solve, never taken while a scenario loads, so they are
-    left out here (the cycle test above still counts them).
-    """
-    edges = [e for e in import_edges(PACKAGE, gfc_verify._LAZY)
-             if e.source != "gfc_verify.solve_methods"]
-    reached = _reachable(edges, "gfc_verify.scenario")
+    """It validates variant names (and refusals) through the registry alone, and solve
+    methods' names through their leaf module ``gfc_verify.solve_method_names``."""
+    reached = _reachable(import_edges(PACKAGE, gfc_verify._LAZY), "gfc_verify.scenario")
+    assert "gfc_verify.solve_method_names" in reached
     assert "gfc_verify.variants.registry" in reached
     assert not _under(reached, "gfc_verify.dmpc", "gfc_verify.laws", "gfc_verify.variants.base",
                       "gfc_verify.problems", "gfc_verify.trace", "gfc_verify.claims")

@@ -55,6 +55,7 @@ def test_every_method_reports_infeasibility_as_a_status(method):
 
 def test_the_names_are_the_registrys_everywhere():
     assert schema.SOLVE_METHODS == solver.METHODS == methods.NAMES
+    assert tuple(methods.METHODS) == methods.NAMES  # the leaf names the registry, in order
     assert set(methods.NAMES) <= set(bench.METHODS)
     default = {f.name: f.default for f in dataclasses.fields(schema.ControllerSpec)}
     assert default["solve_method"] == methods.DEFAULT_METHOD == solver.DEFAULT_METHOD

@@ -24,7 +24,8 @@ import time
 
 import cvxpy as cp
 
-from gfc_verify.solve_methods import DEFAULT_METHOD, NAMES, get_method
+from gfc_verify.solve_method_names import DEFAULT_METHOD, NAMES
+from gfc_verify.solve_methods import get_method
 
 __all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from gfc_verify.scenario.expr import Expr
 from gfc_verify.scenario.fields import DERIVED, Field, default_of, field_index
-from gfc_verify.solve_methods import NAMES
+from gfc_verify.solve_method_names import NAMES
 from gfc_verify.variants.registry import DEFAULT_VARIANT
 
 __all__ = [
@@ -90,7 +90,7 @@ TERMINAL_ETA_RULES = ("closed_form", "solve")
 PRUNE_RULES = ("off", "implied")
 
 #: How each agent's problem is solved: the names of the registry of solver classes
-#: (:data:`gfc_verify.solve_methods.METHODS`).
+#: (:data:`gfc_verify.solve_methods.METHODS`, named in :mod:`gfc_verify.solve_method_names`).
 #: "compiled" (default): Clarabel on CVXPY's own conic data, the same
 #: iterates as ``problem.solve``; "condensed" / "condensed-qoco": the
 #: condensed form (proofs/condensation.md), faster per solve but not the same
