@@ -29,52 +29,13 @@ the convergence claim.  Every public name is importable from
 """
 
 from gfc_verify.convergence_evidence import Convergence, convergence
-from gfc_verify.metrics.run import (
-    BAND_PER_PAIR,
-    BAND_PER_UAV,
-    LeaderMetrics,
-    MinDistance,
-    MinObstacleDistance,
-    d_ij_min,
-    d_obs_min,
-    formation_band,
-    formation_error,
-    leader_metrics,
-    min_obstacle_clearance,
-    obstacle_clearance,
-    obstacle_distances,
-    pairwise_distances,
-    settling_time,
-    tracking_band,
-    tracking_error,
-)
-from gfc_verify.metrics.swarm import ROLE_PAIRS, SwarmMetrics, metrics_for, swarm_metrics
+from gfc_verify.metrics import run, swarm
+from gfc_verify.metrics.run import *  # noqa: F403
+from gfc_verify.metrics.swarm import *  # noqa: F403
 from gfc_verify.tolerances import CONVERGENCE_TAIL, TREND_TOLERANCE
 
-__all__ = [
-    "BAND_PER_PAIR",
-    "BAND_PER_UAV",
-    "MinDistance",
-    "MinObstacleDistance",
-    "LeaderMetrics",
-    "pairwise_distances",
-    "d_ij_min",
-    "obstacle_distances",
-    "obstacle_clearance",
-    "d_obs_min",
-    "min_obstacle_clearance",
-    "formation_error",
-    "tracking_error",
-    "formation_band",
-    "tracking_band",
-    "settling_time",
-    "leader_metrics",
-    "CONVERGENCE_TAIL",
-    "TREND_TOLERANCE",
-    "ROLE_PAIRS",
-    "Convergence",
-    "SwarmMetrics",
-    "convergence",
-    "swarm_metrics",
-    "metrics_for",
-]
+# every public name of the submodules, as each one's __all__ lists it: a name is
+# exported here by adding it there
+__all__ = ["CONVERGENCE_TAIL", "TREND_TOLERANCE", "Convergence", "convergence"]
+__all__ += run.__all__
+__all__ += swarm.__all__

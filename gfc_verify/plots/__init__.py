@@ -26,55 +26,18 @@ every figure shares), :mod:`~gfc_verify.plots.run` (Figs. 2-5),
 public name is importable from ``gfc_verify.plots``.
 """
 
-from gfc_verify.plots.compare import (
-    RUN_LINESTYLES,
-    OverlayRun,
-    plot_compare_distances,
-    plot_compare_errors,
-)
-from gfc_verify.plots.run import (
-    plot_distances,
-    plot_errors,
-    plot_eta_cost,
-    plot_trajectories_3d,
-    plot_trajectories_top,
-)
-from gfc_verify.plots.save import (
-    COMPARE_FIGURE_FILES,
-    FIGURE_FILES,
-    SWARM_FIGURE_FILES,
-    figure_names,
-    save_compare_figures,
-    save_figures,
-)
-from gfc_verify.plots.style import DPI, FIGSIZE
-from gfc_verify.plots.swarm import (
-    plot_cost_groups,
-    plot_groups_top,
-    plot_swarm_distances,
-    plot_swarm_errors,
-)
+from gfc_verify.plots import compare, run, save, style, swarm
+from gfc_verify.plots.compare import *  # noqa: F403
+from gfc_verify.plots.run import *  # noqa: F403
+from gfc_verify.plots.save import *  # noqa: F403
+from gfc_verify.plots.style import *  # noqa: F403
+from gfc_verify.plots.swarm import *  # noqa: F403
 
-__all__ = [
-    "FIGSIZE",
-    "DPI",
-    "FIGURE_FILES",
-    "SWARM_FIGURE_FILES",
-    "COMPARE_FIGURE_FILES",
-    "RUN_LINESTYLES",
-    "OverlayRun",
-    "plot_trajectories_top",
-    "plot_trajectories_3d",
-    "plot_distances",
-    "plot_errors",
-    "plot_eta_cost",
-    "plot_groups_top",
-    "plot_swarm_distances",
-    "plot_swarm_errors",
-    "plot_cost_groups",
-    "plot_compare_errors",
-    "plot_compare_distances",
-    "save_figures",
-    "figure_names",
-    "save_compare_figures",
-]
+# every public name of the submodules, as each one's __all__ lists it: a name is
+# exported here by adding it there
+__all__ = []
+__all__ += style.__all__
+__all__ += run.__all__
+__all__ += swarm.__all__
+__all__ += compare.__all__
+__all__ += save.__all__

@@ -99,46 +99,12 @@ of randomness).  Every public name is importable from
 ``gfc_verify.strategies``.
 """
 
-from gfc_verify.strategies.draw import build_scenario, sample_scenario, scenarios
-from gfc_verify.strategies.space import (
-    DEFAULT_SPACE,
-    FOLLOWER_LAWS,
-    FOLLOWER_SPACE,
-    INITIAL_PLANS,
-    MAX_FOLLOWER_AGENTS,
-    MOTIONS,
-    NOMINAL,
-    REFERENCES,
-    SLOT_PATTERNS,
-    SPACE_VERSION,
-    SUPPORTED_LAWS,
-    TOPOLOGIES,
-    ScenarioSpace,
-    SpaceError,
-    load_space,
-    loads_space,
-    space_toml,
-)
+from gfc_verify.strategies import draw, space
+from gfc_verify.strategies.draw import *  # noqa: F403
+from gfc_verify.strategies.space import *  # noqa: F403
 
-__all__ = [
-    "SPACE_VERSION",
-    "SUPPORTED_LAWS",
-    "FOLLOWER_LAWS",
-    "SLOT_PATTERNS",
-    "MAX_FOLLOWER_AGENTS",
-    "MOTIONS",
-    "TOPOLOGIES",
-    "REFERENCES",
-    "INITIAL_PLANS",
-    "NOMINAL",
-    "SpaceError",
-    "ScenarioSpace",
-    "DEFAULT_SPACE",
-    "FOLLOWER_SPACE",
-    "loads_space",
-    "load_space",
-    "space_toml",
-    "build_scenario",
-    "scenarios",
-    "sample_scenario",
-]
+# every public name of the submodules, as each one's __all__ lists it: a name is
+# exported here by adding it there
+__all__ = []
+__all__ += space.__all__
+__all__ += draw.__all__
