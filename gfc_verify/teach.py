@@ -2,8 +2,8 @@
 
 No answer is stored in clear, here or in the student notebooks.  An
 exercise whose answer is one fixed number or word is checked against its
-:data:`KEYS`: a salted PBKDF2 digest of the answer rounded to
-:data:`KEY_DIGITS` significant digits, made from ``tests/teach_answers.py``
+keys (:data:`gfc_verify.teach_keys.KEYS`): a salted PBKDF2 digest of the
+answer rounded to 7 significant digits, made from ``tests/teach_answers.py``
 (the instructor's recomputation, not shipped in the wheel).  An exercise on
 the student's own run recomputes the expected value from the run passed as
 context; a design, derivation or implementation exercise is checked by the
@@ -18,27 +18,20 @@ bisection).
 ``check`` prints its verdict and returns ``True``/``False``; it never raises,
 so a student notebook runs top to bottom with exercises left open.
 
-Longer than 800 lines because the generated :data:`KEYS` literal (written
-by ``python -m tests.teach_answers``) sits at the end, beside the checks
-that read it; the seam for the next split is the key machinery (``Key``,
-``make_key``, the digests and tokens) with that literal, in a module of
-its own.
+The answer keys, their digests and the generated :data:`KEYS` literal are
+:mod:`gfc_verify.teach_keys`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import itertools
 import math
-import secrets
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
-__all__ = ["CHECKS", "KEYS", "KEY_DIGITS", "KEY_ITERATIONS", "L6_2_WINDOWS", "Key", "KeyKind",
-           "L3_4_NORMAL", "PartKind", "check", "exercise", "make_key"]
+from gfc_verify.teach_keys import as_scalar, keyed
+
+__all__ = ["CHECKS", "L6_2_WINDOWS", "L3_4_NORMAL", "check", "exercise"]
 
 #: exercise id -> ``checker(answer, **context)`` returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
@@ -84,22 +77,9 @@ def check(ex_id: str, answer, **context) -> bool:
 # without doing the exercise.
 
 
-def _as_scalar(answer) -> float | None:
-    """The one real number ``answer`` stands for, or None if it is not one."""
-    if isinstance(answer, bool | np.bool_ | str | bytes):
-        return None
-    try:
-        a = np.asarray(answer)
-    except Exception:  # noqa: BLE001 - an object NumPy cannot read is not a number
-        return None
-    if a.size != 1 or not (np.issubdtype(a.dtype, np.number)) or np.iscomplexobj(a):
-        return None
-    return float(a.reshape(()))
-
-
 def _number(answer, expected: float, rtol: float = 1e-3, atol: float = 0.0,
             what: str = "the value", hint: str = "") -> str | None:
-    a = _as_scalar(answer)
+    a = as_scalar(answer)
     if a is None:
         return f"expected a single real number for {what}, got {type(answer).__name__}."
     if not math.isfinite(a):
@@ -160,135 +140,15 @@ def _int_tuples(answer, width: int, what: str) -> set[tuple[int, ...]] | str:
 def _int_set(answer, what: str) -> set[int] | str:
     """``answer`` as a set of integers (any iterable of integral numbers, one number for a
     set of one), or a message saying why it is not one."""
-    one = _as_scalar(answer)
+    one = as_scalar(answer)
     if one is not None:
         answer = [one]
     if isinstance(answer, str) or not hasattr(answer, "__iter__"):
         return f"expected {what}: a set of integers."
-    values = [_as_scalar(x) for x in answer]
+    values = [as_scalar(x) for x in answer]
     if any(v is None or not math.isfinite(v) or v != round(v) for v in values):
         return f"expected {what}: every entry an integer."
     return {int(v) for v in values}
-
-
-# ------------------------------------------------------------ answer keys
-#: Significant digits a numeric key keeps: an answer within about one unit of
-#: the 7th digit is accepted (every exercise's own tolerance is looser than a
-#: float computation's error and tighter than a guess).
-KEY_DIGITS = 7
-#: PBKDF2 rounds per digest: a check costs a few milliseconds, while trying
-#: every 7-digit value of a known magnitude costs hours.  A deterrent against
-#: reading the key, not a secret: an integer or a word alone is a small space,
-#: so an integer is keyed together with a number (a ``"tuple"`` key).
-KEY_ITERATIONS = 20_000
-
-
-KeyKind = Literal["number", "integer", "word", "tuple"]
-PartKind = Literal["number", "integer"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class Key:
-    """A salted, slow digest of one exercise's answer, rounded (no answer in clear).
-
-    ``exponent``: a number is rounded to a multiple of ``10**exponent``
-    (:data:`KEY_DIGITS` significant digits); 0 for integers and words.
-    ``parts``: for a ``"tuple"`` key, each entry's kind and exponent, in order
-    (an integer and a number keyed together cost a blind search as much as
-    the number alone: no entry can be found on its own).
-    """
-
-    kind: KeyKind
-    exponent: int
-    salt: str
-    digest: str
-    parts: tuple[tuple[PartKind, int], ...] = ()
-
-
-def _digest(ex_id: str, token: str, salt: str) -> str:
-    return hashlib.pbkdf2_hmac("sha256", f"{ex_id}|{token}".encode(), bytes.fromhex(salt),
-                               KEY_ITERATIONS).hex()
-
-
-def _exponent(value: float) -> int:
-    return math.floor(math.log10(abs(value))) - (KEY_DIGITS - 1)
-
-
-def make_key(ex_id: str, value, kind: KeyKind, parts: tuple[PartKind, ...] = ()) -> Key:
-    """The key of answer ``value`` (the instructor's side: ``tests/teach_answers.py``).
-
-    A ``"word"`` key may be made of a sequence of words, joined by commas in order;
-    a ``"tuple"`` key is made of a sequence of numbers whose kinds ``parts`` names.
-    """
-    salt = secrets.token_hex(8)
-    spec: tuple[tuple[PartKind, int], ...] = ()
-    if kind == "number":
-        exponent = _exponent(value)
-        token = str(round(value / 10.0**exponent))
-    elif kind == "integer":
-        exponent, token = 0, str(int(value))
-    elif kind == "tuple":
-        if len(parts) != len(value):
-            raise ValueError(f"{ex_id}: {len(value)} values for {len(parts)} parts")
-        spec = tuple((k, _exponent(v) if k == "number" else 0) for k, v in zip(parts, value,
-                                                                            strict=True))
-        exponent = 0
-        token = ";".join(str(round(v / 10.0**e)) if k == "number" else str(int(v))
-                         for (k, e), v in zip(spec, value, strict=True))
-    else:  # a word, or a sequence of words keyed together
-        words = [value] if isinstance(value, str) else list(value)
-        exponent, token = 0, ",".join(str(w).strip().lower() for w in words)
-    return Key(kind=kind, exponent=exponent, salt=salt, digest=_digest(ex_id, token, salt),
-               parts=spec)
-
-
-def _scalar_tokens(kind: PartKind, exponent: int, answer) -> list[str] | None:
-    """The tokens one number may round to (None: not a number of that kind)."""
-    a = _as_scalar(answer)
-    if a is None or not math.isfinite(a):
-        return None
-    if kind == "integer":
-        return [str(int(a))] if a == round(a) else None
-    k = round(a / 10.0**exponent)
-    return [str(k - 1), str(k), str(k + 1)]  # either side of a rounding boundary
-
-
-def _tokens(key: Key, answer) -> list[str] | None:
-    """The tokens ``answer`` may round to under ``key`` (None: not of the key's kind)."""
-    if key.kind == "word":
-        return [answer.strip().lower()] if isinstance(answer, str) else None
-    if key.kind != "tuple":
-        return _scalar_tokens(key.kind, key.exponent, answer)
-    if isinstance(answer, str | bytes | dict | set | frozenset) or not hasattr(answer, "__len__"):
-        return None  # a set has no order: it is not a tuple
-    entries = list(np.ravel(answer)) if isinstance(answer, np.ndarray) else list(answer)
-    if len(entries) != len(key.parts):
-        return None
-    each = [_scalar_tokens(k, e, x) for (k, e), x in zip(key.parts, entries, strict=True)]
-    if any(t is None for t in each):
-        return None
-    return [";".join(combo) for combo in itertools.product(*each)]
-
-
-def _keyed(ex_id: str, answer, what: str, hint: str = "") -> str | None:
-    """Compare ``answer`` with the keys of ``ex_id`` (any of them is right)."""
-    for key in KEYS[ex_id]:
-        tokens = _tokens(key, answer)
-        if tokens is None:
-            return f"expected {_form(key)} for {what}, got {answer!r}."
-        if any(_digest(ex_id, t, key.salt) == key.digest for t in tokens):
-            return None
-    return f"{what} is not right.{' ' + hint if hint else ''}"
-
-
-_FORMS = {"number": "a single real number", "integer": "an integer", "word": "a word"}
-
-
-def _form(key: Key) -> str:
-    """The form a key's answer takes, in words."""
-    if key.kind == "tuple":
-        return f"a tuple ({', '.join(_FORMS[k] for k, _ in key.parts)})"
-    return _FORMS[key.kind]
 
 
 # --------------------------------------------------------------------- L0
@@ -302,7 +162,7 @@ def _l0_1(answer):
     if None in words:
         return f"every entry is a verdict, one of {VERDICTS}."
     # one key for the five verdicts together: a single word is a choice among four
-    return _keyed("L0.1", ",".join(words), "the verdicts",
+    return keyed("L0.1", ",".join(words), "the verdicts",
                   "fold each set on its own: one row below -tol decides; no rows is no check.")
 
 
@@ -342,7 +202,7 @@ _TAU_V, _TS = 3.0, 0.2  # the paper's Section 4.1 values, as in lecture L1
 
 @exercise("L1.1")
 def _l1_1(answer):
-    return _keyed("L1.1", answer, "the pair (k, t_star)",
+    return keyed("L1.1", answer, "the pair (k, t_star)",
                   "between samples the error of (2) decays continuously at rate tau_v; "
                   "the samples are Ts apart.")
 
@@ -361,7 +221,7 @@ def _l1_2(answer):
 
 @exercise("L1.3")
 def _l1_3(answer):
-    return _keyed("L1.3", answer, "the pair (n, distance)",
+    return keyed("L1.3", answer, "the pair (n, distance)",
                   "(G + H K_hold)^n is the Jordan block's power: the position error moves "
                   "along a straight line; the distance is a Euclidean norm in 3-D.")
 
@@ -386,7 +246,7 @@ def _l3_1(answer, G, H, P, alpha, rho, dz_N, w, stage_0):
 
 @exercise("L3.2")
 def _l3_2(answer):
-    return _keyed("L3.2", answer, "lambda_max", "the largest eigenvalue of Lambda(P, K_hold).")
+    return keyed("L3.2", answer, "lambda_max", "the largest eigenvalue of Lambda(P, K_hold).")
 
 
 @exercise("L3.3")
@@ -469,7 +329,7 @@ def _l6_1(answer, trace, scenario):
     k = int(np.nanargmin(m))
     if not isinstance(answer, tuple | list) or len(answer) != 2:
         return "expected a pair (k, excess)."
-    step, excess = _as_scalar(answer[0]), _as_scalar(answer[1])
+    step, excess = as_scalar(answer[0]), as_scalar(answer[1])
     if step is None or excess is None or step != round(step):
         return "expected a pair (k, excess): an integer step and a number in m/s."
     if excess < 0:
@@ -519,7 +379,7 @@ def _l6_3(answer):
             for tau, ts in ((3.0, 0.2), (0.5, 0.1), (10.0, 1.0))]
     for v, u, tau, ts in grid:
         c = math.exp(-tau * ts)  # v(N) = c v(N-1) + (1 - c) u(N-1), both at their bounds
-        got = _as_scalar(answer(v, u, tau, ts))
+        got = as_scalar(answer(v, u, tau, ts))
         if got is None or not math.isclose(got, c * v + (1 - c) * u, rel_tol=1e-9):
             return ("not the tightest bound on some input: which v(N-1) and u(N-1) in "
                     "their boxes make |v(N)| largest?")
@@ -529,7 +389,7 @@ def _l6_3(answer):
 # --------------------------------------------------------------------- L8
 @exercise("L8.1")
 def _l8_1(answer):
-    return _keyed("L8.1", answer, "nu", "the positive root of a nu^2 + b nu = S / (N - 1).")
+    return keyed("L8.1", answer, "nu", "the positive root of a nu^2 + b nu = S / (N - 1).")
 
 
 @exercise("L8.2")
@@ -546,7 +406,7 @@ def _l8_2(answer, alpha, beta):
 # --------------------------------------------------------------------- L5
 @exercise("L5.1")
 def _l5_1(answer):
-    return _keyed("L5.1", answer, "mu_ij", "half of the clearance beyond 2R.")
+    return keyed("L5.1", answer, "mu_ij", "half of the clearance beyond 2R.")
 
 
 @exercise("L5.2")
@@ -558,7 +418,7 @@ def _l5_2(answer, trace):
 # --------------------------------------------------------------------- L4
 @exercise("L4.1")
 def _l4_1(answer):
-    return _keyed("L4.1", answer, "the distance",
+    return keyed("L4.1", answer, "the distance",
                   "the hold plan applies u = v at every step of (3).")
 
 
@@ -580,13 +440,13 @@ def _l4_2(answer, trace, scenario):
 # --------------------------------------------------------------------- L2
 @exercise("L2.1")
 def _l2_1(answer):
-    return _keyed("L2.1", answer, "the terminal level c",
+    return keyed("L2.1", answer, "the terminal level c",
                   "the largest c for which the ellipsoid lies inside every constraint row.")
 
 
 @exercise("L2.2")
 def _l2_2(answer):
-    return _keyed("L2.2", answer, "lambda_max", "Lambda with the DARE P and K_hold, one axis.")
+    return keyed("L2.2", answer, "lambda_max", "Lambda with the DARE P and K_hold, one axis.")
 
 
 # --------------------------------------------------------------------- L9
@@ -610,7 +470,7 @@ def _l9_1(answer, trace):
 def _l9_2(answer, trace):
     if not isinstance(answer, tuple | list) or len(answer) != 3:
         return "expected a triple (k, i, j): a step and two UAV ids."
-    vals = [_as_scalar(x) for x in answer]
+    vals = [as_scalar(x) for x in answer]
     if any(v is None or v != round(v) for v in vals):
         return "expected a triple of integers (k, i, j)."
     p = trace.z[:, :, :3]
@@ -646,7 +506,7 @@ def _l9_3(answer):
             if got is not None:
                 return f"wrong on a crafted table ({what}): expected no failure."
             continue
-        if got is None or len(got) != 2 or (_as_scalar(got[0]), _as_scalar(got[1])) != expected:
+        if got is None or len(got) != 2 or (as_scalar(got[0]), as_scalar(got[1])) != expected:
             return f"wrong on a crafted table ({what})."
     return None
 
@@ -674,10 +534,10 @@ def _l10_2(answer, trace):
     got = _int_set(list(answer), "the steps k")
     if isinstance(got, str):
         return got
-    gains = [_as_scalar(v) for v in answer.values()]
+    gains = [as_scalar(v) for v in answer.values()]
     if any(g is None or not math.isfinite(g) for g in gains):
         return form
-    got_map = {int(_as_scalar(k)): g for k, g in zip(answer, gains, strict=True)}
+    got_map = {int(as_scalar(k)): g for k, g in zip(answer, gains, strict=True)}
     # one message for a wrong step and a wrong gain: either alone would find the other
     if set(got_map) == set(expected) and all(
             np.isclose(got_map[k], v, rtol=1e-3) for k, v in expected.items()):
@@ -704,7 +564,7 @@ def _l10_3(answer):
     for a in (1e-3, 4.0):
         for b in (0.0, 3.0, 1e8):
             for S in (0.0, 1e-30, 1e-12, 1e-3, 1.0, 1e12):
-                got = _as_scalar(answer(a, b, S, 4))
+                got = as_scalar(answer(a, b, S, 4))
                 want = exact_root(a, b, S, 4)
                 if got is None or not math.isfinite(got):
                     return f"nu({a}, {b}, {S}, 4) is not a finite number."
@@ -719,7 +579,7 @@ def _l10_3(answer):
 # -------------------------------------------------------------------- L11
 @exercise("L11.1")
 def _l11_1(answer):
-    return _keyed("L11.1", answer, "the upper end",
+    return keyed("L11.1", answer, "the upper end",
                   "0 failures: p_hat = 0, and the interval's upper end is not 0.")
 
 
@@ -776,54 +636,3 @@ def _l12_1(answer, scenario):
     return ("not the right verdicts: for each claim, which step of the proof it checks, "
             "whether the repair changes that step, and whether the inequality is then "
             "strict on every checked row (holds) or tight somewhere (within_precision, L0).")
-
-
-# ---------------------------------------------------------------- the keys
-#: exercise -> its keys (any one matches a right answer); made by
-#: ``python -m tests.teach_answers``, checked by tests/test_teach.py
-KEYS: dict[str, tuple[Key, ...]] = {
-    "L0.1": (
-        Key(kind="word", exponent=0, salt="451802b3495977de",
-            digest="97febc92a8c6182d5fe0739a5297c50a278974934d45436ed97655a179173a60"),
-    ),
-    "L1.1": (
-        Key(kind="tuple", exponent=0, salt="caace44a0615139d",
-            digest="366085cbaa6658bd1520305dc8c60d83d95e0afe1a35635958ab52c22845823e",
-            parts=(("integer", 0), ("number", -6))),
-    ),
-    "L1.3": (
-        Key(kind="tuple", exponent=0, salt="d1303dffcb914343",
-            digest="cd15f18ca89e12d96bc65de0dde20ec82dae80ff78ea03c809cd3c1ed6424b6a",
-            parts=(("integer", 0), ("number", -5))),
-    ),
-    "L2.1": (
-        Key(kind="number", exponent=-6, salt="5d265904d433d3f9",
-            digest="17a051c851d5ccbee2e93bc679d276316e1a786d37c853c32005eaeb0d264cf6"),
-    ),
-    "L2.2": (
-        Key(kind="number", exponent=-6, salt="c98de2b5bc7dce39",
-            digest="9f0e65a3d11731490ba8941a61a67c15bc29b9274b900ff6a0e1cd65ca64651f"),
-    ),
-    "L3.2": (
-        Key(kind="number", exponent=-5, salt="37e9433a4c3231e1",
-            digest="2f9eba784cf5e1f9a025a0225a8a12dc30dfd9358118469fcc506b5a31f7db40"),
-    ),
-    "L4.1": (
-        Key(kind="number", exponent=-6, salt="a8aceef2691994d6",
-            digest="d1c1003f283ee97fb9fe5d664d22a229fbdca89a249dd9ccac2fa758fca8e7d9"),
-    ),
-    "L5.1": (
-        Key(kind="number", exponent=-6, salt="d726dabdf69c508b",
-            digest="c05407eb71e89d05539d739b930e86e6e6a0378e49bcd116f066edd12e221752"),
-    ),
-    "L8.1": (
-        Key(kind="number", exponent=-9, salt="acb5d07aeb560d0a",
-            digest="8a55b4e9ed03036ca1544ae65881800a6c0df9e5123a608b42495513a2d5e5af"),
-    ),
-    "L11.1": (
-        Key(kind="number", exponent=-8, salt="594c9e08257fbaa7",
-            digest="d79ca2c13166f02bd755b95fed4eccedb013199eee2cb674b64ca1ae1f6bb5dc"),
-        Key(kind="number", exponent=-8, salt="0fabfadd2ef2683b",
-            digest="12ccdb9f7d827c5bb3cd814a36fca19c784deb85ab97e53aa2d715079ebce28a"),
-    ),
-}

@@ -1,13 +1,13 @@
 """The instructor's side of the self-checks: every keyed exercise's expected value, recomputed.
 
-The student package (``gfc_verify/teach.py``) stores, for the exercises whose
+The student package (``gfc_verify/teach_keys.py``) stores, for the exercises whose
 answer is one fixed number or word, only a salted, slow digest of the
-rounded answer (:data:`gfc_verify.teach.KEYS`); the methods that compute
+rounded answer (:data:`gfc_verify.teach_keys.KEYS`); the methods that compute
 those answers live here, in the test tree, which the wheel does not ship.
 ``tests/test_teach.py`` checks that every stored key matches this
 recomputation.  After changing an exercise, regenerate the keys with::
 
-    python -m tests.teach_answers      # prints the KEYS literal for teach.py
+    python -m tests.teach_answers      # prints the KEYS literal for teach_keys.py
 """
 
 from __future__ import annotations
@@ -137,8 +137,8 @@ ANSWERS = {
 
 
 def make_keys() -> str:
-    """The ``KEYS`` literal of ``gfc_verify/teach.py``, with fresh salts."""
-    from gfc_verify.teach import make_key
+    """The ``KEYS`` literal of ``gfc_verify/teach_keys.py``, with fresh salts."""
+    from gfc_verify.teach_keys import make_key
 
     lines = ["#: exercise -> its keys (any one matches a right answer); made by",
              "#: ``python -m tests.teach_answers``, checked by tests/test_teach.py",

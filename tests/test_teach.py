@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gfc_verify import teach
+from gfc_verify import teach, teach_keys
 
 
 def test_unanswered_and_unknown_exercises_are_reported_not_raised(capsys):
@@ -162,7 +162,7 @@ def test_no_checker_answers_with_a_direction():
     """No message of teach.py says which way an answer is off."""
     import inspect
 
-    src = inspect.getsource(teach)
+    src = inspect.getsource(teach) + inspect.getsource(teach_keys)
     for phrase in ("too large", "too small", "too late", "too early"):
         assert src.count(phrase) <= 1, phrase  # once: the comment that forbids it
 
@@ -206,10 +206,10 @@ def test_the_derivation_and_implementation_exercises_accept_every_right_answer()
 
 
 def test_every_stored_key_matches_the_instructors_recomputation():
-    """The keys of teach.KEYS accept the value tests/teach_answers.py computes, and only it."""
+    """The keys of teach_keys.KEYS accept the value tests/teach_answers.py computes, and only it."""
     from tests.teach_answers import ANSWERS
 
-    assert set(ANSWERS) == set(teach.KEYS)
+    assert set(ANSWERS) == set(teach_keys.KEYS)
     for ex, (kind, values) in ANSWERS.items():
         for v in values():
             assert teach.check(ex, v) is True, (ex, v)
@@ -231,19 +231,19 @@ def test_a_keyed_answer_is_accepted_across_a_rounding_boundary():
     from tests.teach_answers import l2_1
 
     v = l2_1()
-    q = 10.0 ** teach.KEYS["L2.1"][0].exponent
+    q = 10.0 ** teach_keys.KEYS["L2.1"][0].exponent
     for delta in (-0.6 * q, -0.2 * q, 0.2 * q, 0.6 * q):
         assert teach.check("L2.1", v + delta) is True, delta
     assert teach.check("L2.1", v + 5 * q) is False
 
 
 def test_the_student_module_does_not_contain_the_keyed_answers():
-    """No keyed answer appears in teach.py in clear (to 4 significant digits)."""
+    """No keyed answer appears in teach.py or teach_keys.py in clear (to 4 significant digits)."""
     import inspect
 
     from tests.teach_answers import ANSWERS
 
-    src = inspect.getsource(teach)
+    src = inspect.getsource(teach) + inspect.getsource(teach_keys)
     for ex, (kind, values) in ANSWERS.items():
         numbers = [v for v in values() if kind == "number"]
         if isinstance(kind, tuple):  # the number parts of a tuple answer
@@ -255,9 +255,9 @@ def test_the_student_module_does_not_contain_the_keyed_answers():
 
 
 def test_a_fresh_key_verifies_the_same_answer():
-    key = teach.make_key("L9.9", 3.14159265, "number")
+    key = teach_keys.make_key("L9.9", 3.14159265, "number")
     assert key.exponent == -6 and len(key.salt) == 16
-    other = teach.make_key("L9.9", 3.14159265, "number")
+    other = teach_keys.make_key("L9.9", 3.14159265, "number")
     assert other.salt != key.salt and other.digest != key.digest  # salted
 
 
@@ -466,7 +466,7 @@ def test_no_exercise_is_a_choice_between_two_answers():
 
     from tests.teach_answers import ANSWERS
 
-    src = inspect.getsource(teach)
+    src = inspect.getsource(teach) + inspect.getsource(teach_keys)
     assert "True or False" not in src and "_boolean" not in src
     assert all(kind != "word" or ex == "L0.1" for ex, (kind, _) in ANSWERS.items())
 
@@ -493,11 +493,11 @@ def cheap_keys(monkeypatch):
     accepted set (the rounding decides it), a thousandth of the cost per call."""
     from tests.teach_answers import ANSWERS
 
-    monkeypatch.setattr(teach, "KEY_ITERATIONS", 1)
-    keys = {ex: tuple(teach.make_key(ex, v, "tuple", parts=kind) if isinstance(kind, tuple)
-                      else teach.make_key(ex, v, kind) for v in values())
+    monkeypatch.setattr(teach_keys, "KEY_ITERATIONS", 1)
+    keys = {ex: tuple(teach_keys.make_key(ex, v, "tuple", parts=kind) if isinstance(kind, tuple)
+                      else teach_keys.make_key(ex, v, kind) for v in values())
             for ex, (kind, values) in ANSWERS.items()}
-    monkeypatch.setattr(teach, "KEYS", keys)
+    monkeypatch.setattr(teach_keys, "KEYS", keys)
     assert all(teach.check(ex, v) for ex, (_, values) in ANSWERS.items() for v in values())
     return ANSWERS
 
@@ -736,11 +736,11 @@ def test_every_self_check_on_a_run_needs_hundreds_of_blind_calls():
 def test_the_blind_search_attacks_can_fail(cheap_keys, monkeypatch):
     """An integer key (L1.1 as it was), a direction message and an error-size message are
     each found well inside BLIND_CALLS calls."""
-    keys = dict(teach.KEYS, X1=(teach.make_key("X1", 8, "integer"),),
-                X2=(teach.make_key("X2", 0.4366, "number"),))
-    monkeypatch.setattr(teach, "KEYS", keys)
-    monkeypatch.setitem(teach.CHECKS, "X1", lambda a: teach._keyed("X1", a, "k"))
-    monkeypatch.setitem(teach.CHECKS, "X2", lambda a: teach._keyed("X2", a, "x") and (
+    keys = dict(teach_keys.KEYS, X1=(teach_keys.make_key("X1", 8, "integer"),),
+                X2=(teach_keys.make_key("X2", 0.4366, "number"),))
+    monkeypatch.setattr(teach_keys, "KEYS", keys)
+    monkeypatch.setitem(teach.CHECKS, "X1", lambda a: teach_keys.keyed("X1", a, "k"))
+    monkeypatch.setitem(teach.CHECKS, "X2", lambda a: teach_keys.keyed("X2", a, "x") and (
         "too large" if a > 0.4366 else "too small"))
     monkeypatch.setitem(teach.CHECKS, "X3", lambda a: None if abs(a - 0.4366) < 1e-6 else (
         f"off by {abs(a - 0.4366):.6f}"))
