@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.solver import SOLVED
 from gfc_verify.tolerances import SOLVER_SETTINGS
 
 __all__ = [
@@ -47,7 +48,6 @@ __all__ = [
     "analyse_terminal",
 ]
 
-_SOLVED = ("optimal", "optimal_inaccurate")
 
 
 def _stage_weight(K: np.ndarray, alpha: float, rho: float, extra_diagonal: float) -> np.ndarray:
@@ -322,7 +322,7 @@ def sdp_certificate(
         [0.5 * (lam + lam.T) << s * np.eye(n), P >> np.eye(n), s >= -q],
     )
     status = _solve(primal)
-    if status in _SOLVED and P.value is not None:
+    if status in SOLVED and P.value is not None:
         s_star = float(s.value)
         P_star = 0.5 * (P.value + P.value.T)
         witness_lambda_max = float(
@@ -340,7 +340,7 @@ def sdp_certificate(
         [Z >> 0, cp.trace(Z) == 1, 0.5 * (growth + growth.T) >> 0],
     )
     lower_bound_status = _solve(dual)
-    if lower_bound_status in _SOLVED:
+    if lower_bound_status in SOLVED:
         lower_bound = float(dual.value)
     elif lower_bound_status == "infeasible":
         lower_bound = float("-inf")

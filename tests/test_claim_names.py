@@ -57,3 +57,10 @@ def test_a_spec_the_command_line_cannot_read_is_refused_naming_the_file(tmp_path
     with pytest.raises(RuntimeError, match=says) as err:
         _discover(root)
     assert "bad.py" in str(err.value)
+
+
+def test_the_laws_the_command_line_names_are_the_leader_law_and_the_follower_strategies():
+    """``hunt --law`` reads :data:`SUPPORTED_LAWS` without numpy; the schema declares them."""
+    from gfc_verify.scenario.schema import STRATEGIES
+
+    assert claim_names.SUPPORTED_LAWS == ("leader", *STRATEGIES)

@@ -43,10 +43,6 @@ __all__ = [
     "intersample_obstacle_safety",
 ]
 
-#: The two claims, in report order (each after its sampled counterpart).
-INTERSAMPLE_CLAIMS = ("intersample_collision_safety", "intersample_obstacle_safety")
-
-
 def closed_form_residual(trace: Trace, scenario: Scenario) -> float:
     """max |x(Ts) - z(k+1)| over the run: does the trace follow model (2) under hold?
 
@@ -218,3 +214,6 @@ PAPER_SPECS = (
               proof=("proofs/intersample.md#margins-error-bounds-and-verdicts",), importance=3,
               order=190, holds=small_group(), violated=small_group(into_obstacle)),
 )
+
+#: The two claims, in report order (each after its sampled counterpart).
+INTERSAMPLE_CLAIMS = tuple(s.name for s in PAPER_SPECS)

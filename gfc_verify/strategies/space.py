@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 import gfc_verify.claim_names as claim_names
 from gfc_verify.guards import TomlNestingError, parse_toml
 from gfc_verify.scenario.load import ScenarioError, read_utf8
+from gfc_verify.scenario.schema import INITIAL_PLAN_RULES, STRATEGIES
 
 __all__ = [
     "SPACE_VERSION",
@@ -54,8 +55,9 @@ SPACE_VERSION = 1
 SUPPORTED_LAWS = claim_names.SUPPORTED_LAWS
 
 
-#: The laws that put followers in the scenario.
-FOLLOWER_LAWS = ("member", "group")
+#: The laws that put followers in the scenario: the follower strategies
+#: (``controller.strategy``, :data:`gfc_verify.scenario.STRATEGIES`).
+FOLLOWER_LAWS = STRATEGIES
 
 
 #: Formation slots d_irm of a group's followers, in multiples of 2R + spacing as
@@ -100,8 +102,8 @@ TOPOLOGIES = ("complete", "random")
 REFERENCES = ("fixed", "straight", "weave", "spike", "cruise")
 
 
-#: The k = 0 plan rules of :data:`gfc_verify.scenario.INITIAL_PLAN_RULES`.
-INITIAL_PLANS = ("hold", "solve")
+#: The k = 0 plan rules (:data:`gfc_verify.scenario.INITIAL_PLAN_RULES`).
+INITIAL_PLANS = INITIAL_PLAN_RULES
 
 
 #: Shrink targets of the continuous parameters: the paper's Section 4.1 values
