@@ -11,7 +11,9 @@ names are read from the claim modules' source, never imported:
   module-local helper returning one) with literal ``name=`` and ``scopes=``
   keywords and, optionally, a literal ``order=``.  Modules are read in name
   order, each one's specs in its tuple's order: the *discovery order*.  Only
-  the ``PAPER_SPECS`` statement of a module is parsed (:mod:`ast`).
+  the ``PAPER_SPECS`` statement of a module is parsed (:mod:`ast`), once
+  per process and only when a table is first read (every command imports
+  this module through its parsers; only ``hunt`` and the checks read it).
 * **Report order** of a scope kind: its specs by ``order`` (ascending, a
   spec without one after every ordered spec), ties in discovery order.
 
@@ -25,13 +27,14 @@ plus its proof step in :data:`gfc_verify.steps.STEPS`.
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["CHAIN_CLAIMS", "CLAIMS", "DECLARED", "FOLLOWER_CLAIMS", "FOLLOWER_ONLY_CLAIMS",
            "HUNTABLE_CLAIMS", "PAPER_MODULES", "SUPPORTED_LAWS", "SWARM_CLAIMS", "Declared",
-           "declared_in", "report_order"]
+           "report_order"]
 
 #: The control laws a scenario space draws from (``hunt --law``): the leader law, and
 #: follower groups under the member-level or the group-level law.
@@ -107,40 +110,63 @@ def _discover(directory: Path) -> tuple[Declared, ...]:
                  for d in _read(path))
 
 
-#: Every paper claim, in discovery order.
-DECLARED: tuple[Declared, ...] = _discover(_CLAIMS_DIR)
-
-#: The paper's claim modules (names under ``gfc_verify.claims``), in discovery order.
-PAPER_MODULES: tuple[str, ...] = tuple(dict.fromkeys(d.module for d in DECLARED))
-
-
-def report_order(kind: str, declared: tuple[Declared, ...] = DECLARED) -> tuple[str, ...]:
-    """The names of the claims of scope kind ``kind``, in report order."""
+def report_order(kind: str, declared: tuple[Declared, ...] | None = None) -> tuple[str, ...]:
+    """The names of the claims of scope kind ``kind`` (of ``declared``: every paper claim by
+    default), in report order."""
+    declared = _tables()["DECLARED"] if declared is None else declared
     mine = [(i, d) for i, d in enumerate(declared) if kind in d.scopes]
     mine.sort(key=lambda p: (p[1].order is None, p[1].order or 0, p[0]))
     return tuple(d.name for _, d in mine)
 
 
-def declared_in(module: str, kind: str) -> tuple[str, ...]:
-    """The claims of scope kind ``kind`` that ``module`` declares, in its order."""
-    return tuple(d.name for d in DECLARED if d.module == module and kind in d.scopes)
+@functools.cache
+def _tables() -> dict[str, tuple]:
+    """The tables below, read once per process, on first use (``gfc-verify --help`` and
+    ``run`` import this module through the command line's parsers but need none of them)."""
+    declared = _discover(_CLAIMS_DIR)
+    tables = {"DECLARED": declared,
+              "PAPER_MODULES": tuple(dict.fromkeys(d.module for d in declared))}
+    claims = report_order("leaders", declared)
+    followers = report_order("group", declared)
+    only = tuple(c for c in followers if c not in claims)
+    tables |= {"CLAIMS": claims, "FOLLOWER_CLAIMS": followers, "FOLLOWER_ONLY_CLAIMS": only,
+               "HUNTABLE_CLAIMS": claims + only, "SWARM_CLAIMS": report_order("swarm", declared),
+               "CHAIN_CLAIMS": tuple(d.name for d in declared
+                                     if d.module == "chain" and "group" in d.scopes)}
+    return tables
 
+
+# The tables, declared here and computed by _tables on first access (PEP 562: an
+# annotated name without a value is no attribute, so __getattr__ answers it).
+
+#: Every paper claim, in discovery order.
+DECLARED: tuple[Declared, ...]
+
+#: The paper's claim modules (names under ``gfc_verify.claims``), in discovery order.
+PAPER_MODULES: tuple[str, ...]
 
 #: Theorem 1's claims (leaders), in report order.
-CLAIMS = report_order("leaders")
+CLAIMS: tuple[str, ...]
 
 #: The links of the chain (33) -> (39) -> (40) -> (41), one claim each
-#: (:mod:`gfc_verify.claims.chain`'s group claims).
-CHAIN_CLAIMS = declared_in("chain", "group")
+#: (:mod:`gfc_verify.claims.chain`'s group claims, in its order).
+CHAIN_CLAIMS: tuple[str, ...]
 
 #: Claim names of a follower group (Theorems 2-3), in report order.
-FOLLOWER_CLAIMS = report_order("group")
+FOLLOWER_CLAIMS: tuple[str, ...]
 
 #: Claims that only follower groups have (Theorems 2-3: (30)-(32), (40)).
-FOLLOWER_ONLY_CLAIMS = tuple(c for c in FOLLOWER_CLAIMS if c not in CLAIMS)
+FOLLOWER_ONLY_CLAIMS: tuple[str, ...]
 
 #: Every claim name a hunt or a sweep knows: Theorem 1's, then the follower-only ones.
-HUNTABLE_CLAIMS = CLAIMS + FOLLOWER_ONLY_CLAIMS
+HUNTABLE_CLAIMS: tuple[str, ...]
 
 #: Claims of the whole swarm (scope ``"swarm"``), in report order.
-SWARM_CLAIMS = report_order("swarm")
+SWARM_CLAIMS: tuple[str, ...]
+
+
+def __getattr__(name: str):
+    tables = _tables()
+    if name in tables:
+        return tables[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -16,7 +16,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from gfc_verify.claim_names import HUNTABLE_CLAIMS, SUPPORTED_LAWS
+import gfc_verify.claim_names as claim_names
 from gfc_verify.guards import MAX_EXAMPLES, MAX_WORKERS, int_at_least, integer, out_dir_arg
 
 __all__ = [
@@ -131,12 +131,12 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "violated, shrink it, and write it as a scenario file with its report and figures.",
     )
     p.add_argument("--claim", required=True, type=_claim_name, metavar="CLAIM",
-                   help="the claim to hunt: one of " + ", ".join(HUNTABLE_CLAIMS)
+                   help="the claim to hunt: one of " + ", ".join(claim_names.HUNTABLE_CLAIMS)
                    + ", or one a controller variant adds")
     p.add_argument("--variant", default="paper", type=_variant_name, metavar="NAME",
                    help="controller variant the scenarios run (controller.variant; default "
                    "paper; 'gfc-verify scenarios list' lists them)")
-    p.add_argument("--law", dest="laws", action="append", choices=SUPPORTED_LAWS,
+    p.add_argument("--law", dest="laws", action="append", choices=claim_names.SUPPORTED_LAWS,
                    help="control law of the scenarios: leader, or follower groups under "
                    "member or group; repeat for several (default: the space's laws; a "
                    "follower-only claim drops leader)")
@@ -159,7 +159,7 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def _claim_name(text: str) -> str:
     """``--claim``: a claim of the paper's, or one some registered variant adds."""
-    if text in HUNTABLE_CLAIMS:
+    if text in claim_names.HUNTABLE_CLAIMS:
         return text
     from gfc_verify.variants import get_variant
     from gfc_verify.variants.registry import VariantError, variant_names
@@ -172,8 +172,8 @@ def _claim_name(text: str) -> str:
             continue  # a broken plug-in adds nothing here; naming it reports why
     if text in added:
         return text
-    raise argparse.ArgumentTypeError(
-        f"invalid choice: {text!r} (choose from {', '.join(HUNTABLE_CLAIMS + tuple(added))})")
+    known = claim_names.HUNTABLE_CLAIMS + tuple(added)
+    raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(known)})")
 
 
 def _variant_name(text: str) -> str:

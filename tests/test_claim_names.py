@@ -64,3 +64,17 @@ def test_the_laws_the_command_line_names_are_the_leader_law_and_the_follower_str
     from gfc_verify.scenario.schema import STRATEGIES
 
     assert claim_names.SUPPORTED_LAWS == ("leader", *STRATEGIES)
+
+
+def test_the_tables_are_read_on_first_use_not_at_start_up():
+    """Every command imports this module through its parsers; only ``hunt`` reads the names."""
+    import subprocess
+    import sys
+
+    probe = ("import gfc_verify.claim_names as c\nfrom gfc_verify.cli import main\n"
+             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+             "print(c._tables.cache_info().currsize, hasattr(c, 'NO_SUCH_TABLE'))\n"
+             "c.CLAIMS\nprint(c._tables.cache_info().currsize)\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120, check=True)
+    assert done.stdout.splitlines()[-2:] == ["0 False", "1"]
