@@ -43,7 +43,8 @@ SUPPORTED_LAWS = ("leader", "member", "group")
 #: The claim modules' directory (this file's sibling package, never imported here).
 _CLAIMS_DIR = Path(__file__).resolve().parent / "claims"
 
-_ASSIGNMENT = re.compile(r"^PAPER_SPECS\b", re.M)
+# an assignment, annotated or not (a line of prose starting with the name is none)
+_ASSIGNMENT = re.compile(r"^PAPER_SPECS\s*(:[^=\n]*)?=(?!=)", re.M)
 
 # a statement's continuation lines are indented or close its brackets
 _CONTINUATION = re.compile(r"[ \t)\]}#]|$")

@@ -78,3 +78,18 @@ def test_the_tables_are_read_on_first_use_not_at_start_up():
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=120, check=True)
     assert done.stdout.splitlines()[-2:] == ["0 False", "1"]
+
+
+def test_prose_naming_paper_specs_is_no_declaration(tmp_path):
+    root = _write(tmp_path / "claims", {"doc.py": '"""About\nPAPER_SPECS and more.\n"""\n'
+                                        'PAPER_SPECS: tuple = (ClaimSpec(name="x", '
+                                        'scopes=("swarm",)),)\n'})
+    assert [d.name for d in _discover(root)] == ["x"]
+
+
+def test_the_registry_refuses_specs_that_differ_from_their_source(monkeypatch):
+    read = claim_names._tables()
+    changed = dict(read, DECLARED=read["DECLARED"][:-1])
+    monkeypatch.setattr(claim_names, "_tables", lambda: changed)
+    with pytest.raises(RuntimeError, match="differ from their source"):
+        registry._discovered()
