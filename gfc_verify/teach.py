@@ -33,6 +33,10 @@ from gfc_verify.teach_keys import as_scalar, keyed
 
 __all__ = ["CHECKS", "L6_2_WINDOWS", "L3_4_NORMAL", "check", "exercise"]
 
+#: Statuses of a solved plan: :data:`gfc_verify.problems.solver.SOLVED`, copied because
+#: that module imports CVXPY (``tests/test_teach.py`` keeps them equal).
+_SOLVED = ("optimal", "optimal_inaccurate")
+
 #: exercise id -> ``checker(answer, **context)`` returning None (right) or a message (wrong)
 CHECKS: dict[str, Callable[..., str | None]] = {}
 
@@ -295,7 +299,7 @@ def _l3_4(answer):
 # --------------------------------------------------------------------- L7
 @exercise("L7.1")
 def _l7_1(answer, trace, scenario):
-    solved = np.isin(trace.status, ("optimal", "optimal_inaccurate"))
+    solved = np.isin(trace.status, _SOLVED)
     both = solved[:-1].all(axis=1) & solved[1:].all(axis=1)
     expected = float(trace.eta[:-1].sum(axis=1)[both].max())
     return _number(answer, expected, rtol=1e-6, what="the largest sum of eta")
@@ -303,7 +307,7 @@ def _l7_1(answer, trace, scenario):
 
 @exercise("L7.2")
 def _l7_2(answer, trace, scenario):
-    solved = np.isin(trace.status, ("optimal", "optimal_inaccurate"))
+    solved = np.isin(trace.status, _SOLVED)
     both = solved[:-1].all(axis=1) & solved[1:].all(axis=1)
     dJ = np.diff(trace.cost.sum(axis=1))
     # the error from each UAV's slot of the formation (the stage cost's Delta z)
@@ -324,7 +328,7 @@ def _l6_1(answer, trace, scenario):
 
     # the truth is the candidate's (22.c) margin at k + 1; the student works from the plans
     m = shifted_candidates(trace, scenario).margins["(22.c)"]
-    solved = np.isin(trace.status[:-1], ("optimal", "optimal_inaccurate"))
+    solved = np.isin(trace.status[:-1], _SOLVED)
     m = np.where(solved, m, np.nan).min(axis=1)
     k = int(np.nanargmin(m))
     if not isinstance(answer, tuple | list) or len(answer) != 2:
@@ -360,7 +364,7 @@ def _l6_2(answer, scenario):
                             overrides=[f"controller.vo_steps={w}"])
         tr = simulate(sc)
         margins = shifted_candidates(tr, sc).margins
-        solved = np.isin(tr.status[:-1], ("optimal", "optimal_inaccurate"))
+        solved = np.isin(tr.status[:-1], _SOLVED)
         rows = np.concatenate([np.where(solved, margins[f], np.nan).ravel()
                                for f in ("(15.a)", "(15.b)")])
         rows = rows[np.isfinite(rows)]
@@ -454,7 +458,7 @@ def _l2_2(answer):
 def _l9_1(answer, trace):
     ids = trace.agents_of("member")
     st = trace.status[:, [trace.index(int(i)) for i in ids]]
-    ok = np.isin(st, ("optimal", "optimal_inaccurate"))
+    ok = np.isin(st, _SOLVED)
     bad = ~ok & (st != "initial_plan")
     expected = {(int(k) + 1, int(ids[j])) for k, j in np.argwhere(ok[:-1] & bad[1:])}
     got = _int_tuples(answer, 2, "(k, uav) pairs")
@@ -522,7 +526,7 @@ def _l10_1(answer, scenario):
 @exercise("L10.2")
 def _l10_2(answer, trace):
     gc = [trace.index(int(i)) for i in trace.agents_of("group", group=2)]
-    ok = np.isin(trace.status[:, gc], ("optimal", "optimal_inaccurate"))
+    ok = np.isin(trace.status[:, gc], _SOLVED)
     both = ok[:-1].all(axis=1) & ok[1:].all(axis=1)
     dJ = np.diff(trace.cost[:, gc].sum(axis=1))
     eta = trace.eta[:-1, gc].sum(axis=1)

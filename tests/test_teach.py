@@ -770,3 +770,9 @@ def test_a_tuple_answer_is_accepted_in_its_equivalent_forms():
         assert teach.check("L1.3", form) is True, form
     for form in ((d, n), (n, d, 0.0), {n, d}, f"{n}, {d}"):  # order, size, kind matter
         assert teach.check("L1.3", form) is False, form
+
+
+def test_the_solved_statuses_are_the_solvers():
+    from gfc_verify.problems.solver import SOLVED
+
+    assert teach._SOLVED == SOLVED

@@ -2,9 +2,7 @@
 
 The paper's specs are declared beside their checkers, in the ``PAPER_SPECS``
 of the claim modules :mod:`gfc_verify.claim_names` discovers (every module of
-``gfc_verify/claims/`` assigning one; today :mod:`~gfc_verify.claims.chain`,
-:mod:`~gfc_verify.claims.convergence`, :mod:`~gfc_verify.claims.intersample`,
-:mod:`~gfc_verify.claims.theorem1` and :mod:`~gfc_verify.claims.theorem2`); a
+``gfc_verify/claims/`` assigning one: ``claim_names.PAPER_MODULES``); a
 variant's are its ``Variant.adds``.  The report order per scope is
 :mod:`gfc_verify.claim_names`' (read from the source, light, for the command
 line); this module imports the discovered modules, checks on import that their

@@ -1,9 +1,9 @@
 """What a claim declares (:class:`ClaimSpec`) and what its checker reads (:class:`CheckContext`).
 
-A claim is declared once, beside its checker, in its own claims module
-(:mod:`gfc_verify.claims.theorem1`, :mod:`~gfc_verify.claims.theorem2`,
-:mod:`~gfc_verify.claims.chain`, ...; a variant's in the module of its
-checker, listed in its ``Variant.adds``).  The registry
+A claim is declared once, beside its checker, in its own claims module (a
+paper's claim in the module's ``PAPER_SPECS``, found by
+:mod:`gfc_verify.claim_names`; a variant's in the module of its checker,
+listed in its ``Variant.adds``).  The registry
 (:mod:`gfc_verify.claims.registry`) collects the specs and answers every
 question the report, the HTML page, the graph conditions and the
 certification ask of a claim: its premise, the unit of its margins, its
