@@ -8,8 +8,9 @@ with ``r^2``, and sums of square roots by :func:`sign_sqrt_sum`.  The rows
 are those of :func:`gfc_verify.certify.rows.row_model` (the problem the solver
 received, half-planes with their float normals: a check of the problem as
 solved); derivations in ``proofs/certification.md``.  The candidate rows
-on the paper's own inequalities are decided by :mod:`gfc_verify.paper_rows`,
-which uses :func:`sign_sqrt_sum`.
+on the paper's own inequalities are decided by :mod:`gfc_verify.paper_rows`
+through each family's exact form (:mod:`gfc_verify.families`), which uses
+:func:`sign_sqrt_sum` (:mod:`gfc_verify.exact_signs`, re-exported here).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from gfc_verify.certify.rows import (
     row_model,
     sign_of,
 )
+from gfc_verify.exact_signs import sign_sqrt_sum
 from gfc_verify.problems.p2_leader import LeaderProblem
 
 __all__ = [
@@ -117,36 +119,6 @@ def row_check(problem: LeaderProblem, u: np.ndarray, z: np.ndarray) -> RowCheck:
         {k: np.array(v) for k, v in margin.items()},
         {k: np.array(v) for k, v in error.items()},
     )
-
-
-def sign_sqrt_sum(a, b=0, B=0, c=0, C=0) -> int:
-    """Exact sign of ``a + b sqrt(B) + c sqrt(C)`` for rationals (floats are read exactly).
-
-    Squares away one root at a time; every comparison is between rationals.
-    """
-    a, b, B, c, C = (Fraction(v) if not isinstance(v, Fraction) else v for v in (a, b, B, c, C))
-    if B < 0 or C < 0:
-        raise ValueError("square roots of negative numbers")
-
-    def one(a, b, B):  # sign(a + b sqrt(B))
-        sb = sign_of(b) if B > 0 else 0
-        sa = sign_of(a)
-        if sb == 0 or sa == sb:
-            return sa if sa else sb
-        if sa == 0:
-            return sb
-        d = a * a - b * b * B
-        return sa if d > 0 else (sb if d < 0 else 0)
-
-    sx = one(a, b, B)
-    sc = sign_of(c) if C > 0 else 0
-    if sc == 0 or sx == sc:
-        return sx if sx else sc
-    if sx == 0:
-        return sc
-    # X = a + b sqrt(B) and c sqrt(C) have opposite signs: compare X^2 with c^2 C.
-    d = one(a * a + b * b * B - c * c * C, 2 * a * b, B)
-    return sx if d > 0 else (sc if d < 0 else 0)
 
 
 def compatibility_signs(

@@ -269,7 +269,7 @@ def test_ray_clearance_exactly_against_the_closed_form(dq, w, level):
     """min_{t >= 0} ||dq + t dw|| < level, squared in rationals, against exact_vo's floats."""
     from fractions import Fraction
 
-    from gfc_verify.paper_rows import _clearance_below
+    from gfc_verify.families import clearance_below as _clearance_below
     from gfc_verify.problems.exact_vo import ray_clearance
 
     dw = w[: len(dq)]

@@ -11,7 +11,8 @@ followers); the equalities z(0) = z0 and z(l+1) = G z(l) + H u(l),
 (22.a)-(22.b); the inequalities as :class:`ConeRow` ``||F (x - g) - h|| <= r``
 ((22.c)-(22.e), (14.a), (15.a), (30)-(32), (Xf), (X22.c)) and
 :class:`LinearRow` ``a . x >= b`` (the half-planes (22.f)-(22.g), (14.b)-(14.c),
-(15.b)-(15.c) and the variants').
+(15.b)-(15.c) and the variants'), each family's rows built by the form it
+declares in :mod:`gfc_verify.families` (:attr:`~gfc_verify.families.Family.rows`).
 
 The evaluations read every float as the exact rational it is
 (:func:`fractions_of`) and compute in :class:`fractions.Fraction`:
@@ -31,6 +32,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from gfc_verify.exact_signs import sign_of
+from gfc_verify.families import FAMILIES
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
 
@@ -45,6 +48,7 @@ __all__ = [
     "ConeRow",
     "LinearRow",
     "RowModel",
+    "RowSink",
     "row_model",
     "exact_objective",
     "cone_argument",
@@ -85,10 +89,6 @@ def exact_dot(a, b) -> Fraction:
 
 def exact_matvec(M, x) -> list:
     return [exact_dot(row, x) for row in M]
-
-
-def sign_of(q) -> int:
-    return (q > 0) - (q < 0)
 
 
 @dataclass(frozen=True)
@@ -159,6 +159,43 @@ def _value(p) -> np.ndarray:
     return np.asarray(p.value, dtype=float)
 
 
+class RowSink:
+    """Where a family's certification rows go (:attr:`gfc_verify.families.Family.rows`).
+
+    Holds the column maps of ``x = [u, z]`` (:meth:`u_cols`, :meth:`z_cols`),
+    the problem's reference ``z_ref`` and unit blocks, and appends
+    :class:`ConeRow` (:meth:`cone`) and :class:`LinearRow` (:meth:`half_planes`)
+    rows in the order they are given.
+    """
+
+    one = np.ones((1, 1))
+    eye3 = np.eye(3)
+    eye6 = np.eye(6)
+
+    def __init__(self, problem: LeaderProblem, probe: RowModel) -> None:
+        self.u_cols, self.z_cols = probe.u_cols, probe.z_cols
+        self.z_ref = _value(problem.z_ref)
+        self.cones: list[ConeRow] = []
+        self.linear: list[LinearRow] = []
+
+    @staticmethod
+    def value(p) -> np.ndarray:
+        """A Parameter's value as a float array."""
+        return _value(p)
+
+    def cone(self, label, idx, F, g, h, r) -> None:
+        """Append ``||F (x[idx] - g) - h|| <= r``."""
+        self.cones.append(ConeRow(label, np.asarray(idx), np.atleast_2d(F),
+                                  np.asarray(g, float), np.asarray(h, float), float(r)))
+
+    def half_planes(self, label, A, b, cols_of_row) -> None:
+        """Append ``A[r] . x[cols_of_row(r)] >= b[r]`` for every row r of Parameters A, b."""
+        A, b = _value(A), _value(b).reshape(-1)
+        for r in range(b.size):
+            self.linear.append(LinearRow(label, cols_of_row(r), A.reshape(b.size, 6)[r],
+                                         float(b[r])))
+
+
 def row_model(problem: LeaderProblem) -> RowModel:
     """The :class:`RowModel` of ``problem`` with its current data (after ``set_data``).
 
@@ -171,8 +208,7 @@ def row_model(problem: LeaderProblem) -> RowModel:
         For a family it has no model of (a certificate built without it
         would not be one).
     """
-    N, W = problem.N, problem.vo_steps
-    par, cons = problem.par, problem.constraints
+    N, par, cons = problem.N, problem.par, problem.constraints
     probe = RowModel(N, problem.G, problem.H, _value(problem.z0), (), (), (), None)
     u_cols, z_cols = probe.u_cols, probe.z_cols
     z_ref, u_ref = _value(problem.z_ref), _value(problem.u_ref)
@@ -185,88 +221,13 @@ def row_model(problem: LeaderProblem) -> RowModel:
         obj += [(problem.beta, eye6, z_cols(l), target[j, l])
                 for j in range(problem.n_form) for l in range(N)]
 
-    cones: list[ConeRow] = []
-    linear: list[LinearRow] = []
-    one = np.ones((1, 1))
-
-    def cone(label, idx, F, g, h, r):
-        cones.append(ConeRow(label, np.asarray(idx), np.atleast_2d(F), np.asarray(g, float),
-                           np.asarray(h, float), float(r)))
-
-    if "(22.c)" in cons:
-        for l in range(N):
-            for a in range(3):
-                cone("(22.c)", z_cols(l)[3 + a : 4 + a], one, [0.0], [0.0], problem.v_max[a])
-    if "(22.d)" in cons:
-        for l in range(N):
-            for a in range(3):
-                cone("(22.d)", u_cols(l)[a : a + 1], one, [0.0], [0.0], problem.u_max[a])
-    ray_map = problem._ray_map().reshape(W, 3, 6) if W else None
-    if "(22.e)" in cons:
-        p_hat, mu = _value(par["p_hat"]), _value(par["mu"])
-        for l in range(N):
-            cone("(22.e)", z_cols(l, slice(0, 3)), eye3, p_hat[l], np.zeros(3), mu[l])
-
-    def half_planes(label, A, b, cols_of_row):
-        A, b = _value(A), _value(b).reshape(-1)
-        for r in range(b.size):
-            linear.append(LinearRow(label, cols_of_row(r), A.reshape(b.size, 6)[r], float(b[r])))
-
-    if "(22.f)" in cons:
-        half_planes("(22.f)", par["A_f"], par["b_f"], lambda r: z_cols(r % N))
-    if "(22.g)" in cons:
-        half_planes("(22.g)", par["A_g"], par["b_g"], lambda r: z_cols(r % N))
-    if "(14.a)" in cons:
-        cone("(14.a)", z_cols(N, slice(0, 3)), eye3, _value(par["p_hat"])[N], np.zeros(3),
-             _value(par["mu"])[N])
-    if "(14.b)" in cons:
-        half_planes("(14.b)", par["A_14b"], par["b_14b"], lambda r: z_cols(N))
-    if "(14.c)" in cons:
-        half_planes("(14.c)", par["A_14c"], par["b_14c"], lambda r: z_cols(N))
-    if "(15.a)" in cons:
-        ray_hat, mu_ray = _value(par["ray_hat"]).reshape(W, 3), _value(par["mu_ray"])
-        for t in range(W):
-            cone("(15.a)", z_cols(N), ray_map[t], np.zeros(6), ray_hat[t], mu_ray[t])
-    if "(15.b)" in cons:
-        half_planes("(15.b)", par["A_15b"], par["b_15b"], lambda r: z_cols(N))
-    if "(15.c)" in cons:
-        half_planes("(15.c)", par["A_15c"], par["b_15c"], lambda r: z_cols(N))
-    if "(30)" in cons:
-        z_hat, nu = _value(par["z_hat"]), _value(par["nu"])
-        for l in range(N):
-            cone("(30)", z_cols(l), eye6, z_hat[l], np.zeros(6), nu[0])
-    if "(31)" in cons:
-        cone("(31)", z_cols(N), eye6, _value(par["z_hat"])[N], np.zeros(6),
-             _value(par["nu"])[1])
-    if "(32)" in cons:
-        maps = problem._hold_maps().reshape(W, 6, 6)
-        hat = _value(par["ray_state_hat"]).reshape(W, 6)
-        nu_ray = _value(par["nu_ray"])
-        for t in range(W):
-            cone("(32)", z_cols(N), maps[t], np.zeros(6), hat[t], nu_ray[t])
-    # the variants' families (terminal-lqr, exact-vo): rows of the solved problem too, so
-    # a point certified feasible meets them (without them it could violate (14.c+))
-    if "(Xf)" in cons:
-        eq = np.asarray(problem.design.equality_axes, dtype=bool)
-        xf, z_ref_N = problem._xf_map, z_ref[N]
-        for a in np.flatnonzero(~eq):
-            cone("(Xf)", z_cols(N), xf[2 * a : 2 * a + 2], z_ref_N, np.zeros(2), 1.0)
-        for a in np.flatnonzero(eq):  # X_f = {0} on this axis: |dz| <= 0
-            for i in (a, 3 + a):
-                cone("(Xf)", z_cols(N)[i : i + 1], one, z_ref_N[i : i + 1], [0.0], 0.0)
-    if "(14.c+)" in cons:
-        half_planes("(14.c+)", par["A_14c+"], par["b_14c+"], lambda r: z_cols(N))
-    if "(14.a+)" in cons:
-        half_planes("(14.a+)", par["A_14a+"], par["b_14a+"], lambda r: z_cols(N))
-    if "(X15.b)" in cons:
-        half_planes("(X15.b)", par["A_xb"], par["b_xb"], lambda r: z_cols(N))
-    if "(X15.c)" in cons:
-        half_planes("(X15.c)", par["A_xc"], par["b_xc"], lambda r: z_cols(N))
-    if "(X22.c)" in cons:
-        cap = np.minimum(problem.v_max, problem.u_max)
-        for a in range(3):
-            cone("(X22.c)", z_cols(N)[3 + a : 4 + a], one, [0.0], [0.0], cap[a])
-    modelled = {c.label for c in cones} | {r.label for r in linear} | {"(22.a)", "(22.b)"}
+    sink = RowSink(problem, probe)
+    for label, fam in FAMILIES.items():
+        if label in cons and fam.rows is not None:
+            fam.rows(problem, sink, label)
+    cones, linear = sink.cones, sink.linear
+    equalities = {label for label, fam in FAMILIES.items() if fam.rows is None}
+    modelled = {c.label for c in cones} | {r.label for r in linear} | equalities
     missing = sorted(set(cons) - modelled)
     if missing:
         # a point "certified feasible" without these rows might violate them: refuse
