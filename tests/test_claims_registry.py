@@ -102,7 +102,7 @@ def test_the_old_tables_are_views_of_the_specs():
 
 
 def test_a_variants_claim_reports_unit_proof_link_and_certificate(tmp_path):
-    """``terminal_invariance`` in a report: its unit, a link into the variant's proof, a reason."""
+    """``terminal_invariance`` in a report: its unit, a link into its proof, its certifier."""
     from gfc_verify.claims import check_all
     from gfc_verify.report import build_report
 
@@ -114,7 +114,8 @@ def test_a_variants_claim_reports_unit_proof_link_and_certificate(tmp_path):
     for c in added:
         assert c["margin_unit"] == "1"
         assert c["proof"][0] == "proofs/variant-terminal-lqr.md#TL.F3"
-        assert c["uncertifiable"].startswith("not certifiable") and c["certifier"] == ""
+        assert c["certifier"] == ("gfc_verify.claims.terminal_invariance."
+                                  "certify_terminal_invariance") and c["uncertifiable"] == ""
     page = render_html(report)
     # the verdict row links the variant's step, whose table row is embedded
     assert page.count('href="#proof-variant-terminal-lqr-tl-f3"') == 2
@@ -277,3 +278,61 @@ def test_spec_is_violated_on_its_crafted_case(owner, spec):
     name, _, _, scope, corrupt, *other = CASES[spec.name]
     r = _decide(owner, spec, scope, corrupt, other[0] if other else name)
     assert r.verdict == "violated", (r.verdict, r.worst_margin, r.where)
+
+
+# ---------------------------------------------------------------- variant certificates
+#: The variants' claims with an exact certifier: (claim, owner variant).
+VARIANT_CERTIFIED = [
+    ("terminal_invariance", "terminal-lqr"), ("terminal_invariance", "terminal-repair"),
+    ("ray_clearance", "exact-vo"),
+    ("formation_bound", "follower-repair"), ("formation_bound_per_agent", "follower-repair"),
+    ("formation_bound", "terminal-repair"), ("formation_bound_per_agent", "terminal-repair"),
+]
+
+
+def _spec(owner: str, name: str):
+    return next(s for o, s in SPECS if o == owner and s.name == name)
+
+
+def _violated_with_context(owner, name):
+    spec = _spec(owner, name)
+    case, _, _, scope, corrupt, *other = CASES[name]
+    trace, s = _run(other[0] if other else case, owner)
+    ctx = CheckContext.build(corrupt(trace, s), s, refine=True)
+    result = spec.check(ctx, scope)
+    assert result.verdict == "violated"
+    return spec, ctx, result
+
+
+@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED)
+def test_a_variants_violation_is_certified_exactly(name, owner):
+    """The crafted violation is certified by the claim's own exact certifier."""
+    spec, ctx, result = _violated_with_context(owner, name)
+    assert spec.certifier is not None and not spec.uncertifiable
+    got = spec.certify(result, ctx)
+    assert got.certified is True, got.certified_by
+    assert got.certified_by.startswith("exact")
+
+
+@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED)
+def test_a_variants_certificate_is_refused_within_the_rows_bound(name, owner):
+    """The same deciding row with an error bound past its violation: not certified.
+
+    The bound is set just past the row's float margin, so the certificate
+    must see the exact value inside it (an independent truth: the float
+    margin, far from the new threshold's rounding).
+    """
+    spec, ctx, result = _violated_with_context(owner, name)
+    inside = dataclasses.replace(result, error_bound=-result.worst_margin * (1 + 1e-6))
+    ok, how = spec.certifier(inside, ctx)
+    assert ok is False, how
+    beyond = dataclasses.replace(result, error_bound=-result.worst_margin * (1 - 1e-6))
+    ok, how = spec.certifier(beyond, ctx)
+    assert ok is True, how
+
+
+def test_a_variants_uncertifiable_claim_keeps_its_reason():
+    """``nu_root_identity`` of follower-repair: an identity of float roots, refused with why."""
+    spec, ctx, result = _violated_with_context("follower-repair", "nu_root_identity")
+    got = spec.certify(result, ctx)
+    assert got.certified is None and got.certified_by == spec.uncertifiable

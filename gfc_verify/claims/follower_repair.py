@@ -15,9 +15,17 @@ taken as the variant defines it, rebuilt from raw data:
 * ``nu_root_identity`` -- (30)-(31): M (a nu^2 + b nu) = gamma alpha
   ||dz(k|k)||^2 with phi recomputed from the rebuilt assumed plans and the
   leader's rows; (32'): nu' = ||M_t||_2 nu(k, N), M_t rebuilt from G, H.
+
+The two (40) claims are certified exactly (:func:`certify_formation_fixed_leader`):
+both sides in rationals on the recorded plans and the rebuilt leader rows
+(:func:`gfc_verify.rational_checks.formation_sides`), beyond the deciding
+row's bound.  ``nu_root_identity`` keeps its reason: its residual is a
+float measurement of recomputed roots.
 """
 
 from __future__ import annotations
+
+from fractions import Fraction
 
 import numpy as np
 
@@ -25,8 +33,9 @@ from gfc_verify.claims.chain import assumed_plans
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
 from gfc_verify.claims.theorem2 import formation_results
-from gfc_verify.claims.verdict import ClaimResult, summarise_identity
+from gfc_verify.claims.verdict import ClaimResult, deciding_bound, summarise_identity
 from gfc_verify.laws.common import build_model
+from gfc_verify.rational_checks import formation_sides
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import IDENTITY_RTOL
@@ -38,6 +47,7 @@ __all__ = [
     "PREMISE_NU",
     "tracked_states",
     "formation_bound_fixed_leader",
+    "certify_formation_fixed_leader",
     "nu_identity_repaired",
     "SPECS",
 ]
@@ -116,6 +126,49 @@ def formation_bound_fixed_leader(
     )
 
 
+def _exact_sides(ctx: CheckContext, k: int, i: int) -> tuple[Fraction, Fraction]:
+    """Both sides of (40) for follower i at k, exactly, the group leader's row as data."""
+    trace, scenario = ctx.trace, ctx.scenario
+    a = trace.index(i)
+    N = int(trace.horizon[a])
+    leader = scenario.leader_of(scenario.agent(i).group)
+    target = tracked_states(trace, scenario, i, N)
+    idx = k + np.arange(1, N)
+    z_j, z_hat, d = [], [], []
+    for q, j in enumerate(scenario.topology.formation_neighbours(i)):
+        d_z = _offset_z(scenario, i, j)
+        if j == leader:  # the same tracked rows at k and k+1: their terms cancel exactly
+            z_j.append(target[idx] - d_z)
+            z_hat.append(target[idx] - d_z)
+        else:
+            z_j.append(trace.z_plan[k, trace.index(j), 1:N, :])
+            z_hat.append(trace.data[f"z_hat_form@{i}"][k, q, 1:N, :])
+        d.append(d_z)
+    lhs, rhs, _ = formation_sides(scenario.controller.beta, trace.z_plan[k, a, 1:N, :],
+                                  np.stack(z_j), np.stack(z_hat), np.stack(d),
+                                  trace.compat["S"][k, a])
+    return lhs, rhs
+
+
+def certify_formation_fixed_leader(res: ClaimResult, ctx: CheckContext) -> tuple[bool, str]:
+    """Is ``rhs - lhs`` of (40) (summed, or the deciding agent's) below minus its bound, exactly?
+
+    The sides are those of :func:`formation_bound_fixed_leader` evaluated
+    in rationals on the recorded floats: the plans at k, the exchanged
+    assumed plans, the recorded right-hand side, and the group leader's
+    rows rebuilt from the scenario (floats, read exactly).
+    """
+    k, agent = int(res.where["k"]), res.where["agent"]
+    ids = ([int(agent)] if agent != "all" else
+           [int(i) for i in ctx.ids(res.scope).tolist()
+            if ctx.scenario.topology.formation_neighbours(int(i))])
+    margin = sum((r - lo for lo, r in (_exact_sides(ctx, k, i) for i in ids)), Fraction(0))
+    b = Fraction(deciding_bound(res))
+    return margin < -b, (f"exact rational evaluation of both sides of (40) at k={k} "
+                         f"({'summed over the group' if agent == 'all' else f'agent {agent}'}, "
+                         f"the leader's rows as data), margin below -{float(b):.2g}")
+
+
 def _hold_gains(G: np.ndarray, H: np.ndarray, W: int) -> np.ndarray:
     """||M_t||_2, t = 1..W, with M_t written out: M_1 = G + H [0 I], M_{t+1} = (G + H [0 I]) M_t."""
     step = G + H @ np.hstack([np.zeros((3, 3)), np.eye(3)])
@@ -184,20 +237,18 @@ def _formation(claim: str, ctx: CheckContext, scope: str) -> ClaimResult:
 
 
 _PROOF = "proofs/variant-follower-repair.md"
-_NOT_EXACT = ("not certifiable: the group leader's rows are rebuilt from the reference (or the "
-              "record); no exact re-check is built for them")
 
 #: The three claims, in report order per group (``follower-repair``'s statements;
 #: ``terminal-repair`` adds the first two with its own proof links).
 SPECS = (
     ClaimSpec(name="formation_bound", scopes=("group",), unit="cost", premise=PREMISE_FORMATION,
               check=lambda ctx, scope: _formation("formation_bound", ctx, scope),
-              uncertifiable=_NOT_EXACT, importance=9,
+              certifier=certify_formation_fixed_leader, importance=9,
               proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",)),
     ClaimSpec(name="formation_bound_per_agent", scopes=("group",), unit="cost",
               premise=PREMISE_FORMATION_PER_AGENT,
               check=lambda ctx, scope: _formation("formation_bound_per_agent", ctx, scope),
-              uncertifiable=_NOT_EXACT, importance=10,
+              certifier=certify_formation_fixed_leader, importance=10,
               proof=(f"{_PROOF}#the-proof-of-s3-40-step-by-step",)),
     ClaimSpec(name="nu_root_identity", scopes=("group",), unit="cost", premise=PREMISE_NU,
               check=lambda ctx, scope: nu_identity_repaired(ctx.trace, ctx.scenario,

@@ -4,19 +4,28 @@
 approximations of the true clearance of the velocity-hold rays from k+N, so
 this claim can fail only through the solver's residual or a wrong row; the
 paper's own plans violate it (the checker can fail).
+
+Certificate (:func:`certify_ray_clearance`): the deciding row's inequality
+on the recorded plans, exactly: ``min_{t >= 0} ||dq + t dw||`` against the
+radius less the row's error bound, squared and in rationals
+(:func:`gfc_verify.families.clearance_below`), with the same stopped-ray
+convention as the checker.
 """
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 
 from gfc_verify.claims.premises import solved
-from gfc_verify.claims.spec import ClaimSpec
-from gfc_verify.claims.verdict import ClaimResult, summarise
+from gfc_verify.claims.spec import CheckContext, ClaimSpec
+from gfc_verify.claims.verdict import ClaimResult, deciding_bound, summarise
+from gfc_verify.families import clearance_below
 from gfc_verify.problems.exact_vo import moving, ray_clearance
 from gfc_verify.tolerances import FLOAT_ROUNDING, GEOMETRY_ATOL
 
-__all__ = ["PREMISE", "SPEC", "ray_clearance_claim"]
+__all__ = ["PREMISE", "SPEC", "ray_clearance_claim", "certify_ray_clearance"]
 
 #: The premise of ``ray_clearance``, in words.
 PREMISE = "the agent (and, for a pair, the other agent) solved at k"
@@ -83,11 +92,56 @@ def ray_clearance_claim(trace, scenario, laws) -> ClaimResult:
     )
 
 
+def _exact(v) -> list[Fraction]:
+    return [Fraction(float(x)) for x in np.ravel(v)]
+
+
+def certify_ray_clearance(res: ClaimResult, ctx: CheckContext) -> tuple[bool, str]:
+    """Is the deciding ray's exact clearance below its radius by more than the row's bound?
+
+    The data are the ones the checker reads: both recorded plans' states
+    at k+N (a pair) or the plan and the obstacle's axis and velocity at k+N
+    from the scenario (an obstacle), as floats, then exact: the relative
+    ray ``dq + t dw`` (``dw`` zero where the float relative speed is below
+    :data:`~gfc_verify.problems.exact_vo.STOPPED`, the checker's convention)
+    and the level ``radius - bound``; certified when the squared clearance
+    over t >= 0 is below the level squared (no root, no division).
+    """
+    trace, scenario, w = ctx.trace, ctx.scenario, res.where
+    k, i = int(w["k"]), int(w["agent"])
+    a = trace.index(i)
+    N = int(trace.horizon[a])
+    z = trace.z_plan[k, a, N]
+    b = Fraction(deciding_bound(res))
+    R = Fraction(float(scenario.controller.R))
+    if w["label"] == "(X15.b)":
+        zj = trace.z_plan[k, trace.index(int(w["other"])), N]
+        dq = [x - y for x, y in zip(_exact(z[0:3]), _exact(zj[0:3]), strict=True)]
+        dw_f = z[3:6] - zj[3:6]
+        dw = [x - y for x, y in zip(_exact(z[3:6]), _exact(zj[3:6]), strict=True)]
+        radius, what = 2 * R, f"agents {i} and {w['other']}: 2R"
+    else:
+        law = ctx.laws.law(i)
+        o = next(o for o in law.obstacles if o.name == w["obstacle"])
+        t = scenario.model.Ts * (np.arange(trace.n_steps) + N)
+        c, v = o.centre(t)[k], o.velocity(t)[k]  # the checker's floats
+        dq = [x - y for x, y in zip(_exact(z[0:2]), _exact(c), strict=True)]
+        dw_f = z[3:5] - v
+        dw = [x - y for x, y in zip(_exact(z[3:5]), _exact(v), strict=True)]
+        radius = R + Fraction(float(o.radius)) + Fraction(float(law.extra_radius))
+        what = f"agent {i} and obstacle {o.name}: R + r_s"
+    if not moving(dw_f[None])[0].any():  # the checker's stopped-ray convention
+        dw = [Fraction(0)] * len(dw)
+    level = radius - b
+    below = bool(level > 0 and clearance_below(dq, dw, level))
+    return below, (f"exact: squared clearance of the relative ray (t >= 0, k={k}, {what}) "
+                   f"< ({what.rsplit(': ', 1)[1]} - {float(b):.2g})^2 in rationals")
+
+
 #: ``ray_clearance``, over every agent at once.
 SPEC = ClaimSpec(
     name="ray_clearance", scopes=("all agents",), unit="m",
     premise=PREMISE,
     check=lambda ctx, scope: ray_clearance_claim(ctx.trace, ctx.scenario, ctx.laws),
-    uncertifiable="not certifiable: the closed-form minimum over t >= 0 divides by the relative "
-                  "speed; no exact re-check of it is built",
+    certifier=certify_ray_clearance,
     proof=("proofs/variant-exact-vo.md#X7", "proofs/variant-exact-vo.md#X6"))

@@ -21,23 +21,31 @@ is what the claim is about.  A plan whose terminal state leaves X_f, or a
 set that is not invariant, fails it (``tests/test_variant_terminal_lqr.py``).
 
 Premise: the agent solved at k (the terminal constraint binds optimal plans).
+
+Certificate (:func:`certify_terminal_invariance`): the deciding row's
+inequality evaluated exactly in rationals on the recorded plan, the rebuilt
+reference and the law's design (``E_a^{-1}``, ``A_cl``, ``K``, the slacks,
+all floats read exactly; ``A_cl^t dz_N`` by exact matrix-vector products),
+certified when some term of the row lies below ``-bound``.
 """
 
 from __future__ import annotations
+
+from fractions import Fraction
 
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.premises import solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
-from gfc_verify.claims.verdict import ClaimResult, summarise
+from gfc_verify.claims.verdict import ClaimResult, deciding_bound, summarise
 from gfc_verify.problems.terminal_lqr import AXIS_STATES
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL, TERMINAL_TAIL_STEPS
 from gfc_verify.trace import Trace
 
-__all__ = ["SPEC", "TAIL_STEPS", "terminal_invariance"]
+__all__ = ["SPEC", "TAIL_STEPS", "terminal_invariance", "certify_terminal_invariance"]
 
 #: The premise of ``terminal_invariance``, in words.
 PREMISE = "the agent solved its problem at k (X_f binds optimal plans)"
@@ -135,12 +143,80 @@ def _check(ctx: CheckContext, scope: str) -> ClaimResult:
     return terminal_invariance(ctx.trace, ctx.scenario, ctx.ids(scope), scope, ctx.laws)
 
 
+def _q(a) -> list[Fraction]:
+    return [Fraction(float(x)) for x in np.ravel(a)]
+
+
+def _matvec(M: list, x: list) -> list[Fraction]:
+    return [sum((m * v for m, v in zip(row, x, strict=True)), Fraction(0)) for row in M]
+
+
+def _set_beyond(design, dz: list, b: Fraction) -> bool:
+    """Exact: some axis of ``dz`` has ``1 - x' E^-1 x < -b`` (``-|x| < -b`` where X_f = {0})."""
+    for a, eq in enumerate(design.equality_axes):
+        x = [dz[j] for j in AXIS_STATES[a]]
+        if eq:
+            if max(abs(v) for v in x) > b:
+                return True
+            continue
+        E = [_q(r) for r in design.E_inv[a]]
+        if sum((x[p] * E[p][q] * x[q] for p in range(2) for q in range(2)), Fraction(0)) > 1 + b:
+            return True
+    return False
+
+
+def _box_beyond(x: list, bound, b: Fraction) -> bool:
+    """Exact: some ``1 - |x|/bound < -b`` (``-|x| < -b`` where the bound is 0)."""
+    return any(abs(v) > ((1 + b) * c if c > 0 else b) for v, c in zip(x, _q(bound), strict=True))
+
+
+def certify_terminal_invariance(res: ClaimResult, ctx: CheckContext) -> tuple[bool, str]:
+    """Is the deciding row's margin below minus its bound, exactly?
+
+    The row's margin is a minimum of terms (axes of X_f, components of a
+    box, steps of the tail); it lies below ``-bound`` exactly when one term
+    does, so each term is decided in rationals: ``x' E^-1 x > 1 + bound``,
+    ``|x| > (1 + bound) x_max`` (``|x| > bound`` on a zero bound), with
+    ``dz_N = z*(k+N|k) - z_r(k+N)`` from the recorded plan and the reference
+    the checker rebuilds, ``u = u_r(k+N) + K dz_N`` and the tail
+    ``A_cl^t dz_N`` (t = 1..:data:`TAIL_STEPS`) by exact products.
+    """
+    trace, scenario, w = ctx.trace, ctx.scenario, res.where
+    k, i, label = int(w["k"]), int(w["agent"]), w["label"]
+    design = ctx.laws.law(i).design
+    a = trace.index(i)
+    N = int(trace.horizon[a])
+    z_ref, u_ref = _references(trace, scenario, i, ctx.laws, N)
+    z_N = _q(trace.z_plan[k, a, N])
+    dz = [x - y for x, y in zip(z_N, _q(z_ref[k]), strict=True)]
+    K, A = [_q(r) for r in design.K], [_q(r) for r in design.A_cl]
+    b = Fraction(deciding_bound(res))
+    if label == "(Xf)":
+        beyond = _set_beyond(design, dz, b)
+    elif label == "(v)":
+        beyond = _box_beyond(z_N[3:6], scenario.model.v_max, b)
+    elif label == "(u)":
+        u = [x + y for x, y in zip(_q(u_ref[k]), _matvec(K, dz), strict=True)]
+        beyond = _box_beyond(u, scenario.model.u_max, b)
+    else:
+        beyond, tail = False, dz
+        for _ in range(TAIL_STEPS):
+            tail = _matvec(A, tail)
+            beyond = (_set_beyond(design, tail, b) if label == "(Xf+)"
+                      else _box_beyond(tail[3:6], design.v_slack, b) if label == "(v+)"
+                      else _box_beyond(_matvec(K, tail), design.u_slack, b))
+            if beyond:
+                break
+    return beyond, (f"exact rational evaluation of {label} at k={k}, agent {i} (the recorded "
+                    f"plan, the rebuilt reference, the law's design): a term below "
+                    f"-{float(b):.2g}")
+
+
 #: ``terminal_invariance`` as ``terminal-lqr`` adds it (steps TL.F2-TL.F3 of its proof);
 #: ``terminal-repair`` adds it with its own proof link.
 SPEC = ClaimSpec(
     name="terminal_invariance", scopes=("leaders", "group"), premise=PREMISE,
     unit="1",  # every margin is relative (X_f's level, the boxes)
     check=_check,
-    uncertifiable="not certifiable: X_f's level sets and the gain are the law's float design, "
-                  "for which no exact row model is built",
+    certifier=certify_terminal_invariance,
     proof=("proofs/variant-terminal-lqr.md#TL.F3", "proofs/variant-terminal-lqr.md#TL.F2"))

@@ -21,14 +21,15 @@ the verdict.  Over the evaluated rows the verdict is
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
 
 __all__ = [
-    "VERDICTS", "ClaimResult", "Verdict", "classify", "effective_bound", "summarise",
-    "summarise_identity",
+    "VERDICTS", "ClaimResult", "Verdict", "classify", "deciding_bound", "effective_bound",
+    "summarise", "summarise_identity",
 ]
 
 #: A claim's verdict (module docstring); the report and every result use this set.
@@ -107,6 +108,17 @@ def classify(margin: float, tol: float) -> Verdict:
     if margin >= -tol:
         return "within_precision"
     return "violated"
+
+
+def deciding_bound(result: ClaimResult) -> float:
+    """The bound a certificate of ``result``'s deciding row must beat: its error bound.
+
+    The error bound has the tolerance as its floor (the tolerance where the
+    bound is NaN); a violation certified only against the tolerance, or only
+    below 0, could be the solve's own error.
+    """
+    b = result.error_bound if math.isfinite(result.error_bound) else result.tolerance
+    return float(max(b, 0.0))
 
 
 def effective_bound(tol, error_bound, shape) -> np.ndarray:
