@@ -241,3 +241,15 @@ def test_the_walk_fails_on_a_wrong_form():
     with pytest.raises(AssertionError):
         np.testing.assert_allclose(rows["(22.c)"], problem.evaluate(u, z)[1]["(22.c)"],
                                    atol=1e-9)
+
+
+def test_the_problems_tables_of_meanings_name_exactly_the_declared_families():
+    """Each problem module's label -> meaning table covers the registry, and nothing else."""
+    from gfc_verify.problems.exact_vo import EXACT_VO_LABELS
+    from gfc_verify.problems.p2_leader import LABELS
+    from gfc_verify.problems.p4_follower_member import FOLLOWER_LABELS
+    from gfc_verify.problems.terminal_lqr import TERMINAL_LABELS
+
+    tables = (LABELS, FOLLOWER_LABELS, TERMINAL_LABELS, EXACT_VO_LABELS)
+    assert set().union(*tables) == set(FAMILIES)
+    assert sum(len(t) for t in tables) == len(FAMILIES)  # each family's meaning stated once
