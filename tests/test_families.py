@@ -45,8 +45,11 @@ ENCLOSE = 1e-8
 @functools.cache
 def _steps(variant: str, strategy: str):
     """A 3-step run of ``small_group`` under ``variant`` and its laws, one per agent."""
+    # unequal boxes per axis, so that a velocity cap read as an input cap (or an axis for
+    # another) shows
     sc = scenario("small_group", f"controller.variant={variant}",
-                  f"controller.strategy={strategy}")
+                  f"controller.strategy={strategy}", "model.v_max=[5.0, 3.0, 4.0]",
+                  "model.u_max=[4.0, 4.5, 3.5]")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         trace = simulate(sc, steps=3)
