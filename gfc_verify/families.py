@@ -27,6 +27,9 @@ problems (``problem.constraints``, keyed by the label) has one
 and the reports read this registry; ``tests/test_families.py`` walks it:
 every label of every problem of every variant is declared here, and the
 forms agree with each other and with the CVXPY constraint's own violation.
+Problems 1 and 3 are not here: their (21.a)-(21.b) and (34.a)-(34.b)
+constrain the terminal gain K, not a plan, and are decided through eta's
+closed form (``eta_nonpositive``, certified by its brackets).
 
 The paper's inequalities (the numpy and exact forms):
 
