@@ -15,6 +15,7 @@ corrupted the way a wrong law would.  The paper's specs are discovered
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import warnings
 from functools import cache
@@ -167,10 +168,10 @@ def _spec(owner: str, name: str):
 
 def _violated_with_context(owner, name):
     spec = _spec(owner, name)
-    case, _, _, scope, corrupt, *other = CASES[name]
-    trace, s = _run(other[0] if other else case, owner)
-    ctx = CheckContext.build(corrupt(trace, s), s, refine=True)
-    result = spec.check(ctx, scope)
+    case = spec.violated
+    trace, s = _run(case.fixture, owner)
+    ctx = CheckContext.build(case.craft(trace, s), s, refine=True)
+    result = spec.check(ctx, case.scope)
     assert result.verdict == "violated"
     return spec, ctx, result
 
