@@ -160,6 +160,9 @@ VARIANT_CERTIFIED = [
     ("formation_bound", "follower-repair"), ("formation_bound_per_agent", "follower-repair"),
     ("formation_bound", "terminal-repair"), ("formation_bound_per_agent", "terminal-repair"),
 ]
+#: The paper's claims certified by an exact evaluation of recorded data, which must beat
+#: the row's bound the same way.
+PAPER_EXACT = [("formation_bound", "paper"), ("formation_bound_per_agent", "paper")]
 
 
 def _spec(owner: str, name: str):
@@ -176,7 +179,7 @@ def _violated_with_context(owner, name):
     return spec, ctx, result
 
 
-@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED)
+@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED + PAPER_EXACT)
 def test_a_variants_violation_is_certified_exactly(name, owner):
     """The crafted violation is certified by the claim's own exact certifier."""
     spec, ctx, result = _violated_with_context(owner, name)
@@ -186,7 +189,7 @@ def test_a_variants_violation_is_certified_exactly(name, owner):
     assert got.certified_by.startswith("exact")
 
 
-@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED)
+@pytest.mark.parametrize(("name", "owner"), VARIANT_CERTIFIED + PAPER_EXACT)
 def test_a_variants_certificate_is_refused_within_the_rows_bound(name, owner):
     """The same deciding row with an error bound past its violation: not certified.
 

@@ -509,11 +509,16 @@ def _formation_sides(trace, scenario, k, i):
 def cert_formation(res, ctx):
     trace, scenario = ctx.trace, ctx.scenario
     k = res.where["k"]
+    # The recorded plans are the solver's, not the exact optimum's: beyond 0 only
+    # is not enough, the exact margin must lie beyond the row's own bound.
+    beyond = Fraction(_beyond(res))
     if res.claim == "formation_bound_per_agent":
-        lhs, rhs, s = _formation_sides(trace, scenario, k, res.where["agent"])
-        return s < 0, "exact rational evaluation of both sides of (40)"
+        lhs, rhs, _ = _formation_sides(trace, scenario, k, res.where["agent"])
+        return rhs - lhs < -beyond, ("exact rational evaluation of both sides of (40), "
+                                     f"beyond its bound {float(beyond):.2g}")
     ids = [i for i in scope_ids(trace, res.scope).tolist()
            if scenario.topology.formation_neighbours(int(i))]
     sides = [_formation_sides(trace, scenario, k, i) for i in ids]
     diff = sum((r - lo for lo, r, _ in sides), Fraction(0))
-    return diff < 0, "exact rational evaluation of both sides of (40), summed"
+    return diff < -beyond, ("exact rational evaluation of both sides of (40), summed, "
+                            f"beyond its bound {float(beyond):.2g}")
