@@ -72,6 +72,7 @@ __all__ = [
     "CLOSED_LOOP_PRESETS",
     "MIN_CPU_SHARE",
     "AGENT_STEP_TARGET",
+    "CHECK_RATIO_TARGET",
     "per_solve",
     "closed_loop",
     "compile_cache_hunt",
@@ -106,6 +107,9 @@ PER_SOLVE_CASES = (
 
 #: Scenarios of the closed-loop benchmark.
 CLOSED_LOOP_PRESETS = ("paper-4.1-leader", "paper-4.2-member")
+
+#: Swarm-100's checking (claims, refinement, certification) over its simulation, in CPU time.
+CHECK_RATIO_TARGET = 1.0
 
 #: CPU share (CPU time / wall time) below which a run is flagged as starved.
 MIN_CPU_SHARE = 0.8
@@ -492,7 +496,13 @@ def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
 
 
 def _swarm_100(quick: bool) -> dict:
-    """Wall time of a 100-UAV grouped swarm, 100 steps, every claim checked (if a preset exists)."""
+    """A 100-UAV grouped swarm, 100 steps, every claim checked, refined and certified.
+
+    As ``gfc-verify run`` checks it (``check_all(..., refine=True)``); the
+    simulation and the checking are metered apart, so that ``check_ratio``
+    (checking CPU over simulation CPU, :data:`CHECK_RATIO_TARGET`) means
+    something on a loaded machine too.
+    """
     from gfc_verify.scenario import presets
 
     names = [n for n in presets.list_presets() if "100" in n]
@@ -501,15 +511,20 @@ def _swarm_100(quick: bool) -> dict:
                 "reason": "no 100-UAV preset in this version"}
     if quick:
         return {"measured": False, "reason": "quick mode"}
+    from gfc_verify.blas import one_blas_thread
     from gfc_verify.claims import check_all
     from gfc_verify.dmpc import simulate
 
     scenario = presets.load_preset(names[0])
-    with warnings.catch_warnings(), _Meter() as meter:
+    with warnings.catch_warnings(), one_blas_thread(), _Meter() as meter:
         ignore_solver_chatter()
-        trace = simulate(scenario, steps=100)
-        check_all(trace, scenario)
-    return {"measured": True, "scenario": names[0], **meter.record()}
+        with _Meter() as sim:
+            trace = simulate(scenario, steps=100)
+        with _Meter() as check:
+            check_all(trace, scenario, refine=True)
+    return {"measured": True, "scenario": names[0], **meter.record(),
+            "simulate": sim.record(), "check": check.record(),
+            "check_ratio": check.cpu / sim.cpu if sim.cpu > 0 else float("nan")}
 
 
 def _per_solve_ms(row: dict) -> float:
@@ -565,6 +580,16 @@ def targets(result: dict) -> list[dict]:
     else:
         out.append({"target": name, "status": "not measured", "value": None,
                     "detail": swarm["reason"]})
+    name = f"100-UAV swarm, checking CPU < {CHECK_RATIO_TARGET}x its simulation's"
+    if swarm.get("measured") and "check_ratio" in swarm:
+        ratio = swarm["check_ratio"]
+        out.append({"target": name, "value": ratio,
+                    "status": "met" if ratio < CHECK_RATIO_TARGET else "missed",
+                    "detail": f"check/simulate CPU {ratio:.2f} ({swarm['check']['cpu_s']:.1f} s "
+                              f"/ {swarm['simulate']['cpu_s']:.1f} s)"})
+    else:
+        out.append({"target": name, "status": "not measured", "value": None,
+                    "detail": swarm.get("reason", "measured before the ratio was recorded")})
     return out
 
 

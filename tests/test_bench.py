@@ -119,8 +119,15 @@ def test_targets_are_met_missed_or_not_measured():
         "hunt throughput per core >= 2x baseline": "missed",
         "sweep throughput per core >= 2x baseline": "met",
         "100-UAV swarm, 100 steps, all claims, < 60 s wall": "not measured",
+        "100-UAV swarm, checking CPU < 1.0x its simulation's": "not measured",
     }
     rows[0]["median_ms"] = 1.4
     assert targets({"per_solve": rows})[0]["status"] == "missed"
+    for check_cpu, status in ((9.0, "met"), (11.0, "missed")):
+        swarm = {"measured": True, "scenario": "swarm-100", "wall_s": 50.0,
+                 "simulate": {"cpu_s": 10.0}, "check": {"cpu_s": check_cpu},
+                 "check_ratio": check_cpu / 10.0}
+        got = {t["target"]: t["status"] for t in targets({"per_solve": rows, "swarm_100": swarm})}
+        assert got["100-UAV swarm, checking CPU < 1.0x its simulation's"] == status
     no_qoco = [r for r in rows if r["method"] != "raw-qoco"]
     assert targets({"per_solve": no_qoco})[0]["status"] == "not measured"

@@ -44,3 +44,33 @@ class HuntThroughput:
             warnings.simplefilter("ignore")
             hunt("eta_nonpositive", space, max_examples=3, seed=0, shrink_seconds=0.0,
                  progress=False)
+
+
+class SwarmCheckRatio:
+    """Swarm-100's checking CPU over its simulation's, 30 steps, refinement and certification on.
+
+    A ratio of two CPU times of one process (``gfc-verify bench`` measures the
+    same at 100 steps): it means something on a loaded machine, where the
+    seconds do not.
+    """
+
+    timeout = 1200
+    unit = "check CPU / simulate CPU"
+
+    def track_check_over_simulate(self):
+        import time
+
+        from gfc_verify.blas import one_blas_thread
+        from gfc_verify.claims import check_all
+        from gfc_verify.dmpc import simulate
+        from gfc_verify.scenario import load_preset
+
+        scenario = load_preset("swarm-100")
+        with warnings.catch_warnings(), one_blas_thread():
+            warnings.simplefilter("ignore")
+            start = time.process_time()
+            trace = simulate(scenario, steps=30)
+            simulated = time.process_time()
+            check_all(trace, scenario, refine=True)
+            checked = time.process_time()
+        return (checked - simulated) / (simulated - start)

@@ -542,15 +542,16 @@ def _cert_swarm(res: ClaimResult, ctx: CheckContext) -> tuple[bool | None, str]:
     trace, refiner = ctx.trace, ctx.refiner
     k, ids = res.where["k"], trace.agent_ids.tolist()
     try:
-        now = [refiner.bracket(k, int(i)) for i in ids]
-        nxt = [refiner.bracket(k + 1, int(i)) for i in ids]
         total = certify.Interval(0.0, 0.0)
         if res.claim == "swarm_lyapunov_bound":
-            margin = certify.lyapunov_interval([b[0] for b in nxt], [b[0] for b in now],
-                                               [b[1] for b in now])
+            now = [refiner.bracket(k, int(i)) for i in ids]
+            nxt = [refiner.cost_bracket(k + 1, int(i)) for i in ids]
+            margin = certify.lyapunov_interval(nxt, [b[0] for b in now], [b[1] for b in now])
         else:
-            for a, b in zip(now, nxt, strict=True):
-                total = total + a[0] - b[0]
+            # the decrease reads J* alone: no eta interval is spent on it
+            for i in ids:
+                total = total + refiner.cost_bracket(k, int(i)) \
+                    - refiner.cost_bracket(k + 1, int(i))
             margin = total
     except (ArithmeticError, LookupError, ValueError, TypeError, np.linalg.LinAlgError) as err:
         return None, f"certification failed: {type(err).__name__}"

@@ -88,6 +88,7 @@ class Refiner:
         self._tight: dict[tuple[int, int], TightRow | None] = {}
         self._solves: dict[tuple[int, int], tuple] = {}
         self._brackets: dict[tuple[int, int], tuple] = {}
+        self._eta_brackets: dict[tuple[int, int], tuple] = {}
         self._forms: dict[int, object] = {}
 
     def _problem(self, k: int, i: int):
@@ -152,13 +153,29 @@ class Refiner:
                           self.trace.compat["nu_ray"][k : k + 1, a])
         return m, float(t.residual)
 
-    def bracket(self, k: int, i: int) -> tuple[certify.Interval, certify.Interval]:
-        """Rigorous intervals of J_i*(k) and of eta_i(k) at the exact optimum."""
+    def cost_bracket(self, k: int, i: int) -> certify.Interval:
+        """A rigorous interval of J_i*(k), without the eta interval (:meth:`bracket`).
+
+        The certificates of (26)/(41)'s decrease read J* alone: the ball
+        arithmetic of eta's interval is spent only where a certificate reads it.
+        """
+        return self._cost_bracket(k, i)[0]
+
+    def _cost_bracket(self, k: int, i: int) -> tuple:
+        """(J interval, :class:`~gfc_verify.certify.Bracket`) of (k, i), bracketed once."""
         key = (int(k), int(i))
         if key not in self._brackets:
             # the bracket of the tight solve: rigorous whatever produced its point
             solve = self._tight_solve(k, i)[0]
             br = certify.bracket(self._problem(k, i), TIGHT_SOLVER_SETTINGS, solve=solve)
+            self._brackets[key] = (br.interval, br)
+        return self._brackets[key]
+
+    def bracket(self, k: int, i: int) -> tuple[certify.Interval, certify.Interval]:
+        """Rigorous intervals of J_i*(k) and of eta_i(k) at the exact optimum."""
+        key = (int(k), int(i))
+        if key not in self._eta_brackets:
+            interval, br = self._cost_bracket(k, i)
             if br.u_upper is None or not math.isfinite(br.width):
                 eta = certify.Interval(-math.inf, math.inf)
             else:
@@ -168,8 +185,8 @@ class Refiner:
                 f = certify.eta_function_arb(law, self.trace.problem_data(k, i),
                                              self.laws.u_r_N(k, i))
                 eta = certify.eta_interval(f, self._form(int(i)), br)
-            self._brackets[key] = (br.interval, eta)
-        return self._brackets[key]
+            self._eta_brackets[key] = (interval, eta)
+        return self._eta_brackets[key]
 
     def _form(self, i: int):
         """J's quadratic form in u of agent i's law, as arb balls (certify.input_form_arb)."""
@@ -329,7 +346,7 @@ def _fmt(iv: certify.Interval) -> str:
 def _no_bracket(ref, steps) -> str:
     """Why no bracket: a zero-radius cone (e.g. (30) with nu = 0) or no exactly feasible point."""
     for k, i in steps:
-        if ref.bracket(k, i)[0].hi < math.inf:
+        if ref.cost_bracket(k, i).hi < math.inf:
             continue
         cones = certify.row_model(ref._problem(k, i)).cones
         # below the smallest tightening bracket() tries (1e-7), a cone cannot be met
@@ -357,8 +374,8 @@ def cert_lyapunov(res, ctx):
     trace, ref = ctx.trace, ctx.refiner
     k = res.where["k"]
     ids = scope_ids(trace, res.scope).tolist()
-    now = [ref.bracket(k, i)[0] for i in ids]
-    nxt = [ref.bracket(k + 1, i)[0] for i in ids]
+    now = [ref.cost_bracket(k, i) for i in ids]
+    nxt = [ref.cost_bracket(k + 1, i) for i in ids]
     if res.claim == "lyapunov_bound":
         margin = certify.lyapunov_interval(nxt, now, [ref.bracket(k, i)[1] for i in ids])
         what = "sum eta - (J(k+1) - J(k))"

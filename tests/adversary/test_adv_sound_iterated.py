@@ -319,6 +319,7 @@ def test_a_structure_compiled_once_brackets_each_agents_own_data():
     vals = []
     for i in (2, 1, 2, 1):  # alternate agents on the shared structure
         ref._brackets.clear()
+        ref._eta_brackets.clear()
         ref._solves.clear()
         iv, _ = ref.bracket(3, i)
         val = _quiet(_independent_value, ref._problem(3, i))
