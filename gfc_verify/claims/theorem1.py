@@ -138,21 +138,30 @@ def shifted_candidates(
     for a, i in enumerate(ids.tolist()):
         law = laws.law(i)
         amplify = getattr(law.problem, "margin_amplification", None)
-        z_cand = []
-        for k in range(K - 1):
-            candidate = step_candidate(variant, law, *trace.plan(k, i),
-                                       trace.problem_data(k, i), laws.u_r_N(k, i))
-            # the rows as solved read the k+1 Parameters; the paper's rows are
-            # evaluated below for every step at once, from the data alone
+        candidates = [step_candidate(variant, law, *trace.plan(k, i), trace.problem_data(k, i),
+                                     laws.u_r_N(k, i)) for k in range(K - 1)]
+        z_cand = [c[1] for c in candidates]
+        # the rows as solved read the k+1 data: for every k at once where the problem
+        # evaluates a batch (its amplification, where it has one, reads its Parameters)
+        batch = getattr(law.problem, "evaluate_batch", None)
+        batched = (batch(trace.problem_data(slice(1, K), i), np.stack([c[0] for c in candidates]),
+                         np.stack(z_cand))
+                   if candidates and batch is not None and amplify is None else None)
+        if batched is not None:
+            cost[:, a], solved = batched
+            for label, m in solved.items():
+                margins.setdefault(label, np.full(shape, np.nan))[:, a] = m.min(axis=-1)
+                as_solved.setdefault(label, np.full(shape, np.nan))[:, a] = m.min(axis=-1)
+        for k, candidate in enumerate(candidates if batched is None else ()):
             law.problem.set_data(trace.problem_data(k + 1, i))
             cost[k, a], solved = law.problem.evaluate(*candidate)
-            z_cand.append(candidate[1])
             for label, m in solved.items():
                 margins.setdefault(label, np.full(shape, np.nan))[k, a] = m.min()
                 as_solved.setdefault(label, np.full(shape, np.nan))[k, a] = m.min()
             for label, f in (amplify() if amplify is not None else {}).items():
                 amplification.setdefault(label, np.ones(shape))[k, a] = f.max()
         if z_cand:
+            # the paper's rows, for every step at once, from the data alone
             paper = paper_rows_batch(law.problem, trace.problem_data(slice(1, K), i),
                                      np.stack(z_cand), solved)
             for label, m in paper.items():

@@ -400,80 +400,96 @@ class LeaderProblem:
 
     def _set_keep_out(self, data: LeaderData, z_lin: np.ndarray | None) -> None:
         """The keep-out Parameters, linearised at the assumed plan (``z_lin`` None) or ``z_lin``."""
+        for name, value in self._keep_out_values(data, z_lin).items():
+            put(self.par[name], value)
+
+    def _keep_out_values(self, data: LeaderData, z_lin: np.ndarray | None) -> dict:
+        """The keep-out Parameters' values (:meth:`set_data`), by name in ``self.par``.
+
+        Every field of ``data`` (and ``z_lin``) may carry leading batch axes
+        (e.g. the steps of one agent, ``trace.problem_data(slice(...), i)``):
+        each value then has the same leading axes, each entry the value of
+        that entry's data.  The rules are pointwise and every axis is counted
+        from the end, so an entry's floats are those of its own call.
+        """
         N, W, R, par, n_nb, n_obs = self.N, self.vo_steps, self.R, self.par, self.n_nb, self.n_obs
+        out: dict[str, np.ndarray] = {}
         if not (n_nb or n_obs):
-            return
-        p_hat = data.z_hat[:, 0:3]
-        # Reference point of the half-plane rule: the measured position z(k).
-        p_ref = data.z0[0:3] if self.normal_rule == "reference" else None
-        ray_i = ray_points(data.z_hat[N], self.ray_t) if W else None  # (W, 3)
+            return out
+        batch = data.z0.shape[:-1]
+        p_hat = data.z_hat[..., 0:3]
+        # Reference point of the half-plane rule: the measured position z(k), broadcast
+        # over the rows and points of every family.
+        p_ref = data.z0[..., None, None, 0:3] if self.normal_rule == "reference" else None
+        ray_i = ray_points(data.z_hat[..., N, :], self.ray_t) if W else None  # (..., W, 3)
         # The points the keep-out rows are linearised at: the assumed ones, or z_lin's
         # (then always through the nearest boundary point: no reference point).
         q_pts, q_ray = p_hat, ray_i
         if z_lin is not None:
-            q_pts, p_ref = z_lin[:, 0:3], None
-            q_ray = ray_points(z_lin[N], self.ray_t) if W else None
+            q_pts, p_ref = z_lin[..., 0:3], None
+            q_ray = ray_points(z_lin[..., N, :], self.ray_t) if W else None
         if n_nb:
-            p_hat_nb = data.z_hat_nb[:, :, 0:3]  # (n_nb, N+1, 3)
-            mu_ij = pairwise_mu(p_hat[None], p_hat_nb, R)  # (n_nb, N+1)
-            put(par["p_hat"], p_hat)
-            put(par["mu"], mu_ij.min(axis=0))
+            p_hat_nb = data.z_hat_nb[..., 0:3]  # (..., n_nb, N+1, 3)
+            mu_ij = pairwise_mu(p_hat[..., None, :, :], p_hat_nb, R)  # (..., n_nb, N+1)
+            out["p_hat"] = p_hat
+            out["mu"] = mu_ij.min(axis=-2)
             points = "A_f" in par or "A_14b" in par
             rays = bool(W) and "A_15b" in par
             if W:
-                ray_j = ray_points(data.z_hat_nb[:, N], self.ray_t)  # (n_nb, W, 3)
-                mu_ray_ij = pairwise_mu(ray_i[None], ray_j, R)  # (n_nb, W)
-                put(par["ray_hat"], ray_i.reshape(-1))
-                put(par["mu_ray"], mu_ray_ij.min(axis=0))
+                ray_j = ray_points(data.z_hat_nb[..., N, :], self.ray_t)  # (..., n_nb, W, 3)
+                mu_ray_ij = pairwise_mu(ray_i[..., None, :, :], ray_j, R)  # (..., n_nb, W)
+                out["ray_hat"] = ray_i.reshape(batch + (-1,))
+                out["mu_ray"] = mu_ray_ij.min(axis=-2)
             if points or rays:
                 q, c, r = [], [], []
                 if points:
-                    q.append(np.broadcast_to(q_pts, p_hat_nb.shape))
+                    q.append(np.broadcast_to(q_pts[..., None, :, :], p_hat_nb.shape))
                     c.append(p_hat_nb)
                     r.append(2 * R + mu_ij)
                 if rays:
-                    q.append(np.broadcast_to(q_ray, ray_j.shape))
+                    q.append(np.broadcast_to(q_ray[..., None, :, :], ray_j.shape))
                     c.append(ray_j)
                     r.append(2 * R + mu_ray_ij)
                 a, b = self._rows(q, c, r, p_ref, 3, rays)
                 if points:
                     if "A_f" in par:
-                        put(par["A_f"], a[:, :N].reshape(-1, 6))
-                        put(par["b_f"], b[:, :N].reshape(-1))
+                        out["A_f"] = a[..., :N, :].reshape(batch + (-1, 6))
+                        out["b_f"] = b[..., :N].reshape(batch + (-1,))
                     if "A_14b" in par:
-                        put(par["A_14b"], a[:, N])
-                        put(par["b_14b"], b[:, N])
+                        out["A_14b"] = a[..., N, :]
+                        out["b_14b"] = b[..., N]
                 if rays:
-                    put(par["A_15b"], a[:, -W:].reshape(-1, 6))
-                    put(par["b_15b"], b[:, -W:].reshape(-1))
+                    out["A_15b"] = a[..., -W:, :].reshape(batch + (-1, 6))
+                    out["b_15b"] = b[..., -W:].reshape(batch + (-1,))
         if n_obs:
             r_obs = (R + self.obstacle_radii)[:, None]  # (n_obs, 1)
-            centre = data.obs_centre  # (n_obs, N+1, 2)
-            q = [np.broadcast_to(q_pts[:, 0:2], centre.shape)]
+            centre = data.obs_centre  # (..., n_obs, N+1, 2)
+            q = [np.broadcast_to(q_pts[..., None, :, 0:2], centre.shape)]
             c = [centre]
             r = [np.broadcast_to(r_obs, centre.shape[:-1])]
             if W:
                 ray_o = (
-                    centre[:, N, None, :]
-                    + self.ray_t[None, :, None] * data.obs_velocity[:, None, :]
-                )  # (n_obs, W, 2)
-                q.append(np.broadcast_to(q_ray[:, 0:2], ray_o.shape))
+                    centre[..., :, N, None, :]
+                    + self.ray_t[None, :, None] * data.obs_velocity[..., :, None, :]
+                )  # (..., n_obs, W, 2)
+                q.append(np.broadcast_to(q_ray[..., None, :, 0:2], ray_o.shape))
                 c.append(ray_o)
                 r.append(np.broadcast_to(r_obs, ray_o.shape[:-1]))
-            a, b = self._rows(q, c, r, None if p_ref is None else p_ref[0:2], 2, bool(W))
+            a, b = self._rows(q, c, r, None if p_ref is None else p_ref[..., 0:2], 2, bool(W))
             a, b = self._off_span_rows(a, b, q_pts, q_ray, centre, r_obs, p_ref, data)
-            put(par["A_g"], a[:, :N].reshape(-1, 6))
-            put(par["b_g"], b[:, :N].reshape(-1))
-            put(par["A_14c"], a[:, N])
-            put(par["b_14c"], b[:, N])
+            out["A_g"] = a[..., :N, :].reshape(batch + (-1, 6))
+            out["b_g"] = b[..., :N].reshape(batch + (-1,))
+            out["A_14c"] = a[..., N, :]
+            out["b_14c"] = b[..., N]
             if W:
-                put(par["A_15c"], a[:, N + 1 :].reshape(-1, 6))
-                put(par["b_15c"], b[:, N + 1 :].reshape(-1))
+                out["A_15c"] = a[..., N + 1 :, :].reshape(batch + (-1, 6))
+                out["b_15c"] = b[..., N + 1 :].reshape(batch + (-1,))
+        return out
 
     def _off_span_rows(self, a, b, q_pts, q_ray, centre, r_obs, p_ref, data):
         """Replace the obstacle rows whose point is above or below the segment, eq. (13).
 
-        ``a``, ``b``: the cylinder rows of :meth:`_rows` (n_obs, N+1[+W]).
+        ``a``, ``b``: the cylinder rows of :meth:`_rows` (..., n_obs, N+1[+W]).
         Rows whose linearisation point's height is outside the obstacle's
         ``[h_min, h_max]`` become :func:`~.convexify.segment_normals`' rows
         around the nearer end point; the others are returned untouched (the
@@ -481,18 +497,20 @@ class LeaderProblem:
         """
         N, W = self.N, self.vo_steps
         lo, hi = self.obstacle_heights[:, 0:1], self.obstacle_heights[:, 1:2]
-        pts = q_pts if not W else np.concatenate([q_pts, q_ray], axis=0)  # (N+1[+W], 3)
-        h = pts[None, :, 2]
+        # (..., N+1[+W], 3); leading batch axes as in _keep_out_values
+        pts = q_pts if not W else np.concatenate([q_pts, q_ray], axis=-2)
+        h = pts[..., None, :, 2]
         if not ((h > hi) | (h < lo)).any():
             return a, b
         c_xy = centre if not W else np.concatenate(
-            [centre, centre[:, N, None, :] + self.ray_t[None, :, None]
-             * data.obs_velocity[:, None, :]], axis=1)
-        n, c, off = segment_normals(pts[None], c_xy, lo, hi, r_obs, p_ref, self.boundary_tol)
+            [centre, centre[..., :, N, None, :] + self.ray_t[None, :, None]
+             * data.obs_velocity[..., :, None, :]], axis=-2)
+        n, c, off = segment_normals(pts[..., None, :, :], c_xy, lo, hi, r_obs, p_ref,
+                                    self.boundary_tol)
         a3 = np.zeros(n.shape[:-1] + (6,))
         a3[..., 0:3] = n
         if W:
-            a3[:, -W:, 3:6] = self.ray_t[:, None] * n[:, -W:]
+            a3[..., -W:, 3:6] = self.ray_t[:, None] * n[..., -W:, :]
         b3 = np.einsum("...i,...i->...", n, c) + r_obs
         return np.where(off[..., None], a3, a), np.where(off, b3, b)
 
@@ -505,13 +523,15 @@ class LeaderProblem:
         points, the last block, with ``S_t = [I tI]``), in the first ``d``
         coordinates.
         """
-        q, c, r = (np.concatenate(x, axis=1) if len(x) > 1 else x[0] for x in (q, c, r))
-        n = tangent_normals(q, c, r, p_ref, self.boundary_tol)  # (rows, points, d)
+        # the points axis: next to last of q and c (..., rows, points, d), last of r
+        q, c = (np.concatenate(x, axis=-2) if len(x) > 1 else x[0] for x in (q, c))
+        r = np.concatenate(r, axis=-1) if len(r) > 1 else r[0]
+        n = tangent_normals(q, c, r, p_ref, self.boundary_tol)  # (..., rows, points, d)
         a = np.zeros(n.shape[:-1] + (6,))
         a[..., 0:d] = n
         if ray:
             W = self.vo_steps
-            a[:, -W:, 3 : 3 + d] = self.ray_t[:, None] * n[:, -W:]
+            a[..., -W:, 3 : 3 + d] = self.ray_t[:, None] * n[..., -W:, :]
         b = np.einsum("...i,...i->...", n, c) + r
         return a, b
 
@@ -570,20 +590,66 @@ class LeaderProblem:
             margins[label] = np.concatenate(vals)
         return float(self.cost.value), margins
 
-    def _numpy_cost(self, u: np.ndarray, z: np.ndarray) -> float:
-        """J_i of :meth:`_objective` in numpy."""
-        dz, du = z - self.z_ref.value, u - self.u_ref.value
+    def _numpy_cost(self, u: np.ndarray, z: np.ndarray, v: dict | None = None) -> float:
+        """J_i of :meth:`_objective` in numpy (``v``: :meth:`_parameter_values`, default now's)."""
+        v = self._parameter_values() if v is None else v
+        dz, du = z - v["z_ref"], u - v["u_ref"]
         dN = self._P_half @ dz[self.N]
         return float(self.alpha * np.sum(dz[: self.N] ** 2) + self.rho * np.sum(du**2)
                      + dN @ dN)
 
-    def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
-        """The margins of :meth:`_constraints` (slack None) in numpy, row for row."""
+    def _parameter_values(self) -> dict[str, np.ndarray]:
+        """The Parameters' values by name: ``z0``, ``z_ref``, ``u_ref`` and ``self.par``'s."""
+        return {"z0": self.z0.value, "z_ref": self.z_ref.value, "u_ref": self.u_ref.value,
+                **{name: p.value for name, p in self.par.items()}}
+
+    def _data_values(self, data: LeaderData) -> dict[str, np.ndarray]:
+        """What :meth:`set_data` writes, by :meth:`_parameter_values`' names, batch axes kept."""
+        return {"z0": data.z0, "z_ref": data.z_ref, "u_ref": data.u_ref,
+                **self._keep_out_values(data, None)}
+
+    def evaluate_batch(self, data: LeaderData, u: np.ndarray, z: np.ndarray):
+        """:meth:`evaluate` of plan b under data b, for every b of a batch, without ``set_data``.
+
+        ``data``'s fields carry one leading batch axis (``trace.problem_data(slice, i)``),
+        ``u`` is (B, N, 3) and ``z`` (B, N+1, 6).  Returns ``(cost (B,), margins)``,
+        each ``margins[label]`` (B, rows), entry b equal to ``set_data(data b)``
+        then ``evaluate(u[b], z[b])``: the keep-out rows are derived for the
+        whole batch in one call per family (:meth:`_keep_out_values`), the
+        rows then evaluated by :meth:`evaluate`'s own numpy code.  None for a
+        class whose ``set_data``, objective or constraints that code does not
+        mirror (its own ``_numpy_*_of`` names them): call ``set_data`` and
+        :meth:`evaluate` per entry instead.  The Parameters are left untouched.
+        """
+        cls = type(self)
+        if not (cls._objective is cls._numpy_objective_of
+                and cls._constraints is cls._numpy_constraints_of
+                and cls.set_data is cls._numpy_set_data_of):
+            return None
+        values = self._data_values(data)
+        cost = np.empty(len(u))
+        margins: dict[str, list] = {}
+        for b in range(len(u)):
+            v = {name: x[b] for name, x in values.items()}
+            ub = np.array(u[b], dtype=float)
+            zb = np.array(z[b], dtype=float)
+            cost[b] = self._numpy_cost(ub, zb, v)
+            for label, m in self._numpy_margins(ub, zb, v).items():
+                margins.setdefault(label, []).append(m)
+        return cost, {label: np.stack(m) for label, m in margins.items()}
+
+    def _numpy_margins(self, u: np.ndarray, z: np.ndarray,
+                       v: dict | None = None) -> dict[str, np.ndarray]:
+        """The margins of :meth:`_constraints` (slack None) in numpy, row for row.
+
+        ``v``: the Parameters' values (:meth:`_parameter_values`, default now's).
+        """
         N, W, par = self.N, self.vo_steps, self.par
+        v = self._parameter_values() if v is None else v
         p = z[:, 0:3]
         dyn = z[1:].T - (self.G @ z[:N].T + self.H @ u.T)
         out = {
-            "(22.a)": -np.abs(z[0] - self.z0.value),
+            "(22.a)": -np.abs(z[0] - v["z0"]),
             "(22.b)": -np.abs(dyn).reshape(-1),
             "(22.c)": (self.v_max - np.abs(z[:N, 3:6])).reshape(-1),
             "(22.d)": (self.u_max - np.abs(u)).reshape(-1),
@@ -591,28 +657,28 @@ class LeaderProblem:
 
         def rows(A, n, b):
             # a_r @ z(r mod N) - b_r for the tiled rows of (22.f)/(22.g)
-            return np.einsum("rlj,lj->rl", A.value.reshape(n, N, 6), z[:N]).reshape(-1) - b.value
+            return np.einsum("rlj,lj->rl", v[A].reshape(n, N, 6), z[:N]).reshape(-1) - v[b]
 
         if self.n_nb:
-            p_hat, mu = par["p_hat"].value, par["mu"].value
+            p_hat, mu = v["p_hat"], v["mu"]
             out["(22.e)"] = mu[:N] - np.linalg.norm(p[:N] - p_hat[:N], axis=1)
             if "A_f" in par:
-                out["(22.f)"] = rows(par["A_f"], self.n_nb, par["b_f"])
+                out["(22.f)"] = rows("A_f", self.n_nb, "b_f")
         if self.n_obs:
-            out["(22.g)"] = rows(par["A_g"], self.n_obs, par["b_g"])
+            out["(22.g)"] = rows("A_g", self.n_obs, "b_g")
         if self.n_nb:
             out["(14.a)"] = np.array([mu[N] - np.linalg.norm(p[N] - p_hat[N])])
             if "A_14b" in par:
-                out["(14.b)"] = par["A_14b"].value @ z[N] - par["b_14b"].value
+                out["(14.b)"] = v["A_14b"] @ z[N] - v["b_14b"]
         if self.n_obs:
-            out["(14.c)"] = par["A_14c"].value @ z[N] - par["b_14c"].value
+            out["(14.c)"] = v["A_14c"] @ z[N] - v["b_14c"]
         if W and self.n_nb:
-            dev = (self._ray_map() @ z[N] - par["ray_hat"].value).reshape(W, 3)
-            out["(15.a)"] = par["mu_ray"].value - np.linalg.norm(dev, axis=1)
+            dev = (self._ray_map() @ z[N] - v["ray_hat"]).reshape(W, 3)
+            out["(15.a)"] = v["mu_ray"] - np.linalg.norm(dev, axis=1)
             if "A_15b" in par:
-                out["(15.b)"] = par["A_15b"].value @ z[N] - par["b_15b"].value
+                out["(15.b)"] = v["A_15b"] @ z[N] - v["b_15b"]
         if W and self.n_obs:
-            out["(15.c)"] = par["A_15c"].value @ z[N] - par["b_15c"].value
+            out["(15.c)"] = v["A_15c"] @ z[N] - v["b_15c"]
         # a subclass's own families are added by its override (Problem 4: (30)-(32))
         return {label: out[label] for label in self.constraints if label in out}
 
@@ -621,6 +687,7 @@ class LeaderProblem:
     # names together with the formulation, or gets the CVXPY path).
     _numpy_objective_of = _objective
     _numpy_constraints_of = _constraints
+    _numpy_set_data_of = set_data
 
     def diagnose(self) -> dict[str, float]:
         """Elastic re-solve: one slack >= 0 per labelled family, total slack minimised.

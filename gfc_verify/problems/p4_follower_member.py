@@ -31,6 +31,7 @@ Convexification and the DPP structure are those of Problem 2 (see
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -208,27 +209,53 @@ class FollowerProblem(LeaderProblem):
         cons.update({k: v for k, v in extra.items() if k not in self.drop})
         return cons
 
-    def _numpy_cost(self, u: np.ndarray, z: np.ndarray) -> float:
-        cost = super()._numpy_cost(u, z)
+    def _numpy_cost(self, u: np.ndarray, z: np.ndarray, v: dict | None = None) -> float:
+        v = self._parameter_values() if v is None else v
+        cost = super()._numpy_cost(u, z, v)
         if not self.n_form:
             return cost
-        dev = np.tile(z[: self.N], (self.n_form, 1)) - self.par["form_target"].value
+        dev = np.tile(z[: self.N], (self.n_form, 1)) - v["form_target"]
         return cost + self.beta * float(np.sum(dev**2))
 
-    def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
-        out = super()._numpy_margins(u, z)
+    def _numpy_margins(self, u: np.ndarray, z: np.ndarray,
+                       v: dict | None = None) -> dict[str, np.ndarray]:
+        v = self._parameter_values() if v is None else v
+        out = super()._numpy_margins(u, z, v)
         if not self.n_form:
             return out
-        N, W, par = self.N, self.vo_steps, self.par
-        z_hat, nu = par["z_hat"].value, par["nu"].value
+        N, W = self.N, self.vo_steps
+        z_hat, nu = v["z_hat"], v["nu"]
         extra = {
             "(30)": nu[0] - np.linalg.norm(z[:N] - z_hat[:N], axis=1),
             "(31)": np.array([nu[1] - np.linalg.norm(z[N] - z_hat[N])]),
         }
         if W:
-            dev = (self._hold_maps() @ z[N] - par["ray_state_hat"].value).reshape(W, 6)
-            extra["(32)"] = par["nu_ray"].value - np.linalg.norm(dev, axis=1)
-        out.update({k: v for k, v in extra.items() if k in self.constraints})
+            dev = (self._hold_maps() @ z[N] - v["ray_state_hat"]).reshape(W, 6)
+            extra["(32)"] = v["nu_ray"] - np.linalg.norm(dev, axis=1)
+        out.update({lbl: m for lbl, m in extra.items() if lbl in self.constraints})
+        return out
+
+    def _data_values(self, data: FollowerData) -> dict[str, np.ndarray]:
+        """:meth:`set_data`'s values (batch axes kept); nu and friends entry by entry."""
+        out = super()._data_values(data)
+        if not self.n_form:
+            return out
+        N = self.N
+        d_z = np.concatenate([data.d_form, np.zeros(data.d_form.shape[:-1] + (3,))], axis=-1)
+        target = data.z_hat_form[..., :, :N, :] + d_z[..., :, None, :]
+        out["form_target"] = target.reshape(target.shape[:-3] + (-1, 6))
+        out["z_hat"] = data.z_hat
+        batch = data.z0.shape[:-1]
+        # compatibility_bounds reads one step's data: the steps of a batch one by one
+        steps = [data] if not batch else [
+            type(data)(**{f.name: getattr(data, f.name)[b] for f in dataclasses.fields(data)})
+            for b in range(batch[0])]
+        bounds = [self.bounds(d) for d in steps]
+        out["nu"] = np.reshape([bnd.nu for bnd in bounds], batch + (2,))
+        if self.vo_steps:
+            out["ray_state_hat"] = np.reshape(
+                [(self._hold_maps() @ d.z_hat[N]).reshape(-1) for d in steps], batch + (-1,))
+            out["nu_ray"] = np.reshape([bnd.nu_ray for bnd in bounds], batch + (-1,))
         return out
 
     _numpy_objective_of = _objective
@@ -258,6 +285,8 @@ class FollowerProblem(LeaderProblem):
         if self.vo_steps:
             put(par["ray_state_hat"], (self._hold_maps() @ data.z_hat[N]).reshape(-1))
             put(par["nu_ray"], bnd.nu_ray)
+
+    _numpy_set_data_of = set_data
 
 
 def state_margins(G, H, W: int, dev: np.ndarray, nu: np.ndarray,
