@@ -246,6 +246,9 @@ class _Brackets:
     def bracket(self, k, i):
         return self.table[(k, i)]
 
+    def cost_bracket(self, k, i):
+        return self.table[(k, i)][0]
+
 
 def _iv(lo, hi):
     return certify.Interval(lo, hi)

@@ -272,6 +272,7 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
     hat_form = {j: assumed_plans(trace, G, H, trace.index(j), N) for j in form}
     for k in range(K):
         hat_i = hat_i_all[k]
+        ext_i = hold_steps(G, H, hat_i[N], W)  # the same for every j
         for j in form:
             hat_j = hat_form[j][k]
             d_z = np.concatenate([scenario.absolute_offset(i) - scenario.absolute_offset(j),
@@ -281,7 +282,7 @@ def recompute_bounds(trace: Trace, scenario: Scenario, i: int) -> dict[str, np.n
             phi_n = max(rel[1 : N + 1])
             b[k] += 2 * c.beta * np.array([phi_n1, phi_n])
             running = phi_n
-            ext_i, ext_j = hold_steps(G, H, hat_i[N], W), hold_steps(G, H, hat_j[N], W)
+            ext_j = hold_steps(G, H, hat_j[N], W)
             for t in range(W):
                 running = max(running, float(np.linalg.norm(ext_i[t] - ext_j[t] - d_z)))
                 b_ray[k, t] += 2 * c.beta * running
