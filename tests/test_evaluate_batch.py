@@ -20,6 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.dmpc import make_law, simulate, step_candidate
 from gfc_verify.laws.common import build_model
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
@@ -64,14 +65,11 @@ def test_evaluate_batch_equals_per_step_on_the_shifted_candidates_of_presets(pre
         warnings.simplefilter("ignore")
         trace = simulate(scenario, steps=5)
     K = trace.n_steps
-    u_r = None
+    laws = Laws(trace, scenario)  # u_r(k+N) as the checks pass it
     for i in trace.agent_ids.tolist():
         law = make_law(scenario, model, int(i))
-        from gfc_verify.claims.accuracy import Laws
-
-        u_r = u_r or Laws(trace, scenario)
         cands = [step_candidate(variant, law, *trace.plan(k, i), trace.problem_data(k, i),
-                                u_r.u_r_N(k, i)) for k in range(K - 1)]
+                                laws.u_r_N(k, i)) for k in range(K - 1)]
         _assert_batch_equals_per_step(law.problem, trace.problem_data(slice(1, K), i),
                                       np.stack([c[0] for c in cands]),
                                       np.stack([c[1] for c in cands]))
