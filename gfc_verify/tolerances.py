@@ -38,6 +38,7 @@ __all__ = [
     "STALL_DISTANCE",
     "STALL_STEPS",
     "CONVERGENCE_TAIL",
+    "CYCLE_RETURNS",
     "TREND_TOLERANCE",
     "PROGRESS_TOLERANCE",
     "REPLAY_MARGIN_RTOL",
@@ -138,6 +139,13 @@ STALL_DISTANCE = 1e-2
 #: the claim examines (settling, stillness, growth) has at least this many.
 STALL_STEPS = 10
 
+#: A persistent cycle (:mod:`gfc_verify.claims.convergence`, outcome ``cycling``):
+#: over the window's second half, at least two slowest time constants long, the
+#: tracking error climbs back from the lowest quarter of its range to the highest
+#: this many times (with J_Sigma* not falling).  One return can be the overshoot
+#: of a transient; two, each ending where the last began, are a cycle.
+CYCLE_RETURNS = 2
+
 #: Share of a window's samples, at its end, that the convergence tests examine
 #: at least (:func:`gfc_verify.metrics.convergence`); the claim lengthens it
 #: to the closed loop's slowest time constant when that is longer.
@@ -214,6 +222,7 @@ TOLERANCES: dict[str, float] = {
     "stall_distance": STALL_DISTANCE,
     "stall_steps": STALL_STEPS,
     "convergence_tail": CONVERGENCE_TAIL,
+    "cycle_returns": CYCLE_RETURNS,
     "trend_tolerance": TREND_TOLERANCE,
     "progress_tolerance": PROGRESS_TOLERANCE,
     "replay_margin_rtol": REPLAY_MARGIN_RTOL,

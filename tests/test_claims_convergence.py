@@ -13,6 +13,7 @@ from gfc_verify.claims.convergence import (
     OUTCOMES,
     convergence,
     cost_band,
+    covered_samples,
     decide,
     law_time_constant,
     still_from,
@@ -176,7 +177,7 @@ def _stable_or_says_so(r):
     """The claim's verdict does not change between K/2 and K, or it says it may."""
     seen = {p["verdict"] for p in r.extra["checkpoints"].values()} - {"not_checked"}
     assert r.extra["verdict_changes"] == (len(seen) > 1)
-    assert (len(seen) == 1) or "changes with the run length" in r.note
+    assert (len(seen) <= 1) or "changes with the run length" in r.note
 
 
 def test_law_time_constant_is_the_unconstrained_loops_and_matches_the_observed_decay():
@@ -223,13 +224,19 @@ def test_a_reference_outrunning_the_speed_limit_is_not_divergence():
 
 
 def test_an_obstacle_orbiting_through_the_slot_never_makes_a_violation():
+    """The orbit covers the slot every 12.6 s: outside the premise once it has come back."""
     results = _verdicts("orbiting_obstacle", range(20, 201, 10))
     assert all(r.verdict != "violated" for r in results.values())
-    assert max(r.extra["allowances"]["obstacle_covers_slot"] for r in results.values()) > 1.0
     for r in results.values():
         _stable_or_says_so(r)
-    # the dodges alternate the verdict: the claim says so where they do
-    assert any(r.extra["verdict_changes"] for r in results.values())
+    for K, r in results.items():
+        covered = r.extra.get("target_covered")
+        if covered and covered["longest_clear_between_coverings"]:  # it came back
+            assert r.verdict == "not_checked" and r.n_premise_unmet == 1, K
+            assert "covered" in r.reason or "keep-out region" in r.reason, K
+    # after one pass the run cannot yet tell it will come back: judged after the pass
+    assert results[60].verdict == "holds" and results[60].extra["evaluated_from_k"] > 30
+    assert "keep-out region" in results[60].note
 
 
 def test_the_real_deadlock_offset_by_2_cm_is_violated_at_every_run_length():
@@ -339,6 +346,7 @@ def test_a_follower_tracking_the_delayed_leader_exactly_settles():
     leader = trace.index(1)
     z[:, leader] = 0.0
     z[:, leader, 0] = 2.0 * trace.t
+    z[:, leader, 1] = -5.0  # clear of the pillar (6, 2.5): no target ever covered
     z[:, leader, 3] = 2.0
     back = np.maximum(np.arange(z.shape[0]) - N_f, 0)
     for i in (2, 3):
@@ -365,3 +373,128 @@ def test_a_constrained_followers_slow_transient_is_not_divergence_once_J_turns_d
         assert r.extra["outcome"] == "still_converging" or not r.extra["J_rising"], K
     final = convergence(trace, s, agent_ids=[2], scope="group 1")
     assert final.extra["series"]["tracking"]["final"] < 1.0  # back on its slot
+
+
+# ------------------------------------------------ cycles, forcing and covered targets (fast)
+
+
+def _placed(name, errors, *overrides, cost=None, centres=None):
+    """``name``'s trace with agent 1 placed ``errors[k]`` metres along x from its slot, at rest.
+
+    ``cost``: J per step (default 100 throughout); ``centres``: obstacle centres
+    (K+1, n_obs, 2) replacing the recorded ones.
+    """
+    trace, s = run(name, *overrides), scenario(name, *overrides)
+    K = trace.n_steps
+    z = trace.z.copy()
+    z[:, 0, 0:3] = trace.z_r[:, 0:3] + s.absolute_offset(1)
+    z[:, 0, 0] += np.asarray(errors, dtype=float)[:K + 1]
+    z[:, 0, 3:] = 0.0
+    J = np.full_like(trace.cost, 100.0) if cost is None else cost
+    fields = {"z": z, "cost": J}
+    if centres is not None:
+        fields["obstacle_centres"] = centres
+    return _with(trace, **fields), s
+
+
+_LONG = ("simulation.steps=60",)
+
+
+def _cycle(K, period=8, amplitude=1.5, decay=None, Ts=0.2):
+    k = np.arange(K + 1)
+    e = amplitude * (1 - np.cos(2 * np.pi * k / period)) / 2
+    return e * np.exp(-k * Ts / decay) if decay else e
+
+
+def test_a_persistent_cycle_is_violated_and_a_decaying_one_or_one_with_J_falling_is_not():
+    K = run("one_leader", *_LONG).n_steps
+    trace, s = _placed("one_leader", _cycle(K), *_LONG)
+    r = convergence(trace, s)
+    assert r.verdict == "violated" and r.extra["outcome"] == "cycling", r.note
+    assert r.extra["cycle"]["returns"] >= 2 and r.worst_margin == pytest.approx(-1.5, rel=0.01)
+    assert r.extra["checkpoints"]["3K/4"]["verdict"] == "violated"
+    # the rule can fail: the same oscillation decaying at the law's own rate, J with it
+    tau = law_time_constant(s, 1)
+    k = np.arange(K)
+    decaying, s = _placed("one_leader", _cycle(K, decay=tau), *_LONG,
+                          cost=(100.0 * np.exp(-2 * k * 0.2 / tau))[:, None])
+    assert convergence(decaying, s).verdict != "violated"
+    # ... and the same cycle with J_Sigma* still falling: a Lyapunov function at work
+    falling, s = _placed("one_leader", _cycle(K), *_LONG,
+                         cost=np.linspace(100.0, 50.0, K)[:, None])
+    r = convergence(falling, s)
+    assert r.verdict == "within_precision" and not r.extra["cycle"]["J_no_decrease"]
+
+
+def test_a_cycle_inside_the_band_is_settled_and_a_single_overshoot_is_no_cycle():
+    K = run("one_leader", *_LONG).n_steps
+    trace, s = _placed("one_leader", _cycle(K, amplitude=0.5), *_LONG)
+    assert convergence(trace, s).extra["outcome"] == "settled"
+    k = np.arange(K + 1)
+    once = np.where(k < K - 12, 0.0, 1.5 * np.sin(np.pi * np.clip(k - K + 12, 0, 12) / 12))
+    trace, s = _placed("one_leader", once, *_LONG)
+    r = convergence(trace, s)
+    assert r.extra["cycle"]["returns"] == 1 and r.verdict != "violated"
+
+
+def _pushed_centres(trace, speed):
+    """The plough moved to x = 45 + speed t on the slot's axis: it never covers the slot."""
+    c = np.zeros_like(trace.obstacle_centres)
+    c[:, 0, 0] = 45.0 + speed * trace.t
+    return c
+
+
+def test_a_cycle_an_approaching_obstacle_explains_is_forced_not_violated():
+    """The same cycle beside an obstacle closing in (forced) and one moving away (violated)."""
+    base = run("pushed_leader")
+    K = base.n_steps
+    trace, s = _placed("pushed_leader", _cycle(K), centres=_pushed_centres(base, -0.5))
+    assert not covered_samples(trace, s, [1], K).any()
+    r = convergence(trace, s)
+    assert r.verdict == "within_precision" and r.extra["outcome"] == "forced", r.note
+    assert r.extra["forcing"]["obstacle"] == "plough"
+    trace, s = _placed("pushed_leader", _cycle(K), centres=_pushed_centres(base, +0.5))
+    r = convergence(trace, s)
+    assert r.verdict == "violated" and r.extra["outcome"] == "cycling", r.note
+
+
+def test_a_leader_pushed_back_by_an_obstacle_is_not_diverging():
+    """pushed_leader: a wide obstacle in uniform motion pushes the leader 4.5 m back."""
+    trace, s = run("pushed_leader"), scenario("pushed_leader")
+    for K in (30, 40):
+        r = convergence(_first(trace, K), s)
+        assert r.verdict == "within_precision" and r.extra["outcome"] == "forced", (K, r.note)
+        _stable_or_says_so(r)
+    # the rule can fail: the same run with the obstacle's record 1 km away is divergence
+    far = trace.obstacle_centres.copy()
+    far[..., 1] += 1000.0
+    r = convergence(_with(_first(trace, 40), obstacle_centres=far[:41]), s)
+    assert r.verdict == "violated" and r.extra["outcome"] == "diverging", r.note
+    # ... and a static obstacle in reach explains no growth
+    still = np.broadcast_to(trace.obstacle_centres[:1], far.shape).copy()
+    r = convergence(_with(_first(trace, 40), obstacle_centres=still[:41]), s)
+    assert r.verdict == "violated" and r.extra["outcome"] == "diverging", r.note
+
+
+def test_a_covered_target_moves_the_window_and_a_covering_that_comes_back_is_not_checked():
+    base = run("pushed_leader")
+    K = base.n_steps
+    on_slot = np.zeros((K + 1, 1, 2))
+    on_slot[:, 0, 0] = 30.0  # the plough's centre on the slot
+    away = on_slot.copy()
+    away[..., 1] = 500.0
+    once = np.where(np.arange(K + 1)[:, None, None] < 8, on_slot, away)
+    e = np.where(np.arange(K + 1) < 8, 9.0, 0.0)  # pushed off while covered, then on the slot
+    trace, s = _placed("pushed_leader", e, centres=once)
+    r = convergence(trace, s)
+    assert r.verdict == "holds" and r.extra["evaluated_from_k"] == 8 and r.n_premise_unmet == 1
+    assert r.extra["target_covered"] == {"samples": 8, "first_k": 0, "last_k": 7,
+                                         "longest_clear_between_coverings": 0}
+    # the obstacle comes back for k = 24..27: 13 clear samples since, 16 between: no evidence
+    back = once.copy()
+    back[24:28] = on_slot[24:28]
+    trace, s = _placed("pushed_leader", e, centres=back)
+    r = convergence(trace, s)
+    assert r.verdict == "not_checked" and r.n_premise_unmet == 1
+    assert "does not show the targets admissible" in r.reason
+    assert r.extra["target_covered"]["longest_clear_between_coverings"] == 16

@@ -31,6 +31,21 @@ their reference (the leader's initial state; erratum E15), not the paper's
 law.  The test runs on [k0, K] (``extra["evaluated_from_k"]``); a window
 shorter than ``STALL_STEPS`` periods is ``not_checked``.
 
+**Admissible targets.**  "Asymptotically stable" is about the target (the
+slot): while a target lies inside an obstacle's keep-out region R + r_s (13),
+no admissible state has zero tracking error, and no law converges.  That is
+outside the theorem, whatever it shows (the paper's premise, feasibility at
+k = 0, does not exclude it; its objective (4) presumes the two aims
+compatible), so k0 is also after the last sample with a covered target
+(:func:`covered_samples`, on the recorded obstacle centres).  An obstacle
+that covers a slot again and again (one orbiting through it) leaves only the
+stretch since its last pass: the run shows the targets admissible from some
+step on only when that stretch is longer than every clear stretch it saw end
+in a new covering; otherwise ``not_checked``, with the reason
+(``extra["target_covered"]``).  A uniformly moving obstacle that passes a
+slot once (inside Note 2's premise) is judged from the sample after it has
+passed.
+
 **The time scale.**  A finite run is evidence only over a window longer
 than the closed loop's slowest time constant (``extra["time_constant"]``):
 
@@ -62,6 +77,13 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      minus the stuck UAV's distance from its slot;
 ``settled``          the window spans ``slowest_s``, and over the tail every
                      error and J are in their bands, not rising: **holds**;
+``forced``           the conditions of ``diverging`` or ``cycling`` below met,
+                     but over the examined samples a moving obstacle is in
+                     reach of a UAV of the scope and approaching it
+                     (:func:`_forcing`: within R + r_s plus what its problem
+                     can see, (N + W) Ts times twice its fastest speed plus
+                     the obstacle's): an excursion the obstacle explains, not
+                     evidence against the loop: **within_precision**;
 ``diverging``        the tracking error above its band, rising over the tail
                      (at least ``law_s`` long: persistent, not one sample),
                      J_Sigma* still rising at the end of the window (its last
@@ -73,11 +95,26 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      carry the UAVs before the velocity loop brakes them (sum
                      |v_rel| / tau_v), the distance a target moving faster
                      than the velocity box gains (the reference outruns the
-                     UAV), and how deep an obstacle's keep-out region covers a
-                     slot: **violated**.  The formation error alone never
+                     UAV): **violated** (an obstacle over a slot is outside
+                     the window, "Admissible targets").  The formation error alone never
                      decides divergence: it rises in transit whenever the UAVs
                      close in at different speeds, and it is at most (n - 1)
                      times the tracking error;
+``cycling``          over the window's second half, at least two slowest time
+                     constants long, the tracking error climbs back from the
+                     lowest quarter of its range to the highest at least
+                     ``CYCLE_RETURNS`` times, its high above ``STALL_DISTANCE``
+                     per UAV, and J_Sigma*'s largest value over the half's
+                     second part is not below its first part's (by more than
+                     the cost tolerance): **violated**, the evidence a
+                     deadlock gives (a deadlock is a cycle of period one): a
+                     loop at work shrinks its error by a factor e per time
+                     constant and its Lyapunov function with it, and this one
+                     keeps returning to where it was.  Inside the band a cycle
+                     is ``settled`` (decided first): Table 2's band is the
+                     paper's own measure, and a weaving reference leaves
+                     residual motion in it.  The margin is minus the cycle's
+                     high;
 ``still_converging`` the tracking error not rising but above its band, or the
                      window shorter than ``slowest_s``: **within_precision**,
                      since only a longer run can tell;
@@ -117,6 +154,7 @@ from gfc_verify.tolerances import (
     CONVERGENCE_TAIL,
     COST_ATOL,
     COST_RTOL,
+    CYCLE_RETURNS,
     GEOMETRY_ATOL,
     PROGRESS_TOLERANCE,
     STALL_DISTANCE,
@@ -137,18 +175,22 @@ __all__ = [
     "cost_band",
     "unconstrained_gain",
     "law_time_constant",
+    "covered_samples",
     "still_from",
     "decide",
     "convergence",
 ]
 
-Outcome = Literal["settled", "deadlock", "diverging", "still_converging", "not_settled"]
+Outcome = Literal["settled", "deadlock", "diverging", "cycling", "forced", "still_converging",
+                  "not_settled"]
 
 #: Outcome -> verdict.
 OUTCOMES: dict[str, str] = {
     "settled": "holds",
     "deadlock": "violated",
     "diverging": "violated",
+    "cycling": "violated",
+    "forced": "within_precision",
     "still_converging": "within_precision",
     "not_settled": "within_precision",
 }
@@ -284,6 +326,57 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
 
 
+def _returns(e: np.ndarray) -> int:
+    """How often ``e`` climbs from its lowest quarter of range to its highest after falling.
+
+    Counted with hysteresis on the range [lo, hi] of ``e``: a return is a passage
+    from below ``lo + (hi - lo)/4`` to above ``hi - (hi - lo)/4``.
+    """
+    lo, hi = float(np.min(e)), float(np.max(e))
+    if not hi > lo:
+        return 0
+    low, high = lo + (hi - lo) / 4, hi - (hi - lo) / 4
+    count, was_low = 0, False
+    for x in np.asarray(e, dtype=float).tolist():
+        if x < low:
+            was_low = True
+        elif x > high and was_low:
+            count, was_low = count + 1, False
+    return count
+
+
+def _forcing(trace: Trace, scenario: Scenario, ids, ks: np.ndarray, look: float) -> dict | None:
+    """The first sample of ``ks`` at which a moving obstacle approaches a UAV of ``ids`` in reach.
+
+    Reach: the keep-out radius R + r_s plus how far the UAV's problem looks,
+    ``look`` = (N + W) Ts (the plan's horizon and the VO rays of (15)), times
+    twice the UAV's fastest speed (a tangent half-plane of (13) lies up to the
+    plan's span beyond the disk) plus the obstacle's speed.  Beyond it no
+    obstacle row of the UAV's problem can bind.  "Approaching": the obstacle's
+    velocity (from its recorded centres) has a component towards the UAV.
+    None when no obstacle does.
+    """
+    if not scenario.obstacles or ks.size == 0:
+        return None
+    K = int(ks.max())
+    centres, (h_lo, h_hi), keep_out, velocity = _obstacle_arrays(trace, scenario, K)
+    cols = [trace.index(int(i)) for i in ids]
+    p = np.asarray(trace.z, dtype=float)[ks][:, cols, 0:3]  # (m, n, 3)
+    d = obstacle_distances(p, centres[ks], h_lo, h_hi)  # (m, n, n_obs)
+    v = velocity[ks]  # (m, n_obs, 2)
+    speed = np.linalg.norm(v, axis=-1)  # (m, n_obs)
+    v_uav = float(np.linalg.norm(np.asarray(scenario.model.v_max, dtype=float)))
+    reach = np.broadcast_to(keep_out[None, None] + look * (2 * v_uav + speed[:, None, :]),
+                            d.shape)
+    towards = np.einsum("mnsx,msx->mns", p[:, :, None, 0:2] - centres[ks][:, None], v) > 0
+    hit = (d <= reach) & towards & (speed[:, None, :] > 0)
+    if not hit.any():
+        return None
+    m, a, o = (int(x) for x in np.argwhere(hit)[0])
+    return {"k": int(ks[m]), "agent": int(ids[a]), "obstacle": scenario.obstacles[o].name,
+            "distance": float(d[m, a, o]), "reach": float(reach[m, a, o])}
+
+
 @dataclass(frozen=True, kw_only=True)
 class Decision:
     """The convergence test on the run's first ``K`` steps (:func:`decide`).
@@ -315,8 +408,56 @@ class Decision:
                 "reason": self.reason}
 
 
+def _obstacle_arrays(trace: Trace, scenario: Scenario, K: int):
+    """Recorded centres (K+1, n_obs, 2), height spans, keep-out radii R + r_s and velocities."""
+    obs = scenario.obstacles
+    centres = np.asarray(trace.obstacle_centres, dtype=float)[:K + 1]
+    h = (np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]))
+    keep_out = scenario.controller.R + np.array([o.radius for o in obs])
+    t = np.asarray(trace.t, dtype=float)[:K + 1]
+    # from the recorded centres, not the expressions: the claim reads the trace.  Forward
+    # differences (the last repeated): exactly zero for a static obstacle
+    velocity = np.zeros_like(centres)
+    if t.size >= 2:
+        velocity[:-1] = np.diff(centres, axis=0) / np.diff(t)[:, None, None]
+        velocity[-1] = velocity[-2]
+    return centres, h, keep_out, velocity
+
+
+def covered_samples(trace: Trace, scenario: Scenario, ids, K: int) -> np.ndarray:
+    """(K+1,) bool: some target of ``ids`` inside an obstacle's keep-out region R + r_s (13).
+
+    There the tracking objective of (4) contradicts the obstacle objective: no
+    admissible state has zero error, so no law can converge while it lasts.
+    """
+    if not scenario.obstacles:
+        return np.zeros(K + 1, dtype=bool)
+    centres, (h_lo, h_hi), keep_out, _ = _obstacle_arrays(trace, scenario, K)
+    targets = np.stack([target_states(trace, scenario, i)[:K + 1, 0:3] for i in ids], axis=1)
+    d = obstacle_distances(targets, centres, h_lo, h_hi)
+    return (d < keep_out[None, None]).any(axis=(1, 2))
+
+
+def _clear_stretches(covered: np.ndarray) -> list[int]:
+    """Lengths of the runs of uncovered samples between two covered ones (recurrences).
+
+    The stretch before the first covering is none: an obstacle that passes a
+    slot once (uniform motion does) has not come back.
+    """
+    out, run, seen = [], 0, False
+    for c in covered.tolist():
+        if c:
+            if run and seen:
+                out.append(run)
+            run, seen = 0, True
+        else:
+            run += 1
+    return out
+
+
 def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, dict]:
-    """k0 for the first K steps: after the last fallback, and from N_f for group-level followers."""
+    """k0 for the first K steps: after the last fallback and the last covered target,
+    from N_f for group-level followers (module doc, "The window")."""
     involved = sorted({trace.index(j) for i in ids
                        for j in (int(i), *plan_sources(trace, scenario, int(i)))})
     fb = np.asarray(trace.fallback)[:K, involved]
@@ -327,6 +468,14 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
         info["first_fallback"] = {"k": int(k_first),
                                   "agent": int(trace.agent_ids[involved[a_first]])}
         info["last_fallback_k"] = k0 - 1
+    covered = covered_samples(trace, scenario, ids, K)
+    if covered.any():
+        last = int(np.flatnonzero(covered)[-1])
+        stretches = _clear_stretches(covered)
+        info["target_covered"] = {"samples": int(covered.sum()), "first_k": int(
+            np.flatnonzero(covered)[0]), "last_k": last,
+            "longest_clear_between_coverings": max(stretches, default=0)}
+        k0 = max(k0, last + 1)
     group_level = scenario.controller.strategy == "group" and any(
         scenario.agent(int(i)).role == "follower" for i in ids)
     if group_level:
@@ -361,6 +510,24 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     n = len(ids)
     Ts = float(scenario.model.Ts)
     k0, info = _window_start(trace, scenario, ids, K)
+    cover = info.get("target_covered")
+    by_cover = cover is not None and k0 == cover["last_k"] + 1
+    if by_cover and K - k0 < STALL_STEPS:
+        again = (f", covered again after up to {cover['longest_clear_between_coverings']} "
+                 "clear samples" if cover["longest_clear_between_coverings"] else "")
+        why = (f"a target is inside an obstacle's keep-out region R + r_s up to k = "
+               f"{cover['last_k']} ({cover['samples']} samples from k = {cover['first_k']}"
+               f"{again}), {max(K - k0, 0)} steps before the end")
+        return Decision(K=K, verdict="not_checked", outcome=None, margin=float("nan"),
+                        reason=f"{why}: the test needs {STALL_STEPS} steps with every target "
+                        "admissible", extra={"evaluated_from_k": k0, **info})
+    if by_cover and K - k0 + 1 <= cover["longest_clear_between_coverings"]:
+        why = (f"a target was covered again after {cover['longest_clear_between_coverings']} "
+               f"clear samples (last covered at k = {cover['last_k']}), and has been clear "
+               f"for only {K - k0 + 1}")
+        return Decision(K=K, verdict="not_checked", outcome=None, margin=float("nan"),
+                        reason=f"{why}: the run does not show the targets admissible from "
+                        "some step on", extra={"evaluated_from_k": k0, **info})
     if K - k0 < STALL_STEPS:
         if "first_fallback" in info:
             why = f"only {K - k0} steps after the last fallback (k = {k0 - 1})"
@@ -430,15 +597,29 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     step = np.diff(targets, axis=0)  # (S-1, n, 3)
     gained = np.linalg.norm(step, axis=-1) - Ts * _speed_towards(_unit(step), v_max)
     outrun = float(np.maximum(gained, 0.0).sum())
-    covered = 0.0
-    if scenario.obstacles:
-        obs = scenario.obstacles
-        d = obstacle_distances(targets, np.asarray(trace.obstacle_centres)[k0:K + 1],
-                               np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]))
-        depth = scenario.controller.R + np.array([o.radius for o in obs])[None, None] - d
-        covered = float(np.maximum(depth, 0.0).max(axis=2).sum(axis=1).max())
-    allowance = bands["tracking"] + momentum + outrun + covered
+    allowance = bands["tracking"] + momentum + outrun
     grown = bool(e_t[-1] > e_t[0] + allowance)
+
+    # A persistent cycle: over the window's second half (at least two slowest time
+    # constants), the error falls to near its low and climbs back to near its high at
+    # least twice, and J_Sigma* does not fall between the half's halves.
+    m_cyc = S // 2 + 1
+    e_c = e_t[-m_cyc:]
+    lo, hi = float(e_c.min()), float(e_c.max())
+    returns = _returns(e_c)
+    J_c = J[-(m_cyc - 1):][ok[-(m_cyc - 1):]]
+    half = J_c.size // 2
+    J_no_decrease = half >= 1 and bool(
+        J_c[half:].max() >= J_c[:half].max() - (COST_ATOL + COST_RTOL * abs(J_c[:half].max())))
+    cycling = bool((m_cyc - 1) * Ts >= 2 * tau_slow and m_cyc - 1 >= 2 * STALL_STEPS
+                   and hi > STALL_DISTANCE * n and returns >= CYCLE_RETURNS
+                   and J_no_decrease)
+
+    # Forcing (module doc, "forced"): a moving obstacle in reach, approaching a UAV.
+    horizon = max(int(scenario.controller.N), int(scenario.controller.follower_horizon))
+    look = (horizon + int(scenario.controller.vo_steps)) * Ts
+    examined = np.arange(k0 + S - max(m_tail, m_cyc), K + 1)
+    forcing = _forcing(trace, scenario, ids, examined, look)
 
     above = [name for name, r in tests.items() if not r.in_band]
     rising = [name for name, r in tests.items() if not r.non_increasing]
@@ -450,11 +631,24 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
                   "and J_Sigma* did not fall")
     elif span_slow and not above and not rising and J_in_band:
         outcome, reason = "settled", "every error and J in its band and not rising"
+    elif ("tracking" in above and "tracking" in rising and grown and J_rising
+          or cycling) and forcing:
+        outcome = "forced"
+        what = "grew" if not cycling else "cycles"
+        reason = (f"the tracking error {what} while obstacle {forcing['obstacle']} moved "
+                  f"towards UAV {forcing['agent']} within {forcing['distance']:.3g} m of it "
+                  f"(reach {forcing['reach']:.3g} m) at k = {forcing['k']}: an excursion the "
+                  "obstacle explains, not the loop")
     elif "tracking" in above and "tracking" in rising and grown and J_rising:
         outcome = "diverging"
         reason = (f"the tracking error rose from {e_t[0]:.4g} m to {e_t[-1]:.4g} m, more than "
                   f"the {allowance:.4g} m the transient explains, and is still rising, "
                   "as is J_Sigma*")
+    elif cycling:
+        outcome = "cycling"
+        reason = (f"over the last {(m_cyc - 1) * Ts:.3g} s (slowest time constant "
+                  f"{tau_slow:.3g} s) the tracking error returned {returns} times from near "
+                  f"{lo:.3g} m to near {hi:.3g} m, and J_Sigma* did not fall")
     elif not span_slow and "tracking" not in rising:
         outcome = "still_converging"
         reason = (f"the window ({(S - 1) * Ts:.3g} s) is shorter than the slowest time "
@@ -470,6 +664,8 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     margins = {name: r.band - r.tail_max for name, r in tests.items()}
     worst = min(margins, key=lambda k: margins[k] if np.isfinite(margins[k]) else -np.inf)
     margin = -float(remaining[stuck].max()) if outcome == "deadlock" else float(margins[worst])
+    if outcome == "cycling":
+        margin = -hi
     verdict = OUTCOMES[outcome]
     if verdict == "holds" and margin < GEOMETRY_ATOL:
         verdict = "within_precision"
@@ -490,7 +686,10 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         "largest_distance_from_slot": float(remaining.max()),
         "growth_allowance": allowance,
         "allowances": {"band": bands["tracking"], "momentum": momentum,
-                       "reference_outruns": outrun, "obstacle_covers_slot": covered},
+                       "reference_outruns": outrun},
+        "cycle": {"returns": returns, "low": lo, "high": hi, "J_no_decrease": J_no_decrease,
+                  "window_s": (m_cyc - 1) * Ts},
+        "forcing": forcing,
     }
     return Decision(K=K, verdict=verdict, outcome=outcome, margin=margin, where=where,
                     reason=reason, extra=extra)
@@ -501,17 +700,20 @@ PREMISE = (
     "evaluated from the first step after the last fallback of the scope or of an agent "
     "whose plan enters its problems (the proof needs only solved problems at its first "
     "step, not time invariance; before that the loop follows "
-    "the toolkit's fallback rule, not the paper's law); a finite run shows settling, a "
-    "deadlock or growth, not the limit"
+    "the toolkit's fallback rule, not the paper's law) and after the last sample at which "
+    "a target lies inside an obstacle's keep-out region R + r_s (then no admissible state "
+    "tracks it: the objectives of (4) contradict each other), once the targets have stayed "
+    "clear longer than any clear stretch the run saw end; a finite run shows settling, a "
+    "deadlock, a cycle or growth, not the limit"
 )
 
 
 def _not_checked(scope: str, reason: str, extra: dict | None = None,
-                 unmet: int = 0) -> ClaimResult:
+                 unmet: int = 0, note: str = "") -> ClaimResult:
     return ClaimResult(claim="convergence", scope=scope, holds=True, verdict="not_checked",
                        worst_margin=float("nan"), where={}, violations=0,
                        tolerance=GEOMETRY_ATOL, n_checked=0, extra=extra or {},
-                       premise=PREMISE, n_premise_unmet=unmet, reason=reason)
+                       premise=PREMISE, n_premise_unmet=unmet, reason=reason, note=note)
 
 
 def convergence(
@@ -527,30 +729,37 @@ def convergence(
               for label, share in CHECKPOINTS]
     final = checks[-1][1]
     fell_back = "first_fallback" in final.extra
+    covered = "target_covered" in final.extra
     points = {label: d.to_dict() for label, d in checks}
     # a checkpoint too short to test is no verdict: only decided ones can disagree
     changes = len({d.verdict for _, d in checks if d.verdict != "not_checked"}) > 1
+    history = ("; the verdict changes with the run length ("
+               + ", ".join(f"{label} = {d.K}: {d.verdict}"
+                           + (f" ({d.outcome})" if d.outcome else "") for label, d in checks)
+               + ")" if changes else "")
     if final.verdict == "not_checked":
-        return _not_checked(scope, final.reason, {**final.extra, "checkpoints": points},
-                            unmet=int(fell_back))
+        return _not_checked(scope, final.reason, {**final.extra, "checkpoints": points,
+                                                  "verdict_changes": changes},
+                            unmet=int(fell_back or covered), note=history.lstrip("; "))
     verdict = final.verdict
     if verdict == "holds" and any(d.verdict == "violated" for _, d in checks):
         verdict = "within_precision"  # the run contradicts one of its own checkpoints
     extra = {**final.extra, "checkpoints": points, "verdict_changes": changes}
     k0 = final.extra["evaluated_from_k"]
-    window = (f" from k = {k0} (after the last fallback)" if fell_back else
-              f" from k = {k0} (after the start-up window k < N_f)" if k0 else "")
-    history = ("; the verdict changes with the run length ("
-               + ", ".join(f"{label} = {d.K}: {d.verdict}"
-                           + (f" ({d.outcome})" if d.outcome else "") for label, d in checks)
-               + ")" if changes else "")
+    after = ([f"the last fallback (k = {final.extra['last_fallback_k']})"] if fell_back else [])
+    if covered:
+        after.append(f"the last sample with a target inside an obstacle's keep-out region "
+                     f"(k = {final.extra['target_covered']['last_k']})")
+    if "startup" in final.extra:
+        after.append("the start-up window k < N_f")
+    window = f" from k = {k0} (after {' and '.join(after)})" if k0 else ""
     return ClaimResult(
         claim="convergence", scope=scope, holds=verdict != "violated", verdict=verdict,
         worst_margin=final.margin, where=final.where, violations=int(verdict == "violated"),
         tolerance=GEOMETRY_ATOL, n_checked=1, within_precision=int(verdict == "within_precision"),
         note=f"outcome {final.outcome}{window}: {final.reason}{history}; errors against 1 m "
         "per UAV / per pair; a finite run shows settling within the run, not the limit",
-        extra=extra, premise=PREMISE, n_premise_unmet=int(fell_back),
+        extra=extra, premise=PREMISE, n_premise_unmet=int(fell_back or covered),
         error_bound=GEOMETRY_ATOL,  # errors of realised states: rounding only, the floor
     )
 

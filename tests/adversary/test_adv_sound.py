@@ -105,27 +105,41 @@ def test_an_ensemble_over_the_work_limit_is_refused_before_work(tmp_path, monkey
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a limit cycle is not_settled, never violated")
 def test_a_persistent_limit_cycle_is_not_reported_as_convergent(tmp_path):
     """An obstacle orbiting through the slot (radius 2 m, 1 rad/s): the tracking error cycles
-    0.002-1.51 m with period 31-32 steps over the whole second half of 300 steps."""
+    0.002-1.51 m with period 31-32 steps over the whole second half of 300 steps.
+
+    Not ``violated``: the orbit covers the slot every 31 steps, and while it does no
+    admissible state tracks the slot (the objectives of (4) contradict each other): outside
+    the theorem, so the premise says so and the claim is ``not_checked`` at every
+    checkpoint, never ``holds``.  A cycle inside the premise is ``violated``
+    (tests/test_claims_convergence.py, the fast crafted cases).
+    """
     from gfc_verify.pipeline import run_scenario
 
     sc = load_scenario(HERE / "adv_fast_orbit.toml")
     out = run_scenario(sc, plots=False)
     conv = [c for c in out.claims if c.claim == "convergence"][0]
-    assert conv.verdict == "violated", (conv.verdict, conv.extra.get("outcome"))
+    assert conv.verdict == "not_checked" and conv.n_premise_unmet == 1, conv.reason
+    assert "covered again" in conv.reason and "keep-out region" in conv.premise
+    assert all(p["verdict"] == "not_checked" for p in conv.extra["checkpoints"].values())
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a UAV pushed by a moving obstacle reads as diverging")
 def test_a_uav_pushed_off_its_slot_by_a_passing_obstacle_is_not_diverging():
     """A 4 m obstacle crossing the slot at 0.6 m/s pushes the UAV 8 m back (to x = 1.9 m at
     k = 80), then the UAV slides round it and settles (at the slot from k = 110).  At 75 steps
-    the claim says diverging (margin -6.5 m; allowance 1 m band + 4.5 m cover); at 150, settled."""
+    the claim said diverging (margin -6.5 m; allowance 1 m band + 4.5 m cover); at 150, settled.
+
+    The obstacle covers the slot for k = 13..87: outside the premise up to the end at 75
+    steps (``not_checked``), judged from k = 88 at 150 steps (``holds``).
+    """
     from gfc_verify.pipeline import run_scenario
 
     sc = load_scenario(HERE / "adv_bulldozer.toml")
     out = run_scenario(sc, steps=75, plots=False)
     conv = [c for c in out.claims if c.claim == "convergence"][0]
-    assert conv.verdict != "violated", conv.reason
+    assert conv.verdict == "not_checked" and conv.n_premise_unmet == 1, conv.reason
+    out = run_scenario(sc, plots=False)
+    conv = [c for c in out.claims if c.claim == "convergence"][0]
+    assert conv.verdict == "holds" and conv.extra["evaluated_from_k"] == 88, conv.note
