@@ -77,13 +77,14 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      minus the stuck UAV's distance from its slot;
 ``settled``          the window spans ``slowest_s``, and over the tail every
                      error and J are in their bands, not rising: **holds**;
-``forced``           the conditions of ``diverging`` or ``cycling`` below met,
-                     but over the examined samples a moving obstacle is in
-                     reach of a UAV of the scope and approaching it
-                     (:func:`_forcing`: within R + r_s plus what its problem
-                     can see, (N + W) Ts times twice its fastest speed plus
-                     the obstacle's): an excursion the obstacle explains, not
-                     evidence against the loop: **within_precision**;
+``forced``           the conditions of ``diverging`` or ``cycling`` below met
+                     but for the obstacles' push: the growth (or the cycle's
+                     range) is no more than moving obstacles in reach and
+                     approaching can explain (:func:`_obstacle_push`: the
+                     distance they close in on a UAV, plus the keep-out
+                     diameter aside), an excursion the obstacles force, not
+                     evidence against the loop: **within_precision**.  A
+                     static obstacle pushes nothing;
 ``diverging``        the tracking error above its band, rising over the tail
                      (at least ``law_s`` long: persistent, not one sample),
                      J_Sigma* still rising at the end of the window (its last
@@ -95,8 +96,9 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      carry the UAVs before the velocity loop brakes them (sum
                      |v_rel| / tau_v), the distance a target moving faster
                      than the velocity box gains (the reference outruns the
-                     UAV): **violated** (an obstacle over a slot is outside
-                     the window, "Admissible targets").  The formation error alone never
+                     UAV), and the moving obstacles' push (``forced``):
+                     **violated** (an obstacle over a slot is outside the
+                     window, "Admissible targets").  The formation error alone never
                      decides divergence: it rises in transit whenever the UAVs
                      close in at different speeds, and it is at most (n - 1)
                      times the tracking error;
@@ -106,7 +108,8 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      ``CYCLE_RETURNS`` times, its high above ``STALL_DISTANCE``
                      per UAV, and J_Sigma*'s largest value over the half's
                      second part is not below its first part's (by more than
-                     the cost tolerance): **violated**, the evidence a
+                     the cost tolerance), its range more than the moving
+                     obstacles' push over the half: **violated**, the evidence a
                      deadlock gives (a deadlock is a cycle of period one): a
                      loop at work shrinks its error by a factor e per time
                      constant and its Lyapunov function with it, and this one
@@ -345,19 +348,29 @@ def _returns(e: np.ndarray) -> int:
     return count
 
 
-def _forcing(trace: Trace, scenario: Scenario, ids, ks: np.ndarray, look: float) -> dict | None:
-    """The first sample of ``ks`` at which a moving obstacle approaches a UAV of ``ids`` in reach.
+def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
+                   look: float) -> tuple[float, dict | None]:
+    """Metres of tracking error moving obstacles can explain over the samples ``ks``.
 
-    Reach: the keep-out radius R + r_s plus how far the UAV's problem looks,
-    ``look`` = (N + W) Ts (the plan's horizon and the VO rays of (15)), times
-    twice the UAV's fastest speed (a tangent half-plane of (13) lies up to the
-    plan's span beyond the disk) plus the obstacle's speed.  Beyond it no
-    obstacle row of the UAV's problem can bind.  "Approaching": the obstacle's
-    velocity (from its recorded centres) has a component towards the UAV.
-    None when no obstacle does.
+    An obstacle pushes a UAV only while it is in reach and approaching: within
+    the keep-out radius R + r_s plus how far the UAV's problem looks, ``look``
+    = (N + W) Ts (the plan's horizon and the VO rays of (15)), times twice the
+    UAV's fastest speed (a tangent half-plane of (13) lies up to the plan's
+    span beyond the disk) plus the obstacle's speed; beyond it no obstacle row
+    of the problem can bind.  A pushed UAV is displaced no faster than the
+    obstacle closes in on it, and no further aside than the keep-out diameter,
+    so per UAV the allowance is ``sum_k Ts max_s (closing speed)`` over the
+    samples with some obstacle in reach and approaching, plus ``2 (R + r_s)``
+    of the largest such obstacle.  The speeds come from the recorded centres.
+
+    Returns
+    -------
+    (float, dict or None)
+        The allowance summed over the UAVs, and the first sample at which an
+        obstacle pushes (k, agent, obstacle, distance, reach), None if none does.
     """
     if not scenario.obstacles or ks.size == 0:
-        return None
+        return 0.0, None
     K = int(ks.max())
     centres, (h_lo, h_hi), keep_out, velocity = _obstacle_arrays(trace, scenario, K)
     cols = [trace.index(int(i)) for i in ids]
@@ -368,13 +381,19 @@ def _forcing(trace: Trace, scenario: Scenario, ids, ks: np.ndarray, look: float)
     v_uav = float(np.linalg.norm(np.asarray(scenario.model.v_max, dtype=float)))
     reach = np.broadcast_to(keep_out[None, None] + look * (2 * v_uav + speed[:, None, :]),
                             d.shape)
-    towards = np.einsum("mnsx,msx->mns", p[:, :, None, 0:2] - centres[ks][:, None], v) > 0
-    hit = (d <= reach) & towards & (speed[:, None, :] > 0)
-    if not hit.any():
-        return None
-    m, a, o = (int(x) for x in np.argwhere(hit)[0])
-    return {"k": int(ks[m]), "agent": int(ids[a]), "obstacle": scenario.obstacles[o].name,
-            "distance": float(d[m, a, o]), "reach": float(reach[m, a, o])}
+    towards = p[:, :, None, 0:2] - centres[ks][:, None]  # obstacle -> UAV, (m, n, n_obs, 2)
+    norm = np.linalg.norm(towards, axis=-1)
+    closing = np.einsum("mnsx,msx->mns", towards, v) / np.where(norm > 0, norm, 1.0)
+    pushing = (d <= reach) & (closing > 0)
+    if not pushing.any():
+        return 0.0, None
+    Ts = float(scenario.model.Ts)
+    along = Ts * np.where(pushing, closing, 0.0).max(axis=2).sum()
+    aside = np.where(pushing, 2 * keep_out[None, None], 0.0).max(axis=(0, 2)).sum()
+    m, a, o = (int(x) for x in np.argwhere(pushing)[0])
+    return float(along + aside), {"k": int(ks[m]), "agent": int(ids[a]),
+                                  "obstacle": scenario.obstacles[o].name,
+                                  "distance": float(d[m, a, o]), "reach": float(reach[m, a, o])}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -599,6 +618,11 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     outrun = float(np.maximum(gained, 0.0).sum())
     allowance = bands["tracking"] + momentum + outrun
     grown = bool(e_t[-1] > e_t[0] + allowance)
+    # What moving obstacles can explain (the docstring, "forced"), over the window
+    horizon = max(int(scenario.controller.N), int(scenario.controller.follower_horizon))
+    look = (horizon + int(scenario.controller.vo_steps)) * Ts
+    push, forcing = _obstacle_push(trace, scenario, ids, np.arange(k0, K + 1), look)
+    grown_unforced = bool(e_t[-1] > e_t[0] + allowance + push)
 
     # A persistent cycle: over the window's second half (at least two slowest time
     # constants), the error falls to near its low and climbs back to near its high at
@@ -614,12 +638,9 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     cycling = bool((m_cyc - 1) * Ts >= 2 * tau_slow and m_cyc - 1 >= 2 * STALL_STEPS
                    and hi > STALL_DISTANCE * n and returns >= CYCLE_RETURNS
                    and J_no_decrease)
-
-    # Forcing (module doc, "forced"): a moving obstacle in reach, approaching a UAV.
-    horizon = max(int(scenario.controller.N), int(scenario.controller.follower_horizon))
-    look = (horizon + int(scenario.controller.vo_steps)) * Ts
-    examined = np.arange(k0 + S - max(m_tail, m_cyc), K + 1)
-    forcing = _forcing(trace, scenario, ids, examined, look)
+    push_cycle, forcing_cycle = _obstacle_push(trace, scenario, ids,
+                                               np.arange(K + 1 - m_cyc, K + 1), look)
+    cycle_unforced = hi - lo > push_cycle
 
     above = [name for name, r in tests.items() if not r.in_band]
     rising = [name for name, r in tests.items() if not r.non_increasing]
@@ -631,24 +652,27 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
                   "and J_Sigma* did not fall")
     elif span_slow and not above and not rising and J_in_band:
         outcome, reason = "settled", "every error and J in its band and not rising"
-    elif ("tracking" in above and "tracking" in rising and grown and J_rising
-          or cycling) and forcing:
-        outcome = "forced"
-        what = "grew" if not cycling else "cycles"
-        reason = (f"the tracking error {what} while obstacle {forcing['obstacle']} moved "
-                  f"towards UAV {forcing['agent']} within {forcing['distance']:.3g} m of it "
-                  f"(reach {forcing['reach']:.3g} m) at k = {forcing['k']}: an excursion the "
-                  "obstacle explains, not the loop")
-    elif "tracking" in above and "tracking" in rising and grown and J_rising:
+    elif "tracking" in above and "tracking" in rising and grown and J_rising \
+            and grown_unforced:
         outcome = "diverging"
         reason = (f"the tracking error rose from {e_t[0]:.4g} m to {e_t[-1]:.4g} m, more than "
-                  f"the {allowance:.4g} m the transient explains, and is still rising, "
-                  "as is J_Sigma*")
-    elif cycling:
+                  f"the {allowance + push:.4g} m the transient and the obstacles explain, "
+                  "and is still rising, as is J_Sigma*")
+    elif cycling and cycle_unforced:
         outcome = "cycling"
         reason = (f"over the last {(m_cyc - 1) * Ts:.3g} s (slowest time constant "
                   f"{tau_slow:.3g} s) the tracking error returned {returns} times from near "
                   f"{lo:.3g} m to near {hi:.3g} m, and J_Sigma* did not fall")
+    elif "tracking" in above and "tracking" in rising and grown and J_rising or cycling:
+        outcome = "forced"
+        f, what, amount, explained = (
+            (forcing, "grew", e_t[-1] - e_t[0], allowance + push) if not cycling else
+            (forcing_cycle, "cycles", hi - lo, push_cycle))
+        reason = (f"the tracking error {what} by {amount:.3g} m, no more than the "
+                  f"{explained:.3g} m the transient and moving obstacles explain "
+                  f"(obstacle {f['obstacle']} approached UAV {f['agent']} within "
+                  f"{f['distance']:.3g} m at k = {f['k']}): an excursion the obstacles "
+                  "force, not evidence against the loop")
     elif not span_slow and "tracking" not in rising:
         outcome = "still_converging"
         reason = (f"the window ({(S - 1) * Ts:.3g} s) is shorter than the slowest time "
@@ -686,9 +710,9 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         "largest_distance_from_slot": float(remaining.max()),
         "growth_allowance": allowance,
         "allowances": {"band": bands["tracking"], "momentum": momentum,
-                       "reference_outruns": outrun},
+                       "reference_outruns": outrun, "obstacles_push": push},
         "cycle": {"returns": returns, "low": lo, "high": hi, "J_no_decrease": J_no_decrease,
-                  "window_s": (m_cyc - 1) * Ts},
+                  "window_s": (m_cyc - 1) * Ts, "obstacles_push": push_cycle},
         "forcing": forcing,
     }
     return Decision(K=K, verdict=verdict, outcome=outcome, margin=margin, where=where,
