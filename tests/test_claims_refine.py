@@ -204,6 +204,29 @@ def test_a_floor_violation_of_a_sloppy_plan_is_refined_away_and_not_certified():
     assert r.certified is False, r.certified_by
 
 
+
+def test_a_candidate_violation_at_the_floor_is_certified_on_the_tight_plan_only(monkeypatch):
+    """recursive_feasibility: a plan at k = 5 off its dynamics by 2e-5 (twice the floor, its
+    recorded residual small) makes the k = 6 candidate violate (22.b) at the floor; the
+    certificate rebuilds the candidate from the tight re-solve and refuses.  On the sloppy
+    plan itself (the refinement skipped) the same row would be certified."""
+    from gfc_verify.claims import refine
+    from tests.helpers import run as fixture_run
+    from tests.helpers import scenario as fixture_scenario
+
+    trace, sc = fixture_run("one_leader"), fixture_scenario("one_leader")
+    zp = trace.z_plan.copy()
+    zp[5, 0, 2, 0] += 2e-5
+    sloppy = dataclasses.replace(trace, z_plan=zp)
+    r = {c.claim: c for c in check_all(sloppy, sc, refine=True)}["recursive_feasibility"]
+    assert r.verdict == "violated" and r.where["k"] == 6 and r.where["label"] == "(22.b)"
+    assert r.error_bound <= r.tolerance  # decided at the floor
+    assert r.certified is False and "tight re-solve at k - 1" in r.certified_by
+    monkeypatch.setattr(refine, "_at_floor", lambda res: False)
+    unrefined = certify_result(dataclasses.replace(r, certified=None, certified_by=""),
+                               sloppy, sc, Refiner(sloppy, sc))
+    assert unrefined.certified is True, unrefined.certified_by
+
 def test_a_violation_the_tight_plan_keeps_stays_violated():
     """The checker can fail: a law that records a smaller nu than it solved with."""
     trace, scenario, i, a, k = _state_fixture()

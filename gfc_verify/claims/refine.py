@@ -380,10 +380,29 @@ def _beyond(res) -> float:
     return float(max(b, 0.0))
 
 
+def _at_floor(res) -> bool:
+    """The deciding row was judged against the tolerance floor, not a bound the solve set."""
+    return not (math.isfinite(res.error_bound) and res.error_bound > res.tolerance)
+
+
 def cert_candidate(res, ctx):
+    """The deciding candidate row's violation, exact, beyond its bound.
+
+    A violation decided at the tolerance floor is refined first: the candidate
+    is rebuilt from the tight re-solve of the plan at k - 1, so that a plan
+    solved loosely (off its own constraints by less than the floor, as its
+    recorded residual says, but its candidate by more) certifies nothing.
+    """
     trace, ref = ctx.trace, ctx.refiner
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
-    u, z = step_candidate(ctx.variant, ref.laws.law(i), *trace.plan(k - 1, i),
+    plan, source = trace.plan(k - 1, i), "shifted candidate"
+    if _at_floor(res):
+        tight = ref.tight(k - 1, i)
+        if tight is None:
+            return None, ("decided at the tolerance floor, and the tight re-solve of the plan "
+                          f"at k = {k - 1} failed: nothing to refine the candidate on")
+        plan, source = (tight.u, tight.z), "candidate of the tight re-solve at k - 1"
+    u, z = step_candidate(ctx.variant, ref.laws.law(i), *plan,
                           trace.problem_data(k - 1, i), ref.laws.u_r_N(k - 1, i))
     problem, data = ref._problem(k, i), trace.problem_data(k, i)
     _, paper, _ = paper_rows.paper_margins(problem, data, u, z)
@@ -394,7 +413,7 @@ def cert_candidate(res, ctx):
     ok, how = paper_rows.exact_beyond(problem, data, u, z, label, r, b)
     if ok is None:
         return None, how
-    return ok, (f"{how} (paper's row {r} of {label} on the shifted candidate: margin "
+    return ok, (f"{how} (paper's row {r} of {label} on the {source}: margin "
                 f"{paper[label][r]:.4g} {paper_rows.row_unit(label)}, bound {b:.2g})")
 
 
