@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import re
 import subprocess
 import sys
@@ -59,7 +58,15 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from gfc_verify.quoted_runs import (
+    RANGE_DASH,
+    RUNS,
+    VERDICT_WORDS,
+    Run,
+    render,
+    run_numbers,
+    table2_listing,
+)
 
 __all__ = [
     "ROOT",
@@ -85,7 +92,10 @@ DATA_FILE = ROOT / "proofs" / "quoted.json"
 DOCUMENTS = ("README.md", "lectures/README.md", *sorted(
     str(p.relative_to(ROOT)) for p in (ROOT / "proofs").glob("*.md")))
 
-_NUMBER = r"-?(?:\d[\d,]*(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?"
+_ONE = r"-?(?:\d[\d,]*(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?"
+#: A quoted text: a number, a range of the replicas (``0.83–0.85``) or a verdict word.
+_NUMBER = (rf"(?:{_ONE}(?:{RANGE_DASH}{_ONE})?|(?<![\w])(?:"
+           + "|".join(VERDICT_WORDS) + r"))")
 _SPEC = r"(?: ([-+]?\.?\d*[dfge]))?"
 _QUOTE = re.compile(rf"({_NUMBER})<!--q:([\w.\-]+){_SPEC}( abs)?-->")
 _QUOTE_END = re.compile(_QUOTE.pattern + r"\Z")
@@ -197,8 +207,12 @@ def _tables(text: str) -> list[tuple[str, list[str], int]]:
 
 
 def _expected(entry: dict, spec: str | None, magnitude: bool) -> str:
-    """The text a quote of ``entry`` must show: its own, or its value in ``spec``."""
-    text = entry["text"] if spec is None else _format(entry["value"], spec)
+    """The text a quote of ``entry`` must show: its own, or its values in ``spec``."""
+    if "values" in entry:  # an ensemble's range (gfc_verify.quoted_runs.render)
+        if spec is None and not magnitude:
+            return entry["text"]
+        return render(entry["values"], spec or entry["format"], magnitude)
+    text = entry["text"] if spec is None else render([entry["value"]], spec)
     return text.removeprefix("-") if magnitude else text
 
 
@@ -334,212 +348,7 @@ def update_documents(data: dict, root: Path = ROOT,
 
 
 # ------------------------------------------------------------------ the runs
-@dataclass(frozen=True, kw_only=True)
-class Run:
-    """One run of a preset and the numbers taken from it.
-
-    ``extract(out, scenario)`` returns ``{quantity: (value, format)}``; the
-    key of a number is ``f"{name}.{quantity}"``.  ``listing`` stores the
-    verdict table the CLI prints for the run under ``name``.
-    """
-
-    name: str
-    preset: str
-    overrides: tuple[str, ...] = ()
-    listing: bool = False
-    extract: Callable[..., dict[str, tuple[float | int, str]]]
-    #: A scenario file (relative to the repository root) run instead of the preset.
-    path: str | None = None
-
-    @property
-    def command(self) -> str:
-        sets = (f"--set '{o}'" for o in self.overrides)
-        return " ".join(("gfc-verify run", self.path or self.preset, *sets))
-
-
-def _claims(report: dict) -> dict[tuple[str, str], dict]:
-    return {(c["scope"], c["claim"]): c for c in report["claims"]}
-
-
-def _rows(c: dict) -> tuple[int, int]:
-    return int(c["violations"]), int(c["n_checked"])
-
-
-def _paper_41(out, scenario) -> dict:
-    rep, trace = out.report, out.trace
-    c = _claims(rep)
-    g = f"group {scenario.agent(1).group}"
-    followers = [trace.index(int(i)) for i in scenario.follower_ids]
-    fb = np.asarray(trace.fallback)[:, followers]
-    per = fb.sum(axis=0)
-    ks = np.flatnonzero(fb.any(axis=1))
-    conv = c[(g, "convergence")]["extra"]
-    return {
-        "fallback_steps": (int(fb.sum()), "d"),
-        "fallback_steps_per_follower_min": (int(per.min()), "d"),
-        "fallback_steps_per_follower_max": (int(per.max()), "d"),
-        "first_fallback_k": (int(ks[0]) if ks.size else -1, "d"),
-        "last_fallback_k": (int(ks[-1]) if ks.size else -1, "d"),
-        "candidate_rows_violated": (_rows(c[(g, "recursive_feasibility")])[0], "d"),
-        "collision_violations": (_rows(c[(g, "collision_safety")])[0], "d"),
-        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
-        "convergence_evaluated_from_k": (int(conv["evaluated_from_k"]), "d"),
-        **_followers_error(rep),
-    }
-
-
-def _followers_error(rep: dict) -> dict:
-    """The followers' tracking error at the end of the run (m), where the run has followers."""
-    sw = rep["metrics"].get("swarm")
-    if not sw:
-        return {}
-    return {"followers_tracking_error_final": (sw["final"]["e_t1_follower"], ".0f")}
-
-
-def _distance_and_error(out, scenario) -> dict:
-    rep = out.report
-    return {
-        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
-        **_followers_error(rep),
-    }
-
-
-def _settling(out, scenario) -> dict:
-    m = out.report["metrics"]
-    return {"t_formation": (m["t_formation"], ".1f"), "t_tracking": (m["t_tracking"], ".1f")}
-
-
-def _leader_law(out, scenario) -> dict:
-    v, n = _rows(_claims(out.report)[("leaders", "eta_nonpositive")])
-    return {"eta_positive_rows": (v, "d"), "eta_rows": (n, "d")}
-
-
-def _paper_42_group(out, scenario) -> dict:
-    rep = out.report
-    c = _claims(rep)
-    sw = rep["metrics"]["swarm"]
-    res: dict[str, tuple[float | int, str]] = {
-        "solves": (int(rep["solver"]["n_solves"]), "d"),
-        "followers_tracking_error_final": (sw["final"]["e_t1_follower"], ".0f"),
-        "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".1f"),
-        "obstacle_clearance_followers": (sw["obs_clearance_min_followers"]["value"], ".2f"),
-        "obstacle_distance_followers": (sw["d_obs_min_followers"]["value"], ".2f"),
-        "obstacle_closest_follower": (int(sw["d_obs_min_followers"]["where"]["agent"]), "d"),
-        "obstacle_closest_k": (int(sw["d_obs_min_followers"]["where"]["k"]), "d"),
-    }
-    for name in ("swarm_lyapunov_bound", "swarm_lyapunov_decrease"):
-        v, n = _rows(c[("swarm", name)])
-        res[f"{name}.violations"], res[f"{name}.rows"] = (v, "d"), (n, "d")
-    groups = sorted(int(s.split()[-1]) for s, _ in c if s.startswith("group "))
-    per_agent = []
-    for m in groups:
-        s = f"group {m}"
-        for name in ("eta_nonpositive", "lyapunov_decrease", "formation_term_leader"):
-            v, n = _rows(c[(s, name)])
-            res[f"g{m}.{name}.violations"], res[f"g{m}.{name}.rows"] = (v, "d"), (n, "d")
-        res[f"g{m}.exchange_identity.rows"] = (_rows(c[(s, "exchange_identity")])[1], "d")
-        for name, fmt in (("formation_bound", ".0f"), ("lyapunov_bound", ".0f"),
-                          ("terminal_formation", ".1f"), ("formation_term_leader", ".1f")):
-            res[f"g{m}.{name}.worst"] = (c[(s, name)]["worst_margin"], fmt)
-        for name in ("lyapunov_bound", "formation_bound"):
-            res[f"g{m}.{name}.worst_1"] = (c[(s, name)]["worst_margin"], ".1f")
-        lhs = c[(s, "formation_bound")]["extra"]["lhs_by_role"]
-        res[f"g{m}.formation_bound.leader_term"] = (lhs["leader"], ".1f")
-        per_agent.append(c[(s, "terminal_formation_per_agent")])
-    worst = min(per_agent, key=lambda r: r["worst_margin"])
-    res["terminal_formation_per_agent.worst"] = (worst["worst_margin"], ".1f")
-    res["terminal_formation_per_agent.agent"] = (int(worst["where"]["agent"]), "d")
-    fb = min((c[(f"group {m}", "formation_bound_per_agent")] for m in groups),
-             key=lambda r: r["worst_margin"])
-    res["formation_bound_per_agent.worst"] = (fb["worst_margin"], ".0f")
-    return res
-
-
-#: Every run whose numbers a document quotes.
-RUNS = (
-    Run(name="paper-4.1", preset="paper-4.1", listing=True, extract=_paper_41),
-    Run(name="paper-4.1-vo1", preset="paper-4.1", overrides=("controller.vo_steps=1",),
-        extract=_distance_and_error),
-    Run(name="paper-4.1-vo0-drop-30-32", preset="paper-4.1",
-        overrides=("controller.vo_steps=0", 'controller.drop=["(30)", "(31)", "(32)"]'),
-        extract=_settling),
-    Run(name="paper-4.1-leader", preset="paper-4.1-leader", extract=_leader_law),
-    Run(name="paper-4.2-group", preset="paper-4.2-group", listing=True,
-        extract=_paper_42_group),
-    Run(name="paper-4.2-member", preset="paper-4.2-member", extract=_distance_and_error),
-    Run(name="paper-4.1-followers", preset="paper-4.1-followers",
-        extract=_distance_and_error),
-    # a leader and its own member-level follower that swap places (errata E14)
-    Run(name="swap-exact-vo", preset="", path="tests/data/leader_follower_swap.toml",
-        overrides=("controller.variant=exact-vo",), extract=_distance_and_error),
-    Run(name="swap-separation", preset="", path="tests/data/leader_follower_swap.toml",
-        overrides=("controller.variant=separation",), extract=_distance_and_error),
-)
-
-
-def _format(value, fmt: str) -> str:
-    if value is None:
-        return "-"
-    text = format(value, fmt)
-    return "0" if fmt.endswith("f") and float(text) == 0 else text  # no "-0"
-
-
-def _slug(scope: str) -> str:
-    return "g" + scope.split()[-1] if scope.startswith("group ") else scope
-
-
-def _claim_numbers(report: dict) -> dict[str, tuple[float | int, str]]:
-    """Every claim's counts and worst margin: ``{scope}.{claim}.{field}`` (scope g<m>).
-
-    With the solver's counts (``solver.infeasible``, ``solver.solves``, added by
-    :func:`_run`), these are the keys every run provides.
-    """
-    out: dict[str, tuple[float | int, str]] = {}
-    for c in report["claims"]:
-        base = f"{_slug(c['scope'])}.{c['claim']}"
-        out[f"{base}.violations"] = (int(c["violations"]), "d")
-        out[f"{base}.rows"] = (int(c["n_checked"]), "d")
-        out[f"{base}.unmet"] = (int(c.get("n_premise_unmet") or 0), "d")
-        if c["worst_margin"] is not None and math.isfinite(c["worst_margin"]):
-            out[f"{base}.worst"] = (float(c["worst_margin"]), ".4g")
-        for field in ("k", "agent"):
-            v = (c.get("where") or {}).get(field)
-            if isinstance(v, int):
-                out[f"{base}.where.{field}"] = (v, "d")
-        if c["scope"].startswith("group "):  # the followers of every group together
-            for field, key in (("violations", "violations"), ("n_checked", "rows")):
-                name = f"groups.{c['claim']}.{key}"
-                out[name] = (out.get(name, (0, "d"))[0] + int(c[field]), "d")
-    return out
-
-
-def _run(r: Run) -> tuple[dict, list[str] | None]:
-    from gfc_verify.pipeline import run_scenario
-    from gfc_verify.report import format_table
-    from gfc_verify.scenario import load_preset
-
-    if r.path is not None:
-        from gfc_verify.scenario import load_scenario
-
-        scenario = load_scenario(ROOT / r.path, overrides=r.overrides)
-    else:
-        scenario = load_preset(r.preset, r.overrides)
-    if r.listing:
-        # a listing is what the command prints: the ensemble's table (replica 0's
-        # numbers, which are the single run's, plus the replicas' columns and ranges)
-        from gfc_verify.ensemble import DEFAULT_REPLICAS, run_ensemble
-
-        out = run_ensemble(scenario, replicas=DEFAULT_REPLICAS, plots=False).run
-    else:
-        out = run_scenario(scenario, plots=False)
-    counts = out.report["solver"]["status_counts"]
-    found = {**_claim_numbers(out.report),
-             "solver.infeasible": (int(counts.get("infeasible", 0)), "d"),
-             "solver.solves": (int(out.report["solver"]["n_solves"]), "d"),
-             **r.extract(out, scenario)}
-    numbers = {f"{r.name}.{q}": {"value": v, "text": _format(v, fmt), "source": r.command}
-               for q, (v, fmt) in found.items()}
-    return numbers, (format_table(out.report).splitlines() if r.listing else None)
+# (the ensembles of the presets and their extractors: gfc_verify.quoted_runs)
 
 
 def _pinned_counterexamples() -> dict:
@@ -582,14 +391,30 @@ def quoted_keys(root: Path = ROOT, documents: Iterable[str] = DOCUMENTS) -> set[
             for q in scan((root / doc).read_text(encoding="utf-8"), doc)[0]}
 
 
+def _table2(cache: Path | None) -> list[str]:
+    stored = None if cache is None else cache / "table2.json"
+    if stored is not None and stored.exists():
+        return json.loads(stored.read_text(encoding="utf-8"))
+    lines = table2_listing()
+    if stored is not None:
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        stored.write_text(json.dumps(lines), encoding="utf-8")
+    return lines
+
+
 def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
-             keys: set[str] | None = None, previous: dict | None = None) -> dict:
+             keys: set[str] | None = None, previous: dict | None = None,
+             table2: bool = True, cache: Path | None = None) -> dict:
     """Run ``runs`` and collect the quoted numbers and listings (the data file's content).
 
-    Each run yields every claim's counts and worst margin and the run's own
-    quantities; the file keeps those of ``keys`` (default: the keys the
-    documents quote), so it holds no number nobody quotes.  With
-    ``previous`` (a data file), its entries of the runs not re-run are kept.
+    Each run is an ensemble (:func:`gfc_verify.quoted_runs.run_numbers`) and
+    yields every claim's counts, worst margin, verdict and robustness and the
+    run's own quantities, as ranges over its replicas; the file keeps those
+    of ``keys`` (default: the keys the documents quote), so it holds no
+    number nobody quotes.  ``table2`` adds the listing of ``gfc-verify
+    table2``.  With ``previous`` (a data file), its entries of the runs not
+    re-run are kept; with ``cache`` (a directory), runs stored there are read,
+    not re-run.
 
     Raises
     ------
@@ -600,15 +425,18 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     numbers: dict = {}
     listings: dict = {}
     if previous is not None:
-        redone = {r.name for r in runs} | ({"tests", "mutants"} if tests else set())
+        redone = ({r.name for r in runs} | ({"tests", "mutants"} if tests else set())
+                  | ({"table2"} if table2 else set()))
         numbers = {k: v for k, v in previous["numbers"].items()  # run names hold dots
                    if not any(k.startswith(f"{name}.") for name in redone)}
         listings = {k: v for k, v in previous["listings"].items() if k not in redone}
     for r in runs:
-        n, lines = _run(r)
+        n, lines = run_numbers(r, cache)
         numbers.update(n)
         if lines is not None:
             listings[r.name] = lines
+    if table2:
+        listings["table2"] = _table2(cache)
     numbers.update(_pinned_counterexamples())
     if tests:
         numbers.update(_test_count())
@@ -665,10 +493,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     g.add_argument("--check", action="store_true",
                    help="run the presets, compare with the committed data file")
     p.add_argument("--only", action="append", metavar="RUN", choices=[
-                       *(r.name for r in RUNS), "tests", "variants"],
+                       *(r.name for r in RUNS), "tests", "variants", "table2"],
                    help="with --write: re-run only this run (repeatable; 'tests' is the test "
-                   "count and the mutation score, 'variants' the variant table's ensembles), "
-                   "keep the data file's other entries")
+                   "count and the mutation score, 'variants' the variant table's ensembles, "
+                   "'table2' the Table 2 listing), keep the data file's other entries")
+    p.add_argument("--cache", type=Path, metavar="DIR",
+                   help="with --write or --check: store each run's numbers in DIR and read "
+                   "the runs stored there instead of re-running them")
     p.add_argument("--update-docs", action="store_true",
                    help="rewrite the documents' quoted numbers and listings from the data file")
     args = p.parse_args(argv)
@@ -680,9 +511,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 _write_variant_table()
             if args.only:
                 fresh = generate([r for r in RUNS if r.name in args.only],
-                                 "tests" in args.only, previous=load())
+                                 "tests" in args.only, previous=load(),
+                                 table2="table2" in args.only, cache=args.cache)
             else:
-                fresh = generate()
+                fresh = generate(cache=args.cache)
         except (KeyError, RuntimeError, ValueError) as exc:  # a document or a run, named
             print(f"python -m gfc_verify.quoted: {exc.args[0]}", file=sys.stderr)
             return 2

@@ -115,8 +115,9 @@ def test_a_partial_regeneration_keeps_the_other_runs(monkeypatch):
     run = next(r for r in quoted.RUNS if r.name == "paper-4.1")
     fake = {f"paper-4.1.{k.removeprefix('paper-4.1.')}": {"value": 1, "text": "1", "source": "x"}
             for k in data["numbers"] if k.startswith("paper-4.1.")}
-    monkeypatch.setattr(quoted, "_run", lambda r: (fake, ["line"]))
-    out = quoted.generate([run], tests=False, keys=set(data["numbers"]), previous=data)
+    monkeypatch.setattr(quoted, "run_numbers", lambda r, cache=None: (fake, ["line"]))
+    out = quoted.generate([run], tests=False, keys=set(data["numbers"]), previous=data,
+                          table2=False)
     for k, v in data["numbers"].items():
         assert out["numbers"][k] == (fake[k] if k.startswith("paper-4.1.") else v), k
     assert out["listings"]["paper-4.1"] == ["line"]
