@@ -16,6 +16,16 @@ not rendered):
   ``<!--q:KEY .3g-->`` quotes the value in a format of its own (a Python
   format spec: ``d``, ``.2f``, ``.3g``, ...), ``<!--q:KEY abs-->`` its
   magnitude ("fails by 621" for a margin of -621);
+* a number of a closed loop is an ensemble's (:mod:`gfc_verify.quoted_runs`):
+  its text is one value when every replica prints the same, else the range
+  ``min–max`` with an en dash (``0.83–0.85<!--q:KEY-->``; a format spec or
+  ``abs`` applies to both ends), and a verdict word may be quoted the same
+  way (``robust<!--q:RUN.g1.collision_safety.robustness-->``,
+  ``violated<!--q:RUN.g1.collision_safety.verdict-->``: ``fragile`` when the
+  replicas disagree);
+* numbers that are not marked must not be results: ``python -m
+  gfc_verify.quoted_scan`` lists every number the documents type by hand
+  (its rule and the allow-list ``proofs/quoted_allow.toml``);
 * a verbatim listing (what ``gfc-verify run`` prints) is a fenced code block
   whose fence line is preceded by ``<!--q:listing NAME-->``; every line of
   the block except ``...`` lines must appear, in order, among the stored
@@ -30,6 +40,7 @@ Commands::
     python -m gfc_verify.quoted --write --only paper-4.1   # one run (or "tests") only
     python -m gfc_verify.quoted --check    # run the presets, compare with the committed file
     python -m gfc_verify.quoted --update-docs  # rewrite the documents' numbers from the file
+    python -m gfc_verify.quoted --write --only paper-4.1 --cache DIR  # keep each run in DIR
 
 After a change of verdicts, ``--write --update-docs`` is the one command that
 regenerates the file and the documents; review the diff (the prose around a
@@ -41,9 +52,12 @@ number is not rewritten).
   on every paper preset, :mod:`gfc_verify.variants.table`, records in
   ``proofs/variant_table.json``).
 
-``--write`` and ``--check`` run every preset of :data:`RUNS` (a few minutes
-of CPU), and ``--write`` the variant table's ensembles too (``--only
-variants`` for those alone, more CPU minutes); the fast form reads no run.
+``--write`` and ``--check`` run every ensemble of :data:`RUNS` and ``gfc-verify
+table2`` (many minutes of CPU), and ``--write`` the variant table's ensembles
+too (``--only variants`` for those alone, more CPU minutes); the fast form
+reads no run.  With ``--cache DIR`` each run's numbers (every key, quoted or
+not) are kept in DIR and read back instead of re-run: marking a new number of
+a run already cached costs nothing.
 """
 
 from __future__ import annotations

@@ -115,7 +115,37 @@ def _paper_41(out, scenario) -> dict:
         "d_ij_min": (rep["metrics"]["d_ij_min"]["value"], ".2f"),
         "convergence_evaluated_from_k": (int(conv["evaluated_from_k"]), "d"),
         **_followers_error(rep),
+        **_followers_path(trace, scenario, followers, fb),
     }
+
+
+def _followers_path(trace, scenario, followers: list[int], fb: np.ndarray) -> dict:
+    """Where the followers' flown paths turn back and end (the top-view figure's story).
+
+    ``x_peak`` is the largest x a follower reaches, ``x_peak_k`` the step it
+    does (min and max over the followers), ``slot_distance_final`` how far
+    each ends from its slot z_r + d_ir (min and max), and
+    ``first_fallback_k.uav<i>`` each follower's first fallback step.
+    """
+    z = np.asarray(trace.z)
+    x = z[:, followers, 0]
+    peak_k = x.argmax(axis=0)
+    slots = np.array([np.asarray(trace.z_r)[-1, :3] + np.asarray(scenario.agent(int(
+        trace.agent_ids[i])).offset) for i in followers])
+    dist = np.linalg.norm(z[-1, followers, :3] - slots, axis=1)
+    out = {
+        "followers_x_peak_min": (float(x.max(axis=0).min()), ".0f"),
+        "followers_x_peak_max": (float(x.max(axis=0).max()), ".0f"),
+        "followers_x_peak_k_min": (int(peak_k.min()), "d"),
+        "followers_x_peak_k_max": (int(peak_k.max()), "d"),
+        "followers_slot_distance_final_min": (float(dist.min()), ".0f"),
+        "followers_slot_distance_final_max": (float(dist.max()), ".0f"),
+    }
+    for col, i in enumerate(followers):
+        ks = np.flatnonzero(fb[:, col])
+        out[f"first_fallback_k.uav{int(trace.agent_ids[i])}"] = (
+            int(ks[0]) if ks.size else -1, "d")
+    return out
 
 
 def _followers_error(rep: dict) -> dict:
@@ -141,7 +171,30 @@ def _settling(out, scenario) -> dict:
 
 def _leader_law(out, scenario) -> dict:
     v, n = _rows(_claims(out.report)[("leaders", "eta_nonpositive")])
-    return {"eta_positive_rows": (v, "d"), "eta_rows": (n, "d")}
+    return {"eta_positive_rows": (v, "d"), "eta_rows": (n, "d"), **_sums(out.trace, out.report)}
+
+
+def _sums(trace, report: dict) -> dict:
+    """sum_i eta_i(k) over the agents solved at k (the steps where it exceeds the
+    ``eta_nonpositive`` tolerance, its largest value) and J_Sigma*(k) at the first
+    and the last step."""
+    tol = _claims(report)[("leaders", "eta_nonpositive")]["tolerance"]
+    solved_mask = np.asarray(trace.status) == "optimal"
+    eta = np.where(solved_mask, np.asarray(trace.eta, dtype=float), 0.0)
+    solved = solved_mask.any(axis=1)
+    eta_sum = np.where(solved, eta.sum(axis=1), np.nan)
+    positive = np.flatnonzero(eta_sum > tol)
+    j = np.nansum(np.asarray(trace.cost, dtype=float), axis=1)
+    has_j = np.flatnonzero(solved)
+    out = {"eta_sum_positive_steps": (int(positive.size), "d"),
+           "eta_sum_steps": (int(solved.sum()), "d")}
+    if positive.size:
+        out["eta_sum_max"] = (float(np.nanmax(eta_sum)), ".0f")
+        out["eta_sum_first_positive_k"] = (int(positive[0]), "d")
+    if has_j.size:
+        out["J_sum_first"] = (float(j[has_j[0]]), ".2g")
+        out["J_sum_last"] = (float(j[has_j[-1]]), ".2g")
+    return out
 
 
 def _paper_42_group(out, scenario) -> dict:
@@ -196,9 +249,25 @@ RUNS = (
     Run(name="paper-4.1-leader", preset="paper-4.1-leader", extract=_leader_law),
     Run(name="paper-4.2-group", preset="paper-4.2-group", listing=True,
         extract=_paper_42_group),
-    Run(name="paper-4.2-member", preset="paper-4.2-member", extract=_distance_and_error),
+    Run(name="paper-4.2-member", preset="paper-4.2-member", replicas=5,
+        extract=_distance_and_error),
+    # the same five-replica ensemble with other perturbation directions
+    *(Run(name=f"paper-4.2-member-seed{seed}", preset="paper-4.2-member", replicas=5,
+          overrides=(f"simulation.perturbation_seed={seed}",), extract=_distance_and_error)
+      for seed in (1, 2)),
+    # the other solve paths, each its own ensemble (the README's solve-path comparison)
+    *(Run(name=f"paper-4.2-group-{method}", preset="paper-4.2-group",
+          overrides=(f"controller.solve_method={method}",), extract=_distance_and_error)
+      for method in ("condensed", "condensed-qoco", "dpp")),
     Run(name="paper-4.1-followers", preset="paper-4.1-followers",
         extract=_distance_and_error),
+    # the fixtures proofs/theorem1.md quotes (F2, F4) and its F3 run without (15)
+    Run(name="fast-commands", preset="", path="tests/data/fast_commands.toml",
+        extract=_leader_law),
+    Run(name="rammed-leader", preset="", path="tests/data/rammed_leader.toml",
+        extract=_leader_law),
+    *(Run(name=f"paper-4.1-leader-vo{w}", preset="paper-4.1-leader",
+          overrides=(f"controller.vo_steps={w}",), extract=_leader_law) for w in (0, 1, 25)),
     # a leader and its own member-level follower that swap places (errata E14)
     Run(name="swap-exact-vo", preset="", path="tests/data/leader_follower_swap.toml",
         overrides=("controller.variant=exact-vo",), extract=_distance_and_error),
@@ -280,9 +349,19 @@ def _claim_words(per_replica: Sequence[dict]) -> dict[str, tuple[list[str], str]
     return out
 
 
+def _indexed(value):
+    """``value`` with every list turned into a dict keyed by position (``P.0.3``)."""
+    if isinstance(value, dict):
+        return {k: _indexed(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return {str(i): _indexed(v) for i, v in enumerate(value)}
+    return value
+
+
 def _metric_numbers(report: dict) -> dict[str, tuple[float | int, str]]:
-    """Every numeric leaf of the report's metrics (``metrics.<path>``) and the solver's
-    status counts and fallbacks (``solver.status.<status>``, ``solver.fallbacks``)."""
+    """Every numeric leaf of the report's metrics (``metrics.<path>``), of its terminal
+    analysis (``terminal.<path>``, eq. (20) and (33): lists indexed by position) and the
+    solver's status counts and fallbacks (``solver.status.<status>``, ``solver.fallbacks``)."""
     out: dict[str, tuple[float | int, str]] = {}
 
     def walk(d: dict, path: str) -> None:
@@ -297,10 +376,28 @@ def _metric_numbers(report: dict) -> dict[str, tuple[float | int, str]]:
                 out[f"{path}{k}"] = (float(v), ".4g")
 
     walk(report.get("metrics") or {}, "metrics.")
+    terminal = report.get("terminal") or {}
+    walk(_indexed(terminal), "terminal.")
     solver = report["solver"]
     for status, n in (solver.get("status_counts") or {}).items():
         out[f"solver.status.{status}"] = (int(n), "d")
     out["solver.fallbacks"] = (int(solver.get("fallbacks") or 0), "d")
+    return out
+
+
+def _ensemble_counts(words: dict[str, tuple[list[str], str]]) -> dict[str, tuple[int, str]]:
+    """Counts over the replicas: claims fragile and in all (``claims.fragile``,
+    ``claims.total``), and per claim the replicas of each verdict
+    (``{scope}.{claim}.replicas.{verdict}``, the split ``violated 4 / holds 1``)."""
+    out: dict[str, tuple[int, str]] = {}
+    verdicts = {k.removesuffix(".verdict"): v for k, (v, _) in words.items()
+                if k.endswith(".verdict")}
+    out["claims.total"] = (len(verdicts), "d")
+    out["claims.fragile"] = (sum(len(set(v)) > 1 for v in verdicts.values()), "d")
+    out["replicas"] = (len(next(iter(verdicts.values()), [])), "d")
+    for base, v in verdicts.items():
+        for word in set(v):
+            out[f"{base}.replicas.{word}"] = (v.count(word), "d")
     return out
 
 
@@ -316,7 +413,7 @@ def _scenario(r: Run):
 
 def _replica(r: Run, index: int) -> tuple[dict, dict, object]:
     """Replica ``index`` of run ``r``: its numbers, its report, its run output (workers: None)."""
-    from gfc_verify.ensemble import replica_scenario, replica_specs
+    from gfc_verify.ensemble import replica_scenario, replica_specs, replica_summary
     from gfc_verify.pipeline import run_scenario
 
     scenario = _scenario(r)
@@ -327,6 +424,7 @@ def _replica(r: Run, index: int) -> tuple[dict, dict, object]:
              "solver.infeasible": (int(counts.get("infeasible", 0)), "d"),
              "solver.solves": (int(out.report["solver"]["n_solves"]), "d"),
              **_metric_numbers(out.report),
+             "failed_solves": (int(replica_summary(out.report)["failed_solves"]), "d"),
              **r.extract(out, scenario)}
     return found, out.report, (out if index == 0 else None)
 
@@ -421,6 +519,12 @@ def run_numbers(r: Run, cache: Path | None = None) -> tuple[dict, list[str] | No
         numbers[f"{r.name}.{q}"] = _entry(values, fmt, r.command)
     for q, (values, fmt) in words.items():
         numbers[f"{r.name}.{q}"] = _entry(values, fmt, r.command)
+    for q, (value, fmt) in _ensemble_counts(words).items():
+        numbers[f"{r.name}.{q}"] = _entry([value], fmt, r.command)
+    for q in keys:  # replica 0 alone: the run as written, for prose that compares with it
+        if q in per[0]:
+            numbers[f"{r.name}.as_written.{q}"] = _entry([per[0][q][0]], per[0][q][1],
+                                                          f"{r.command} (replica 0)")
     listing = _listing(r, run0, reports) if r.listing else None
     if stored is not None:
         stored.parent.mkdir(parents=True, exist_ok=True)

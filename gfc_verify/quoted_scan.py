@@ -246,14 +246,33 @@ def unquoted(root: Path | None = None, documents: Iterable[str] | None = None,
     return typed, pending, stale
 
 
+def _pending_entry(u: Unquoted, reason: str) -> str:
+    """A ``[[pending]]`` entry for ``u``: its number with up to 16 characters either side."""
+    a, b = max(0, u.column - 16), min(len(u.text), u.column + len(u.number) + 16)
+    context = u.text[a:b].strip()
+
+    def q(x: str) -> str:
+        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    return (f"[[pending]]\ndocument = {q(u.document)}\nnumber = {q(u.number)}\n"
+            f"context = {q(context)}\nreason = {q(reason)}\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gfc_verify.quoted_scan",
                                 description=__doc__.split("\n")[0])
     p.add_argument("--pending", action="store_true",
                    help="also list the results the allow-list names as still typed by hand")
     p.add_argument("--count", action="store_true", help="print the counts per document only")
+    p.add_argument("--pending-toml", metavar="REASON",
+                   help="print a [[pending]] entry with REASON for every number typed by hand "
+                   "(to review and append to the allow-list; the test's ceiling still holds)")
     args = p.parse_args(argv)
     typed, pending, stale = unquoted()
+    if args.pending_toml:
+        for u in typed:
+            print(_pending_entry(u, args.pending_toml))
+        return 0
     if args.count:
         per: dict[str, list[int]] = {}
         for u in typed:
