@@ -99,8 +99,9 @@ _CITATION = re.compile(r"\[\d+(?:\s*,\s*\d+)*\]")
 _VERSION = re.compile(r"\b\d+\.\d+\.\d+\b|\b\d{4}-\d{2}-\d{2}\b|\bv\d+(?:\.\d+)*\b")
 _SLASHED = re.compile(r"(?<=/)\d+(?=/)")
 #: A number inside a formula written in prose: glued to an operator that has an operand
-#: on its other side (``k+1``, ``N-1``, ``||x||^2``, ``2*t``), or an inequality's zero.
-_FORMULA = re.compile(r"(?<!\de[-+])(?<=[A-Za-z_)\]|][-+*/^])\d+(?:\.\d+)?|\d+(?:\.\d+)?(?=[-+*/^][A-Za-z_(|])"
+#: on its other side (``k+1``, ``N-1``, ``||x||^2``, ``2*t``), or a relation's 0 or 1.
+_FORMULA = re.compile(r"(?<!\de[-+])(?<=[A-Za-z_)\]|][-+*/^])\d+(?:\.\d+)?"
+                      r"|\d+(?:\.\d+)?(?=[-+*/^][A-Za-z_(|])"
                       r"|(?<=[<>=≤≥] )[01](?!\.\d|\d)|(?<=[<>=≤≥])[01](?!\.\d|\d)")
 _LEAD = re.compile(r"^\s*(?:#+\s+)?(?:\d+(?:\.\d+)*[.)]\s)")
 _INLINE = (re.compile(r"`[^`\n]+`"), re.compile(r"\$\$.*?\$\$", re.S),

@@ -11,8 +11,9 @@ import shutil
 
 import pytest
 
-from gfc_verify import quoted
+from gfc_verify import quoted, quoted_runs
 from gfc_verify.quoted import DATA_FILE, DOCUMENTS, ROOT, check_documents, compare, load, scan
+from gfc_verify.quoted_runs import RANGE_DASH, render
 
 
 def test_every_quoted_number_and_listing_matches_the_data_file():
@@ -132,3 +133,70 @@ def test_the_markers_do_not_reach_the_html_report():
     key = "paper-4.2-group.obstacle_clearance_followers"
     assert "<!--" not in row["numbers"]
     assert f"stays {load()['numbers'][key]['text']} m clear" in row["numbers"]
+
+
+# ------------------------------------------------------------ ensemble ranges
+
+
+def test_a_range_is_one_value_when_the_replicas_agree_to_the_printed_digits():
+    assert render([0.8401, 0.8399, 0.84], ".2f") == "0.84"
+    assert render([0.83, 0.851, 0.84], ".2f") == f"0.83{RANGE_DASH}0.85"
+    assert render([3, 3, 3], "d") == "3"
+    assert render([None, 2, 5], "d") == f"2{RANGE_DASH}5"  # a replica without the number
+    assert render([None, None], "d") == "-"
+
+
+def test_a_magnitude_range_orders_the_magnitudes():
+    assert render([-0.85, -0.40, -0.6], ".2f", magnitude=True) == f"0.40{RANGE_DASH}0.85"
+    assert render([-0.85, -0.40], ".2f") == f"-0.85{RANGE_DASH}-0.40"
+
+
+def test_a_verdict_word_is_the_common_one_or_fragile():
+    assert render(["violated"] * 3, "s") == "violated"
+    assert render(["violated", "holds", "violated"], "s") == "fragile"
+
+
+def test_an_ensemble_entry_is_quoted_as_its_range_in_any_format():
+    entry = quoted_runs._entry([-0.8512, -0.4011, -0.6], ".4g", "x")
+    assert entry["text"] == f"-0.8512{RANGE_DASH}-0.4011" and entry["value"] == -0.8512
+    assert quoted._expected(entry, ".2f", False) == f"-0.85{RANGE_DASH}-0.40"
+    assert quoted._expected(entry, None, True) == f"0.4011{RANGE_DASH}0.8512"
+
+
+def test_a_range_and_a_word_are_quotes(tmp_path):
+    text = (f"clear by 0.83{RANGE_DASH}0.85<!--q:r.a .2f--> m, "
+            "fragile<!--q:r.b--> and -0.85–-0.40<!--q:r.c-->")
+    quotes = scan(text, "d.md")[0]
+    assert [(q.text, q.key) for q in quotes] == [
+        (f"0.83{RANGE_DASH}0.85", "r.a"), ("fragile", "r.b"), ("-0.85–-0.40", "r.c")]
+    data = {"numbers": {"r.a": quoted_runs._entry([0.83, 0.851], ".4g", "x"),
+                        "r.b": quoted_runs._entry(["holds", "violated"], "s", "x"),
+                        "r.c": quoted_runs._entry([-0.85, -0.4], ".2f", "x")},
+            "listings": {}}
+    (tmp_path / "d.md").write_text(text, encoding="utf-8")
+    assert check_documents(data, tmp_path, ["d.md"]) == []
+    data["numbers"]["r.b"] = quoted_runs._entry(["holds", "holds"], "s", "x")
+    assert check_documents(data, tmp_path, ["d.md"]) == [
+        "d.md:1: r.b quotes fragile, the runs give holds (x)"]
+
+
+def test_the_ensemble_counts_split_the_verdicts():
+    words = quoted_runs._claim_words([
+        {"claims": [{"scope": "group 1", "claim": "c", "verdict": "violated"},
+                    {"scope": "leaders", "claim": "d", "verdict": "holds"}]},
+        {"claims": [{"scope": "group 1", "claim": "c", "verdict": "holds"},
+                    {"scope": "leaders", "claim": "d", "verdict": "holds"}]}])
+    assert render(*words["g1.c.verdict"]) == "fragile"
+    assert render(*words["g1.c.robustness"]) == "fragile"
+    assert render(*words["leaders.d.robustness"]) == "robust"
+    counts = quoted_runs._ensemble_counts(words)
+    assert counts["claims.fragile"] == (1, "d") and counts["claims.total"] == (2, "d")
+    assert counts["g1.c.replicas.violated"] == (1, "d") and counts["replicas"] == (2, "d")
+
+
+def test_every_quoted_closed_loop_number_is_an_ensemble_s():
+    # a number of a run of RUNS must carry its replicas' values (a range), never one run's
+    runs = tuple(r.name for r in quoted.RUNS)
+    for key, entry in load()["numbers"].items():
+        if key.startswith(tuple(f"{r}." for r in runs)) and ".as_written." not in key:
+            assert len(entry.get("values", ())) >= quoted_runs.QUOTE_REPLICAS, key

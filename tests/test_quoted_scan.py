@@ -27,8 +27,9 @@ def _root(tmp_path):
 
 def test_no_document_quotes_a_result_number_typed_by_hand():
     typed, pending, stale = unquoted()
-    assert not typed, "typed by hand (generate it, or add an entry to proofs/quoted_allow.toml):\n" + (
-        "\n".join(f"{u.document}:{u.line}: {u.number}  | {u.text.strip()[:100]}" for u in typed))
+    assert not typed, (
+        "typed by hand (generate it, or add an entry to proofs/quoted_allow.toml):\n"
+        + "\n".join(f"{u.document}:{u.line}: {u.number}  | {u.text.strip()[:100]}" for u in typed))
     assert not stale, "stale allow-list entries: " + "; ".join(
         f"{e.document}: {e.number} in {e.context!r}" for e in stale)
     assert len(pending) <= PENDING_CEILING, (
