@@ -374,6 +374,23 @@ def _pinned_counterexamples() -> dict:
             "counterexamples.certified": {"value": cert, "text": str(cert), "source": src}}
 
 
+def _grid_sizes() -> dict:
+    """The sizes of Table 2's baseline tuning grids (:mod:`gfc_verify.laws.baselines`)."""
+    from gfc_verify.laws.baselines import APF_GRID, CONSENSUS_GRID
+
+    src = "gfc_verify/laws/baselines.py (APF_GRID, CONSENSUS_GRID)"
+    return {f"table2.{name}_grid": {"value": len(grid), "text": str(len(grid)), "source": src}
+            for name, grid in (("apf", APF_GRID), ("consensus", CONSENSUS_GRID))}
+
+
+def _hostile_cases() -> dict:
+    """The cases of the hostile-input corpus ``tests/data/hostile/corpus.toml``."""
+    cases = tomllib.loads((ROOT / "tests" / "data" / "hostile" / "corpus.toml")
+                          .read_text(encoding="utf-8"))["case"]
+    return {"hostile.cases": {"value": len(cases), "text": str(len(cases)),
+                              "source": "tests/data/hostile/corpus.toml (tests/test_hostile.py)"}}
+
+
 def _test_count() -> dict:
     """The fast suite's size, as ``pytest -q`` collects it."""
     proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q"], cwd=ROOT,
@@ -452,6 +469,8 @@ def generate(runs: Sequence[Run] = RUNS, tests: bool = True,
     if table2:
         listings["table2"] = _table2(cache)
     numbers.update(_pinned_counterexamples())
+    numbers.update(_grid_sizes())
+    numbers.update(_hostile_cases())
     if tests:
         numbers.update(_test_count())
         numbers.update(_mutation_score())

@@ -251,10 +251,6 @@ RUNS = (
         extract=_paper_42_group),
     Run(name="paper-4.2-member", preset="paper-4.2-member", replicas=5,
         extract=_distance_and_error),
-    # the same five-replica ensemble with other perturbation directions
-    *(Run(name=f"paper-4.2-member-seed{seed}", preset="paper-4.2-member", replicas=5,
-          overrides=(f"simulation.perturbation_seed={seed}",), extract=_distance_and_error)
-      for seed in (1, 2)),
     # the other solve paths, each its own ensemble (the README's solve-path comparison)
     *(Run(name=f"paper-4.2-group-{method}", preset="paper-4.2-group",
           overrides=(f"controller.solve_method={method}",), extract=_distance_and_error)
