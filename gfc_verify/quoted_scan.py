@@ -234,13 +234,13 @@ def unquoted(root: Path | None = None, documents: Iterable[str] | None = None,
     typed, pending = [], []
     for doc in documents:
         for u in numbers((root / doc).read_text(encoding="utf-8"), doc):
-            hit = next((j for j, e in enumerate(allow) if _allows(e, u)), None)
-            if hit is None:
+            hits = [j for j, e in enumerate(allow) if _allows(e, u)]
+            if not hits:
                 typed.append(u)
                 continue
-            used.add(hit)
-            if allow[hit].kind == "pending":
-                pending.append((u, allow[hit]))
+            used.update(hits)
+            if allow[hits[0]].kind == "pending":
+                pending.append((u, allow[hits[0]]))
     scanned = set(documents)
     stale = [e for j, e in enumerate(allow) if j not in used
              and (e.document == "*" or e.document in scanned)]

@@ -7,6 +7,7 @@ compares it with the committed one, so a stale data file fails there.
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import pytest
@@ -195,8 +196,11 @@ def test_the_ensemble_counts_split_the_verdicts():
 
 
 def test_every_quoted_closed_loop_number_is_an_ensemble_s():
-    # a number of a run of RUNS must carry its replicas' values (a range), never one run's
+    # a number of a run of RUNS carries its replicas' values (a range), never one run's;
+    # counts over the ensemble itself (fragile claims, replicas per verdict) are single
     runs = tuple(r.name for r in quoted.RUNS)
+    aggregate = re.compile(r"\.(claims\.(total|fragile)|replicas(\.\w+)?)$")
     for key, entry in load()["numbers"].items():
-        if key.startswith(tuple(f"{r}." for r in runs)) and ".as_written." not in key:
+        if (key.startswith(tuple(f"{r}." for r in runs)) and ".as_written." not in key
+                and not aggregate.search(key)):
             assert len(entry.get("values", ())) >= quoted_runs.QUOTE_REPLICAS, key

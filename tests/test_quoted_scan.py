@@ -11,7 +11,7 @@ from gfc_verify import quoted_scan
 from gfc_verify.quoted_scan import Allow, load_allow, numbers, unquoted
 
 #: Results the allow-list still names as typed by hand ([[pending]]): may only go down.
-PENDING_CEILING = 2100
+PENDING_CEILING = 1861
 
 
 def _typed(text: str, allow=()) -> list[str]:
