@@ -27,7 +27,9 @@ Closed loop: ``simulate`` + checks + figures of ``paper-4.1-leader`` and
 ``paper-4.2-member``; ``solve_s`` is the recorded per-solve time *minus*
 the compilation inside the first solves, which is reported as
 ``compile_s``.  A compile-cache section runs one small hunt with the
-structure cache and one without.
+structure cache and one without.  First step: the CPU from the command to
+the end of a run's first solving step, with and without stored conic maps
+(:func:`first_step`).
 
 The machine's load average and the process's CPU share (CPU time over wall
 time; one thread is busy, so a share below :data:`MIN_CPU_SHARE` means the
@@ -76,6 +78,10 @@ __all__ = [
     "closed_loop",
     "compile_cache_hunt",
     "baseline_comparison",
+    "FIRST_STEP_COMMAND",
+    "FIRST_STEP_TARGET",
+    "FIRST_STEP_CHILD",
+    "first_step",
     "targets",
     "run_bench",
     "format_table",
@@ -491,6 +497,86 @@ def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
     return out
 
 
+# ----------------------------------------------------------- first step
+#: The command :func:`first_step` times, cut at the end of its first solving step.
+FIRST_STEP_COMMAND = ("run", "paper-4.1-leader", "--steps", "2", "--no-plots", "--quiet",
+                      "--replicas", "1")
+
+#: CPU seconds from the command to the end of its first step, structures stored.
+FIRST_STEP_TARGET = 0.3
+
+#: A child running ``gfc-verify ARGV`` that prints, at the end of the first round
+#: of solving steps (every agent's ``law.step`` with a solve), ``FIRST_STEP``, the
+#: CPU seconds since the process started and whether CVXPY was imported, and exits.
+FIRST_STEP_CHILD = (
+    "import os, sys, time\n"
+    "import gfc_verify.dmpc as dmpc\n"
+    "import gfc_verify.laws.paper as paper\n"
+    "laws, calls = [], []\n"
+    "make = dmpc.make_law\n"
+    "def make_law(*a, **k):\n"
+    "    laws.append(make(*a, **k))\n"
+    "    return laws[-1]\n"
+    "dmpc.make_law = make_law\n"
+    "step = paper.LeaderLaw.step\n"
+    "def first_step(self, *a, **k):\n"
+    "    out = step(self, *a, **k)\n"
+    "    if a[3] and len(calls) < len(laws):\n"
+    "        calls.append(0)\n"
+    "        if len(calls) == len(laws):\n"
+    "            print('FIRST_STEP', time.process_time(), 'cvxpy' in sys.modules, flush=True)\n"
+    "            os._exit(0)\n"
+    "    return out\n"
+    "paper.LeaderLaw.step = first_step\n"
+    "from gfc_verify.cli import main\n"
+    "main(sys.argv[1:])\n"
+)
+
+
+def _first_step_child(store: str, out: str, argv=FIRST_STEP_COMMAND) -> dict:
+    env = {**os.environ, "GFC_VERIFY_CACHE_DIR": store}
+    proc = subprocess.run([sys.executable, "-c", FIRST_STEP_CHILD, *argv, "--out", out],
+                          env=env, capture_output=True, text=True, timeout=600)
+    line = next((x for x in proc.stdout.splitlines() if x.startswith("FIRST_STEP")), None)
+    if line is None:
+        return {"cpu_s": None, "cvxpy_imported": None, "returncode": proc.returncode,
+                "stderr": proc.stderr[-500:]}
+    _, cpu, imported = line.split()
+    return {"cpu_s": float(cpu), "cvxpy_imported": imported == "True",
+            "returncode": proc.returncode}
+
+
+def first_step(repeats: int = 3) -> dict:
+    """CPU from the command to the end of its first solving step, maps stored or not.
+
+    :data:`FIRST_STEP_COMMAND` in child processes (:data:`FIRST_STEP_CHILD`):
+    ``uncached`` with an empty map store each time (CVXPY builds and compiles
+    every structure), ``cached`` with a store warmed by one untimed run
+    (:mod:`gfc_verify.problems.map_store`), interleaved; the median of each.
+
+    Returns
+    -------
+    dict
+        ``command``, ``uncached`` and ``cached``: ``cpu_s`` (median),
+        ``cpu_runs`` and ``cvxpy_imported`` (whether CVXPY was imported by
+        the end of the first step, in every run).
+    """
+    runs: dict[str, list] = {"uncached": [], "cached": []}
+    with tempfile.TemporaryDirectory() as store, tempfile.TemporaryDirectory() as out:
+        _first_step_child(store, out)
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as empty:
+                runs["uncached"].append(_first_step_child(empty, out))
+            runs["cached"].append(_first_step_child(store, out))
+    result: dict = {"command": "gfc-verify " + " ".join(FIRST_STEP_COMMAND)}
+    for name, rows in runs.items():
+        cpu = [r["cpu_s"] for r in rows if r["cpu_s"] is not None]
+        result[name] = {"cpu_s": float(np.median(cpu)) if cpu else None, "cpu_runs": cpu,
+                        "cvxpy_imported": [r["cvxpy_imported"] for r in rows],
+                        "failed": [r for r in rows if r["cpu_s"] is None]}
+    return result
+
+
 def _swarm_100(quick: bool) -> dict:
     """Wall time of a 100-UAV grouped swarm, 100 steps, every claim checked (if a preset exists)."""
     from gfc_verify.scenario import presets
@@ -556,6 +642,18 @@ def targets(result: dict) -> list[dict]:
                     ("met" if ratio >= need else "missed"),
                     "detail": "a child run failed" if failed else
                     f"baseline/current CPU {ratio:.2f}"})
+    first = result.get("first_step")
+    name = f"first step within {FIRST_STEP_TARGET} s CPU from the command, structures cached"
+    if first and first["cached"]["cpu_s"] is not None:
+        cpu = first["cached"]["cpu_s"]
+        out.append({"target": name, "value": cpu,
+                    "status": "met" if cpu <= FIRST_STEP_TARGET else "missed",
+                    "detail": f"{cpu:.2f} s cached (CVXPY imported: "
+                              f"{any(first['cached']['cvxpy_imported'])}), "
+                              f"{first['uncached']['cpu_s']:.2f} s uncached"})
+    else:
+        out.append({"target": name, "status": "not measured", "value": None,
+                    "detail": "not run" if not first else "the child run failed"})
     swarm = result.get("swarm_100", {"measured": False, "reason": "not run"})
     name = "100-UAV swarm, 100 steps, all claims, < 60 s wall"
     if swarm.get("measured"):
@@ -620,7 +718,7 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
     -------
     dict
         ``per_solve``, ``closed_loop``, ``compile_cache``, ``baseline``,
-        ``swarm_100``, ``load`` (of the per-solve section), ``targets``,
+        ``first_step``, ``swarm_100``, ``load`` (of the per-solve section), ``targets``,
         ``environment``, ``date``, ``quick``.
     """
     if repeats < 1:
@@ -635,6 +733,7 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
     result["closed_loop"] = closed_loop(steps=3 if quick else None)
     result["compile_cache"] = compile_cache_hunt(examples=2 if quick else 6)
     result["baseline"] = baseline_comparison(baseline, quick)
+    result["first_step"] = first_step(1 if quick else 3)
     result["swarm_100"] = _swarm_100(quick)
     result["targets"] = targets(result)
     result["environment"] = environment()
@@ -689,6 +788,12 @@ def format_table(result: dict) -> str:
                   f"it ({cc['cached']['misses']} compiles, {cc['cached']['hits']} hits): "
                   f"{cc['saved_compile_s']:.2f} s saved; hunt CPU "
                   f"{cc['uncached']['cpu_s']:.2f} -> {cc['cached']['cpu_s']:.2f} s"]
+    first = result.get("first_step")
+    if first and first["cached"]["cpu_s"] is not None and first["uncached"]["cpu_s"] is not None:
+        lines += ["", f"first step of `{first['command']}`: {first['uncached']['cpu_s']:.2f} s "
+                  f"CPU from the command with no stored map, {first['cached']['cpu_s']:.2f} s "
+                  "with the maps stored (CVXPY imported by then: "
+                  f"{any(first['cached']['cvxpy_imported'])})"]
     if result.get("targets"):
         lines += ["", "targets:"]
         lines += [f"- {t['target']}: **{t['status']}** ({t['detail']})" for t in result["targets"]]

@@ -7,15 +7,22 @@ the ``CI`` environment variable is set.
 ``hunt``: thorough, with the example database on, for counterexample
 hunting (``HYPOTHESIS_PROFILE=hunt pytest -m slow``).
 
+The store of compiled conic maps (:mod:`gfc_verify.problems.map_store`) is
+put in a temporary directory for the session (``GFC_VERIFY_CACHE_DIR``,
+inherited by the commands tests run in subprocesses), never the user's cache.
+
 ``tests/plugin_example/`` is a downstream project with its own test suite, run
 in its own venv by ``tests/test_downstream_example.py``, never collected here.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import os
+import shutil
+import tempfile
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -23,6 +30,10 @@ from hypothesis import HealthCheck, settings
 from gfc_verify.testing.profiles import CI_PROFILE
 
 collect_ignore = ["plugin_example"]
+
+_MAP_CACHE = tempfile.mkdtemp(prefix="gfc-verify-test-maps-")
+os.environ["GFC_VERIFY_CACHE_DIR"] = _MAP_CACHE
+atexit.register(shutil.rmtree, _MAP_CACHE, ignore_errors=True)
 
 settings.register_profile("ci", parent=settings.get_profile(CI_PROFILE))
 settings.register_profile("dev", deadline=None, max_examples=30)

@@ -70,7 +70,9 @@ def test_top_level_help_imports_not_even_numpy():
 def test_a_run_reaches_its_first_step_without_plots_or_claims(tmp_path):
     packages, ours = _imported("first-step", "run", "paper-4.1", "--steps", "2", "--quiet",
                                "--out", str(tmp_path))
-    assert "cvxpy" in packages  # the problems are built: the probe did reach the loop
+    # the problems are built: the probe did reach the loop (CVXPY itself is imported only
+    # for a structure with no stored map: tests/test_map_store.py)
+    assert "gfc_verify.problems.p2_leader" in ours
     # plots are on for this run, yet matplotlib waits for the plotting stage
     assert not packages & {"matplotlib", "control", "hypothesis", "dask"}
     assert not ours & {"gfc_verify.claims", "gfc_verify.certify", "gfc_verify.plots",
@@ -155,7 +157,7 @@ def test_placeholder_help_lines_equal_the_modules_own():
 def test_import_gfc_verify_does_not_import_cvxpy():
     code = ("import sys, gfc_verify; assert 'cvxpy' not in sys.modules; "
             "assert set(gfc_verify.__all__) <= set(dir(gfc_verify)); "
-            "gfc_verify.Trace; assert 'cvxpy' in sys.modules")
+            "gfc_verify.Trace; assert 'gfc_verify.trace' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 

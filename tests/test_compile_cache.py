@@ -16,7 +16,9 @@ from tests.helpers import run, scenario
 
 
 @pytest.fixture(autouse=True)
-def _fresh_cache():
+def _fresh_cache(monkeypatch):
+    # these tests count CVXPY's compiles: no stored map (.map_store) stands in for one
+    monkeypatch.setenv("GFC_VERIFY_CACHE_DIR", "")
     compile_cache.clear()
     yield
     compile_cache.clear()

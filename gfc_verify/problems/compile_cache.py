@@ -26,23 +26,26 @@ import hashlib
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from typing import Protocol, TypeVar
+from typing import TYPE_CHECKING, Protocol, TypeVar
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-from cvxpy.constraints.constraint import Constraint
-from cvxpy.expressions.constants.constant import Constant
-from cvxpy.expressions.constants.parameter import Parameter
-from cvxpy.expressions.variable import Variable
 
+from gfc_verify.problems import map_store
 from gfc_verify.problems.compiled import CONDENSE_TIME, CompiledProblem, ConicMap
 
-__all__ = ["MAX_ENTRIES", "structure_key", "conic_map", "compiled", "raw_data", "cache_info",
-           "clear"]
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+__all__ = ["MAX_ENTRIES", "STORE_ATTR", "structure_key", "conic_map", "compiled", "adopt",
+           "raw_data", "cache_info", "clear"]
 
 #: Attribute under which the compiled form is cached on the ``cvxpy.Problem``.
 _CACHE_ATTR = "_gfc_compiled"
+
+#: Attribute of a ``cvxpy.Problem`` asking :func:`compiled` to store its map:
+#: ``(key, labels)`` of :func:`~gfc_verify.problems.map_store.save`.
+STORE_ATTR = "_gfc_store"
 
 #: Maps kept (least recently used dropped first); a map of Problem 2 is ~100 kB.
 MAX_ENTRIES = 64
@@ -81,6 +84,15 @@ def structure_key(problem: cp.Problem) -> bytes:
         constant values, and the position, shape and attributes of each
         parameter and variable).
     """
+    from cvxpy.constraints.constraint import Constraint
+    from cvxpy.expressions.constants.constant import Constant
+    from cvxpy.expressions.constants.parameter import Parameter
+    from cvxpy.expressions.variable import Variable
+
+    from gfc_verify.problems.leaves import StoredProblem
+
+    if isinstance(problem, StoredProblem):  # the structure is the model's
+        problem = problem.model()
     params = {p.id: i for i, p in enumerate(problem.parameters())}
     variables = {v.id: i for i, v in enumerate(problem.variables())}
     h = hashlib.blake2b(digest_size=20)
@@ -183,7 +195,28 @@ def compiled(problem: cp.Problem) -> CompiledProblem:
     if cached is None:
         cached = CompiledProblem(problem, conic_map(problem, ConicMap))
         setattr(problem, _CACHE_ATTR, cached)
+        request = getattr(problem, STORE_ATTR, None)
+        if request is not None:  # a problem module asked for its map to be kept on disk
+            key, labels = request
+            map_store.save(key, cached.map, [p.name() for p in problem.parameters()],
+                           [v.name() for v in problem.variables()], labels,
+                           structure_key(problem))
     return cached
+
+
+def adopt(problem: cp.Problem, comp: CompiledProblem, key: bytes) -> None:
+    """Make ``comp`` (bound to ``problem``) its compiled form, its map the structure's.
+
+    For a model built after its problem was solved from a stored map
+    (:class:`~gfc_verify.problems.leaves.StoredProblem`): later problems of
+    the same structure share the stored map instead of compiling it again.
+    ``key`` is ``problem``'s :func:`structure_key`.
+    """
+    setattr(problem, _CACHE_ATTR, comp)
+    if key not in _CACHE:
+        _CACHE[key] = comp.map
+        while len(_CACHE) > MAX_ENTRIES:
+            _CACHE.popitem(last=False)
 
 
 def raw_data(problem: cp.Problem) -> dict:

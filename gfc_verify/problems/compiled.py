@@ -36,21 +36,24 @@ a problem to it (:func:`~gfc_verify.problems.compile_cache.compiled`).
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-from cvxpy import settings as cps
-from cvxpy.lin_ops.lin_op import CONSTANT_ID
-from cvxpy.reductions.cvx_attr2constr import CvxAttr2Constr
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
-    CLARABEL,
-    dims_to_solver_cones,
-)
 
+from gfc_verify.problems import cvxpy_names as cps
+from gfc_verify.problems.cvxpy_names import (
+    CLARABEL_STATUS_MAP,
+    ConeDims,
+    parse_clarabel_settings,
+    solver_cones,
+)
 from gfc_verify.problems.kkt import cost_error
 from gfc_verify.tolerances import active_settings
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 __all__ = [
     "CONDENSE_TIME",
@@ -78,9 +81,7 @@ def clarabel_settings(settings: dict | None = None) -> clarabel.DefaultSettings:
         Quiet, with the settings applied by CVXPY's own option parser, so
         every path asks for the same thing.
     """
-    return CLARABEL.parse_solver_opts(
-        False, dict(active_settings() if settings is None else settings)
-    )
+    return parse_clarabel_settings(dict(active_settings() if settings is None else settings))
 
 
 def _fixed_pattern(reduced, n_cols: int, upper: bool = False):
@@ -145,8 +146,13 @@ class ConicMap:
     """
 
     def __init__(self, problem: cp.Problem) -> None:
+        import cvxpy as cp
+        from cvxpy import settings as cvxpy_settings
+        from cvxpy.lin_ops.lin_op import CONSTANT_ID
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
+
         data, chain, inverse_data = problem.get_problem_data(cp.CLARABEL, solver_opts={})
-        prog = data[cps.PARAM_PROB]
+        prog = data[cvxpy_settings.PARAM_PROB]
         position = {p.id: i for i, p in enumerate(problem.parameters())}
         self.param_layout = []  # (position, column, size)
         for pid, col in prog.param_id_to_col.items():
@@ -175,8 +181,8 @@ class ConicMap:
         else:
             self.P_tensor, self.P_take, P_pattern = None, np.zeros(0, dtype=int), None
         self.P_pattern = P_pattern if P_pattern is not None else sp.csc_array((self.n, self.n))
-        self.dims = data[CLARABEL.DIMS]
-        self.cones = dims_to_solver_cones(self.dims)
+        self.dims = ConeDims.of(data[CLARABEL.DIMS])
+        self.cones = solver_cones(self.dims)
         self.variable_layout, self.variable_shapes = self._variable_layout(
             problem, chain, inverse_data, prog
         )
@@ -192,6 +198,8 @@ class ConicMap:
         by a plain one and projects the value back on inversion; the same
         projection is applied here so values match ``problem.solve``.
         """
+        from cvxpy.reductions.cvx_attr2constr import CvxAttr2Constr
+
         renamed: dict[int, int] = {}
         for reduction, inv in zip(chain.reductions, inverse_data, strict=True):
             if isinstance(reduction, CvxAttr2Constr) and inv:
@@ -308,6 +316,109 @@ class ConicMap:
         return (tuple(p.shape for p in problem.parameters()) == self.param_shapes
                 and tuple(v.shape for v in problem.variables()) == self.variable_shapes)
 
+    # ------------------------------------------------------------- storage
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Every field of the map as named numpy arrays (what :mod:`.map_store` writes).
+
+        :meth:`from_arrays` of the result is the same map, array for array
+        (the condensation is not stored: it is rebuilt from the map on first use).
+        """
+        out: dict[str, np.ndarray] = {
+            "sizes": np.array([self.n_theta, self.constant_col, self.n, self.m]),
+            "param_layout": np.array(self.param_layout, dtype=np.int64).reshape(-1, 3),
+            "variable_layout": np.array(self.variable_layout, dtype=np.int64).reshape(-1, 4),
+            "A_take": self.A_take, "b_pos": self.b_pos, "b_rows": self.b_rows,
+            "P_take": self.P_take,
+            "dims": np.array([self.dims.zero, self.dims.nonneg, self.dims.exp]),
+            "dims_soc": np.array(self.dims.soc, dtype=np.int64),
+            "dims_psd": np.array(self.dims.psd, dtype=np.int64),
+            "dims_p3d": np.array(self.dims.p3d, dtype=float),
+        }
+        for name, shapes in (("param", self.param_shapes), ("variable", self.variable_shapes)):
+            out[f"{name}_ndim"] = np.array([len(s) for s in shapes], dtype=np.int64)
+            out[f"{name}_dims"] = np.array([d for s in shapes for d in s], dtype=np.int64)
+        for name in ("q_tensor", "A_tensor", "A_pattern", "P_tensor", "P_pattern"):
+            mat = getattr(self, name)
+            if mat is not None:
+                for part in ("data", "indices", "indptr"):
+                    out[f"{name}.{part}"] = getattr(mat, part)
+                out[f"{name}.shape"] = np.array(mat.shape)
+        for name in ("A_index", "P_index"):
+            index = getattr(self, name)
+            if index is not None:
+                out[f"{name}.indices"], out[f"{name}.indptr"] = index[0], index[1]
+                out[f"{name}.shape"] = np.array(index[2])
+        if self.dual_select is not None:
+            out["dual_count"] = np.array(len(self.dual_select))
+            for j, (index, sign) in enumerate(self.dual_select):
+                out[f"dual{j}.index"], out[f"dual{j}.sign"] = index, sign
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays) -> ConicMap:
+        """The map :meth:`to_arrays` wrote (``arrays``: a mapping of name -> ndarray).
+
+        Raises
+        ------
+        KeyError, ValueError
+            For arrays that are not a map's (a missing field, inconsistent sizes).
+        """
+        self = cls.__new__(cls)
+
+        def shapes(name):
+            ndim, dims = arrays[f"{name}_ndim"], arrays[f"{name}_dims"]
+            ends = np.cumsum(ndim)
+            if ends.size and ends[-1] != dims.size:
+                raise ValueError(f"{name} shapes do not add up")
+            return tuple(tuple(int(d) for d in dims[e - k:e]) for k, e in zip(ndim, ends,
+                                                                           strict=True))
+
+        def matrix(name, kind):
+            if f"{name}.data" not in arrays:
+                return None
+            shape = tuple(int(d) for d in arrays[f"{name}.shape"])
+            return kind((arrays[f"{name}.data"], arrays[f"{name}.indices"],
+                         arrays[f"{name}.indptr"]), shape=shape)
+
+        def index(name):
+            if f"{name}.indices" not in arrays:
+                return None
+            return (arrays[f"{name}.indices"], arrays[f"{name}.indptr"],
+                    tuple(int(d) for d in arrays[f"{name}.shape"]))
+
+        self.n_theta, self.constant_col, self.n, self.m = (int(v) for v in arrays["sizes"])
+        self.param_layout = [tuple(int(v) for v in row) for row in arrays["param_layout"]]
+        self.variable_layout = [(int(a), int(b), int(c), bool(d))
+                                for a, b, c, d in arrays["variable_layout"]]
+        self.param_shapes, self.variable_shapes = shapes("param"), shapes("variable")
+        self.q_tensor = matrix("q_tensor", sp.csr_array)
+        self.A_tensor = matrix("A_tensor", sp.csr_array)
+        self.A_pattern = matrix("A_pattern", sp.csc_array)
+        self.P_tensor = matrix("P_tensor", sp.csr_array)
+        self.P_pattern = matrix("P_pattern", sp.csc_array)
+        self.A_index, self.P_index = index("A_index"), index("P_index")
+        self.A_take, self.b_pos, self.b_rows = (arrays[k] for k in ("A_take", "b_pos", "b_rows"))
+        self.P_take = arrays["P_take"]
+        zero, nonneg, exp = (int(v) for v in arrays["dims"])
+        self.dims = ConeDims(zero=zero, nonneg=nonneg, exp=exp,
+                             soc=tuple(int(d) for d in arrays["dims_soc"]),
+                             psd=tuple(int(d) for d in arrays["dims_psd"]),
+                             p3d=tuple(float(a) for a in arrays["dims_p3d"]))
+        self.cones = solver_cones(self.dims)
+        if "dual_count" in arrays:
+            self.dual_select = tuple((arrays[f"dual{j}.index"], arrays[f"dual{j}.sign"])
+                                     for j in range(int(arrays["dual_count"])))
+        else:
+            self.dual_select = None
+        self._condensation, self._condensed_tried = None, False
+        cone_rows = (zero + nonneg + sum(self.dims.soc) + 3 * (exp + len(self.dims.p3d))
+                     + sum(d * (d + 1) // 2 for d in self.dims.psd))
+        if (self.A_pattern is None or self.A_pattern.shape != (self.m, self.n)
+                or self.m != cone_rows or self.A_take.size != self.A_pattern.nnz
+                or self.q_tensor.shape != (self.n + 1, self.n_theta)):
+            raise ValueError("the stored map's sizes are inconsistent")
+        return self
+
 
 class CompiledProblem:
     """One ``cvxpy.Problem`` bound to its :class:`ConicMap` and solved without CVXPY's chain.
@@ -340,6 +451,19 @@ class CompiledProblem:
         self._params = problem.parameters()
         self._variables = problem.variables()
         self.reset()
+
+    def rebind(self, problem: cp.Problem) -> None:
+        """Solve ``problem`` from now on, keeping the solver and the last accuracy.
+
+        For a problem solved from a stored map before its CVXPY model was
+        built (:mod:`.map_store`): the model's problem takes over from the
+        stand-in, with the same parameters and variables in the same order.
+        """
+        if not self.map.matches(problem):
+            raise ValueError("the conic map was compiled for a problem of another structure")
+        self.problem = problem
+        self._params = problem.parameters()
+        self._variables = problem.variables()
 
     def reset(self) -> None:
         """Forget every solve: no kept solver, no accuracy, the settings in force now.
@@ -430,7 +554,7 @@ class CompiledProblem:
             self._solver = clar
         result = clar.solve()
         self.last_solver = "clarabel"
-        status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
+        status = CLARABEL_STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         if status in cps.ERROR:
             return status
         if status in cps.SOLUTION_PRESENT:
@@ -476,7 +600,7 @@ class CompiledProblem:
         P, A = self.matrices(P_data, A_data)
         result = clarabel.DefaultSolver(P, q, A, b, self.map.cones,
                                         clarabel_settings(settings)).solve()
-        status = CLARABEL.STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
+        status = CLARABEL_STATUS_MAP.get(str(result.status), cps.SOLVER_ERROR)
         return status, (np.asarray(result.x) if status in cps.SOLUTION_PRESENT else None)
 
     def variable_value(self, x: np.ndarray, variable: cp.Variable) -> np.ndarray:

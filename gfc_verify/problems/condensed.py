@@ -51,9 +51,9 @@ import clarabel
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from cvxpy import settings as cps
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
 
+from gfc_verify.problems import cvxpy_names as cps
+from gfc_verify.problems.cvxpy_names import CLARABEL_STATUS_MAP
 from gfc_verify.problems.kkt import cost_error, project_onto_cones
 
 __all__ = [
@@ -461,7 +461,7 @@ def _clarabel_condensed(comp, cond, q_c, A_c, b_c, warm_start):
         solver = clarabel.DefaultSolver(cond.P_c, q_c, A, b_c, cond.cones, comp._settings)
         comp._condensed_solvers["clarabel"] = solver
     out = solver.solve()
-    status = CLARABEL.STATUS_MAP.get(str(out.status), cps.SOLVER_ERROR)
+    status = CLARABEL_STATUS_MAP.get(str(out.status), cps.SOLVER_ERROR)
     return status, np.asarray(out.x), np.asarray(out.z)
 
 

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
 from gfc_verify.problems.params import assign
 from gfc_verify.problems.solver import SOLVED, solve_status
 from gfc_verify.tolerances import COST_ATOL, COST_RTOL

@@ -37,16 +37,23 @@ The recursive-feasibility claim measures both.
 
 The problem is built once per agent with :class:`cvxpy.Parameter`; it is
 DPP (``problem.is_dcp(dpp=True)``) and re-solved with Clarabel each step.
+When its structure's conic map is stored (:mod:`.map_store`), the CVXPY model
+is built only when something needs it (:meth:`LeaderProblem.ensure_model`):
+until then the Parameters and Variables are stand-ins (:mod:`.leaves`) and
+the problem is solved from the stored map, which imports no CVXPY.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems import map_store
+from gfc_verify.problems.compile_cache import STORE_ATTR
 from gfc_verify.problems.convexify import segment_normals, tangent_normals
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
+from gfc_verify.problems.leaves import LightLeaf, StoredProblem
 from gfc_verify.problems.params import assign, put
 from gfc_verify.problems.solver import SOLVED, solve_status
 from gfc_verify.tolerances import TANGENT_SWITCH_TOL
@@ -245,47 +252,122 @@ class LeaderProblem:
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
+        """The CVXPY model, or stand-ins solved from the stored map of this structure.
+
+        A class whose formulation :meth:`objective_value` mirrors (the guard
+        of :meth:`evaluate`) looks its structure up in :mod:`.map_store`; a
+        hit builds stand-ins (:meth:`_build_stored`), a miss the model, whose
+        map is stored on its first compile.
+        """
+        cls = type(self)
+        key = (map_store.problem_key(self) if cls._objective is cls._numpy_objective_of
+               and cls._constraints is cls._numpy_constraints_of else None)
+        entry = map_store.load(key) if key is not None else None
+        if entry is not None and self._build_stored(entry):
+            return
+        self._build_model()
+        if key is not None:
+            setattr(self.problem, STORE_ATTR, (key, self.labels))
+
+    def _build_model(self) -> None:
+        """The CVXPY model: Parameters, Variables, objective, constraints, problem."""
+        self._stand_ins = False
+        self._leaves: list = []
         self.par: dict[str, cp.Parameter] = {}
         self._parameters()
         # Variables.
-        self.u = cp.Variable((self.N, 3), name="u")
-        self.z = cp.Variable((self.N + 1, 6), name="z")
+        self.u = self._leaf((self.N, 3), "u", variable=True)
+        self.z = self._leaf((self.N + 1, 6), "z", variable=True)
         self.cost = self._objective()
         self.constraints = self._constraints(slack=None)
+        self.labels = tuple(self.constraints)
         self.problem = cp.Problem(
             cp.Minimize(self.cost), [c for cs in self.constraints.values() for c in cs]
         )
 
+    def _build_stored(self, entry) -> bool:
+        """Stand-in leaves and problem on the stored map ``entry``; False if they do not fit."""
+        self._stand_ins = True
+        self._leaves = []
+        self.par = {}
+        self._parameters()
+        self.u = self._leaf((self.N, 3), "u", variable=True)
+        self.z = self._leaf((self.N + 1, 6), "z", variable=True)
+        self._P_half = np.linalg.cholesky(self.P).T
+        self.labels = entry.labels
+        made = {leaf.name(): leaf for leaf in self._leaves}
+        try:
+            params = [made[name] for name in entry.param_names]
+            variables = [made[name] for name in entry.variable_names]
+            self.problem = StoredProblem(self, entry, params, variables)
+        except (KeyError, ValueError):  # names or shapes of another structure
+            map_store.discard(entry.key)
+            for name in ("_stand_ins", "_leaves", "par", "u", "z", "_P_half", "labels"):
+                self.__dict__.pop(name, None)
+            return False
+        return True
+
+    def _leaf(self, shape, name: str, variable: bool = False, **attributes):
+        """A Parameter (a Variable if ``variable``) of the model, or its stand-in."""
+        if self._stand_ins:
+            leaf = LightLeaf(shape, name=name, kind="variable" if variable else "parameter",
+                             **attributes)
+        else:
+            leaf = (cp.Variable if variable else cp.Parameter)(shape, name=name, **attributes)
+        self._leaves.append(leaf)
+        return leaf
+
+    def ensure_model(self) -> None:
+        """Build the CVXPY model now if the problem has been solved from a stored map.
+
+        The stand-ins hand their values to the model's leaves and forward to
+        them (:meth:`~.leaves.StoredProblem.model_state`); the model's
+        attributes (``par``, ``u``, ``z``, ``cost``, ``constraints``,
+        ``problem``, ...) replace the stand-ins'.  A no-op otherwise.
+        """
+        stored = self.__dict__.get("problem")
+        if isinstance(stored, StoredProblem):
+            self.__dict__.update(stored.model_state())
+
+    def __getattr__(self, name: str):
+        # Called only for attributes not set: the model's, when the problem was built
+        # on a stored map (ensure_model); the Parameters' stand-ins are set.
+        if name in ("cost", "constraints") and \
+                isinstance(self.__dict__.get("problem"), StoredProblem):
+            self.ensure_model()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def _parameters(self) -> None:
         """Data that changes each step."""
         N, W, n_nb, n_obs, par = self.N, self.vo_steps, self.n_nb, self.n_obs, self.par
-        self.z0 = cp.Parameter(6, name="z0")
-        self.z_ref = cp.Parameter((N + 1, 6), name="z_ref")
-        self.u_ref = cp.Parameter((N, 3), name="u_ref")
+        self.z0 = self._leaf(6, "z0")
+        self.z_ref = self._leaf((N + 1, 6), "z_ref")
+        self.u_ref = self._leaf((N, 3), "u_ref")
         if n_nb:
-            par["p_hat"] = cp.Parameter((N + 1, 3), name="p_hat")
-            par["mu"] = cp.Parameter(N + 1, name="mu")
+            par["p_hat"] = self._leaf((N + 1, 3), "p_hat")
+            par["mu"] = self._leaf(N + 1, "mu")
             # A dropped (or pruned, gfc_verify.pruning) collision family has no Parameters.
             if "(22.f)" not in self.drop:
-                par["A_f"] = cp.Parameter((n_nb * N, 6), name="A_22f")
-                par["b_f"] = cp.Parameter(n_nb * N, name="b_22f")
+                par["A_f"] = self._leaf((n_nb * N, 6), "A_22f")
+                par["b_f"] = self._leaf(n_nb * N, "b_22f")
             if "(14.b)" not in self.drop:
-                par["A_14b"] = cp.Parameter((n_nb, 6), name="A_14b")
-                par["b_14b"] = cp.Parameter(n_nb, name="b_14b")
+                par["A_14b"] = self._leaf((n_nb, 6), "A_14b")
+                par["b_14b"] = self._leaf(n_nb, "b_14b")
             if W:
-                par["ray_hat"] = cp.Parameter(3 * W, name="ray_hat")
-                par["mu_ray"] = cp.Parameter(W, name="mu_ray")
+                par["ray_hat"] = self._leaf(3 * W, "ray_hat")
+                par["mu_ray"] = self._leaf(W, "mu_ray")
                 if "(15.b)" not in self.drop:
-                    par["A_15b"] = cp.Parameter((n_nb * W, 6), name="A_15b")
-                    par["b_15b"] = cp.Parameter(n_nb * W, name="b_15b")
+                    par["A_15b"] = self._leaf((n_nb * W, 6), "A_15b")
+                    par["b_15b"] = self._leaf(n_nb * W, "b_15b")
         if n_obs:
-            par["A_g"] = cp.Parameter((n_obs * N, 6), name="A_22g")
-            par["b_g"] = cp.Parameter(n_obs * N, name="b_22g")
-            par["A_14c"] = cp.Parameter((n_obs, 6), name="A_14c")
-            par["b_14c"] = cp.Parameter(n_obs, name="b_14c")
+            par["A_g"] = self._leaf((n_obs * N, 6), "A_22g")
+            par["b_g"] = self._leaf(n_obs * N, "b_22g")
+            par["A_14c"] = self._leaf((n_obs, 6), "A_14c")
+            par["b_14c"] = self._leaf(n_obs, "b_14c")
             if W:
-                par["A_15c"] = cp.Parameter((n_obs * W, 6), name="A_15c")
-                par["b_15c"] = cp.Parameter(n_obs * W, name="b_15c")
+                par["A_15c"] = self._leaf((n_obs * W, 6), "A_15c")
+                par["b_15c"] = self._leaf(n_obs * W, "b_15c")
 
     def _objective(self) -> cp.Expression:
         """J_i of eq. (7)-(8).
@@ -561,6 +643,7 @@ class LeaderProblem:
         return self._evaluate_expressions()
 
     def _evaluate_expressions(self) -> tuple[float, dict[str, np.ndarray]]:
+        self.ensure_model()
         margins = {}
         for label, cons in self.constraints.items():
             vals = []
@@ -576,6 +659,21 @@ class LeaderProblem:
         dN = self._P_half @ dz[self.N]
         return float(self.alpha * np.sum(dz[: self.N] ** 2) + self.rho * np.sum(du**2)
                      + dN @ dN)
+
+    def objective_value(self) -> float:
+        """The objective at the Variables' values, as CVXPY evaluates :meth:`_objective`.
+
+        The same numpy operations on the same arrays, in CVXPY's order
+        (``x - y`` is ``x + (-y)``, ``sum_squares`` is ``square(x).sum() / 1``,
+        a sum of terms is added left to right), so the value is CVXPY's bit
+        for bit (``tests/test_map_store.py``): what ``problem.value`` is after
+        a solve on the compiled path, where the model is not built.
+        """
+        z, u, N = self.z.value, self.u.value, self.N
+        dz, du = z + (-self.z_ref.value), u + (-self.u_ref.value)
+        return (np.multiply(self.alpha, np.square(dz[:N]).sum() / 1.0)
+                + np.multiply(self.rho, np.square(du).sum() / 1.0)
+                + np.square(self._P_half @ dz[N]).sum() / 1.0)
 
     def _numpy_margins(self, u: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
         """The margins of :meth:`_constraints` (slack None) in numpy, row for row."""
@@ -614,7 +712,7 @@ class LeaderProblem:
         if W and self.n_obs:
             out["(15.c)"] = par["A_15c"].value @ z[N] - par["b_15c"].value
         # a subclass's own families are added by its override (Problem 4: (30)-(32))
-        return {label: out[label] for label in self.constraints if label in out}
+        return {label: out[label] for label in self.labels if label in out}
 
     # The formulation _numpy_cost / _numpy_margins mirror: evaluate's numpy path is taken
     # only while a class's _objective and _constraints are these (a subclass redefines both
@@ -628,6 +726,7 @@ class LeaderProblem:
         Returns the slack each family needs (in :data:`LABEL_UNITS`) for the
         current data; an empty dict if the elastic problem itself fails.
         """
+        self.ensure_model()
         if self._elastic is None:
             relaxable = [k for k in self.constraints if k not in ("(22.a)", "(22.b)")]
             self._slack = {k: cp.Variable(nonneg=True, name=f"s{k}") for k in relaxable}

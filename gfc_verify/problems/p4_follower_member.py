@@ -33,9 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
 from gfc_verify.problems.p2_leader import LeaderData, LeaderProblem
 from gfc_verify.problems.params import put
 
@@ -158,12 +158,12 @@ class FollowerProblem(LeaderProblem):
         super()._parameters()
         N, W = self.N, self.vo_steps
         if self.n_form:
-            self.par["form_target"] = cp.Parameter((self.n_form * N, 6), name="form_target")
-            self.par["z_hat"] = cp.Parameter((N + 1, 6), name="z_hat")
-            self.par["nu"] = cp.Parameter(2, nonneg=True, name="nu")
+            self.par["form_target"] = self._leaf((self.n_form * N, 6), "form_target")
+            self.par["z_hat"] = self._leaf((N + 1, 6), "z_hat")
+            self.par["nu"] = self._leaf(2, "nu", nonneg=True)
             if W:
-                self.par["ray_state_hat"] = cp.Parameter(6 * W, name="ray_state_hat")
-                self.par["nu_ray"] = cp.Parameter(W, nonneg=True, name="nu_ray")
+                self.par["ray_state_hat"] = self._leaf(6 * W, "ray_state_hat")
+                self.par["nu_ray"] = self._leaf(W, "nu_ray", nonneg=True)
 
     def _objective(self) -> cp.Expression:
         cost = super()._objective()
@@ -228,8 +228,17 @@ class FollowerProblem(LeaderProblem):
         if W:
             dev = (self._hold_maps() @ z[N] - par["ray_state_hat"].value).reshape(W, 6)
             extra["(32)"] = par["nu_ray"].value - np.linalg.norm(dev, axis=1)
-        out.update({k: v for k, v in extra.items() if k in self.constraints})
+        out.update({k: v for k, v in extra.items() if k in self.labels})
         return out
+
+    def objective_value(self) -> float:
+        """:meth:`LeaderProblem.objective_value` plus the formation term of (28), as CVXPY."""
+        value = super().objective_value()
+        if not self.n_form:
+            return value
+        tile = np.tile(np.eye(self.N), (self.n_form, 1))
+        dev = tile @ self.z.value[: self.N] + (-self.par["form_target"].value)
+        return value + np.multiply(self.beta, np.square(dev).sum() / 1.0)
 
     _numpy_objective_of = _objective
     _numpy_constraints_of = _constraints

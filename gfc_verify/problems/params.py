@@ -11,9 +11,14 @@ go through CVXPY's setter unchanged.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from cvxpy import interface as intf
-from cvxpy.expressions.leaf import Leaf
+
+from gfc_verify.problems.leaves import LightLeaf
+
+if TYPE_CHECKING:
+    from cvxpy.expressions.leaf import Leaf
 
 __all__ = ["assign", "put"]
 
@@ -23,7 +28,7 @@ def assign(leaf: Leaf, value) -> None:
 
     Parameters
     ----------
-    leaf : cvxpy Parameter or Variable
+    leaf : cvxpy Parameter or Variable, or its stand-in (:class:`~.leaves.LightLeaf`)
     value : array_like or scalar
 
     Raises
@@ -32,9 +37,12 @@ def assign(leaf: Leaf, value) -> None:
         Wrong shape, or a complex or NaN value for a real attribute-free
         leaf (what CVXPY's setter raises).
     """
-    if leaf.num_attributes or leaf.sparse_idx is not None or leaf.is_complex():
-        leaf.value = value
+    if isinstance(leaf, LightLeaf) or leaf.num_attributes or leaf.sparse_idx is not None \
+            or leaf.is_complex():
+        leaf.value = value  # a stand-in's setter makes CVXPY's checks (.leaves)
         return
+    from cvxpy import interface as intf
+
     val = intf.convert(value)
     if intf.shape(val) != leaf.shape:
         raise ValueError(f"Invalid dimensions {intf.shape(val)} for {type(leaf).__name__} value.")

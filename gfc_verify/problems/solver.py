@@ -20,11 +20,14 @@ through ``clarabel.DefaultSolver``, the call the methods share).
 
 from __future__ import annotations
 
+import sys
 import time
-
-import cvxpy as cp
+from typing import TYPE_CHECKING
 
 from gfc_verify.solve_methods import DEFAULT_METHOD, NAMES, get_method
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 __all__ = ["SOLVED", "METHODS", "DEFAULT_METHOD", "solve_status"]
 
@@ -66,6 +69,10 @@ def solve_status(
     start = time.perf_counter()
     try:
         status = solver.solve(problem, warm_start)
-    except cp.error.SolverError:
+    except Exception as exc:
+        # only CVXPY raises a SolverError, so one can be raised only once it is imported
+        cvxpy = sys.modules.get("cvxpy")
+        if cvxpy is None or not isinstance(exc, cvxpy.error.SolverError):
+            raise
         status = "solver_error"
     return status, time.perf_counter() - start
