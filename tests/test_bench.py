@@ -43,6 +43,14 @@ def test_bench_quick_writes_the_documented_json(tmp_path, capsys):
     for t in data["targets"]:
         if "baseline" in t["target"]:
             assert t["status"] == "not measured" and "--baseline" in t["detail"]
+    first = data["first_step"]
+    assert first["command"].startswith("gfc-verify run")
+    assert all(first[k]["cpu_s"] > 0 and not first[k]["failed"] for k in ("cached", "uncached"))
+    # with every structure stored the first step needs no CVXPY; with none it does
+    assert first["cached"]["cvxpy_imported"] == [False]
+    assert first["uncached"]["cvxpy_imported"] == [True]
+    assert any(t["target"].startswith("first step") and t["status"] in ("met", "missed")
+               for t in data["targets"])
     section = results.read_text()
     assert section.startswith("\n## ") and "clarabel" in section
     out = capsys.readouterr().out

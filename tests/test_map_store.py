@@ -15,9 +15,8 @@ from gfc_verify.bench import FIRST_STEP_CHILD
 from gfc_verify.dmpc import make_law, simulate
 from gfc_verify.laws.common import build_model
 from gfc_verify.problems import compile_cache, map_store, reuse
-from gfc_verify.problems.compile_cache import STORE_ATTR, compiled
+from gfc_verify.problems.compile_cache import STORE_ATTR, StoredProblem, compiled
 from gfc_verify.problems.compiled import ConicMap
-from gfc_verify.problems.leaves import StoredProblem
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.scenario.presets import list_presets, load_preset
 from gfc_verify.variants.registry import variant_names
@@ -263,6 +262,28 @@ def test_the_store_follows_its_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     if sys.platform.startswith("linux"):
         assert map_store.cache_dir() == tmp_path / "gfc-verify" / "maps"
+
+
+@pytest.mark.parametrize("nonneg", [False, True])
+@pytest.mark.parametrize("value", [
+    [1.0, 2.0], [0.0, -1e-12], [0.0, -1e-3], [np.nan, 1.0], [np.inf, 1.0], [-np.inf, 0.0],
+    [1.0, 2.0, 3.0], [[1.0, 2.0]], 3.0,
+])
+def test_a_stand_in_takes_exactly_the_values_cvxpy_takes(value, nonneg):
+    import cvxpy as cp
+
+    from gfc_verify.problems.leaves import LightLeaf
+
+    attrs = {"nonneg": True} if nonneg else {}
+    real, light = cp.Parameter(2, **attrs), LightLeaf(2, name="p", kind="parameter", **attrs)
+    try:
+        real.value = value
+    except ValueError:
+        with pytest.raises(ValueError):
+            light.value = value
+    else:
+        light.value = value
+        assert np.array_equal(light.value, real.value)
 
 
 def test_the_restated_cvxpy_names_are_cvxpys():

@@ -18,6 +18,11 @@ The cache does not know how a map is built: :func:`conic_map` takes the
 builder (:class:`~.compiled.ConicMap`, which :func:`~.compiled.compiled`
 passes), so this module imports nothing of :mod:`~.compiled` and the two
 form no import cycle.
+
+A problem solved from a map stored on disk (:mod:`.map_store`) before its
+CVXPY model is built has a :class:`StoredProblem` in place of its
+``cvxpy.Problem``; its compiled form is bound to the stored map, and the
+model, once built, takes it over (:func:`adopt`).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ if TYPE_CHECKING:
     import cvxpy as cp
 
 __all__ = ["MAX_ENTRIES", "STORE_ATTR", "structure_key", "conic_map", "compiled", "adopt",
-           "raw_data", "cache_info", "clear"]
+           "raw_data", "cache_info", "clear", "StoredProblem"]
 
 #: Attribute under which the compiled form is cached on the ``cvxpy.Problem``.
 _CACHE_ATTR = "_gfc_compiled"
@@ -88,8 +93,6 @@ def structure_key(problem: cp.Problem) -> bytes:
     from cvxpy.expressions.constants.constant import Constant
     from cvxpy.expressions.constants.parameter import Parameter
     from cvxpy.expressions.variable import Variable
-
-    from gfc_verify.problems.leaves import StoredProblem
 
     if isinstance(problem, StoredProblem):  # the structure is the model's
         problem = problem.model()
@@ -208,7 +211,7 @@ def adopt(problem: cp.Problem, comp: CompiledProblem, key: bytes) -> None:
     """Make ``comp`` (bound to ``problem``) its compiled form, its map the structure's.
 
     For a model built after its problem was solved from a stored map
-    (:class:`~gfc_verify.problems.leaves.StoredProblem`): later problems of
+    (:class:`StoredProblem`): later problems of
     the same structure share the stored map instead of compiling it again.
     ``key`` is ``problem``'s :func:`structure_key`.
     """
@@ -236,3 +239,122 @@ def raw_data(problem: cp.Problem) -> dict:
     P_data, q, d, A_data, b = comp.conic_data()
     P, A = comp.matrices(P_data, A_data)
     return {"P": P, "q": q, "A": A, "b": b, "cones": comp.cones, "offset": d}
+
+
+class _StoredObjective:
+    """``problem.objective`` of a :class:`StoredProblem`: its value from the owner's mirror.
+
+    Anything else (``expr``, ``args``, ...) is the model's objective's.
+    """
+
+    def __init__(self, stored: StoredProblem) -> None:
+        self._stored = stored
+
+    @property
+    def value(self) -> float:
+        return self._stored._owner.objective_value()
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self._stored.model().objective, name)
+
+
+class StoredProblem:
+    """Stands for the ``cvxpy.Problem`` of a problem solved from a stored conic map.
+
+    What the compiled solve path reads and writes (``parameters()``,
+    ``variables()``, ``objective.value``, ``status``, ``value``) it answers
+    from the stand-in leaves and the owner's numpy objective; anything else
+    builds the owner's CVXPY model (``owner.ensure_model()``) and is read
+    from the model's problem, to which every write is forwarded from then on.
+
+    Parameters
+    ----------
+    owner : LeaderProblem
+        The problem module object whose model this stands for.
+    entry : gfc_verify.problems.map_store.Entry
+    params, variables : list of gfc_verify.problems.leaves.LightLeaf
+        In the map's positions (the entry's names).
+    """
+
+    def __init__(self, owner, entry, params: list, variables: list) -> None:
+        d = self.__dict__
+        d.update(_owner=owner, _entry=entry, _params=params, _variables=variables, _real=None,
+                 _state=None, _status=None, _value=None, _solution=None, _solver_cache={})
+        d["_gfc_compiled"] = CompiledProblem(self, entry.conic_map)
+
+    def parameters(self) -> list:
+        return list(self._params) if self._real is None else self._real.parameters()
+
+    def variables(self) -> list:
+        return list(self._variables) if self._real is None else self._real.variables()
+
+    @property
+    def objective(self):
+        return _StoredObjective(self) if self._real is None else self._real.objective
+
+    @property
+    def status(self):
+        return self._status if self._real is None else self._real.status
+
+    @property
+    def value(self):
+        return self._value if self._real is None else self._real.value
+
+    def model(self):
+        """The ``cvxpy.Problem`` of the owner's model, built now if it was not."""
+        self._owner.ensure_model()
+        return self._real
+
+    def __getattr__(self, name: str):
+        # anything the stand-in does not answer is the model's
+        if name.startswith("__") or self.__dict__.get("_owner") is None:
+            raise AttributeError(name)
+        return getattr(self.model(), name)
+
+    def __setattr__(self, name: str, value) -> None:
+        real = self.__dict__.get("_real")
+        if real is not None and name != "_gfc_compiled":
+            setattr(real, name, value)
+        else:
+            self.__dict__[name] = value
+
+    def model_state(self) -> dict:
+        """Build the owner's CVXPY model once; the attributes that build set on the owner.
+
+        Every stand-in leaf is bound to the model's leaf of its name (its
+        value handed over), the compiled form is rebound to the model's
+        problem with its solver kept, and the status and value are handed
+        over too.
+
+        Raises
+        ------
+        gfc_verify.problems.map_store.StaleMapError
+            When the model's structure is not the stored one (the entry is deleted).
+        """
+        if self._state is not None:
+            return self._state
+        owner, entry = self._owner, self._entry
+        light = list(owner.__dict__.get("_leaves", ()))
+        before = dict(vars(owner))
+        owner._build_model()
+        state = {k: v for k, v in vars(owner).items() if k not in before or before[k] is not v}
+        real = state["problem"]
+        names = ([p.name() for p in real.parameters()], [v.name() for v in real.variables()])
+        digest = structure_key(real)
+        if (names != (list(entry.param_names), list(entry.variable_names))
+                or digest != entry.structure_key):
+            map_store.discard(entry.key)
+            raise map_store.StaleMapError(
+                f"the stored conic map {entry.key} is not the structure of "
+                f"{type(owner).__name__}'s model: deleted; run again")
+        made = {leaf.name(): leaf for leaf in state["_leaves"]}
+        for leaf in light:
+            leaf.bind(made[leaf.name()])
+        real._status, real._value = self._status, self._value
+        comp = self._gfc_compiled
+        comp.rebind(real)
+        adopt(real, comp, digest)
+        self.__dict__.update(_real=real, _state=state)
+        return state

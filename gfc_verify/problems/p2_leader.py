@@ -50,10 +50,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfc_verify.problems import map_store
-from gfc_verify.problems.compile_cache import STORE_ATTR
+from gfc_verify.problems.compile_cache import STORE_ATTR, StoredProblem
 from gfc_verify.problems.convexify import segment_normals, tangent_normals
 from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
-from gfc_verify.problems.leaves import LightLeaf, StoredProblem
+from gfc_verify.problems.leaves import LightLeaf
 from gfc_verify.problems.params import assign, put
 from gfc_verify.problems.solver import SOLVED, solve_status
 from gfc_verify.tolerances import TANGENT_SWITCH_TOL
@@ -301,9 +301,7 @@ class LeaderProblem:
             variables = [made[name] for name in entry.variable_names]
             self.problem = StoredProblem(self, entry, params, variables)
         except (KeyError, ValueError):  # names or shapes of another structure
-            map_store.discard(entry.key)
-            for name in ("_stand_ins", "_leaves", "par", "u", "z", "_P_half", "labels"):
-                self.__dict__.pop(name, None)
+            map_store.discard(entry.key)  # _build_model then sets every attribute anew
             return False
         return True
 
@@ -321,7 +319,7 @@ class LeaderProblem:
         """Build the CVXPY model now if the problem has been solved from a stored map.
 
         The stand-ins hand their values to the model's leaves and forward to
-        them (:meth:`~.leaves.StoredProblem.model_state`); the model's
+        them (:meth:`~.compile_cache.StoredProblem.model_state`); the model's
         attributes (``par``, ``u``, ``z``, ``cost``, ``constraints``,
         ``problem``, ...) replace the stand-ins'.  A no-op otherwise.
         """
