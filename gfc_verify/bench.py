@@ -59,6 +59,7 @@ import clarabel
 import numpy as np
 
 from gfc_verify.cli_parsers import RESULTS_MD, add_bench_parser
+from gfc_verify.problems import map_store
 from gfc_verify.problems.compile_cache import compiled, raw_data
 from gfc_verify.problems.compiled import clarabel_settings
 from gfc_verify.problems.condensed import qoco_available, qoco_settings
@@ -323,7 +324,8 @@ def closed_loop(steps: int | None = None) -> list[dict]:
         ``{scenario, steps, wall_s, cpu_s, cpu_share, simulate_s, solve_s,
         compile_s, check_s, plot_s}``; ``solve_s`` excludes ``compile_s``,
         the compilation done inside the first solves (the structure cache is
-        emptied first, so every compile is counted).
+        emptied first and the maps stored on disk are not read, so every
+        compile is counted).
     """
     from gfc_verify.claims import check_all
     from gfc_verify.dmpc import simulate
@@ -338,7 +340,8 @@ def closed_loop(steps: int | None = None) -> list[dict]:
     for preset in CLOSED_LOOP_PRESETS:
         scenario = load_preset(preset)
         compile_cache.clear()
-        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out, _Meter() as meter:
+        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out, \
+                map_store.empty_store(), _Meter() as meter:
             ignore_solver_chatter()
             t0 = time.perf_counter()
             trace = simulate(scenario, steps=steps)
@@ -387,7 +390,9 @@ def compile_cache_hunt(examples: int = 4, seed: int = 0) -> dict:
         for label, entries in (("uncached", 0), ("cached", size)):
             compile_cache.MAX_ENTRIES = entries
             compile_cache.clear()
-            with warnings.catch_warnings(), _Meter() as meter:
+            # the in-memory cache alone: no map stored on disk stands in for a compile
+            with warnings.catch_warnings(), map_store.empty_store(enabled=False), \
+                    _Meter() as meter:
                 ignore_solver_chatter()
                 hunt("obstacle_safety", space, max_examples=examples, seed=seed, progress=False)
             info = compile_cache.cache_info()
@@ -727,7 +732,9 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "quick": quick,
     }
-    with _Meter() as meter:
+    # the per-solve laws are built after the recording run stored their maps: what a
+    # user's runs solve from once a structure has been seen
+    with _Meter() as meter, map_store.empty_store():
         result["per_solve"] = per_solve(repeats, steps=2 if quick else 10)
     result["load"] = meter.record()
     result["closed_loop"] = closed_loop(steps=3 if quick else None)

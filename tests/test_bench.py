@@ -127,6 +127,7 @@ def test_targets_are_met_missed_or_not_measured():
         "hunt throughput per core >= 2x baseline": "missed",
         "sweep throughput per core >= 2x baseline": "met",
         "100-UAV swarm, 100 steps, all claims, < 60 s wall": "not measured",
+        "first step within 0.3 s CPU from the command, structures cached": "not measured",
     }
     rows[0]["median_ms"] = 1.4
     assert targets({"per_solve": rows})[0]["status"] == "missed"

@@ -33,13 +33,14 @@ compares them array for array.
 Where: ``$GFC_VERIFY_CACHE_DIR`` if set (an empty value disables the store),
 else the user cache directory (``$XDG_CACHE_HOME/gfc-verify``, else
 ``~/.cache/gfc-verify``; ``~/Library/Caches/gfc-verify`` on macOS;
-``%LOCALAPPDATA%\\gfc-verify\\Cache`` on Windows), in ``maps/``.  Files are
+``%LOCALAPPDATA%\\gfc-verify`` on Windows), in ``maps/``.  Files are
 written to a temporary name and renamed (atomic on POSIX and Windows), so
 concurrent runs never read half a file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -51,7 +52,7 @@ from types import CodeType
 import numpy as np
 
 __all__ = ["FORMAT_VERSION", "ENV_DIR", "StaleMapError", "Entry", "cache_dir", "problem_key",
-           "load", "save", "discard", "stats", "reset"]
+           "load", "save", "discard", "stats", "reset", "empty_store"]
 
 #: Bumped whenever the stored arrays' layout or meaning changes.
 FORMAT_VERSION = 1
@@ -100,17 +101,27 @@ _STATS = {"hits": 0, "misses": 0, "rejected": 0, "writes": 0, "write_errors": 0}
 
 
 def cache_dir() -> Path | None:
-    """The directory of stored maps, None when ``$GFC_VERIFY_CACHE_DIR`` is set empty."""
+    """The directory of stored maps; None when ``$GFC_VERIFY_CACHE_DIR`` is set empty.
+
+    Also None when no home directory is known (and no variable names one).
+    """
     env = os.environ.get(ENV_DIR)
     if env is not None:
         return Path(env) / "maps" if env else None
+    try:
+        return _user_cache_dir() / "gfc-verify" / "maps"
+    except RuntimeError:  # Path.home() with no HOME and no passwd entry
+        return None
+
+
+def _user_cache_dir() -> Path:
     if sys.platform == "win32":
-        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
-        return base / "gfc-verify" / "Cache" / "maps"
+        return Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
     if sys.platform == "darwin":
-        return Path.home() / "Library" / "Caches" / "gfc-verify" / "maps"
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "gfc-verify" / "maps"
+        return Path.home() / "Library" / "Caches"
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    # the XDG specification: a relative path is invalid and ignored
+    return Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
 
 
 def _versions() -> bytes:
@@ -325,3 +336,27 @@ def reset() -> None:
     _LOADED.clear()
     for k in _STATS:
         _STATS[k] = 0
+
+
+@contextlib.contextmanager
+def empty_store(enabled: bool = True):
+    """Inside the block: a new, empty store in a temporary directory (none if not ``enabled``).
+
+    For timings that must not depend on what earlier runs stored
+    (``gfc-verify bench``); the previous store and the entries loaded before
+    are back afterwards.
+    """
+    previous, loaded, counts = os.environ.get(ENV_DIR), dict(_LOADED), dict(_STATS)
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ[ENV_DIR] = tmp if enabled else ""
+        reset()
+        try:
+            yield
+        finally:
+            if previous is None:
+                os.environ.pop(ENV_DIR, None)
+            else:
+                os.environ[ENV_DIR] = previous
+            _LOADED.clear()
+            _LOADED.update(loaded)
+            _STATS.update(counts)
