@@ -412,8 +412,12 @@ _CHILD = (
     "ignore_solver_chatter()\n"
     "what = sys.argv[1]\n"
     "if what == 'run':\n"
-    "    from gfc_verify.cli import main\n"
-    "    sys.exit(main(['run', sys.argv[2], '--no-plots', '--out', sys.argv[3]]))\n"
+    "    import gfc_verify.cli\n"
+    "    # one run, not an ensemble, in a version that has them (its own files say)\n"
+    "    cli = pathlib.Path(gfc_verify.cli.__file__).parent\n"
+    "    one = any('--replicas' in f.read_text() for f in cli.glob('cli*.py'))\n"
+    "    argv = ['run', sys.argv[2], '--no-plots', '--out', sys.argv[3]]\n"
+    "    sys.exit(gfc_verify.cli.main(argv + (['--replicas', '1'] if one else [])))\n"
     "from gfc_verify.strategies import DEFAULT_SPACE\n"
     "space = dataclasses.replace(DEFAULT_SPACE, obstacles=(0, 0))\n"
     "n = int(sys.argv[2])\n"
@@ -465,6 +469,10 @@ def _resolve_baseline(spec: str, workdir: Path) -> tuple[str, str]:
 
 def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
     """End-to-end CPU and hunt/sweep throughput per CPU second, this version vs ``baseline``.
+
+    The run is one run (``--replicas 1`` where the version has ensembles), so
+    both versions do the same work; the current version's children use the
+    map store as a user's runs do (warm after the first).
 
     Parameters
     ----------
