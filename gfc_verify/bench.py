@@ -27,7 +27,9 @@ Closed loop: ``simulate`` + checks + figures of ``paper-4.1-leader`` and
 ``paper-4.2-member``; ``solve_s`` is the recorded per-solve time *minus*
 the compilation inside the first solves, which is reported as
 ``compile_s``.  A compile-cache section runs one small hunt with the
-structure cache and one without.
+structure cache and one without.  First step: the CPU from the command to
+the end of a run's first solving step, with and without stored conic maps
+(:func:`first_step`).
 
 The machine's load average and the process's CPU share (CPU time over wall
 time; one thread is busy, so a share below :data:`MIN_CPU_SHARE` means the
@@ -57,6 +59,7 @@ import clarabel
 import numpy as np
 
 from gfc_verify.cli_parsers import RESULTS_MD, add_bench_parser
+from gfc_verify.problems import map_store
 from gfc_verify.problems.compile_cache import compiled, raw_data
 from gfc_verify.problems.compiled import clarabel_settings
 from gfc_verify.problems.condensed import qoco_available, qoco_settings
@@ -77,6 +80,10 @@ __all__ = [
     "closed_loop",
     "compile_cache_hunt",
     "baseline_comparison",
+    "FIRST_STEP_COMMAND",
+    "FIRST_STEP_TARGET",
+    "FIRST_STEP_CHILD",
+    "first_step",
     "targets",
     "run_bench",
     "format_table",
@@ -321,7 +328,8 @@ def closed_loop(steps: int | None = None) -> list[dict]:
         ``{scenario, steps, wall_s, cpu_s, cpu_share, simulate_s, solve_s,
         compile_s, check_s, plot_s}``; ``solve_s`` excludes ``compile_s``,
         the compilation done inside the first solves (the structure cache is
-        emptied first, so every compile is counted).
+        emptied first and the maps stored on disk are not read, so every
+        compile is counted).
     """
     from gfc_verify.claims import check_all
     from gfc_verify.dmpc import simulate
@@ -336,7 +344,8 @@ def closed_loop(steps: int | None = None) -> list[dict]:
     for preset in CLOSED_LOOP_PRESETS:
         scenario = load_preset(preset)
         compile_cache.clear()
-        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out, _Meter() as meter:
+        with warnings.catch_warnings(), tempfile.TemporaryDirectory() as out, \
+                map_store.empty_store(), _Meter() as meter:
             ignore_solver_chatter()
             t0 = time.perf_counter()
             trace = simulate(scenario, steps=steps)
@@ -385,7 +394,9 @@ def compile_cache_hunt(examples: int = 4, seed: int = 0) -> dict:
         for label, entries in (("uncached", 0), ("cached", size)):
             compile_cache.MAX_ENTRIES = entries
             compile_cache.clear()
-            with warnings.catch_warnings(), _Meter() as meter:
+            # the in-memory cache alone: no map stored on disk stands in for a compile
+            with warnings.catch_warnings(), map_store.empty_store(enabled=False), \
+                    _Meter() as meter:
                 ignore_solver_chatter()
                 hunt("obstacle_safety", space, max_examples=examples, seed=seed, progress=False)
             info = compile_cache.cache_info()
@@ -405,8 +416,12 @@ _CHILD = (
     "ignore_solver_chatter()\n"
     "what = sys.argv[1]\n"
     "if what == 'run':\n"
-    "    from gfc_verify.cli import main\n"
-    "    sys.exit(main(['run', sys.argv[2], '--no-plots', '--out', sys.argv[3]]))\n"
+    "    import gfc_verify.cli\n"
+    "    # one run, not an ensemble, in a version that has them (its own files say)\n"
+    "    cli = pathlib.Path(gfc_verify.cli.__file__).parent\n"
+    "    one = any('--replicas' in f.read_text() for f in cli.glob('cli*.py'))\n"
+    "    argv = ['run', sys.argv[2], '--no-plots', '--out', sys.argv[3]]\n"
+    "    sys.exit(gfc_verify.cli.main(argv + (['--replicas', '1'] if one else [])))\n"
     "from gfc_verify.strategies import DEFAULT_SPACE\n"
     "space = dataclasses.replace(DEFAULT_SPACE, obstacles=(0, 0))\n"
     "n = int(sys.argv[2])\n"
@@ -459,6 +474,10 @@ def _resolve_baseline(spec: str, workdir: Path) -> tuple[str, str]:
 def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
     """End-to-end CPU and hunt/sweep throughput per CPU second, this version vs ``baseline``.
 
+    The run is one run (``--replicas 1`` where the version has ensembles), so
+    both versions do the same work; the current version's children use the
+    map store as a user's runs do (warm after the first).
+
     Parameters
     ----------
     baseline : str or None
@@ -493,6 +512,86 @@ def baseline_comparison(baseline: str | None, quick: bool = False) -> dict:
             best = {k: min(v, key=lambda r: r["cpu_s"]) for k, v in runs.items()}
             out[name] = {**best, "ratio": best["baseline"]["cpu_s"] / best["current"]["cpu_s"]}
     return out
+
+
+# ----------------------------------------------------------- first step
+#: The command :func:`first_step` times, cut at the end of its first solving step.
+FIRST_STEP_COMMAND = ("run", "paper-4.1-leader", "--steps", "2", "--no-plots", "--quiet",
+                      "--replicas", "1")
+
+#: CPU seconds from the command to the end of its first step, structures stored.
+FIRST_STEP_TARGET = 0.3
+
+#: A child running ``gfc-verify ARGV`` that prints, at the end of the first round
+#: of solving steps (every agent's ``law.step`` with a solve), ``FIRST_STEP``, the
+#: CPU seconds since the process started and whether CVXPY was imported, and exits.
+FIRST_STEP_CHILD = (
+    "import os, sys, time\n"
+    "import gfc_verify.dmpc as dmpc\n"
+    "import gfc_verify.laws.paper as paper\n"
+    "laws, calls = [], []\n"
+    "make = dmpc.make_law\n"
+    "def make_law(*a, **k):\n"
+    "    laws.append(make(*a, **k))\n"
+    "    return laws[-1]\n"
+    "dmpc.make_law = make_law\n"
+    "step = paper.LeaderLaw.step\n"
+    "def first_step(self, *a, **k):\n"
+    "    out = step(self, *a, **k)\n"
+    "    if a[3] and len(calls) < len(laws):\n"
+    "        calls.append(0)\n"
+    "        if len(calls) == len(laws):\n"
+    "            print('FIRST_STEP', time.process_time(), 'cvxpy' in sys.modules, flush=True)\n"
+    "            os._exit(0)\n"
+    "    return out\n"
+    "paper.LeaderLaw.step = first_step\n"
+    "from gfc_verify.cli import main\n"
+    "main(sys.argv[1:])\n"
+)
+
+
+def _first_step_child(store: str, out: str, argv=FIRST_STEP_COMMAND) -> dict:
+    env = {**os.environ, "GFC_VERIFY_CACHE_DIR": store}
+    proc = subprocess.run([sys.executable, "-c", FIRST_STEP_CHILD, *argv, "--out", out],
+                          env=env, capture_output=True, text=True, timeout=600)
+    line = next((x for x in proc.stdout.splitlines() if x.startswith("FIRST_STEP")), None)
+    if line is None:
+        return {"cpu_s": None, "cvxpy_imported": None, "returncode": proc.returncode,
+                "stderr": proc.stderr[-500:]}
+    _, cpu, imported = line.split()
+    return {"cpu_s": float(cpu), "cvxpy_imported": imported == "True",
+            "returncode": proc.returncode}
+
+
+def first_step(repeats: int = 3) -> dict:
+    """CPU from the command to the end of its first solving step, maps stored or not.
+
+    :data:`FIRST_STEP_COMMAND` in child processes (:data:`FIRST_STEP_CHILD`):
+    ``uncached`` with an empty map store each time (CVXPY builds and compiles
+    every structure), ``cached`` with a store warmed by one untimed run
+    (:mod:`gfc_verify.problems.map_store`), interleaved; the median of each.
+
+    Returns
+    -------
+    dict
+        ``command``, ``uncached`` and ``cached``: ``cpu_s`` (median),
+        ``cpu_runs`` and ``cvxpy_imported`` (whether CVXPY was imported by
+        the end of the first step, in every run).
+    """
+    runs: dict[str, list] = {"uncached": [], "cached": []}
+    with tempfile.TemporaryDirectory() as store, tempfile.TemporaryDirectory() as out:
+        _first_step_child(store, out)
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as empty:
+                runs["uncached"].append(_first_step_child(empty, out))
+            runs["cached"].append(_first_step_child(store, out))
+    result: dict = {"command": "gfc-verify " + " ".join(FIRST_STEP_COMMAND)}
+    for name, rows in runs.items():
+        cpu = [r["cpu_s"] for r in rows if r["cpu_s"] is not None]
+        result[name] = {"cpu_s": float(np.median(cpu)) if cpu else None, "cpu_runs": cpu,
+                        "cvxpy_imported": [r["cvxpy_imported"] for r in rows],
+                        "failed": [r for r in rows if r["cpu_s"] is None]}
+    return result
 
 
 def _swarm_100(quick: bool) -> dict:
@@ -571,6 +670,18 @@ def targets(result: dict) -> list[dict]:
                     ("met" if ratio >= need else "missed"),
                     "detail": "a child run failed" if failed else
                     f"baseline/current CPU {ratio:.2f}"})
+    first = result.get("first_step")
+    name = f"first step within {FIRST_STEP_TARGET} s CPU from the command, structures cached"
+    if first and first["cached"]["cpu_s"] is not None:
+        cpu = first["cached"]["cpu_s"]
+        out.append({"target": name, "value": cpu,
+                    "status": "met" if cpu <= FIRST_STEP_TARGET else "missed",
+                    "detail": f"{cpu:.2f} s cached (CVXPY imported: "
+                              f"{any(first['cached']['cvxpy_imported'])}), "
+                              f"{first['uncached']['cpu_s']:.2f} s uncached"})
+    else:
+        out.append({"target": name, "status": "not measured", "value": None,
+                    "detail": "not run" if not first else "the child run failed"})
     swarm = result.get("swarm_100", {"measured": False, "reason": "not run"})
     name = "100-UAV swarm, 100 steps, all claims, < 60 s wall"
     if swarm.get("measured"):
@@ -645,7 +756,7 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
     -------
     dict
         ``per_solve``, ``closed_loop``, ``compile_cache``, ``baseline``,
-        ``swarm_100``, ``load`` (of the per-solve section), ``targets``,
+        ``first_step``, ``swarm_100``, ``load`` (of the per-solve section), ``targets``,
         ``environment``, ``date``, ``quick``.
     """
     if repeats < 1:
@@ -654,12 +765,15 @@ def run_bench(repeats: int = 5, quick: bool = False, baseline: str | None = None
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "quick": quick,
     }
-    with _Meter() as meter:
+    # the per-solve laws are built after the recording run stored their maps: what a
+    # user's runs solve from once a structure has been seen
+    with _Meter() as meter, map_store.empty_store():
         result["per_solve"] = per_solve(repeats, steps=2 if quick else 10)
     result["load"] = meter.record()
     result["closed_loop"] = closed_loop(steps=3 if quick else None)
     result["compile_cache"] = compile_cache_hunt(examples=2 if quick else 6)
     result["baseline"] = baseline_comparison(baseline, quick)
+    result["first_step"] = first_step(1 if quick else 3)
     result["swarm_100"] = _swarm_100(quick)
     result["targets"] = targets(result)
     result["environment"] = environment()
@@ -714,6 +828,12 @@ def format_table(result: dict) -> str:
                   f"it ({cc['cached']['misses']} compiles, {cc['cached']['hits']} hits): "
                   f"{cc['saved_compile_s']:.2f} s saved; hunt CPU "
                   f"{cc['uncached']['cpu_s']:.2f} -> {cc['cached']['cpu_s']:.2f} s"]
+    first = result.get("first_step")
+    if first and first["cached"]["cpu_s"] is not None and first["uncached"]["cpu_s"] is not None:
+        lines += ["", f"first step of `{first['command']}`: {first['uncached']['cpu_s']:.2f} s "
+                  f"CPU from the command with no stored map, {first['cached']['cpu_s']:.2f} s "
+                  "with the maps stored (CVXPY imported by then: "
+                  f"{any(first['cached']['cvxpy_imported'])})"]
     if result.get("targets"):
         lines += ["", "targets:"]
         lines += [f"- {t['target']}: **{t['status']}** ({t['detail']})" for t in result["targets"]]
