@@ -146,6 +146,10 @@ def add_hunt_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--max-examples", type=int_at_least(1, MAX_EXAMPLES), default=200,
                    help=f"search budget in scenarios, 1..{MAX_EXAMPLES} (default 200); "
                    "shrinking comes on top")
+    p.add_argument("--within-hypotheses", action="store_true",
+                   help="skip drawn scenarios on which a hypothesis of the variant's theorem "
+                   "that the claim needs is unmet (a hunt for counterexamples to the theorem "
+                   "as stated)")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="Hypothesis seed (default 0)")
     p.add_argument("--shrink-time", type=_seconds, default=DEFAULT_SHRINK_SECONDS,
                    help=f"seconds of shrinking at most (default {DEFAULT_SHRINK_SECONDS:g})")

@@ -184,6 +184,12 @@ class HuntResult:
     refused : int
         Drawn scenarios the variant refused at load (not simulated, not
         counted in ``examples``); all of them when ``examples`` is 0.
+    outside : int
+        With ``within_hypotheses``: drawn scenarios skipped because a
+        hypothesis of the variant's theorem that the claim needs is unmet
+        (not simulated, not counted in ``examples``).
+    within_hypotheses : bool
+        Whether the search was restricted to scenarios meeting them.
     """
 
     claim: str
@@ -199,6 +205,8 @@ class HuntResult:
     interrupted: bool
     variant: str = "paper"
     refused: int = 0
+    outside: int = 0
+    within_hypotheses: bool = False
 
     @property
     def found(self) -> bool:
@@ -337,6 +345,7 @@ def hunt(
     shrink_seconds: float = DEFAULT_SHRINK_SECONDS,
     progress: bool = True,
     variant: str = "paper",
+    within_hypotheses: bool = False,
 ) -> HuntResult:
     """Search ``space`` for a scenario on which ``claim`` is violated, and shrink it.
 
@@ -361,6 +370,11 @@ def hunt(
     variant : str, optional
         Controller variant (:mod:`gfc_verify.variants`) every drawn scenario
         runs; ``claim`` may then also be one the variant adds.
+    within_hypotheses : bool, optional
+        Skip every drawn scenario on which a hypothesis of the variant's
+        theorem that ``claim`` needs is unmet
+        (:func:`gfc_verify.variants.hypotheses.check_hypotheses`): a search for
+        counterexamples to the theorem as stated, not to the measured claim.
 
     Returns
     -------
@@ -382,7 +396,7 @@ def hunt(
                          f"{max_examples}")
     space = space_for_claim(claim, space)
     book = _Bookkeeper(claim, max_examples, shrink_seconds, progress)
-    refused = 0
+    refused = outside = 0
 
     @hypothesis_seed(seed)
     @settings(
@@ -396,7 +410,7 @@ def hunt(
     )
     @given(scenarios(space))
     def probe(scenario: Scenario) -> None:
-        nonlocal refused
+        nonlocal refused, outside
         book.before()
         if variant != scenario.controller.variant:
             scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
@@ -405,6 +419,13 @@ def hunt(
             refusal = get_variant(variant).refusal(scenario)
             refused += refusal is not None
             assume(refusal is None)
+        if within_hypotheses:
+            from gfc_verify.variants.hypotheses import check_hypotheses
+
+            unmet = [h for h in check_hypotheses(scenario)
+                     if not h.met and claim in h.needed_by]
+            outside += bool(unmet)
+            assume(not unmet)
         result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):
@@ -435,7 +456,8 @@ def hunt(
         search_examples=book.search_examples if book.found_at is not None else book.examples,
         wall_s=time.perf_counter() - start, counterexample=book.counterexample,
         closest=book.closest, shrink_complete=shrink_complete and book.found_at is not None,
-        interrupted=interrupted, variant=variant, refused=refused,
+        interrupted=interrupted, variant=variant, refused=refused, outside=outside,
+        within_hypotheses=within_hypotheses,
     )
 
 
@@ -554,7 +576,8 @@ def write_hunt(result: HuntResult, out_dir: str | Path, *, command: str = "gfc-v
         "search_examples": result.search_examples,
         "shrink_examples": result.examples - result.search_examples,
         "max_examples": result.max_examples, "seed": result.seed, "wall_s": result.wall_s,
-        "refused": result.refused,
+        "refused": result.refused, "outside_hypotheses": result.outside,
+        "within_hypotheses": result.within_hypotheses,
         "command": command, "space": space_toml(result.space), "variant": result.variant,
     }
     written: list[Path] = []
@@ -624,6 +647,8 @@ def _command_line(args: argparse.Namespace, out: Path) -> str:
     if getattr(args, "variant", "paper") != "paper":
         parts.append(f"--variant {args.variant}")
     parts += [f"--law {law}" for law in args.laws or ()]
+    if getattr(args, "within_hypotheses", False):
+        parts.append("--within-hypotheses")
     if args.space is not None:
         parts.append(f"--space {shlex.quote(str(args.space))}")
     parts += [f"--max-examples {args.max_examples}", f"--seed {args.seed}",
@@ -639,6 +664,8 @@ def _scenarios(n: int) -> str:
 def _print_summary(result: HuntResult, output: HuntOutput, out: Path) -> None:
     budget = (f"{_scenarios(result.examples)} in {result.wall_s:.1f} s "
               f"(budget {result.max_examples}, seed {result.seed})")
+    if result.within_hypotheses:
+        budget += f"; {_scenarios(result.outside)} skipped outside the theorem's hypotheses"
     if result.counterexample is None:
         print(f"hunt {result.claim}: no counterexample found; spent {budget}")
         if result.closest is not None:
@@ -727,7 +754,7 @@ def run_hunt(args: argparse.Namespace) -> int:
                           f"'{args.variant}'.")
     result = hunt(args.claim, space, max_examples=args.max_examples, seed=args.seed,
                   shrink_seconds=args.shrink_time, progress=not args.quiet,
-                  variant=args.variant)
+                  variant=args.variant, within_hypotheses=args.within_hypotheses)
     command = _command_line(args, out)
     try:
         output = write_hunt(result, out, command=command, plots=not args.no_plots,

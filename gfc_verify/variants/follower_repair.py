@@ -33,7 +33,12 @@ from gfc_verify.problems.follower_repair import (
     RepairedGroupFollowerProblem,
 )
 from gfc_verify.variants.base import Variant
-from gfc_verify.variants.hypotheses import GraphHypothesis, SynchronousExchange
+from gfc_verify.variants.hypotheses import (
+    ClearApproach,
+    CollisionSetCoverage,
+    GraphHypothesis,
+    SynchronousExchange,
+)
 
 __all__ = [
     "leader_rows",
@@ -105,6 +110,20 @@ FOLLOWER_REPAIR_HYPOTHESES = (
         name="symmetric_followers", condition="symmetric",
         text="symmetric formation neighbour sets among a group's followers",
         needed_by=("formation_bound", "lyapunov_bound", "lyapunov_decrease")),
+    # safety is no step of Theorem FR: its leaders run the paper's Problem 2 and its
+    # followers keep the paper's rows, so collision_safety is measured only where the
+    # pairs it checks are collision-set pairs that need not pass each other
+    ClearApproach(
+        name="clear_approach",
+        text="no collision-set pair must pass the other: the straight segment from each pair's "
+             "initial to its slot relative position keeps 2R (a head-on swap does not)",
+        needed_by=("collision_safety",)),
+    CollisionSetCoverage(
+        name="collision_set_coverage",
+        text="2R is kept only between collision-set pairs: every pair collision_safety checks "
+             "(leaders with leaders, a group's followers with every agent) must be one (a "
+             "follower and its group leader are not under collision_set = \"paper\", E14)",
+        needed_by=("collision_safety",)),
     SynchronousExchange(
         name="synchronous_exchange",
         text="every agent receives its neighbours' step-k plans before solving at k+1, without "

@@ -20,7 +20,12 @@ them as a generated table (``<!--q:table hunts-NAME-->``, checked by
 :mod:`gfc_verify.quoted`).  Regenerate (small budgets: a shared machine)::
 
     python -m gfc_verify.variants.hunts --write [--variant NAME] [--space NAME] [--missing] \
-        [--max-examples 8]
+        [--max-examples 8] [--within]
+
+``--within`` runs :data:`WITHIN_HUNTS` with ``gfc-verify hunt --within-hypotheses``
+(default budget :data:`WITHIN_MAX_EXAMPLES`): drawn scenarios outside the variant's
+hypotheses are skipped and counted, so what is found is a counterexample to the
+theorem as stated.
 """
 
 from __future__ import annotations
@@ -33,8 +38,9 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["HUNTS", "SPACES", "FEATURE_SPACES", "REPLICAS", "DATA_FILE", "PINS",
-           "MAX_EXAMPLES", "hunt", "unmet_hypotheses", "write_index", "render", "load", "main"]
+__all__ = ["HUNTS", "WITHIN_HUNTS", "SPACES", "FEATURE_SPACES", "REPLICAS", "DATA_FILE",
+           "PINS", "MAX_EXAMPLES", "WITHIN_MAX_EXAMPLES", "hunt", "unmet_hypotheses",
+           "write_index", "render", "load", "main"]
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA_FILE = ROOT / "proofs" / "hunts.json"
@@ -96,10 +102,34 @@ HUNTS: tuple[tuple[str, str, str], ...] = (
     ("follower-repair", "collision_safety", "swap"),
 )
 
+#: (variant, claim, space) hunted again with ``--within-hypotheses``: only drawn
+#: scenarios meeting every hypothesis the claim needs are simulated, so a
+#: counterexample found is one to the theorem as stated.  The classes whose plain
+#: hunt found a counterexample outside a hypothesis (head-on swaps: clear_approach;
+#: corridors and cross-group followers: clear_slots) and the follower-leader pair
+#: (collision_set_coverage), at a larger budget.
+WITHIN_HUNTS: tuple[tuple[str, str, str], ...] = (
+    *(("terminal-lqr", "recursive_feasibility", space)
+      for space in ("swap", "corridor", "cross", "rest")),
+    *(("terminal-repair", "collision_safety", space) for space in ("swap", "rest", "crowd")),
+    ("follower-repair", "collision_safety", "swap"),
+)
+
+#: Scenarios per within-hypotheses hunt (simulated ones; skipped draws come on top).
+WITHIN_MAX_EXAMPLES = 20
+
+
+def _key(r: dict) -> tuple[str, str, str, bool]:
+    """A record's identity: a plain and a within-hypotheses hunt of one triple differ."""
+    return r["variant"], r["claim"], r["space"], bool(r.get("within_hypotheses", False))
+
 
 def hunt(variant: str, claim: str, space: str, max_examples: int = MAX_EXAMPLES,
-         seed: int = 0) -> dict:
-    """Run one hunt through the command line and reduce its ``hunt.json``."""
+         seed: int = 0, within: bool = False) -> dict:
+    """Run one hunt through the command line and reduce its ``hunt.json``.
+
+    ``within``: ``--within-hypotheses`` (skip drawn scenarios outside the theorem).
+    """
     from gfc_verify.cli import main as cli
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -107,13 +137,15 @@ def hunt(variant: str, claim: str, space: str, max_examples: int = MAX_EXAMPLES,
         code = cli(["hunt", "--variant", variant, "--claim", claim, "--space",
                     str(ROOT / SPACES[space]), "--max-examples", str(max_examples),
                     "--seed", str(seed), "--shrink-time", "30", "--out", str(out),
-                    "--quiet", "--no-plots", "--replicas", str(REPLICAS)])
+                    "--quiet", "--no-plots", "--replicas", str(REPLICAS)]
+                   + ["--within-hypotheses"] * within)
         if code != 0:
-            return {"variant": variant, "claim": claim, "space": space, "exit": code}
+            return {"variant": variant, "claim": claim, "space": space, "exit": code,
+                    "within_hypotheses": within}
         s = json.loads((out / "hunt.json").read_text(encoding="utf-8"))
         pinned = None
         if s["found"]:  # pinned: the scenario file the hunt wrote, replayed by the suite
-            pinned = PINS / variant / f"{claim}-{space}.toml"
+            pinned = PINS / variant / f"{claim}-{space}{'-within' * within}.toml"
             pinned.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(s["counterexample"]["file"], pinned)
     probe = s.get("counterexample") or s.get("closest") or {}
@@ -122,7 +154,8 @@ def hunt(variant: str, claim: str, space: str, max_examples: int = MAX_EXAMPLES,
     return {"variant": variant, "claim": claim, "space": space, "seed": seed,
             "max_examples": max_examples, "found": bool(s["found"]),
             "search_examples": int(s["search_examples"]), "examples": int(s["examples"]),
-            "refused": int(s.get("refused", 0)),
+            "refused": int(s.get("refused", 0)), "within_hypotheses": within,
+            "outside": int(s.get("outside_hypotheses", 0)),
             "verdict": probe.get("verdict"), "worst_margin": probe.get("worst_margin"),
             "where": probe.get("where") or {}, "scope": probe.get("scope"),
             "tolerance": probe.get("tolerance"),
@@ -170,7 +203,8 @@ def write_index(data: dict, variant: str) -> Path | None:
             ("robustness", r.get("robustness") or "untested"),
             ("found_by", f"gfc-verify hunt --variant {variant} --claim {r['claim']} --space "
                          f"{SPACES[r['space']]} --max-examples {r['max_examples']} --seed "
-                         f"{r['seed']} --shrink-time 30 --replicas {REPLICAS}"))))
+                         f"{r['seed']} --shrink-time 30 --replicas {REPLICAS}"
+                         + " --within-hypotheses" * bool(r.get("within_hypotheses"))))))
     path = PINS / variant / "index.toml"
     path.write_text("".join(out), encoding="utf-8")
     return path
@@ -185,17 +219,21 @@ def render(data: dict, variant: str) -> list[str]:
     """The proof file's table of ``variant``'s hunts."""
     lines = ["| claim | space | scenarios tried | result | margin | where |",
              "|---|---|---|---|---|---|"]
-    have = {(r["variant"], r["claim"], r["space"]): r for r in data["records"]}
-    for key in [h for h in HUNTS if h[0] == variant] + sorted(
-            k for k in have if k[0] == variant and k not in HUNTS):
+    have = {_key(r): r for r in data["records"]}
+    declared = ([(*h, False) for h in HUNTS if h[0] == variant]
+                + [(*h, True) for h in WITHIN_HUNTS if h[0] == variant])
+    for key in declared + sorted(k for k in have if k[0] == variant and k not in declared):
         r = have.get(key)
+        space = key[2] + (", hypotheses met" if key[3] else "")
         if r is None:  # declared, not yet run: said, not hidden
-            lines.append(f"| `{key[1]}` | {key[2]} | - | not run | - | - |")
+            lines.append(f"| `{key[1]}` | {space} | - | not run | - | - |")
             continue
         if "exit" in r:
-            lines.append(f"| `{r['claim']}` | {r['space']} | - | hunt exited {r['exit']} "
+            lines.append(f"| `{r['claim']}` | {space} | - | hunt exited {r['exit']} "
                          "| - | - |")
             continue
+        skipped = (f"; {r.get('outside', 0)} drawn outside the hypotheses skipped"
+                   if key[3] else "")
         m = r["worst_margin"]
         margin = "-" if m is None else f"{m + 0.0:.3g}"
         if r["found"]:
@@ -207,11 +245,14 @@ def render(data: dict, variant: str) -> list[str]:
                        "; every hypothesis it needs met")
             result = (f"**counterexample** after {r['search_examples']} "
                       f"({r['verdict']}{cert}, {robust}), pinned `{r['pinned']}`{outside}")
+        elif r["examples"] == 0 and key[3]:  # every draw refused or outside the hypotheses
+            result = (f"no drawn scenario inside the hypotheses ({r.get('outside', 0)} "
+                      f"outside, {r.get('refused', 0)} refused at load)")
         elif r["examples"] == 0:  # the variant refused every drawn scenario at load
             result = f"every drawn scenario refused at load ({r.get('refused', 0)} drawn)"
         else:
             result = f"none in {r['search_examples']} (closest: {r['verdict'] or '-'})"
-        lines.append(f"| `{r['claim']}` | {r['space']} | {r['examples']} | {result} | "
+        lines.append(f"| `{r['claim']}` | {space} | {r['examples']} | {result}{skipped} | "
                      f"{margin} | {_where(r['where'])} |")
     return lines
 
@@ -232,24 +273,29 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="with --write: only the hunts over this space (repeatable)")
     p.add_argument("--missing", action="store_true",
                    help="with --write: run only the hunts the records do not have yet")
-    p.add_argument("--max-examples", type=int, default=MAX_EXAMPLES,
-                   help=f"scenarios per hunt (default {MAX_EXAMPLES})")
+    p.add_argument("--max-examples", type=int, default=None,
+                   help=f"scenarios per hunt (default {MAX_EXAMPLES}, with --within "
+                   f"{WITHIN_MAX_EXAMPLES})")
+    p.add_argument("--within", action="store_true",
+                   help="with --write: run the within-hypotheses hunts (WITHIN_HUNTS) instead")
     args = p.parse_args(argv)
     names = sorted({v for v, _, _ in HUNTS})
     if args.write:
         data = load() if DATA_FILE.exists() else {"records": []}
-        todo = [h for h in HUNTS if (not args.variant or h[0] in args.variant)
+        within = args.within
+        budget = args.max_examples or (WITHIN_MAX_EXAMPLES if within else MAX_EXAMPLES)
+        todo = [(*h, within) for h in (WITHIN_HUNTS if within else HUNTS)
+                if (not args.variant or h[0] in args.variant)
                 and (not args.space or h[2] in args.space)]
         if args.missing:
-            have = {(r["variant"], r["claim"], r["space"]) for r in data["records"]}
+            have = {_key(r) for r in data["records"]}
             todo = [h for h in todo if h not in have]
-        keep = [r for r in data["records"]
-                if (r["variant"], r["claim"], r["space"]) not in set(todo)]
+        keep = [r for r in data["records"] if _key(r) not in set(todo)]
         data = {"generated_by": "python -m gfc_verify.variants.hunts --write", "records": keep}
-        for v, c, s in todo:
-            data["records"].append(hunt(v, c, s, args.max_examples))
+        for v, c, s, w in todo:
+            data["records"].append(hunt(v, c, s, budget, within=w))
             DATA_FILE.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
-        for v in {v for v, _, _ in todo}:
+        for v in {v for v, _, _, _ in todo}:
             write_index(data, v)
     for v in names:
         print("\n".join(render(load(), v)))

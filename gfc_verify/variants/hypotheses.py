@@ -36,11 +36,14 @@ if TYPE_CHECKING:
     from gfc_verify.scenario.schema import Scenario
 
 __all__ = [
+    "APPROACH_SAMPLES",
     "HypothesisKind",
     "HypothesisCheck",
     "Hypothesis",
     "CommonReference",
     "CollisionSetCoverage",
+    "ClearApproach",
+    "ClearSlots",
     "CollisionSetsSymmetric",
     "MatchingHorizons",
     "GraphHypothesis",
@@ -50,6 +53,10 @@ __all__ = [
     "check_hypotheses",
     "annotate_claims",
 ]
+
+#: Points per agent and sample on the straight way from its slot back to its start
+#: (:class:`ClearSlots`): spacing |e_0| / 50.
+APPROACH_SAMPLES = 51
 
 #: ``"checked"``: evaluated on the scenario; ``"by_construction"``: an assumption
 #: the simulator meets by construction (stated, always met in a run).
@@ -159,6 +166,103 @@ class CollisionSetCoverage(Hypothesis):
                     continue  # leaders' scope: leader pairs once; followers' scope: every j
                 if j not in sets[i] and i not in sets[j]:
                     yield f"{i}<->{j}", _scope(scenario, i)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClearApproach(Hypothesis):
+    """No collision-set pair must pass through each other on the straight way to its slots.
+
+    For every pair (i, j), j in the collision set of i, both on the common
+    reference (leaders and member-level followers: their relative slot is
+    ``d_ij = d_i - d_j``, constant), the segment from the initial relative
+    position ``r_0 = p_i(0) - p_j(0)`` to ``d_ij`` keeps ``2R`` from the
+    origin.  From rest and with the same scalar dynamics on every axis, the
+    terminal law's own relative motion is ``d_ij + phi(t) (r_0 - d_ij)``
+    (phi from 1 to 0): this segment.  A head-on swap (each agent's slot beyond
+    the other) breaks it; so do slots closer than 2R (the segment's end).
+    It restricts the scope of claims whose proof step is unsupported for a
+    pair that must pass (``terminal-lqr``'s TL.F7): a scope restriction
+    checked at load, not a step that makes those claims hold.
+    """
+
+    def _offending(self, scenario):
+        from gfc_verify.laws.common import collision_set
+
+        group_level = scenario.controller.strategy == "group"
+
+        def common(agent_id: int) -> bool:
+            return not (group_level and scenario.agent(agent_id).role == "follower")
+
+        two_R = 2.0 * float(scenario.controller.R)
+        for a in scenario.agents:
+            if not common(a.id):
+                continue
+            for j in collision_set(scenario, a.id):
+                if j < a.id and a.id in collision_set(scenario, j) or not common(j):
+                    continue  # a symmetric pair once; a group-level follower has no fixed slot
+                d = (np.asarray(scenario.absolute_offset(a.id), dtype=float)
+                     - np.asarray(scenario.absolute_offset(j), dtype=float))
+                r0 = (np.asarray(a.z0[0:3], dtype=float)
+                      - np.asarray(scenario.agent(j).z0[0:3], dtype=float))
+                step = r0 - d
+                # closest point to the origin of d + s (r0 - d), s in [0, 1]
+                s = 0.0 if not step.any() else float(np.clip(-(d @ step) / (step @ step), 0, 1))
+                gap = float(np.linalg.norm(d + s * step))
+                if gap < two_R:
+                    where = "at the slots" if s == 0.0 else f"at {1 - s:.2f} of the way"
+                    yield (f"{a.id}<->{j}: straight approach {gap:.3g} m apart {where} "
+                           f"(< 2R = {two_R:g} m)", _scope(scenario, a.id))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClearSlots(Hypothesis):
+    """Every agent's way onto its slot keeps ``R + r_s`` from every obstacle.
+
+    The slot of an agent on the common reference is ``p_r(t) + d_i``; the
+    terminal law drives the agent onto it, from rest along ``slot(t) + phi(t)
+    e_0`` (``e_0 = p_i(0) - slot(0)``, phi from 1 to 0, the same scalar
+    dynamics on every axis).  The check covers that whole tube: at every
+    sampling instant k = 0 .. K + N + 1, the points ``slot(k) + s e_0`` for
+    :data:`APPROACH_SAMPLES` values of s in [0, 1] against the obstacles at k,
+    distances as ``obstacle_safety`` measures them
+    (:func:`gfc_verify.metrics.run.obstacle_distances`).  A way through an
+    obstacle's exclusion zone makes the terminal tail meet it, the regress of
+    ``terminal-lqr``'s (14.c+) (TL.F5).  A group-level follower's slot follows
+    its leader's realised motion, not known at load: not checked
+    (``common_reference`` reports it).  A scope restriction checked at load,
+    not a step that makes the claims it marks hold.
+    """
+
+    def _offending(self, scenario):
+        from gfc_verify.laws.common import build_model
+        from gfc_verify.metrics.run import obstacle_distances
+        from gfc_verify.reference import reference_trajectory
+
+        obs = scenario.obstacles
+        c = scenario.controller
+        agents = [a for a in scenario.agents
+                  if not (c.strategy == "group" and a.role == "follower")]
+        if not obs or not agents:
+            return
+        steps = scenario.simulation.steps + max(c.N, c.follower_horizon) + 2
+        z_r, _ = reference_trajectory(scenario.reference, build_model(scenario), steps)
+        t = scenario.model.Ts * np.arange(len(z_r))
+        s = np.linspace(0.0, 1.0, APPROACH_SAMPLES)
+        centres = np.stack([o.centre(t) for o in obs], axis=1)  # (T, n_obs, 2)
+        h_min, h_max = np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs])
+        need = c.R + np.array([o.radius for o in obs])
+        for a in agents:
+            slot = z_r[:, 0:3] + np.asarray(scenario.absolute_offset(a.id), dtype=float)
+            e0 = np.asarray(a.z0[0:3], dtype=float) - slot[0]
+            way = slot[:, None, :] + s[None, :, None] * e0  # (T, S, 3)
+            gap = obstacle_distances(way, centres, h_min, h_max) - need  # (T, S, n_obs)
+            for m, o in enumerate(obs):
+                k, i = np.unravel_index(int(np.argmin(gap[:, :, m])), gap.shape[:2])
+                if gap[k, i, m] < 0:
+                    where = "its slot" if s[i] == 0 else f"{s[i]:.2f} of the way back to z0"
+                    yield (f"agent {a.id}: {where} {gap[k, i, m] + need[m]:.3g} m from "
+                           f"obstacle {o.name} at k = {k} (< R + r_s = {need[m]:g} m)",
+                           _scope(scenario, a.id))
 
 
 @dataclass(frozen=True, kw_only=True)

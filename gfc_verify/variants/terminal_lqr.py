@@ -55,6 +55,9 @@ from gfc_verify.problems.terminal_lqr import (
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.variants.base import Variant
 from gfc_verify.variants.hypotheses import (
+    ClearApproach,
+    ClearSlots,
+    CollisionSetCoverage,
     CommonReference,
     ReferenceAdmissible,
     SynchronousExchange,
@@ -334,6 +337,26 @@ TERMINAL_LQR_HYPOTHESES = (
         text="every agent on the common reference (no group-level follower): (14.a+), which "
              "carries (14.a) at l = N to k+1, is built only for such agents",
         needed_by=("recursive_feasibility",)),
+    ClearApproach(
+        name="clear_approach",
+        text="no collision-set pair must pass the other: the straight segment from each pair's "
+             "initial to its slot relative position keeps 2R (a head-on swap does not); "
+             "(14.a+) at k+1 (TL.F7) is unsupported for a pair that must pass",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease",
+                   "collision_safety")),
+    ClearSlots(
+        name="clear_slots",
+        text="every agent's slot p_r(t) + d_i keeps R + r_s from every obstacle over the run "
+             "(the terminal law drives the agent onto it; (14.c+) at k+1, TL.F5, is "
+             "unsupported for a tail that meets an obstacle)",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease",
+                   "obstacle_safety")),
+    CollisionSetCoverage(
+        name="collision_set_coverage",
+        text="2R is kept only between collision-set pairs: every pair collision_safety checks "
+             "(leaders with leaders, a group's followers with every agent) must be one (a "
+             "follower and its group leader are not under collision_set = \"paper\", E14)",
+        needed_by=("collision_safety",)),
     SynchronousExchange(
         name="synchronous_exchange",
         text="every agent receives its neighbours' step-k plans before solving at k+1, without "

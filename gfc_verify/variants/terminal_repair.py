@@ -70,6 +70,8 @@ TERMINAL_REPAIR = TerminalRepairVariant(
         dataclasses.replace(FIXED_LEADER[1], proof=(f"{_PROOF}#TR.S2",)),
     ),
     # Theorem TR: Theorem TL's hypotheses and Theorem FR's graph conditions.
+    # (FR's clear_approach, coverage and exchange are TL's, with fewer claims marked)
     hypotheses=TERMINAL_LQR_HYPOTHESES + tuple(
-        h for h in FOLLOWER_REPAIR_HYPOTHESES if h.name != "synchronous_exchange"),
+        h for h in FOLLOWER_REPAIR_HYPOTHESES
+        if h.name not in {t.name for t in TERMINAL_LQR_HYPOTHESES}),
 )
