@@ -172,6 +172,12 @@ def _hunt_table(variant: str) -> Callable[[], list[str]]:
     return render
 
 
+def _sample_table() -> list[str]:
+    from gfc_verify.variants import single_agent_sample
+
+    return single_agent_sample.render(single_agent_sample.load())
+
+
 def _tradeoff_table() -> list[str]:
     from gfc_verify.variants import tradeoff
 
@@ -187,6 +193,7 @@ TABLES: dict[str, Callable[[], list[str]]] = {
     "hunts-terminal-lqr": _hunt_table("terminal-lqr"),
     "hunts-follower-repair": _hunt_table("follower-repair"),
     "tradeoff": _tradeoff_table,
+    "terminal-lqr-sample": _sample_table,
 }
 
 

@@ -99,7 +99,10 @@ def _contain_rows(scenario, model) -> tuple[np.ndarray, list[int]]:
 
 
 def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple[bool, int]:
-    """Whether ``agent_id`` can bring its error into X_f at l = N from z(0), per axis.
+    """Whether ``agent_id`` can bring its error into X_f at l = N of its first problem, per axis.
+
+    The first problem is solved at k = 0 from z(0), or under ``initial_plan =
+    "hold"`` at k = 1 from the state one velocity-hold step later.
 
     The k = 0 problem without agents and obstacles: dz(l+1) = g dz(l) + h du(l)
     on each axis (model (3) is per-axis), |v_r(l) + dv(l)| <= v_max for l < N
@@ -120,9 +123,16 @@ def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple
     c = scenario.controller
     me = scenario.agent(agent_id)
     N = c.N if me.role == "leader" else c.follower_horizon
-    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1)
+    # under initial_plan = "hold" the first problem is solved at k = 1, from the state
+    # one velocity-hold step (u = v(0), Algorithm 1(i)) after z(0)
+    k0 = 1 if c.initial_plan == "hold" else 0
+    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1 + k0)
+    z_r, u_r = z_r[k0:], u_r[k0:]
     z_ref = z_r + np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
-    dz0 = np.asarray(me.z0, dtype=float) - z_ref[0]
+    z_start = np.asarray(me.z0, dtype=float)
+    if k0:
+        z_start = model.G @ z_start + model.H @ z_start[3:6]
+    dz0 = z_start - z_ref[0]
     g, h = axis_model(model.G, model.H)
     for a, (ip, iv) in enumerate(AXIS_STATES):
         x = cp.Variable((N + 1, 2))
