@@ -415,17 +415,18 @@ def hunt(
         if variant != scenario.controller.variant:
             scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
                 scenario.controller, variant=variant))
-            # a scenario the variant refuses at load is not one it claims anything for
-            refusal = get_variant(variant).refusal(scenario)
-            refused += refusal is not None
-            assume(refusal is None)
-        if within_hypotheses:
+        if within_hypotheses:  # before the refusal: the checks are cheaper than a design
             from gfc_verify.variants.hypotheses import check_hypotheses
 
             unmet = [h for h in check_hypotheses(scenario)
                      if not h.met and claim in h.needed_by]
             outside += bool(unmet)
             assume(not unmet)
+        if variant != "paper":
+            # a scenario the variant refuses at load is not one it claims anything for
+            refusal = get_variant(variant).refusal(scenario)
+            refused += refusal is not None
+            assume(refusal is None)
         result = evaluate(scenario, claim)
         book.record(scenario, result)
         if math.isfinite(result.worst_margin):

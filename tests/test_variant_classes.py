@@ -51,6 +51,9 @@ PINNED = [
      "clear_approach", "1<->2"),
     ("follower-repair/collision_safety-swap.toml", 11, "leaders", "collision_safety",
      "clear_approach", "1<->2"),
+    # a group-level follower meeting its own leader (E14): no collision set holds the pair
+    ("../follower-repair-group.toml", 9, "group 1", "collision_safety",
+     "collision_set_coverage", "3<->1"),
 ]
 
 

@@ -22,7 +22,7 @@ RECORD = {"variant": "separation", "claim": "collision_safety", "space": "crowd"
 @pytest.mark.parametrize("variant", sorted({v for v, _, _ in hunts.HUNTS}))
 def test_every_declared_hunt_has_a_row_and_the_proof_quotes_the_table(variant):
     rows = hunts.render(hunts.load(), variant)
-    assert len(rows) == 2 + sum(v == variant for v, _, _ in hunts.HUNTS)
+    assert len(rows) == 2 + sum(v == variant for v, _, _ in hunts.HUNTS + hunts.WITHIN_HUNTS)
     proof = (quoted.ROOT / "proofs" / f"variant-{variant}.md").read_text(encoding="utf-8")
     tables = {name: lines for name, lines, _ in quoted._tables(proof)}
     assert tables[f"hunts-{variant}"] == rows
@@ -67,11 +67,14 @@ def test_write_index_pins_what_the_hunt_replayed(tmp_path, monkeypatch):
 
 
 def test_a_pin_outside_the_theorem_says_which_hypothesis_it_leaves_unmet():
-    """The spike pin's reference leaves U_i (reported unmet); the swap pin meets every one."""
+    """The spike pin's reference leaves U_i (reported unmet); the swap pin's pair must pass
+    each other (clear_approach); the corridor pin found inside the hypotheses meets every one."""
     pins = hunts.PINS / "terminal-lqr"
     assert hunts.unmet_hypotheses(pins / "recursive_feasibility-spike.toml",
                                   "recursive_feasibility") == ["reference_admissible"]
     assert hunts.unmet_hypotheses(pins / "recursive_feasibility-swap.toml",
+                                  "recursive_feasibility") == ["clear_approach"]
+    assert hunts.unmet_hypotheses(pins / "recursive_feasibility-corridor-within.toml",
                                   "recursive_feasibility") == []
     # a claim the hypothesis is not needed by is not marked
     assert hunts.unmet_hypotheses(pins / "recursive_feasibility-spike.toml",
@@ -79,3 +82,28 @@ def test_a_pin_outside_the_theorem_says_which_hypothesis_it_leaves_unmet():
     rows = hunts.render({"records": [{**RECORD, "unmet_hypotheses": ["within_group"]}]},
                         "separation")
     assert any("; outside the theorem: within_group NOT met |" in r for r in rows)
+
+
+def test_a_within_hypotheses_record_says_what_it_skipped():
+    within = {**RECORD, "variant": "terminal-lqr", "claim": "recursive_feasibility",
+              "space": "swap", "within_hypotheses": True, "found": False, "examples": 0,
+              "search_examples": 0, "outside": 456, "refused": 0, "worst_margin": None,
+              "where": {}, "pinned": None}
+    rows = hunts.render({"records": [within]}, "terminal-lqr")
+    assert any("| swap, hypotheses met | 0 | no drawn scenario inside the hypotheses (456 "
+               "outside, 0 refused at load)" in r for r in rows)
+    plain = [r for r in rows if "| swap |" in r and "recursive_feasibility" in r]
+    assert plain and "not run" in plain[0]  # the plain hunt of the same triple is apart
+
+
+@pytest.mark.slow  # about 15 s of CPU: a few hundred draws, each checked at load
+def test_a_hunt_within_the_hypotheses_skips_every_head_on_swap():
+    """Every drawn swap breaks clear_approach: nothing is simulated, the skips are counted."""
+    from gfc_verify.hunt import hunt
+    from gfc_verify.strategies import load_space
+
+    space = load_space(quoted.ROOT / hunts.SPACES["swap"])
+    result = hunt("recursive_feasibility", space, max_examples=1, progress=False,
+                  variant="terminal-lqr", within_hypotheses=True)
+    assert result.examples == 0 and result.outside > 0 and result.within_hypotheses
+    assert not result.found

@@ -40,7 +40,7 @@ from pathlib import Path
 
 __all__ = ["HUNTS", "WITHIN_HUNTS", "SPACES", "FEATURE_SPACES", "REPLICAS", "DATA_FILE",
            "PINS", "MAX_EXAMPLES", "WITHIN_MAX_EXAMPLES", "hunt", "unmet_hypotheses",
-           "write_index", "render", "load", "main"]
+           "refresh_unmet", "write_index", "render", "load", "main"]
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA_FILE = ROOT / "proofs" / "hunts.json"
@@ -180,6 +180,21 @@ def unmet_hypotheses(path: Path, claim: str) -> list[str]:
             if not h.met and claim in h.needed_by]
 
 
+def refresh_unmet(data: dict) -> dict:
+    """The records, each pinned one's ``unmet_hypotheses`` re-checked on its pinned file.
+
+    The hypotheses are checked at load on the scenario; when a variant declares a new
+    one, a committed pin may leave it unmet without being re-hunted.
+    """
+    records = []
+    for r in data["records"]:
+        if r.get("pinned"):
+            r = {**r, "unmet_hypotheses": unmet_hypotheses(PINS / r["variant"] / r["pinned"],
+                                                           r["claim"])}
+        records.append(r)
+    return {**data, "records": records}
+
+
 def write_index(data: dict, variant: str) -> Path | None:
     """``tests/counterexamples/VARIANT/index.toml`` from the records' pinned counterexamples.
 
@@ -278,8 +293,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                    f"{WITHIN_MAX_EXAMPLES})")
     p.add_argument("--within", action="store_true",
                    help="with --write: run the within-hypotheses hunts (WITHIN_HUNTS) instead")
+    p.add_argument("--refresh", action="store_true",
+                   help="re-check every pinned record's unmet hypotheses on its file, rewrite "
+                   f"{DATA_FILE.name} (no hunt is run)")
     args = p.parse_args(argv)
     names = sorted({v for v, _, _ in HUNTS})
+    if args.refresh:
+        DATA_FILE.write_text(json.dumps(refresh_unmet(load()), indent=1) + "\n",
+                             encoding="utf-8")
     if args.write:
         data = load() if DATA_FILE.exists() else {"records": []}
         within = args.within

@@ -98,24 +98,21 @@ def summarise(records: Sequence[dict]) -> dict[str, dict[str, int]]:
 
 
 def render(data: dict) -> list[str]:
-    """The proof file's table of the sample."""
-    counts = summarise(data["records"])
-    lines = ["| law | scenarios | refused at load | with a failed solve | failed at every step "
-             "| settled |", "|---|---|---|---|---|---|"]
+    """The proof file's table of the sample (table rows only: a quoted table)."""
+    records = data["records"]
+    counts = summarise(records)
+    lines = ["| law | scenarios | refused at load (field) | with a failed solve | failed at "
+             "every step | of those, NOT met | settled |", "|---|---|---|---|---|---|---|"]
     for law in LAWS:
         c = counts[law]
-        lines.append(f"| `{law}` | {c['scenarios']} | {c['refused']} | {c['some_failed']} | "
-                     f"{c['all_failed']} | {c['settled']} |")
-    reasons = sorted({r[law]["field"] for r in data["records"] for law in LAWS
-                      if r[law]["refused"]})
-    both = [r["terminal-lqr"] for r in data["records"]
-            if not r["terminal-lqr"]["refused"] and r["terminal-lqr"]["all_failed"]
-            and not r["paper"]["refused"] and not r["paper"]["all_failed"]]
-    outside = [r for r in both if r["unmet_hypotheses"]]
-    names = sorted({n for r in outside for n in r["unmet_hypotheses"]})
-    lines += ["", f"Refusal fields: {', '.join(reasons) or 'none'}.  Failed at every step under "
-              f"`terminal-lqr` while the paper's law solved: {len(both)}, of which "
-              f"{len(outside)} outside Theorem TL (NOT met: {', '.join(names) or '-'})."]
+        fields = sorted({r[law]["field"] for r in records if r[law]["refused"]})
+        stuck = [r[law] for r in records if not r[law]["refused"] and r[law]["all_failed"]]
+        unmet = sorted({n for r in stuck for n in r["unmet_hypotheses"]})
+        outside = (f"{sum(bool(r['unmet_hypotheses']) for r in stuck)} "
+                   f"({', '.join(unmet)})" if unmet else str(0))
+        lines.append(f"| `{law}` | {c['scenarios']} | {c['refused']}"
+                     f"{' (' + ', '.join(fields) + ')' if fields else ''} | "
+                     f"{c['some_failed']} | {c['all_failed']} | {outside} | {c['settled']} |")
     return lines
 
 
