@@ -186,11 +186,18 @@ def refresh_unmet(data: dict) -> dict:
     The hypotheses are checked at load on the scenario; when a variant declares a new
     one, a committed pin may leave it unmet without being re-hunted.
     """
+    from gfc_verify.scenario import ScenarioError
+
     records = []
     for r in data["records"]:
         if r.get("pinned"):
-            r = {**r, "unmet_hypotheses": unmet_hypotheses(PINS / r["variant"] / r["pinned"],
-                                                           r["claim"])}
+            try:
+                unmet = unmet_hypotheses(PINS / r["variant"] / r["pinned"], r["claim"])
+            except ScenarioError as err:  # refused at load since: said, and re-hunt it
+                raise SystemExit(f"{r['pinned']} of {r['variant']}: {err}; re-run its hunt "
+                                 f"(--write --variant {r['variant']} --space {r['space']})"
+                                 ) from None
+            r = {**r, "unmet_hypotheses": unmet}
         records.append(r)
     return {**data, "records": records}
 
@@ -248,7 +255,7 @@ def render(data: dict, variant: str) -> list[str]:
                          "| - | - |")
             continue
         skipped = (f"; {r.get('outside', 0)} drawn outside the hypotheses skipped"
-                   if key[3] else "")
+                   if key[3] and r["examples"] else "")
         m = r["worst_margin"]
         margin = "-" if m is None else f"{m + 0.0:.3g}"
         if r["found"]:
