@@ -55,6 +55,9 @@ from gfc_verify.problems.terminal_lqr import (
 from gfc_verify.reference import reference_trajectory
 from gfc_verify.variants.base import Variant
 from gfc_verify.variants.hypotheses import (
+    ClearApproach,
+    ClearSlots,
+    CollisionSetCoverage,
     CommonReference,
     ReferenceAdmissible,
     SynchronousExchange,
@@ -96,7 +99,10 @@ def _contain_rows(scenario, model) -> tuple[np.ndarray, list[int]]:
 
 
 def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple[bool, int]:
-    """Whether ``agent_id`` can bring its error into X_f at l = N from z(0), per axis.
+    """Whether ``agent_id`` can bring its error into X_f at l = N of its first problem, per axis.
+
+    The first problem is solved at k = 0 from z(0), or under ``initial_plan =
+    "hold"`` at k = 1 from the state one velocity-hold step later.
 
     The k = 0 problem without agents and obstacles: dz(l+1) = g dz(l) + h du(l)
     on each axis (model (3) is per-axis), |v_r(l) + dv(l)| <= v_max for l < N
@@ -117,9 +123,16 @@ def _reaches_xf(design: TerminalDesign, model, scenario, agent_id: int) -> tuple
     c = scenario.controller
     me = scenario.agent(agent_id)
     N = c.N if me.role == "leader" else c.follower_horizon
-    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1)
+    # under initial_plan = "hold" the first problem is solved at k = 1, from the state
+    # one velocity-hold step (u = v(0), Algorithm 1(i)) after z(0)
+    k0 = 1 if c.initial_plan == "hold" else 0
+    z_r, u_r = reference_trajectory(scenario.reference, model, N + 1 + k0)
+    z_r, u_r = z_r[k0:], u_r[k0:]
     z_ref = z_r + np.concatenate([scenario.absolute_offset(agent_id), np.zeros(3)])
-    dz0 = np.asarray(me.z0, dtype=float) - z_ref[0]
+    z_start = np.asarray(me.z0, dtype=float)
+    if k0:
+        z_start = model.G @ z_start + model.H @ z_start[3:6]
+    dz0 = z_start - z_ref[0]
     g, h = axis_model(model.G, model.H)
     for a, (ip, iv) in enumerate(AXIS_STATES):
         x = cp.Variable((N + 1, 2))
@@ -334,6 +347,26 @@ TERMINAL_LQR_HYPOTHESES = (
         text="every agent on the common reference (no group-level follower): (14.a+), which "
              "carries (14.a) at l = N to k+1, is built only for such agents",
         needed_by=("recursive_feasibility",)),
+    ClearApproach(
+        name="clear_approach",
+        text="no collision-set pair must pass the other: the straight segment from each pair's "
+             "initial to its slot relative position keeps 2R (a head-on swap does not); "
+             "(14.a+) at k+1 (TL.F7) is unsupported for a pair that must pass",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease",
+                   "collision_safety")),
+    ClearSlots(
+        name="clear_slots",
+        text="every agent's slot p_r(t) + d_i keeps R + r_s from every obstacle over the run "
+             "(the terminal law drives the agent onto it; (14.c+) at k+1, TL.F5, is "
+             "unsupported for a tail that meets an obstacle)",
+        needed_by=("recursive_feasibility", "lyapunov_bound", "lyapunov_decrease",
+                   "obstacle_safety")),
+    CollisionSetCoverage(
+        name="collision_set_coverage",
+        text="2R is kept only between collision-set pairs: every pair collision_safety checks "
+             "(leaders with leaders, a group's followers with every agent) must be one (a "
+             "follower and its group leader are not under collision_set = \"paper\", E14)",
+        needed_by=("collision_safety",)),
     SynchronousExchange(
         name="synchronous_exchange",
         text="every agent receives its neighbours' step-k plans before solving at k+1, without "
