@@ -2,13 +2,14 @@
 
 ``tests/plugin_example/`` is a package of two controller variants (one with a
 seeded bug) and its own test suite, written against ``gfc_verify.testing``
-and the pytest plugin.  Here gfc_verify's wheel is built from this checkout,
-a fresh venv is created from the running interpreter, the wheel and the
-example are ``pip install --no-deps --no-index``-ed into it (nothing is
-downloaded: the venv sees this environment's dependencies through a ``.pth``
-line, and the wheel, in the venv's own site-packages, comes first), and the
-example's pytest runs there.  ``--runxfail`` makes the property test that
-finds the seeded bug report as a failure, so its report can be read here.
+and the pytest plugin.  Here gfc_verify's wheel is built from this checkout
+(the session's ``gfc_wheel``), a fresh venv is created from the running
+interpreter, the wheel and the example are ``pip install --no-deps
+--no-index``-ed into it (nothing is downloaded: the venv sees this
+environment's dependencies through a ``.pth`` line, and the wheel, in the
+venv's own site-packages, comes first), and the example's pytest runs there.
+``--runxfail`` makes the property test that finds the seeded bug report as a
+failure, so its report can be read here.
 """
 
 from __future__ import annotations
@@ -43,18 +44,13 @@ def _check(done: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def downstream(tmp_path_factory) -> dict:
-    """The example's pytest run in a fresh venv: its output, exit code and directory."""
+def downstream(gfc_wheel, tmp_path_factory) -> dict:
+    """The example's pytest run in a fresh venv: its output, exit code and directory.
+
+    The wheel is the session's (tests/conftest.py), built once for this and the
+    course's install tests."""
     tmp = tmp_path_factory.mktemp("downstream")
-    src = tmp / "gfc_verify-src"  # a copy: building writes build/ and *.egg-info
-    src.mkdir()
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(ROOT / name, src / name)
-    shutil.copytree(ROOT / "gfc_verify", src / "gfc_verify",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    _check(_run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                 "--no-build-isolation", "--wheel-dir", str(tmp / "dist"), str(src)], tmp))
-    wheel = next((tmp / "dist").glob("gfc_verify-*.whl"))
+    wheel = gfc_wheel
 
     venv = tmp / "venv"
     _check(_run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",

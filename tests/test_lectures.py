@@ -1,10 +1,11 @@
 """The lecture series builds, executes under a Jupyter kernel, and renders its figures.
 
-One module-scoped build (``gfc_verify.lectures.build``, what ``gfc-verify
-lectures build`` runs) executes every solution notebook once with nbclient;
-the tests then read the executed notebooks, the student notebooks and the
-HTML site.  A failing ``assert`` in a notebook fails the build, hence
-``test_every_solution_notebook_executes``.
+One module-scoped build (``gfc-verify lectures build DIR --jobs 2``, run as a
+user runs it, in a fresh Python) executes every solution notebook once with
+nbclient; the tests then read the executed notebooks, the student notebooks,
+the HTML site and the command's output from DIR.  A failing ``assert`` in a
+notebook fails the build, hence ``test_every_solution_notebook_executes``.
+Nothing else here executes a solution notebook again.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ import os
 import re
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import pytest
@@ -31,11 +31,35 @@ FIGURE_CALL = re.compile(r"plt\.(subplots|figure|show)\(|\bplot_[a-z_]+\(|\bFigu
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("lectures")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return lectures.build(out, jobs=2)  # CI has 2 cores: two kernels at a time
+def build_command(tmp_path_factory):
+    """``gfc-verify lectures build site --jobs 2`` in a fresh Python, from an empty directory:
+    (that directory, the finished process).  The one execution of the series: every test
+    of an executed notebook, a page or the command's output reads this build."""
+    cwd = tmp_path_factory.mktemp("lectures")
+    done = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
+                           str(cwd / "site"), "--jobs", "2"],  # CI has 2 cores: two kernels
+                          capture_output=True, text=True, timeout=1800, cwd=cwd,
+                          env={**os.environ,
+                               "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert done.returncode == 0, done.stderr
+    return cwd, done
+
+
+@pytest.fixture(scope="module")
+def built(build_command) -> lectures.BuildResult:
+    """What the build wrote, read back from its directory (the executed solution notebooks,
+    the student notebooks, the HTML pages and the rendered walkthroughs)."""
+    import nbformat
+
+    out = build_command[0] / "site"
+    solutions = tuple(sorted((out / "solutions").glob("*.ipynb")))
+    seconds = {m[1]: float(m[2]) for m in
+               re.finditer(r"executed (\S+) in ([\d.]+) s", build_command[1].stderr)}
+    return lectures.BuildResult(
+        out, student=tuple(sorted((out / "student").glob("*.ipynb"))), solutions=solutions,
+        html=tuple(sorted((out / "html").glob("*.html"))), seconds=seconds,
+        executed={p.stem: nbformat.read(p, as_version=4) for p in solutions},
+        proofs=tuple(sorted((out / "html" / "proofs").glob("*.html"))))
 
 
 def _code(nb):
@@ -91,7 +115,11 @@ def test_no_later_cell_needs_a_solution(src):
 def test_every_solution_notebook_executes(built):
     # Every cell ran (a failing assert fails the build); no cell may exceed
     # lectures.CELL_TIMEOUT_S.  Times are reported, not asserted (the guide).
-    assert sorted(built.executed) == NAMES
+    assert sorted(built.executed) == NAMES == sorted(built.seconds)
+    for name, nb in built.executed.items():
+        ran = [bool(c.execution_count) for c in _code(nb) if c.source.strip()]
+        assert ran and all(ran), f"{name}: a code cell never ran"
+    print({name: f"{s:.0f} s" for name, s in sorted(built.seconds.items())})
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -207,31 +235,7 @@ def test_build_command_writes_student_and_solution_notebooks(tmp_path, capsys):
     assert "no lecture sources" in capsys.readouterr().err
 
 
-def _build_wheel(tmp_path):
-    """A wheel of this checkout, built from a copy (no network, no build isolation)."""
-    import shutil
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    pytest.importorskip("setuptools")
-    pytest.importorskip("wheel")
-    root = Path(__file__).resolve().parent.parent
-    src = tmp_path / "src"
-    src.mkdir()
-    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
-        shutil.copy(root / name, src / name)
-    for name in ("gfc_verify", "lectures", "proofs"):
-        shutil.copytree(root / name, src / name,
-                        ignore=shutil.ignore_patterns("__pycache__", "course"))
-    dist = tmp_path / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                    "-q", "-w", str(dist), str(src)], check=True, capture_output=True)
-    (whl,) = dist.glob("gfc_verify-*.whl")
-    return whl
-
-
-def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
+def test_a_wheel_carries_the_course_and_the_build_finds_it(gfc_wheel, tmp_path):
     """``pip install .`` then ``gfc-verify lectures build DIR``, without ``--source``.
 
     The wheel is built from a copy of the checkout (no network, no build
@@ -243,7 +247,7 @@ def test_a_wheel_carries_the_course_and_the_build_finds_it(tmp_path):
     import zipfile
     from pathlib import Path
 
-    whl = _build_wheel(tmp_path)
+    whl = gfc_wheel
     names = set(zipfile.ZipFile(whl).namelist())
     for p in lectures.sources():
         assert f"gfc_verify/course/lectures/{p.name}" in names, p.name
@@ -344,7 +348,7 @@ def test_the_student_edition_of_a_source_is_the_student_notebook():
 
 
 @pytest.mark.slow  # a wheel, a venv and one executed lecture: about a minute of wall time
-def test_the_wheel_in_a_fresh_venv_builds_and_executes_the_course(tmp_path):
+def test_the_wheel_in_a_fresh_venv_builds_and_executes_the_course(gfc_wheel, tmp_path):
     """The release check: ``pip install <wheel>`` in a new venv, then ``gfc-verify lectures
     build`` through the venv's own console script, from a directory with no checkout.
 
@@ -358,7 +362,7 @@ def test_the_wheel_in_a_fresh_venv_builds_and_executes_the_course(tmp_path):
     import sysconfig
     import venv
 
-    whl = _build_wheel(tmp_path)
+    whl = gfc_wheel
     env_dir = tmp_path / "fresh"
     venv.EnvBuilder(with_pip=True).create(env_dir)
     py, cli = env_dir / "bin" / "python", env_dir / "bin" / "gfc-verify"
@@ -442,18 +446,17 @@ def test_the_jupyterlite_answer_still_holds():
     assert "JupyterLite" in readme and all(f"`{n}`" in readme for n in left)
 
 
-def test_the_html_pages_typeset_maths_offline(tmp_path):
+def test_the_html_pages_typeset_maths_offline(built):
     """An executed lecture's page, opened in Chromium with the network off: MathJax is
     served from DIR/html/mathjax, every formula typeset, nothing requested from a CDN."""
     from tests.browser import Chromium, find_chromium
     from tests.test_docs import _typeset
 
-    res = lectures.build(tmp_path, only=("L01",))
-    (page,) = [p for p in res.html if p.stem.startswith("L01")]
+    (page,) = [p for p in built.html if p.stem.startswith("L01")]
     text = page.read_text(encoding="utf-8")
     cdn = re.findall(r"https://cdnjs[^\"' ]+", text)
     assert all("mermaid" in u for u in cdn), cdn  # mermaid is imported only for a diagram
-    assert (tmp_path / "html" / "mathjax" / "tex-chtml.js").is_file()
+    assert (built.out / "html" / "mathjax" / "tex-chtml.js").is_file()
     binary = find_chromium()
     if binary is None:
         pytest.skip("no Chromium found (apt-get install -y chromium, as .ci/run does)")
@@ -461,7 +464,7 @@ def test_the_html_pages_typeset_maths_offline(tmp_path):
     try:
         state = _typeset(b, page)
         # the walkthrough the lecture links, rendered in the build: its maths typeset too
-        proof = tmp_path / "html" / "proofs" / "theorem1.html"
+        proof = built.out / "html" / "proofs" / "theorem1.html"
         assert 'href="proofs/theorem1.html"' in text
         proof_state = _typeset(b, proof)
         leftover = b.evaluate("""Array.from(document.querySelectorAll('p, li'))
@@ -587,14 +590,9 @@ def test_quotations_of_the_paper_are_verbatim():
                 assert words in text, words
 
 
-def test_a_lecture_build_prints_no_kernel_warnings(tmp_path):
+def test_a_lecture_build_prints_no_kernel_warnings(build_command):
     """The kernels run over IPC sockets in a private directory: ipykernel's warning about
     unencrypted TCP (once per kernel) and its shutdown notice never reach the user."""
-    out = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
-                          str(tmp_path / "site"), "--only", "L00"],
-                         capture_output=True, text=True, timeout=600, cwd=tmp_path,
-                         env={**os.environ,
-                              "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
-    assert out.returncode == 0, out.stderr
+    cwd, out = build_command
     assert "IPKernelApp" not in out.stderr and "WARNING" not in out.stderr, out.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["site"]  # no socket files left
+    assert sorted(p.name for p in cwd.iterdir()) == ["site"]  # no socket files left

@@ -26,6 +26,11 @@ Its jobs, each kept here so that the pages themselves stay plain MyST:
   instead of rewriting modules, and autosummary's summary line is kept whole
   where its cut would break an inline literal.  Each object re-exported by a
   package is indexed once (:func:`indexed_here`).
+* **numpydoc's template compiled once.**  numpydoc renders every docstring
+  through one Jinja template, but builds a new template environment, and so
+  compiles the template again, for each docstring (about 1700 a build, an
+  eighth of its CPU); here it is compiled once per builder, from the same
+  loader, so that every docstring renders to the same text.
 """
 
 from __future__ import annotations
@@ -336,8 +341,36 @@ def _copy_mathjax(app, exc) -> None:
     copy_mathjax(Path(app.outdir) / "_static" / "mathjax")
 
 
+def _numpydoc_template_once(app) -> None:
+    # builder-inited: after every extension's setup, numpydoc's own included (its setup
+    # binds numpydoc.numpydoc.get_doc_object, which its docstring handler calls)
+    import weakref
+
+    import numpydoc.numpydoc
+    from numpydoc import docscrape_sphinx as ds
+
+    templates = weakref.WeakKeyDictionary()  # builder -> the compiled template
+
+    def get_doc_object(obj, what=None, doc=None, config=None, builder=None):
+        if builder is None:  # (numpydoc's signature handler): its own path
+            return ds.get_doc_object(obj, what=what, doc=doc, config=config)
+        if builder not in templates:
+            loader = ds.BuiltinTemplateLoader()
+            loader.init(builder, dirs=[os.path.join(os.path.dirname(ds.__file__), "templates")])
+            env = ds.SandboxedEnvironment(loader=loader)
+            templates[builder] = env.get_template("numpydoc_docstring.rst")
+        config = {} if config is None else config
+        config["template"] = templates[builder]
+        return ds.get_doc_object_orig(obj, what=what, doc=doc, config=config,
+                                      class_doc=ds.SphinxClassDoc,
+                                      func_doc=ds.SphinxFunctionDoc, obj_doc=ds.SphinxObjDoc)
+
+    numpydoc.numpydoc.get_doc_object = get_doc_object
+
+
 def setup(app):
     _whole_sentence_summaries()
+    app.connect("builder-inited", _numpydoc_template_once)
     app.add_config_value("gfc_lecture_edition", "solutions", "env", types=[str])
     app.connect("config-inited", _on_config_inited)
     app.connect("include-read", _on_include_read)
