@@ -11,7 +11,10 @@ hunting (``HYPOTHESIS_PROFILE=hunt pytest -m slow``).
 in its own venv by ``tests/test_downstream_example.py``, never collected here.
 
 Work that several test modules read is done once per session here: the wheel
-of this checkout (:func:`gfc_wheel`).
+of this checkout (:func:`gfc_wheel`).  The long subprocess builds that tests
+only read (the lectures, the documentation site) start as soon as collection
+shows that a selected test needs them, and run beside the other tests
+(``tests/background.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from gfc_verify.testing.profiles import CI_PROFILE
+from tests import background
 
 collect_ignore = ["plugin_example"]
 
@@ -39,6 +43,17 @@ settings.register_profile(
 settings.load_profile(
     os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev")
 )
+
+
+def pytest_collection_finish(session):
+    """Start the background builds that a selected test needs (none for --collect-only)."""
+    if not session.config.option.collectonly:
+        background.start_needed({name for item in session.items
+                                 for name in getattr(item, "fixturenames", ())})
+
+
+def pytest_sessionfinish(session):
+    background.stop_all()
 
 
 @pytest.fixture(autouse=True)

@@ -14,15 +14,14 @@ from __future__ import annotations
 import html.parser
 import os
 import re
-import resource
 import shutil
-import subprocess
 import sys
 import urllib.parse
 from pathlib import Path
 
 import pytest
 
+from tests import background
 from tests.browser import Chromium, find_chromium
 
 REPO = Path(__file__).resolve().parent.parent
@@ -39,42 +38,43 @@ BUILD_CPU_BUDGET_S = 90.0
 # --- building ----------------------------------------------------------------------------
 
 
-def _build(out: Path, *extra: str) -> tuple[subprocess.CompletedProcess, float]:
-    """One sphinx-build run; returns it and the CPU seconds (user + system) it took."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    proc = subprocess.run(
+def _build(out: Path, *extra: str) -> background.Child:
+    """One sphinx-build run, with the CPU seconds (user + system) of its own process."""
+    return background.run_child(
         [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
          "-d", str(out / ".doctrees"), *extra, str(DOCS), str(out / "html")],
-        cwd=REPO, capture_output=True, text=True, stdin=subprocess.DEVNULL,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return proc, cpu
+        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
 
 
-def _built(proc: subprocess.CompletedProcess, what: str) -> None:
+def _built(proc: background.Child, what: str) -> None:
     assert proc.returncode == 0, (
         f"sphinx-build ({what}) failed with -W --keep-going:\n{proc.stdout[-4000:]}\n"
         f"{proc.stderr[-8000:]}")
 
 
+@background.job("site", "student_site")
+def _site_builds(out: Path) -> tuple[background.Child, background.Child, Path]:
+    """Both editions, one after the other (both write docs/api/generated); started when
+    collection ends, beside the other tests (tests/background.py)."""
+    full = _build(out / "full")
+    student = _build(out / "student", "-t", "student")
+    return full, student, out
+
+
 @pytest.fixture(scope="session")
-def site(tmp_path_factory):
+def site():
     """The full site, built once: (html directory, CPU seconds)."""
-    out = tmp_path_factory.mktemp("docs-site")
-    proc, cpu = _build(out)
-    _built(proc, "full site")
-    return out / "html", cpu
+    full, _, out = background.result(_site_builds)
+    _built(full, "full site")
+    return out / "full" / "html", full.cpu
 
 
 @pytest.fixture(scope="session")
-def student_site(site, tmp_path_factory):
-    """The student edition (after the full build: both write docs/api/generated)."""
-    out = tmp_path_factory.mktemp("docs-student")
-    proc, cpu = _build(out, "-t", "student")
-    _built(proc, "student edition")
-    return out / "html", cpu
+def student_site(site):
+    """The student edition (built after the full site)."""
+    _, student, out = background.result(_site_builds)
+    _built(student, "student edition")
+    return out / "student" / "html", student.cpu
 
 
 def test_the_site_builds_without_warnings_within_the_ci_budget(site, student_site):

@@ -24,23 +24,28 @@ pytest.importorskip("nbconvert")
 
 from gfc_verify import lectures, teach  # noqa: E402
 from gfc_verify.lectures import exercise_id, tags  # noqa: E402
+from tests import background  # noqa: E402
 
 SOURCES = lectures.sources()
 NAMES = [p.stem for p in SOURCES]
 FIGURE_CALL = re.compile(r"plt\.(subplots|figure|show)\(|\bplot_[a-z_]+\(|\bFigure\(")
 
 
+@background.job("build_command")
+def _lecture_build(cwd: Path) -> tuple[Path, background.Child]:
+    return cwd, background.run_child(
+        [sys.executable, "-m", "gfc_verify.cli", "lectures", "build", str(cwd / "site"),
+         "--jobs", "2"],  # CI has 2 cores: two kernels at a time
+        cwd=cwd, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+
+
 @pytest.fixture(scope="module")
-def build_command(tmp_path_factory):
+def build_command():
     """``gfc-verify lectures build site --jobs 2`` in a fresh Python, from an empty directory:
     (that directory, the finished process).  The one execution of the series: every test
-    of an executed notebook, a page or the command's output reads this build."""
-    cwd = tmp_path_factory.mktemp("lectures")
-    done = subprocess.run([sys.executable, "-m", "gfc_verify.cli", "lectures", "build",
-                           str(cwd / "site"), "--jobs", "2"],  # CI has 2 cores: two kernels
-                          capture_output=True, text=True, timeout=1800, cwd=cwd,
-                          env={**os.environ,
-                               "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    of an executed notebook, a page or the command's output reads this build.  It starts
+    when collection ends and runs beside the other tests (tests/background.py)."""
+    cwd, done = background.result(_lecture_build)
     assert done.returncode == 0, done.stderr
     return cwd, done
 

@@ -1,0 +1,117 @@
+"""The suite's long subprocess builds, started when collection ends and read when needed.
+
+The lecture build (every notebook executed under a kernel) and the two Sphinx
+builds are child processes that the tests only read the output of.  Started
+in a background thread as soon as pytest knows a collected test needs one
+(``tests/conftest.py``: :func:`start_needed`), they run on the machine's other
+core while the in-process tests run on this one; the fixture that needs the
+result waits for it (:func:`result`).  Nothing is checked differently: the
+same commands run, and the tests read the same files.  A job no collected
+test needs is never started; one still running when the session ends is
+killed with its process group.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+__all__ = ["Child", "job", "result", "run_child", "start_needed", "stop_all"]
+
+_JOBS: dict[str, tuple[frozenset[str], Callable[[Path], object]]] = {}
+_STARTED: dict[str, Future] = {}
+_DIRS: list[Path] = []
+_PROCS: set[subprocess.Popen] = set()
+_LOCK = threading.Lock()
+_POOL: list[ThreadPoolExecutor] = []
+_STOPPING = threading.Event()  # the session is ending: no job starts another process
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Child:
+    """A finished child process: its exit status, output and CPU seconds (user + system)."""
+
+    args: list[str]
+    returncode: int
+    stdout: str
+    stderr: str
+    cpu: float
+
+
+def job(*fixtures: str):
+    """Register ``fn(directory)`` as a background job for the fixtures named ``fixtures``."""
+    def register(fn):
+        _JOBS[fn.__name__] = (frozenset(fixtures), fn)
+        return fn
+    return register
+
+
+def _workdir(name: str) -> Path:
+    d = Path(tempfile.mkdtemp(prefix=f"gfc-tests-{name}-"))
+    _DIRS.append(d)
+    return d
+
+
+def start_needed(fixturenames: set[str]) -> None:
+    """Start every registered job whose fixtures a collected test uses."""
+    for name, (fixtures, fn) in _JOBS.items():
+        if name not in _STARTED and fixtures & fixturenames:
+            if not _POOL:
+                _POOL.append(ThreadPoolExecutor(max_workers=len(_JOBS),
+                                                thread_name_prefix="gfc-tests-background"))
+            _STARTED[name] = _POOL[0].submit(fn, _workdir(name))
+
+
+def result(fn: Callable[[Path], object]):
+    """The job's result: waited for when it was started, run here and now when not."""
+    future = _STARTED.get(fn.__name__)
+    return future.result() if future is not None else fn(_workdir(fn.__name__))
+
+
+def run_child(argv: list[str], **popen) -> Child:
+    """Run ``argv`` in its own process group to the end; its CPU seconds come from the
+    kernel's accounting of that one child (and the descendants it waited for), so that
+    other work running at the same time is not counted."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        with _LOCK:
+            if _STOPPING.is_set():
+                raise RuntimeError(f"the test session ended before {argv[:4]} could start")
+            proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                                    start_new_session=True, **popen)
+            _PROCS.add(proc)
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+        finally:
+            with _LOCK:
+                _PROCS.discard(proc)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return Child(args=list(argv), returncode=proc.returncode,
+                     stdout=out.read().decode("utf-8", errors="replace"),
+                     stderr=err.read().decode("utf-8", errors="replace"),
+                     cpu=usage.ru_utime + usage.ru_stime)
+
+
+def stop_all() -> None:
+    """Kill the jobs still running (with their process groups) and remove their directories."""
+    with _LOCK:
+        _STOPPING.set()
+        procs = list(_PROCS)
+    for proc in procs:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    for pool in _POOL:
+        pool.shutdown(wait=True)
+    for d in _DIRS:
+        shutil.rmtree(d, ignore_errors=True)
