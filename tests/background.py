@@ -24,7 +24,7 @@ from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-__all__ = ["Child", "job", "result", "run_child", "start_needed", "stop_all"]
+__all__ = ["Child", "environment", "job", "result", "run_child", "start_needed", "stop_all"]
 
 _JOBS: dict[str, tuple[frozenset[str], Callable[[Path], object]]] = {}
 _STARTED: dict[str, Future] = {}
@@ -33,6 +33,9 @@ _PROCS: set[subprocess.Popen] = set()
 _LOCK = threading.Lock()
 _POOL: list[ThreadPoolExecutor] = []
 _STOPPING = threading.Event()  # the session is ending: no job starts another process
+# the environment as collection ended: a job's child starts while other tests run, and
+# must not inherit what one of them set for itself (monkeypatch.setenv, BLAS pinning)
+_ENVIRONMENT: dict[str, str] = {}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -60,8 +63,14 @@ def _workdir(name: str) -> Path:
     return d
 
 
+def environment(**extra: str) -> dict[str, str]:
+    """The environment for a job's child: the session's as collection ended, plus ``extra``."""
+    return {**(_ENVIRONMENT or os.environ), **extra}
+
+
 def start_needed(fixturenames: set[str]) -> None:
     """Start every registered job whose fixtures a collected test uses."""
+    _ENVIRONMENT.update(os.environ)
     for name, (fixtures, fn) in _JOBS.items():
         if name not in _STARTED and fixtures & fixturenames:
             if not _POOL:

@@ -12,7 +12,6 @@ have typeset it.
 from __future__ import annotations
 
 import html.parser
-import os
 import re
 import shutil
 import sys
@@ -43,7 +42,7 @@ def _build(out: Path, *extra: str) -> background.Child:
     return background.run_child(
         [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
          "-d", str(out / ".doctrees"), *extra, str(DOCS), str(out / "html")],
-        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+        cwd=REPO, env=background.environment(PYTHONPATH=str(REPO)))
 
 
 def _built(proc: background.Child, what: str) -> None:

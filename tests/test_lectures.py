@@ -10,7 +10,6 @@ Nothing else here executes a solution notebook again.
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -36,7 +35,7 @@ def _lecture_build(cwd: Path) -> tuple[Path, background.Child]:
     return cwd, background.run_child(
         [sys.executable, "-m", "gfc_verify.cli", "lectures", "build", str(cwd / "site"),
          "--jobs", "2"],  # CI has 2 cores: two kernels at a time
-        cwd=cwd, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+        cwd=cwd, env=background.environment(PYTHONPATH=str(Path(__file__).resolve().parents[1])))
 
 
 @pytest.fixture(scope="module")
