@@ -1,7 +1,8 @@
 """The suite's long subprocess builds, started when collection ends and read when needed.
 
-The lecture build (every notebook executed under a kernel) and the two Sphinx
-builds are child processes that the tests only read the output of.  Started
+The lecture build (every notebook executed under a kernel), the two Sphinx
+builds, the wheel of this checkout and the downstream project's venv run are
+child processes that the tests only read the output of.  Started
 in a background thread as soon as pytest knows a collected test needs one
 (``tests/conftest.py``: :func:`start_needed`), they run on the machine's other
 core while the in-process tests run on this one; the fixture that needs the
@@ -18,13 +19,15 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-__all__ = ["Child", "environment", "job", "result", "run_child", "start_needed", "stop_all"]
+__all__ = ["Child", "environment", "job", "result", "run_child", "start_needed", "stop_all",
+           "wheel_build"]
 
 _JOBS: dict[str, tuple[frozenset[str], Callable[[Path], object]]] = {}
 _STARTED: dict[str, Future] = {}
@@ -124,3 +127,22 @@ def stop_all() -> None:
         pool.shutdown(wait=True)
     for d in _DIRS:
         shutil.rmtree(d, ignore_errors=True)
+
+
+@job("gfc_wheel")
+def wheel_build(tmp: Path) -> tuple[Child, Path]:
+    """``pip wheel`` of a copy of this checkout (no network, no build isolation), as
+    ``pip wheel .`` builds it: the package and, through setup.py, the course; (the
+    finished process, the directory the wheel is written to)."""
+    root = Path(__file__).resolve().parent.parent
+    src = tmp / "src"  # a copy: building writes build/ and *.egg-info
+    src.mkdir()
+    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
+        shutil.copy(root / name, src / name)
+    for name in ("gfc_verify", "lectures", "proofs"):
+        shutil.copytree(root / name, src / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "course"))
+    env = {k: v for k, v in environment().items() if k != "PYTHONPATH"}
+    env["PIP_NO_INDEX"] = "1"  # nothing may be downloaded
+    return run_child([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                      "-q", "-w", str(tmp / "dist"), str(src)], env=env, cwd=tmp), tmp / "dist"

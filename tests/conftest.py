@@ -12,9 +12,9 @@ in its own venv by ``tests/test_downstream_example.py``, never collected here.
 
 Work that several test modules read is done once per session here: the wheel
 of this checkout (:func:`gfc_wheel`).  The long subprocess builds that tests
-only read (the lectures, the documentation site) start as soon as collection
-shows that a selected test needs them, and run beside the other tests
-(``tests/background.py``).
+only read (the lectures, the documentation site, the wheel and the downstream
+venv) start as soon as collection shows that a selected test needs them, and
+run beside the other tests (``tests/background.py``).
 """
 
 from __future__ import annotations
@@ -22,9 +22,6 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -95,9 +92,8 @@ def cli():
 
 
 @pytest.fixture(scope="session")
-def gfc_wheel(tmp_path_factory) -> Path:
-    """A wheel of this checkout, built once per session from a copy (no network, no build
-    isolation), as ``pip wheel .`` builds it: the package and, through setup.py, the course.
+def gfc_wheel() -> Path:
+    """A wheel of this checkout, built once per session (``tests.background.wheel_build``).
 
     Read by the course's install tests (tests/test_lectures.py) and the downstream
     project's venv (tests/test_downstream_example.py); each installs or unpacks it in
@@ -105,20 +101,7 @@ def gfc_wheel(tmp_path_factory) -> Path:
     """
     pytest.importorskip("setuptools")
     pytest.importorskip("wheel")
-    root = Path(__file__).resolve().parent.parent
-    tmp = tmp_path_factory.mktemp("wheel")
-    src = tmp / "src"  # a copy: building writes build/ and *.egg-info
-    src.mkdir()
-    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
-        shutil.copy(root / name, src / name)
-    for name in ("gfc_verify", "lectures", "proofs"):
-        shutil.copytree(root / name, src / name,
-                        ignore=shutil.ignore_patterns("__pycache__", "course"))
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["PIP_NO_INDEX"] = "1"  # nothing may be downloaded
-    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                           "--no-build-isolation", "-q", "-w", str(tmp / "dist"), str(src)],
-                          capture_output=True, text=True, env=env, cwd=tmp)
+    done, dist = background.result(background.wheel_build)
     assert done.returncode == 0, f"{done.args}\n{done.stdout}\n{done.stderr}"
-    (whl,) = (tmp / "dist").glob("gfc_verify-*.whl")
+    (whl,) = dist.glob("gfc_verify-*.whl")
     return whl

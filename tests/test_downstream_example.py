@@ -15,9 +15,7 @@ failure, so its report can be read here.
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import subprocess
 import sys
 import sysconfig
 import tomllib
@@ -25,32 +23,32 @@ from pathlib import Path
 
 import pytest
 
+from tests import background
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "tests" / "plugin_example"
 
 
-def _run(argv: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items()
+def _run(argv: list[str], cwd: Path) -> background.Child:
+    env = {k: v for k, v in background.environment().items()
            if k not in ("PYTHONPATH", "HYPOTHESIS_PROFILE", "VIRTUAL_ENV")}
     env["PIP_NO_INDEX"] = "1"  # nothing may be downloaded
     env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
-    return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=timeout)
+    return background.run_child(argv, cwd=cwd, env=env)
 
 
-def _check(done: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+def _check(done: background.Child) -> background.Child:
     assert done.returncode == 0, f"{done.args}\n{done.stdout}\n{done.stderr}"
     return done
 
 
-@pytest.fixture(scope="module")
-def downstream(gfc_wheel, tmp_path_factory) -> dict:
-    """The example's pytest run in a fresh venv: its output, exit code and directory.
-
-    The wheel is the session's (tests/conftest.py), built once for this and the
-    course's install tests."""
-    tmp = tmp_path_factory.mktemp("downstream")
-    wheel = gfc_wheel
+@background.job("downstream")
+def _downstream_run(tmp: Path) -> dict:
+    """The venv, the installs and the example's pytest, after the session's wheel; started
+    when collection ends, beside the other tests (tests/background.py)."""
+    built, dist = background.result(background.wheel_build)
+    _check(built)
+    (wheel,) = dist.glob("gfc_verify-*.whl")
 
     venv = tmp / "venv"
     _check(_run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
@@ -73,6 +71,15 @@ def downstream(gfc_wheel, tmp_path_factory) -> dict:
                  "-v"], example)
     return {"done": done, "dir": example, "gfc_verify": Path(where.stdout.strip()),
             "venv": venv}
+
+
+@pytest.fixture(scope="module")
+def downstream(gfc_wheel) -> dict:
+    """The example's pytest run in a fresh venv: its output, exit code and directory.
+
+    The wheel is the session's (tests/background.py), built once for this and the
+    course's install tests."""
+    return background.result(_downstream_run)
 
 
 def test_the_example_runs_against_the_wheel_in_its_own_venv(downstream):
