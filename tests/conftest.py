@@ -13,6 +13,12 @@ inherited by the commands tests run in subprocesses), never the user's cache.
 
 ``tests/plugin_example/`` is a downstream project with its own test suite, run
 in its own venv by ``tests/test_downstream_example.py``, never collected here.
+
+Work that several test modules read is done once per session here: the wheel
+of this checkout (:func:`gfc_wheel`).  The long subprocess builds that tests
+only read (the lectures, the documentation site, the wheel and the downstream
+venv) start as soon as collection shows that a selected test needs them, and
+run beside the other tests (``tests/background.py``).
 """
 
 from __future__ import annotations
@@ -23,11 +29,13 @@ import io
 import os
 import shutil
 import tempfile
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
 
 from gfc_verify.testing.profiles import CI_PROFILE
+from tests import background
 
 collect_ignore = ["plugin_example"]
 
@@ -43,6 +51,17 @@ settings.register_profile(
 settings.load_profile(
     os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev")
 )
+
+
+def pytest_collection_finish(session):
+    """Start the background builds that a selected test needs (none for --collect-only)."""
+    if not session.config.option.collectonly:
+        background.start_needed({name for item in session.items
+                                 for name in getattr(item, "fixturenames", ())})
+
+
+def pytest_sessionfinish(session):
+    background.stop_all()
 
 
 @pytest.fixture(autouse=True)
@@ -81,3 +100,19 @@ def run_cli(*argv: str) -> tuple[int, str, str]:
 def cli():
     """:func:`run_cli` for tests and fixtures of any scope: ``code, out, err = cli("run", ...)``."""
     return run_cli
+
+
+@pytest.fixture(scope="session")
+def gfc_wheel() -> Path:
+    """A wheel of this checkout, built once per session (``tests.background.wheel_build``).
+
+    Read by the course's install tests (tests/test_lectures.py) and the downstream
+    project's venv (tests/test_downstream_example.py); each installs or unpacks it in
+    a directory of its own, so the file itself is never changed.
+    """
+    pytest.importorskip("setuptools")
+    pytest.importorskip("wheel")
+    done, dist = background.result(background.wheel_build)
+    assert done.returncode == 0, f"{done.args}\n{done.stdout}\n{done.stderr}"
+    (whl,) = dist.glob("gfc_verify-*.whl")
+    return whl
