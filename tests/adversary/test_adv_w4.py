@@ -87,7 +87,9 @@ def test_the_fastest_speed_along_a_direction_is_the_box_s():
     """
     d = _unit(np.array([1.0, 0.5, 0.0]))
     v_max = np.array([5.0, 5.0, 5.0])
-    true = float(np.min(v_max / np.abs(d[d != 0])))
+    on = d != 0
+    true = float(np.min(v_max[on] / np.abs(d[on])))
+    assert true == pytest.approx(5.0 * np.sqrt(1.25))
     assert float(_speed_towards(d, v_max)) == pytest.approx(true, rel=1e-9)
 
 
