@@ -224,3 +224,21 @@ def test_a_ray_below_the_stopped_speed_counts_as_a_point():
     slow = ray_clearance(dq, moving(np.array([[-0.9 * STOPPED, 0.0]])))[0]
     fast = ray_clearance(dq, moving(np.array([[-1.1 * STOPPED, 0.0]])))[0]
     assert float(slow[0]) == pytest.approx(10.0) and float(fast[0]) == pytest.approx(0.0)
+
+
+@pytest.mark.xfail(strict=True, reason="the premise's keep-out ignores the group leader's radius")
+def test_a_slot_inside_the_group_leader_s_keep_out_is_outside_the_premise():
+    """small_group with ``strategy = "group"`` and the pillar (r_s = 1) moved to (12, 3),
+    3.0 m from the leader's slot (12, 0), 80 steps.  The slot is outside R + r_s = 1.5 m,
+    so ``covered_samples`` finds nothing; but the group-level leader keeps R + r_s +
+    max ||d_im|| = 4.33 m (``group_safety_radius``, the radius its problem and the
+    ray_clearance claim use): no state its law admits tracks the slot.  It stops on that
+    circle, 1.328 m off, and the claim says ``deadlock``, violated at K/2 = 40, 3K/4 = 60
+    and K = 80 (margin -1.328 m), where the module's own argument ("while a target lies
+    inside an obstacle's keep-out region no admissible state has zero tracking error")
+    makes it ``not_checked``, as it does for a member-level slot inside R + r_s.
+    """
+    sc = scenario("small_group", "controller.strategy=group", "simulation.steps=80",
+                  "obstacles[0].x=12", "obstacles[0].y=3.0")
+    res = convergence(simulate(sc), sc)
+    assert res.verdict != "violated", res.note
