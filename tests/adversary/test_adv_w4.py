@@ -114,6 +114,24 @@ def test_a_reference_outrunning_the_box_off_axis_is_not_a_divergence():
     assert res.verdict != "violated", res.note
 
 
+@pytest.mark.xfail(strict=True, reason="the outrun allowance reads v_max, not the input box")
+def test_a_reference_beyond_the_input_box_is_not_a_divergence():
+    """u_max = 3 < v_max = 5 and reference input u_r = (4, 0, 0): the reference settles at
+    4 m/s, inside the velocity box, but the UAV can hold no more than u_max = 3 m/s (v
+    tends to u); it lags 1 m/s.  ``reference_outruns`` = 0.0 (the allowance reads v_max),
+    so the claim says ``diverging``, violated at K/2, 3K/4 and K = 100 (margin -19.27 m).
+    With u_r = (2.9, 0, 0) the same loop settles (holds): the loop is fine, the reference
+    is out of reach, the case the allowance exists for.
+    """
+    ref = ('[reference]\nkind = "input"\nz = [0, 0, 0, 0, 0, 0]\n\n'
+           '[[reference.segments]]\nu = [4, 0, 0]')
+    text = _ONE_LEADER.format(name="input-box", reference=ref, steps=100, alpha=1.0, rho=0.1,
+                              x0=0.0, obstacles="")
+    sc = loads_scenario(text.replace("u_max = [5.0, 5.0, 5.0]", "u_max = [3.0, 3.0, 3.0]"))
+    res = convergence(simulate(sc), sc)
+    assert res.verdict != "violated", res.note
+
+
 def test_a_slow_but_converging_loop_is_never_violated():
     """alpha = 0.01, rho = 100 (law_s long), 10 m to go: K/2 = 75 still_converging,
     3K/4 = 113 and K = 150 settled (margin 0.82 m); no checkpoint is violated."""
