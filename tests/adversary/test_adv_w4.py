@@ -260,3 +260,60 @@ def test_a_slot_inside_the_group_leader_s_keep_out_is_outside_the_premise():
                   "obstacles[0].x=12", "obstacles[0].y=3.0")
     res = convergence(simulate(sc), sc)
     assert res.verdict != "violated", res.note
+
+
+# --- recursive_feasibility: a floor violation caused by a neighbour's loose plan --------
+
+
+def _neighbour_loose(dpos: float):
+    """deadlock_leaders, 10 steps; agent 2's plan at k = 5 re-rolled from u(0) + du (du along
+    -x, towards agent 1), its positions off the recorded ones by up to ``dpos``: dynamics
+    exact, its compatibility rows (22.e)/(15.a) (mu = 0 at 2R) off by ~``dpos``, and its
+    recorded residual set to ``dpos`` (honest).  The k = 6 data the law would build from it
+    are rebuilt too: agent 2's realised state and own assumed plan, agent 1's view of it."""
+    from gfc_verify.claims import check_all
+    from gfc_verify.laws.common import build_model
+    from tests.helpers import run
+
+    sc = scenario("deadlock_leaders", "simulation.steps=10")
+    trace = run("deadlock_leaders", "simulation.steps=10")
+    k, i, j = 6, 1, 2
+    b, N = trace.index(j), int(trace.horizon[trace.index(j)])
+    model = build_model(sc)
+    G, H = model.G, model.H
+    hold = G + H @ np.hstack([np.zeros((3, 3)), np.eye(3)])  # the velocity-hold extension
+    du = np.array([-1.0, 0.0, 0.0])
+    D = [H @ du]
+    for _ in range(N - 1):
+        D.append(G @ D[-1])
+    scale = dpos / np.abs(np.array(D)[:, 0]).max()
+    zpl, upl, z = trace.z_plan.copy(), trace.u_plan.copy(), trace.z.copy()
+    zpl[k - 1, b, 1:N + 1] += scale * np.array(D)
+    upl[k - 1, b, 0] += scale * du
+    z[k, b] = zpl[k - 1, b, 1]
+    new = zpl[k - 1, b, :N + 1]
+    hat = np.vstack([new[1:N + 1], hold @ new[N]])
+    data = {key: v.copy() for key, v in trace.data.items()}
+    data[f"z0@{j}"][k], data[f"z_hat@{j}"][k], data[f"z_hat_nb@{i}"][k, 0] = z[k, b], hat, hat
+    residual = np.asarray(trace.solve_residual, dtype=float).copy()
+    residual[k - 1, b] = dpos
+    bad = dataclasses.replace(trace, z_plan=zpl, u_plan=upl, z=z, data=data,
+                              solve_residual=residual)
+    return {c.claim: c for c in check_all(bad, sc, refine=True)}["recursive_feasibility"]
+
+
+@pytest.mark.xfail(strict=True, reason="the floor refinement re-solves only the deciding agent")
+def test_a_candidate_violation_from_a_neighbour_s_loose_plan_is_not_certified():
+    """dpos = 1e-4 (residual recorded 1e-4): the clean run's worst candidate margin is
+    -8.1e-9; crafted, the deciding row is agent 1's (15.a) at k = 6, margin -6.31e-5,
+    decided at the floor (error bound = tolerance = 1e-5: agent 2's residual enters no
+    bound of agent 1's rows), and certified "on the candidate of the tight re-solve at
+    k - 1" (exact margin -6.317e-5).  Agent 1's plan is untouched: the violation is agent
+    2's loose solve carried by the assumed plan, exactly what the refinement promises not
+    to certify.  At dpos = 4e-5 the deciding row is agent 2's own (15.a) (-2.5e-5), also
+    certified: its tight plan's candidate is compared with the realised state and assumed
+    plan its loose plan produced.
+    """
+    r = _neighbour_loose(1e-4)
+    assert r.verdict == "violated" and r.where["agent"] == 1 and r.where["k"] == 6
+    assert r.certified is not True, r.certified_by
