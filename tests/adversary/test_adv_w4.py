@@ -317,3 +317,27 @@ def test_a_candidate_violation_from_a_neighbour_s_loose_plan_is_not_certified():
     r = _neighbour_loose(1e-4)
     assert r.verdict == "violated" and r.where["agent"] == 1 and r.where["k"] == 6
     assert r.certified is not True, r.certified_by
+
+
+# --- cycling: a periodic J sampled off its period ----------------------------------------
+
+
+@pytest.mark.xfail(strict=True, reason="J's sampled peak jitters far above the cost tolerance")
+def test_an_undamped_cycle_with_J_cycling_along_is_violated_whatever_its_period():
+    """one_leader, 60 steps, agent 1 placed e(k) = 1.5 (1 - cos(2 pi k / 7.3)) / 2 m off its
+    slot (no decay: the same cycle for ever) and J = 100 + 100 e(k)^2 cycling with it.
+    Returns: 4, high 1.5 m; but the largest sampled J over the half's second part is below
+    the first part's by more than COST_ATOL + COST_RTOL |J| (the peaks fall between
+    samples at a different phase), so J_no_decrease is False and the outcome is
+    ``still_converging`` (within_precision).  Over periods 6.0, 6.1, ..., 13.9 steps the
+    cycle is missed in 22 of 80; with J held constant (the fast tests' craft) never.
+    """
+    from tests.test_claims_convergence import _LONG, _cycle, _placed
+    from tests.helpers import run
+
+    K = run("one_leader", *_LONG).n_steps
+    e = _cycle(K, period=7.3)
+    trace, s = _placed("one_leader", e, *_LONG, cost=(100.0 + 100.0 * e[:K] ** 2)[:, None])
+    r = convergence(trace, s)
+    assert r.extra["cycle"]["returns"] >= 2
+    assert r.verdict == "violated", (r.extra["outcome"], r.extra["cycle"])
