@@ -332,8 +332,8 @@ def test_an_undamped_cycle_with_J_cycling_along_is_violated_whatever_its_period(
     ``still_converging`` (within_precision).  Over periods 6.0, 6.1, ..., 13.9 steps the
     cycle is missed in 22 of 80; with J held constant (the fast tests' craft) never.
     """
-    from tests.test_claims_convergence import _LONG, _cycle, _placed
     from tests.helpers import run
+    from tests.test_claims_convergence import _LONG, _cycle, _placed
 
     K = run("one_leader", *_LONG).n_steps
     e = _cycle(K, period=7.3)
