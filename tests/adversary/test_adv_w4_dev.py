@@ -1,0 +1,228 @@
+"""An adversary's review of the stored conic maps, claim discovery and the number scanner.
+
+Written as a maintainer and a newcomer would try the package: inputs the
+authors did not design the code on.  A test is ``xfail(strict=True)`` where
+the code does not keep what its docstrings promise (the marker goes when the
+gap is closed), plain where an attack was tried and the promise held.  Each
+docstring gives what was measured.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+from gfc_verify import claim_names
+from gfc_verify.problems import compile_cache, map_store
+from gfc_verify.problems.compile_cache import STORE_ATTR, StoredProblem, compiled
+from gfc_verify.problems.p2_leader import LeaderProblem
+from gfc_verify.quoted_scan import numbers
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    """An empty store in ``tmp_path``, nothing of it loaded in this process."""
+    monkeypatch.setenv(map_store.ENV_DIR, str(tmp_path))
+    map_store.reset()
+    compile_cache.clear()
+    yield tmp_path / "maps"
+    map_store.reset()
+    compile_cache.clear()
+
+
+def _leader(**changes) -> LeaderProblem:
+    """A small Problem 2 with a neighbour, an obstacle and the ray rows (15)."""
+    eye = np.eye(6)
+    H = np.vstack([0.02 * np.eye(3), 0.2 * np.eye(3)])
+    kwargs = dict(G=eye + np.diag(np.full(3, 0.2), 3)[:6, :6], H=H, N=3, alpha=1.0, rho=0.1,
+                  P=10.0 * eye, R=0.5, v_max=[5.0] * 3, u_max=[3.0] * 3, vo_steps=2, Ts=0.2,
+                  n_neighbours=1, obstacle_radii=[1.0])
+    kwargs.update(changes)
+    return LeaderProblem(**kwargs)
+
+
+def _stored_key(prob: LeaderProblem) -> str:
+    compiled(prob.problem)
+    return getattr(prob.problem, STORE_ATTR)[0]
+
+
+# --- stored conic maps -------------------------------------------------------------------
+
+
+@pytest.mark.xfail(strict=True, reason="a damaged entry that cannot be deleted crashes the build")
+def test_an_undeletable_damaged_entry_is_skipped_not_fatal(store, monkeypatch):
+    """A damaged entry in a store the user cannot write (a shared, read-only cache).
+
+    Measured: ``load`` catches the damage, then its ``path.unlink`` raises
+    PermissionError out of ``LeaderProblem.__init__``.  With
+    ``chattr +i`` on the 2 garbage entries of ``tests/data/small_group.toml``,
+    ``gfc-verify run tests/data/small_group.toml --steps 2`` exits 1 with a
+    traceback ending in ``PermissionError: [Errno 1] Operation not permitted``
+    instead of compiling with CVXPY (``discard`` has the same unguarded unlink).
+    """
+    key = _stored_key(_leader())
+    path = store / f"{key}.npz"
+    path.write_bytes(b"not an npz file")
+    map_store.reset()
+    compile_cache.clear()
+    real_unlink = pathlib.Path.unlink
+
+    def refuse(self, *args, **kwargs):
+        if self.suffix == ".npz":
+            raise PermissionError(1, "Operation not permitted", str(self))
+        return real_unlink(self, *args, **kwargs)
+
+    monkeypatch.setattr(pathlib.Path, "unlink", refuse)
+    rebuilt = _leader()
+    assert not isinstance(rebuilt.problem, StoredProblem)
+
+
+def _scaled_ray_map(factor: float):
+    """A method made by a factory: its constant lives in a closure cell, not in co_consts."""
+    original = LeaderProblem._ray_map
+
+    def _ray_map(self):
+        return factor * original(self)
+
+    return _ray_map
+
+
+@pytest.mark.xfail(strict=True, reason="a method's closure is no part of the key")
+def test_a_factory_made_method_with_another_constant_is_another_key(store, monkeypatch):
+    """Class factories (``make(c)`` returning a method or subclass closing over ``c``).
+
+    Measured: the key hashes each method's bytecode, names and co_consts but not
+    its closure cells, so ``_ray_map`` scaled by 2 and by 3 give the same key;
+    the problem of factor 3 is built on the stored map of factor 2
+    (a ``StoredProblem``, solved with the other (15.a) constants) and the
+    mismatch surfaces only if its CVXPY model is ever built (StaleMapError).
+    """
+    monkeypatch.setattr(LeaderProblem, "_ray_map", _scaled_ray_map(2.0))
+    key2 = _stored_key(_leader())
+    map_store.reset()
+    compile_cache.clear()
+    monkeypatch.setattr(LeaderProblem, "_ray_map", _scaled_ray_map(3.0))
+    changed = _leader()
+    assert map_store.problem_key(changed) != key2
+    assert not isinstance(changed.problem, StoredProblem)
+
+
+def test_a_cache_dir_that_is_a_file_only_counts_write_errors(tmp_path, monkeypatch):
+    """``GFC_VERIFY_CACHE_DIR`` naming a regular file: the problem is built and solved from
+    CVXPY, the failed write is counted (measured: write_errors 1, no exception)."""
+    target = tmp_path / "a-file"
+    target.write_text("x")
+    monkeypatch.setenv(map_store.ENV_DIR, str(target))
+    map_store.reset()
+    compile_cache.clear()
+    prob = _leader()
+    compiled(prob.problem)
+    assert map_store.stats()["write_errors"] == 1 and target.read_text() == "x"
+    map_store.reset()
+    compile_cache.clear()
+
+
+def test_a_refused_scenario_writes_nothing_to_the_store(tmp_path, monkeypatch):
+    """Bad input stops before any map is compiled: the store directory is not even created
+    (measured for a missing ``version``, ``controller.N=0``, an unknown variant, prune with
+    a variant, a non-finite and an out-of-range obstacle expression, bad --json/--out)."""
+    from gfc_verify.cli import main
+
+    monkeypatch.setenv(map_store.ENV_DIR, str(tmp_path / "store"))
+    rc = main(["run", "paper-4.1-leader", "--steps", "2", "--no-plots", "--quiet",
+               "--replicas", "1", "--out", str(tmp_path / "out"),
+               "--set", 'obstacles[0].x="30+1/(t-0.2)"'])
+    assert rc == 2 and not (tmp_path / "store").exists()
+
+
+# --- claim discovery ---------------------------------------------------------------------
+
+
+def _discover(tmp_path, **modules: str) -> tuple[str, ...]:
+    for name, text in modules.items():
+        (tmp_path / f"{name}.py").write_text(text)
+    return tuple(d.name for d in claim_names._discover(tmp_path))
+
+
+_REAL = 'PAPER_SPECS = (ClaimSpec(name="real_claim", scopes=("leaders",)),)\n'
+
+
+@pytest.mark.xfail(strict=True, reason="discovery reads the first line starting PAPER_SPECS =, "
+                                       "not the module's assignment")
+def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
+    """A claim module whose docstring shows, at column 0, how a spec is written.
+
+    Measured: ``claim_names._discover`` returns ``('example',)`` (the docstring's
+    example), not ``('real_claim',)``; in ``gfc_verify/claims/`` the registry then
+    refuses every import with "PAPER_SPECS ... differ from their source", and in a
+    module with no PAPER_SPECS of its own (``spec.py`` documenting the form) every
+    command fails on ``AttributeError: ... has no attribute 'PAPER_SPECS'``.
+    """
+    doc = ('"""A claim.\n\nDeclare it like this:\n\n'
+           'PAPER_SPECS = (ClaimSpec(name="example", scopes=("leaders",)),)\n"""\n')
+    assert _discover(tmp_path, newcomer=doc + _REAL) == ("real_claim",)
+
+
+def test_a_non_literal_name_is_refused_with_file_and_line(tmp_path):
+    """``name=NAME``: a RuntimeError naming the file and line (measured)."""
+    with pytest.raises(RuntimeError, match=r"newcomer\.py line 2: name= of a paper spec must "
+                                           "be a literal"):
+        _discover(tmp_path, newcomer='NAME = "x"\n'
+                                     'PAPER_SPECS = (ClaimSpec(name=NAME, scopes=("leaders",)),)\n')
+
+
+def test_a_claim_in_a_subpackage_is_not_discovered(tmp_path):
+    """Documented ("a module directly in gfc_verify/claims/"): a claim put in a
+    subpackage is silently absent (measured: no error, no name)."""
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "__init__.py").write_text(_REAL)
+    assert claim_names._discover(tmp_path) == ()
+
+
+# --- the number scanner ------------------------------------------------------------------
+
+
+@pytest.mark.xfail(strict=True, reason="a reference's tail swallows a result after a comma")
+def test_a_result_after_a_reference_and_a_comma_is_scanned():
+    """``_REF_TAIL`` continues a reference over ``, <number>``.
+
+    Measured: ``numbers(...)`` finds nothing in "the worst pair is UAV 4, 0.079 m
+    inside", "agents 2 and 5, 0.3 m apart", "Table 2, 0.3"; only "0.079" in
+    "... at UAV 4, 0.5".
+    """
+    assert [u.number for u in numbers("the worst pair is UAV 4, 0.079 m inside")] == ["0.079"]
+
+
+@pytest.mark.xfail(strict=True, reason="an integer glued to a unit letter is read as a name")
+def test_a_measured_integer_ratio_glued_to_its_x_is_scanned():
+    """README.md line 207: "about 0.6x the size for about 15x the CPU of writing it".
+
+    Measured: ``numbers`` finds "0" of ``0.6x`` (a decimal glued to ``x`` is cut
+    at its point, so the line is flagged with the token "0"; README's ``0.67x``,
+    ``1.37x``, ``1.56-2.05x`` are pending entries for "0", "1", "1.56-2"), but
+    nothing of ``15x``, ``2x``, ``5m``, ``12s``, ``12ms`` or upper-case ``1E-3``:
+    a measured integer with a glued unit escapes the scan.
+    """
+    assert "15" in [u.number for u in numbers("for about 15x the CPU of writing it")]
+
+
+@pytest.mark.xfail(strict=True, reason="a parenthesised decimal is taken for an equation label")
+def test_a_parenthesised_decimal_is_scanned():
+    """``_LABEL`` matches ``(3.5)`` and ``(0.079)`` as it matches ``(22.g)``.
+
+    Measured: nothing found in "gap (3.5)", "(0.079)" or "failed solves (12)";
+    the paper's labels are at most (59) with at most one decimal digit group,
+    and none starts with ``0.``.
+    """
+    assert [u.number for u in numbers("the margin (0.079)")] == ["0.079"]
+
+
+def test_the_formats_a_scanner_must_see():
+    """Cheap attacks the scanner withstands (measured: each number found)."""
+    for text, found in [("1,234 solves", "1,234"), ("~5 failures", "5"), ("≈5 failures", "5"),
+                        ("5% of solves", "5"), ("**0.079** m", "0.079"),
+                        ("| claim | 0.079 |", "0.079"), ("<b>0.079</b> m", "0.079"),
+                        ("−0.079 m", "0.079"), ("12× faster", "12"), ("at k=14 the", "14")]:
+        assert found in [u.number for u in numbers(text)], text
