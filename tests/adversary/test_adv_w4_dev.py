@@ -226,3 +226,118 @@ def test_the_formats_a_scanner_must_see():
                         ("| claim | 0.079 |", "0.079"), ("<b>0.079</b> m", "0.079"),
                         ("−0.079 m", "0.079"), ("12× faster", "12"), ("at k=14 the", "14")]:
         assert found in [u.number for u in numbers(text)], text
+
+
+_DUP = '''
+from gfc_verify.claims.cases import small_group
+from gfc_verify.claims.spec import ClaimSpec
+
+
+def _check(ctx, scope):
+    raise AssertionError("never run")
+
+
+PAPER_SPECS = (ClaimSpec(name="adv_dup", scopes=("leaders",), unit="m", premise="none: all",
+                         check=_check, uncertifiable="not certifiable: scratch",
+                         holds=small_group(scope="leaders")),)
+'''
+
+
+@pytest.mark.xfail(strict=True, reason="the refusal lists every claim, not the one declared twice")
+def test_a_claim_declared_twice_is_named_with_its_modules(tmp_path, monkeypatch):
+    """Two modules declaring ``adv_dup`` (a newcomer copying a module to start theirs).
+
+    Measured: the registry refuses, with ``RuntimeError: a paper claim is declared
+    twice: [...]`` listing all 26 paper claim names sorted, so the reader must find
+    the repeated one; neither the name nor the two modules are said.
+    """
+    import sys
+
+    import gfc_verify.claims as claims_pkg
+    from gfc_verify.claims import registry
+
+    for name in ("adv_dup_a", "adv_dup_b"):
+        (tmp_path / f"{name}.py").write_text(_DUP)
+    real = claim_names._discover(claim_names._CLAIMS_DIR)
+    monkeypatch.setattr(claims_pkg, "__path__", [*claims_pkg.__path__, str(tmp_path)])
+    extra = claim_names._read(tmp_path / "adv_dup_a.py") + claim_names._read(
+        tmp_path / "adv_dup_b.py")
+    monkeypatch.setattr(claim_names, "_discover", lambda directory: real + extra)
+    claim_names._tables.cache_clear()
+    try:
+        with pytest.raises(RuntimeError) as err:
+            registry._discovered()
+        message = str(err.value)
+    finally:
+        claim_names._tables.cache_clear()
+        for name in ("adv_dup_a", "adv_dup_b"):
+            sys.modules.pop(f"gfc_verify.claims.{name}", None)
+    assert "adv_dup_a" in message and "adv_dup_b" in message and message.count(",") < 5
+
+
+# --- background test builds --------------------------------------------------------------
+
+
+def _kernel_files(root_pid: int) -> list[str]:
+    """Connection files of the ipykernels descended from ``root_pid`` (read from /proc)."""
+    import os
+
+    parents, files = {}, {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{entry}/stat").read()
+            argv = open(f"/proc/{entry}/cmdline").read().split("\0")
+        except OSError:
+            continue
+        parents[int(entry)] = int(stat.rsplit(")", 1)[1].split()[1])
+        if "ipykernel_launcher" in argv and "-f" in argv:
+            files[int(entry)] = argv[argv.index("-f") + 1]
+    found = []
+    for pid, path in files.items():
+        p = pid
+        while p > 1 and p != root_pid:
+            p = parents.get(p, 1)
+        if p == root_pid:
+            found.append(path)
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="an interrupted lecture build leaves its kernels' files")
+def test_an_interrupted_lecture_build_leaves_no_temp_files(tmp_path):
+    """Ctrl-C while the background lecture build runs its notebooks.
+
+    Measured (``timeout -s INT 45 pytest -q tests/test_lectures.py``): no process
+    survives and the ``gfc-tests-*`` directory is removed, but the connection files
+    of the two running kernels (``/tmp/tmpXXXXXXXX.json``, 272 bytes, mode 0600) stay:
+    ``stop_all`` SIGKILLs the build's process group, so ``lectures build`` never
+    shuts its kernels down, and each kernel runs in a session of its own.
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    repo = pathlib.Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                             "tests/test_lectures.py"], cwd=repo, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    files: list[str] = []
+    deadline = time.monotonic() + 240
+    while not files and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+        files = _kernel_files(proc.pid)
+    if not files:
+        proc.kill()
+        proc.wait()
+        pytest.skip("no kernel was seen running")
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    time.sleep(3)
+    left = [f for f in files if os.path.exists(f)]
+    for f in left:  # this test's own leftovers
+        os.unlink(f)
+    assert not left
