@@ -109,6 +109,38 @@ def test_a_factory_made_method_with_another_constant_is_another_key(store, monke
     assert not isinstance(changed.problem, StoredProblem)
 
 
+@pytest.mark.xfail(strict=True, reason="the map builder's code is no part of the key")
+def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch):
+    """An edit of ``compiled.ConicMap`` (how CVXPY's output becomes the stored map).
+
+    The key hashes the problem classes' modules, not :mod:`.compiled`; only a
+    manual FORMAT_VERSION bump invalidates maps it built.  Measured: a map stored
+    while ``ConicMap.__init__`` doubled ``A_tensor`` (standing for an older
+    builder) is loaded by the current code as a ``StoredProblem``; building its
+    model raises no StaleMapError (the CVXPY tree is unchanged), and its ``A``
+    stays twice CVXPY's: every solve from it is of other constraints.
+    """
+    from gfc_verify.problems.compiled import ConicMap
+
+    original = ConicMap.__init__
+
+    def older_builder(self, problem):
+        original(self, problem)
+        self.A_tensor = 2.0 * self.A_tensor
+
+    monkeypatch.setattr(ConicMap, "__init__", older_builder)
+    _stored_key(_leader())
+    monkeypatch.setattr(ConicMap, "__init__", original)
+    map_store.reset()
+    compile_cache.clear()
+    prob = _leader()
+    if isinstance(prob.problem, StoredProblem):
+        stored = prob.problem._entry.conic_map
+        prob.ensure_model()
+        fresh = ConicMap(prob.problem)
+        assert abs(stored.A_tensor - fresh.A_tensor).sum() == 0
+
+
 def test_a_cache_dir_that_is_a_file_only_counts_write_errors(tmp_path, monkeypatch):
     """``GFC_VERIFY_CACHE_DIR`` naming a regular file: the problem is built and solved from
     CVXPY, the failed write is counted (measured: write_errors 1, no exception)."""
