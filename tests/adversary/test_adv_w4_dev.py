@@ -141,6 +141,37 @@ def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch)
         assert abs(stored.A_tensor - fresh.A_tensor).sum() == 0
 
 
+@pytest.mark.xfail(strict=True, reason="the follower-repair variant imports CVXPY on load")
+def test_a_stored_follower_repair_run_reaches_its_first_step_without_cvxpy(tmp_path):
+    """The promise for a stored variant (its problem classes are stored: they keep
+    Problem 4's formulation).
+
+    Measured (``bench.FIRST_STEP_CHILD``, warm store): ``paper-4.2-member`` under
+    ``controller.variant=follower-repair`` reaches its first step with CVXPY
+    imported (1.10 s CPU, against 0.63 s for the paper's variant with no CVXPY):
+    ``variants/follower_repair.py`` imports ``claims.follower_repair`` ->
+    ``claims.registry`` -> ``claims.chain`` -> ``certify.brackets``, which imports
+    cvxpy at module level, although every map is a store hit.
+    """
+    import os
+    import subprocess
+    import sys
+
+    from gfc_verify.bench import FIRST_STEP_CHILD
+
+    env = {**os.environ, map_store.ENV_DIR: str(tmp_path)}
+    cmd = [sys.executable, "-c", FIRST_STEP_CHILD, "run", "paper-4.2-member", "--set",
+           "controller.variant=follower-repair", "--set", "controller.prune=off",
+           "--steps", "2", "--no-plots", "--quiet", "--replicas", "1", "--out",
+           str(tmp_path / "out")]
+    seen = []
+    for _ in range(2):
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+        seen.append(next(line.split()[2] for line in out.splitlines()
+                         if line.startswith("FIRST_STEP")))
+    assert seen[1] == "False"
+
+
 def test_a_cache_dir_that_is_a_file_only_counts_write_errors(tmp_path, monkeypatch):
     """``GFC_VERIFY_CACHE_DIR`` naming a regular file: the problem is built and solved from
     CVXPY, the failed write is counted (measured: write_errors 1, no exception)."""
