@@ -282,6 +282,16 @@ def test_a_parenthesised_decimal_is_scanned():
     assert [u.number for u in numbers("the margin (0.079)")] == ["0.079"]
 
 
+@pytest.mark.xfail(strict=True, reason="an sh block is skipped whole, its output lines too")
+def test_output_shown_in_an_sh_block_is_scanned():
+    """A documented rule (``sh`` blocks are commands) with a gap: the same output line
+    is found in an untagged or ``console`` block, and not at all in an ``sh`` block
+    after its ``$`` command (measured: ``[]`` against ``['-0.079']``).  No document
+    does this today (every ``sh`` line with a decimal is a command)."""
+    block = "```sh\n$ gfc-verify run paper-4.1-leader\ncollision_safety  violated  -0.079 m\n```\n"
+    assert [u.number for u in numbers(block)] == ["-0.079"]
+
+
 def test_the_formats_a_scanner_must_see():
     """Cheap attacks the scanner withstands (measured: each number found)."""
     for text, found in [("1,234 solves", "1,234"), ("~5 failures", "5"), ("≈5 failures", "5"),
