@@ -172,6 +172,71 @@ def test_a_stored_follower_repair_run_reaches_its_first_step_without_cvxpy(tmp_p
     assert seen[1] == "False"
 
 
+def _run_small_group(store_dir, out, *extra) -> int:
+    import os
+
+    from gfc_verify.cli import main
+
+    previous = os.environ.get(map_store.ENV_DIR)
+    os.environ[map_store.ENV_DIR] = str(store_dir)
+    map_store.reset()
+    compile_cache.clear()
+    try:
+        return main(["run", "tests/data/small_group.toml", "--steps", "6", "--no-plots",
+                     "--quiet", "--replicas", "1", "--out", str(out), *extra])
+    finally:
+        os.environ[map_store.ENV_DIR] = previous if previous is not None else ""
+        if previous is None:
+            del os.environ[map_store.ENV_DIR]
+        map_store.reset()
+        compile_cache.clear()
+
+
+def _forge(true_dir, other_dir) -> int:
+    """Each entry of ``true_dir`` replaced by the entry of ``other_dir`` with its names, under
+    its own key: a change the key did not see (as a closure constant or the map builder)."""
+    forged = 0
+    for a in sorted((true_dir / "maps").glob("*.npz")):
+        with np.load(a) as z:
+            sig = (tuple(z["param_names"]), tuple(z["variable_names"]), tuple(z["labels"]))
+        for b in sorted((other_dir / "maps").glob("*.npz")):
+            with np.load(b) as z:
+                if (tuple(z["param_names"]), tuple(z["variable_names"]),
+                        tuple(z["labels"])) == sig:
+                    arrays = {k: z[k] for k in z.files}
+                    arrays["key"] = np.array(a.stem)
+                    with open(a, "wb") as f:
+                        np.savez(f, **arrays)
+                    forged += 1
+                    break
+    return forged
+
+
+@pytest.mark.parametrize("refine", [True, False], ids=["refine", "no-refine"])
+@pytest.mark.xfail(strict=True, reason="a stale entry is caught only after the run, or never")
+def test_a_stale_entry_in_a_cli_run_gives_the_true_run(tmp_path, refine):
+    """What a stale entry (one the key does not tell apart) does to ``gfc-verify run``.
+
+    Measured on ``tests/data/small_group.toml``, 6 steps, both entries forged from a
+    run with ``model.u_max=[1,1,1]``: with refinement the whole run is simulated on
+    the wrong maps, then a claim check builds the model and ``StaleMapError``
+    escapes as a traceback (exit 1, one entry deleted per run: the next run fails
+    on the other); with ``--no-refine`` no model is built, the exit is 0 and the
+    trace differs from the true run's (``u`` not equal), with no warning.
+    """
+    import numpy.testing as npt
+
+    true_dir, other_dir = tmp_path / "true", tmp_path / "other"
+    assert _run_small_group(true_dir, tmp_path / "a") in (0, 1)
+    assert _run_small_group(other_dir, tmp_path / "b", "--set", "model.u_max=[1.0,1.0,1.0]") \
+        in (0, 1)
+    assert _forge(true_dir, other_dir) == 2
+    extra = () if refine else ("--no-refine",)
+    assert _run_small_group(true_dir, tmp_path / "c", *extra) in (0, 1)
+    with np.load(tmp_path / "a" / "trace.npz") as a, np.load(tmp_path / "c" / "trace.npz") as c:
+        npt.assert_array_equal(a["u"], c["u"])
+
+
 def test_a_cache_dir_that_is_a_file_only_counts_write_errors(tmp_path, monkeypatch):
     """``GFC_VERIFY_CACHE_DIR`` naming a regular file: the problem is built and solved from
     CVXPY, the failed write is counted (measured: write_errors 1, no exception)."""
