@@ -222,7 +222,8 @@ def test_a_stale_entry_in_a_cli_run_gives_the_true_run(tmp_path, refine):
     the wrong maps, then a claim check builds the model and ``StaleMapError``
     escapes as a traceback (exit 1, one entry deleted per run: the next run fails
     on the other); with ``--no-refine`` no model is built, the exit is 0 and the
-    trace differs from the true run's (``u`` not equal), with no warning.
+    trace is the other run's (45 of 54 entries of ``u`` differ from the true run's,
+    the inputs saturating at 1), with no warning.
     """
     import numpy.testing as npt
 
@@ -235,6 +236,23 @@ def test_a_stale_entry_in_a_cli_run_gives_the_true_run(tmp_path, refine):
     assert _run_small_group(true_dir, tmp_path / "c", *extra) in (0, 1)
     with np.load(tmp_path / "a" / "trace.npz") as a, np.load(tmp_path / "c" / "trace.npz") as c:
         npt.assert_array_equal(a["u"], c["u"])
+
+
+def test_an_entry_of_another_format_under_this_key_is_rebuilt(store):
+    """A file under this key's name written by another FORMAT_VERSION (measured:
+    rejected 1, deleted, the problem compiled with CVXPY and stored anew)."""
+    key = _stored_key(_leader())
+    path = store / f"{key}.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["format"] = np.array(map_store.FORMAT_VERSION + 1)
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+    map_store.reset()
+    compile_cache.clear()
+    rebuilt = _leader()
+    assert not isinstance(rebuilt.problem, StoredProblem)
+    assert map_store.stats()["rejected"] == 1 and not path.exists()
 
 
 def test_a_cache_dir_that_is_a_file_only_counts_write_errors(tmp_path, monkeypatch):
