@@ -311,6 +311,19 @@ def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
     assert _discover(tmp_path, newcomer=doc + _REAL) == ("real_claim",)
 
 
+@pytest.mark.xfail(strict=True, reason="the statement's end is guessed from indentation")
+def test_a_multiline_string_in_a_spec_is_read(tmp_path):
+    """A spec whose ``premise`` is a triple-quoted string continued at column 0.
+
+    Measured: ``_statement`` ends the statement at the first line that is not
+    indented, so valid Python is refused: ``RuntimeError: ...newcomer.py:
+    PAPER_SPECS is not one statement: unterminated triple-quoted string literal``.
+    """
+    text = ('PAPER_SPECS = (ClaimSpec(name="real_claim", scopes=("leaders",), premise=\"\"\"'
+            'none:\nevery row counts\"\"\"),)\n')
+    assert _discover(tmp_path, newcomer=text) == ("real_claim",)
+
+
 def test_a_non_literal_name_is_refused_with_file_and_line(tmp_path):
     """``name=NAME``: a RuntimeError naming the file and line (measured)."""
     with pytest.raises(RuntimeError, match=r"newcomer\.py line 2: name= of a paper spec must "
