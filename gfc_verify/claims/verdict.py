@@ -48,10 +48,15 @@ class ClaimResult:
     scope : str          ``"leaders"`` or ``"group m"``
     holds : bool         False only when the verdict is ``"violated"`` (checked)
     verdict : Verdict    one of :data:`VERDICTS` (checked at construction)
-    worst_margin : float smallest margin over the evaluated rows (nan if none)
-    where : dict         where the worst margin occurs: k, agent, label, ...
+    worst_margin : float margin at the deciding row (nan if none): the smallest
+                         margin, except for a violated claim, where it is the
+                         margin of the row furthest beyond its own bound
+                         (smallest ``m + max(tol, e)`` among violated rows); a
+                         smaller margin inside its own bound is then reported in
+                         ``extra["smallest_margin"]`` and ``"smallest_margin_where"``
+    where : dict         where the deciding row is: k, agent, label, ...
     violations : int     evaluated rows with margin < -tol
-    tolerance : float    tolerance at the worst row
+    tolerance : float    tolerance at the deciding row
     n_checked : int      rows evaluated (premise held, finite tolerance)
     within_precision : int  evaluated rows with |margin| < tol
     note : str           what was checked and what was excluded
@@ -59,7 +64,7 @@ class ClaimResult:
     premise : str        the hypothesis a row needs to be evaluated
     n_premise_unmet : int  rows where the premise failed (never violations)
     reason : str         why the verdict is ``"not_checked"`` (empty otherwise)
-    error_bound : float  bound on |margin - exact margin| at the worst row, the
+    error_bound : float  bound on |margin - exact margin| at the deciding row, the
                          tolerance as its floor (nan when not checked)
     certified : bool or None  for a violated claim: whether the deciding row's
                          violation was certified (exact arithmetic or a rigorous
@@ -238,8 +243,16 @@ def summarise(
     t = tol_arr[rows]
     b = effective_bound(tol, error_bound, m_full.shape)[rows]
     m_eff = np.where(np.isnan(m), -np.inf, m)
-    worst = int(np.argmin(m_eff))
-    violations = int(np.sum(m_eff < -b))
+    violated = m_eff < -b
+    violations = int(np.sum(violated))
+    # a violated claim is decided by the row furthest beyond its own bound (a certifier
+    # must beat that row's bound); the smallest margin may sit inside a large bound
+    worst = (int(np.argmin(np.where(violated, m_eff + b, np.inf))) if violations
+             else int(np.argmin(m_eff)))
+    smallest = int(np.argmin(m_eff))
+    if violations and m_eff[smallest] < m_eff[worst]:
+        extra = {**extra, "smallest_margin": float(m[smallest]),
+                 "smallest_margin_where": _locate(where, int(rows[smallest]))}
     # the three bands of classify: holds m >= b, within -b <= m < b, violated m < -b
     within = int(np.sum((m_eff >= -b) & (m_eff < b)))
     verdict = "violated" if violations else ("within_precision" if within else "holds")

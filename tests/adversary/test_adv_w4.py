@@ -172,7 +172,6 @@ def test_two_leaders_almost_in_line_deadlock_at_every_length():
 # --- the deciding row -------------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="the deciding row is the smallest margin, not a violation")
 def test_the_deciding_row_of_a_violated_claim_is_itself_violated():
     """Rows (margin, bound): (-0.5, 1.0) within its bound, (-0.01, 1e-5) violated.
     ``summarise`` says violated (1 row) but reports the first row as the deciding one
