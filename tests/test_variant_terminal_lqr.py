@@ -12,7 +12,12 @@ from hypothesis import strategies as st
 from gfc_verify.certify import eta_function
 from gfc_verify.claims import check_all
 from gfc_verify.claims.accuracy import Laws
-from gfc_verify.claims.terminal_invariance import terminal_invariance
+from gfc_verify.claims.terminal_invariance import (
+    _CONE_SLOPE,
+    _references,
+    row_margins,
+    terminal_invariance,
+)
 from gfc_verify.dmpc import make_law, simulate, step_candidate
 from gfc_verify.laws.common import build_model
 from gfc_verify.model import zoh_closed_form
@@ -165,6 +170,56 @@ def test_terminal_invariance_fails_for_a_set_that_is_not_invariant():
     law.design = dataclasses.replace(law.design, E_inv=law.design.E_inv * 100.0)
     r = terminal_invariance(trace, sc, [1], "leaders", laws)
     assert r.verdict == "violated"
+
+
+def _moved(trace, dz_move):
+    """The trace with agent 1's terminal planned states moved by ``dz_move`` (K, 6)."""
+    N = int(trace.horizon[0])
+    zp = trace.z_plan.copy()
+    zp[:, 0, N] += dz_move
+    return dataclasses.replace(trace, z_plan=zp)
+
+
+@pytest.mark.parametrize("eps", [1e-3, 3e-2])
+def test_the_terminal_row_bounds_cover_every_move_of_the_state_within_the_residual(eps):
+    """The truth the bounds claim: a terminal state known to ``eps`` in every coordinate
+    moves each row's margin by at most the row's bound.  Moves: 40 random vertices of
+    the eps-box and, per row, the vertex against the row's finite-difference gradient
+    (the first-order worst), at every k; and the pull-back ``dz / (1 + s)`` into X_f
+    the solved cone's residual allows.  The raw residual (the old bound) is beaten."""
+    sc = scenario("one_leader", "controller.variant=terminal-lqr", "simulation.steps=8")
+    trace = simulate(sc)
+    laws = Laws(trace, sc)
+    K = trace.n_steps
+    res = np.full(K, eps)
+    base, bound = row_margins(trace, sc, 1, laws, res)
+    rng = np.random.default_rng(0)
+    moves = [eps * rng.choice([-1.0, 1.0], size=(K, 6)) for _ in range(40)]
+    for label in base:
+        grad = np.zeros((K, 6))
+        for c in range(6):
+            step = np.zeros((K, 6))
+            step[:, c] = 1e-7
+            grad[:, c] = (row_margins(_moved(trace, step), sc, 1, laws, res)[0][label]
+                          - base[label]) / 1e-7
+        moves.append(-eps * np.where(grad >= 0, 1.0, -1.0))
+    worst_ratio = 0.0
+    for move in moves:
+        moved, _ = row_margins(_moved(trace, move), sc, 1, laws, res)
+        for label in base:
+            change = np.abs(moved[label] - base[label])
+            assert np.all(change <= bound[label] * (1 + 1e-9) + 1e-12), (label, change, bound)
+            worst_ratio = max(worst_ratio, float(np.max(change / eps)))
+    N = int(trace.horizon[0])
+    s = _CONE_SLOPE * eps
+    z_r, _ = _references(trace, sc, 1, laws, N)
+    dz = trace.z_plan[:, 0, N] - z_r
+    pulled, _ = row_margins(_moved(trace, dz / (1 + s) - dz), sc, 1, laws, res)
+    for label in base:
+        change = np.abs(pulled[label] - base[label])
+        assert np.all(change <= bound[label] + 1e-12), label
+        worst_ratio = max(worst_ratio, float(np.max(change / eps)))
+    assert worst_ratio > 1.0  # the raw residual is no bound on these margins
 
 
 def test_the_variant_keeps_the_obstacle_rows_and_drops_the_vo_rows():

@@ -22,6 +22,10 @@ set that is not invariant, fails it (``tests/test_variant_terminal_lqr.py``).
 
 Premise: the agent solved at k (the terminal constraint binds optimal plans).
 
+Error bounds (:func:`row_margins`): the solve's residual carried through
+each row's own function (a level is quadratic in the state; the gain and
+the closed-loop powers scale the input and the tail), not the raw residual.
+
 Certificate (:func:`certify_terminal_invariance`): the deciding row's
 inequality evaluated exactly in rationals on the recorded plan, the rebuilt
 reference and the law's design (``E_a^{-1}``, ``A_cl``, ``K``, the slacks,
@@ -46,7 +50,9 @@ from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import GEOMETRY_ATOL, TERMINAL_TAIL_STEPS
 from gfc_verify.trace import Trace
 
-__all__ = ["SPEC", "TAIL_STEPS", "terminal_invariance", "certify_terminal_invariance"]
+__all__ = [
+    "SPEC", "TAIL_STEPS", "certify_terminal_invariance", "row_margins", "terminal_invariance",
+]
 
 #: The premise of ``terminal_invariance``, in words.
 PREMISE = "the agent solved its problem at k (X_f binds optimal plans)"
@@ -89,45 +95,152 @@ def _box_margin(x: np.ndarray, bound: np.ndarray) -> np.ndarray:
     return rel.min(axis=-1)
 
 
+def _inf_to_2(E_inv: np.ndarray) -> float:
+    """``||M||_{inf->2}`` for ``M^T M = E_inv`` (2 x 2): ``max_{|d|_inf <= 1} sqrt(d' E_inv d)``.
+
+    A convex function of ``d`` peaks at a vertex of the box; the vertices
+    (1, 1), (1, -1) (and their negatives) give ``E11 + E22 + 2 |E12|``.
+    """
+    return float(np.sqrt(max(E_inv[0, 0] + E_inv[1, 1] + 2.0 * abs(E_inv[0, 1]), 0.0)))
+
+
+#: ``||(w, t) - s||_inf <= eps`` with ``s`` in the second-order cone bounds
+#: ``||w|| <= t + eps + sqrt(2) eps``: how far the solved (Xf) row's norm may lie
+#: beyond 1 in units of the recorded residual (two components per axis).
+_CONE_SLOPE = 1.0 + float(np.sqrt(2.0))
+
+
+def _set_margin_bound(design, x_rows: list[np.ndarray], err: list[np.ndarray],
+                      cone: np.ndarray, pull: np.ndarray) -> np.ndarray:
+    """Bound on |d (1 - level)| per axis, maximised over the axes (see :func:`row_margins`).
+
+    ``x_rows[a]`` is the axis's (K, 2) recorded vector and ``err[a]`` (K,) the bound on
+    its coordinates' error; ``cone`` (K,) bounds ``||M x||``'s own error (the solved
+    row's residual) and ``pull`` (K,) the radial pull back into X_f as a fraction of
+    the value.  A level ``||M x||^2`` moves by at most ``2 ||M x|| delta + delta^2``
+    when ``||M x||`` moves by ``delta = ||M||_{inf->2} err + cone + pull ||M x||``; an
+    equality axis's margin ``-|x|_inf`` by ``err + cone + pull |x|_inf``.
+    """
+    out = np.zeros(len(err[0]))
+    for a, eq in enumerate(design.equality_axes):
+        if eq:
+            out = np.maximum(out, err[a] + cone + pull * np.abs(x_rows[a]).max(axis=-1))
+            continue
+        level = np.einsum("ki,ij,kj->k", x_rows[a], design.E_inv[a], x_rows[a])
+        norm = np.sqrt(np.maximum(level, 0.0))
+        delta = _inf_to_2(design.E_inv[a]) * err[a] + cone + pull * norm
+        out = np.maximum(out, 2.0 * norm * delta + delta**2)
+    return out
+
+
+def _box_bound(value: np.ndarray, err: np.ndarray, s: np.ndarray, bound) -> np.ndarray:
+    """Bound on |d (1 - |x|/bound)|: ``(err + s |x|) / bound`` (the numerator at bound 0)."""
+    bound = np.asarray(bound, dtype=float)
+    num = err + s[:, None] * np.abs(value)
+    return np.where(bound > 0, num / np.where(bound > 0, bound, 1.0), num).max(axis=-1)
+
+
+def row_margins(
+    trace: Trace, scenario: Scenario, i: int, laws: Laws, residual: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per-label (K,) margins of agent ``i`` and the bound each carries from the residual.
+
+    ``residual`` (K,) is the solve's primal residual ``eps`` in the rows' units
+    (:func:`gfc_verify.claims.accuracy.plan_residuals`).  It enters twice, and
+    the bounds add both (``proofs/variant-terminal-lqr.md``, TL.F2-TL.F3):
+
+    * the recorded terminal state is known to ``eps`` in every coordinate
+      (the dynamics rows), so ``dz_N`` is known to ``eps`` in the inf-norm;
+    * the solved (Xf) row ``||M_a x_a|| <= 1`` (``E_a^{-1} = M_a^T M_a``) may be
+      exceeded by ``s = (1 + sqrt 2) eps`` (a cone residual), so the point of
+      X_f the exact solve would return may be ``dz_N / (1 + s)``: every row
+      linear in ``dz_N`` moves by ``s`` times its own value.
+
+    Through each row's function:
+
+    * ``(Xf)``: ``|d level_a| <= 2 ||M_a x_a|| delta + delta^2``,
+      ``delta = ||M_a||_{inf->2} eps + s``;
+    * ``(v)``: ``(eps + s |dv|) / v_max``; ``(u)``:
+      ``(||K_c||_1 eps + s |(K dz)_c|) / u_max_c``;
+    * ``(Xf+)``, ``(v+)``, ``(u+)``: the same through ``A_cl^t``
+      (coordinate errors ``||(A_cl^t)_{rows}||_1 eps`` row by row, ``||(K
+      A_cl^t)_c||_1 eps``; the pull-back ``s`` times the value, in the level
+      ``s ||M_a x_a||``), maximised over t = 1..:data:`TAIL_STEPS`.
+
+    A margin that is a minimum of terms moves by at most the largest term's
+    bound.  The level's bound carries its exact quadratic term, so it holds
+    for every perturbation inside the box, not only infinitesimal ones
+    (``tests/test_variant_terminal_lqr.py`` perturbs the state adversarially
+    and scales it back, and checks both against these bounds).
+    """
+    design = laws.law(int(i)).design
+    v_max = np.asarray(scenario.model.v_max, dtype=float)
+    u_max = np.asarray(scenario.model.u_max, dtype=float)
+    a = trace.index(int(i))
+    N = int(trace.horizon[a])
+    z_ref, u_ref = _references(trace, scenario, int(i), laws, N)
+    z_N = trace.z_plan[:, a, N]  # (K, 6)
+    dz = z_N - z_ref
+    eps = np.asarray(residual, dtype=float)
+    s = _CONE_SLOPE * eps
+    col = eps[:, None]
+    axes = [list(AXIS_STATES[b]) for b in range(len(design.equality_axes))]
+    K = np.asarray(design.K, dtype=float)
+    margins = {
+        "(Xf)": _set_margin(design, dz),
+        "(v)": (1.0 - np.abs(z_N[:, 3:6]) / v_max).min(axis=-1),
+        "(u)": (1.0 - np.abs(u_ref + dz @ K.T) / u_max).min(axis=-1),
+    }
+    bounds = {
+        "(Xf)": _set_margin_bound(design, [dz[:, c] for c in axes], [eps] * len(axes), s, 0 * s),
+        "(v)": _box_bound(dz[:, 3:6], col * np.ones(3), s, v_max),
+        "(u)": _box_bound(dz @ K.T, col * np.abs(K).sum(axis=1), s, u_max),
+    }
+    tail, power = dz, np.eye(6)
+    terms = {"(Xf+)": [], "(v+)": [], "(u+)": []}
+    err = {"(Xf+)": [], "(v+)": [], "(u+)": []}
+    for _ in range(TAIL_STEPS):
+        tail, power = tail @ design.A_cl.T, design.A_cl @ power
+        terms["(Xf+)"].append(_set_margin(design, tail))
+        terms["(v+)"].append(_box_margin(tail[:, 3:6], design.v_slack))
+        terms["(u+)"].append(_box_margin(tail @ K.T, design.u_slack))
+        gains = [np.abs(power[c]).sum(axis=1).max() * eps for c in axes]
+        err["(Xf+)"].append(_set_margin_bound(design, [tail[:, c] for c in axes], gains,
+                                              0 * s, s))
+        err["(v+)"].append(_box_bound(tail[:, 3:6], col * np.abs(power[3:6]).sum(axis=1), s,
+                                      design.v_slack))
+        err["(u+)"].append(_box_bound(tail @ K.T, col * np.abs(K @ power).sum(axis=1), s,
+                                      design.u_slack))
+    for label in terms:
+        margins[label] = np.min(terms[label], axis=0)
+        bounds[label] = np.max(err[label], axis=0)
+    return margins, bounds
+
+
 def terminal_invariance(
     trace: Trace, scenario: Scenario, ids, scope: str, laws: Laws | None = None
 ) -> ClaimResult:
-    """``terminal_invariance`` for the agents ``ids`` (see the module docstring)."""
+    """``terminal_invariance`` for the agents ``ids`` (see the module docstring).
+
+    Each row's error bound is the residual carried through the row's function
+    (:func:`row_margins`) plus float rounding: the margins are dimensionless
+    and quadratic in what the solver constrains, so the raw residual is no
+    bound on them.
+    """
     laws = laws or Laws(trace, scenario)
     ok = solved(trace)
-    v_max = np.asarray(scenario.model.v_max, dtype=float)
-    u_max = np.asarray(scenario.model.u_max, dtype=float)
     residual = np.nan_to_num(plan_residuals(trace, trace.agent_ids), nan=0.0)
     margins, where, premise, bound = [], [], [], []
     for i in np.asarray(ids).tolist():
-        law = laws.law(int(i))
-        design = getattr(law, "design", None)
-        if design is None:
+        if getattr(laws.law(int(i)), "design", None) is None:
             continue
         a = trace.index(int(i))
-        N = int(trace.horizon[a])
-        z_ref, u_ref = _references(trace, scenario, int(i), laws, N)
-        z_N = trace.z_plan[:, a, N]  # (K, 6)
-        dz = z_N - z_ref
-        rows = {
-            "(Xf)": _set_margin(design, dz),
-            "(v)": (1.0 - np.abs(z_N[:, 3:6]) / v_max).min(axis=-1),
-            "(u)": (1.0 - np.abs(u_ref + dz @ design.K.T) / u_max).min(axis=-1),
-        }
-        tail, worst_set, worst_v, worst_u = dz, [], [], []
-        for _ in range(TAIL_STEPS):
-            tail = tail @ design.A_cl.T
-            worst_set.append(_set_margin(design, tail))
-            worst_v.append(_box_margin(tail[:, 3:6], design.v_slack))
-            worst_u.append(_box_margin(tail @ design.K.T, design.u_slack))
-        rows["(Xf+)"] = np.min(worst_set, axis=0)
-        rows["(v+)"] = np.min(worst_v, axis=0)
-        rows["(u+)"] = np.min(worst_u, axis=0)
+        rows, bounds = row_margins(trace, scenario, int(i), laws, residual[:, a])
         for label, m in rows.items():
             for k in range(trace.n_steps):
                 margins.append(m[k])
                 premise.append(ok[k, a])
-                bound.append(residual[k, a])
+                bound.append(bounds[label][k])
                 where.append({"k": k, "agent": int(i), "label": label})
     m = np.array(margins, dtype=float)
     return summarise(

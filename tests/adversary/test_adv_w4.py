@@ -189,7 +189,6 @@ def test_the_deciding_row_of_a_violated_claim_is_itself_violated():
 # --- terminal_invariance: the bound of a dimensionless margin ---------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="the (Xf) bound is the residual, the margin is 1 - level")
 def test_a_terminal_state_within_its_cone_residual_is_not_a_certified_violation():
     """one_leader, terminal-lqr, 8 steps.  At k = 5 the terminal error is put on an ellipse
     axis of X_f at ||L^T dz_a|| = 1 + eps, eps = 3e-5, and the recorded residual of that
@@ -219,7 +218,7 @@ def test_a_terminal_state_within_its_cone_residual_is_not_a_certified_violation(
     ctx = CheckContext.build(bad, sc)
     r = terminal_invariance(bad, sc, [1], "leaders", ctx.laws)
     certified = r.verdict == "violated" and certify_terminal_invariance(r, ctx)[0]
-    assert not certified, (r.worst_margin, r.error_bound)
+    assert not certified, (r.worst_margin, r.error_bound, r.where, r.extra)
 
 
 # --- exact forms at the boundary, and the stopped-ray convention -----------------------
