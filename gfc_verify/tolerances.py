@@ -51,6 +51,7 @@ __all__ = [
     "TOLERANCES",
     "FLOAT_ROUNDING",
     "REFINE_MAX_ROWS",
+    "CANDIDATE_DATA_LIPSCHITZ",
     "active_settings",
     "tight_solves",
 ]
@@ -128,6 +129,14 @@ FLOAT_ROUNDING = 1e3 * 2.220446049250313e-16
 #: the within-precision rows closest to zero.  Each refined row costs one
 #: tight solve per problem it depends on (eta: one; (26)/(41): 2 per agent).
 REFINE_MAX_ROWS = 8
+
+#: Certificate of a candidate row (:func:`gfc_verify.claims.refine.cert_candidate`):
+#: the row's assumed Lipschitz constant (row units per unit of inf-norm) in the
+#: plans of the agents its k-problem data is built from (its own assumed plan and
+#: realised state, its neighbours' assumed plans).  A position row reads them
+#: through unit normals (sqrt 3 in the inf-norm) and the normals' own rotation
+#: (about 1 near contact): 10 is that with room, declared, not derived per row.
+CANDIDATE_DATA_LIPSCHITZ = 10.0
 
 #: Convergence claim (:mod:`gfc_verify.claims.convergence`): a UAV within this
 #: distance of its slot (metres) is at its slot; a deadlock needs some UAV
@@ -219,6 +228,7 @@ TOLERANCES: dict[str, float] = {
     "divergence_floor": DIVERGENCE_FLOOR,
     "float_rounding": FLOAT_ROUNDING,
     "refine_max_rows": REFINE_MAX_ROWS,
+    "candidate_data_lipschitz": CANDIDATE_DATA_LIPSCHITZ,
     "stall_distance": STALL_DISTANCE,
     "stall_steps": STALL_STEPS,
     "convergence_tail": CONVERGENCE_TAIL,

@@ -35,14 +35,18 @@ import numpy as np
 import gfc_verify.certify as certify
 import gfc_verify.paper_rows as paper_rows
 import gfc_verify.rational_checks as rational_checks
-from gfc_verify.claims.accuracy import Laws, rounding
+from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
 from gfc_verify.claims.verdict import classify, effective_bound
 from gfc_verify.dmpc import step_candidate
 from gfc_verify.intersample import certify_obstacle_violation, certify_pair_violation
 from gfc_verify.problems.compile_cache import compiled
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.scenario.schema import Scenario
-from gfc_verify.tolerances import REFINE_MAX_ROWS, TIGHT_SOLVER_SETTINGS
+from gfc_verify.tolerances import (
+    CANDIDATE_DATA_LIPSCHITZ,
+    REFINE_MAX_ROWS,
+    TIGHT_SOLVER_SETTINGS,
+)
 from gfc_verify.trace import Trace
 
 __all__ = ["TightRow", "Refiner", "refine_rows", "refine_deciding", "scope_ids",
@@ -402,6 +406,42 @@ def _at_floor(res) -> bool:
     return not (math.isfinite(res.error_bound) and res.error_bound > res.tolerance)
 
 
+def _data_sources(law, i: int) -> list[int]:
+    """The agents whose plans at k - 1 agent ``i``'s k-problem data is built from."""
+    ids = [int(i), *(int(j) for j in getattr(law, "neighbours", ()) or ())]
+    ids += [int(j) for j in getattr(law, "formation", ()) or ()]
+    leader = getattr(law, "leader", None)
+    if leader is not None:
+        ids.append(int(leader))
+    return list(dict.fromkeys(ids))
+
+
+def _loose_source(res, ctx, k: int, i: int, b: float) -> str | None:
+    """Why the k-data's loose plans could explain the violation, or None if they cannot.
+
+    The k-problem data (own realised state and assumed plan, the neighbours'
+    assumed plans) are built from the recorded plans at k - 1, each off its
+    constraints by its recorded residual r_j: the row moves by at most
+    :data:`~gfc_verify.tolerances.CANDIDATE_DATA_LIPSCHITZ` x r_j through them,
+    so a violation beyond the bound by no more than that is not certified.
+    """
+    if k < 1:
+        return None
+    law = ctx.refiner.laws.law(i)
+    trace = ctx.trace
+    sources = [j for j in _data_sources(law, i) if j in trace.agent_ids]
+    r = np.nan_to_num(plan_residuals(trace, sources)[k - 1], nan=0.0)
+    excess = -float(res.worst_margin) - b
+    j = int(np.argmax(r)) if r.size else None
+    if j is None or CANDIDATE_DATA_LIPSCHITZ * r[j] < excess:
+        return None
+    who = "its own" if sources[j] == int(i) else f"agent {sources[j]}'s"
+    return (f"not certified: the k = {k} data carry {who} plan at k = {k - 1} (recorded "
+            f"residual {r[j]:.2g}, x {CANDIDATE_DATA_LIPSCHITZ:g} Lipschitz = "
+            f"{CANDIDATE_DATA_LIPSCHITZ * r[j]:.2g}), which could explain the violation "
+            f"beyond its bound ({excess:.2g})")
+
+
 def cert_candidate(res, ctx):
     """The deciding candidate row's violation, exact, beyond its bound.
 
@@ -409,9 +449,21 @@ def cert_candidate(res, ctx):
     is rebuilt from the tight re-solve of the plan at k - 1, so that a plan
     solved loosely (off its own constraints by less than the floor, as its
     recorded residual says, but its candidate by more) certifies nothing.
+
+    The k-problem the candidate is checked in reads data built from loose
+    plans too (own realised state and assumed plan, the neighbours' assumed
+    plans, the leader's for a follower): the certificate is refused, naming
+    the agent, when :data:`~gfc_verify.tolerances.CANDIDATE_DATA_LIPSCHITZ`
+    times that agent's recorded residual at k - 1 reaches the violation
+    beyond the bound (:func:`_loose_source`).  Refusing is the cheap sound
+    choice: re-solving every neighbour tightly would also need the law's
+    data rebuilt from the tight plans.
     """
     trace, ref = ctx.trace, ctx.refiner
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
+    loose = _loose_source(res, ctx, int(k), int(i), _beyond(res))
+    if loose is not None:
+        return None, loose
     plan, source = trace.plan(k - 1, i), "shifted candidate"
     if _at_floor(res):
         tight = ref.tight(k - 1, i)

@@ -300,7 +300,6 @@ def _neighbour_loose(dpos: float):
     return {c.claim: c for c in check_all(bad, sc, refine=True)}["recursive_feasibility"]
 
 
-@pytest.mark.xfail(strict=True, reason="the floor refinement re-solves only the deciding agent")
 def test_a_candidate_violation_from_a_neighbour_s_loose_plan_is_not_certified():
     """dpos = 1e-4 (residual recorded 1e-4): the clean run's worst candidate margin is
     -8.1e-9; crafted, the deciding row is agent 1's (15.a) at k = 6, margin -6.31e-5,
