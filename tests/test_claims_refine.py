@@ -344,3 +344,24 @@ def test_a_recovered_step_is_re_solved_and_bracketed_on_the_problem_it_solved():
     own_eta = float(ref.laws.eta_of_u(k, i)(law.problem.u.value.copy()))
     assert eta.lo - 1e-6 * abs(eta.lo) <= own_eta <= eta.hi + 1e-6 * abs(eta.hi)
     assert eta.lo > 0
+
+
+@pytest.mark.parametrize("dpos", [4e-5, 1e-4])
+def test_a_candidate_violation_a_neighbour_s_loose_plan_explains_is_refused_by_name(dpos):
+    """Agent 2's plan at k = 5 offset by ``dpos`` (residual recorded honestly): the k = 6
+    violation it carries into agent 1's data is refused naming agent 2; the same rows,
+    violated by 1 m instead (beyond any residual x Lipschitz), are not refused."""
+    from gfc_verify.claims.refine import _beyond, _loose_source
+    from gfc_verify.claims.spec import CheckContext
+    from tests.adversary.test_adv_w4 import _neighbour_loose
+    from tests.helpers import run as run_preset
+    from tests.helpers import scenario
+
+    r = _neighbour_loose(dpos)
+    assert r.verdict == "violated" and r.certified is None
+    assert "agent 2's plan at k = 5" in r.certified_by
+    sc = scenario("deadlock_leaders", "simulation.steps=10")
+    ctx = CheckContext.build(run_preset("deadlock_leaders", "simulation.steps=10"), sc,
+                             refine=True)
+    far = dataclasses.replace(r, worst_margin=-1.0)
+    assert _loose_source(far, ctx, r.where["k"], r.where["agent"], _beyond(far)) is None
