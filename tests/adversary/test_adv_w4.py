@@ -172,7 +172,6 @@ def test_two_leaders_almost_in_line_deadlock_at_every_length():
 # --- the deciding row -------------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="the deciding row is the smallest margin, not a violation")
 def test_the_deciding_row_of_a_violated_claim_is_itself_violated():
     """Rows (margin, bound): (-0.5, 1.0) within its bound, (-0.01, 1e-5) violated.
     ``summarise`` says violated (1 row) but reports the first row as the deciding one
@@ -190,7 +189,6 @@ def test_the_deciding_row_of_a_violated_claim_is_itself_violated():
 # --- terminal_invariance: the bound of a dimensionless margin ---------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="the (Xf) bound is the residual, the margin is 1 - level")
 def test_a_terminal_state_within_its_cone_residual_is_not_a_certified_violation():
     """one_leader, terminal-lqr, 8 steps.  At k = 5 the terminal error is put on an ellipse
     axis of X_f at ||L^T dz_a|| = 1 + eps, eps = 3e-5, and the recorded residual of that
@@ -220,7 +218,7 @@ def test_a_terminal_state_within_its_cone_residual_is_not_a_certified_violation(
     ctx = CheckContext.build(bad, sc)
     r = terminal_invariance(bad, sc, [1], "leaders", ctx.laws)
     certified = r.verdict == "violated" and certify_terminal_invariance(r, ctx)[0]
-    assert not certified, (r.worst_margin, r.error_bound)
+    assert not certified, (r.worst_margin, r.error_bound, r.where, r.extra)
 
 
 # --- exact forms at the boundary, and the stopped-ray convention -----------------------
@@ -302,7 +300,6 @@ def _neighbour_loose(dpos: float):
     return {c.claim: c for c in check_all(bad, sc, refine=True)}["recursive_feasibility"]
 
 
-@pytest.mark.xfail(strict=True, reason="the floor refinement re-solves only the deciding agent")
 def test_a_candidate_violation_from_a_neighbour_s_loose_plan_is_not_certified():
     """dpos = 1e-4 (residual recorded 1e-4): the clean run's worst candidate margin is
     -8.1e-9; crafted, the deciding row is agent 1's (15.a) at k = 6, margin -6.31e-5,
