@@ -35,6 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+
+#: The checkout the runs' scenario files are read from (as quoted.ROOT).
+_ROOT = Path(__file__).resolve().parents[1]
+
 __all__ = [
     "QUOTE_REPLICAS",
     "RANGE_DASH",
@@ -401,9 +405,7 @@ def _scenario(r: Run):
     from gfc_verify.scenario import load_preset, load_scenario
 
     if r.path is not None:
-        from gfc_verify.quoted import ROOT
-
-        return load_scenario(ROOT / r.path, overrides=r.overrides)
+        return load_scenario(_ROOT / r.path, overrides=r.overrides)
     return load_preset(r.preset, r.overrides)
 
 

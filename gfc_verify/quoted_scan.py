@@ -138,7 +138,7 @@ def _blank(m: re.Match) -> str:
 
 def _masked(text: str) -> list[str]:
     """The document's lines with every region the rule does not scan blanked out."""
-    from gfc_verify import quoted
+    import gfc_verify.quoted as quoted
 
     text = quoted._QUOTE.sub(_blank, text)
     text = quoted._TABLE.sub(_blank, text)
@@ -225,7 +225,7 @@ def unquoted(root: Path | None = None, documents: Iterable[str] | None = None,
     numbers a ``[[pending]]`` entry names (results still typed by hand), and
     the entries that matched nothing.
     """
-    from gfc_verify import quoted
+    import gfc_verify.quoted as quoted
 
     root = quoted.ROOT if root is None else root
     documents = quoted.DOCUMENTS if documents is None else documents
