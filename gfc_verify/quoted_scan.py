@@ -15,20 +15,38 @@ Not scanned at all:
 * code: inline code spans, fenced blocks tagged with a language (``sh``,
   ``toml``, ``python``: commands and files, whose numbers are arguments),
   indented code blocks (four spaces after a blank line: derivations), and
-  the ``$ ...`` command lines of an untagged block (the rest of an untagged
-  block is a program's output, scanned like prose);
+  the ``$ ...`` command lines (with their ``\\`` continuation lines) and
+  ``# ...`` comments of an untagged block or of an ``sh`` block that shows a
+  ``$`` prompt: the rest of such a block is a program's output, scanned like
+  prose (an ``sh`` block without a ``$`` line is commands only);
 * formulas: LaTeX math ``$...$`` and ``$$...$$`` (a formula's constants);
 * HTML comments, link targets ``](...)`` and URLs.
 
 Not a number of its own (the token is a name or a label):
 
 * a number glued to a letter or an underscore (``2R``, ``E15``, ``C2``,
-  ``paper-4.1``, ``g8``, ``x_0``, ``3x6``), or to ``/`` on both sides;
-* an equation label in parentheses: ``(9)``, ``(22.g)``, ``(14.c+)``, ``(X15.b)``;
+  ``paper-4.1``, ``g8``, ``x_0``, ``3x6``, ``4.1a``), or to ``/`` on both sides;
+  but not a number glued to a unit of :data:`UNITS` (``15x``, ``0.67x``,
+  ``12ms``, ``5m`` are results), and ``1E-3`` is a number like ``1e-3``;
+* an equation label in parentheses with a letter or a prime: ``(22.g)``,
+  ``(14.c+)``, ``(X15.b)``, ``(T3.S2)``, ``(32')``; a formula's argument glued to
+  its symbol (``z(0)``, ``p_i(1)``, ``J*(0)``); a bare ``(N)`` is a label only
+  when ``N`` is one of the paper's equation numbers (1 to :data:`LAST_EQUATION`)
+  and the document writes it as a reference: after a formula or at the line's
+  start (past ``#``, ``>``, ``*``, ``|``), after a word of :data:`EQUATION_WORDS`
+  (``eq. (9)``, ``of (5)``, ``satisfy (14)``: the words the documents use before
+  a label, so a new one needs ``eq. (N)`` or the list), after a label's ``-``,
+  ``,``, ``;``, ``/``, ``+`` or ``=``, or after a symbol (one letter, or a token
+  with a digit or ``_``).  A decimal in parentheses (``(3.5)``, ``(0.079)``) is
+  never a label, nor is ``(N)`` after any other word (``failed solves (12)``) or
+  after a code span (```eta_nonpositive` (198)``: a claim's count); a label the
+  rule misses is an ``[[allow]]`` entry;
 * a citation ``[10]``;
 * a reference by name: ``Section 4.1``, ``Theorems 1 and 2``, ``Problems 3-4``,
   ``Table 2``, ``UAV 3``, ``group 4``, ``agents 2 and 5``, ``issue 9``
-  (:data:`REFERENCES`; continued by ``and``, ``or``, ``,``, ``-``, ``to``);
+  (:data:`REFERENCES`; continued by ``and``, ``or``, ``,``, ``-``, ``to`` with an
+  integer after an integer, or a number not starting with 0 after a dotted
+  one: ``UAV 4, 0.079 m`` and ``Table 2, 0.3`` end the reference at the comma);
 * a formula in prose: a number glued to an operator with an operand on its
   other side (``k+1``, ``N-1``, ``||x||^2``, ``2*t``), and a 0 or 1 right
   after a relation (``eta > 0``, ``k = 0``, ``||n|| = 1``: an inequality's
@@ -64,6 +82,9 @@ from typing import Literal
 __all__ = [
     "ALLOW_FILE",
     "REFERENCES",
+    "UNITS",
+    "LAST_EQUATION",
+    "EQUATION_WORDS",
     "Unquoted",
     "Allow",
     "numbers",
@@ -87,20 +108,55 @@ REFERENCES = (
     "stage", "Case", "case", "Python", "row", "pair", "pairs", "Appendix", "Stage",
 )
 
+#: Unit letters a measured number may carry glued on (``15x``, ``12ms``, ``5m``): the
+#: number stays a number.  Any other glued letter makes the token a name (``2R``, ``3x6``).
+UNITS = ("x", "ms", "us", "µs", "ns", "s", "min", "m", "mm", "cm", "km", "kB", "MB", "GB", "Hz")
+#: The paper's equation numbers run (1)-(59); a bare ``(N)`` beyond them is no label.
+LAST_EQUATION = 59
+#: Words after which a bare ``(N)`` is an equation reference ("eq. (12)", "of (5)",
+#: "rows (22)-(28)", "satisfy (14)"); read off the documents' own usage.
+EQUATION_WORDS = (
+    "eq.", "Eq.", "eqs.", "Eqs.", "equation", "equations", "of", "and", "or", "to", "in",
+    "on", "from", "by", "for", "as", "at", "is", "so", "no", "the", "what", "when", "through",
+    "because", "plus", "without", "with", "under", "via", "chain", "row", "rows", "model",
+    "candidate", "constraint", "constraints", "law", "bound", "envelope", "cost", "plan",
+    "satisfy", "satisfies", "meets", "meet", "summed", "dropping", "Dropping", "closing",
+    "discretisation", "avoidance", "active", "load", "condition", "inequality", "update",
+    "eta", "metric", "ray", "rays", "dynamics", "certifies", "Distances", "appended",
+    "announced", "plans", "Substituting", "into", "error", "decrease", "imply", "paper",
+    "paper's", "By", "against", "which", "half-planes", "chains", "checks", "using", "but",
+    "Splitting", "becomes", "reaches", "composes", "premise", "was", "state", "Without",
+    "sizes", "links", "ball", "uses", "term", "consequently", "window", "also", "exchanged",
+    "Candidate", "Proof", "outside", "step's", "tubes", "tube", "its", "where", "while",
+    "given", "realises", "satisfying", "drops", "meeting", "supported", "fly", "When",
+    "them", "effect", "claims", "bounds", "candidate's", "worst",
+)
+
+_UNIT = "(?:" + "|".join(sorted(map(re.escape, UNITS), key=len, reverse=True)) + ")"
 _NUMBER = re.compile(
-    r"(?<![\w.])(?<![\w]-)(-?(?:\d+(?:,\d{3})*(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?"
-    r"(?:[–-](?:\d+(?:\.\d+)?|\.\d+)(?:e[-+]?\d+)?)?)(?![\w])")
-_REF_TAIL = r"\s+\d+(?:\.\d+)*(?:\s*(?:,|and|or|-|–|to)\s*\d+(?:\.\d+)*)*"
+    r"(?<![\w.])(?<![\w]-)(-?(?:\d+(?:,\d{3})*(?:\.\d+)?|\.\d+)(?:[eE][-+]?\d+)?"
+    r"(?:[–-](?:\d+(?:\.\d+)?|\.\d+)(?:[eE][-+]?\d+)?)?)(?!\.\d)(?=" + _UNIT + r"?(?![\w]))")
+#: A reference's numbers: an integer continued by integers (``Theorems 1, 2 and 3``,
+#: ``Problems 3-4``), or a dotted number continued by numbers not starting with 0
+#: (``Sections 4.1 and 4.2``).  ``UAV 4, 0.079 m`` is the reference ``UAV 4`` and a result.
+_SEP = r"\s*(?:,|and|or|-|–|to)\s*"
+_REF_TAIL = (r"\s+(?:\d+(?!\d|\.\d)(?:" + _SEP + r"[1-9]\d*(?!\d|\.\d))*"
+             r"|\d+(?:\.\d+)+(?:" + _SEP + r"[1-9]\d*(?:\.\d+)*)*)(?!\w)")
 _REFERENCE = re.compile(
     r"(?<![\w])(?:" + "|".join(re.escape(w) for w in sorted(REFERENCES, key=len, reverse=True))
     + r")" + _REF_TAIL)
-_LABEL = re.compile(r"\(\s*[A-Z]{0,2}\d+(?:\.\d+)?(?:\.?[a-z]{1,2})?\+?\s*\)")
+#: An equation label with a letter: ``(22.g)``, ``(14.c+)``, ``(X15.b)``, ``(T3.S2)``.
+_LABEL = re.compile(r"\(\s*(?:[A-Z]{1,2}\d+(?:\.[A-Z]?\d+)?(?:\.?[a-z]{1,2})?|\d+\.?[a-z]{1,2})"
+                    r"\+?'?\s*\)")
+#: A bare ``(N)`` (or ``(N')``): a label by the rule of :func:`_is_label`.
+_BARE = re.compile(r"\(\s*(\d+)'?\s*\)")
+_BEFORE = re.compile(r"(?:^|(?<=\s))(\S*)\s*$")
 _CITATION = re.compile(r"\[\d+(?:\s*,\s*\d+)*\]")
 _VERSION = re.compile(r"\b\d+\.\d+\.\d+\b|\b\d{4}-\d{2}-\d{2}\b|\bv\d+(?:\.\d+)*\b")
 _SLASHED = re.compile(r"(?<=/)\d+(?=/)")
 #: A number inside a formula written in prose: glued to an operator that has an operand
 #: on its other side (``k+1``, ``N-1``, ``||x||^2``, ``2*t``), or a relation's 0 or 1.
-_FORMULA = re.compile(r"(?<!\de[-+])(?<=[A-Za-z_)\]|][-+*/^])\d+(?:\.\d+)?"
+_FORMULA = re.compile(r"(?<!\d[eE][-+])(?<=[A-Za-z_)\]|][-+*/^])\d+(?:\.\d+)?"
                       r"|\d+(?:\.\d+)?(?=[-+*/^][A-Za-z_(|])"
                       r"|(?<=[<>=≤≥] )[01](?!\.\d|\d)|(?<=[<>=≤≥])[01](?!\.\d|\d)")
 _LEAD = re.compile(r"^\s*(?:#+\s+)?(?:\d+(?:\.\d+)*[.)]\s)")
@@ -147,18 +203,24 @@ def _masked(text: str) -> list[str]:
         text = r.sub(_blank, text)
     lines = text.split("\n")
     out, fence, prev_blank, indented = [], None, True, False
-    for line in lines:
+    continued = prompted = False  # in a fenced block: a command's "\\" line; a "$" prompt seen
+    for i, line in enumerate(lines):
         stripped = line.strip()
         if fence is not None:
             if stripped.startswith("```"):
                 fence = None
                 out.append("")
             else:
-                code = fence in _CODE_TAGS or stripped.startswith("$ ")
+                command = stripped.startswith(("$ ", "# ")) or continued
+                continued = command and stripped.endswith("\\")
+                code = (fence in _CODE_TAGS and not (fence == "sh" and prompted)) or command
                 out.append("" if code else line)
             continue
         if stripped.startswith("```"):
-            fence = stripped[3:].strip()
+            fence, continued = stripped[3:].strip(), False
+            end = next((j for j in range(i + 1, len(lines))
+                        if lines[j].strip().startswith("```")), len(lines))
+            prompted = any(x.strip().startswith("$ ") for x in lines[i + 1:end])
             out.append("")
             continue
         indented = line.startswith("    ") and (prev_blank or indented) and bool(stripped)
@@ -167,11 +229,29 @@ def _masked(text: str) -> list[str]:
     return out
 
 
+def _is_label(line: str, raw: str, m: re.Match) -> bool:
+    """Whether the bare ``(N)`` of ``m`` is an equation label by the rule of :data:`_BARE`.
+
+    ``line`` is the masked line, ``raw`` the line as written (same columns).
+    """
+    if m.start() and (line[m.start() - 1] in "*)]'" or line[m.start() - 1].isalnum()):
+        return True  # glued to a symbol: a formula's argument (z(0), p_i(1), J*(0))
+    if not 1 <= int(m.group(1)) <= LAST_EQUATION:
+        return False
+    if raw[:m.start()].rstrip().endswith("`"):
+        return False  # after a claim's name: `eta_nonpositive` (198) is a count
+    word = _BEFORE.search(line[:m.start()]).group(1).strip("*\"'([|:#>")
+    return (not word or word in EQUATION_WORDS or word[-1] in "-–),;/+|`.="
+            or re.fullmatch(r"[A-Za-z]|\S*[\d_]\S*", word) is not None)
+
+
 def numbers(text: str, document: str = "") -> list[Unquoted]:
     """Every number of ``text`` the rule counts as a possible result (before the allow-list)."""
     raw = text.split("\n")
     found = []
     for i, line in enumerate(_masked(text)):
+        line = _BARE.sub(lambda m, masked=line, written=raw[i]:
+                         _blank(m) if _is_label(masked, written, m) else m.group(0), line)
         for r in (_REFERENCE, _LABEL, _CITATION, _VERSION, _SLASHED, _FORMULA, _LEAD):
             line = r.sub(_blank, line)
         for m in _NUMBER.finditer(line):

@@ -11,8 +11,12 @@ from gfc_verify import quoted_scan
 from gfc_verify.quoted_scan import Allow, load_allow, numbers, unquoted
 
 #: Results the allow-list still names as typed by hand ([[pending]]): may only go down
-#: (raised once, by the variant proofs' class-status rewrite merged beside the scanner).
-PENDING_CEILING = 1906
+#: (raised once, by the variant proofs' class-status rewrite merged beside the scanner;
+#: raised again by the stricter scan, 1906 + 52 - 20 = 1938: +22 numbers it newly finds,
+#: +30 hand-typed timings moved from [[allow]] (a timing is a measurement), -20 entries it
+#: made stale: 12 ratios cut at their point (``0`` of ``0.67x``, now ``0.67``, counted in
+#: the 22) and 8 primed labels ``(32')`` that were never results).
+PENDING_CEILING = 1938
 
 
 def _typed(text: str, allow=()) -> list[str]:
@@ -118,3 +122,32 @@ def test_the_command_line_fails_on_a_typed_number(monkeypatch, tmp_path, capsys)
     monkeypatch.setattr(quoted_scan, "load_allow", lambda path=None: [])
     assert quoted_scan.main([]) == 1
     assert "doc.md:1: 621 is typed by hand" in capsys.readouterr().out
+
+
+# --- one crafted document per escape the stricter rule closes ----------------------------
+
+
+def test_a_result_after_a_reference_and_a_comma_is_typed():
+    doc = ("the worst pair is UAV 4, 0.079 m inside; agents 2 and 5, 0.3 m apart; Table 2, 0.25;\n"
+           "Theorems 1, 2 and 3, Sections 4.1 and 4.2, Problems 3-4 and Theorem 1.\n")
+    assert _typed(doc) == ["doc.md:1: 0.079", "doc.md:1: 0.3", "doc.md:1: 0.25"]
+
+
+def test_a_number_glued_to_a_unit_is_typed_and_one_glued_to_a_name_is_not():
+    doc = "15x the CPU, 2x, 5m, 12s, 12ms, 1E-3, 0.67x, 1.56-2.05x; names 2R, 3x6, E15, 4.1a\n"
+    assert [t.split(": ")[1] for t in _typed(doc)] == [
+        "15", "2", "5", "12", "12", "1E-3", "0.67", "1.56-2.05"]
+
+
+def test_a_number_in_parentheses_is_a_label_only_as_an_equation_reference():
+    labels = ("eq. (12), of (5), (22.g), (14.c+), (X15.b), (T3.S2), (32'), rows (30)-(32),\n"
+              "satisfy (14); z(0), p_i(1), J*(0)\n")
+    assert _typed(labels) == []
+    results = "gap (3.5), margin (0.079), failed solves (12), agents (60), `eta_nonpositive` (19)\n"
+    assert [t.split(": ")[1] for t in _typed(results)] == ["3.5", "0.079", "12", "60", "19"]
+
+
+def test_an_sh_block_with_a_prompt_shows_output():
+    doc = ("```sh\n$ gfc-verify run x \\\n    --steps 30\n# a comment 7\n"
+           "collision_safety  violated  -0.079 m\n```\n\n```sh\ngfc-verify run x --steps 30\n```\n")
+    assert _typed(doc) == ["doc.md:5: -0.079"]

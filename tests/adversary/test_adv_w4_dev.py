@@ -343,7 +343,6 @@ def test_a_claim_in_a_subpackage_is_not_discovered(tmp_path):
 # --- the number scanner ------------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="a reference's tail swallows a result after a comma")
 def test_a_result_after_a_reference_and_a_comma_is_scanned():
     """``_REF_TAIL`` continues a reference over ``, <number>``.
 
@@ -354,7 +353,6 @@ def test_a_result_after_a_reference_and_a_comma_is_scanned():
     assert [u.number for u in numbers("the worst pair is UAV 4, 0.079 m inside")] == ["0.079"]
 
 
-@pytest.mark.xfail(strict=True, reason="an integer glued to a unit letter is read as a name")
 def test_a_measured_integer_ratio_glued_to_its_x_is_scanned():
     """README.md line 207: "about 0.6x the size for about 15x the CPU of writing it".
 
@@ -367,7 +365,6 @@ def test_a_measured_integer_ratio_glued_to_its_x_is_scanned():
     assert "15" in [u.number for u in numbers("for about 15x the CPU of writing it")]
 
 
-@pytest.mark.xfail(strict=True, reason="a parenthesised decimal is taken for an equation label")
 def test_a_parenthesised_decimal_is_scanned():
     """``_LABEL`` matches ``(3.5)`` and ``(0.079)`` as it matches ``(22.g)``.
 
@@ -378,7 +375,6 @@ def test_a_parenthesised_decimal_is_scanned():
     assert [u.number for u in numbers("the margin (0.079)")] == ["0.079"]
 
 
-@pytest.mark.xfail(strict=True, reason="an sh block is skipped whole, its output lines too")
 def test_output_shown_in_an_sh_block_is_scanned():
     """A documented rule (``sh`` blocks are commands) with a gap: the same output line
     is found in an untagged or ``console`` block, and not at all in an ``sh`` block
