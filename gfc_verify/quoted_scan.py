@@ -110,7 +110,8 @@ REFERENCES = (
 
 #: Unit letters a measured number may carry glued on (``15x``, ``12ms``, ``5m``): the
 #: number stays a number.  Any other glued letter makes the token a name (``2R``, ``3x6``).
-UNITS = ("x", "ms", "us", "µs", "ns", "s", "min", "m", "mm", "cm", "km", "kB", "MB", "GB", "Hz")
+UNITS = ("x", "ms", "us", "µs", "ns", "s", "min", "h", "m", "mm", "cm", "km", "k", "kB", "MB", "GB",
+         "Hz")
 #: The paper's equation numbers run (1)-(59); a bare ``(N)`` beyond them is no label.
 LAST_EQUATION = 59
 #: Words after which a bare ``(N)`` is an equation reference ("eq. (12)", "of (5)",

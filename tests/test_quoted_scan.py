@@ -134,9 +134,9 @@ def test_a_result_after_a_reference_and_a_comma_is_typed():
 
 
 def test_a_number_glued_to_a_unit_is_typed_and_one_glued_to_a_name_is_not():
-    doc = "15x the CPU, 2x, 5m, 12s, 12ms, 1E-3, 0.67x, 1.56-2.05x; names 2R, 3x6, E15, 4.1a\n"
+    doc = "15x the CPU, 2x, 5m, 12s, 12ms, 1E-3, 0.67x, 1.56-2.05x, 12k; names 2R, 3K, E15, 4.1a\n"
     assert [t.split(": ")[1] for t in _typed(doc)] == [
-        "15", "2", "5", "12", "12", "1E-3", "0.67", "1.56-2.05"]
+        "15", "2", "5", "12", "12", "1E-3", "0.67", "1.56-2.05", "12"]
 
 
 def test_a_number_in_parentheses_is_a_label_only_as_an_equation_reference():
