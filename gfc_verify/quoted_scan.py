@@ -43,7 +43,7 @@ Not a number of its own (the token is a name or a label):
   rule misses is an ``[[allow]]`` entry;
 * a citation ``[10]``;
 * a reference by name: ``Section 4.1``, ``Theorems 1 and 2``, ``Problems 3-4``,
-  ``Table 2``, ``UAV 3``, ``group 4``, ``agents 2 and 5``, ``issue 9``
+  ``Table 2``, ``UAV 3``, ``group 4``, ``agents 2 and 5``
   (:data:`REFERENCES`; continued by ``and``, ``or``, ``,``, ``-``, ``to`` with an
   integer after an integer, or a number not starting with 0 after a dotted
   one: ``UAV 4, 0.079 m`` and ``Table 2, 0.3`` end the reference at the comma);

@@ -50,7 +50,7 @@ def test_a_generated_number_and_the_rule_s_non_results_pass():
     doc = "\n".join([
         "stays 0.84<!--q:paper-4.2-group.obstacle_clearance_followers--> m clear,",
         "a range 0.83–0.85<!--q:x.y--> and a verdict robust<!--q:x.z-->;",
-        "Section 4.1, Theorems 1 and 2, Problems 3-4, UAV 3, group 4, Table 2, issue 9;",
+        "Section 4.1, Theorems 1 and 2, Problems 3-4, UAV 3, group 4, Table 2;",
         "rows (22.g), (14.c+), (X15.b), eq. (9); baselines [10], [15]; Python 3.11, 2026-12-24;",
         "names paper-4.1, E15, C2, g8, 2R, 3x6; formulas k+1, N-1, ||x||^2, eta > 0, k = 0;",
         "code `--steps 30` and $\\alpha = 0.1$ and [a link](proofs/x2.md).",
