@@ -162,6 +162,9 @@ def _peak(text: str, steps: int) -> int:
     """tracemalloc's peak over a cold simulation (as in a fresh ``gfc-verify run`` process)."""
     sc = loads_scenario(text, "measured.toml")
     compile_cache.clear()  # a structure compiled by an earlier test would lower the peak
+    # The estimate is of the scenario's work, not of the libraries' fixed import cost
+    # (cvxpy is imported lazily now, so a cold run would import it under the tracer).
+    import cvxpy  # noqa: F401
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tracemalloc.start()
@@ -180,6 +183,7 @@ from gfc_verify.pipeline import run_scenario
 from gfc_verify.scenario import loads_scenario
 warnings.simplefilter("ignore")
 sc = loads_scenario(sys.stdin.read(), "measured.toml")
+import cvxpy  # the libraries' fixed import cost is not the scenario's
 tracemalloc.start()
 run_scenario(sc, steps=int(sys.argv[1]), plots=False)
 print(tracemalloc.get_traced_memory()[1])
@@ -200,7 +204,10 @@ def whole_run_peak(text: str, steps: int) -> int:
     (leaders(1, 5, 10, steps=300), 300),  # a long run: the trace's share
     (leaders(5, 10, 20, n_obs=2, steps=120), 120),
 ])
-def test_the_memory_estimate_is_within_a_stated_factor_of_the_measured_peak(text, steps):
+def test_the_memory_estimate_is_within_a_stated_factor_of_the_measured_peak(text, steps,
+                                                                            monkeypatch):
+    # the estimate is of a cold run: no stored conic map spares the compile
+    monkeypatch.setenv("GFC_VERIFY_CACHE_DIR", "")
     measured = _peak(text, steps)
     est = check_resources(loads_scenario(text, "measured.toml"), steps).simulate_bytes
     assert measured / MEMORY_FACTOR <= est <= measured * MEMORY_FACTOR, (est, measured)
@@ -211,8 +218,9 @@ def test_the_memory_estimate_is_within_a_stated_factor_of_the_measured_peak(text
     (leaders(1, 5, 5, n_obs=25, steps=60), 60),  # a compile transient of 5 MB, obstacle rows
     (leaders(4, 3, 0, n_obs=0, steps=60), 60),  # pairs
 ])
-def test_the_estimate_covers_the_checking_stage_of_a_whole_run(text, steps):
+def test_the_estimate_covers_the_checking_stage_of_a_whole_run(text, steps, monkeypatch):
     """The run's peak is the larger of simulating and checking; the estimate covers both."""
+    monkeypatch.setenv("GFC_VERIFY_CACHE_DIR", "")  # a cold run, as estimated
     measured = whole_run_peak(text, steps)
     est = check_resources(loads_scenario(text, "measured.toml"), steps)
     assert est.memory_bytes == max(est.simulate_bytes, est.check_bytes)
