@@ -55,9 +55,11 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
   mode of a group, in which it vanishes) with the run's G, H, alpha, rho, P
   and horizon (:func:`law_time_constant`);
 * ``travel_s``: the speed limit's time scale, the largest remaining
-  distance to a slot over the fastest speed the velocity box allows towards
-  it (a saturated loop makes progress v_max per second, not per time
-  constant);
+  distance to a slot over the fastest speed a UAV can hold towards it (a
+  saturated loop makes progress at that speed, not per time constant): the
+  extent along the direction of the box min(v_max, u_max) per axis
+  (:func:`speed_box`: the velocity tracks the command, so (22.c) and (22.d)
+  both bound a held speed; :func:`_speed_towards`);
 * ``slowest_s`` = the larger of the two; ``observed_s``: the e-folding time
   of the tracking error over the window (reported, never a decider: a
   deadlock has none).
@@ -95,8 +97,9 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      its band, the distance the initial relative velocities
                      carry the UAVs before the velocity loop brakes them (sum
                      |v_rel| / tau_v), the distance a target moving faster
-                     than the velocity box gains (the reference outruns the
-                     UAV), and the moving obstacles' push (``forced``):
+                     than a UAV can hold along its path gains (the reference
+                     outruns the UAV; the speed of :func:`speed_box` along
+                     the target's step), and the moving obstacles' push (``forced``):
                      **violated** (an obstacle over a slot is outside the
                      window, "Admissible targets").  The formation error alone never
                      decides divergence: it rises in transit whenever the UAVs
@@ -180,6 +183,7 @@ __all__ = [
     "cost_band",
     "unconstrained_gain",
     "law_time_constant",
+    "speed_box",
     "covered_samples",
     "still_from",
     "decide",
@@ -322,8 +326,31 @@ def still_from(ev: np.ndarray, share: float = PROGRESS_TOLERANCE) -> np.ndarray:
 
 
 def _speed_towards(direction: np.ndarray, v_max: np.ndarray) -> np.ndarray:
-    """Fastest speed the velocity box allows along each unit ``direction`` (..., 3)."""
-    return np.abs(direction) @ v_max
+    """Fastest speed the box |v_a| <= v_max_a allows along each ``direction`` (..., 3).
+
+    The box's support along d: the largest s with s d / ||d|| in the box, i.e.
+    s = ||d|| min over the axes with d_a != 0 of v_max_a / |d_a| (the first
+    face the ray meets binds); 0 for d = 0.  Not the box's support function
+    sum |d_a| v_max_a, the largest projection of a corner on d: a corner's
+    velocity is not along d.
+    """
+    d = np.abs(np.asarray(direction, dtype=float))
+    norm = np.linalg.norm(d, axis=-1)
+    ratio = np.divide(np.asarray(v_max, dtype=float), d, out=np.full_like(d, np.inf),
+                      where=d > 0)
+    nearest = ratio.min(axis=-1)
+    return norm * np.where(np.isfinite(nearest), nearest, 0.0)
+
+
+def speed_box(scenario: Scenario) -> np.ndarray:
+    """(3,) per axis the speed a UAV can sustain: min(v_max, u_max), (22.c)-(22.d).
+
+    In (1)-(2) the velocity is a first-order lag of the command, dv/dt =
+    tau_v (u - v), so a held speed equals the held command: |v_a| <= v_max_a
+    by (22.c) and |v_a| = |u_a| <= u_max_a by (22.d).
+    """
+    m = scenario.model
+    return np.minimum(np.asarray(m.v_max, dtype=float), np.asarray(m.u_max, dtype=float))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -567,7 +594,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     errors = {name: e[k0:K + 1] for name, e in scope_errors(trace, scenario, ids).items()}
     ev_all = error_vectors(trace, scenario, ids)
     ev = ev_all[k0:K + 1]
-    v_max = np.asarray(scenario.model.v_max, dtype=float)
+    v_max = speed_box(scenario)  # the sustainable speeds: both boxes bind
 
     # The time scale the window must exceed (module doc, "The time scale").
     tau_law = float(max(law_time_constant(scenario, i) for i in ids))

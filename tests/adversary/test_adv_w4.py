@@ -78,7 +78,6 @@ def _outrun(u: str, steps: int = 100):
 # --- convergence: the speed limit along a direction -----------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="|d| . v_max is not the box's speed along d")
 def test_the_fastest_speed_along_a_direction_is_the_box_s():
     """The velocity box |v_a| <= 5 allows 5 / 0.894 = 5.590 m/s along (1, 0.5, 0)/|.|
     (the x bound binds); ``_speed_towards`` returns sum |d_a| v_max_a = 6.708 m/s, 20 %
@@ -102,7 +101,6 @@ def test_a_reference_outrunning_the_box_along_an_axis_is_not_a_divergence():
     assert res.extra["allowances"]["reference_outruns"] > 9.0
 
 
-@pytest.mark.xfail(strict=True, reason="the outrun allowance misses a diagonal reference")
 def test_a_reference_outrunning_the_box_off_axis_is_not_a_divergence():
     """Reference input u_r = (5.5, 2.75, 0): the y component is inside the box, x outruns
     it by 0.5 m/s exactly as in the axis case above, and the error is the same 9.833 m at
@@ -114,7 +112,6 @@ def test_a_reference_outrunning_the_box_off_axis_is_not_a_divergence():
     assert res.verdict != "violated", res.note
 
 
-@pytest.mark.xfail(strict=True, reason="the outrun allowance reads v_max, not the input box")
 def test_a_reference_beyond_the_input_box_is_not_a_divergence():
     """u_max = 3 < v_max = 5 and reference input u_r = (4, 0, 0): the reference settles at
     4 m/s, inside the velocity box, but the UAV can hold no more than u_max = 3 m/s (v
