@@ -32,8 +32,10 @@ law.  The test runs on [k0, K] (``extra["evaluated_from_k"]``); a window
 shorter than ``STALL_STEPS`` periods is ``not_checked``.
 
 **Admissible targets.**  "Asymptotically stable" is about the target (the
-slot): while a target lies inside an obstacle's keep-out region R + r_s (13),
-no admissible state has zero tracking error, and no law converges.  That is
+slot): while a target lies inside an obstacle's keep-out region (13), of the
+radius the agent's own law applies (R + r_s; a group-level leader keeps its
+group clear, R + max ||d_im|| + r_s: :func:`keep_out_radii`), no admissible
+state has zero tracking error, and no law converges.  That is
 outside the theorem, whatever it shows (the paper's premise, feasibility at
 k = 0, does not exclude it; its objective (4) presumes the two aims
 compatible), so k0 is also after the last sample with a covered target
@@ -150,6 +152,7 @@ from typing import Literal
 
 import numpy as np
 
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.cases import Case, small_group
 from gfc_verify.claims.premises import plan_sources, solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
@@ -184,6 +187,7 @@ __all__ = [
     "unconstrained_gain",
     "law_time_constant",
     "speed_box",
+    "keep_out_radii",
     "covered_samples",
     "still_from",
     "decide",
@@ -378,19 +382,20 @@ def _returns(e: np.ndarray) -> int:
 
 
 def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
-                   look: float) -> tuple[float, dict | None]:
+                   look: float, laws: Laws) -> tuple[float, dict | None]:
     """Metres of tracking error moving obstacles can explain over the samples ``ks``.
 
     An obstacle pushes a UAV only while it is in reach and approaching: within
-    the keep-out radius R + r_s plus how far the UAV's problem looks, ``look``
-    = (N + W) Ts (the plan's horizon and the VO rays of (15)), times twice the
-    UAV's fastest speed (a tangent half-plane of (13) lies up to the plan's
-    span beyond the disk) plus the obstacle's speed; beyond it no obstacle row
-    of the problem can bind.  A pushed UAV is displaced no faster than the
-    obstacle closes in on it, and no further aside than the keep-out diameter,
-    so per UAV the allowance is ``sum_k Ts max_s (closing speed)`` over the
-    samples with some obstacle in reach and approaching, plus ``2 (R + r_s)``
-    of the largest such obstacle.  The speeds come from the recorded centres.
+    the keep-out radius its law applies (:func:`keep_out_radii`) plus how far
+    the UAV's problem looks, ``look`` = (N + W) Ts (the plan's horizon and the
+    VO rays of (15)), times twice the UAV's fastest speed (a tangent
+    half-plane of (13) lies up to the plan's span beyond the disk) plus the
+    obstacle's speed; beyond it no obstacle row of the problem can bind.  A
+    pushed UAV is displaced no faster than the obstacle closes in on it, and
+    no further aside than the keep-out diameter, so per UAV the allowance is
+    ``sum_k Ts max_s (closing speed)`` over the samples with some obstacle in
+    reach and approaching, plus twice the largest such keep-out radius.  The
+    speeds come from the recorded centres.
 
     Returns
     -------
@@ -401,15 +406,15 @@ def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
     if not scenario.obstacles or ks.size == 0:
         return 0.0, None
     K = int(ks.max())
-    centres, (h_lo, h_hi), keep_out, velocity = _obstacle_arrays(trace, scenario, K)
+    centres, (h_lo, h_hi), velocity = _obstacle_arrays(trace, scenario, K)
+    keep_out = keep_out_radii(scenario, ids, laws)  # (n, n_obs)
     cols = [trace.index(int(i)) for i in ids]
     p = np.asarray(trace.z, dtype=float)[ks][:, cols, 0:3]  # (m, n, 3)
     d = obstacle_distances(p, centres[ks], h_lo, h_hi)  # (m, n, n_obs)
     v = velocity[ks]  # (m, n_obs, 2)
     speed = np.linalg.norm(v, axis=-1)  # (m, n_obs)
     v_uav = float(np.linalg.norm(np.asarray(scenario.model.v_max, dtype=float)))
-    reach = np.broadcast_to(keep_out[None, None] + look * (2 * v_uav + speed[:, None, :]),
-                            d.shape)
+    reach = keep_out[None] + look * (2 * v_uav + speed[:, None, :])
     towards = p[:, :, None, 0:2] - centres[ks][:, None]  # obstacle -> UAV, (m, n, n_obs, 2)
     norm = np.linalg.norm(towards, axis=-1)
     closing = np.einsum("mnsx,msx->mns", towards, v) / np.where(norm > 0, norm, 1.0)
@@ -418,7 +423,7 @@ def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
         return 0.0, None
     Ts = float(scenario.model.Ts)
     along = Ts * np.where(pushing, closing, 0.0).max(axis=2).sum()
-    aside = np.where(pushing, 2 * keep_out[None, None], 0.0).max(axis=(0, 2)).sum()
+    aside = np.where(pushing, 2 * keep_out[None], 0.0).max(axis=(0, 2)).sum()
     m, a, o = (int(x) for x in np.argwhere(pushing)[0])
     return float(along + aside), {"k": int(ks[m]), "agent": int(ids[a]),
                                   "obstacle": scenario.obstacles[o].name,
@@ -456,12 +461,24 @@ class Decision:
                 "reason": self.reason}
 
 
+def keep_out_radii(scenario: Scenario, ids, laws: Laws) -> np.ndarray:
+    """(n, n_obs): the keep-out radius (13) each agent's own law applies to each obstacle.
+
+    R + r_s plus the law's ``extra_radius``: under the group-level strategy a
+    leader keeps its whole group clear, R + max ||d_im|| + r_s
+    (:func:`~gfc_verify.laws.common.group_safety_radius`), the radius of its
+    problem and of ``ray_clearance``; every other law keeps R + r_s.
+    """
+    r_s = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    extra = np.array([float(laws.law(int(i)).extra_radius) for i in ids])
+    return scenario.controller.R + r_s[None, :] + extra[:, None]
+
+
 def _obstacle_arrays(trace: Trace, scenario: Scenario, K: int):
-    """Recorded centres (K+1, n_obs, 2), height spans, keep-out radii R + r_s and velocities."""
+    """Recorded centres (K+1, n_obs, 2), height spans and velocities."""
     obs = scenario.obstacles
     centres = np.asarray(trace.obstacle_centres, dtype=float)[:K + 1]
     h = (np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]))
-    keep_out = scenario.controller.R + np.array([o.radius for o in obs])
     t = np.asarray(trace.t, dtype=float)[:K + 1]
     # from the recorded centres, not the expressions: the claim reads the trace.  Forward
     # differences (the last repeated): exactly zero for a static obstacle
@@ -469,21 +486,26 @@ def _obstacle_arrays(trace: Trace, scenario: Scenario, K: int):
     if t.size >= 2:
         velocity[:-1] = np.diff(centres, axis=0) / np.diff(t)[:, None, None]
         velocity[-1] = velocity[-2]
-    return centres, h, keep_out, velocity
+    return centres, h, velocity
 
 
-def covered_samples(trace: Trace, scenario: Scenario, ids, K: int) -> np.ndarray:
-    """(K+1,) bool: some target of ``ids`` inside an obstacle's keep-out region R + r_s (13).
+def covered_samples(trace: Trace, scenario: Scenario, ids, K: int,
+                    laws: Laws | None = None) -> np.ndarray:
+    """(K+1,) bool: some target of ``ids`` inside the keep-out region (13) its law applies.
 
-    There the tracking objective of (4) contradicts the obstacle objective: no
-    admissible state has zero error, so no law can converge while it lasts.
+    The radius is the agent's own law's (:func:`keep_out_radii`: R + r_s, or
+    the group-level leader's R + max ||d_im|| + r_s).  There the tracking
+    objective of (4) contradicts the obstacle objective: no state the law
+    admits has zero error, so no law can converge while it lasts.  ``laws``:
+    the trace's laws (built here when not given).
     """
     if not scenario.obstacles:
         return np.zeros(K + 1, dtype=bool)
-    centres, (h_lo, h_hi), keep_out, _ = _obstacle_arrays(trace, scenario, K)
+    keep_out = keep_out_radii(scenario, ids, Laws(trace, scenario) if laws is None else laws)
+    centres, (h_lo, h_hi), _ = _obstacle_arrays(trace, scenario, K)
     targets = np.stack([target_states(trace, scenario, i)[:K + 1, 0:3] for i in ids], axis=1)
     d = obstacle_distances(targets, centres, h_lo, h_hi)
-    return (d < keep_out[None, None]).any(axis=(1, 2))
+    return (d < keep_out[None]).any(axis=(1, 2))
 
 
 def _clear_stretches(covered: np.ndarray) -> list[int]:
@@ -503,7 +525,8 @@ def _clear_stretches(covered: np.ndarray) -> list[int]:
     return out
 
 
-def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, dict]:
+def _window_start(trace: Trace, scenario: Scenario, ids, K: int,
+                  laws: Laws) -> tuple[int, dict]:
     """k0 for the first K steps: after the last fallback and the last covered target,
     from N_f for group-level followers (module doc, "The window")."""
     involved = sorted({trace.index(j) for i in ids
@@ -516,7 +539,7 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
         info["first_fallback"] = {"k": int(k_first),
                                   "agent": int(trace.agent_ids[involved[a_first]])}
         info["last_fallback_k"] = k0 - 1
-    covered = covered_samples(trace, scenario, ids, K)
+    covered = covered_samples(trace, scenario, ids, K, laws)
     if covered.any():
         last = int(np.flatnonzero(covered)[-1])
         stretches = _clear_stretches(covered)
@@ -533,7 +556,7 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
 
 
 def decide(trace: Trace, scenario: Scenario, ids, K: int,
-           tail: float = CONVERGENCE_TAIL) -> Decision:
+           tail: float = CONVERGENCE_TAIL, laws: Laws | None = None) -> Decision:
     """The convergence test of the module docstring on the first ``K`` steps of the run.
 
     Parameters
@@ -546,6 +569,8 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         Run length tested: samples 0..K of the states, steps 0..K-1 of J*.
     tail : float
         Least share of the window the band and trend tests examine.
+    laws : Laws, optional
+        The trace's laws, for the keep-out radii they apply (built when not given).
 
     Returns
     -------
@@ -557,13 +582,14 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     cols = [trace.index(i) for i in ids]
     n = len(ids)
     Ts = float(scenario.model.Ts)
-    k0, info = _window_start(trace, scenario, ids, K)
+    laws = Laws(trace, scenario) if laws is None else laws
+    k0, info = _window_start(trace, scenario, ids, K, laws)
     cover = info.get("target_covered")
     by_cover = cover is not None and k0 == cover["last_k"] + 1
     if by_cover and K - k0 < STALL_STEPS:
         again = (f", covered again after up to {cover['longest_clear_between_coverings']} "
                  "clear samples" if cover["longest_clear_between_coverings"] else "")
-        why = (f"a target is inside an obstacle's keep-out region R + r_s up to k = "
+        why = (f"a target is inside an obstacle's keep-out region (13) up to k = "
                f"{cover['last_k']} ({cover['samples']} samples from k = {cover['first_k']}"
                f"{again}), {max(K - k0, 0)} steps before the end")
         return Decision(K=K, verdict="not_checked", outcome=None, margin=float("nan"),
@@ -650,7 +676,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     # What moving obstacles can explain (the docstring, "forced"), over the window
     horizon = max(int(scenario.controller.N), int(scenario.controller.follower_horizon))
     look = (horizon + int(scenario.controller.vo_steps)) * Ts
-    push, forcing = _obstacle_push(trace, scenario, ids, np.arange(k0, K + 1), look)
+    push, forcing = _obstacle_push(trace, scenario, ids, np.arange(k0, K + 1), look, laws)
     grown_unforced = bool(e_t[-1] > e_t[0] + allowance + push)
 
     # A persistent cycle: over the window's second half (at least two slowest time
@@ -668,7 +694,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
                    and hi > STALL_DISTANCE * n and returns >= CYCLE_RETURNS
                    and J_no_decrease)
     push_cycle, forcing_cycle = _obstacle_push(trace, scenario, ids,
-                                               np.arange(K + 1 - m_cyc, K + 1), look)
+                                               np.arange(K + 1 - m_cyc, K + 1), look, laws)
     cycle_unforced = hi - lo > push_cycle
 
     above = [name for name, r in tests.items() if not r.in_band]
@@ -754,7 +780,8 @@ PREMISE = (
     "whose plan enters its problems (the proof needs only solved problems at its first "
     "step, not time invariance; before that the loop follows "
     "the toolkit's fallback rule, not the paper's law) and after the last sample at which "
-    "a target lies inside an obstacle's keep-out region R + r_s (then no admissible state "
+    "a target lies inside the keep-out region its law applies to an obstacle (R + r_s; "
+    "R + max ||d_im|| + r_s for a group-level leader) (then no admissible state "
     "tracks it: the objectives of (4) contradict each other), once the targets have stayed "
     "clear longer than any clear stretch the run saw end; a finite run shows settling, a "
     "deadlock, a cycle or growth, not the limit"
@@ -771,14 +798,19 @@ def _not_checked(scope: str, reason: str, extra: dict | None = None,
 
 def convergence(
     trace: Trace, scenario: Scenario, agent_ids=None, scope: str = "leaders",
-    tail: float = CONVERGENCE_TAIL,
+    tail: float = CONVERGENCE_TAIL, laws: Laws | None = None,
 ) -> ClaimResult:
-    """Did the scope settle within the run, deadlock, or diverge?  See the module docstring."""
+    """Did the scope settle within the run, deadlock, or diverge?  See the module docstring.
+
+    ``laws``: the trace's laws (:class:`~gfc_verify.claims.accuracy.Laws`), for the
+    keep-out radii they apply; built here when not given.
+    """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     if not len(ids):
         return _not_checked(scope, "no agents")
     K = trace.n_steps
-    checks = [(label, decide(trace, scenario, ids, max(1, int(np.ceil(share * K))), tail))
+    laws = Laws(trace, scenario) if laws is None else laws
+    checks = [(label, decide(trace, scenario, ids, max(1, int(np.ceil(share * K))), tail, laws))
               for label, share in CHECKPOINTS]
     final = checks[-1][1]
     fell_back = "first_fallback" in final.extra
@@ -818,7 +850,8 @@ def convergence(
 
 
 def _convergence(ctx: CheckContext, scope: str) -> ClaimResult:
-    return convergence(ctx.trace, ctx.scenario, agent_ids=ctx.ids(scope), scope=scope)
+    return convergence(ctx.trace, ctx.scenario, agent_ids=ctx.ids(scope), scope=scope,
+                       laws=ctx.laws)
 
 
 def _on_target(trace: Trace, scenario: Scenario) -> Trace:

@@ -241,7 +241,6 @@ def test_a_ray_below_the_stopped_speed_counts_as_a_point():
     assert float(slow[0]) == pytest.approx(10.0) and float(fast[0]) == pytest.approx(0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="the premise's keep-out ignores the group leader's radius")
 def test_a_slot_inside_the_group_leader_s_keep_out_is_outside_the_premise():
     """small_group with ``strategy = "group"`` and the pillar (r_s = 1) moved to (12, 3),
     3.0 m from the leader's slot (12, 0), 80 steps.  The slot is outside R + r_s = 1.5 m,
