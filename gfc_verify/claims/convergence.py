@@ -113,7 +113,10 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      ``CYCLE_RETURNS`` times, its high above ``STALL_DISTANCE``
                      per UAV, and J_Sigma*'s largest value over the half's
                      second part is not below its first part's (by more than
-                     the cost tolerance), its range more than the moving
+                     the cost tolerance plus what sampling a peak off its
+                     phase can miss, measured on the data: :func:`_peak_fall`;
+                     a period of no whole number of steps puts every period's
+                     largest sample elsewhere), its range more than the moving
                      obstacles' push over the half: **violated**, the evidence a
                      deadlock gives (a deadlock is a cycle of period one): a
                      loop at work shrinks its error by a factor e per time
@@ -379,6 +382,41 @@ def _returns(e: np.ndarray) -> int:
         elif x > high and was_low:
             count, was_low = count + 1, False
     return count
+
+
+def _peak_fall(J: np.ndarray) -> tuple[float, float]:
+    """How far J's largest sample over its second half lies below its first half's, and
+    how far below the second half's peak sampling alone can put it (the jitter).
+
+    A cycle whose period is no whole number of steps is sampled at a different
+    phase in every period, so the largest sample of a half misses the cycle's
+    peak J* by a different amount in each: an undamped cycle's two maxima
+    differ though its peak does not.  Let J fall away from a peak as J* - g(|s|)
+    (s in steps) with g convex, g(0) = 0 (a parabola, a corner |s|, or
+    anything flatter than a corner).  The second half's largest sample is at
+    least its sample nearest the peak, so it lies |s| <= 1/2 from it and at
+    most g(1/2) <= g(1) / 2 below J*; its farther neighbour, 1 + |s| from the
+    peak, lies g(1 + |s|) - g(|s|) >= g(1) below it.  So the first half's
+    maximum (at most J*) exceeds the second's by no more than half the
+    larger fall from the second half's largest local maximum (a sample not
+    below either neighbour, neither end of ``J``) to its neighbours: the
+    jitter, taken from the data however the cycle is sampled; 0 when the half
+    has no peak.  A decaying cycle's peaks fall by more between the halves (J
+    by e^2 per time constant of the error, at least).  Returns (nan, nan)
+    when a half is empty; a fall < 0 is a rise.
+    """
+    J = np.asarray(J, dtype=float)
+    half = J.size // 2
+    if half < 1:
+        return float("nan"), float("nan")
+    inner = np.zeros(J.size, dtype=bool)
+    inner[1:-1] = (J[1:-1] >= J[:-2]) & (J[1:-1] >= J[2:])
+    peaks = half + np.flatnonzero(inner[half:])
+    jitter = 0.0
+    if peaks.size:
+        m = int(peaks[np.argmax(J[peaks])])
+        jitter = float(J[m] - min(J[m - 1], J[m + 1])) / 2
+    return float(J[:half].max() - J[half:].max()), jitter
 
 
 def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
@@ -687,9 +725,9 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     lo, hi = float(e_c.min()), float(e_c.max())
     returns = _returns(e_c)
     J_c = J[-(m_cyc - 1):][ok[-(m_cyc - 1):]]
-    half = J_c.size // 2
-    J_no_decrease = half >= 1 and bool(
-        J_c[half:].max() >= J_c[:half].max() - (COST_ATOL + COST_RTOL * abs(J_c[:half].max())))
+    J_fall, J_jitter = _peak_fall(J_c)
+    J_no_decrease = bool(np.isfinite(J_fall)) and bool(
+        J_fall <= J_jitter + COST_ATOL + COST_RTOL * abs(J_c.max(initial=0.0)))
     cycling = bool((m_cyc - 1) * Ts >= 2 * tau_slow and m_cyc - 1 >= 2 * STALL_STEPS
                    and hi > STALL_DISTANCE * n and returns >= CYCLE_RETURNS
                    and J_no_decrease)
@@ -767,6 +805,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         "allowances": {"band": bands["tracking"], "momentum": momentum,
                        "reference_outruns": outrun, "obstacles_push": push},
         "cycle": {"returns": returns, "low": lo, "high": hi, "J_no_decrease": J_no_decrease,
+                  "J_peak_fall": J_fall, "J_sampling_jitter": J_jitter,
                   "window_s": (m_cyc - 1) * Ts, "obstacles_push": push_cycle},
         "forcing": forcing,
     }

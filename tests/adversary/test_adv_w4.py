@@ -318,7 +318,6 @@ def test_a_candidate_violation_from_a_neighbour_s_loose_plan_is_not_certified():
 # --- cycling: a periodic J sampled off its period ----------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="J's sampled peak jitters far above the cost tolerance")
 def test_an_undamped_cycle_with_J_cycling_along_is_violated_whatever_its_period():
     """one_leader, 60 steps, agent 1 placed e(k) = 1.5 (1 - cos(2 pi k / 7.3)) / 2 m off its
     slot (no decay: the same cycle for ever) and J = 100 + 100 e(k)^2 cycling with it.
