@@ -6,19 +6,28 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from gfc_verify import load_preset, simulate
 from gfc_verify.claims import check_all
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.convergence import (
     OUTCOMES,
+    _peak_fall,
+    _speed_towards,
     convergence,
     cost_band,
     covered_samples,
     decide,
+    keep_out_radii,
     law_time_constant,
+    speed_box,
     still_from,
     target_states,
 )
+from gfc_verify.laws.common import group_safety_radius
+from gfc_verify.scenario import loads_scenario
 from gfc_verify.tolerances import PROGRESS_TOLERANCE, STALL_STEPS
 from tests.helpers import run, scenario
 
@@ -498,3 +507,152 @@ def test_a_covered_target_moves_the_window_and_a_covering_that_comes_back_is_not
     assert r.verdict == "not_checked" and r.n_premise_unmet == 1
     assert "does not show the targets admissible" in r.reason
     assert r.extra["target_covered"]["longest_clear_between_coverings"] == 16
+
+
+# ------------------------------------------------ the speed a UAV can hold, along a direction
+
+
+_box = st.floats(0.1, 10.0)
+
+
+@settings(settings.get_profile("ci"), max_examples=25)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), st.tuples(_box, _box, _box))
+def test_the_speed_along_a_direction_is_the_box_s_radial_extent(d, v_max):
+    """Against an independent truth: the largest s with s d/|d| in the box, by bisection."""
+    d, v_max = np.array(d), np.array(v_max)
+    assume(np.linalg.norm(d) > 1e-3)
+    u = d / np.linalg.norm(d)
+    lo, hi = 0.0, float(np.linalg.norm(v_max)) + 1.0
+    for _ in range(80):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if np.all(np.abs(mid * u) <= v_max) else (lo, mid)
+    s = float(_speed_towards(u, v_max))
+    assert s == pytest.approx(lo, rel=1e-9, abs=1e-12)
+    assert s <= float(np.abs(u) @ v_max) + 1e-12  # never more than a corner's projection
+    assert float(_speed_towards(d, v_max)) == pytest.approx(s, rel=1e-12)  # any length of d
+
+
+def test_the_speed_along_an_axis_and_a_diagonal():
+    v = np.array([5.0, 5.0, 5.0])
+    assert float(_speed_towards(np.array([0.0, -1.0, 0.0]), v)) == 5.0
+    assert float(_speed_towards(np.array([1.0, 0.5, 0.0]), v)) == pytest.approx(5 * 1.25**0.5)
+    assert float(_speed_towards(np.array([1.0, 1.0, 0.0]) / np.sqrt(2), v)) == pytest.approx(
+        5.0 * np.sqrt(2))
+    assert float(_speed_towards(np.zeros(3), v)) == 0.0
+
+
+_ONE = """
+version = 1
+name = "held-speed"
+[model]
+tau_v = 3.0
+Ts = 0.2
+v_max = [5.0, 5.0, 5.0]
+u_max = [3.0, 3.0, 3.0]
+[controller]
+N = 5
+alpha = 1.0
+rho = 0.1
+P = [100, 100, 100, 20, 20, 20]
+R = 0.5
+vo_steps = 5
+[simulation]
+steps = 100
+[topology]
+communication = "complete"
+[reference]
+kind = "input"
+z = [0, 0, 0, 0, 0, 0]
+[[reference.segments]]
+u = [4, 0, 0]
+[[agents]]
+id = 1
+role = "leader"
+z0 = [0, 0, 0, 0, 0, 0]
+offset = [0, 0, 0]
+"""
+
+
+def test_a_reference_beyond_the_input_box_is_explained_but_a_slower_uav_is_diverging():
+    """u_max = 3 < v_max = 5, u_r = 4 m/s: the box the UAV can hold is 3 m/s
+    (:func:`speed_box`), the loop's 1 m/s lag is the reference outrunning it; a UAV
+    flying at 2 m/s instead (J rising) lags by twice that: diverging."""
+    sc = loads_scenario(_ONE)
+    assert speed_box(sc).tolist() == [3.0, 3.0, 3.0]
+    trace = simulate(sc)
+    r = convergence(trace, sc)
+    assert r.verdict == "within_precision", r.note
+    assert r.extra["allowances"]["reference_outruns"] == pytest.approx(1.0 * 99 * 0.2, rel=0.05)
+    z = trace.z.copy()
+    z[:, 0, 0], z[:, 0, 3] = 2.0 * trace.t, 2.0
+    slow = _with(trace, z=z, cost=np.linspace(100.0, 400.0, trace.n_steps)[:, None])
+    r = convergence(slow, sc)
+    assert r.verdict == "violated" and r.extra["outcome"] == "diverging", r.note
+
+
+# ------------------------------------------------ the keep-out radius the agent's law applies
+
+
+def test_the_group_level_leader_s_keep_out_covers_its_group_and_decides_the_premise():
+    """small_group, pillar (r_s = 1) 3 m from the leader's slot: inside the group-level
+    leader's radius R + max ||d_im|| + r_s = 4.33 m (not_checked, premise unmet), outside
+    the member-level leader's R + r_s = 1.5 m (evaluated), and 4.5 m off outside both."""
+    def result(strategy, y):
+        sc = scenario("small_group", f"controller.strategy={strategy}", "simulation.steps=80",
+                      "obstacles[0].x=12", f"obstacles[0].y={y}")
+        trace = simulate(sc)
+        return convergence(trace, sc), keep_out_radii(sc, [1], Laws(trace, sc)), sc
+
+    r, radii, sc = result("group", 3.0)
+    assert float(radii[0, 0]) == pytest.approx(group_safety_radius(sc, 1) + 1.0)
+    assert float(radii[0, 0]) == pytest.approx(4.328, abs=1e-3)
+    assert r.verdict == "not_checked" and r.n_premise_unmet == 1, r.note
+    r, radii, sc = result("member", 3.0)
+    assert float(radii[0, 0]) == pytest.approx(sc.controller.R + 1.0)
+    assert r.verdict != "not_checked" and "target_covered" not in r.extra, r.reason
+    r, _, _ = result("group", 4.5)
+    assert r.verdict == "holds" and "target_covered" not in r.extra, r.note
+
+
+# ------------------------------------------------ a cycle sampled at any phase
+
+
+def _phased(K, period, phase, decay=None):
+    k = np.arange(K + 1)
+    e = 1.5 * (1 - np.cos(2 * np.pi * k / period + phase)) / 2
+    return e * np.exp(-k * 0.2 / decay) if decay else e
+
+
+def test_the_peak_fall_of_a_sampled_cycle_is_within_its_jitter_and_a_decay_beyond_it():
+    k = np.arange(60)
+    J = 100 + 100 * np.cos(2 * np.pi * k / 7.3) ** 2
+    fall, jitter = _peak_fall(J)
+    assert 0 < fall <= jitter  # the sampled peaks differ, by less than sampling explains
+    J = 100 + 100 * np.exp(-k * 0.2 / 2.0) * np.cos(2 * np.pi * k / 7.3) ** 2
+    fall, jitter = _peak_fall(J)
+    assert fall > 5 * jitter
+    fall, jitter = _peak_fall(np.linspace(10.0, 1.0, 20))  # monotone: no peak, no jitter
+    assert fall == pytest.approx(4.5 * 10 / 19 * 9 / 4.5, rel=1e-9) and jitter == 0.0
+    assert np.isnan(_peak_fall(np.array([1.0]))[0])
+
+
+@settings(settings.get_profile("ci"), max_examples=12)
+@given(st.floats(3.0, 10.0), st.floats(0.0, 2 * np.pi), st.sampled_from(["square", "linear"]),
+       st.floats(1.0, 4.0))
+def test_an_undamped_cycle_is_always_cycling_and_a_decaying_one_never(period, phase, shape,
+                                                                      slower):
+    """one_leader, 60 steps, agent 1 e(k) off its slot, J a function of e(k): undamped, at
+    any period (3-10 steps) and phase, J's cycle test fires and the claim is violated
+    (cycling, or diverging when the window ends on a rising flank); decaying at 1-4 times
+    the law's time constant, never cycling."""
+    K = run("one_leader", *_LONG).n_steps
+    J_of = {"square": lambda e: 100.0 + 100.0 * e**2, "linear": lambda e: 100.0 + 100.0 * e}
+    e = _phased(K, period, phase)
+    trace, s = _placed("one_leader", e, *_LONG, cost=J_of[shape](e[:K])[:, None])
+    r = convergence(trace, s)
+    assert r.extra["cycle"]["J_no_decrease"], r.extra["cycle"]
+    assert r.verdict == "violated" and r.extra["outcome"] in ("cycling", "diverging"), r.note
+    e = _phased(K, period, phase, decay=slower * law_time_constant(s, 1))
+    trace, s = _placed("one_leader", e, *_LONG, cost=J_of[shape](e[:K])[:, None])
+    r = convergence(trace, s)
+    assert r.extra["outcome"] != "cycling" and r.verdict != "violated", r.note
