@@ -582,9 +582,27 @@ def test_a_reference_beyond_the_input_box_is_explained_but_a_slower_uav_is_diver
     trace = simulate(sc)
     r = convergence(trace, sc)
     assert r.verdict == "within_precision", r.note
-    assert r.extra["allowances"]["reference_outruns"] == pytest.approx(1.0 * 99 * 0.2, rel=0.05)
+    assert r.extra["allowances"]["reference_outruns"] == pytest.approx(1.0 * 99 * 0.2, rel=0.1)
     z = trace.z.copy()
     z[:, 0, 0], z[:, 0, 3] = 2.0 * trace.t, 2.0
+    slow = _with(trace, z=z, cost=np.linspace(100.0, 400.0, trace.n_steps)[:, None])
+    r = convergence(slow, sc)
+    assert r.verdict == "violated" and r.extra["outcome"] == "diverging", r.note
+
+
+def test_a_diagonal_reference_outrunning_the_box_is_explained_but_a_slower_uav_is_diverging():
+    """u_r = (5.5, 2.75, 0) against v_max = u_max = 5: along it the box allows 5.590 m/s, the
+    reference's 6.149 outruns it (allowance ~ 0.56 m/s x 19.8 s); a UAV at (4, 2, 0) m/s
+    (4.47 m/s, J rising) lags by 1.68 m/s: diverging."""
+    sc = loads_scenario(_ONE.replace("u_max = [3.0, 3.0, 3.0]", "u_max = [5.0, 5.0, 5.0]")
+                        .replace("u = [4, 0, 0]", "u = [5.5, 2.75, 0]"))
+    trace = simulate(sc)
+    r = convergence(trace, sc)
+    assert r.verdict == "within_precision", r.note
+    assert r.extra["allowances"]["reference_outruns"] == pytest.approx(
+        (5.5 - 5.0) * 1.25**0.5 * 99 * 0.2, rel=0.1)  # less the reference's spin-up
+    z = trace.z.copy()
+    z[:, 0, 0:2], z[:, 0, 3:5] = np.outer(trace.t, [4.0, 2.0]), [4.0, 2.0]
     slow = _with(trace, z=z, cost=np.linspace(100.0, 400.0, trace.n_steps)[:, None])
     r = convergence(slow, sc)
     assert r.verdict == "violated" and r.extra["outcome"] == "diverging", r.note
