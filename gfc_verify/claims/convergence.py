@@ -32,8 +32,10 @@ law.  The test runs on [k0, K] (``extra["evaluated_from_k"]``); a window
 shorter than ``STALL_STEPS`` periods is ``not_checked``.
 
 **Admissible targets.**  "Asymptotically stable" is about the target (the
-slot): while a target lies inside an obstacle's keep-out region R + r_s (13),
-no admissible state has zero tracking error, and no law converges.  That is
+slot): while a target lies inside an obstacle's keep-out region (13), of the
+radius the agent's own law applies (R + r_s; a group-level leader keeps its
+group clear, R + max ||d_im|| + r_s: :func:`keep_out_radii`), no admissible
+state has zero tracking error, and no law converges.  That is
 outside the theorem, whatever it shows (the paper's premise, feasibility at
 k = 0, does not exclude it; its objective (4) presumes the two aims
 compatible), so k0 is also after the last sample with a covered target
@@ -55,9 +57,11 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
   mode of a group, in which it vanishes) with the run's G, H, alpha, rho, P
   and horizon (:func:`law_time_constant`);
 * ``travel_s``: the speed limit's time scale, the largest remaining
-  distance to a slot over the fastest speed the velocity box allows towards
-  it (a saturated loop makes progress v_max per second, not per time
-  constant);
+  distance to a slot over the fastest speed a UAV can hold towards it (a
+  saturated loop makes progress at that speed, not per time constant): the
+  extent along the direction of the box min(v_max, u_max) per axis
+  (:func:`speed_box`: the velocity tracks the command, so (22.c) and (22.d)
+  both bound a held speed; :func:`_speed_towards`);
 * ``slowest_s`` = the larger of the two; ``observed_s``: the e-folding time
   of the tracking error over the window (reported, never a decider: a
   deadlock has none).
@@ -95,8 +99,9 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      its band, the distance the initial relative velocities
                      carry the UAVs before the velocity loop brakes them (sum
                      |v_rel| / tau_v), the distance a target moving faster
-                     than the velocity box gains (the reference outruns the
-                     UAV), and the moving obstacles' push (``forced``):
+                     than a UAV can hold along its path gains (the reference
+                     outruns the UAV; the speed of :func:`speed_box` along
+                     the target's step), and the moving obstacles' push (``forced``):
                      **violated** (an obstacle over a slot is outside the
                      window, "Admissible targets").  The formation error alone never
                      decides divergence: it rises in transit whenever the UAVs
@@ -108,7 +113,10 @@ than the closed loop's slowest time constant (``extra["time_constant"]``):
                      ``CYCLE_RETURNS`` times, its high above ``STALL_DISTANCE``
                      per UAV, and J_Sigma*'s largest value over the half's
                      second part is not below its first part's (by more than
-                     the cost tolerance), its range more than the moving
+                     the cost tolerance plus what sampling a peak off its
+                     phase can miss, measured on the data: :func:`_peak_fall`;
+                     a period of no whole number of steps puts every period's
+                     largest sample elsewhere), its range more than the moving
                      obstacles' push over the half: **violated**, the evidence a
                      deadlock gives (a deadlock is a cycle of period one): a
                      loop at work shrinks its error by a factor e per time
@@ -147,6 +155,7 @@ from typing import Literal
 
 import numpy as np
 
+from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.cases import Case, small_group
 from gfc_verify.claims.premises import plan_sources, solved
 from gfc_verify.claims.spec import CheckContext, ClaimSpec
@@ -180,6 +189,8 @@ __all__ = [
     "cost_band",
     "unconstrained_gain",
     "law_time_constant",
+    "speed_box",
+    "keep_out_radii",
     "covered_samples",
     "still_from",
     "decide",
@@ -322,8 +333,31 @@ def still_from(ev: np.ndarray, share: float = PROGRESS_TOLERANCE) -> np.ndarray:
 
 
 def _speed_towards(direction: np.ndarray, v_max: np.ndarray) -> np.ndarray:
-    """Fastest speed the velocity box allows along each unit ``direction`` (..., 3)."""
-    return np.abs(direction) @ v_max
+    """Fastest speed the box |v_a| <= v_max_a allows along each ``direction`` (..., 3).
+
+    The box's support along d: the largest s with s d / ||d|| in the box, i.e.
+    s = ||d|| min over the axes with d_a != 0 of v_max_a / |d_a| (the first
+    face the ray meets binds); 0 for d = 0.  Not the box's support function
+    sum |d_a| v_max_a, the largest projection of a corner on d: a corner's
+    velocity is not along d.
+    """
+    d = np.abs(np.asarray(direction, dtype=float))
+    norm = np.linalg.norm(d, axis=-1)
+    ratio = np.divide(np.asarray(v_max, dtype=float), d, out=np.full_like(d, np.inf),
+                      where=d > 0)
+    nearest = ratio.min(axis=-1)
+    return norm * np.where(np.isfinite(nearest), nearest, 0.0)
+
+
+def speed_box(scenario: Scenario) -> np.ndarray:
+    """(3,) per axis the speed a UAV can sustain: min(v_max, u_max), (22.c)-(22.d).
+
+    In (1)-(2) the velocity is a first-order lag of the command, dv/dt =
+    tau_v (u - v), so a held speed equals the held command: |v_a| <= v_max_a
+    by (22.c) and |v_a| = |u_a| <= u_max_a by (22.d).
+    """
+    m = scenario.model
+    return np.minimum(np.asarray(m.v_max, dtype=float), np.asarray(m.u_max, dtype=float))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -350,20 +384,56 @@ def _returns(e: np.ndarray) -> int:
     return count
 
 
+def _peak_fall(J: np.ndarray) -> tuple[float, float]:
+    """How far J's largest sample over its second half lies below its first half's, and
+    how far below the second half's peak sampling alone can put it (the jitter).
+
+    A cycle whose period is no whole number of steps is sampled at a different
+    phase in every period, so the largest sample of a half misses the cycle's
+    peak J* by a different amount in each: an undamped cycle's two maxima
+    differ though its peak does not.  Let J fall away from a peak as J* - g(|s|)
+    (s in steps) with g convex, g(0) = 0 (a parabola, a corner |s|, or
+    anything flatter than a corner).  The second half's largest sample is at
+    least its sample nearest the peak, so it lies |s| <= 1/2 from it and at
+    most g(1/2) <= g(1) / 2 below J*; its farther neighbour, 1 + |s| from the
+    peak, lies g(1 + |s|) - g(|s|) >= g(1) below it.  So the first half's
+    maximum (at most J*) exceeds the second's by no more than half the
+    larger fall from the second half's largest local maximum (a sample not
+    below either neighbour, neither end of ``J``) to its neighbours: the
+    jitter, taken from the data however the cycle is sampled; 0 when the half
+    has no peak.  A decaying cycle's peaks fall by more between the halves (J
+    by e^2 per time constant of the error, at least).  Returns (nan, nan)
+    when a half is empty; a fall < 0 is a rise.
+    """
+    J = np.asarray(J, dtype=float)
+    half = J.size // 2
+    if half < 1:
+        return float("nan"), float("nan")
+    inner = np.zeros(J.size, dtype=bool)
+    inner[1:-1] = (J[1:-1] >= J[:-2]) & (J[1:-1] >= J[2:])
+    peaks = half + np.flatnonzero(inner[half:])
+    jitter = 0.0
+    if peaks.size:
+        m = int(peaks[np.argmax(J[peaks])])
+        jitter = float(J[m] - min(J[m - 1], J[m + 1])) / 2
+    return float(J[:half].max() - J[half:].max()), jitter
+
+
 def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
-                   look: float) -> tuple[float, dict | None]:
+                   look: float, laws: Laws) -> tuple[float, dict | None]:
     """Metres of tracking error moving obstacles can explain over the samples ``ks``.
 
     An obstacle pushes a UAV only while it is in reach and approaching: within
-    the keep-out radius R + r_s plus how far the UAV's problem looks, ``look``
-    = (N + W) Ts (the plan's horizon and the VO rays of (15)), times twice the
-    UAV's fastest speed (a tangent half-plane of (13) lies up to the plan's
-    span beyond the disk) plus the obstacle's speed; beyond it no obstacle row
-    of the problem can bind.  A pushed UAV is displaced no faster than the
-    obstacle closes in on it, and no further aside than the keep-out diameter,
-    so per UAV the allowance is ``sum_k Ts max_s (closing speed)`` over the
-    samples with some obstacle in reach and approaching, plus ``2 (R + r_s)``
-    of the largest such obstacle.  The speeds come from the recorded centres.
+    the keep-out radius its law applies (:func:`keep_out_radii`) plus how far
+    the UAV's problem looks, ``look`` = (N + W) Ts (the plan's horizon and the
+    VO rays of (15)), times twice the UAV's fastest speed (a tangent
+    half-plane of (13) lies up to the plan's span beyond the disk) plus the
+    obstacle's speed; beyond it no obstacle row of the problem can bind.  A
+    pushed UAV is displaced no faster than the obstacle closes in on it, and
+    no further aside than the keep-out diameter, so per UAV the allowance is
+    ``sum_k Ts max_s (closing speed)`` over the samples with some obstacle in
+    reach and approaching, plus twice the largest such keep-out radius.  The
+    speeds come from the recorded centres.
 
     Returns
     -------
@@ -374,15 +444,15 @@ def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
     if not scenario.obstacles or ks.size == 0:
         return 0.0, None
     K = int(ks.max())
-    centres, (h_lo, h_hi), keep_out, velocity = _obstacle_arrays(trace, scenario, K)
+    centres, (h_lo, h_hi), velocity = _obstacle_arrays(trace, scenario, K)
+    keep_out = keep_out_radii(scenario, ids, laws)  # (n, n_obs)
     cols = [trace.index(int(i)) for i in ids]
     p = np.asarray(trace.z, dtype=float)[ks][:, cols, 0:3]  # (m, n, 3)
     d = obstacle_distances(p, centres[ks], h_lo, h_hi)  # (m, n, n_obs)
     v = velocity[ks]  # (m, n_obs, 2)
     speed = np.linalg.norm(v, axis=-1)  # (m, n_obs)
     v_uav = float(np.linalg.norm(np.asarray(scenario.model.v_max, dtype=float)))
-    reach = np.broadcast_to(keep_out[None, None] + look * (2 * v_uav + speed[:, None, :]),
-                            d.shape)
+    reach = keep_out[None] + look * (2 * v_uav + speed[:, None, :])
     towards = p[:, :, None, 0:2] - centres[ks][:, None]  # obstacle -> UAV, (m, n, n_obs, 2)
     norm = np.linalg.norm(towards, axis=-1)
     closing = np.einsum("mnsx,msx->mns", towards, v) / np.where(norm > 0, norm, 1.0)
@@ -391,7 +461,7 @@ def _obstacle_push(trace: Trace, scenario: Scenario, ids, ks: np.ndarray,
         return 0.0, None
     Ts = float(scenario.model.Ts)
     along = Ts * np.where(pushing, closing, 0.0).max(axis=2).sum()
-    aside = np.where(pushing, 2 * keep_out[None, None], 0.0).max(axis=(0, 2)).sum()
+    aside = np.where(pushing, 2 * keep_out[None], 0.0).max(axis=(0, 2)).sum()
     m, a, o = (int(x) for x in np.argwhere(pushing)[0])
     return float(along + aside), {"k": int(ks[m]), "agent": int(ids[a]),
                                   "obstacle": scenario.obstacles[o].name,
@@ -429,12 +499,24 @@ class Decision:
                 "reason": self.reason}
 
 
+def keep_out_radii(scenario: Scenario, ids, laws: Laws) -> np.ndarray:
+    """(n, n_obs): the keep-out radius (13) each agent's own law applies to each obstacle.
+
+    R + r_s plus the law's ``extra_radius``: under the group-level strategy a
+    leader keeps its whole group clear, R + max ||d_im|| + r_s
+    (:func:`~gfc_verify.laws.common.group_safety_radius`), the radius of its
+    problem and of ``ray_clearance``; every other law keeps R + r_s.
+    """
+    r_s = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    extra = np.array([float(laws.law(int(i)).extra_radius) for i in ids])
+    return scenario.controller.R + r_s[None, :] + extra[:, None]
+
+
 def _obstacle_arrays(trace: Trace, scenario: Scenario, K: int):
-    """Recorded centres (K+1, n_obs, 2), height spans, keep-out radii R + r_s and velocities."""
+    """Recorded centres (K+1, n_obs, 2), height spans and velocities."""
     obs = scenario.obstacles
     centres = np.asarray(trace.obstacle_centres, dtype=float)[:K + 1]
     h = (np.array([o.h_min for o in obs]), np.array([o.h_max for o in obs]))
-    keep_out = scenario.controller.R + np.array([o.radius for o in obs])
     t = np.asarray(trace.t, dtype=float)[:K + 1]
     # from the recorded centres, not the expressions: the claim reads the trace.  Forward
     # differences (the last repeated): exactly zero for a static obstacle
@@ -442,21 +524,26 @@ def _obstacle_arrays(trace: Trace, scenario: Scenario, K: int):
     if t.size >= 2:
         velocity[:-1] = np.diff(centres, axis=0) / np.diff(t)[:, None, None]
         velocity[-1] = velocity[-2]
-    return centres, h, keep_out, velocity
+    return centres, h, velocity
 
 
-def covered_samples(trace: Trace, scenario: Scenario, ids, K: int) -> np.ndarray:
-    """(K+1,) bool: some target of ``ids`` inside an obstacle's keep-out region R + r_s (13).
+def covered_samples(trace: Trace, scenario: Scenario, ids, K: int,
+                    laws: Laws | None = None) -> np.ndarray:
+    """(K+1,) bool: some target of ``ids`` inside the keep-out region (13) its law applies.
 
-    There the tracking objective of (4) contradicts the obstacle objective: no
-    admissible state has zero error, so no law can converge while it lasts.
+    The radius is the agent's own law's (:func:`keep_out_radii`: R + r_s, or
+    the group-level leader's R + max ||d_im|| + r_s).  There the tracking
+    objective of (4) contradicts the obstacle objective: no state the law
+    admits has zero error, so no law can converge while it lasts.  ``laws``:
+    the trace's laws (built here when not given).
     """
     if not scenario.obstacles:
         return np.zeros(K + 1, dtype=bool)
-    centres, (h_lo, h_hi), keep_out, _ = _obstacle_arrays(trace, scenario, K)
+    keep_out = keep_out_radii(scenario, ids, Laws(trace, scenario) if laws is None else laws)
+    centres, (h_lo, h_hi), _ = _obstacle_arrays(trace, scenario, K)
     targets = np.stack([target_states(trace, scenario, i)[:K + 1, 0:3] for i in ids], axis=1)
     d = obstacle_distances(targets, centres, h_lo, h_hi)
-    return (d < keep_out[None, None]).any(axis=(1, 2))
+    return (d < keep_out[None]).any(axis=(1, 2))
 
 
 def _clear_stretches(covered: np.ndarray) -> list[int]:
@@ -476,7 +563,8 @@ def _clear_stretches(covered: np.ndarray) -> list[int]:
     return out
 
 
-def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, dict]:
+def _window_start(trace: Trace, scenario: Scenario, ids, K: int,
+                  laws: Laws) -> tuple[int, dict]:
     """k0 for the first K steps: after the last fallback and the last covered target,
     from N_f for group-level followers (module doc, "The window")."""
     involved = sorted({trace.index(j) for i in ids
@@ -489,7 +577,7 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
         info["first_fallback"] = {"k": int(k_first),
                                   "agent": int(trace.agent_ids[involved[a_first]])}
         info["last_fallback_k"] = k0 - 1
-    covered = covered_samples(trace, scenario, ids, K)
+    covered = covered_samples(trace, scenario, ids, K, laws)
     if covered.any():
         last = int(np.flatnonzero(covered)[-1])
         stretches = _clear_stretches(covered)
@@ -506,7 +594,7 @@ def _window_start(trace: Trace, scenario: Scenario, ids, K: int) -> tuple[int, d
 
 
 def decide(trace: Trace, scenario: Scenario, ids, K: int,
-           tail: float = CONVERGENCE_TAIL) -> Decision:
+           tail: float = CONVERGENCE_TAIL, laws: Laws | None = None) -> Decision:
     """The convergence test of the module docstring on the first ``K`` steps of the run.
 
     Parameters
@@ -519,6 +607,8 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         Run length tested: samples 0..K of the states, steps 0..K-1 of J*.
     tail : float
         Least share of the window the band and trend tests examine.
+    laws : Laws, optional
+        The trace's laws, for the keep-out radii they apply (built when not given).
 
     Returns
     -------
@@ -530,13 +620,14 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     cols = [trace.index(i) for i in ids]
     n = len(ids)
     Ts = float(scenario.model.Ts)
-    k0, info = _window_start(trace, scenario, ids, K)
+    laws = Laws(trace, scenario) if laws is None else laws
+    k0, info = _window_start(trace, scenario, ids, K, laws)
     cover = info.get("target_covered")
     by_cover = cover is not None and k0 == cover["last_k"] + 1
     if by_cover and K - k0 < STALL_STEPS:
         again = (f", covered again after up to {cover['longest_clear_between_coverings']} "
                  "clear samples" if cover["longest_clear_between_coverings"] else "")
-        why = (f"a target is inside an obstacle's keep-out region R + r_s up to k = "
+        why = (f"a target is inside an obstacle's keep-out region (13) up to k = "
                f"{cover['last_k']} ({cover['samples']} samples from k = {cover['first_k']}"
                f"{again}), {max(K - k0, 0)} steps before the end")
         return Decision(K=K, verdict="not_checked", outcome=None, margin=float("nan"),
@@ -567,7 +658,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     errors = {name: e[k0:K + 1] for name, e in scope_errors(trace, scenario, ids).items()}
     ev_all = error_vectors(trace, scenario, ids)
     ev = ev_all[k0:K + 1]
-    v_max = np.asarray(scenario.model.v_max, dtype=float)
+    v_max = speed_box(scenario)  # the sustainable speeds: both boxes bind
 
     # The time scale the window must exceed (module doc, "The time scale").
     tau_law = float(max(law_time_constant(scenario, i) for i in ids))
@@ -623,7 +714,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     # What moving obstacles can explain (the docstring, "forced"), over the window
     horizon = max(int(scenario.controller.N), int(scenario.controller.follower_horizon))
     look = (horizon + int(scenario.controller.vo_steps)) * Ts
-    push, forcing = _obstacle_push(trace, scenario, ids, np.arange(k0, K + 1), look)
+    push, forcing = _obstacle_push(trace, scenario, ids, np.arange(k0, K + 1), look, laws)
     grown_unforced = bool(e_t[-1] > e_t[0] + allowance + push)
 
     # A persistent cycle: over the window's second half (at least two slowest time
@@ -634,14 +725,14 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
     lo, hi = float(e_c.min()), float(e_c.max())
     returns = _returns(e_c)
     J_c = J[-(m_cyc - 1):][ok[-(m_cyc - 1):]]
-    half = J_c.size // 2
-    J_no_decrease = half >= 1 and bool(
-        J_c[half:].max() >= J_c[:half].max() - (COST_ATOL + COST_RTOL * abs(J_c[:half].max())))
+    J_fall, J_jitter = _peak_fall(J_c)
+    J_no_decrease = bool(np.isfinite(J_fall)) and bool(
+        J_fall <= J_jitter + COST_ATOL + COST_RTOL * abs(J_c.max(initial=0.0)))
     cycling = bool((m_cyc - 1) * Ts >= 2 * tau_slow and m_cyc - 1 >= 2 * STALL_STEPS
                    and hi > STALL_DISTANCE * n and returns >= CYCLE_RETURNS
                    and J_no_decrease)
     push_cycle, forcing_cycle = _obstacle_push(trace, scenario, ids,
-                                               np.arange(K + 1 - m_cyc, K + 1), look)
+                                               np.arange(K + 1 - m_cyc, K + 1), look, laws)
     cycle_unforced = hi - lo > push_cycle
 
     above = [name for name, r in tests.items() if not r.in_band]
@@ -714,6 +805,7 @@ def decide(trace: Trace, scenario: Scenario, ids, K: int,
         "allowances": {"band": bands["tracking"], "momentum": momentum,
                        "reference_outruns": outrun, "obstacles_push": push},
         "cycle": {"returns": returns, "low": lo, "high": hi, "J_no_decrease": J_no_decrease,
+                  "J_peak_fall": J_fall, "J_sampling_jitter": J_jitter,
                   "window_s": (m_cyc - 1) * Ts, "obstacles_push": push_cycle},
         "forcing": forcing,
     }
@@ -727,7 +819,8 @@ PREMISE = (
     "whose plan enters its problems (the proof needs only solved problems at its first "
     "step, not time invariance; before that the loop follows "
     "the toolkit's fallback rule, not the paper's law) and after the last sample at which "
-    "a target lies inside an obstacle's keep-out region R + r_s (then no admissible state "
+    "a target lies inside the keep-out region its law applies to an obstacle (R + r_s; "
+    "R + max ||d_im|| + r_s for a group-level leader) (then no admissible state "
     "tracks it: the objectives of (4) contradict each other), once the targets have stayed "
     "clear longer than any clear stretch the run saw end; a finite run shows settling, a "
     "deadlock, a cycle or growth, not the limit"
@@ -744,14 +837,19 @@ def _not_checked(scope: str, reason: str, extra: dict | None = None,
 
 def convergence(
     trace: Trace, scenario: Scenario, agent_ids=None, scope: str = "leaders",
-    tail: float = CONVERGENCE_TAIL,
+    tail: float = CONVERGENCE_TAIL, laws: Laws | None = None,
 ) -> ClaimResult:
-    """Did the scope settle within the run, deadlock, or diverge?  See the module docstring."""
+    """Did the scope settle within the run, deadlock, or diverge?  See the module docstring.
+
+    ``laws``: the trace's laws (:class:`~gfc_verify.claims.accuracy.Laws`), for the
+    keep-out radii they apply; built here when not given.
+    """
     ids = trace.agents_of("leader") if agent_ids is None else np.asarray(agent_ids)
     if not len(ids):
         return _not_checked(scope, "no agents")
     K = trace.n_steps
-    checks = [(label, decide(trace, scenario, ids, max(1, int(np.ceil(share * K))), tail))
+    laws = Laws(trace, scenario) if laws is None else laws
+    checks = [(label, decide(trace, scenario, ids, max(1, int(np.ceil(share * K))), tail, laws))
               for label, share in CHECKPOINTS]
     final = checks[-1][1]
     fell_back = "first_fallback" in final.extra
@@ -791,7 +889,8 @@ def convergence(
 
 
 def _convergence(ctx: CheckContext, scope: str) -> ClaimResult:
-    return convergence(ctx.trace, ctx.scenario, agent_ids=ctx.ids(scope), scope=scope)
+    return convergence(ctx.trace, ctx.scenario, agent_ids=ctx.ids(scope), scope=scope,
+                       laws=ctx.laws)
 
 
 def _on_target(trace: Trace, scenario: Scenario) -> Trace:
