@@ -14,8 +14,11 @@ The key (:func:`problem_key`) is a digest of: :data:`FORMAT_VERSION`; the
 installed versions of CVXPY, Clarabel, NumPy and SciPy (read with
 :mod:`importlib.metadata`, importing none of them); the Python version; for
 every class of the problem's MRO, its module's source and the bytecode,
-constants and names of every method and the value of every plain class
-attribute (so a monkeypatched method changes it); and every instance
+constants, names, defaults and closure values of every method and the value
+of every plain class attribute (so a monkeypatched or factory-made method
+changes it); the sources of the map's builder (:mod:`.compiled`,
+:mod:`.compile_cache`, this module, :mod:`.leaves`) and the methods of
+:class:`~.compiled.ConicMap` and :class:`~.leaves.LightLeaf`; and every instance
 attribute set before the model is built (the construction: matrices, sizes,
 weights, bounds, radii, drop set, normal rule), floats by their bits.  A
 stored entry repeats its key and format, and the npz members carry CRCs:
@@ -97,7 +100,8 @@ class Entry:
 _LOADED: dict[str, Entry] = {}
 _SOURCES: dict[str, bytes] = {}
 _VERSIONS: list[bytes] = []
-_STATS = {"hits": 0, "misses": 0, "rejected": 0, "writes": 0, "write_errors": 0}
+_STATS = {"hits": 0, "misses": 0, "rejected": 0, "writes": 0, "write_errors": 0,
+          "delete_errors": 0}
 
 
 def cache_dir() -> Path | None:
@@ -190,6 +194,81 @@ def _freeze(h, value) -> bool:
     return True
 
 
+def _function(h, func, seen: frozenset = frozenset()) -> bool:
+    """Hash a function's bytecode, defaults and closure values; False if one has no digest.
+
+    The closure matters for a method made by a factory (``make(2.0)`` and
+    ``make(3.0)`` share their bytecode; only the cell's value differs).  A
+    cell holding a function is hashed as that function; any other cell value
+    must have a stable digest (:func:`_freeze`), else the class is not stored.
+    """
+    if id(func) in seen:  # a closure over itself (a recursive inner function)
+        h.update(b"self")
+        return True
+    seen = seen | {id(func)}
+    _code(h, func.__code__)
+    if not _freeze(h, tuple(getattr(func, "__defaults__", None) or ())):
+        return False
+    kwdefaults = getattr(func, "__kwdefaults__", None) or {}
+    if not _freeze(h, tuple(sorted(kwdefaults.items()))):
+        return False
+    for cell in getattr(func, "__closure__", None) or ():
+        try:
+            value = cell.cell_contents
+        except ValueError:  # a cell not filled yet
+            h.update(b"empty-cell")
+            continue
+        inner = getattr(value, "__func__", value)
+        if getattr(inner, "__code__", None) is not None:
+            if not _function(h, inner, seen):
+                return False
+        elif isinstance(value, type):
+            h.update(f"class:{value.__module__}.{value.__qualname__}".encode())
+        elif not _freeze(h, value):
+            return False
+    return True
+
+
+def _class(h, klass) -> bool:
+    """Hash the methods and plain attributes of ``klass``'s own namespace."""
+    for name, attr in sorted(vars(klass).items()):
+        func = getattr(attr, "__func__", attr)
+        func = getattr(func, "fget", func)
+        if getattr(func, "__code__", None) is not None:
+            h.update(name.encode())
+            if not _function(h, func):
+                return False
+        elif isinstance(attr, bool | int | float | str | tuple) or attr is None:
+            h.update(name.encode())
+            if not _freeze(h, attr):
+                return False
+    return True
+
+
+#: The modules that turn a CVXPY problem into the stored map and back (their
+#: sources enter every key: a map built by other builder code is never read).
+_BUILDER_FILES = ("compiled.py", "compile_cache.py", "map_store.py", "leaves.py")
+
+
+def _builder_sources() -> bytes:
+    found = _SOURCES.get("builder")
+    if found is None:
+        h = hashlib.blake2b(digest_size=16)
+        for name in _BUILDER_FILES:
+            h.update(name.encode())
+            h.update((Path(__file__).parent / name).read_bytes())
+        found = _SOURCES["builder"] = h.digest()
+    return found
+
+
+def _builder_classes() -> tuple[type, ...]:
+    """The classes whose methods build and read a stored map (a patched method changes keys)."""
+    from gfc_verify.problems.compiled import ConicMap
+    from gfc_verify.problems.leaves import LightLeaf
+
+    return (ConicMap, LightLeaf)
+
+
 def problem_key(problem) -> str | None:
     """The store's key for ``problem`` as constructed so far (see the module docstring).
 
@@ -209,22 +288,12 @@ def problem_key(problem) -> str | None:
     h = hashlib.blake2b(digest_size=20)
     h.update(f"format{FORMAT_VERSION}".encode())
     h.update(_versions())
-    for klass in type(problem).__mro__[:-1]:
+    h.update(_builder_sources())
+    for klass in (*type(problem).__mro__[:-1], *_builder_classes()):
         h.update(f"{klass.__module__}.{klass.__qualname__}".encode())
         h.update(_source(klass.__module__))
-        for name, attr in sorted(vars(klass).items()):
-            func = getattr(attr, "__func__", attr)
-            func = getattr(func, "fget", func)
-            code = getattr(func, "__code__", None)
-            if code is not None:
-                h.update(name.encode())
-                _code(h, code)
-                if not _freeze(h, tuple(getattr(func, "__defaults__", None) or ())):
-                    return None
-            elif isinstance(attr, bool | int | float | str | tuple) or attr is None:
-                h.update(name.encode())
-                if not _freeze(h, attr):
-                    return None
+        if not _class(h, klass):
+            return None
     for name, value in sorted(vars(problem).items()):
         h.update(name.encode())
         if not _freeze(h, value):
@@ -273,7 +342,7 @@ def load(key: str) -> Entry | None:
     except Exception:  # noqa: BLE001 - any failure to read means: not a usable entry
         _STATS["rejected"] += 1
         _STATS["misses"] += 1
-        path.unlink(missing_ok=True)
+        _unlink(path)
         return None
     _LOADED[key] = entry
     _STATS["hits"] += 1
@@ -323,11 +392,24 @@ def discard(key: str) -> None:
     _LOADED.pop(key, None)
     path = _path(key)
     if path is not None:
+        _unlink(path)
+
+
+def _unlink(path: Path) -> None:
+    """Delete a rejected entry; a store the user cannot write (a shared cache) is only counted.
+
+    The entry is then never used in this process (it is not in ``_LOADED``
+    and a rebuilt map is not written over it either).
+    """
+    try:
         path.unlink(missing_ok=True)
+    except OSError:
+        _STATS["delete_errors"] += 1
 
 
 def stats() -> dict[str, int]:
-    """``hits``, ``misses``, ``rejected`` (discarded files), ``writes``, ``write_errors``."""
+    """``hits``, ``misses``, ``rejected`` (discarded files), ``writes``, ``write_errors``,
+    ``delete_errors`` (rejected files that could not be deleted)."""
     return dict(_STATS)
 
 

@@ -51,7 +51,6 @@ def _stored_key(prob: LeaderProblem) -> str:
 # --- stored conic maps -------------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="a damaged entry that cannot be deleted crashes the build")
 def test_an_undeletable_damaged_entry_is_skipped_not_fatal(store, monkeypatch):
     """A damaged entry in a store the user cannot write (a shared, read-only cache).
 
@@ -89,7 +88,6 @@ def _scaled_ray_map(factor: float):
     return _ray_map
 
 
-@pytest.mark.xfail(strict=True, reason="a method's closure is no part of the key")
 def test_a_factory_made_method_with_another_constant_is_another_key(store, monkeypatch):
     """Class factories (``make(c)`` returning a method or subclass closing over ``c``).
 
@@ -109,7 +107,6 @@ def test_a_factory_made_method_with_another_constant_is_another_key(store, monke
     assert not isinstance(changed.problem, StoredProblem)
 
 
-@pytest.mark.xfail(strict=True, reason="the map builder's code is no part of the key")
 def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch):
     """An edit of ``compiled.ConicMap`` (how CVXPY's output becomes the stored map).
 
