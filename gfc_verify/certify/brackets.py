@@ -31,7 +31,6 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
-import cvxpy as cp
 import numpy as np
 from flint import arb, arb_mat
 
@@ -55,6 +54,7 @@ from gfc_verify.intervals import (
     squared_norm,
 )
 from gfc_verify.problems.compile_cache import compiled
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.solver import SOLVED
 from gfc_verify.tolerances import SOLVER_SETTINGS, TIGHT_SOLVER_SETTINGS

@@ -24,12 +24,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, get_args
 
-import cvxpy as cp
 import numpy as np
 
 from gfc_verify.claims.accuracy import Laws
 from gfc_verify.claims.cases import Case
 from gfc_verify.claims.refine import Refiner
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
 from gfc_verify.variants import get_variant
 
 if TYPE_CHECKING:

@@ -53,10 +53,10 @@ like Problem 2 through :mod:`gfc_verify.problems.compiled`.
 
 from __future__ import annotations
 
-import cvxpy as cp
 import numpy as np
 
 from gfc_verify.problems.convexify import unit_normals
+from gfc_verify.problems.cvxpy_names import lazy_cvxpy as cp
 from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.problems.p4_follower_member import FollowerProblem
 from gfc_verify.problems.p5_follower_group import GroupFollowerProblem

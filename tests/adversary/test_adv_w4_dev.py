@@ -138,7 +138,6 @@ def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch)
         assert abs(stored.A_tensor - fresh.A_tensor).sum() == 0
 
 
-@pytest.mark.xfail(strict=True, reason="the follower-repair variant imports CVXPY on load")
 def test_a_stored_follower_repair_run_reaches_its_first_step_without_cvxpy(tmp_path):
     """The promise for a stored variant (its problem classes are stored: they keep
     Problem 4's formulation).
