@@ -402,6 +402,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gfc-verify: interrupted", file=sys.stderr)
         return 130
+    except RuntimeError as err:
+        # a stale stored map outside a run (which repeats itself from CVXPY): a cache
+        # fault, not bad input; looked up in sys.modules so that no command imports
+        # the store (and numpy) only to name this error
+        store = sys.modules.get("gfc_verify.problems.map_store")
+        if store is None or not isinstance(err, store.StaleMapError):
+            raise
+        print(f"gfc-verify: {err}; run the command again: the map is rebuilt from CVXPY",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

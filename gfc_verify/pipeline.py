@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 
 from gfc_verify.dmpc import simulate
 from gfc_verify.laws.common import build_model
+from gfc_verify.problems import compile_cache, map_store
 from gfc_verify.scenario.schema import Scenario
 from gfc_verify.tolerances import tight_solves
 from gfc_verify.trace import Trace
@@ -79,6 +80,48 @@ def run_scenario(
             stage(name, total)
 
     timings: dict[str, float] = {}
+    try:
+        trace, claims, metrics, terminal = _simulate_and_check(
+            scenario, steps, progress, begin, refine, tight, timings)
+    except map_store.StaleMapError as err:
+        # A stored map that is not its model's structure (a change its key did
+        # not see): every map this process read from the store is suspect and
+        # the run so far was solved on them.  They are deleted (the next run
+        # stores them anew from CVXPY) and the run is repeated from CVXPY alone.
+        dropped = map_store.discard_loaded()
+        compile_cache.clear()
+        warnings.warn(f"{err}; the {len(dropped)} other stored map(s) this run read deleted "
+                      "too; the run is repeated from CVXPY, without the store",
+                      RuntimeWarning, stacklevel=2)
+        with map_store.empty_store(enabled=False):
+            trace, claims, metrics, terminal = _simulate_and_check(
+                scenario, steps, progress, begin, refine, tight, timings)
+
+    start = time.perf_counter()
+    figures: list[Path] = []
+    if out is not None and plots:
+        from gfc_verify.plots.save import figure_names, save_figures
+
+        begin("plotting", len(figure_names(scenario)))
+        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides),
+                               progress=progress)
+    timings["plot_s"] = time.perf_counter() - start
+
+    from gfc_verify.report import build_report
+
+    report = build_report(scenario, trace, claims, metrics, terminal, timings,
+                          solver_settings={"settings": "tight" if tight else "default",
+                                           "refine": bool(refine)})
+    if out is not None:
+        report["files"] = {
+            "trace": str(trace.save(out / "trace.npz", compress=compress_trace)),
+            "figures": [str(f) for f in figures],
+        }
+    return RunOutput(trace, claims, report, tuple(figures))
+
+
+def _simulate_and_check(scenario, steps, progress, begin, refine, tight, timings):
+    """The simulation and the claim checks of :func:`run_scenario` (timed into ``timings``)."""
     start = time.perf_counter()
     with warnings.catch_warnings():
         # Solver chatter is recorded in the trace's statuses; any other warning
@@ -91,7 +134,7 @@ def run_scenario(
         # (and matplotlib only when plotting)
         from gfc_verify.claims import check_all, check_scopes
         from gfc_verify.metrics.swarm import metrics_for
-        from gfc_verify.report import build_report, terminal_report
+        from gfc_verify.report import terminal_report
 
         begin("checking claims", len(check_scopes(trace)))
         start = time.perf_counter()
@@ -99,26 +142,7 @@ def run_scenario(
         metrics = metrics_for(trace, scenario)
         terminal = terminal_report(scenario, build_model(scenario))
     timings["check_s"] = time.perf_counter() - start
-
-    start = time.perf_counter()
-    figures: list[Path] = []
-    if out is not None and plots:
-        from gfc_verify.plots.save import figure_names, save_figures
-
-        begin("plotting", len(figure_names(scenario)))
-        figures = save_figures(trace, scenario, out, modified=bool(scenario.overrides),
-                               progress=progress)
-    timings["plot_s"] = time.perf_counter() - start
-
-    report = build_report(scenario, trace, claims, metrics, terminal, timings,
-                          solver_settings={"settings": "tight" if tight else "default",
-                                           "refine": bool(refine)})
-    if out is not None:
-        report["files"] = {
-            "trace": str(trace.save(out / "trace.npz", compress=compress_trace)),
-            "figures": [str(f) for f in figures],
-        }
-    return RunOutput(trace, claims, report, tuple(figures))
+    return trace, claims, metrics, terminal
 
 
 def write_run(run: RunOutput, out: Path, *, command: str | None = None,

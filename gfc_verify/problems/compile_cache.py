@@ -348,7 +348,7 @@ class StoredProblem:
             map_store.discard(entry.key)
             raise map_store.StaleMapError(
                 f"the stored conic map {entry.key} is not the structure of "
-                f"{type(owner).__name__}'s model: deleted; run again")
+                f"{type(owner).__name__}'s model (deleted)")
         made = {leaf.name(): leaf for leaf in state["_leaves"]}
         for leaf in light:
             leaf.bind(made[leaf.name()])

@@ -25,8 +25,10 @@ stored entry repeats its key and format, and the npz members carry CRCs:
 a corrupt, truncated, stale or foreign file is discarded and rebuilt, never
 used.  When the model is built after all, its CVXPY structure digest is
 compared with the one stored: a mismatch (a change no key component saw)
-deletes the entry and raises :class:`StaleMapError`, so the run stops instead
-of reporting numbers of another problem.
+deletes the entry and raises :class:`StaleMapError`; the run
+(:func:`gfc_verify.pipeline.run_scenario`) then deletes every entry it read
+and is repeated from CVXPY alone, instead of reporting numbers of another
+problem.
 
 The CVXPY model stays the single source of truth: a map is only ever
 written from CVXPY's compilation, and ``tests/test_map_store.py`` rebuilds
@@ -55,7 +57,7 @@ from types import CodeType
 import numpy as np
 
 __all__ = ["FORMAT_VERSION", "ENV_DIR", "StaleMapError", "Entry", "cache_dir", "problem_key",
-           "load", "save", "discard", "stats", "reset", "empty_store"]
+           "load", "save", "discard", "discard_loaded", "stats", "reset", "empty_store"]
 
 #: Bumped whenever the stored arrays' layout or meaning changes.
 FORMAT_VERSION = 1
@@ -405,6 +407,18 @@ def _unlink(path: Path) -> None:
         path.unlink(missing_ok=True)
     except OSError:
         _STATS["delete_errors"] += 1
+
+
+def discard_loaded() -> tuple[str, ...]:
+    """Forget and delete every entry this process has read or written; their keys.
+
+    After a :class:`StaleMapError` every map the run used is suspect (what the
+    key missed for one structure it likely missed for the others).
+    """
+    keys = tuple(_LOADED)
+    for key in keys:
+        discard(key)
+    return keys
 
 
 def stats() -> dict[str, int]:

@@ -208,8 +208,11 @@ def _forge(true_dir, other_dir) -> int:
     return forged
 
 
-@pytest.mark.parametrize("refine", [True, False], ids=["refine", "no-refine"])
-@pytest.mark.xfail(strict=True, reason="a stale entry is caught only after the run, or never")
+@pytest.mark.parametrize("refine", [
+    True,
+    pytest.param(False, marks=pytest.mark.xfail(
+        strict=True, reason="with no model built, a forged entry under this key is never seen")),
+], ids=["refine", "no-refine"])
 def test_a_stale_entry_in_a_cli_run_gives_the_true_run(tmp_path, refine):
     """What a stale entry (one the key does not tell apart) does to ``gfc-verify run``.
 
