@@ -10,9 +10,10 @@ names are read from the claim modules' source, never imported:
   tuple of calls (to :class:`~gfc_verify.claims.spec.ClaimSpec` or a
   module-local helper returning one) with literal ``name=`` and ``scopes=``
   keywords and, optionally, a literal ``order=``.  Modules are read in name
-  order, each one's specs in its tuple's order: the *discovery order*.  Only
-  the ``PAPER_SPECS`` statement of a module is parsed (:mod:`ast`), once
-  per process and only when a table is first read (every command imports
+  order, each one's specs in its tuple's order: the *discovery order*.  A
+  module with a line starting ``PAPER_SPECS`` is parsed whole (:mod:`ast`)
+  and only its module-level assignment is read (an example in a docstring
+  is none), once per process and only when a table is first read (every command imports
   this module through its parsers; only ``hunt`` and the checks read it).
 * **Report order** of a scope kind: its specs by ``order`` (ascending, a
   spec without one after every ordered spec), ties in discovery order.
@@ -43,11 +44,8 @@ SUPPORTED_LAWS = ("leader", "member", "group")
 #: The claim modules' directory (this file's sibling package, never imported here).
 _CLAIMS_DIR = Path(__file__).resolve().parent / "claims"
 
-# an assignment, annotated or not (a line of prose starting with the name is none)
-_ASSIGNMENT = re.compile(r"^PAPER_SPECS\s*(:[^=\n]*)?=(?!=)", re.M)
-
-# a statement's continuation lines are indented or close its brackets
-_CONTINUATION = re.compile(r"[ \t)\]}#]|$")
+# a line starting with the name: a module with none declares no claim (and is not parsed)
+_MENTION = re.compile(r"^PAPER_SPECS\b", re.M)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,19 +58,26 @@ class Declared:
     module: str  # the module's name under gfc_verify.claims
 
 
-def _statement(path: Path, text: str, start: int) -> ast.expr:
-    """The value of ``PAPER_SPECS = ...`` at ``start`` of ``text`` (file ``path``), parsed alone."""
-    lines = text[start:].splitlines()
-    end = 1 + next((i for i, line in enumerate(lines[1:]) if not _CONTINUATION.match(line)),
-                   len(lines) - 1)
+def _statement(path: Path, text: str) -> ast.expr | None:
+    """The value assigned to ``PAPER_SPECS`` at module level in ``text`` (file ``path``).
+
+    The whole module is parsed, so a docstring's example of a declaration is
+    no declaration, and a statement continued in any valid way (a
+    triple-quoted string at column 0 among them) is read whole.
+    """
     try:
-        tree = ast.parse("\n".join(lines[:end]))
-        node = ast.increment_lineno(tree, text.count("\n", 0, start)).body[0]
-    except (SyntaxError, IndexError) as err:
-        raise RuntimeError(f"{path}: PAPER_SPECS is not one statement: {err}") from None
-    if not isinstance(node, ast.Assign | ast.AnnAssign) or node.value is None:
-        raise RuntimeError(f"{path}: PAPER_SPECS must be assigned a tuple of specs")
-    return node.value
+        tree = ast.parse(text, filename=str(path))
+    except SyntaxError as err:
+        raise RuntimeError(f"{path} line {err.lineno}: not valid Python: {err.msg}") from None
+    for node in tree.body:
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        if any(isinstance(t, ast.Name) and t.id == "PAPER_SPECS" for t in targets):
+            if node.value is None:
+                raise RuntimeError(f"{path} line {node.lineno}: PAPER_SPECS must be assigned "
+                                   "a tuple of specs")
+            return node.value
+    return None
 
 
 def _literal(path: Path, call: ast.Call, key: str, required: bool):
@@ -91,12 +96,9 @@ def _literal(path: Path, call: ast.Call, key: str, required: bool):
 
 def _read(path: Path) -> tuple[Declared, ...]:
     text = path.read_text(encoding="utf-8")
-    # str.find first: most modules declare none, and a regex scan of each costs start-up time
-    at = 0 if text.startswith("PAPER_SPECS") else text.find("\nPAPER_SPECS") + 1
-    found = _ASSIGNMENT.search(text, at) if at or text.startswith("PAPER_SPECS") else None
-    if found is None:
+    value = _statement(path, text) if _MENTION.search(text) else None
+    if value is None:
         return ()
-    value = _statement(path, text, found.start())
     if not isinstance(value, ast.Tuple | ast.List) or not all(
             isinstance(e, ast.Call) for e in value.elts):
         raise RuntimeError(f"{path}: PAPER_SPECS must be a tuple of spec calls, one per claim")

@@ -79,7 +79,11 @@ def test_spec_proof_links_resolve(owner, spec):
         named = {st.proof for st in STEPS.values() if spec.name in st.claims}
         links = [f"proofs/{st.proof}#{i}" for i, st in STEPS.items() if spec.name in st.claims]
         walkthroughs = {"leaders": "theorem1.md", "group": "theorem2.md", "swarm": "theorem2.md"}
-        assert {walkthroughs[k] for k in spec.scopes} <= named, (spec.name, named)
+        missing = sorted({walkthroughs[k] for k in spec.scopes} - named)
+        assert not missing, (
+            f"paper claim {spec.name!r} (scopes {spec.scopes}) has no proof step in "
+            f"{', '.join(f'proofs/{m}' for m in missing)}: add its name to the claims of "
+            "that proof's step in gfc_verify.steps.STEPS")
     else:
         links = list(spec.proof)
         assert any(link.startswith(get_variant(owner).proof + "#") for link in links), (

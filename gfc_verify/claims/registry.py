@@ -57,6 +57,14 @@ __all__ = [
 def _discovered() -> tuple[ClaimSpec, ...]:
     """The specs of every discovered claim module, in discovery order, checked against the
     source reading the command line uses (:data:`gfc_verify.claim_names.DECLARED`)."""
+    where: dict[str, list[str]] = {}
+    for d in claim_names.DECLARED:
+        where.setdefault(d.name, []).append(f"gfc_verify.claims.{d.module}")
+    twice = {name: modules for name, modules in where.items() if len(modules) > 1}
+    if twice:
+        raise RuntimeError("; ".join(f"the paper claim {name!r} is declared "
+                                     f"{len(modules)} times, in " + " and ".join(modules)
+                                     for name, modules in twice.items()))
     specs = tuple(s for m in claim_names.PAPER_MODULES
                   for s in importlib.import_module(f"gfc_verify.claims.{m}").PAPER_SPECS)
     read = [(d.name, d.scopes, d.order) for d in claim_names.DECLARED]
@@ -64,9 +72,6 @@ def _discovered() -> tuple[ClaimSpec, ...]:
     if made != read:
         raise RuntimeError(f"the claim modules' PAPER_SPECS {made} differ from their source "
                            f"as gfc_verify.claim_names reads it {read}")
-    names = [s.name for s in specs]
-    if len(set(names)) != len(names):
-        raise RuntimeError(f"a paper claim is declared twice: {sorted(names)}")
     return specs
 
 

@@ -294,8 +294,6 @@ def _discover(tmp_path, **modules: str) -> tuple[str, ...]:
 _REAL = 'PAPER_SPECS = (ClaimSpec(name="real_claim", scopes=("leaders",)),)\n'
 
 
-@pytest.mark.xfail(strict=True, reason="discovery reads the first line starting PAPER_SPECS =, "
-                                       "not the module's assignment")
 def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
     """A claim module whose docstring shows, at column 0, how a spec is written.
 
@@ -310,7 +308,6 @@ def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
     assert _discover(tmp_path, newcomer=doc + _REAL) == ("real_claim",)
 
 
-@pytest.mark.xfail(strict=True, reason="the statement's end is guessed from indentation")
 def test_a_multiline_string_in_a_spec_is_read(tmp_path):
     """A spec whose ``premise`` is a triple-quoted string continued at column 0.
 
@@ -411,7 +408,6 @@ PAPER_SPECS = (ClaimSpec(name="adv_dup", scopes=("leaders",), unit="m", premise=
 '''
 
 
-@pytest.mark.xfail(strict=True, reason="the refusal lists every claim, not the one declared twice")
 def test_a_claim_declared_twice_is_named_with_its_modules(tmp_path, monkeypatch):
     """Two modules declaring ``adv_dup`` (a newcomer copying a module to start theirs).
 
