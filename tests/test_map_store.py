@@ -36,13 +36,17 @@ def store(tmp_path, monkeypatch):
 
 def _leader(**changes) -> LeaderProblem:
     """A small Problem 2 with neighbours, obstacles and the ray rows."""
+    return LeaderProblem(**_leader_kwargs(**changes))
+
+
+def _leader_kwargs(**changes) -> dict:
     eye = np.eye(6)
     H = np.vstack([0.02 * np.eye(3), 0.2 * np.eye(3)])
     kwargs = dict(G=eye + np.diag(np.full(3, 0.2), 3)[:6, :6], H=H, N=3, alpha=1.0, rho=0.1,
                   P=10.0 * eye, R=0.5, v_max=[5.0] * 3, u_max=[3.0] * 3, vo_steps=2, Ts=0.2,
                   n_neighbours=1, obstacle_radii=[1.0])
     kwargs.update(changes)
-    return LeaderProblem(**kwargs)
+    return kwargs
 
 
 def _arrays_equal(a: dict, b: dict) -> None:
@@ -253,6 +257,81 @@ def test_a_stale_entry_stops_the_run_when_the_model_shows_it(store):
     with pytest.raises(map_store.StaleMapError, match="deleted"):
         stale.ensure_model()
     assert not (store / f"{key}.npz").exists()
+
+
+_ORIGINAL_RAY_MAP = LeaderProblem._ray_map
+
+
+def _factory_ray(value):
+    """A method made by a factory: ``value`` lives in its closure cell, not in its bytecode."""
+    original = _ORIGINAL_RAY_MAP
+
+    def _ray_map(self):
+        return value * original(self) if isinstance(value, float) else original(self)
+
+    return _ray_map
+
+
+def _key_of(prob) -> str | None:
+    """The store key ``prob`` was built under (None: not storable)."""
+    if isinstance(prob.problem, StoredProblem):
+        return prob.problem._entry.key
+    request = getattr(prob.problem, STORE_ATTR, None)
+    return None if request is None else request[0]
+
+
+def test_a_closure_value_enters_the_key_and_an_unhashable_one_refuses_the_store(
+        store, monkeypatch):
+    """Factory-made methods with other constants are other keys; a closure over a value
+    with no stable digest (a dict) is never stored; ``super()``'s cell keeps a class stored."""
+    keys = []
+    for value in (2.0, 3.0, 2.0):
+        monkeypatch.setattr(LeaderProblem, "_ray_map", _factory_ray(value))
+        keys.append(_key_of(_leader()))
+    assert None not in keys and keys[0] != keys[1] and keys[0] == keys[2]
+    monkeypatch.setattr(LeaderProblem, "_ray_map", _factory_ray({"a": 1.0}))
+    assert _key_of(_leader()) is None
+
+    class Sub(LeaderProblem):
+        def _ray_map(self):  # a __class__ cell (super): a class, keyed by its name
+            return super()._ray_map()
+
+    monkeypatch.setattr(LeaderProblem, "_ray_map", _factory_ray(2.0))
+    assert _key_of(Sub(**_leader_kwargs())) not in (None, keys[0])
+
+
+def test_the_builders_code_enters_the_key(store, monkeypatch):
+    """A patched method of the map's builder (ConicMap) or its stand-ins is another key."""
+    from gfc_verify.problems.leaves import LightLeaf
+
+    key = _key_of(_leader())
+    original = ConicMap.to_arrays
+    monkeypatch.setattr(ConicMap, "to_arrays", lambda self: original(self))
+    assert _key_of(_leader()) not in (None, key)
+    monkeypatch.setattr(ConicMap, "to_arrays", original)
+    assert _key_of(_leader()) == key
+    original_name = LightLeaf.name
+    monkeypatch.setattr(LightLeaf, "name", lambda self: original_name(self))
+    assert _key_of(_leader()) not in (None, key)
+
+
+def test_discard_loaded_deletes_every_entry_this_process_read(store):
+    for u in (3.0, 2.0):
+        compiled(_leader(u_max=[u] * 3).problem)
+    assert len(list(store.glob("*.npz"))) == 2
+    assert len(map_store.discard_loaded()) == 2
+    assert not list(store.glob("*.npz")) and map_store.discard_loaded() == ()
+
+
+def test_a_stale_entry_outside_a_run_is_a_message_not_a_traceback(monkeypatch, capsys):
+    from gfc_verify import cli
+
+    def stale(*args, **kwargs):
+        raise map_store.StaleMapError("the stored conic map k is not the structure (deleted)")
+
+    monkeypatch.setattr(cli, "_run", stale)
+    assert cli.main(["run", "paper-4.1-leader", "--steps", "2"]) == 1
+    assert "run the command again" in capsys.readouterr().err
 
 
 def test_the_store_follows_its_environment(monkeypatch, tmp_path):
