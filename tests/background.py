@@ -92,6 +92,10 @@ def run_child(argv: list[str], **popen) -> Child:
     """Run ``argv`` in its own process group to the end; its CPU seconds come from the
     kernel's accounting of that one child (and the descendants it waited for), so that
     other work running at the same time is not counted."""
+    # the child's temporary files (a kernel's connection file among them) go to a
+    # directory of the session's, removed with the others even when stop_all kills the
+    # child before it could remove them itself
+    popen["env"] = {**(popen.get("env") or environment()), "TMPDIR": str(_workdir("tmp"))}
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         with _LOCK:
             if _STOPPING.is_set():

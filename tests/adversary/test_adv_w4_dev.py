@@ -469,7 +469,6 @@ def _kernel_files(root_pid: int) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="an interrupted lecture build leaves its kernels' files")
 def test_an_interrupted_lecture_build_leaves_no_temp_files(tmp_path):
     """Ctrl-C while the background lecture build runs its notebooks.
 
