@@ -51,7 +51,6 @@ def _stored_key(prob: LeaderProblem) -> str:
 # --- stored conic maps -------------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="a damaged entry that cannot be deleted crashes the build")
 def test_an_undeletable_damaged_entry_is_skipped_not_fatal(store, monkeypatch):
     """A damaged entry in a store the user cannot write (a shared, read-only cache).
 
@@ -89,7 +88,6 @@ def _scaled_ray_map(factor: float):
     return _ray_map
 
 
-@pytest.mark.xfail(strict=True, reason="a method's closure is no part of the key")
 def test_a_factory_made_method_with_another_constant_is_another_key(store, monkeypatch):
     """Class factories (``make(c)`` returning a method or subclass closing over ``c``).
 
@@ -109,7 +107,6 @@ def test_a_factory_made_method_with_another_constant_is_another_key(store, monke
     assert not isinstance(changed.problem, StoredProblem)
 
 
-@pytest.mark.xfail(strict=True, reason="the map builder's code is no part of the key")
 def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch):
     """An edit of ``compiled.ConicMap`` (how CVXPY's output becomes the stored map).
 
@@ -141,7 +138,6 @@ def test_a_map_compiled_by_other_builder_code_is_not_trusted(store, monkeypatch)
         assert abs(stored.A_tensor - fresh.A_tensor).sum() == 0
 
 
-@pytest.mark.xfail(strict=True, reason="the follower-repair variant imports CVXPY on load")
 def test_a_stored_follower_repair_run_reaches_its_first_step_without_cvxpy(tmp_path):
     """The promise for a stored variant (its problem classes are stored: they keep
     Problem 4's formulation).
@@ -212,8 +208,11 @@ def _forge(true_dir, other_dir) -> int:
     return forged
 
 
-@pytest.mark.parametrize("refine", [True, False], ids=["refine", "no-refine"])
-@pytest.mark.xfail(strict=True, reason="a stale entry is caught only after the run, or never")
+@pytest.mark.parametrize("refine", [
+    True,
+    pytest.param(False, marks=pytest.mark.xfail(
+        strict=True, reason="with no model built, a forged entry under this key is never seen")),
+], ids=["refine", "no-refine"])
 def test_a_stale_entry_in_a_cli_run_gives_the_true_run(tmp_path, refine):
     """What a stale entry (one the key does not tell apart) does to ``gfc-verify run``.
 
@@ -295,8 +294,6 @@ def _discover(tmp_path, **modules: str) -> tuple[str, ...]:
 _REAL = 'PAPER_SPECS = (ClaimSpec(name="real_claim", scopes=("leaders",)),)\n'
 
 
-@pytest.mark.xfail(strict=True, reason="discovery reads the first line starting PAPER_SPECS =, "
-                                       "not the module's assignment")
 def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
     """A claim module whose docstring shows, at column 0, how a spec is written.
 
@@ -311,7 +308,6 @@ def test_an_example_in_a_docstring_is_not_a_declaration(tmp_path):
     assert _discover(tmp_path, newcomer=doc + _REAL) == ("real_claim",)
 
 
-@pytest.mark.xfail(strict=True, reason="the statement's end is guessed from indentation")
 def test_a_multiline_string_in_a_spec_is_read(tmp_path):
     """A spec whose ``premise`` is a triple-quoted string continued at column 0.
 
@@ -408,7 +404,6 @@ PAPER_SPECS = (ClaimSpec(name="adv_dup", scopes=("leaders",), unit="m", premise=
 '''
 
 
-@pytest.mark.xfail(strict=True, reason="the refusal lists every claim, not the one declared twice")
 def test_a_claim_declared_twice_is_named_with_its_modules(tmp_path, monkeypatch):
     """Two modules declaring ``adv_dup`` (a newcomer copying a module to start theirs).
 
@@ -470,7 +465,6 @@ def _kernel_files(root_pid: int) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="an interrupted lecture build leaves its kernels' files")
 def test_an_interrupted_lecture_build_leaves_no_temp_files(tmp_path):
     """Ctrl-C while the background lecture build runs its notebooks.
 
