@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 #: The checkout the runs' scenario files are read from (as quoted.ROOT).
 _ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 
-from gfc_verify.bench import CLOSED_LOOP_PRESETS, METHODS, _resolve_baseline, targets
+from gfc_verify.bench import CLOSED_LOOP_PRESETS, METHODS, targets
+from gfc_verify.bench_children import _resolve_baseline
 from gfc_verify.cli import main
 from gfc_verify.problems.condensed import qoco_available
 

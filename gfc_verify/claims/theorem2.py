@@ -40,7 +40,7 @@ from gfc_verify.claims.chain import (
     group_chain,
     hold_steps,
 )
-from gfc_verify.claims.convergence import target_states
+from gfc_verify.claims.convergence_geometry import target_states
 from gfc_verify.claims.premises import (
     AGENT_FORMATION,
     GROUP_FORMATION,

@@ -41,6 +41,12 @@ When its structure's conic map is stored (:mod:`.map_store`), the CVXPY model
 is built only when something needs it (:meth:`LeaderProblem.ensure_model`):
 until then the Parameters and Variables are stand-ins (:mod:`.leaves`) and
 the problem is solved from the stored map, which imports no CVXPY.
+
+Longer than 800 lines because the CVXPY model, its numpy mirror (``evaluate``,
+``evaluate_batch``, the objective value the stored-map path reports) and the
+keep-out rows both read sit side by side, so that a reader checks each numpy form
+against the CVXPY constraint it mirrors on one page; the next seam is the numpy
+mirror, into a module of its own, once the follower problems' mirrors go with it.
 """
 
 from __future__ import annotations
