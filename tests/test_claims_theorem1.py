@@ -123,7 +123,11 @@ def test_eta_nonpositive_holds_for_a_lone_leader_closing_in():
 def test_eta_nonpositive_is_violated_for_two_leaders(two):
     r = eta_nonpositive(two[0])
     assert r.verdict == "violated" and r.violations > 10
-    assert r.worst_margin == pytest.approx(-two[0].eta.max())
+    # the smallest margin is -max eta; the reported (deciding) row is the one furthest
+    # beyond its own bound, which is that row or one with a smaller bound
+    smallest = r.extra.get("smallest_margin", r.worst_margin)
+    assert smallest == pytest.approx(-two[0].eta.max())
+    assert smallest <= r.worst_margin < -r.error_bound
 
 
 # ------------------------------------------------------------- Lyapunov

@@ -16,7 +16,7 @@ from gfc_verify.quoted_scan import Allow, load_allow, numbers, unquoted
 #: +30 hand-typed timings moved from [[allow]] (a timing is a measurement), -20 entries it
 #: made stale: 12 ratios cut at their point (``0`` of ``0.67x``, now ``0.67``, counted in
 #: the 22) and 8 primed labels ``(32')`` that were never results).
-PENDING_CEILING = 1937
+PENDING_CEILING = 1934
 
 
 def _typed(text: str, allow=()) -> list[str]:
