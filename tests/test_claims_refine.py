@@ -351,8 +351,9 @@ def test_a_candidate_violation_a_neighbour_s_loose_plan_explains_is_refused_by_n
     """Agent 2's plan at k = 5 offset by ``dpos`` (residual recorded honestly): the k = 6
     violation it carries into agent 1's data is refused naming agent 2; the same rows,
     violated by 1 m instead (beyond any residual x Lipschitz), are not refused."""
-    from gfc_verify.claims.refine import _beyond, _loose_source
+    from gfc_verify.claims.refine import _loose_source
     from gfc_verify.claims.spec import CheckContext
+    from gfc_verify.claims.verdict import deciding_bound
     from tests.adversary.test_adv_w4 import _neighbour_loose
     from tests.helpers import run as run_preset
     from tests.helpers import scenario
@@ -364,4 +365,4 @@ def test_a_candidate_violation_a_neighbour_s_loose_plan_explains_is_refused_by_n
     ctx = CheckContext.build(run_preset("deadlock_leaders", "simulation.steps=10"), sc,
                              refine=True)
     far = dataclasses.replace(r, worst_margin=-1.0)
-    assert _loose_source(far, ctx, r.where["k"], r.where["agent"], _beyond(far)) is None
+    assert _loose_source(far, ctx, r.where["k"], r.where["agent"], deciding_bound(far)) is None

@@ -36,7 +36,7 @@ import gfc_verify.certify as certify
 import gfc_verify.paper_rows as paper_rows
 import gfc_verify.rational_checks as rational_checks
 from gfc_verify.claims.accuracy import Laws, plan_residuals, rounding
-from gfc_verify.claims.verdict import classify, effective_bound
+from gfc_verify.claims.verdict import classify, deciding_bound, effective_bound
 from gfc_verify.dmpc import step_candidate
 from gfc_verify.intersample import certify_obstacle_violation, certify_pair_violation
 from gfc_verify.problems.compile_cache import compiled
@@ -391,16 +391,6 @@ def cert_lyapunov(res, ctx):
     return margin.hi < 0, f"Jansson brackets on every J* (and eta): {what} in {_fmt(margin)}"
 
 
-def _beyond(res) -> float:
-    """The deciding row's bound a certificate must beat: ``max(tolerance, error bound)``.
-
-    A violation certified only against the tolerance floor, or only below 0,
-    could be the solve's own error (the row's derived bound).
-    """
-    b = res.error_bound if math.isfinite(res.error_bound) else res.tolerance
-    return float(max(b, 0.0))
-
-
 def _at_floor(res) -> bool:
     """The deciding row was judged against the tolerance floor, not a bound the solve set."""
     return not (math.isfinite(res.error_bound) and res.error_bound > res.tolerance)
@@ -461,7 +451,7 @@ def cert_candidate(res, ctx):
     """
     trace, ref = ctx.trace, ctx.refiner
     k, i, label = res.where["k"], res.where["agent"], res.where["label"]
-    loose = _loose_source(res, ctx, int(k), int(i), _beyond(res))
+    loose = _loose_source(res, ctx, int(k), int(i), deciding_bound(res))
     if loose is not None:
         return None, loose
     plan, source = trace.plan(k - 1, i), "shifted candidate"
@@ -478,7 +468,7 @@ def cert_candidate(res, ctx):
     if label not in paper:
         return None, f"no rows of {label} in the k+1 problem"
     r = int(np.argmin(paper[label]))  # the deciding row of the family
-    b = _beyond(res)
+    b = deciding_bound(res)
     ok, how = paper_rows.exact_beyond(problem, data, u, z, label, r, b)
     if ok is None:
         return None, how
@@ -490,7 +480,7 @@ def cert_position(res, ctx):
     trace, scenario = ctx.trace, ctx.scenario
     w, R = res.where, scenario.controller.R
     k, l = w["k"], w["l"]
-    b = _beyond(res)
+    b = deciding_bound(res)
     if w["label"] == "(12)":
         a, c = trace.index(w["agent"]), trace.index(w["other"])
         s = rational_checks.pair_distance_signs(trace.z_plan[k, a, l, 0:3],
@@ -510,7 +500,7 @@ def cert_collision(res, ctx):
     trace, scenario = ctx.trace, ctx.scenario
     w = res.where
     a, c = trace.index(w["agent"]), trace.index(w["other"])
-    b = _beyond(res)
+    b = deciding_bound(res)
     s = rational_checks.pair_distance_signs(trace.z[w["k"], a, 0:3], trace.z[w["k"], c, 0:3],
                                             scenario.controller.R, b)
     return bool(s[0] < 0), f"exact: realised ||p_i - p_j||^2 < (2R - {b:.2g})^2 in rationals"
@@ -527,7 +517,7 @@ def cert_obstacle(res, ctx):
     lo, hi = Fraction(float(obs.h_min)), Fraction(float(obs.h_max))
     dz = max(lo - p[2], Fraction(0), p[2] - hi)
     d2 = (p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2 + dz**2
-    b = _beyond(res)
+    b = deciding_bound(res)
     level = Fraction(float(scenario.controller.R)) + Fraction(float(obs.radius)) \
         - Fraction(b)
     return (level > 0 and d2 < level * level,
@@ -567,7 +557,7 @@ def cert_state(res, ctx):
     if t is None or t.z is None:
         return False, (f"not certified: the deciding row (k={k}, agent={i}) was not re-solved "
                        "tightly, so its violation may be the default solve's residual")
-    beyond = _beyond(res)
+    beyond = deciding_bound(res)
     if not res.worst_margin < -beyond:
         return False, (f"not certified: the tight margin {res.worst_margin:.3g} lies within the "
                        f"deciding row's bound {beyond:.3g}")
@@ -599,7 +589,7 @@ def cert_formation(res, ctx):
     k = res.where["k"]
     # The recorded plans are the solver's, not the exact optimum's: beyond 0 only
     # is not enough, the exact margin must lie beyond the row's own bound.
-    beyond = Fraction(_beyond(res))
+    beyond = Fraction(deciding_bound(res))
     if res.claim == "formation_bound_per_agent":
         lhs, rhs, _ = _formation_sides(trace, scenario, k, res.where["agent"])
         return rhs - lhs < -beyond, ("exact rational evaluation of both sides of (40), "
