@@ -96,6 +96,19 @@ def run_cli(*argv: str) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    """An empty store of conic maps in ``tmp_path``, nothing of it loaded in this process."""
+    from gfc_verify.problems import compile_cache, map_store
+
+    monkeypatch.setenv(map_store.ENV_DIR, str(tmp_path))
+    map_store.reset()
+    compile_cache.clear()
+    yield tmp_path / "maps"
+    map_store.reset()
+    compile_cache.clear()
+
+
 @pytest.fixture(scope="session")
 def cli():
     """:func:`run_cli` for tests and fixtures of any scope: ``code, out, err = cli("run", ...)``."""

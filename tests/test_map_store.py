@@ -23,17 +23,6 @@ from gfc_verify.variants.registry import variant_names
 from tests.helpers import DATA, assert_traces_identical, run, scenario
 
 
-@pytest.fixture
-def store(tmp_path, monkeypatch):
-    """An empty store in ``tmp_path``, nothing of it loaded in this process."""
-    monkeypatch.setenv(map_store.ENV_DIR, str(tmp_path))
-    map_store.reset()
-    compile_cache.clear()
-    yield tmp_path / "maps"
-    map_store.reset()
-    compile_cache.clear()
-
-
 def _leader(**changes) -> LeaderProblem:
     """A small Problem 2 with neighbours, obstacles and the ray rows."""
     return LeaderProblem(**_leader_kwargs(**changes))

@@ -21,17 +21,6 @@ from gfc_verify.problems.p2_leader import LeaderProblem
 from gfc_verify.quoted_scan import numbers
 
 
-@pytest.fixture
-def store(tmp_path, monkeypatch):
-    """An empty store in ``tmp_path``, nothing of it loaded in this process."""
-    monkeypatch.setenv(map_store.ENV_DIR, str(tmp_path))
-    map_store.reset()
-    compile_cache.clear()
-    yield tmp_path / "maps"
-    map_store.reset()
-    compile_cache.clear()
-
-
 def _leader(**changes) -> LeaderProblem:
     """A small Problem 2 with a neighbour, an obstacle and the ray rows (15)."""
     eye = np.eye(6)
